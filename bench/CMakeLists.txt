@@ -1,0 +1,9 @@
+# bench: the command line (and, later, the procedure engine and sessions).
+add_library(calbench_bench atomic_file.cpp inputs.cpp cmd_fit.cpp cmd_apply.cpp cmd_synth.cpp cli.cpp)
+calbench_target_defaults(calbench_bench)
+target_link_libraries(calbench_bench PUBLIC calbench_calib calbench_devices calbench_reports CLI11::CLI11 spdlog::spdlog)
+
+add_executable(calbench main.cpp)
+calbench_target_defaults(calbench)
+target_link_libraries(calbench PRIVATE calbench_bench)
+set_target_properties(calbench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -1,0 +1,36 @@
+#include <iostream>
+#include <map>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "bench/commands.hpp"
+#include "calib/version.hpp"
+
+namespace calbench::bench {
+
+int run_cli(int argc, char** argv) {
+  // Messages for the technician go to stderr; stdout carries results only.
+  auto logger = spdlog::stderr_color_mt("calbench");
+  logger->set_pattern("%^%l%$: %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"calbench — calibration bench for inertial sensor nodes"};
+  app.set_version_flag("--version", software_version());
+  app.require_subcommand(1);
+  app.footer("Formats: docs/recording-format.md, docs/references-format.md, docs/calibration-file.md.");
+  std::map<std::string, Runner> runners;
+  runners["fit"] = add_fit_command(app);
+  runners["compare"] = add_compare_command(app);
+  runners["apply"] = add_apply_command(app);
+  runners["synth-recording"] = add_synth_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  for (auto* sub : app.get_subcommands()) return runners.at(sub->get_name())();
+  return 2;
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,63 @@
+// calbench apply: calibrated values for every row of a recording.
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "bench/atomic_file.hpp"
+#include "bench/commands.hpp"
+#include "bench/inputs.hpp"
+#include "calib/calibration_file.hpp"
+
+namespace calbench::bench {
+namespace {
+
+struct ApplyArgs {
+  std::string calfile;
+  RecordingOptions recording;
+  std::string out;
+};
+
+std::string cells(const calib::SensorModel& model, const Eigen::Vector3d& raw) {
+  const Eigen::Vector3d v = calib::calibrate(model, raw);
+  return fmt::format("{:.9g},{:.9g},{:.9g}", v[0], v[1], v[2]);
+}
+
+}  // namespace
+
+Runner add_apply_command(CLI::App& app) {
+  auto args = std::make_shared<ApplyArgs>();
+  auto* cmd = app.add_subcommand("apply", "apply a calibration file to a recording");
+  cmd->add_option("calfile", args->calfile, "calibration file (*.calib.json)")->required();
+  cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
+  args->recording.add_to(*cmd);
+  cmd->add_option("-o,--output", args->out, "output CSV (default: standard output)");
+  cmd->footer("Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
+              "Columns of a sensor the file or the recording lacks are left empty.");
+  return [args] {
+    auto text = read_text_file(args->calfile);
+    if (!text) { spdlog::error("{}", text.error().message); return 1; }
+    auto cal = calib::parse_calibration(*text, args->calfile);
+    if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
+    auto rec = load_recording(args->recording);
+    if (!rec) { spdlog::error("{}", rec.error().message); return 1; }
+    if (cal->gyro && !rec->has_gyro) spdlog::warn("{} has no gyroscope columns: gx_dps..gz_dps stay empty", rec->source);
+    std::ostringstream out;
+    out << "segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps\n";
+    for (const auto& r : rec->rows) {
+      out << r.segment << ',' << fmt::format("{}", r.t) << ',';
+      out << (cal->accel ? cells(cal->accel->model, r.acc) : ",,") << ',';
+      out << (cal->gyro && rec->has_gyro ? cells(cal->gyro->model, r.gyr) : ",,") << '\n';
+    }
+    if (args->out.empty()) {
+      std::cout << out.str();
+      return 0;
+    }
+    if (auto w = write_file_atomically(args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
+    return 0;
+  };
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,153 @@
+// calbench fit / calbench compare
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "bench/atomic_file.hpp"
+#include "bench/commands.hpp"
+#include "bench/inputs.hpp"
+#include "calib/calibration_file.hpp"
+#include "reports/comparison.hpp"
+
+namespace calbench::bench {
+namespace {
+
+struct FitArgs {
+  InputOptions input;
+  std::vector<std::string> methods;
+  std::string out;
+  bool json = false;
+};
+
+Expected<std::vector<calib::MethodSpec>> methods_of(const std::vector<std::string>& names, bool& explicit_methods) {
+  explicit_methods = false;
+  if (names.empty()) return calib::all_methods();
+  std::vector<calib::MethodSpec> out;
+  for (const auto& n : names) {
+    if (n == "all") {
+      for (const auto& m : calib::all_methods()) out.push_back(m);
+      continue;
+    }
+    auto m = calib::parse_method(n);
+    if (!m) return tl::unexpected(m.error());
+    out.push_back(*m);
+    explicit_methods = true;
+  }
+  // One file per method: drop repeats, keep the order given.
+  std::vector<calib::MethodSpec> unique;
+  for (const auto& m : out) {
+    bool seen = false;
+    for (const auto& u : unique) seen |= u.name() == m.name();
+    if (!seen) unique.push_back(m);
+  }
+  return unique;
+}
+
+std::string now_utc() {
+  const auto now = std::chrono::system_clock::now();
+  return fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(std::chrono::system_clock::to_time_t(now)));
+}
+
+int report_error(const Error& e) {
+  spdlog::error("{}", e.message);
+  return 1;
+}
+
+// Fits and, where the user named methods, turns "could not fit" into an error.
+Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in) {
+  bool explicit_methods = false;
+  auto methods = methods_of(args.methods, explicit_methods);
+  if (!methods) return tl::unexpected(methods.error());
+  for (const auto& note : in.observations.notes) spdlog::warn("{}", note);
+  auto nf = calib::fit_node(in.observations, in.references.node, *methods);
+  for (const auto& m : nf.methods) {
+    if (explicit_methods && !m.fitted_any())
+      return fail(ErrorKind::insufficient, m.accel.skipped.empty() ? m.gyro.skipped : m.accel.skipped);
+  }
+  return nf;
+}
+
+}  // namespace
+
+Runner add_fit_command(CLI::App& app) {
+  auto args = std::make_shared<FitArgs>();
+  auto* cmd = app.add_subcommand("fit", "fit calibrations to a recording and write one calibration file per method");
+  cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
+  args->input.add_to(*cmd);
+  cmd->add_option("--method", args->methods,
+                  "datasheet, linear, newton, piecewise:N, full, or all (the default); repeat for several");
+  cmd->add_option("--out", args->out, "folder for the calibration files (created)")->required();
+  cmd->footer(
+      "Writes OUT/<serial>.<method>.calib.json for every method that could be fitted, and "
+      "OUT/<serial>.comparison.json. Methods asked for by name must fit; with 'all', methods the "
+      "recording cannot support are listed and skipped.");
+  return [args] {
+    auto in = load_input(args->input);
+    if (!in) return report_error(in.error());
+    auto nf = fit(*args, *in);
+    if (!nf) return report_error(nf.error());
+    std::error_code ec;
+    std::filesystem::create_directories(args->out, ec);
+    if (ec) return report_error({ErrorKind::io, fmt::format("cannot create {}: {}", args->out, ec.message())});
+    const nlohmann::json source = {{"recording", args->input.recording.path},
+                                   {"recording_sha256", in->recording_sha256},
+                                   {"references", args->input.refs.empty() ? "--detect-static" : args->input.refs}};
+    const std::string created = now_utc();
+    int written = 0;
+    for (const auto& m : nf->methods) {
+      if (!m.fitted_any()) {
+        spdlog::warn("{}: not fitted: {}", m.method.name(), m.accel.skipped.empty() ? m.gyro.skipped : m.accel.skipped);
+        continue;
+      }
+      if (!m.accel.fit && m.method.supports(calib::Sensor::accel))
+        spdlog::warn("{} accelerometer: not fitted: {}", m.method.name(), m.accel.skipped);
+      if (!m.gyro.fit && m.method.supports(calib::Sensor::gyro) && in->recording.has_gyro)
+        spdlog::warn("{} gyroscope: not fitted: {}", m.method.name(), m.gyro.skipped);
+      const auto file = calib::make_calibration(*nf, m, created, source);
+      const auto path = std::filesystem::path(args->out) / calib::calibration_file_name(nf->node.serial, m.method);
+      if (auto w = write_file_atomically(path, calib::to_text(file)); !w) return report_error(w.error());
+      std::cout << "wrote " << path.string() << "\n";
+      ++written;
+    }
+    if (!written) return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
+    auto cmp = reports::comparison_json(*nf);
+    cmp["source"] = source;
+    const auto cpath = std::filesystem::path(args->out) / calib::comparison_file_name(nf->node.serial);
+    if (auto w = write_file_atomically(cpath, cmp.dump(2) + "\n"); !w) return report_error(w.error());
+    std::cout << "wrote " << cpath.string() << "\n";
+    std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
+                             nf->accel.method.empty() ? "-" : nf->accel.method,
+                             nf->gyro.method.empty() ? "-" : nf->gyro.method);
+    return 0;
+  };
+}
+
+Runner add_compare_command(CLI::App& app) {
+  auto args = std::make_shared<FitArgs>();
+  auto* cmd = app.add_subcommand("compare", "fit every method and print, per method, the verification errors");
+  cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
+  args->input.add_to(*cmd);
+  cmd->add_option("--method", args->methods, "methods to compare (default: all)");
+  cmd->add_flag("--json", args->json, "print one JSON object instead of the table");
+  cmd->footer("Errors are scored on the segments marked `use: verify`; without any, on the fitted segments "
+              "(and the table says so).");
+  return [args] {
+    auto in = load_input(args->input);
+    if (!in) return report_error(in.error());
+    auto nf = fit(*args, *in);
+    if (!nf) return report_error(nf.error());
+    if (args->json)
+      std::cout << reports::comparison_json(*nf).dump(2) << "\n";
+    else
+      std::cout << reports::comparison_text(*nf, args->input.recording.path,
+                                            args->input.refs.empty() ? "--detect-static" : args->input.refs);
+    return 0;
+  };
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,66 @@
+// calbench synth-recording: a recording of the paper's protocol made by a
+// simulated node with known error sources, plus its references file.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "bench/atomic_file.hpp"
+#include "bench/commands.hpp"
+#include "devices/sim/synthetic_recording.hpp"
+
+namespace calbench::bench {
+namespace {
+struct SynthArgs {
+  std::uint64_t seed = 1;
+  std::string serial = "SIM0001";
+  std::string out;
+  double seconds = 1.0;
+  double rate = 100;
+  double placement_deg = 0;
+};
+}  // namespace
+
+Runner add_synth_command(CLI::App& app) {
+  auto args = std::make_shared<SynthArgs>();
+  auto* cmd = app.add_subcommand("synth-recording",
+                                 "write a synthetic recording of the paper's protocol from a simulated node");
+  cmd->add_option("--seed", args->seed, "seed of the simulated node and its noise")->default_val(1);
+  cmd->add_option("--serial", args->serial, "serial of the simulated node")->default_val("SIM0001");
+  cmd->add_option("--out", args->out, "folder for <serial>.csv and <serial>.refs.yaml (created)")->required();
+  cmd->add_option("--seconds", args->seconds, "seconds per segment")->default_val(1.0)->check(CLI::PositiveNumber);
+  cmd->add_option("--rate", args->rate, "sample rate, Hz")->default_val(100)->check(CLI::PositiveNumber);
+  cmd->add_option("--placement-error", args->placement_deg, "degrees: random error of each placed pose")
+      ->default_val(0.0)
+      ->check(CLI::NonNegativeNumber);
+  return [args] {
+    const auto node = devices::sim::paper_node(args->seed, args->serial);
+    devices::sim::SynthesisOptions opt;
+    opt.seed = args->seed;
+    opt.sample_rate_hz = args->rate;
+    opt.placement_error_deg = args->placement_deg;
+    const auto syn = devices::sim::synthesize(node, devices::sim::paper_protocol(args->seconds), opt);
+    std::error_code ec;
+    std::filesystem::create_directories(args->out, ec);
+    if (ec) { spdlog::error("cannot create {}: {}", args->out, ec.message()); return 1; }
+    std::ostringstream csv;
+    calib::write_recording_csv(csv, syn.recording);
+    const auto dir = std::filesystem::path(args->out);
+    const auto csv_path = dir / (args->serial + ".csv");
+    const auto refs_path = dir / (args->serial + ".refs.yaml");
+    const std::string header = fmt::format(
+        "# Synthetic references: `calbench synth-recording --seed {} --serial {} --seconds {} --rate {}`\n",
+        args->seed, args->serial, args->seconds, args->rate);
+    for (const auto& [path, content] : {std::pair{csv_path, csv.str()}, std::pair{refs_path, header + calib::to_yaml(syn.references)}}) {
+      if (auto w = write_file_atomically(path, content); !w) { spdlog::error("{}", w.error().message); return 1; }
+      std::cout << "wrote " << path.string() << "\n";
+    }
+    return 0;
+  };
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,20 @@
+#pragma once
+// The calbench subcommands. Each registers itself on the CLI11 app and returns
+// a runner that yields the process exit code; messages go to stderr through
+// spdlog, results to stdout.
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace calbench::bench {
+
+using Runner = std::function<int()>;
+
+Runner add_fit_command(CLI::App& app);
+Runner add_compare_command(CLI::App& app);
+Runner add_apply_command(CLI::App& app);
+Runner add_synth_command(CLI::App& app);
+
+int run_cli(int argc, char** argv);
+
+}  // namespace calbench::bench

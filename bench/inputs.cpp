@@ -1,0 +1,117 @@
+#include "bench/inputs.hpp"
+
+#include <filesystem>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "bench/atomic_file.hpp"
+#include "calib/calibration_file.hpp"
+
+namespace calbench::bench {
+
+void RecordingOptions::add_to(CLI::App& app) {
+  app.add_option("--format", format, "recording format: csv (segment,t,ax,...), xyz (whitespace 't x y z', "
+                                     "accelerometer; gyroscope in --gyro-file) or auto (by the first line)")
+      ->check(CLI::IsMember({"auto", "csv", "xyz"}))
+      ->default_val("auto");
+  app.add_option("--gyro-file", gyro_file, "xyz format: the gyroscope's 't x y z' file, same time stamps");
+  app.add_option("--column", columns, "map one of our columns to the file's: OURS=THEIRS, e.g. --column ax=AccX "
+                                      "(ours: segment, t, ax..az, gx..gz, temp_c, index)");
+  app.add_option("--sample-rate", sample_rate_hz, "Hz; turns a sample-index column into t when the file has no t")
+      ->check(CLI::PositiveNumber);
+}
+
+void InputOptions::add_to(CLI::App& app) {
+  recording.add_to(app);
+  app.add_option("--refs", refs, "references file (YAML): node identity, datasheet, what each segment was");
+  app.add_option("--serial", serial, "node serial when no references file is given (default: the file name)");
+  app.add_flag("--detect-static", detect_static,
+               "segment an unlabelled recording into static intervals of unknown orientation");
+  app.add_option("--min-static", detection.min_duration_s, "seconds: shortest static interval --detect-static uses")
+      ->default_val(1.0);
+  app.add_option("--static-window", detection.window_s, "seconds: variance window of --detect-static")
+      ->default_val(0.5);
+}
+
+namespace {
+
+Expected<std::string> detect_format(const std::string& text) {
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos || line[0] == '#' || line[0] == '%') continue;
+    return std::string(line.find(',') != std::string::npos ? "csv" : "xyz");
+  }
+  return std::string("csv");
+}
+
+}  // namespace
+
+Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::string* sha256) {
+  auto text = read_text_file(opt.path);
+  if (!text) return tl::unexpected(text.error());
+  if (sha256) *sha256 = calib::sha256_hex(*text);
+  std::string format = opt.format;
+  if (format == "auto") format = *detect_format(*text);
+  if (format == "xyz") {
+    if (!opt.columns.empty() || opt.sample_rate_hz)
+      return fail(ErrorKind::invalid_input, "--column and --sample-rate apply to CSV recordings, not to xyz files");
+    std::istringstream acc(*text);
+    if (opt.gyro_file.empty()) return calib::parse_xyz_columns(acc, opt.path, nullptr, "");
+    auto gtext = read_text_file(opt.gyro_file);
+    if (!gtext) return tl::unexpected(gtext.error());
+    std::istringstream gyr(*gtext);
+    return calib::parse_xyz_columns(acc, opt.path, &gyr, opt.gyro_file);
+  }
+  if (!opt.gyro_file.empty())
+    return fail(ErrorKind::invalid_input, "--gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns");
+  calib::RecordingFormat f;
+  for (const auto& c : opt.columns) {
+    const auto eq = c.find('=');
+    if (eq == std::string::npos)
+      return fail(ErrorKind::invalid_input, fmt::format("--column '{}': write it as OURS=THEIRS, e.g. ax=acc_x", c));
+    f.columns[c.substr(0, eq)] = c.substr(eq + 1);
+  }
+  f.sample_rate_hz = opt.sample_rate_hz;
+  std::istringstream in(*text);
+  return calib::parse_recording_csv(in, opt.path, f);
+}
+
+Expected<LoadedInput> load_input(const InputOptions& opt) {
+  LoadedInput in;
+  auto rec = load_recording(opt.recording, &in.recording_sha256);
+  if (!rec) return tl::unexpected(rec.error());
+  in.recording = std::move(*rec);
+  if (!opt.refs.empty()) {
+    auto text = read_text_file(opt.refs);
+    if (!text) return tl::unexpected(text.error());
+    auto refs = calib::parse_references(*text, opt.refs);
+    if (!refs) return tl::unexpected(refs.error());
+    in.references = std::move(*refs);
+  } else if (opt.detect_static) {
+    in.references.source = "(no references file)";
+    in.references.node.serial =
+        opt.serial.empty() ? std::filesystem::path(opt.recording.path).stem().string() : opt.serial;
+  } else {
+    return fail(ErrorKind::invalid_input, "give --refs REFS.yaml (what each segment was), or --detect-static for an "
+                                          "unlabelled recording");
+  }
+  if (opt.detect_static) {
+    if (!in.references.segments.empty())
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{} lists segments, and --detect-static would replace them; use one or the other",
+                              opt.refs));
+    auto intervals = calib::detect_static(in.recording, opt.detection);
+    if (!intervals) return tl::unexpected(intervals.error());
+    calib::label_static(in.recording, in.references, *intervals);
+  } else if (in.references.segments.empty()) {
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} has no segments; list them, or use --detect-static", opt.refs));
+  }
+  auto obs = calib::observe(in.recording, in.references);
+  if (!obs) return tl::unexpected(obs.error());
+  in.observations = std::move(*obs);
+  return in;
+}
+
+}  // namespace calbench::bench

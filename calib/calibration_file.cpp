@@ -1,0 +1,314 @@
+#include "calib/calibration_file.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+#include <openssl/evp.h>
+
+#include "calib/version.hpp"
+
+namespace calbench::calib {
+using nlohmann::json;
+namespace {
+
+// JSON has no NaN or infinity; a value that is not finite is written as null.
+json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+json vec(const Eigen::Vector3d& v) { return json::array({num(v[0]), num(v[1]), num(v[2])}); }
+
+json model_json(const SensorModel& model) {
+  json j;
+  j["kind"] = model_kind(model);
+  if (const auto* m = std::get_if<PerAxisLinear>(&model)) {
+    j["equation"] = "value_i = (counts_i - offset_i) / sensitivity_i";
+    j["sensitivity"] = vec(m->sensitivity);
+    j["offset"] = vec(m->offset);
+  } else if (const auto* p = std::get_if<Piecewise>(&model)) {
+    j["equation"] = "value_i = linear interpolation of counts_i between knots; end segments extended";
+    j["axes"] = json::array();
+    for (const auto& a : p->axes) j["axes"].push_back({{"counts", a.counts}, {"values", a.values}});
+  } else {
+    const auto& x = std::get<MatrixModel>(model);
+    j["equation"] = "u_i = (counts_i - bias_i) / normaliser_i; w_i = u_i + quadratic_i*u_i^2 + cubic_i*u_i^3; "
+                    "value = matrix * w";
+    j["matrix"] = json::array();
+    for (int r = 0; r < 3; ++r) j["matrix"].push_back(vec(x.matrix.row(r).transpose()));
+    j["bias"] = vec(x.bias);
+    j["normaliser"] = vec(x.normaliser);
+    j["quadratic"] = vec(x.quadratic);
+    j["cubic"] = vec(x.cubic);
+  }
+  return j;
+}
+
+json scores_json(const Scores& s, Sensor sensor) {
+  json j;
+  j["held_out"] = s.held_out;
+  if (sensor == Sensor::accel) {
+    j["tilt_count"] = s.tilt_count;
+    j["tilt_rmse_deg"] = num(s.tilt_rmse_deg);
+    j["tilt_mean_error_deg"] = num(s.tilt_mean_deg);
+    j["tilt_max_abs_error_deg"] = num(s.tilt_max_abs_deg);
+    j["norm_count"] = s.norm_count;
+    j["norm_rms_g"] = num(s.norm_rms_g);
+    j["segments"] = json::array();
+    for (const auto& a : s.accel)
+      j["segments"].push_back({{"segment", a.segment},
+                               {"tilt_axis", std::string(1, static_cast<char>('x' + a.tilt_axis))},
+                               {"known", a.known},
+                               {"reference_tilt_deg", num(a.reference_tilt_deg)},
+                               {"measured_tilt_deg", num(a.measured_tilt_deg)},
+                               {"tilt_error_deg", num(a.tilt_error_deg)},
+                               {"direction_error_deg", num(a.direction_error_deg)},
+                               {"norm_error_g", num(a.norm_error_g)}});
+  } else {
+    j["rate_count"] = s.rate_count;
+    j["rate_rmse_dps"] = num(s.rate_rmse_dps);
+    j["rate_max_abs_error_dps"] = num(s.rate_max_abs_dps);
+    j["rate_rms_error_pct"] = num(s.rate_rms_pct);
+    j["zero_rate_count"] = s.zero_rate_count;
+    j["zero_rate_rms_dps"] = num(s.zero_rate_rms_dps);
+    j["segments"] = json::array();
+    for (const auto& g : s.gyro) {
+      json e = {{"segment", g.segment},
+                {"reference_dps", vec(g.reference_dps)},
+                {"measured_dps", vec(g.measured_dps)},
+                {"rate_error_dps", num(g.rate_error_dps)}};
+      if (g.axis >= 0) {
+        e["axis"] = std::string(1, static_cast<char>('x' + g.axis));
+        e["rate_error_pct"] = num(g.rate_error_pct);
+      }
+      if (g.rotation) e["angle_error_deg"] = num(g.angle_error_deg);
+      j["segments"].push_back(e);
+    }
+  }
+  return j;
+}
+
+SensorCalibration section(const FitResult& f, const Scores& s) {
+  SensorCalibration c;
+  c.method = f.method;
+  c.model = f.model;
+  json d;
+  d["unit"] = f.sensor == Sensor::accel ? "g" : "deg/s";
+  d["references"] = f.references;
+  d["solver"] = {{"solver", f.solver.solver},
+                 {"converged", f.solver.converged},
+                 {"termination", f.solver.termination},
+                 {"iterations", f.solver.iterations},
+                 {"initial_cost", num(f.solver.initial_cost)},
+                 {"final_cost", num(f.solver.final_cost)}};
+  d["residuals"] = {{"unit", f.residuals.unit},
+                    {"count", f.residuals.count},
+                    {"rms", num(f.residuals.rms)},
+                    {"max_abs", num(f.residuals.max_abs)}};
+  d["uncertainty"] = json::object();
+  for (const auto& [k, v] : f.uncertainty) d["uncertainty"][k] = num(v);
+  d["verification"] = scores_json(s, f.sensor);
+  d["notes"] = f.notes;
+  c.details = d;
+  return c;
+}
+
+json section_json(const SensorCalibration& s) {
+  json j = s.details;
+  j["method"] = s.method;
+  j["model"] = model_json(s.model);
+  return j;
+}
+
+json content_json(const CalibrationFile& f) {
+  json j;
+  j["schema"] = kCalibrationSchema;
+  j["node"] = {{"serial", f.serial}, {"model", f.model}, {"firmware", f.firmware}};
+  j["method"] = f.method;
+  j["created"] = f.created_utc;
+  j["software"] = {{"name", "calbench"}, {"version", f.software_version}};
+  j["source"] = f.source;
+  if (f.accel) j["accel"] = section_json(*f.accel);
+  if (f.gyro) j["gyro"] = section_json(*f.gyro);
+  j["skipped"] = f.skipped;
+  return j;
+}
+
+// --- loading ---------------------------------------------------------------
+
+struct Bad {
+  std::string message;
+};
+
+const json& at(const json& j, const std::string& key, const std::string& path) {
+  if (!j.is_object() || !j.contains(key)) throw Bad{fmt::format("missing field '{}{}'", path, key)};
+  return j.at(key);
+}
+
+double get_num(const json& j, const std::string& path) {
+  if (!j.is_number()) throw Bad{fmt::format("field '{}' must be a number", path)};
+  return j.get<double>();
+}
+
+Eigen::Vector3d get_vec(const json& j, const std::string& path) {
+  if (!j.is_array() || j.size() != 3) throw Bad{fmt::format("field '{}' must be an array of 3 numbers", path)};
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v[i] = get_num(j[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
+  return v;
+}
+
+std::string get_str(const json& j, const std::string& path) {
+  if (!j.is_string()) throw Bad{fmt::format("field '{}' must be a string", path)};
+  return j.get<std::string>();
+}
+
+SensorModel parse_model(const json& j, const std::string& p) {
+  const std::string kind = get_str(at(j, "kind", p), p + "kind");
+  if (kind == "per_axis_linear") {
+    PerAxisLinear m;
+    m.sensitivity = get_vec(at(j, "sensitivity", p), p + "sensitivity");
+    m.offset = get_vec(at(j, "offset", p), p + "offset");
+    for (int i = 0; i < 3; ++i)
+      if (m.sensitivity[i] == 0) throw Bad{fmt::format("field '{}sensitivity[{}]' is 0", p, i)};
+    return m;
+  }
+  if (kind == "piecewise") {
+    Piecewise m;
+    const auto& axes = at(j, "axes", p);
+    if (!axes.is_array() || axes.size() != 3) throw Bad{fmt::format("field '{}axes' must be an array of 3 axes", p)};
+    for (std::size_t a = 0; a < 3; ++a) {
+      const std::string ap = fmt::format("{}axes[{}].", p, a);
+      const auto& c = at(axes[a], "counts", ap);
+      const auto& v = at(axes[a], "values", ap);
+      if (!c.is_array() || !v.is_array() || c.size() != v.size() || c.size() < 2)
+        throw Bad{fmt::format("fields '{0}counts' and '{0}values' must be arrays of the same length, at least 2", ap)};
+      for (std::size_t k = 0; k < c.size(); ++k) {
+        m.axes[a].counts.push_back(get_num(c[k], fmt::format("{}counts[{}]", ap, k)));
+        m.axes[a].values.push_back(get_num(v[k], fmt::format("{}values[{}]", ap, k)));
+        if (k && !(m.axes[a].counts[k] > m.axes[a].counts[k - 1]))
+          throw Bad{fmt::format("field '{}counts' must be strictly increasing", ap)};
+      }
+    }
+    return m;
+  }
+  if (kind == "matrix") {
+    MatrixModel m;
+    const auto& mat = at(j, "matrix", p);
+    if (!mat.is_array() || mat.size() != 3) throw Bad{fmt::format("field '{}matrix' must be 3 rows of 3", p)};
+    for (std::size_t r = 0; r < 3; ++r)
+      m.matrix.row(static_cast<Eigen::Index>(r)) = get_vec(mat[r], fmt::format("{}matrix[{}]", p, r)).transpose();
+    m.bias = get_vec(at(j, "bias", p), p + "bias");
+    m.normaliser = get_vec(at(j, "normaliser", p), p + "normaliser");
+    m.quadratic = get_vec(at(j, "quadratic", p), p + "quadratic");
+    m.cubic = get_vec(at(j, "cubic", p), p + "cubic");
+    for (int i = 0; i < 3; ++i)
+      if (m.normaliser[i] == 0) throw Bad{fmt::format("field '{}normaliser[{}]' is 0", p, i)};
+    return m;
+  }
+  throw Bad{fmt::format("field '{}kind' is '{}'; expected per_axis_linear, piecewise or matrix", p, kind)};
+}
+
+SensorCalibration parse_section(const json& j, const std::string& p) {
+  SensorCalibration s;
+  s.method = get_str(at(j, "method", p), p + "method");
+  s.model = parse_model(at(j, "model", p), p + "model.");
+  s.details = j;
+  s.details.erase("method");
+  s.details.erase("model");
+  return s;
+}
+
+}  // namespace
+
+std::string sha256_hex(const std::string& data) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(data.data(), data.size(), md, &len, EVP_sha256(), nullptr);
+  std::string hex;
+  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
+  return hex;
+}
+
+CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, const std::string& created_utc,
+                                 const json& source) {
+  CalibrationFile f;
+  f.serial = fit.node.serial;
+  f.model = fit.node.model;
+  f.firmware = fit.node.firmware;
+  f.method = o.method.name();
+  f.created_utc = created_utc;
+  f.software_version = software_version();
+  f.source = source;
+  if (o.accel.fit) f.accel = section(*o.accel.fit, o.accel.scores);
+  else f.skipped["accel"] = o.accel.skipped;
+  if (o.gyro.fit) f.gyro = section(*o.gyro.fit, o.gyro.scores);
+  else f.skipped["gyro"] = o.gyro.skipped;
+  return f;
+}
+
+std::string to_text(const CalibrationFile& f) {
+  json j = content_json(f);
+  // The checksum covers the compact canonical dump (keys sorted, shortest
+  // round-trip numbers), so reformatting the file does not change it.
+  j["checksum"] = "sha256:" + sha256_hex(j.dump());
+  return j.dump(2) + "\n";
+}
+
+Expected<CalibrationFile> parse_calibration(const std::string& text, const std::string& source) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    return fail(ErrorKind::integrity, fmt::format("{}: not valid JSON (byte {}): the file is damaged or cut short",
+                                                  source, e.byte));
+  }
+  if (!j.is_object() || !j.contains("schema"))
+    return fail(ErrorKind::integrity, fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
+  if (j["schema"] != kCalibrationSchema)
+    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {}", source, j["schema"].dump(),
+                                                  kCalibrationSchema));
+  if (!j.contains("checksum") || !j["checksum"].is_string())
+    return fail(ErrorKind::integrity, fmt::format("{}: no 'checksum' field", source));
+  const std::string stored = j["checksum"].get<std::string>();
+  j.erase("checksum");
+  const std::string actual = "sha256:" + sha256_hex(j.dump());
+  if (stored != actual)
+    return fail(ErrorKind::integrity,
+                fmt::format("{}: checksum mismatch: the content was changed after calbench wrote it (stored {}, "
+                            "content gives {})",
+                            source, stored, actual));
+  CalibrationFile f;
+  try {
+    const auto& node = at(j, "node", "");
+    f.serial = get_str(at(node, "serial", "node."), "node.serial");
+    f.model = get_str(at(node, "model", "node."), "node.model");
+    f.firmware = get_str(at(node, "firmware", "node."), "node.firmware");
+    f.method = get_str(at(j, "method", ""), "method");
+    f.created_utc = get_str(at(j, "created", ""), "created");
+    f.software_version = get_str(at(at(j, "software", ""), "version", "software."), "software.version");
+    f.source = at(j, "source", "");
+    if (j.contains("accel")) f.accel = parse_section(j["accel"], "accel.");
+    if (j.contains("gyro")) f.gyro = parse_section(j["gyro"], "gyro.");
+    if (j.contains("skipped")) f.skipped = j["skipped"];
+    if (!f.accel && !f.gyro) throw Bad{"the file has neither an 'accel' nor a 'gyro' section"};
+  } catch (const Bad& b) {
+    return fail(ErrorKind::integrity, fmt::format("{}: {}", source, b.message));
+  }
+  return f;
+}
+
+namespace {
+// A serial comes from a device or a file: keep only characters that are safe
+// in a file name on every system.
+std::string safe_serial(const std::string& serial) {
+  std::string safe;
+  for (char c : serial) safe.push_back(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_');
+  return safe.empty() ? "node" : safe;
+}
+}  // namespace
+
+std::string calibration_file_name(const std::string& serial, const MethodSpec& method) {
+  return fmt::format("{}.{}.calib.json", safe_serial(serial), method.file_tag());
+}
+
+std::string comparison_file_name(const std::string& serial) {
+  return fmt::format("{}.comparison.json", safe_serial(serial));
+}
+
+}  // namespace calbench::calib

@@ -1,0 +1,36 @@
+#pragma once
+// Recoverable errors are returned, never printed deep inside (ccache style).
+// An Error names what kind of thing went wrong and carries a message that is
+// meant for the technician: it names the file, line, segment or field and,
+// where there is one, the fix.
+#include <string>
+#include <utility>
+
+#include <tl/expected.hpp>
+
+namespace calbench {
+
+enum class ErrorKind {
+  invalid_input,    // a file or option the user gave is malformed
+  insufficient,     // the data does not contain what the method needs
+  degenerate,       // the data is there but does not determine the answer
+  not_converged,    // an iterative solver gave up
+  io,               // reading or writing a file failed
+  integrity,        // a file's schema or checksum is wrong
+};
+
+const char* to_string(ErrorKind kind);
+
+struct Error {
+  ErrorKind kind = ErrorKind::invalid_input;
+  std::string message;
+};
+
+template <typename T>
+using Expected = tl::expected<T, Error>;
+
+inline tl::unexpected<Error> fail(ErrorKind kind, std::string message) {
+  return tl::unexpected<Error>(Error{kind, std::move(message)});
+}
+
+}  // namespace calbench

@@ -1,0 +1,61 @@
+#pragma once
+// The calibration methods. Each takes the observations of one recording and
+// returns a FitResult for one sensor, or an Error that says what the data lacks.
+//
+//   datasheet    eq. 6 with the datasheet S and O                       (accel, gyro)
+//   linear       eq. 7; least-squares line with more than two references (accel, gyro)
+//   newton       eq. 8-9: S, O from >= 6 static orientations, |a| = 1 g  (accel)
+//   piecewise:N  eq. 10 through N references per axis                   (accel, gyro)
+//   full         a = T·K·(V - b) (+ per-axis non-linearity), Ceres      (accel, gyro)
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calib/error.hpp"
+#include "calib/fit_result.hpp"
+#include "calib/observations.hpp"
+
+namespace calbench::calib {
+
+struct MethodSpec {
+  enum class Kind { datasheet, linear, newton, piecewise, full } kind = Kind::linear;
+  int pieces = 0;  // piecewise: number of references per axis
+
+  std::string name() const;                 // "piecewise:5"
+  std::string file_tag() const;             // "piecewise5", safe in a file name
+  bool supports(Sensor s) const;
+};
+
+// Parses "linear", "piecewise:5", ...; the error lists the valid names.
+Expected<MethodSpec> parse_method(const std::string& text);
+// The methods `--method all` runs, in the order of the paper's Table 1.
+std::vector<MethodSpec> all_methods();
+
+struct NewtonOptions {
+  int max_iterations = 50;
+  double step_tolerance = 1e-12;  // relative parameter change that counts as converged
+  std::optional<std::string> validate() const;
+};
+
+struct FullOptions {
+  double accel_huber_g = 0.01;       // residuals beyond this are down-weighted (robust loss)
+  double gyro_huber_dps = 1.0;
+  int max_iterations = 100;
+  // Per-axis quadratic and cubic terms are fitted when every axis has at least
+  // this many distinct known reference levels; below it the model stays linear.
+  int nonlinear_min_levels = 5;
+  std::optional<std::string> validate() const;
+};
+
+Expected<FitResult> fit_datasheet(const Observations& obs, Sensor sensor, const NodeInfo& node);
+Expected<FitResult> fit_linear(const Observations& obs, Sensor sensor);
+Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, const NewtonOptions& options = {});
+Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pieces);
+Expected<FitResult> fit_full(const Observations& obs, Sensor sensor, const NodeInfo& node,
+                             const FullOptions& options = {});
+
+// Runs one method for one sensor and fills in its residual statistics.
+Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs,
+                               const NodeInfo& node);
+
+}  // namespace calbench::calib

@@ -1,0 +1,81 @@
+#include "calib/node_fit.hpp"
+
+#include <fmt/format.h>
+
+namespace calbench::calib {
+namespace {
+
+SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, const NodeInfo& node) {
+  SensorOutcome out;
+  if (!m.supports(sensor)) {
+    out.skipped = fmt::format("{} calibrates only the accelerometer", m.name());
+    return out;
+  }
+  if (sensor == Sensor::gyro && !obs.has_gyro) {
+    out.skipped = "the recording has no gyroscope columns";
+    return out;
+  }
+  auto r = fit_method(m, sensor, obs, node);
+  if (!r) {
+    out.skipped = r.error().message;
+    return out;
+  }
+  const bool held_out = has_segments(obs, SegmentUse::verify, sensor);
+  out.scores = score(*r, obs, held_out ? SegmentUse::verify : SegmentUse::fit);
+  out.fit = std::move(*r);
+  return out;
+}
+
+Recommendation recommend(const std::vector<MethodOutcome>& methods, Sensor sensor) {
+  const MethodOutcome* best = nullptr;
+  double best_err = 0;
+  bool held_out = true;
+  std::string metric;
+  for (const auto& m : methods) {
+    const auto& o = sensor == Sensor::accel ? m.accel : m.gyro;
+    if (!o.fit) continue;
+    double e = 0;
+    if (sensor == Sensor::accel) {
+      if (o.scores.tilt_count) { e = o.scores.tilt_rmse_deg; metric = "tilt RMSE"; }
+      else if (o.scores.norm_count) { e = o.scores.norm_rms_g; metric = "|a| - 1 g RMS"; }
+      else continue;
+    } else {
+      if (o.scores.rate_count) { e = o.scores.rate_rmse_dps; metric = "rate error RMS"; }
+      else if (o.scores.zero_rate_count) { e = o.scores.zero_rate_rms_dps; metric = "zero-rate error RMS"; }
+      else continue;
+    }
+    held_out = o.scores.held_out;
+    if (!best || e < best_err) { best = &m; best_err = e; }
+  }
+  Recommendation r;
+  if (!best) {
+    r.reason = "no method could be fitted and scored";
+    return r;
+  }
+  r.method = best->method.name();
+  const char* unit = sensor == Sensor::accel ? (metric == "tilt RMSE" ? "°" : " g") : " °/s";
+  r.reason = held_out ? fmt::format("lowest {} on the held-out segments ({:.4g}{})", metric, best_err, unit)
+                      : fmt::format("lowest {} on the fitted segments ({:.4g}{}); the recording holds nothing out, "
+                                    "so this favours flexible models — add `use: verify` segments to be sure",
+                                    metric, best_err, unit);
+  return r;
+}
+
+}  // namespace
+
+NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vector<MethodSpec>& methods) {
+  NodeFit nf;
+  nf.node = node;
+  for (const auto& m : methods) {
+    MethodOutcome o;
+    o.method = m;
+    o.accel = run(m, Sensor::accel, obs, node);
+    o.gyro = run(m, Sensor::gyro, obs, node);
+    nf.methods.push_back(std::move(o));
+  }
+  nf.accel = recommend(nf.methods, Sensor::accel);
+  nf.gyro = recommend(nf.methods, Sensor::gyro);
+  return nf;
+}
+
+}  // namespace calbench::calib

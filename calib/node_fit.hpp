@@ -1,0 +1,42 @@
+#pragma once
+// Fitting one node with a list of methods, scoring each on the held-out
+// segments, and choosing the one to recommend per sensor.
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calib/metrics.hpp"
+#include "calib/methods.hpp"
+
+namespace calbench::calib {
+
+struct SensorOutcome {
+  std::optional<FitResult> fit;   // absent: not fitted, see `skipped`
+  std::string skipped;            // why not
+  Scores scores;                  // held out if the recording has verification segments
+};
+
+struct MethodOutcome {
+  MethodSpec method;
+  SensorOutcome accel, gyro;
+  bool fitted_any() const { return accel.fit || gyro.fit; }
+};
+
+struct Recommendation {
+  std::string method;  // empty: nothing could be recommended
+  std::string reason;
+};
+
+struct NodeFit {
+  NodeInfo node;
+  std::vector<MethodOutcome> methods;
+  Recommendation accel, gyro;
+};
+
+// Fits each method to each sensor it supports. A method that cannot be fitted
+// is recorded as skipped with the reason; the caller decides whether that is an
+// error (a method the user asked for by name) or a note (`all`).
+NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vector<MethodSpec>& methods);
+
+}  // namespace calbench::calib

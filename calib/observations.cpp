@@ -1,0 +1,154 @@
+#include "calib/observations.hpp"
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+
+namespace calbench::calib {
+
+Eigen::Vector3d SegmentObservation::mean_rate() const {
+  switch (ref.kind) {
+    case ReferenceKind::rate: return ref.value;
+    case ReferenceKind::rotation: return duration > 0 ? Eigen::Vector3d(ref.value / duration) : Eigen::Vector3d::Zero();
+    default: return Eigen::Vector3d::Zero();
+  }
+}
+
+Eigen::Vector3d SegmentObservation::gyr_time_mean() const {
+  return duration > 0 ? Eigen::Vector3d(gyr_integral / duration) : gyr_mean;
+}
+
+std::string SegmentObservation::where() const {
+  return fmt::format("segment '{}' (lines {}-{})", ref.name, first_line, last_line);
+}
+
+namespace {
+
+constexpr const char* kAxis[3] = {"x", "y", "z"};
+
+// A channel whose samples pile up on one extreme value (>= 80 % of them) while
+// the sibling axes of the same sensor show noise has almost certainly hit the
+// ADC rail.
+std::optional<std::string> clipped(const std::vector<Eigen::Vector3d>& v, const Eigen::Vector3d& std_dev,
+                                   const char* sensor, const SegmentObservation& seg) {
+  if (v.size() < 50) return std::nullopt;
+  for (int a = 0; a < 3; ++a) {
+    double hi = -INFINITY, lo = INFINITY;
+    for (const auto& s : v) { hi = std::max(hi, s[a]); lo = std::min(lo, s[a]); }
+    std::size_t at_hi = 0, at_lo = 0;
+    for (const auto& s : v) { at_hi += s[a] == hi; at_lo += s[a] == lo; }
+    const double sibling_noise = std::max(std_dev[(a + 1) % 3], std_dev[(a + 2) % 3]);
+    const std::size_t pile = std::max(at_hi, at_lo);
+    // Unclipped noise of even half a count never puts 80 % of samples on its extreme value.
+    if (sibling_noise >= 1.0 && 5 * pile >= 4 * v.size())
+      return fmt::format("{}: {} {} looks saturated ({} of {} samples sit at {} counts while the other axes "
+                         "vary); calibrate within the sensor's range, or give node.adc to check exactly",
+                         seg.where(), sensor, kAxis[a], pile, v.size(), at_hi >= at_lo ? hi : lo);
+  }
+  return std::nullopt;
+}
+
+std::optional<std::string> on_rail(const std::vector<Eigen::Vector3d>& v, const AdcRange& adc, const char* sensor,
+                                   const SegmentObservation& seg) {
+  for (int a = 0; a < 3; ++a) {
+    std::size_t n = 0;
+    double rail = 0;
+    for (const auto& s : v)
+      if (s[a] <= adc.min || s[a] >= adc.max) { ++n; rail = s[a]; }
+    if (n)
+      return fmt::format("{}: {} {} is saturated ({} of {} samples at {} counts, the ADC's {}); calibrate within "
+                         "the sensor's range",
+                         seg.where(), sensor, kAxis[a], n, v.size(), rail, rail <= adc.min ? "minimum" : "maximum");
+  }
+  return std::nullopt;
+}
+
+void stats(const std::vector<Eigen::Vector3d>& v, Eigen::Vector3d& mean, Eigen::Vector3d& sd) {
+  mean.setZero();
+  for (const auto& s : v) mean += s;
+  mean /= static_cast<double>(v.size());
+  sd.setZero();
+  for (const auto& s : v) sd += (s - mean).cwiseAbs2();
+  sd = (sd / static_cast<double>(std::max<std::size_t>(v.size() - 1, 1))).cwiseSqrt();
+}
+
+}  // namespace
+
+Expected<Observations> observe(const Recording& rec, const References& refs) {
+  Observations obs;
+  obs.recording_source = rec.source;
+  obs.references_source = refs.source;
+  obs.has_gyro = rec.has_gyro;
+
+  // Group row indices by segment, remembering whether each segment is one stretch.
+  std::map<std::string, std::vector<std::size_t>> rows;
+  for (std::size_t i = 0; i < rec.rows.size(); ++i)
+    if (!rec.rows[i].segment.empty()) rows[rec.rows[i].segment].push_back(i);
+
+  std::set<std::string> unreferenced;
+  for (const auto& [name, idx] : rows)
+    if (!refs.find(name)) unreferenced.insert(name);
+  if (!unreferenced.empty())
+    obs.notes.push_back(fmt::format("segments in {} without a reference in {} are ignored: {}", rec.source,
+                                    refs.source, fmt::join(unreferenced, ", ")));
+
+  for (const auto& ref : refs.segments) {
+    auto it = rows.find(ref.name);
+    if (it == rows.end())
+      return fail(ErrorKind::insufficient, fmt::format("{}:{}: segment '{}' has no samples in {}", refs.source,
+                                                       ref.line, ref.name, rec.source));
+    const auto& idx = it->second;
+    SegmentObservation seg;
+    seg.ref = ref;
+    seg.first_line = rec.rows[idx.front()].line;
+    seg.last_line = rec.rows[idx.back()].line;
+    if (idx.size() < 2)
+      return fail(ErrorKind::insufficient,
+                  fmt::format("{}: has {} sample; a segment needs at least 2", seg.where(), idx.size()));
+    const bool contiguous = idx.back() - idx.front() + 1 == idx.size();
+    if (ref.kind == ReferenceKind::rotation && !contiguous)
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{}: the rotation is split by other segments; a rotation must be one unbroken "
+                              "stretch of samples to be integrated",
+                              seg.where()));
+    if ((ref.kind == ReferenceKind::rate || ref.kind == ReferenceKind::rotation) && !rec.has_gyro)
+      return fail(ErrorKind::insufficient,
+                  fmt::format("{}:{}: segment '{}' is a gyroscope reference but {} has no gyroscope columns",
+                              refs.source, ref.line, ref.name, rec.source));
+    seg.t.reserve(idx.size());
+    seg.acc.reserve(idx.size());
+    for (std::size_t i : idx) {
+      seg.t.push_back(rec.rows[i].t);
+      seg.acc.push_back(rec.rows[i].acc);
+      if (rec.has_gyro) seg.gyr.push_back(rec.rows[i].gyr);
+    }
+    stats(seg.acc, seg.acc_mean, seg.acc_std);
+    seg.duration = seg.t.back() - seg.t.front();
+    if (rec.has_gyro) {
+      stats(seg.gyr, seg.gyr_mean, seg.gyr_std);
+      if (contiguous)
+        for (std::size_t k = 1; k < seg.t.size(); ++k)
+          seg.gyr_integral += 0.5 * (seg.gyr[k - 1] + seg.gyr[k]) * (seg.t[k] - seg.t[k - 1]);
+      else
+        seg.gyr_integral = seg.gyr_mean * seg.duration;
+    }
+    if (ref.kind == ReferenceKind::rotation && !(seg.duration > 0))
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{}: time does not advance, so the rotation cannot be integrated", seg.where()));
+    if (refs.node.adc) {
+      if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg)) return fail(ErrorKind::invalid_input, *e);
+      if (rec.has_gyro)
+        if (auto e = on_rail(seg.gyr, *refs.node.adc, "gyroscope", seg)) return fail(ErrorKind::invalid_input, *e);
+    }
+    if (ref.is_static())
+      if (auto e = clipped(seg.acc, seg.acc_std, "accelerometer", seg)) return fail(ErrorKind::invalid_input, *e);
+    if (rec.has_gyro && ref.is_static())
+      if (auto e = clipped(seg.gyr, seg.gyr_std, "gyroscope", seg)) return fail(ErrorKind::invalid_input, *e);
+    obs.segments.push_back(std::move(seg));
+  }
+  return obs;
+}
+
+}  // namespace calbench::calib

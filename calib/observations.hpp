@@ -1,0 +1,47 @@
+#pragma once
+// Observations join a recording with its references: for every referenced
+// segment, its samples and the statistics the fits need. Building them is where
+// bad data is caught (missing segments, saturation, split rotations), so every
+// method can trust what it is given.
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/error.hpp"
+#include "calib/recording.hpp"
+#include "calib/references.hpp"
+
+namespace calbench::calib {
+
+struct SegmentObservation {
+  SegmentReference ref;
+  std::size_t first_line = 0, last_line = 0;  // source lines, for messages
+  std::vector<double> t;
+  std::vector<Eigen::Vector3d> acc, gyr;  // raw counts per sample (gyr empty without gyro)
+  Eigen::Vector3d acc_mean = Eigen::Vector3d::Zero(), acc_std = Eigen::Vector3d::Zero();
+  Eigen::Vector3d gyr_mean = Eigen::Vector3d::Zero(), gyr_std = Eigen::Vector3d::Zero();
+  // Trapezoidal integral of the raw gyro counts over the segment (paper eq. 3),
+  // counts·s, and the segment's duration. integral/duration is the time-weighted
+  // mean that matches a rotation's mean rate exactly under any linear model.
+  Eigen::Vector3d gyr_integral = Eigen::Vector3d::Zero();
+  double duration = 0;
+
+  std::size_t size() const { return t.size(); }
+  // Mean reference rate over the segment in deg/s (0 for static segments).
+  Eigen::Vector3d mean_rate() const;
+  // Time-weighted mean raw gyro counts (equals gyr_mean for even sampling).
+  Eigen::Vector3d gyr_time_mean() const;
+  std::string where() const;  // "segment 'x_up' (lines 2-1001)"
+};
+
+struct Observations {
+  std::string recording_source, references_source;
+  bool has_gyro = false;
+  std::vector<SegmentObservation> segments;
+  std::vector<std::string> notes;  // what was ignored, and why
+};
+
+Expected<Observations> observe(const Recording& rec, const References& refs);
+
+}  // namespace calbench::calib

@@ -1,0 +1,99 @@
+#include "devices/sim/node_truth.hpp"
+
+#include <cmath>
+#include <numbers>
+
+#include <Eigen/Geometry>
+
+namespace calbench::devices::sim {
+
+Eigen::Vector3d SensorTruth::ideal_counts(const Eigen::Vector3d& physical) const {
+  const Eigen::Vector3d u = coupling * physical / full_scale;
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) {
+    const double f = u[i] + quadratic[i] * u[i] * u[i] + cubic[i] * u[i] * u[i] * u[i];
+    v[i] = offset[i] + sensitivity[i] * full_scale * f;
+  }
+  return v;
+}
+
+Eigen::Vector3d SensorTruth::sample(const Eigen::Vector3d& physical, std::mt19937_64& rng) const {
+  std::normal_distribution<double> noise(0.0, noise_counts);
+  Eigen::Vector3d v = ideal_counts(physical);
+  for (int i = 0; i < 3; ++i) {
+    const double n = noise_counts > 0 ? noise(rng) : 0.0;
+    v[i] = std::clamp(std::round(v[i] + n), adc_min, adc_max);
+  }
+  return v;
+}
+
+calib::NodeInfo NodeTruth::info() const {
+  calib::NodeInfo n;
+  n.serial = serial;
+  n.model = model;
+  n.firmware = firmware;
+  n.accel_datasheet = accel_datasheet;
+  n.gyro_datasheet = gyro_datasheet;
+  n.adc = calib::AdcRange{accel.adc_min, accel.adc_max};
+  return n;
+}
+
+namespace {
+
+Eigen::Matrix3d coupling(std::mt19937_64& rng, double cross, double misalign_deg) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Matrix3d c = Eigen::Matrix3d::Identity();
+  for (int r = 0; r < 3; ++r)
+    for (int k = 0; k < 3; ++k)
+      if (r != k) c(r, k) = cross * n(rng);
+  const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  const double angle = misalign_deg * std::numbers::pi / 180 * std::abs(n(rng));
+  return c * Eigen::AngleAxisd(angle, axis).toRotationMatrix();
+}
+
+}  // namespace
+
+NodeTruth paper_node(std::uint64_t seed, const std::string& serial) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  NodeTruth t;
+  t.serial = serial;
+  t.accel_datasheet = {Eigen::Vector3d::Constant(409.6), Eigen::Vector3d::Constant(2048)};
+  t.gyro_datasheet = {Eigen::Vector3d::Constant(2.73), Eigen::Vector3d::Constant(2048)};
+  auto& a = t.accel;
+  a.full_scale = 2.0;  // ±2 g part: the non-linearity is a fraction of full scale
+  for (int i = 0; i < 3; ++i) {
+    a.sensitivity[i] = 409.6 * (1 + 0.04 * u(rng));
+    a.offset[i] = 2048 + 40 * u(rng);
+    a.quadratic[i] = 0.01 * u(rng);
+    a.cubic[i] = -0.03 + 0.01 * u(rng);
+  }
+  a.coupling = coupling(rng, 0.003, 0.3);
+  a.noise_counts = 1.5;
+  auto& g = t.gyro;
+  g.full_scale = 300.0;
+  for (int i = 0; i < 3; ++i) {
+    g.sensitivity[i] = 2.73 * (1 + 0.05 * u(rng));
+    g.offset[i] = 2048 + 30 * u(rng);
+    g.quadratic[i] = 0.002 * u(rng);
+    g.cubic[i] = 0.002 * u(rng);
+  }
+  g.coupling = coupling(rng, 0.004, 0.5);
+  g.noise_counts = 1.0;
+  return t;
+}
+
+NodeTruth ideal_node(double noise_counts) {
+  NodeTruth t;
+  t.accel_datasheet = {Eigen::Vector3d::Constant(409.6), Eigen::Vector3d::Constant(2048)};
+  t.gyro_datasheet = {Eigen::Vector3d::Constant(2.73), Eigen::Vector3d::Constant(2048)};
+  t.accel.sensitivity = t.accel_datasheet.sensitivity;
+  t.accel.offset = t.accel_datasheet.offset;
+  t.gyro.sensitivity = t.gyro_datasheet.sensitivity;
+  t.gyro.offset = t.gyro_datasheet.offset;
+  t.accel.noise_counts = noise_counts;
+  t.gyro.noise_counts = noise_counts;
+  return t;
+}
+
+}  // namespace calbench::devices::sim

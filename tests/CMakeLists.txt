@@ -1,0 +1,25 @@
+# One test binary per area; all registered with CTest through gtest_discover_tests.
+include(GoogleTest)
+
+add_library(calbench_test_support STATIC support.cpp)
+calbench_target_defaults(calbench_test_support)
+target_link_libraries(calbench_test_support PUBLIC calbench_calib calbench_devices GTest::gtest fmt::fmt)
+target_compile_definitions(calbench_test_support PUBLIC
+  CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CALBENCH_BINARY="$<TARGET_FILE:calbench>")
+
+function(calbench_test name)
+  add_executable(${name} ${ARGN})
+  calbench_target_defaults(${name})
+  target_link_libraries(${name} PRIVATE calbench_test_support calbench_bench calbench_reports GTest::gtest_main)
+  add_dependencies(${name} calbench)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+calbench_test(test_inputs test_recording.cpp test_references.cpp test_observations.cpp)
+calbench_test(test_methods test_methods_exact.cpp test_methods_recovery.cpp test_method_errors.cpp)
+calbench_test(test_paper test_paper_shape.cpp)
+calbench_test(test_calibration_file test_calibration_file.cpp)
+calbench_test(test_static_detection test_static_detection.cpp)
+calbench_test(test_datasets test_datasets.cpp)
+calbench_test(test_cli test_cli.cpp)

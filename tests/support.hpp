@@ -1,0 +1,63 @@
+#pragma once
+// Helpers shared by the tests: synthetic recordings from nodes with known
+// truth, and the paths of the datasets and the calbench binary.
+#include <filesystem>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "calib/observations.hpp"
+#include "devices/sim/synthetic_recording.hpp"
+
+namespace calbench::test {
+
+inline calib::Observations observe_or_die(const devices::sim::SyntheticRecording& s) {
+  auto obs = calib::observe(s.recording, s.references);
+  EXPECT_TRUE(obs) << (obs ? "" : obs.error().message);
+  return obs ? *obs : calib::Observations{};
+}
+
+inline calib::Observations synth_obs(const devices::sim::NodeTruth& node,
+                                     const std::vector<devices::sim::SegmentPlan>& plan, std::uint64_t seed = 1,
+                                     double rate_hz = 100) {
+  devices::sim::SynthesisOptions o;
+  o.seed = seed;
+  o.sample_rate_hz = rate_hz;
+  return observe_or_die(devices::sim::synthesize(node, plan, o));
+}
+
+// ../shared/datasets next to the checkout, or $CALBENCH_DATASETS.
+inline std::filesystem::path datasets_dir() {
+  if (const char* env = std::getenv("CALBENCH_DATASETS")) return env;
+  return std::filesystem::path(CALBENCH_SOURCE_DIR) / ".." / "shared" / "datasets";
+}
+
+inline std::filesystem::path source_dir() { return CALBENCH_SOURCE_DIR; }
+inline std::filesystem::path calbench_binary() { return CALBENCH_BINARY; }
+
+struct CommandResult {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+// Runs calbench with arguments (shell-quoted by the caller) and captures output.
+CommandResult run_calbench(const std::string& args);
+
+// A fresh empty folder under the build tree, removed when it goes out of scope.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+std::string read_file(const std::filesystem::path& p);
+void write_file(const std::filesystem::path& p, const std::string& content);
+
+}  // namespace calbench::test

@@ -1,0 +1,104 @@
+#include <gtest/gtest.h>
+
+#include "calib/calibration_file.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace calbench::calib;
+
+namespace {
+struct Made {
+  NodeFit fit;
+  Observations obs;
+};
+Made make() {
+  const auto node = devices::sim::paper_node(3, "N<&\"0001");
+  auto obs = test::synth_obs(node, devices::sim::paper_protocol());
+  return {fit_node(obs, node.info(), all_methods()), obs};
+}
+}  // namespace
+
+TEST(CalibrationFile, RoundTripsEveryMethod) {
+  const auto m = make();
+  for (const auto& o : m.fit.methods) {
+    if (!o.fitted_any()) continue;
+    const auto file = make_calibration(m.fit, o, "2026-12-12T08:00:00Z", {{"recording", "rec.csv"}});
+    const std::string text = to_text(file);
+    auto back = parse_calibration(text, "f.json");
+    ASSERT_TRUE(back) << back.error().message;
+    EXPECT_EQ(back->serial, "N<&\"0001");
+    EXPECT_EQ(back->method, o.method.name());
+    ASSERT_EQ(bool(back->accel), bool(o.accel.fit));
+    const Eigen::Vector3d raw(2400, 1900, 2100);
+    if (o.accel.fit) {
+      EXPECT_EQ(calibrate(back->accel->model, raw), calibrate(o.accel.fit->model, raw)) << o.method.name();
+      EXPECT_EQ(back->accel->method, o.method.name());
+    }
+    if (o.gyro.fit) {
+      EXPECT_EQ(calibrate(back->gyro->model, raw), calibrate(o.gyro.fit->model, raw)) << o.method.name();
+    }
+    // Writing what was read gives the same bytes but for nothing.
+    EXPECT_EQ(to_text(*back), text);
+  }
+}
+
+TEST(CalibrationFile, NamesShowNodeAndMethod) {
+  EXPECT_EQ(calibration_file_name("N0001", *parse_method("piecewise:5")), "N0001.piecewise5.calib.json");
+  EXPECT_EQ(calibration_file_name("a/b c", *parse_method("full")), "a_b_c.full.calib.json");
+  EXPECT_EQ(calibration_file_name("", *parse_method("full")), "node.full.calib.json");
+}
+
+TEST(CalibrationFile, CarriesWhatTheSchemaPromises) {
+  const auto m = make();
+  const auto file = make_calibration(m.fit, m.fit.methods.back(), "2026-12-12T08:00:00Z", {});
+  const auto j = nlohmann::json::parse(to_text(file));
+  EXPECT_EQ(j["schema"], "calbench.calibration/1");
+  EXPECT_EQ(j["node"]["serial"], "N<&\"0001");
+  EXPECT_EQ(j["method"], "full");
+  EXPECT_EQ(j["accel"]["model"]["kind"], "matrix");
+  EXPECT_TRUE(j["accel"]["uncertainty"].contains("bias[0]"));
+  EXPECT_TRUE(j["accel"]["residuals"].contains("rms"));
+  EXPECT_TRUE(j["accel"]["verification"]["held_out"].get<bool>());
+  EXPECT_FALSE(j["accel"]["references"].empty());
+  EXPECT_TRUE(j["software"].contains("version"));
+  EXPECT_EQ(j["created"], "2026-12-12T08:00:00Z");
+  EXPECT_EQ(j["checksum"].get<std::string>().rfind("sha256:", 0), 0u);
+}
+
+TEST(CalibrationFile, TamperingIsCaught) {
+  const auto m = make();
+  std::string text = to_text(make_calibration(m.fit, m.fit.methods[1], "2026-12-12T08:00:00Z", {}));
+  auto j = nlohmann::json::parse(text);
+  j["accel"]["model"]["offset"][0] = 2000.0;
+  auto r = parse_calibration(j.dump(2), "N1.linear.calib.json");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::integrity);
+  EXPECT_EQ(r.error().message.rfind("N1.linear.calib.json: checksum mismatch: the content was changed after calbench "
+                                    "wrote it (stored sha256:",
+                                    0),
+            0u)
+      << r.error().message;
+}
+
+TEST(CalibrationFile, ReformattingKeepsTheChecksumValid) {
+  const auto m = make();
+  const auto text = to_text(make_calibration(m.fit, m.fit.methods[1], "2026-12-12T08:00:00Z", {}));
+  EXPECT_TRUE(parse_calibration(nlohmann::json::parse(text).dump(), "compact.json"));
+}
+
+TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
+  const auto cut = parse_calibration("{\"schema\": \"calbench.calibration/1\", \"node\": ", "cut.json");
+  ASSERT_FALSE(cut);
+  EXPECT_EQ(cut.error().message.rfind("cut.json: not valid JSON (byte ", 0), 0u) << cut.error().message;
+  EXPECT_NE(cut.error().message.find("): the file is damaged or cut short"), std::string::npos);
+  EXPECT_EQ(parse_calibration("{\"a\": 1}", "x.json").error().message,
+            "x.json: no 'schema' field; this is not a calbench calibration file");
+  EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/9\"}", "x.json").error().message,
+            "x.json: schema is \"calbench.calibration/9\"; this calbench reads calbench.calibration/1");
+  EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/1\"}", "x.json").error().message,
+            "x.json: no 'checksum' field");
+  // A well-formed checksum over content that lacks a field: the field is named.
+  nlohmann::json j = {{"schema", "calbench.calibration/1"}, {"node", {{"serial", "a"}, {"model", ""}}}};
+  j["checksum"] = "sha256:" + sha256_hex(j.dump());
+  EXPECT_EQ(parse_calibration(j.dump(), "x.json").error().message, "x.json: missing field 'node.firmware'");
+}

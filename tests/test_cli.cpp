@@ -1,0 +1,162 @@
+// calbench as a technician runs it: the binary, real files, exit codes and the
+// messages they read.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "calib/calibration_file.hpp"
+#include "calib/recording.hpp"
+#include "devices/sim/synthetic_recording.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using test::run_calbench;
+
+namespace {
+const std::string kRec = "fixtures/recordings/SIM0001.csv";
+const std::string kRefs = "fixtures/recordings/SIM0001.refs.yaml";
+}  // namespace
+
+TEST(Cli, FitWritesOneFilePerMethod) {
+  test::TempDir out;
+  auto r = run_calbench("fit " + kRec + " --refs " + kRefs + " --method all --out '" + out.path().string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* m : {"datasheet", "linear", "newton", "piecewise3", "piecewise5", "piecewise7", "full"}) {
+    const auto p = out.path() / (std::string("SIM0001.") + m + ".calib.json");
+    ASSERT_TRUE(std::filesystem::exists(p)) << p;
+    auto f = calib::parse_calibration(test::read_file(p), p.string());
+    ASSERT_TRUE(f) << f.error().message;
+    EXPECT_EQ(f->serial, "SIM0001");
+  }
+  EXPECT_TRUE(std::filesystem::exists(out.path() / "SIM0001.comparison.json"));
+  EXPECT_NE(r.out.find("recommended: accelerometer full, gyroscope full"), std::string::npos) << r.out;
+  // piecewise:7 has too few gyro rates: said, not silently dropped.
+  EXPECT_NE(r.err.find("piecewise:7 gyroscope: not fitted: piecewise:7: gyro axis x has 6 distinct reference levels"),
+            std::string::npos)
+      << r.err;
+  // Nothing half-written is left behind.
+  for (const auto& e : std::filesystem::directory_iterator(out.path()))
+    EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
+}
+
+TEST(Cli, ApplyWritesOneRowPerInputRowInOrder) {
+  test::TempDir out;
+  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --method full --out '" + out.path().string() + "'").exit_code, 0);
+  const auto cal = out.path() / "SIM0001.full.calib.json";
+  const auto csv = out.path() / "cal.csv";
+  auto r = run_calbench("apply '" + cal.string() + "' " + kRec + " -o '" + csv.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string text = test::read_file(csv);
+  std::istringstream in(text);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header, "segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps");
+  std::ifstream src(test::source_dir() / kRec);
+  std::string src_line;
+  std::getline(src, src_line);
+  std::size_t rows = 0;
+  double x_up_ax = 0, spin_gz = 0;
+  std::size_t x_up_n = 0, spin_n = 0;
+  for (std::string line; std::getline(in, line); ++rows) {
+    ASSERT_TRUE(std::getline(src, src_line));
+    // Same segment and time, in the same order.
+    EXPECT_EQ(line.substr(0, line.find(',', line.find(',') + 1)), src_line.substr(0, src_line.find(',', src_line.find(',') + 1)));
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) f.push_back(c);
+    ASSERT_EQ(f.size(), 8u) << line;
+    if (f[0] == "x_up") { x_up_ax += std::stod(f[2]); ++x_up_n; }
+    if (f[0] == "spin_z_p200") { spin_gz += std::stod(f[7]); ++spin_n; }
+  }
+  EXPECT_FALSE(std::getline(src, src_line)) << "apply dropped rows";
+  EXPECT_GT(rows, 1000u);
+  EXPECT_NEAR(x_up_ax / x_up_n, 1.0, 2e-3);
+  EXPECT_NEAR(spin_gz / spin_n, 200.0, 0.3);
+}
+
+TEST(Cli, CompareMatchesTheFitFiles) {
+  test::TempDir out;
+  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --out '" + out.path().string() + "'").exit_code, 0);
+  auto r = run_calbench("compare " + kRec + " --refs " + kRefs + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto cmp = nlohmann::json::parse(r.out);
+  for (const auto& m : cmp["methods"]) {
+    auto spec = calib::parse_method(m["method"].get<std::string>());
+    const auto file = nlohmann::json::parse(test::read_file(out.path() / calib::calibration_file_name("SIM0001", *spec)));
+    if (m["accel"].contains("tilt_rmse_deg")) {
+      EXPECT_DOUBLE_EQ(m["accel"]["tilt_rmse_deg"].get<double>(),
+                       file["accel"]["verification"]["tilt_rmse_deg"].get<double>());
+    }
+  }
+  auto text = run_calbench("compare " + kRec + " --refs " + kRefs);
+  EXPECT_NE(text.out.find("accelerometer — held-out verification (19 segments; tilt by eq. 1)"), std::string::npos);
+  EXPECT_NE(text.out.find("recommended: full"), std::string::npos) << text.out;
+}
+
+TEST(Cli, Errors) {
+  auto no_refs = run_calbench("fit " + kRec + " --out /tmp/x");
+  EXPECT_EQ(no_refs.exit_code, 1);
+  EXPECT_EQ(no_refs.err,
+            "error: give --refs REFS.yaml (what each segment was), or --detect-static for an unlabelled recording\n");
+  auto missing = run_calbench("compare nope.csv --refs " + kRefs);
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_EQ(missing.err, "error: cannot open nope.csv: No such file or directory\n");
+  auto bad_method = run_calbench("compare " + kRec + " --refs " + kRefs + " --method spline");
+  EXPECT_EQ(bad_method.exit_code, 1);
+  EXPECT_EQ(bad_method.err, "error: unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full or all\n");
+  // A method asked for by name that the data cannot support is an error.
+  test::TempDir out;
+  auto synth = run_calbench("synth-recording --seed 2 --seconds 0.2 --out '" + out.path().string() + "'");
+  ASSERT_EQ(synth.exit_code, 0) << synth.err;
+  const std::string faces = (out.path() / "faces.csv").string();
+  {
+    auto all = test::read_file(out.path() / "SIM0001.csv");
+    std::istringstream in(all);
+    std::string keep, line;
+    std::getline(in, line);
+    keep = line + "\n";
+    while (std::getline(in, line))
+      if (line.rfind("x_", 0) == 0 || line.rfind("y_", 0) == 0 || line.rfind("z_", 0) == 0) keep += line + "\n";
+    test::write_file(faces, keep);
+    test::write_file(out.path() / "faces.yaml",
+                     "node: {serial: F1}\nsegments:\n  x_up: {static: [1,0,0]}\n  x_down: {static: [-1,0,0]}\n"
+                     "  y_up: {static: [0,1,0]}\n  y_down: {static: [0,-1,0]}\n  z_up: {static: [0,0,1]}\n"
+                     "  z_down: {static: [0,0,-1]}\n");
+  }
+  auto p7 = run_calbench("fit '" + faces + "' --refs '" + (out.path() / "faces.yaml").string() +
+                         "' --method piecewise:7 --out '" + out.path().string() + "'");
+  EXPECT_EQ(p7.exit_code, 1);
+  EXPECT_EQ(p7.err, "error: piecewise:7: accel axis x has 3 distinct reference levels (-1 g, 0 g, 1 g); it needs 7\n");
+}
+
+TEST(Cli, ApplyRefusesATamperedFile) {
+  test::TempDir out;
+  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + out.path().string() + "'").exit_code, 0);
+  const auto cal = out.path() / "SIM0001.linear.calib.json";
+  std::string text = test::read_file(cal);
+  text.replace(text.find("\"serial\": \"SIM0001\""), 19, "\"serial\": \"SIM0002\"");
+  test::write_file(cal, text);
+  auto r = run_calbench("apply '" + cal.string() + "' " + kRec);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("checksum mismatch: the content was changed after calbench wrote it"), std::string::npos) << r.err;
+}
+
+TEST(Cli, HelpExplains) {
+  auto r = run_calbench("fit --help");
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.out.find("--method"), std::string::npos);
+  EXPECT_NE(r.out.find("Writes OUT/<serial>.<method>.calib.json"), std::string::npos) << r.out;
+  auto top = run_calbench("--help");
+  EXPECT_NE(top.out.find("compare"), std::string::npos);
+  EXPECT_NE(top.out.find("apply"), std::string::npos);
+}
+
+TEST(Cli, BundledRecordingIsReproducible) {
+  // The demo recording is exactly what `calbench synth-recording --seed 7` makes.
+  test::TempDir out;
+  auto r = run_calbench("synth-recording --seed 7 --out '" + out.path().string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(test::read_file(out.path() / "SIM0001.csv"), test::read_file(test::source_dir() / kRec));
+  EXPECT_EQ(test::read_file(out.path() / "SIM0001.refs.yaml"), test::read_file(test::source_dir() / kRefs));
+}

@@ -1,0 +1,142 @@
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "calib/recording.hpp"
+
+using namespace calbench;
+using namespace calbench::calib;
+
+namespace {
+Expected<Recording> parse(const std::string& text, const RecordingFormat& f = {}) {
+  std::istringstream in(text);
+  return parse_recording_csv(in, "rec.csv", f);
+}
+}  // namespace
+
+TEST(Recording, ParsesTheImportFormat) {
+  auto r = parse("segment,t,ax,ay,az,gx,gy,gz,temp_c,extra\n"
+                 "x_up,0.00,2458,2048,2048,2048,2049,2047,24.5,foo\n"
+                 "x_up,0.01,2459,2047,2049,2048,2048,2048,24.5,bar\n");
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->has_gyro);
+  EXPECT_TRUE(r->has_temp);
+  ASSERT_EQ(r->rows.size(), 2u);
+  EXPECT_EQ(r->rows[1].segment, "x_up");
+  EXPECT_DOUBLE_EQ(r->rows[1].t, 0.01);
+  EXPECT_DOUBLE_EQ(r->rows[1].acc[0], 2459);
+  EXPECT_DOUBLE_EQ(r->rows[0].gyr[1], 2049);
+  EXPECT_DOUBLE_EQ(r->rows[0].temp_c, 24.5);
+  EXPECT_EQ(r->rows[0].line, 2u);
+}
+
+TEST(Recording, GyroColumnsMayBeAbsent) {
+  auto r = parse("segment,t,ax,ay,az\na,0,1,2,3\n");
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_FALSE(r->has_gyro);
+}
+
+TEST(Recording, OtherToolsColumnNamesAndSampleIndex) {
+  const std::string text = "part,samples,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\nx_p,0,1,2,3,4,5,6\nx_p,2,1,2,3,4,5,6\n";
+  auto no_rate = parse(text);
+  ASSERT_FALSE(no_rate);
+  EXPECT_EQ(no_rate.error().message,
+            "rec.csv:1: header has no column 't' but a sample index 'samples'; give --sample-rate HZ to turn it into time");
+  RecordingFormat f;
+  f.sample_rate_hz = 200;
+  auto r = parse(text, f);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_DOUBLE_EQ(r->rows[1].t, 0.01);
+  EXPECT_EQ(r->rows[0].segment, "x_p");
+  EXPECT_DOUBLE_EQ(r->rows[0].gyr[2], 6);
+}
+
+TEST(Recording, ExplicitColumnMapping) {
+  RecordingFormat f;
+  f.columns = {{"ax", "AccX"}, {"ay", "AccY"}, {"az", "AccZ"}};
+  auto r = parse("segment,t,AccX,AccY,AccZ\na,0,1,2,3\n", f);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_DOUBLE_EQ(r->rows[0].acc[2], 3);
+  f.columns["ax"] = "Nope";
+  auto bad = parse("segment,t,AccX,AccY,AccZ\na,0,1,2,3\n", f);
+  ASSERT_FALSE(bad);
+  EXPECT_EQ(bad.error().message,
+            "rec.csv: column mapping ax=Nope names a column the header does not have (header: segment,t,AccX,AccY,AccZ)");
+}
+
+TEST(Recording, MissingColumnIsNamed) {
+  auto r = parse("segment,t,ax,ay\na,0,1,2\n");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message,
+            "rec.csv:1: header has no column 'az' (header: segment,t,ax,ay); name the file's column with --column az=NAME");
+}
+
+TEST(Recording, MalformedLineNamesFileLineAndColumn) {
+  auto r = parse("segment,t,ax,ay,az\na,0,1,2,3\na,0.1,1,abc,3\n");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message, "rec.csv:3: column 'ay' value 'abc' is not a number");
+  auto short_line = parse("segment,t,ax,ay,az\na,0,1,2\n");
+  ASSERT_FALSE(short_line);
+  EXPECT_EQ(short_line.error().message, "rec.csv:2: line has 4 fields, the header has 5");
+}
+
+TEST(Recording, NaNIsRefused) {
+  auto r = parse("segment,t,ax,ay,az\na,0,1,2,3\na,0.1,NaN,2,3\n");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message, "rec.csv:3: column 'ax' is NaN (not a finite number)");
+}
+
+TEST(Recording, TimeMustNotGoBackwardsWithinASegment) {
+  auto r = parse("segment,t,ax,ay,az\na,1,1,2,3\na,0.5,1,2,3\n");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message, "rec.csv:3: time goes backwards within segment 'a' (0.5 s after 1 s on line 2)");
+  // Files grouped by segment restart the clock between segments: allowed.
+  EXPECT_TRUE(parse("segment,t,ax,ay,az\nb,5,1,2,3\na,0,1,2,3\n"));
+}
+
+TEST(Recording, EmptyFile) {
+  auto r = parse("");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message, "rec.csv: the file is empty (expected a header line 'segment,t,ax,ay,az,gx,gy,gz')");
+  auto header_only = parse("segment,t,ax,ay,az\n");
+  ASSERT_FALSE(header_only);
+  EXPECT_EQ(header_only.error().message, "rec.csv: the file has a header but no samples");
+}
+
+TEST(Recording, PartialGyroColumnsAreAnError) {
+  auto r = parse("segment,t,ax,ay,az,gx\na,0,1,2,3,4\n");
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().message, "rec.csv:1: header has only some gyroscope columns; give all of gx, gy, gz or none");
+}
+
+TEST(Recording, XyzPair) {
+  std::istringstream acc("  0.01 100 200 300\n  0.02 101 201 301\n");
+  std::istringstream gyr("  0.01 1 2 3\n  0.02 4 5 6\n");
+  auto r = parse_xyz_columns(acc, "acc.mat", &gyr, "gyro.mat");
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->has_gyro);
+  EXPECT_DOUBLE_EQ(r->rows[1].acc[2], 301);
+  EXPECT_DOUBLE_EQ(r->rows[1].gyr[0], 4);
+  std::istringstream acc2("0.01 1 2 3\n0.02 1 2 3\n");
+  std::istringstream gyr2("0.01 1 2 3\n");
+  auto bad = parse_xyz_columns(acc2, "acc.mat", &gyr2, "gyro.mat");
+  ASSERT_FALSE(bad);
+  EXPECT_EQ(bad.error().message, "acc.mat has 2 samples but gyro.mat has 1; the two files must be sampled together");
+  std::istringstream short_row("0.01 1 2\n");
+  auto bad2 = parse_xyz_columns(short_row, "acc.mat", nullptr, "");
+  ASSERT_FALSE(bad2);
+  EXPECT_EQ(bad2.error().message, "acc.mat:1: expected 4 columns 't x y z', found 3");
+}
+
+TEST(Recording, WriteThenReadRoundTrips) {
+  auto r = parse("segment,t,ax,ay,az,gx,gy,gz\na,0.125,1.5,2,3,4,5,6\n,0.25,7,8,9,10,11,12\n");
+  ASSERT_TRUE(r);
+  std::ostringstream out;
+  write_recording_csv(out, *r);
+  auto again = parse(out.str());
+  ASSERT_TRUE(again) << again.error().message;
+  ASSERT_EQ(again->rows.size(), 2u);
+  EXPECT_EQ(again->rows[1].segment, "");
+  EXPECT_DOUBLE_EQ(again->rows[0].acc[0], 1.5);
+  EXPECT_DOUBLE_EQ(again->rows[1].gyr[2], 12);
+}
