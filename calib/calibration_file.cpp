@@ -103,6 +103,8 @@ SensorCalibration section(const FitResult& f, const Scores& s) {
                     {"max_abs", num(f.residuals.max_abs)}};
   d["uncertainty"] = json::object();
   for (const auto& [k, v] : f.uncertainty) d["uncertainty"][k] = num(v);
+  d["statistics"] = json::object();
+  for (const auto& [k, v] : f.statistics) d["statistics"][k] = num(v);
   d["verification"] = scores_json(s, f.sensor);
   d["notes"] = f.notes;
   c.details = d;

@@ -35,6 +35,7 @@ struct FitResult {
   SolverSummary solver;
   ResidualStats residuals;                     // on the fitted references
   std::map<std::string, double> uncertainty;   // parameter -> standard uncertainty
+  std::map<std::string, double> statistics;    // method-specific figures, e.g. transition_gravity_rms_deg
   std::vector<std::string> notes;
 };
 

@@ -109,7 +109,7 @@ ResidualStats fit_residuals(const SensorModel& model, Sensor sensor, const Obser
       else
         add(a.norm() - 1.0);
     } else {
-      if (s.gyr.empty()) continue;
+      if (s.gyr.empty() || s.ref.kind == ReferenceKind::transition) continue;
       const Eigen::Vector3d e = calibrated_mean_rate(model, s) - s.mean_rate();
       for (int i = 0; i < 3; ++i) add(e[i]);
     }

@@ -17,6 +17,8 @@
 // integrated angle error divided by its duration: exact for this model.
 //
 // Rotations under the non-linear model are integrated sample by sample.
+//   move between two rests (no known rate, imu_tk's method): gravity measured
+//   before the move, turned by the calibrated rate, must match gravity after it.
 //
 // The linear model is solved first; the per-axis non-linearity terms are added
 // when every axis has enough distinct reference levels to see them, and kept
@@ -26,10 +28,12 @@
 // by the residual variance (residuals are not pre-whitened).
 #include <cmath>
 #include <functional>
+#include <map>
 #include <memory>
 
 #include <Eigen/Dense>
 #include <ceres/ceres.h>
+#include <ceres/rotation.h>
 #include <fmt/format.h>
 
 #include "calib/fit_support.hpp"
@@ -93,6 +97,34 @@ struct RotationCost {
     }
     const Eigen::Vector3d want = seg->mean_rate();
     for (int i = 0; i < 3; ++i) r[i] = sum[i] / T(seg->duration) - T(want[i]);
+    return true;
+  }
+};
+
+// A move between two rests (imu_tk's gyroscope calibration): starting from the
+// gravity direction measured before the move, turn it by the calibrated rate
+// sample by sample; it must arrive at the direction measured after. A vector
+// fixed in the world turns by -ω·dt in the sensor frame. Residual in degrees.
+struct TransitionCost {
+  const SegmentObservation* seg;
+  Eigen::Vector3d from, to, norm;
+  template <typename T>
+  bool operator()(const T* m, const T* b, const T* q, const T* c, T* r) const {
+    constexpr double kRad = 3.14159265358979323846 / 180;
+    T g[3] = {T(from[0]), T(from[1]), T(from[2])}, prev[3], cur[3], next[3];
+    apply_matrix_model<T>(m, b, q, c, norm.data(), seg->gyr[0].data(), prev);
+    for (std::size_t k = 1; k < seg->gyr.size(); ++k) {
+      apply_matrix_model<T>(m, b, q, c, norm.data(), seg->gyr[k].data(), cur);
+      const double dt = seg->t[k] - seg->t[k - 1];
+      T aa[3];
+      for (int i = 0; i < 3; ++i) {
+        aa[i] = T(-0.5 * dt * kRad) * (prev[i] + cur[i]);
+        prev[i] = cur[i];
+      }
+      ceres::AngleAxisRotatePoint(aa, g, next);
+      for (int i = 0; i < 3; ++i) g[i] = next[i];
+    }
+    for (int i = 0; i < 3; ++i) r[i] = (g[i] - T(to[i])) / T(kRad);
     return true;
   }
 };
@@ -363,42 +395,118 @@ Expected<FitResult> fit_full_accel(const Observations& obs, const FullOptions& o
   return r;
 }
 
+// Gravity direction of every static fitted segment under the accelerometer's
+// full model: what the transitions start from and arrive at.
+std::map<std::string, Eigen::Vector3d> gravity_directions(const Observations& obs, const FitResult& accel) {
+  std::map<std::string, Eigen::Vector3d> g;
+  for (const auto& s : obs.segments)
+    if (s.ref.is_static()) g[s.ref.name] = calibrated_mean(accel.model, s.acc).normalized();
+  return g;
+}
+
 Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node, const FullOptions& opt) {
   if (!obs.has_gyro)
     return fail(ErrorKind::insufficient, fmt::format("full: {} has no gyroscope columns", obs.recording_source));
-  std::vector<const SegmentObservation*> segs;
+  std::vector<const SegmentObservation*> segs, moves;
   std::vector<Eigen::Vector3d> turning, x, y;
   double full_scale = 0;
   for (const auto& s : obs.segments) {
     if (!is_fit(s)) continue;
+    if (s.ref.kind == ReferenceKind::transition) {
+      moves.push_back(&s);
+      continue;
+    }
     segs.push_back(&s);
     x.push_back(s.gyr_time_mean());
     y.push_back(s.mean_rate());
     if (!s.ref.is_static()) turning.push_back(s.mean_rate());
     full_scale = std::max(full_scale, s.mean_rate().cwiseAbs().maxCoeff());
   }
-  if (rank_ratio(turning) < 0.1) {
+  const bool by_rates = rank_ratio(turning) >= 0.1;
+  constexpr std::size_t kMinMoves = 9;
+  if (!by_rates && moves.size() < kMinMoves) {
     std::vector<std::string> about;
     for (const auto& w : turning) about.push_back(fmt_vec(w, 0));
     return fail(ErrorKind::insufficient,
                 fmt::format("full: the gyroscope needs known rates or rotations about three independent axes; the "
-                            "fitted references turn about {}",
-                            about.empty() ? std::string("nothing") : fmt::format("{}", fmt::join(about, ", "))));
+                            "fitted references turn about {}{}",
+                            about.empty() ? std::string("nothing") : fmt::format("{}", fmt::join(about, ", ")),
+                            moves.empty() ? ""
+                                          : fmt::format(" (and {} moves between rests; at least {} are needed)",
+                                                        moves.size(), kMinMoves)));
   }
-  Eigen::Matrix3d a;
-  Eigen::Vector3d c;
-  if (!affine_fit(x, y, a, c))
-    return fail(ErrorKind::degenerate, "full: the gyroscope references do not determine its 3x3 model");
-  // Normalise by the full scale of the references, so u is about ±1 like the
-  // accelerometer's and the non-linearity terms are fractions of full scale.
-  Eigen::Vector3d norm;
-  for (int i = 0; i < 3; ++i)
-    norm[i] = full_scale * (node.gyro_datasheet ? std::abs(node.gyro_datasheet->sensitivity[i]) : 1.0 / a.row(i).norm());
+  std::map<std::string, Eigen::Vector3d> gravity;
+  std::vector<std::string> notes;
+  if (!moves.empty()) {
+    auto accel = fit_full_accel(obs, opt);
+    if (!accel) {
+      if (!by_rates)
+        return fail(ErrorKind::insufficient,
+                    fmt::format("full: the gyroscope's moves between rests need the accelerometer's full model, "
+                                "which failed: {}",
+                                accel.error().message));
+      notes.push_back("moves between rests not used: " + accel.error().message);
+      moves.clear();
+    } else {
+      gravity = gravity_directions(obs, *accel);
+    }
+  }
   Blocks start;
-  start.b = -a.inverse() * c;
-  start.m = a * norm.asDiagonal();
+  Eigen::Vector3d norm;
+  if (by_rates) {
+    Eigen::Matrix3d a;
+    Eigen::Vector3d c;
+    if (!affine_fit(x, y, a, c))
+      return fail(ErrorKind::degenerate, "full: the gyroscope references do not determine its 3x3 model");
+    // Normalise by the full scale of the references, so u is about ±1 like the
+    // accelerometer's and the non-linearity terms are fractions of full scale.
+    for (int i = 0; i < 3; ++i)
+      norm[i] = full_scale * (node.gyro_datasheet ? std::abs(node.gyro_datasheet->sensitivity[i]) : 1.0 / a.row(i).norm());
+    start.b = -a.inverse() * c;
+    start.m = a * norm.asDiagonal();
+  } else {
+    // Only rests and moves: the bias from the rests; the scale from the
+    // datasheet, or else the one scale s (deg/s per count, either sign) that
+    // best turns gravity through the moves.
+    Eigen::Vector3d bias = Eigen::Vector3d::Zero();
+    double n = 0;
+    for (auto* s : segs)
+      if (s->ref.is_static()) { bias += s->gyr_mean * static_cast<double>(s->size()); n += static_cast<double>(s->size()); }
+    if (n == 0)
+      return fail(ErrorKind::insufficient, "full: the gyroscope's moves need static segments to give its bias");
+    start.b = bias / n;
+    auto cost_of = [&](double scale) {
+      Blocks trial;
+      trial.b = start.b;
+      trial.m = scale * Eigen::Matrix3d::Identity();
+      const Eigen::Vector3d ones = Eigen::Vector3d::Ones();
+      double ss = 0;
+      for (auto* mv : moves) {
+        TransitionCost tc{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), ones};
+        double r[3];
+        tc(trial.m.data(), trial.b.data(), trial.q.data(), trial.c.data(), r);
+        ss += r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+      }
+      return ss;
+    };
+    double best_scale = 0, best_cost = INFINITY;
+    if (node.gyro_datasheet) {
+      best_scale = 1.0 / node.gyro_datasheet->sensitivity.mean();
+    } else {
+      for (double sign : {1.0, -1.0})
+        for (int k = 0; k <= 100; ++k) {
+          const double scale = sign * std::pow(10.0, -5.0 + 0.06 * k);  // 1e-5 .. 1 deg/s per count
+          const double cst = cost_of(scale);
+          if (cst < best_cost) { best_cost = cst; best_scale = scale; }
+        }
+    }
+    norm = Eigen::Vector3d::Constant(1.0 / std::abs(best_scale));
+    start.m = (best_scale > 0 ? 1.0 : -1.0) * Eigen::Matrix3d::Identity();
+    notes.push_back(fmt::format("scale from {} moves between rests, gravity measured by the accelerometer's full model",
+                                moves.size()));
+  }
 
-  bool levels = true;
+  bool levels = by_rates;
   for (int i = 0; i < 3 && levels; ++i) {
     std::vector<double> v;
     for (auto* s : segs) {
@@ -418,13 +526,35 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
       problem.AddResidualBlock(cost, new ceres::HuberLoss(opt.gyro_huber_dps), bl.m.data(), bl.b.data(), bl.q.data(),
                                bl.c.data());
     }
-    return 3 * segs.size();
+    for (auto* mv : moves) {
+      auto* cost = new ceres::AutoDiffCostFunction<TransitionCost, 3, 9, 3, 3, 3>(
+          new TransitionCost{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), norm});
+      problem.AddResidualBlock(cost, new ceres::HuberLoss(opt.gyro_huber_dps), bl.m.data(), bl.b.data(), bl.q.data(),
+                               bl.c.data());
+    }
+    return 3 * (segs.size() + moves.size());
   };
-  std::vector<std::string> notes;
   Attempt at = select_model(start, levels, false, add, opt, notes);
   auto r = finish(at, Sensor::gyro, norm, std::move(notes));
-  if (r)
-    for (auto* s : segs) r->references.push_back(s->ref.name);
+  if (!r) return r;
+  for (auto* s : segs) r->references.push_back(s->ref.name);
+  for (auto* mv : moves) r->references.push_back(mv->ref.name);
+  if (!moves.empty()) {
+    // How well the moves are explained: the angle by which predicted and
+    // measured gravity disagree after each move.
+    double ss = 0;
+    for (auto* mv : moves) {
+      TransitionCost tc{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), norm};
+      double res[3];
+      tc(at.bl->m.data(), at.bl->b.data(), at.bl->q.data(), at.bl->c.data(), res);
+      ss += res[0] * res[0] + res[1] * res[1] + res[2] * res[2];
+    }
+    const double rms = std::sqrt(ss / static_cast<double>(moves.size()));
+    r->statistics["transition_gravity_rms_deg"] = rms;
+    r->statistics["transitions"] = static_cast<double>(moves.size());
+    r->notes.push_back(fmt::format("moves between rests: gravity predicted within {:.3f}° RMS over {} moves", rms,
+                                   moves.size()));
+  }
   return r;
 }
 

@@ -13,7 +13,9 @@ namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 
 bool scores_accel(const SegmentObservation& s) { return s.ref.is_static(); }
-bool scores_gyro(const SegmentObservation& s) { return !s.gyr.empty(); }
+bool scores_gyro(const SegmentObservation& s) {
+  return !s.gyr.empty() && s.ref.kind != ReferenceKind::transition;
+}
 }  // namespace
 
 double tilt_angle_deg(const Eigen::Vector3d& a, int axis) {

@@ -108,12 +108,13 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
       return fail(ErrorKind::insufficient,
                   fmt::format("{}: has {} sample; a segment needs at least 2", seg.where(), idx.size()));
     const bool contiguous = idx.back() - idx.front() + 1 == idx.size();
-    if (ref.kind == ReferenceKind::rotation && !contiguous)
+    const bool integrated = ref.kind == ReferenceKind::rotation || ref.kind == ReferenceKind::transition;
+    if (integrated && !contiguous)
       return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: the rotation is split by other segments; a rotation must be one unbroken "
-                              "stretch of samples to be integrated",
-                              seg.where()));
-    if ((ref.kind == ReferenceKind::rate || ref.kind == ReferenceKind::rotation) && !rec.has_gyro)
+                  fmt::format("{}: the {} is split by other segments; it must be one unbroken stretch of samples "
+                              "to be integrated",
+                              seg.where(), to_string(ref.kind)));
+    if ((ref.kind == ReferenceKind::rate || integrated) && !rec.has_gyro)
       return fail(ErrorKind::insufficient,
                   fmt::format("{}:{}: segment '{}' is a gyroscope reference but {} has no gyroscope columns",
                               refs.source, ref.line, ref.name, rec.source));
@@ -134,9 +135,10 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
       else
         seg.gyr_integral = seg.gyr_mean * seg.duration;
     }
-    if (ref.kind == ReferenceKind::rotation && !(seg.duration > 0))
+    if (integrated && !(seg.duration > 0))
       return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: time does not advance, so the rotation cannot be integrated", seg.where()));
+                  fmt::format("{}: time does not advance, so the {} cannot be integrated", seg.where(),
+                              to_string(ref.kind)));
     if (refs.node.adc) {
       if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg)) return fail(ErrorKind::invalid_input, *e);
       if (rec.has_gyro)

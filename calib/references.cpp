@@ -16,6 +16,7 @@ const char* to_string(ReferenceKind k) {
     case ReferenceKind::static_unknown: return "static (unknown orientation)";
     case ReferenceKind::rate: return "rate";
     case ReferenceKind::rotation: return "rotation";
+    case ReferenceKind::transition: return "transition";
   }
   return "?";
 }
@@ -157,11 +158,18 @@ Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const 
   const std::string what = fmt::format("segment '{}'", name);
   if (!n.IsMap())
     return tl::unexpected(bad(c, key, what + " must be a map such as {static: [0, 0, 1]} or {rate_dps: [0, 0, 200]}"));
-  if (auto e = only_keys(c, n, {"static", "rate_dps", "rotation_deg", "use", "axis"}, what)) return tl::unexpected(*e);
-  const int kinds = (n["static"] ? 1 : 0) + (n["rate_dps"] ? 1 : 0) + (n["rotation_deg"] ? 1 : 0);
+  if (auto e = only_keys(c, n, {"static", "rate_dps", "rotation_deg", "between", "use", "axis"}, what))
+    return tl::unexpected(*e);
+  const int kinds = (n["static"] ? 1 : 0) + (n["rate_dps"] ? 1 : 0) + (n["rotation_deg"] ? 1 : 0) + (n["between"] ? 1 : 0);
   if (kinds != 1)
-    return tl::unexpected(bad(c, key, what + " needs exactly one of 'static', 'rate_dps', 'rotation_deg'"));
-  if (const auto st = n["static"]) {
+    return tl::unexpected(bad(c, key, what + " needs exactly one of 'static', 'rate_dps', 'rotation_deg', 'between'"));
+  if (const auto bt = n["between"]) {
+    if (!bt.IsSequence() || bt.size() != 2 || !bt[0].IsScalar() || !bt[1].IsScalar())
+      return tl::unexpected(bad(c, bt, what + ".between must be [static_before, static_after]"));
+    s.kind = ReferenceKind::transition;
+    s.from = bt[0].Scalar();
+    s.to = bt[1].Scalar();
+  } else if (const auto st = n["static"]) {
     if (st.IsScalar() && st.Scalar() == "unknown") {
       s.kind = ReferenceKind::static_unknown;
     } else {
@@ -236,6 +244,16 @@ Expected<References> parse_references(const std::string& yaml_text, const std::s
       if (!s) return tl::unexpected(s.error());
       refs.segments.push_back(std::move(*s));
     }
+    for (const auto& s : refs.segments) {
+      if (s.kind != ReferenceKind::transition) continue;
+      for (const auto& end : {s.from, s.to}) {
+        const auto* e = refs.find(end);
+        if (!e || !e->is_static())
+          return fail(ErrorKind::invalid_input,
+                      fmt::format("{}:{}: segment '{}'.between names '{}', which is not a static segment of this file",
+                                  source, s.line, s.name, end));
+      }
+    }
   }
   return refs;
 }
@@ -266,9 +284,13 @@ std::string to_yaml(const References& refs) {
   out << YAML::Key << "segments" << YAML::Value << YAML::BeginMap;
   for (const auto& s : refs.segments) {
     out << YAML::Key << s.name << YAML::Value << YAML::Flow << YAML::BeginMap;
-    const char* key = s.kind == ReferenceKind::rate ? "rate_dps" : s.kind == ReferenceKind::rotation ? "rotation_deg" : "static";
+    const char* key = s.kind == ReferenceKind::rate         ? "rate_dps"
+                      : s.kind == ReferenceKind::rotation   ? "rotation_deg"
+                      : s.kind == ReferenceKind::transition ? "between"
+                                                            : "static";
     out << YAML::Key << key << YAML::Value;
     if (s.kind == ReferenceKind::static_unknown) out << "unknown";
+    else if (s.kind == ReferenceKind::transition) out << YAML::BeginSeq << s.from << s.to << YAML::EndSeq;
     else out << YAML::BeginSeq << s.value[0] << s.value[1] << s.value[2] << YAML::EndSeq;
     if (s.use == SegmentUse::verify) out << YAML::Key << "use" << YAML::Value << "verify";
     if (s.tilt_axis != 0) out << YAML::Key << "axis" << YAML::Value << std::string(1, static_cast<char>('x' + s.tilt_axis));

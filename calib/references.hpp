@@ -43,6 +43,8 @@ enum class ReferenceKind {
   static_unknown,  // only |a| = 1 g is known
   rate,            // value: constant rate in deg/s, sensor axes
   rotation,        // value: angle turned during the segment in deg, sensor axes
+  transition,      // the node turns from static segment `from` to static segment `to`;
+                   // the angle is unknown, gravity before and after is measured
 };
 const char* to_string(ReferenceKind k);
 
@@ -55,6 +57,7 @@ struct SegmentReference {
   Eigen::Vector3d value = Eigen::Vector3d::Zero();
   SegmentUse use = SegmentUse::fit;
   int tilt_axis = 0;  // axis whose eq. 1 tilt angle scores a static verification segment
+  std::string from, to;  // transition: the static segments before and after
 
   bool is_static() const { return kind == ReferenceKind::static_known || kind == ReferenceKind::static_unknown; }
 };

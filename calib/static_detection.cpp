@@ -95,12 +95,27 @@ Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const 
 
 void label_static(Recording& rec, References& refs, const std::vector<StaticInterval>& intervals) {
   for (auto& r : rec.rows) r.segment.clear();
+  auto name = [](std::size_t k) { return fmt::format("static_{:03}", k + 1); };
   for (std::size_t k = 0; k < intervals.size(); ++k) {
-    const std::string name = fmt::format("static_{:03}", k + 1);
-    for (std::size_t i = intervals[k].first_row; i <= intervals[k].last_row; ++i) rec.rows[i].segment = name;
+    for (std::size_t i = intervals[k].first_row; i <= intervals[k].last_row; ++i) rec.rows[i].segment = name(k);
     SegmentReference s;
-    s.name = name;
+    s.name = name(k);
     s.kind = ReferenceKind::static_unknown;
+    refs.segments.push_back(s);
+  }
+  // The moves between rests: the gyroscope must turn gravity from one rest's
+  // direction into the next one's.
+  if (!rec.has_gyro) return;
+  for (std::size_t k = 0; k + 1 < intervals.size(); ++k) {
+    const std::size_t first = intervals[k].last_row + 1, last = intervals[k + 1].first_row - 1;
+    if (last <= first) continue;
+    const std::string move = fmt::format("move_{:03}", k + 1);
+    for (std::size_t i = first; i <= last; ++i) rec.rows[i].segment = move;
+    SegmentReference s;
+    s.name = move;
+    s.kind = ReferenceKind::transition;
+    s.from = name(k);
+    s.to = name(k + 1);
     refs.segments.push_back(s);
   }
 }

@@ -28,9 +28,10 @@ struct StaticInterval {
 
 Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const StaticDetectionOptions& options = {});
 
-// Relabels the rows: "static_001"... for the intervals, "" elsewhere, and adds
-// one `static: unknown` reference per interval to `refs` (whose own segments
-// must be empty).
+// Relabels the rows: "static_001"... for the intervals and, when the recording
+// has a gyroscope, "move_001"... for the motion between two intervals (a
+// transition reference); "" elsewhere. Adds the references to `refs`, whose own
+// segments must be empty.
 void label_static(Recording& rec, References& refs, const std::vector<StaticInterval>& intervals);
 
 }  // namespace calbench::calib

@@ -85,4 +85,10 @@ TEST(Datasets, ImuTkXsensUnlabelled) {
   EXPECT_LT(full.accel.scores.norm_rms_g, 5e-4);
   EXPECT_LT(full.accel.scores.norm_rms_g, 0.2 * nr.accel.scores.norm_rms_g);
   EXPECT_EQ(fit.accel.method, "full");
+  // The gyroscope from the moves between rests alone (imu_tk's method).
+  ASSERT_TRUE(full.gyro.fit) << full.gyro.skipped;
+  EXPECT_TRUE(full.gyro.fit->solver.converged);
+  EXPECT_GE(full.gyro.fit->statistics.at("transitions"), 30);
+  EXPECT_LT(full.gyro.fit->statistics.at("transition_gravity_rms_deg"), 1.0);
+  EXPECT_LT(full.gyro.scores.zero_rate_rms_dps, 0.5);
 }

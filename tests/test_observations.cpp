@@ -83,8 +83,8 @@ TEST(Observations, SplitRotationIsRefused) {
   auto obs = observe(in.rec, in.refs);
   ASSERT_FALSE(obs);
   EXPECT_EQ(obs.error().message,
-            "segment 'r' (lines 2-4): the rotation is split by other segments; a rotation must be one unbroken stretch "
-            "of samples to be integrated");
+            "segment 'r' (lines 2-4): the rotation is split by other segments; it must be one unbroken stretch of "
+            "samples to be integrated");
 }
 
 TEST(Observations, GyroReferenceNeedsGyroColumns) {

@@ -53,7 +53,7 @@ TEST(References, PerAxisDatasheet) {
 
 TEST(References, UnknownFieldIsNamedWithItsLine) {
   auto e = parse_error("node: {serial: a}\nsegments:\n  s1: {static: [0, 0, 1]}\n  s2: {statik: [0, 0, 1]}\n");
-  EXPECT_EQ(e.message, "refs.yaml:4: unknown field 'statik' in segment 's2' (allowed: axis, rate_dps, rotation_deg, static, use)");
+  EXPECT_EQ(e.message, "refs.yaml:4: unknown field 'statik' in segment 's2' (allowed: axis, between, rate_dps, rotation_deg, static, use)");
 }
 
 TEST(References, StaticMustBeOneG) {
@@ -69,7 +69,7 @@ TEST(References, MissingSerial) {
 
 TEST(References, ExactlyOneKind) {
   auto e = parse_error("node: {serial: a}\nsegments:\n  s: {use: verify}\n");
-  EXPECT_EQ(e.message, "refs.yaml:3: segment 's' needs exactly one of 'static', 'rate_dps', 'rotation_deg'");
+  EXPECT_EQ(e.message, "refs.yaml:3: segment 's' needs exactly one of 'static', 'rate_dps', 'rotation_deg', 'between'");
 }
 
 TEST(References, BadUseAndAxis) {
@@ -88,6 +88,18 @@ TEST(References, InvalidYamlNamesTheLine) {
   auto e = parse_error("node: {serial: a}\nsegments:\n  s: {static: [1, 0, 0\n");
   EXPECT_EQ(e.message.rfind("refs.yaml:", 0), 0u) << e.message;
   EXPECT_NE(e.message.find("not valid YAML"), std::string::npos) << e.message;
+}
+
+TEST(References, TransitionsNameTheirRests) {
+  auto r = parse_references("node: {serial: a}\nsegments:\n  a: {static: unknown}\n  m: {between: [a, b]}\n"
+                            "  b: {static: [0, 0, 1]}\n",
+                            "refs.yaml");
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->segments[1].kind, ReferenceKind::transition);
+  EXPECT_EQ(r->segments[1].from, "a");
+  EXPECT_EQ(r->segments[1].to, "b");
+  EXPECT_EQ(parse_error("node: {serial: a}\nsegments:\n  a: {static: unknown}\n  m: {between: [a, c]}\n").message,
+            "refs.yaml:4: segment 'm'.between names 'c', which is not a static segment of this file");
 }
 
 TEST(References, AdcBits) {

@@ -33,6 +33,13 @@ struct Profile {
     if (t < total()) return peak * (total() - t) / ramp;
     return 0;
   }
+  // Integral of at() from 0 to t.
+  double angle_at(double t) const {
+    if (t <= ramp) return 0.5 * peak * t * t / ramp;
+    if (t <= ramp + hold) return 0.5 * peak * ramp + peak * (t - ramp);
+    const double left = std::max(0.0, total() - t);
+    return peak * (ramp + hold) - 0.5 * peak * left * left / ramp;
+  }
 };
 
 }  // namespace
@@ -72,12 +79,18 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
     for (std::size_t k = 0; k < samples; ++k) {
       const double tk = static_cast<double>(k) * dt;
       Eigen::Vector3d w = Eigen::Vector3d::Zero();
+      Eigen::Vector3d gk = g;
       if (seg.kind == ReferenceKind::rate) w = seg.rate;
-      if (seg.kind == ReferenceKind::rotation) w = axis * prof.at(tk);
+      if (seg.kind == ReferenceKind::rotation) {
+        w = axis * prof.at(tk);
+        // Gravity, fixed in the world, turns by minus the angle so far in the
+        // node's frame (nothing changes for a vertical axis).
+        gk = Eigen::AngleAxisd(-prof.angle_at(tk) * kRad, axis) * g;
+      }
       calib::RecordingRow row;
       row.segment = seg.name;
       row.t = t + tk;
-      row.acc = node.accel.sample(g, rng);
+      row.acc = node.accel.sample(gk, rng);
       row.gyr = node.gyro.sample(w, rng);
       row.line = line++;
       out.recording.rows.push_back(row);

@@ -19,6 +19,7 @@ struct SegmentPlan {
   std::string name;
   calib::ReferenceKind kind = calib::ReferenceKind::static_known;
   Eigen::Vector3d gravity = Eigen::Vector3d::UnitZ();  // true gravity reading direction, node axes
+                                                       // (rotation: at its start; it turns with the node)
   Eigen::Vector3d rate = Eigen::Vector3d::Zero();      // spin: deg/s; rotation: peak deg/s
   double rotation_deg = 0;                             // rotation: angle about rate's direction
   calib::SegmentUse use = calib::SegmentUse::fit;
