@@ -10,6 +10,11 @@ const char* to_string(ErrorKind kind) {
     case ErrorKind::not_converged: return "not converged";
     case ErrorKind::io: return "i/o error";
     case ErrorKind::integrity: return "integrity error";
+    case ErrorKind::timeout: return "timeout";
+    case ErrorKind::device_exception: return "device exception";
+    case ErrorKind::protocol: return "protocol error";
+    case ErrorKind::connection: return "connection error";
+    case ErrorKind::bench: return "bench error";
   }
   return "error";
 }

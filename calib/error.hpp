@@ -17,6 +17,11 @@ enum class ErrorKind {
   not_converged,    // an iterative solver gave up
   io,               // reading or writing a file failed
   integrity,        // a file's schema or checksum is wrong
+  timeout,          // a device did not answer in time
+  device_exception, // a device answered with a Modbus exception (or an alarm)
+  protocol,         // a reply was malformed (bad CRC, wrong function, wrong length)
+  connection,       // a link was lost or could not be opened
+  bench,            // an instrument did something the bench cannot work with
 };
 
 const char* to_string(ErrorKind kind);

@@ -8,6 +8,11 @@ function(calbench_target_defaults target)
   if(CALBENCH_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
                                              -fno-sanitize-recover=undefined)
+    # Eigen stops trusting malloc's alignment under ASan and switches to its
+    # own aligned allocator; libceres.a (built without ASan) does not. Both
+    # instantiate the same Eigen templates, so the linker mixes them and memory
+    # allocated one way is freed the other. Keep our build on malloc, as Ceres.
+    target_compile_definitions(${target} PUBLIC EIGEN_MALLOC_ALREADY_ALIGNED=1)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)
   endif()
 endfunction()
