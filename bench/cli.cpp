@@ -24,6 +24,9 @@ int run_cli(int argc, char** argv) {
   runners["compare"] = add_compare_command(app);
   runners["apply"] = add_apply_command(app);
   runners["synth-recording"] = add_synth_command(app);
+  runners["read"] = add_read_command(app);
+  runners["turntable"] = add_turntable_command(app);
+  runners["sim"] = add_sim_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -14,6 +14,9 @@ Runner add_fit_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
 Runner add_apply_command(CLI::App& app);
 Runner add_synth_command(CLI::App& app);
+Runner add_read_command(CLI::App& app);
+Runner add_turntable_command(CLI::App& app);
+Runner add_sim_command(CLI::App& app);
 
 int run_cli(int argc, char** argv);
 

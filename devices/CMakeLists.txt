@@ -1,5 +1,8 @@
-# devices: drivers and their simulated twins. So far: the simulated node's
-# sensor error model and synthetic recordings made from it.
-add_library(calbench_devices sim/node_truth.cpp sim/synthetic_recording.cpp)
+# devices: drivers (pure protocol parts apart from the drivers) and their
+# simulated twins.
+add_library(calbench_devices
+  modbus/frame.cpp modbus/port.cpp modbus/profile.cpp modbus/client.cpp
+  instruments/register_reader.cpp instruments/inclinometer.cpp instruments/turntable.cpp
+  sim/node_truth.cpp sim/synthetic_recording.cpp sim/instruments.cpp sim/modbus_server.cpp)
 calbench_target_defaults(calbench_devices)
-target_link_libraries(calbench_devices PUBLIC calbench_calib)
+target_link_libraries(calbench_devices PUBLIC calbench_calib PkgConfig::LIBMODBUS PkgConfig::LIBUSB util Threads::Threads)

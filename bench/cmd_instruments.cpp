@@ -1,0 +1,221 @@
+// calbench read inclinometer|turntable, calbench turntable set-rate|stop, calbench sim
+#include <csignal>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "bench/commands.hpp"
+#include "bench/instrument_options.hpp"
+#include "devices/instruments/inclinometer.hpp"
+#include "devices/instruments/turntable.hpp"
+#include "devices/sim/modbus_server.hpp"
+
+namespace calbench::bench {
+namespace {
+
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_signal(int s) { g_signal = s; }
+
+// SIGINT and SIGTERM end a waiting loop; the code after it stops the table.
+struct SignalScope {
+  struct sigaction old_int {}, old_term {};
+  SignalScope() {
+    g_signal = 0;
+    struct sigaction sa {};
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int);
+    sigaction(SIGTERM, &sa, &old_term);
+  }
+  ~SignalScope() {
+    sigaction(SIGINT, &old_int, nullptr);
+    sigaction(SIGTERM, &old_term, nullptr);
+  }
+};
+
+int error_exit(const Error& e) {
+  spdlog::error("{}", e.message);
+  return 1;
+}
+
+nlohmann::json opt(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
+
+}  // namespace
+
+Runner add_read_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("read", "read an instrument once");
+  cmd->require_subcommand(1);
+  auto incl = std::make_shared<InstrumentOptions>();
+  auto* ci = cmd->add_subcommand("inclinometer", "tilt (x, y) and temperature");
+  incl->add_to(*ci, false);
+  auto tt = std::make_shared<InstrumentOptions>();
+  auto* ct = cmd->add_subcommand("turntable", "rate, position, turns, running, alarm");
+  tt->add_to(*ct, true);
+  cmd->footer("Prints one line, or with --json one object: inclinometer {x_deg, y_deg, temperature_c} (null for what "
+              "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}.");
+  return [cmd, ci, incl, tt] {
+    if (cmd->got_subcommand(ci)) {
+      auto r = resolve(*incl);
+      if (!r) return error_exit(r.error());
+      auto dev = devices::Inclinometer::open(r->profile, r->port, incl->client_options(r->profile));
+      if (!dev) return error_exit(dev.error());
+      auto t = dev->read();
+      if (!t) return error_exit(t.error());
+      const nlohmann::json j = {{"x_deg", opt(t->x_deg)}, {"y_deg", opt(t->y_deg)}, {"temperature_c", opt(t->temperature_c)}};
+      if (incl->json) std::cout << j.dump() << "\n";
+      else
+        std::cout << fmt::format("x {} °, y {} °, temperature {} °C\n", t->x_deg ? fmt::format("{:.3f}", *t->x_deg) : "-",
+                                 t->y_deg ? fmt::format("{:.3f}", *t->y_deg) : "-",
+                                 t->temperature_c ? fmt::format("{:.2f}", *t->temperature_c) : "-");
+      return 0;
+    }
+    auto r = resolve(*tt);
+    if (!r) return error_exit(r.error());
+    auto dev = devices::Turntable::open(r->profile, r->port, tt->client_options(r->profile));
+    if (!dev) return error_exit(dev.error());
+    auto s = (*dev)->read();
+    if (!s) return error_exit(s.error());
+    const nlohmann::json j = {{"rate_dps", s->rate_dps},
+                              {"position_deg", s->position_deg},
+                              {"turns", s->turns},
+                              {"running", s->running},
+                              {"alarm", s->alarm ? nlohmann::json(*s->alarm) : nlohmann::json(nullptr)}};
+    if (tt->json) std::cout << j.dump() << "\n";
+    else
+      std::cout << fmt::format("rate {:.3f} °/s, position {:.2f}° ({:.3f} turns), {}, alarm {}\n", s->rate_dps,
+                               s->position_deg, s->turns, s->running ? "running" : "stopped",
+                               s->alarm ? std::to_string(*s->alarm) : "none");
+    return 0;
+  };
+}
+
+Runner add_turntable_command(CLI::App& app) {
+  auto o = std::make_shared<InstrumentOptions>();
+  auto rate = std::make_shared<double>(0);
+  auto hold = std::make_shared<bool>(false);
+  auto* cmd = app.add_subcommand("turntable", "drive a turntable: set-rate DPS [--hold] or stop");
+  o->add_to(*cmd, true);
+  cmd->require_subcommand(1);
+  auto* set = cmd->add_subcommand("set-rate", "start turning at a signed rate (deg/s); returns with the table turning");
+  set->add_option("rate", *rate, "deg/s, signed")->required()->allow_extra_args(false);
+  set->add_flag("--hold", *hold, "keep turning until Ctrl-C (or SIGTERM), then stop");
+  auto* stop = cmd->add_subcommand("stop", "stop the table");
+  // The shared options (--profile, --port, --json ...) may follow the action.
+  set->fallthrough();
+  stop->fallthrough();
+  return [cmd, set, o, rate, hold] {
+    auto r = resolve(*o);
+    if (!r) return error_exit(r.error());
+    auto dev = devices::Turntable::open(r->profile, r->port, o->client_options(r->profile));
+    if (!dev) return error_exit(dev.error());
+    auto& tt = **dev;
+    if (!cmd->got_subcommand(set)) {
+      if (auto s = tt.stop(); !s) return error_exit(s.error());
+      if (o->json) std::cout << nlohmann::json{{"stopped", true}}.dump() << "\n";
+      return 0;
+    }
+    SignalScope signals;
+    if (auto s = tt.set_rate(*rate); !s) return error_exit(s.error());  // the destructor stops the table
+    if (!*hold) {
+      tt.release();
+      if (o->json) std::cout << nlohmann::json{{"rate_dps", *rate}, {"running", true}}.dump() << "\n";
+      else std::cout << fmt::format("turning at {} °/s (stop with `calbench turntable ... stop`)\n", *rate);
+      return 0;
+    }
+    std::cerr << fmt::format("turning at {} °/s; Ctrl-C stops the table\n", *rate);
+    while (!g_signal) {
+      auto s = tt.read();
+      if (!s) return error_exit(s.error());  // the destructor stops the table
+      if (s->alarm) return error_exit({ErrorKind::device_exception, fmt::format("turntable alarm {}", *s->alarm)});
+      for (int i = 0; i < 10 && !g_signal; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    if (auto s = tt.stop(); !s) return error_exit(s.error());
+    std::cerr << "stopped\n";
+    return 0;
+  };
+}
+
+Runner add_sim_command(CLI::App& app) {
+  struct Args {
+    std::string tcp = "127.0.0.1:0";
+    bool rtu = false;
+    std::string inclinometer = "witmotion-wt901c-485", turntable = "oriental-az";
+    std::vector<double> tilt = {0, 0};
+    std::string faults;
+    double seconds = 0;
+    std::uint64_t seed = 1;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("sim", "serve a simulated inclinometer and turntable as real Modbus devices");
+  cmd->add_option("--tcp", a->tcp, "loopback address to listen on, HOST:PORT (port 0: a free one)")->default_val("127.0.0.1:0");
+  cmd->add_flag("--rtu", a->rtu, "also serve Modbus RTU on a pseudo-terminal");
+  cmd->add_option("--inclinometer", a->inclinometer, "inclinometer profile")->default_val("witmotion-wt901c-485");
+  cmd->add_option("--turntable", a->turntable, "turntable profile")->default_val("oriental-az");
+  cmd->add_option("--tilt", a->tilt, "true tilt X,Y in degrees")->delimiter(',')->expected(2);
+  cmd->add_option("--faults", a->faults, "fault injection, e.g. all=0.05 or drop=0.01,late=0.02,late_ms=700");
+  cmd->add_option("--seconds", a->seconds, "stop after this many seconds (default: until Ctrl-C)");
+  cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1);
+  cmd->add_flag("--json", a->json, "print the endpoints as one JSON object");
+  cmd->footer("Prints where each device is (port and unit) and serves until Ctrl-C or SIGTERM.");
+  return [a] {
+    auto ip = load_profile(a->inclinometer);
+    if (!ip) return error_exit(ip.error());
+    auto tp = load_profile(a->turntable);
+    if (!tp) return error_exit(tp.error());
+    devices::sim::FaultSpec faults;
+    if (!a->faults.empty()) {
+      auto f = devices::sim::FaultSpec::parse(a->faults);
+      if (!f) return error_exit(f.error());
+      faults = *f;
+    }
+    auto incl = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed);
+    auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1);
+    // One bus: a second device with the same unit id moves to the next free one.
+    if (table->unit() == incl->unit()) table->set_unit(incl->unit() == 247 ? 1 : incl->unit() + 1);
+    devices::sim::ModbusServer server({incl, table}, faults);
+    const auto colon = a->tcp.rfind(':');
+    if (colon == std::string::npos) return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': write HOST:PORT", a->tcp)});
+    int port_no = 0;
+    try { port_no = std::stoi(a->tcp.substr(colon + 1)); } catch (...) { port_no = -1; }
+    if (port_no < 0 || port_no > 65535) return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': bad port", a->tcp)});
+    auto port = server.listen_tcp(a->tcp.substr(0, colon), port_no);
+    if (!port) return error_exit(port.error());
+    std::string pty;
+    if (a->rtu) {
+      auto p = server.open_rtu();
+      if (!p) return error_exit(p.error());
+      pty = *p;
+    }
+    server.start();
+    const std::string tcp_uri = fmt::format("tcp://{}:{}", a->tcp.substr(0, colon), *port);
+    nlohmann::json j = {{"tcp", tcp_uri},
+                        {"inclinometer", {{"profile", ip->model}, {"unit", incl->unit()}}},
+                        {"turntable", {{"profile", tp->model}, {"unit", table->unit()}}}};
+    if (!pty.empty()) j["rtu"] = pty;
+    if (a->json) {
+      std::cout << j.dump() << std::endl;
+    } else {
+      std::cout << fmt::format("inclinometer {} unit {} at {}{}\n", ip->model, incl->unit(), tcp_uri,
+                               pty.empty() ? "" : " and rtu:" + pty);
+      std::cout << fmt::format("turntable {} unit {} at {}{}\n", tp->model, table->unit(), tcp_uri,
+                               pty.empty() ? "" : " and rtu:" + pty);
+      std::cout << std::flush;
+    }
+    SignalScope signals;
+    const auto start = std::chrono::steady_clock::now();
+    while (!g_signal && (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds)))
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    server.stop();
+    const auto& st = server.stats();
+    spdlog::info("served {} requests ({} dropped, {} late, {} corrupted, {} exceptions, {} disconnects)", st.requests.load(),
+                 st.dropped.load(), st.late.load(), st.corrupted.load(), st.exceptions.load(), st.disconnects.load());
+    return 0;
+  };
+}
+
+}  // namespace calbench::bench

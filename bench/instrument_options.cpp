@@ -1,0 +1,85 @@
+#include "bench/instrument_options.hpp"
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include <fmt/format.h>
+
+#include "bench/atomic_file.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+
+void InstrumentOptions::add_to(CLI::App& app, bool turntable) {
+  app.add_option("--profile", profile, "instrument model: a profile name (see fixtures/profiles) or a YAML file")->required();
+  app.add_option("--port", port, "rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT")->required();
+  app.add_option("--unit", unit, "Modbus unit id (default: the profile's)")->check(CLI::Range(0, 247));
+  app.add_option("--timeout", timeout_ms, "response timeout, ms")->default_val(300)->check(CLI::Range(1, 60000));
+  app.add_option("--retries", retries, "retries after a timeout or busy reply")->default_val(2)->check(CLI::Range(0, 10));
+  app.add_flag("--json", json, "print one JSON object");
+  if (turntable) {
+    app.add_option("--steps-per-rev", steps_per_rev, "motor steps per revolution (default: the profile's)")
+        ->check(CLI::PositiveNumber);
+    app.add_option("--gear", gear, "motor turns per table turn (default: the profile's)")->check(CLI::PositiveNumber);
+  }
+}
+
+modbus::ClientOptions InstrumentOptions::client_options(const modbus::Profile& p) const {
+  modbus::ClientOptions c;
+  c.unit = unit >= 0 ? unit : p.unit;
+  c.response_timeout = std::chrono::milliseconds(timeout_ms);
+  c.retries = retries;
+  return c;
+}
+
+std::string profile_search_path() {
+  std::vector<std::string> dirs;
+  if (const char* env = std::getenv("CALBENCH_PROFILES")) dirs.push_back(env);
+  std::error_code ec;
+  const auto exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    dirs.push_back((exe.parent_path() / "profiles").string());
+    dirs.push_back((exe.parent_path().parent_path() / "fixtures" / "profiles").string());
+  }
+  dirs.push_back(std::string(CALBENCH_SOURCE_DIR) + "/fixtures/profiles");
+  std::string out;
+  for (const auto& d : dirs) out += (out.empty() ? "" : ":") + d;
+  return out;
+}
+
+Expected<modbus::Profile> load_profile(const std::string& name) {
+  fs::path path = name;
+  if (name.find('/') == std::string::npos && path.extension() != ".yaml") {
+    path.clear();
+    const std::string search = profile_search_path();
+    std::size_t start = 0;
+    while (start <= search.size()) {
+      const auto colon = search.find(':', start);
+      const fs::path dir = search.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
+      start = colon == std::string::npos ? search.size() + 1 : colon + 1;
+      std::error_code ec;
+      if (fs::exists(dir / (name + ".yaml"), ec)) {
+        path = dir / (name + ".yaml");
+        break;
+      }
+    }
+    if (path.empty())
+      return fail(ErrorKind::invalid_input, fmt::format("no profile '{}' (looked for {}.yaml in {})", name, name, search));
+  }
+  auto text = read_text_file(path);
+  if (!text) return tl::unexpected(text.error());
+  return modbus::parse_profile(*text, path.string());
+}
+
+Expected<Opened> resolve(const InstrumentOptions& o) {
+  auto p = load_profile(o.profile);
+  if (!p) return tl::unexpected(p.error());
+  if (o.steps_per_rev > 0) p->turntable.steps_per_rev = o.steps_per_rev;
+  if (o.gear > 0) p->turntable.gear = o.gear;
+  auto port = modbus::parse_port(o.port, p->serial);
+  if (!port) return tl::unexpected(port.error());
+  return Opened{*p, *port};
+}
+
+}  // namespace calbench::bench

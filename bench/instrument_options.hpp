@@ -1,0 +1,38 @@
+#pragma once
+// Options every instrument command shares, and finding profiles by name.
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "devices/modbus/client.hpp"
+#include "devices/modbus/profile.hpp"
+
+namespace calbench::bench {
+namespace modbus = devices::modbus;
+
+struct InstrumentOptions {
+  std::string profile;
+  std::string port;
+  int unit = -1;  // -1: the profile's
+  int timeout_ms = 300;
+  int retries = 2;
+  double steps_per_rev = 0;  // 0: the profile's
+  double gear = 0;
+  bool json = false;
+
+  void add_to(CLI::App& app, bool turntable);
+  modbus::ClientOptions client_options(const modbus::Profile& p) const;
+};
+
+// A profile by name (fixtures/profiles/NAME.yaml, searched in $CALBENCH_PROFILES,
+// next to the executable and in the source tree) or by path.
+Expected<modbus::Profile> load_profile(const std::string& name_or_path);
+std::string profile_search_path();
+
+struct Opened {
+  modbus::Profile profile;
+  modbus::PortSpec port;
+};
+Expected<Opened> resolve(const InstrumentOptions& o);
+
+}  // namespace calbench::bench

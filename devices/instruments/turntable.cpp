@@ -1,0 +1,132 @@
+#include "devices/instruments/turntable.hpp"
+
+#include <cmath>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "devices/instruments/register_reader.hpp"
+
+namespace calbench::devices {
+using namespace modbus;
+using Clock = std::chrono::steady_clock;
+
+std::optional<std::string> SettleOptions::validate() const {
+  if (!(tolerance_dps > 0)) return "the rate tolerance must be positive";
+  if (hold.count() < 0 || timeout.count() <= 0 || poll.count() <= 0) return "hold, timeout and poll must be positive";
+  return std::nullopt;
+}
+
+Expected<std::unique_ptr<Turntable>> Turntable::open(const Profile& profile, const PortSpec& port,
+                                                     const ClientOptions& options) {
+  if (profile.instrument != Instrument::turntable)
+    return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
+  auto c = ModbusClient::open(port, options);
+  if (!c) return tl::unexpected(c.error());
+  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c)));
+}
+
+Turntable::~Turntable() {
+  if (stop_on_exit_) (void)stop();
+}
+
+Expected<void> Turntable::set_rate(double dps) {
+  if (!std::isfinite(dps)) return fail(ErrorKind::invalid_input, "the rate must be a finite number of deg/s");
+  for (const auto& step : profile_.unlock)
+    if (auto r = write_step(*client_, profile_, step); !r) return r;
+  const double speed = profile_.turntable.to_device_speed(dps);
+  stop_on_exit_ = true;  // from the first write on, leaving means stopping
+  for (const auto& step : profile_.command("run")->steps)
+    if (auto r = write_step(*client_, profile_, step, speed); !r) return r;
+  return {};
+}
+
+Expected<void> Turntable::stop() {
+  // Every step is tried even if one fails: stopping matters more than a clean report.
+  std::optional<Error> first;
+  for (const auto& step : profile_.command("stop")->steps)
+    if (auto r = write_step(*client_, profile_, step); !r && !first) first = r.error();
+  if (first) return tl::unexpected(*first);
+  stop_on_exit_ = false;
+  return {};
+}
+
+Expected<double> Turntable::position_deg() {
+  auto regs = read_registers(*client_, profile_, {"feedback_position"});
+  if (!regs) return tl::unexpected(regs.error());
+  return profile_.turntable.steps_to_deg(profile_.reg("feedback_position")->decode(regs->at("feedback_position")));
+}
+
+Expected<TurntableState> Turntable::read() {
+  std::vector<std::string> names = {"feedback_position"};
+  for (const char* n : {"feedback_speed", "status", "alarm_code"})
+    if (profile_.reg(n)) names.push_back(n);
+  const auto t0 = Clock::now();
+  auto regs = read_registers(*client_, profile_, names);
+  if (!regs) return tl::unexpected(regs.error());
+  TurntableState s;
+  const auto& g = profile_.turntable;
+  s.position_deg = g.steps_to_deg(profile_.reg("feedback_position")->decode(regs->at("feedback_position")));
+  s.turns = s.position_deg / 360.0;
+  if (profile_.reg("feedback_speed")) {
+    s.rate_dps = g.from_device_speed(profile_.reg("feedback_speed")->decode(regs->at("feedback_speed")));
+  } else {
+    // No speed register: differentiate position, over the last read if it is
+    // recent, else over a fresh 100 ms.
+    auto prev = last_position_;
+    if (!prev || t0 - prev->first > std::chrono::milliseconds(250)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      auto p = position_deg();
+      if (!p) return tl::unexpected(p.error());
+      const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+      s.rate_dps = (*p - s.position_deg) / dt;
+      s.position_deg = *p;
+      s.turns = *p / 360.0;
+      last_position_ = {Clock::now(), *p};
+    } else {
+      const double dt = std::chrono::duration<double>(t0 - prev->first).count();
+      s.rate_dps = dt > 0 ? (s.position_deg - prev->second) / dt : 0;
+      last_position_ = {t0, s.position_deg};
+    }
+  }
+  if (profile_.reg("alarm_code")) {
+    const double code = profile_.reg("alarm_code")->decode(regs->at("alarm_code"));
+    if (code != 0) s.alarm = static_cast<int>(code);
+  }
+  s.running = std::abs(s.rate_dps) > 0.05;
+  if (const auto* st = profile_.reg("status")) {
+    const auto flags = static_cast<std::uint64_t>(st->decode(regs->at("status")));
+    if (auto it = st->bits.find("moving"); it != st->bits.end()) s.running = (flags >> it->second) & 1;
+    if (auto it = st->bits.find("alarm"); it != st->bits.end() && ((flags >> it->second) & 1) && !s.alarm) s.alarm = -1;
+  }
+  return s;
+}
+
+Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptions& o) {
+  if (auto bad = o.validate()) return fail(ErrorKind::invalid_input, *bad);
+  const auto start = Clock::now();
+  std::optional<Clock::time_point> within_since;
+  TurntableState s;
+  while (true) {
+    auto r = read();
+    if (!r) return tl::unexpected(r.error());
+    s = *r;
+    if (s.alarm)
+      return fail(ErrorKind::device_exception,
+                  fmt::format("{}: turntable alarm {} while settling at {} deg/s", client_->describe(), *s.alarm, target));
+    const auto now = Clock::now();
+    if (std::abs(s.rate_dps - target) <= o.tolerance_dps) {
+      if (!within_since) within_since = now;
+      if (now - *within_since >= o.hold) return s;
+    } else {
+      within_since.reset();
+    }
+    if (now - start > o.timeout)
+      return fail(ErrorKind::bench,
+                  fmt::format("{}: the turntable rate did not settle at {} ± {} deg/s within {} ms (last {:.3f} deg/s)",
+                              client_->describe(), target, o.tolerance_dps, o.timeout.count(), s.rate_dps));
+    std::this_thread::sleep_for(o.poll);
+  }
+}
+
+}  // namespace calbench::devices

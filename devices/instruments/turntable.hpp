@@ -1,0 +1,62 @@
+#pragma once
+// A turntable drive on Modbus: signed rate in deg/s of the table, start and
+// stop through the profile's command writes, actual rate from the speed
+// register or, where the drive has none, differentiated position, position
+// and turn count from the drive's zero (not wrapped), alarms.
+//
+// A Turntable stops the table when it is destroyed unless told the table may
+// keep turning (`release()`), so every error path of a caller stops it.
+#include <chrono>
+#include <memory>
+#include <optional>
+
+#include "devices/modbus/client.hpp"
+#include "devices/modbus/profile.hpp"
+
+namespace calbench::devices {
+
+struct TurntableState {
+  double rate_dps = 0;
+  double position_deg = 0;
+  double turns = 0;
+  bool running = false;
+  std::optional<int> alarm;  // the drive's alarm code; empty when none
+};
+
+struct SettleOptions {
+  double tolerance_dps = 0.5;
+  std::chrono::milliseconds hold{500};      // within tolerance for this long
+  std::chrono::milliseconds timeout{15000};
+  std::chrono::milliseconds poll{50};
+  std::optional<std::string> validate() const;
+};
+
+class Turntable {
+ public:
+  static Expected<std::unique_ptr<Turntable>> open(const modbus::Profile& profile, const modbus::PortSpec& port,
+                                                   const modbus::ClientOptions& options);
+  ~Turntable();
+
+  Expected<void> set_rate(double dps);  // configures and starts
+  Expected<void> stop();
+  Expected<TurntableState> read();
+  // Waits until the rate stays within tolerance of `target` for the hold time;
+  // an alarm or the timeout is an error naming what did not settle.
+  Expected<TurntableState> wait_stable(double target_dps, const SettleOptions& options);
+  // The table may keep turning after this object is gone (`set-rate` without --hold).
+  void release() { stop_on_exit_ = false; }
+
+  modbus::ModbusClient& client() { return *client_; }
+  const modbus::Profile& profile() const { return profile_; }
+
+ private:
+  Turntable(modbus::Profile p, std::unique_ptr<modbus::ModbusClient> c) : profile_(std::move(p)), client_(std::move(c)) {}
+  Expected<double> position_deg();
+
+  modbus::Profile profile_;
+  std::unique_ptr<modbus::ModbusClient> client_;
+  bool stop_on_exit_ = false;
+  std::optional<std::pair<std::chrono::steady_clock::time_point, double>> last_position_;
+};
+
+}  // namespace calbench::devices

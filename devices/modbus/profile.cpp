@@ -1,0 +1,320 @@
+#include "devices/modbus/profile.hpp"
+
+#include <cmath>
+#include <set>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+namespace calbench::devices::modbus {
+
+const char* to_string(Unit u) {
+  switch (u) {
+    case Unit::deg: return "deg";
+    case Unit::degC: return "degC";
+    case Unit::dps: return "dps";
+    case Unit::steps: return "steps";
+    case Unit::steps_per_s: return "steps_per_s";
+    case Unit::rpm: return "rpm";
+    case Unit::flags: return "flags";
+    case Unit::code: return "code";
+    case Unit::raw: return "raw";
+  }
+  return "?";
+}
+
+double RegisterDef::decode(std::span<const std::uint16_t> regs, int index) const {
+  const int w = register_count(type);
+  double v = decode_value(type, order, regs.subspan(static_cast<std::size_t>(index * w), static_cast<std::size_t>(w))) * scale;
+  if (signed_angle && v >= 180) v -= 360;
+  return v;
+}
+
+std::vector<std::uint16_t> RegisterDef::encode(std::span<const double> physical) const {
+  std::vector<std::uint16_t> out;
+  for (double p : physical) {
+    if (signed_angle && p < 0) p += 360;
+    const auto r = encode_value(type, order, p / scale);
+    out.insert(out.end(), r.begin(), r.end());
+  }
+  return out;
+}
+
+double TurntableGeometry::to_device_speed(double dps) const {
+  return speed_unit == Unit::rpm ? dps / 6.0 * gear : dps / 360.0 * steps_per_rev * gear;
+}
+double TurntableGeometry::from_device_speed(double v) const {
+  return speed_unit == Unit::rpm ? v * 6.0 / gear : v * 360.0 / (steps_per_rev * gear);
+}
+double TurntableGeometry::steps_to_deg(double steps) const { return steps * 360.0 / (steps_per_rev * gear); }
+
+const RegisterDef* Profile::reg(const std::string& name) const {
+  auto it = registers.find(name);
+  return it == registers.end() ? nullptr : &it->second;
+}
+const Command* Profile::command(const std::string& name) const {
+  auto it = commands.find(name);
+  return it == commands.end() ? nullptr : &it->second;
+}
+
+namespace {
+
+struct Bad {
+  std::string message;
+};
+
+struct Ctx {
+  const std::string& source;
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
+    throw Bad{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
+  }
+  void only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const {
+    if (!map.IsMap()) fail(map, what + " must be a map");
+    for (const auto& kv : map) {
+      const auto k = kv.first.as<std::string>();
+      if (!allowed.count(k)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", k, what, list));
+      }
+    }
+  }
+  double number(const YAML::Node& n, const std::string& field) const {
+    if (!n.IsScalar()) fail(n, field + " must be a number");
+    const std::string s = n.Scalar();
+    try {
+      std::size_t used = 0;
+      // Integers may be hexadecimal (0x3D), as vendor maps write them.
+      const bool hex = s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X');
+      const double v = hex ? static_cast<double>(std::stoll(s, &used, 16)) : std::stod(s, &used);
+      if (used != s.size() || !std::isfinite(v)) throw std::invalid_argument(s);
+      return v;
+    } catch (const std::exception&) {
+      fail(n, fmt::format("{} must be a number, not '{}'", field, s));
+    }
+  }
+  // "180/32768" or a number.
+  double ratio(const YAML::Node& n, const std::string& field) const {
+    if (n.IsScalar()) {
+      const std::string s = n.Scalar();
+      const auto slash = s.find('/');
+      if (slash != std::string::npos) {
+        YAML::Node a(s.substr(0, slash)), b(s.substr(slash + 1));
+        const double den = number(b, field);
+        if (den == 0) fail(n, field + " divides by zero");
+        return number(a, field) / den;
+      }
+    }
+    return number(n, field);
+  }
+  std::string text(const YAML::Node& n, const std::string& field) const {
+    if (!n || !n.IsScalar() || n.Scalar().empty()) fail(n, field + " must be text");
+    return n.Scalar();
+  }
+};
+
+Unit parse_unit(const Ctx& c, const YAML::Node& n, const std::string& field) {
+  static const std::map<std::string, Unit> units = {
+      {"deg", Unit::deg},   {"degC", Unit::degC},   {"dps", Unit::dps},   {"steps", Unit::steps},
+      {"steps_per_s", Unit::steps_per_s}, {"rpm", Unit::rpm}, {"flags", Unit::flags}, {"code", Unit::code},
+      {"raw", Unit::raw}};
+  auto it = units.find(c.text(n, field));
+  if (it == units.end())
+    c.fail(n, fmt::format("{} '{}' is not one of deg, degC, dps, steps, steps_per_s, rpm, flags, code, raw", field,
+                          n.Scalar()));
+  return it->second;
+}
+
+RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::Node& key, const YAML::Node& n) {
+  const std::string what = fmt::format("register '{}'", name);
+  c.only(n, {"function", "address", "type", "word_order", "count", "scale", "unit", "signed_angle", "bits"}, what);
+  RegisterDef r;
+  r.name = name;
+  r.line = key.Mark().line + 1;
+  if (!n["function"]) c.fail(key, what + " has no 'function' (3 or 4)");
+  const double fc = c.number(n["function"], what + ".function");
+  if (fc == 3) r.function = FunctionCode::read_holding_registers;
+  else if (fc == 4) r.function = FunctionCode::read_input_registers;
+  else if (fc == 16) r.function = FunctionCode::write_multiple_registers;
+  else c.fail(n["function"], fmt::format("{}.function {} must be 3 (holding), 4 (input) or 16 (write-only block)", what, fc));
+  if (!n["address"]) c.fail(key, what + " has no 'address'");
+  const double addr = c.number(n["address"], what + ".address");
+  if (addr < 0 || addr > 65535 || std::floor(addr) != addr) c.fail(n["address"], what + ".address must be 0-65535");
+  r.address = static_cast<std::uint16_t>(addr);
+  if (!n["type"]) c.fail(key, what + " has no 'type'");
+  static const std::map<std::string, ValueType> types = {{"int16", ValueType::int16},
+                                                         {"uint16", ValueType::uint16},
+                                                         {"int32", ValueType::int32},
+                                                         {"uint32", ValueType::uint32},
+                                                         {"float32", ValueType::float32}};
+  auto t = types.find(c.text(n["type"], what + ".type"));
+  if (t == types.end()) c.fail(n["type"], fmt::format("{}.type '{}' is not int16, uint16, int32, uint32 or float32", what, n["type"].Scalar()));
+  r.type = t->second;
+  if (n["word_order"]) {
+    const auto w = c.text(n["word_order"], what + ".word_order");
+    if (w == "high_first") r.order = WordOrder::high_first;
+    else if (w == "low_first") r.order = WordOrder::low_first;
+    else c.fail(n["word_order"], fmt::format("{}.word_order '{}' must be high_first or low_first", what, w));
+  }
+  if (n["count"]) {
+    const double k = c.number(n["count"], what + ".count");
+    if (k < 1 || k > 60 || std::floor(k) != k) c.fail(n["count"], what + ".count must be 1-60");
+    r.count = static_cast<int>(k);
+  }
+  if (n["scale"]) {
+    r.scale = c.ratio(n["scale"], what + ".scale");
+    if (r.scale == 0) c.fail(n["scale"], what + ".scale must not be 0");
+  }
+  if (!n["unit"]) c.fail(key, what + " has no 'unit'");
+  r.unit = parse_unit(c, n["unit"], what + ".unit");
+  if (n["signed_angle"]) r.signed_angle = n["signed_angle"].as<std::string>() == "true";
+  if (const auto b = n["bits"]) {
+    if (!b.IsMap()) c.fail(b, what + ".bits must map names to bit numbers");
+    for (const auto& kv : b) {
+      const double bit = c.number(kv.second, what + ".bits." + kv.first.as<std::string>());
+      if (bit < 0 || bit >= 16 * r.width() || std::floor(bit) != bit)
+        c.fail(kv.second, fmt::format("{}.bits.{} must be a bit number below {}", what, kv.first.as<std::string>(), 16 * r.width()));
+      r.bits[kv.first.as<std::string>()] = static_cast<int>(bit);
+    }
+  }
+  if (r.address + r.width() > 65536) c.fail(n["address"], what + " runs past register 0xFFFF");
+  return r;
+}
+
+CommandStep parse_step(const Ctx& c, const Profile& p, const YAML::Node& n, const std::string& what) {
+  c.only(n, {"write", "value", "values"}, what);
+  CommandStep s;
+  if (!n["write"]) c.fail(n, what + " has no 'write' (a register name)");
+  s.reg = c.text(n["write"], what + ".write");
+  const auto* r = p.reg(s.reg);
+  if (!r) c.fail(n["write"], fmt::format("{} writes register '{}', which the profile does not define", what, s.reg));
+  auto value = [&](const YAML::Node& v) -> std::optional<double> {
+    if (v.IsScalar() && v.Scalar() == "speed") return std::nullopt;
+    return c.number(v, what + ".value");
+  };
+  if (n["value"] && n["values"]) c.fail(n, what + " has both 'value' and 'values'");
+  if (n["value"]) s.values.push_back(value(n["value"]));
+  else if (n["values"] && n["values"].IsSequence())
+    for (const auto& v : n["values"]) s.values.push_back(value(v));
+  else c.fail(n, what + " needs 'value' or 'values'");
+  if (static_cast<int>(s.values.size()) != r->count)
+    c.fail(n, fmt::format("{} gives {} value(s) but register '{}' holds {}", what, s.values.size(), s.reg, r->count));
+  return s;
+}
+
+Profile parse(const Ctx& c, const YAML::Node& root) {
+  c.only(root, {"model", "instrument", "source", "unit", "serial", "registers", "unlock", "commands", "turntable",
+                "simulation"},
+         "the profile");
+  Profile p;
+  p.file = c.source;
+  if (!root["model"]) c.fail(root, "the profile has no 'model'");
+  p.model = c.text(root["model"], "model");
+  if (!root["source"]) c.fail(root, "the profile has no 'source' (the vendor document its register map comes from)");
+  p.source = c.text(root["source"], "source");
+  if (!root["instrument"]) c.fail(root, "the profile has no 'instrument' (inclinometer or turntable)");
+  const auto inst = c.text(root["instrument"], "instrument");
+  if (inst == "inclinometer") p.instrument = Instrument::inclinometer;
+  else if (inst == "turntable") p.instrument = Instrument::turntable;
+  else c.fail(root["instrument"], fmt::format("instrument '{}' must be inclinometer or turntable", inst));
+  if (root["unit"]) {
+    const double u = c.number(root["unit"], "unit");
+    if (u < 1 || u > 247 || std::floor(u) != u) c.fail(root["unit"], "unit must be 1-247");
+    p.unit = static_cast<int>(u);
+  }
+  if (const auto s = root["serial"]) {
+    c.only(s, {"baud", "parity", "data", "stop"}, "serial");
+    if (s["baud"]) p.serial.baud = static_cast<int>(c.number(s["baud"], "serial.baud"));
+    if (s["parity"]) {
+      const auto par = c.text(s["parity"], "serial.parity");
+      if (par != "N" && par != "E" && par != "O") c.fail(s["parity"], "serial.parity must be N, E or O");
+      p.serial.parity = par[0];
+    }
+    if (s["data"]) p.serial.data_bits = static_cast<int>(c.number(s["data"], "serial.data"));
+    if (s["stop"]) p.serial.stop_bits = static_cast<int>(c.number(s["stop"], "serial.stop"));
+  }
+  if (!root["registers"] || !root["registers"].IsMap()) c.fail(root, "the profile has no 'registers' map");
+  for (const auto& kv : root["registers"]) {
+    const auto name = kv.first.as<std::string>();
+    if (p.registers.count(name)) c.fail(kv.first, fmt::format("register '{}' is defined twice", name));
+    p.registers[name] = parse_register(c, name, kv.first, kv.second);
+  }
+  if (const auto t = root["turntable"]) {
+    c.only(t, {"speed_unit", "steps_per_rev", "gear"}, "turntable");
+    if (t["speed_unit"]) {
+      p.turntable.speed_unit = parse_unit(c, t["speed_unit"], "turntable.speed_unit");
+      if (p.turntable.speed_unit != Unit::steps_per_s && p.turntable.speed_unit != Unit::rpm)
+        c.fail(t["speed_unit"], "turntable.speed_unit must be steps_per_s or rpm");
+    }
+    if (t["steps_per_rev"]) p.turntable.steps_per_rev = c.number(t["steps_per_rev"], "turntable.steps_per_rev");
+    if (t["gear"]) p.turntable.gear = c.number(t["gear"], "turntable.gear");
+    if (!(p.turntable.steps_per_rev > 0)) c.fail(t, "turntable.steps_per_rev must be positive");
+    if (!(p.turntable.gear > 0)) c.fail(t, "turntable.gear must be positive");
+  }
+  if (const auto u = root["unlock"]) {
+    if (!u.IsSequence()) c.fail(u, "unlock must be a list of writes");
+    for (std::size_t i = 0; i < u.size(); ++i) p.unlock.push_back(parse_step(c, p, u[i], fmt::format("unlock[{}]", i)));
+  }
+  if (const auto cmds = root["commands"]) {
+    if (!cmds.IsMap()) c.fail(cmds, "commands must be a map of command name to {steps: [...]}");
+    for (const auto& kv : cmds) {
+      const auto name = kv.first.as<std::string>();
+      const std::string what = fmt::format("command '{}'", name);
+      c.only(kv.second, {"steps", "trigger"}, what);
+      Command cmd;
+      const auto steps = kv.second["steps"];
+      if (!steps || !steps.IsSequence() || steps.size() == 0) c.fail(kv.first, what + " needs a list of 'steps'");
+      for (std::size_t i = 0; i < steps.size(); ++i)
+        cmd.steps.push_back(parse_step(c, p, steps[i], fmt::format("{} step {}", what, i)));
+      cmd.trigger = static_cast<int>(cmd.steps.size()) - 1;
+      if (kv.second["trigger"]) {
+        const double t = c.number(kv.second["trigger"], what + ".trigger");
+        if (t < 0 || t >= static_cast<double>(cmd.steps.size())) c.fail(kv.second["trigger"], what + ".trigger must index one of its steps");
+        cmd.trigger = static_cast<int>(t);
+      }
+      p.commands[name] = cmd;
+    }
+  }
+  if (const auto s = root["simulation"]) {
+    c.only(s, {"noise_deg", "accuracy_deg", "temperature_c", "max_accel_dps2", "ripple_dps", "ripple_hz"}, "simulation");
+    auto opt = [&](const char* k, double& v) { if (s[k]) v = c.number(s[k], std::string("simulation.") + k); };
+    opt("noise_deg", p.simulation.noise_deg);
+    opt("accuracy_deg", p.simulation.accuracy_deg);
+    opt("temperature_c", p.simulation.temperature_c);
+    opt("max_accel_dps2", p.simulation.max_accel_dps2);
+    opt("ripple_dps", p.simulation.ripple_dps);
+    opt("ripple_hz", p.simulation.ripple_hz);
+  }
+  // What each kind of instrument must provide.
+  auto need = [&](const char* name, const char* why) {
+    if (!p.reg(name)) c.fail(root["registers"], fmt::format("a {} profile needs register '{}' ({})", inst, name, why));
+  };
+  if (p.instrument == Instrument::inclinometer) {
+    need("x_deg", "the X angle");
+  } else {
+    need("feedback_position", "the table's position");
+    for (const char* cmd : {"run", "stop"})
+      if (!p.command(cmd)) c.fail(root, fmt::format("a turntable profile needs command '{}'", cmd));
+    bool has_speed = false;
+    for (const auto& st : p.command("run")->steps)
+      for (const auto& v : st.values) has_speed |= !v.has_value();
+    if (!has_speed) c.fail(root["commands"], "command 'run' never writes the placeholder 'speed'");
+  }
+  return p;
+}
+
+}  // namespace
+
+Expected<Profile> parse_profile(const std::string& yaml_text, const std::string& source) {
+  const Ctx c{source};
+  try {
+    const YAML::Node root = YAML::Load(yaml_text);
+    return parse(c, root);
+  } catch (const Bad& b) {
+    return fail(ErrorKind::invalid_input, b.message);
+  } catch (const YAML::Exception& e) {
+    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+  }
+}
+
+}  // namespace calbench::devices::modbus

@@ -1,0 +1,88 @@
+#pragma once
+// Device profiles: one YAML file per instrument model (fixtures/profiles/)
+// giving its registers — function code, address, type, word order, scale,
+// unit — and the writes of its commands. A new model needs a file, not code.
+// Format: docs/profiles.md.
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "calib/error.hpp"
+#include "devices/modbus/frame.hpp"
+#include "devices/modbus/port.hpp"
+
+namespace calbench::devices::modbus {
+
+enum class Instrument { inclinometer, turntable };
+enum class Unit { deg, degC, dps, steps, steps_per_s, rpm, flags, code, raw };
+const char* to_string(Unit u);
+
+struct RegisterDef {
+  std::string name;
+  std::size_t line = 0;
+  FunctionCode function = FunctionCode::read_holding_registers;  // how it is read
+  std::uint16_t address = 0;
+  ValueType type = ValueType::uint16;
+  WordOrder order = WordOrder::high_first;
+  int count = 1;          // values in a block (e.g. a direct-data operation block)
+  double scale = 1;       // physical = raw · scale
+  Unit unit = Unit::raw;
+  bool signed_angle = false;          // 0..360 device angles reported as -180..180
+  std::map<std::string, int> bits;    // flag names -> bit numbers
+
+  int width() const { return register_count(type) * count; }  // in 16-bit registers
+  // Registers -> physical value of element `index` of the block.
+  double decode(std::span<const std::uint16_t> regs, int index = 0) const;
+  // Physical values -> registers (the whole block).
+  std::vector<std::uint16_t> encode(std::span<const double> physical) const;
+};
+
+// A write: values are numbers or the placeholder `speed` (the target rate in
+// the drive's speed unit).
+struct CommandStep {
+  std::string reg;
+  std::vector<std::optional<double>> values;  // nullopt = speed
+};
+
+struct Command {
+  std::vector<CommandStep> steps;
+  int trigger = -1;  // the step that makes the device act (default: the last)
+};
+
+struct TurntableGeometry {
+  Unit speed_unit = Unit::steps_per_s;  // steps_per_s or rpm
+  double steps_per_rev = 10000;
+  double gear = 1;  // motor turns per table turn
+  // deg/s of the table <-> the drive's speed unit, and steps <-> degrees.
+  double to_device_speed(double dps) const;
+  double from_device_speed(double v) const;
+  double steps_to_deg(double steps) const;
+};
+
+struct SimulationParams {
+  double noise_deg = 0.01, accuracy_deg = 0.05, temperature_c = 25;  // inclinometers
+  double max_accel_dps2 = 600, ripple_dps = 0.05, ripple_hz = 1;      // turntables
+};
+
+struct Profile {
+  std::string model, source, file;
+  Instrument instrument = Instrument::inclinometer;
+  int unit = 1;
+  PortSpec serial;  // factory serial settings
+  std::map<std::string, RegisterDef> registers;
+  std::vector<CommandStep> unlock;
+  std::map<std::string, Command> commands;
+  TurntableGeometry turntable;
+  SimulationParams simulation;
+
+  const RegisterDef* reg(const std::string& name) const;
+  const Command* command(const std::string& name) const;
+};
+
+// Parses and checks a profile; errors name the file, line and field.
+Expected<Profile> parse_profile(const std::string& yaml_text, const std::string& source);
+
+}  // namespace calbench::devices::modbus

@@ -1,0 +1,92 @@
+#pragma once
+// Simulated instruments behind their real register maps: the simulated world's
+// inclinometer and turntable, encoded and decoded through the same profiles
+// the drivers use. A SimDevice answers Modbus reads and writes the way the
+// modelled instrument does; modbus_server.hpp puts it on a wire.
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <variant>
+#include <span>
+#include <vector>
+
+#include "devices/modbus/frame.hpp"
+#include "devices/modbus/profile.hpp"
+
+namespace calbench::devices::sim {
+
+using Clock = std::chrono::steady_clock;
+
+class SimDevice {
+ public:
+  virtual ~SimDevice() = default;
+  virtual const modbus::Profile& profile() const = 0;
+  int unit() const { return unit_; }
+  void set_unit(int u) { unit_ = u; }
+  // Registers for a read, or the exception the device answers with.
+  std::variant<std::vector<std::uint16_t>, modbus::ExceptionCode> read(modbus::FunctionCode fc, std::uint16_t address,
+                                                                       std::uint16_t count);
+  std::optional<modbus::ExceptionCode> write(std::uint16_t address, std::span<const std::uint16_t> values);
+
+ protected:
+  // Refreshes the computed registers from the world at `now`.
+  virtual void refresh(Clock::time_point now) = 0;
+  // Called after every accepted write with the register file updated.
+  virtual void on_write(std::uint16_t /*address*/, std::size_t /*count*/) {}
+  void store(const modbus::RegisterDef& reg, std::span<const double> physical);
+  std::optional<double> value(const std::string& reg, int index = 0) const;
+
+  std::map<std::uint16_t, std::uint16_t> memory_;       // the register file
+  std::map<std::uint16_t, modbus::FunctionCode> kind_;  // which function reads each address
+  std::mutex mutex_;
+  int unit_ = 1;
+};
+
+struct InclinometerWorld {
+  double x_deg = 0, y_deg = 0;  // true tilt
+};
+
+class SimInclinometer : public SimDevice {
+ public:
+  SimInclinometer(modbus::Profile profile, InclinometerWorld world, std::uint64_t seed);
+  const modbus::Profile& profile() const override { return profile_; }
+  void set_tilt(double x_deg, double y_deg);
+
+ protected:
+  void refresh(Clock::time_point now) override;
+
+ private:
+  modbus::Profile profile_;
+  InclinometerWorld world_;
+  std::mt19937_64 rng_;
+  double bias_x_ = 0, bias_y_ = 0;  // the instrument's accuracy: a fixed error within ±accuracy
+};
+
+class SimTurntable : public SimDevice {
+ public:
+  SimTurntable(modbus::Profile profile, std::uint64_t seed);
+  const modbus::Profile& profile() const override { return profile_; }
+  // World state, for tests: the true rate (deg/s) and position (deg).
+  double true_rate_dps();
+  double true_position_deg();
+  void raise_alarm(int code);
+
+ protected:
+  void refresh(Clock::time_point now) override;
+  void on_write(std::uint16_t address, std::size_t count) override;
+
+ private:
+  void advance(Clock::time_point now);
+  bool matches(const modbus::Command& cmd, std::optional<double>* speed) const;
+
+  modbus::Profile profile_;
+  std::mt19937_64 rng_;
+  Clock::time_point last_ = Clock::now(), start_ = Clock::now();
+  double target_dps_ = 0, rate_dps_ = 0, position_deg_ = 0;
+  int alarm_ = 0;
+};
+
+}  // namespace calbench::devices::sim

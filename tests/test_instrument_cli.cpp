@@ -1,0 +1,181 @@
+// The instrument commands as a technician runs them, against `calbench sim`
+// and an independent client (mbpoll).
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <thread>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "devices/instruments/turntable.hpp"
+#include "tests/sim_bench.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace std::chrono_literals;
+
+namespace {
+std::string sh(const std::string& cmd, int* rc = nullptr) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int status = ::pclose(p);
+  if (rc) *rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return out;
+}
+}  // namespace
+
+TEST(InstrumentCli, ReadInclinometerJson) {
+  test::SimBench sim("witmotion-wt901c-485", "oriental-az", 12.5, -3.25);
+  auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + sim.tcp() + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j["x_deg"].get<double>(), 12.5, 0.2);
+  EXPECT_NEAR(j["y_deg"].get<double>(), -3.25, 0.2);
+  EXPECT_TRUE(j["temperature_c"].is_number());
+  // Balluff has one axis: y is null.
+  test::SimBench b("balluff-bsi-r11a0", "leadshine-pr0", -5, 0);
+  auto rb = test::run_calbench("read inclinometer --profile balluff-bsi-r11a0 --port '" + b.rtu() + "' --json");
+  ASSERT_EQ(rb.exit_code, 0) << rb.err;
+  const auto jb = nlohmann::json::parse(rb.out);
+  EXPECT_NEAR(jb["x_deg"].get<double>(), -5, 0.2);
+  EXPECT_TRUE(jb["y_deg"].is_null());
+}
+
+TEST(InstrumentCli, TurntableSetRateReadStop) {
+  test::SimBench sim("witmotion-wt901c-485", "oriental-az", 0, 0);
+  const std::string common = "--profile oriental-az --port " + sim.tcp() + " --unit " + std::to_string(sim.turntable->unit());
+  auto set = test::run_calbench("turntable " + common + " set-rate 200 --json");
+  ASSERT_EQ(set.exit_code, 0) << set.err;
+  std::this_thread::sleep_for(800ms);
+  auto read = test::run_calbench("read turntable " + common + " --json");
+  ASSERT_EQ(read.exit_code, 0) << read.err;
+  const auto j = nlohmann::json::parse(read.out);
+  EXPECT_NEAR(j["rate_dps"].get<double>(), 200, 0.5);
+  EXPECT_TRUE(j["running"].get<bool>());
+  EXPECT_TRUE(j["alarm"].is_null());
+  EXPECT_GT(j["position_deg"].get<double>(), 50);
+  EXPECT_NEAR(j["turns"].get<double>(), j["position_deg"].get<double>() / 360, 1e-9);
+  auto stop = test::run_calbench("turntable " + common + " stop");
+  ASSERT_EQ(stop.exit_code, 0) << stop.err;
+  std::this_thread::sleep_for(500ms);
+  EXPECT_NEAR(sim.turntable->true_rate_dps(), 0, 1e-9);
+}
+
+TEST(InstrumentCli, HoldStopsTheTableOnSigterm) {
+  test::SimBench sim("witmotion-wt901c-485", "leadshine-pr0", 0, 0);
+  const std::string cmd = fmt::format("exec '{}' turntable --profile leadshine-pr0 --port {} --unit {} set-rate 90 --hold",
+                                      test::calbench_binary().string(), sim.tcp(), sim.turntable->unit());
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  std::this_thread::sleep_for(1000ms);
+  EXPECT_NEAR(sim.turntable->true_rate_dps(), 90, 1e-6);
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  std::this_thread::sleep_for(300ms);
+  EXPECT_NEAR(sim.turntable->true_rate_dps(), 0, 1e-9);
+}
+
+TEST(InstrumentCli, SilentDeviceFailsWithinItsTimeoutNamingPortUnitTimeout) {
+  test::SimBench sim("witmotion-wt901c-485", "oriental-az", 0, 0);
+  // Unit 42 is not on the RS-485 bus: nobody answers.
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port '" + sim.rtu() +
+                              "' --unit 42 --timeout 100 --retries 1");
+  const auto dt = std::chrono::steady_clock::now() - t0;
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error: rtu:" + sim.pty + "?baud=9600&parity=N&data=8&stop=1 unit 42: read 2 registers at 0x003D "
+                                                 "(FC03): no reply (timed out) (timeout 100 ms, 1 retries)"),
+            std::string::npos)
+      << r.err;
+  // Two attempts, each at most twice the timeout (link recovery), plus start-up.
+  EXPECT_LT(dt, 2s);
+}
+
+TEST(InstrumentCli, BadProfileAndPort) {
+  auto r = test::run_calbench("read inclinometer --profile nosuch --port tcp://127.0.0.1:1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error: no profile 'nosuch' (looked for nosuch.yaml in"), std::string::npos) << r.err;
+  auto p = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port serial:/dev/ttyS0");
+  EXPECT_EQ(p.exit_code, 1);
+  EXPECT_NE(p.err.find("port 'serial:/dev/ttyS0': unknown scheme"), std::string::npos) << p.err;
+  auto wrong = test::run_calbench("read turntable --profile witmotion-wt901c-485 --port tcp://127.0.0.1:1");
+  EXPECT_EQ(wrong.exit_code, 1);
+  EXPECT_NE(wrong.err.find("profile witmotion-wt901c-485 is an inclinometer, not a turntable"), std::string::npos) << wrong.err;
+}
+
+TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
+  const std::string out = (test::TempDir().path().parent_path() / fmt::format("sim-{}.json", ::getpid())).string();
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string cmd = fmt::format("exec '{}' sim --rtu --json --tilt 1.5,2.5 > '{}'", test::calbench_binary().string(), out);
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  nlohmann::json j;
+  for (int i = 0; i < 100 && j.is_null(); ++i) {
+    std::this_thread::sleep_for(50ms);
+    const auto text = test::read_file(out);
+    if (!text.empty() && text.back() == '\n') j = nlohmann::json::parse(text);
+  }
+  ASSERT_FALSE(j.is_null());
+  EXPECT_EQ(j["tcp"].get<std::string>().rfind("tcp://127.0.0.1:", 0), 0u);
+  EXPECT_EQ(j["inclinometer"]["unit"], 0x50);
+  auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port 'rtu:" + j["rtu"].get<std::string>() + "' --json");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NEAR(nlohmann::json::parse(r.out)["x_deg"].get<double>(), 1.5, 0.2);
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  std::remove(out.c_str());
+}
+
+TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
+  if (sh("command -v mbpoll").empty()) GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll); CI installs it";
+  test::SimBench sim("witmotion-hwt9073-485", "oriental-az", 33.333, -1.5);
+  // HWT9073: roll int32 / 1000 at 0x3D-0x3E, low word first; mbpoll -t 4:int reads 32-bit values
+  // low word first unless -B.
+  int rc = 0;
+  const auto out = sh(fmt::format("mbpoll -m tcp -p {} -a 80 -t 4:int -r 0x3D -c 2 -0 -1 127.0.0.1 2>&1", sim.tcp_port), &rc);
+  ASSERT_EQ(rc, 0) << out;
+  auto value_at = [&](const std::string& ref) {
+    const auto at = out.find("[" + ref + "]:");
+    EXPECT_NE(at, std::string::npos) << out;
+    return std::stod(out.substr(out.find_first_of("-0123456789", at + ref.size() + 3)));
+  };
+  EXPECT_NEAR(value_at("61") / 1000, 33.333, 0.1);  // 0x3D
+  EXPECT_NEAR(value_at("63") / 1000, -1.5, 0.1);    // 0x3F
+  // Oriental AZ feedback speed at 0x00D0, upper word first: mbpoll -B.
+  devices::modbus::ClientOptions o;
+  o.unit = sim.turntable->unit();
+  auto tt = devices::Turntable::open(sim.turntable->profile(), *devices::modbus::parse_port(sim.tcp()), o);
+  ASSERT_TRUE(tt);
+  ASSERT_TRUE((*tt)->set_rate(36));  // 1000 steps/s
+  std::this_thread::sleep_for(400ms);
+  const auto speed = sh(fmt::format("mbpoll -m tcp -p {} -a {} -t 4:int -B -r 0xD0 -c 1 -0 -1 127.0.0.1 2>&1", sim.tcp_port,
+                                    sim.turntable->unit()),
+                        &rc);
+  ASSERT_EQ(rc, 0) << speed;
+  const auto at = speed.find("[208]:");
+  ASSERT_NE(at, std::string::npos) << speed;
+  EXPECT_NEAR(std::stod(speed.substr(at + 6)), 1000, 3);
+  // An RTU read over the pty, 1-based reference as mbpoll counts by default.
+  const auto rtu = sh(fmt::format("timeout 10 mbpoll -m rtu -b 9600 -P none -a 80 -r 62 -c 1 -1 {} 2>&1", sim.pty), &rc);
+  EXPECT_EQ(rc, 0) << rtu;
+  EXPECT_NE(rtu.find("[62]:"), std::string::npos) << rtu;
+  ASSERT_TRUE((*tt)->stop());
+}
