@@ -18,10 +18,13 @@ struct Node {
   Observations obs;
   Node() {
     auto plan = devices::sim::six_faces(10.0);
-    for (const auto& s : devices::sim::paper_protocol(10.0))
-      if ((s.kind == ReferenceKind::rate && std::abs(s.rate.norm() - 200) < 1e-9) ||
-          (s.kind == ReferenceKind::rotation && s.name == "rot_z"))
+    for (auto s : devices::sim::paper_protocol(10.0)) {
+      if (s.kind == ReferenceKind::rate && std::abs(s.rate.norm() - 200) < 1e-9) plan.push_back(s);
+      if (s.kind == ReferenceKind::rotation && s.name == "rot_z") {
+        s.rate = s.rate.normalized() * (360.0 / 9.75);  // a 10 s turn: 1000 samples like the others
         plan.push_back(s);
+      }
+    }
     devices::sim::SynthesisOptions o;
     o.sample_rate_hz = 100;
     syn = devices::sim::synthesize(truth, plan, o);
