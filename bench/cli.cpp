@@ -27,6 +27,8 @@ int run_cli(int argc, char** argv) {
   runners["read"] = add_read_command(app);
   runners["turntable"] = add_turntable_command(app);
   runners["sim"] = add_sim_command(app);
+  runners["nodes"] = add_nodes_command(app);
+  runners["stream"] = add_stream_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

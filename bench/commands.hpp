@@ -17,6 +17,8 @@ Runner add_synth_command(CLI::App& app);
 Runner add_read_command(CLI::App& app);
 Runner add_turntable_command(CLI::App& app);
 Runner add_sim_command(CLI::App& app);
+Runner add_nodes_command(CLI::App& app);
+Runner add_stream_command(CLI::App& app);
 
 int run_cli(int argc, char** argv);
 

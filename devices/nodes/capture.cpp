@@ -1,0 +1,90 @@
+#include "devices/nodes/capture.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+namespace calbench::devices::nodes {
+
+std::optional<std::string> CaptureOptions::validate() const {
+  if (rate_hz < 1 || rate_hz > 10000) return fmt::format("rate {} Hz must be 1-10000", rate_hz);
+  if (samples < 1) return "capture at least one sample";
+  if (sync_exchanges < 2) return "at least 2 clock exchanges before and after";
+  return std::nullopt;
+}
+
+std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink) {
+  std::vector<NodeCapture> out(links.size());
+  std::vector<std::vector<ClockExchange>> exchanges(links.size());
+  std::vector<StreamParser> parsers(links.size());
+  std::vector<bool> active(links.size(), true);
+  auto fail_node = [&](std::size_t i, const Error& e) {
+    out[i].error = e;
+    active[i] = false;
+  };
+  auto sync = [&](std::size_t i, int n) {
+    for (int k = 0; k < n && active[i]; ++k) {
+      auto x = links[i]->exchange_clock();
+      if (!x) fail_node(i, x.error());
+      else exchanges[i].push_back(*x);
+    }
+  };
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    auto id = links[i]->identity();
+    if (!id) { fail_node(i, id.error()); continue; }
+    out[i].identity = *id;
+    out[i].samples.reserve(o.samples);
+    sync(i, o.sync_exchanges);
+  }
+  for (std::size_t i = 0; i < links.size(); ++i)
+    if (active[i])
+      if (auto s = links[i]->start(o.rate_hz); !s) fail_node(i, s.error());
+  using Clock = std::chrono::steady_clock;
+  std::vector<Clock::time_point> last_data(links.size(), Clock::now()), last_sync(links.size(), Clock::now());
+  auto streaming = [&] {
+    for (std::size_t i = 0; i < links.size(); ++i)
+      if (active[i] && out[i].samples.size() < o.samples) return true;
+    return false;
+  };
+  while (streaming()) {
+    for (std::size_t i = 0; i < links.size(); ++i) {
+      if (!active[i] || out[i].samples.size() >= o.samples) continue;
+      auto bytes = links[i]->receive(std::chrono::milliseconds(links.size() > 1 ? 0 : 1));
+      if (!bytes) { fail_node(i, bytes.error()); continue; }
+      const auto now = Clock::now();
+      if (!bytes->empty()) last_data[i] = now;
+      for (const auto& s : parsers[i].push(*bytes)) {
+        if (out[i].samples.size() >= o.samples) break;  // beyond the declared count: not ours
+        out[i].samples.push_back(s);
+        if (sink) sink(i, s);
+      }
+      if (now - last_data[i] > o.timeout)
+        fail_node(i, Error{ErrorKind::timeout, fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
+      if (active[i] && now - last_sync[i] > o.sync_every) {
+        sync(i, 1);
+        last_sync[i] = now;
+      }
+    }
+  }
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    if (!active[i]) { out[i].stats = parsers[i].stats(); continue; }
+    if (auto s = links[i]->stop(); !s) { fail_node(i, s.error()); continue; }
+    sync(i, o.sync_exchanges);
+    out[i].stats = parsers[i].stats();
+    auto fit = fit_clock(exchanges[i]);
+    if (!fit) { fail_node(i, fit.error()); continue; }
+    out[i].clock = *fit;
+    // Sample ticks count from the first exchange's stamp, modulo 2^32 µs (71 min),
+    // so a counter that wraps between the two still lines up.
+    const double ref_s = exchanges[i].front().node_s;
+    const auto ref_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(ref_s * 1e6)));
+    for (const auto& s : out[i].samples) {
+      const std::uint32_t delta = s.node_ticks - ref_ticks;
+      const double signed_delta = delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
+      out[i].host_s.push_back(fit->host_time(ref_s + signed_delta * 1e-6));
+    }
+  }
+  return out;
+}
+
+}  // namespace calbench::devices::nodes

@@ -1,0 +1,38 @@
+#pragma once
+// Capturing several nodes at once: identity, clock synchronisation before,
+// during and after the stream, a fixed number of samples per node, each
+// node's failure kept to that node. Samples are handed to a sink as they
+// arrive (the caller journals them), and given host times at the end from the
+// fitted clock relation.
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "devices/nodes/link.hpp"
+
+namespace calbench::devices::nodes {
+
+struct CaptureOptions {
+  int rate_hz = 1000;
+  std::size_t samples = 1000;              // per node
+  int sync_exchanges = 16;                 // before and after the stream
+  std::chrono::milliseconds sync_every{500};  // one exchange this often while streaming
+  std::chrono::milliseconds timeout{2000};    // no data for this long: the node has failed
+  std::optional<std::string> validate() const;
+};
+
+struct NodeCapture {
+  Identity identity;
+  std::vector<Sample> samples;
+  std::vector<double> host_s;   // per sample, from the clock fit
+  ClockFit clock;
+  StreamStats stats;
+  std::optional<Error> error;   // this node failed; the others went on
+};
+
+using SampleSink = std::function<void(std::size_t node, const Sample&)>;
+
+std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& options, const SampleSink& sink = {});
+
+}  // namespace calbench::devices::nodes

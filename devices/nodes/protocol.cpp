@@ -1,0 +1,127 @@
+#include "devices/nodes/protocol.hpp"
+
+#include <bit>
+#include <cstring>
+
+#include <fmt/format.h>
+
+namespace calbench::devices::nodes {
+
+std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes) {
+  std::uint16_t crc = 0xFFFF;
+  for (std::uint8_t b : bytes) {
+    crc ^= static_cast<std::uint16_t>(b << 8);
+    for (int i = 0; i < 8; ++i) crc = (crc & 0x8000) ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021) : static_cast<std::uint16_t>(crc << 1);
+  }
+  return crc;
+}
+
+namespace {
+void put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
+  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
+  v.push_back(static_cast<std::uint8_t>(x >> 8));
+}
+void put32(std::vector<std::uint8_t>& v, std::uint32_t x) {
+  for (int i = 0; i < 4; ++i) v.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
+}
+std::uint16_t get16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
+std::uint32_t get32(const std::uint8_t* p) {
+  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
+         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
+}
+}  // namespace
+
+std::vector<std::uint8_t> encode_frame(const Sample& s) {
+  std::vector<std::uint8_t> f = {0xA5, 0x5A, static_cast<std::uint8_t>(kPayloadLength)};
+  put16(f, s.seq);
+  put32(f, s.node_ticks);
+  for (auto r : s.raw) put16(f, static_cast<std::uint16_t>(r));
+  put16(f, static_cast<std::uint16_t>(s.temp_centi_c));
+  put16(f, crc16_ccitt(std::span(f).subspan(2)));
+  return f;
+}
+
+std::vector<std::uint8_t> encode_identity(const Identity& id) {
+  std::vector<std::uint8_t> b = {1, static_cast<std::uint8_t>(id.adc_bits)};
+  auto f32 = [&](double v) { put32(b, std::bit_cast<std::uint32_t>(static_cast<float>(v))); };
+  for (int i = 0; i < 3; ++i) f32(id.accel.sensitivity[i]);
+  for (int i = 0; i < 3; ++i) f32(id.accel.offset[i]);
+  for (int i = 0; i < 3; ++i) f32(id.gyro.sensitivity[i]);
+  for (int i = 0; i < 3; ++i) f32(id.gyro.offset[i]);
+  for (const auto* s : {&id.model, &id.firmware})
+    for (std::size_t i = 0; i < 16; ++i) b.push_back(i < s->size() ? static_cast<std::uint8_t>((*s)[i]) : 0);
+  return b;
+}
+
+Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
+  if (b.size() < kIdentityLength)
+    return fail(ErrorKind::protocol, fmt::format("identity block of {} bytes; {} expected", b.size(), kIdentityLength));
+  if (b[0] != 1) return fail(ErrorKind::protocol, fmt::format("identity block version {}; this calbench reads version 1", b[0]));
+  Identity id;
+  id.adc_bits = b[1];
+  if (id.adc_bits < 8 || id.adc_bits > 16)
+    return fail(ErrorKind::protocol, fmt::format("identity gives {} ADC bits; 8-16 expected (raw counts are 16-bit)", id.adc_bits));
+  auto f32 = [&](std::size_t at) { return static_cast<double>(std::bit_cast<float>(get32(&b[at]))); };
+  for (int i = 0; i < 3; ++i) {
+    id.accel.sensitivity[i] = f32(2 + 4 * static_cast<std::size_t>(i));
+    id.accel.offset[i] = f32(14 + 4 * static_cast<std::size_t>(i));
+    id.gyro.sensitivity[i] = f32(26 + 4 * static_cast<std::size_t>(i));
+    id.gyro.offset[i] = f32(38 + 4 * static_cast<std::size_t>(i));
+  }
+  auto text = [&](std::size_t at) {
+    std::string s;
+    for (std::size_t i = 0; i < 16 && b[at + i]; ++i) s.push_back(static_cast<char>(b[at + i]));
+    return s;
+  };
+  id.model = text(50);
+  id.firmware = text(66);
+  return id;
+}
+
+std::vector<Sample> StreamParser::push(std::span<const std::uint8_t> bytes) {
+  buf_.insert(buf_.end(), bytes.begin(), bytes.end());
+  std::vector<Sample> out;
+  std::size_t i = 0;
+  while (buf_.size() - i >= 2) {
+    if (buf_[i] != 0xA5 || buf_[i + 1] != 0x5A) {
+      ++i;
+      ++stats_.skipped_bytes;
+      continue;
+    }
+    if (buf_.size() - i < 3) break;
+    if (buf_[i + 2] != kPayloadLength) {  // not a frame start after all
+      ++i;
+      ++stats_.skipped_bytes;
+      continue;
+    }
+    if (buf_.size() - i < kFrameLength) break;
+    const std::uint8_t* f = &buf_[i];
+    const std::uint16_t want = crc16_ccitt(std::span(f + 2, 1 + kPayloadLength));
+    if (get16(f + 3 + kPayloadLength) != want) {
+      ++stats_.crc_errors;
+      ++i;  // resynchronise on the next byte: the real frame may start inside this one
+      ++stats_.skipped_bytes;
+      continue;
+    }
+    Sample s;
+    s.seq = get16(f + 3);
+    s.node_ticks = get32(f + 5);
+    for (std::size_t k = 0; k < 6; ++k) s.raw[k] = static_cast<std::int16_t>(get16(f + 9 + 2 * k));
+    s.temp_centi_c = static_cast<std::int16_t>(get16(f + 21));
+    if (last_seq_) {
+      const std::uint16_t expected = static_cast<std::uint16_t>(*last_seq_ + 1);
+      if (s.seq != expected) {
+        ++stats_.gaps;
+        stats_.missing += static_cast<std::uint16_t>(s.seq - expected);
+      }
+    }
+    last_seq_ = s.seq;
+    ++stats_.frames;
+    out.push_back(s);
+    i += kFrameLength;
+  }
+  buf_.erase(buf_.begin(), buf_.begin() + static_cast<std::ptrdiff_t>(i));
+  return out;
+}
+
+}  // namespace calbench::devices::nodes

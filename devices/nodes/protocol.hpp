@@ -1,0 +1,77 @@
+#pragma once
+// The sensor-node protocol (docs/node-protocol.md): pure encode/decode.
+//
+// Control requests (vendor, recipient interface 0):
+//   0x01 GET_IDENTITY  IN   identity block (below)
+//   0x02 START         OUT  wValue = sample rate in Hz
+//   0x03 STOP          OUT
+//   0x04 GET_CLOCK     IN   u32 node clock (µs ticks of the node's oscillator), little-endian
+// Stream, bulk IN endpoint 0x81, frames back to back, little-endian:
+//   0xA5 0x5A | len u8 = 20 | seq u16 | t u32 | ax ay az gx gy gz i16 | temp i16 (0.01 °C) | crc u16
+//   crc = CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over len and the 20 payload bytes.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "calib/error.hpp"
+#include "calib/references.hpp"
+
+namespace calbench::devices::nodes {
+
+inline constexpr std::uint16_t kDefaultVid = 0x1209, kDefaultPid = 0x0001;
+inline constexpr std::uint8_t kBulkEndpoint = 0x81;
+enum class Request : std::uint8_t { get_identity = 0x01, start = 0x02, stop = 0x03, get_clock = 0x04 };
+
+inline constexpr std::size_t kPayloadLength = 20;
+inline constexpr std::size_t kFrameLength = 2 + 1 + kPayloadLength + 2;  // 25
+
+struct Sample {
+  std::uint16_t seq = 0;
+  std::uint32_t node_ticks = 0;         // node clock, µs nominal
+  std::array<std::int16_t, 6> raw{};    // ax ay az gx gy gz, counts
+  std::int16_t temp_centi_c = 0;
+};
+
+std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes);
+std::vector<std::uint8_t> encode_frame(const Sample& s);
+
+// Identity block of GET_IDENTITY, little-endian:
+//   version u8 (=1) | adc_bits u8 | accel S f32×3 | accel O f32×3 | gyro S f32×3 | gyro O f32×3 |
+//   model char[16] | firmware char[16]            (= 82 bytes; strings NUL-padded)
+struct Identity {
+  std::string serial;  // from the USB iSerial string, not the block
+  std::string model, firmware;
+  int adc_bits = 12;
+  calib::Datasheet accel, gyro;
+};
+inline constexpr std::size_t kIdentityLength = 82;
+std::vector<std::uint8_t> encode_identity(const Identity& id);
+Expected<Identity> decode_identity(std::span<const std::uint8_t> bytes);
+
+struct StreamStats {
+  std::uint64_t frames = 0;
+  std::uint64_t crc_errors = 0;
+  std::uint64_t skipped_bytes = 0;  // garbage between frames
+  std::uint64_t gaps = 0;           // sequence breaks
+  std::uint64_t missing = 0;        // samples missing in the gaps
+};
+
+// Finds frames in a byte stream that may hold garbage, split frames and
+// corrupted bytes. The length byte is checked against the one length this
+// protocol version has and never used to size anything.
+class StreamParser {
+ public:
+  // Appends bytes; returns the frames completed by them.
+  std::vector<Sample> push(std::span<const std::uint8_t> bytes);
+  const StreamStats& stats() const { return stats_; }
+
+ private:
+  std::vector<std::uint8_t> buf_;
+  std::optional<std::uint16_t> last_seq_;
+  StreamStats stats_;
+};
+
+}  // namespace calbench::devices::nodes
