@@ -25,3 +25,18 @@ calbench_test(test_datasets test_datasets.cpp)
 calbench_test(test_cli test_cli.cpp)
 calbench_test(test_modbus test_modbus_protocol.cpp test_instruments.cpp test_fault_campaign.cpp test_instrument_cli.cpp)
 calbench_test(test_nodes test_nodes.cpp)
+
+# The libusb driver against umockdev-emulated nodes: the binary runs under
+# umockdev-wrapper (LD_PRELOAD), so it is one CTest test rather than discovered.
+pkg_check_modules(UMOCKDEV IMPORTED_TARGET umockdev-1.0)
+find_program(UMOCKDEV_WRAPPER umockdev-wrapper)
+if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
+  add_executable(test_usb test_usb.cpp usb_mock.cpp)
+  calbench_target_defaults(test_usb)
+  target_link_libraries(test_usb PRIVATE calbench_test_support calbench_devices PkgConfig::UMOCKDEV GTest::gtest_main)
+  add_test(NAME usb_nodes_under_umockdev COMMAND ${UMOCKDEV_WRAPPER} $<TARGET_FILE:test_usb>)
+  set_tests_properties(usb_nodes_under_umockdev PROPERTIES TIMEOUT 120
+    ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
+else()
+  message(WARNING "umockdev (libumockdev-dev, umockdev) not found: the libusb driver tests are not built")
+endif()

@@ -1,0 +1,267 @@
+#include "tests/usb_mock.hpp"
+
+#include <linux/usbdevice_fs.h>
+#include <sys/ioctl.h>
+#include <umockdev.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <list>
+
+#include <fmt/format.h>
+
+#include "devices/nodes/protocol.hpp"
+
+namespace calbench::test {
+using namespace devices::nodes;
+
+struct MockUsbBus::Node {
+  std::shared_ptr<devices::sim::SimNode> sim;
+  std::unique_ptr<NodeLink> link;
+  UMockdevIoctlBase* handler = nullptr;
+  std::string devname, syspath;
+  std::mutex m;
+  MockNodeFaults faults;
+  bool unplugged = false;
+  // URBs in flight: bulk IN waiting for data; control answered at once but reaped later.
+  std::list<UMockdevIoctlData*> flying, done, discarded, retired;
+  std::deque<std::uint8_t> fifo;
+  std::uint64_t bulk_bytes = 0;
+
+  static gboolean on_ioctl(UMockdevIoctlBase*, UMockdevIoctlClient* client, gpointer self) {
+    return static_cast<Node*>(self)->handle(client);
+  }
+
+  // Answers a control transfer into the URB's buffer; returns the status.
+  int control(struct usbdevfs_urb* urb) {
+    auto* setup = static_cast<std::uint8_t*>(urb->buffer);
+    const std::uint8_t type = setup[0], req = setup[1];
+    const std::uint16_t value = static_cast<std::uint16_t>(setup[2] | (setup[3] << 8));
+    const std::uint16_t length = static_cast<std::uint16_t>(setup[6] | (setup[7] << 8));
+    std::uint8_t* data = setup + 8;
+    std::vector<std::uint8_t> reply;
+    if (type == 0x80 && req == 0x06 && (value >> 8) == 3) {  // GET_DESCRIPTOR(string)
+      const int index = value & 0xFF;
+      if (index == 0) {
+        reply = {4, 3, 0x09, 0x04};  // LANGID en-US
+      } else {
+        const std::string s = index == 3 ? sim->options().truth.serial : index == 1 ? "calbench" : "sensor node";
+        reply = {static_cast<std::uint8_t>(2 + 2 * s.size()), 3};
+        for (char c : s) { reply.push_back(static_cast<std::uint8_t>(c)); reply.push_back(0); }
+      }
+    } else if (type == 0xC1 && req == static_cast<int>(Request::get_identity)) {
+      auto id = link->identity();
+      if (!id) return -EPIPE;
+      reply = encode_identity(*id);
+    } else if (type == 0xC1 && req == static_cast<int>(Request::get_clock)) {
+      const double node_s = sim->options().clock.node_time(std::chrono::duration<double>(
+          std::chrono::steady_clock::now().time_since_epoch()).count());
+      const auto ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(node_s * 1e6));
+      reply = {static_cast<std::uint8_t>(ticks), static_cast<std::uint8_t>(ticks >> 8), static_cast<std::uint8_t>(ticks >> 16),
+               static_cast<std::uint8_t>(ticks >> 24)};
+    } else if (type == 0x41 && req == static_cast<int>(Request::start)) {
+      if (value == 0 || !link->start(value)) return -EPIPE;
+    } else if (type == 0x41 && req == static_cast<int>(Request::stop)) {
+      (void)link->stop();
+    } else {
+      return -EPIPE;  // unknown request: STALL
+    }
+    const std::size_t n = std::min<std::size_t>(reply.size(), length);
+    std::memcpy(data, reply.data(), n);
+    urb->actual_length = static_cast<int>(n);
+    return 0;
+  }
+
+  void refill() {
+    auto bytes = link->receive(std::chrono::milliseconds(0));
+    if (bytes) fifo.insert(fifo.end(), bytes->begin(), bytes->end());
+  }
+
+  gboolean handle(UMockdevIoctlClient* client) {
+    const gulong request = umockdev_ioctl_client_get_request(client);
+    UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
+    if (std::getenv("CALBENCH_USB_MOCK_DEBUG")) fmt::print(stderr, "usb mock: ioctl 0x{:X}\n", request);
+    std::lock_guard lock(m);
+    switch (request) {
+      case USBDEVFS_GET_CAPABILITIES: {
+        UMockdevIoctlData* d = umockdev_ioctl_data_resolve(arg, 0, sizeof(guint32), nullptr);
+        *reinterpret_cast<guint32*>(d->data) = USBDEVFS_CAP_BULK_CONTINUATION | USBDEVFS_CAP_NO_PACKET_SIZE_LIM |
+                                               USBDEVFS_CAP_REAP_AFTER_DISCONNECT | USBDEVFS_CAP_ZERO_PACKET;
+        umockdev_ioctl_data_unref(d);
+        umockdev_ioctl_client_complete(client, 0, 0);
+        return TRUE;
+      }
+      case USBDEVFS_CLAIMINTERFACE:
+      case USBDEVFS_RELEASEINTERFACE:
+      case USBDEVFS_CLEAR_HALT:
+      case USBDEVFS_RESET:
+      case USBDEVFS_RESETEP:
+      case USBDEVFS_SETCONFIGURATION:
+      case USBDEVFS_SETINTERFACE:
+        umockdev_ioctl_client_complete(client, unplugged ? -1 : 0, unplugged ? ENODEV : 0);
+        return TRUE;
+      case USBDEVFS_SUBMITURB: {
+        if (unplugged) {
+          umockdev_ioctl_client_complete(client, -1, ENODEV);
+          return TRUE;
+        }
+        UMockdevIoctlData* urb_data = umockdev_ioctl_data_resolve(arg, 0, sizeof(struct usbdevfs_urb), nullptr);
+        auto* urb = reinterpret_cast<struct usbdevfs_urb*>(urb_data->data);
+        UMockdevIoctlData* buf = umockdev_ioctl_data_resolve(urb_data, G_STRUCT_OFFSET(struct usbdevfs_urb, buffer),
+                                                             static_cast<gsize>(urb->buffer_length), nullptr);
+        if (urb->type == USBDEVFS_URB_TYPE_CONTROL) {
+          const int req = static_cast<std::uint8_t*>(urb->buffer)[1];
+          if (faults.silent_request && *faults.silent_request == req) {
+            flying.push_back(urb_data);  // never answered: only a discard ends it
+          } else {
+            urb->status = faults.stall_request && *faults.stall_request == req ? -EPIPE : control(urb);
+            done.push_back(urb_data);
+          }
+        } else {
+          urb->actual_length = 0;
+          flying.push_back(urb_data);
+        }
+        umockdev_ioctl_data_unref(buf);
+        umockdev_ioctl_client_complete(client, 0, 0);
+        return TRUE;
+      }
+      case USBDEVFS_REAPURB:
+      case USBDEVFS_REAPURBNDELAY: {
+        UMockdevIoctlData* reaped = nullptr;
+        if (!discarded.empty()) {
+          reaped = discarded.front();
+          discarded.pop_front();
+          reinterpret_cast<struct usbdevfs_urb*>(reaped->data)->status = -ENOENT;
+        } else if (!done.empty()) {
+          reaped = done.front();
+          done.pop_front();
+        } else {
+          refill();
+          for (auto it = flying.begin(); it != flying.end(); ++it) {
+            auto* urb = reinterpret_cast<struct usbdevfs_urb*>((*it)->data);
+            if (urb->type != USBDEVFS_URB_TYPE_BULK) continue;
+            if (unplugged) {
+              urb->status = -ENODEV;
+            } else if (faults.stall_bulk > 0) {
+              --faults.stall_bulk;
+              urb->status = -EPIPE;
+            } else if (!fifo.empty()) {
+              const auto n = std::min<std::size_t>(fifo.size(), static_cast<std::size_t>(urb->buffer_length));
+              std::copy_n(fifo.begin(), n, static_cast<std::uint8_t*>(urb->buffer));
+              fifo.erase(fifo.begin(), fifo.begin() + static_cast<std::ptrdiff_t>(n));
+              urb->actual_length = static_cast<int>(n);
+              urb->status = 0;
+              bulk_bytes += n;
+            } else {
+              continue;
+            }
+            reaped = *it;
+            flying.erase(it);
+            break;
+          }
+        }
+        if (std::getenv("CALBENCH_USB_MOCK_DEBUG")) fmt::print(stderr, "usb mock: reap {}\n", reaped ? "urb" : "nothing");
+        if (!reaped) {
+          umockdev_ioctl_client_complete(client, -1, unplugged ? ENODEV : EAGAIN);
+          return TRUE;
+        }
+        UMockdevIoctlData* ptr = umockdev_ioctl_data_resolve(arg, 0, sizeof(gpointer), nullptr);
+        umockdev_ioctl_data_set_ptr(ptr, 0, reaped);
+        umockdev_ioctl_data_unref(ptr);
+        retired.push_back(reaped);  // freed with the node: the client may still sync it
+        umockdev_ioctl_client_complete(client, 0, 0);
+        return TRUE;
+      }
+      case USBDEVFS_DISCARDURB: {
+        const auto addr = *reinterpret_cast<gulong*>(arg->data);
+        for (auto it = flying.begin(); it != flying.end(); ++it)
+          if ((*it)->client_addr == addr) {
+            discarded.push_back(*it);
+            flying.erase(it);
+            umockdev_ioctl_client_complete(client, 0, 0);
+            return TRUE;
+          }
+        umockdev_ioctl_client_complete(client, -1, EINVAL);
+        return TRUE;
+      }
+      default:
+        if (std::getenv("CALBENCH_USB_MOCK_DEBUG")) fmt::print(stderr, "usb mock: unhandled ioctl 0x{:X}\n", request);
+        return FALSE;
+    }
+  }
+};
+
+struct MockUsbBus::Impl {
+  UMockdevTestbed* testbed = nullptr;
+  std::vector<std::unique_ptr<Node>> nodes;
+};
+
+MockUsbBus::MockUsbBus() : impl_(std::make_unique<Impl>()) { impl_->testbed = umockdev_testbed_new(); }
+
+MockUsbBus::~MockUsbBus() {
+  for (auto& n : impl_->nodes) {
+    std::lock_guard lock(n->m);
+    for (auto* l : {&n->flying, &n->done, &n->discarded, &n->retired})
+      for (auto* d : *l) umockdev_ioctl_data_unref(d);
+    n->flying.clear();
+    n->done.clear();
+    n->discarded.clear();
+    n->retired.clear();
+  }
+  g_clear_object(&impl_->testbed);
+  for (auto& n : impl_->nodes) g_clear_object(&n->handler);
+}
+
+bool MockUsbBus::in_mock_environment() {
+  const char* p = std::getenv("LD_PRELOAD");
+  return p && std::strstr(p, "umockdev");
+}
+
+std::size_t MockUsbBus::add_node(std::shared_ptr<devices::sim::SimNode> sim, std::uint16_t vid, std::uint16_t pid) {
+  auto n = std::make_unique<Node>();
+  n->sim = std::move(sim);
+  n->link = n->sim->link();
+  const std::size_t index = impl_->nodes.size();
+  const int devnum = static_cast<int>(index) + 2;
+  n->devname = fmt::format("/dev/bus/usb/001/{:03}", devnum);
+  n->handler = umockdev_ioctl_base_new();
+  g_signal_connect(n->handler, "handle-ioctl", G_CALLBACK(&Node::on_ioctl), n.get());
+  umockdev_testbed_attach_ioctl(impl_->testbed, n->devname.c_str(), n->handler, nullptr);
+  // Device, configuration, interface 0 (vendor class) and bulk IN endpoint 0x81.
+  const std::string descriptors = fmt::format(
+      "12010002000000{:02X}{:02X}{:02X}{:02X}{:02X}000101020301"
+      "0902190001010080320904000001FF00000007058102000200",
+      0x40, vid & 0xFF, vid >> 8, pid & 0xFF, pid >> 8);
+  const std::string text = fmt::format(
+      "P: /devices/pci0000:00/usb1/1-{0}\nN: bus/usb/001/{1:03}\nE: SUBSYSTEM=usb\nE: DEVNAME={2}\n"
+      "E: DEVTYPE=usb_device\nE: BUSNUM=001\nE: DEVNUM={1:03}\nA: busnum=1\\n\nA: devnum={1}\\n\nA: speed=480\\n\n"
+      "A: bConfigurationValue=1\\n\nH: descriptors={3}\n",
+      index + 1, devnum, n->devname, descriptors);
+  GError* err = nullptr;
+  if (!umockdev_testbed_add_from_string(impl_->testbed, text.c_str(), &err)) {
+    std::string msg = err ? err->message : "unknown";
+    g_clear_error(&err);
+    throw std::runtime_error("umockdev: " + msg);
+  }
+  impl_->nodes.push_back(std::move(n));
+  return index;
+}
+
+void MockUsbBus::set_faults(std::size_t node, const MockNodeFaults& f) {
+  std::lock_guard lock(impl_->nodes.at(node)->m);
+  impl_->nodes[node]->faults = f;
+}
+
+void MockUsbBus::unplug(std::size_t node) {
+  std::lock_guard lock(impl_->nodes.at(node)->m);
+  impl_->nodes[node]->unplugged = true;
+}
+
+std::uint64_t MockUsbBus::bulk_bytes(std::size_t node) const {
+  std::lock_guard lock(impl_->nodes.at(node)->m);
+  return impl_->nodes[node]->bulk_bytes;
+}
+
+}  // namespace calbench::test
