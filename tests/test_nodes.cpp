@@ -1,6 +1,7 @@
 // The node protocol on byte fixtures, time synchronisation against known
 // clocks, and capturing simulated nodes.
 #include <cmath>
+#include <iostream>
 #include <numbers>
 #include <random>
 
@@ -140,6 +141,8 @@ TEST(TimeSync, RecoversOffsetAndDriftWithJitteryDelays) {
   double worst = 0;
   for (double h = 0; h < 70; h += 0.37) worst = std::max(worst, std::abs(fit->host_time(node_time(h)) - h));
   EXPECT_LT(worst, 1e-3);  // synchronised sample times within 1 ms of the truth
+  std::cout << "[sync] 60 s, 120 exchanges: drift " << fit->drift_ppm() << " ppm (truth -73), worst error " << worst * 1e3
+            << " ms, stated uncertainty " << fit->uncertainty_s * 1e3 << " ms\n";
   EXPECT_LT(fit->uncertainty_s, 1e-3);
   EXPECT_GT(fit->uncertainty_s, 0.2 * worst);  // the stated uncertainty is of the size of the error
   // Eq. 4 without drift would be off by 73 ppm × 60 s = 4.4 ms at the end.
@@ -167,6 +170,7 @@ TEST(TimeSync, CrossCorrelationRecoversAKnownLag) {
   ASSERT_TRUE(e) << e.error().message;
   EXPECT_NEAR(e->lag_samples, lag, 1.0);  // the issue asks for one sample; sub-sample interpolation does better:
   EXPECT_NEAR(e->lag_samples, lag, 0.3);
+  std::cout << "[xcorr] true lag 7.3 samples, estimated " << e->lag_samples << "\n";
   EXPECT_GT(e->peak, 0.9);
   EXPECT_EQ(cross_correlation_lag(x, std::span(y).first(100), 10).error().message,
             "cross-correlation needs two streams of the same length, at least 8 samples");
@@ -196,6 +200,8 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
       worst = std::max(worst, std::abs(caps[i].host_s[k] - truth));
     }
     EXPECT_LT(worst, 1e-3) << caps[i].identity.serial;
+    std::cout << "[sync] " << caps[i].identity.serial << ": worst sample-time error " << worst * 1e3
+              << " ms, stated uncertainty " << caps[i].clock.uncertainty_s * 1e3 << " ms\n";
     // Over a 1.5 s baseline the drift itself is only loosely pinned down (the
     // 60 s case in TimeSync pins it to ppm); what matters is that its error
     // stays well inside the time budget over the capture.
