@@ -1,5 +1,6 @@
 #include "calib/fit_support.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -116,6 +117,11 @@ ResidualStats fit_residuals(const SensorModel& model, Sensor sensor, const Obser
   }
   r.rms = r.count ? std::sqrt(ss / static_cast<double>(r.count)) : 0;
   return r;
+}
+
+void sort_unique(std::vector<std::string>& names) {
+  std::sort(names.begin(), names.end());
+  names.erase(std::unique(names.begin(), names.end()), names.end());
 }
 
 std::string fmt_vec(const Eigen::Vector3d& v_in, int precision) {

@@ -52,4 +52,7 @@ Eigen::Vector3d calibrated_mean_rate(const SensorModel& model, const SegmentObse
 
 std::string fmt_vec(const Eigen::Vector3d& v, int precision = 3);
 
+// Sorts the segment names and drops repeats (a segment may serve several axes).
+void sort_unique(std::vector<std::string>& names);
+
 }  // namespace calbench::calib::detail

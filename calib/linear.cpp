@@ -64,8 +64,7 @@ Expected<FitResult> fit_linear(const Observations& obs, Sensor sensor) {
     m.offset[a] = l.offset;
     for (const auto& p : pts) r.references.push_back(p.segment);
   }
-  std::sort(r.references.begin(), r.references.end());
-  r.references.erase(std::unique(r.references.begin(), r.references.end()), r.references.end());
+  sort_unique(r.references);
   r.model = m;
   r.solver = SolverSummary{"closed form", true, "least-squares line per axis (eq. 7 for two references)", 0, 0, 0};
   return r;

@@ -150,8 +150,7 @@ Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pi
       std::reverse(axis.values.begin(), axis.values.end());
     }
   }
-  std::sort(r.references.begin(), r.references.end());
-  r.references.erase(std::unique(r.references.begin(), r.references.end()), r.references.end());
+  sort_unique(r.references);
   r.model = model;
   r.solver = SolverSummary{"closed form", true, "knots through the mean counts at each reference level", 0, 0, 0};
   return r;

@@ -41,6 +41,9 @@ struct CommandResult {
   std::string out, err;
 };
 
+// "A5 5A 14" -> bytes, for byte fixtures.
+std::vector<std::uint8_t> hex(const std::string& s);
+
 // Runs calbench with arguments (shell-quoted by the caller) and captures output.
 CommandResult run_calbench(const std::string& args);
 

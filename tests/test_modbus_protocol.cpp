@@ -5,20 +5,13 @@
 #include "bench/instrument_options.hpp"
 #include "devices/modbus/frame.hpp"
 #include "devices/modbus/port.hpp"
+#include "tests/support.hpp"
 
 using namespace calbench;
 using namespace calbench::devices::modbus;
 
 namespace {
-std::vector<std::uint8_t> hex(const std::string& s) {
-  std::vector<std::uint8_t> out;
-  for (std::size_t i = 0; i + 1 < s.size();) {
-    if (s[i] == ' ') { ++i; continue; }
-    out.push_back(static_cast<std::uint8_t>(std::stoi(s.substr(i, 2), nullptr, 16)));
-    i += 2;
-  }
-  return out;
-}
+using test::hex;
 Profile profile(const std::string& name) {
   auto p = bench::load_profile(name);
   EXPECT_TRUE(p) << p.error().message;

@@ -24,17 +24,21 @@ using namespace calbench::devices;
 using namespace calbench::devices::nodes;
 
 namespace {
-std::vector<std::uint8_t> hex(const std::string& s) {
-  std::vector<std::uint8_t> out;
-  for (std::size_t i = 0; i + 1 < s.size();) {
-    if (s[i] == ' ') { ++i; continue; }
-    out.push_back(static_cast<std::uint8_t>(std::stoi(s.substr(i, 2), nullptr, 16)));
-    i += 2;
-  }
-  return out;
-}
+using test::hex;
 // seq 0x0102, t 0x0A0B0C0D, ax..gz 0x0800 0x0801 0x0802 0x0803 0x0804 0x0805, temp 2450 (0x0992)
 const char* kFrame = "A5 5A 14 02 01 0D 0C 0B 0A 00 08 01 08 02 08 03 08 04 08 05 08 92 09";
+// Simulated nodes and their in-process links, kept alive together.
+struct SimLinks {
+  std::vector<std::shared_ptr<sim::SimNode>> nodes;
+  std::vector<std::unique_ptr<NodeLink>> owned;
+  std::vector<NodeLink*> links;
+  SimLinks(int n, std::uint64_t seed) : nodes(sim::make_sim_nodes(n, seed, sim::steady_host_clock())) {
+    for (auto& node : nodes) {
+      owned.push_back(node->link());
+      links.push_back(owned.back().get());
+    }
+  }
+};
 }  // namespace
 
 TEST(NodeProtocol, FrameLayoutAndCrc) {
@@ -177,17 +181,12 @@ TEST(TimeSync, CrossCorrelationRecoversAKnownLag) {
 }
 
 TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
-  auto nodes = sim::make_sim_nodes(3, 4, sim::steady_host_clock());
-  std::vector<std::unique_ptr<NodeLink>> links;
-  std::vector<NodeLink*> raw;
-  for (auto& n : nodes) {
-    links.push_back(n->link());
-    raw.push_back(links.back().get());
-  }
+  SimLinks s(3, 4);
+  auto& nodes = s.nodes;
   CaptureOptions o;
   o.rate_hz = 1000;
   o.samples = 1500;
-  auto caps = capture(raw, o);
+  auto caps = capture(s.links, o);
   for (std::size_t i = 0; i < caps.size(); ++i) {
     ASSERT_FALSE(caps[i].error) << caps[i].error->message;
     ASSERT_EQ(caps[i].samples.size(), 1500u);
@@ -211,18 +210,13 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
 }
 
 TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
-  auto nodes = sim::make_sim_nodes(3, 9, sim::steady_host_clock());
-  std::vector<std::unique_ptr<NodeLink>> links;
-  std::vector<NodeLink*> raw;
-  for (auto& n : nodes) {
-    links.push_back(n->link());
-    raw.push_back(links.back().get());
-  }
+  SimLinks s(3, 9);
+  auto& nodes = s.nodes;
   CaptureOptions o;
   o.rate_hz = 1000;
   o.samples = 600;
   std::size_t seen = 0;
-  auto caps = capture(raw, o, [&](std::size_t i, const Sample&) {
+  auto caps = capture(s.links, o, [&](std::size_t i, const Sample&) {
     if (i == 1 && ++seen == 200) nodes[1]->unplug();
   });
   EXPECT_FALSE(caps[0].error);
