@@ -15,7 +15,9 @@ void InstrumentOptions::add_to(CLI::App& app, bool turntable) {
   app.add_option("--profile", profile, "instrument model: a profile name (see fixtures/profiles) or a YAML file")->required();
   app.add_option("--port", port, "rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT")->required();
   app.add_option("--unit", unit, "Modbus unit id (default: the profile's)")->check(CLI::Range(0, 247));
-  app.add_option("--timeout", timeout_ms, "response timeout, ms")->default_val(300)->check(CLI::Range(1, 60000));
+  app.add_option("--timeout", timeout_ms, "ms: every call to the instrument ends within this, retries included")
+      ->default_val(1000)
+      ->check(CLI::Range(10, 600000));
   app.add_option("--retries", retries, "retries after a timeout or busy reply")->default_val(2)->check(CLI::Range(0, 10));
   app.add_flag("--json", json, "print one JSON object");
   if (turntable) {
@@ -26,11 +28,7 @@ void InstrumentOptions::add_to(CLI::App& app, bool turntable) {
 }
 
 modbus::ClientOptions InstrumentOptions::client_options(const modbus::Profile& p) const {
-  modbus::ClientOptions c;
-  c.unit = unit >= 0 ? unit : p.unit;
-  c.response_timeout = std::chrono::milliseconds(timeout_ms);
-  c.retries = retries;
-  return c;
+  return modbus::ClientOptions::within(std::chrono::milliseconds(timeout_ms), retries, unit >= 0 ? unit : p.unit);
 }
 
 std::string profile_search_path() {

@@ -14,7 +14,7 @@ struct InstrumentOptions {
   std::string profile;
   std::string port;
   int unit = -1;  // -1: the profile's
-  int timeout_ms = 300;
+  int timeout_ms = 1000;
   int retries = 2;
   double steps_per_rev = 0;  // 0: the profile's
   double gear = 0;

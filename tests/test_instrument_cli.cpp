@@ -1,6 +1,9 @@
 // The instrument commands as a technician runs them, against `calbench sim`
 // and an independent client (mbpoll).
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -100,8 +103,31 @@ TEST(InstrumentCli, SilentDeviceFailsWithinItsTimeoutNamingPortUnitTimeout) {
                                                  "(FC03): no reply (timed out) (timeout 100 ms, 1 retries)"),
             std::string::npos)
       << r.err;
-  // Two attempts, each at most twice the timeout (link recovery), plus start-up.
-  EXPECT_LT(dt, 2s);
+  // The whole call ends within its timeout; start-up and exit on top.
+  EXPECT_LT(dt, 100ms + 400ms);
+}
+
+TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
+  // A listening socket that accepts connections and never replies.
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa), 0);
+  ASSERT_EQ(::listen(fd, 4), 0);
+  socklen_t len = sizeof sa;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
+  const std::string port = "tcp://127.0.0.1:" + std::to_string(ntohs(sa.sin_port));
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + port + " --timeout 300");
+  const auto dt = std::chrono::steady_clock::now() - t0;
+  ::close(fd);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error: " + port + " unit 80: read 2 registers at 0x003D (FC03): no reply (timed out) (timeout 300 ms, "
+                       "2 retries)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_LT(dt, 300ms + 400ms);  // the call's timeout, plus process start-up and exit
 }
 
 TEST(InstrumentCli, BadProfileAndPort) {

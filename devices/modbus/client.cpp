@@ -27,10 +27,23 @@ std::optional<std::string> ClientOptions::validate() const {
   if (byte_timeout.count() < 1) return "the byte timeout must be at least 1 ms";
   if (retries < 0 || retries > 10) return fmt::format("retries {} must be 0-10", retries);
   if (backoff.count() < 0) return "the backoff must not be negative";
+  if (deadline && deadline->count() < 1) return "the call deadline must be at least 1 ms";
   return std::nullopt;
 }
 
+ClientOptions ClientOptions::within(std::chrono::milliseconds total, int retries, int unit) {
+  ClientOptions o;
+  o.unit = unit;
+  o.retries = retries;
+  o.deadline = total;
+  o.response_timeout = std::max(std::chrono::milliseconds(2), total / (2 * (retries + 1)));
+  o.byte_timeout = std::min(o.response_timeout, std::chrono::milliseconds(50));
+  o.backoff = std::min(o.backoff, std::max(std::chrono::milliseconds(1), total / 50));
+  return o;
+}
+
 std::chrono::milliseconds ClientOptions::call_bound() const {
+  if (deadline) return *deadline;
   std::chrono::milliseconds total{0}, b = backoff;
   for (int i = 0; i <= retries; ++i) {
     total += 2 * response_timeout + byte_timeout + inter_frame_gap;
@@ -111,16 +124,36 @@ Failure classify(int err) {
 
 }  // namespace
 
+namespace {
+void set_reply_timeout(modbus_t* m, std::chrono::milliseconds t) {
+  const auto ms = std::max<long long>(1, t.count());
+  modbus_set_response_timeout(m, static_cast<uint32_t>(ms / 1000), static_cast<uint32_t>((ms % 1000) * 1000));
+}
+}  // namespace
+
 template <typename Op>
 Expected<void> ModbusClient::transact(const char* what, Op op) {
+  using Clock = std::chrono::steady_clock;
   ++stats_.transactions;
   auto backoff = options_.backoff;
+  const auto start = Clock::now();
+  auto remaining = [&] {
+    return options_.deadline ? *options_.deadline - std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start)
+                             : std::chrono::milliseconds::max();
+  };
   Failure last{ErrorKind::connection, "not attempted", Verdict::retry};
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {
     if (attempt) {
+      if (remaining() <= backoff + std::chrono::milliseconds(2)) break;  // no time left for another try
       ++stats_.retries;
       std::this_thread::sleep_for(backoff);
       backoff *= 2;
+    }
+    if (options_.deadline) {
+      // A timed-out attempt costs its reply timeout twice (libmodbus' recovery wait).
+      const auto left = remaining();
+      if (left.count() <= 2) break;
+      set_reply_timeout(ctx_->m, std::min(options_.response_timeout, left / 2));
     }
     if (!ctx_->connected) {
       if (auto c = connect(); !c) {
@@ -143,8 +176,9 @@ Expected<void> ModbusClient::transact(const char* what, Op op) {
     }
   }
   ++stats_.failures;
+  const auto timeout = options_.deadline ? *options_.deadline : options_.response_timeout;
   return fail(last.kind, fmt::format("{}: {}: {} (timeout {} ms, {} retries)", describe(), what, last.text,
-                                     options_.response_timeout.count(), options_.retries));
+                                     timeout.count(), options_.retries));
 }
 
 Expected<std::vector<std::uint16_t>> ModbusClient::read(FunctionCode fc, std::uint16_t address, std::uint16_t count) {

@@ -29,10 +29,18 @@ struct ClientOptions {
   std::chrono::milliseconds inter_frame_gap{2};  // silence kept before each request (RTU)
   int retries = 2;                               // further attempts after the first
   std::chrono::milliseconds backoff{20};         // before the first retry; doubles each time
+  // When set, no call takes longer than this: attempts, recovery waits and
+  // backoffs are cut to fit, and the error names this as the timeout.
+  std::optional<std::chrono::milliseconds> deadline;
+
+  // A technician's "--timeout T --retries N": every call ends within T, its
+  // attempts sharing it (each attempt's reply timeout is T / (2·(N + 1)), the
+  // 2 for libmodbus' recovery wait after a timeout).
+  static ClientOptions within(std::chrono::milliseconds total, int retries, int unit);
 
   std::optional<std::string> validate() const;
-  // The longest one call can take: every attempt timing out, with link
-  // recovery's wait, plus the backoffs.
+  // The longest one call can take: the deadline if set, else every attempt
+  // timing out, with link recovery's wait, plus the backoffs.
   std::chrono::milliseconds call_bound() const;
 };
 
