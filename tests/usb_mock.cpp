@@ -69,7 +69,7 @@ struct MockUsbBus::Node {
       return -EPIPE;  // unknown request: STALL
     }
     const std::size_t n = std::min<std::size_t>(reply.size(), length);
-    std::memcpy(data, reply.data(), n);
+    if (n) std::memcpy(data, reply.data(), n);
     urb->actual_length = static_cast<int>(n);
     return 0;
   }
