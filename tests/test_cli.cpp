@@ -160,3 +160,36 @@ TEST(Cli, BundledRecordingIsReproducible) {
   EXPECT_EQ(test::read_file(out.path() / "SIM0001.csv"), test::read_file(test::source_dir() / kRec));
   EXPECT_EQ(test::read_file(out.path() / "SIM0001.refs.yaml"), test::read_file(test::source_dir() / kRefs));
 }
+
+TEST(Cli, InputOptionErrors) {
+  auto e = [](const std::string& args) {
+    auto r = test::run_calbench(args);
+    EXPECT_EQ(r.exit_code, 1) << args;
+    return r.err;
+  };
+  EXPECT_EQ(e("compare " + kRec + " --refs " + kRefs + " --column ax"),
+            "error: --column 'ax': write it as OURS=THEIRS, e.g. ax=acc_x\n");
+  EXPECT_EQ(e("compare " + kRec + " --refs " + kRefs + " --column wx=foo"),
+            "error: column mapping 'wx=foo': 'wx' is not one of segment, t, ax, ay, az, gx, gy, gz, temp_c, index\n");
+  EXPECT_EQ(e("compare " + kRec + " --refs " + kRefs + " --gyro-file x.mat"),
+            "error: --gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns\n");
+  test::TempDir dir;
+  test::write_file(dir.path() / "acc.mat", "0.01 1 2 3\n0.02 1 2 3\n");
+  EXPECT_EQ(e("compare '" + (dir.path() / "acc.mat").string() + "' --sample-rate 100 --detect-static"),
+            "error: --column and --sample-rate apply to CSV recordings, not to xyz files\n");
+  EXPECT_EQ(e("compare " + kRec + " --refs " + kRefs + " --detect-static"),
+            "error: " + kRefs + " lists segments, and --detect-static would replace them; use one or the other\n");
+  test::write_file(dir.path() / "empty.yaml", "node: {serial: E1}\n");
+  EXPECT_EQ(e("compare " + kRec + " --refs '" + (dir.path() / "empty.yaml").string() + "'"),
+            "error: " + (dir.path() / "empty.yaml").string() + " has no segments; list them, or use --detect-static\n");
+  EXPECT_EQ(e("apply nope.calib.json " + kRec), "error: cannot open nope.calib.json: No such file or directory\n");
+  EXPECT_EQ(e("compare fixtures --refs " + kRefs), "error: fixtures is a folder, not a file\n");
+}
+
+TEST(Cli, FitOutputFolderThatCannotBeCreated) {
+  test::TempDir dir;
+  test::write_file(dir.path() / "file", "x");
+  auto r = test::run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + (dir.path() / "file" / "sub").string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err.rfind("error: cannot create " + (dir.path() / "file" / "sub").string() + ": ", 0), 0u) << r.err;
+}

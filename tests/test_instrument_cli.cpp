@@ -205,3 +205,26 @@ TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
   EXPECT_NE(rtu.find("[62]:"), std::string::npos) << rtu;
   ASSERT_TRUE((*tt)->stop());
 }
+
+TEST(InstrumentCli, SimOptionErrors) {
+  auto bad_faults = test::run_calbench("sim --faults drop=lots --seconds 0.1");
+  EXPECT_EQ(bad_faults.exit_code, 1);
+  EXPECT_EQ(bad_faults.err, "error: --faults 'drop=lots': 'drop' needs a non-negative number\n");
+  auto unknown = test::run_calbench("sim --faults gremlins=0.1 --seconds 0.1");
+  EXPECT_EQ(unknown.err,
+            "error: --faults 'gremlins=0.1': unknown kind 'gremlins' (drop, late, corrupt, exception, disconnect, all, late_ms, seed)\n");
+  auto too_much = test::run_calbench("sim --faults all=2 --seconds 0.1");
+  EXPECT_EQ(too_much.err, "error: --faults 'all=2': probabilities add up to more than 1\n");
+  auto public_addr = test::run_calbench("sim --tcp 0.0.0.0:5020 --seconds 0.1");
+  EXPECT_EQ(public_addr.exit_code, 1);
+  EXPECT_EQ(public_addr.err, "error: the simulated bench listens on loopback only (127.0.0.1), not on '0.0.0.0'\n");
+}
+
+TEST(NodeCli, Errors) {
+  auto none = test::run_calbench("stream --seconds 1 --out /tmp/calbench-never --vid-pid 1209:7777");
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_EQ(none.err, "error: no nodes to stream from\n");
+  auto bad = test::run_calbench("nodes --vid-pid 12x9");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(bad.err, "error: '12x9' is not VID:PID in hexadecimal, e.g. 1209:0001\n");
+}
