@@ -1,0 +1,265 @@
+#include "bench/procedure/procedure.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <set>
+
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
+namespace calbench::bench {
+
+const char* Step::kind_name() const {
+  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify"};
+  return names[kind.index()];
+}
+
+namespace {
+
+struct Bad {
+  std::string message;
+};
+
+struct Ctx {
+  const std::string& source;
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
+    throw Bad{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
+  }
+  void only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const {
+    if (!map.IsMap()) fail(map, what + " must be a map");
+    for (const auto& kv : map) {
+      const auto k = kv.first.as<std::string>();
+      if (!allowed.count(k)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", k, what, list));
+      }
+    }
+  }
+  double number(const YAML::Node& n, const std::string& field) const {
+    if (!n.IsScalar()) fail(n, field + " must be a number");
+    try {
+      const double v = n.as<double>();
+      if (!std::isfinite(v)) throw YAML::Exception(n.Mark(), "not finite");
+      return v;
+    } catch (const YAML::Exception&) {
+      fail(n, fmt::format("{} must be a number, not '{}'", field, n.Scalar()));
+    }
+  }
+  double positive(const YAML::Node& n, const std::string& field) const {
+    const double v = number(n, field);
+    if (!(v > 0)) fail(n, field + " must be positive");
+    return v;
+  }
+  int axis(const YAML::Node& n, const std::string& field) const {
+    const std::string a = n.IsScalar() ? n.Scalar() : "";
+    if (a == "x") return 0;
+    if (a == "y") return 1;
+    if (a == "z") return 2;
+    fail(n, fmt::format("{} must be x, y or z, not '{}'", field, a));
+  }
+  Eigen::Vector3d vec3(const YAML::Node& n, const std::string& field) const {
+    if (!n.IsSequence() || n.size() != 3) fail(n, field + " must be [x, y, z]");
+    Eigen::Vector3d v;
+    for (std::size_t i = 0; i < 3; ++i) v[static_cast<int>(i)] = number(n[i], field);
+    return v;
+  }
+};
+
+const std::set<std::string>& measurements() {
+  static const std::set<std::string> m = {"tilt_error_deg", "norm_error_g",   "noise_counts",  "rate_error_dps",
+                                          "rate_error_pct", "drift_deg",      "inclinometer_std_deg",
+                                          "temperature_c"};
+  return m;
+}
+
+void parse_settle(const Ctx& c, const YAML::Node& n, SettleCriteria& s, const std::string& what) {
+  c.only(n, {"rate_tolerance_dps", "hold_s", "still_std_deg", "still_hold_s", "timeout_s"}, what);
+  if (n["rate_tolerance_dps"]) s.rate_tolerance_dps = c.positive(n["rate_tolerance_dps"], what + ".rate_tolerance_dps");
+  if (n["hold_s"]) s.hold_s = c.number(n["hold_s"], what + ".hold_s");
+  if (n["still_std_deg"]) s.still_std_deg = c.positive(n["still_std_deg"], what + ".still_std_deg");
+  if (n["still_hold_s"]) s.still_hold_s = c.number(n["still_hold_s"], what + ".still_hold_s");
+  if (n["timeout_s"]) s.timeout_s = c.positive(n["timeout_s"], what + ".timeout_s");
+  if (s.hold_s < 0 || s.still_hold_s < 0) c.fail(n, what + ": hold times must not be negative");
+  if (s.hold_s >= s.timeout_s) c.fail(n, what + ": hold_s must be shorter than timeout_s, or nothing can settle");
+}
+
+void parse_capture(const Ctx& c, const YAML::Node& n, CaptureSpec& s, const std::string& what) {
+  c.only(n, {"seconds", "target_sem_counts", "max_seconds"}, what);
+  if (n["seconds"]) s.seconds = c.positive(n["seconds"], what + ".seconds");
+  if (n["target_sem_counts"]) s.target_sem_counts = c.positive(n["target_sem_counts"], what + ".target_sem_counts");
+  if (n["max_seconds"]) s.max_seconds = c.positive(n["max_seconds"], what + ".max_seconds");
+  if (s.target_sem_counts && s.max_seconds < s.seconds)
+    c.fail(n["max_seconds"] ? n["max_seconds"] : n["target_sem_counts"],
+           what + ": max_seconds must be at least seconds (the adaptive capture's minimum)");
+}
+
+std::vector<Limit> parse_limits(const Ctx& c, const YAML::Node& n, const std::string& what) {
+  if (!n.IsMap()) c.fail(n, what + ".limits must map a measurement to {min: A, max: B}");
+  std::vector<Limit> out;
+  for (const auto& kv : n) {
+    Limit l;
+    l.measurement = kv.first.as<std::string>();
+    l.line = kv.first.Mark().line + 1;
+    if (!measurements().count(l.measurement)) {
+      std::string list;
+      for (const auto& m : measurements()) list += (list.empty() ? "" : ", ") + m;
+      c.fail(kv.first, fmt::format("{}.limits: unknown measurement '{}' (known: {})", what, l.measurement, list));
+    }
+    const std::string f = fmt::format("{}.limits.{}", what, l.measurement);
+    c.only(kv.second, {"min", "max"}, f);
+    if (kv.second["min"]) l.min = c.number(kv.second["min"], f + ".min");
+    if (kv.second["max"]) l.max = c.number(kv.second["max"], f + ".max");
+    if (!l.min && !l.max) c.fail(kv.second, f + " needs min, max or both");
+    if (l.min && l.max && *l.min > *l.max) c.fail(kv.second, f + ": min is above max");
+    out.push_back(l);
+  }
+  return out;
+}
+
+// A rate about one node axis: `rate_dps: 200, axis: z`, or a vector.
+Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string& what) {
+  if (!n["rate_dps"]) c.fail(n, what + " has no 'rate_dps'");
+  if (n["rate_dps"].IsSequence()) return c.vec3(n["rate_dps"], what + ".rate_dps");
+  if (!n["axis"]) c.fail(n, what + " needs 'axis' (x, y or z) with a number for rate_dps");
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  v[c.axis(n["axis"], what + ".axis")] = c.number(n["rate_dps"], what + ".rate_dps");
+  return v;
+}
+
+Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const SettleCriteria& settle,
+                const CaptureSpec& capture) {
+  if (!item.IsMap() || item.size() != 1)
+    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify (e.g. '- pose: {...}')");
+  const auto kind = item.begin()->first.as<std::string>();
+  const YAML::Node n = item.begin()->second;
+  Step s;
+  s.line = item.Mark().line + 1;
+  s.settle = settle;
+  const std::string what = fmt::format("step {} ({})", index + 1, kind);
+  const std::set<std::string> common = {"name", "use", "settle", "limits"};
+  auto allowed = [&](std::set<std::string> extra) {
+    extra.insert(common.begin(), common.end());
+    return extra;
+  };
+  if (kind == "prompt" && n.IsScalar()) {
+    s.kind = PromptStep{n.Scalar()};
+    s.name = fmt::format("prompt_{}", index + 1);
+    return s;
+  }
+  if (!n.IsMap()) c.fail(item, what + " needs a map of fields");
+  if (kind == "pose") {
+    c.only(n, allowed({"gravity", "tilt_deg", "axis", "toward", "tolerance_deg", "motorised"}), what);
+    PoseStep p;
+    if (n["gravity"] && n["tilt_deg"]) c.fail(n, what + ": give 'gravity' or 'tilt_deg', not both");
+    if (n["gravity"]) {
+      if (n["gravity"].IsScalar() && n["gravity"].Scalar() == "unknown") {
+        p.unknown = true;
+      } else {
+        const Eigen::Vector3d g = c.vec3(n["gravity"], what + ".gravity");
+        if (g.norm() < 0.95 || g.norm() > 1.05)
+          c.fail(n["gravity"], fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
+        p.gravity = g.normalized();
+      }
+    } else if (n["tilt_deg"]) {
+      // `axis` at tilt_deg from straight up, turned toward `toward`.
+      if (!n["axis"] || !n["toward"]) c.fail(n, what + ": tilt_deg needs 'axis' and 'toward'");
+      const int a = c.axis(n["axis"], what + ".axis"), t = c.axis(n["toward"], what + ".toward");
+      if (a == t) c.fail(n["toward"], what + ".toward must differ from axis");
+      const double th = c.number(n["tilt_deg"], what + ".tilt_deg") * std::numbers::pi / 180;
+      p.gravity = std::cos(th) * Eigen::Vector3d::Unit(a) + std::sin(th) * Eigen::Vector3d::Unit(t);
+    } else {
+      c.fail(n, what + " needs 'gravity' ([x, y, z] or unknown) or 'tilt_deg'");
+    }
+    if (n["tolerance_deg"]) p.tolerance_deg = c.positive(n["tolerance_deg"], what + ".tolerance_deg");
+    if (n["motorised"]) p.motorised = n["motorised"].as<std::string>() == "true";
+    s.kind = p;
+  } else if (kind == "spin") {
+    c.only(n, allowed({"rate_dps", "axis"}), what);
+    SpinStep sp;
+    sp.rate_dps = parse_rate(c, n, what);
+    s.kind = sp;
+  } else if (kind == "rotate") {
+    c.only(n, allowed({"rate_dps", "axis", "turns"}), what);
+    RotateStep r;
+    r.rate_dps = parse_rate(c, n, what);
+    if (r.rate_dps.norm() == 0) c.fail(n["rate_dps"], what + ".rate_dps must not be 0");
+    if (!n["turns"]) c.fail(n, what + " has no 'turns'");
+    r.turns = c.positive(n["turns"], what + ".turns");
+    s.kind = r;
+  } else if (kind == "capture") {
+    c.only(n, allowed({"seconds", "target_sem_counts", "max_seconds"}), what);
+    CaptureStep cs;
+    cs.capture = capture;
+    YAML::Node spec(YAML::NodeType::Map);
+    for (const char* k : {"seconds", "target_sem_counts", "max_seconds"})
+      if (n[k]) spec[k] = n[k];
+    if (spec.size()) parse_capture(c, spec, cs.capture, what);
+    s.kind = cs;
+  } else if (kind == "prompt" || kind == "verify") {
+    c.only(n, allowed({"text"}), what);
+    if (!n["text"]) c.fail(n, what + " has no 'text'");
+    const std::string text = n["text"].Scalar();
+    if (kind == "prompt") s.kind = PromptStep{text};
+    else s.kind = VerifyStep{text};
+  } else {
+    c.fail(item, fmt::format("unknown step '{}' (pose, spin, rotate, capture, prompt, verify)", kind));
+  }
+  if (n["name"]) s.name = n["name"].Scalar();
+  if (s.name.empty()) s.name = fmt::format("{}_{}", kind, index + 1);
+  if (n["use"]) {
+    const auto u = n["use"].Scalar();
+    if (u == "fit") s.use = calib::SegmentUse::fit;
+    else if (u == "verify") s.use = calib::SegmentUse::verify;
+    else c.fail(n["use"], fmt::format("{}.use must be fit or verify, not '{}'", what, u));
+  }
+  if (n["settle"]) parse_settle(c, n["settle"], s.settle, what + ".settle");
+  if (n["limits"]) s.limits = parse_limits(c, n["limits"], what);
+  return s;
+}
+
+Procedure parse(const Ctx& c, const YAML::Node& root) {
+  c.only(root, {"procedure", "description", "defaults", "steps"}, "the procedure");
+  Procedure p;
+  p.file = c.source;
+  if (!root["procedure"]) c.fail(root, "the procedure has no 'procedure' (its name)");
+  p.name = root["procedure"].Scalar();
+  if (root["description"]) p.description = root["description"].Scalar();
+  SettleCriteria settle;
+  CaptureSpec capture;
+  if (const auto d = root["defaults"]) {
+    c.only(d, {"settle", "capture"}, "defaults");
+    if (d["settle"]) parse_settle(c, d["settle"], settle, "defaults.settle");
+    if (d["capture"]) parse_capture(c, d["capture"], capture, "defaults.capture");
+  }
+  if (!root["steps"] || !root["steps"].IsSequence() || root["steps"].size() == 0)
+    c.fail(root, "the procedure has no 'steps' list");
+  std::set<std::string> names;
+  const auto steps = root["steps"];
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    Step s = parse_step(c, steps[i], i, settle, capture);
+    if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));
+    if (std::holds_alternative<CaptureStep>(s.kind)) {
+      const bool after_target = !p.steps.empty() && (std::holds_alternative<PoseStep>(p.steps.back().kind) ||
+                                                     std::holds_alternative<SpinStep>(p.steps.back().kind));
+      if (!after_target) c.fail(steps[i], fmt::format("step {} (capture) must follow a pose or a spin", i + 1));
+    }
+    p.steps.push_back(std::move(s));
+  }
+  return p;
+}
+
+}  // namespace
+
+Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source) {
+  const Ctx c{source};
+  try {
+    return parse(c, YAML::Load(yaml_text));
+  } catch (const Bad& b) {
+    return fail(ErrorKind::invalid_input, b.message);
+  } catch (const YAML::Exception& e) {
+    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+  }
+}
+
+}  // namespace calbench::bench

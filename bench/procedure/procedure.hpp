@@ -1,0 +1,88 @@
+#pragma once
+// Procedure files (YAML, fixtures/procedures/): the ordered steps a bench run
+// takes — poses, spins, rotations, captures, operator prompts and checks —
+// each step's settle criteria and the measurements it declares with limits.
+// Parsing checks everything before anything moves; errors name the file, the
+// line and the field. Format: docs/procedures.md.
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/error.hpp"
+#include "calib/references.hpp"
+
+namespace calbench::bench {
+
+// A measurement a step declares; the engine decides PASS / FAIL against it.
+struct Limit {
+  std::string measurement;  // e.g. "tilt_error_deg", "noise_counts", "rate_error_pct"
+  std::optional<double> min, max;
+  std::size_t line = 0;
+};
+
+struct SettleCriteria {
+  double rate_tolerance_dps = 0.5;   // turntable within this of the target...
+  double hold_s = 1.0;               // ...for this long
+  double still_std_deg = 0.02;       // inclinometer and node signals stationary: std below this
+  double still_hold_s = 0.5;
+  double timeout_s = 30;             // a step that never settles is an ERROR naming what did not
+};
+
+struct CaptureSpec {
+  double seconds = 2;                         // fixed duration, or
+  std::optional<double> target_sem_counts;    // adaptive: until every channel's standard error is below this
+  double max_seconds = 10;                    // adaptive: at most
+};
+
+struct PoseStep {
+  Eigen::Vector3d gravity = Eigen::Vector3d::UnitZ();  // expected gravity reading, node axes (unit)
+  bool unknown = false;                                // a free orientation: only |a| = 1 g
+  double tolerance_deg = 1.0;                          // inclinometer check of the placed pose
+  bool motorised = false;                              // set by a tilt stage rather than the operator
+};
+
+struct SpinStep {
+  Eigen::Vector3d rate_dps = Eigen::Vector3d::Zero();  // node axes; the table turns about the vertical
+};
+
+struct RotateStep {
+  Eigen::Vector3d rate_dps = Eigen::Vector3d::Zero();
+  double turns = 1;  // signed by the rate
+};
+
+struct CaptureStep {
+  CaptureSpec capture;
+};
+
+struct PromptStep {
+  std::string text;
+};
+
+struct VerifyStep {
+  std::string text;  // what is checked; the limits say how
+};
+
+using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep>;
+
+struct Step {
+  std::string name;  // unique; segments of recordings are named after pose/spin/rotate steps
+  std::size_t line = 0;
+  StepKind kind;
+  calib::SegmentUse use = calib::SegmentUse::fit;
+  SettleCriteria settle;
+  std::vector<Limit> limits;
+
+  const char* kind_name() const;
+};
+
+struct Procedure {
+  std::string name, description, file;
+  std::vector<Step> steps;
+};
+
+Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source);
+
+}  // namespace calbench::bench

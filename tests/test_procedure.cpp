@@ -1,0 +1,104 @@
+// Procedure files: the shipped ones parse to the protocol they describe, and a
+// bad file is refused before anything moves, naming file, line and field.
+#include <cmath>
+#include <numbers>
+
+#include <gtest/gtest.h>
+
+#include "bench/procedure/procedure.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace calbench::bench;
+
+namespace {
+Procedure load(const std::string& name) {
+  const auto path = test::source_dir() / "fixtures" / "procedures" / (name + ".yaml");
+  auto p = parse_procedure(test::read_file(path), path.string());
+  EXPECT_TRUE(p) << p.error().message;
+  return p ? *p : Procedure{};
+}
+template <typename T>
+int count(const Procedure& p, calib::SegmentUse use) {
+  int n = 0;
+  for (const auto& s : p.steps) n += std::holds_alternative<T>(s.kind) && s.use == use;
+  return n;
+}
+std::string error(const std::string& yaml) {
+  auto p = parse_procedure(yaml, "proc.yaml");
+  EXPECT_FALSE(p);
+  return p ? std::string() : p.error().message;
+}
+const std::string kHead = "procedure: t\nsteps:\n";
+}  // namespace
+
+TEST(Procedures, PaperProtocol) {
+  const auto p = load("paper");
+  EXPECT_EQ(p.name, "paper");
+  // 6 faces + 6 free orientations + 18 tilts (piecewise 3/5/7) fitted; 19 verification poses 0°..180°.
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 30);
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::verify), 19);
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 12);    // ±200, ±270 about each axis
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::verify), 9);  // held-out 100, -150, 300
+  EXPECT_EQ(count<RotateStep>(p, calib::SegmentUse::verify), 26);  // 1-10, 15, 20, 30 turns, both ways
+  int unknown = 0;
+  for (const auto& s : p.steps) {
+    if (const auto* pose = std::get_if<PoseStep>(&s.kind)) unknown += pose->unknown;
+    if (s.name == "verify_040") {
+      const auto& g = std::get<PoseStep>(s.kind).gravity;
+      const double th = 40 * std::numbers::pi / 180;
+      EXPECT_NEAR(g[0], std::cos(th), 1e-12);
+      EXPECT_NEAR(g[2], std::sin(th), 1e-12);
+      ASSERT_EQ(s.limits.size(), 1u);
+      EXPECT_EQ(s.limits[0].measurement, "tilt_error_deg");
+      EXPECT_DOUBLE_EQ(*s.limits[0].max, 0.5);
+    }
+    if (s.name == "drift_m30") {
+      const auto& r = std::get<RotateStep>(s.kind);
+      EXPECT_DOUBLE_EQ(r.turns, 30);
+      EXPECT_DOUBLE_EQ(r.rate_dps[2], -200);
+    }
+  }
+  EXPECT_EQ(unknown, 6);
+  EXPECT_DOUBLE_EQ(p.steps[1].settle.rate_tolerance_dps, 0.5);  // the defaults reach every step
+}
+
+TEST(Procedures, ShortFullProcedure) {
+  const auto p = load("full-short");
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 12);
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 6);
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::verify) + count<SpinStep>(p, calib::SegmentUse::verify), 2);
+  for (const auto& s : p.steps)
+    if (const auto* c = std::get_if<CaptureStep>(&s.kind)) {
+      ASSERT_TRUE(c->capture.target_sem_counts);  // adaptive capture
+      EXPECT_DOUBLE_EQ(*c->capture.target_sem_counts, 0.05);
+      EXPECT_DOUBLE_EQ(c->capture.max_seconds, 4);
+    }
+}
+
+TEST(Procedures, BadFilesNameFileLineAndField) {
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - wiggle: {}\n"),
+            "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify)");
+  EXPECT_EQ(error(kHead + "  - prompt: \"go\"\n  - capture: {seconds: 2}\n"),
+            "proc.yaml:4: step 2 (capture) must follow a pose or a spin");
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [0, 0, 2]}\n"),
+            "proc.yaml:3: step 1 (pose).gravity has magnitude 2.000 g; a static accelerometer reads 1 g");
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0], limits: {wobble: {max: 1}}}\n"),
+            "proc.yaml:3: step 1 (pose).limits: unknown measurement 'wobble' (known: drift_deg, inclinometer_std_deg, "
+            "noise_counts, norm_error_g, rate_error_dps, rate_error_pct, temperature_c, tilt_error_deg)");
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - pose: {name: a, gravity: [0, 1, 0]}\n"),
+            "proc.yaml:4: step name 'a' is used twice");
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0], limits: {tilt_error_deg: {min: 1, max: -1}}}\n"),
+            "proc.yaml:3: step 1 (pose).limits.tilt_error_deg: min is above max");
+  EXPECT_EQ(error(kHead + "  - spin: {name: s, rate_dps: 200, axis: w}\n"),
+            "proc.yaml:3: step 1 (spin).axis must be x, y or z, not 'w'");
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, tilt_deg: 30, axis: x}\n"),
+            "proc.yaml:3: step 1 (pose): tilt_deg needs 'axis' and 'toward'");
+  EXPECT_EQ(error(kHead + "  - rotate: {name: r, rate_dps: 200, axis: z, turns: 0}\n"),
+            "proc.yaml:3: step 1 (rotate).turns must be positive");
+  EXPECT_EQ(error(kHead + "  - spin: {name: s, rate_dps: 200, axis: z, sped: 1}\n"),
+            "proc.yaml:3: unknown field 'sped' in step 1 (spin) (allowed: axis, limits, name, rate_dps, settle, use)");
+  EXPECT_EQ(error("procedure: t\ndefaults: {settle: {hold_s: 40, timeout_s: 30}}\nsteps:\n  - prompt: x\n"),
+            "proc.yaml:2: defaults.settle: hold_s must be shorter than timeout_s, or nothing can settle");
+  EXPECT_EQ(error("procedure: t\n"), "proc.yaml:1: the procedure has no 'steps' list");
+}
