@@ -17,6 +17,7 @@ namespace {
 struct Case {
   std::string inclinometer, turntable, wire;
 };
+void PrintTo(const Case& c, std::ostream* os) { *os << c.inclinometer << " + " << c.turntable << " over " << c.wire; }
 std::string name(const ::testing::TestParamInfo<Case>& i) {
   std::string n = i.param.inclinometer + "_" + i.param.turntable + "_" + i.param.wire;
   for (auto& c : n) if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
@@ -128,3 +129,36 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{"witmotion-hwt9073-485", "leadshine-pr0", "rtu"},
                       Case{"balluff-bsi-r11a0", "oriental-az", "rtu"}, Case{"balluff-bsi-r11a0", "leadshine-pr0", "tcp"}),
     name);
+
+TEST(VirtualClock, TheSimulatedBenchRunsOnSimulatedTime) {
+  // One virtual clock for the simulated drive and the driver: settling a 2 s
+  // hold takes no wall time, and the drive's position follows virtual time.
+  auto clock = std::make_shared<devices::VirtualClock>();
+  auto profile = bench::load_profile("oriental-az");
+  ASSERT_TRUE(profile);
+  auto table = std::make_shared<devices::sim::SimTurntable>(*profile, 3, clock);
+  devices::sim::ModbusServer server({table});
+  auto port = server.listen_tcp("127.0.0.1", 0);
+  ASSERT_TRUE(port);
+  server.start();
+  modbus::ClientOptions o;
+  o.unit = table->unit();
+  auto dev = Turntable::open(*profile, *modbus::parse_port("tcp://127.0.0.1:" + std::to_string(*port)), o, clock);
+  ASSERT_TRUE(dev) << dev.error().message;
+  ASSERT_TRUE((*dev)->set_rate(200));
+  const double t0 = clock->now_s();
+  SettleOptions so;
+  so.tolerance_dps = 0.2;
+  so.hold = 2s;
+  so.timeout = 60s;
+  auto s = (*dev)->wait_stable(200, so);
+  ASSERT_TRUE(s) << s.error().message;
+  const double elapsed = clock->now_s() - t0;
+  // 200 deg/s at 600 deg/s² takes 1/3 s to reach, then the 2 s hold.
+  EXPECT_GE(elapsed, 2.0 + 1.0 / 3 - 0.06);
+  EXPECT_LT(elapsed, 2.0 + 1.0 / 3 + 0.2);
+  // Position: the ramp's 200²/(2·600) = 33.3° plus 200 deg/s since.
+  EXPECT_NEAR(table->true_position_deg(), 200.0 * 200 / 1200 + 200 * (clock->now_s() - t0 - 1.0 / 3), 1.0);
+  ASSERT_TRUE((*dev)->stop());
+  server.stop();
+}

@@ -10,12 +10,13 @@
 namespace calbench::devices {
 using namespace modbus;
 
-Expected<Inclinometer> Inclinometer::open(const Profile& profile, const PortSpec& port, const ClientOptions& options) {
+Expected<Inclinometer> Inclinometer::open(const Profile& profile, const PortSpec& port, const ClientOptions& options,
+                                          std::shared_ptr<BenchClock> clock) {
   if (profile.instrument != Instrument::inclinometer)
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is a turntable, not an inclinometer", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return Inclinometer(profile, std::move(*c));
+  return Inclinometer(profile, std::move(*c), clock ? std::move(clock) : real_clock());
 }
 
 Expected<TiltReading> Inclinometer::read() {
@@ -38,7 +39,7 @@ Expected<StableTilt> Inclinometer::read_stable(int samples, std::chrono::millise
   if (samples < 2) return fail(ErrorKind::invalid_input, "a stable reading needs at least 2 samples");
   std::vector<TiltReading> all;
   for (int i = 0; i < samples; ++i) {
-    if (i) std::this_thread::sleep_for(interval);
+    if (i) clock_->sleep_for(interval);
     auto r = read();
     if (!r) return tl::unexpected(r.error());
     all.push_back(*r);

@@ -9,7 +9,6 @@
 
 namespace calbench::devices {
 using namespace modbus;
-using Clock = std::chrono::steady_clock;
 
 std::optional<std::string> SettleOptions::validate() const {
   if (!(tolerance_dps > 0)) return "the rate tolerance must be positive";
@@ -18,12 +17,12 @@ std::optional<std::string> SettleOptions::validate() const {
 }
 
 Expected<std::unique_ptr<Turntable>> Turntable::open(const Profile& profile, const PortSpec& port,
-                                                     const ClientOptions& options) {
+                                                     const ClientOptions& options, std::shared_ptr<BenchClock> clock) {
   if (profile.instrument != Instrument::turntable)
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c)));
+  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), clock ? std::move(clock) : real_clock()));
 }
 
 Turntable::~Turntable() {
@@ -61,7 +60,7 @@ Expected<TurntableState> Turntable::read() {
   std::vector<std::string> names = {"feedback_position"};
   for (const char* n : {"feedback_speed", "status", "alarm_code"})
     if (profile_.reg(n)) names.push_back(n);
-  const auto t0 = Clock::now();
+  const double t0 = clock_->now_s();
   auto regs = read_registers(*client_, profile_, names);
   if (!regs) return tl::unexpected(regs.error());
   TurntableState s;
@@ -74,17 +73,17 @@ Expected<TurntableState> Turntable::read() {
     // No speed register: differentiate position, over the last read if it is
     // recent, else over a fresh 100 ms.
     auto prev = last_position_;
-    if (!prev || t0 - prev->first > std::chrono::milliseconds(250)) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    if (!prev || t0 - prev->first > 0.25) {
+      clock_->sleep_for(std::chrono::milliseconds(100));
       auto p = position_deg();
       if (!p) return tl::unexpected(p.error());
-      const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+      const double dt = clock_->now_s() - t0;
       s.rate_dps = (*p - s.position_deg) / dt;
       s.position_deg = *p;
       s.turns = *p / 360.0;
-      last_position_ = {Clock::now(), *p};
+      last_position_ = {clock_->now_s(), *p};
     } else {
-      const double dt = std::chrono::duration<double>(t0 - prev->first).count();
+      const double dt = t0 - prev->first;
       s.rate_dps = dt > 0 ? (s.position_deg - prev->second) / dt : 0;
       last_position_ = {t0, s.position_deg};
     }
@@ -104,8 +103,8 @@ Expected<TurntableState> Turntable::read() {
 
 Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptions& o) {
   if (auto bad = o.validate()) return fail(ErrorKind::invalid_input, *bad);
-  const auto start = Clock::now();
-  std::optional<Clock::time_point> within_since;
+  const double start = clock_->now_s();
+  std::optional<double> within_since;
   TurntableState s;
   while (true) {
     auto r = read();
@@ -114,18 +113,18 @@ Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptio
     if (s.alarm)
       return fail(ErrorKind::device_exception,
                   fmt::format("{}: turntable alarm {} while settling at {} deg/s", client_->describe(), *s.alarm, target));
-    const auto now = Clock::now();
+    const double now = clock_->now_s();
     if (std::abs(s.rate_dps - target) <= o.tolerance_dps) {
       if (!within_since) within_since = now;
-      if (now - *within_since >= o.hold) return s;
+      if (now - *within_since >= std::chrono::duration<double>(o.hold).count()) return s;
     } else {
       within_since.reset();
     }
-    if (now - start > o.timeout)
+    if (now - start > std::chrono::duration<double>(o.timeout).count())
       return fail(ErrorKind::bench,
                   fmt::format("{}: the turntable rate did not settle at {} ± {} deg/s within {} ms (last {:.3f} deg/s)",
                               client_->describe(), target, o.tolerance_dps, o.timeout.count(), s.rate_dps));
-    std::this_thread::sleep_for(o.poll);
+    clock_->sleep_for(o.poll);
   }
 }
 

@@ -10,7 +10,7 @@ std::variant<std::vector<std::uint16_t>, ExceptionCode> SimDevice::read(Function
                                                                          std::uint16_t count) {
   std::lock_guard lock(mutex_);
   if (count == 0 || count > 125) return ExceptionCode::illegal_data_value;
-  refresh(Clock::now());
+  refresh(clock_->now_s());
   std::vector<std::uint16_t> out;
   for (std::uint32_t a = address; a < static_cast<std::uint32_t>(address) + count; ++a) {
     auto it = memory_.find(static_cast<std::uint16_t>(a));
@@ -31,7 +31,7 @@ std::optional<ExceptionCode> SimDevice::write(std::uint16_t address, std::span<c
     auto k = kind_.find(static_cast<std::uint16_t>(address + i));
     if (k == kind_.end() || k->second == FunctionCode::read_input_registers) return ExceptionCode::illegal_data_address;
   }
-  refresh(Clock::now());
+  refresh(clock_->now_s());
   for (std::size_t i = 0; i < values.size(); ++i) memory_[static_cast<std::uint16_t>(address + i)] = values[i];
   on_write(address, values.size());
   return std::nullopt;
@@ -55,8 +55,9 @@ std::optional<double> SimDevice::value(const std::string& name, int index) const
 
 // --- inclinometer -----------------------------------------------------------
 
-SimInclinometer::SimInclinometer(Profile profile, InclinometerWorld world, std::uint64_t seed)
-    : profile_(std::move(profile)), world_(world), rng_(seed) {
+SimInclinometer::SimInclinometer(Profile profile, InclinometerWorld world, std::uint64_t seed,
+                                 std::shared_ptr<BenchClock> clock)
+    : SimDevice(std::move(clock)), profile_(std::move(profile)), world_(world), rng_(seed) {
   std::uniform_real_distribution<double> u(-1, 1);
   bias_x_ = profile_.simulation.accuracy_deg * u(rng_);
   bias_y_ = profile_.simulation.accuracy_deg * u(rng_);
@@ -65,7 +66,7 @@ SimInclinometer::SimInclinometer(Profile profile, InclinometerWorld world, std::
     std::vector<double> zero(static_cast<std::size_t>(reg.count), 0.0);
     store(reg, zero);
   }
-  refresh(Clock::now());
+  refresh(clock_->now_s());
 }
 
 void SimInclinometer::set_tilt(double x_deg, double y_deg) {
@@ -74,7 +75,7 @@ void SimInclinometer::set_tilt(double x_deg, double y_deg) {
   world_.y_deg = y_deg;
 }
 
-void SimInclinometer::refresh(Clock::time_point) {
+void SimInclinometer::refresh(double) {
   std::normal_distribution<double> noise(0, profile_.simulation.noise_deg);
   // Resolution is the register's: encoding rounds to one count of the scale.
   auto put = [&](const char* name, double v) {
@@ -90,17 +91,19 @@ void SimInclinometer::refresh(Clock::time_point) {
 
 // --- turntable ----------------------------------------------------------------
 
-SimTurntable::SimTurntable(Profile profile, std::uint64_t seed) : profile_(std::move(profile)), rng_(seed) {
+SimTurntable::SimTurntable(Profile profile, std::uint64_t seed, std::shared_ptr<BenchClock> clock)
+    : SimDevice(std::move(clock)), profile_(std::move(profile)), rng_(seed) {
+  last_ = start_ = clock_->now_s();
   set_unit(profile_.unit);
   for (const auto& [name, reg] : profile_.registers) {
     std::vector<double> zero(static_cast<std::size_t>(reg.count), 0.0);
     store(reg, zero);
   }
-  refresh(Clock::now());
+  refresh(clock_->now_s());
 }
 
-void SimTurntable::advance(Clock::time_point now) {
-  const double dt = std::chrono::duration<double>(now - last_).count();
+void SimTurntable::advance(double now) {
+  const double dt = now - last_;
   last_ = now;
   if (dt <= 0) return;
   // Acceleration-limited approach to the target; the position integrates the rate.
@@ -113,27 +116,27 @@ void SimTurntable::advance(Clock::time_point now) {
 
 double SimTurntable::true_rate_dps() {
   std::lock_guard lock(mutex_);
-  advance(Clock::now());
+  advance(clock_->now_s());
   return rate_dps_;
 }
 
 double SimTurntable::true_position_deg() {
   std::lock_guard lock(mutex_);
-  advance(Clock::now());
+  advance(clock_->now_s());
   return position_deg_;
 }
 
 void SimTurntable::raise_alarm(int code) {
   std::lock_guard lock(mutex_);
-  advance(Clock::now());
+  advance(clock_->now_s());
   alarm_ = code;
   target_dps_ = 0;  // a drive in alarm stops (here: decelerates) on its own
 }
 
-void SimTurntable::refresh(Clock::time_point now) {
+void SimTurntable::refresh(double now) {
   advance(now);
   const auto& g = profile_.turntable;
-  const double t = std::chrono::duration<double>(now - start_).count();
+  const double t = now - start_;
   const double ripple = std::abs(rate_dps_) > 1e-9
                             ? profile_.simulation.ripple_dps * std::sin(2 * std::numbers::pi * profile_.simulation.ripple_hz * t)
                             : 0.0;

@@ -13,15 +13,15 @@
 #include <span>
 #include <vector>
 
+#include "devices/clock.hpp"
 #include "devices/modbus/frame.hpp"
 #include "devices/modbus/profile.hpp"
 
 namespace calbench::devices::sim {
 
-using Clock = std::chrono::steady_clock;
-
 class SimDevice {
  public:
+  explicit SimDevice(std::shared_ptr<BenchClock> clock) : clock_(clock ? std::move(clock) : real_clock()) {}
   virtual ~SimDevice() = default;
   virtual const modbus::Profile& profile() const = 0;
   int unit() const { return unit_; }
@@ -32,8 +32,8 @@ class SimDevice {
   std::optional<modbus::ExceptionCode> write(std::uint16_t address, std::span<const std::uint16_t> values);
 
  protected:
-  // Refreshes the computed registers from the world at `now`.
-  virtual void refresh(Clock::time_point now) = 0;
+  // Refreshes the computed registers from the world at `now` (clock seconds).
+  virtual void refresh(double now) = 0;
   // Called after every accepted write with the register file updated.
   virtual void on_write(std::uint16_t /*address*/, std::size_t /*count*/) {}
   void store(const modbus::RegisterDef& reg, std::span<const double> physical);
@@ -43,6 +43,7 @@ class SimDevice {
   std::map<std::uint16_t, modbus::FunctionCode> kind_;  // which function reads each address
   std::mutex mutex_;
   int unit_ = 1;
+  std::shared_ptr<BenchClock> clock_;
 };
 
 struct InclinometerWorld {
@@ -51,12 +52,13 @@ struct InclinometerWorld {
 
 class SimInclinometer : public SimDevice {
  public:
-  SimInclinometer(modbus::Profile profile, InclinometerWorld world, std::uint64_t seed);
+  SimInclinometer(modbus::Profile profile, InclinometerWorld world, std::uint64_t seed,
+                  std::shared_ptr<BenchClock> clock = nullptr);
   const modbus::Profile& profile() const override { return profile_; }
   void set_tilt(double x_deg, double y_deg);
 
  protected:
-  void refresh(Clock::time_point now) override;
+  void refresh(double now) override;
 
  private:
   modbus::Profile profile_;
@@ -67,7 +69,7 @@ class SimInclinometer : public SimDevice {
 
 class SimTurntable : public SimDevice {
  public:
-  SimTurntable(modbus::Profile profile, std::uint64_t seed);
+  SimTurntable(modbus::Profile profile, std::uint64_t seed, std::shared_ptr<BenchClock> clock = nullptr);
   const modbus::Profile& profile() const override { return profile_; }
   // World state, for tests: the true rate (deg/s) and position (deg).
   double true_rate_dps();
@@ -75,16 +77,16 @@ class SimTurntable : public SimDevice {
   void raise_alarm(int code);
 
  protected:
-  void refresh(Clock::time_point now) override;
+  void refresh(double now) override;
   void on_write(std::uint16_t address, std::size_t count) override;
 
  private:
-  void advance(Clock::time_point now);
+  void advance(double now);
   bool matches(const modbus::Command& cmd, std::optional<double>* speed) const;
 
   modbus::Profile profile_;
   std::mt19937_64 rng_;
-  Clock::time_point last_ = Clock::now(), start_ = Clock::now();
+  double last_ = 0, start_ = 0;
   double target_dps_ = 0, rate_dps_ = 0, position_deg_ = 0;
   int alarm_ = 0;
 };
