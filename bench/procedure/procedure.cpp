@@ -1,5 +1,7 @@
 #include "bench/procedure/procedure.hpp"
 
+#include "calib/yaml_fields.hpp"
+
 #include <cmath>
 #include <numbers>
 #include <set>
@@ -16,55 +18,15 @@ const char* Step::kind_name() const {
 
 namespace {
 
-struct Bad {
-  std::string message;
-};
+// [x, y, z]
+Eigen::Vector3d vec3(const YamlFields& c, const YAML::Node& n, const std::string& field) {
+  if (!n.IsSequence() || n.size() != 3) c.fail(n, field + " must be [x, y, z]");
+  Eigen::Vector3d v;
+  for (std::size_t i = 0; i < 3; ++i) v[static_cast<int>(i)] = c.number(n[i], field);
+  return v;
+}
 
-struct Ctx {
-  const std::string& source;
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
-    throw Bad{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
-  }
-  void only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const {
-    if (!map.IsMap()) fail(map, what + " must be a map");
-    for (const auto& kv : map) {
-      const auto k = kv.first.as<std::string>();
-      if (!allowed.count(k)) {
-        std::string list;
-        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        fail(kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", k, what, list));
-      }
-    }
-  }
-  double number(const YAML::Node& n, const std::string& field) const {
-    if (!n.IsScalar()) fail(n, field + " must be a number");
-    try {
-      const double v = n.as<double>();
-      if (!std::isfinite(v)) throw YAML::Exception(n.Mark(), "not finite");
-      return v;
-    } catch (const YAML::Exception&) {
-      fail(n, fmt::format("{} must be a number, not '{}'", field, n.Scalar()));
-    }
-  }
-  double positive(const YAML::Node& n, const std::string& field) const {
-    const double v = number(n, field);
-    if (!(v > 0)) fail(n, field + " must be positive");
-    return v;
-  }
-  int axis(const YAML::Node& n, const std::string& field) const {
-    const std::string a = n.IsScalar() ? n.Scalar() : "";
-    if (a == "x") return 0;
-    if (a == "y") return 1;
-    if (a == "z") return 2;
-    fail(n, fmt::format("{} must be x, y or z, not '{}'", field, a));
-  }
-  Eigen::Vector3d vec3(const YAML::Node& n, const std::string& field) const {
-    if (!n.IsSequence() || n.size() != 3) fail(n, field + " must be [x, y, z]");
-    Eigen::Vector3d v;
-    for (std::size_t i = 0; i < 3; ++i) v[static_cast<int>(i)] = number(n[i], field);
-    return v;
-  }
-};
+using Ctx = YamlFields;
 
 const std::set<std::string>& measurements() {
   static const std::set<std::string> m = {"tilt_error_deg", "norm_error_g",   "noise_counts",  "rate_error_dps",
@@ -120,7 +82,7 @@ std::vector<Limit> parse_limits(const Ctx& c, const YAML::Node& n, const std::st
 // A rate about one node axis: `rate_dps: 200, axis: z`, or a vector.
 Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string& what) {
   if (!n["rate_dps"]) c.fail(n, what + " has no 'rate_dps'");
-  if (n["rate_dps"].IsSequence()) return c.vec3(n["rate_dps"], what + ".rate_dps");
+  if (n["rate_dps"].IsSequence()) return vec3(c, n["rate_dps"], what + ".rate_dps");
   if (!n["axis"]) c.fail(n, what + " needs 'axis' (x, y or z) with a number for rate_dps");
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   v[c.axis(n["axis"], what + ".axis")] = c.number(n["rate_dps"], what + ".rate_dps");
@@ -156,7 +118,7 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       if (n["gravity"].IsScalar() && n["gravity"].Scalar() == "unknown") {
         p.unknown = true;
       } else {
-        const Eigen::Vector3d g = c.vec3(n["gravity"], what + ".gravity");
+        const Eigen::Vector3d g = vec3(c, n["gravity"], what + ".gravity");
         if (g.norm() < 0.95 || g.norm() > 1.05)
           c.fail(n["gravity"], fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
         p.gravity = g.normalized();
@@ -255,7 +217,7 @@ Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::str
   const Ctx c{source};
   try {
     return parse(c, YAML::Load(yaml_text));
-  } catch (const Bad& b) {
+  } catch (const YamlFieldError& b) {
     return fail(ErrorKind::invalid_input, b.message);
   } catch (const YAML::Exception& e) {
     return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));

@@ -1,5 +1,7 @@
 #include "devices/modbus/profile.hpp"
 
+#include "calib/yaml_fields.hpp"
+
 #include <cmath>
 #include <set>
 
@@ -59,59 +61,7 @@ const Command* Profile::command(const std::string& name) const {
 
 namespace {
 
-struct Bad {
-  std::string message;
-};
-
-struct Ctx {
-  const std::string& source;
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const {
-    throw Bad{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
-  }
-  void only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const {
-    if (!map.IsMap()) fail(map, what + " must be a map");
-    for (const auto& kv : map) {
-      const auto k = kv.first.as<std::string>();
-      if (!allowed.count(k)) {
-        std::string list;
-        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        fail(kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", k, what, list));
-      }
-    }
-  }
-  double number(const YAML::Node& n, const std::string& field) const {
-    if (!n.IsScalar()) fail(n, field + " must be a number");
-    const std::string s = n.Scalar();
-    try {
-      std::size_t used = 0;
-      // Integers may be hexadecimal (0x3D), as vendor maps write them.
-      const bool hex = s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X');
-      const double v = hex ? static_cast<double>(std::stoll(s, &used, 16)) : std::stod(s, &used);
-      if (used != s.size() || !std::isfinite(v)) throw std::invalid_argument(s);
-      return v;
-    } catch (const std::exception&) {
-      fail(n, fmt::format("{} must be a number, not '{}'", field, s));
-    }
-  }
-  // "180/32768" or a number.
-  double ratio(const YAML::Node& n, const std::string& field) const {
-    if (n.IsScalar()) {
-      const std::string s = n.Scalar();
-      const auto slash = s.find('/');
-      if (slash != std::string::npos) {
-        YAML::Node a(s.substr(0, slash)), b(s.substr(slash + 1));
-        const double den = number(b, field);
-        if (den == 0) fail(n, field + " divides by zero");
-        return number(a, field) / den;
-      }
-    }
-    return number(n, field);
-  }
-  std::string text(const YAML::Node& n, const std::string& field) const {
-    if (!n || !n.IsScalar() || n.Scalar().empty()) fail(n, field + " must be text");
-    return n.Scalar();
-  }
-};
+using Ctx = YamlFields;
 
 Unit parse_unit(const Ctx& c, const YAML::Node& n, const std::string& field) {
   static const std::map<std::string, Unit> units = {
@@ -310,7 +260,7 @@ Expected<Profile> parse_profile(const std::string& yaml_text, const std::string&
   try {
     const YAML::Node root = YAML::Load(yaml_text);
     return parse(c, root);
-  } catch (const Bad& b) {
+  } catch (const YamlFieldError& b) {
     return fail(ErrorKind::invalid_input, b.message);
   } catch (const YAML::Exception& e) {
     return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
