@@ -75,7 +75,6 @@ TEST(Session, FinishedIsReadOnly) {
   struct stat st {};
   ASSERT_EQ(::stat((dir / "manifest.json").c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777, 0444u);
-  std::filesystem::permissions(dir, std::filesystem::perms(0755));  // let TempDir clean up
 }
 
 TEST(Session, CreateRefusesAnOccupiedFolderAndPathsOutside) {

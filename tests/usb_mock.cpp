@@ -82,7 +82,6 @@ struct MockUsbBus::Node {
   gboolean handle(UMockdevIoctlClient* client) {
     const gulong request = umockdev_ioctl_client_get_request(client);
     UMockdevIoctlData* arg = umockdev_ioctl_client_get_arg(client);
-    if (std::getenv("CALBENCH_USB_MOCK_DEBUG")) fmt::print(stderr, "usb mock: ioctl 0x{:X}\n", request);
     std::lock_guard lock(m);
     switch (request) {
       case USBDEVFS_GET_CAPABILITIES: {
@@ -162,7 +161,6 @@ struct MockUsbBus::Node {
             break;
           }
         }
-        if (std::getenv("CALBENCH_USB_MOCK_DEBUG")) fmt::print(stderr, "usb mock: reap {}\n", reaped ? "urb" : "nothing");
         if (!reaped) {
           umockdev_ioctl_client_complete(client, -1, unplugged ? ENODEV : EAGAIN);
           return TRUE;
