@@ -1,0 +1,100 @@
+#include "bench/benchfile/bench_file.hpp"
+
+#include <cmath>
+
+#include <Eigen/Dense>
+#include <fmt/format.h>
+
+#include "bench/instrument_options.hpp"
+#include "calib/yaml_fields.hpp"
+#include "devices/nodes/usb_link.hpp"
+
+namespace calbench::bench {
+namespace {
+
+InstrumentConfig instrument(const YamlFields& c, const YAML::Node& n, const std::string& what,
+                            devices::modbus::Instrument kind) {
+  c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "steps_per_rev", "gear"}, what);
+  InstrumentConfig ic;
+  if (!n["profile"]) c.fail(n, what + " has no 'profile'");
+  auto p = load_profile(c.text(n["profile"], what + ".profile"));
+  if (!p) c.fail(n["profile"], fmt::format("{}.profile: {}", what, p.error().message));
+  if (p->instrument != kind)
+    c.fail(n["profile"], fmt::format("{}.profile {} is a{} profile", what, p->model,
+                                     p->instrument == devices::modbus::Instrument::turntable ? " turntable" : "n inclinometer"));
+  ic.profile = *p;
+  if (!n["port"]) c.fail(n, what + " has no 'port'");
+  auto port = devices::modbus::parse_port(c.text(n["port"], what + ".port"), ic.profile.serial);
+  if (!port) c.fail(n["port"], fmt::format("{}.port: {}", what, port.error().message));
+  ic.port = *port;
+  ic.unit = ic.profile.unit;
+  if (n["unit"]) {
+    const double u = c.number(n["unit"], what + ".unit");
+    if (u < 0 || u > 247 || std::floor(u) != u) c.fail(n["unit"], what + ".unit must be 0-247");
+    ic.unit = static_cast<int>(u);
+  }
+  if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.positive(n["timeout_ms"], what + ".timeout_ms"));
+  if (n["retries"]) {
+    const double r = c.number(n["retries"], what + ".retries");
+    if (r < 0 || r > 10) c.fail(n["retries"], what + ".retries must be 0-10");
+    ic.retries = static_cast<int>(r);
+  }
+  if (n["steps_per_rev"]) ic.profile.turntable.steps_per_rev = c.positive(n["steps_per_rev"], what + ".steps_per_rev");
+  if (n["gear"]) ic.profile.turntable.gear = c.positive(n["gear"], what + ".gear");
+  return ic;
+}
+
+BenchFile parse(const YamlFields& c, const YAML::Node& root) {
+  c.only(root, {"bench", "inclinometer", "turntable", "nodes", "bracket"}, "the bench file");
+  BenchFile b;
+  b.file = c.source;
+  if (!root["bench"]) c.fail(root, "the bench file has no 'bench' (its name)");
+  b.name = c.text(root["bench"], "bench");
+  using devices::modbus::Instrument;
+  if (!root["inclinometer"]) c.fail(root, "the bench file has no 'inclinometer'");
+  b.inclinometer = instrument(c, root["inclinometer"], "inclinometer", Instrument::inclinometer);
+  if (!root["turntable"]) c.fail(root, "the bench file has no 'turntable'");
+  b.turntable = instrument(c, root["turntable"], "turntable", Instrument::turntable);
+  if (const auto n = root["nodes"]) {
+    c.only(n, {"vid_pid", "serials"}, "nodes");
+    if (n["vid_pid"]) {
+      auto vp = devices::nodes::parse_vid_pid(c.text(n["vid_pid"], "nodes.vid_pid"));
+      if (!vp) c.fail(n["vid_pid"], "nodes.vid_pid: " + vp.error().message);
+      b.vid = vp->first;
+      b.pid = vp->second;
+    }
+    if (n["serials"]) {
+      if (!n["serials"].IsSequence()) c.fail(n["serials"], "nodes.serials must be a list");
+      for (const auto& s : n["serials"]) b.serials.push_back(c.text(s, "nodes.serials"));
+    }
+  }
+  if (const auto br = root["bracket"]) {
+    c.only(br, {"node_to_fixture"}, "bracket");
+    const auto m = br["node_to_fixture"];
+    if (!m || !m.IsSequence() || m.size() != 3) c.fail(br, "bracket.node_to_fixture must be 3 rows of 3 numbers");
+    for (std::size_t r = 0; r < 3; ++r) {
+      if (!m[r].IsSequence() || m[r].size() != 3) c.fail(m[r], "bracket.node_to_fixture must be 3 rows of 3 numbers");
+      for (std::size_t k = 0; k < 3; ++k)
+        b.node_to_fixture(static_cast<int>(r), static_cast<int>(k)) = c.number(m[r][k], "bracket.node_to_fixture");
+    }
+    const Eigen::Matrix3d rtr = b.node_to_fixture.transpose() * b.node_to_fixture;
+    if ((rtr - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || b.node_to_fixture.determinant() < 0)
+      c.fail(m, "bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)");
+  }
+  return b;
+}
+
+}  // namespace
+
+Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source) {
+  const YamlFields c{source};
+  try {
+    return parse(c, YAML::Load(yaml_text));
+  } catch (const YamlFieldError& e) {
+    return fail(ErrorKind::invalid_input, e.message);
+  } catch (const YAML::Exception& e) {
+    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+  }
+}
+
+}  // namespace calbench::bench

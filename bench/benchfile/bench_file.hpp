@@ -1,0 +1,38 @@
+#pragma once
+// Bench files (YAML, fixtures/benches/): which instruments, with which
+// profile, on which port, which nodes, and how the bracket maps node axes to
+// the fixture's. Everything is checked — profiles loaded, ports parsed, the
+// bracket a rotation — before anything moves; errors name file, line, field.
+// Format: docs/bench-file.md.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "calib/error.hpp"
+#include "devices/modbus/port.hpp"
+#include "devices/modbus/profile.hpp"
+
+namespace calbench::bench {
+
+struct InstrumentConfig {
+  devices::modbus::Profile profile;
+  devices::modbus::PortSpec port;
+  int unit = 1;
+  int timeout_ms = 1000;
+  int retries = 2;
+};
+
+struct BenchFile {
+  std::string name, file;
+  InstrumentConfig inclinometer, turntable;
+  std::uint16_t vid = 0x1209, pid = 0x0001;
+  std::vector<std::string> serials;             // empty: every node found
+  Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
+};
+
+// `load_profile` finds a profile by name (bench/instrument_options.hpp).
+Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source);
+
+}  // namespace calbench::bench

@@ -1,0 +1,52 @@
+// Bench files: the example parses; a bad one is refused before anything moves,
+// naming file, line and field.
+#include <gtest/gtest.h>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace calbench::bench;
+
+namespace {
+std::string error(const std::string& yaml) {
+  auto b = parse_bench_file(yaml, "bench.yaml");
+  EXPECT_FALSE(b);
+  return b ? std::string() : b.error().message;
+}
+const std::string kIncl = "inclinometer: {profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:1502\"}\n";
+const std::string kTable = "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1503\"}\n";
+}  // namespace
+
+TEST(BenchFile, ExampleLab) {
+  const auto path = test::source_dir() / "fixtures" / "benches" / "example-lab.yaml";
+  auto b = parse_bench_file(test::read_file(path), path.string());
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_EQ(b->name, "example-lab");
+  EXPECT_EQ(b->inclinometer.profile.model, "witmotion-wt901c-485");
+  EXPECT_EQ(b->inclinometer.port.kind, devices::modbus::PortSpec::Kind::rtu);
+  EXPECT_EQ(b->inclinometer.port.baud, 9600);
+  EXPECT_EQ(b->inclinometer.unit, 0x50);
+  EXPECT_DOUBLE_EQ(b->turntable.profile.turntable.gear, 50);  // the bench file overrides the profile
+  EXPECT_EQ(b->turntable.port.port, 1502);
+  EXPECT_EQ(b->vid, 0x1209);
+  EXPECT_TRUE(b->node_to_fixture.isIdentity());
+}
+
+TEST(BenchFile, BadFilesNameFileLineAndField) {
+  EXPECT_EQ(error("bench: b\n" + kTable), "bench.yaml:1: the bench file has no 'inclinometer'");
+  EXPECT_EQ(error("bench: b\ninclinometer: {profile: oriental-az, port: \"tcp://127.0.0.1:1\"}\n" + kTable),
+            "bench.yaml:2: inclinometer.profile oriental-az is a turntable profile");
+  EXPECT_EQ(error("bench: b\n" + kIncl + "turntable: {profile: oriental-az, port: \"serial:/dev/ttyS0\"}\n"),
+            "bench.yaml:3: turntable.port: port 'serial:/dev/ttyS0': unknown scheme (expected "
+            "rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT)");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + "bracket: {node_to_fixture: [[1, 0, 0], [0, 1, 0], [0, 0, 2]]}\n"),
+            "bench.yaml:4: bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + "nodes: {vid_pid: zz}\n"),
+            "bench.yaml:4: nodes.vid_pid: 'zz' is not VID:PID in hexadecimal, e.g. 1209:0001");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + "camera: {}\n"),
+            "bench.yaml:4: unknown field 'camera' in the bench file (allowed: bench, bracket, inclinometer, nodes, "
+            "turntable)");
+  const auto nosuch = error("bench: b\ninclinometer: {profile: nosuch, port: \"tcp://127.0.0.1:1\"}\n" + kTable);
+  EXPECT_EQ(nosuch.rfind("bench.yaml:2: inclinometer.profile: no profile 'nosuch' (looked for nosuch.yaml in", 0), 0u) << nosuch;
+}
