@@ -50,22 +50,40 @@ Runner add_read_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("read", "read an instrument once");
   cmd->require_subcommand(1);
   auto incl = std::make_shared<InstrumentOptions>();
+  auto samples = std::make_shared<int>(1);
   auto* ci = cmd->add_subcommand("inclinometer", "tilt (x, y) and temperature");
   incl->add_to(*ci, false);
+  ci->add_option("--samples", *samples, "average this many readings (50 ms apart) and add their standard deviations")
+      ->default_val(1)
+      ->check(CLI::Range(1, 10000));
   auto tt = std::make_shared<InstrumentOptions>();
   auto* ct = cmd->add_subcommand("turntable", "rate, position, turns, running, alarm");
   tt->add_to(*ct, true);
   cmd->footer("Prints one line, or with --json one object: inclinometer {x_deg, y_deg, temperature_c} (null for what "
               "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}.");
-  return [cmd, ci, incl, tt] {
+  return [cmd, ci, incl, tt, samples] {
     if (cmd->got_subcommand(ci)) {
       auto r = resolve(*incl);
       if (!r) return error_exit(r.error());
       auto dev = devices::Inclinometer::open(r->profile, r->port, incl->client_options(r->profile));
       if (!dev) return error_exit(dev.error());
-      auto t = dev->read();
+      Expected<devices::TiltReading> t = fail(ErrorKind::invalid_input, "no reading");
+      std::optional<devices::TiltReading> sd;
+      if (*samples > 1) {
+        auto s = dev->read_stable(*samples, std::chrono::milliseconds(50));
+        if (!s) return error_exit(s.error());
+        t = s->mean;
+        sd = s->std_dev;
+      } else {
+        t = dev->read();
+      }
       if (!t) return error_exit(t.error());
-      const nlohmann::json j = {{"x_deg", opt(t->x_deg)}, {"y_deg", opt(t->y_deg)}, {"temperature_c", opt(t->temperature_c)}};
+      nlohmann::json j = {{"x_deg", opt(t->x_deg)}, {"y_deg", opt(t->y_deg)}, {"temperature_c", opt(t->temperature_c)}};
+      if (sd) {
+        j["x_std_deg"] = opt(sd->x_deg);
+        j["y_std_deg"] = opt(sd->y_deg);
+        j["samples"] = *samples;
+      }
       if (incl->json) std::cout << j.dump() << "\n";
       else
         std::cout << fmt::format("x {} °, y {} °, temperature {} °C\n", t->x_deg ? fmt::format("{:.3f}", *t->x_deg) : "-",

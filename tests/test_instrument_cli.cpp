@@ -42,6 +42,13 @@ TEST(InstrumentCli, ReadInclinometerJson) {
   EXPECT_NEAR(j["x_deg"].get<double>(), 12.5, 0.2);
   EXPECT_NEAR(j["y_deg"].get<double>(), -3.25, 0.2);
   EXPECT_TRUE(j["temperature_c"].is_number());
+  // A stable reading: the mean of several, with their spread.
+  auto st = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + sim.tcp() + " --samples 5 --json");
+  ASSERT_EQ(st.exit_code, 0) << st.err;
+  const auto js = nlohmann::json::parse(st.out);
+  EXPECT_NEAR(js["x_deg"].get<double>(), 12.5, 0.2);
+  EXPECT_EQ(js["samples"], 5);
+  EXPECT_LT(js["x_std_deg"].get<double>(), 0.1);
   // Balluff has one axis: y is null.
   test::SimBench b("balluff-bsi-r11a0", "leadshine-pr0", -5, 0);
   auto rb = test::run_calbench("read inclinometer --profile balluff-bsi-r11a0 --port '" + b.rtu() + "' --json");
