@@ -209,6 +209,31 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
   }
 }
 
+TEST(SimNodes, CaptureOnTheVirtualClock) {
+  // Ten simulated seconds of four nodes: the simulated world's time, not the wall's.
+  auto clock = std::make_shared<VirtualClock>(1000);
+  auto nodes = sim::make_sim_nodes(4, 12, [clock] { return clock->now_s(); });
+  std::vector<std::unique_ptr<NodeLink>> owned;
+  std::vector<NodeLink*> links;
+  for (auto& n : nodes) {
+    owned.push_back(n->link());
+    links.push_back(owned.back().get());
+  }
+  CaptureOptions o;
+  o.samples = 10000;
+  const double t0 = clock->now_s();
+  auto caps = capture(links, o, {}, clock);
+  EXPECT_NEAR(clock->now_s() - t0, 10.0, 0.2);
+  for (std::size_t i = 0; i < caps.size(); ++i) {
+    ASSERT_FALSE(caps[i].error) << caps[i].error->message;
+    EXPECT_EQ(caps[i].samples.size(), 10000u);
+    EXPECT_EQ(caps[i].stats.gaps, 0u);
+    const auto& c = nodes[i]->options().clock;
+    const double truth = c.host_time(caps[i].samples.back().node_ticks * 1e-6 + std::floor(c.node_time(0) / 4294.967296) * 4294.967296);
+    EXPECT_NEAR(caps[i].host_s.back(), truth, 1e-3);
+  }
+}
+
 TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
   SimLinks s(3, 9);
   auto& nodes = s.nodes;

@@ -13,7 +13,9 @@ std::optional<std::string> CaptureOptions::validate() const {
   return std::nullopt;
 }
 
-std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink) {
+std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink,
+                                 std::shared_ptr<BenchClock> clock) {
+  if (!clock) clock = real_clock();
   std::vector<NodeCapture> out(links.size());
   std::vector<std::vector<ClockExchange>> exchanges(links.size());
   std::vector<StreamParser> parsers(links.size());
@@ -39,32 +41,39 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
   for (std::size_t i = 0; i < links.size(); ++i)
     if (active[i])
       if (auto s = links[i]->start(o.rate_hz); !s) fail_node(i, s.error());
-  using Clock = std::chrono::steady_clock;
-  std::vector<Clock::time_point> last_data(links.size(), Clock::now()), last_sync(links.size(), Clock::now());
+  const double timeout_s = std::chrono::duration<double>(o.timeout).count();
+  const double sync_every_s = std::chrono::duration<double>(o.sync_every).count();
+  std::vector<double> last_data(links.size(), clock->now_s()), last_sync(links.size(), clock->now_s());
   auto streaming = [&] {
     for (std::size_t i = 0; i < links.size(); ++i)
       if (active[i] && out[i].samples.size() < o.samples) return true;
     return false;
   };
   while (streaming()) {
+    bool any = false;
     for (std::size_t i = 0; i < links.size(); ++i) {
       if (!active[i] || out[i].samples.size() >= o.samples) continue;
-      auto bytes = links[i]->receive(std::chrono::milliseconds(links.size() > 1 ? 0 : 1));
+      auto bytes = links[i]->receive(std::chrono::milliseconds(links.size() > 1 || clock->is_virtual() ? 0 : 1));
       if (!bytes) { fail_node(i, bytes.error()); continue; }
-      const auto now = Clock::now();
-      if (!bytes->empty()) last_data[i] = now;
+      const double now = clock->now_s();
+      if (!bytes->empty()) {
+        last_data[i] = now;
+        any = true;
+      }
       for (const auto& s : parsers[i].push(*bytes)) {
         if (out[i].samples.size() >= o.samples) break;  // beyond the declared count: not ours
         out[i].samples.push_back(s);
         if (sink) sink(i, s);
       }
-      if (now - last_data[i] > o.timeout)
+      if (now - last_data[i] > timeout_s)
         fail_node(i, Error{ErrorKind::timeout, fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
-      if (active[i] && now - last_sync[i] > o.sync_every) {
+      if (active[i] && now - last_sync[i] > sync_every_s) {
         sync(i, 1);
         last_sync[i] = now;
       }
     }
+    // Nothing arrived: let time pass (on a virtual clock this is what makes it pass).
+    if (!any && clock->is_virtual()) clock->sleep_for(std::chrono::microseconds(500));
   }
   for (std::size_t i = 0; i < links.size(); ++i) {
     if (!active[i]) { out[i].stats = parsers[i].stats(); continue; }
