@@ -5,7 +5,10 @@
 #include <set>
 #include <string>
 
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
+
+#include "calib/error.hpp"
 
 namespace calbench {
 
@@ -28,5 +31,20 @@ struct YamlFields {
   // x, y or z -> 0, 1, 2.
   int axis(const YAML::Node& n, const std::string& field) const;
 };
+
+// Loads `text` and hands its root to `parse(fields, root)`, turning field
+// errors and YAML syntax errors into an Error that names the file and line.
+template <typename Parse>
+auto parse_yaml_file(const std::string& text, const std::string& source, Parse&& parse)
+    -> Expected<decltype(parse(std::declval<const YamlFields&>(), YAML::Node()))> {
+  const YamlFields fields{source};
+  try {
+    return parse(fields, YAML::Load(text));
+  } catch (const YamlFieldError& e) {
+    return fail(ErrorKind::invalid_input, e.message);
+  } catch (const YAML::Exception& e) {
+    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+  }
+}
 
 }  // namespace calbench

@@ -32,7 +32,8 @@ struct SimLinks {
   std::vector<std::shared_ptr<sim::SimNode>> nodes;
   std::vector<std::unique_ptr<NodeLink>> owned;
   std::vector<NodeLink*> links;
-  SimLinks(int n, std::uint64_t seed) : nodes(sim::make_sim_nodes(n, seed, sim::steady_host_clock())) {
+  SimLinks(int n, std::uint64_t seed, sim::HostClock clock = sim::steady_host_clock())
+      : nodes(sim::make_sim_nodes(n, seed, std::move(clock))) {
     for (auto& node : nodes) {
       owned.push_back(node->link());
       links.push_back(owned.back().get());
@@ -212,17 +213,12 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
 TEST(SimNodes, CaptureOnTheVirtualClock) {
   // Ten simulated seconds of four nodes: the simulated world's time, not the wall's.
   auto clock = std::make_shared<VirtualClock>(1000);
-  auto nodes = sim::make_sim_nodes(4, 12, [clock] { return clock->now_s(); });
-  std::vector<std::unique_ptr<NodeLink>> owned;
-  std::vector<NodeLink*> links;
-  for (auto& n : nodes) {
-    owned.push_back(n->link());
-    links.push_back(owned.back().get());
-  }
+  SimLinks s(4, 12, [clock] { return clock->now_s(); });
+  auto& nodes = s.nodes;
   CaptureOptions o;
   o.samples = 10000;
   const double t0 = clock->now_s();
-  auto caps = capture(links, o, {}, clock);
+  auto caps = capture(s.links, o, {}, clock);
   EXPECT_NEAR(clock->now_s() - t0, 10.0, 0.2);
   for (std::size_t i = 0; i < caps.size(); ++i) {
     ASSERT_FALSE(caps[i].error) << caps[i].error->message;

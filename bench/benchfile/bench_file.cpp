@@ -87,14 +87,7 @@ BenchFile parse(const YamlFields& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source) {
-  const YamlFields c{source};
-  try {
-    return parse(c, YAML::Load(yaml_text));
-  } catch (const YamlFieldError& e) {
-    return fail(ErrorKind::invalid_input, e.message);
-  } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
-  }
+  return parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

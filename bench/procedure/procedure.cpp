@@ -214,14 +214,7 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source) {
-  const Ctx c{source};
-  try {
-    return parse(c, YAML::Load(yaml_text));
-  } catch (const YamlFieldError& b) {
-    return fail(ErrorKind::invalid_input, b.message);
-  } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
-  }
+  return parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

@@ -17,7 +17,7 @@ using RegisterValues = std::map<std::string, std::vector<std::uint16_t>>;
 Expected<RegisterValues> read_registers(modbus::ModbusClient& client, const modbus::Profile& profile,
                                         const std::vector<std::string>& names);
 
-// Writes one command step, the placeholder `speed` replaced by `speed`.
+// Writes one command step, its value `speed` replaced by the argument `speed`.
 Expected<void> write_step(modbus::ModbusClient& client, const modbus::Profile& profile,
                           const modbus::CommandStep& step, double speed = 0);
 

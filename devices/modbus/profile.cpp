@@ -248,7 +248,7 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
     bool has_speed = false;
     for (const auto& st : p.command("run")->steps)
       for (const auto& v : st.values) has_speed |= !v.has_value();
-    if (!has_speed) c.fail(root["commands"], "command 'run' never writes the placeholder 'speed'");
+    if (!has_speed) c.fail(root["commands"], "command 'run' never writes the value 'speed' (the target rate)");
   }
   return p;
 }
@@ -256,15 +256,7 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<Profile> parse_profile(const std::string& yaml_text, const std::string& source) {
-  const Ctx c{source};
-  try {
-    const YAML::Node root = YAML::Load(yaml_text);
-    return parse(c, root);
-  } catch (const YamlFieldError& b) {
-    return fail(ErrorKind::invalid_input, b.message);
-  } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
-  }
+  return parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::devices::modbus

@@ -40,7 +40,7 @@ struct RegisterDef {
   std::vector<std::uint16_t> encode(std::span<const double> physical) const;
 };
 
-// A write: values are numbers or the placeholder `speed` (the target rate in
+// A write: values are numbers or the word `speed` (the target rate in
 // the drive's speed unit).
 struct CommandStep {
   std::string reg;

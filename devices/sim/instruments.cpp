@@ -175,7 +175,7 @@ bool SimTurntable::matches(const Command& cmd, std::optional<double>* speed) con
     }
   }
   (void)reg;
-  // The speed placeholder may sit in this step or in an earlier one.
+  // The `speed` value may sit in this step or in an earlier one.
   for (const auto& s : cmd.steps)
     for (std::size_t i = 0; i < s.values.size(); ++i)
       if (!s.values[i]) *speed = value(s.reg, static_cast<int>(i));
