@@ -29,6 +29,9 @@ int run_cli(int argc, char** argv) {
   runners["sim"] = add_sim_command(app);
   runners["nodes"] = add_nodes_command(app);
   runners["stream"] = add_stream_command(app);
+  runners["run"] = add_run_command(app);
+  runners["resume"] = add_resume_command(app);
+  runners["export-recording"] = add_export_recording_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

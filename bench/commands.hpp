@@ -19,6 +19,9 @@ Runner add_turntable_command(CLI::App& app);
 Runner add_sim_command(CLI::App& app);
 Runner add_nodes_command(CLI::App& app);
 Runner add_stream_command(CLI::App& app);
+Runner add_run_command(CLI::App& app);
+Runner add_resume_command(CLI::App& app);
+Runner add_export_recording_command(CLI::App& app);
 
 int run_cli(int argc, char** argv);
 

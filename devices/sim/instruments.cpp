@@ -69,6 +69,11 @@ SimInclinometer::SimInclinometer(Profile profile, InclinometerWorld world, std::
   refresh(clock_->now_s());
 }
 
+void SimInclinometer::reseed(std::uint64_t seed) {
+  std::lock_guard lock(mutex_);
+  rng_.seed(seed);
+}
+
 void SimInclinometer::set_tilt(double x_deg, double y_deg) {
   std::lock_guard lock(mutex_);
   world_.x_deg = x_deg;

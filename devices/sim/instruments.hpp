@@ -56,6 +56,7 @@ class SimInclinometer : public SimDevice {
                   std::shared_ptr<BenchClock> clock = nullptr);
   const modbus::Profile& profile() const override { return profile_; }
   void set_tilt(double x_deg, double y_deg);
+  void reseed(std::uint64_t seed);
 
  protected:
   void refresh(double now) override;

@@ -39,6 +39,8 @@ class SimNode {
   const SimNodeOptions& options() const { return opt_; }
   std::unique_ptr<nodes::NodeLink> link();
   void unplug() { unplugged_ = true; }
+  // Restarts the noise stream: a resumed run repeats an uninterrupted one step by step.
+  void reseed(std::uint64_t seed) { rng_.seed(seed); }
 
  private:
   friend class SimNodeLink;

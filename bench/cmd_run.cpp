@@ -1,0 +1,207 @@
+// calbench run / calbench resume: a procedure on the simulated bench, into a session.
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "bench/atomic_file.hpp"
+#include "bench/commands.hpp"
+#include "bench/engine/engine.hpp"
+#include "calib/calibration_file.hpp"
+#include "calib/version.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
+  fs::path path = name_or_path;
+  if (path.extension() != ".yaml") {
+    for (const fs::path& dir : {fs::path(CALBENCH_SOURCE_DIR) / "fixtures" / "procedures"}) {
+      std::error_code ec;
+      if (fs::exists(dir / (name_or_path + ".yaml"), ec)) path = dir / (name_or_path + ".yaml");
+    }
+  }
+  auto text = read_text_file(path);
+  if (!text) return fail(ErrorKind::invalid_input, fmt::format("no procedure '{}': {}", name_or_path, text.error().message));
+  auto p = parse_procedure(*text, path.string());
+  if (!p) return tl::unexpected(p.error());
+  return std::pair{*p, calib::sha256_hex(*text)};
+}
+
+EventSink printer(bool as_json) {
+  return [as_json](const json& e) {
+    if (as_json) {
+      std::cout << e.dump() << std::endl;
+      return;
+    }
+    if (e["event"] == "step")
+      std::cout << fmt::format("[{}/{}] {} {} (t = {:.1f} s simulated)\n", e["index"].get<int>(), e["of"].get<int>(),
+                               e["kind"].get<std::string>(), e["step"].get<std::string>(), e["clock_s"].get<double>());
+    else if (e["event"] == "prompt")
+      std::cout << fmt::format("    operator: {} ({})\n", e["text"].get<std::string>(), e["answered"].get<std::string>());
+    else if (e["event"] == "node_done")
+      std::cout << fmt::format("node {}: {} — accelerometer {}, gyroscope {}\n", e["serial"].get<std::string>(),
+                               e["verdict"].get<std::string>(), e["accel"].get<std::string>(), e["gyro"].get<std::string>());
+    std::cout << std::flush;
+  };
+}
+
+int execute(const Procedure& proc, SimBench& bench, Session& session, bool as_json) {
+  const auto events = printer(as_json);
+  if (auto r = run_steps(proc, bench, session, events); !r) {
+    spdlog::error("{}", r.error().message);
+    spdlog::error("the turntable is stopped; continue with `calbench resume {}`", session.dir().string());
+    return 1;
+  }
+  auto summary = finish_run(proc, bench, session, events);
+  if (!summary) {
+    spdlog::error("{}", summary.error().message);
+    return 1;
+  }
+  if (as_json) std::cout << json{{"event", "finished"}, {"session", session.dir().string()}, {"summary", *summary}}.dump() << "\n";
+  else std::cout << fmt::format("session {} finished: calibration files per node are in it\n", session.dir().string());
+  return 0;
+}
+
+SimBenchOptions bench_options(const json& m) {
+  SimBenchOptions o;
+  o.seed = m["bench"]["seed"].get<std::uint64_t>();
+  o.nodes = m["bench"]["nodes"].get<int>();
+  o.rate_hz = m["bench"]["rate_hz"].get<int>();
+  o.inclinometer = m["bench"]["inclinometer"].get<std::string>();
+  o.turntable = m["bench"]["turntable"].get<std::string>();
+  return o;
+}
+
+}  // namespace
+
+Runner add_run_command(CLI::App& app) {
+  struct Args {
+    std::string procedure = "paper", out;
+    std::uint64_t seed = 1;
+    int nodes = 4, rate = 200;
+    bool json = false, yes = false;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("run", "run a procedure on the simulated bench into a session");
+  cmd->add_option("procedure", a->procedure, "procedure name (fixtures/procedures) or YAML file")->default_val("paper");
+  cmd->add_option("--out", a->out, "session folder (default: sessions/<procedure>-<time>)");
+  cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1);
+  cmd->add_option("--nodes", a->nodes, "simulated nodes in the bracket")->default_val(4)->check(CLI::Range(1, 32));
+  cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
+  cmd->add_flag("--json", a->json, "one JSON event per line");
+  cmd->add_flag("--yes", a->yes, "answer operator prompts (the simulated operator always does)");
+  cmd->footer("The simulated bench runs on simulated time: Modbus instruments on loopback through the real "
+              "drivers, simulated nodes in the bracket. The session folder holds the manifest, the journal, "
+              "the raw captures, calibration files per node and method, comparisons and truth.json.");
+  return [a] {
+    auto proc = load_procedure(a->procedure);
+    if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
+    SimBenchOptions o;
+    o.seed = a->seed;
+    o.nodes = a->nodes;
+    o.rate_hz = a->rate;
+    auto bench = SimBench::create(o);
+    if (!bench) { spdlog::error("{}", bench.error().message); return 1; }
+    const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+    const std::string out = a->out.empty() ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now)) : a->out;
+    json nodes = json::array();
+    for (auto& l : (*bench)->links) {
+      auto id = l->identity();
+      if (!id) { spdlog::error("{}", id.error().message); return 1; }
+      auto ds = [](const calib::Datasheet& d) {
+        return json{{"sensitivity", {d.sensitivity[0], d.sensitivity[1], d.sensitivity[2]}},
+                    {"offset", {d.offset[0], d.offset[1], d.offset[2]}}};
+      };
+      nodes.push_back({{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware},
+                       {"datasheet", {{"accel", ds(id->accel)}, {"gyro", ds(id->gyro)}}}});
+    }
+    const json manifest = {{"software", {{"name", "calbench"}, {"version", software_version()}}},
+                           {"created", fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now))},
+                           {"procedure", {{"name", proc->first.name}, {"file", proc->first.file}, {"sha256", proc->second}}},
+                           {"bench", {{"kind", "simulated"}, {"seed", o.seed}, {"nodes", o.nodes}, {"rate_hz", o.rate_hz},
+                                      {"inclinometer", o.inclinometer}, {"turntable", o.turntable}}},
+                           {"nodes", nodes}};
+    auto session = Session::create(out, manifest);
+    if (!session) { spdlog::error("{}", session.error().message); return 1; }
+    return execute(proc->first, **bench, *session, a->json);
+  };
+}
+
+Runner add_export_recording_command(CLI::App& app) {
+  auto dir = std::make_shared<std::string>();
+  auto serial = std::make_shared<std::string>();
+  auto out = std::make_shared<std::string>();
+  auto* cmd = app.add_subcommand("export-recording", "write a node's captures as a recording CSV and references file");
+  cmd->add_option("session", *dir, "session folder")->required();
+  cmd->add_option("--node", *serial, "node serial")->required();
+  cmd->add_option("--out", *out, "folder for SERIAL.csv and SERIAL.refs.yaml (created)")->required();
+  cmd->footer("The files are in the import format of `calbench fit` (docs/recording-format.md, docs/references-format.md).");
+  return [dir, serial, out] {
+    auto session = Session::open(*dir);
+    if (!session) { spdlog::error("{}", session.error().message); return 1; }
+    devices::nodes::Identity id;
+    bool found = false;
+    for (const auto& n : session->manifest()["nodes"]) {
+      if (n["serial"] != *serial) continue;
+      found = true;
+      id.serial = *serial;
+      id.model = n.value("model", "");
+      id.firmware = n.value("firmware", "");
+      auto ds = [](const json& j, calib::Datasheet& d) {
+        for (int i = 0; i < 3; ++i) {
+          d.sensitivity[i] = j["sensitivity"][static_cast<std::size_t>(i)].get<double>();
+          d.offset[i] = j["offset"][static_cast<std::size_t>(i)].get<double>();
+        }
+      };
+      ds(n["datasheet"]["accel"], id.accel);
+      ds(n["datasheet"]["gyro"], id.gyro);
+    }
+    if (!found) { spdlog::error("{} has no node '{}'", *dir, *serial); return 1; }
+    auto assembled = node_recording(*session, id);
+    if (!assembled) { spdlog::error("{}", assembled.error().message); return 1; }
+    std::error_code ec;
+    fs::create_directories(*out, ec);
+    if (ec) { spdlog::error("cannot create {}: {}", *out, ec.message()); return 1; }
+    std::ostringstream csv;
+    calib::write_recording_csv(csv, assembled->first);
+    for (const auto& [path, text] : {std::pair{fs::path(*out) / (*serial + ".csv"), csv.str()},
+                                     std::pair{fs::path(*out) / (*serial + ".refs.yaml"), calib::to_yaml(assembled->second)}}) {
+      if (auto w = write_file_atomically(path, text); !w) { spdlog::error("{}", w.error().message); return 1; }
+      std::cout << "wrote " << path.string() << "\n";
+    }
+    return 0;
+  };
+}
+
+Runner add_resume_command(CLI::App& app) {
+  auto dir = std::make_shared<std::string>();
+  auto as_json = std::make_shared<bool>(false);
+  auto* cmd = app.add_subcommand("resume", "continue an interrupted session without redoing finished steps");
+  cmd->add_option("session", *dir, "session folder")->required();
+  cmd->add_flag("--json", *as_json, "one JSON event per line");
+  return [dir, as_json] {
+    auto session = Session::open(*dir);
+    if (!session) { spdlog::error("{}", session.error().message); return 1; }
+    if (!session->recovery_note().empty()) spdlog::warn("{}", session->recovery_note());
+    if (session->finished()) { spdlog::error("{} is finished; nothing to resume", *dir); return 1; }
+    const auto& m = session->manifest();
+    auto proc = load_procedure(m["procedure"]["file"].get<std::string>());
+    if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
+    if (proc->second != m["procedure"]["sha256"])
+      { spdlog::error("{} changed since the session started; a session resumes only the procedure it began", proc->first.file); return 1; }
+    auto bench = SimBench::create(bench_options(m));
+    if (!bench) { spdlog::error("{}", bench.error().message); return 1; }
+    return execute(proc->first, **bench, *session, *as_json);
+  };
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,34 @@
+#pragma once
+// The procedure engine: runs a procedure's steps on a bench into a session,
+// journaling each finished step, and at the end fits every method per node
+// and sensor and writes the calibration files, the comparison, the verdicts
+// and — on a simulated bench — the truth.
+//
+// Outcomes are kept apart as in OpenHTF: a node outside a step's limits is a
+// FAIL for that node; a bench that cannot do a step (an instrument error, a
+// pose not reached, a rate that never settles) is an ERROR that stops the run
+// with the turntable stopped, and the session can be resumed.
+#include <functional>
+
+#include <nlohmann/json.hpp>
+
+#include "bench/engine/sim_bench.hpp"
+#include "bench/procedure/procedure.hpp"
+#include "bench/session/session.hpp"
+#include "calib/recording.hpp"
+#include "calib/references.hpp"
+#include "devices/nodes/protocol.hpp"
+
+namespace calbench::bench {
+
+using EventSink = std::function<void(const nlohmann::json&)>;
+
+// Runs the steps the session's journal does not yet have.
+Expected<void> run_steps(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events);
+// One node's recording and references, assembled from the session's captures and journal.
+Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
+                                                                     const devices::nodes::Identity& id);
+// Fits, writes calibration files, comparison, verdicts and truth; finishes the session.
+Expected<nlohmann::json> finish_run(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events);
+
+}  // namespace calbench::bench

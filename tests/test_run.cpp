@@ -1,0 +1,223 @@
+// The bench end to end on the simulated bench: calibrations against the
+// simulated truth, kill -9 and resume, faults mid-run, bad files.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "bench/engine/engine.hpp"
+#include "calib/calibration_file.hpp"
+#include "calib/metrics.hpp"
+#include "calib/recording.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+namespace {
+
+calib::CalibrationFile load_cal(const std::filesystem::path& p) {
+  auto c = calib::parse_calibration(test::read_file(p), p.string());
+  EXPECT_TRUE(c) << c.error().message;
+  return *c;
+}
+
+Eigen::Vector3d mean_of(const calib::SensorModel& m, const std::filesystem::path& csv, bool gyro) {
+  std::istringstream in(test::read_file(csv));
+  auto rec = calib::parse_recording_csv(in, csv.string());
+  EXPECT_TRUE(rec) << rec.error().message;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const auto& r : rec->rows) sum += calib::calibrate(m, gyro ? r.gyr : r.acc);
+  return sum / static_cast<double>(rec->rows.size());
+}
+
+std::size_t steps_done(const std::filesystem::path& session) {
+  std::istringstream in(test::read_file(session / "journal.jsonl"));
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) n += line.find("\"step_done\"") != std::string::npos;
+  return n;
+}
+
+}  // namespace
+
+TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
+  test::TempDir tmp;
+  const auto dir = tmp.path() / "s";
+  auto r = test::run_calbench(fmt::format("run paper --out '{}' --nodes 4 --seed 3", dir.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto truth = json::parse(test::read_file(dir / "truth.json"));
+  for (int n = 1; n <= 4; ++n) {
+    const std::string serial = fmt::format("SIM{:04}", n);
+    for (const char* m : {"datasheet", "linear", "newton", "piecewise3", "piecewise5", "piecewise7", "full"})
+      EXPECT_TRUE(std::filesystem::exists(dir / fmt::format("{}.{}.calib.json", serial, m))) << serial << " " << m;
+    const auto cmp = json::parse(test::read_file(dir / (serial + ".comparison.json")));
+    ASSERT_EQ(cmp["recommended"]["accel"]["method"], "full");
+    const auto best_acc = load_cal(dir / (serial + ".full.calib.json"));
+    const auto best_gyr =
+        load_cal(dir / calib::calibration_file_name(serial, *calib::parse_method(cmp["recommended"]["gyro"]["method"].get<std::string>())));
+    // Verification poses: tilt (eq. 1) of the calibrated mean against the true gravity.
+    double ss = 0;
+    int poses = 0;
+    for (int deg = 0; deg <= 180; deg += 10) {
+      const std::string seg = fmt::format("verify_{:03}", deg);
+      const auto& t = truth[serial][seg]["acc_g"];
+      const Eigen::Vector3d g(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
+      const Eigen::Vector3d a = mean_of(best_acc.accel->model, dir / "captures" / seg / (serial + ".csv"), false);
+      const double e = calib::tilt_angle_deg(a, 0) - calib::tilt_angle_deg(g, 0);
+      ss += e * e;
+      ++poses;
+    }
+    const double rmse = std::sqrt(ss / poses);
+    EXPECT_LT(rmse, 0.1) << serial;
+    std::cout << "[run] " << serial << ": full accel tilt RMSE vs truth " << rmse << "°";
+    // Held-out rates: the scale against the true rate.
+    double worst_pct = 0;
+    for (const char* a : {"x", "y", "z"})
+      for (const char* rate : {"p100", "m150", "p300"}) {
+        const std::string seg = fmt::format("spin_{}_{}", a, rate);
+        const auto& t = truth[serial][seg]["rate_dps"];
+        const Eigen::Vector3d w(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
+        const Eigen::Vector3d m = mean_of(best_gyr.gyro->model, dir / "captures" / seg / (serial + ".csv"), true);
+        worst_pct = std::max(worst_pct, 100 * (m - w).norm() / w.norm());
+      }
+    EXPECT_LT(worst_pct, 0.1) << serial;
+    std::cout << ", gyro worst held-out rate error vs truth " << worst_pct << " %\n";
+  }
+  auto again = test::run_calbench(fmt::format("resume '{}'", dir.string()));
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_EQ(again.err, fmt::format("error: {} is finished; nothing to resume\n", dir.string()));
+}
+
+TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {
+  test::TempDir tmp;
+  const auto whole = tmp.path() / "whole";
+  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 2 --seed 9", whole.string())).exit_code, 0);
+  for (std::size_t kill_after : {3u, 9u, 16u}) {
+    const auto dir = tmp.path() / fmt::format("killed{}", kill_after);
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      const std::string cmd = fmt::format("exec '{}' run full-short --out '{}' --nodes 2 --seed 9 >/dev/null 2>&1",
+                                          test::calbench_binary().string(), dir.string());
+      ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    // kill -9 once the journal holds `kill_after` finished steps.
+    for (int i = 0; i < 2000; ++i) {
+      if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= kill_after) break;
+      std::this_thread::sleep_for(1ms);
+    }
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    const auto before = steps_done(dir);
+    auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(steps_done(dir), steps_done(whole)) << "no step lost or done twice (killed after " << before << ")";
+    for (const char* f : {"SIM0001.full.calib.json", "SIM0002.full.calib.json", "SIM0002.linear.calib.json"}) {
+      const auto a = json::parse(test::read_file(whole / f)), b = json::parse(test::read_file(dir / f));
+      EXPECT_EQ(a["accel"]["model"], b["accel"]["model"]) << f << " killed after " << before;
+      EXPECT_EQ(a["gyro"]["model"], b["gyro"]["model"]) << f << " killed after " << before;
+    }
+  }
+}
+
+namespace {
+struct Faulty {
+  test::TempDir tmp;
+  std::unique_ptr<bench::SimBench> bench;
+  std::optional<bench::Session> session;
+  bench::Procedure proc;
+  Faulty() {
+    auto p = bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/full-short.yaml"), "full-short.yaml");
+    EXPECT_TRUE(p);
+    proc = *p;
+    bench::SimBenchOptions o;
+    o.nodes = 2;
+    bench = std::move(*bench::SimBench::create(o));
+    session.emplace(*bench::Session::create(tmp.path() / "s", {{"procedure", "full-short"}}));
+  }
+  Expected<void> run_with(const std::string& at_step, const std::function<void()>& fault) {
+    return bench::run_steps(proc, *bench, *session, [&](const json& e) {
+      if (e["event"] == "step" && e["step"] == at_step) fault();
+    });
+  }
+};
+}  // namespace
+
+TEST(Run, TurntableAlarmIsAnErrorTheTableStopsTheSessionResumes) {
+  Faulty f;
+  auto r = f.run_with("spin_y_p200", [&] { f.bench->turntable_sim->raise_alarm(0x30); });
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::device_exception);
+  EXPECT_NE(r.error().message.find("ERROR in step 'spin_y_p200' (spin, line"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("turntable alarm 48"), std::string::npos) << r.error().message;
+  f.bench->clock->advance(2);
+  EXPECT_NEAR(f.bench->turntable_sim->true_rate_dps(), 0, 1e-9);
+  const auto done = f.session->completed_steps();
+  EXPECT_TRUE(done.count("spin_x_p200"));  // what was done before is kept
+  EXPECT_TRUE(std::filesystem::exists(f.tmp.path() / "s/captures/spin_x_p200/SIM0001.csv"));
+  // A fresh bench (the alarm cleared) finishes the same session.
+  bench::SimBenchOptions o;
+  o.nodes = 2;
+  auto fresh = bench::SimBench::create(o);
+  ASSERT_TRUE(fresh);
+  auto again = bench::Session::open(f.tmp.path() / "s");
+  ASSERT_TRUE(again);
+  ASSERT_TRUE(bench::run_steps(f.proc, **fresh, *again, {}));
+}
+
+TEST(Run, InclinometerTimeoutIsAnErrorNamingTheInstrument) {
+  Faulty f;
+  auto r = f.run_with("y_up", [&] {
+    devices::sim::FaultSpec all_dropped;
+    all_dropped.drop = 1;
+    f.bench->server->set_faults(all_dropped);
+  });
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().kind, ErrorKind::timeout);
+  EXPECT_NE(r.error().message.find("ERROR in step 'y_up' (pose, line"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("unit 80: read"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("no reply (timed out)"), std::string::npos) << r.error().message;
+}
+
+TEST(Run, AnUnpluggedNodeIsAnErrorNamingTheNode) {
+  Faulty f;
+  auto r = f.run_with("z_up", [&] { f.bench->nodes[1]->unplug(); });
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("ERROR in step 'z_up' (pose, line"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("node SIM0002 (simulated): unplugged"), std::string::npos) << r.error().message;
+  EXPECT_TRUE(std::filesystem::exists(f.tmp.path() / "s/captures/y_down/SIM0001.csv"));  // earlier data kept
+}
+
+TEST(Run, BadProcedureIsRefusedBeforeAnythingMoves) {
+  test::TempDir tmp;
+  test::write_file(tmp.path() / "bad.yaml", "procedure: bad\nsteps:\n  - spin: {name: s, rate_dps: 200, axis: q}\n");
+  const auto out = tmp.path() / "never";
+  auto r = test::run_calbench(fmt::format("run '{}' --out '{}'", (tmp.path() / "bad.yaml").string(), out.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err, fmt::format("error: {}:3: step 1 (spin).axis must be x, y or z, not 'q'\n", (tmp.path() / "bad.yaml").string()));
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(Run, ExportRecordingFitsLikeTheSession) {
+  test::TempDir tmp;
+  const auto dir = tmp.path() / "s";
+  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 1", dir.string())).exit_code, 0);
+  auto e = test::run_calbench(fmt::format("export-recording '{}' --node SIM0001 --out '{}'", dir.string(), (tmp.path() / "x").string()));
+  ASSERT_EQ(e.exit_code, 0) << e.err;
+  auto c = test::run_calbench(fmt::format("compare '{0}/SIM0001.csv' --refs '{0}/SIM0001.refs.yaml' --json", (tmp.path() / "x").string()));
+  ASSERT_EQ(c.exit_code, 0) << c.err;
+  const auto mine = json::parse(c.out), theirs = json::parse(test::read_file(dir / "SIM0001.comparison.json"));
+  EXPECT_EQ(mine["recommended"], theirs["recommended"]);
+  auto none = test::run_calbench(fmt::format("export-recording '{}' --node NOPE --out '{}'", dir.string(), (tmp.path() / "y").string()));
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_EQ(none.err, fmt::format("error: {} has no node 'NOPE'\n", dir.string()));
+}
