@@ -1,5 +1,6 @@
 // calbench run / calbench resume: a procedure on the simulated bench, into a session.
 #include <chrono>
+#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -54,9 +55,22 @@ EventSink printer(bool as_json) {
   };
 }
 
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void on_interrupt(int) { g_interrupted = 1; }
+
 int execute(const Procedure& proc, SimBench& bench, Session& session, bool as_json) {
   const auto events = printer(as_json);
-  if (auto r = run_steps(proc, bench, session, events); !r) {
+  // Ctrl-C (or SIGTERM) ends the run safely after the step under way.
+  g_interrupted = 0;
+  struct sigaction sa {}, old_int {}, old_term {};
+  sa.sa_handler = on_interrupt;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, &old_int);
+  sigaction(SIGTERM, &sa, &old_term);
+  auto r = run_steps(proc, bench, session, events, [] { return g_interrupted != 0; });
+  sigaction(SIGINT, &old_int, nullptr);
+  sigaction(SIGTERM, &old_term, nullptr);
+  if (!r) {
     spdlog::error("{}", r.error().message);
     spdlog::error("the turntable is stopped; continue with `calbench resume {}`", session.dir().string());
     return 1;

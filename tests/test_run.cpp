@@ -129,6 +129,35 @@ TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {
   }
 }
 
+TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
+  test::TempDir tmp;
+  const auto dir = tmp.path() / "s";
+  const auto err = tmp.path() / "err";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string cmd = fmt::format("exec '{}' run paper --out '{}' --nodes 2 >/dev/null 2>'{}'", test::calbench_binary().string(),
+                                        dir.string(), err.string());
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  for (int i = 0; i < 3000; ++i) {
+    if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= 10) break;
+    std::this_thread::sleep_for(1ms);
+  }
+  ::kill(pid, SIGINT);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  const std::string text = test::read_file(err);
+  EXPECT_NE(text.find("interrupted before step"), std::string::npos) << text;
+  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"), std::string::npos) << text;
+  auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir / "SIM0002.full.calib.json"));
+}
+
 namespace {
 struct Faulty {
   test::TempDir tmp;

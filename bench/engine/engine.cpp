@@ -127,10 +127,12 @@ Error step_error(const Step& st, const Error& e) {
 
 }  // namespace
 
-Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, const EventSink& events);
+Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, const EventSink& events,
+                                   const std::function<bool()>& stop_requested);
 
-Expected<void> run_steps(const Procedure& p, SimBench& b, Session& s, const EventSink& events) {
-  auto r = run_steps_unguarded(p, b, s, events);
+Expected<void> run_steps(const Procedure& p, SimBench& b, Session& s, const EventSink& events,
+                         const std::function<bool()>& stop_requested) {
+  auto r = run_steps_unguarded(p, b, s, events, stop_requested);
   if (!r) {
     // Whatever failed, the table does not keep turning.
     (void)b.turntable->stop();
@@ -139,7 +141,8 @@ Expected<void> run_steps(const Procedure& p, SimBench& b, Session& s, const Even
   return r;
 }
 
-Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, const EventSink& events) {
+Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, const EventSink& events,
+                                   const std::function<bool()>& stop_requested) {
   const auto done = s.completed_steps();
   if (const auto& j = s.journal(); !j.empty()) {
     // Resume on the virtual clock where the last finished step left it.
@@ -158,6 +161,8 @@ Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, 
       if (has_capture) ++i;
       continue;
     }
+    if (stop_requested && stop_requested())
+      return fail(ErrorKind::bench, fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
     if (events) events({{"event", "step"}, {"index", i + 1}, {"of", total}, {"step", st.name}, {"kind", st.kind_name()},
                         {"clock_s", b.clock->now_s()}});
     b.reseed(i);
@@ -170,8 +175,24 @@ Expected<void> run_steps_unguarded(const Procedure& p, SimBench& b, Session& s, 
       const Eigen::Vector3d commanded = pose->unknown ? random_direction(rng) : pose->gravity;
       const Eigen::Vector3d placed = perturb(commanded, b.options.placement_error_deg, rng);
       b.place(placed, Eigen::Vector3d::Zero());
-      auto tilt = b.inclinometer->read_stable(10, std::chrono::milliseconds(50));
-      if (!tilt) return tl::unexpected(step_error(st, tilt.error()));
+      // Settled when the inclinometer's spread over a window stays below the
+      // threshold for the hold time (two windows in a row: hysteresis).
+      const auto window = std::chrono::milliseconds(50);
+      const int samples = std::max(4, static_cast<int>(std::lround(st.settle.still_hold_s / 0.05)));
+      const double t_start = b.clock->now_s();
+      Expected<devices::StableTilt> tilt = fail(ErrorKind::bench, "not read");
+      int still = 0;
+      while (true) {
+        tilt = b.inclinometer->read_stable(samples, window);
+        if (!tilt) return tl::unexpected(step_error(st, tilt.error()));
+        const double spread = std::max(tilt->std_dev.x_deg.value_or(0), tilt->std_dev.y_deg.value_or(0));
+        still = spread <= st.settle.still_std_deg ? still + 1 : 0;
+        if (still >= 2) break;
+        if (b.clock->now_s() - t_start > st.settle.timeout_s)
+          return tl::unexpected(step_error(
+              st, Error{ErrorKind::bench, fmt::format("the inclinometer did not settle within {:.0f} s (spread {:.3f}° "
+                                                      "against {:.3f}°)", st.settle.timeout_s, spread, st.settle.still_std_deg)}));
+      }
       const Eigen::Vector3d measured = tilt_to_gravity(*tilt->mean.x_deg, tilt->mean.y_deg.value_or(0));
       const double miss = std::acos(std::clamp(measured.dot(commanded), -1.0, 1.0)) * kDeg;
       if (!pose->unknown && miss > pose->tolerance_deg)

@@ -23,8 +23,11 @@ namespace calbench::bench {
 
 using EventSink = std::function<void(const nlohmann::json&)>;
 
-// Runs the steps the session's journal does not yet have.
-Expected<void> run_steps(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events);
+// Runs the steps the session's journal does not yet have. When `stop_requested`
+// turns true (Ctrl-C), the run ends after the current step with the table
+// stopped and an `interrupted` error; the session resumes from there.
+Expected<void> run_steps(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events,
+                         const std::function<bool()>& stop_requested = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
                                                                      const devices::nodes::Identity& id);
