@@ -71,7 +71,7 @@ TEST(Procedures, ShortFullProcedure) {
   for (const auto& s : p.steps)
     if (const auto* c = std::get_if<CaptureStep>(&s.kind)) {
       ASSERT_TRUE(c->capture.target_sem_counts);  // adaptive capture
-      EXPECT_DOUBLE_EQ(*c->capture.target_sem_counts, 0.05);
+      EXPECT_DOUBLE_EQ(*c->capture.target_sem_counts, 0.1);
       EXPECT_DOUBLE_EQ(c->capture.max_seconds, 4);
     }
 }
