@@ -110,8 +110,9 @@ TEST(InstrumentCli, SilentDeviceFailsWithinItsTimeoutNamingPortUnitTimeout) {
                                                  "(FC03): no reply (timed out) (timeout 100 ms, 1 retries)"),
             std::string::npos)
       << r.err;
-  // The whole call ends within its timeout; start-up and exit on top.
-  EXPECT_LT(dt, 100ms + 400ms);
+  // The call ends within its timeout (checked to the millisecond in-process by
+  // TcpPeerThatNeverAnswers); here, process start-up and exit come on top.
+  EXPECT_LT(dt, 100ms + 2s);
 }
 
 TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
@@ -134,7 +135,27 @@ TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
                        "2 retries)"),
             std::string::npos)
       << r.err;
-  EXPECT_LT(dt, 300ms + 400ms);  // the call's timeout, plus process start-up and exit
+  EXPECT_LT(dt, 300ms + 2s);  // the call's timeout, plus process start-up and exit (slow under sanitizers)
+  // In-process, without start-up costs: the call ends within its deadline.
+  const int fd2 = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in sa2{};
+  sa2.sin_family = AF_INET;
+  sa2.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::bind(fd2, reinterpret_cast<sockaddr*>(&sa2), sizeof sa2), 0);
+  ASSERT_EQ(::listen(fd2, 4), 0);
+  socklen_t len2 = sizeof sa2;
+  ::getsockname(fd2, reinterpret_cast<sockaddr*>(&sa2), &len2);
+  auto client = devices::modbus::ModbusClient::open(
+      *devices::modbus::parse_port("tcp://127.0.0.1:" + std::to_string(ntohs(sa2.sin_port))),
+      devices::modbus::ClientOptions::within(300ms, 2, 80));
+  ASSERT_TRUE(client) << client.error().message;
+  const auto c0 = std::chrono::steady_clock::now();
+  auto read = (*client)->read(devices::modbus::FunctionCode::read_holding_registers, 0x3D, 2);
+  const auto call = std::chrono::steady_clock::now() - c0;
+  ::close(fd2);
+  ASSERT_FALSE(read);
+  EXPECT_EQ(read.error().kind, ErrorKind::timeout);
+  EXPECT_LE(call, 300ms + 30ms);  // the deadline, and scheduling
 }
 
 TEST(InstrumentCli, BadProfileAndPort) {
