@@ -115,21 +115,31 @@ TEST(InstrumentCli, SilentDeviceFailsWithinItsTimeoutNamingPortUnitTimeout) {
   EXPECT_LT(dt, 100ms + 2s);
 }
 
+namespace {
+// A loopback listener whose connections are accepted by the kernel and never answered.
+struct SilentTcpPeer {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  std::string uri;
+  SilentTcpPeer() {
+    sockaddr_in sa{};
+    sa.sin_family = AF_INET;
+    sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa), 0);
+    EXPECT_EQ(::listen(fd, 4), 0);
+    socklen_t len = sizeof sa;
+    ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
+    uri = "tcp://127.0.0.1:" + std::to_string(ntohs(sa.sin_port));
+  }
+  ~SilentTcpPeer() { ::close(fd); }
+};
+}  // namespace
+
 TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
-  // A listening socket that accepts connections and never replies.
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa), 0);
-  ASSERT_EQ(::listen(fd, 4), 0);
-  socklen_t len = sizeof sa;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
-  const std::string port = "tcp://127.0.0.1:" + std::to_string(ntohs(sa.sin_port));
+  SilentTcpPeer peer;
+  const std::string& port = peer.uri;
   const auto t0 = std::chrono::steady_clock::now();
   auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + port + " --timeout 300");
   const auto dt = std::chrono::steady_clock::now() - t0;
-  ::close(fd);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("error: " + port + " unit 80: read 2 registers at 0x003D (FC03): no reply (timed out) (timeout 300 ms, "
                        "2 retries)"),
@@ -137,22 +147,12 @@ TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
       << r.err;
   EXPECT_LT(dt, 300ms + 2s);  // the call's timeout, plus process start-up and exit (slow under sanitizers)
   // In-process, without start-up costs: the call ends within its deadline.
-  const int fd2 = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in sa2{};
-  sa2.sin_family = AF_INET;
-  sa2.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ASSERT_EQ(::bind(fd2, reinterpret_cast<sockaddr*>(&sa2), sizeof sa2), 0);
-  ASSERT_EQ(::listen(fd2, 4), 0);
-  socklen_t len2 = sizeof sa2;
-  ::getsockname(fd2, reinterpret_cast<sockaddr*>(&sa2), &len2);
-  auto client = devices::modbus::ModbusClient::open(
-      *devices::modbus::parse_port("tcp://127.0.0.1:" + std::to_string(ntohs(sa2.sin_port))),
-      devices::modbus::ClientOptions::within(300ms, 2, 80));
+  auto client = devices::modbus::ModbusClient::open(*devices::modbus::parse_port(port),
+                                                    devices::modbus::ClientOptions::within(300ms, 2, 80));
   ASSERT_TRUE(client) << client.error().message;
   const auto c0 = std::chrono::steady_clock::now();
   auto read = (*client)->read(devices::modbus::FunctionCode::read_holding_registers, 0x3D, 2);
   const auto call = std::chrono::steady_clock::now() - c0;
-  ::close(fd2);
   ASSERT_FALSE(read);
   EXPECT_EQ(read.error().kind, ErrorKind::timeout);
   EXPECT_LE(call, 300ms + 30ms);  // the deadline, and scheduling

@@ -35,12 +35,10 @@ Expected<Captured> capture_all(SimBench& b, Session& s, const std::string& segme
   Captured out;
   std::vector<devices::nodes::NodeLink*> links;
   for (auto& l : b.links) links.push_back(l.get());
-  std::vector<std::ostringstream> csv(links.size());
   std::vector<calib::Recording> recs(links.size());
   double first_t = INFINITY, last_t = -INFINITY;
   double captured = 0;
   const double chunk = spec.target_sem_counts ? std::min(spec.seconds, 0.5) : spec.seconds;
-  std::vector<std::vector<devices::nodes::Sample>> all(links.size());
   while (true) {
     devices::nodes::CaptureOptions o;
     o.rate_hz = b.options.rate_hz;

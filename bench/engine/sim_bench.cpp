@@ -82,11 +82,6 @@ void SimBench::place(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin
   inclinometer_sim->set_tilt(x, y);
 }
 
-Eigen::Vector3d SimBench::gravity() const {
-  std::lock_guard lock(m_);
-  return gravity_;
-}
-
 void SimBench::reseed(std::uint64_t step) {
   const std::uint64_t base = options.seed * 1000003ull + step * 7919ull;
   inclinometer_sim->reseed(base + 1);

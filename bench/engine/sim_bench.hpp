@@ -45,7 +45,6 @@ class SimBench {
   // The world the nodes feel: gravity (node axes) and the axis the table turns
   // them about (node axes, unit; zero when they sit still).
   void place(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis);
-  Eigen::Vector3d gravity() const;
   // Restarts every noise stream for a step, so steps repeat exactly on resume.
   void reseed(std::uint64_t step_index);
 
