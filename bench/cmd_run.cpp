@@ -1,5 +1,8 @@
-// calbench run / calbench resume: a procedure on the simulated bench, into a session.
+// calbench run / calbench resume: a procedure on a bench (simulated, or a bench file's), into a session.
+#include <unistd.h>
+
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <iostream>
@@ -12,7 +15,11 @@
 
 #include "bench/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/engine.hpp"
+#include "bench/engine/operator.hpp"
+#include "bench/engine/real_bench.hpp"
+#include "bench/engine/sim_bench.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/version.hpp"
 
@@ -37,20 +44,52 @@ Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& na
   return std::pair{*p, calib::sha256_hex(*text)};
 }
 
-EventSink printer(bool as_json) {
-  return [as_json](const json& e) {
+std::string clock_text(double s) {
+  const auto t = static_cast<long>(std::lround(std::max(0.0, s)));
+  return t >= 3600 ? fmt::format("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60) : fmt::format("{}:{:02}", t / 60, t % 60);
+}
+
+// Progress for people (a status line on a terminal, plain lines otherwise) or
+// one JSON event per line.
+EventSink printer(bool as_json, bool simulated) {
+  const bool tty = !as_json && isatty(STDOUT_FILENO);
+  return [as_json, simulated, tty](const json& e) {
     if (as_json) {
       std::cout << e.dump() << std::endl;
       return;
     }
-    if (e["event"] == "step")
-      std::cout << fmt::format("[{}/{}] {} {} (t = {:.1f} s simulated)\n", e["index"].get<int>(), e["of"].get<int>(),
-                               e["kind"].get<std::string>(), e["step"].get<std::string>(), e["clock_s"].get<double>());
-    else if (e["event"] == "prompt")
-      std::cout << fmt::format("    operator: {} ({})\n", e["text"].get<std::string>(), e["answered"].get<std::string>());
-    else if (e["event"] == "node_done")
-      std::cout << fmt::format("node {}: {} — accelerometer {}, gyroscope {}\n", e["serial"].get<std::string>(),
-                               e["verdict"].get<std::string>(), e["accel"].get<std::string>(), e["gyro"].get<std::string>());
+    const std::string ev = e["event"];
+    if (ev == "step") {
+      std::cout << fmt::format("{}[{}/{}] {} {} — elapsed {}, ETA {}{}\n", tty ? "\r\033[K" : "", e["index"].get<int>(),
+                               e["of"].get<int>(), e["kind"].get<std::string>(), e["step"].get<std::string>(),
+                               clock_text(e["elapsed_s"].get<double>()), clock_text(e["eta_s"].get<double>()),
+                               simulated ? " (simulated time)" : "");
+    } else if (ev == "reading") {
+      std::string text;
+      if (e.contains("inclinometer_x_deg"))
+        text = fmt::format("inclinometer x {:.3f}°, y {:.3f}°", e["inclinometer_x_deg"].get<double>(), e["inclinometer_y_deg"].get<double>());
+      else if (e.contains("table_dps"))
+        text = fmt::format("turntable {:.3f} °/s, settled", e["table_dps"].get<double>());
+      else if (tty)
+        text = fmt::format("capturing {:.0f} s — node 1 raw {}", e["captured_s"].get<double>(), e["raw"].dump());
+      if (text.empty()) return;
+      if (tty) std::cout << "\r\033[K    " << text << std::flush;
+      else std::cout << "    " << text << "\n";
+    } else if (ev == "prompt") {
+      if (simulated) std::cout << fmt::format("{}    operator: {} (the simulated operator does it)\n", tty ? "\r\033[K" : "",
+                                              e["text"].get<std::string>());
+    } else if (ev == "verify") {
+      for (const auto& [serial, checks] : e["checks"].items())
+        for (const auto& c : checks)
+          std::cout << fmt::format("{}    check {} on {}: {} = {} → {}\n", tty ? "\r\033[K" : "", e["step"].get<std::string>(),
+                                   serial, c["measurement"].get<std::string>(),
+                                   c["value"].is_null() ? "not measured" : fmt::format("{:.4g}", c["value"].get<double>()),
+                                   c["verdict"].get<std::string>());
+    } else if (ev == "node_done") {
+      std::cout << fmt::format("{}node {}: {} — accelerometer {}, gyroscope {}\n", tty ? "\r\033[K" : "",
+                               e["serial"].get<std::string>(), e["verdict"].get<std::string>(), e["accel"].get<std::string>(),
+                               e["gyro"].get<std::string>());
+    }
     std::cout << std::flush;
   };
 }
@@ -58,8 +97,8 @@ EventSink printer(bool as_json) {
 volatile std::sig_atomic_t g_interrupted = 0;
 extern "C" void on_interrupt(int) { g_interrupted = 1; }
 
-int execute(const Procedure& proc, SimBench& bench, Session& session, bool as_json) {
-  const auto events = printer(as_json);
+int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json) {
+  const auto events = printer(as_json, bench.simulated());
   // Ctrl-C (or SIGTERM) ends the run safely after the step under way.
   g_interrupted = 0;
   struct sigaction sa {}, old_int {}, old_term {};
@@ -85,7 +124,7 @@ int execute(const Procedure& proc, SimBench& bench, Session& session, bool as_js
   return 0;
 }
 
-SimBenchOptions bench_options(const json& m) {
+SimBenchOptions sim_options(const json& m) {
   SimBenchOptions o;
   o.seed = m["bench"]["seed"].get<std::uint64_t>();
   o.nodes = m["bench"]["nodes"].get<int>();
@@ -95,58 +134,101 @@ SimBenchOptions bench_options(const json& m) {
   return o;
 }
 
+Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& path) {
+  auto text = read_text_file(path);
+  if (!text) return fail(ErrorKind::invalid_input, fmt::format("no bench file '{}': {}", path, text.error().message));
+  auto b = parse_bench_file(*text, path);
+  if (!b) return tl::unexpected(b.error());
+  return std::pair{*b, calib::sha256_hex(*text)};
+}
+
+std::shared_ptr<Operator> make_operator(bool yes, bool as_json) {
+  if (yes) return std::make_shared<UnattendedOperator>();
+  return std::make_shared<TerminalOperator>(std::cin, std::cout, as_json);
+}
+
+json node_manifest(Bench& bench, Expected<void>& error) {
+  json nodes = json::array();
+  for (auto* l : bench.links()) {
+    auto id = l->identity();
+    if (!id) { error = tl::unexpected(id.error()); return nodes; }
+    auto ds = [](const calib::Datasheet& d) {
+      return json{{"sensitivity", {d.sensitivity[0], d.sensitivity[1], d.sensitivity[2]}},
+                  {"offset", {d.offset[0], d.offset[1], d.offset[2]}}};
+    };
+    nodes.push_back({{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware},
+                     {"datasheet", {{"accel", ds(id->accel)}, {"gyro", ds(id->gyro)}}}});
+  }
+  return nodes;
+}
+
 }  // namespace
 
 Runner add_run_command(CLI::App& app) {
   struct Args {
-    std::string procedure = "paper", out;
+    std::string procedure = "paper", out, bench_file;
     std::uint64_t seed = 1;
     int nodes = 4, rate = 200;
     bool json = false, yes = false;
   };
   auto a = std::make_shared<Args>();
-  auto* cmd = app.add_subcommand("run", "run a procedure on the simulated bench into a session");
+  auto* cmd = app.add_subcommand("run", "run a procedure on the simulated bench, or on a real one (--bench), into a session");
   cmd->add_option("procedure", a->procedure, "procedure name (fixtures/procedures) or YAML file")->default_val("paper");
+  cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md): real instruments and USB nodes in real time; "
+                                            "without it, the simulated bench");
   cmd->add_option("--out", a->out, "session folder (default: sessions/<procedure>-<time>)");
   cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1);
   cmd->add_option("--nodes", a->nodes, "simulated nodes in the bracket")->default_val(4)->check(CLI::Range(1, 32));
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
-  cmd->add_flag("--json", a->json, "one JSON event per line");
-  cmd->add_flag("--yes", a->yes, "answer operator prompts (the simulated operator always does)");
+  cmd->add_flag("--json", a->json, "one JSON event per line (operator questions too; answer each with a line on stdin)");
+  cmd->add_flag("--yes", a->yes, "answer every operator question at once: unattended motorised benches (the instruments "
+                                 "still check every pose)");
   cmd->footer("The simulated bench runs on simulated time: Modbus instruments on loopback through the real "
-              "drivers, simulated nodes in the bracket. The session folder holds the manifest, the journal, "
-              "the raw captures, calibration files per node and method, comparisons and truth.json.");
+              "drivers, simulated nodes in the bracket. With --bench, the bench file's instruments and the USB "
+              "nodes run in real time and the operator is asked to place the bracket (Enter when done, a to abort). "
+              "Ctrl-C ends the run after the step under way with the turntable stopped; `calbench resume` goes on. "
+              "The session folder holds the manifest, the journal, the raw captures, calibration files per node "
+              "and method, comparisons (with PASS/FAIL per limit) and, simulated, truth.json.");
   return [a] {
+    // Everything is checked before anything moves.
     auto proc = load_procedure(a->procedure);
     if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
-    SimBenchOptions o;
-    o.seed = a->seed;
-    o.nodes = a->nodes;
-    o.rate_hz = a->rate;
-    auto bench = SimBench::create(o);
-    if (!bench) { spdlog::error("{}", bench.error().message); return 1; }
+    std::unique_ptr<Bench> bench;
+    json bench_manifest;
+    if (!a->bench_file.empty()) {
+      auto bf = load_bench_file(a->bench_file);
+      if (!bf) { spdlog::error("{}", bf.error().message); return 1; }
+      RealBenchOptions ro;
+      ro.rate_hz = a->rate;
+      auto rb = RealBench::open(bf->first, ro, make_operator(a->yes, a->json));
+      if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
+      bench = std::move(*rb);
+      bench_manifest = {{"kind", "file"}, {"name", bf->first.name}, {"file", fs::absolute(a->bench_file).string()},
+                        {"sha256", bf->second}, {"rate_hz", a->rate}};
+    } else {
+      SimBenchOptions o;
+      o.seed = a->seed;
+      o.nodes = a->nodes;
+      o.rate_hz = a->rate;
+      auto sb = SimBench::create(o);
+      if (!sb) { spdlog::error("{}", sb.error().message); return 1; }
+      bench = std::move(*sb);
+      bench_manifest = {{"kind", "simulated"}, {"seed", o.seed}, {"nodes", o.nodes}, {"rate_hz", o.rate_hz},
+                        {"inclinometer", o.inclinometer}, {"turntable", o.turntable}};
+    }
     const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
     const std::string out = a->out.empty() ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now)) : a->out;
-    json nodes = json::array();
-    for (auto& l : (*bench)->links) {
-      auto id = l->identity();
-      if (!id) { spdlog::error("{}", id.error().message); return 1; }
-      auto ds = [](const calib::Datasheet& d) {
-        return json{{"sensitivity", {d.sensitivity[0], d.sensitivity[1], d.sensitivity[2]}},
-                    {"offset", {d.offset[0], d.offset[1], d.offset[2]}}};
-      };
-      nodes.push_back({{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware},
-                       {"datasheet", {{"accel", ds(id->accel)}, {"gyro", ds(id->gyro)}}}});
-    }
+    Expected<void> ok;
+    const json nodes = node_manifest(*bench, ok);
+    if (!ok) { spdlog::error("{}", ok.error().message); return 1; }
     const json manifest = {{"software", {{"name", "calbench"}, {"version", software_version()}}},
                            {"created", fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now))},
                            {"procedure", {{"name", proc->first.name}, {"file", proc->first.file}, {"sha256", proc->second}}},
-                           {"bench", {{"kind", "simulated"}, {"seed", o.seed}, {"nodes", o.nodes}, {"rate_hz", o.rate_hz},
-                                      {"inclinometer", o.inclinometer}, {"turntable", o.turntable}}},
+                           {"bench", bench_manifest},
                            {"nodes", nodes}};
     auto session = Session::create(out, manifest);
     if (!session) { spdlog::error("{}", session.error().message); return 1; }
-    return execute(proc->first, **bench, *session, a->json);
+    return execute(proc->first, *bench, *session, a->json);
   };
 }
 
@@ -199,10 +281,14 @@ Runner add_export_recording_command(CLI::App& app) {
 Runner add_resume_command(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto as_json = std::make_shared<bool>(false);
+  auto yes = std::make_shared<bool>(false);
   auto* cmd = app.add_subcommand("resume", "continue an interrupted session without redoing finished steps");
   cmd->add_option("session", *dir, "session folder")->required();
   cmd->add_flag("--json", *as_json, "one JSON event per line");
-  return [dir, as_json] {
+  cmd->add_flag("--yes", *yes, "answer every operator question at once (real benches)");
+  cmd->footer("A simulated session resumes on the simulated bench it started on (same seed); a real one reopens its "
+              "bench file, which must be unchanged, and needs every node it started with.");
+  return [dir, as_json, yes] {
     auto session = Session::open(*dir);
     if (!session) { spdlog::error("{}", session.error().message); return 1; }
     if (!session->recovery_note().empty()) spdlog::warn("{}", session->recovery_note());
@@ -212,9 +298,25 @@ Runner add_resume_command(CLI::App& app) {
     if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
     if (proc->second != m["procedure"]["sha256"])
       { spdlog::error("{} changed since the session started; a session resumes only the procedure it began", proc->first.file); return 1; }
-    auto bench = SimBench::create(bench_options(m));
-    if (!bench) { spdlog::error("{}", bench.error().message); return 1; }
-    return execute(proc->first, **bench, *session, *as_json);
+    std::unique_ptr<Bench> bench;
+    if (m["bench"].value("kind", "") == "file") {
+      auto bf = load_bench_file(m["bench"]["file"].get<std::string>());
+      if (!bf) { spdlog::error("{}", bf.error().message); return 1; }
+      if (bf->second != m["bench"]["sha256"])
+        { spdlog::error("{} changed since the session started; a session resumes only on the bench it began on", bf->first.file); return 1; }
+      bf->first.serials.clear();
+      for (const auto& n : m["nodes"]) bf->first.serials.push_back(n["serial"].get<std::string>());
+      RealBenchOptions ro;
+      ro.rate_hz = m["bench"]["rate_hz"].get<int>();
+      auto rb = RealBench::open(bf->first, ro, make_operator(*yes, *as_json));
+      if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
+      bench = std::move(*rb);
+    } else {
+      auto sb = SimBench::create(sim_options(m));
+      if (!sb) { spdlog::error("{}", sb.error().message); return 1; }
+      bench = std::move(*sb);
+    }
+    return execute(proc->first, *bench, *session, *as_json);
   };
 }
 

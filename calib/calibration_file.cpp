@@ -65,6 +65,7 @@ json scores_json(const Scores& s, Sensor sensor) {
     j["rate_rmse_dps"] = num(s.rate_rmse_dps);
     j["rate_max_abs_error_dps"] = num(s.rate_max_abs_dps);
     j["rate_rms_error_pct"] = num(s.rate_rms_pct);
+    j["rate_vector_rmse_dps"] = num(s.rate_vector_rmse_dps);
     j["zero_rate_count"] = s.zero_rate_count;
     j["zero_rate_rms_dps"] = num(s.zero_rate_rms_dps);
     j["segments"] = json::array();
@@ -72,7 +73,8 @@ json scores_json(const Scores& s, Sensor sensor) {
       json e = {{"segment", g.segment},
                 {"reference_dps", vec(g.reference_dps)},
                 {"measured_dps", vec(g.measured_dps)},
-                {"rate_error_dps", num(g.rate_error_dps)}};
+                {"rate_error_dps", num(g.rate_error_dps)},
+                {"vector_error_dps", num(g.vector_error_dps)}};
       if (g.axis >= 0) {
         e["axis"] = std::string(1, static_cast<char>('x' + g.axis));
         e["rate_error_pct"] = num(g.rate_error_pct);

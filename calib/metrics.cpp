@@ -32,7 +32,7 @@ bool has_segments(const Observations& obs, SegmentUse use, Sensor sensor) {
 Scores score(const FitResult& fit, const Observations& obs, SegmentUse use) {
   Scores out;
   out.held_out = use == SegmentUse::verify;
-  double tilt_ss = 0, tilt_sum = 0, norm_ss = 0, rate_ss = 0, pct_ss = 0, zero_ss = 0;
+  double tilt_ss = 0, tilt_sum = 0, norm_ss = 0, rate_ss = 0, pct_ss = 0, zero_ss = 0, vector_ss = 0;
   for (const auto& s : obs.segments) {
     if (s.ref.use != use) continue;
     if (fit.sensor == Sensor::accel && scores_accel(s)) {
@@ -63,7 +63,7 @@ Scores score(const FitResult& fit, const Observations& obs, SegmentUse use) {
       g.measured_dps = detail::calibrated_mean_rate(fit.model, s);
       const Eigen::Vector3d err = g.measured_dps - g.reference_dps;
       if (s.ref.is_static()) {
-        g.rate_error_dps = err.norm();
+        g.rate_error_dps = g.vector_error_dps = err.norm();
         zero_ss += err.squaredNorm();
         ++out.zero_rate_count;
       } else {
@@ -72,7 +72,9 @@ Scores score(const FitResult& fit, const Observations& obs, SegmentUse use) {
         g.axis = static_cast<int>(ax);
         g.rate_error_dps = err[ax];
         g.rate_error_pct = 100.0 * err[ax] / g.reference_dps[ax];
+        g.vector_error_dps = err.norm();
         rate_ss += g.rate_error_dps * g.rate_error_dps;
+        vector_ss += err.squaredNorm();
         pct_ss += g.rate_error_pct * g.rate_error_pct;
         out.rate_max_abs_dps = std::max(out.rate_max_abs_dps, std::abs(g.rate_error_dps));
         ++out.rate_count;
@@ -90,6 +92,7 @@ Scores score(const FitResult& fit, const Observations& obs, SegmentUse use) {
   out.norm_rms_g = rms(norm_ss, out.norm_count);
   out.rate_rmse_dps = rms(rate_ss, out.rate_count);
   out.rate_rms_pct = rms(pct_ss, out.rate_count);
+  out.rate_vector_rmse_dps = rms(vector_ss, out.rate_count);
   out.zero_rate_rms_dps = rms(zero_ss, out.zero_rate_count);
   return out;
 }

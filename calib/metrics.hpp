@@ -40,6 +40,7 @@ struct GyroScore {
   Eigen::Vector3d measured_dps = Eigen::Vector3d::Zero();
   double rate_error_dps = 0;       // on `axis`, or |error| for a static segment
   double rate_error_pct = 0;       // of the reference rate on `axis`
+  double vector_error_dps = 0;     // |measured − reference|: on-axis and cross-axis error together
   bool rotation = false;
   double angle_error_deg = 0;      // rotations only
 };
@@ -55,6 +56,7 @@ struct Scores {
   double norm_rms_g = 0;
   std::size_t rate_count = 0;
   double rate_rmse_dps = 0, rate_max_abs_dps = 0, rate_rms_pct = 0;
+  double rate_vector_rmse_dps = 0;  // RMS of |measured − reference|: what the gyro recommendation ranks by
   std::size_t zero_rate_count = 0;
   double zero_rate_rms_dps = 0;
 };

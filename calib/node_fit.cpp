@@ -40,7 +40,9 @@ Recommendation recommend(const std::vector<MethodOutcome>& methods, Sensor senso
       else if (o.scores.norm_count) { e = o.scores.norm_rms_g; metric = "|a| - 1 g RMS"; }
       else continue;
     } else {
-      if (o.scores.rate_count) { e = o.scores.rate_rmse_dps; metric = "rate error RMS"; }
+      // On-axis and cross-axis error together: a per-axis model can match
+      // the turned axis and still report rate on the others.
+      if (o.scores.rate_count) { e = o.scores.rate_vector_rmse_dps; metric = "3-axis rate error RMS"; }
       else if (o.scores.zero_rate_count) { e = o.scores.zero_rate_rms_dps; metric = "zero-rate error RMS"; }
       else continue;
     }

@@ -39,16 +39,17 @@ void gyro_table(std::string& out, const calib::NodeFit& fit) {
   std::size_t n = 0;
   for (const auto& m : fit.methods)
     if (m.gyro.fit) { held_out = m.gyro.scores.held_out; n = std::max(n, m.gyro.scores.gyro.size()); }
-  out += fmt::format("gyroscope — {} ({} segments; error on the axis turned about)\n",
+  out += fmt::format("gyroscope — {} ({} segments; error on the axis turned about; 3-axis: on and across it, what ranks)\n",
                      held_out ? "held-out verification" : "fitted segments, nothing held out", n);
-  out += fmt::format("  {:<13} {:>13} {:>14} {:>11} {:>15} {:>13}\n", "method", "rate RMSE°/s", "max |err|°/s",
-                     "RMS err %", "zero-rate °/s", "fit RMS °/s");
+  out += fmt::format("  {:<13} {:>13} {:>14} {:>11} {:>13} {:>15} {:>13}\n", "method", "rate RMSE°/s", "max |err|°/s",
+                     "RMS err %", "3-axis °/s", "zero-rate °/s", "fit RMS °/s");
   for (const auto& m : fit.methods) {
     if (!m.gyro.fit) continue;
     const auto& s = m.gyro.scores;
-    out += fmt::format("  {:<13} {:>13} {:>14} {:>11} {:>15} {:>13.4f}\n", m.method.name(),
+    out += fmt::format("  {:<13} {:>13} {:>14} {:>11} {:>13} {:>15} {:>13.4f}\n", m.method.name(),
                        cell(s.rate_count, s.rate_rmse_dps, 3), cell(s.rate_count, s.rate_max_abs_dps, 3),
-                       cell(s.rate_count, s.rate_rms_pct, 3), cell(s.zero_rate_count, s.zero_rate_rms_dps, 3),
+                       cell(s.rate_count, s.rate_rms_pct, 3), cell(s.rate_count, s.rate_vector_rmse_dps, 3),
+                       cell(s.zero_rate_count, s.zero_rate_rms_dps, 3),
                        m.gyro.fit->residuals.rms);
   }
 }
@@ -69,6 +70,7 @@ json scores(const calib::SensorOutcome& o, Sensor sensor) {
     j["rate_rmse_dps"] = s.rate_rmse_dps;
     j["rate_max_abs_error_dps"] = s.rate_max_abs_dps;
     j["rate_rms_error_pct"] = s.rate_rms_pct;
+    j["rate_vector_rmse_dps"] = s.rate_vector_rmse_dps;
     j["zero_rate_rms_dps"] = s.zero_rate_rms_dps;
   }
   return j;

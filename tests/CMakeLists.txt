@@ -40,6 +40,13 @@ if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
   add_test(NAME usb_nodes_under_umockdev COMMAND ${UMOCKDEV_WRAPPER} $<TARGET_FILE:test_usb>)
   set_tests_properties(usb_nodes_under_umockdev PROPERTIES TIMEOUT 120
     ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
+  # The real bench (bench file, real time) with these nodes and the simulated instruments on TCP.
+  add_executable(test_real_bench test_real_bench.cpp)
+  calbench_target_defaults(test_real_bench)
+  target_link_libraries(test_real_bench PRIVATE calbench_test_support calbench_usb_mock calbench_bench GTest::gtest_main)
+  add_test(NAME real_bench_under_umockdev COMMAND ${UMOCKDEV_WRAPPER} $<TARGET_FILE:test_real_bench>)
+  set_tests_properties(real_bench_under_umockdev PROPERTIES TIMEOUT 180
+    ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0")
 else()
   message(WARNING "umockdev (libumockdev-dev, umockdev) not found: the libusb driver tests are not built")
 endif()
@@ -47,3 +54,4 @@ calbench_test(test_procedure test_procedure.cpp)
 calbench_test(test_session test_session.cpp)
 calbench_test(test_bench_file test_bench_file.cpp)
 calbench_test(test_run test_run.cpp)
+calbench_test(test_operator test_operator.cpp)

@@ -12,9 +12,11 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/engine/engine.hpp"
+#include "bench/engine/sim_bench.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/metrics.hpp"
 #include "calib/recording.hpp"
+#include "tests/sim_bench.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -188,7 +190,7 @@ TEST(Run, TurntableAlarmIsAnErrorTheTableStopsTheSessionResumes) {
   EXPECT_EQ(r.error().kind, ErrorKind::device_exception);
   EXPECT_NE(r.error().message.find("ERROR in step 'spin_y_p200' (spin, line"), std::string::npos) << r.error().message;
   EXPECT_NE(r.error().message.find("turntable alarm 48"), std::string::npos) << r.error().message;
-  f.bench->clock->advance(2);
+  f.bench->virtual_clock->advance(2);
   EXPECT_NEAR(f.bench->turntable_sim->true_rate_dps(), 0, 1e-9);
   const auto done = f.session->completed_steps();
   EXPECT_TRUE(done.count("spin_x_p200"));  // what was done before is kept
@@ -249,4 +251,50 @@ TEST(Run, ExportRecordingFitsLikeTheSession) {
   auto none = test::run_calbench(fmt::format("export-recording '{}' --node NOPE --out '{}'", dir.string(), (tmp.path() / "y").string()));
   EXPECT_EQ(none.exit_code, 1);
   EXPECT_EQ(none.err, fmt::format("error: {} has no node 'NOPE'\n", dir.string()));
+}
+
+// `run --bench`: everything is checked before anything moves, and what is
+// missing is named. (The real bench end to end runs in test_real_bench, under umockdev.)
+TEST(RunBench, ABadBenchFileIsRefusedBeforeAnythingMoves) {
+  test::TempDir tmp;
+  const auto file = tmp.path() / "bench.yaml";
+  test::write_file(file, "bench: t\n"
+                         "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
+                         "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\", gear: -3}\n");
+  const auto out = tmp.path() / "never";
+  auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), out.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err, fmt::format("error: {}:3: turntable.gear must be positive\n", file.string()));
+  EXPECT_FALSE(std::filesystem::exists(out));
+  auto missing = test::run_calbench(fmt::format("run full-short --bench '{}'", (tmp.path() / "nope.yaml").string()));
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("error: no bench file '" + (tmp.path() / "nope.yaml").string() + "'"), std::string::npos) << missing.err;
+}
+
+TEST(RunBench, AnInstrumentThatIsNotThereIsNamed) {
+  test::TempDir tmp;
+  const auto file = tmp.path() / "bench.yaml";
+  test::write_file(file, "bench: t\n"
+                         "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
+                         "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\"}\n");
+  auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err, fmt::format("error: {}: inclinometer: tcp://127.0.0.1:1 unit 80: cannot connect: Connection refused\n", file.string()));
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
+}
+
+TEST(RunBench, NoNodesOnTheBusIsNamed) {
+  test::SimBench sim("witmotion-hwt9073-485", "oriental-az", 0, 0);
+  test::TempDir tmp;
+  const auto file = tmp.path() / "bench.yaml";
+  test::write_file(file, fmt::format("bench: t\n"
+                                     "inclinometer: {{profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:{0}\", unit: {1}}}\n"
+                                     "turntable: {{profile: oriental-az, port: \"tcp://127.0.0.1:{0}\", unit: {2}}}\n"
+                                     "nodes: {{vid_pid: \"1209:0001\"}}\n",
+                                     sim.tcp_port, sim.inclinometer->unit(), sim.turntable->unit()));
+  auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err, "error: no sensor nodes with USB id 1209:0001 are connected; check the cables and the udev rule "
+                   "(docs/node-protocol.md)\n");
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
 }

@@ -1,5 +1,6 @@
 #pragma once
-// The procedure engine: runs a procedure's steps on a bench into a session,
+// The procedure engine: runs a procedure's steps on a bench (bench.hpp: the
+// simulated one or a real one, the engine does not know which) into a session,
 // journaling each finished step, and at the end fits every method per node
 // and sensor and writes the calibration files, the comparison, the verdicts
 // and — on a simulated bench — the truth.
@@ -12,7 +13,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "bench/engine/sim_bench.hpp"
+#include "bench/engine/bench.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "bench/session/session.hpp"
 #include "calib/recording.hpp"
@@ -26,12 +27,12 @@ using EventSink = std::function<void(const nlohmann::json&)>;
 // Runs the steps the session's journal does not yet have. When `stop_requested`
 // turns true (Ctrl-C), the run ends after the current step with the table
 // stopped and an `interrupted` error; the session resumes from there.
-Expected<void> run_steps(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events,
+Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events,
                          const std::function<bool()>& stop_requested = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
                                                                      const devices::nodes::Identity& id);
 // Fits, writes calibration files, comparison, verdicts and truth; finishes the session.
-Expected<nlohmann::json> finish_run(const Procedure& procedure, SimBench& bench, Session& session, const EventSink& events);
+Expected<nlohmann::json> finish_run(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events);
 
 }  // namespace calbench::bench

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <numbers>
 
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 
 #include "bench/instrument_options.hpp"
@@ -13,27 +14,16 @@ namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 }
 
-void gravity_to_tilt(const Eigen::Vector3d& g, double& x_deg, double& y_deg) {
-  const Eigen::Vector3d n = g.normalized();
-  x_deg = std::atan2(n[1], n[2]) * kDeg;
-  y_deg = std::atan2(-n[0], std::hypot(n[1], n[2])) * kDeg;
-}
-
-Eigen::Vector3d tilt_to_gravity(double x_deg, double y_deg) {
-  const double r = x_deg / kDeg, p = y_deg / kDeg;
-  return Eigen::Vector3d(-std::sin(p), std::cos(p) * std::sin(r), std::cos(p) * std::cos(r));
-}
-
 Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   auto b = std::unique_ptr<SimBench>(new SimBench());
   b->options = o;
-  b->clock = std::make_shared<devices::VirtualClock>(0);
+  b->virtual_clock = std::make_shared<devices::VirtualClock>(0);
   auto ip = load_profile(o.inclinometer);
   if (!ip) return tl::unexpected(ip.error());
   auto tp = load_profile(o.turntable);
   if (!tp) return tl::unexpected(tp.error());
-  b->inclinometer_sim = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{0, 0}, o.seed, b->clock);
-  b->turntable_sim = std::make_shared<devices::sim::SimTurntable>(*tp, o.seed + 1, b->clock);
+  b->inclinometer_sim = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{0, 0}, o.seed, b->virtual_clock);
+  b->turntable_sim = std::make_shared<devices::sim::SimTurntable>(*tp, o.seed + 1, b->virtual_clock);
   if (b->turntable_sim->unit() == b->inclinometer_sim->unit()) b->turntable_sim->set_unit(b->inclinometer_sim->unit() + 1);
   b->server = std::make_unique<devices::sim::ModbusServer>(
       std::vector<std::shared_ptr<devices::sim::SimDevice>>{b->inclinometer_sim, b->turntable_sim});
@@ -41,14 +31,14 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   if (!port) return tl::unexpected(port.error());
   b->server->start();
   const auto uri = *devices::modbus::parse_port(fmt::format("tcp://127.0.0.1:{}", *port));
-  auto incl = devices::Inclinometer::open(*ip, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->inclinometer_sim->unit()), b->clock);
+  auto incl = devices::Inclinometer::open(*ip, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->inclinometer_sim->unit()), b->virtual_clock);
   if (!incl) return tl::unexpected(incl.error());
-  b->inclinometer.emplace(std::move(*incl));
-  auto table = devices::Turntable::open(*tp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->turntable_sim->unit()), b->clock);
+  b->inclinometer_driver.emplace(std::move(*incl));
+  auto table = devices::Turntable::open(*tp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->turntable_sim->unit()), b->virtual_clock);
   if (!table) return tl::unexpected(table.error());
-  b->turntable = std::move(*table);
+  b->turntable_driver = std::move(*table);
   auto* self = b.get();
-  b->nodes = devices::sim::make_sim_nodes(o.nodes, o.seed, [self] { return self->clock->now_s(); });
+  b->nodes = devices::sim::make_sim_nodes(o.nodes, o.seed, [self] { return self->virtual_clock->now_s(); });
   // The nodes feel the bench's world: rebuild them with the world function.
   std::vector<std::shared_ptr<devices::sim::SimNode>> rebuilt;
   for (auto& n : b->nodes) {
@@ -59,19 +49,49 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
       w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
                                               : Eigen::Vector3d::Zero();
     };
-    rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, [self] { return self->clock->now_s(); }));
+    rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, [self] { return self->virtual_clock->now_s(); }));
   }
   b->nodes = std::move(rebuilt);
-  for (auto& n : b->nodes) b->links.push_back(n->link());
+  for (auto& n : b->nodes) b->links_.push_back(n->link());
   return b;
 }
 
 SimBench::~SimBench() {
-  if (turntable) (void)turntable->stop();
+  if (turntable_driver) (void)turntable_driver->stop();
   if (server) server->stop();
 }
 
-void SimBench::place(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis) {
+std::vector<devices::nodes::NodeLink*> SimBench::links() {
+  std::vector<devices::nodes::NodeLink*> out;
+  for (auto& l : links_) out.push_back(l.get());
+  return out;
+}
+
+Expected<void> SimBench::place(const Placement& where) {
+  if (where.spin_axis.squaredNorm() > 0) {
+    set_world(where.spin_axis, where.spin_axis);  // the axis turned about points up
+    return {};
+  }
+  std::normal_distribution<double> n(0, 1);
+  Eigen::Vector3d g = where.unknown ? Eigen::Vector3d(n(rng_), n(rng_), n(rng_)).normalized() : where.gravity.normalized();
+  if (options.placement_error_deg > 0) {
+    std::normal_distribution<double> miss(0, options.placement_error_deg / kDeg);
+    const Eigen::Vector3d a = g.unitOrthogonal(), c = g.cross(a);
+    g = (Eigen::AngleAxisd(miss(rng_), a) * Eigen::AngleAxisd(miss(rng_), c) * g).normalized();
+  }
+  set_world(g, Eigen::Vector3d::Zero());
+  return {};
+}
+
+std::optional<nlohmann::json> SimBench::truth_now() const {
+  std::lock_guard lock(m_);
+  const Eigen::Vector3d w = spin_axis_ * turntable_sim->true_rate_dps();
+  return nlohmann::json{{"acc_g", {gravity_[0], gravity_[1], gravity_[2]}}, {"rate_dps", {w[0], w[1], w[2]}}};
+}
+
+void SimBench::resume_at(double clock_s) { virtual_clock->advance(clock_s - virtual_clock->now_s()); }
+
+void SimBench::set_world(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis) {
   {
     std::lock_guard lock(m_);
     gravity_ = gravity.normalized();
@@ -82,7 +102,8 @@ void SimBench::place(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin
   inclinometer_sim->set_tilt(x, y);
 }
 
-void SimBench::reseed(std::uint64_t step) {
+void SimBench::begin_step(std::size_t step) {
+  rng_.seed(options.seed * 104729ull + step);
   const std::uint64_t base = options.seed * 1000003ull + step * 7919ull;
   inclinometer_sim->reseed(base + 1);
   for (std::size_t i = 0; i < nodes.size(); ++i) nodes[i]->reseed(base + 17 + i);

@@ -8,11 +8,11 @@
 #include <optional>
 #include <vector>
 
+#include <random>
+
 #include <Eigen/Core>
 
-#include "devices/clock.hpp"
-#include "devices/instruments/inclinometer.hpp"
-#include "devices/instruments/turntable.hpp"
+#include "bench/engine/bench.hpp"
 #include "devices/sim/modbus_server.hpp"
 #include "devices/sim/sim_node.hpp"
 
@@ -27,35 +27,43 @@ struct SimBenchOptions {
   std::string turntable = "oriental-az";
 };
 
-class SimBench {
+class SimBench : public Bench {
  public:
   static Expected<std::unique_ptr<SimBench>> create(const SimBenchOptions& options);
-  ~SimBench();
+  ~SimBench() override;
 
-  std::shared_ptr<devices::VirtualClock> clock;
+  std::shared_ptr<devices::BenchClock> clock() override { return virtual_clock; }
+  devices::Inclinometer& inclinometer() override { return *inclinometer_driver; }
+  devices::Turntable& turntable() override { return *turntable_driver; }
+  std::vector<devices::nodes::NodeLink*> links() override;
+  int rate_hz() const override { return options.rate_hz; }
+  bool simulated() const override { return true; }
+  // The simulated operator: a free orientation is a random direction; every
+  // pose is missed by about `placement_error_deg`.
+  Expected<void> place(const Placement& where) override;
+  Expected<void> prompt(const std::string&, const std::string&) override { return {}; }
+  void begin_step(std::size_t index) override;
+  void resume_at(double clock_s) override;
+  std::optional<nlohmann::json> truth_now() const override;
+
+  std::shared_ptr<devices::VirtualClock> virtual_clock;
   std::shared_ptr<devices::sim::SimInclinometer> inclinometer_sim;
   std::shared_ptr<devices::sim::SimTurntable> turntable_sim;
   std::unique_ptr<devices::sim::ModbusServer> server;
-  std::optional<devices::Inclinometer> inclinometer;
-  std::unique_ptr<devices::Turntable> turntable;
+  std::optional<devices::Inclinometer> inclinometer_driver;
+  std::unique_ptr<devices::Turntable> turntable_driver;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes;
-  std::vector<std::unique_ptr<devices::nodes::NodeLink>> links;
   SimBenchOptions options;
 
   // The world the nodes feel: gravity (node axes) and the axis the table turns
   // them about (node axes, unit; zero when they sit still).
-  void place(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis);
-  // Restarts every noise stream for a step, so steps repeat exactly on resume.
-  void reseed(std::uint64_t step_index);
+  void set_world(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis);
 
  private:
+  std::vector<std::unique_ptr<devices::nodes::NodeLink>> links_;
   mutable std::mutex m_;
+  std::mt19937_64 rng_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();
 };
-
-// Inclinometer angles of a gravity direction (node axes): x = roll, y = pitch,
-// and back. g = [-sin p, cos p sin r, cos p cos r].
-void gravity_to_tilt(const Eigen::Vector3d& g, double& x_deg, double& y_deg);
-Eigen::Vector3d tilt_to_gravity(double x_deg, double y_deg);
 
 }  // namespace calbench::bench

@@ -105,6 +105,8 @@ Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptio
   if (auto bad = o.validate()) return fail(ErrorKind::invalid_input, *bad);
   const double start = clock_->now_s();
   std::optional<double> within_since;
+  double sum = 0;
+  int n = 0;
   TurntableState s;
   while (true) {
     auto r = read();
@@ -115,8 +117,17 @@ Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptio
                   fmt::format("{}: turntable alarm {} while settling at {} deg/s", client_->describe(), *s.alarm, target));
     const double now = clock_->now_s();
     if (std::abs(s.rate_dps - target) <= o.tolerance_dps) {
-      if (!within_since) within_since = now;
-      if (now - *within_since >= std::chrono::duration<double>(o.hold).count()) return s;
+      if (!within_since) {
+        within_since = now;
+        sum = 0;
+        n = 0;
+      }
+      sum += s.rate_dps;
+      ++n;
+      if (now - *within_since >= std::chrono::duration<double>(o.hold).count()) {
+        s.rate_dps = sum / n;  // the mean over the hold: a drive's ripple averages out
+        return s;
+      }
     } else {
       within_since.reset();
     }

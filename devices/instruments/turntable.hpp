@@ -43,6 +43,7 @@ class Turntable {
   Expected<void> stop();
   Expected<TurntableState> read();
   // Waits until the rate stays within tolerance of `target` for the hold time;
+  // the state returned carries the mean rate over the hold;
   // an alarm or the timeout is an error naming what did not settle.
   Expected<TurntableState> wait_stable(double target_dps, const SettleOptions& options);
   // The table may keep turning after this object is gone (`set-rate` without --hold).

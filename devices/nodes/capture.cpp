@@ -38,6 +38,15 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     out[i].samples.reserve(o.samples);
     sync(i, o.sync_exchanges);
   }
+  // Frames stamped before the stream started are left over from an earlier
+  // stream (a device FIFO, transfers completed after the last stop): dropped.
+  std::vector<std::uint32_t> start_ticks(links.size(), 0);
+  for (std::size_t i = 0; i < links.size(); ++i)
+    if (active[i] && !exchanges[i].empty())
+      start_ticks[i] = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(exchanges[i].back().node_s * 1e6)));
+  auto stale = [&](std::size_t i, std::uint32_t ticks) {
+    return exchanges[i].empty() ? false : static_cast<std::uint32_t>(ticks - start_ticks[i]) >= 0x80000000u;
+  };
   for (std::size_t i = 0; i < links.size(); ++i)
     if (active[i])
       if (auto s = links[i]->start(o.rate_hz); !s) fail_node(i, s.error());
@@ -62,6 +71,7 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
       }
       for (const auto& s : parsers[i].push(*bytes)) {
         if (out[i].samples.size() >= o.samples) break;  // beyond the declared count: not ours
+        if (stale(i, s.node_ticks)) { ++out[i].stale_dropped; continue; }
         out[i].samples.push_back(s);
         if (sink) sink(i, s);
       }

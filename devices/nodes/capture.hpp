@@ -30,6 +30,7 @@ struct NodeCapture {
   ClockFit clock;
   StreamStats stats;
   std::optional<Error> error;   // this node failed; the others went on
+  std::uint64_t stale_dropped = 0;  // frames from before this stream started, not kept
 };
 
 using SampleSink = std::function<void(std::size_t node, const Sample&)>;

@@ -1,0 +1,117 @@
+#include <map>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "bench/atomic_file.hpp"
+#include "bench/engine/engine.hpp"
+#include "bench/engine/measurements.hpp"
+#include "calib/calibration_file.hpp"
+#include "calib/node_fit.hpp"
+#include "calib/recording.hpp"
+#include "reports/comparison.hpp"
+
+namespace calbench::bench {
+using nlohmann::json;
+namespace {
+Eigen::Vector3d from_json(const json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); }
+}  // namespace
+
+Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s,
+                                                                     const devices::nodes::Identity& id) {
+  calib::Recording rec;
+  rec.source = fmt::format("{}/captures/*/{}.csv", s.dir().string(), id.serial);
+  rec.has_gyro = rec.has_temp = true;
+  calib::References refs;
+  refs.source = (s.dir() / "journal.jsonl").string();
+  refs.node.serial = id.serial;
+  refs.node.model = id.model;
+  refs.node.firmware = id.firmware;
+  refs.node.accel_datasheet = id.accel;
+  refs.node.gyro_datasheet = id.gyro;
+  for (const auto& r : s.journal()) {
+    if (r["event"] != "step_done" || !r.contains("reference")) continue;
+    const std::string seg = r["step"];
+    const auto path = s.dir() / "captures" / seg / (id.serial + ".csv");
+    auto text = read_text_file(path);
+    if (!text) return tl::unexpected(text.error());
+    std::istringstream in(*text);
+    auto part = calib::parse_recording_csv(in, path.string());
+    if (!part) return tl::unexpected(part.error());
+    for (auto& row : part->rows) rec.rows.push_back(row);
+    calib::SegmentReference sr;
+    sr.name = seg;
+    sr.use = r["use"] == "verify" ? calib::SegmentUse::verify : calib::SegmentUse::fit;
+    const auto& ref = r["reference"];
+    if (ref.contains("static")) {
+      sr.kind = ref["static"].is_string() ? calib::ReferenceKind::static_unknown : calib::ReferenceKind::static_known;
+      if (ref["static"].is_array()) sr.value = from_json(ref["static"]);
+    } else if (ref.contains("rate_dps")) {
+      sr.kind = calib::ReferenceKind::rate;
+      sr.value = from_json(ref["rate_dps"]);
+    } else {
+      sr.kind = calib::ReferenceKind::rotation;
+      sr.value = from_json(ref["rotation_deg"]);
+    }
+    refs.segments.push_back(sr);
+  }
+  return std::pair{std::move(rec), std::move(refs)};
+}
+
+Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
+  json records = json::object();
+  for (const auto& r : s.journal())
+    if (r["event"] == "step_done") records[r["step"].get<std::string>()] = r;
+  json summary = {{"nodes", json::array()}};
+  json truth = json::object();
+  const std::string created = s.manifest().value("created", "");
+  for (auto* link : b.links()) {
+    auto id = link->identity();
+    if (!id) return tl::unexpected(id.error());
+    auto assembled = node_recording(s, *id);
+    if (!assembled) return tl::unexpected(assembled.error());
+    auto& [rec, refs] = *assembled;
+    json node_truth = json::object();
+    for (const auto& r : s.journal())
+      if (r["event"] == "step_done" && r.contains("truth")) node_truth[r["step"].get<std::string>()] = r["truth"];
+    truth[id->serial] = node_truth;
+    auto obs = calib::observe(rec, refs);
+    if (!obs) return tl::unexpected(obs.error());
+    const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());
+    for (const auto& m : fit.methods) {
+      if (!m.fitted_any()) continue;
+      const auto file = calib::make_calibration(fit, m, created, {{"session", s.dir().string()}});
+      if (auto w = s.write_file(calib::calibration_file_name(id->serial, m.method), calib::to_text(file)); !w)
+        return tl::unexpected(w.error());
+    }
+    // Verdicts: each limit of a step, measured with the recommended method.
+    json verdicts = json::array();
+    auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {
+      const auto& rec_method = sensor == calib::Sensor::accel ? fit.accel.method : fit.gyro.method;
+      for (const auto& m : fit.methods)
+        if (m.method.name() == rec_method) return &(sensor == calib::Sensor::accel ? m.accel.scores : m.gyro.scores);
+      return nullptr;
+    };
+    for (std::size_t k = 0; k < p.steps.size(); ++k)
+      for (const auto& lim : p.steps[k].limits)
+        verdicts.push_back(verdict(p.steps[k].name, lim,
+                                   measure(lim.measurement, segments_checked(p, k), id->serial, records,
+                                           scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
+    auto cmp = reports::comparison_json(fit);
+    cmp["verdicts"] = verdicts;
+    if (auto w = s.write_file(calib::comparison_file_name(id->serial), cmp.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+    bool all_pass = true;
+    for (const auto& v : verdicts) all_pass &= v["verdict"] != "FAIL";
+    summary["nodes"].push_back({{"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
+                                {"verdict", all_pass ? "PASS" : "FAIL"}});
+    if (events) events({{"event", "node_done"}, {"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
+                        {"verdict", all_pass ? "PASS" : "FAIL"}});
+  }
+  if (b.simulated())
+    if (auto w = s.write_file("truth.json", truth.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  if (auto w = s.write_file("summary.json", summary.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  if (auto f = s.finish(); !f) return tl::unexpected(f.error());
+  return summary;
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,89 @@
+#include "bench/engine/measurements.hpp"
+
+#include <cmath>
+#include <variant>
+
+namespace calbench::bench {
+using nlohmann::json;
+
+bool is_capture_measurement(const std::string& m) {
+  return m == "noise_counts" || m == "temperature_c" || m == "inclinometer_std_deg";
+}
+
+json capture_stats(const calib::Recording& r) {
+  const double n = static_cast<double>(r.rows.size());
+  if (n < 2) return json::object();
+  double worst = 0;
+  for (int ch = 0; ch < 6; ++ch) {
+    auto value = [ch](const calib::RecordingRow& row) { return ch < 3 ? row.acc[ch] : row.gyr[ch - 3]; };
+    double m = 0, v = 0;
+    for (const auto& row : r.rows) m += value(row);
+    m /= n;
+    for (const auto& row : r.rows) v += (value(row) - m) * (value(row) - m);
+    worst = std::max(worst, std::sqrt(v / (n - 1)));
+  }
+  json out = {{"noise_counts", worst}};
+  if (r.has_temp) {
+    double t = 0;
+    for (const auto& row : r.rows) t += row.temp_c;
+    out["temperature_c"] = t / n;
+  }
+  return out;
+}
+
+namespace {
+// Keeps the value farthest from zero.
+void keep_worst(std::optional<double>& worst, double v) {
+  if (!worst || std::abs(v) > std::abs(*worst)) worst = v;
+}
+}  // namespace
+
+std::optional<double> measure(const std::string& m, const std::vector<std::string>& segments, const std::string& serial,
+                              const json& records, const calib::Scores* accel, const calib::Scores* gyro) {
+  std::optional<double> worst;
+  for (const auto& seg : segments) {
+    if (is_capture_measurement(m)) {
+      if (!records.contains(seg)) continue;
+      const auto& r = records[seg];
+      if (m == "inclinometer_std_deg") {
+        if (r.contains(m)) keep_worst(worst, r[m].get<double>());
+      } else if (r.contains("stats") && r["stats"].contains(serial) && r["stats"][serial].contains(m)) {
+        keep_worst(worst, r["stats"][serial][m].get<double>());
+      }
+      continue;
+    }
+    if (accel && (m == "tilt_error_deg" || m == "norm_error_g"))
+      for (const auto& a : accel->accel)
+        if (a.segment == seg && (m == "norm_error_g" || a.known)) keep_worst(worst, m == "tilt_error_deg" ? a.tilt_error_deg : a.norm_error_g);
+    if (gyro && (m == "rate_error_dps" || m == "rate_error_pct" || m == "drift_deg"))
+      for (const auto& g : gyro->gyro) {
+        if (g.segment != seg) continue;
+        if (m == "drift_deg" && !g.rotation) continue;
+        keep_worst(worst, m == "rate_error_dps" ? g.rate_error_dps : m == "rate_error_pct" ? g.rate_error_pct : g.angle_error_deg);
+      }
+  }
+  return worst;
+}
+
+json verdict(const std::string& step, const Limit& l, std::optional<double> value) {
+  const bool pass = value && (!l.min || *value >= *l.min) && (!l.max || *value <= *l.max);
+  return {{"step", step}, {"measurement", l.measurement}, {"value", value ? json(*value) : json(nullptr)},
+          {"min", l.min ? json(*l.min) : json(nullptr)}, {"max", l.max ? json(*l.max) : json(nullptr)},
+          {"verdict", !value ? "NOT MEASURED" : pass ? "PASS" : "FAIL"}};
+}
+
+std::vector<std::string> segments_checked(const Procedure& p, std::size_t index) {
+  const Step& st = p.steps[index];
+  if (!std::holds_alternative<VerifyStep>(st.kind)) return {st.name};
+  std::vector<std::string> out;
+  for (std::size_t k = index; k-- > 0;) {
+    const auto& s = p.steps[k];
+    if (std::holds_alternative<VerifyStep>(s.kind)) break;
+    if (std::holds_alternative<PoseStep>(s.kind) || std::holds_alternative<SpinStep>(s.kind) ||
+        std::holds_alternative<RotateStep>(s.kind))
+      out.insert(out.begin(), s.name);
+  }
+  return out;
+}
+
+}  // namespace calbench::bench

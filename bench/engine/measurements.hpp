@@ -1,0 +1,44 @@
+#pragma once
+// The measurements steps declare limits on, and how each is taken.
+//
+// Two sources: a capture (per node, as it arrives — `noise_counts` is the
+// largest standard deviation of the six raw channels, `temperature_c` the mean
+// temperature; per step, `inclinometer_std_deg` the inclinometer's spread
+// while the pose was measured) and the fit (per node, from the recommended
+// method's held-out scores: `tilt_error_deg`, `norm_error_g`, `rate_error_dps`,
+// `rate_error_pct`, `drift_deg`).
+//
+// A limit on a pose, spin or rotate step applies to that step's segment. A
+// `verify` step checks the segments since the previous `verify` step (or the
+// start): its value is the one farthest from zero, so one bad pose is enough
+// to FAIL it.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "bench/procedure/procedure.hpp"
+#include "calib/metrics.hpp"
+#include "calib/recording.hpp"
+
+namespace calbench::bench {
+
+bool is_capture_measurement(const std::string& measurement);
+
+// Per-node statistics of one capture: {"noise_counts": .., "temperature_c": ..}.
+nlohmann::json capture_stats(const calib::Recording& capture);
+
+// The value of `measurement` over `segments`, from the journal's records
+// (capture statistics of `serial`) or the scores; empty when none was taken.
+std::optional<double> measure(const std::string& measurement, const std::vector<std::string>& segments,
+                              const std::string& serial, const nlohmann::json& step_records,
+                              const calib::Scores* accel, const calib::Scores* gyro);
+
+// PASS, FAIL or NOT MEASURED of one limit.
+nlohmann::json verdict(const std::string& step, const Limit& limit, std::optional<double> value);
+
+// The segments a step's limits apply to (see above).
+std::vector<std::string> segments_checked(const Procedure& procedure, std::size_t step_index);
+
+}  // namespace calbench::bench

@@ -1,0 +1,31 @@
+#pragma once
+// Elapsed time and ETA of a run. Each step has a nominal duration (captures,
+// turns at their rate, settling holds, the table spinning up and down); the
+// ETA is the nominal time left scaled by this run's pace so far (measured
+// over the steps it did itself), so prompts that wait for a technician and
+// adaptive captures that stop early both show up in it.
+#include <cstddef>
+#include <vector>
+
+#include "bench/procedure/procedure.hpp"
+
+namespace calbench::bench {
+
+// The step's nominal duration, including the capture that follows a pose or spin.
+double nominal_seconds(const Procedure& procedure, std::size_t index);
+
+class Progress {
+ public:
+  Progress(const Procedure& procedure, double now_s);
+  void skip(std::size_t index);                 // finished before (resume)
+  void done(std::size_t index, double now_s);   // finished now
+  double elapsed_s(double now_s) const { return now_s - start_s_; }
+  double eta_s(double now_s) const;
+
+ private:
+  std::vector<double> nominal_;
+  std::vector<bool> finished_;
+  double start_s_ = 0, nominal_done_here_ = 0;
+};
+
+}  // namespace calbench::bench

@@ -1,0 +1,93 @@
+#include "bench/engine/real_bench.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "bench/engine/operator.hpp"
+
+namespace calbench::bench {
+
+std::optional<std::string> RealBenchOptions::validate() const {
+  if (rate_hz < 10 || rate_hz > 2000) return fmt::format("the node sample rate must be 10-2000 Hz, not {}", rate_hz);
+  return std::nullopt;
+}
+
+Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, const RealBenchOptions& options,
+                                                     std::shared_ptr<Operator> op, std::shared_ptr<devices::BenchClock> clock) {
+  if (auto m = options.validate()) return fail(ErrorKind::invalid_input, *m);
+  auto b = std::unique_ptr<RealBench>(new RealBench());
+  b->file_ = file;
+  b->options_ = options;
+  b->operator_ = op ? std::move(op) : std::make_shared<UnattendedOperator>();
+  b->clock_ = clock ? std::move(clock) : devices::real_clock();
+  using devices::modbus::ClientOptions;
+  const auto& ic = file.inclinometer;
+  auto incl = devices::Inclinometer::open(ic.profile, ic.port,
+                                          ClientOptions::within(std::chrono::milliseconds(ic.timeout_ms), ic.retries, ic.unit), b->clock_);
+  if (!incl) return tl::unexpected(Error{incl.error().kind, fmt::format("{}: inclinometer: {}", file.file, incl.error().message)});
+  b->inclinometer_.emplace(std::move(*incl));
+  // Reading once proves the instrument answers before anything moves.
+  if (auto r = b->inclinometer_->read(); !r)
+    return tl::unexpected(Error{r.error().kind, fmt::format("{}: inclinometer: {}", file.file, r.error().message)});
+  const auto& tc = file.turntable;
+  auto table = devices::Turntable::open(tc.profile, tc.port,
+                                        ClientOptions::within(std::chrono::milliseconds(tc.timeout_ms), tc.retries, tc.unit), b->clock_);
+  if (!table) return tl::unexpected(Error{table.error().kind, fmt::format("{}: turntable: {}", file.file, table.error().message)});
+  b->turntable_ = std::move(*table);
+  if (auto r = b->turntable_->read(); !r)
+    return tl::unexpected(Error{r.error().kind, fmt::format("{}: turntable: {}", file.file, r.error().message)});
+  devices::nodes::UsbOptions u;
+  u.vid = file.vid;
+  u.pid = file.pid;
+  u.serials = file.serials;
+  auto nodes = devices::nodes::open_usb_nodes(u);
+  if (!nodes) return tl::unexpected(nodes.error());
+  b->nodes_ = std::move(*nodes);
+  std::vector<std::string> found;
+  for (auto& l : b->nodes_.links)
+    if (auto id = l->identity()) found.push_back(id->serial);
+  if (b->nodes_.links.empty())
+    return fail(ErrorKind::connection, fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected{}; check the cables "
+                                                   "and the udev rule (docs/node-protocol.md)", file.vid, file.pid,
+                                                   file.serials.empty() ? "" : " (none of the serials the bench file names)"));
+  for (const auto& s : file.serials)
+    if (std::find(found.begin(), found.end(), s) == found.end())
+      return fail(ErrorKind::connection, fmt::format("node {} (named in {}) is not connected; connected: {}", s, file.file,
+                                                     fmt::join(found, ", ")));
+  return b;
+}
+
+RealBench::~RealBench() {
+  if (turntable_) (void)turntable_->stop();
+}
+
+std::vector<devices::nodes::NodeLink*> RealBench::links() {
+  std::vector<devices::nodes::NodeLink*> out;
+  for (auto& l : nodes_.links) out.push_back(l.get());
+  return out;
+}
+
+Expected<void> RealBench::place(const Placement& where) {
+  // The procedure's own words (a prompt just before) come first, then what exactly is wanted.
+  const auto ask = [&] {
+    const std::string what = describe_placement(where, file_.node_to_fixture);
+    return operator_->confirm(where.step, where.instruction.empty() ? what : where.instruction + " — " + what, &where);
+  };
+  if (where.spin_axis.squaredNorm() > 0) {
+    // Mounting on the turntable is asked once per axis (a spin and its reverse share it).
+    const Eigen::Vector3d axis = where.spin_axis.normalized();
+    if ((axis - mounted_axis_).norm() < 1e-9 && where.instruction.empty() && where.correction.empty()) return {};
+    if (auto r = ask(); !r) return r;
+    mounted_axis_ = axis;
+    return {};
+  }
+  mounted_axis_ = Eigen::Vector3d::Zero();  // off the turntable
+  return ask();
+}
+
+Expected<void> RealBench::prompt(const std::string& step, const std::string& text) {
+  return operator_->confirm(step, text, nullptr);
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,52 @@
+#pragma once
+// The real bench of a bench file: real time, the inclinometer and turntable on
+// their ports through their drivers, the nodes on USB, and an operator who
+// puts the bracket where each step wants it. Nothing here is simulated; the
+// tests serve the same ports with the simulated instruments and emulate the
+// nodes under umockdev, so this code runs unchanged against them.
+#include <memory>
+#include <optional>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "bench/engine/bench.hpp"
+#include "devices/nodes/usb_link.hpp"
+
+namespace calbench::bench {
+
+struct RealBenchOptions {
+  int rate_hz = 200;
+  std::optional<std::string> validate() const;
+};
+
+class RealBench : public Bench {
+ public:
+  // Opens the instruments and the nodes; an instrument that does not answer,
+  // no nodes, or a node of the bench file missing is an error naming it.
+  static Expected<std::unique_ptr<RealBench>> open(const BenchFile& file, const RealBenchOptions& options,
+                                                   std::shared_ptr<Operator> op,
+                                                   std::shared_ptr<devices::BenchClock> clock = nullptr);
+  ~RealBench() override;
+
+  std::shared_ptr<devices::BenchClock> clock() override { return clock_; }
+  devices::Inclinometer& inclinometer() override { return *inclinometer_; }
+  devices::Turntable& turntable() override { return *turntable_; }
+  std::vector<devices::nodes::NodeLink*> links() override;
+  int rate_hz() const override { return options_.rate_hz; }
+  Eigen::Matrix3d node_to_fixture() const override { return file_.node_to_fixture; }
+  bool simulated() const override { return false; }
+  Expected<void> place(const Placement& where) override;
+  Expected<void> prompt(const std::string& step, const std::string& text) override;
+
+ private:
+  RealBench() = default;
+  BenchFile file_;
+  RealBenchOptions options_;
+  std::shared_ptr<Operator> operator_;
+  std::shared_ptr<devices::BenchClock> clock_;
+  std::optional<devices::Inclinometer> inclinometer_;
+  std::unique_ptr<devices::Turntable> turntable_;
+  devices::nodes::UsbNodes nodes_;
+  Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // the node axis up on the turntable, once asked
+};
+
+}  // namespace calbench::bench

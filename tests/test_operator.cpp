@@ -1,0 +1,125 @@
+// What the operator is told and how answers are read; the ETA arithmetic;
+// the measurements verify steps take.
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "bench/engine/measurements.hpp"
+#include "bench/engine/operator.hpp"
+#include "bench/engine/progress.hpp"
+
+using namespace calbench;
+using namespace calbench::bench;
+
+TEST(Operator, PlacementsAreDescribedInNodeAxesAndInclinometerAngles) {
+  const Eigen::Matrix3d id = Eigen::Matrix3d::Identity();
+  Placement p;
+  p.gravity = Eigen::Vector3d(0, -1, 0);
+  EXPECT_EQ(describe_placement(p, id), "put the bracket with node -Y up: the inclinometer should read x -90.00°, y -0.00°");
+  p.gravity = Eigen::Vector3d(std::sqrt(3) / 2, 0, 0.5);
+  EXPECT_EQ(describe_placement(p, id),
+            "put the bracket with gravity along node [0.866, 0.000, 0.500]: the inclinometer should read x 0.00°, y -60.00°");
+  // The bracket turns node axes into the fixture's: node +X is fixture +Y.
+  Eigen::Matrix3d r;
+  r << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  p.gravity = Eigen::Vector3d(1, 0, 0);
+  EXPECT_EQ(describe_placement(p, r), "put the bracket with node +X up: the inclinometer should read x 90.00°, y -0.00°");
+  p.unknown = true;
+  EXPECT_EQ(describe_placement(p, id), "put the bracket in a new orientation, unlike the ones before (any is fine)");
+  p.spin_axis = Eigen::Vector3d(0, 0, 1);
+  EXPECT_EQ(describe_placement(p, id), "mount the bracket on the turntable with node +Z pointing up");
+}
+
+TEST(Operator, TerminalAnswersEnterAbortAndClosedInput) {
+  std::istringstream in("\nabort\n");
+  std::ostringstream out;
+  TerminalOperator op(in, out);
+  EXPECT_TRUE(op.confirm("s1", "do it", nullptr));
+  EXPECT_EQ(out.str(), "\n>>> [s1] do it\n    press Enter when done, or type a and Enter to abort: ");
+  auto aborted = op.confirm("s2", "again", nullptr);
+  ASSERT_FALSE(aborted);
+  EXPECT_EQ(aborted.error().message, "aborted by the operator at step 's2'");
+  auto closed = op.confirm("s3", "once more", nullptr);
+  ASSERT_FALSE(closed);
+  EXPECT_EQ(closed.error().message, "step 's3' needs the operator, but nobody answered (input closed); unattended motorised "
+                                    "benches run with --yes");
+}
+
+TEST(Operator, JsonQuestionsCarryThePlacement) {
+  std::istringstream in("\n");
+  std::ostringstream out;
+  TerminalOperator op(in, out, true);
+  Placement p;
+  p.step = "x_up";
+  p.gravity = Eigen::Vector3d(1, 0, 0);
+  p.correction = "the bracket is 2.00° off";
+  ASSERT_TRUE(op.confirm("x_up", "put it there", &p));
+  const auto j = nlohmann::json::parse(out.str());
+  EXPECT_EQ(j["event"], "operator");
+  EXPECT_EQ(j["instruction"], "put it there");
+  EXPECT_EQ(j["placement"]["gravity"], nlohmann::json::array({1.0, 0.0, 0.0}));
+  EXPECT_EQ(j["placement"]["correction"], "the bracket is 2.00° off");
+}
+
+TEST(Progress, EtaIsTheNominalTimeLeftAtThisRunsPace) {
+  auto p = parse_procedure("procedure: t\n"
+                           "defaults: {settle: {hold_s: 1, still_hold_s: 0.5}, capture: {seconds: 2}}\n"
+                           "steps:\n"
+                           "  - pose: {name: a, gravity: [0, 0, 1]}\n"
+                           "  - capture: {}\n"
+                           "  - spin: {name: b, rate_dps: 100, axis: z}\n"
+                           "  - capture: {}\n"
+                           "  - rotate: {name: c, rate_dps: 180, axis: z, turns: 2}\n",
+                           "t.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 0), 3.0);        // two still windows of 0.5 s + 2 s capture
+  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 2), 1 + 4 + 2);  // hold + ramps + capture
+  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 4), 1 + 4 + 4);  // hold + ramps + 720° at 180 °/s
+  Progress pr(*p, 100);
+  EXPECT_DOUBLE_EQ(pr.eta_s(100), 19);
+  pr.done(0, 106);  // 3 s of nominal work took 6 s: the rest (16 s) will take 32 s
+  pr.done(1, 106);
+  EXPECT_DOUBLE_EQ(pr.elapsed_s(106), 6);
+  EXPECT_DOUBLE_EQ(pr.eta_s(106), 32);
+}
+
+TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {
+  auto p = parse_procedure("procedure: t\n"
+                           "steps:\n"
+                           "  - pose: {name: a, gravity: [0, 0, 1]}\n"
+                           "  - capture: {}\n"
+                           "  - verify: {name: v1, text: t, limits: {noise_counts: {max: 5}}}\n"
+                           "  - pose: {name: b, gravity: [0, 0, -1]}\n"
+                           "  - capture: {}\n"
+                           "  - pose: {name: c, gravity: [0, 1, 0]}\n"
+                           "  - capture: {}\n"
+                           "  - verify: {name: v2, text: t, limits: {noise_counts: {max: 5}}}\n",
+                           "t.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  EXPECT_EQ(segments_checked(*p, 2), std::vector<std::string>{"a"});
+  EXPECT_EQ(segments_checked(*p, 7), (std::vector<std::string>{"b", "c"}));
+  EXPECT_EQ(segments_checked(*p, 3), std::vector<std::string>{"b"});
+  // The value farthest from zero over the segments decides.
+  const nlohmann::json records = {{"b", {{"stats", {{"N1", {{"noise_counts", 2.0}}}}}}},
+                                  {"c", {{"stats", {{"N1", {{"noise_counts", 6.5}}}}}}}};
+  const auto v = measure("noise_counts", segments_checked(*p, 7), "N1", records, nullptr, nullptr);
+  ASSERT_TRUE(v);
+  EXPECT_DOUBLE_EQ(*v, 6.5);
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], v)["verdict"], "FAIL");
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], 4.0)["verdict"], "PASS");
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], std::nullopt)["verdict"], "NOT MEASURED");
+  // Hand-computed capture statistics: channel values 0, 2, 4 → std 2.
+  calib::Recording r;
+  for (double x : {0.0, 2.0, 4.0}) {
+    calib::RecordingRow row;
+    row.acc = Eigen::Vector3d(x, 0, 0);
+    row.gyr = Eigen::Vector3d::Zero();
+    row.temp_c = 20 + x;
+    r.rows.push_back(row);
+  }
+  r.has_temp = true;
+  const auto st = capture_stats(r);
+  EXPECT_DOUBLE_EQ(st["noise_counts"].get<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(st["temperature_c"].get<double>(), 22.0);
+}

@@ -1,0 +1,302 @@
+// The real bench (a bench file: real time, instruments on their ports, USB
+// nodes, an operator) running a short procedure end to end. The instruments
+// are the simulated ones served on Modbus TCP 127.0.0.1, the nodes simulated
+// ones emulated at the usbdevfs level by umockdev, and the operator a test
+// that moves the simulated world when asked — so the libmodbus and libusb
+// driver code and the engine run exactly as on a real bench.
+// Runs under `umockdev-wrapper` (CTest does that).
+#include <chrono>
+#include <mutex>
+
+#include <Eigen/Geometry>
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "bench/engine/engine.hpp"
+#include "bench/engine/operator.hpp"
+#include "bench/engine/real_bench.hpp"
+#include "bench/instrument_options.hpp"
+#include "calib/calibration_file.hpp"
+#include "devices/sim/modbus_server.hpp"
+#include "tests/support.hpp"
+#include "tests/usb_mock.hpp"
+
+using namespace calbench;
+using nlohmann::json;
+
+namespace {
+
+constexpr double kDeg = 180.0 / 3.14159265358979323846;
+
+double steady_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// The physical world of the test bench: where the bracket is.
+struct World {
+  std::mutex m;
+  Eigen::Vector3d gravity = Eigen::Vector3d::UnitZ(), spin_axis = Eigen::Vector3d::Zero();
+};
+
+struct Lab {
+  Eigen::Matrix3d node_to_fixture;  // the bracket turns node axes 90° about z
+  std::shared_ptr<devices::sim::SimInclinometer> inclinometer;
+  std::shared_ptr<devices::sim::SimTurntable> turntable;
+  std::unique_ptr<devices::sim::ModbusServer> server;
+  int port = 0;
+  World world;
+  test::MockUsbBus bus;
+  std::vector<std::shared_ptr<devices::sim::SimNode>> nodes;
+
+  explicit Lab(int n) {
+    node_to_fixture << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*bench::load_profile("witmotion-hwt9073-485"),
+                                                                   devices::sim::InclinometerWorld{0, 0}, 3);
+    turntable = std::make_shared<devices::sim::SimTurntable>(*bench::load_profile("oriental-az"), 4);
+    turntable->set_unit(inclinometer->unit() + 1);
+    server = std::make_unique<devices::sim::ModbusServer>(std::vector<std::shared_ptr<devices::sim::SimDevice>>{inclinometer, turntable});
+    port = *server->listen_tcp("127.0.0.1", 0);
+    server->start();
+    for (auto& s : devices::sim::make_sim_nodes(n, 31, steady_s)) {
+      auto o = s->options();
+      o.world = [this](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+        std::lock_guard lock(world.m);
+        g = world.gravity;
+        w = world.spin_axis * turntable->true_rate_dps();
+      };
+      nodes.push_back(std::make_shared<devices::sim::SimNode>(o, steady_s));
+      bus.add_node(nodes.back());
+    }
+  }
+  ~Lab() { server->stop(); }
+
+  std::string bench_yaml() const {
+    return fmt::format(
+        "bench: test-lab\n"
+        "inclinometer: {{profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:{}\", unit: {}}}\n"
+        "turntable: {{profile: oriental-az, port: \"tcp://127.0.0.1:{}\", unit: {}}}\n"
+        "nodes: {{vid_pid: \"1209:0001\"}}\n"
+        "bracket: {{node_to_fixture: [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}}\n",
+        port, inclinometer->unit(), port, turntable->unit());
+  }
+
+  // Puts the bracket where asked (node axes); the inclinometer on the fixture sees R·g.
+  void put(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis) {
+    {
+      std::lock_guard lock(world.m);
+      world.gravity = gravity.normalized();
+      world.spin_axis = spin_axis;
+    }
+    double x = 0, y = 0;
+    bench::gravity_to_tilt(node_to_fixture * gravity, x, y);
+    inclinometer->set_tilt(x, y);
+  }
+};
+
+// A technician who does what is asked — except that the first attempt at
+// `miss_step` is 3° off — and keeps a log of the questions.
+class TestOperator : public bench::Operator {
+ public:
+  TestOperator(Lab& lab, std::string miss_step) : lab_(lab), miss_step_(std::move(miss_step)) {}
+  Expected<void> confirm(const std::string& step, const std::string& instruction, const bench::Placement* where) override {
+    asked.push_back(step + ": " + instruction + (where && !where->correction.empty() ? " | " + where->correction : ""));
+    if (!where) return {};
+    if (where->spin_axis.squaredNorm() > 0) {
+      lab_.put(where->spin_axis, where->spin_axis);
+      return {};
+    }
+    Eigen::Vector3d g = where->unknown ? Eigen::Vector3d(0.3, -0.5, 0.8).normalized() : where->gravity;
+    if (step == miss_step_ && where->correction.empty())
+      g = Eigen::AngleAxisd(3 / kDeg, g.unitOrthogonal()) * g;
+    lab_.put(g, Eigen::Vector3d::Zero());
+    placed[step] = g;
+    return {};
+  }
+  std::string who() const override { return "test"; }
+  std::vector<std::string> asked;
+  std::map<std::string, Eigen::Vector3d> placed;
+
+ private:
+  Lab& lab_;
+  std::string miss_step_;
+};
+
+const char* kProcedure = R"(procedure: real-short
+defaults:
+  settle: {rate_tolerance_dps: 0.5, hold_s: 0.3, still_std_deg: 0.02, still_hold_s: 0.2, timeout_s: 10}
+  capture: {seconds: 0.4}
+steps:
+  - prompt: "Clamp both nodes in the bracket."
+  - pose: {name: x_up, gravity: [1, 0, 0]}
+  - capture: {}
+  - pose: {name: x_down, gravity: [-1, 0, 0]}
+  - capture: {}
+  - pose: {name: y_up, gravity: [0, 1, 0]}
+  - capture: {}
+  - pose: {name: y_down, gravity: [0, -1, 0]}
+  - capture: {}
+  - pose: {name: z_up, gravity: [0, 0, 1]}
+  - capture: {}
+  - pose: {name: z_down, gravity: [0, 0, -1]}
+  - capture: {}
+  - pose: {name: free_1, gravity: unknown}
+  - capture: {}
+  - verify: {name: quiet, text: "quiet at rest", limits: {noise_counts: {max: 10}, temperature_c: {min: 10, max: 40}}}
+  - pose: {name: check_30, tilt_deg: 30, axis: x, toward: z, use: verify, limits: {tilt_error_deg: {min: -0.5, max: 0.5}}}
+  - capture: {}
+  - spin: {name: spin_z_p120, rate_dps: 120, axis: z}
+  - capture: {}
+  - spin: {name: spin_z_m120, rate_dps: -120, axis: z}
+  - capture: {}
+  - prompt: "Mount the bracket with x up on the turntable."
+  - spin: {name: spin_x_p120, rate_dps: 120, axis: x}
+  - capture: {}
+  - spin: {name: spin_x_m120, rate_dps: -120, axis: x}
+  - capture: {}
+  - spin: {name: spin_y_p120, rate_dps: 120, axis: y}
+  - capture: {}
+  - spin: {name: spin_y_m120, rate_dps: -120, axis: y}
+  - capture: {}
+  - rotate: {name: turn_y, turns: 1, rate_dps: 180, axis: y, use: verify, limits: {drift_deg: {min: -5, max: 5}}}
+)";
+
+class RealBench : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!test::MockUsbBus::in_mock_environment()) GTEST_SKIP() << "run under umockdev-wrapper (ctest does)";
+  }
+};
+
+}  // namespace
+
+TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
+  Lab lab(2);
+  auto file = bench::parse_bench_file(lab.bench_yaml(), "test-lab.yaml");
+  ASSERT_TRUE(file) << file.error().message;
+  auto proc = bench::parse_procedure(kProcedure, "real-short.yaml");
+  ASSERT_TRUE(proc) << proc.error().message;
+  auto op = std::make_shared<TestOperator>(lab, "y_up");
+  test::TempDir tmp;
+  {
+    auto b = bench::RealBench::open(*file, {}, op);
+    ASSERT_TRUE(b) << b.error().message;
+    ASSERT_EQ((*b)->links().size(), 2u);
+    EXPECT_FALSE((*b)->simulated());
+    auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
+    ASSERT_TRUE(session);
+    std::vector<json> events;
+    const double t0 = steady_s();
+    auto r = bench::run_steps(*proc, **b, *session, [&](const json& e) { events.push_back(e); });
+    ASSERT_TRUE(r) << r.error().message;
+    const double wall = steady_s() - t0;
+    auto summary = bench::finish_run(*proc, **b, *session, {});
+    ASSERT_TRUE(summary) << summary.error().message;
+    // Real time: the captures alone take 14 × 0.4 s plus a 2 s turn.
+    EXPECT_GT(wall, 7.0);
+    std::cout << fmt::format("real-time short procedure: {:.1f} s wall for 2 nodes\n", wall);
+    // Progress carries elapsed time and an ETA.
+    ASSERT_FALSE(events.empty());
+    EXPECT_TRUE(events.back().contains("event"));
+    bool has_eta = false;
+    for (const auto& e : events) has_eta |= e["event"] == "step" && e.contains("eta_s") && e["eta_s"].get<double>() > 0;
+    EXPECT_TRUE(has_eta);
+  }
+  // The operator was asked for every pose, asked again when a pose was missed,
+  // asked to mount each axis once (the procedure's prompt shown with it) and
+  // not again for the reverse spin or the turn on the same axis.
+  std::string log;
+  for (const auto& a : op->asked) log += a + "\n";
+  EXPECT_NE(log.find("y_up: put the bracket with node +Y up"), std::string::npos) << log;
+  EXPECT_NE(log.find("| the bracket is 3.0"), std::string::npos) << log;
+  EXPECT_NE(log.find("spin_z_p120: mount the bracket on the turntable with node +Z pointing up"), std::string::npos) << log;
+  EXPECT_EQ(log.find("spin_z_m120"), std::string::npos) << log;
+  EXPECT_NE(log.find("spin_x_p120: Mount the bracket with x up on the turntable. — mount the bracket on the turntable with node +X "
+                     "pointing up"), std::string::npos) << log;
+  EXPECT_EQ(log.find("prompt_23"), std::string::npos) << log;  // one question, not two
+  EXPECT_NE(log.find("x_up: Clamp both nodes in the bracket. — put the bracket with node +X up"), std::string::npos) << log;
+  EXPECT_NE(log.find("spin_y_p120: mount the bracket on the turntable with node +Y pointing up"), std::string::npos) << log;
+  EXPECT_EQ(log.find("turn_y"), std::string::npos) << log;
+  // References were measured: each pose's reference (node axes, through the bracket) is
+  // where the operator put it, to the inclinometer's accuracy.
+  if (const char* keep = std::getenv("CALBENCH_KEEP_SESSION"))  // for a look at a failure
+    std::filesystem::copy(tmp.path() / "s", keep, std::filesystem::copy_options::recursive);
+  auto s = bench::Session::open(tmp.path() / "s");
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->finished());
+  for (const auto& r : s->journal()) {
+    if (r["event"] != "step_done" || !r.contains("reference")) continue;
+    const std::string step = r["step"];
+    if (r["reference"].contains("static") && r["reference"]["static"].is_array()) {
+      const Eigen::Vector3d ref(r["reference"]["static"][0].get<double>(), r["reference"]["static"][1].get<double>(),
+                                r["reference"]["static"][2].get<double>());
+      const double miss = std::acos(std::clamp(ref.dot(op->placed.at(step)), -1.0, 1.0)) * kDeg;
+      EXPECT_LT(miss, 0.1) << step;
+    }
+    if (r["reference"].contains("rate_dps")) {
+      const Eigen::Vector3d ref(r["reference"]["rate_dps"][0].get<double>(), r["reference"]["rate_dps"][1].get<double>(),
+                                r["reference"]["rate_dps"][2].get<double>());
+      EXPECT_NEAR(ref.norm(), 120, 0.5) << step;
+    }
+    EXPECT_FALSE(r.contains("truth")) << "a real bench has no truth";
+  }
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s/truth.json"));
+  // Calibration files per node, verdicts per limit.
+  for (const auto& n : lab.nodes) {
+    const auto serial = n->options().truth.serial;
+    EXPECT_TRUE(std::filesystem::exists(tmp.path() / "s" / calib::calibration_file_name(serial, *calib::parse_method("full"))))
+        << serial;
+    const auto cmp = json::parse(test::read_file(tmp.path() / "s" / calib::comparison_file_name(serial)));
+    std::map<std::string, std::string> v;
+    for (const auto& x : cmp["verdicts"]) v[x["step"].get<std::string>() + "/" + x["measurement"].get<std::string>()] = x["verdict"];
+    EXPECT_EQ(v["quiet/noise_counts"], "PASS") << cmp["verdicts"].dump();
+    EXPECT_EQ(v["quiet/temperature_c"], "PASS");
+    EXPECT_EQ(v["check_30/tilt_error_deg"], "PASS") << cmp["verdicts"].dump();
+    EXPECT_EQ(v["turn_y/drift_deg"], "PASS") << cmp["verdicts"].dump();
+  }
+}
+
+TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
+  Lab lab(1);
+  auto file = bench::parse_bench_file(lab.bench_yaml(), "test-lab.yaml");
+  ASSERT_TRUE(file);
+  auto proc = bench::parse_procedure(kProcedure, "real-short.yaml");
+  ASSERT_TRUE(proc);
+  std::istringstream answers("a\n");  // abort at x_up (its question carries the prompt before it)
+  std::ostringstream shown;
+  auto op = std::make_shared<bench::TerminalOperator>(answers, shown);
+  test::TempDir tmp;
+  auto b = bench::RealBench::open(*file, {}, op);
+  ASSERT_TRUE(b) << b.error().message;
+  auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
+  ASSERT_TRUE(session);
+  auto r = bench::run_steps(*proc, **b, *session, {});
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("ERROR in step 'x_up' (pose, line 7): aborted by the operator at step 'x_up'"), std::string::npos)
+      << r.error().message;
+  EXPECT_NE(shown.str().find(">>> [x_up] Clamp both nodes in the bracket. — put the bracket with node +X up: the inclinometer "
+                             "should read x 90.00°, y -0.00°"), std::string::npos)
+      << shown.str();
+  EXPECT_TRUE(session->completed_steps().count("prompt_1"));  // kept; the session resumes from x_up
+  EXPECT_NEAR(lab.turntable->true_rate_dps(), 0, 1e-9);
+  b->reset();  // (umockdev serves one open handle per node)
+  // Resumed with someone who answers: it goes on from x_up and finishes.
+  auto op2 = std::make_shared<TestOperator>(lab, "");
+  auto b2 = bench::RealBench::open(*file, {}, op2);
+  ASSERT_TRUE(b2) << b2.error().message;
+  auto again = bench::Session::open(tmp.path() / "s");
+  ASSERT_TRUE(again);
+  ASSERT_TRUE(bench::run_steps(*proc, **b2, *again, {}));
+  ASSERT_FALSE(op2->asked.empty());
+  EXPECT_EQ(op2->asked.front().rfind("x_up: Clamp both nodes in the bracket.", 0), 0u) << op2->asked.front();
+  ASSERT_TRUE(bench::finish_run(*proc, **b2, *again, {}));
+  EXPECT_TRUE(std::filesystem::exists(tmp.path() / "s/SIM0001.comparison.json"));
+}
+
+TEST_F(RealBench, MissingNodesAreNamed) {
+  Lab lab(1);
+  auto file = bench::parse_bench_file(lab.bench_yaml(), "test-lab.yaml");
+  ASSERT_TRUE(file);
+  file->serials = {"SIM0001", "NOPE9"};
+  auto b = bench::RealBench::open(*file, {}, nullptr);
+  ASSERT_FALSE(b);
+  EXPECT_EQ(b.error().message, "node NOPE9 (named in test-lab.yaml) is not connected; connected: SIM0001");
+}
