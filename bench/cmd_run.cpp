@@ -85,6 +85,9 @@ EventSink printer(bool as_json, bool simulated) {
                                    serial, c["measurement"].get<std::string>(),
                                    c["value"].is_null() ? "not measured" : fmt::format("{:.4g}", c["value"].get<double>()),
                                    c["verdict"].get<std::string>());
+    } else if (ev == "moved") {
+      std::cout << fmt::format("{}    node {} moved {:.3f}° during the capture: measuring the pose and capturing again\n",
+                               tty ? "\r\033[K" : "", e["serial"].get<std::string>(), e["moved_deg"].get<double>());
     } else if (ev == "node_done") {
       std::cout << fmt::format("{}node {}: {} — accelerometer {}, gyroscope {}\n", tty ? "\r\033[K" : "",
                                e["serial"].get<std::string>(), e["verdict"].get<std::string>(), e["accel"].get<std::string>(),

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <thread>
 
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -297,4 +298,57 @@ TEST(RunBench, NoNodesOnTheBusIsNamed) {
   EXPECT_EQ(r.err, "error: no sensor nodes with USB id 1209:0001 are connected; check the cables and the udev rule "
                    "(docs/node-protocol.md)\n");
   EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
+}
+
+namespace {
+struct Bumped {
+  bench::Procedure proc;
+  std::unique_ptr<bench::SimBench> bench;
+  test::TempDir tmp;
+  std::optional<bench::Session> session;
+  Bumped() {
+    proc = *bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/paper.yaml"), "paper.yaml");
+    bench::SimBenchOptions o;
+    o.nodes = 2;
+    bench = std::move(*bench::SimBench::create(o));
+    session.emplace(*bench::Session::create(tmp.path() / "s", {{"procedure", "paper"}}));
+  }
+  // Knocks the bracket 2° during y_up's capture, `times` times.
+  Expected<void> run(int times) {
+    int bumps = 0;
+    return bench::run_steps(proc, *bench, *session, [&](const json& e) {
+      if (e["event"] == "reading" && e["step"] == "y_up" && e.contains("captured_s") && bumps < times) {
+        ++bumps;
+        bench->set_world(Eigen::AngleAxisd(2.0 * bumps / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY(),
+                         Eigen::Vector3d::Zero());
+      }
+    });
+  }
+};
+}  // namespace
+
+TEST(Run, ANodeBumpedDuringACaptureIsMeasuredAndCapturedAgain) {
+  Bumped b;
+  ASSERT_TRUE(b.run(1));
+  for (const auto& r : b.session->journal()) {
+    if (r["step"] != "y_up") continue;
+    EXPECT_EQ(r["recaptures"], 1) << r.dump();
+    // The reference is where the bracket ended up (2° about x from +Y), not where it was.
+    const Eigen::Vector3d ref(r["reference"]["static"][0].get<double>(), r["reference"]["static"][1].get<double>(),
+                              r["reference"]["static"][2].get<double>());
+    const Eigen::Vector3d now = Eigen::AngleAxisd(2.0 / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
+    EXPECT_LT(std::acos(std::min(1.0, ref.dot(now))) * 57.3, 0.05);
+  }
+}
+
+TEST(Run, ANodeThatNeverKeepsStillIsAnError) {
+  Bumped b;
+  auto r = b.run(1000);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("ERROR in step 'y_up' (pose, line 16): node SIM0001 did not keep still: its gravity moved "),
+            std::string::npos)
+      << r.error().message;
+  EXPECT_NE(r.error().message.find("° during the capture (allowed 0.020° + "), std::string::npos)
+      << r.error().message;
+  EXPECT_NE(r.error().message.find("° of noise) for 30 s"), std::string::npos) << r.error().message;
 }

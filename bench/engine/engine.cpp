@@ -22,6 +22,7 @@ json to_json(const Eigen::Vector3d& v) { return json::array({v[0], v[1], v[2]});
 // One capture from every node, written into the session under `segment`.
 struct Captured {
   std::vector<std::size_t> counts;
+  std::vector<std::pair<std::string, Stillness>> stillness;  // per node
   json stats = json::object();  // per serial: capture_stats
   double duration_s = 0;
 };
@@ -94,6 +95,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       return tl::unexpected(w.error());
     out.counts.push_back(recs[i].rows.size());
     out.stats[id->serial] = capture_stats(recs[i]);
+    out.stillness.emplace_back(id->serial, stillness(recs[i], id->accel));
   }
   out.duration_s = last_t - first_t;
   return out;
@@ -258,6 +260,32 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
                                        pose->tolerance_deg);
         if (attempt >= tries) return tl::unexpected(step_error(st, Error{ErrorKind::bench, "the pose is not reached: " + where.correction}));
       }
+      if (!has_capture)
+        return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a pose without a capture after it records nothing"}));
+      // The nodes must keep still through the capture too: a bracket that was
+      // bumped is measured and captured again, until the settle timeout.
+      const double t_still = clock->now_s();
+      int recaptures = 0;
+      while (true) {
+        auto cap = capture_into_record(capture_spec);
+        if (!cap) return tl::unexpected(cap.error());
+        const std::pair<std::string, Stillness>* worst = nullptr;
+        for (const auto& n : cap->stillness)
+          if (n.second.moved_deg > st.settle.still_std_deg + n.second.noise_deg && (!worst || n.second.moved_deg > worst->second.moved_deg))
+            worst = &n;
+        if (!worst) break;
+        if (clock->now_s() - t_still > st.settle.timeout_s)
+          return tl::unexpected(step_error(
+              st, Error{ErrorKind::bench, fmt::format("node {} did not keep still: its gravity moved {:.3f}° during the capture "
+                                                      "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s", worst->first,
+                                                      worst->second.moved_deg, st.settle.still_std_deg, worst->second.noise_deg,
+                                                      st.settle.timeout_s)}));
+        if (events) events({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
+        ++recaptures;
+        measured = measure_pose(b, st);
+        if (!measured) return tl::unexpected(step_error(st, measured.error()));
+      }
+      if (recaptures) record["recaptures"] = recaptures;
       const auto& tilt = measured->tilt;
       record["reference"] = pose->unknown ? json{{"static", "unknown"}} : json{{"static", to_json(measured->gravity)}};
       record["inclinometer_std_deg"] = std::max(tilt.std_dev.x_deg.value_or(0), tilt.std_dev.y_deg.value_or(0));
@@ -309,11 +337,6 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       if (events) events({{"event", "verify"}, {"step", st.name}, {"text", std::get<VerifyStep>(st.kind).text}, {"checks", checks}});
     } else if (std::holds_alternative<CaptureStep>(st.kind)) {
       return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a capture must follow a pose or a spin"}));
-    }
-    if (std::holds_alternative<PoseStep>(st.kind)) {
-      if (!has_capture)
-        return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a pose without a capture after it records nothing"}));
-      if (auto cap = capture_into_record(capture_spec); !cap) return tl::unexpected(cap.error());
     }
     if (truth) record["truth"] = *truth;
     record["clock_s"] = clock->now_s();

@@ -1,6 +1,8 @@
 #include "bench/engine/measurements.hpp"
 
 #include <cmath>
+
+#include <Eigen/Geometry>
 #include <variant>
 
 namespace calbench::bench {
@@ -29,6 +31,28 @@ json capture_stats(const calib::Recording& r) {
     out["temperature_c"] = t / n;
   }
   return out;
+}
+
+Stillness stillness(const calib::Recording& r, const calib::Datasheet& ds) {
+  const std::size_t n = r.rows.size(), half = n / 2;
+  if (half < 2) return {};
+  auto g_of = [&](const calib::RecordingRow& row) {
+    return Eigen::Vector3d((row.acc - ds.offset).cwiseQuotient(ds.sensitivity));
+  };
+  Eigen::Vector3d m1 = Eigen::Vector3d::Zero(), m2 = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < half; ++k) m1 += g_of(r.rows[k]);
+  for (std::size_t k = half; k < 2 * half; ++k) m2 += g_of(r.rows[k]);
+  m1 /= static_cast<double>(half);
+  m2 /= static_cast<double>(half);
+  double var = 0;  // per-sample variance about each half's mean, all axes
+  for (std::size_t k = 0; k < 2 * half; ++k) var += (g_of(r.rows[k]) - (k < half ? m1 : m2)).squaredNorm();
+  var /= static_cast<double>(2 * half - 2);
+  constexpr double kDeg = 57.29577951308232;
+  Stillness s;
+  s.moved_deg = std::atan2(m1.cross(m2).norm(), m1.dot(m2)) * kDeg;
+  const double norm = std::max(0.5 * (m1.norm() + m2.norm()), 1e-9);
+  s.noise_deg = 3 * std::sqrt(2 * var / static_cast<double>(half)) / norm * kDeg;
+  return s;
 }
 
 namespace {

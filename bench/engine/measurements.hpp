@@ -21,6 +21,7 @@
 #include "bench/procedure/procedure.hpp"
 #include "calib/metrics.hpp"
 #include "calib/recording.hpp"
+#include "calib/references.hpp"
 
 namespace calbench::bench {
 
@@ -34,6 +35,15 @@ nlohmann::json capture_stats(const calib::Recording& capture);
 std::optional<double> measure(const std::string& measurement, const std::vector<std::string>& segments,
                               const std::string& serial, const nlohmann::json& step_records,
                               const calib::Scores* accel, const calib::Scores* gyro);
+
+// Did a node keep still through a capture? The angle between the mean
+// acceleration (datasheet scale) of its first and second half, and how much of
+// that the sensor's own noise explains (3 σ of the difference of two means).
+struct Stillness {
+  double moved_deg = 0;
+  double noise_deg = 0;
+};
+Stillness stillness(const calib::Recording& capture, const calib::Datasheet& accel);
 
 // PASS, FAIL or NOT MEASURED of one limit.
 nlohmann::json verdict(const std::string& step, const Limit& limit, std::optional<double> value);
