@@ -115,7 +115,7 @@ Runner add_fit_command(CLI::App& app) {
       ++written;
     }
     if (!written) return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
-    auto cmp = reports::comparison_json(*nf);
+    auto cmp = reports::comparison_json(*nf, &in->observations);
     cmp["source"] = source;
     const auto cpath = std::filesystem::path(args->out) / calib::comparison_file_name(nf->node.serial);
     if (auto w = write_file_atomically(cpath, cmp.dump(2) + "\n"); !w) return report_error(w.error());
@@ -142,7 +142,7 @@ Runner add_compare_command(CLI::App& app) {
     auto nf = fit(*args, *in);
     if (!nf) return report_error(nf.error());
     if (args->json)
-      std::cout << reports::comparison_json(*nf).dump(2) << "\n";
+      std::cout << reports::comparison_json(*nf, &in->observations).dump(2) << "\n";
     else
       std::cout << reports::comparison_text(*nf, args->input.recording.path,
                                             args->input.refs.empty() ? "--detect-static" : args->input.refs);

@@ -40,6 +40,8 @@ json model_json(const SensorModel& model) {
   return j;
 }
 
+}  // namespace
+
 json scores_json(const Scores& s, Sensor sensor) {
   json j;
   j["held_out"] = s.held_out;
@@ -85,6 +87,8 @@ json scores_json(const Scores& s, Sensor sensor) {
   }
   return j;
 }
+
+namespace {
 
 SensorCalibration section(const FitResult& f, const Scores& s) {
   SensorCalibration c;

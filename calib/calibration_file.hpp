@@ -49,4 +49,8 @@ std::string comparison_file_name(const std::string& serial);
 
 std::string sha256_hex(const std::string& data);
 
+// A method's verification scores as written in calibration files and comparisons:
+// the summaries and, per segment, reference, measured value and error.
+nlohmann::json scores_json(const Scores& scores, Sensor sensor);
+
 }  // namespace calbench::calib

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "calib/calibration_file.hpp"
+
 namespace calbench::reports {
 using calib::Sensor;
 using nlohmann::json;
@@ -101,16 +103,40 @@ std::string comparison_text(const calib::NodeFit& fit, const std::string& record
   return out;
 }
 
-json comparison_json(const calib::NodeFit& fit) {
+json comparison_json(const calib::NodeFit& fit, const calib::Observations* obs) {
   json j;
   j["node"] = {{"serial", fit.node.serial}, {"model", fit.node.model}, {"firmware", fit.node.firmware}};
+  const auto v = [](const Eigen::Vector3d& x) { return json::array({x[0], x[1], x[2]}); };
+  for (const auto& [name, ds] : {std::pair{"accel", fit.node.accel_datasheet}, std::pair{"gyro", fit.node.gyro_datasheet}})
+    if (ds) j["node"]["datasheet"][name] = {{"sensitivity", v(ds->sensitivity)}, {"offset", v(ds->offset)}};
   j["methods"] = json::array();
-  for (const auto& m : fit.methods)
-    j["methods"].push_back({{"method", m.method.name()},
-                            {"accel", scores(m.accel, Sensor::accel)},
-                            {"gyro", scores(m.gyro, Sensor::gyro)}});
+  for (const auto& m : fit.methods) {
+    json e = {{"method", m.method.name()}, {"accel", scores(m.accel, Sensor::accel)}, {"gyro", scores(m.gyro, Sensor::gyro)}};
+    if (obs) {
+      if (m.accel.fit) e["accel"]["segments"] = calib::scores_json(m.accel.scores, Sensor::accel)["segments"];
+      if (m.gyro.fit) e["gyro"]["segments"] = calib::scores_json(m.gyro.scores, Sensor::gyro)["segments"];
+    }
+    j["methods"].push_back(e);
+  }
   j["recommended"] = {{"accel", {{"method", fit.accel.method}, {"reason", fit.accel.reason}}},
                       {"gyro", {{"method", fit.gyro.method}, {"reason", fit.gyro.reason}}}};
+  if (obs) {
+    j["observations"] = json::array();
+    for (const auto& s : obs->segments) {
+      json o = {{"segment", s.ref.name},
+                {"kind", calib::to_string(s.ref.kind)},
+                {"use", s.ref.use == calib::SegmentUse::verify ? "verify" : "fit"},
+                {"reference", v(s.ref.value)},
+                {"samples", s.size()},
+                {"duration_s", s.duration},
+                {"acc_mean_counts", v(s.acc_mean)}};
+      if (obs->has_gyro) {
+        o["gyr_mean_counts"] = v(s.gyr_time_mean());
+        o["mean_rate_dps"] = v(s.mean_rate());
+      }
+      j["observations"].push_back(o);
+    }
+  }
   return j;
 }
 

@@ -7,10 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "calib/node_fit.hpp"
+#include "calib/observations.hpp"
 
 namespace calbench::reports {
 
 std::string comparison_text(const calib::NodeFit& fit, const std::string& recording, const std::string& references);
-nlohmann::json comparison_json(const calib::NodeFit& fit);
+// With `observations`, also each segment's reference and mean raw counts (what
+// the reports plot counts against), and each method's per-segment scores.
+nlohmann::json comparison_json(const calib::NodeFit& fit, const calib::Observations* observations = nullptr);
 
 }  // namespace calbench::reports

@@ -97,7 +97,7 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
         verdicts.push_back(verdict(p.steps[k].name, lim,
                                    measure(lim.measurement, segments_checked(p, k), id->serial, records,
                                            scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
-    auto cmp = reports::comparison_json(fit);
+    auto cmp = reports::comparison_json(fit, &*obs);
     cmp["verdicts"] = verdicts;
     if (auto w = s.write_file(calib::comparison_file_name(id->serial), cmp.dump(2) + "\n"); !w) return tl::unexpected(w.error());
     bool all_pass = true;
