@@ -32,6 +32,7 @@ int run_cli(int argc, char** argv) {
   runners["run"] = add_run_command(app);
   runners["resume"] = add_resume_command(app);
   runners["export-recording"] = add_export_recording_command(app);
+  runners["report"] = add_report_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

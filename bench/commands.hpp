@@ -22,6 +22,8 @@ Runner add_stream_command(CLI::App& app);
 Runner add_run_command(CLI::App& app);
 Runner add_resume_command(CLI::App& app);
 Runner add_export_recording_command(CLI::App& app);
+Runner add_report_command(CLI::App& app);
+Runner add_export_command(CLI::App& app);
 
 int run_cli(int argc, char** argv);
 

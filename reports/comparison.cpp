@@ -60,12 +60,13 @@ json scores(const calib::SensorOutcome& o, Sensor sensor) {
   if (!o.fit) return {{"skipped", o.skipped}};
   const auto& s = o.scores;
   json j = {{"held_out", s.held_out}, {"fit_residual_rms", o.fit->residuals.rms}, {"converged", o.fit->solver.converged},
-            {"iterations", o.fit->solver.iterations}};
+            {"iterations", o.fit->solver.iterations}, {"solver", o.fit->solver.solver}};
   if (sensor == Sensor::accel) {
     j["tilt_count"] = s.tilt_count;
     j["tilt_rmse_deg"] = s.tilt_rmse_deg;
     j["tilt_mean_error_deg"] = s.tilt_mean_deg;
     j["tilt_max_abs_error_deg"] = s.tilt_max_abs_deg;
+    j["norm_count"] = s.norm_count;
     j["norm_rms_g"] = s.norm_rms_g;
   } else {
     j["rate_count"] = s.rate_count;
@@ -73,6 +74,7 @@ json scores(const calib::SensorOutcome& o, Sensor sensor) {
     j["rate_max_abs_error_dps"] = s.rate_max_abs_dps;
     j["rate_rms_error_pct"] = s.rate_rms_pct;
     j["rate_vector_rmse_dps"] = s.rate_vector_rmse_dps;
+    j["zero_rate_count"] = s.zero_rate_count;
     j["zero_rate_rms_dps"] = s.zero_rate_rms_dps;
   }
   return j;

@@ -55,3 +55,8 @@ calbench_test(test_session test_session.cpp)
 calbench_test(test_bench_file test_bench_file.cpp)
 calbench_test(test_run test_run.cpp)
 calbench_test(test_operator test_operator.cpp)
+
+# The report, rendered in headless Chromium (its screenshot read with libpng).
+find_package(PNG REQUIRED)
+calbench_test(test_report test_report.cpp)
+target_link_libraries(test_report PRIVATE PNG::PNG)

@@ -1,0 +1,62 @@
+#pragma once
+// A report: tables and plots built once from a ReportInput, then rendered as
+// one self-contained HTML page, Markdown, or a folder of CSV files.
+//
+// Per node: the accelerometer table laid out like the paper's Table 1 with
+// the angle error against the reference angle per method; the gyroscope's
+// rate errors at the held-out rates per method (Figure 5) and its counts
+// against rate with each method's line; the integration drift of rotation
+// runs against time (Figure 6); the recommendation and why; the recommended
+// models' parameters with uncertainty; the procedure's verdicts. First, the
+// fleet: every node, its parameters' spread against the datasheet, outliers.
+//
+// Numbers are formatted as `calbench compare` prints them; CSV cells carry
+// full precision.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "reports/fleet.hpp"
+#include "reports/report_input.hpp"
+#include "reports/svg_plot.hpp"
+
+namespace calbench::reports {
+
+struct Cell {
+  std::string text;
+  std::optional<double> value;  // the number behind the text, for CSV
+  bool flag = false;            // shown highlighted (FAIL, an outlier)
+};
+
+struct Table {
+  std::string id;  // CSV file stem; tables with one id across nodes share one file
+  std::string title;
+  std::vector<std::string> columns;
+  std::vector<std::vector<Cell>> rows;
+  std::string caption;
+};
+
+struct NodeSection {
+  std::string serial, model, firmware;
+  std::vector<std::string> summary;  // recommendation lines
+  std::vector<Table> tables;
+  std::vector<Plot> plots;
+};
+
+struct Report {
+  std::string title, source;
+  std::vector<std::string> facts;  // procedure, bench, created, software
+  std::vector<Table> fleet_tables;
+  std::vector<Plot> fleet_plots;
+  std::vector<NodeSection> nodes;
+};
+
+Report build_report(const ReportInput& input, const Fleet& fleet);
+
+std::string render_html(const Report& report);
+std::string render_markdown(const Report& report);
+// One CSV per table id (file name, content); rows of per-node tables are led
+// by the node's serial. The caller writes them (atomically).
+std::vector<std::pair<std::string, std::string>> render_csv(const Report& report);
+
+}  // namespace calbench::reports

@@ -1,0 +1,182 @@
+// The report as one self-contained HTML page (inline SVG and CSS, no script,
+// nothing fetched), as Markdown, and as CSV files.
+#include <map>
+
+#include <fmt/format.h>
+
+#include "reports/report.hpp"
+
+namespace calbench::reports {
+
+namespace {
+
+const char* kStyle = R"(
+body { font: 14px/1.45 "DejaVu Sans", Helvetica, Arial, sans-serif; color: #1b1b1b; margin: 24px auto; max-width: 1100px; padding: 0 16px; }
+h1 { font-size: 22px; margin-bottom: 4px; } h2 { font-size: 18px; border-bottom: 2px solid #0072B2; padding-bottom: 3px; margin-top: 32px; }
+h3 { font-size: 15px; margin: 18px 0 6px; }
+.facts { color: #444; margin: 0 0 16px; padding: 0; list-style: none; } .facts li { display: inline; margin-right: 18px; }
+table { border-collapse: collapse; margin: 6px 0 4px; font-size: 13px; }
+th, td { border: 1px solid #c8c8c8; padding: 3px 8px; text-align: right; vertical-align: top; }
+th { background: #eef3f8; } td:first-child, th:first-child { text-align: left; } td.t { text-align: left; }
+td.flag { background: #fde2dd; color: #8a1600; font-weight: bold; }
+caption { caption-side: bottom; text-align: left; color: #555; font-size: 12px; padding-top: 3px; }
+.summary { background: #f4f8f4; border-left: 4px solid #009E73; padding: 6px 10px; margin: 8px 0; }
+.summary p { margin: 2px 0; }
+.plots { display: flex; flex-wrap: wrap; gap: 12px; }
+svg.plot { background: #fff; border: 1px solid #ddd; } svg .grid { stroke: #e4e4e4; } svg .zero { stroke: #999; }
+svg .frame { fill: none; stroke: #888; } svg text { font: 11px "DejaVu Sans", Helvetica, Arial, sans-serif; fill: #222; }
+svg .plot-title { font-weight: bold; font-size: 12px; } .plot-note { font-size: 12px; color: #8a1600; margin: 2px 0 8px; }
+details { margin: 6px 0; } summary { cursor: pointer; color: #0b5394; }
+section.node { page-break-before: always; break-before: page; }
+@media print { body { margin: 0; max-width: none; } details { display: block; } details > * { display: block; } a { color: inherit; } }
+)";
+
+std::string html_table(const Table& t, bool collapsed) {
+  std::string o;
+  if (collapsed) o += fmt::format("<details><summary>{} ({} rows)</summary>\n", escape_html(t.title), t.rows.size());
+  else o += fmt::format("<h3>{}</h3>\n", escape_html(t.title));
+  o += fmt::format("<table data-table=\"{}\">", escape_html(t.id));
+  if (!t.caption.empty()) o += fmt::format("<caption>{}</caption>", escape_html(t.caption));
+  o += "<thead><tr>";
+  for (const auto& c : t.columns) o += fmt::format("<th>{}</th>", escape_html(c));
+  o += "</tr></thead>\n<tbody>\n";
+  for (const auto& row : t.rows) {
+    o += "<tr>";
+    for (const auto& c : row) {
+      std::string cls = c.value ? "" : "t";
+      if (c.flag) cls += cls.empty() ? "flag" : " flag";
+      o += cls.empty() ? fmt::format("<td>{}</td>", escape_html(c.text)) : fmt::format("<td class=\"{}\">{}</td>", cls, escape_html(c.text));
+    }
+    o += "</tr>\n";
+  }
+  o += "</tbody></table>\n";
+  if (collapsed) o += "</details>\n";
+  return o;
+}
+
+// Per-segment and per-node detail tables fold away on screen (and print in full).
+bool detail(const Table& t) {
+  return t.id == "accel_segments" || t.id == "gyro_segments" || t.id == "gyro_counts" || t.id == "fleet_values" ||
+         t.id == "parameters" || t.id == "drift";
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string o = "\"";
+  for (char c : s) o += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return o + "\"";
+}
+
+std::string md_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '|' || c == '\\' || c == '*' || c == '_' || c == '`' || c == '<' || c == '>' || c == '[' || c == ']') o += '\\';
+    o += c == '\n' ? ' ' : c;
+  }
+  return o;
+}
+
+std::string md_table(const Table& t) {
+  std::string o = fmt::format("**{}**\n\n|", md_escape(t.title));
+  for (const auto& c : t.columns) o += " " + md_escape(c) + " |";
+  o += "\n|";
+  for (std::size_t k = 0; k < t.columns.size(); ++k) o += k == 0 ? " --- |" : " ---: |";
+  o += "\n";
+  for (const auto& row : t.rows) {
+    o += "|";
+    for (const auto& c : row) o += " " + (c.flag ? "**" + md_escape(c.text) + "**" : md_escape(c.text)) + " |";
+    o += "\n";
+  }
+  if (!t.caption.empty()) o += fmt::format("\n_{}_\n", md_escape(t.caption));
+  return o + "\n";
+}
+
+}  // namespace
+
+std::string render_html(const Report& r) {
+  std::string o = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
+  o += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'; img-src data:\">\n";
+  o += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
+  o += fmt::format("<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n", escape_html(r.title), kStyle);
+  o += fmt::format("<h1>{}</h1>\n<ul class=\"facts\">", escape_html(r.title));
+  o += fmt::format("<li>from {}</li>", escape_html(r.source));
+  for (const auto& f : r.facts) o += fmt::format("<li>{}</li>", escape_html(f));
+  o += "</ul>\n";
+  o += "<nav><strong>Nodes:</strong> ";
+  for (std::size_t k = 0; k < r.nodes.size(); ++k)
+    o += fmt::format("{}<a href=\"#node-{}\">{}</a>", k ? " · " : "", k + 1, escape_html(r.nodes[k].serial));
+  o += "</nav>\n<section class=\"fleet\">\n<h2>Fleet</h2>\n";
+  for (const auto& t : r.fleet_tables) o += html_table(t, detail(t));
+  o += "<div class=\"plots\">\n";
+  for (const auto& p : r.fleet_plots) o += "<div>" + render_svg(p) + "</div>\n";
+  o += "</div>\n</section>\n";
+  for (std::size_t k = 0; k < r.nodes.size(); ++k) {
+    const auto& n = r.nodes[k];
+    o += fmt::format("<section class=\"node\" id=\"node-{}\">\n<h2>Node {}</h2>\n", k + 1, escape_html(n.serial));
+    o += fmt::format("<p class=\"facts\">model {} · firmware {}</p>\n", escape_html(n.model.empty() ? "-" : n.model),
+                     escape_html(n.firmware.empty() ? "-" : n.firmware));
+    o += "<div class=\"summary\">";
+    for (const auto& s : n.summary) o += fmt::format("<p>{}</p>", escape_html(s));
+    o += "</div>\n";
+    // Each sensor's table, then its plots.
+    std::size_t plot = 0;
+    for (const auto& t : n.tables) {
+      o += html_table(t, detail(t));
+      if (t.id == "accel_methods" || t.id == "gyro_methods") {
+        o += "<div class=\"plots\">\n";
+        const std::size_t count = t.id == "accel_methods" ? 1 : n.plots.size() - plot;
+        for (std::size_t q = 0; q < count && plot < n.plots.size(); ++q, ++plot) o += "<div>" + render_svg(n.plots[plot]) + "</div>\n";
+        o += "</div>\n";
+      }
+    }
+    o += "</section>\n";
+  }
+  o += "</body>\n</html>\n";
+  return o;
+}
+
+std::string render_markdown(const Report& r) {
+  std::string o = fmt::format("# {}\n\n", md_escape(r.title));
+  o += fmt::format("- from {}\n", md_escape(r.source));
+  for (const auto& f : r.facts) o += fmt::format("- {}\n", md_escape(f));
+  o += "\n## Fleet\n\n";
+  for (const auto& t : r.fleet_tables) o += md_table(t);
+  for (const auto& n : r.nodes) {
+    o += fmt::format("## Node {}\n\nmodel {} · firmware {}\n\n", md_escape(n.serial), md_escape(n.model.empty() ? "-" : n.model),
+                     md_escape(n.firmware.empty() ? "-" : n.firmware));
+    for (const auto& s : n.summary) o += fmt::format("- {}\n", md_escape(s));
+    o += "\n";
+    for (const auto& t : n.tables)
+      if (!detail(t) || t.id == "parameters") o += md_table(t);
+  }
+  o += "_Plots and per-segment tables are in the HTML report (`--html`) and the CSV files (`--csv`)._\n";
+  return o;
+}
+
+std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {
+  std::map<std::string, std::string> files;
+  std::vector<std::string> order;
+  auto emit = [&](const Table& t, const std::string* serial) {
+    auto& f = files[t.id];
+    if (f.empty()) {
+      order.push_back(t.id);
+      if (serial) f += "serial,";
+      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + csv_field(t.columns[k]);
+      f += "\n";
+    }
+    for (const auto& row : t.rows) {
+      if (serial) f += csv_field(*serial) + ",";
+      for (std::size_t k = 0; k < row.size(); ++k)
+        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : csv_field(row[k].text == "-" ? "" : row[k].text));
+      f += "\n";
+    }
+  };
+  for (const auto& t : r.fleet_tables) emit(t, nullptr);
+  for (const auto& n : r.nodes)
+    for (const auto& t : n.tables) emit(t, &n.serial);
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& id : order) out.emplace_back(id + ".csv", files[id]);
+  return out;
+}
+
+}  // namespace calbench::reports

@@ -1,0 +1,345 @@
+// calbench report: the numbers equal `calbench compare`'s, markup from devices
+// and files shows as text, and the HTML renders in headless Chromium to a page
+// that is not blank, with no console errors.
+#include <png.h>
+
+#include <cstdio>
+#include <regex>
+#include <map>
+#include <set>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "reports/fleet.hpp"
+#include "reports/svg_plot.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using nlohmann::json;
+
+namespace {
+
+std::string sh(const std::string& cmd, int* rc = nullptr) {
+  std::string out;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int status = pclose(p);
+  if (rc) *rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return out;
+}
+
+// A finished full-short session with two nodes, made once for the tests here.
+const std::filesystem::path& session() {
+  static test::TempDir* tmp = new test::TempDir();
+  static const auto dir = [] {
+    const auto d = tmp->path() / "s";
+    auto r = test::run_calbench(fmt::format("run full-short --nodes 2 --seed 5 --out '{}'", d.string()));
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return d;
+  }();
+  return dir;
+}
+
+// The row of an HTML table (data-table = id) whose first cell is `first`: its cells' text.
+std::vector<std::string> html_row(const std::string& html, const std::string& table, const std::string& first, std::size_t nth = 0) {
+  std::size_t at = 0;
+  for (std::size_t k = 0; k <= nth; ++k) {
+    at = html.find("<table data-table=\"" + table + "\">", at);
+    if (at == std::string::npos) return {};
+    if (k < nth) ++at;
+  }
+  const auto end = html.find("</table>", at);
+  const std::string body = html.substr(at, end - at);
+  std::regex row("<tr>(.*?)</tr>");
+  for (auto it = std::sregex_iterator(body.begin(), body.end(), row); it != std::sregex_iterator(); ++it) {
+    std::vector<std::string> cells;
+    const std::string r = (*it)[1];
+    std::regex cell("<td[^>]*>(.*?)</td>");
+    for (auto c = std::sregex_iterator(r.begin(), r.end(), cell); c != std::sregex_iterator(); ++c) cells.push_back((*c)[1]);
+    if (!cells.empty() && cells[0] == first) return cells;
+  }
+  return {};
+}
+
+struct Pixels {
+  int width = 0, height = 0;
+  std::size_t distinct = 0;
+  double not_white = 0;  // fraction of pixels that are not (nearly) white
+};
+
+Pixels read_png(const std::filesystem::path& p) {
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  Pixels out;
+  if (!png_image_begin_read_from_file(&img, p.c_str())) return out;
+  img.format = PNG_FORMAT_RGB;
+  std::vector<png_byte> buf(PNG_IMAGE_SIZE(img));
+  if (!png_image_finish_read(&img, nullptr, buf.data(), 0, nullptr)) return out;
+  out.width = static_cast<int>(img.width);
+  out.height = static_cast<int>(img.height);
+  std::set<std::uint32_t> colours;
+  std::size_t dark = 0;
+  for (std::size_t i = 0; i + 2 < buf.size(); i += 3) {
+    colours.insert(static_cast<std::uint32_t>(buf[i] << 16 | buf[i + 1] << 8 | buf[i + 2]));
+    if (buf[i] < 240 || buf[i + 1] < 240 || buf[i + 2] < 240) ++dark;
+  }
+  out.distinct = colours.size();
+  out.not_white = static_cast<double>(dark) / static_cast<double>(buf.size() / 3);
+  return out;
+}
+
+std::string chromium() {
+  for (const char* c : {"chromium", "chromium-browser", "google-chrome"})
+    if (sh(fmt::format("command -v {} 2>/dev/null", c)).size()) return c;
+  return {};
+}
+
+// Headless Chromium, no network, no GPU; console messages go to stderr.
+std::string chromium_flags(const std::filesystem::path& profile) {
+  return fmt::format("--headless --no-sandbox --disable-gpu --disable-dev-shm-usage --disable-background-networking "
+                     "--disable-extensions --no-first-run --hide-scrollbars --user-data-dir='{}' --enable-logging=stderr --v=0",
+                     profile.string());
+}
+
+}  // namespace
+
+TEST(Report, NumbersEqualWhatComparePrints) {
+  test::TempDir tmp;
+  const auto& s = session();
+  auto exp = test::run_calbench(fmt::format("export-recording '{}' --node SIM0001 --out '{}'", s.string(), (tmp.path() / "rec").string()));
+  ASSERT_EQ(exp.exit_code, 0) << exp.err;
+  const auto rec = tmp.path() / "rec/SIM0001.csv", refs = tmp.path() / "rec/SIM0001.refs.yaml";
+  auto text = test::run_calbench(fmt::format("compare '{}' --refs '{}'", rec.string(), refs.string()));
+  auto js = test::run_calbench(fmt::format("compare '{}' --refs '{}' --json", rec.string(), refs.string()));
+  ASSERT_EQ(text.exit_code, 0) << text.err;
+  const auto cmp = json::parse(js.out);
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}' --csv '{}'", s.string(), (tmp.path() / "r.html").string(),
+                                          (tmp.path() / "csv").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = test::read_file(tmp.path() / "r.html");
+  // Every accelerometer and gyroscope row of compare's table is in the report, cell for cell.
+  std::istringstream lines(text.out);
+  int rows = 0;
+  std::string section;
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("accelerometer", 0) == 0) { section = "accel_methods"; continue; }
+    if (line.rfind("gyroscope", 0) == 0) { section = "gyro_methods"; continue; }
+    if (line.rfind("not fitted:", 0) == 0) break;
+    std::istringstream words(line);
+    std::vector<std::string> w;
+    for (std::string x; words >> x;) w.push_back(x);
+    if (w.size() < 6 || section.empty() || w[0] == "method" || w[0] == "recommended:") continue;
+    const auto cells = html_row(html, section, w[0]);
+    ASSERT_GE(cells.size(), 6u) << section << " " << w[0];
+    for (std::size_t k = 1; k < 6; ++k) EXPECT_EQ(cells[k], w[k]) << section << " " << w[0] << " column " << k << ": " << line;
+    ++rows;
+  }
+  EXPECT_GE(rows, 8);
+  // The recommendation and why, as compare gives it.
+  EXPECT_NE(html.find(fmt::format("accelerometer: recommended {} — {}", cmp["recommended"]["accel"]["method"].get<std::string>(),
+                                  reports::escape_html(cmp["recommended"]["accel"]["reason"].get<std::string>()))),
+            std::string::npos);
+  // CSV cells carry the full values of compare --json (the session fitted the
+  // captures themselves, compare their export: Ceres lands within 1e-8).
+  std::istringstream csv(test::read_file(tmp.path() / "csv/accel_methods.csv"));
+  std::map<std::string, double> tilt;
+  for (std::string line; std::getline(csv, line);) {
+    if (line.rfind("SIM0001,", 0) != 0) continue;
+    const auto a = line.find(',', 8), b = line.find(',', a + 1);
+    const std::string v = line.substr(a + 1, b - a - 1);
+    if (!v.empty()) tilt[line.substr(8, a - 8)] = std::stod(v);
+  }
+  int checked = 0;
+  for (const auto& m : cmp["methods"]) {
+    if (!m["accel"].contains("tilt_rmse_deg")) continue;
+    const double want = m["accel"]["tilt_rmse_deg"].get<double>();
+    ASSERT_TRUE(tilt.count(m["method"].get<std::string>())) << m["method"];
+    EXPECT_NEAR(tilt[m["method"].get<std::string>()], want, 1e-8 * std::max(1.0, want)) << m["method"];
+    ++checked;
+  }
+  EXPECT_GE(checked, 5);
+  // Verdicts of the procedure's limits are in it, PASS or FAIL.
+  EXPECT_FALSE(html_row(html, "verdicts", "check_30").empty());
+  EXPECT_NE(test::read_file(tmp.path() / "csv/verdicts.csv").find("SIM0002,check_30,tilt_error_deg,"), std::string::npos);
+}
+
+TEST(Report, AFitFolderReportsToo) {
+  test::TempDir tmp;
+  const auto src = test::source_dir() / "fixtures/recordings";
+  auto fit = test::run_calbench(fmt::format("fit '{}' --refs '{}' --out '{}'", (src / "SIM0001.csv").string(),
+                                            (src / "SIM0001.refs.yaml").string(), (tmp.path() / "cal").string()));
+  ASSERT_EQ(fit.exit_code, 0) << fit.err;
+  auto r = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "cal").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Markdown by default; the bundled recording's Table 1 (README) figures.
+  EXPECT_NE(r.out.find("| full | 0.020 | 0.007 | 0.054 | 0.00048 | 0.00036 |"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| datasheet | 4.088 | 3.037 | 5.720 | 0.06650 | 0.08010 |"), std::string::npos) << r.out;
+}
+
+TEST(Report, BadFoldersAreNamed) {
+  test::TempDir tmp;
+  auto none = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "nope").string()));
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_EQ(none.err, fmt::format("error: {} is not a folder: give a session folder (`calbench run`) or the --out folder of "
+                                  "`calbench fit`\n", (tmp.path() / "nope").string()));
+  std::filesystem::create_directories(tmp.path() / "empty");
+  auto empty = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "empty").string()));
+  EXPECT_EQ(empty.err, fmt::format("error: {} holds no SERIAL.comparison.json: give a finished session folder or the --out "
+                                   "folder of `calbench fit`\n", (tmp.path() / "empty").string()));
+  // An unfinished session.
+  std::filesystem::create_directories(tmp.path() / "u");
+  test::write_file(tmp.path() / "u/manifest.json", "{}");
+  test::write_file(tmp.path() / "u/journal.jsonl", "{\"event\":\"step_done\",\"step\":\"a\"}\n");
+  auto unfinished = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "u").string()));
+  EXPECT_EQ(unfinished.err, fmt::format("error: {0} is not finished: its nodes have no calibration yet; continue it with "
+                                        "`calbench resume {0}`\n", (tmp.path() / "u").string()));
+  // A calibration file edited by hand is not reported on.
+  const auto src = test::source_dir() / "fixtures/recordings";
+  ASSERT_EQ(test::run_calbench(fmt::format("fit '{}' --refs '{}' --out '{}'", (src / "SIM0001.csv").string(),
+                                           (src / "SIM0001.refs.yaml").string(), (tmp.path() / "cal").string())).exit_code, 0);
+  const auto file = tmp.path() / "cal/SIM0001.linear.calib.json";
+  std::string t = test::read_file(file);
+  t.replace(t.find("\"closed form\""), 13, "\"closed f0rm\"");
+  test::write_file(file, t);
+  auto tampered = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "cal").string()));
+  EXPECT_EQ(tampered.exit_code, 1);
+  EXPECT_NE(tampered.err.find(file.string()), std::string::npos) << tampered.err;
+  EXPECT_NE(tampered.err.find("checksum"), std::string::npos) << tampered.err;
+  auto bad_opt = test::run_calbench(fmt::format("report '{}' --outlier-z -1", (tmp.path() / "cal").string()));
+  EXPECT_EQ(bad_opt.err, "error: the fleet's thresholds must be positive\n");
+}
+
+TEST(Report, MarkupInASerialShowsAsTextInChromium) {
+  const auto browser = chromium();
+  ASSERT_FALSE(browser.empty()) << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  // A node whose serial, model and firmware hold markup, through fit and report.
+  const auto src = test::source_dir() / "fixtures/recordings";
+  std::string refs = test::read_file(src / "SIM0001.refs.yaml");
+  const std::string evil = R"(<script>alert(1)</script>\"&amp;<b>x</b>)";
+  refs.replace(refs.find("serial: \"SIM0001\""), 17, "serial: \"" + evil + "\"");
+  refs.replace(refs.find("model: simnode-1"), 16, "model: \"<img src=x onerror=alert(2)>\"");
+  test::write_file(tmp.path() / "evil.refs.yaml", refs);
+  auto fit = test::run_calbench(fmt::format("fit '{}' --refs '{}' --out '{}'", (src / "SIM0001.csv").string(),
+                                            (tmp.path() / "evil.refs.yaml").string(), (tmp.path() / "cal").string()));
+  ASSERT_EQ(fit.exit_code, 0) << fit.err;
+  const auto page = tmp.path() / "report.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", (tmp.path() / "cal").string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = test::read_file(page);
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  EXPECT_EQ(html.find("<img"), std::string::npos);
+  EXPECT_EQ(html.find("<b>x"), std::string::npos);
+  EXPECT_NE(html.find("&lt;script&gt;alert(1)&lt;/script&gt;&quot;&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos);
+  // Chromium parses it: the serial is text in the DOM, there is no script or img element.
+  int rc = -1;
+  const std::string dom = sh(fmt::format("{} {} --dump-dom 'file://{}' 2>/dev/null", browser, chromium_flags(tmp.path() / "p1"),
+                                         page.string()), &rc);
+  ASSERT_EQ(rc, 0);
+  EXPECT_EQ(dom.find("<script"), std::string::npos);
+  EXPECT_EQ(dom.find("<img"), std::string::npos);
+  EXPECT_NE(dom.find("Node &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos) << dom.substr(0, 3000);
+  // A screenshot that is not blank, and no console messages.
+  const auto shot = tmp.path() / "shot.png";
+  const std::string log = sh(fmt::format("{} {} --window-size=1200,1600 --screenshot='{}' 'file://{}' 2>&1", browser,
+                                         chromium_flags(tmp.path() / "p2"), shot.string(), page.string()), &rc);
+  ASSERT_EQ(rc, 0) << log;
+  EXPECT_EQ(log.find("CONSOLE"), std::string::npos) << log;
+  const auto px = read_png(shot);
+  EXPECT_EQ(px.width, 1200);
+  EXPECT_EQ(px.height, 1600);
+  EXPECT_GT(px.distinct, 50u);      // text, tables and plots in several colours
+  EXPECT_GT(px.not_white, 0.03);    // ink on the page
+  std::cout << fmt::format("[report] screenshot {}x{}: {} colours, {:.1f} % not white\n", px.width, px.height, px.distinct,
+                           100 * px.not_white);
+}
+
+TEST(Report, SessionRendersInChromiumWithoutConsoleErrors) {
+  const auto browser = chromium();
+  ASSERT_FALSE(browser.empty()) << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  const auto page = tmp.path() / "session.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", session().string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  int rc = -1;
+  const auto shot = tmp.path() / "shot.png";
+  const std::string log = sh(fmt::format("{} {} --window-size=1200,2400 --screenshot='{}' 'file://{}' 2>&1", browser,
+                                         chromium_flags(tmp.path() / "p"), shot.string(), page.string()), &rc);
+  ASSERT_EQ(rc, 0) << log;
+  EXPECT_EQ(log.find("CONSOLE"), std::string::npos) << log;
+  const auto px = read_png(shot);
+  EXPECT_GT(px.distinct, 50u);
+  EXPECT_GT(px.not_white, 0.03);
+  // Plots: Table 1's angle errors, Figure 5's rate errors, counts against rate.
+  const std::string html = test::read_file(page);
+  for (const char* title : {"Angle error against the reference angle", "Rate error at the held-out rates",
+                            "Gyroscope x: counts against rate", "Sensitivity against the datasheet, per node"})
+    EXPECT_NE(html.find(fmt::format("aria-label=\"{}\"", title)), std::string::npos) << title;
+}
+
+TEST(Fleet, EffectiveSensitivityAndOffsetOfEachModelKind) {
+  const calib::Datasheet ds{Eigen::Vector3d(400, 400, 400), Eigen::Vector3d(2048, 2048, 2048)};
+  calib::PerAxisLinear lin{Eigen::Vector3d(410, 395, 402), Eigen::Vector3d(2050, 2040, 2060)};
+  auto e = reports::effective_linear(lin, ds);
+  EXPECT_NEAR(e.sensitivity[0], 410, 1e-9);
+  EXPECT_NEAR(e.offset[2], 2060, 1e-9);
+  calib::MatrixModel m;
+  m.normaliser = Eigen::Vector3d(400, 400, 400);
+  m.matrix = Eigen::Vector3d(0.98, 1.01, 1.0).asDiagonal();
+  m.bias = Eigen::Vector3d(2050, 2040, 2060);
+  e = reports::effective_linear(m, ds);
+  EXPECT_NEAR(e.sensitivity[0], 400 / 0.98, 1e-6);
+  EXPECT_NEAR(e.offset[1], 2040, 1e-6);
+  calib::Piecewise pw;
+  for (auto& a : pw.axes) a = {{1600, 2048, 2448}, {-1, 0, 1}};  // 448 and 400 counts per g either side
+  e = reports::effective_linear(pw, ds);
+  EXPECT_NEAR(e.offset[0], 2048, 1e-9);
+  EXPECT_NEAR(e.sensitivity[0], 2 / (1 / 448.0 + 1 / 400.0), 1e-6);  // the mean slope across the knot at zero
+}
+
+TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
+  reports::ReportInput in;
+  const calib::Datasheet ds{Eigen::Vector3d(400, 400, 400), Eigen::Vector3d(2048, 2048, 2048)};
+  const std::vector<double> sx = {400, 401, 399, 400.5, 399.5, 470};  // the last: +17.5 %, far from the rest
+  for (std::size_t k = 0; k < sx.size(); ++k) {
+    reports::NodeReport n;
+    n.serial = fmt::format("N{}", k);
+    n.comparison = {{"recommended", {{"accel", {{"method", "linear"}}}, {"gyro", {{"method", ""}}}}}, {"methods", json::array()}};
+    n.accel_datasheet = ds;
+    calib::CalibrationFile f;
+    f.serial = n.serial;
+    f.method = "linear";
+    f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{Eigen::Vector3d(sx[k], 400, 400), ds.offset}, json::object()};
+    n.calibrations["linear"] = f;
+    in.nodes.push_back(n);
+  }
+  auto fleet = reports::analyse_fleet(in);
+  for (std::size_t k = 0; k + 1 < sx.size(); ++k) EXPECT_TRUE(fleet.nodes[k].flags.empty()) << fleet.nodes[k].flags.front();
+  ASSERT_EQ(fleet.nodes.back().flags.size(), 2u);
+  EXPECT_EQ(fleet.nodes.back().flags[0], "accel S_x is +17.5 % off the datasheet (tolerance ±10 %)");
+  EXPECT_NE(fleet.nodes.back().flags[1].find("accel S_x = 470 is an outlier among the nodes (median 400.25"), std::string::npos)
+      << fleet.nodes.back().flags[1];
+  // With four nodes the spread among them says too little: only the datasheet flags.
+  in.nodes.erase(in.nodes.begin(), in.nodes.begin() + 2);
+  fleet = reports::analyse_fleet(in);
+  ASSERT_EQ(fleet.nodes.back().flags.size(), 1u);
+  EXPECT_EQ(fleet.nodes.back().flags[0], "accel S_x is +17.5 % off the datasheet (tolerance ±10 %)");
+}
+
+TEST(Svg, TicksAndEscaping) {
+  EXPECT_EQ(reports::nice_ticks(0, 10), (std::vector<double>{0, 2, 4, 6, 8, 10}));
+  const auto t = reports::nice_ticks(-0.3, 0.2);
+  const std::vector<double> want = {-0.3, -0.2, -0.1, 0, 0.1, 0.2};
+  ASSERT_EQ(t.size(), want.size());
+  for (std::size_t k = 0; k < t.size(); ++k) EXPECT_NEAR(t[k], want[k], 1e-12);
+  EXPECT_EQ(reports::escape_html("<a href=\"x\">&'</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;&lt;/a&gt;");
+  reports::Plot p{"<t>", "x&", "y\"", {{"<s>", {{0, 1}, {1, 2}}, true, true, -1}}, "", 400, 200};
+  const auto svg = reports::render_svg(p);
+  EXPECT_EQ(svg.find("<t>"), std::string::npos);
+  EXPECT_EQ(svg.find("<s>"), std::string::npos);
+  EXPECT_NE(svg.find("&lt;s&gt;"), std::string::npos);
+}
