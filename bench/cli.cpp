@@ -33,6 +33,7 @@ int run_cli(int argc, char** argv) {
   runners["resume"] = add_resume_command(app);
   runners["export-recording"] = add_export_recording_command(app);
   runners["report"] = add_report_command(app);
+  runners["export"] = add_export_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -9,6 +9,7 @@
 #include "bench/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
+#include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
 
 namespace calbench::bench {
@@ -30,7 +31,7 @@ std::string cells(const calib::SensorModel& model, const Eigen::Vector3d& raw) {
 Runner add_apply_command(CLI::App& app) {
   auto args = std::make_shared<ApplyArgs>();
   auto* cmd = app.add_subcommand("apply", "apply a calibration file to a recording");
-  cmd->add_option("calfile", args->calfile, "calibration file (*.calib.json)")->required();
+  cmd->add_option("calfile", args->calfile, "calibration file (*.calib.json, or its yaml/csv export)")->required();
   cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
   args->recording.add_to(*cmd);
   cmd->add_option("-o,--output", args->out, "output CSV (default: standard output)");
@@ -39,7 +40,7 @@ Runner add_apply_command(CLI::App& app) {
   return [args] {
     auto text = read_text_file(args->calfile);
     if (!text) { spdlog::error("{}", text.error().message); return 1; }
-    auto cal = calib::parse_calibration(*text, args->calfile);
+    auto cal = calib::read_calibration(*text, args->calfile);
     if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
     auto rec = load_recording(args->recording);
     if (!rec) { spdlog::error("{}", rec.error().message); return 1; }
