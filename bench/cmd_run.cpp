@@ -177,11 +177,12 @@ Runner add_run_command(CLI::App& app) {
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("run", "run a procedure on the simulated bench, or on a real one (--bench), into a session");
   cmd->add_option("procedure", a->procedure, "procedure name (fixtures/procedures) or YAML file")->default_val("paper");
-  cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md): real instruments and USB nodes in real time; "
+  auto* bench_opt = cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md): real instruments and USB nodes in real time; "
                                             "without it, the simulated bench");
   cmd->add_option("--out", a->out, "session folder (default: sessions/<procedure>-<time>)");
-  cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1);
-  cmd->add_option("--nodes", a->nodes, "simulated nodes in the bracket")->default_val(4)->check(CLI::Range(1, 32));
+  // A real bench has no seed and its nodes are the ones connected.
+  cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1)->excludes(bench_opt);
+  cmd->add_option("--nodes", a->nodes, "simulated nodes in the bracket")->default_val(4)->check(CLI::Range(1, 32))->excludes(bench_opt);
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json, "one JSON event per line (operator questions too; answer each with a line on stdin)");
   cmd->add_flag("--yes", a->yes, "answer every operator question at once: unattended motorised benches (the instruments "

@@ -105,6 +105,14 @@ std::string chromium_flags(const std::filesystem::path& profile) {
                      profile.string());
 }
 
+// Renders `page` to a PNG; returns Chromium's log (console messages show as CONSOLE lines).
+std::string screenshot(const std::string& browser, const std::filesystem::path& page, const std::filesystem::path& png,
+                       const std::string& size, int* rc) {
+  return sh(fmt::format("{} {} --window-size={} --screenshot='{}' 'file://{}' 2>&1", browser,
+                        chromium_flags(png.parent_path() / (png.stem().string() + "-profile")), size, png.string(), page.string()),
+            rc);
+}
+
 }  // namespace
 
 TEST(Report, NumbersEqualWhatComparePrints) {
@@ -245,8 +253,7 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   EXPECT_NE(dom.find("Node &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos) << dom.substr(0, 3000);
   // A screenshot that is not blank, and no console messages.
   const auto shot = tmp.path() / "shot.png";
-  const std::string log = sh(fmt::format("{} {} --window-size=1200,1600 --screenshot='{}' 'file://{}' 2>&1", browser,
-                                         chromium_flags(tmp.path() / "p2"), shot.string(), page.string()), &rc);
+  const std::string log = screenshot(browser, page, shot, "1200,1600", &rc);
   ASSERT_EQ(rc, 0) << log;
   EXPECT_EQ(log.find("CONSOLE"), std::string::npos) << log;
   const auto px = read_png(shot);
@@ -267,8 +274,7 @@ TEST(Report, SessionRendersInChromiumWithoutConsoleErrors) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   int rc = -1;
   const auto shot = tmp.path() / "shot.png";
-  const std::string log = sh(fmt::format("{} {} --window-size=1200,2400 --screenshot='{}' 'file://{}' 2>&1", browser,
-                                         chromium_flags(tmp.path() / "p"), shot.string(), page.string()), &rc);
+  const std::string log = screenshot(browser, page, shot, "1200,2400", &rc);
   ASSERT_EQ(rc, 0) << log;
   EXPECT_EQ(log.find("CONSOLE"), std::string::npos) << log;
   const auto px = read_png(shot);

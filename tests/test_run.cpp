@@ -272,6 +272,12 @@ TEST(RunBench, ABadBenchFileIsRefusedBeforeAnythingMoves) {
   EXPECT_NE(missing.err.find("error: no bench file '" + (tmp.path() / "nope.yaml").string() + "'"), std::string::npos) << missing.err;
 }
 
+TEST(RunBench, SimulatedOnlyOptionsAreRefused) {
+  auto r = test::run_calbench("run full-short --bench b.yaml --seed 3");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("--bench excludes --seed"), std::string::npos) << r.err;
+}
+
 TEST(RunBench, AnInstrumentThatIsNotThereIsNamed) {
   test::TempDir tmp;
   const auto file = tmp.path() / "bench.yaml";

@@ -29,17 +29,9 @@ struct Captured {
 
 // Adaptive captures stop once every channel's standard error of the mean is below the target.
 bool precise_enough(const std::vector<calib::Recording>& recs, double target_sem) {
-  for (const auto& r : recs) {
-    const double n = static_cast<double>(r.rows.size());
-    for (int ch = 0; ch < 6; ++ch) {
-      auto value = [ch](const calib::RecordingRow& row) { return ch < 3 ? row.acc[ch] : row.gyr[ch - 3]; };
-      double m = 0, v = 0;
-      for (const auto& row : r.rows) m += value(row);
-      m /= n;
-      for (const auto& row : r.rows) v += (value(row) - m) * (value(row) - m);
-      if (std::sqrt(v / (n - 1) / n) > target_sem) return false;
-    }
-  }
+  for (const auto& r : recs)
+    for (int ch = 0; ch < 6; ++ch)
+      if (channel_stats(r, ch).std_dev / std::sqrt(static_cast<double>(r.rows.size())) > target_sem) return false;
   return true;
 }
 

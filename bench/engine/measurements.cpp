@@ -12,18 +12,24 @@ bool is_capture_measurement(const std::string& m) {
   return m == "noise_counts" || m == "temperature_c" || m == "inclinometer_std_deg";
 }
 
-json capture_stats(const calib::Recording& r) {
+ChannelStats channel_stats(const calib::Recording& r, int ch) {
   const double n = static_cast<double>(r.rows.size());
-  if (n < 2) return json::object();
+  auto value = [ch](const calib::RecordingRow& row) { return ch < 3 ? row.acc[ch] : row.gyr[ch - 3]; };
+  ChannelStats s;
+  if (n < 1) return s;
+  for (const auto& row : r.rows) s.mean += value(row);
+  s.mean /= n;
+  double v = 0;
+  for (const auto& row : r.rows) v += (value(row) - s.mean) * (value(row) - s.mean);
+  s.std_dev = n > 1 ? std::sqrt(v / (n - 1)) : 0;
+  return s;
+}
+
+json capture_stats(const calib::Recording& r) {
+  if (r.rows.size() < 2) return json::object();
+  const double n = static_cast<double>(r.rows.size());
   double worst = 0;
-  for (int ch = 0; ch < 6; ++ch) {
-    auto value = [ch](const calib::RecordingRow& row) { return ch < 3 ? row.acc[ch] : row.gyr[ch - 3]; };
-    double m = 0, v = 0;
-    for (const auto& row : r.rows) m += value(row);
-    m /= n;
-    for (const auto& row : r.rows) v += (value(row) - m) * (value(row) - m);
-    worst = std::max(worst, std::sqrt(v / (n - 1)));
-  }
+  for (int ch = 0; ch < 6; ++ch) worst = std::max(worst, channel_stats(r, ch).std_dev);
   json out = {{"noise_counts", worst}};
   if (r.has_temp) {
     double t = 0;

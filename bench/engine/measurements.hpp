@@ -27,6 +27,12 @@ namespace calbench::bench {
 
 bool is_capture_measurement(const std::string& measurement);
 
+// Mean and sample standard deviation of raw channel `channel` (0-2 accel, 3-5 gyro).
+struct ChannelStats {
+  double mean = 0, std_dev = 0;
+};
+ChannelStats channel_stats(const calib::Recording& capture, int channel);
+
 // Per-node statistics of one capture: {"noise_counts": .., "temperature_c": ..}.
 nlohmann::json capture_stats(const calib::Recording& capture);
 
