@@ -5,7 +5,11 @@
 // that moves the simulated world when asked — so the libmodbus and libusb
 // driver code and the engine run exactly as on a real bench.
 // Runs under `umockdev-wrapper` (CTest does that).
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <chrono>
+#include <cstdio>
 #include <mutex>
 
 #include <Eigen/Geometry>
@@ -299,4 +303,67 @@ TEST_F(RealBench, MissingNodesAreNamed) {
   auto b = bench::RealBench::open(*file, {}, nullptr);
   ASSERT_FALSE(b);
   EXPECT_EQ(b.error().message, "node NOPE9 (named in test-lab.yaml) is not connected; connected: SIM0001");
+}
+
+// `calbench run --bench FILE --json` as a technician's program would drive it:
+// the process opens the emulated nodes itself, asks every question as a JSON
+// line, and takes each answer as a line on stdin.
+TEST_F(RealBench, TheCommandLineAsksItsQuestionsAsJsonAndTakesAnswersOnStdin) {
+  Lab lab(2);
+  test::TempDir tmp;
+  const auto bench_file = tmp.path() / "lab.yaml", procedure = tmp.path() / "real-short.yaml", out = tmp.path() / "s";
+  test::write_file(bench_file, lab.bench_yaml());
+  test::write_file(procedure, kProcedure);
+  int to_child[2], from_child[2];
+  ASSERT_EQ(pipe(to_child), 0);
+  ASSERT_EQ(pipe(from_child), 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    dup2(to_child[0], 0);
+    dup2(from_child[1], 1);
+    close(to_child[1]);
+    close(from_child[0]);
+    execl(test::calbench_binary().c_str(), "calbench", "run", procedure.c_str(), "--bench", bench_file.c_str(), "--json", "--out",
+          out.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  close(to_child[0]);
+  close(from_child[1]);
+  FILE* events = fdopen(from_child[0], "r");
+  int questions = 0;
+  json finished;
+  char line[1 << 16];
+  while (std::fgets(line, sizeof line, events)) {
+    const auto e = json::parse(line, nullptr, false);
+    if (e.is_discarded()) continue;
+    if (e["event"] == "operator") {
+      ++questions;
+      if (e.contains("placement")) {
+        const auto& p = e["placement"];
+        const Eigen::Vector3d axis(p["spin_axis"][0].get<double>(), p["spin_axis"][1].get<double>(), p["spin_axis"][2].get<double>());
+        const Eigen::Vector3d g = p["unknown"].get<bool>() ? Eigen::Vector3d(0.3, -0.5, 0.8).normalized()
+                                                           : Eigen::Vector3d(p["gravity"][0].get<double>(), p["gravity"][1].get<double>(),
+                                                                             p["gravity"][2].get<double>());
+        if (axis.squaredNorm() > 0) lab.put(axis, axis);
+        else lab.put(g, Eigen::Vector3d::Zero());
+      }
+      ASSERT_EQ(write(to_child[1], "\n", 1), 1);
+    }
+    if (e["event"] == "finished") finished = e;
+  }
+  fclose(events);
+  close(to_child[1]);
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+  EXPECT_EQ(questions, 11);  // 8 poses, 3 turntable axes
+  ASSERT_TRUE(finished.is_object());
+  EXPECT_EQ(finished["summary"]["nodes"].size(), 2u);
+  for (const auto& n : lab.nodes)
+    EXPECT_TRUE(std::filesystem::exists(out / calib::comparison_file_name(n->options().truth.serial)));
+  const auto manifest = json::parse(test::read_file(out / "manifest.json"));
+  EXPECT_EQ(manifest["bench"]["kind"], "file");
+  EXPECT_EQ(manifest["bench"]["name"], "test-lab");
 }
