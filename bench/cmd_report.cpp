@@ -1,4 +1,5 @@
 // calbench report: a session's or a fit folder's comparison as HTML, Markdown or CSV.
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 
@@ -38,6 +39,19 @@ Runner add_report_command(CLI::App& app) {
     if (auto bad = a->fleet.validate()) { spdlog::error("{}", *bad); return 1; }
     auto in = reports::load_report_input(a->dir);
     if (!in) { spdlog::error("{}", in.error().message); return 1; }
+    // A finished session stays as the run left it.
+    if (in->session) {
+      const auto session = fs::weakly_canonical(a->dir);
+      for (const auto& target : {a->html, a->csv}) {
+        if (target.empty()) continue;
+        const auto t = fs::weakly_canonical(fs::absolute(target));
+        const auto [end, rest] = std::mismatch(session.begin(), session.end(), t.begin(), t.end());
+        if (end == session.end()) {
+          spdlog::error("{} is a finished session and read-only: write the report elsewhere (not {})", a->dir, target);
+          return 1;
+        }
+      }
+    }
     const auto report = reports::build_report(*in, reports::analyse_fleet(*in, a->fleet));
     if (!a->html.empty()) {
       if (auto w = write_file_atomically(a->html, reports::render_html(report)); !w) { spdlog::error("{}", w.error().message); return 1; }

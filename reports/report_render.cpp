@@ -80,7 +80,9 @@ std::string md_table(const Table& t) {
   std::string o = fmt::format("**{}**\n\n|", md_escape(t.title));
   for (const auto& c : t.columns) o += " " + md_escape(c) + " |";
   o += "\n|";
-  for (std::size_t k = 0; k < t.columns.size(); ++k) o += k == 0 ? " --- |" : " ---: |";
+  // Numbers right-aligned, text left (judged by the first row).
+  for (std::size_t k = 0; k < t.columns.size(); ++k)
+    o += !t.rows.empty() && k < t.rows[0].size() && t.rows[0][k].value ? " ---: |" : " --- |";
   o += "\n";
   for (const auto& row : t.rows) {
     o += "|";

@@ -217,6 +217,12 @@ TEST(Report, BadFoldersAreNamed) {
   EXPECT_EQ(tampered.exit_code, 1);
   EXPECT_NE(tampered.err.find(file.string()), std::string::npos) << tampered.err;
   EXPECT_NE(tampered.err.find("checksum"), std::string::npos) << tampered.err;
+  // Nothing is written into a finished session.
+  auto inside = test::run_calbench(fmt::format("report '{}' --html '{}'", session().string(), (session() / "r.html").string()));
+  EXPECT_EQ(inside.exit_code, 1);
+  EXPECT_EQ(inside.err, fmt::format("error: {} is a finished session and read-only: write the report elsewhere (not {})\n",
+                                    session().string(), (session() / "r.html").string()));
+  EXPECT_FALSE(std::filesystem::exists(session() / "r.html"));
   auto bad_opt = test::run_calbench(fmt::format("report '{}' --outlier-z -1", (tmp.path() / "cal").string()));
   EXPECT_EQ(bad_opt.err, "error: the fleet's thresholds must be positive\n");
 }
