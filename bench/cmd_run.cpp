@@ -71,7 +71,7 @@ EventSink printer(bool as_json, bool simulated) {
       else if (e.contains("table_dps"))
         text = fmt::format("turntable {:.3f} °/s, settled", e["table_dps"].get<double>());
       else if (tty)
-        text = fmt::format("capturing {:.0f} s — node 1 raw {}", e["captured_s"].get<double>(), e["raw"].dump());
+        text = fmt::format("capturing {:.1f} s — node 1 raw {}", e["captured_s"].get<double>(), e["raw"].dump());
       if (text.empty()) return;
       if (tty) std::cout << "\r\033[K    " << text << std::flush;
       else std::cout << "    " << text << "\n";

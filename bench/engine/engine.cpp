@@ -50,10 +50,12 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     o.rate_hz = b.rate_hz();
     o.samples = static_cast<std::size_t>(std::llround(chunk * b.rate_hz()));
     // Live readings: about once a second, the first node's raw channels.
+    std::size_t in_chunk = 0;
     auto sink = [&](std::size_t node, const devices::nodes::Sample& smp) {
+      if (node == 0) ++in_chunk;
       if (!events || node != 0 || clock->now_s() < next_report) return;
       next_report = clock->now_s() + 1;
-      events({{"event", "reading"}, {"step", segment}, {"captured_s", captured}, {"node", 0},
+      events({{"event", "reading"}, {"step", segment}, {"captured_s", captured + static_cast<double>(in_chunk) / b.rate_hz()}, {"node", 0},
               {"raw", json(std::vector<int>(smp.raw.begin(), smp.raw.end()))}, {"clock_s", clock->now_s()}});
     };
     auto caps = devices::nodes::capture(links, o, sink, clock);
@@ -246,6 +248,9 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
         if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
         measured = measure_pose(b, st);
         if (!measured) return tl::unexpected(step_error(st, measured.error()));
+        if (events)
+          events({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
+                  {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)}, {"clock_s", clock->now_s()}});
         const double miss = std::acos(std::clamp(measured->gravity.dot(pose->gravity.normalized()), -1.0, 1.0)) * kDeg;
         if (pose->unknown || miss <= pose->tolerance_deg) break;
         where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
@@ -281,9 +286,6 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       const auto& tilt = measured->tilt;
       record["reference"] = pose->unknown ? json{{"static", "unknown"}} : json{{"static", to_json(measured->gravity)}};
       record["inclinometer_std_deg"] = std::max(tilt.std_dev.x_deg.value_or(0), tilt.std_dev.y_deg.value_or(0));
-      if (events)
-        events({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *tilt.mean.x_deg},
-                {"inclinometer_y_deg", tilt.mean.y_deg.value_or(0)}, {"clock_s", clock->now_s()}});
       truth = b.truth_now();
     } else if (std::holds_alternative<SpinStep>(st.kind) || std::holds_alternative<RotateStep>(st.kind)) {
       const auto* spin = std::get_if<SpinStep>(&st.kind);
