@@ -28,14 +28,12 @@ svg .frame { fill: none; stroke: #888; } svg text { font: 11px "DejaVu Sans", He
 svg .plot-title { font-weight: bold; font-size: 12px; } .plot-note { font-size: 12px; color: #8a1600; margin: 2px 0 8px; }
 details { margin: 6px 0; } summary { cursor: pointer; color: #0b5394; }
 section.node { page-break-before: always; break-before: page; }
-@media print { body { margin: 0; max-width: none; } details { display: block; } details > * { display: block; } a { color: inherit; } }
+.print-only { display: none; }
+@media print { body { margin: 0; max-width: none; } a { color: inherit; } details.screen { display: none; } .print-only { display: block; } }
 )";
 
-std::string html_table(const Table& t, bool collapsed) {
-  std::string o;
-  if (collapsed) o += fmt::format("<details><summary>{} ({} rows)</summary>\n", escape_html(t.title), t.rows.size());
-  else o += fmt::format("<h3>{}</h3>\n", escape_html(t.title));
-  o += fmt::format("<table data-table=\"{}\">", escape_html(t.id));
+std::string table_body(const Table& t) {
+  std::string o = fmt::format("<table data-table=\"{}\">", escape_html(t.id));
   if (!t.caption.empty()) o += fmt::format("<caption>{}</caption>", escape_html(t.caption));
   o += "<thead><tr>";
   for (const auto& c : t.columns) o += fmt::format("<th>{}</th>", escape_html(c));
@@ -50,8 +48,17 @@ std::string html_table(const Table& t, bool collapsed) {
     o += "</tr>\n";
   }
   o += "</tbody></table>\n";
-  if (collapsed) o += "</details>\n";
   return o;
+}
+
+// Detail tables fold away on screen; printed, they are there in full (a
+// closed <details> does not print its content).
+std::string html_table(const Table& t, bool collapsed) {
+  const std::string body = table_body(t);
+  if (!collapsed) return fmt::format("<h3>{}</h3>\n{}", escape_html(t.title), body);
+  return fmt::format("<details class=\"screen\"><summary>{} ({} rows)</summary>\n{}</details>\n"
+                     "<div class=\"print-only\"><h3>{}</h3>\n{}</div>\n",
+                     escape_html(t.title), t.rows.size(), body, escape_html(t.title), body);
 }
 
 // Per-segment and per-node detail tables fold away on screen (and print in full).
