@@ -123,7 +123,10 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json)
     return 1;
   }
   if (as_json) std::cout << json{{"event", "finished"}, {"session", session.dir().string()}, {"summary", *summary}}.dump() << "\n";
-  else std::cout << fmt::format("session {} finished: calibration files per node are in it\n", session.dir().string());
+  else
+    std::cout << fmt::format("session {0} finished: calibration files per node are in it; see them with "
+                             "`calbench report {0} --html {0}.report.html`\n",
+                             session.dir().string());
   return 0;
 }
 
