@@ -158,12 +158,8 @@ json node_manifest(Bench& bench, Expected<void>& error) {
   for (auto* l : bench.links()) {
     auto id = l->identity();
     if (!id) { error = tl::unexpected(id.error()); return nodes; }
-    auto ds = [](const calib::Datasheet& d) {
-      return json{{"sensitivity", {d.sensitivity[0], d.sensitivity[1], d.sensitivity[2]}},
-                  {"offset", {d.offset[0], d.offset[1], d.offset[2]}}};
-    };
     nodes.push_back({{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware},
-                     {"datasheet", {{"accel", ds(id->accel)}, {"gyro", ds(id->gyro)}}}});
+                     {"datasheet", {{"accel", calib::datasheet_json(id->accel)}, {"gyro", calib::datasheet_json(id->gyro)}}}});
   }
   return nodes;
 }
@@ -259,14 +255,8 @@ Runner add_export_recording_command(CLI::App& app) {
       id.serial = *serial;
       id.model = n.value("model", "");
       id.firmware = n.value("firmware", "");
-      auto ds = [](const json& j, calib::Datasheet& d) {
-        for (int i = 0; i < 3; ++i) {
-          d.sensitivity[i] = j["sensitivity"][static_cast<std::size_t>(i)].get<double>();
-          d.offset[i] = j["offset"][static_cast<std::size_t>(i)].get<double>();
-        }
-      };
-      ds(n["datasheet"]["accel"], id.accel);
-      ds(n["datasheet"]["gyro"], id.gyro);
+      if (auto d = calib::datasheet_from_json(n["datasheet"].value("accel", json()))) id.accel = *d;
+      if (auto d = calib::datasheet_from_json(n["datasheet"].value("gyro", json()))) id.gyro = *d;
     }
     if (!found) { spdlog::error("{} has no node '{}'", *dir, *serial); return 1; }
     auto assembled = node_recording(*session, id);

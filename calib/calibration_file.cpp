@@ -233,6 +233,19 @@ std::string sha256_hex(const std::string& data) {
   return hex;
 }
 
+json vector_json(const Eigen::Vector3d& v) { return vec(v); }
+
+Eigen::Vector3d vector_from_json(const json& j) {
+  return Eigen::Vector3d(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>());
+}
+
+json datasheet_json(const Datasheet& d) { return {{"sensitivity", vec(d.sensitivity)}, {"offset", vec(d.offset)}}; }
+
+std::optional<Datasheet> datasheet_from_json(const json& j) {
+  if (!j.is_object() || !j.contains("sensitivity") || !j.contains("offset")) return std::nullopt;
+  return Datasheet{vector_from_json(j["sensitivity"]), vector_from_json(j["offset"])};
+}
+
 CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, const std::string& created_utc,
                                  const json& source) {
   CalibrationFile f;

@@ -49,6 +49,13 @@ std::string comparison_file_name(const std::string& serial);
 
 std::string sha256_hex(const std::string& data);
 
+// Vectors and datasheets as the project's JSON files hold them: [x, y, z]
+// (null for a value that is not finite) and {"sensitivity": [...], "offset": [...]}.
+nlohmann::json vector_json(const Eigen::Vector3d& v);
+Eigen::Vector3d vector_from_json(const nlohmann::json& j);  // throws json errors on a malformed array
+nlohmann::json datasheet_json(const Datasheet& d);
+std::optional<Datasheet> datasheet_from_json(const nlohmann::json& j);
+
 // A method's verification scores as written in calibration files and comparisons:
 // the summaries and, per segment, reference, measured value and error.
 nlohmann::json scores_json(const Scores& scores, Sensor sensor);

@@ -108,9 +108,9 @@ std::string comparison_text(const calib::NodeFit& fit, const std::string& record
 json comparison_json(const calib::NodeFit& fit, const calib::Observations* obs) {
   json j;
   j["node"] = {{"serial", fit.node.serial}, {"model", fit.node.model}, {"firmware", fit.node.firmware}};
-  const auto v = [](const Eigen::Vector3d& x) { return json::array({x[0], x[1], x[2]}); };
+  const auto v = calib::vector_json;
   for (const auto& [name, ds] : {std::pair{"accel", fit.node.accel_datasheet}, std::pair{"gyro", fit.node.gyro_datasheet}})
-    if (ds) j["node"]["datasheet"][name] = {{"sensitivity", v(ds->sensitivity)}, {"offset", v(ds->offset)}};
+    if (ds) j["node"]["datasheet"][name] = calib::datasheet_json(*ds);
   j["methods"] = json::array();
   for (const auto& m : fit.methods) {
     json e = {{"method", m.method.name()}, {"accel", scores(m.accel, Sensor::accel)}, {"gyro", scores(m.gyro, Sensor::gyro)}};

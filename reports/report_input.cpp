@@ -30,16 +30,6 @@ Expected<json> read_json(const fs::path& p) {
   }
 }
 
-std::optional<calib::Datasheet> datasheet(const json& j) {
-  if (!j.is_object() || !j.contains("sensitivity") || !j.contains("offset")) return std::nullopt;
-  calib::Datasheet d;
-  for (int i = 0; i < 3; ++i) {
-    d.sensitivity[i] = j["sensitivity"][static_cast<std::size_t>(i)].get<double>();
-    d.offset[i] = j["offset"][static_cast<std::size_t>(i)].get<double>();
-  }
-  return d;
-}
-
 bool ends_with(const std::string& s, const std::string& tail) {
   return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
 }
@@ -89,8 +79,8 @@ Expected<ReportInput> load_report_input(const fs::path& dir) {
     n.model = (*j)["node"].value("model", "");
     n.firmware = (*j)["node"].value("firmware", "");
     if ((*j)["node"].contains("datasheet")) {
-      n.accel_datasheet = datasheet((*j)["node"]["datasheet"].value("accel", json()));
-      n.gyro_datasheet = datasheet((*j)["node"]["datasheet"].value("gyro", json()));
+      n.accel_datasheet = calib::datasheet_from_json((*j)["node"]["datasheet"].value("accel", json()));
+      n.gyro_datasheet = calib::datasheet_from_json((*j)["node"]["datasheet"].value("gyro", json()));
     }
     by_serial[n.serial] = in.nodes.size();
     in.nodes.push_back(std::move(n));

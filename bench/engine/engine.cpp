@@ -8,6 +8,7 @@
 
 #include "bench/engine/measurements.hpp"
 #include "bench/engine/progress.hpp"
+#include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
 #include "devices/nodes/capture.hpp"
 
@@ -17,7 +18,6 @@ namespace {
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
 
-json to_json(const Eigen::Vector3d& v) { return json::array({v[0], v[1], v[2]}); }
 
 // One capture from every node, written into the session under `segment`.
 struct Captured {
@@ -284,7 +284,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       }
       if (recaptures) record["recaptures"] = recaptures;
       const auto& tilt = measured->tilt;
-      record["reference"] = pose->unknown ? json{{"static", "unknown"}} : json{{"static", to_json(measured->gravity)}};
+      record["reference"] = pose->unknown ? json{{"static", "unknown"}} : json{{"static", calib::vector_json(measured->gravity)}};
       record["inclinometer_std_deg"] = std::max(tilt.std_dev.x_deg.value_or(0), tilt.std_dev.y_deg.value_or(0));
       truth = b.truth_now();
     } else if (std::holds_alternative<SpinStep>(st.kind) || std::holds_alternative<RotateStep>(st.kind)) {
@@ -309,7 +309,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       if (spin) {
         if (!has_capture)
           return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a spin without a capture after it records nothing"}));
-        record["reference"] = {{"rate_dps", to_json(Eigen::Vector3d(axis * settled->rate_dps))}};
+        record["reference"] = {{"rate_dps", calib::vector_json(Eigen::Vector3d(axis * settled->rate_dps))}};
         if (auto cap = capture_into_record(capture_spec); !cap) return tl::unexpected(cap.error());
       } else {
         CaptureSpec turns;
@@ -317,7 +317,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
         auto cap = capture_into_record(turns);
         if (!cap) return tl::unexpected(cap.error());
         // The angle turned during the captured stretch: the settled rate over its duration.
-        record["reference"] = {{"rotation_deg", to_json(Eigen::Vector3d(axis * settled->rate_dps * cap->duration_s))}};
+        record["reference"] = {{"rotation_deg", calib::vector_json(Eigen::Vector3d(axis * settled->rate_dps * cap->duration_s))}};
       }
       truth = b.truth_now();
       if (auto r = stop_table(b, st); !r) return tl::unexpected(step_error(st, r.error()));

@@ -13,10 +13,6 @@
 
 namespace calbench::bench {
 using nlohmann::json;
-namespace {
-Eigen::Vector3d from_json(const json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); }
-}  // namespace
-
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s,
                                                                      const devices::nodes::Identity& id) {
   calib::Recording rec;
@@ -45,13 +41,13 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
     const auto& ref = r["reference"];
     if (ref.contains("static")) {
       sr.kind = ref["static"].is_string() ? calib::ReferenceKind::static_unknown : calib::ReferenceKind::static_known;
-      if (ref["static"].is_array()) sr.value = from_json(ref["static"]);
+      if (ref["static"].is_array()) sr.value = calib::vector_from_json(ref["static"]);
     } else if (ref.contains("rate_dps")) {
       sr.kind = calib::ReferenceKind::rate;
-      sr.value = from_json(ref["rate_dps"]);
+      sr.value = calib::vector_from_json(ref["rate_dps"]);
     } else {
       sr.kind = calib::ReferenceKind::rotation;
-      sr.value = from_json(ref["rotation_deg"]);
+      sr.value = calib::vector_from_json(ref["rotation_deg"]);
     }
     refs.segments.push_back(sr);
   }

@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "bench/engine/bench.hpp"
+#include "calib/calibration_file.hpp"
 
 namespace calbench::bench {
 
@@ -40,7 +41,7 @@ Expected<void> TerminalOperator::confirm(const std::string& step, const std::str
   if (json_) {
     nlohmann::json q = {{"event", "operator"}, {"step", step}, {"instruction", instruction}};
     if (where) {
-      const auto v = [](const Eigen::Vector3d& x) { return nlohmann::json::array({x[0], x[1], x[2]}); };
+      const auto v = calib::vector_json;
       q["placement"] = {{"gravity", v(where->gravity)}, {"spin_axis", v(where->spin_axis)}, {"unknown", where->unknown},
                         {"correction", where->correction}};
     }
