@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "calib/csv.hpp"
 #include "reports/report.hpp"
 
 namespace calbench::reports {
@@ -65,13 +66,6 @@ std::string html_table(const Table& t, bool collapsed) {
 bool detail(const Table& t) {
   return t.id == "accel_segments" || t.id == "gyro_segments" || t.id == "gyro_counts" || t.id == "fleet_values" ||
          t.id == "parameters" || t.id == "drift";
-}
-
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
-  std::string o = "\"";
-  for (char c : s) o += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return o + "\"";
 }
 
 std::string md_escape(const std::string& s) {
@@ -170,13 +164,13 @@ std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {
     if (f.empty()) {
       order.push_back(t.id);
       if (serial) f += "serial,";
-      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + csv_field(t.columns[k]);
+      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + calib::csv_field(t.columns[k]);
       f += "\n";
     }
     for (const auto& row : t.rows) {
-      if (serial) f += csv_field(*serial) + ",";
+      if (serial) f += calib::csv_field(*serial) + ",";
       for (std::size_t k = 0; k < row.size(); ++k)
-        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : csv_field(row[k].text == "-" ? "" : row[k].text));
+        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : calib::csv_field(row[k].text == "-" ? "" : row[k].text));
       f += "\n";
     }
   };
