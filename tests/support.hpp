@@ -44,6 +44,10 @@ struct CommandResult {
 // "A5 5A 14" -> bytes, for byte fixtures.
 std::vector<std::uint8_t> hex(const std::string& s);
 
+// Runs a shell command and returns its standard output; `exit_code`, when
+// given, receives its exit status (-1 if it did not exit normally).
+std::string shell(const std::string& command, int* exit_code = nullptr);
+
 // Runs calbench with arguments (shell-quoted by the caller) and captures output.
 CommandResult run_calbench(const std::string& args);
 

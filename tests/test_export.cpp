@@ -151,18 +151,11 @@ int main(void) {
       const std::string cc = fmt::format("cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wno-sign-conversion "
                                          "-DCALBENCH_REAL={} -I'{}' '{}' -o '{}' 2>&1",
                                          real, tmp.path().string(), (tmp.path() / "main.c").string(), exe.string());
-      std::string log;
-      {
-        FILE* p = popen(cc.c_str(), "r");
-        char buf[1024];
-        while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) log.append(buf, n);
-        ASSERT_EQ(pclose(p), 0) << m << " " << real << ":\n" << log;
-      }
-      FILE* p = popen(fmt::format("'{}' < '{}'", exe.string(), (tmp.path() / "raw.txt").string()).c_str(), "r");
-      std::string out;
-      char buf[4096];
-      while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-      ASSERT_EQ(pclose(p), 0);
+      int rc = -1;
+      const std::string log = test::shell(cc, &rc);
+      ASSERT_EQ(rc, 0) << m << " " << real << ":\n" << log;
+      const std::string out = test::shell(fmt::format("'{}' < '{}'", exe.string(), (tmp.path() / "raw.txt").string()), &rc);
+      ASSERT_EQ(rc, 0);
       std::istringstream lines(out);
       std::string head;
       std::getline(lines, head);

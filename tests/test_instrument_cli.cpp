@@ -22,18 +22,6 @@
 using namespace calbench;
 using namespace std::chrono_literals;
 
-namespace {
-std::string sh(const std::string& cmd, int* rc = nullptr) {
-  std::string out;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  const int status = ::pclose(p);
-  if (rc) *rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return out;
-}
-}  // namespace
-
 TEST(InstrumentCli, ReadInclinometerJson) {
   test::SimBench sim("witmotion-wt901c-485", "oriental-az", 12.5, -3.25);
   auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + sim.tcp() + " --json");
@@ -199,12 +187,12 @@ TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
 }
 
 TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
-  if (sh("command -v mbpoll").empty()) GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll); CI installs it";
+  if (test::shell("command -v mbpoll").empty()) GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll); CI installs it";
   test::SimBench sim("witmotion-hwt9073-485", "oriental-az", 33.333, -1.5);
   // HWT9073: roll int32 / 1000 at 0x3D-0x3E, low word first; mbpoll -t 4:int reads 32-bit values
   // low word first unless -B.
   int rc = 0;
-  const auto out = sh(fmt::format("mbpoll -m tcp -p {} -a 80 -t 4:int -r 0x3D -c 2 -0 -1 127.0.0.1 2>&1", sim.tcp_port), &rc);
+  const auto out = test::shell(fmt::format("mbpoll -m tcp -p {} -a 80 -t 4:int -r 0x3D -c 2 -0 -1 127.0.0.1 2>&1", sim.tcp_port), &rc);
   ASSERT_EQ(rc, 0) << out;
   auto value_at = [&](const std::string& ref) {
     const auto at = out.find("[" + ref + "]:");
@@ -220,7 +208,7 @@ TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
   ASSERT_TRUE(tt);
   ASSERT_TRUE((*tt)->set_rate(36));  // 1000 steps/s
   std::this_thread::sleep_for(400ms);
-  const auto speed = sh(fmt::format("mbpoll -m tcp -p {} -a {} -t 4:int -B -r 0xD0 -c 1 -0 -1 127.0.0.1 2>&1", sim.tcp_port,
+  const auto speed = test::shell(fmt::format("mbpoll -m tcp -p {} -a {} -t 4:int -B -r 0xD0 -c 1 -0 -1 127.0.0.1 2>&1", sim.tcp_port,
                                     sim.turntable->unit()),
                         &rc);
   ASSERT_EQ(rc, 0) << speed;
@@ -228,7 +216,7 @@ TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
   ASSERT_NE(at, std::string::npos) << speed;
   EXPECT_NEAR(std::stod(speed.substr(at + 6)), 1000, 3);
   // An RTU read over the pty, 1-based reference as mbpoll counts by default.
-  const auto rtu = sh(fmt::format("timeout 10 mbpoll -m rtu -b 9600 -P none -a 80 -r 62 -c 1 -1 {} 2>&1", sim.pty), &rc);
+  const auto rtu = test::shell(fmt::format("timeout 10 mbpoll -m rtu -b 9600 -P none -a 80 -r 62 -c 1 -1 {} 2>&1", sim.pty), &rc);
   EXPECT_EQ(rc, 0) << rtu;
   EXPECT_NE(rtu.find("[62]:"), std::string::npos) << rtu;
   ASSERT_TRUE((*tt)->stop());

@@ -21,16 +21,6 @@ using nlohmann::json;
 
 namespace {
 
-std::string sh(const std::string& cmd, int* rc = nullptr) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return out;
-  char buf[4096];
-  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  const int status = pclose(p);
-  if (rc) *rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return out;
-}
 
 // A finished full-short session with two nodes, made once for the tests here.
 const std::filesystem::path& session() {
@@ -94,7 +84,7 @@ Pixels read_png(const std::filesystem::path& p) {
 
 std::string chromium() {
   for (const char* c : {"chromium", "chromium-browser", "google-chrome"})
-    if (sh(fmt::format("command -v {} 2>/dev/null", c)).size()) return c;
+    if (test::shell(fmt::format("command -v {} 2>/dev/null", c)).size()) return c;
   return {};
 }
 
@@ -108,7 +98,7 @@ std::string chromium_flags(const std::filesystem::path& profile) {
 // Renders `page` to a PNG; returns Chromium's log (console messages show as CONSOLE lines).
 std::string screenshot(const std::string& browser, const std::filesystem::path& page, const std::filesystem::path& png,
                        const std::string& size, int* rc) {
-  return sh(fmt::format("{} {} --window-size={} --screenshot='{}' 'file://{}' 2>&1", browser,
+  return test::shell(fmt::format("{} {} --window-size={} --screenshot='{}' 'file://{}' 2>&1", browser,
                         chromium_flags(png.parent_path() / (png.stem().string() + "-profile")), size, png.string(), page.string()),
             rc);
 }
@@ -251,7 +241,7 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   EXPECT_NE(html.find("&lt;script&gt;alert(1)&lt;/script&gt;&quot;&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos);
   // Chromium parses it: the serial is text in the DOM, there is no script or img element.
   int rc = -1;
-  const std::string dom = sh(fmt::format("{} {} --dump-dom 'file://{}' 2>/dev/null", browser, chromium_flags(tmp.path() / "p1"),
+  const std::string dom = test::shell(fmt::format("{} {} --dump-dom 'file://{}' 2>/dev/null", browser, chromium_flags(tmp.path() / "p1"),
                                          page.string()), &rc);
   ASSERT_EQ(rc, 0);
   EXPECT_EQ(dom.find("<script"), std::string::npos);
