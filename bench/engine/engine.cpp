@@ -148,9 +148,7 @@ Expected<MeasuredPose> measure_pose(Bench& b, const Step& st) {
 
 // Checks a verify step's capture measurements now, per node, from the journal.
 json check_now(const Procedure& p, std::size_t index, Session& s, const std::vector<std::string>& serials) {
-  json records = json::object();
-  for (const auto& r : s.journal())
-    if (r["event"] == "step_done") records[r["step"].get<std::string>()] = r;
+  const json records = step_records(s.journal());
   const auto segments = segments_checked(p, index);
   json out = json::object();
   for (const auto& serial : serials) {

@@ -55,9 +55,11 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
 }
 
 Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
-  json records = json::object();
-  for (const auto& r : s.journal())
-    if (r["event"] == "step_done") records[r["step"].get<std::string>()] = r;
+  const json records = step_records(s.journal());
+  // What the simulated world was at each step: the same for every node in the bracket.
+  json step_truth = json::object();
+  for (const auto& [step, r] : records.items())
+    if (r.contains("truth")) step_truth[step] = r["truth"];
   json summary = {{"nodes", json::array()}};
   json truth = json::object();
   const std::string created = s.manifest().value("created", "");
@@ -67,10 +69,7 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
     auto assembled = node_recording(s, *id);
     if (!assembled) return tl::unexpected(assembled.error());
     auto& [rec, refs] = *assembled;
-    json node_truth = json::object();
-    for (const auto& r : s.journal())
-      if (r["event"] == "step_done" && r.contains("truth")) node_truth[r["step"].get<std::string>()] = r["truth"];
-    truth[id->serial] = node_truth;
+    truth[id->serial] = step_truth;
     auto obs = calib::observe(rec, refs);
     if (!obs) return tl::unexpected(obs.error());
     const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());

@@ -61,6 +61,13 @@ Stillness stillness(const calib::Recording& r, const calib::Datasheet& ds) {
   return s;
 }
 
+json step_records(const std::vector<json>& journal) {
+  json records = json::object();
+  for (const auto& r : journal)
+    if (r["event"] == "step_done") records[r["step"].get<std::string>()] = r;
+  return records;
+}
+
 namespace {
 // Keeps the value farthest from zero.
 void keep_worst(std::optional<double>& worst, double v) {

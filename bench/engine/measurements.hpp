@@ -36,6 +36,10 @@ ChannelStats channel_stats(const calib::Recording& capture, int channel);
 // Per-node statistics of one capture: {"noise_counts": .., "temperature_c": ..}.
 nlohmann::json capture_stats(const calib::Recording& capture);
 
+// The journal's finished steps by name: each step's `step_done` record, the
+// `records` that `measure` takes.
+nlohmann::json step_records(const std::vector<nlohmann::json>& journal);
+
 // The value of `measurement` over `segments`, from the journal's records
 // (capture statistics of `serial`) or the scores; empty when none was taken.
 std::optional<double> measure(const std::string& measurement, const std::vector<std::string>& segments,
