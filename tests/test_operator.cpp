@@ -78,8 +78,8 @@ TEST(Progress, EtaIsTheNominalTimeLeftAtThisRunsPace) {
   EXPECT_DOUBLE_EQ(nominal_seconds(*p, 4), 1 + 4 + 4);  // hold + ramps + 720° at 180 °/s
   Progress pr(*p, 100);
   EXPECT_DOUBLE_EQ(pr.eta_s(100), 19);
-  pr.done(0, 106);  // 3 s of nominal work took 6 s: the rest (16 s) will take 32 s
-  pr.done(1, 106);
+  pr.done(0);  // 3 s of nominal work took 6 s (at 106): the rest (16 s) will take 32 s
+  pr.done(1);
   EXPECT_DOUBLE_EQ(pr.elapsed_s(106), 6);
   EXPECT_DOUBLE_EQ(pr.eta_s(106), 32);
 }

@@ -333,8 +333,8 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     if (truth) record["truth"] = *truth;
     record["clock_s"] = clock->now_s();
     if (auto a = s.append(record); !a) return a;
-    progress.done(i, clock->now_s());
-    if (has_capture) progress.done(++i, clock->now_s());
+    progress.done(i);
+    if (has_capture) progress.done(++i);
   }
   return {};
 }

@@ -24,7 +24,7 @@ Progress::Progress(const Procedure& p, double now_s) : finished_(p.steps.size(),
 
 void Progress::skip(std::size_t i) { finished_[i] = true; }
 
-void Progress::done(std::size_t i, double /*now_s*/) {
+void Progress::done(std::size_t i) {
   if (!finished_[i]) nominal_done_here_ += nominal_[i];
   finished_[i] = true;
 }

@@ -18,7 +18,7 @@ class Progress {
  public:
   Progress(const Procedure& procedure, double now_s);
   void skip(std::size_t index);                 // finished before (resume)
-  void done(std::size_t index, double now_s);   // finished now
+  void done(std::size_t index);                 // finished now
   double elapsed_s(double now_s) const { return now_s - start_s_; }
   double eta_s(double now_s) const;
 
