@@ -21,22 +21,22 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   b->options_ = options;
   b->operator_ = op ? std::move(op) : std::make_shared<UnattendedOperator>();
   b->clock_ = clock ? std::move(clock) : devices::real_clock();
-  using devices::modbus::ClientOptions;
-  const auto& ic = file.inclinometer;
-  auto incl = devices::Inclinometer::open(ic.profile, ic.port,
-                                          ClientOptions::within(std::chrono::milliseconds(ic.timeout_ms), ic.retries, ic.unit), b->clock_);
-  if (!incl) return tl::unexpected(Error{incl.error().kind, fmt::format("{}: inclinometer: {}", file.file, incl.error().message)});
+  // Every call to an instrument ends within its timeout; what fails is named with the bench file.
+  const auto client = [](const InstrumentConfig& c) {
+    return devices::modbus::ClientOptions::within(std::chrono::milliseconds(c.timeout_ms), c.retries, c.unit);
+  };
+  const auto named = [&](const char* what, const Error& e) {
+    return tl::unexpected(Error{e.kind, fmt::format("{}: {}: {}", file.file, what, e.message)});
+  };
+  auto incl = devices::Inclinometer::open(file.inclinometer.profile, file.inclinometer.port, client(file.inclinometer), b->clock_);
+  if (!incl) return named("inclinometer", incl.error());
   b->inclinometer_.emplace(std::move(*incl));
   // Reading once proves the instrument answers before anything moves.
-  if (auto r = b->inclinometer_->read(); !r)
-    return tl::unexpected(Error{r.error().kind, fmt::format("{}: inclinometer: {}", file.file, r.error().message)});
-  const auto& tc = file.turntable;
-  auto table = devices::Turntable::open(tc.profile, tc.port,
-                                        ClientOptions::within(std::chrono::milliseconds(tc.timeout_ms), tc.retries, tc.unit), b->clock_);
-  if (!table) return tl::unexpected(Error{table.error().kind, fmt::format("{}: turntable: {}", file.file, table.error().message)});
+  if (auto r = b->inclinometer_->read(); !r) return named("inclinometer", r.error());
+  auto table = devices::Turntable::open(file.turntable.profile, file.turntable.port, client(file.turntable), b->clock_);
+  if (!table) return named("turntable", table.error());
   b->turntable_ = std::move(*table);
-  if (auto r = b->turntable_->read(); !r)
-    return tl::unexpected(Error{r.error().kind, fmt::format("{}: turntable: {}", file.file, r.error().message)});
+  if (auto r = b->turntable_->read(); !r) return named("turntable", r.error());
   devices::nodes::UsbOptions u;
   u.vid = file.vid;
   u.pid = file.pid;
