@@ -36,27 +36,19 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-const calib::SensorCalibration* recommended(const NodeReport& n, const std::string& sensor) {
-  const auto method = n.comparison["recommended"][sensor].value("method", "");
-  auto it = n.calibrations.find(method);
-  if (it == n.calibrations.end()) return nullptr;
-  const auto& s = sensor == "accel" ? it->second.accel : it->second.gyro;
-  return s ? &*s : nullptr;
-}
 
 }  // namespace
 
 Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
   Fleet f;
   for (const auto& n : in.nodes)
-    f.nodes.push_back({n.serial, n.comparison["recommended"]["accel"].value("method", ""),
-                       n.comparison["recommended"]["gyro"].value("method", ""), {}});
+    f.nodes.push_back({n.serial, n.recommended("accel"), n.recommended("gyro"), {}});
   for (const std::string sensor : {"accel", "gyro"}) {
     std::vector<std::optional<EffectiveLinear>> eff;
     std::vector<std::optional<calib::Datasheet>> sheets;
     for (const auto& n : in.nodes) {
       const auto& ds = sensor == "accel" ? n.accel_datasheet : n.gyro_datasheet;
-      const auto* cal = recommended(n, sensor);
+      const auto* cal = n.recommended_calibration(sensor);
       sheets.push_back(ds);
       eff.push_back(cal && ds ? std::optional(effective_linear(cal->model, *ds)) : std::nullopt);
     }

@@ -64,7 +64,6 @@ void drop_off_scale(Plot& p) {
   p.note = "off scale, not drawn: " + list;
 }
 
-std::string recommended(const NodeReport& n, const char* sensor) { return n.comparison["recommended"][sensor].value("method", ""); }
 
 void accel_part(const NodeReport& n, NodeSection& sec) {
   Table t{"accel_methods", "Accelerometer — every method (the paper's Table 1)",
@@ -83,7 +82,7 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
     if (s.value("iterations", 0) > 0) solver += fmt::format(", {} iterations", s["iterations"].get<int>());
     t.rows.push_back({text(name), scored(s, "tilt_count", "tilt_rmse_deg", 3), scored(s, "tilt_count", "tilt_mean_error_deg", 3),
                       scored(s, "tilt_count", "tilt_max_abs_error_deg", 3), scored(s, "norm_count", "norm_rms_g", 5),
-                      number(get(s, "fit_residual_rms"), 5), text(solver), text(name == recommended(n, "accel") ? "yes" : "")});
+                      number(get(s, "fit_residual_rms"), 5), text(solver), text(name == n.recommended("accel") ? "yes" : "")});
     PlotSeries series{name, {}, true, true, -1};
     for (const auto& g : segments_of(n, m, "accel")) {
       if (!g.value("known", true)) continue;
@@ -125,7 +124,7 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
     t.rows.push_back({text(name), scored(s, "rate_count", "rate_rmse_dps", 3), scored(s, "rate_count", "rate_max_abs_error_dps", 3),
                       scored(s, "rate_count", "rate_rms_error_pct", 3), scored(s, "rate_count", "rate_vector_rmse_dps", 3),
                       scored(s, "zero_rate_count", "zero_rate_rms_dps", 3), number(get(s, "fit_residual_rms"), 4),
-                      text(name == recommended(n, "gyro") ? "yes" : "")});
+                      text(name == n.recommended("gyro") ? "yes" : "")});
     PlotSeries rates{name, {}, true, true, -1}, plus{name + " +", {}, true, true, -1}, minus{name + " −", {}, true, true, -1};
     for (const auto& g : segments_of(n, m, "gyro")) {
       if (!g.contains("axis")) continue;
@@ -206,13 +205,12 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
 void parameters_part(const NodeReport& n, NodeSection& sec) {
   Table t{"parameters", "Parameters of the recommended calibrations", {"sensor", "method", "parameter", "value", "± (1 σ)"}, {}, ""};
   for (const char* sensor : {"accel", "gyro"}) {
-    auto it = n.calibrations.find(recommended(n, sensor));
-    if (it == n.calibrations.end()) continue;
-    const auto& cal = std::string(sensor) == "accel" ? it->second.accel : it->second.gyro;
+    const auto* cal = n.recommended_calibration(sensor);
     if (!cal) continue;
+    const std::string method = n.recommended(sensor);
     const json unc = cal->details.value("uncertainty", json::object());
     auto row = [&](const std::string& name, double v) {
-      t.rows.push_back({text(sensor), text(it->first), text(name), general(v),
+      t.rows.push_back({text(sensor), text(method), text(name), general(v),
                         unc.contains(name) && unc[name].is_number() ? general(unc[name].get<double>()) : text("-")});
     };
     if (const auto* m = std::get_if<calib::PerAxisLinear>(&cal->model)) {
@@ -285,14 +283,14 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     const auto& n = in.nodes[k];
     auto score = [&](const char* sensor, const char* count, const char* key, int prec) {
       for (const auto& m : n.comparison["methods"])
-        if (m.value("method", "") == recommended(n, sensor)) return scored(m[sensor], count, key, prec);
+        if (m.value("method", "") == n.recommended(sensor)) return scored(m[sensor], count, key, prec);
       return text("-");
     };
     std::string flags;
     for (const auto& f : fleet.nodes[k].flags) flags += (flags.empty() ? "" : "; ") + f;
     const std::string verdict = node_verdict(n);
-    all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(recommended(n, "accel")),
-                        score("accel", "tilt_count", "tilt_rmse_deg", 3), text(recommended(n, "gyro")),
+    all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(n.recommended("accel")),
+                        score("accel", "tilt_count", "tilt_rmse_deg", 3), text(n.recommended("gyro")),
                         score("gyro", "rate_count", "rate_rmse_dps", 3), text(verdict, verdict == "FAIL"),
                         text(flags.empty() ? "-" : flags, !flags.empty())});
   }

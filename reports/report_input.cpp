@@ -36,6 +36,17 @@ bool ends_with(const std::string& s, const std::string& tail) {
 
 }  // namespace
 
+std::string NodeReport::recommended(const std::string& sensor) const {
+  return comparison["recommended"][sensor].value("method", "");
+}
+
+const calib::SensorCalibration* NodeReport::recommended_calibration(const std::string& sensor) const {
+  auto it = calibrations.find(recommended(sensor));
+  if (it == calibrations.end()) return nullptr;
+  const auto& s = sensor == "accel" ? it->second.accel : it->second.gyro;
+  return s ? &*s : nullptr;
+}
+
 Expected<ReportInput> load_report_input(const fs::path& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec))

@@ -25,6 +25,11 @@ struct NodeReport {
   std::map<std::string, calib::CalibrationFile> calibrations;  // by method name ("piecewise:5")
   std::optional<calib::Datasheet> accel_datasheet, gyro_datasheet;
   std::string comparison_file;
+
+  // The recommended method of "accel" or "gyro" ("" when none), and its
+  // calibration of that sensor when the folder holds it.
+  std::string recommended(const std::string& sensor) const;
+  const calib::SensorCalibration* recommended_calibration(const std::string& sensor) const;
 };
 
 struct ReportInput {
