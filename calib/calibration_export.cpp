@@ -357,7 +357,6 @@ static inline int calbench_apply(const calbench_sensor_model* m, const CALBENCH_
   return o;
 }
 
-std::string checksum_of(const CalibrationFile& f) { return json::parse(to_text(f))["checksum"].get<std::string>(); }
 
 }  // namespace
 
@@ -370,8 +369,8 @@ std::string export_calibration(const CalibrationFile& f, ExportFormat format) {
       yaml_emit(json::parse(to_text(f)), 0, body);
       return out + body.substr(1);
     }
-    case ExportFormat::csv: return to_csv(f, checksum_of(f));
-    case ExportFormat::c_header: return to_c_header(f, checksum_of(f));
+    case ExportFormat::csv: return to_csv(f, checksum(f));
+    case ExportFormat::c_header: return to_c_header(f, checksum(f));
   }
   return {};
 }

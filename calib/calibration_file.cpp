@@ -263,11 +263,17 @@ CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, con
   return f;
 }
 
+namespace {
+// The checksum covers the compact canonical dump (keys sorted, shortest
+// round-trip numbers), so reformatting the file does not change it.
+std::string content_checksum(const json& content) { return "sha256:" + sha256_hex(content.dump()); }
+}  // namespace
+
+std::string checksum(const CalibrationFile& f) { return content_checksum(content_json(f)); }
+
 std::string to_text(const CalibrationFile& f) {
   json j = content_json(f);
-  // The checksum covers the compact canonical dump (keys sorted, shortest
-  // round-trip numbers), so reformatting the file does not change it.
-  j["checksum"] = "sha256:" + sha256_hex(j.dump());
+  j["checksum"] = content_checksum(j);
   return j.dump(2) + "\n";
 }
 
@@ -288,7 +294,7 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     return fail(ErrorKind::integrity, fmt::format("{}: no 'checksum' field", source));
   const std::string stored = j["checksum"].get<std::string>();
   j.erase("checksum");
-  const std::string actual = "sha256:" + sha256_hex(j.dump());
+  const std::string actual = content_checksum(j);
   if (stored != actual)
     return fail(ErrorKind::integrity,
                 fmt::format("{}: checksum mismatch: the content was changed after calbench wrote it (stored {}, "

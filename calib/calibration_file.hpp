@@ -37,6 +37,8 @@ struct CalibrationFile {
 CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& outcome, const std::string& created_utc,
                                  const nlohmann::json& source);
 
+// The file's checksum ("sha256:<hex>"), as to_text writes it.
+std::string checksum(const CalibrationFile& file);
 // Serialises with the checksum; the text ends in a newline.
 std::string to_text(const CalibrationFile& file);
 // Parses and checks schema, checksum and every field; messages name `source`.
