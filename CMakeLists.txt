@@ -43,6 +43,7 @@ endif()
 
 include(cmake/CalbenchTarget.cmake)
 
+add_subdirectory(core)
 add_subdirectory(calib)
 add_subdirectory(devices)
 add_subdirectory(reports)

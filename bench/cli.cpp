@@ -5,7 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include "bench/commands.hpp"
-#include "calib/version.hpp"
+#include "core/version.hpp"
 
 namespace calbench::bench {
 
@@ -16,7 +16,7 @@ int run_cli(int argc, char** argv) {
   spdlog::set_default_logger(logger);
 
   CLI::App app{"calbench — calibration bench for inertial sensor nodes"};
-  app.set_version_flag("--version", software_version());
+  app.set_version_flag("--version", core::software_version());
   app.require_subcommand(1);
   app.footer("Formats: docs/recording-format.md, docs/references-format.md, docs/calibration-file.md.");
   std::map<std::string, Runner> runners;

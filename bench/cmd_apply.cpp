@@ -6,7 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_export.hpp"
@@ -38,7 +38,7 @@ Runner add_apply_command(CLI::App& app) {
   cmd->footer("Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
               "Columns of a sensor the file or the recording lacks are left empty.");
   return [args] {
-    auto text = read_text_file(args->calfile);
+    auto text = core::read_text_file(args->calfile);
     if (!text) { spdlog::error("{}", text.error().message); return 1; }
     auto cal = calib::read_calibration(*text, args->calfile);
     if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
@@ -56,7 +56,7 @@ Runner add_apply_command(CLI::App& app) {
       std::cout << out.str();
       return 0;
     }
-    if (auto w = write_file_atomically(args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
+    if (auto w = core::write_file_atomically(args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
     return 0;
   };
 }

@@ -4,7 +4,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_export.hpp"
@@ -27,7 +27,7 @@ Runner add_export_command(CLI::App& app) {
   return [a] {
     auto format = calib::parse_export_format(a->format);
     if (!format) { spdlog::error("{}", format.error().message); return 1; }
-    auto text = read_text_file(a->calfile);
+    auto text = core::read_text_file(a->calfile);
     if (!text) { spdlog::error("{}", text.error().message); return 1; }
     auto cal = calib::read_calibration(*text, a->calfile);
     if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
@@ -36,7 +36,7 @@ Runner add_export_command(CLI::App& app) {
       std::cout << out;
       return 0;
     }
-    if (auto w = write_file_atomically(a->out, out); !w) { spdlog::error("{}", w.error().message); return 1; }
+    if (auto w = core::write_file_atomically(a->out, out); !w) { spdlog::error("{}", w.error().message); return 1; }
     std::cerr << "wrote " << a->out << "\n";
     return 0;
   };

@@ -8,7 +8,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_file.hpp"
@@ -110,7 +110,7 @@ Runner add_fit_command(CLI::App& app) {
         spdlog::warn("{} gyroscope: not fitted: {}", m.method.name(), m.gyro.skipped);
       const auto file = calib::make_calibration(*nf, m, created, source);
       const auto path = std::filesystem::path(args->out) / calib::calibration_file_name(nf->node.serial, m.method);
-      if (auto w = write_file_atomically(path, calib::to_text(file)); !w) return report_error(w.error());
+      if (auto w = core::write_file_atomically(path, calib::to_text(file)); !w) return report_error(w.error());
       std::cout << "wrote " << path.string() << "\n";
       ++written;
     }
@@ -118,7 +118,7 @@ Runner add_fit_command(CLI::App& app) {
     auto cmp = reports::comparison_json(*nf, &in->observations);
     cmp["source"] = source;
     const auto cpath = std::filesystem::path(args->out) / calib::comparison_file_name(nf->node.serial);
-    if (auto w = write_file_atomically(cpath, cmp.dump(2) + "\n"); !w) return report_error(w.error());
+    if (auto w = core::write_file_atomically(cpath, cmp.dump(2) + "\n"); !w) return report_error(w.error());
     std::cout << "wrote " << cpath.string() << "\n";
     std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
                              nf->accel.method.empty() ? "-" : nf->accel.method,

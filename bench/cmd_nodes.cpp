@@ -8,7 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/node_sources.hpp"
 #include "calib/recording.hpp"
@@ -111,7 +111,7 @@ Runner add_stream_command(CLI::App& app) {
       std::ostringstream csv;
       calib::write_recording_csv(csv, rec);
       const auto path = fs::path(a->out) / (c.identity.serial + ".csv");
-      if (auto w = write_file_atomically(path, csv.str()); !w) { spdlog::error("{}", w.error().message); rc = 1; continue; }
+      if (auto w = core::write_file_atomically(path, csv.str()); !w) { spdlog::error("{}", w.error().message); rc = 1; continue; }
       journals[i].close();
       fs::remove(journal_paths[i], ec);
       std::cout << fmt::format("wrote {} ({} samples, {} gaps, {} CRC errors; clock drift {:+.1f} ppm, ±{:.3f} ms)\n",

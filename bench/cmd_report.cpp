@@ -6,7 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "reports/report.hpp"
 
@@ -54,7 +54,7 @@ Runner add_report_command(CLI::App& app) {
     }
     const auto report = reports::build_report(*in, reports::analyse_fleet(*in, a->fleet));
     if (!a->html.empty()) {
-      if (auto w = write_file_atomically(a->html, reports::render_html(report)); !w) { spdlog::error("{}", w.error().message); return 1; }
+      if (auto w = core::write_file_atomically(a->html, reports::render_html(report)); !w) { spdlog::error("{}", w.error().message); return 1; }
       std::cerr << "wrote " << a->html << "\n";
     }
     if (!a->csv.empty()) {
@@ -62,7 +62,7 @@ Runner add_report_command(CLI::App& app) {
       fs::create_directories(a->csv, ec);
       if (ec) { spdlog::error("cannot create {}: {}", a->csv, ec.message()); return 1; }
       for (const auto& [name, text] : reports::render_csv(report)) {
-        if (auto w = write_file_atomically(fs::path(a->csv) / name, text); !w) { spdlog::error("{}", w.error().message); return 1; }
+        if (auto w = core::write_file_atomically(fs::path(a->csv) / name, text); !w) { spdlog::error("{}", w.error().message); return 1; }
         std::cerr << "wrote " << (fs::path(a->csv) / name).string() << "\n";
       }
     }

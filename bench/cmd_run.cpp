@@ -13,7 +13,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/sha256.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/engine.hpp"
@@ -21,7 +22,7 @@
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
 #include "calib/calibration_file.hpp"
-#include "calib/version.hpp"
+#include "core/version.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -37,11 +38,11 @@ Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& na
       if (fs::exists(dir / (name_or_path + ".yaml"), ec)) path = dir / (name_or_path + ".yaml");
     }
   }
-  auto text = read_text_file(path);
+  auto text = core::read_text_file(path);
   if (!text) return fail(ErrorKind::invalid_input, fmt::format("no procedure '{}': {}", name_or_path, text.error().message));
   auto p = parse_procedure(*text, path.string());
   if (!p) return tl::unexpected(p.error());
-  return std::pair{*p, calib::sha256_hex(*text)};
+  return std::pair{*p, core::sha256_hex(*text)};
 }
 
 std::string clock_text(double s) {
@@ -141,11 +142,11 @@ SimBenchOptions sim_options(const json& m) {
 }
 
 Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& path) {
-  auto text = read_text_file(path);
+  auto text = core::read_text_file(path);
   if (!text) return fail(ErrorKind::invalid_input, fmt::format("no bench file '{}': {}", path, text.error().message));
   auto b = parse_bench_file(*text, path);
   if (!b) return tl::unexpected(b.error());
-  return std::pair{*b, calib::sha256_hex(*text)};
+  return std::pair{*b, core::sha256_hex(*text)};
 }
 
 std::shared_ptr<Operator> make_operator(bool yes, bool as_json) {
@@ -224,7 +225,7 @@ Runner add_run_command(CLI::App& app) {
     Expected<void> ok;
     const json nodes = node_manifest(*bench, ok);
     if (!ok) { spdlog::error("{}", ok.error().message); return 1; }
-    const json manifest = {{"software", {{"name", "calbench"}, {"version", software_version()}}},
+    const json manifest = {{"software", {{"name", "calbench"}, {"version", core::software_version()}}},
                            {"created", fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now))},
                            {"procedure", {{"name", proc->first.name}, {"file", proc->first.file}, {"sha256", proc->second}}},
                            {"bench", bench_manifest},
@@ -268,7 +269,7 @@ Runner add_export_recording_command(CLI::App& app) {
     calib::write_recording_csv(csv, assembled->first);
     for (const auto& [path, text] : {std::pair{fs::path(*out) / (*serial + ".csv"), csv.str()},
                                      std::pair{fs::path(*out) / (*serial + ".refs.yaml"), calib::to_yaml(assembled->second)}}) {
-      if (auto w = write_file_atomically(path, text); !w) { spdlog::error("{}", w.error().message); return 1; }
+      if (auto w = core::write_file_atomically(path, text); !w) { spdlog::error("{}", w.error().message); return 1; }
       std::cout << "wrote " << path.string() << "\n";
     }
     return 0;

@@ -9,7 +9,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "devices/sim/synthetic_recording.hpp"
 
@@ -56,7 +56,7 @@ Runner add_synth_command(CLI::App& app) {
         "# Synthetic references: `calbench synth-recording --seed {} --serial {} --seconds {} --rate {}`\n",
         args->seed, args->serial, args->seconds, args->rate);
     for (const auto& [path, content] : {std::pair{csv_path, csv.str()}, std::pair{refs_path, header + calib::to_yaml(syn.references)}}) {
-      if (auto w = write_file_atomically(path, content); !w) { spdlog::error("{}", w.error().message); return 1; }
+      if (auto w = core::write_file_atomically(path, content); !w) { spdlog::error("{}", w.error().message); return 1; }
       std::cout << "wrote " << path.string() << "\n";
     }
     return 0;

@@ -1,3 +1,4 @@
+#include "core/sha256.hpp"
 #include "bench/inputs.hpp"
 
 #include <filesystem>
@@ -5,7 +6,7 @@
 
 #include <fmt/format.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 #include "calib/calibration_file.hpp"
 
 namespace calbench::bench {
@@ -48,9 +49,9 @@ Expected<std::string> detect_format(const std::string& text) {
 }  // namespace
 
 Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::string* sha256) {
-  auto text = read_text_file(opt.path);
+  auto text = core::read_text_file(opt.path);
   if (!text) return tl::unexpected(text.error());
-  if (sha256) *sha256 = calib::sha256_hex(*text);
+  if (sha256) *sha256 = core::sha256_hex(*text);
   std::string format = opt.format;
   if (format == "auto") format = *detect_format(*text);
   if (format == "xyz") {
@@ -58,7 +59,7 @@ Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::stri
       return fail(ErrorKind::invalid_input, "--column and --sample-rate apply to CSV recordings, not to xyz files");
     std::istringstream acc(*text);
     if (opt.gyro_file.empty()) return calib::parse_xyz_columns(acc, opt.path, nullptr, "");
-    auto gtext = read_text_file(opt.gyro_file);
+    auto gtext = core::read_text_file(opt.gyro_file);
     if (!gtext) return tl::unexpected(gtext.error());
     std::istringstream gyr(*gtext);
     return calib::parse_xyz_columns(acc, opt.path, &gyr, opt.gyro_file);
@@ -83,7 +84,7 @@ Expected<LoadedInput> load_input(const InputOptions& opt) {
   if (!rec) return tl::unexpected(rec.error());
   in.recording = std::move(*rec);
   if (!opt.refs.empty()) {
-    auto text = read_text_file(opt.refs);
+    auto text = core::read_text_file(opt.refs);
     if (!text) return tl::unexpected(text.error());
     auto refs = calib::parse_references(*text, opt.refs);
     if (!refs) return tl::unexpected(refs.error());

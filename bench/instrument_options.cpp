@@ -6,7 +6,7 @@
 
 #include <fmt/format.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -65,7 +65,7 @@ Expected<modbus::Profile> load_profile(const std::string& name) {
     if (path.empty())
       return fail(ErrorKind::invalid_input, fmt::format("no profile '{}' (looked for {}.yaml in {})", name, name, search));
   }
-  auto text = read_text_file(path);
+  auto text = core::read_text_file(path);
   if (!text) return tl::unexpected(text.error());
   return modbus::parse_profile(*text, path.string());
 }

@@ -1,3 +1,4 @@
+#include "core/sha256.hpp"
 #include "calib/calibration_export.hpp"
 
 #include <cmath>
@@ -8,7 +9,7 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/csv.hpp"
+#include "core/csv.hpp"
 
 namespace calbench::calib {
 using nlohmann::json;
@@ -94,7 +95,7 @@ json yaml_to_json(const YAML::Node& n) {
 std::string num(double v) { return fmt::format("{:.17g}", v); }
 
 void csv_model(std::string& out, const char* sensor, const SensorCalibration& s) {
-  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("{},{},{}\n", sensor, p, csv_field(v)); };
+  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("{},{},{}\n", sensor, p, core::csv_field(v)); };
   row("method", s.method);
   row("kind", model_kind(s.model));
   if (const auto* m = std::get_if<PerAxisLinear>(&s.model)) {
@@ -119,18 +120,18 @@ void csv_model(std::string& out, const char* sensor, const SensorCalibration& s)
 
 std::string to_csv(const CalibrationFile& f, const std::string& checksum) {
   std::string out = "section,parameter,value\n";
-  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("node,{},{}\n", p, csv_field(v)); };
+  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("node,{},{}\n", p, core::csv_field(v)); };
   row("schema", "calbench.calibration-csv/1");
   row("serial", f.serial);
   row("model", f.model);
   row("firmware", f.firmware);
   row("method", f.method);
   row("created", f.created_utc);
-  row("software_version", f.software_version);
+  row("core::software_version", f.software_version);
   row("checksum", checksum);
   if (f.accel) csv_model(out, "accel", *f.accel);
   if (f.gyro) csv_model(out, "gyro", *f.gyro);
-  out += "end,rows_sha256," + sha256_hex(out) + "\n";
+  out += "end,rows_sha256," + core::sha256_hex(out) + "\n";
   return out;
 }
 
@@ -139,11 +140,11 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   const auto end = text.rfind("end,rows_sha256,");
   if (end == std::string::npos) return bad("no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export");
   const std::string stored = text.substr(end + 16, text.find_first_of("\r\n", end) - end - 16);
-  if (stored != sha256_hex(text.substr(0, end)))
+  if (stored != core::sha256_hex(text.substr(0, end)))
     return bad("the rows do not match their SHA-256: the file was changed after calbench wrote it");
   CalibrationFile f;
   std::map<std::string, std::map<std::string, std::string>> sections;
-  const auto rows = csv_rows(text.substr(0, end));
+  const auto rows = core::csv_rows(text.substr(0, end));
   for (std::size_t k = 1; k < rows.size(); ++k) {
     if (rows[k].size() != 3) return bad(fmt::format("row {} has {} fields; expected section,parameter,value", k + 1, rows[k].size()));
     sections[rows[k][0]][rows[k][1]] = rows[k][2];
@@ -155,7 +156,7 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   f.firmware = node["firmware"];
   f.method = node["method"];
   f.created_utc = node["created"];
-  f.software_version = node["software_version"];
+  f.software_version = node["core::software_version"];
   f.source = {{"export", "csv"}, {"checksum", node["checksum"]}};
   for (const char* sensor : {"accel", "gyro"}) {
     if (!sections.count(sensor)) continue;

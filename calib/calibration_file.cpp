@@ -3,9 +3,9 @@
 #include <cmath>
 
 #include <fmt/format.h>
-#include <openssl/evp.h>
 
-#include "calib/version.hpp"
+#include "core/sha256.hpp"
+#include "core/version.hpp"
 
 namespace calbench::calib {
 using nlohmann::json;
@@ -224,15 +224,6 @@ SensorCalibration parse_section(const json& j, const std::string& p) {
 
 }  // namespace
 
-std::string sha256_hex(const std::string& data) {
-  unsigned char md[EVP_MAX_MD_SIZE];
-  unsigned int len = 0;
-  EVP_Digest(data.data(), data.size(), md, &len, EVP_sha256(), nullptr);
-  std::string hex;
-  for (unsigned int i = 0; i < len; ++i) hex += fmt::format("{:02x}", md[i]);
-  return hex;
-}
-
 json vector_json(const Eigen::Vector3d& v) { return vec(v); }
 
 Eigen::Vector3d vector_from_json(const json& j) {
@@ -254,7 +245,7 @@ CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, con
   f.firmware = fit.node.firmware;
   f.method = o.method.name();
   f.created_utc = created_utc;
-  f.software_version = software_version();
+  f.software_version = core::software_version();
   f.source = source;
   if (o.accel.fit) f.accel = section(*o.accel.fit, o.accel.scores);
   else f.skipped["accel"] = o.accel.skipped;
@@ -266,7 +257,7 @@ CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, con
 namespace {
 // The checksum covers the compact canonical dump (keys sorted, shortest
 // round-trip numbers), so reformatting the file does not change it.
-std::string content_checksum(const json& content) { return "sha256:" + sha256_hex(content.dump()); }
+std::string content_checksum(const json& content) { return "sha256:" + core::sha256_hex(content.dump()); }
 }  // namespace
 
 std::string checksum(const CalibrationFile& f) { return content_checksum(content_json(f)); }

@@ -10,7 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/node_fit.hpp"
 
 namespace calbench::calib {
@@ -48,8 +48,6 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method);
 // "<serial>.comparison.json": every method's scores for the node.
 std::string comparison_file_name(const std::string& serial);
-
-std::string sha256_hex(const std::string& data);
 
 // Vectors and datasheets as the project's JSON files hold them: [x, y, z]
 // (null for a value that is not finite) and {"sensitivity": [...], "offset": [...]}.

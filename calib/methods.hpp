@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/fit_result.hpp"
 #include "calib/observations.hpp"
 

@@ -8,7 +8,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
 

@@ -10,7 +10,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 

@@ -9,7 +9,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 

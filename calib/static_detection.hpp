@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
 

@@ -1,6 +1,6 @@
 # devices: drivers (pure protocol parts apart from the drivers) and their
 # simulated twins.
-add_library(calbench_devices clock.cpp
+add_library(calbench_devices
   modbus/frame.cpp modbus/port.cpp modbus/profile.cpp modbus/client.cpp
   nodes/protocol.cpp nodes/time_sync.cpp nodes/capture.cpp nodes/usb_link.cpp
   instruments/register_reader.cpp instruments/inclinometer.cpp instruments/turntable.cpp

@@ -15,7 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "calib/calibration_file.hpp"
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::reports {
 

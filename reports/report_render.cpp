@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "calib/csv.hpp"
+#include "core/csv.hpp"
 #include "reports/report.hpp"
 
 namespace calbench::reports {
@@ -164,13 +164,13 @@ std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {
     if (f.empty()) {
       order.push_back(t.id);
       if (serial) f += "serial,";
-      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + calib::csv_field(t.columns[k]);
+      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + core::csv_field(t.columns[k]);
       f += "\n";
     }
     for (const auto& row : t.rows) {
-      if (serial) f += calib::csv_field(*serial) + ",";
+      if (serial) f += core::csv_field(*serial) + ",";
       for (std::size_t k = 0; k < row.size(); ++k)
-        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : calib::csv_field(row[k].text == "-" ? "" : row[k].text));
+        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : core::csv_field(row[k].text == "-" ? "" : row[k].text));
       f += "\n";
     }
   };

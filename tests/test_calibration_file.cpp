@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "core/sha256.hpp"
 #include "calib/calibration_file.hpp"
 #include "tests/support.hpp"
 
@@ -99,6 +100,6 @@ TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
             "x.json: no 'checksum' field");
   // A well-formed checksum over content that lacks a field: the field is named.
   nlohmann::json j = {{"schema", "calbench.calibration/1"}, {"node", {{"serial", "a"}, {"model", ""}}}};
-  j["checksum"] = "sha256:" + sha256_hex(j.dump());
+  j["checksum"] = "sha256:" + core::sha256_hex(j.dump());
   EXPECT_EQ(parse_calibration(j.dump(), "x.json").error().message, "x.json: missing field 'node.firmware'");
 }

@@ -133,7 +133,7 @@ INSTANTIATE_TEST_SUITE_P(
 TEST(VirtualClock, TheSimulatedBenchRunsOnSimulatedTime) {
   // One virtual clock for the simulated drive and the driver: settling a 2 s
   // hold takes no wall time, and the drive's position follows virtual time.
-  auto clock = std::make_shared<devices::VirtualClock>();
+  auto clock = std::make_shared<core::VirtualClock>();
   auto profile = bench::load_profile("oriental-az");
   ASSERT_TRUE(profile);
   auto table = std::make_shared<devices::sim::SimTurntable>(*profile, 3, clock);

@@ -212,7 +212,7 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
 
 TEST(SimNodes, CaptureOnTheVirtualClock) {
   // Ten simulated seconds of four nodes: the simulated world's time, not the wall's.
-  auto clock = std::make_shared<VirtualClock>(1000);
+  auto clock = std::make_shared<core::VirtualClock>(1000);
   SimLinks s(4, 12, [clock] { return clock->now_s(); });
   auto& nodes = s.nodes;
   CaptureOptions o;

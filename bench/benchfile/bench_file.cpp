@@ -6,13 +6,13 @@
 #include <fmt/format.h>
 
 #include "bench/instrument_options.hpp"
-#include "calib/yaml_fields.hpp"
+#include "core/yaml_fields.hpp"
 #include "devices/nodes/usb_link.hpp"
 
 namespace calbench::bench {
 namespace {
 
-InstrumentConfig instrument(const YamlFields& c, const YAML::Node& n, const std::string& what,
+InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, const std::string& what,
                             devices::modbus::Instrument kind) {
   c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "steps_per_rev", "gear"}, what);
   InstrumentConfig ic;
@@ -44,7 +44,7 @@ InstrumentConfig instrument(const YamlFields& c, const YAML::Node& n, const std:
   return ic;
 }
 
-BenchFile parse(const YamlFields& c, const YAML::Node& root) {
+BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
   c.only(root, {"bench", "inclinometer", "turntable", "nodes", "bracket"}, "the bench file");
   BenchFile b;
   b.file = c.source;
@@ -87,7 +87,7 @@ BenchFile parse(const YamlFields& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source) {
-  return parse_yaml_file(yaml_text, source, parse);
+  return core::parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

@@ -19,8 +19,8 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "calib/error.hpp"
-#include "devices/clock.hpp"
+#include "core/error.hpp"
+#include "core/clock.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/nodes/link.hpp"
@@ -54,7 +54,7 @@ class Bench {
  public:
   virtual ~Bench() = default;
 
-  virtual std::shared_ptr<devices::BenchClock> clock() = 0;
+  virtual std::shared_ptr<core::BenchClock> clock() = 0;
   virtual devices::Inclinometer& inclinometer() = 0;
   virtual devices::Turntable& turntable() = 0;
   virtual std::vector<devices::nodes::NodeLink*> links() = 0;

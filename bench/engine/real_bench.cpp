@@ -14,13 +14,13 @@ std::optional<std::string> RealBenchOptions::validate() const {
 }
 
 Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, const RealBenchOptions& options,
-                                                     std::shared_ptr<Operator> op, std::shared_ptr<devices::BenchClock> clock) {
+                                                     std::shared_ptr<Operator> op, std::shared_ptr<core::BenchClock> clock) {
   if (auto m = options.validate()) return fail(ErrorKind::invalid_input, *m);
   auto b = std::unique_ptr<RealBench>(new RealBench());
   b->file_ = file;
   b->options_ = options;
   b->operator_ = op ? std::move(op) : std::make_shared<UnattendedOperator>();
-  b->clock_ = clock ? std::move(clock) : devices::real_clock();
+  b->clock_ = clock ? std::move(clock) : core::real_clock();
   // Every call to an instrument ends within its timeout; what fails is named with the bench file.
   const auto client = [](const InstrumentConfig& c) {
     return devices::modbus::ClientOptions::within(std::chrono::milliseconds(c.timeout_ms), c.retries, c.unit);

@@ -24,10 +24,10 @@ class RealBench : public Bench {
   // no nodes, or a node of the bench file missing is an error naming it.
   static Expected<std::unique_ptr<RealBench>> open(const BenchFile& file, const RealBenchOptions& options,
                                                    std::shared_ptr<Operator> op,
-                                                   std::shared_ptr<devices::BenchClock> clock = nullptr);
+                                                   std::shared_ptr<core::BenchClock> clock = nullptr);
   ~RealBench() override;
 
-  std::shared_ptr<devices::BenchClock> clock() override { return clock_; }
+  std::shared_ptr<core::BenchClock> clock() override { return clock_; }
   devices::Inclinometer& inclinometer() override { return *inclinometer_; }
   devices::Turntable& turntable() override { return *turntable_; }
   std::vector<devices::nodes::NodeLink*> links() override;
@@ -42,7 +42,7 @@ class RealBench : public Bench {
   BenchFile file_;
   RealBenchOptions options_;
   std::shared_ptr<Operator> operator_;
-  std::shared_ptr<devices::BenchClock> clock_;
+  std::shared_ptr<core::BenchClock> clock_;
   std::optional<devices::Inclinometer> inclinometer_;
   std::unique_ptr<devices::Turntable> turntable_;
   devices::nodes::UsbNodes nodes_;

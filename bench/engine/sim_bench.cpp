@@ -17,7 +17,7 @@ constexpr double kDeg = 180.0 / std::numbers::pi;
 Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   auto b = std::unique_ptr<SimBench>(new SimBench());
   b->options = o;
-  b->virtual_clock = std::make_shared<devices::VirtualClock>(0);
+  b->virtual_clock = std::make_shared<core::VirtualClock>(0);
   auto ip = load_profile(o.inclinometer);
   if (!ip) return tl::unexpected(ip.error());
   auto tp = load_profile(o.turntable);

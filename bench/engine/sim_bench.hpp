@@ -32,7 +32,7 @@ class SimBench : public Bench {
   static Expected<std::unique_ptr<SimBench>> create(const SimBenchOptions& options);
   ~SimBench() override;
 
-  std::shared_ptr<devices::BenchClock> clock() override { return virtual_clock; }
+  std::shared_ptr<core::BenchClock> clock() override { return virtual_clock; }
   devices::Inclinometer& inclinometer() override { return *inclinometer_driver; }
   devices::Turntable& turntable() override { return *turntable_driver; }
   std::vector<devices::nodes::NodeLink*> links() override;
@@ -46,7 +46,7 @@ class SimBench : public Bench {
   void resume_at(double clock_s) override;
   std::optional<nlohmann::json> truth_now() const override;
 
-  std::shared_ptr<devices::VirtualClock> virtual_clock;
+  std::shared_ptr<core::VirtualClock> virtual_clock;
   std::shared_ptr<devices::sim::SimInclinometer> inclinometer_sim;
   std::shared_ptr<devices::sim::SimTurntable> turntable_sim;
   std::unique_ptr<devices::sim::ModbusServer> server;

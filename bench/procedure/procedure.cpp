@@ -1,6 +1,6 @@
 #include "bench/procedure/procedure.hpp"
 
-#include "calib/yaml_fields.hpp"
+#include "core/yaml_fields.hpp"
 
 #include <cmath>
 #include <numbers>
@@ -19,14 +19,14 @@ const char* Step::kind_name() const {
 namespace {
 
 // [x, y, z]
-Eigen::Vector3d vec3(const YamlFields& c, const YAML::Node& n, const std::string& field) {
+Eigen::Vector3d vec3(const core::YamlFields& c, const YAML::Node& n, const std::string& field) {
   if (!n.IsSequence() || n.size() != 3) c.fail(n, field + " must be [x, y, z]");
   Eigen::Vector3d v;
   for (std::size_t i = 0; i < 3; ++i) v[static_cast<int>(i)] = c.number(n[i], field);
   return v;
 }
 
-using Ctx = YamlFields;
+using Ctx = core::YamlFields;
 
 const std::set<std::string>& measurements() {
   static const std::set<std::string> m = {"tilt_error_deg", "norm_error_g",   "noise_counts",  "rate_error_dps",
@@ -214,7 +214,7 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source) {
-  return parse_yaml_file(yaml_text, source, parse);
+  return core::parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

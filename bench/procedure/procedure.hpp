@@ -11,7 +11,7 @@
 
 #include <Eigen/Core>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/references.hpp"
 
 namespace calbench::bench {

@@ -10,7 +10,7 @@
 
 #include <fmt/format.h>
 
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -32,13 +32,13 @@ Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   Session s;
   s.dir_ = dir;
   s.manifest_ = manifest;
-  if (auto w = write_file_atomically(dir / kManifest, manifest.dump(2) + "\n"); !w) return tl::unexpected(w.error());
-  if (auto w = write_file_atomically(dir / kJournal, ""); !w) return tl::unexpected(w.error());
+  if (auto w = core::write_file_atomically(dir / kManifest, manifest.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  if (auto w = core::write_file_atomically(dir / kJournal, ""); !w) return tl::unexpected(w.error());
   return s;
 }
 
 Expected<Session> Session::open(const fs::path& dir) {
-  auto m = read_text_file(dir / kManifest);
+  auto m = core::read_text_file(dir / kManifest);
   if (!m) return fail(ErrorKind::io, fmt::format("{} is not a session: {}", dir.string(), m.error().message));
   Session s;
   s.dir_ = dir;
@@ -47,7 +47,7 @@ Expected<Session> Session::open(const fs::path& dir) {
   } catch (const json::parse_error&) {
     return fail(ErrorKind::integrity, fmt::format("{}: the manifest is not valid JSON", (dir / kManifest).string()));
   }
-  auto j = read_text_file(dir / kJournal);
+  auto j = core::read_text_file(dir / kJournal);
   if (!j) return tl::unexpected(j.error());
   std::istringstream in(*j);
   std::string line;
@@ -76,7 +76,7 @@ Expected<Session> Session::open(const fs::path& dir) {
     // Rewrite the journal without the torn tail so appends start on a clean line.
     std::string clean;
     for (const auto& r : s.journal_) clean += r.dump() + "\n";
-    if (auto w = write_file_atomically(dir / kJournal, clean); !w) return tl::unexpected(w.error());
+    if (auto w = core::write_file_atomically(dir / kJournal, clean); !w) return tl::unexpected(w.error());
   }
   return s;
 }
@@ -121,7 +121,7 @@ Expected<void> Session::write_file(const fs::path& relative, const std::string& 
   std::error_code ec;
   fs::create_directories((dir_ / relative).parent_path(), ec);
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", (dir_ / relative).parent_path().string(), ec.message()));
-  return write_file_atomically(dir_ / relative, content);
+  return core::write_file_atomically(dir_ / relative, content);
 }
 
 Expected<void> Session::finish() {

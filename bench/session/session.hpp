@@ -17,7 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::bench {
 

@@ -11,12 +11,12 @@ namespace calbench::devices {
 using namespace modbus;
 
 Expected<Inclinometer> Inclinometer::open(const Profile& profile, const PortSpec& port, const ClientOptions& options,
-                                          std::shared_ptr<BenchClock> clock) {
+                                          std::shared_ptr<core::BenchClock> clock) {
   if (profile.instrument != Instrument::inclinometer)
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is a turntable, not an inclinometer", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return Inclinometer(profile, std::move(*c), clock ? std::move(clock) : real_clock());
+  return Inclinometer(profile, std::move(*c), clock ? std::move(clock) : core::real_clock());
 }
 
 Expected<TiltReading> Inclinometer::read() {

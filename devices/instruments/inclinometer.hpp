@@ -4,7 +4,7 @@
 #include <memory>
 #include <optional>
 
-#include "devices/clock.hpp"
+#include "core/clock.hpp"
 #include "devices/modbus/client.hpp"
 #include "devices/modbus/profile.hpp"
 
@@ -24,18 +24,18 @@ struct StableTilt {
 class Inclinometer {
  public:
   static Expected<Inclinometer> open(const modbus::Profile& profile, const modbus::PortSpec& port,
-                                     const modbus::ClientOptions& options, std::shared_ptr<BenchClock> clock = nullptr);
+                                     const modbus::ClientOptions& options, std::shared_ptr<core::BenchClock> clock = nullptr);
   Expected<TiltReading> read();
   Expected<StableTilt> read_stable(int samples, std::chrono::milliseconds interval);
   modbus::ModbusClient& client() { return *client_; }
   const modbus::Profile& profile() const { return profile_; }
 
  private:
-  Inclinometer(modbus::Profile p, std::unique_ptr<modbus::ModbusClient> c, std::shared_ptr<BenchClock> clock)
+  Inclinometer(modbus::Profile p, std::unique_ptr<modbus::ModbusClient> c, std::shared_ptr<core::BenchClock> clock)
       : profile_(std::move(p)), client_(std::move(c)), clock_(std::move(clock)) {}
   modbus::Profile profile_;
   std::unique_ptr<modbus::ModbusClient> client_;
-  std::shared_ptr<BenchClock> clock_;
+  std::shared_ptr<core::BenchClock> clock_;
 };
 
 }  // namespace calbench::devices

@@ -17,12 +17,12 @@ std::optional<std::string> SettleOptions::validate() const {
 }
 
 Expected<std::unique_ptr<Turntable>> Turntable::open(const Profile& profile, const PortSpec& port,
-                                                     const ClientOptions& options, std::shared_ptr<BenchClock> clock) {
+                                                     const ClientOptions& options, std::shared_ptr<core::BenchClock> clock) {
   if (profile.instrument != Instrument::turntable)
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), clock ? std::move(clock) : real_clock()));
+  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), clock ? std::move(clock) : core::real_clock()));
 }
 
 Turntable::~Turntable() {

@@ -10,7 +10,7 @@
 #include <memory>
 #include <optional>
 
-#include "devices/clock.hpp"
+#include "core/clock.hpp"
 #include "devices/modbus/client.hpp"
 #include "devices/modbus/profile.hpp"
 
@@ -36,7 +36,7 @@ class Turntable {
  public:
   static Expected<std::unique_ptr<Turntable>> open(const modbus::Profile& profile, const modbus::PortSpec& port,
                                                    const modbus::ClientOptions& options,
-                                                   std::shared_ptr<BenchClock> clock = nullptr);
+                                                   std::shared_ptr<core::BenchClock> clock = nullptr);
   ~Turntable();
 
   Expected<void> set_rate(double dps);  // configures and starts
@@ -53,13 +53,13 @@ class Turntable {
   const modbus::Profile& profile() const { return profile_; }
 
  private:
-  Turntable(modbus::Profile p, std::unique_ptr<modbus::ModbusClient> c, std::shared_ptr<BenchClock> clock)
+  Turntable(modbus::Profile p, std::unique_ptr<modbus::ModbusClient> c, std::shared_ptr<core::BenchClock> clock)
       : profile_(std::move(p)), client_(std::move(c)), clock_(std::move(clock)) {}
   Expected<double> position_deg();
 
   modbus::Profile profile_;
   std::unique_ptr<modbus::ModbusClient> client_;
-  std::shared_ptr<BenchClock> clock_;
+  std::shared_ptr<core::BenchClock> clock_;
   bool stop_on_exit_ = false;
   std::optional<std::pair<double, double>> last_position_;  // (clock s, deg)
 };

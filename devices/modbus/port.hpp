@@ -3,7 +3,7 @@
 // (RS-485 / RS-232, Modbus RTU) or `tcp://HOST:PORT` (Modbus TCP).
 #include <string>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::devices::modbus {
 

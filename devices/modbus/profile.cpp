@@ -1,6 +1,6 @@
 #include "devices/modbus/profile.hpp"
 
-#include "calib/yaml_fields.hpp"
+#include "core/yaml_fields.hpp"
 
 #include <cmath>
 #include <set>
@@ -61,7 +61,7 @@ const Command* Profile::command(const std::string& name) const {
 
 namespace {
 
-using Ctx = YamlFields;
+using Ctx = core::YamlFields;
 
 Unit parse_unit(const Ctx& c, const YAML::Node& n, const std::string& field) {
   static const std::map<std::string, Unit> units = {
@@ -256,7 +256,7 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<Profile> parse_profile(const std::string& yaml_text, const std::string& source) {
-  return parse_yaml_file(yaml_text, source, parse);
+  return core::parse_yaml_file(yaml_text, source, parse);
 }
 
 }  // namespace calbench::devices::modbus

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "devices/modbus/frame.hpp"
 #include "devices/modbus/port.hpp"
 

@@ -14,8 +14,8 @@ std::optional<std::string> CaptureOptions::validate() const {
 }
 
 std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink,
-                                 std::shared_ptr<BenchClock> clock) {
-  if (!clock) clock = real_clock();
+                                 std::shared_ptr<core::BenchClock> clock) {
+  if (!clock) clock = core::real_clock();
   std::vector<NodeCapture> out(links.size());
   std::vector<std::vector<ClockExchange>> exchanges(links.size());
   std::vector<StreamParser> parsers(links.size());

@@ -9,7 +9,7 @@
 #include <optional>
 #include <vector>
 
-#include "devices/clock.hpp"
+#include "core/clock.hpp"
 #include "devices/nodes/link.hpp"
 
 namespace calbench::devices::nodes {
@@ -38,6 +38,6 @@ using SampleSink = std::function<void(std::size_t node, const Sample&)>;
 // Time (timeouts, the sync cadence, idle waits) comes from `clock`: with the
 // simulated bench's virtual clock, waiting for data advances simulated time.
 std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& options, const SampleSink& sink = {},
-                                 std::shared_ptr<BenchClock> clock = nullptr);
+                                 std::shared_ptr<core::BenchClock> clock = nullptr);
 
 }  // namespace calbench::devices::nodes

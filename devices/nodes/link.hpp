@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/time_sync.hpp"
 

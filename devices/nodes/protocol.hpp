@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "calib/references.hpp"
 
 namespace calbench::devices::nodes {

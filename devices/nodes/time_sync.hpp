@@ -23,7 +23,7 @@
 #include <span>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench::devices::nodes {
 

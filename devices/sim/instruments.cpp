@@ -56,7 +56,7 @@ std::optional<double> SimDevice::value(const std::string& name, int index) const
 // --- inclinometer -----------------------------------------------------------
 
 SimInclinometer::SimInclinometer(Profile profile, InclinometerWorld world, std::uint64_t seed,
-                                 std::shared_ptr<BenchClock> clock)
+                                 std::shared_ptr<core::BenchClock> clock)
     : SimDevice(std::move(clock)), profile_(std::move(profile)), world_(world), rng_(seed) {
   std::uniform_real_distribution<double> u(-1, 1);
   bias_x_ = profile_.simulation.accuracy_deg * u(rng_);
@@ -96,7 +96,7 @@ void SimInclinometer::refresh(double) {
 
 // --- turntable ----------------------------------------------------------------
 
-SimTurntable::SimTurntable(Profile profile, std::uint64_t seed, std::shared_ptr<BenchClock> clock)
+SimTurntable::SimTurntable(Profile profile, std::uint64_t seed, std::shared_ptr<core::BenchClock> clock)
     : SimDevice(std::move(clock)), profile_(std::move(profile)), rng_(seed) {
   last_ = start_ = clock_->now_s();
   set_unit(profile_.unit);

@@ -16,7 +16,7 @@
 #include <thread>
 #include <vector>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 #include "devices/sim/instruments.hpp"
 
 namespace calbench::devices::sim {

@@ -5,11 +5,11 @@
 #include <filesystem>
 #include <string>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
-namespace calbench::bench {
+namespace calbench::core {
 
 Expected<void> write_file_atomically(const std::filesystem::path& path, const std::string& content);
 Expected<std::string> read_text_file(const std::filesystem::path& path);
 
-}  // namespace calbench::bench
+}  // namespace calbench::core

@@ -5,9 +5,9 @@
 #include <string>
 #include <vector>
 
-namespace calbench::calib {
+namespace calbench::core {
 
 std::string csv_field(const std::string& text);
 std::vector<std::vector<std::string>> csv_rows(const std::string& text);
 
-}  // namespace calbench::calib
+}  // namespace calbench::core

@@ -1,8 +1,8 @@
-#include "devices/clock.hpp"
+#include "core/clock.hpp"
 
 #include <thread>
 
-namespace calbench::devices {
+namespace calbench::core {
 
 double RealClock::now_s() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
@@ -24,4 +24,4 @@ std::shared_ptr<BenchClock> real_clock() {
   return c;
 }
 
-}  // namespace calbench::devices
+}  // namespace calbench::core

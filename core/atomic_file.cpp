@@ -1,4 +1,4 @@
-#include "bench/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -11,7 +11,7 @@
 
 #include <fmt/format.h>
 
-namespace calbench::bench {
+namespace calbench::core {
 
 Expected<void> write_file_atomically(const std::filesystem::path& path, const std::string& content) {
   const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
@@ -66,4 +66,4 @@ Expected<std::string> read_text_file(const std::filesystem::path& path) {
   return ss.str();
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::core

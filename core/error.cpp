@@ -1,4 +1,4 @@
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
 namespace calbench {
 

@@ -8,9 +8,9 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
-#include "calib/error.hpp"
+#include "core/error.hpp"
 
-namespace calbench {
+namespace calbench::core {
 
 struct YamlFieldError {
   std::string message;  // "file:line: what is wrong"
@@ -47,4 +47,4 @@ auto parse_yaml_file(const std::string& text, const std::string& source, Parse&&
   }
 }
 
-}  // namespace calbench
+}  // namespace calbench::core

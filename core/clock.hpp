@@ -7,7 +7,7 @@
 #include <chrono>
 #include <memory>
 
-namespace calbench::devices {
+namespace calbench::core {
 
 class BenchClock {
  public:
@@ -43,4 +43,4 @@ class VirtualClock : public BenchClock {
 // The process-wide real clock, the default where none is given.
 std::shared_ptr<BenchClock> real_clock();
 
-}  // namespace calbench::devices
+}  // namespace calbench::core

@@ -1,10 +1,10 @@
-#include "calib/yaml_fields.hpp"
+#include "core/yaml_fields.hpp"
 
 #include <cmath>
 
 #include <fmt/format.h>
 
-namespace calbench {
+namespace calbench::core {
 
 void YamlFields::fail(const YAML::Node& n, const std::string& what) const {
   throw YamlFieldError{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
@@ -69,4 +69,4 @@ int YamlFields::axis(const YAML::Node& n, const std::string& field) const {
   fail(n, fmt::format("{} must be x, y or z, not '{}'", field, a));
 }
 
-}  // namespace calbench
+}  // namespace calbench::core

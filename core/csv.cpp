@@ -1,6 +1,6 @@
-#include "calib/csv.hpp"
+#include "core/csv.hpp"
 
-namespace calbench::calib {
+namespace calbench::core {
 
 std::string csv_field(const std::string& s) {
   if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
@@ -37,4 +37,4 @@ std::vector<std::vector<std::string>> csv_rows(const std::string& text) {
   return rows;
 }
 
-}  // namespace calbench::calib
+}  // namespace calbench::core

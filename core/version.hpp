@@ -1,5 +1,5 @@
 #pragma once
-namespace calbench {
+namespace calbench::core {
 // The version CMake's project() declares; written into every calibration file.
 const char* software_version();
-}  // namespace calbench
+}  // namespace calbench::core

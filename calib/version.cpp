@@ -1,5 +1,0 @@
-#include "calib/version.hpp"
-
-namespace calbench {
-const char* software_version() { return CALBENCH_VERSION; }
-}  // namespace calbench
