@@ -21,7 +21,9 @@
 #include "bench/engine/operator.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
+#include "bench/session/manifest.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/text.hpp"
 #include "core/version.hpp"
 
 namespace calbench::bench {
@@ -131,13 +133,13 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json)
   return 0;
 }
 
-SimBenchOptions sim_options(const json& m) {
+SimBenchOptions sim_options(const SessionManifest& m) {
   SimBenchOptions o;
-  o.seed = m["bench"]["seed"].get<std::uint64_t>();
-  o.nodes = m["bench"]["nodes"].get<int>();
-  o.rate_hz = m["bench"]["rate_hz"].get<int>();
-  o.inclinometer = m["bench"]["inclinometer"].get<std::string>();
-  o.turntable = m["bench"]["turntable"].get<std::string>();
+  o.seed = m.bench.seed;
+  o.nodes = m.bench.nodes;
+  o.rate_hz = m.bench.rate_hz;
+  o.inclinometer = m.bench.inclinometer;
+  o.turntable = m.bench.turntable;
   return o;
 }
 
@@ -154,15 +156,18 @@ std::shared_ptr<Operator> make_operator(bool yes, bool as_json) {
   return std::make_shared<TerminalOperator>(std::cin, std::cout, as_json);
 }
 
-json node_manifest(Bench& bench, Expected<void>& error) {
-  json nodes = json::array();
+Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
+  std::vector<ManifestNode> nodes;
   for (auto* l : bench.links()) {
     auto id = l->identity();
-    if (!id) { error = tl::unexpected(id.error()); return nodes; }
-    nodes.push_back({{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware},
-                     {"datasheet", {{"accel", calib::datasheet_json(id->accel)}, {"gyro", calib::datasheet_json(id->gyro)}}}});
+    if (!id) return tl::unexpected(id.error());
+    nodes.push_back({id->serial, id->model, id->firmware, id->accel, id->gyro});
   }
   return nodes;
+}
+
+Expected<SessionManifest> read_manifest(const Session& session) {
+  return manifest_from_json(session.manifest(), (session.dir() / "manifest.json").string());
 }
 
 }  // namespace
@@ -198,7 +203,7 @@ Runner add_run_command(CLI::App& app) {
     auto proc = load_procedure(a->procedure);
     if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
     std::unique_ptr<Bench> bench;
-    json bench_manifest;
+    SessionManifest manifest;
     if (!a->bench_file.empty()) {
       auto bf = load_bench_file(a->bench_file);
       if (!bf) { spdlog::error("{}", bf.error().message); return 1; }
@@ -207,8 +212,11 @@ Runner add_run_command(CLI::App& app) {
       auto rb = RealBench::open(bf->first, ro, make_operator(a->yes, a->json));
       if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
       bench = std::move(*rb);
-      bench_manifest = {{"kind", "file"}, {"name", bf->first.name}, {"file", fs::absolute(a->bench_file).string()},
-                        {"sha256", bf->second}, {"rate_hz", a->rate}};
+      manifest.bench.kind = "file";
+      manifest.bench.name = bf->first.name;
+      manifest.bench.file = fs::absolute(a->bench_file).string();
+      manifest.bench.sha256 = bf->second;
+      manifest.bench.rate_hz = a->rate;
     } else {
       SimBenchOptions o;
       o.seed = a->seed;
@@ -217,20 +225,24 @@ Runner add_run_command(CLI::App& app) {
       auto sb = SimBench::create(o);
       if (!sb) { spdlog::error("{}", sb.error().message); return 1; }
       bench = std::move(*sb);
-      bench_manifest = {{"kind", "simulated"}, {"seed", o.seed}, {"nodes", o.nodes}, {"rate_hz", o.rate_hz},
-                        {"inclinometer", o.inclinometer}, {"turntable", o.turntable}};
+      manifest.bench.kind = "simulated";
+      manifest.bench.seed = o.seed;
+      manifest.bench.nodes = o.nodes;
+      manifest.bench.rate_hz = o.rate_hz;
+      manifest.bench.inclinometer = o.inclinometer;
+      manifest.bench.turntable = o.turntable;
     }
     const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
     const std::string out = a->out.empty() ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now)) : a->out;
-    Expected<void> ok;
-    const json nodes = node_manifest(*bench, ok);
-    if (!ok) { spdlog::error("{}", ok.error().message); return 1; }
-    const json manifest = {{"software", {{"name", "calbench"}, {"version", core::software_version()}}},
-                           {"created", fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now))},
-                           {"procedure", {{"name", proc->first.name}, {"file", proc->first.file}, {"sha256", proc->second}}},
-                           {"bench", bench_manifest},
-                           {"nodes", nodes}};
-    auto session = Session::create(out, manifest);
+    auto nodes = node_manifest(*bench);
+    if (!nodes) { spdlog::error("{}", nodes.error().message); return 1; }
+    manifest.software_version = core::software_version();
+    manifest.created = fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now));
+    manifest.procedure_name = proc->first.name;
+    manifest.procedure_file = proc->first.file;
+    manifest.procedure_sha256 = proc->second;
+    manifest.nodes = std::move(*nodes);
+    auto session = Session::create(out, to_json(manifest));
     if (!session) { spdlog::error("{}", session.error().message); return 1; }
     return execute(proc->first, *bench, *session, a->json);
   };
@@ -248,18 +260,16 @@ Runner add_export_recording_command(CLI::App& app) {
   return [dir, serial, out] {
     auto session = Session::open(*dir);
     if (!session) { spdlog::error("{}", session.error().message); return 1; }
+    auto manifest = read_manifest(*session);
+    if (!manifest) { spdlog::error("{}", manifest.error().message); return 1; }
+    const ManifestNode* node = manifest->node(*serial);
+    if (!node) { spdlog::error("{} has no node {}", *dir, core::quote(*serial)); return 1; }
     devices::nodes::Identity id;
-    bool found = false;
-    for (const auto& n : session->manifest()["nodes"]) {
-      if (n["serial"] != *serial) continue;
-      found = true;
-      id.serial = *serial;
-      id.model = n.value("model", "");
-      id.firmware = n.value("firmware", "");
-      if (auto d = calib::datasheet_from_json(n["datasheet"].value("accel", json()))) id.accel = *d;
-      if (auto d = calib::datasheet_from_json(n["datasheet"].value("gyro", json()))) id.gyro = *d;
-    }
-    if (!found) { spdlog::error("{} has no node '{}'", *dir, *serial); return 1; }
+    id.serial = node->serial;
+    id.model = node->model;
+    id.firmware = node->firmware;
+    id.accel = node->accel;
+    id.gyro = node->gyro;
     auto assembled = node_recording(*session, id);
     if (!assembled) { spdlog::error("{}", assembled.error().message); return 1; }
     std::error_code ec;
@@ -287,30 +297,37 @@ Runner add_resume_command(CLI::App& app) {
   cmd->footer("A simulated session resumes on the simulated bench it started on (same seed); a real one reopens its "
               "bench file, which must be unchanged, and needs every node it started with.");
   return [dir, as_json, yes] {
-    auto session = Session::open(*dir);
+    // A finished session needs no lock to say so; one that is not is locked
+    // before anything else is read, so two resumes cannot both go on.
+    if (auto peek = Session::open(*dir); peek && peek->finished()) {
+      spdlog::error("{} is finished; nothing to resume", *dir);
+      return 1;
+    }
+    auto session = Session::resume(*dir);
     if (!session) { spdlog::error("{}", session.error().message); return 1; }
     if (!session->recovery_note().empty()) spdlog::warn("{}", session->recovery_note());
     if (session->finished()) { spdlog::error("{} is finished; nothing to resume", *dir); return 1; }
-    const auto& m = session->manifest();
-    auto proc = load_procedure(m["procedure"]["file"].get<std::string>());
+    auto m = read_manifest(*session);
+    if (!m) { spdlog::error("{}", m.error().message); return 1; }
+    auto proc = load_procedure(m->procedure_file);
     if (!proc) { spdlog::error("{}", proc.error().message); return 1; }
-    if (proc->second != m["procedure"]["sha256"])
+    if (proc->second != m->procedure_sha256)
       { spdlog::error("{} changed since the session started; a session resumes only the procedure it began", proc->first.file); return 1; }
     std::unique_ptr<Bench> bench;
-    if (m["bench"].value("kind", "") == "file") {
-      auto bf = load_bench_file(m["bench"]["file"].get<std::string>());
+    if (m->bench.kind == "file") {
+      auto bf = load_bench_file(m->bench.file);
       if (!bf) { spdlog::error("{}", bf.error().message); return 1; }
-      if (bf->second != m["bench"]["sha256"])
+      if (bf->second != m->bench.sha256)
         { spdlog::error("{} changed since the session started; a session resumes only on the bench it began on", bf->first.file); return 1; }
       bf->first.serials.clear();
-      for (const auto& n : m["nodes"]) bf->first.serials.push_back(n["serial"].get<std::string>());
+      for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
       RealBenchOptions ro;
-      ro.rate_hz = m["bench"]["rate_hz"].get<int>();
+      ro.rate_hz = m->bench.rate_hz;
       auto rb = RealBench::open(bf->first, ro, make_operator(*yes, *as_json));
       if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
       bench = std::move(*rb);
     } else {
-      auto sb = SimBench::create(sim_options(m));
+      auto sb = SimBench::create(sim_options(*m));
       if (!sb) { spdlog::error("{}", sb.error().message); return 1; }
       bench = std::move(*sb);
     }

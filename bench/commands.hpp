@@ -10,6 +10,10 @@ namespace calbench::bench {
 
 using Runner = std::function<int()>;
 
+// Exit codes: 0 success, 1 an error the user can act on (named in the
+// message), 2 a command line CLI11 refused, 70 an internal error (EX_SOFTWARE).
+inline constexpr int kInternalErrorExit = 70;
+
 Runner add_fit_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
 Runner add_apply_command(CLI::App& app);

@@ -1,4 +1,3 @@
-#include "core/sha256.hpp"
 #include "bench/inputs.hpp"
 
 #include <filesystem>
@@ -8,6 +7,7 @@
 
 #include "core/atomic_file.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/sha256.hpp"
 
 namespace calbench::bench {
 
@@ -49,7 +49,7 @@ Expected<std::string> detect_format(const std::string& text) {
 }  // namespace
 
 Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::string* sha256) {
-  auto text = core::read_text_file(opt.path);
+  auto text = core::read_text_file(opt.path, core::kMaxRecordingBytes);
   if (!text) return tl::unexpected(text.error());
   if (sha256) *sha256 = core::sha256_hex(*text);
   std::string format = opt.format;
@@ -59,7 +59,7 @@ Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::stri
       return fail(ErrorKind::invalid_input, "--column and --sample-rate apply to CSV recordings, not to xyz files");
     std::istringstream acc(*text);
     if (opt.gyro_file.empty()) return calib::parse_xyz_columns(acc, opt.path, nullptr, "");
-    auto gtext = core::read_text_file(opt.gyro_file);
+    auto gtext = core::read_text_file(opt.gyro_file, core::kMaxRecordingBytes);
     if (!gtext) return tl::unexpected(gtext.error());
     std::istringstream gyr(*gtext);
     return calib::parse_xyz_columns(acc, opt.path, &gyr, opt.gyro_file);

@@ -1,6 +1,6 @@
-#include "core/sha256.hpp"
 #include "calib/calibration_export.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <map>
 #include <regex>
@@ -10,6 +10,8 @@
 #include <yaml-cpp/yaml.h>
 
 #include "core/csv.hpp"
+#include "core/sha256.hpp"
+#include "core/text.hpp"
 
 namespace calbench::calib {
 using nlohmann::json;
@@ -127,7 +129,7 @@ std::string to_csv(const CalibrationFile& f, const std::string& checksum) {
   row("firmware", f.firmware);
   row("method", f.method);
   row("created", f.created_utc);
-  row("core::software_version", f.software_version);
+  row("software_version", f.software_version);
   row("checksum", checksum);
   if (f.accel) csv_model(out, "accel", *f.accel);
   if (f.gyro) csv_model(out, "gyro", *f.gyro);
@@ -156,7 +158,7 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   f.firmware = node["firmware"];
   f.method = node["method"];
   f.created_utc = node["created"];
-  f.software_version = node["core::software_version"];
+  f.software_version = node["software_version"];
   f.source = {{"export", "csv"}, {"checksum", node["checksum"]}};
   for (const char* sensor : {"accel", "gyro"}) {
     if (!sections.count(sensor)) continue;
@@ -164,9 +166,11 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
     auto value = [&](const std::string& name) -> double {
       auto it = p.find(name);
       if (it == p.end()) throw std::runtime_error(fmt::format("{} has no {}", sensor, name));
-      std::size_t used = 0;
-      const double v = std::stod(it->second, &used);
-      if (used != it->second.size() || !std::isfinite(v)) throw std::runtime_error(fmt::format("{}.{} is not a number", sensor, name));
+      double v = 0;
+      const auto& text = it->second;
+      const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+      if (ec != std::errc() || end != text.data() + text.size() || !std::isfinite(v))
+        throw std::runtime_error(fmt::format("{}.{} is {}, not a finite number", sensor, name, core::quote(text, 40)));
       return v;
     };
     SensorCalibration s;
@@ -188,8 +192,12 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
             m.axes[a].counts.push_back(value(fmt::format("axes[{}].counts[{}]", a, k)));
             m.axes[a].values.push_back(value(fmt::format("axes[{}].values[{}]", a, k)));
           }
-        for (const auto& a : m.axes)
+        for (const auto& a : m.axes) {
           if (a.counts.size() < 2) throw std::runtime_error(fmt::format("{}: a piecewise axis needs at least 2 knots", sensor));
+          for (std::size_t k = 1; k < a.counts.size(); ++k)
+            if (!(a.counts[k] > a.counts[k - 1]))
+              throw std::runtime_error(fmt::format("{}: a piecewise axis's counts must be strictly increasing", sensor));
+        }
         s.model = m;
       } else if (kind == "matrix") {
         MatrixModel m;
@@ -208,6 +216,8 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
     } catch (const std::exception& e) {
       return bad(e.what());
     }
+    if (const auto problem = model_problem(s.model); !problem.empty())
+      return bad(fmt::format("the {} model cannot be applied: {}", sensor, problem));
     (std::string(sensor) == "accel" ? f.accel : f.gyro) = s;
   }
   if (!f.accel && !f.gyro) return bad("neither an accel nor a gyro section");

@@ -4,7 +4,9 @@
 
 #include <fmt/format.h>
 
+#include "core/json_fields.hpp"
 #include "core/sha256.hpp"
+#include "core/text.hpp"
 #include "core/version.hpp"
 
 namespace calbench::calib {
@@ -216,6 +218,8 @@ SensorCalibration parse_section(const json& j, const std::string& p) {
   SensorCalibration s;
   s.method = get_str(at(j, "method", p), p + "method");
   s.model = parse_model(at(j, "model", p), p + "model.");
+  if (const auto problem = model_problem(s.model); !problem.empty())
+    throw Bad{fmt::format("the {}model cannot be applied: {}", p, problem)};
   s.details = j;
   s.details.erase("method");
   s.details.erase("model");
@@ -269,18 +273,14 @@ std::string to_text(const CalibrationFile& f) {
 }
 
 Expected<CalibrationFile> parse_calibration(const std::string& text, const std::string& source) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    return fail(ErrorKind::integrity, fmt::format("{}: not valid JSON (byte {}): the file is damaged or cut short",
-                                                  source, e.byte));
-  }
+  auto parsed = core::parse_json(text, source, ErrorKind::integrity);
+  if (!parsed) return tl::unexpected(parsed.error());
+  json j = std::move(*parsed);
   if (!j.is_object() || !j.contains("schema"))
     return fail(ErrorKind::integrity, fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
   if (j["schema"] != kCalibrationSchema)
-    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {}", source, j["schema"].dump(),
-                                                  kCalibrationSchema));
+    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {}", source,
+                                                  core::clip(core::dump_json(j["schema"])), kCalibrationSchema));
   if (!j.contains("checksum") || !j["checksum"].is_string())
     return fail(ErrorKind::integrity, fmt::format("{}: no 'checksum' field", source));
   const std::string stored = j["checksum"].get<std::string>();
@@ -290,7 +290,7 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     return fail(ErrorKind::integrity,
                 fmt::format("{}: checksum mismatch: the content was changed after calbench wrote it (stored {}, "
                             "content gives {})",
-                            source, stored, actual));
+                            source, core::clip(stored), actual));
   CalibrationFile f;
   try {
     const auto& node = at(j, "node", "");

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cassert>
 
+#include <fmt/format.h>
+
 namespace calbench::calib {
 
 double apply_piecewise_axis(const PiecewiseAxis& axis, double counts) {
@@ -42,6 +44,20 @@ struct Apply {
 
 Eigen::Vector3d calibrate(const SensorModel& model, const Eigen::Vector3d& raw) {
   return std::visit(Apply{raw}, model);
+}
+
+std::string model_problem(const SensorModel& model) {
+  const double probes[3] = {-2147483648.0, 0.0, 2147483648.0};
+  for (double x : probes)
+    for (double y : probes)
+      for (double z : probes) {
+        const Eigen::Vector3d v = calibrate(model, Eigen::Vector3d(x, y, z));
+        if (!v.allFinite())
+          return fmt::format("it turns raw counts [{}, {}, {}] into [{}, {}, {}], which is not a finite value "
+                             "(a sensitivity or normaliser near 0?)",
+                             x, y, z, v[0], v[1], v[2]);
+      }
+  return {};
 }
 
 const char* model_kind(const SensorModel& model) {

@@ -13,6 +13,7 @@
 // The matrix model is written once, templated on the scalar, so the Ceres cost
 // functions differentiate exactly the code that later applies the calibration.
 #include <array>
+#include <string>
 #include <variant>
 #include <vector>
 
@@ -63,6 +64,13 @@ double apply_piecewise_axis(const PiecewiseAxis& axis, double counts);
 
 // Calibrated value of one raw sample.
 Eigen::Vector3d calibrate(const SensorModel& model, const Eigen::Vector3d& raw);
+
+// Why a model cannot be applied, or "" when it can: every parameter finite and
+// every raw value an ADC can give (probed at 0 and ±2^31 counts per axis)
+// calibrated to a finite value. A file that passes its checksum can still
+// hold such a model (written by another tool, or a sensitivity of 1e-320), and
+// applying it would silently fill a recording with infinities.
+std::string model_problem(const SensorModel& model);
 
 // Name of the model kind as written in calibration files.
 const char* model_kind(const SensorModel& model);

@@ -6,15 +6,52 @@
 
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 
 #include <fmt/format.h>
 
 namespace calbench::core {
+namespace fs = std::filesystem;
 
-Expected<void> write_file_atomically(const std::filesystem::path& path, const std::string& content) {
-  const auto dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+namespace {
+
+Expected<void> write_all(int fd, std::string_view content, const fs::path& path) {
+  std::size_t done = 0;
+  while (done < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return fail(ErrorKind::io, fmt::format("cannot write {}: {}", path.string(), std::strerror(errno)));
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  return {};
+}
+
+// A device, FIFO or socket (or a symlink to one): written to, never replaced.
+Expected<void> write_through(const fs::path& path, std::string_view content) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {} for writing: {}", path.string(), std::strerror(errno)));
+  auto w = write_all(fd, content, path);
+  ::close(fd);
+  return w;
+}
+
+}  // namespace
+
+Expected<void> write_file_atomically(const fs::path& given, std::string_view content) {
+  fs::path path = given;
+  struct stat st {};
+  if (::stat(given.c_str(), &st) == 0) {
+    if (S_ISDIR(st.st_mode)) return fail(ErrorKind::io, fmt::format("cannot write {}: it is a folder", given.string()));
+    if (!S_ISREG(st.st_mode)) return write_through(given, content);
+    // A symlink to a regular file: replace the file it points to, keep the link.
+    std::error_code ec;
+    if (fs::is_symlink(given, ec)) {
+      const auto target = fs::canonical(given, ec);
+      if (!ec) path = target;
+    }
+  }
+  const auto dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   std::string tmpl = (dir / ("." + path.filename().string() + ".XXXXXX")).string();
   const int fd = ::mkstemp(tmpl.data());
   if (fd < 0)
@@ -25,14 +62,10 @@ Expected<void> write_file_atomically(const std::filesystem::path& path, const st
     ::unlink(tmpl.c_str());
     return fail(ErrorKind::io, fmt::format("cannot write {}: {} failed: {}", path.string(), what, std::strerror(e)));
   };
-  std::size_t done = 0;
-  while (done < content.size()) {
-    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      return cleanup("write");
-    }
-    done += static_cast<std::size_t>(n);
+  if (auto w = write_all(fd, content, path); !w) {
+    ::close(fd);
+    ::unlink(tmpl.c_str());
+    return w;
   }
   if (::fchmod(fd, 0644) != 0) return cleanup("chmod");
   if (::fsync(fd) != 0) return cleanup("fsync");
@@ -46,7 +79,7 @@ Expected<void> write_file_atomically(const std::filesystem::path& path, const st
     return fail(ErrorKind::io, fmt::format("cannot write {}: rename failed: {}", path.string(), std::strerror(e)));
   }
   // Make the rename itself durable.
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
     ::fsync(dfd);
     ::close(dfd);
@@ -54,16 +87,58 @@ Expected<void> write_file_atomically(const std::filesystem::path& path, const st
   return {};
 }
 
-Expected<std::string> read_text_file(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec))
+Expected<std::string> read_text_file(const fs::path& path, std::size_t max_bytes) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY);
+  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {}: {}", path.string(), std::strerror(errno)));
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) {
+    ::close(fd);
     return fail(ErrorKind::io, fmt::format("{} is a folder, not a file", path.string()));
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return fail(ErrorKind::io, fmt::format("cannot open {}: {}", path.string(), std::strerror(errno)));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return fail(ErrorKind::io, fmt::format("cannot read {}", path.string()));
-  return ss.str();
+  }
+  // One read into a buffer sized from the file (a pipe or device: grown as it comes).
+  std::string text;
+  const auto too_big = [&] {
+    ::close(fd);
+    return fail(ErrorKind::io, fmt::format("{} is larger than {} MiB; this is not a file calbench reads", path.string(),
+                                           max_bytes >> 20));
+  };
+  if (S_ISREG(st.st_mode)) {
+    if (static_cast<std::size_t>(st.st_size) > max_bytes) return too_big();
+    text.reserve(static_cast<std::size_t>(st.st_size));
+  }
+  char buf[1 << 16];
+  while (true) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const int e = errno;
+      ::close(fd);
+      return fail(ErrorKind::io, fmt::format("cannot read {}: {}", path.string(), std::strerror(e)));
+    }
+    if (n == 0) break;
+    if (text.size() + static_cast<std::size_t>(n) > max_bytes) return too_big();
+    text.append(buf, static_cast<std::size_t>(n));
+  }
+  ::close(fd);
+  return text;
+}
+
+bool is_atomic_temp_file(const fs::path& path) {
+  const std::string name = path.filename().string();
+  // "." + NAME + "." + 6 characters
+  if (name.size() < 9 || name[0] != '.' || name[name.size() - 7] != '.') return false;
+  for (std::size_t i = name.size() - 6; i < name.size(); ++i)
+    if (!std::isalnum(static_cast<unsigned char>(name[i]))) return false;
+  return true;
+}
+
+std::size_t remove_atomic_temp_files(const fs::path& dir) {
+  std::size_t removed = 0;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->is_regular_file(ec) && is_atomic_temp_file(it->path()) && fs::remove(it->path(), ec)) ++removed;
+  }
+  return removed;
 }
 
 }  // namespace calbench::core

@@ -1,15 +1,31 @@
 #pragma once
-// Files are written whole or not at all: a temporary file in the same folder,
-// flushed to disk, then renamed over the target. A crash leaves either the old
-// file or the new one, never half of one.
+// Files are written whole or not at all: a temporary file in the same folder
+// (".NAME.XXXXXX"), flushed to disk, then renamed over the target. A crash
+// leaves either the old file or the new one, never half of one.
+//
+// A target that exists and is not a regular file — a character device such as
+// /dev/null or /dev/stdout, a FIFO, or a symlink to one — is written through
+// instead: renaming over it would replace the device with a plain file. A
+// symlink to a regular file is followed, and its target replaced atomically.
 #include <filesystem>
 #include <string>
+#include <string_view>
 
 #include "core/error.hpp"
 
 namespace calbench::core {
 
-Expected<void> write_file_atomically(const std::filesystem::path& path, const std::string& content);
-Expected<std::string> read_text_file(const std::filesystem::path& path);
+Expected<void> write_file_atomically(const std::filesystem::path& path, std::string_view content);
+// Refuses files larger than `max_bytes` (so /dev/zero or a wrong file cannot
+// exhaust memory): small files by default, recordings pass a larger bound.
+inline constexpr std::size_t kMaxTextFileBytes = std::size_t{64} << 20;
+inline constexpr std::size_t kMaxRecordingBytes = std::size_t{2} << 30;
+Expected<std::string> read_text_file(const std::filesystem::path& path, std::size_t max_bytes = kMaxTextFileBytes);
+
+// True for the temporary files write_file_atomically leaves when it is killed
+// between creating and renaming one: ".NAME.XXXXXX" (six characters of mkstemp).
+bool is_atomic_temp_file(const std::filesystem::path& path);
+// Removes such leftovers below `dir` (recursively); returns how many.
+std::size_t remove_atomic_temp_files(const std::filesystem::path& dir);
 
 }  // namespace calbench::core

@@ -90,7 +90,7 @@ TEST(CalibrationFile, ReformattingKeepsTheChecksumValid) {
 TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
   const auto cut = parse_calibration("{\"schema\": \"calbench.calibration/1\", \"node\": ", "cut.json");
   ASSERT_FALSE(cut);
-  EXPECT_EQ(cut.error().message.rfind("cut.json: not valid JSON (byte ", 0), 0u) << cut.error().message;
+  EXPECT_EQ(cut.error().message.rfind("cut.json:1: not valid JSON (byte ", 0), 0u) << cut.error().message;
   EXPECT_NE(cut.error().message.find("): the file is damaged or cut short"), std::string::npos);
   EXPECT_EQ(parse_calibration("{\"a\": 1}", "x.json").error().message,
             "x.json: no 'schema' field; this is not a calbench calibration file");

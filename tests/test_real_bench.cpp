@@ -286,8 +286,9 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   auto op2 = std::make_shared<TestOperator>(lab, "");
   auto b2 = bench::RealBench::open(*file, {}, op2);
   ASSERT_TRUE(b2) << b2.error().message;
-  auto again = bench::Session::open(tmp.path() / "s");
-  ASSERT_TRUE(again);
+  session = tl::unexpected(Error{});  // the aborted run's process has ended
+  auto again = bench::Session::resume(tmp.path() / "s");
+  ASSERT_TRUE(again) << again.error().message;
   ASSERT_TRUE(bench::run_steps(*proc, **b2, *again, {}));
   ASSERT_FALSE(op2->asked.empty());
   EXPECT_EQ(op2->asked.front().rfind("x_up: Clamp both nodes in the bracket.", 0), 0u) << op2->asked.front();

@@ -174,7 +174,7 @@ struct Faulty {
     bench::SimBenchOptions o;
     o.nodes = 2;
     bench = std::move(*bench::SimBench::create(o));
-    session.emplace(*bench::Session::create(tmp.path() / "s", {{"procedure", "full-short"}}));
+    session.emplace(std::move(*bench::Session::create(tmp.path() / "s", {{"procedure", "full-short"}})));
   }
   Expected<void> run_with(const std::string& at_step, const std::function<void()>& fault) {
     return bench::run_steps(proc, *bench, *session, [&](const json& e) {
@@ -201,7 +201,8 @@ TEST(Run, TurntableAlarmIsAnErrorTheTableStopsTheSessionResumes) {
   o.nodes = 2;
   auto fresh = bench::SimBench::create(o);
   ASSERT_TRUE(fresh);
-  auto again = bench::Session::open(f.tmp.path() / "s");
+  f.session.reset();  // the interrupted run's process has ended
+  auto again = bench::Session::resume(f.tmp.path() / "s");
   ASSERT_TRUE(again);
   ASSERT_TRUE(bench::run_steps(f.proc, **fresh, *again, {}));
 }
@@ -317,7 +318,7 @@ struct Bumped {
     bench::SimBenchOptions o;
     o.nodes = 2;
     bench = std::move(*bench::SimBench::create(o));
-    session.emplace(*bench::Session::create(tmp.path() / "s", {{"procedure", "paper"}}));
+    session.emplace(std::move(*bench::Session::create(tmp.path() / "s", {{"procedure", "paper"}})));
   }
   // Knocks the bracket 2° during y_up's capture, `times` times.
   Expected<void> run(int times) {

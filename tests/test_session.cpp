@@ -38,7 +38,8 @@ TEST(Session, ARecordCutShortByACrashIsDropped) {
     std::ofstream j(dir / "journal.jsonl", std::ios::app);
     j << "{\"event\":\"step_done\",\"st";  // kill -9 in the middle of a write
   }
-  auto again = Session::open(dir);
+  s = tl::unexpected(Error{});  // the process that crashed is gone: its lock with it
+  auto again = Session::resume(dir);
   ASSERT_TRUE(again) << again.error().message;
   EXPECT_EQ(again->completed_steps(), (std::set<std::string>{"x_up"}));
   EXPECT_EQ(again->recovery_note(), (dir / "journal.jsonl").string() + ":2: dropped a record cut short by an interruption");

@@ -29,7 +29,7 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
     if (r["event"] != "step_done" || !r.contains("reference")) continue;
     const std::string seg = r["step"];
     const auto path = s.dir() / "captures" / seg / (id.serial + ".csv");
-    auto text = core::read_text_file(path);
+    auto text = core::read_text_file(path, core::kMaxRecordingBytes);
     if (!text) return tl::unexpected(text.error());
     std::istringstream in(*text);
     auto part = calib::parse_recording_csv(in, path.string());

@@ -6,11 +6,12 @@
 
 #include <cerrno>
 #include <cstring>
-#include <sstream>
 
 #include <fmt/format.h>
 
 #include "core/atomic_file.hpp"
+#include "core/file_name.hpp"
+#include "core/json_fields.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -19,72 +20,167 @@ using nlohmann::json;
 namespace {
 constexpr const char* kManifest = "manifest.json";
 constexpr const char* kJournal = "journal.jsonl";
+constexpr const char* kLock = ".calbench.lock";
+
+std::string session_name(const fs::path& dir) { return fmt::format("session {}", dir.string()); }
+
+bool is_vec3(const json& j) {
+  if (!j.is_array() || j.size() != 3) return false;
+  for (const auto& v : j)
+    if (!v.is_number()) return false;
+  return true;
+}
+
+bool numbers_or_null(const json& j) {
+  if (!j.is_object()) return false;
+  for (const auto& [k, v] : j.items())
+    if (!v.is_number() && !v.is_null()) return false;
+  return true;
+}
+
 }  // namespace
 
+std::string journal_record_problem(const json& r) {
+  if (!r.is_object()) return "it is not a JSON object";
+  if (!r.contains("event") || !r["event"].is_string()) return "it has no \"event\" string";
+  if (r.contains("clock_s") && !r["clock_s"].is_number()) return "its clock_s is not a number";
+  if (r["event"] != "step_done") return {};
+  if (!r.contains("step") || !r["step"].is_string()) return "a step_done record has no \"step\" string";
+  if (const auto bad = core::file_name_problem(r["step"].get<std::string>()); !bad.empty())
+    return fmt::format("its step name cannot be a capture folder: {}", bad);
+  if (r.contains("kind") && !r["kind"].is_string()) return "its kind is not a string";
+  if (r.contains("use") && r["use"] != "fit" && r["use"] != "verify") return "its use is not fit or verify";
+  if (r.contains("inclinometer_std_deg") && !r["inclinometer_std_deg"].is_number())
+    return "its inclinometer_std_deg is not a number";
+  if (r.contains("samples")) {
+    if (!r["samples"].is_array()) return "its samples is not an array";
+    for (const auto& n : r["samples"])
+      if (!n.is_number_unsigned() && !(n.is_number_integer() && n.get<std::int64_t>() >= 0))
+        return "its samples are not counts";
+  }
+  if (r.contains("stats")) {
+    if (!r["stats"].is_object()) return "its stats is not an object";
+    for (const auto& [serial, s] : r["stats"].items())
+      if (!numbers_or_null(s)) return "its stats are not numbers per node";
+  }
+  if (r.contains("reference")) {
+    const auto& ref = r["reference"];
+    if (!ref.is_object()) return "its reference is not an object";
+    if (ref.contains("static")) {
+      if (!(ref["static"] == "unknown" || is_vec3(ref["static"]))) return "its static reference is not [x, y, z] or unknown";
+    } else if (ref.contains("rate_dps")) {
+      if (!is_vec3(ref["rate_dps"])) return "its rate_dps reference is not [x, y, z]";
+    } else if (ref.contains("rotation_deg")) {
+      if (!is_vec3(ref["rotation_deg"])) return "its rotation_deg reference is not [x, y, z]";
+    } else {
+      return "its reference is none of static, rate_dps, rotation_deg";
+    }
+  }
+  return {};
+}
+
 Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
+  if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   std::error_code ec;
   if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
     return fail(ErrorKind::invalid_input,
                 fmt::format("{} already exists and is not an empty folder; choose a new --out, or resume it", dir.string()));
   fs::create_directories(dir / "captures", ec);
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", dir.string(), ec.message()));
-  if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   Session s;
   s.dir_ = dir;
   s.manifest_ = manifest;
-  if (auto w = core::write_file_atomically(dir / kManifest, manifest.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  auto lock = core::ProcessLock::acquire(dir / kLock, session_name(dir));
+  if (!lock) return tl::unexpected(lock.error());
+  s.lock_ = std::move(*lock);
+  // Another process may have created it between our check and our lock.
+  if (fs::exists(dir / kManifest, ec))
+    return fail(ErrorKind::invalid_input, fmt::format("{} was created by another calbench meanwhile; resume it", dir.string()));
   if (auto w = core::write_file_atomically(dir / kJournal, ""); !w) return tl::unexpected(w.error());
+  // The manifest last: a folder with a manifest is a session.
+  if (auto w = core::write_file_atomically(dir / kManifest, core::dump_json(manifest, 2) + "\n"); !w)
+    return tl::unexpected(w.error());
   return s;
 }
 
-Expected<Session> Session::open(const fs::path& dir) {
+Expected<Session> Session::open(const fs::path& dir) { return read(dir, false); }
+
+Expected<Session> Session::resume(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::exists(dir / kManifest, ec))
+    return fail(ErrorKind::io, fmt::format("{} is not a session: it has no {}", dir.string(), kManifest));
+  auto lock = core::ProcessLock::acquire(dir / kLock, session_name(dir));
+  if (!lock) return tl::unexpected(lock.error());
+  auto s = read(dir, true);
+  if (!s) return s;
+  s->lock_ = std::move(*lock);
+  return s;
+}
+
+Expected<Session> Session::read(const fs::path& dir, bool repair) {
   auto m = core::read_text_file(dir / kManifest);
   if (!m) return fail(ErrorKind::io, fmt::format("{} is not a session: {}", dir.string(), m.error().message));
   Session s;
   s.dir_ = dir;
-  try {
-    s.manifest_ = json::parse(*m);
-  } catch (const json::parse_error&) {
-    return fail(ErrorKind::integrity, fmt::format("{}: the manifest is not valid JSON", (dir / kManifest).string()));
-  }
-  auto j = core::read_text_file(dir / kJournal);
+  auto manifest = core::parse_json(*m, (dir / kManifest).string());
+  if (!manifest) return tl::unexpected(manifest.error());
+  if (!manifest->is_object())
+    return fail(ErrorKind::integrity, fmt::format("{}: the manifest is not a JSON object", (dir / kManifest).string()));
+  s.manifest_ = std::move(*manifest);
+  const auto journal_path = dir / kJournal;
+  auto j = core::read_text_file(journal_path, core::kMaxRecordingBytes);
   if (!j) return tl::unexpected(j.error());
-  std::istringstream in(*j);
-  std::string line;
+  const std::string_view text = *j;
   std::size_t lineno = 0;
-  const bool ends_clean = j->empty() || j->back() == '\n';
-  while (std::getline(in, line)) {
+  for (std::size_t pos = 0; pos < text.size();) {
+    const std::size_t nl = text.find('\n', pos);
+    const bool complete = nl != std::string_view::npos;
+    const std::string_view line = text.substr(pos, complete ? nl - pos : std::string_view::npos);
+    pos = complete ? nl + 1 : text.size();
     ++lineno;
     if (line.empty()) continue;
-    try {
-      json rec = json::parse(line);
-      if (!rec.is_object() || !rec.contains("event")) throw json::parse_error::create(101, 0, "no event", nullptr);
-      if (rec["event"] == "finished") s.finished_ = true;
-      s.journal_.push_back(std::move(rec));
-    } catch (const json::exception&) {
-      const bool last = in.peek() == EOF;
-      if (last && !ends_clean) {
-        // The write a crash interrupted: that record never completed, so its step is not done.
-        s.recovery_note_ = fmt::format("{}:{}: dropped a record cut short by an interruption", (dir / kJournal).string(), lineno);
-        break;
-      }
-      return fail(ErrorKind::integrity, fmt::format("{}:{}: the journal line is not a JSON record; the session is damaged",
-                                                    (dir / kJournal).string(), lineno));
+    const std::string where = fmt::format("{}:{}", journal_path.string(), lineno);
+    auto rec = core::parse_json(line, where);
+    if (!rec && !complete) {
+      // The write a crash interrupted: that record never completed, so its step is not done.
+      s.recovery_note_ = where + ": dropped a record cut short by an interruption";
+      break;
     }
+    if (!rec)
+      return fail(ErrorKind::integrity, fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
+    if (const auto problem = journal_record_problem(*rec); !problem.empty())
+      return fail(ErrorKind::integrity,
+                  fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
+    if ((*rec)["event"] == "finished") s.finished_ = true;
+    s.journal_.push_back(std::move(*rec));
   }
-  if (!s.recovery_note_.empty()) {
-    // Rewrite the journal without the torn tail so appends start on a clean line.
-    std::string clean;
-    for (const auto& r : s.journal_) clean += r.dump() + "\n";
-    if (auto w = core::write_file_atomically(dir / kJournal, clean); !w) return tl::unexpected(w.error());
+  if (repair && !s.finished_) {
+    if (!s.recovery_note_.empty()) {
+      // Rewrite the journal without the torn tail so appends start on a clean line.
+      std::string clean;
+      for (const auto& r : s.journal_) clean += core::dump_json(r) + "\n";
+      if (auto w = core::write_file_atomically(journal_path, clean); !w) return tl::unexpected(w.error());
+    }
+    // A write that was killed between its temporary file and the rename.
+    if (const std::size_t n = core::remove_atomic_temp_files(dir))
+      s.recovery_note_ += fmt::format("{}{}: removed {} temporary file{} an interrupted write left",
+                                      s.recovery_note_.empty() ? "" : "; ", dir.string(), n, n == 1 ? "" : "s");
   }
   return s;
 }
 
-Expected<void> Session::append(const json& record) {
+Expected<void> Session::writable() const {
   if (finished_) return fail(ErrorKind::invalid_input, fmt::format("{} is finished and read-only", dir_.string()));
-  if (!record.is_object() || !record.contains("event")) return fail(ErrorKind::invalid_input, "a journal record needs an \"event\"");
-  const std::string line = record.dump() + "\n";
+  if (!lock_.held())
+    return fail(ErrorKind::invalid_input, fmt::format("{} was opened to be read; resume it to change it", dir_.string()));
+  return {};
+}
+
+Expected<void> Session::append(const json& record) {
+  if (auto w = writable(); !w) return w;
+  if (const auto problem = journal_record_problem(record); !problem.empty())
+    return fail(ErrorKind::invalid_input, fmt::format("a journal record must be one calbench can read back: {}", problem));
+  const std::string line = core::dump_json(record) + "\n";
   const auto path = dir_ / kJournal;
   const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
   if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot append to {}: {}", path.string(), std::strerror(errno)));
@@ -110,12 +206,12 @@ Expected<void> Session::append(const json& record) {
 std::set<std::string> Session::completed_steps() const {
   std::set<std::string> done;
   for (const auto& r : journal_)
-    if (r["event"] == "step_done" && r.contains("step") && r["step"].is_string()) done.insert(r["step"].get<std::string>());
+    if (r["event"] == "step_done") done.insert(r["step"].get<std::string>());
   return done;
 }
 
 Expected<void> Session::write_file(const fs::path& relative, const std::string& content) {
-  if (finished_) return fail(ErrorKind::invalid_input, fmt::format("{} is finished and read-only", dir_.string()));
+  if (auto w = writable(); !w) return w;
   if (relative.is_absolute() || relative.lexically_normal().string().rfind("..", 0) == 0)
     return fail(ErrorKind::invalid_input, fmt::format("'{}' is not a path inside the session", relative.string()));
   std::error_code ec;

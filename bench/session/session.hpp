@@ -4,12 +4,19 @@
 //   SESSION/manifest.json        bench, procedure (name, file, SHA-256), nodes, software, seed
 //   SESSION/journal.jsonl        append-only; one JSON object a line, fsync'd as written
 //   SESSION/captures/STEP/SERIAL.csv   raw captures, each written atomically
+//   SESSION/.calbench.lock       who runs the session (an flock: one process at a time)
 //   SESSION/...                  references, fits, calibration files (written atomically)
 //
 // The journal is the truth about progress: a step is done when its
 // `step_done` record is on disk. A crash (even kill -9) can cut only the last
-// line short; opening a session drops such a tail and says so, while a broken
-// line before the end is an integrity error. A finished session is read-only.
+// line short; resuming drops such a tail and says so, while a broken line
+// before the end is an integrity error. A finished session is read-only.
+//
+// A session that runs (create, resume) is owned by one process: an OS lock
+// on SESSION/.calbench.lock, which the kernel drops when the holder dies,
+// kill -9 included. A second `run` or `resume` of it is refused naming the
+// holder (pid, host, since when). `open` only reads: reports and exports may
+// look at a session while it runs.
 #include <filesystem>
 #include <set>
 #include <string>
@@ -18,21 +25,28 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
+#include "core/process_lock.hpp"
 
 namespace calbench::bench {
 
 class Session {
  public:
-  // Creates SESSION (which must not exist, or be an empty folder) with its manifest.
+  // Creates SESSION (which must not exist, or be an empty folder) with its
+  // manifest, and takes its lock.
   static Expected<Session> create(const std::filesystem::path& dir, const nlohmann::json& manifest);
-  // Opens an existing session, reading its manifest and journal.
+  // Takes the lock of an existing session to run the rest of it: drops a
+  // record cut short by a crash and the temporary files an interrupted write
+  // left, then reads manifest and journal.
+  static Expected<Session> resume(const std::filesystem::path& dir);
+  // Reads an existing session without changing anything (and without its lock).
   static Expected<Session> open(const std::filesystem::path& dir);
 
   const std::filesystem::path& dir() const { return dir_; }
   const nlohmann::json& manifest() const { return manifest_; }
   const std::vector<nlohmann::json>& journal() const { return journal_; }
   bool finished() const { return finished_; }
-  // A note about what opening found (a cut-short last line), empty if nothing.
+  // Notes about what resuming found and mended (a cut-short last line,
+  // leftover temporary files), empty if nothing.
   const std::string& recovery_note() const { return recovery_note_; }
 
   // Appends one record (an object with an "event" field) and flushes it to disk.
@@ -45,11 +59,19 @@ class Session {
   Expected<void> finish();
 
  private:
+  static Expected<Session> read(const std::filesystem::path& dir, bool repair);
+  Expected<void> writable() const;
+
   std::filesystem::path dir_;
   nlohmann::json manifest_;
   std::vector<nlohmann::json> journal_;
   bool finished_ = false;
   std::string recovery_note_;
+  core::ProcessLock lock_;
 };
+
+// Why a journal record cannot be one calbench wrote ("" if it can): the
+// fields the engine reads back, each of the type it reads.
+std::string journal_record_problem(const nlohmann::json& record);
 
 }  // namespace calbench::bench

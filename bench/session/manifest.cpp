@@ -1,0 +1,112 @@
+#include "bench/session/manifest.hpp"
+
+#include <fmt/format.h>
+
+#include "calib/calibration_file.hpp"
+#include "core/file_name.hpp"
+#include "core/json_fields.hpp"
+
+namespace calbench::bench {
+using nlohmann::json;
+
+const ManifestNode* SessionManifest::node(const std::string& serial) const {
+  for (const auto& n : nodes)
+    if (n.serial == serial) return &n;
+  return nullptr;
+}
+
+json to_json(const SessionManifest& m) {
+  json bench = {{"kind", m.bench.kind}, {"rate_hz", m.bench.rate_hz}};
+  if (m.bench.kind == "simulated") {
+    bench["seed"] = m.bench.seed;
+    bench["nodes"] = m.bench.nodes;
+    bench["inclinometer"] = m.bench.inclinometer;
+    bench["turntable"] = m.bench.turntable;
+  } else {
+    bench["name"] = m.bench.name;
+    bench["file"] = m.bench.file;
+    bench["sha256"] = m.bench.sha256;
+  }
+  json nodes = json::array();
+  for (const auto& n : m.nodes)
+    nodes.push_back({{"serial", n.serial}, {"model", n.model}, {"firmware", n.firmware},
+                     {"datasheet", {{"accel", calib::datasheet_json(n.accel)}, {"gyro", calib::datasheet_json(n.gyro)}}}});
+  return {{"schema", m.schema},
+          {"software", {{"name", "calbench"}, {"version", m.software_version}}},
+          {"created", m.created},
+          {"procedure", {{"name", m.procedure_name}, {"file", m.procedure_file}, {"sha256", m.procedure_sha256}}},
+          {"bench", bench},
+          {"nodes", nodes}};
+}
+
+namespace {
+
+Eigen::Vector3d vec3(const core::JsonFields& f, const json& j, const std::string& path) {
+  f.array(j, path);
+  if (j.size() != 3) f.fail(path, "must be [x, y, z]");
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v[i] = f.number(j[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
+  return v;
+}
+
+calib::Datasheet datasheet(const core::JsonFields& f, const json& j, const std::string& path) {
+  calib::Datasheet d;
+  d.sensitivity = vec3(f, f.at(j, "sensitivity", path + "."), path + ".sensitivity");
+  d.offset = vec3(f, f.at(j, "offset", path + "."), path + ".offset");
+  for (int i = 0; i < 3; ++i)
+    if (d.sensitivity[i] == 0) f.fail(path + ".sensitivity", "must not be 0");
+  return d;
+}
+
+}  // namespace
+
+Expected<SessionManifest> manifest_from_json(const json& j, const std::string& source) {
+  return core::read_json_fields(source, ErrorKind::integrity, [&](const core::JsonFields& f) {
+    SessionManifest m;
+    f.object(j, "");
+    if (f.has(j, "schema")) {
+      m.schema = static_cast<int>(f.integer(j["schema"], "schema", 1, 1000000));
+      if (m.schema > kManifestSchema)
+        f.fail("schema", fmt::format("is {}: the session was written by a newer calbench (this one reads {})", m.schema,
+                                     kManifestSchema));
+    }
+    m.software_version = f.string(f.at(f.at(j, "software", ""), "version", "software."), "software.version");
+    m.created = f.string(f.at(j, "created", ""), "created");
+    const auto& p = f.at(j, "procedure", "");
+    m.procedure_name = f.string(f.at(p, "name", "procedure."), "procedure.name");
+    m.procedure_file = f.string(f.at(p, "file", "procedure."), "procedure.file");
+    m.procedure_sha256 = f.string(f.at(p, "sha256", "procedure."), "procedure.sha256");
+    const auto& b = f.at(j, "bench", "");
+    m.bench.kind = f.string(f.at(b, "kind", "bench."), "bench.kind");
+    m.bench.rate_hz = static_cast<int>(f.integer(f.at(b, "rate_hz", "bench."), "bench.rate_hz", 1, 10000));
+    if (m.bench.kind == "simulated") {
+      m.bench.seed = f.unsigned_integer(f.at(b, "seed", "bench."), "bench.seed");
+      m.bench.nodes = static_cast<int>(f.integer(f.at(b, "nodes", "bench."), "bench.nodes", 1, 64));
+      m.bench.inclinometer = f.string(f.at(b, "inclinometer", "bench."), "bench.inclinometer");
+      m.bench.turntable = f.string(f.at(b, "turntable", "bench."), "bench.turntable");
+    } else if (m.bench.kind == "file") {
+      m.bench.name = f.string(f.at(b, "name", "bench."), "bench.name");
+      m.bench.file = f.string(f.at(b, "file", "bench."), "bench.file");
+      m.bench.sha256 = f.string(f.at(b, "sha256", "bench."), "bench.sha256");
+    } else {
+      f.fail("bench.kind", "must be simulated or file");
+    }
+    const auto& nodes = f.array(f.at(j, "nodes", ""), "nodes");
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      const std::string path = fmt::format("nodes[{}]", i);
+      ManifestNode n;
+      n.serial = f.string(f.at(nodes[i], "serial", path + "."), path + ".serial");
+      if (const auto bad = core::file_name_problem(n.serial); !bad.empty())
+        f.fail(path + ".serial", "cannot be a file name: " + bad);
+      n.model = f.string(f.at(nodes[i], "model", path + "."), path + ".model");
+      n.firmware = f.string(f.at(nodes[i], "firmware", path + "."), path + ".firmware");
+      const auto& ds = f.at(nodes[i], "datasheet", path + ".");
+      n.accel = datasheet(f, f.at(ds, "accel", path + ".datasheet."), path + ".datasheet.accel");
+      n.gyro = datasheet(f, f.at(ds, "gyro", path + ".datasheet."), path + ".datasheet.gyro");
+      m.nodes.push_back(std::move(n));
+    }
+    return m;
+  });
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,50 @@
+#pragma once
+// The session manifest (SESSION/manifest.json) as a typed record: what the
+// session ran, on which bench, with which nodes. `calbench run` writes it;
+// `resume`, `export-recording`, the finish and reports read it back. Reading
+// checks every field, so a damaged or edited manifest is an error naming the
+// field, never a crash halfway through a resume.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "calib/references.hpp"
+#include "core/error.hpp"
+
+namespace calbench::bench {
+
+inline constexpr int kManifestSchema = 1;
+
+struct ManifestNode {
+  std::string serial, model, firmware;
+  calib::Datasheet accel, gyro;
+};
+
+struct ManifestBench {
+  std::string kind;  // "simulated" | "file"
+  int rate_hz = 200;
+  // simulated
+  std::uint64_t seed = 1;
+  int nodes = 0;
+  std::string inclinometer, turntable;  // profile names
+  // file
+  std::string name, file, sha256;
+};
+
+struct SessionManifest {
+  int schema = kManifestSchema;
+  std::string software_version, created;
+  std::string procedure_name, procedure_file, procedure_sha256;
+  ManifestBench bench;
+  std::vector<ManifestNode> nodes;
+
+  const ManifestNode* node(const std::string& serial) const;
+};
+
+nlohmann::json to_json(const SessionManifest& m);
+// Manifests without a schema field (written before it existed) are schema 1.
+Expected<SessionManifest> manifest_from_json(const nlohmann::json& j, const std::string& source);
+
+}  // namespace calbench::bench
