@@ -11,6 +11,7 @@
 
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "core/file_name.hpp"
 #include "devices/sim/synthetic_recording.hpp"
 
 namespace calbench::bench {
@@ -32,12 +33,16 @@ Runner add_synth_command(CLI::App& app) {
   cmd->add_option("--seed", args->seed, "seed of the simulated node and its noise")->default_val(1);
   cmd->add_option("--serial", args->serial, "serial of the simulated node")->default_val("SIM0001");
   cmd->add_option("--out", args->out, "folder for <serial>.csv and <serial>.refs.yaml (created)")->required();
-  cmd->add_option("--seconds", args->seconds, "seconds per segment")->default_val(1.0)->check(CLI::PositiveNumber);
-  cmd->add_option("--rate", args->rate, "sample rate, Hz")->default_val(100)->check(CLI::PositiveNumber);
-  cmd->add_option("--placement-error", args->placement_deg, "degrees: random error of each placed pose")
+  // Bounded so the recording (held in memory, then written) stays a file a fit can read.
+  cmd->add_option("--seconds", args->seconds, "seconds per segment (above 0, at most 600)")
+      ->default_val(1.0)
+      ->check(CLI::Range(1e-3, 600.0));
+  cmd->add_option("--rate", args->rate, "sample rate, Hz (1-10000)")->default_val(100)->check(CLI::Range(1.0, 10000.0));
+  cmd->add_option("--placement-error", args->placement_deg, "degrees: random error of each placed pose (0-45)")
       ->default_val(0.0)
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 45.0));
   return [args] {
+    if (auto ok = core::check_file_name(args->serial, "--serial"); !ok) { spdlog::error("{}", ok.error().message); return 1; }
     const auto node = devices::sim::paper_node(args->seed, args->serial);
     devices::sim::SynthesisOptions opt;
     opt.seed = args->seed;

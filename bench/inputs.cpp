@@ -7,6 +7,7 @@
 
 #include "core/atomic_file.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/file_name.hpp"
 #include "core/sha256.hpp"
 
 namespace calbench::bench {
@@ -93,6 +94,10 @@ Expected<LoadedInput> load_input(const InputOptions& opt) {
     in.references.source = "(no references file)";
     in.references.node.serial =
         opt.serial.empty() ? std::filesystem::path(opt.recording.path).stem().string() : opt.serial;
+    if (auto ok = core::check_file_name(in.references.node.serial,
+                                        opt.serial.empty() ? "the serial taken from the file name" : "--serial");
+        !ok)
+      return fail(ErrorKind::invalid_input, ok.error().message + (opt.serial.empty() ? "; give --serial SERIAL" : ""));
   } else {
     return fail(ErrorKind::invalid_input, "give --refs REFS.yaml (what each segment was), or --detect-static for an "
                                           "unlabelled recording");

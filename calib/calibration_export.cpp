@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "core/csv.hpp"
+#include "core/file_name.hpp"
 #include "core/sha256.hpp"
 #include "core/text.hpp"
 
@@ -154,6 +155,8 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   auto& node = sections["node"];
   if (node["schema"] != "calbench.calibration-csv/1") return bad("not a calbench calibration CSV (node,schema)");
   f.serial = node["serial"];
+  if (const auto problem = core::file_name_problem(f.serial); !problem.empty())
+    return bad(fmt::format("node,serial {} cannot be a file name: {}", core::quote(f.serial), problem));
   f.model = node["model"];
   f.firmware = node["firmware"];
   f.method = node["method"];

@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 #include "core/sha256.hpp"
 #include "core/text.hpp"
@@ -295,6 +296,8 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
   try {
     const auto& node = at(j, "node", "");
     f.serial = get_str(at(node, "serial", "node."), "node.serial");
+    if (const auto bad = core::file_name_problem(f.serial); !bad.empty())
+      throw Bad{fmt::format("field 'node.serial' {} cannot be a file name: {}", core::quote(f.serial), bad)};
     f.model = get_str(at(node, "model", "node."), "node.model");
     f.firmware = get_str(at(node, "firmware", "node."), "node.firmware");
     f.method = get_str(at(j, "method", ""), "method");
@@ -311,22 +314,14 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
   return f;
 }
 
-namespace {
-// A serial comes from a device or a file: keep only characters that are safe
-// in a file name on every system.
-std::string safe_serial(const std::string& serial) {
-  std::string safe;
-  for (char c : serial) safe.push_back(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_');
-  return safe.empty() ? "node" : safe;
-}
-}  // namespace
-
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method) {
-  return fmt::format("{}.{}.calib.json", safe_serial(serial), method.file_tag());
+  // Serials are checked where they enter (references, devices, manifests,
+  // options: core::check_file_name), so the serial is the file name's start.
+  return fmt::format("{}.{}.calib.json", serial, method.file_tag());
 }
 
 std::string comparison_file_name(const std::string& serial) {
-  return fmt::format("{}.comparison.json", safe_serial(serial));
+  return fmt::format("{}.comparison.json", serial);
 }
 
 }  // namespace calbench::calib

@@ -44,7 +44,7 @@ std::string to_text(const CalibrationFile& file);
 // Parses and checks schema, checksum and every field; messages name `source`.
 Expected<CalibrationFile> parse_calibration(const std::string& text, const std::string& source);
 
-// "<serial>.<method-tag>.calib.json", the serial made safe for a file name.
+// "<serial>.<method-tag>.calib.json"; the serial has passed core::check_file_name.
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method);
 // "<serial>.comparison.json": every method's scores for the node.
 std::string comparison_file_name(const std::string& serial);

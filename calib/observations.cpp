@@ -51,16 +51,30 @@ std::optional<std::string> clipped(const std::vector<Eigen::Vector3d>& v, const 
 }
 
 std::optional<std::string> on_rail(const std::vector<Eigen::Vector3d>& v, const AdcRange& adc, const char* sensor,
-                                   const SegmentObservation& seg) {
+                                   const SegmentObservation& seg, const std::string& recording,
+                                   const std::string& references) {
   for (int a = 0; a < 3; ++a) {
-    std::size_t n = 0;
-    double rail = 0;
-    for (const auto& s : v)
-      if (s[a] <= adc.min || s[a] >= adc.max) { ++n; rail = s[a]; }
-    if (n)
-      return fmt::format("{}: {} {} is saturated ({} of {} samples at {} counts, the ADC's {}); calibrate within "
-                         "the sensor's range",
-                         seg.where(), sensor, kAxis[a], n, v.size(), rail, rail <= adc.min ? "minimum" : "maximum");
+    std::size_t at_rail = 0, beyond = 0;
+    double worst = 0;
+    for (const auto& s : v) {
+      if (s[a] < adc.min || s[a] > adc.max) {
+        if (!beyond || std::abs(s[a]) > std::abs(worst)) worst = s[a];
+        ++beyond;
+      } else if (s[a] == adc.min || s[a] == adc.max) {
+        if (!beyond) worst = s[a];
+        ++at_rail;
+      }
+    }
+    // Counts the ADC cannot produce: the recording does not match its node.adc.
+    if (beyond)
+      return fmt::format("{}: {}: {} {} has {} of {} samples outside the ADC's range {} to {} counts ({}: node.adc), "
+                         "e.g. {} counts; the recording is not from this node, or node.adc is wrong",
+                         recording, seg.where(), sensor, kAxis[a], beyond, v.size(), adc.min, adc.max, references, worst);
+    if (at_rail)
+      return fmt::format("{}: {}: {} {} is saturated ({} of {} samples at {} counts, the ADC's {} in {}: node.adc); "
+                         "calibrate within the sensor's range",
+                         recording, seg.where(), sensor, kAxis[a], at_rail, v.size(), worst,
+                         worst <= adc.min ? "minimum" : "maximum", references);
   }
   return std::nullopt;
 }
@@ -140,9 +154,11 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
                   fmt::format("{}: time does not advance, so the {} cannot be integrated", seg.where(),
                               to_string(ref.kind)));
     if (refs.node.adc) {
-      if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg)) return fail(ErrorKind::invalid_input, *e);
+      if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg, rec.source, refs.source))
+        return fail(ErrorKind::invalid_input, *e);
       if (rec.has_gyro)
-        if (auto e = on_rail(seg.gyr, *refs.node.adc, "gyroscope", seg)) return fail(ErrorKind::invalid_input, *e);
+        if (auto e = on_rail(seg.gyr, *refs.node.adc, "gyroscope", seg, rec.source, refs.source))
+          return fail(ErrorKind::invalid_input, *e);
     }
     if (ref.is_static())
       if (auto e = clipped(seg.acc, seg.acc_std, "accelerometer", seg)) return fail(ErrorKind::invalid_input, *e);

@@ -10,6 +10,9 @@
 
 #include <fmt/format.h>
 
+#include "core/file_name.hpp"
+#include "core/text.hpp"
+
 namespace calbench::calib {
 namespace {
 
@@ -56,11 +59,11 @@ Expected<double> parse_number(const std::string& text, const std::string& where,
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}: column '{}' is {} (not a finite number)", where, column, text));
     return fail(ErrorKind::invalid_input,
-                fmt::format("{}: column '{}' value '{}' is not a number", where, column, text));
+                fmt::format("{}: column '{}' value {} is not a number", where, core::clip(column, 40), core::quote(text)));
   }
   if (!std::isfinite(v))
     return fail(ErrorKind::invalid_input,
-                fmt::format("{}: column '{}' is {} (not a finite number)", where, column, text));
+                fmt::format("{}: column '{}' is {} (not a finite number)", where, core::clip(column, 40), core::clip(text, 40)));
   return v;
 }
 
@@ -110,9 +113,17 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
   if (auto bad = format.validate()) return fail(ErrorKind::invalid_input, *bad);
   std::string line;
   std::size_t lineno = 0;
+  // Names and numbers end up in JSON and messages: the text must be UTF-8.
+  auto not_utf8 = [&](const std::string& l) -> std::optional<Error> {
+    const auto bad = core::first_invalid_utf8(l);
+    if (!bad) return std::nullopt;
+    return Error{ErrorKind::invalid_input, fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file "
+                                                       "as UTF-8", source, lineno, static_cast<unsigned char>(l[*bad]), *bad + 1)};
+  };
   // Skip blank and '#' comment lines before the header.
   while (std::getline(in, line)) {
     ++lineno;
+    if (auto e = not_utf8(line)) return tl::unexpected(*e);
     if (!trim(line).empty() && trim(line)[0] != '#') break;
     line.clear();
   }
@@ -141,14 +152,14 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
     if (idx[n] == -2)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}: column mapping {}={} names a column the header does not have (header: {})",
-                              source, n, format.columns.at(n), fmt::join(header, ",")));
+                              source, n, format.columns.at(n), core::clip(fmt::format("{}", fmt::join(header, ",")), 120)));
   }
   for (const char* n : {"ax", "ay", "az"})
     if (idx[n] < 0)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}:{}: header has no column '{}' (header: {}); name the file's column with "
                               "--column {}=NAME",
-                              source, lineno, n, fmt::join(header, ","), n));
+                              source, lineno, n, core::clip(fmt::format("{}", fmt::join(header, ",")), 120), n));
   const int gyro_cols = (idx["gx"] >= 0) + (idx["gy"] >= 0) + (idx["gz"] >= 0);
   if (gyro_cols != 0 && gyro_cols != 3)
     return fail(ErrorKind::invalid_input,
@@ -163,7 +174,7 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}:{}: header has no column 't' but a sample index '{}'; give --sample-rate HZ to "
                               "turn it into time",
-                              source, lineno, header[static_cast<std::size_t>(idx["index"])]));
+                              source, lineno, core::clip(header[static_cast<std::size_t>(idx["index"])], 40)));
   }
 
   Recording rec;
@@ -174,6 +185,7 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
     ++lineno;
     const std::string trimmed = trim(line);
     if (trimmed.empty() || trimmed[0] == '#') continue;
+    if (auto e = not_utf8(line)) return tl::unexpected(*e);
     const auto f = split_csv(line);
     const std::string where = fmt::format("{}:{}", source, lineno);
     if (f.size() < header.size())
@@ -181,7 +193,12 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
                   fmt::format("{}: line has {} fields, the header has {}", where, f.size(), header.size()));
     RecordingRow row;
     row.line = lineno;
-    if (idx["segment"] >= 0) row.segment = f[static_cast<std::size_t>(idx["segment"])];
+    if (idx["segment"] >= 0) {
+      row.segment = f[static_cast<std::size_t>(idx["segment"])];
+      if (row.segment.size() > core::kMaxNameBytes)
+        return fail(ErrorKind::invalid_input, fmt::format("{}: segment name {} is {} bytes long; at most {}", where,
+                                                          core::quote(row.segment), row.segment.size(), core::kMaxNameBytes));
+    }
     auto num = [&](const char* n) -> Expected<double> {
       return parse_number(f[static_cast<std::size_t>(idx[n])], where, header[static_cast<std::size_t>(idx[n])]);
     };

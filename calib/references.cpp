@@ -6,6 +6,10 @@
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include "core/file_name.hpp"
+#include "core/text.hpp"
+#include "core/yaml_fields.hpp"
+
 namespace calbench::calib {
 
 const char* to_string(Sensor s) { return s == Sensor::accel ? "accel" : "gyro"; }
@@ -45,7 +49,7 @@ Expected<double> number(const Ctx& c, const YAML::Node& n, const std::string& fi
     if (!std::isfinite(v)) return tl::unexpected(bad(c, n, fmt::format("{} must be a finite number", field)));
     return v;
   } catch (const YAML::Exception&) {
-    return tl::unexpected(bad(c, n, fmt::format("{} must be a number, not '{}'", field, n.Scalar())));
+    return tl::unexpected(bad(c, n, fmt::format("{} must be a number, not {}", field, core::quote(n.Scalar()))));
   }
 }
 
@@ -75,7 +79,7 @@ std::optional<Error> only_keys(const Ctx& c, const YAML::Node& map, const std::s
     if (!allowed.count(key)) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      return bad(c, kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", key, what, list));
+      return bad(c, kv.first, fmt::format("unknown field {} in {} (allowed: {})", core::quote(key), what, list));
     }
   }
   return std::nullopt;
@@ -105,6 +109,8 @@ Expected<NodeInfo> node_info(const Ctx& c, const YAML::Node& n) {
   if (!n["serial"] || !n["serial"].IsScalar() || n["serial"].Scalar().empty())
     return tl::unexpected(bad(c, n, "node has no 'serial'"));
   info.serial = n["serial"].Scalar();
+  if (auto ok = core::check_file_name(info.serial, "node.serial"); !ok)
+    return tl::unexpected(bad(c, n["serial"], ok.error().message));
   if (n["model"]) info.model = n["model"].Scalar();
   if (n["firmware"]) info.firmware = n["firmware"].Scalar();
   if (const auto ds = n["datasheet"]) {
@@ -200,29 +206,38 @@ Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const 
     const auto t = u.Scalar();
     if (t == "fit") s.use = SegmentUse::fit;
     else if (t == "verify") s.use = SegmentUse::verify;
-    else return tl::unexpected(bad(c, u, fmt::format("{}.use must be 'fit' or 'verify', not '{}'", what, t)));
+    else return tl::unexpected(bad(c, u, fmt::format("{}.use must be 'fit' or 'verify', not {}", what, core::quote(t))));
   }
   if (const auto a = n["axis"]) {
     const auto t = a.Scalar();
     if (t == "x") s.tilt_axis = 0;
     else if (t == "y") s.tilt_axis = 1;
     else if (t == "z") s.tilt_axis = 2;
-    else return tl::unexpected(bad(c, a, fmt::format("{}.axis must be x, y or z, not '{}'", what, t)));
+    else return tl::unexpected(bad(c, a, fmt::format("{}.axis must be x, y or z, not {}", what, core::quote(t))));
   }
   return s;
 }
 
 }  // namespace
 
+namespace {
+Expected<References> parse_references_root(const YAML::Node& root, const std::string& source);
+}  // namespace
+
 Expected<References> parse_references(const std::string& yaml_text, const std::string& source) {
-  const Ctx c{source};
-  YAML::Node root;
+  if (auto utf8 = core::check_utf8_file(yaml_text, source); !utf8) return tl::unexpected(utf8.error());
   try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::ParserException& e) {
-    return fail(ErrorKind::invalid_input,
-                fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+    return parse_references_root(YAML::Load(yaml_text), source);
+  } catch (const YAML::Exception& e) {
+    // A key that is not text, a conversion yaml-cpp refuses: named with its line.
+    return tl::unexpected(core::yaml_error(e, source));
   }
+}
+
+namespace {
+
+Expected<References> parse_references_root(const YAML::Node& root, const std::string& source) {
+  const Ctx c{source};
   if (!root.IsMap())
     return fail(ErrorKind::invalid_input, fmt::format("{}: expected a map with 'node' and 'segments'", source));
   if (auto e = only_keys(c, root, {"node", "segments"}, "the references file")) return tl::unexpected(*e);
@@ -238,6 +253,8 @@ Expected<References> parse_references(const std::string& yaml_text, const std::s
     std::set<std::string> seen;
     for (const auto& kv : segs) {
       const auto name = kv.first.as<std::string>();
+      if (auto ok = core::check_file_name(name, "segment name"); !ok)
+        return tl::unexpected(bad(c, kv.first, ok.error().message));
       if (!seen.insert(name).second)
         return tl::unexpected(bad(c, kv.first, fmt::format("segment '{}' is given twice", name)));
       auto s = segment(c, name, kv.first, kv.second);
@@ -250,13 +267,15 @@ Expected<References> parse_references(const std::string& yaml_text, const std::s
         const auto* e = refs.find(end);
         if (!e || !e->is_static())
           return fail(ErrorKind::invalid_input,
-                      fmt::format("{}:{}: segment '{}'.between names '{}', which is not a static segment of this file",
-                                  source, s.line, s.name, end));
+                      fmt::format("{}:{}: segment '{}'.between names {}, which is not a static segment of this file",
+                                  source, s.line, s.name, core::quote(end)));
       }
     }
   }
   return refs;
 }
+
+}  // namespace
 
 std::string to_yaml(const References& refs) {
   YAML::Emitter out;

@@ -1,5 +1,7 @@
 #include "core/yaml_fields.hpp"
 
+#include <yaml-cpp/depthguard.h>
+
 #include <cmath>
 
 #include <fmt/format.h>
@@ -17,7 +19,7 @@ void YamlFields::only(const YAML::Node& map, const std::set<std::string>& allowe
     if (!allowed.count(k)) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(kv.first, fmt::format("unknown field '{}' in {} (allowed: {})", k, what, list));
+      fail(kv.first, fmt::format("unknown field {} in {} (allowed: {})", quote(k), what, list));
     }
   }
 }
@@ -32,7 +34,7 @@ double YamlFields::number(const YAML::Node& n, const std::string& field) const {
     if (used != s.size() || !std::isfinite(v)) throw std::invalid_argument(s);
     return v;
   } catch (const std::exception&) {
-    fail(n, fmt::format("{} must be a number, not '{}'", field, s));
+    fail(n, fmt::format("{} must be a number, not {}", field, quote(s)));
   }
 }
 
@@ -66,7 +68,41 @@ int YamlFields::axis(const YAML::Node& n, const std::string& field) const {
   if (a == "x") return 0;
   if (a == "y") return 1;
   if (a == "z") return 2;
-  fail(n, fmt::format("{} must be x, y or z, not '{}'", field, a));
+  fail(n, fmt::format("{} must be x, y or z, not {}", field, quote(a)));
+}
+
+namespace {
+std::string with_unit(double v, const char* unit) { return *unit ? fmt::format("{} {}", v, unit) : fmt::format("{}", v); }
+}  // namespace
+
+double YamlFields::in_range(const YAML::Node& n, const std::string& field, double lo, double hi, const char* unit) const {
+  const double v = number(n, field);
+  if (v < lo || v > hi)
+    fail(n, fmt::format("{} must be from {} to {}, not {}", field, with_unit(lo, unit), with_unit(hi, unit), v));
+  return v;
+}
+
+double YamlFields::positive_up_to(const YAML::Node& n, const std::string& field, double hi, const char* unit) const {
+  const double v = number(n, field);
+  if (!(v > 0) || v > hi)
+    fail(n, fmt::format("{} must be above 0 and at most {}, not {}", field, with_unit(hi, unit), v));
+  return v;
+}
+
+long long YamlFields::whole(const YAML::Node& n, const std::string& field, long long lo, long long hi) const {
+  const double v = number(n, field);
+  if (v < static_cast<double>(lo) || v > static_cast<double>(hi) || std::floor(v) != v)
+    fail(n, fmt::format("{} must be a whole number from {} to {}, not {}", field, lo, hi, v));
+  return static_cast<long long>(v);
+}
+
+Error yaml_error(const YAML::Exception& e, const std::string& source) {
+  if (dynamic_cast<const YAML::DeepRecursion*>(&e))
+    return Error{ErrorKind::invalid_input, fmt::format("{}:{}: nested too deeply to be a file calbench reads", source,
+                                                       e.mark.line + 1)};
+  if (e.mark.is_null())
+    return Error{ErrorKind::invalid_input, fmt::format("{}: not a file calbench reads: {}", source, clip(e.msg, 120))};
+  return Error{ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, clip(e.msg, 120))};
 }
 
 }  // namespace calbench::core

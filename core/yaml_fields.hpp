@@ -9,6 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "core/error.hpp"
+#include "core/text.hpp"
 
 namespace calbench::core {
 
@@ -25,6 +26,12 @@ struct YamlFields {
   // A finite number; integers may be hexadecimal (0x3D), as vendor maps write them.
   double number(const YAML::Node& n, const std::string& field) const;
   double positive(const YAML::Node& n, const std::string& field) const;
+  // A number from `lo` to `hi` inclusive; the message gives the range and its unit.
+  double in_range(const YAML::Node& n, const std::string& field, double lo, double hi, const char* unit = "") const;
+  // Above 0 and at most `hi`.
+  double positive_up_to(const YAML::Node& n, const std::string& field, double hi, const char* unit = "") const;
+  // A whole number from `lo` to `hi`.
+  long long whole(const YAML::Node& n, const std::string& field, long long lo, long long hi) const;
   // "180/32768" or a number.
   double ratio(const YAML::Node& n, const std::string& field) const;
   std::string text(const YAML::Node& n, const std::string& field) const;
@@ -32,18 +39,24 @@ struct YamlFields {
   int axis(const YAML::Node& n, const std::string& field) const;
 };
 
+// An Error naming the file and line for anything yaml-cpp throws (syntax,
+// nesting past its recursion limit, a key that is not text).
+Error yaml_error(const YAML::Exception& e, const std::string& source);
+
 // Loads `text` and hands its root to `parse(fields, root)`, turning field
 // errors and YAML syntax errors into an Error that names the file and line.
+// Text that is not UTF-8 is refused before it is parsed.
 template <typename Parse>
 auto parse_yaml_file(const std::string& text, const std::string& source, Parse&& parse)
     -> Expected<decltype(parse(std::declval<const YamlFields&>(), YAML::Node()))> {
+  if (auto utf8 = check_utf8_file(text, source); !utf8) return tl::unexpected(utf8.error());
   const YamlFields fields{source};
   try {
     return parse(fields, YAML::Load(text));
   } catch (const YamlFieldError& e) {
     return fail(ErrorKind::invalid_input, e.message);
   } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, e.msg));
+    return tl::unexpected(yaml_error(e, source));
   }
 }
 

@@ -13,7 +13,7 @@ struct Made {
   Observations obs;
 };
 Made make() {
-  const auto node = devices::sim::paper_node(3, "N<&\"0001");
+  const auto node = devices::sim::paper_node(3, "N&'0001 ü");
   auto obs = test::synth_obs(node, devices::sim::paper_protocol());
   return {fit_node(obs, node.info(), all_methods()), obs};
 }
@@ -27,7 +27,7 @@ TEST(CalibrationFile, RoundTripsEveryMethod) {
     const std::string text = to_text(file);
     auto back = parse_calibration(text, "f.json");
     ASSERT_TRUE(back) << back.error().message;
-    EXPECT_EQ(back->serial, "N<&\"0001");
+    EXPECT_EQ(back->serial, "N&'0001 ü");
     EXPECT_EQ(back->method, o.method.name());
     ASSERT_EQ(bool(back->accel), bool(o.accel.fit));
     const Eigen::Vector3d raw(2400, 1900, 2100);
@@ -45,8 +45,8 @@ TEST(CalibrationFile, RoundTripsEveryMethod) {
 
 TEST(CalibrationFile, NamesShowNodeAndMethod) {
   EXPECT_EQ(calibration_file_name("N0001", *parse_method("piecewise:5")), "N0001.piecewise5.calib.json");
-  EXPECT_EQ(calibration_file_name("a/b c", *parse_method("full")), "a_b_c.full.calib.json");
-  EXPECT_EQ(calibration_file_name("", *parse_method("full")), "node.full.calib.json");
+  // Serials are checked where they enter (core::check_file_name): the name is the serial.
+  EXPECT_EQ(calibration_file_name("N-1 ü", *parse_method("full")), "N-1 ü.full.calib.json");
 }
 
 TEST(CalibrationFile, CarriesWhatTheSchemaPromises) {
@@ -54,7 +54,7 @@ TEST(CalibrationFile, CarriesWhatTheSchemaPromises) {
   const auto file = make_calibration(m.fit, m.fit.methods.back(), "2026-12-12T08:00:00Z", {});
   const auto j = nlohmann::json::parse(to_text(file));
   EXPECT_EQ(j["schema"], "calbench.calibration/1");
-  EXPECT_EQ(j["node"]["serial"], "N<&\"0001");
+  EXPECT_EQ(j["node"]["serial"], "N&'0001 ü");
   EXPECT_EQ(j["method"], "full");
   EXPECT_EQ(j["accel"]["model"]["kind"], "matrix");
   EXPECT_TRUE(j["accel"]["uncertainty"].contains("bias[0]"));

@@ -60,8 +60,18 @@ TEST(Observations, SaturatedCountsAgainstTheAdcRange) {
   auto obs = observe(in.rec, in.refs);
   ASSERT_FALSE(obs);
   EXPECT_EQ(obs.error().message,
-            "segment 'x_up' (lines 2-3): accelerometer x is saturated (2 of 2 samples at 4095 counts, the ADC's "
-            "maximum); calibrate within the sensor's range");
+            "rec.csv: segment 'x_up' (lines 2-3): accelerometer x is saturated (2 of 2 samples at 4095 counts, the ADC's "
+            "maximum in refs.yaml: node.adc); calibrate within the sensor's range");
+}
+
+TEST(Observations, CountsTheAdcCannotGiveNameTheRangeAndTheFiles) {
+  auto in = make("segment,t,ax,ay,az\nx_up,0,1e9,2048,2048\nx_up,1,4000,2049,2047\n",
+                 "node: {serial: a, adc: {bits: 12}}\nsegments: {x_up: {static: [1, 0, 0]}}\n");
+  auto obs = observe(in.rec, in.refs);
+  ASSERT_FALSE(obs);
+  EXPECT_EQ(obs.error().message,
+            "rec.csv: segment 'x_up' (lines 2-3): accelerometer x has 1 of 2 samples outside the ADC's range 0 to 4095 "
+            "counts (refs.yaml: node.adc), e.g. 1000000000 counts; the recording is not from this node, or node.adc is wrong");
 }
 
 TEST(Observations, ClippedChannelWithoutAnAdcRange) {

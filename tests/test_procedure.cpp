@@ -95,7 +95,7 @@ TEST(Procedures, BadFilesNameFileLineAndField) {
   EXPECT_EQ(error(kHead + "  - pose: {name: a, tilt_deg: 30, axis: x}\n"),
             "proc.yaml:3: step 1 (pose): tilt_deg needs 'axis' and 'toward'");
   EXPECT_EQ(error(kHead + "  - rotate: {name: r, rate_dps: 200, axis: z, turns: 0}\n"),
-            "proc.yaml:3: step 1 (rotate).turns must be positive");
+            "proc.yaml:3: step 1 (rotate).turns must be above 0 and at most 100, not 0");
   EXPECT_EQ(error(kHead + "  - spin: {name: s, rate_dps: 200, axis: z, sped: 1}\n"),
             "proc.yaml:3: unknown field 'sped' in step 1 (spin) (allowed: axis, limits, name, rate_dps, settle, use)");
   EXPECT_EQ(error("procedure: t\ndefaults: {settle: {hold_s: 40, timeout_s: 30}}\nsteps:\n  - prompt: x\n"),

@@ -221,12 +221,14 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   const auto browser = chromium();
   ASSERT_FALSE(browser.empty()) << "chromium is not installed: `./scripts/quickstart test` installs it";
   test::TempDir tmp;
-  // A node whose serial, model and firmware hold markup, through fit and report.
+  // A node whose model and firmware hold markup (a serial cannot: it names files,
+  // core/file_name.hpp) and whose serial holds what HTML escapes, through fit and report.
   const auto src = test::source_dir() / "fixtures/recordings";
   std::string refs = test::read_file(src / "SIM0001.refs.yaml");
   const std::string evil = R"(<script>alert(1)</script>\"&amp;<b>x</b>)";
-  refs.replace(refs.find("serial: \"SIM0001\""), 17, "serial: \"" + evil + "\"");
-  refs.replace(refs.find("model: simnode-1"), 16, "model: \"<img src=x onerror=alert(2)>\"");
+  refs.replace(refs.find("serial: \"SIM0001\""), 17, "serial: \"N&amp;1'\"");
+  refs.replace(refs.find("model: simnode-1"), 16, "model: \"" + evil + "\"");
+  refs.replace(refs.find("firmware: sim"), 13, "firmware: \"<img src=x onerror=alert(2)>\"");
   test::write_file(tmp.path() / "evil.refs.yaml", refs);
   auto fit = test::run_calbench(fmt::format("fit '{}' --refs '{}' --out '{}'", (src / "SIM0001.csv").string(),
                                             (tmp.path() / "evil.refs.yaml").string(), (tmp.path() / "cal").string()));
@@ -246,7 +248,9 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   ASSERT_EQ(rc, 0);
   EXPECT_EQ(dom.find("<script"), std::string::npos);
   EXPECT_EQ(dom.find("<img"), std::string::npos);
-  EXPECT_NE(dom.find("Node &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos) << dom.substr(0, 3000);
+  EXPECT_NE(dom.find("model &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos) << dom.substr(0, 3000);
+  EXPECT_NE(dom.find("Node N&amp;amp;1'"), std::string::npos) << dom.substr(0, 3000);
+  EXPECT_NE(dom.find("firmware &lt;img src=x onerror=alert(2)&gt;"), std::string::npos) << dom.substr(0, 3000);
   // A screenshot that is not blank, and no console messages.
   const auto shot = tmp.path() / "shot.png";
   const std::string log = screenshot(browser, page, shot, "1200,1600", &rc);

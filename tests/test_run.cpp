@@ -266,7 +266,7 @@ TEST(RunBench, ABadBenchFileIsRefusedBeforeAnythingMoves) {
   const auto out = tmp.path() / "never";
   auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), out.string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, fmt::format("error: {}:3: turntable.gear must be positive\n", file.string()));
+  EXPECT_EQ(r.err, fmt::format("error: {}:3: turntable.gear must be above 0 and at most 10000, not -3\n", file.string()));
   EXPECT_FALSE(std::filesystem::exists(out));
   auto missing = test::run_calbench(fmt::format("run full-short --bench '{}'", (tmp.path() / "nope.yaml").string()));
   EXPECT_EQ(missing.exit_code, 1);

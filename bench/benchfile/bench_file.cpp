@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "bench/instrument_options.hpp"
+#include "core/file_name.hpp"
 #include "core/yaml_fields.hpp"
 #include "devices/nodes/usb_link.hpp"
 
@@ -28,19 +29,11 @@ InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, cons
   if (!port) c.fail(n["port"], fmt::format("{}.port: {}", what, port.error().message));
   ic.port = *port;
   ic.unit = ic.profile.unit;
-  if (n["unit"]) {
-    const double u = c.number(n["unit"], what + ".unit");
-    if (u < 0 || u > 247 || std::floor(u) != u) c.fail(n["unit"], what + ".unit must be 0-247");
-    ic.unit = static_cast<int>(u);
-  }
-  if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.positive(n["timeout_ms"], what + ".timeout_ms"));
-  if (n["retries"]) {
-    const double r = c.number(n["retries"], what + ".retries");
-    if (r < 0 || r > 10) c.fail(n["retries"], what + ".retries must be 0-10");
-    ic.retries = static_cast<int>(r);
-  }
-  if (n["steps_per_rev"]) ic.profile.turntable.steps_per_rev = c.positive(n["steps_per_rev"], what + ".steps_per_rev");
-  if (n["gear"]) ic.profile.turntable.gear = c.positive(n["gear"], what + ".gear");
+  if (n["unit"]) ic.unit = static_cast<int>(c.whole(n["unit"], what + ".unit", 0, 247));
+  if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.whole(n["timeout_ms"], what + ".timeout_ms", 10, 60000));
+  if (n["retries"]) ic.retries = static_cast<int>(c.whole(n["retries"], what + ".retries", 0, 10));
+  if (n["steps_per_rev"]) ic.profile.turntable.steps_per_rev = c.positive_up_to(n["steps_per_rev"], what + ".steps_per_rev", 1e8);
+  if (n["gear"]) ic.profile.turntable.gear = c.positive_up_to(n["gear"], what + ".gear", 1e4);
   return ic;
 }
 
@@ -65,7 +58,10 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
     }
     if (n["serials"]) {
       if (!n["serials"].IsSequence()) c.fail(n["serials"], "nodes.serials must be a list");
-      for (const auto& s : n["serials"]) b.serials.push_back(c.text(s, "nodes.serials"));
+      for (const auto& s : n["serials"]) {
+        b.serials.push_back(c.text(s, "nodes.serials"));
+        if (auto ok = core::check_file_name(b.serials.back(), "nodes.serials:"); !ok) c.fail(s, ok.error().message);
+      }
     }
   }
   if (const auto br = root["bracket"]) {

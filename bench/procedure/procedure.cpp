@@ -1,5 +1,7 @@
 #include "bench/procedure/procedure.hpp"
 
+#include "core/file_name.hpp"
+#include "core/text.hpp"
 #include "core/yaml_fields.hpp"
 
 #include <cmath>
@@ -37,20 +39,22 @@ const std::set<std::string>& measurements() {
 
 void parse_settle(const Ctx& c, const YAML::Node& n, SettleCriteria& s, const std::string& what) {
   c.only(n, {"rate_tolerance_dps", "hold_s", "still_std_deg", "still_hold_s", "timeout_s"}, what);
-  if (n["rate_tolerance_dps"]) s.rate_tolerance_dps = c.positive(n["rate_tolerance_dps"], what + ".rate_tolerance_dps");
-  if (n["hold_s"]) s.hold_s = c.number(n["hold_s"], what + ".hold_s");
-  if (n["still_std_deg"]) s.still_std_deg = c.positive(n["still_std_deg"], what + ".still_std_deg");
-  if (n["still_hold_s"]) s.still_hold_s = c.number(n["still_hold_s"], what + ".still_hold_s");
-  if (n["timeout_s"]) s.timeout_s = c.positive(n["timeout_s"], what + ".timeout_s");
-  if (s.hold_s < 0 || s.still_hold_s < 0) c.fail(n, what + ": hold times must not be negative");
+  // The ranges (docs/procedures.md) keep every wait finite and every buffer bounded.
+  if (n["rate_tolerance_dps"])
+    s.rate_tolerance_dps = c.positive_up_to(n["rate_tolerance_dps"], what + ".rate_tolerance_dps", kLimits.rate_tolerance_dps, "°/s");
+  if (n["hold_s"]) s.hold_s = c.in_range(n["hold_s"], what + ".hold_s", 0, kLimits.hold_s, "s");
+  if (n["still_std_deg"]) s.still_std_deg = c.positive_up_to(n["still_std_deg"], what + ".still_std_deg", kLimits.still_std_deg, "°");
+  if (n["still_hold_s"]) s.still_hold_s = c.in_range(n["still_hold_s"], what + ".still_hold_s", 0, kLimits.still_hold_s, "s");
+  if (n["timeout_s"]) s.timeout_s = c.positive_up_to(n["timeout_s"], what + ".timeout_s", kLimits.timeout_s, "s");
   if (s.hold_s >= s.timeout_s) c.fail(n, what + ": hold_s must be shorter than timeout_s, or nothing can settle");
 }
 
 void parse_capture(const Ctx& c, const YAML::Node& n, CaptureSpec& s, const std::string& what) {
   c.only(n, {"seconds", "target_sem_counts", "max_seconds"}, what);
-  if (n["seconds"]) s.seconds = c.positive(n["seconds"], what + ".seconds");
-  if (n["target_sem_counts"]) s.target_sem_counts = c.positive(n["target_sem_counts"], what + ".target_sem_counts");
-  if (n["max_seconds"]) s.max_seconds = c.positive(n["max_seconds"], what + ".max_seconds");
+  if (n["seconds"]) s.seconds = c.positive_up_to(n["seconds"], what + ".seconds", kLimits.capture_s, "s");
+  if (n["target_sem_counts"])
+    s.target_sem_counts = c.positive_up_to(n["target_sem_counts"], what + ".target_sem_counts", kLimits.target_sem_counts, "counts");
+  if (n["max_seconds"]) s.max_seconds = c.positive_up_to(n["max_seconds"], what + ".max_seconds", kLimits.capture_s, "s");
   if (s.target_sem_counts && s.max_seconds < s.seconds)
     c.fail(n["max_seconds"] ? n["max_seconds"] : n["target_sem_counts"],
            what + ": max_seconds must be at least seconds (the adaptive capture's minimum)");
@@ -66,7 +70,7 @@ std::vector<Limit> parse_limits(const Ctx& c, const YAML::Node& n, const std::st
     if (!measurements().count(l.measurement)) {
       std::string list;
       for (const auto& m : measurements()) list += (list.empty() ? "" : ", ") + m;
-      c.fail(kv.first, fmt::format("{}.limits: unknown measurement '{}' (known: {})", what, l.measurement, list));
+      c.fail(kv.first, fmt::format("{}.limits: unknown measurement {} (known: {})", what, core::quote(l.measurement), list));
     }
     const std::string f = fmt::format("{}.limits.{}", what, l.measurement);
     c.only(kv.second, {"min", "max"}, f);
@@ -82,10 +86,16 @@ std::vector<Limit> parse_limits(const Ctx& c, const YAML::Node& n, const std::st
 // A rate about one node axis: `rate_dps: 200, axis: z`, or a vector.
 Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string& what) {
   if (!n["rate_dps"]) c.fail(n, what + " has no 'rate_dps'");
-  if (n["rate_dps"].IsSequence()) return vec3(c, n["rate_dps"], what + ".rate_dps");
-  if (!n["axis"]) c.fail(n, what + " needs 'axis' (x, y or z) with a number for rate_dps");
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
-  v[c.axis(n["axis"], what + ".axis")] = c.number(n["rate_dps"], what + ".rate_dps");
+  if (n["rate_dps"].IsSequence()) {
+    v = vec3(c, n["rate_dps"], what + ".rate_dps");
+  } else {
+    if (!n["axis"]) c.fail(n, what + " needs 'axis' (x, y or z) with a number for rate_dps");
+    v[c.axis(n["axis"], what + ".axis")] = c.number(n["rate_dps"], what + ".rate_dps");
+  }
+  if (v.norm() > kLimits.rate_dps)
+    c.fail(n["rate_dps"], fmt::format("{}.rate_dps is {:.6g} °/s; a turntable step turns at most {} °/s", what, v.norm(),
+                                      kLimits.rate_dps));
   return v;
 }
 
@@ -128,12 +138,12 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       if (!n["axis"] || !n["toward"]) c.fail(n, what + ": tilt_deg needs 'axis' and 'toward'");
       const int a = c.axis(n["axis"], what + ".axis"), t = c.axis(n["toward"], what + ".toward");
       if (a == t) c.fail(n["toward"], what + ".toward must differ from axis");
-      const double th = c.number(n["tilt_deg"], what + ".tilt_deg") * std::numbers::pi / 180;
+      const double th = c.in_range(n["tilt_deg"], what + ".tilt_deg", -360, 360, "°") * std::numbers::pi / 180;
       p.gravity = std::cos(th) * Eigen::Vector3d::Unit(a) + std::sin(th) * Eigen::Vector3d::Unit(t);
     } else {
       c.fail(n, what + " needs 'gravity' ([x, y, z] or unknown) or 'tilt_deg'");
     }
-    if (n["tolerance_deg"]) p.tolerance_deg = c.positive(n["tolerance_deg"], what + ".tolerance_deg");
+    if (n["tolerance_deg"]) p.tolerance_deg = c.positive_up_to(n["tolerance_deg"], what + ".tolerance_deg", kLimits.tolerance_deg, "°");
     if (n["motorised"]) p.motorised = n["motorised"].as<std::string>() == "true";
     s.kind = p;
   } else if (kind == "spin") {
@@ -147,7 +157,12 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     r.rate_dps = parse_rate(c, n, what);
     if (r.rate_dps.norm() == 0) c.fail(n["rate_dps"], what + ".rate_dps must not be 0");
     if (!n["turns"]) c.fail(n, what + " has no 'turns'");
-    r.turns = c.positive(n["turns"], what + ".turns");
+    r.turns = c.positive_up_to(n["turns"], what + ".turns", kLimits.turns);
+    // The rotation is one capture: bounded like every capture.
+    const double seconds = r.turns * 360.0 / r.rate_dps.norm();
+    if (seconds > kLimits.capture_s)
+      c.fail(n["turns"], fmt::format("{}: {} turns at {:.6g} °/s take {:.0f} s; a rotation is one capture of at most {} s", what,
+                                     r.turns, r.rate_dps.norm(), seconds, kLimits.capture_s));
     s.kind = r;
   } else if (kind == "capture") {
     c.only(n, allowed({"seconds", "target_sem_counts", "max_seconds"}), what);
@@ -162,18 +177,24 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     c.only(n, allowed({"text"}), what);
     if (!n["text"]) c.fail(n, what + " has no 'text'");
     const std::string text = n["text"].Scalar();
+    if (text.size() > kLimits.text_bytes)
+      c.fail(n["text"], fmt::format("{}.text is {} bytes long; at most {}", what, text.size(), kLimits.text_bytes));
     if (kind == "prompt") s.kind = PromptStep{text};
     else s.kind = VerifyStep{text};
   } else {
-    c.fail(item, fmt::format("unknown step '{}' (pose, spin, rotate, capture, prompt, verify)", kind));
+    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify)", core::quote(kind)));
   }
-  if (n["name"]) s.name = n["name"].Scalar();
+  if (n["name"]) {
+    s.name = c.text(n["name"], what + ".name");
+    // Capture folders are named after steps: checked now, not when the step is reached.
+    if (auto ok = core::check_file_name(s.name, what + ".name"); !ok) c.fail(n["name"], ok.error().message);
+  }
   if (s.name.empty()) s.name = fmt::format("{}_{}", kind, index + 1);
   if (n["use"]) {
     const auto u = n["use"].Scalar();
     if (u == "fit") s.use = calib::SegmentUse::fit;
     else if (u == "verify") s.use = calib::SegmentUse::verify;
-    else c.fail(n["use"], fmt::format("{}.use must be fit or verify, not '{}'", what, u));
+    else c.fail(n["use"], fmt::format("{}.use must be fit or verify, not {}", what, core::quote(u)));
   }
   if (n["settle"]) parse_settle(c, n["settle"], s.settle, what + ".settle");
   if (n["limits"]) s.limits = parse_limits(c, n["limits"], what);
@@ -185,7 +206,9 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
   Procedure p;
   p.file = c.source;
   if (!root["procedure"]) c.fail(root, "the procedure has no 'procedure' (its name)");
-  p.name = root["procedure"].Scalar();
+  p.name = c.text(root["procedure"], "procedure");
+  // The default session folder is named after the procedure.
+  if (auto ok = core::check_file_name(p.name, "the procedure's name"); !ok) c.fail(root["procedure"], ok.error().message);
   if (root["description"]) p.description = root["description"].Scalar();
   SettleCriteria settle;
   CaptureSpec capture;
@@ -198,6 +221,8 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
     c.fail(root, "the procedure has no 'steps' list");
   std::set<std::string> names;
   const auto steps = root["steps"];
+  if (steps.size() > kLimits.steps)
+    c.fail(root["steps"], fmt::format("the procedure has {} steps; at most {}", steps.size(), kLimits.steps));
   for (std::size_t i = 0; i < steps.size(); ++i) {
     Step s = parse_step(c, steps[i], i, settle, capture);
     if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));

@@ -16,6 +16,24 @@
 
 namespace calbench::bench {
 
+// What a procedure file may ask for (docs/procedures.md lists them): every
+// wait ends, every capture fits in memory, every name can be a folder.
+struct ProcedureLimits {
+  double rate_tolerance_dps = 50;   // settle.rate_tolerance_dps: (0, 50] °/s
+  double hold_s = 600;              // settle.hold_s: [0, 600] s
+  double still_std_deg = 5;         // settle.still_std_deg: (0, 5] °
+  double still_hold_s = 60;         // settle.still_hold_s: [0, 60] s
+  double timeout_s = 3600;          // settle.timeout_s: (0, 3600] s
+  double capture_s = 300;           // capture seconds, max_seconds, a rotation's duration: (0, 300] s
+  double target_sem_counts = 1000;  // capture.target_sem_counts: (0, 1000] counts
+  double tolerance_deg = 45;        // pose.tolerance_deg: (0, 45] °
+  double rate_dps = 2000;           // spin/rotate rate_dps: |rate| ≤ 2000 °/s
+  double turns = 100;               // rotate.turns: (0, 100]
+  std::size_t text_bytes = 2000;    // prompt and verify text
+  std::size_t steps = 10000;
+};
+inline constexpr ProcedureLimits kLimits{};
+
 // A measurement a step declares; the engine decides PASS / FAIL against it.
 struct Limit {
   std::string measurement;  // e.g. "tilt_error_deg", "noise_counts", "rate_error_pct"

@@ -1,5 +1,6 @@
 #include "devices/modbus/profile.hpp"
 
+#include "core/text.hpp"
 #include "core/yaml_fields.hpp"
 
 #include <cmath>
@@ -70,8 +71,8 @@ Unit parse_unit(const Ctx& c, const YAML::Node& n, const std::string& field) {
       {"raw", Unit::raw}};
   auto it = units.find(c.text(n, field));
   if (it == units.end())
-    c.fail(n, fmt::format("{} '{}' is not one of deg, degC, dps, steps, steps_per_s, rpm, flags, code, raw", field,
-                          n.Scalar()));
+    c.fail(n, fmt::format("{} {} is not one of deg, degC, dps, steps, steps_per_s, rpm, flags, code, raw", field,
+                          core::quote(n.Scalar())));
   return it->second;
 }
 
@@ -88,9 +89,7 @@ RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::No
   else if (fc == 16) r.function = FunctionCode::write_multiple_registers;
   else c.fail(n["function"], fmt::format("{}.function {} must be 3 (holding), 4 (input) or 16 (write-only block)", what, fc));
   if (!n["address"]) c.fail(key, what + " has no 'address'");
-  const double addr = c.number(n["address"], what + ".address");
-  if (addr < 0 || addr > 65535 || std::floor(addr) != addr) c.fail(n["address"], what + ".address must be 0-65535");
-  r.address = static_cast<std::uint16_t>(addr);
+  r.address = static_cast<std::uint16_t>(c.whole(n["address"], what + ".address", 0, 65535));
   if (!n["type"]) c.fail(key, what + " has no 'type'");
   static const std::map<std::string, ValueType> types = {{"int16", ValueType::int16},
                                                          {"uint16", ValueType::uint16},
@@ -98,22 +97,21 @@ RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::No
                                                          {"uint32", ValueType::uint32},
                                                          {"float32", ValueType::float32}};
   auto t = types.find(c.text(n["type"], what + ".type"));
-  if (t == types.end()) c.fail(n["type"], fmt::format("{}.type '{}' is not int16, uint16, int32, uint32 or float32", what, n["type"].Scalar()));
+  if (t == types.end()) c.fail(n["type"], fmt::format("{}.type {} is not int16, uint16, int32, uint32 or float32", what, core::quote(n["type"].Scalar())));
   r.type = t->second;
   if (n["word_order"]) {
     const auto w = c.text(n["word_order"], what + ".word_order");
     if (w == "high_first") r.order = WordOrder::high_first;
     else if (w == "low_first") r.order = WordOrder::low_first;
-    else c.fail(n["word_order"], fmt::format("{}.word_order '{}' must be high_first or low_first", what, w));
+    else c.fail(n["word_order"], fmt::format("{}.word_order {} must be high_first or low_first", what, core::quote(w)));
   }
   if (n["count"]) {
-    const double k = c.number(n["count"], what + ".count");
-    if (k < 1 || k > 60 || std::floor(k) != k) c.fail(n["count"], what + ".count must be 1-60");
-    r.count = static_cast<int>(k);
+    r.count = static_cast<int>(c.whole(n["count"], what + ".count", 1, 60));
   }
   if (n["scale"]) {
     r.scale = c.ratio(n["scale"], what + ".scale");
-    if (r.scale == 0) c.fail(n["scale"], what + ".scale must not be 0");
+    if (!(std::abs(r.scale) >= 1e-12 && std::abs(r.scale) <= 1e12))
+      c.fail(n["scale"], fmt::format("{}.scale must be from 1e-12 to 1e12 in size (not 0), not {}", what, r.scale));
   }
   if (!n["unit"]) c.fail(key, what + " has no 'unit'");
   r.unit = parse_unit(c, n["unit"], what + ".unit");
@@ -140,7 +138,8 @@ CommandStep parse_step(const Ctx& c, const Profile& p, const YAML::Node& n, cons
   if (!r) c.fail(n["write"], fmt::format("{} writes register '{}', which the profile does not define", what, s.reg));
   auto value = [&](const YAML::Node& v) -> std::optional<double> {
     if (v.IsScalar() && v.Scalar() == "speed") return std::nullopt;
-    return c.number(v, what + ".value");
+    // A register holds at most 32 bits, whatever the scale.
+    return c.in_range(v, what + ".value", -1e12, 1e12);
   };
   if (n["value"] && n["values"]) c.fail(n, what + " has both 'value' and 'values'");
   if (n["value"]) s.values.push_back(value(n["value"]));
@@ -168,20 +167,18 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
   else if (inst == "turntable") p.instrument = Instrument::turntable;
   else c.fail(root["instrument"], fmt::format("instrument '{}' must be inclinometer or turntable", inst));
   if (root["unit"]) {
-    const double u = c.number(root["unit"], "unit");
-    if (u < 1 || u > 247 || std::floor(u) != u) c.fail(root["unit"], "unit must be 1-247");
-    p.unit = static_cast<int>(u);
+    p.unit = static_cast<int>(c.whole(root["unit"], "unit", 1, 247));
   }
   if (const auto s = root["serial"]) {
     c.only(s, {"baud", "parity", "data", "stop"}, "serial");
-    if (s["baud"]) p.serial.baud = static_cast<int>(c.number(s["baud"], "serial.baud"));
+    if (s["baud"]) p.serial.baud = static_cast<int>(c.whole(s["baud"], "serial.baud", 300, 4000000));
     if (s["parity"]) {
       const auto par = c.text(s["parity"], "serial.parity");
       if (par != "N" && par != "E" && par != "O") c.fail(s["parity"], "serial.parity must be N, E or O");
       p.serial.parity = par[0];
     }
-    if (s["data"]) p.serial.data_bits = static_cast<int>(c.number(s["data"], "serial.data"));
-    if (s["stop"]) p.serial.stop_bits = static_cast<int>(c.number(s["stop"], "serial.stop"));
+    if (s["data"]) p.serial.data_bits = static_cast<int>(c.whole(s["data"], "serial.data", 5, 8));
+    if (s["stop"]) p.serial.stop_bits = static_cast<int>(c.whole(s["stop"], "serial.stop", 1, 2));
   }
   if (!root["registers"] || !root["registers"].IsMap()) c.fail(root, "the profile has no 'registers' map");
   for (const auto& kv : root["registers"]) {
@@ -196,10 +193,8 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
       if (p.turntable.speed_unit != Unit::steps_per_s && p.turntable.speed_unit != Unit::rpm)
         c.fail(t["speed_unit"], "turntable.speed_unit must be steps_per_s or rpm");
     }
-    if (t["steps_per_rev"]) p.turntable.steps_per_rev = c.number(t["steps_per_rev"], "turntable.steps_per_rev");
-    if (t["gear"]) p.turntable.gear = c.number(t["gear"], "turntable.gear");
-    if (!(p.turntable.steps_per_rev > 0)) c.fail(t, "turntable.steps_per_rev must be positive");
-    if (!(p.turntable.gear > 0)) c.fail(t, "turntable.gear must be positive");
+    if (t["steps_per_rev"]) p.turntable.steps_per_rev = c.positive_up_to(t["steps_per_rev"], "turntable.steps_per_rev", 1e8);
+    if (t["gear"]) p.turntable.gear = c.positive_up_to(t["gear"], "turntable.gear", 1e4);
   }
   if (const auto u = root["unlock"]) {
     if (!u.IsSequence()) c.fail(u, "unlock must be a list of writes");
@@ -218,22 +213,23 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
         cmd.steps.push_back(parse_step(c, p, steps[i], fmt::format("{} step {}", what, i)));
       cmd.trigger = static_cast<int>(cmd.steps.size()) - 1;
       if (kv.second["trigger"]) {
-        const double t = c.number(kv.second["trigger"], what + ".trigger");
-        if (t < 0 || t >= static_cast<double>(cmd.steps.size())) c.fail(kv.second["trigger"], what + ".trigger must index one of its steps");
-        cmd.trigger = static_cast<int>(t);
+        cmd.trigger = static_cast<int>(c.whole(kv.second["trigger"], what + ".trigger", 0,
+                                               static_cast<long long>(cmd.steps.size()) - 1));
       }
       p.commands[name] = cmd;
     }
   }
   if (const auto s = root["simulation"]) {
     c.only(s, {"noise_deg", "accuracy_deg", "temperature_c", "max_accel_dps2", "ripple_dps", "ripple_hz"}, "simulation");
-    auto opt = [&](const char* k, double& v) { if (s[k]) v = c.number(s[k], std::string("simulation.") + k); };
-    opt("noise_deg", p.simulation.noise_deg);
-    opt("accuracy_deg", p.simulation.accuracy_deg);
-    opt("temperature_c", p.simulation.temperature_c);
-    opt("max_accel_dps2", p.simulation.max_accel_dps2);
-    opt("ripple_dps", p.simulation.ripple_dps);
-    opt("ripple_hz", p.simulation.ripple_hz);
+    auto opt = [&](const char* k, double& v, double lo, double hi, const char* unit) {
+      if (s[k]) v = c.in_range(s[k], std::string("simulation.") + k, lo, hi, unit);
+    };
+    opt("noise_deg", p.simulation.noise_deg, 0, 10, "°");
+    opt("accuracy_deg", p.simulation.accuracy_deg, 0, 10, "°");
+    opt("temperature_c", p.simulation.temperature_c, -50, 150, "°C");
+    opt("max_accel_dps2", p.simulation.max_accel_dps2, 1, 1e5, "°/s²");
+    opt("ripple_dps", p.simulation.ripple_dps, 0, 100, "°/s");
+    opt("ripple_hz", p.simulation.ripple_hz, 0.01, 1000, "Hz");
   }
   // What each kind of instrument must provide.
   auto need = [&](const char* name, const char* why) {

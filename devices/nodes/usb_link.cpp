@@ -1,5 +1,8 @@
 #include "devices/nodes/usb_link.hpp"
 
+#include "core/file_name.hpp"
+#include "core/text.hpp"
+
 #include <libusb.h>
 
 #include <atomic>
@@ -254,6 +257,16 @@ Expected<UsbNodes> open_usb_nodes(const UsbOptions& o) {
       continue;
     }
     const std::string s(reinterpret_cast<char*>(serial));
+    // The serial names the node's files: one that cannot be a file name is refused, never rewritten.
+    if (const auto bad = core::file_name_problem(s); !bad.empty()) {
+      const auto where = fmt::format("bus {} device {}", libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]));
+      libusb_close(h);
+      libusb_free_device_list(list, 1);
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("the node on {} reports serial {}, which cannot be a file name: {}; give it a serial of "
+                              "letters, digits, '-' and '_'",
+                              where, core::quote(s), bad));
+    }
     if (!o.serials.empty() && std::find(o.serials.begin(), o.serials.end(), s) == o.serials.end()) {
       libusb_close(h);
       continue;
