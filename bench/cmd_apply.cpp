@@ -9,6 +9,7 @@
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
+#include "bench/output.hpp"
 #include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
 
@@ -34,7 +35,7 @@ Runner add_apply_command(CLI::App& app) {
   cmd->add_option("calfile", args->calfile, "calibration file (*.calib.json, or its yaml/csv export)")->required();
   cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
   args->recording.add_to(*cmd);
-  cmd->add_option("-o,--output", args->out, "output CSV (default: standard output)");
+  cmd->add_option("-o,--output", args->out, "output CSV, written atomically (default, or -: standard output)");
   cmd->footer("Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
               "Columns of a sensor the file or the recording lacks are left empty.");
   return [args] {
@@ -52,11 +53,7 @@ Runner add_apply_command(CLI::App& app) {
       out << (cal->accel ? cells(cal->accel->model, r.acc) : ",,") << ',';
       out << (cal->gyro && rec->has_gyro ? cells(cal->gyro->model, r.gyr) : ",,") << '\n';
     }
-    if (args->out.empty()) {
-      std::cout << out.str();
-      return 0;
-    }
-    if (auto w = core::write_file_atomically(args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
+    if (auto w = write_output(args->out.empty() ? "-" : args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
     return 0;
   };
 }

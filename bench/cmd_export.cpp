@@ -7,6 +7,7 @@
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
+#include "bench/output.hpp"
 #include "calib/calibration_export.hpp"
 
 namespace calbench::bench {
@@ -19,7 +20,7 @@ Runner add_export_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("export", "write a calibration file as json, yaml, csv or a C header");
   cmd->add_option("calfile", a->calfile, "calibration file (*.calib.json, or a yaml/csv export)")->required();
   cmd->add_option("--format", a->format, "json | yaml | csv | c-header")->default_val("json");
-  cmd->add_option("-o,--output", a->out, "output file (default: standard output), written atomically");
+  cmd->add_option("-o,--output", a->out, "output file, written atomically (default, or -: standard output)");
   cmd->footer("yaml and csv read back (`calbench apply` takes them) to the same models; the C header is a "
               "`static const calbench_calibration_t calbench_calibration` with the node serial and the file's "
               "checksum, and `calbench_apply()` computing what `calbench apply` does (CALBENCH_REAL: float unless "
@@ -32,12 +33,9 @@ Runner add_export_command(CLI::App& app) {
     auto cal = calib::read_calibration(*text, a->calfile);
     if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
     const std::string out = calib::export_calibration(*cal, *format);
-    if (a->out.empty()) {
-      std::cout << out;
-      return 0;
-    }
-    if (auto w = core::write_file_atomically(a->out, out); !w) { spdlog::error("{}", w.error().message); return 1; }
-    std::cerr << "wrote " << a->out << "\n";
+    const std::string target = a->out.empty() ? "-" : a->out;
+    if (auto w = write_output(target, out); !w) { spdlog::error("{}", w.error().message); return 1; }
+    if (!is_stdout(target)) std::cerr << "wrote " << a->out << "\n";
     return 0;
   };
 }

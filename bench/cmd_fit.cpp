@@ -22,6 +22,7 @@ struct FitArgs {
   std::vector<std::string> methods;
   std::string out;
   bool json = false;
+  bool force = false;
 };
 
 Expected<std::vector<calib::MethodSpec>> methods_of(const std::vector<std::string>& names, bool& explicit_methods) {
@@ -82,6 +83,7 @@ Runner add_fit_command(CLI::App& app) {
   cmd->add_option("--method", args->methods,
                   "datasheet, linear, newton, piecewise:N, full, or all (the default); repeat for several");
   cmd->add_option("--out", args->out, "folder for the calibration files (created)")->required();
+  cmd->add_flag("--force", args->force, "replace calibration files and the comparison already in --out");
   cmd->footer(
       "Writes OUT/<serial>.<method>.calib.json for every method that could be fitted, and "
       "OUT/<serial>.comparison.json. Methods asked for by name must fit; with 'all', methods the "
@@ -92,8 +94,21 @@ Runner add_fit_command(CLI::App& app) {
     auto nf = fit(*args, *in);
     if (!nf) return report_error(nf.error());
     std::error_code ec;
+    if (std::filesystem::exists(args->out, ec) && !std::filesystem::is_directory(args->out, ec))
+      return report_error({ErrorKind::invalid_input, fmt::format("--out {} is not a folder", args->out)});
     std::filesystem::create_directories(args->out, ec);
     if (ec) return report_error({ErrorKind::io, fmt::format("cannot create {}: {}", args->out, ec.message())});
+    // A calibration already written is never replaced by accident.
+    if (!args->force) {
+      std::vector<std::string> names = {calib::comparison_file_name(nf->node.serial)};
+      for (const auto& m : nf->methods)
+        if (m.fitted_any()) names.push_back(calib::calibration_file_name(nf->node.serial, m.method));
+      for (const auto& n : names)
+        if (const auto p = std::filesystem::path(args->out) / n; std::filesystem::exists(p, ec))
+          return report_error({ErrorKind::invalid_input, fmt::format("{} exists; give --force to replace the calibration "
+                                                                     "files in {}, or choose another --out",
+                                                                     p.string(), args->out)});
+    }
     const nlohmann::json source = {{"recording", args->input.recording.path},
                                    {"recording_sha256", in->recording_sha256},
                                    {"references", args->input.refs.empty() ? "--detect-static" : args->input.refs}};

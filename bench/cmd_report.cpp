@@ -8,6 +8,7 @@
 
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "bench/output.hpp"
 #include "reports/report.hpp"
 
 namespace calbench::bench {
@@ -43,7 +44,7 @@ Runner add_report_command(CLI::App& app) {
     if (in->session) {
       const auto session = fs::weakly_canonical(a->dir);
       for (const auto& target : {a->html, a->csv}) {
-        if (target.empty()) continue;
+        if (target.empty() || is_stdout(target)) continue;
         const auto t = fs::weakly_canonical(fs::absolute(target));
         const auto [end, rest] = std::mismatch(session.begin(), session.end(), t.begin(), t.end());
         if (end == session.end()) {
@@ -52,21 +53,23 @@ Runner add_report_command(CLI::App& app) {
         }
       }
     }
-    const auto report = reports::build_report(*in, reports::analyse_fleet(*in, a->fleet));
+    if (is_stdout(a->csv)) { spdlog::error("--csv names a folder (one CSV file per table), not -"); return 1; }
+    auto report = reports::build_report_checked(*in, a->fleet);
+    if (!report) { spdlog::error("{}", report.error().message); return 1; }
     if (!a->html.empty()) {
-      if (auto w = core::write_file_atomically(a->html, reports::render_html(report)); !w) { spdlog::error("{}", w.error().message); return 1; }
-      std::cerr << "wrote " << a->html << "\n";
+      if (auto w = write_output(a->html, reports::render_html(*report)); !w) { spdlog::error("{}", w.error().message); return 1; }
+      if (!is_stdout(a->html)) std::cerr << "wrote " << a->html << "\n";
     }
     if (!a->csv.empty()) {
       std::error_code ec;
       fs::create_directories(a->csv, ec);
       if (ec) { spdlog::error("cannot create {}: {}", a->csv, ec.message()); return 1; }
-      for (const auto& [name, text] : reports::render_csv(report)) {
+      for (const auto& [name, text] : reports::render_csv(*report)) {
         if (auto w = core::write_file_atomically(fs::path(a->csv) / name, text); !w) { spdlog::error("{}", w.error().message); return 1; }
         std::cerr << "wrote " << (fs::path(a->csv) / name).string() << "\n";
       }
     }
-    if (a->markdown || (a->html.empty() && a->csv.empty())) std::cout << reports::render_markdown(report);
+    if (a->markdown || (a->html.empty() && a->csv.empty())) std::cout << reports::render_markdown(*report);
     return 0;
   };
 }

@@ -52,6 +52,10 @@ struct Report {
 };
 
 Report build_report(const ReportInput& input, const Fleet& fleet);
+// The fleet and the report of `input`; a comparison whose fields are not of
+// the types calbench writes (edited by hand, written by a newer release) is an
+// integrity error naming the folder rather than a crash.
+Expected<Report> build_report_checked(const ReportInput& input, const FleetOptions& options);
 
 std::string render_html(const Report& report);
 std::string render_markdown(const Report& report);

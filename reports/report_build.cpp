@@ -340,4 +340,13 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
   return r;
 }
 
+Expected<Report> build_report_checked(const ReportInput& input, const FleetOptions& options) {
+  try {
+    return build_report(input, analyse_fleet(input, options));
+  } catch (const nlohmann::json::exception& e) {
+    return fail(ErrorKind::integrity, fmt::format("{}: a comparison there is not one calbench wrote ({}); refit the "
+                                                  "recording or rerun the session", input.dir.string(), e.what()));
+  }
+}
+
 }  // namespace calbench::reports

@@ -1,10 +1,11 @@
 #include "reports/report_input.hpp"
 
 #include <algorithm>
-#include <fstream>
-#include <sstream>
 
 #include <fmt/format.h>
+
+#include "core/atomic_file.hpp"
+#include "core/json_fields.hpp"
 
 namespace calbench::reports {
 namespace fs = std::filesystem;
@@ -12,22 +13,12 @@ using nlohmann::json;
 
 namespace {
 
-Expected<std::string> slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  if (!in) return fail(ErrorKind::io, fmt::format("cannot read {}", p.string()));
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+Expected<std::string> slurp(const fs::path& p) { return core::read_text_file(p, core::kMaxRecordingBytes); }
 
 Expected<json> read_json(const fs::path& p) {
   auto text = slurp(p);
   if (!text) return tl::unexpected(text.error());
-  try {
-    return json::parse(*text);
-  } catch (const json::parse_error& e) {
-    return fail(ErrorKind::invalid_input, fmt::format("{}: not valid JSON: {}", p.string(), e.what()));
-  }
+  return core::parse_json(*text, p.string(), ErrorKind::invalid_input);
 }
 
 bool ends_with(const std::string& s, const std::string& tail) {
