@@ -64,8 +64,9 @@ Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in) {
   bool explicit_methods = false;
   auto methods = methods_of(args.methods, explicit_methods);
   if (!methods) return tl::unexpected(methods.error());
-  for (const auto& note : in.observations.notes) spdlog::warn("{}", note);
+  for (const auto& note : in.observations.notes) spdlog::warn("{}", note.rfind("warning: ", 0) == 0 ? note.substr(9) : note);
   auto nf = calib::fit_node(in.observations, in.references.node, *methods);
+  for (const auto& w : nf.warnings) spdlog::warn("{}", w);
   for (const auto& m : nf.methods) {
     if (explicit_methods && !m.fitted_any())
       return fail(ErrorKind::insufficient, m.accel.skipped.empty() ? m.gyro.skipped : m.accel.skipped);

@@ -75,6 +75,17 @@ NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vecto
     o.gyro = run(m, Sensor::gyro, obs, node);
     nf.methods.push_back(std::move(o));
   }
+  for (const auto& m : nf.methods)
+    for (const auto* o : {&m.accel, &m.gyro}) {
+      if (!o->fit) continue;
+      const bool accel = o == &m.accel;
+      const double bound = accel ? kSaneAccelResidualG : kSaneGyroResidualDps;
+      if (o->fit->residuals.rms > bound)
+        nf.warnings.push_back(fmt::format("{} {}: the fit leaves {:.3g} {} RMS on its own references (a calibration leaves "
+                                          "below {} {}); check the references and the recording",
+                                          m.method.name(), accel ? "accelerometer" : "gyroscope", o->fit->residuals.rms,
+                                          accel ? "g" : "°/s", bound, accel ? "g" : "°/s"));
+    }
   nf.accel = recommend(nf.methods, Sensor::accel);
   nf.gyro = recommend(nf.methods, Sensor::gyro);
   return nf;

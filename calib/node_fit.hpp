@@ -28,10 +28,17 @@ struct Recommendation {
   std::string reason;
 };
 
+// A fit whose residual RMS on its own references is beyond these is not a
+// calibration: the references or the recording are wrong (a good fit leaves
+// milli-g and hundredths of °/s). It is kept, and warned about by name.
+inline constexpr double kSaneAccelResidualG = 0.05;
+inline constexpr double kSaneGyroResidualDps = 5.0;
+
 struct NodeFit {
   NodeInfo node;
   std::vector<MethodOutcome> methods;
   Recommendation accel, gyro;
+  std::vector<std::string> warnings;  // fits beyond a sane residual
 };
 
 // Fits each method to each sensor it supports. A method that cannot be fitted

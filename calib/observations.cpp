@@ -1,5 +1,6 @@
 #include "calib/observations.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -79,6 +80,47 @@ std::optional<std::string> on_rail(const std::vector<Eigen::Vector3d>& v, const 
   return std::nullopt;
 }
 
+// Reference rates no gyroscope measures, or that the node's own gyroscope
+// (read with its datasheet, when there is one) contradicts by more than 2×.
+std::optional<std::string> implausible_rate(const SegmentObservation& seg, const References& refs) {
+  const auto& ref = seg.ref;
+  const std::string at = fmt::format("{}:{}: segment '{}'", refs.source, ref.line, ref.name);
+  Eigen::Vector3d rate = Eigen::Vector3d::Zero();
+  if (ref.kind == ReferenceKind::rate) rate = ref.value;
+  else if (ref.kind == ReferenceKind::rotation && seg.duration > 0) rate = ref.value / seg.duration;
+  else return std::nullopt;
+  const double full_scale = [&] {
+    if (!refs.node.adc || !refs.node.gyro_datasheet) return kMaxPlausibleRateDps;
+    const auto& d = *refs.node.gyro_datasheet;
+    double fs = kMaxPlausibleRateDps;
+    for (int a = 0; a < 3; ++a)
+      fs = std::min(fs, std::max(std::abs(refs.node.adc->max - d.offset[a]), std::abs(refs.node.adc->min - d.offset[a])) /
+                            std::abs(d.sensitivity[a]));
+    return fs;
+  }();
+  const char* what = ref.kind == ReferenceKind::rate ? "rate_dps" : "rotation_deg";
+  if (rate.norm() > full_scale)
+    return ref.kind == ReferenceKind::rate
+               ? fmt::format("{}: rate_dps of {:.6g} °/s is beyond {} (±{:.6g} °/s); the references are wrong", at,
+                             rate.norm(), full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)" : "any gyroscope", full_scale)
+               : fmt::format("{}: rotation_deg of {:.6g}° in {:.6g} s is {:.6g} °/s, beyond {} (±{:.6g} °/s); the "
+                             "references are wrong",
+                             at, ref.value.norm(), seg.duration, rate.norm(),
+                             full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)" : "any gyroscope",
+                             full_scale);
+  if (ref.kind == ReferenceKind::rotation && refs.node.gyro_datasheet && seg.duration > 0) {
+    const auto& d = *refs.node.gyro_datasheet;
+    const Eigen::Vector3d turned =
+        ((seg.gyr_integral - d.offset * seg.duration).array() / d.sensitivity.array()).matrix();
+    const double said = ref.value.norm(), seen = turned.norm();
+    if (said > 30 && (seen > 2 * said || seen < said / 2))
+      return fmt::format("{}: {} says the node turned {:.6g}°, but its gyroscope (read with the datasheet) turned {:.6g}° "
+                         "in {:.6g} s; the references do not match the recording",
+                         at, what, said, seen, seg.duration);
+  }
+  return std::nullopt;
+}
+
 void stats(const std::vector<Eigen::Vector3d>& v, Eigen::Vector3d& mean, Eigen::Vector3d& sd) {
   mean.setZero();
   for (const auto& s : v) mean += s;
@@ -149,10 +191,32 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
       else
         seg.gyr_integral = seg.gyr_mean * seg.duration;
     }
+    // A sample stamped far from its neighbours (a clock glitch, a row pasted in)
+    // would stretch the segment's duration and every rate taken from it.
+    if (seg.t.size() >= 3) {
+      std::vector<double> dt;
+      dt.reserve(seg.t.size() - 1);
+      for (std::size_t k = 1; k < seg.t.size(); ++k) dt.push_back(seg.t[k] - seg.t[k - 1]);
+      std::vector<double> sorted = dt;
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      const double allowed = std::max(1.0, 50 * median);
+      for (std::size_t k = 0; k < dt.size(); ++k) {
+        if (!(dt[k] > allowed) || !contiguous) continue;
+        const std::string what =
+            fmt::format("{}: time jumps by {:.6g} s between lines {} and {} (samples are {:.6g} s apart)", seg.where(),
+                        dt[k], rec.rows[idx[k]].line, rec.rows[idx[k + 1]].line, median);
+        if (integrated)
+          return fail(ErrorKind::invalid_input, what + "; a rotation cannot be integrated across it");
+        obs.notes.push_back("warning: " + what + "; its duration is not trusted");
+        break;
+      }
+    }
     if (integrated && !(seg.duration > 0))
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}: time does not advance, so the {} cannot be integrated", seg.where(),
                               to_string(ref.kind)));
+    if (auto e = implausible_rate(seg, refs)) return fail(ErrorKind::invalid_input, *e);
     if (refs.node.adc) {
       if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg, rec.source, refs.source))
         return fail(ErrorKind::invalid_input, *e);

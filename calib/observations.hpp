@@ -1,8 +1,9 @@
 #pragma once
 // Observations join a recording with its references: for every referenced
 // segment, its samples and the statistics the fits need. Building them is where
-// bad data is caught (missing segments, saturation, split rotations), so every
-// method can trust what it is given.
+// bad data is caught (missing segments, saturation, split rotations, time that
+// jumps within a segment, reference rates no gyroscope measures, a rotation
+// its own gyroscope contradicts), so every method can trust what it is given.
 #include <string>
 #include <vector>
 
@@ -41,6 +42,10 @@ struct Observations {
   std::vector<SegmentObservation> segments;
   std::vector<std::string> notes;  // what was ignored, and why
 };
+
+// What no gyroscope measures: a reference rate (or a rotation's mean rate)
+// beyond this is a mistake in the references, refused by name.
+inline constexpr double kMaxPlausibleRateDps = 10000;
 
 Expected<Observations> observe(const Recording& rec, const References& refs);
 

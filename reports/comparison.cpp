@@ -102,6 +102,7 @@ std::string comparison_text(const calib::NodeFit& fit, const std::string& record
       skipped += fmt::format("  {} (gyroscope): {}\n", m.method.name(), m.gyro.skipped);
   }
   if (!skipped.empty()) out += "not fitted:\n" + skipped;
+  for (const auto& w : fit.warnings) out += "warning: " + w + "\n";
   return out;
 }
 
@@ -122,6 +123,7 @@ json comparison_json(const calib::NodeFit& fit, const calib::Observations* obs) 
   }
   j["recommended"] = {{"accel", {{"method", fit.accel.method}, {"reason", fit.accel.reason}}},
                       {"gyro", {{"method", fit.gyro.method}, {"reason", fit.gyro.reason}}}};
+  if (!fit.warnings.empty()) j["warnings"] = fit.warnings;
   if (obs) {
     j["observations"] = json::array();
     for (const auto& s : obs->segments) {

@@ -331,6 +331,9 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
                                         rec.value("method", ""), rec.value("reason", "")));
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
+    // Fits beyond a sane residual (calib/node_fit.hpp), said where the technician looks.
+    if (n.comparison.contains("warnings"))
+      for (const auto& w : n.comparison["warnings"]) sec.summary.push_back("warning: " + w.get<std::string>());
     accel_part(n, sec);
     gyro_part(n, sec);
     parameters_part(n, sec);

@@ -35,8 +35,14 @@ bool precise_enough(const std::vector<calib::Recording>& recs, double target_sem
   return true;
 }
 
+using StopFlag = std::function<bool()>;
+
+Error interrupted(const std::string& what) {
+  return Error{ErrorKind::bench, fmt::format("interrupted while {}; nothing finished is lost", what)};
+}
+
 Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment, const CaptureSpec& spec,
-                               const EventSink& events) {
+                               const EventSink& events, const StopFlag& stop) {
   Captured out;
   const auto links = b.links();
   std::vector<calib::Recording> recs(links.size());
@@ -46,6 +52,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   const auto clock = b.clock();
   double next_report = clock->now_s() + 1;
   while (true) {
+    if (stop && stop()) return tl::unexpected(interrupted("capturing"));
     devices::nodes::CaptureOptions o;
     o.rate_hz = b.rate_hz();
     o.samples = static_cast<std::size_t>(std::llround(chunk * b.rate_hz()));
@@ -95,8 +102,9 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   return out;
 }
 
-devices::SettleOptions rate_settle(const Step& st) {
+devices::SettleOptions rate_settle(const Step& st, const StopFlag& stop = {}) {
   devices::SettleOptions so;
+  so.cancelled = stop;
   so.tolerance_dps = st.settle.rate_tolerance_dps;
   so.hold = std::chrono::milliseconds(static_cast<long>(st.settle.hold_s * 1000));
   so.timeout = std::chrono::milliseconds(static_cast<long>(st.settle.timeout_s * 1000));
@@ -126,12 +134,13 @@ struct MeasuredPose {
 
 // Settled when the inclinometer's spread over a window stays below the
 // threshold for the hold time (two windows in a row: hysteresis).
-Expected<MeasuredPose> measure_pose(Bench& b, const Step& st) {
+Expected<MeasuredPose> measure_pose(Bench& b, const Step& st, const StopFlag& stop) {
   const auto window = std::chrono::milliseconds(50);
   const int samples = std::max(4, static_cast<int>(std::lround(st.settle.still_hold_s / 0.05)));
   const double t_start = b.clock()->now_s();
   int still = 0;
   while (true) {
+    if (stop && stop()) return tl::unexpected(interrupted("the pose was measured"));
     auto tilt = b.inclinometer().read_stable(samples, window);
     if (!tilt) return tl::unexpected(tilt.error());
     const double spread = std::max(tilt->std_dev.x_deg.value_or(0), tilt->std_dev.y_deg.value_or(0));
@@ -231,7 +240,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     CaptureSpec capture_spec;
     if (has_capture) capture_spec = std::get<CaptureStep>(p.steps[i + 1].kind).capture;
     auto capture_into_record = [&](const CaptureSpec& spec) -> Expected<Captured> {
-      auto cap = capture_all(b, s, st.name, spec, events);
+      auto cap = capture_all(b, s, st.name, spec, events, stop_requested);
       if (!cap) return tl::unexpected(step_error(st, cap.error()));
       record["samples"] = cap->counts;
       record["stats"] = cap->stats;
@@ -244,7 +253,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       Expected<MeasuredPose> measured = fail(ErrorKind::bench, "not measured");
       for (int attempt = 1;; ++attempt) {
         if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
-        measured = measure_pose(b, st);
+        measured = measure_pose(b, st, stop_requested);
         if (!measured) return tl::unexpected(step_error(st, measured.error()));
         if (events)
           events({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
@@ -277,7 +286,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
                                                       st.settle.timeout_s)}));
         if (events) events({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
         ++recaptures;
-        measured = measure_pose(b, st);
+        measured = measure_pose(b, st, stop_requested);
         if (!measured) return tl::unexpected(step_error(st, measured.error()));
       }
       if (recaptures) record["recaptures"] = recaptures;
@@ -300,7 +309,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       Placement where{st.name, axis, axis, false, false, instruction, ""};
       if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
       if (auto r = b.turntable().set_rate(table_rate); !r) return tl::unexpected(step_error(st, r.error()));
-      auto settled = b.turntable().wait_stable(table_rate, rate_settle(st));
+      auto settled = b.turntable().wait_stable(table_rate, rate_settle(st, stop_requested));
       if (!settled) return tl::unexpected(step_error(st, settled.error()));
       if (events)
         events({{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", clock->now_s()}});

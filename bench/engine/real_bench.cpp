@@ -8,6 +8,20 @@
 
 namespace calbench::bench {
 
+std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port) {
+  std::string key;
+  if (port.kind == devices::modbus::PortSpec::Kind::rtu) {
+    std::error_code ec;
+    const auto canonical = std::filesystem::canonical(port.device, ec);
+    key = ec ? port.device : canonical.string();
+  } else {
+    key = fmt::format("{}:{}", port.host, port.port);
+  }
+  std::string name;
+  for (const char c : key) name += std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' ? c : '_';
+  return core::lock_dir() / fmt::format("calbench-port-{}.lock", name);
+}
+
 std::optional<std::string> RealBenchOptions::validate() const {
   if (rate_hz < 10 || rate_hz > 2000) return fmt::format("the node sample rate must be 10-2000 Hz, not {}", rate_hz);
   return std::nullopt;
@@ -28,6 +42,16 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   const auto named = [&](const char* what, const Error& e) {
     return tl::unexpected(Error{e.kind, fmt::format("{}: {}: {}", file.file, what, e.message)});
   };
+  // One calbench per port; instruments sharing one RS-485 bus share its lock.
+  std::vector<std::filesystem::path> locked;
+  for (const auto* c : {&file.inclinometer, &file.turntable}) {
+    const auto path = port_lock_path(c->port);
+    if (std::find(locked.begin(), locked.end(), path) != locked.end()) continue;
+    auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", c->port.to_string()));
+    if (!lock) return named(c == &file.inclinometer ? "inclinometer" : "turntable", lock.error());
+    b->port_locks_.push_back(std::move(*lock));
+    locked.push_back(path);
+  }
   auto incl = devices::Inclinometer::open(file.inclinometer.profile, file.inclinometer.port, client(file.inclinometer), b->clock_);
   if (!incl) return named("inclinometer", incl.error());
   b->inclinometer_.emplace(std::move(*incl));

@@ -9,9 +9,15 @@
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/bench.hpp"
+#include "core/process_lock.hpp"
 #include "devices/nodes/usb_link.hpp"
 
 namespace calbench::bench {
+
+// The lock file of a port: lock_dir()/calbench-port-KEY.lock, KEY the serial
+// device's canonical path (so /dev/serial/by-id links meet /dev/ttyUSB0) or
+// host:port.
+std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port);
 
 struct RealBenchOptions {
   int rate_hz = 200;
@@ -20,8 +26,10 @@ struct RealBenchOptions {
 
 class RealBench : public Bench {
  public:
-  // Opens the instruments and the nodes; an instrument that does not answer,
-  // no nodes, or a node of the bench file missing is an error naming it.
+  // Takes the lock of each instrument port (one calbench per port: two runs
+  // must never drive one turntable), then opens the instruments and the
+  // nodes; a port in use, an instrument that does not answer, no nodes, or a
+  // node of the bench file missing is an error naming it.
   static Expected<std::unique_ptr<RealBench>> open(const BenchFile& file, const RealBenchOptions& options,
                                                    std::shared_ptr<Operator> op,
                                                    std::shared_ptr<core::BenchClock> clock = nullptr);
@@ -39,6 +47,8 @@ class RealBench : public Bench {
 
  private:
   RealBench() = default;
+  // First member, so released last: after the instruments are closed.
+  std::vector<core::ProcessLock> port_locks_;
   BenchFile file_;
   RealBenchOptions options_;
   std::shared_ptr<Operator> operator_;

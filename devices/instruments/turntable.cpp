@@ -109,6 +109,8 @@ Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptio
   int n = 0;
   TurntableState s;
   while (true) {
+    if (o.cancelled && o.cancelled())
+      return fail(ErrorKind::bench, fmt::format("{}: interrupted while the turntable settled at {} deg/s", client_->describe(), target));
     auto r = read();
     if (!r) return tl::unexpected(r.error());
     s = *r;

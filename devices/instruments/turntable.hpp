@@ -7,6 +7,7 @@
 // A Turntable stops the table when it is destroyed unless told the table may
 // keep turning (`release()`), so every error path of a caller stops it.
 #include <chrono>
+#include <functional>
 #include <memory>
 #include <optional>
 
@@ -29,6 +30,8 @@ struct SettleOptions {
   std::chrono::milliseconds hold{500};      // within tolerance for this long
   std::chrono::milliseconds timeout{15000};
   std::chrono::milliseconds poll{50};
+  // Asked before every poll: true (Ctrl-C, SIGTERM) ends the wait at once.
+  std::function<bool()> cancelled;
   std::optional<std::string> validate() const;
 };
 
