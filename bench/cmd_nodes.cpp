@@ -1,4 +1,5 @@
 // calbench nodes / calbench stream
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -11,11 +12,17 @@
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/node_sources.hpp"
+#include "bench/stream.hpp"
 #include "calib/recording.hpp"
 #include "devices/nodes/capture.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
+
+namespace {
+volatile std::sig_atomic_t g_stream_stop = 0;
+extern "C" void on_stream_signal(int) { g_stream_stop = 1; }
+}  // namespace
 
 Runner add_nodes_command(CLI::App& app) {
   auto src = std::make_shared<NodeSourceOptions>();
@@ -52,71 +59,48 @@ Runner add_stream_command(CLI::App& app) {
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("stream", "record every node to DIR/<serial>.csv (the recording import format)");
   a->src.add_to(*cmd);
-  cmd->add_option("--seconds", a->seconds, "how long to record")->required()->check(CLI::PositiveNumber);
+  cmd->add_option("--seconds", a->seconds, "how long to record (at most a week; Ctrl-C ends it early and keeps what arrived)")
+      ->required()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--rate", a->rate, "sample rate, Hz")->default_val(1000)->check(CLI::Range(1, 10000));
   cmd->add_option("--out", a->out, "folder for the recordings (created)")->required();
   cmd->footer("Each node records rate × seconds samples. Times are host seconds from the first node's first "
               "sample, synchronised per node (clock offset and drift). Samples are journaled to "
-              "DIR/.<serial>.journal as they arrive; the CSV is written atomically at the end.");
+              "DIR/.<serial>.journal as they arrive, so a stream of any length runs in constant memory; the CSV is written "
+              "atomically at the end and the journal removed.");
   return [a] {
+    StreamOptions so;
+    so.rate_hz = a->rate;
+    so.seconds = a->seconds;
+    so.out = a->out;
+    if (auto bad = so.validate()) { spdlog::error("{}", *bad); return 1; }
     auto nodes = open_nodes(a->src);
     if (!nodes) { spdlog::error("{}", nodes.error().message); return 1; }
     if (nodes->links.empty()) { spdlog::error("no nodes to stream from"); return 1; }
-    std::error_code ec;
-    fs::create_directories(a->out, ec);
-    if (ec) { spdlog::error("cannot create {}: {}", a->out, ec.message()); return 1; }
-    devices::nodes::CaptureOptions o;
-    o.rate_hz = a->rate;
-    o.samples = static_cast<std::size_t>(std::llround(a->seconds * a->rate));
-    if (auto bad = o.validate()) { spdlog::error("{}", *bad); return 1; }
-    // Journals: raw frames as they arrive, so a crash loses nothing received.
-    std::vector<std::ofstream> journals;
-    std::vector<fs::path> journal_paths;
     std::vector<devices::nodes::NodeLink*> links;
-    for (std::size_t i = 0; i < nodes->links.size(); ++i) {
-      links.push_back(nodes->links[i].get());
-      journal_paths.push_back(fs::path(a->out) / fmt::format(".node{}.journal", i + 1));
-      journals.emplace_back(journal_paths.back(), std::ios::binary | std::ios::trunc);
-    }
-    std::vector<std::size_t> since_flush(links.size(), 0);
-    auto caps = devices::nodes::capture(links, o, [&](std::size_t i, const devices::nodes::Sample& s) {
-      const auto f = devices::nodes::encode_frame(s);
-      journals[i].write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
-      if (++since_flush[i] >= 100) { journals[i].flush(); since_flush[i] = 0; }
-    });
-    double t0 = INFINITY;
-    for (const auto& c : caps)
-      if (!c.error && !c.host_s.empty()) t0 = std::min(t0, c.host_s.front());
+    for (auto& l : nodes->links) links.push_back(l.get());
+    // Ctrl-C (or SIGTERM) ends the stream and keeps what arrived.
+    g_stream_stop = 0;
+    struct sigaction sa {}, old_int {}, old_term {};
+    sa.sa_handler = on_stream_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, &old_int);
+    sigaction(SIGTERM, &sa, &old_term);
+    so.stop = [] { return g_stream_stop != 0; };
+    auto streamed = stream_to_folder(links, so, core::real_clock());
+    sigaction(SIGINT, &old_int, nullptr);
+    sigaction(SIGTERM, &old_term, nullptr);
+    if (!streamed) { spdlog::error("{}", streamed.error().message); return 1; }
     int rc = 0;
-    for (std::size_t i = 0; i < caps.size(); ++i) {
-      journals[i].flush();
-      const auto& c = caps[i];
-      if (c.error) {
-        spdlog::error("{} (its {} samples stay in {})", c.error->message, c.samples.size(), journal_paths[i].string());
+    for (const auto& n : *streamed) {
+      if (n.error) {
+        spdlog::error("{} (its {} samples stay in {})", n.error->message, n.samples, n.journal.string());
         rc = 1;
         continue;
       }
-      calib::Recording rec;
-      rec.has_gyro = rec.has_temp = true;
-      for (std::size_t k = 0; k < c.samples.size(); ++k) {
-        calib::RecordingRow row;
-        row.t = c.host_s[k] - t0;
-        for (int ax = 0; ax < 3; ++ax) {
-          row.acc[ax] = c.samples[k].raw[static_cast<std::size_t>(ax)];
-          row.gyr[ax] = c.samples[k].raw[static_cast<std::size_t>(3 + ax)];
-        }
-        row.temp_c = c.samples[k].temp_centi_c / 100.0;
-        rec.rows.push_back(row);
-      }
-      std::ostringstream csv;
-      calib::write_recording_csv(csv, rec);
-      const auto path = fs::path(a->out) / (c.identity.serial + ".csv");
-      if (auto w = core::write_file_atomically(path, csv.str()); !w) { spdlog::error("{}", w.error().message); rc = 1; continue; }
-      journals[i].close();
-      fs::remove(journal_paths[i], ec);
-      std::cout << fmt::format("wrote {} ({} samples, {} gaps, {} CRC errors; clock drift {:+.1f} ppm, ±{:.3f} ms)\n",
-                               path.string(), c.samples.size(), c.stats.gaps, c.stats.crc_errors, c.clock.drift_ppm(),
-                               c.clock.uncertainty_s * 1e3);
+      std::cout << fmt::format("wrote {} ({} samples, {} gaps, {} CRC errors; clock drift {:+.1f} ppm, ±{:.3f} ms){}\n",
+                               n.csv.string(), n.samples, n.stats.gaps, n.stats.crc_errors, n.clock.drift_ppm(),
+                               n.clock.uncertainty_s * 1e3, n.stopped_early ? "; stopped early by a signal" : "");
     }
     return rc;
   };

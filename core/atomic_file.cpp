@@ -27,64 +27,97 @@ Expected<void> write_all(int fd, std::string_view content, const fs::path& path)
   return {};
 }
 
-// A device, FIFO or socket (or a symlink to one): written to, never replaced.
-Expected<void> write_through(const fs::path& path, std::string_view content) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {} for writing: {}", path.string(), std::strerror(errno)));
-  auto w = write_all(fd, content, path);
-  ::close(fd);
-  return w;
-}
-
 }  // namespace
 
-Expected<void> write_file_atomically(const fs::path& given, std::string_view content) {
-  fs::path path = given;
+Expected<AtomicFileWriter> AtomicFileWriter::open(const fs::path& given) {
+  AtomicFileWriter w;
+  w.path_ = given;
   struct stat st {};
   if (::stat(given.c_str(), &st) == 0) {
     if (S_ISDIR(st.st_mode)) return fail(ErrorKind::io, fmt::format("cannot write {}: it is a folder", given.string()));
-    if (!S_ISREG(st.st_mode)) return write_through(given, content);
+    if (!S_ISREG(st.st_mode)) {
+      // A device, FIFO or socket (or a symlink to one): written to, never replaced.
+      w.fd_ = ::open(given.c_str(), O_WRONLY | O_CLOEXEC | O_NOCTTY);
+      if (w.fd_ < 0)
+        return fail(ErrorKind::io, fmt::format("cannot open {} for writing: {}", given.string(), std::strerror(errno)));
+      w.through_ = true;
+      return w;
+    }
     // A symlink to a regular file: replace the file it points to, keep the link.
     std::error_code ec;
     if (fs::is_symlink(given, ec)) {
       const auto target = fs::canonical(given, ec);
-      if (!ec) path = target;
+      if (!ec) w.path_ = target;
     }
   }
-  const auto dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
-  std::string tmpl = (dir / ("." + path.filename().string() + ".XXXXXX")).string();
-  const int fd = ::mkstemp(tmpl.data());
-  if (fd < 0)
-    return fail(ErrorKind::io, fmt::format("cannot create a file in {}: {}", dir.string(), std::strerror(errno)));
-  auto cleanup = [&](const char* what) {
-    const int e = errno;
-    ::close(fd);
-    ::unlink(tmpl.c_str());
-    return fail(ErrorKind::io, fmt::format("cannot write {}: {} failed: {}", path.string(), what, std::strerror(e)));
+  const auto dir = w.path_.has_parent_path() ? w.path_.parent_path() : fs::path(".");
+  std::string tmpl = (dir / ("." + w.path_.filename().string() + ".XXXXXX")).string();
+  w.fd_ = ::mkstemp(tmpl.data());
+  if (w.fd_ < 0) return fail(ErrorKind::io, fmt::format("cannot create a file in {}: {}", dir.string(), std::strerror(errno)));
+  w.temp_ = tmpl;
+  return w;
+}
+
+AtomicFileWriter::AtomicFileWriter(AtomicFileWriter&& o) noexcept
+    : fd_(o.fd_), through_(o.through_), path_(std::move(o.path_)), temp_(std::move(o.temp_)), buffer_(std::move(o.buffer_)) {
+  o.fd_ = -1;
+  o.temp_.clear();
+}
+
+AtomicFileWriter::~AtomicFileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!temp_.empty()) ::unlink(temp_.c_str());
+}
+
+Expected<void> AtomicFileWriter::flush_buffer() {
+  if (fd_ < 0) return fail(ErrorKind::io, fmt::format("cannot write {}: the file is closed", path_.string()));
+  auto w = write_all(fd_, buffer_, path_);
+  buffer_.clear();
+  return w;
+}
+
+Expected<void> AtomicFileWriter::write(std::string_view piece) {
+  constexpr std::size_t kBuffer = std::size_t{1} << 20;
+  if (buffer_.size() + piece.size() > kBuffer)
+    if (auto f = flush_buffer(); !f) return f;
+  if (piece.size() > kBuffer) return write_all(fd_, piece, path_);
+  buffer_.append(piece);
+  return {};
+}
+
+Expected<void> AtomicFileWriter::commit() {
+  if (auto f = flush_buffer(); !f) return f;
+  const auto fail_errno = [&](const char* what) {
+    return fail(ErrorKind::io, fmt::format("cannot write {}: {} failed: {}", path_.string(), what, std::strerror(errno)));
   };
-  if (auto w = write_all(fd, content, path); !w) {
-    ::close(fd);
-    ::unlink(tmpl.c_str());
-    return w;
+  if (through_) {
+    const int rc = ::close(fd_);
+    fd_ = -1;
+    if (rc != 0) return fail_errno("close");
+    return {};
   }
-  if (::fchmod(fd, 0644) != 0) return cleanup("chmod");
-  if (::fsync(fd) != 0) return cleanup("fsync");
-  if (::close(fd) != 0) {
-    ::unlink(tmpl.c_str());
-    return fail(ErrorKind::io, fmt::format("cannot write {}: close failed: {}", path.string(), std::strerror(errno)));
-  }
-  if (::rename(tmpl.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    ::unlink(tmpl.c_str());
-    return fail(ErrorKind::io, fmt::format("cannot write {}: rename failed: {}", path.string(), std::strerror(e)));
-  }
+  if (::fchmod(fd_, 0644) != 0) return fail_errno("chmod");
+  if (::fsync(fd_) != 0) return fail_errno("fsync");
+  const int rc = ::close(fd_);
+  fd_ = -1;
+  if (rc != 0) return fail_errno("close");
+  if (::rename(temp_.c_str(), path_.c_str()) != 0) return fail_errno("rename");
+  temp_.clear();
   // Make the rename itself durable.
+  const auto dir = path_.has_parent_path() ? path_.parent_path() : fs::path(".");
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
     ::fsync(dfd);
     ::close(dfd);
   }
   return {};
+}
+
+Expected<void> write_file_atomically(const fs::path& path, std::string_view content) {
+  auto w = AtomicFileWriter::open(path);
+  if (!w) return tl::unexpected(w.error());
+  if (auto r = w->write(content); !r) return r;
+  return w->commit();
 }
 
 Expected<std::string> read_text_file(const fs::path& path, std::size_t max_bytes) {

@@ -16,6 +16,31 @@
 namespace calbench::core {
 
 Expected<void> write_file_atomically(const std::filesystem::path& path, std::string_view content);
+
+// The same for content too large to hold at once: written in pieces into the
+// temporary file, renamed over the target by commit(). Destroyed without
+// commit (an error, an exception), the temporary file is removed and the
+// target is untouched.
+class AtomicFileWriter {
+ public:
+  static Expected<AtomicFileWriter> open(const std::filesystem::path& path);
+  AtomicFileWriter(AtomicFileWriter&& other) noexcept;
+  AtomicFileWriter& operator=(AtomicFileWriter&&) = delete;
+  AtomicFileWriter(const AtomicFileWriter&) = delete;
+  ~AtomicFileWriter();
+
+  Expected<void> write(std::string_view piece);  // buffered
+  Expected<void> commit();
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  AtomicFileWriter() = default;
+  Expected<void> flush_buffer();
+  int fd_ = -1;
+  bool through_ = false;  // a device or FIFO: written to directly, nothing to rename
+  std::filesystem::path path_, temp_;
+  std::string buffer_;
+};
 // Refuses files larger than `max_bytes` (so /dev/zero or a wrong file cannot
 // exhaust memory): small files by default, recordings pass a larger bound.
 inline constexpr std::size_t kMaxTextFileBytes = std::size_t{64} << 20;

@@ -1,5 +1,6 @@
 #include "devices/nodes/capture.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <fmt/format.h>
@@ -11,6 +12,15 @@ std::optional<std::string> CaptureOptions::validate() const {
   if (samples < 1) return "capture at least one sample";
   if (sync_exchanges < 2) return "at least 2 clock exchanges before and after";
   return std::nullopt;
+}
+
+double NodeCapture::host_time(std::uint32_t node_ticks) const {
+  // Ticks count from the first exchange's stamp, modulo 2^32 µs (71 min), so a
+  // counter that wraps between the two still lines up.
+  const auto ref_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(ref_node_s * 1e6)));
+  const std::uint32_t delta = node_ticks - ref_ticks;
+  const double signed_delta = delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
+  return clock.host_time(ref_node_s + signed_delta * 1e-6);
 }
 
 std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink,
@@ -35,7 +45,7 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     auto id = links[i]->identity();
     if (!id) { fail_node(i, id.error()); continue; }
     out[i].identity = *id;
-    out[i].samples.reserve(o.samples);
+    if (o.keep_samples) out[i].samples.reserve(std::min<std::size_t>(o.samples, std::size_t{1} << 22));
     sync(i, o.sync_exchanges);
   }
   // Frames stamped before the stream started are left over from an earlier
@@ -55,13 +65,17 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
   std::vector<double> last_data(links.size(), clock->now_s()), last_sync(links.size(), clock->now_s());
   auto streaming = [&] {
     for (std::size_t i = 0; i < links.size(); ++i)
-      if (active[i] && out[i].samples.size() < o.samples) return true;
+      if (active[i] && out[i].received < o.samples) return true;
     return false;
   };
   while (streaming()) {
+    if (o.stop && o.stop()) {
+      for (auto& c : out) c.stopped_early = true;
+      break;
+    }
     bool any = false;
     for (std::size_t i = 0; i < links.size(); ++i) {
-      if (!active[i] || out[i].samples.size() >= o.samples) continue;
+      if (!active[i] || out[i].received >= o.samples) continue;
       auto bytes = links[i]->receive(std::chrono::milliseconds(links.size() > 1 || clock->is_virtual() ? 0 : 1));
       if (!bytes) { fail_node(i, bytes.error()); continue; }
       const double now = clock->now_s();
@@ -70,9 +84,10 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
         any = true;
       }
       for (const auto& s : parsers[i].push(*bytes)) {
-        if (out[i].samples.size() >= o.samples) break;  // beyond the declared count: not ours
+        if (out[i].received >= o.samples) break;  // beyond the declared count: not ours
         if (stale(i, s.node_ticks)) { ++out[i].stale_dropped; continue; }
-        out[i].samples.push_back(s);
+        ++out[i].received;
+        if (o.keep_samples) out[i].samples.push_back(s);
         if (sink) sink(i, s);
       }
       if (now - last_data[i] > timeout_s)
@@ -93,15 +108,9 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     auto fit = fit_clock(exchanges[i]);
     if (!fit) { fail_node(i, fit.error()); continue; }
     out[i].clock = *fit;
-    // Sample ticks count from the first exchange's stamp, modulo 2^32 µs (71 min),
-    // so a counter that wraps between the two still lines up.
-    const double ref_s = exchanges[i].front().node_s;
-    const auto ref_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(ref_s * 1e6)));
-    for (const auto& s : out[i].samples) {
-      const std::uint32_t delta = s.node_ticks - ref_ticks;
-      const double signed_delta = delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
-      out[i].host_s.push_back(fit->host_time(ref_s + signed_delta * 1e-6));
-    }
+    out[i].ref_node_s = exchanges[i].front().node_s;
+    out[i].host_s.reserve(out[i].samples.size());
+    for (const auto& s : out[i].samples) out[i].host_s.push_back(out[i].host_time(s.node_ticks));
   }
   return out;
 }
