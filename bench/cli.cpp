@@ -9,6 +9,23 @@
 
 namespace calbench::bench {
 
+int run_guarded(const std::string& command, const Runner& runner) {
+  // The last resort: whatever escapes a command is a bug in calbench, not a
+  // bad input (every parser returns its own error). Say so, and which command.
+  try {
+    return runner();
+  } catch (const std::bad_alloc&) {
+    spdlog::error("internal error in `calbench {}`: out of memory", command);
+  } catch (const std::exception& e) {
+    spdlog::error("internal error in `calbench {}`: {}; this is a bug in calbench, please report it with the command",
+                  command, e.what());
+  } catch (...) {
+    spdlog::error("internal error in `calbench {}`: unknown exception; this is a bug in calbench, please report it",
+                  command);
+  }
+  return kInternalErrorExit;
+}
+
 int run_cli(int argc, char** argv) {
   // Messages for the technician go to stderr; stdout carries results only.
   auto logger = spdlog::stderr_color_mt("calbench");
@@ -39,22 +56,7 @@ int run_cli(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  for (auto* sub : app.get_subcommands()) {
-    // The last resort: whatever escapes a command is a bug in calbench, not a
-    // bad input (every parser returns its own error). Say so, and which command.
-    try {
-      return runners.at(sub->get_name())();
-    } catch (const std::bad_alloc&) {
-      spdlog::error("internal error in `calbench {}`: out of memory", sub->get_name());
-    } catch (const std::exception& e) {
-      spdlog::error("internal error in `calbench {}`: {}; this is a bug in calbench, please report it with the command",
-                    sub->get_name(), e.what());
-    } catch (...) {
-      spdlog::error("internal error in `calbench {}`: unknown exception; this is a bug in calbench, please report it",
-                    sub->get_name());
-    }
-    return kInternalErrorExit;
-  }
+  for (auto* sub : app.get_subcommands()) return run_guarded(sub->get_name(), runners.at(sub->get_name()));
   return 2;
 }
 

@@ -100,19 +100,26 @@ EventSink printer(bool as_json, bool simulated) {
   };
 }
 
-volatile std::sig_atomic_t g_interrupted = 0;
-extern "C" void on_interrupt(int) { g_interrupted = 1; }
+// Ctrl-C once: the run ends after the step under way. Ctrl-C again, or
+// SIGTERM (a service being stopped): the step under way ends now.
+volatile std::sig_atomic_t g_interrupts = 0;
+volatile std::sig_atomic_t g_terminated = 0;
+extern "C" void on_interrupt(int sig) {
+  g_interrupts = g_interrupts + 1;
+  if (sig == SIGTERM) g_terminated = 1;
+}
 
 int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json) {
   const auto events = printer(as_json, bench.simulated());
-  // Ctrl-C (or SIGTERM) ends the run safely after the step under way.
-  g_interrupted = 0;
+  g_interrupts = 0;
+  g_terminated = 0;
   struct sigaction sa {}, old_int {}, old_term {};
   sa.sa_handler = on_interrupt;
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, &old_int);
   sigaction(SIGTERM, &sa, &old_term);
-  auto r = run_steps(proc, bench, session, events, [] { return g_interrupted != 0; });
+  auto r = run_steps(proc, bench, session, events, [] { return g_interrupts != 0; },
+                     [] { return g_interrupts > 1 || g_terminated != 0; });
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   if (!r) {
@@ -195,7 +202,8 @@ Runner add_run_command(CLI::App& app) {
   cmd->footer("The simulated bench runs on simulated time: Modbus instruments on loopback through the real "
               "drivers, simulated nodes in the bracket. With --bench, the bench file's instruments and the USB "
               "nodes run in real time and the operator is asked to place the bracket (Enter when done, a to abort). "
-              "Ctrl-C ends the run after the step under way with the turntable stopped; `calbench resume` goes on. "
+              "Ctrl-C ends the run after the step under way with the turntable stopped (Ctrl-C again, or SIGTERM: at once); "
+              "`calbench resume` goes on. "
               "The session folder holds the manifest, the journal, the raw captures, calibration files per node "
               "and method, comparisons (with PASS/FAIL per limit) and, simulated, truth.json.");
   return [a] {

@@ -43,12 +43,21 @@ Runner add_synth_command(CLI::App& app) {
       ->check(CLI::Range(0.0, 45.0));
   return [args] {
     if (auto ok = core::check_file_name(args->serial, "--serial"); !ok) { spdlog::error("{}", ok.error().message); return 1; }
+    // The recording is made in memory: at most 20 M rows (~2 GB of CSV).
+    const auto plan = devices::sim::paper_protocol(args->seconds);
+    double rows = 0;
+    for (const auto& seg : plan) rows += seg.seconds * args->rate;
+    if (rows > 20e6) {
+      spdlog::error("--seconds {} at --rate {} Hz makes {:.3g} rows over the protocol's {} segments; at most 2e+07", args->seconds,
+                    args->rate, rows, plan.size());
+      return 1;
+    }
     const auto node = devices::sim::paper_node(args->seed, args->serial);
     devices::sim::SynthesisOptions opt;
     opt.seed = args->seed;
     opt.sample_rate_hz = args->rate;
     opt.placement_error_deg = args->placement_deg;
-    const auto syn = devices::sim::synthesize(node, devices::sim::paper_protocol(args->seconds), opt);
+    const auto syn = devices::sim::synthesize(node, plan, opt);
     std::error_code ec;
     std::filesystem::create_directories(args->out, ec);
     if (ec) { spdlog::error("cannot create {}: {}", args->out, ec.message()); return 1; }

@@ -29,6 +29,9 @@ Runner add_export_recording_command(CLI::App& app);
 Runner add_report_command(CLI::App& app);
 Runner add_export_command(CLI::App& app);
 
+// Runs one command behind the top-level guard: an exception that escapes it
+// becomes "error: internal error in `calbench COMMAND`: ..." and exit 70.
+int run_guarded(const std::string& command, const Runner& runner);
 int run_cli(int argc, char** argv);
 
 }  // namespace calbench::bench

@@ -14,7 +14,7 @@ using devices::nodes::Sample;
 
 std::optional<std::string> StreamOptions::validate() const {
   if (rate_hz < 1 || rate_hz > 10000) return fmt::format("--rate {} Hz must be 1-10000", rate_hz);
-  if (!(seconds > 0) || seconds > 7 * 86400.0) return fmt::format("--seconds {} must be above 0 and at most a week (604800)", seconds);
+  if (!(seconds > 0) || seconds > 7 * 86400.0) return fmt::format("--seconds {:.6g} must be above 0 and at most a week (604800)", seconds);
   return std::nullopt;
 }
 

@@ -13,6 +13,7 @@
 #include "core/file_name.hpp"
 #include "core/sha256.hpp"
 #include "core/text.hpp"
+#include "core/yaml_fields.hpp"
 
 namespace calbench::calib {
 using nlohmann::json;
@@ -66,16 +67,21 @@ void yaml_emit(const json& j, int indent, std::string& out) {
   }
 }
 
-json yaml_to_json(const YAML::Node& n) {
+// Aliases let a small YAML file name the same node many times over (a
+// "billion laughs"): the walk stops at a budget no calibration comes near.
+struct TooManyNodes {};
+
+json yaml_to_json(const YAML::Node& n, std::size_t& budget) {
+  if (budget-- == 0) throw TooManyNodes{};
   switch (n.Type()) {
     case YAML::NodeType::Map: {
       json j = json::object();
-      for (const auto& kv : n) j[kv.first.Scalar()] = yaml_to_json(kv.second);
+      for (const auto& kv : n) j[kv.first.Scalar()] = yaml_to_json(kv.second, budget);
       return j;
     }
     case YAML::NodeType::Sequence: {
       json j = json::array();
-      for (const auto& v : n) j.push_back(yaml_to_json(v));
+      for (const auto& v : n) j.push_back(yaml_to_json(v, budget));
       return j;
     }
     case YAML::NodeType::Scalar: {
@@ -390,18 +396,26 @@ std::string export_calibration(const CalibrationFile& f, ExportFormat format) {
 }
 
 Expected<CalibrationFile> read_calibration(const std::string& text, const std::string& source) {
+  if (auto utf8 = core::check_utf8_file(text, source); !utf8)
+    return fail(ErrorKind::integrity, utf8.error().message);
   const auto first = text.find_first_not_of(" \t\r\n");
-  if (first != std::string::npos && text[first] == '{') return parse_calibration(text, source);
+  if (first != std::string::npos && (text[first] == '{' || text[first] == '[')) return parse_calibration(text, source);
   if (text.rfind("section,parameter,value", 0) == 0) return from_csv(text, source);
   YAML::Node root;
   try {
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::integrity, fmt::format("{}: neither JSON, CSV nor valid YAML (line {}): {}", source, e.mark.line + 1, e.msg));
+    return fail(ErrorKind::integrity, fmt::format("neither JSON, CSV nor a calbench YAML export: {}", core::yaml_error(e, source).message));
   }
   if (!root.IsMap())
     return fail(ErrorKind::integrity, fmt::format("{}: not a calbench calibration (JSON, YAML or CSV export)", source));
-  return parse_calibration(yaml_to_json(root).dump(), source);
+  std::size_t budget = 1000000;
+  try {
+    return parse_calibration(yaml_to_json(root, budget).dump(), source);
+  } catch (const TooManyNodes&) {
+    return fail(ErrorKind::integrity, fmt::format("{}: more than a million YAML nodes (aliases repeated?); not a calbench "
+                                                  "YAML export", source));
+  }
 }
 
 }  // namespace calbench::calib

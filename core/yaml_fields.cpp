@@ -72,27 +72,27 @@ int YamlFields::axis(const YAML::Node& n, const std::string& field) const {
 }
 
 namespace {
-std::string with_unit(double v, const char* unit) { return *unit ? fmt::format("{} {}", v, unit) : fmt::format("{}", v); }
+std::string with_unit(double v, const char* unit) { return *unit ? fmt::format("{:.6g} {}", v, unit) : fmt::format("{:.6g}", v); }
 }  // namespace
 
 double YamlFields::in_range(const YAML::Node& n, const std::string& field, double lo, double hi, const char* unit) const {
   const double v = number(n, field);
   if (v < lo || v > hi)
-    fail(n, fmt::format("{} must be from {} to {}, not {}", field, with_unit(lo, unit), with_unit(hi, unit), v));
+    fail(n, fmt::format("{} must be from {:.6g} to {}, not {:.6g}", field, lo, with_unit(hi, unit), v));
   return v;
 }
 
 double YamlFields::positive_up_to(const YAML::Node& n, const std::string& field, double hi, const char* unit) const {
   const double v = number(n, field);
   if (!(v > 0) || v > hi)
-    fail(n, fmt::format("{} must be above 0 and at most {}, not {}", field, with_unit(hi, unit), v));
+    fail(n, fmt::format("{} must be above 0 and at most {}, not {:.6g}", field, with_unit(hi, unit), v));
   return v;
 }
 
 long long YamlFields::whole(const YAML::Node& n, const std::string& field, long long lo, long long hi) const {
   const double v = number(n, field);
   if (v < static_cast<double>(lo) || v > static_cast<double>(hi) || std::floor(v) != v)
-    fail(n, fmt::format("{} must be a whole number from {} to {}, not {}", field, lo, hi, v));
+    fail(n, fmt::format("{} must be a whole number from {} to {}, not {:.6g}", field, lo, hi, v));
   return static_cast<long long>(v);
 }
 

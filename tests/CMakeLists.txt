@@ -16,6 +16,8 @@ function(calbench_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
+calbench_test(test_core test_core.cpp)
+calbench_test(test_hardening test_hardening.cpp)
 calbench_test(test_inputs test_recording.cpp test_references.cpp test_observations.cpp)
 calbench_test(test_methods test_methods_exact.cpp test_methods_recovery.cpp test_method_errors.cpp)
 calbench_test(test_paper test_paper_shape.cpp)

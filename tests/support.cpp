@@ -67,6 +67,23 @@ std::string shell(const std::string& command, int* exit_code) {
   return out;
 }
 
+int spawn_calbench(const std::string& args, const std::string& out, const std::string& err) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const std::string cmd = fmt::format("cd '{}' && exec '{}' {} >'{}' 2>'{}'", source_dir().string(),
+                                        calbench_binary().string(), args, out, err);
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int wait_exit(int pid) {
+  int status = 0;
+  if (::waitpid(pid, &status, 0) != pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 CommandResult run_calbench(const std::string& args) {
   TempDir tmp;
   const auto out = tmp.path() / "out", err = tmp.path() / "err";

@@ -51,6 +51,12 @@ std::string shell(const std::string& command, int* exit_code = nullptr);
 // Runs calbench with arguments (shell-quoted by the caller) and captures output.
 CommandResult run_calbench(const std::string& args);
 
+// Starts calbench in the background (stdout and stderr to the files given, or
+// /dev/null) and returns its pid; the caller waits for it with wait_exit().
+int spawn_calbench(const std::string& args, const std::string& out = "/dev/null", const std::string& err = "/dev/null");
+// Waits for a spawned process: its exit status, or -1 when a signal ended it.
+int wait_exit(int pid);
+
 // A fresh empty folder under the build tree, removed when it goes out of scope.
 class TempDir {
  public:

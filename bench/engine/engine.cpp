@@ -173,11 +173,11 @@ json check_now(const Procedure& p, std::size_t index, Session& s, const std::vec
 }  // namespace
 
 Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                                   const std::function<bool()>& stop_requested);
+                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now);
 
 Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                         const std::function<bool()>& stop_requested) {
-  auto r = run_steps_unguarded(p, b, s, events, stop_requested);
+                         const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now) {
+  auto r = run_steps_unguarded(p, b, s, events, stop_requested, abort_now);
   if (!r) {
     // Whatever failed, the table does not keep turning.
     (void)b.turntable().stop();
@@ -187,7 +187,7 @@ Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSi
 }
 
 Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                                   const std::function<bool()>& stop_requested) {
+                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now) {
   const auto done = s.completed_steps();
   if (const auto& j = s.journal(); !j.empty()) {
     // Resume where the last finished step left the clock (simulated benches).
@@ -240,7 +240,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     CaptureSpec capture_spec;
     if (has_capture) capture_spec = std::get<CaptureStep>(p.steps[i + 1].kind).capture;
     auto capture_into_record = [&](const CaptureSpec& spec) -> Expected<Captured> {
-      auto cap = capture_all(b, s, st.name, spec, events, stop_requested);
+      auto cap = capture_all(b, s, st.name, spec, events, abort_now);
       if (!cap) return tl::unexpected(step_error(st, cap.error()));
       record["samples"] = cap->counts;
       record["stats"] = cap->stats;
@@ -253,7 +253,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       Expected<MeasuredPose> measured = fail(ErrorKind::bench, "not measured");
       for (int attempt = 1;; ++attempt) {
         if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
-        measured = measure_pose(b, st, stop_requested);
+        measured = measure_pose(b, st, abort_now);
         if (!measured) return tl::unexpected(step_error(st, measured.error()));
         if (events)
           events({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
@@ -286,7 +286,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
                                                       st.settle.timeout_s)}));
         if (events) events({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
         ++recaptures;
-        measured = measure_pose(b, st, stop_requested);
+        measured = measure_pose(b, st, abort_now);
         if (!measured) return tl::unexpected(step_error(st, measured.error()));
       }
       if (recaptures) record["recaptures"] = recaptures;
@@ -309,7 +309,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       Placement where{st.name, axis, axis, false, false, instruction, ""};
       if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
       if (auto r = b.turntable().set_rate(table_rate); !r) return tl::unexpected(step_error(st, r.error()));
-      auto settled = b.turntable().wait_stable(table_rate, rate_settle(st, stop_requested));
+      auto settled = b.turntable().wait_stable(table_rate, rate_settle(st, abort_now));
       if (!settled) return tl::unexpected(step_error(st, settled.error()));
       if (events)
         events({{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", clock->now_s()}});

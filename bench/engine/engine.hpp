@@ -24,11 +24,15 @@ namespace calbench::bench {
 
 using EventSink = std::function<void(const nlohmann::json&)>;
 
-// Runs the steps the session's journal does not yet have. When `stop_requested`
+// Runs the steps the session's journal does not yet have. When `abort_now`
+// turns true (a second Ctrl-C, SIGTERM), the step under way ends at once — its
+// waits for the table, the inclinometer and the capture stop — and the run
+// ends as below; the step is redone on resume. When `stop_requested`
 // turns true (Ctrl-C), the run ends after the current step with the table
 // stopped and an `interrupted` error; the session resumes from there.
 Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events,
-                         const std::function<bool()>& stop_requested = {});
+                         const std::function<bool()>& stop_requested = {},
+                         const std::function<bool()>& abort_now = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
                                                                      const devices::nodes::Identity& id);
