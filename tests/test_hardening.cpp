@@ -11,6 +11,8 @@
 #include <map>
 #include <thread>
 
+#include <iostream>
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -19,10 +21,12 @@
 
 #include "bench/commands.hpp"
 #include "bench/engine/real_bench.hpp"
+#include "bench/stream.hpp"
 #include "calib/calibration_file.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
 #include "devices/modbus/port.hpp"
+#include "devices/sim/sim_node.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -508,4 +512,50 @@ TEST(Signals, SigtermEndsTheStepUnderWayAndTheSessionResumes) {
   const auto r = run_calbench(fmt::format("resume {}", q(dir)));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   expect_each_step_once_and_one_finished(dir);
+}
+
+namespace {
+// Peak resident memory since the last reset, in kB (/proc/self/status VmHWM).
+long peak_rss_kb() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+void reset_peak_rss() { std::ofstream("/proc/self/clear_refs") << "5"; }
+}  // namespace
+
+TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
+  test::TempDir tmp;
+  auto clock = std::make_shared<core::VirtualClock>();
+  auto nodes = devices::sim::make_sim_nodes(16, 5, [clock] { return clock->now_s(); });
+  std::vector<std::unique_ptr<devices::nodes::NodeLink>> owned;
+  std::vector<devices::nodes::NodeLink*> links;
+  for (auto& n : nodes) {
+    owned.push_back(n->link());
+    links.push_back(owned.back().get());
+  }
+  bench::StreamOptions o;
+  o.rate_hz = 1000;
+  o.seconds = 300;
+  o.out = tmp.path() / "rec";
+  reset_peak_rss();
+  const long before = peak_rss_kb();
+  auto r = bench::stream_to_folder(links, o, clock);
+  const long peak = peak_rss_kb();
+  ASSERT_TRUE(r) << r.error().message;
+  std::size_t samples = 0;
+  for (const auto& n : *r) {
+    ASSERT_FALSE(n.error) << n.error->message;
+    EXPECT_EQ(n.samples, 300000u) << n.serial;
+    samples += n.samples;
+    EXPECT_FALSE(fs::exists(n.journal)) << "the journal is removed once the CSV is written";
+  }
+  // Held in memory, 4.8 M samples would take ≥ 150 MB (a sample and its host time,
+  // the CSV text); streamed through the journal the peak stays flat.
+  std::cout << fmt::format("[stream] 16 nodes × 300 s × 1 kHz = {} samples: peak RSS {} kB → {} kB\n", samples, before, peak);
+  EXPECT_LT(peak - before, 40 * 1024) << "peak RSS grew by " << (peak - before) << " kB";
+  // The CSV is the recording import format, one row per sample.
+  const auto rows = test::shell(fmt::format("wc -l < '{}'", (o.out / "SIM0007.csv").string()));
+  EXPECT_EQ(std::stoul(rows), 300001u);
 }
