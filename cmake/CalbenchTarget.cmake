@@ -1,9 +1,13 @@
-# Settings every target of ours gets: warnings as errors on our code only
-# (dependencies' headers are included as SYSTEM by their imported targets),
+# Settings every target of ours gets: warnings on our code (-Werror only with
+# CALBENCH_WERROR=ON, as CI builds: a user's compiler must not fail a build on
+# a warning it newly has; dependencies' headers are SYSTEM by their imported targets),
 # optional sanitizers, and the repository root as include root so includes read
 # "calib/fit_result.hpp".
 function(calbench_target_defaults target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Werror)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  if(CALBENCH_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
   if(CALBENCH_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
@@ -14,5 +18,9 @@ function(calbench_target_defaults target)
     # allocated one way is freed the other. Keep our build on malloc, as Ceres.
     target_compile_definitions(${target} PUBLIC EIGEN_MALLOC_ALREADY_ALIGNED=1)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  endif()
+  if(CALBENCH_FUZZ)
+    # Coverage for libFuzzer in every library a harness links; the harness adds -fsanitize=fuzzer.
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()

@@ -157,8 +157,10 @@ TEST(Cli, BundledRecordingIsReproducible) {
   test::TempDir out;
   auto r = run_calbench("synth-recording --seed 7 --out '" + out.path().string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(test::read_file(out.path() / "SIM0001.csv"), test::read_file(test::source_dir() / kRec));
   EXPECT_EQ(test::read_file(out.path() / "SIM0001.refs.yaml"), test::read_file(test::source_dir() / kRefs));
+  // Byte for byte, with every compiler: the simulator draws its random numbers
+  // in a fixed order (devices/sim/node_truth.cpp).
+  EXPECT_EQ(test::read_file(out.path() / "SIM0001.csv"), test::read_file(test::source_dir() / kRec));
 }
 
 TEST(Cli, InputOptionErrors) {

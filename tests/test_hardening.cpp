@@ -514,6 +514,17 @@ TEST(Signals, SigtermEndsTheStepUnderWayAndTheSessionResumes) {
   expect_each_step_once_and_one_finished(dir);
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define CALBENCH_UNDER_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CALBENCH_UNDER_ASAN 1
+#endif
+#endif
+#ifndef CALBENCH_UNDER_ASAN
+#define CALBENCH_UNDER_ASAN 0
+#endif
+
 namespace {
 // Peak resident memory since the last reset, in kB (/proc/self/status VmHWM).
 long peak_rss_kb() {
@@ -526,6 +537,9 @@ void reset_peak_rss() { std::ofstream("/proc/self/clear_refs") << "5"; }
 }  // namespace
 
 TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
+#if CALBENCH_UNDER_ASAN
+  GTEST_SKIP() << "AddressSanitizer's shadow memory and quarantine are not the program's memory: measured in the plain build";
+#endif
   test::TempDir tmp;
   auto clock = std::make_shared<core::VirtualClock>();
   auto nodes = devices::sim::make_sim_nodes(16, 5, [clock] { return clock->now_s(); });

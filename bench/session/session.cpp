@@ -79,6 +79,34 @@ std::string journal_record_problem(const json& r) {
   return {};
 }
 
+Expected<JournalText> parse_journal(std::string_view text, const std::string& source) {
+  JournalText out;
+  std::size_t lineno = 0;
+  for (std::size_t pos = 0; pos < text.size();) {
+    const std::size_t nl = text.find('\n', pos);
+    const bool complete = nl != std::string_view::npos;
+    const std::string_view line = text.substr(pos, complete ? nl - pos : std::string_view::npos);
+    pos = complete ? nl + 1 : text.size();
+    ++lineno;
+    if (line.empty()) continue;
+    const std::string where = fmt::format("{}:{}", source, lineno);
+    auto rec = core::parse_json(line, where);
+    if (!rec && !complete) {
+      // The write a crash interrupted: that record never completed, so its step is not done.
+      out.torn_tail_note = where + ": dropped a record cut short by an interruption";
+      break;
+    }
+    if (!rec)
+      return fail(ErrorKind::integrity, fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
+    if (const auto problem = journal_record_problem(*rec); !problem.empty())
+      return fail(ErrorKind::integrity,
+                  fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
+    if ((*rec)["event"] == "finished") out.finished = true;
+    out.records.push_back(std::move(*rec));
+  }
+  return out;
+}
+
 Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   std::error_code ec;
@@ -130,30 +158,11 @@ Expected<Session> Session::read(const fs::path& dir, bool repair) {
   const auto journal_path = dir / kJournal;
   auto j = core::read_text_file(journal_path, core::kMaxRecordingBytes);
   if (!j) return tl::unexpected(j.error());
-  const std::string_view text = *j;
-  std::size_t lineno = 0;
-  for (std::size_t pos = 0; pos < text.size();) {
-    const std::size_t nl = text.find('\n', pos);
-    const bool complete = nl != std::string_view::npos;
-    const std::string_view line = text.substr(pos, complete ? nl - pos : std::string_view::npos);
-    pos = complete ? nl + 1 : text.size();
-    ++lineno;
-    if (line.empty()) continue;
-    const std::string where = fmt::format("{}:{}", journal_path.string(), lineno);
-    auto rec = core::parse_json(line, where);
-    if (!rec && !complete) {
-      // The write a crash interrupted: that record never completed, so its step is not done.
-      s.recovery_note_ = where + ": dropped a record cut short by an interruption";
-      break;
-    }
-    if (!rec)
-      return fail(ErrorKind::integrity, fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
-    if (const auto problem = journal_record_problem(*rec); !problem.empty())
-      return fail(ErrorKind::integrity,
-                  fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
-    if ((*rec)["event"] == "finished") s.finished_ = true;
-    s.journal_.push_back(std::move(*rec));
-  }
+  auto parsed = parse_journal(*j, journal_path.string());
+  if (!parsed) return tl::unexpected(parsed.error());
+  s.journal_ = std::move(parsed->records);
+  s.finished_ = parsed->finished;
+  s.recovery_note_ = std::move(parsed->torn_tail_note);
   if (repair && !s.finished_) {
     if (!s.recovery_note_.empty()) {
       // Rewrite the journal without the torn tail so appends start on a clean line.

@@ -70,6 +70,17 @@ class Session {
   core::ProcessLock lock_;
 };
 
+// The journal's text read back: its records in order, whether it holds a
+// `finished` record, and a note when its last line was cut short by a crash
+// (that record is dropped). A broken line before the end, or a record calbench
+// could not have written, is an integrity error naming `source:line`.
+struct JournalText {
+  std::vector<nlohmann::json> records;
+  bool finished = false;
+  std::string torn_tail_note;
+};
+Expected<JournalText> parse_journal(std::string_view text, const std::string& source);
+
 // Why a journal record cannot be one calbench wrote ("" if it can): the
 // fields the engine reads back, each of the type it reads.
 std::string journal_record_problem(const nlohmann::json& record);

@@ -46,7 +46,11 @@ Eigen::Matrix3d coupling(std::mt19937_64& rng, double cross, double misalign_deg
   for (int r = 0; r < 3; ++r)
     for (int k = 0; k < 3; ++k)
       if (r != k) c(r, k) = cross * n(rng);
-  const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  // Drawn one by one: the order of a constructor's arguments is the compiler's
+  // choice, and a seed must give the same node with every compiler (this is
+  // the order GCC took, so the bundled recordings stay as they are).
+  const double az = n(rng), ay = n(rng), ax = n(rng);
+  const Eigen::Vector3d axis = Eigen::Vector3d(ax, ay, az).normalized();
   const double angle = misalign_deg * std::numbers::pi / 180 * std::abs(n(rng));
   return c * Eigen::AngleAxisd(angle, axis).toRotationMatrix();
 }

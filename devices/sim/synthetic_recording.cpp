@@ -20,7 +20,9 @@ Eigen::Vector3d tilt_randomly(const Eigen::Vector3d& g, double sd_deg, std::mt19
   std::normal_distribution<double> n(0.0, sd_deg * kRad);
   const Eigen::Vector3d perp = g.unitOrthogonal();
   const Eigen::Vector3d perp2 = g.cross(perp);
-  return (Eigen::AngleAxisd(n(rng), perp) * Eigen::AngleAxisd(n(rng), perp2) * g).normalized();
+  // One draw at a time (see node_truth.cpp: the same seed, the same pose, with any compiler).
+  const double second = n(rng), first = n(rng);
+  return (Eigen::AngleAxisd(first, perp) * Eigen::AngleAxisd(second, perp2) * g).normalized();
 }
 
 // Rate profile of a rotation: ramp up, hold, ramp down, turning `angle` in all.

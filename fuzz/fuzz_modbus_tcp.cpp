@@ -1,0 +1,19 @@
+// Modbus TCP (MBAP) requests as the simulated instruments parse them.
+#include <vector>
+
+#include "devices/modbus/frame.hpp"
+#include "fuzz/fuzz_support.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  using namespace calbench::devices::modbus;
+  const auto r = parse_tcp_request(std::span<const std::uint8_t>(data, size));
+  if (r.consumed > size) calbench::fuzz::broken("consumed more bytes than given");
+  if (r.status == ParseResult::Status::ok) {
+    const bool read = r.request.function == FunctionCode::read_holding_registers ||
+                      r.request.function == FunctionCode::read_input_registers;
+    const std::vector<std::uint16_t> regs(r.request.count, 0xA55A);
+    (void)tcp_frame(r.request.transaction, r.request.unit,
+                    read ? read_response_pdu(r.request.function, regs) : write_response_pdu(r.request));
+  }
+  return 0;
+}
