@@ -349,3 +349,30 @@ TEST(Svg, TicksAndEscaping) {
   EXPECT_EQ(svg.find("<s>"), std::string::npos);
   EXPECT_NE(svg.find("&lt;s&gt;"), std::string::npos);
 }
+
+// Folders written by calbench 0.1.0 (fixtures/sessions/): still readable, and
+// their reports what 0.1.0 made of them, byte for byte (the folder's path aside).
+TEST(Report, FoldersOfTheLastReleaseReportAsTheyDid) {
+  for (const std::string name : {"full-short-2nodes", "fit-SIM0001"}) {
+    test::TempDir tmp;
+    const auto folder = test::source_dir() / "fixtures/sessions" / name;
+    const auto expected = test::source_dir() / "fixtures/sessions/expected";
+    const auto html = tmp.path() / "r.html", csv = tmp.path() / "csv";
+    auto r = test::run_calbench(fmt::format("report '{}' --html '{}' --csv '{}'", folder.string(), html.string(), csv.string()));
+    ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
+    auto md = test::run_calbench(fmt::format("report '{}' --markdown", folder.string()));
+    ASSERT_EQ(md.exit_code, 0) << md.err;
+    const auto placed = [&](std::string text) {
+      for (std::size_t at; (at = text.find(folder.string())) != std::string::npos;) text.replace(at, folder.string().size(), "@FOLDER@");
+      return text;
+    };
+    EXPECT_EQ(placed(test::read_file(html)), test::read_file(expected / (name + ".report.html"))) << name;
+    EXPECT_EQ(placed(md.out), test::read_file(expected / (name + ".report.md"))) << name;
+    std::size_t tables = 0;
+    for (const auto& e : std::filesystem::directory_iterator(expected / (name + ".report-csv"))) {
+      ++tables;
+      EXPECT_EQ(placed(test::read_file(csv / e.path().filename())), test::read_file(e.path())) << name << " " << e.path().filename();
+    }
+    EXPECT_GT(tables, 3u);
+  }
+}
