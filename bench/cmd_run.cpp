@@ -21,6 +21,7 @@
 #include "bench/engine/operator.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
+#include "bench/node_identity.hpp"
 #include "bench/session/manifest.hpp"
 #include "calib/calibration_file.hpp"
 #include "core/text.hpp"
@@ -168,7 +169,7 @@ Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
   for (auto* l : bench.links()) {
     auto id = l->identity();
     if (!id) return tl::unexpected(id.error());
-    nodes.push_back({id->serial, id->model, id->firmware, id->accel, id->gyro});
+    nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
   }
   return nodes;
 }
@@ -276,8 +277,8 @@ Runner add_export_recording_command(CLI::App& app) {
     id.serial = node->serial;
     id.model = node->model;
     id.firmware = node->firmware;
-    id.accel = node->accel;
-    id.gyro = node->gyro;
+    id.accel = to_node_datasheet(node->accel);
+    id.gyro = to_node_datasheet(node->gyro);
     auto assembled = node_recording(*session, id);
     if (!assembled) { spdlog::error("{}", assembled.error().message); return 1; }
     std::error_code ec;

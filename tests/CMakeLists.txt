@@ -63,3 +63,8 @@ calbench_test(test_export test_export.cpp)
 find_package(PNG REQUIRED)
 calbench_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE PNG::PNG)
+
+# The include graph of docs/architecture.md, and proof that the check bites.
+add_test(NAME include_graph COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})
+add_test(NAME include_graph_refuses_calib_to_devices
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/check_includes_catches.sh ${PROJECT_SOURCE_DIR})

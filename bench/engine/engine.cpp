@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "bench/engine/measurements.hpp"
+#include "bench/node_identity.hpp"
 #include "bench/engine/progress.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
@@ -96,7 +97,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       return tl::unexpected(w.error());
     out.counts.push_back(recs[i].rows.size());
     out.stats[id->serial] = capture_stats(recs[i]);
-    out.stillness.emplace_back(id->serial, stillness(recs[i], id->accel));
+    out.stillness.emplace_back(id->serial, stillness(recs[i], to_datasheet(id->accel)));
   }
   out.duration_s = last_t - first_t;
   return out;

@@ -5,6 +5,7 @@
 
 #include "core/atomic_file.hpp"
 #include "bench/engine/engine.hpp"
+#include "bench/node_identity.hpp"
 #include "bench/engine/measurements.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/node_fit.hpp"
@@ -23,8 +24,8 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   refs.node.serial = id.serial;
   refs.node.model = id.model;
   refs.node.firmware = id.firmware;
-  refs.node.accel_datasheet = id.accel;
-  refs.node.gyro_datasheet = id.gyro;
+  refs.node.accel_datasheet = to_datasheet(id.accel);
+  refs.node.gyro_datasheet = to_datasheet(id.gyro);
   for (const auto& r : s.journal()) {
     if (r["event"] != "step_done" || !r.contains("reference")) continue;
     const std::string seg = r["step"];

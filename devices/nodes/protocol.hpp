@@ -16,8 +16,9 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "core/error.hpp"
-#include "calib/references.hpp"
 
 namespace calbench::devices::nodes {
 
@@ -41,11 +42,17 @@ std::vector<std::uint8_t> encode_frame(const Sample& s);
 // Identity block of GET_IDENTITY, little-endian:
 //   version u8 (=1) | adc_bits u8 | accel S f32×3 | accel O f32×3 | gyro S f32×3 | gyro O f32×3 |
 //   model char[16] | firmware char[16]            (= 82 bytes; strings NUL-padded)
+// A sensor's datasheet as the node reports it (paper eq. 6: M = (V − O) / S).
+struct NodeDatasheet {
+  Eigen::Vector3d sensitivity = Eigen::Vector3d::Ones();  // counts per g, or per deg/s
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();       // counts
+};
+
 struct Identity {
   std::string serial;  // from the USB iSerial string, not the block
   std::string model, firmware;
   int adc_bits = 12;
-  calib::Datasheet accel, gyro;
+  NodeDatasheet accel, gyro;
 };
 inline constexpr std::size_t kIdentityLength = 82;
 std::vector<std::uint8_t> encode_identity(const Identity& id);

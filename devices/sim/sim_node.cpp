@@ -37,8 +37,8 @@ class SimNodeLink : public NodeLink {
     id.model = t.model;
     id.firmware = t.firmware;
     id.adc_bits = 12;
-    id.accel = t.accel_datasheet;
-    id.gyro = t.gyro_datasheet;
+    id.accel = {t.accel_datasheet.sensitivity, t.accel_datasheet.offset};
+    id.gyro = {t.gyro_datasheet.sensitivity, t.gyro_datasheet.offset};
     // Through the wire format, as the USB driver would see it.
     auto back = decode_identity(encode_identity(id));
     if (back) back->serial = id.serial;
