@@ -51,7 +51,10 @@ Expected<AtomicFileWriter> AtomicFileWriter::open(const fs::path& given) {
     }
   }
   const auto dir = w.path_.has_parent_path() ? w.path_.parent_path() : fs::path(".");
-  std::string tmpl = (dir / ("." + w.path_.filename().string() + ".XXXXXX")).string();
+  // Built by appending: GCC 12's -Wrestrict misfires on "." + name + ".XXXXXX" at -O3 (GCC bug 105329).
+  std::string name = ".";
+  name.append(w.path_.filename().string()).append(".XXXXXX");
+  std::string tmpl = (dir / name).string();
   w.fd_ = ::mkstemp(tmpl.data());
   if (w.fd_ < 0) return fail(ErrorKind::io, fmt::format("cannot create a file in {}: {}", dir.string(), std::strerror(errno)));
   w.temp_ = tmpl;

@@ -61,8 +61,14 @@ Expected<void> check_utf8_file(std::string_view text, const std::string& source)
 std::string quote(std::string_view text, std::size_t max_chars) {
   std::string out = clip(text, max_chars);
   const auto cut = out.rfind("… (");
-  if (cut != std::string::npos && text.size() > max_chars) return "'" + out.substr(0, cut) + "'" + out.substr(cut);
-  return "'" + out + "'";
+  // Appended rather than added: GCC 12's -Wrestrict misfires on chains of + at -O3 (GCC bug 105329).
+  std::string quoted = "'";
+  if (cut != std::string::npos && text.size() > max_chars) {
+    quoted.append(out, 0, cut).append("'").append(out, cut, std::string::npos);
+    return quoted;
+  }
+  quoted.append(out).append("'");
+  return quoted;
 }
 
 std::string clip(std::string_view text, std::size_t max_chars) {

@@ -77,9 +77,11 @@ std::string md_escape(const std::string& s) {
   return o;
 }
 
+// Strings are appended, not chained with +: GCC 12 at -O3 misfires -Wrestrict on the
+// chains (GCC bug 105329), and a Release build must not fail on it.
 std::string md_table(const Table& t) {
   std::string o = fmt::format("**{}**\n\n|", md_escape(t.title));
-  for (const auto& c : t.columns) o += " " + md_escape(c) + " |";
+  for (const auto& c : t.columns) o.append(" ").append(md_escape(c)).append(" |");
   o += "\n|";
   // Numbers right-aligned, text left (judged by the first row).
   for (std::size_t k = 0; k < t.columns.size(); ++k)
@@ -87,7 +89,9 @@ std::string md_table(const Table& t) {
   o += "\n";
   for (const auto& row : t.rows) {
     o += "|";
-    for (const auto& c : row) o += " " + (c.flag ? "**" + md_escape(c.text) + "**" : md_escape(c.text)) + " |";
+    for (const auto& c : row) {
+      o.append(c.flag ? " **" : " ").append(md_escape(c.text)).append(c.flag ? "** |" : " |");
+    }
     o += "\n";
   }
   if (!t.caption.empty()) o += fmt::format("\n_{}_\n", md_escape(t.caption));
@@ -164,13 +168,14 @@ std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {
     if (f.empty()) {
       order.push_back(t.id);
       if (serial) f += "serial,";
-      for (std::size_t k = 0; k < t.columns.size(); ++k) f += (k ? "," : "") + core::csv_field(t.columns[k]);
+      for (std::size_t k = 0; k < t.columns.size(); ++k) f.append(k ? "," : "").append(core::csv_field(t.columns[k]));
       f += "\n";
     }
     for (const auto& row : t.rows) {
-      if (serial) f += core::csv_field(*serial) + ",";
+      if (serial) f.append(core::csv_field(*serial)).append(",");
       for (std::size_t k = 0; k < row.size(); ++k)
-        f += (k ? "," : "") + (row[k].value ? fmt::format("{:.17g}", *row[k].value) : core::csv_field(row[k].text == "-" ? "" : row[k].text));
+        f.append(k ? "," : "")
+            .append(row[k].value ? fmt::format("{:.17g}", *row[k].value) : core::csv_field(row[k].text == "-" ? "" : row[k].text));
       f += "\n";
     }
   };

@@ -60,7 +60,11 @@ std::vector<std::uint8_t> exception_pdu(FunctionCode fc, ExceptionCode code) {
 }
 
 std::vector<std::uint8_t> rtu_frame(std::uint8_t unit, std::span<const std::uint8_t> pdu) {
-  std::vector<std::uint8_t> f = {unit};
+  // Reserved, then filled: built as {unit} + insert, GCC 12 at -O3 sees an out-of-bounds
+  // write that is not there (-Warray-bounds).
+  std::vector<std::uint8_t> f;
+  f.reserve(pdu.size() + 3);
+  f.push_back(unit);
   f.insert(f.end(), pdu.begin(), pdu.end());
   const std::uint16_t crc = crc16(f);
   f.push_back(static_cast<std::uint8_t>(crc & 0xFF));  // CRC: low byte first
