@@ -51,6 +51,8 @@ int run_cli(int argc, char** argv) {
   runners["export-recording"] = add_export_recording_command(app);
   runners["report"] = add_report_command(app);
   runners["export"] = add_export_command(app);
+  runners["procedures"] = add_procedures_command(app);
+  runners["profiles"] = add_profiles_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

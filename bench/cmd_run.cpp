@@ -16,6 +16,7 @@
 #include "core/sha256.hpp"
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "bench/data_files.hpp"
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
@@ -35,11 +36,10 @@ namespace {
 
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
   fs::path path = name_or_path;
-  if (path.extension() != ".yaml") {
-    for (const fs::path& dir : {fs::path(CALBENCH_SOURCE_DIR) / "fixtures" / "procedures"}) {
-      std::error_code ec;
-      if (fs::exists(dir / (name_or_path + ".yaml"), ec)) path = dir / (name_or_path + ".yaml");
-    }
+  if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
+    auto found = find_data_file(DataKind::procedures, name_or_path);
+    if (!found) return tl::unexpected(found.error());
+    path = *found;
   }
   auto text = core::read_text_file(path);
   if (!text) return fail(ErrorKind::invalid_input, fmt::format("no procedure '{}': {}", name_or_path, text.error().message));

@@ -28,6 +28,8 @@ Runner add_resume_command(CLI::App& app);
 Runner add_export_recording_command(CLI::App& app);
 Runner add_report_command(CLI::App& app);
 Runner add_export_command(CLI::App& app);
+Runner add_procedures_command(CLI::App& app);
+Runner add_profiles_command(CLI::App& app);
 
 // Runs one command behind the top-level guard: an exception that escapes it
 // becomes "error: internal error in `calbench COMMAND`: ..." and exit 70.

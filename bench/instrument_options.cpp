@@ -1,5 +1,7 @@
 #include "bench/instrument_options.hpp"
 
+#include "bench/data_files.hpp"
+
 #include <unistd.h>
 
 #include <filesystem>
@@ -31,39 +33,12 @@ modbus::ClientOptions InstrumentOptions::client_options(const modbus::Profile& p
   return modbus::ClientOptions::within(std::chrono::milliseconds(timeout_ms), retries, unit >= 0 ? unit : p.unit);
 }
 
-std::string profile_search_path() {
-  std::vector<std::string> dirs;
-  if (const char* env = std::getenv("CALBENCH_PROFILES")) dirs.push_back(env);
-  std::error_code ec;
-  const auto exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    dirs.push_back((exe.parent_path() / "profiles").string());
-    dirs.push_back((exe.parent_path().parent_path() / "fixtures" / "profiles").string());
-  }
-  dirs.push_back(std::string(CALBENCH_SOURCE_DIR) + "/fixtures/profiles");
-  std::string out;
-  for (const auto& d : dirs) out += (out.empty() ? "" : ":") + d;
-  return out;
-}
-
 Expected<modbus::Profile> load_profile(const std::string& name) {
   fs::path path = name;
   if (name.find('/') == std::string::npos && path.extension() != ".yaml") {
-    path.clear();
-    const std::string search = profile_search_path();
-    std::size_t start = 0;
-    while (start <= search.size()) {
-      const auto colon = search.find(':', start);
-      const fs::path dir = search.substr(start, colon == std::string::npos ? std::string::npos : colon - start);
-      start = colon == std::string::npos ? search.size() + 1 : colon + 1;
-      std::error_code ec;
-      if (fs::exists(dir / (name + ".yaml"), ec)) {
-        path = dir / (name + ".yaml");
-        break;
-      }
-    }
-    if (path.empty())
-      return fail(ErrorKind::invalid_input, fmt::format("no profile '{}' (looked for {}.yaml in {})", name, name, search));
+    auto found = find_data_file(DataKind::profiles, name);
+    if (!found) return tl::unexpected(found.error());
+    path = *found;
   }
   auto text = core::read_text_file(path);
   if (!text) return tl::unexpected(text.error());

@@ -24,10 +24,8 @@ struct InstrumentOptions {
   modbus::ClientOptions client_options(const modbus::Profile& p) const;
 };
 
-// A profile by name (fixtures/profiles/NAME.yaml, searched in $CALBENCH_PROFILES,
-// next to the executable and in the source tree) or by path.
+// A profile by name (NAME.yaml in the data folders, bench/data_files.hpp) or by path.
 Expected<modbus::Profile> load_profile(const std::string& name_or_path);
-std::string profile_search_path();
 
 struct Opened {
   modbus::Profile profile;

@@ -8,6 +8,12 @@ function(calbench_target_defaults target)
   if(CALBENCH_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    # GCC 12 reports -Wrestrict for std::string operator+ chains at -O2/-O3 where
+    # there is no overlap (GCC bug 105329, fixed in 13): a false positive on
+    # idiomatic code, silenced here rather than rewriting every concatenation.
+    target_compile_options(${target} PRIVATE -Wno-restrict)
+  endif()
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
   if(CALBENCH_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer

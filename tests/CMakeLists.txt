@@ -68,3 +68,5 @@ target_link_libraries(test_report PRIVATE PNG::PNG)
 add_test(NAME include_graph COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})
 add_test(NAME include_graph_refuses_calib_to_devices
          COMMAND ${PROJECT_SOURCE_DIR}/tests/check_includes_catches.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME install_into_a_prefix COMMAND ${PROJECT_SOURCE_DIR}/tests/install_test.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(install_into_a_prefix PROPERTIES TIMEOUT 300)

@@ -1,0 +1,342 @@
+#include "calib/comparison.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+
+#include "calib/calibration_file.hpp"
+#include "core/json_fields.hpp"
+
+namespace calbench::calib {
+using nlohmann::json;
+
+const MethodComparison* Comparison::method(const std::string& name) const {
+  for (const auto& m : methods)
+    if (m.method == name) return &m;
+  return nullptr;
+}
+
+namespace {
+
+SensorComparison sensor_of(const SensorOutcome& o, bool with_segments) {
+  SensorComparison c;
+  if (!o.fit) {
+    c.skipped = o.skipped;
+    return c;
+  }
+  c.fitted = true;
+  c.fit_residual_rms = o.fit->residuals.rms;
+  c.converged = o.fit->solver.converged;
+  c.iterations = o.fit->solver.iterations;
+  c.solver = o.fit->solver.solver;
+  c.scores = o.scores;
+  c.has_segments = with_segments;
+  return c;
+}
+
+json sensor_json(const SensorComparison& c, Sensor sensor) {
+  if (!c.fitted) return {{"skipped", c.skipped}};
+  const auto& s = c.scores;
+  json j = {{"held_out", s.held_out}, {"fit_residual_rms", c.fit_residual_rms}, {"converged", c.converged},
+            {"iterations", c.iterations}, {"solver", c.solver}};
+  if (sensor == Sensor::accel) {
+    j["tilt_count"] = s.tilt_count;
+    j["tilt_rmse_deg"] = s.tilt_rmse_deg;
+    j["tilt_mean_error_deg"] = s.tilt_mean_deg;
+    j["tilt_max_abs_error_deg"] = s.tilt_max_abs_deg;
+    j["norm_count"] = s.norm_count;
+    j["norm_rms_g"] = s.norm_rms_g;
+  } else {
+    j["rate_count"] = s.rate_count;
+    j["rate_rmse_dps"] = s.rate_rmse_dps;
+    j["rate_max_abs_error_dps"] = s.rate_max_abs_dps;
+    j["rate_rms_error_pct"] = s.rate_rms_pct;
+    j["rate_vector_rmse_dps"] = s.rate_vector_rmse_dps;
+    j["zero_rate_count"] = s.zero_rate_count;
+    j["zero_rate_rms_dps"] = s.zero_rate_rms_dps;
+  }
+  if (c.has_segments) j["segments"] = scores_json(s, sensor)["segments"];
+  return j;
+}
+
+json opt_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+// --- reading -----------------------------------------------------------------
+
+using core::JsonFields;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// A number, or null / absent (a value that was not finite, or an older file): NaN.
+double num(const JsonFields& f, const json& j, const char* key, const std::string& path) {
+  if (!f.has(j, key)) return kNaN;
+  return f.number_or_null(j[key], path + key);
+}
+
+std::size_t count(const JsonFields& f, const json& j, const char* key, const std::string& path) {
+  if (!f.has(j, key)) return 0;
+  return static_cast<std::size_t>(f.integer(j[key], path + key, 0, std::numeric_limits<std::int32_t>::max()));
+}
+
+Eigen::Vector3d vec3(const JsonFields& f, const json& j, const std::string& path) {
+  f.array(j, path);
+  if (j.size() != 3) f.fail(path, "must be [x, y, z]");
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v[i] = f.number_or_null(j[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
+  return v;
+}
+
+int axis_of(const JsonFields& f, const json& j, const std::string& path) {
+  const std::string a = f.string(j, path);
+  if (a != "x" && a != "y" && a != "z") f.fail(path, "must be x, y or z");
+  return a[0] - 'x';
+}
+
+Scores segments_from(const JsonFields& f, const json& segs, Sensor sensor, const std::string& path) {
+  Scores s;
+  f.array(segs, path);
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    const std::string p = fmt::format("{}[{}].", path, i);
+    const auto& g = f.object(segs[i], p.substr(0, p.size() - 1));
+    if (sensor == Sensor::accel) {
+      AccelScore a;
+      a.segment = f.has(g, "segment") ? f.string(g["segment"], p + "segment") : "";
+      a.tilt_axis = f.has(g, "tilt_axis") ? axis_of(f, g["tilt_axis"], p + "tilt_axis") : 0;
+      a.known = f.has(g, "known") ? f.boolean(g["known"], p + "known") : true;
+      a.reference_tilt_deg = num(f, g, "reference_tilt_deg", p);
+      a.measured_tilt_deg = num(f, g, "measured_tilt_deg", p);
+      a.tilt_error_deg = num(f, g, "tilt_error_deg", p);
+      a.direction_error_deg = num(f, g, "direction_error_deg", p);
+      a.norm_error_g = num(f, g, "norm_error_g", p);
+      s.accel.push_back(std::move(a));
+    } else {
+      GyroScore r;
+      r.segment = f.has(g, "segment") ? f.string(g["segment"], p + "segment") : "";
+      r.axis = f.has(g, "axis") ? axis_of(f, g["axis"], p + "axis") : -1;
+      r.reference_dps = f.has(g, "reference_dps") ? vec3(f, g["reference_dps"], p + "reference_dps") : Eigen::Vector3d::Constant(kNaN);
+      r.measured_dps = f.has(g, "measured_dps") ? vec3(f, g["measured_dps"], p + "measured_dps") : Eigen::Vector3d::Constant(kNaN);
+      r.rate_error_dps = num(f, g, "rate_error_dps", p);
+      // Written only for a segment turning about an axis; read as the report always did (0 when absent or null).
+      r.rate_error_pct = f.has(g, "rate_error_pct") && !g["rate_error_pct"].is_null() ? num(f, g, "rate_error_pct", p) : 0;
+      r.vector_error_dps = f.has(g, "vector_error_dps") && !g["vector_error_dps"].is_null() ? num(f, g, "vector_error_dps", p) : 0;
+      r.rotation = f.has(g, "angle_error_deg");
+      r.angle_error_deg = r.rotation ? num(f, g, "angle_error_deg", p) : 0;
+      s.gyro.push_back(std::move(r));
+    }
+  }
+  return s;
+}
+
+SensorComparison sensor_from(const JsonFields& f, const json& j, Sensor sensor, const std::string& path) {
+  SensorComparison c;
+  f.object(j, path.substr(0, path.size() - 1));
+  if (!f.has(j, "held_out")) {
+    c.skipped = f.has(j, "skipped") ? f.string(j["skipped"], path + "skipped") : "";
+    return c;
+  }
+  c.fitted = true;
+  auto& s = c.scores;
+  s.held_out = f.boolean(j["held_out"], path + "held_out");
+  c.fit_residual_rms = num(f, j, "fit_residual_rms", path);
+  c.converged = f.has(j, "converged") ? f.boolean(j["converged"], path + "converged") : true;
+  c.iterations = f.has(j, "iterations") ? static_cast<int>(f.integer(j["iterations"], path + "iterations", 0, 1 << 30)) : 0;
+  c.solver = f.has(j, "solver") ? f.string(j["solver"], path + "solver") : "";
+  if (sensor == Sensor::accel) {
+    s.tilt_count = count(f, j, "tilt_count", path);
+    s.tilt_rmse_deg = num(f, j, "tilt_rmse_deg", path);
+    s.tilt_mean_deg = num(f, j, "tilt_mean_error_deg", path);
+    s.tilt_max_abs_deg = num(f, j, "tilt_max_abs_error_deg", path);
+    s.norm_count = count(f, j, "norm_count", path);
+    s.norm_rms_g = num(f, j, "norm_rms_g", path);
+  } else {
+    s.rate_count = count(f, j, "rate_count", path);
+    s.rate_rmse_dps = num(f, j, "rate_rmse_dps", path);
+    s.rate_max_abs_dps = num(f, j, "rate_max_abs_error_dps", path);
+    s.rate_rms_pct = num(f, j, "rate_rms_error_pct", path);
+    s.rate_vector_rmse_dps = num(f, j, "rate_vector_rmse_dps", path);
+    s.zero_rate_count = count(f, j, "zero_rate_count", path);
+    s.zero_rate_rms_dps = num(f, j, "zero_rate_rms_dps", path);
+  }
+  if (f.has(j, "segments")) {
+    const Scores segs = segments_from(f, j["segments"], sensor, path + "segments");
+    s.accel = segs.accel;
+    s.gyro = segs.gyro;
+    c.has_segments = true;
+  }
+  return c;
+}
+
+std::optional<double> opt_number(const JsonFields& f, const json& j, const char* key, const std::string& path) {
+  if (!f.has(j, key) || j[key].is_null()) return std::nullopt;
+  return f.number(j[key], path + key);
+}
+
+Datasheet datasheet_from(const JsonFields& f, const json& j, const std::string& path) {
+  Datasheet d;
+  d.sensitivity = vec3(f, f.at(j, "sensitivity", path + "."), path + ".sensitivity");
+  d.offset = vec3(f, f.at(j, "offset", path + "."), path + ".offset");
+  return d;
+}
+
+}  // namespace
+
+Comparison make_comparison(const NodeFit& fit, const Observations* obs) {
+  Comparison c;
+  c.serial = fit.node.serial;
+  c.model = fit.node.model;
+  c.firmware = fit.node.firmware;
+  c.accel_datasheet = fit.node.accel_datasheet;
+  c.gyro_datasheet = fit.node.gyro_datasheet;
+  for (const auto& m : fit.methods) {
+    MethodComparison e;
+    e.method = m.method.name();
+    e.accel = sensor_of(m.accel, obs != nullptr);
+    e.gyro = sensor_of(m.gyro, obs != nullptr);
+    c.methods.push_back(std::move(e));
+  }
+  c.accel = fit.accel;
+  c.gyro = fit.gyro;
+  c.warnings = fit.warnings;
+  if (obs) {
+    c.observations.emplace();
+    for (const auto& s : obs->segments) {
+      ObservedSegment o;
+      o.segment = s.ref.name;
+      o.kind = to_string(s.ref.kind);
+      o.use = s.ref.use == SegmentUse::verify ? "verify" : "fit";
+      o.reference = s.ref.value;
+      o.samples = s.size();
+      o.duration_s = s.duration;
+      o.acc_mean_counts = s.acc_mean;
+      if (obs->has_gyro) {
+        o.gyr_mean_counts = s.gyr_time_mean();
+        o.mean_rate_dps = s.mean_rate();
+      }
+      c.observations->push_back(std::move(o));
+    }
+  }
+  return c;
+}
+
+json to_json(const Verdict& v) {
+  return {{"step", v.step}, {"measurement", v.measurement}, {"value", opt_json(v.value)},
+          {"min", opt_json(v.min)}, {"max", opt_json(v.max)}, {"verdict", v.verdict}};
+}
+
+json to_json(const Comparison& c) {
+  json j;
+  j["schema"] = c.schema;
+  j["node"] = {{"serial", c.serial}, {"model", c.model}, {"firmware", c.firmware}};
+  for (const auto& [name, ds] : {std::pair{"accel", c.accel_datasheet}, std::pair{"gyro", c.gyro_datasheet}})
+    if (ds) j["node"]["datasheet"][name] = datasheet_json(*ds);
+  j["methods"] = json::array();
+  for (const auto& m : c.methods)
+    j["methods"].push_back({{"method", m.method}, {"accel", sensor_json(m.accel, Sensor::accel)},
+                            {"gyro", sensor_json(m.gyro, Sensor::gyro)}});
+  j["recommended"] = {{"accel", {{"method", c.accel.method}, {"reason", c.accel.reason}}},
+                      {"gyro", {{"method", c.gyro.method}, {"reason", c.gyro.reason}}}};
+  if (!c.warnings.empty()) j["warnings"] = c.warnings;
+  if (c.observations) {
+    j["observations"] = json::array();
+    for (const auto& o : *c.observations) {
+      json e = {{"segment", o.segment}, {"kind", o.kind}, {"use", o.use}, {"reference", vector_json(o.reference)},
+                {"samples", o.samples}, {"duration_s", o.duration_s}, {"acc_mean_counts", vector_json(o.acc_mean_counts)}};
+      if (o.gyr_mean_counts) e["gyr_mean_counts"] = vector_json(*o.gyr_mean_counts);
+      if (o.mean_rate_dps) e["mean_rate_dps"] = vector_json(*o.mean_rate_dps);
+      j["observations"].push_back(std::move(e));
+    }
+  }
+  if (c.verdicts) {
+    j["verdicts"] = json::array();
+    for (const auto& v : *c.verdicts) j["verdicts"].push_back(to_json(v));
+  }
+  if (!c.source.is_null()) j["source"] = c.source;
+  return j;
+}
+
+Expected<Comparison> comparison_from_json(const json& j, const std::string& source) {
+  return core::read_json_fields(source, ErrorKind::integrity, [&](const JsonFields& f) {
+    Comparison c;
+    f.object(j, "");
+    if (f.has(j, "schema")) {
+      c.schema = static_cast<int>(f.integer(j["schema"], "schema", 1, 1000000));
+      if (c.schema > kComparisonSchema)
+        f.fail("schema", fmt::format("is {}: written by a newer calbench (this one reads {})", c.schema, kComparisonSchema));
+    }
+    if (!f.has(j, "node") || !f.has(j, "methods") || !f.has(j, "recommended"))
+      throw core::JsonFieldError{"not a comparison (no node, methods or recommended)"};
+    const auto& node = f.object(j["node"], "node");
+    c.serial = f.has(node, "serial") ? f.string(node["serial"], "node.serial") : "";
+    c.model = f.has(node, "model") ? f.string(node["model"], "node.model") : "";
+    c.firmware = f.has(node, "firmware") ? f.string(node["firmware"], "node.firmware") : "";
+    if (f.has(node, "datasheet")) {
+      const auto& ds = f.object(node["datasheet"], "node.datasheet");
+      if (f.has(ds, "accel")) c.accel_datasheet = datasheet_from(f, ds["accel"], "node.datasheet.accel");
+      if (f.has(ds, "gyro")) c.gyro_datasheet = datasheet_from(f, ds["gyro"], "node.datasheet.gyro");
+    }
+    const auto& methods = f.array(j["methods"], "methods");
+    for (std::size_t i = 0; i < methods.size(); ++i) {
+      const std::string p = fmt::format("methods[{}].", i);
+      MethodComparison m;
+      m.method = f.has(methods[i], "method") ? f.string(methods[i]["method"], p + "method") : "";
+      m.accel = f.has(methods[i], "accel") ? sensor_from(f, methods[i]["accel"], Sensor::accel, p + "accel.") : SensorComparison{};
+      m.gyro = f.has(methods[i], "gyro") ? sensor_from(f, methods[i]["gyro"], Sensor::gyro, p + "gyro.") : SensorComparison{};
+      c.methods.push_back(std::move(m));
+    }
+    const auto& rec = f.object(j["recommended"], "recommended");
+    for (auto [name, r] : {std::pair{"accel", &c.accel}, std::pair{"gyro", &c.gyro}}) {
+      if (!f.has(rec, name)) continue;
+      const std::string p = std::string("recommended.") + name + ".";
+      const auto& e = f.object(rec[name], p.substr(0, p.size() - 1));
+      r->method = f.has(e, "method") ? f.string(e["method"], p + "method") : "";
+      r->reason = f.has(e, "reason") ? f.string(e["reason"], p + "reason") : "";
+    }
+    if (f.has(j, "warnings"))
+      for (std::size_t i = 0; i < f.array(j["warnings"], "warnings").size(); ++i)
+        c.warnings.push_back(f.string(j["warnings"][i], fmt::format("warnings[{}]", i)));
+    if (f.has(j, "observations")) {
+      c.observations.emplace();
+      const auto& obs = f.array(j["observations"], "observations");
+      for (std::size_t i = 0; i < obs.size(); ++i) {
+        const std::string p = fmt::format("observations[{}].", i);
+        const auto& e = f.object(obs[i], p.substr(0, p.size() - 1));
+        ObservedSegment o;
+        o.segment = f.has(e, "segment") ? f.string(e["segment"], p + "segment") : "";
+        o.kind = f.has(e, "kind") ? f.string(e["kind"], p + "kind") : "";
+        o.use = f.has(e, "use") ? f.string(e["use"], p + "use") : "";
+        if (f.has(e, "reference")) o.reference = vec3(f, e["reference"], p + "reference");
+        o.samples = count(f, e, "samples", p);
+        o.duration_s = num(f, e, "duration_s", p);
+        if (f.has(e, "acc_mean_counts")) o.acc_mean_counts = vec3(f, e["acc_mean_counts"], p + "acc_mean_counts");
+        if (f.has(e, "gyr_mean_counts")) o.gyr_mean_counts = vec3(f, e["gyr_mean_counts"], p + "gyr_mean_counts");
+        if (f.has(e, "mean_rate_dps")) o.mean_rate_dps = vec3(f, e["mean_rate_dps"], p + "mean_rate_dps");
+        c.observations->push_back(std::move(o));
+      }
+    }
+    if (f.has(j, "verdicts")) {
+      c.verdicts.emplace();
+      const auto& vs = f.array(j["verdicts"], "verdicts");
+      for (std::size_t i = 0; i < vs.size(); ++i) {
+        const std::string p = fmt::format("verdicts[{}].", i);
+        const auto& e = f.object(vs[i], p.substr(0, p.size() - 1));
+        Verdict v;
+        v.step = f.has(e, "step") ? f.string(e["step"], p + "step") : "";
+        v.measurement = f.has(e, "measurement") ? f.string(e["measurement"], p + "measurement") : "";
+        v.value = opt_number(f, e, "value", p);
+        v.min = opt_number(f, e, "min", p);
+        v.max = opt_number(f, e, "max", p);
+        v.verdict = f.has(e, "verdict") ? f.string(e["verdict"], p + "verdict") : "";
+        c.verdicts->push_back(std::move(v));
+      }
+    }
+    if (f.has(j, "source")) c.source = j["source"];
+    return c;
+  });
+}
+
+Expected<Scores> segment_scores_from_json(const json& segments, Sensor sensor, const std::string& path) {
+  return core::read_json_fields(path, ErrorKind::integrity,
+                                [&](const JsonFields& f) { return segments_from(f, segments, sensor, "segments"); });
+}
+
+}  // namespace calbench::calib

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# `cmake --install` into a fresh prefix, then the installed calbench finds its
+# own procedures and profiles (BIN/../share/calbench), not the source tree's.
+set -euo pipefail
+build=$1
+prefix=$(mktemp -d)
+trap 'rm -rf "$prefix"' EXIT
+cmake --install "$build" --prefix "$prefix" >/dev/null
+unset CALBENCH_DATA CALBENCH_PROFILES
+cd "$prefix"
+fail() { echo "install test: $*" >&2; exit 1; }
+for f in bin/calbench share/calbench/procedures/paper.yaml share/calbench/procedures/full-short.yaml \
+         share/calbench/profiles/witmotion-wt901c-485.yaml lib/udev/rules.d/60-calbench-nodes.rules \
+         share/bash-completion/completions/calbench share/doc/calbench/README.md share/doc/calbench/procedures.md; do
+  [[ -e $f ]] || fail "$f is not installed"
+done
+"$prefix/bin/calbench" procedures --json | grep -q "\"file\": \"$prefix/share/calbench/procedures/paper.yaml\"" ||
+  fail "paper is not found under the prefix: $("$prefix/bin/calbench" procedures --json)"
+"$prefix/bin/calbench" profiles --json | grep -q "\"file\": \"$prefix/share/calbench/profiles/witmotion-wt901c-485.yaml\"" ||
+  fail "witmotion-wt901c-485 is not found under the prefix"
+"$prefix/bin/calbench" run full-short --nodes 1 --out "$prefix/s" >/dev/null
+grep -q "\"file\": \"$prefix/share/calbench/procedures/full-short.yaml\"" "$prefix/s/manifest.json" ||
+  fail "the session did not run the installed procedure"
+# The completion script loads and completes subcommands.
+out=$(bash -c "source share/bash-completion/completions/calbench; COMP_WORDS=('$prefix/bin/calbench' 're'); COMP_CWORD=1; _calbench; echo \${COMPREPLY[*]}")
+[[ $out == *report* && $out == *resume* ]] || fail "completion of 're' gave '$out'"
+echo "installed under a prefix: runs its own procedures and profiles; completion works"
