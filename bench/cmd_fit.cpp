@@ -12,6 +12,7 @@
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_file.hpp"
+#include "calib/comparison.hpp"
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
@@ -131,10 +132,10 @@ Runner add_fit_command(CLI::App& app) {
       ++written;
     }
     if (!written) return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
-    auto cmp = reports::comparison_json(*nf, &in->observations);
-    cmp["source"] = source;
+    auto cmp = calib::make_comparison(*nf, &in->observations);
+    cmp.source = source;
     const auto cpath = std::filesystem::path(args->out) / calib::comparison_file_name(nf->node.serial);
-    if (auto w = core::write_file_atomically(cpath, cmp.dump(2) + "\n"); !w) return report_error(w.error());
+    if (auto w = core::write_file_atomically(cpath, to_json(cmp).dump(2) + "\n"); !w) return report_error(w.error());
     std::cout << "wrote " << cpath.string() << "\n";
     std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
                              nf->accel.method.empty() ? "-" : nf->accel.method,
@@ -158,7 +159,7 @@ Runner add_compare_command(CLI::App& app) {
     auto nf = fit(*args, *in);
     if (!nf) return report_error(nf.error());
     if (args->json)
-      std::cout << reports::comparison_json(*nf, &in->observations).dump(2) << "\n";
+      std::cout << to_json(calib::make_comparison(*nf, &in->observations)).dump(2) << "\n";
     else
       std::cout << reports::comparison_text(*nf, args->input.recording.path,
                                             args->input.refs.empty() ? "--detect-static" : args->input.refs);

@@ -9,6 +9,7 @@
 #include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/output.hpp"
+#include "bench/report_folder.hpp"
 #include "reports/report.hpp"
 
 namespace calbench::bench {
@@ -38,7 +39,7 @@ Runner add_report_command(CLI::App& app) {
               "A finished session is read-only: write the report elsewhere.");
   return [a] {
     if (auto bad = a->fleet.validate()) { spdlog::error("{}", *bad); return 1; }
-    auto in = reports::load_report_input(a->dir);
+    auto in = load_report_input(a->dir);
     if (!in) { spdlog::error("{}", in.error().message); return 1; }
     // A finished session stays as the run left it.
     if (in->session) {

@@ -6,7 +6,6 @@
 
 namespace calbench::reports {
 using calib::Sensor;
-using nlohmann::json;
 
 namespace {
 
@@ -56,30 +55,6 @@ void gyro_table(std::string& out, const calib::NodeFit& fit) {
   }
 }
 
-json scores(const calib::SensorOutcome& o, Sensor sensor) {
-  if (!o.fit) return {{"skipped", o.skipped}};
-  const auto& s = o.scores;
-  json j = {{"held_out", s.held_out}, {"fit_residual_rms", o.fit->residuals.rms}, {"converged", o.fit->solver.converged},
-            {"iterations", o.fit->solver.iterations}, {"solver", o.fit->solver.solver}};
-  if (sensor == Sensor::accel) {
-    j["tilt_count"] = s.tilt_count;
-    j["tilt_rmse_deg"] = s.tilt_rmse_deg;
-    j["tilt_mean_error_deg"] = s.tilt_mean_deg;
-    j["tilt_max_abs_error_deg"] = s.tilt_max_abs_deg;
-    j["norm_count"] = s.norm_count;
-    j["norm_rms_g"] = s.norm_rms_g;
-  } else {
-    j["rate_count"] = s.rate_count;
-    j["rate_rmse_dps"] = s.rate_rmse_dps;
-    j["rate_max_abs_error_dps"] = s.rate_max_abs_dps;
-    j["rate_rms_error_pct"] = s.rate_rms_pct;
-    j["rate_vector_rmse_dps"] = s.rate_vector_rmse_dps;
-    j["zero_rate_count"] = s.zero_rate_count;
-    j["zero_rate_rms_dps"] = s.zero_rate_rms_dps;
-  }
-  return j;
-}
-
 }  // namespace
 
 std::string comparison_text(const calib::NodeFit& fit, const std::string& recording, const std::string& references) {
@@ -104,44 +79,6 @@ std::string comparison_text(const calib::NodeFit& fit, const std::string& record
   if (!skipped.empty()) out += "not fitted:\n" + skipped;
   for (const auto& w : fit.warnings) out += "warning: " + w + "\n";
   return out;
-}
-
-json comparison_json(const calib::NodeFit& fit, const calib::Observations* obs) {
-  json j;
-  j["node"] = {{"serial", fit.node.serial}, {"model", fit.node.model}, {"firmware", fit.node.firmware}};
-  const auto v = calib::vector_json;
-  for (const auto& [name, ds] : {std::pair{"accel", fit.node.accel_datasheet}, std::pair{"gyro", fit.node.gyro_datasheet}})
-    if (ds) j["node"]["datasheet"][name] = calib::datasheet_json(*ds);
-  j["methods"] = json::array();
-  for (const auto& m : fit.methods) {
-    json e = {{"method", m.method.name()}, {"accel", scores(m.accel, Sensor::accel)}, {"gyro", scores(m.gyro, Sensor::gyro)}};
-    if (obs) {
-      if (m.accel.fit) e["accel"]["segments"] = calib::scores_json(m.accel.scores, Sensor::accel)["segments"];
-      if (m.gyro.fit) e["gyro"]["segments"] = calib::scores_json(m.gyro.scores, Sensor::gyro)["segments"];
-    }
-    j["methods"].push_back(e);
-  }
-  j["recommended"] = {{"accel", {{"method", fit.accel.method}, {"reason", fit.accel.reason}}},
-                      {"gyro", {{"method", fit.gyro.method}, {"reason", fit.gyro.reason}}}};
-  if (!fit.warnings.empty()) j["warnings"] = fit.warnings;
-  if (obs) {
-    j["observations"] = json::array();
-    for (const auto& s : obs->segments) {
-      json o = {{"segment", s.ref.name},
-                {"kind", calib::to_string(s.ref.kind)},
-                {"use", s.ref.use == calib::SegmentUse::verify ? "verify" : "fit"},
-                {"reference", v(s.ref.value)},
-                {"samples", s.size()},
-                {"duration_s", s.duration},
-                {"acc_mean_counts", v(s.acc_mean)}};
-      if (obs->has_gyro) {
-        o["gyr_mean_counts"] = v(s.gyr_time_mean());
-        o["mean_rate_dps"] = v(s.mean_rate());
-      }
-      j["observations"].push_back(o);
-    }
-  }
-  return j;
 }
 
 }  // namespace calbench::reports

@@ -104,10 +104,9 @@ Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
       }
   }
   for (std::size_t k = 0; k < in.nodes.size(); ++k) {
-    const auto& v = in.nodes[k].comparison.value("verdicts", nlohmann::json::array());
-    for (const auto& x : v)
-      if (x.value("verdict", "") == "FAIL")
-        f.nodes[k].flags.push_back(fmt::format("FAIL: {} on step {}", x.value("measurement", ""), x.value("step", "")));
+    if (!in.nodes[k].comparison.verdicts) continue;
+    for (const auto& x : *in.nodes[k].comparison.verdicts)
+      if (x.verdict == "FAIL") f.nodes[k].flags.push_back(fmt::format("FAIL: {} on step {}", x.measurement, x.step));
   }
   return f;
 }

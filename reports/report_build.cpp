@@ -17,24 +17,22 @@ Cell text(std::string s, bool flag = false) { return Cell{std::move(s), std::nul
 Cell number(double v, int precision) { return Cell{fmt::format("{:.{}f}", v, precision), v, false}; }
 Cell general(double v) { return Cell{fmt::format("{:.6g}", v), v, false}; }
 // As `calbench compare` prints it: the value when something was scored, else "-".
-Cell scored(const json& s, const char* count, const char* key, int precision) {
-  if (!s.contains(key) || s[key].is_null() || (s.contains(count) && s[count].get<double>() == 0)) return text("-");
-  return number(s[key].get<double>(), precision);
-}
-double get(const json& j, const char* key, double fallback = NAN) {
-  return j.contains(key) && j[key].is_number() ? j[key].get<double>() : fallback;
+Cell scored(std::size_t count, double v, int precision) {
+  if (count == 0 || std::isnan(v)) return text("-");
+  return number(v, precision);
 }
 
 // Per method: the held-out segment scores of `sensor` (from the comparison, or
 // the calibration file's verification for older comparisons).
-json segments_of(const NodeReport& n, const json& method_entry, const std::string& sensor) {
-  const auto& s = method_entry[sensor];
-  if (s.contains("segments")) return s["segments"];
-  auto it = n.calibrations.find(method_entry.value("method", ""));
-  if (it == n.calibrations.end()) return json::array();
-  const auto& cal = sensor == "accel" ? it->second.accel : it->second.gyro;
-  if (!cal || !cal->details.contains("verification")) return json::array();
-  return cal->details["verification"].value("segments", json::array());
+calib::Scores segments_of(const NodeReport& n, const calib::MethodComparison& m, calib::Sensor sensor) {
+  const auto& s = m.of(sensor);
+  if (s.has_segments) return s.scores;
+  auto it = n.calibrations.find(m.method);
+  if (it == n.calibrations.end()) return {};
+  const auto& cal = sensor == calib::Sensor::accel ? it->second.accel : it->second.gyro;
+  if (!cal || !cal->details.contains("verification") || !cal->details["verification"].contains("segments")) return {};
+  auto read = calib::segment_scores_from_json(cal->details["verification"]["segments"], sensor, it->second.serial);
+  return read ? *read : calib::Scores{};
 }
 
 // Methods whose errors dwarf the rest are left off a plot (and named under
@@ -72,23 +70,23 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
             {"method", "segment", "reference tilt°", "measured tilt°", "tilt error°", "|a|-1 g"}, {}, ""};
   Plot plot{"Angle error against the reference angle", "reference tilt (°)", "tilt error (°)", {}, "", 640, 300};
   bool held_out = true, any = false;
-  for (const auto& m : n.comparison["methods"]) {
-    const auto& s = m["accel"];
-    if (!s.contains("held_out")) continue;
+  for (const auto& m : n.comparison.methods) {
+    const auto& c = m.accel;
+    if (!c.fitted) continue;
     any = true;
-    held_out = s["held_out"].get<bool>();
-    const std::string name = m.value("method", "");
-    std::string solver = s.value("solver", "");
-    if (s.value("iterations", 0) > 0) solver += fmt::format(", {} iterations", s["iterations"].get<int>());
-    t.rows.push_back({text(name), scored(s, "tilt_count", "tilt_rmse_deg", 3), scored(s, "tilt_count", "tilt_mean_error_deg", 3),
-                      scored(s, "tilt_count", "tilt_max_abs_error_deg", 3), scored(s, "norm_count", "norm_rms_g", 5),
-                      number(get(s, "fit_residual_rms"), 5), text(solver), text(name == n.recommended("accel") ? "yes" : "")});
-    PlotSeries series{name, {}, true, true, -1};
-    for (const auto& g : segments_of(n, m, "accel")) {
-      if (!g.value("known", true)) continue;
-      series.points.emplace_back(get(g, "reference_tilt_deg"), get(g, "tilt_error_deg"));
-      seg.rows.push_back({text(name), text(g.value("segment", "")), general(get(g, "reference_tilt_deg")),
-                          general(get(g, "measured_tilt_deg")), number(get(g, "tilt_error_deg"), 4), number(get(g, "norm_error_g"), 5)});
+    const auto& s = c.scores;
+    held_out = s.held_out;
+    std::string solver = c.solver;
+    if (c.iterations > 0) solver += fmt::format(", {} iterations", c.iterations);
+    t.rows.push_back({text(m.method), scored(s.tilt_count, s.tilt_rmse_deg, 3), scored(s.tilt_count, s.tilt_mean_deg, 3),
+                      scored(s.tilt_count, s.tilt_max_abs_deg, 3), scored(s.norm_count, s.norm_rms_g, 5),
+                      number(c.fit_residual_rms, 5), text(solver), text(m.method == n.recommended("accel") ? "yes" : "")});
+    PlotSeries series{m.method, {}, true, true, -1};
+    for (const auto& g : segments_of(n, m, calib::Sensor::accel).accel) {
+      if (!g.known) continue;
+      series.points.emplace_back(g.reference_tilt_deg, g.tilt_error_deg);
+      seg.rows.push_back({text(m.method), text(g.segment), general(g.reference_tilt_deg), general(g.measured_tilt_deg),
+                          number(g.tilt_error_deg, 4), number(g.norm_error_g, 5)});
     }
     plot.series.push_back(std::move(series));
   }
@@ -110,39 +108,36 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
               {"method", "segment", "duration s", "turns", "angle error°"}, {}, ""};
   Plot fig5{"Rate error at the held-out rates", "reference rate (°/s)", "rate error (°/s)", {}, "", 640, 300};
   Plot fig6{"Integration drift against time", "duration of the run (s)", "integrated angle error (°)", {}, "", 640, 300};
-  std::map<std::string, const json*> obs;
-  static const json kNone = json::array();
-  const json& observations = n.comparison.contains("observations") ? n.comparison["observations"] : kNone;
-  for (const auto& o : observations) obs[o.value("segment", "")] = &o;
+  std::map<std::string, const calib::ObservedSegment*> obs;
+  if (n.comparison.observations)
+    for (const auto& o : *n.comparison.observations) obs[o.segment] = &o;
   bool held_out = true, any = false;
-  for (const auto& m : n.comparison["methods"]) {
-    const auto& s = m["gyro"];
-    if (!s.contains("held_out")) continue;
+  for (const auto& m : n.comparison.methods) {
+    const auto& c = m.gyro;
+    if (!c.fitted) continue;
     any = true;
-    held_out = s["held_out"].get<bool>();
-    const std::string name = m.value("method", "");
-    t.rows.push_back({text(name), scored(s, "rate_count", "rate_rmse_dps", 3), scored(s, "rate_count", "rate_max_abs_error_dps", 3),
-                      scored(s, "rate_count", "rate_rms_error_pct", 3), scored(s, "rate_count", "rate_vector_rmse_dps", 3),
-                      scored(s, "zero_rate_count", "zero_rate_rms_dps", 3), number(get(s, "fit_residual_rms"), 4),
+    const auto& s = c.scores;
+    held_out = s.held_out;
+    const std::string& name = m.method;
+    t.rows.push_back({text(name), scored(s.rate_count, s.rate_rmse_dps, 3), scored(s.rate_count, s.rate_max_abs_dps, 3),
+                      scored(s.rate_count, s.rate_rms_pct, 3), scored(s.rate_count, s.rate_vector_rmse_dps, 3),
+                      scored(s.zero_rate_count, s.zero_rate_rms_dps, 3), number(c.fit_residual_rms, 4),
                       text(name == n.recommended("gyro") ? "yes" : "")});
     PlotSeries rates{name, {}, true, true, -1}, plus{name + " +", {}, true, true, -1}, minus{name + " −", {}, true, true, -1};
-    for (const auto& g : segments_of(n, m, "gyro")) {
-      if (!g.contains("axis")) continue;
-      const int axis = g["axis"].get<std::string>()[0] - 'x';
-      const double ref = g["reference_dps"][static_cast<std::size_t>(axis)].get<double>();
-      if (g.contains("angle_error_deg")) {
-        const auto it = obs.find(g.value("segment", ""));
-        const double duration = it != obs.end() ? get(*it->second, "duration_s") : NAN;
+    for (const auto& g : segments_of(n, m, calib::Sensor::gyro).gyro) {
+      if (g.axis < 0) continue;
+      const double ref = g.reference_dps[g.axis];
+      if (g.rotation) {
+        const auto it = obs.find(g.segment);
+        const double duration = it != obs.end() ? it->second->duration_s : NAN;
         const double turns = duration * ref / 360.0;
-        (ref >= 0 ? plus : minus).points.emplace_back(duration, get(g, "angle_error_deg"));
-        drift.rows.push_back({text(name), text(g.value("segment", "")), number(duration, 3), number(turns, 2),
-                              number(get(g, "angle_error_deg"), 3)});
+        (ref >= 0 ? plus : minus).points.emplace_back(duration, g.angle_error_deg);
+        drift.rows.push_back({text(name), text(g.segment), number(duration, 3), number(turns, 2), number(g.angle_error_deg, 3)});
         continue;
       }
-      rates.points.emplace_back(ref, get(g, "rate_error_dps"));
-      seg.rows.push_back({text(name), text(g.value("segment", "")), text(g["axis"].get<std::string>()), general(ref),
-                          number(get(g, "rate_error_dps"), 4), number(get(g, "rate_error_pct", 0), 4),
-                          number(get(g, "vector_error_dps", 0), 4)});
+      rates.points.emplace_back(ref, g.rate_error_dps);
+      seg.rows.push_back({text(name), text(g.segment), text(std::string(1, static_cast<char>('x' + g.axis))), general(ref),
+                          number(g.rate_error_dps, 4), number(g.rate_error_pct, 4), number(g.vector_error_dps, 4)});
     }
     rates.line = false;
     fig5.series.push_back(std::move(rates));
@@ -163,15 +158,14 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
     PlotSeries pts{"segments", {}, false, true, 6};
     double cmin = INFINITY, cmax = -INFINITY;
     for (const auto& [name, o] : obs) {
-      if (!o->contains("gyr_mean_counts") || !o->contains("mean_rate_dps")) continue;
-      const std::string kind = o->value("kind", "");
-      if (kind == "transition" || kind == "static_unknown") continue;
-      Eigen::Vector3d w;
-      for (int k = 0; k < 3; ++k) w[k] = (*o)["mean_rate_dps"][static_cast<std::size_t>(k)].get<double>();
+      if (!o->gyr_mean_counts || !o->mean_rate_dps) continue;
+      // (Segments of unknown orientation turn at 0 °/s and are kept, as before.)
+      if (o->kind == "transition") continue;
+      const Eigen::Vector3d w = *o->mean_rate_dps;
       Eigen::Index major = 0;
       w.cwiseAbs().maxCoeff(&major);
       if (w.norm() > 0 && major != axis) continue;
-      const double c = (*o)["gyr_mean_counts"][static_cast<std::size_t>(axis)].get<double>();
+      const double c = (*o->gyr_mean_counts)[axis];
       pts.points.emplace_back(w[axis], c);
       counts.rows.push_back({text(name), text(std::string(1, "xyz"[axis])), general(w[axis]), general(c)});
       cmin = std::min(cmin, c);
@@ -236,22 +230,19 @@ void parameters_part(const NodeReport& n, NodeSection& sec) {
 }
 
 void verdicts_part(const NodeReport& n, NodeSection& sec) {
-  if (!n.comparison.contains("verdicts")) return;
+  if (!n.comparison.verdicts) return;
   Table t{"verdicts", "The procedure's limits, measured with the recommended methods",
           {"step", "measurement", "value", "min", "max", "verdict"}, {}, ""};
-  auto opt = [](const json& v) { return v.is_number() ? general(v.get<double>()) : text("-"); };
-  for (const auto& v : n.comparison["verdicts"]) {
-    const std::string verdict = v.value("verdict", "");
-    t.rows.push_back({text(v.value("step", "")), text(v.value("measurement", "")), opt(v["value"]), opt(v["min"]), opt(v["max"]),
-                      text(verdict, verdict != "PASS")});
-  }
+  auto opt = [](const std::optional<double>& v) { return v ? general(*v) : text("-"); };
+  for (const auto& v : *n.comparison.verdicts)
+    t.rows.push_back({text(v.step), text(v.measurement), opt(v.value), opt(v.min), opt(v.max), text(v.verdict, v.verdict != "PASS")});
   if (!t.rows.empty()) sec.tables.push_back(std::move(t));
 }
 
 std::string node_verdict(const NodeReport& n) {
-  if (!n.comparison.contains("verdicts") || n.comparison["verdicts"].empty()) return "-";
-  for (const auto& v : n.comparison["verdicts"])
-    if (v.value("verdict", "") == "FAIL") return "FAIL";
+  if (!n.comparison.verdicts || n.comparison.verdicts->empty()) return "-";
+  for (const auto& v : *n.comparison.verdicts)
+    if (v.verdict == "FAIL") return "FAIL";
   return "PASS";
 }
 
@@ -261,19 +252,17 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
   Report r;
   r.source = in.dir.string();
   if (in.session) {
-    const auto& m = in.manifest;
+    const auto& m = *in.session;
     r.title = fmt::format("Calibration report — session {}", in.dir.filename().string());
-    if (m.contains("procedure")) r.facts.push_back(fmt::format("procedure: {}", m["procedure"].value("name", "")));
-    if (m.contains("bench"))
-      r.facts.push_back(m["bench"].value("kind", "") == "simulated"
-                            ? fmt::format("bench: simulated (seed {})", m["bench"].value("seed", 0))
-                            : fmt::format("bench: {}", m["bench"].value("name", m["bench"].value("file", ""))));
-    if (m.contains("created")) r.facts.push_back(fmt::format("started: {}", m.value("created", "")));
-    if (m.contains("software")) r.facts.push_back(fmt::format("software: calbench {}", m["software"].value("version", "")));
+    r.facts.push_back(fmt::format("procedure: {}", m.procedure));
+    r.facts.push_back(m.bench_kind == "simulated" ? fmt::format("bench: simulated (seed {})", m.seed)
+                                                  : fmt::format("bench: {}", m.bench_name));
+    r.facts.push_back(fmt::format("started: {}", m.created));
+    r.facts.push_back(fmt::format("software: calbench {}", m.software_version));
   } else {
     r.title = fmt::format("Calibration report — {}", in.dir.filename().string());
-    if (!in.nodes.empty() && in.nodes.front().comparison.contains("source"))
-      r.facts.push_back(fmt::format("recording: {}", in.nodes.front().comparison["source"].value("recording", "")));
+    if (!in.nodes.empty() && in.nodes.front().comparison.source.is_object() && in.nodes.front().comparison.source.contains("recording"))
+      r.facts.push_back(fmt::format("recording: {}", in.nodes.front().comparison.source["recording"].get<std::string>()));
   }
   r.facts.push_back(fmt::format("nodes: {}", in.nodes.size()));
   // The fleet.
@@ -281,17 +270,18 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
             {"serial", "model", "firmware", "accel method", "tilt RMSE°", "gyro method", "rate RMSE°/s", "verdict", "flags"}, {}, ""};
   for (std::size_t k = 0; k < in.nodes.size(); ++k) {
     const auto& n = in.nodes[k];
-    auto score = [&](const char* sensor, const char* count, const char* key, int prec) {
-      for (const auto& m : n.comparison["methods"])
-        if (m.value("method", "") == n.recommended(sensor)) return scored(m[sensor], count, key, prec);
-      return text("-");
+    auto score = [&](calib::Sensor sensor) {
+      const auto* m = n.comparison.method(n.recommended(sensor == calib::Sensor::accel ? "accel" : "gyro"));
+      if (!m || !m->of(sensor).fitted) return text("-");
+      const auto& s = m->of(sensor).scores;
+      return sensor == calib::Sensor::accel ? scored(s.tilt_count, s.tilt_rmse_deg, 3) : scored(s.rate_count, s.rate_rmse_dps, 3);
     };
     std::string flags;
     for (const auto& f : fleet.nodes[k].flags) flags += (flags.empty() ? "" : "; ") + f;
     const std::string verdict = node_verdict(n);
     all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(n.recommended("accel")),
-                        score("accel", "tilt_count", "tilt_rmse_deg", 3), text(n.recommended("gyro")),
-                        score("gyro", "rate_count", "rate_rmse_dps", 3), text(verdict, verdict == "FAIL"),
+                        score(calib::Sensor::accel), text(n.recommended("gyro")),
+                        score(calib::Sensor::gyro), text(verdict, verdict == "FAIL"),
                         text(flags.empty() ? "-" : flags, !flags.empty())});
   }
   all.caption = "flags: a parameter off the datasheet beyond its tolerance, an outlier among the nodes, or a FAIL";
@@ -324,16 +314,15 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     sec.serial = n.serial;
     sec.model = n.model;
     sec.firmware = n.firmware;
-    for (const char* sensor : {"accel", "gyro"}) {
-      const auto& rec = n.comparison["recommended"][sensor];
-      if (rec.value("method", "").empty()) continue;
-      sec.summary.push_back(fmt::format("{}: recommended {} — {}", std::string(sensor) == "accel" ? "accelerometer" : "gyroscope",
-                                        rec.value("method", ""), rec.value("reason", "")));
+    for (const auto sensor : {calib::Sensor::accel, calib::Sensor::gyro}) {
+      const auto& rec = n.comparison.recommended(sensor);
+      if (rec.method.empty()) continue;
+      sec.summary.push_back(fmt::format("{}: recommended {} — {}", sensor == calib::Sensor::accel ? "accelerometer" : "gyroscope",
+                                        rec.method, rec.reason));
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
     // Fits beyond a sane residual (calib/node_fit.hpp), said where the technician looks.
-    if (n.comparison.contains("warnings"))
-      for (const auto& w : n.comparison["warnings"]) sec.summary.push_back("warning: " + w.get<std::string>());
+    for (const auto& w : n.comparison.warnings) sec.summary.push_back("warning: " + w);
     accel_part(n, sec);
     gyro_part(n, sec);
     parameters_part(n, sec);
@@ -347,7 +336,8 @@ Expected<Report> build_report_checked(const ReportInput& input, const FleetOptio
   try {
     return build_report(input, analyse_fleet(input, options));
   } catch (const nlohmann::json::exception& e) {
-    return fail(ErrorKind::integrity, fmt::format("{}: a comparison there is not one calbench wrote ({}); refit the "
+    // Comparisons are typed; only a calibration file's free-form details are JSON still.
+    return fail(ErrorKind::integrity, fmt::format("{}: a calibration file there is not one calbench wrote ({}); refit the "
                                                   "recording or rerun the session", input.dir.string(), e.what()));
   }
 }

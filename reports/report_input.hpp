@@ -1,27 +1,25 @@
 #pragma once
-// What a report is made of, read from a folder: a finished session
-// (`calbench run`) or the output folder of `calbench fit`. Per node the
-// comparison (SERIAL.comparison.json: every method's scores, each segment's
-// reference and mean counts, the recommendation and, for sessions, the
-// verdicts) and the calibration files (parameters with uncertainty, checked
-// by their checksum). Nothing is recomputed, so the report's numbers are the
-// ones `calbench compare` prints for the same data.
+// What a report is made of, as typed records it is handed (bench/report_folder.hpp
+// reads them from a finished session or a `calbench fit` folder): per node the
+// comparison (every method's scores, each segment's reference and mean counts,
+// the recommendation and, for sessions, the verdicts) and the calibration files
+// (parameters with uncertainty, checked by their checksum); for a session, what
+// ran. Nothing is recomputed, so the report's numbers are the ones `calbench
+// compare` prints for the same data.
 #include <filesystem>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "calib/calibration_file.hpp"
-#include "core/error.hpp"
+#include "calib/comparison.hpp"
 
 namespace calbench::reports {
 
 struct NodeReport {
   std::string serial, model, firmware;
-  nlohmann::json comparison;
+  calib::Comparison comparison;
   std::map<std::string, calib::CalibrationFile> calibrations;  // by method name ("piecewise:5")
   std::optional<calib::Datasheet> accel_datasheet, gyro_datasheet;
   std::string comparison_file;
@@ -32,13 +30,21 @@ struct NodeReport {
   const calib::SensorCalibration* recommended_calibration(const std::string& sensor) const;
 };
 
-struct ReportInput {
-  std::filesystem::path dir;
-  bool session = false;
-  nlohmann::json manifest;  // a session's; empty for a fit folder
-  std::vector<NodeReport> nodes;  // ordered by serial
+// What a session ran, from its manifest.
+struct SessionFacts {
+  std::string procedure, bench_kind, bench_name, created, software_version;
+  std::uint64_t seed = 0;
 };
 
-Expected<ReportInput> load_report_input(const std::filesystem::path& dir);
+struct ReportInput {
+  std::filesystem::path dir;
+  std::optional<SessionFacts> session;  // empty for a fit folder
+  std::vector<NodeReport> nodes;         // ordered by serial
+};
+
+// A node's report from its comparison and the calibration files of its serial
+// (older comparisons carry no datasheet: the datasheet method's file gives it).
+NodeReport node_report(calib::Comparison comparison, std::string comparison_file,
+                       std::map<std::string, calib::CalibrationFile> calibrations);
 
 }  // namespace calbench::reports

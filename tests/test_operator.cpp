@@ -106,9 +106,9 @@ TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {
   const auto v = measure("noise_counts", segments_checked(*p, 7), "N1", records, nullptr, nullptr);
   ASSERT_TRUE(v);
   EXPECT_DOUBLE_EQ(*v, 6.5);
-  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], v)["verdict"], "FAIL");
-  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], 4.0)["verdict"], "PASS");
-  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], std::nullopt)["verdict"], "NOT MEASURED");
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], v).verdict, "FAIL");
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], 4.0).verdict, "PASS");
+  EXPECT_EQ(verdict("v2", p->steps[7].limits[0], std::nullopt).verdict, "NOT MEASURED");
   // Hand-computed capture statistics: channel values 0, 2, 4 → std 2.
   calib::Recording r;
   for (double x : {0.0, 2.0, 4.0}) {

@@ -314,7 +314,7 @@ TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
   for (std::size_t k = 0; k < sx.size(); ++k) {
     reports::NodeReport n;
     n.serial = fmt::format("N{}", k);
-    n.comparison = {{"recommended", {{"accel", {{"method", "linear"}}}, {"gyro", {{"method", ""}}}}}, {"methods", json::array()}};
+    n.comparison.accel.method = "linear";
     n.accel_datasheet = ds;
     calib::CalibrationFile f;
     f.serial = n.serial;

@@ -165,7 +165,7 @@ json check_now(const Procedure& p, std::size_t index, Session& s, const std::vec
     json checks = json::array();
     for (const auto& lim : p.steps[index].limits)
       if (is_capture_measurement(lim.measurement))
-        checks.push_back(verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr)));
+        checks.push_back(to_json(verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr))));
     out[serial] = checks;
   }
   return out;

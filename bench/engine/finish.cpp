@@ -8,6 +8,7 @@
 #include "bench/node_identity.hpp"
 #include "bench/engine/measurements.hpp"
 #include "calib/calibration_file.hpp"
+#include "calib/comparison.hpp"
 #include "calib/node_fit.hpp"
 #include "calib/recording.hpp"
 #include "reports/comparison.hpp"
@@ -81,7 +82,7 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
         return tl::unexpected(w.error());
     }
     // Verdicts: each limit of a step, measured with the recommended method.
-    json verdicts = json::array();
+    std::vector<calib::Verdict> verdicts;
     auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {
       const auto& rec_method = sensor == calib::Sensor::accel ? fit.accel.method : fit.gyro.method;
       for (const auto& m : fit.methods)
@@ -93,11 +94,11 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
         verdicts.push_back(verdict(p.steps[k].name, lim,
                                    measure(lim.measurement, segments_checked(p, k), id->serial, records,
                                            scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
-    auto cmp = reports::comparison_json(fit, &*obs);
-    cmp["verdicts"] = verdicts;
-    if (auto w = s.write_file(calib::comparison_file_name(id->serial), cmp.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+    auto cmp = calib::make_comparison(fit, &*obs);
+    cmp.verdicts = verdicts;
+    if (auto w = s.write_file(calib::comparison_file_name(id->serial), to_json(cmp).dump(2) + "\n"); !w) return tl::unexpected(w.error());
     bool all_pass = true;
-    for (const auto& v : verdicts) all_pass &= v["verdict"] != "FAIL";
+    for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
     summary["nodes"].push_back({{"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
                                 {"verdict", all_pass ? "PASS" : "FAIL"}});
     if (events) events({{"event", "node_done"}, {"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},

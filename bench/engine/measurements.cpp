@@ -102,11 +102,9 @@ std::optional<double> measure(const std::string& m, const std::vector<std::strin
   return worst;
 }
 
-json verdict(const std::string& step, const Limit& l, std::optional<double> value) {
+calib::Verdict verdict(const std::string& step, const Limit& l, std::optional<double> value) {
   const bool pass = value && (!l.min || *value >= *l.min) && (!l.max || *value <= *l.max);
-  return {{"step", step}, {"measurement", l.measurement}, {"value", value ? json(*value) : json(nullptr)},
-          {"min", l.min ? json(*l.min) : json(nullptr)}, {"max", l.max ? json(*l.max) : json(nullptr)},
-          {"verdict", !value ? "NOT MEASURED" : pass ? "PASS" : "FAIL"}};
+  return {step, l.measurement, value, l.min, l.max, !value ? "NOT MEASURED" : pass ? "PASS" : "FAIL"};
 }
 
 std::vector<std::string> segments_checked(const Procedure& p, std::size_t index) {

@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/procedure/procedure.hpp"
+#include "calib/comparison.hpp"
 #include "calib/metrics.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
@@ -56,7 +57,7 @@ struct Stillness {
 Stillness stillness(const calib::Recording& capture, const calib::Datasheet& accel);
 
 // PASS, FAIL or NOT MEASURED of one limit.
-nlohmann::json verdict(const std::string& step, const Limit& limit, std::optional<double> value);
+calib::Verdict verdict(const std::string& step, const Limit& limit, std::optional<double> value);
 
 // The segments a step's limits apply to (see above).
 std::vector<std::string> segments_checked(const Procedure& procedure, std::size_t step_index);

@@ -1,0 +1,88 @@
+#include "bench/report_folder.hpp"
+
+#include <algorithm>
+
+#include <fmt/format.h>
+
+#include "bench/session/manifest.hpp"
+#include "bench/session/session.hpp"
+#include "core/atomic_file.hpp"
+#include "core/json_fields.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+Expected<calib::Comparison> read_comparison(const fs::path& p) {
+  auto text = core::read_text_file(p, core::kMaxRecordingBytes);
+  if (!text) return tl::unexpected(text.error());
+  auto j = core::parse_json(*text, p.string(), ErrorKind::invalid_input);
+  if (!j) return tl::unexpected(j.error());
+  return calib::comparison_from_json(*j, p.string());
+}
+
+}  // namespace
+
+Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec))
+    return fail(ErrorKind::invalid_input, fmt::format("{} is not a folder: give a session folder (`calbench run`) or the "
+                                                      "--out folder of `calbench fit`", dir.string()));
+  reports::ReportInput in;
+  in.dir = dir;
+  if (fs::exists(dir / "manifest.json", ec)) {
+    auto session = Session::open(dir);
+    if (!session) return tl::unexpected(session.error());
+    if (!session->finished())
+      return fail(ErrorKind::invalid_input, fmt::format("{} is not finished: its nodes have no calibration yet; continue it "
+                                                        "with `calbench resume {}`", dir.string(), dir.string()));
+    auto m = manifest_from_json(session->manifest(), (dir / "manifest.json").string());
+    if (!m) return tl::unexpected(m.error());
+    reports::SessionFacts facts;
+    facts.procedure = m->procedure_name;
+    facts.bench_kind = m->bench.kind;
+    facts.bench_name = m->bench.name.empty() ? m->bench.file : m->bench.name;
+    facts.seed = m->bench.seed;
+    facts.created = m->created;
+    facts.software_version = m->software_version;
+    in.session = facts;
+  }
+  std::vector<fs::path> comparisons, calibrations;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (ends_with(name, ".comparison.json")) comparisons.push_back(e.path());
+    else if (ends_with(name, ".calib.json")) calibrations.push_back(e.path());
+  }
+  if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
+  if (comparisons.empty())
+    return fail(ErrorKind::invalid_input, fmt::format("{} holds no SERIAL.comparison.json: give a finished session folder or "
+                                                      "the --out folder of `calbench fit`", dir.string()));
+  std::sort(comparisons.begin(), comparisons.end());
+  std::sort(calibrations.begin(), calibrations.end());
+  std::vector<std::pair<calib::Comparison, fs::path>> read;
+  for (const auto& p : comparisons) {
+    auto c = read_comparison(p);
+    if (!c) return tl::unexpected(c.error());
+    read.emplace_back(std::move(*c), p);
+  }
+  std::map<std::string, std::map<std::string, calib::CalibrationFile>> by_serial;
+  for (const auto& p : calibrations) {
+    auto text = core::read_text_file(p);
+    if (!text) return tl::unexpected(text.error());
+    auto c = calib::parse_calibration(*text, p.string());
+    if (!c) return tl::unexpected(c.error());  // a file edited by hand or cut short is not reported on
+    by_serial[c->serial][c->method] = *c;
+  }
+  for (auto& [c, p] : read) {
+    const std::string serial = c.serial;
+    in.nodes.push_back(reports::node_report(std::move(c), p.string(), by_serial[serial]));
+  }
+  return in;
+}
+
+}  // namespace calbench::bench
