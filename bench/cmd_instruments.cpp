@@ -65,7 +65,7 @@ Runner add_read_command(CLI::App& app) {
     if (cmd->got_subcommand(ci)) {
       auto r = resolve(*incl);
       if (!r) return error_exit(r.error());
-      auto dev = devices::Inclinometer::open(r->profile, r->port, incl->client_options(r->profile));
+      auto dev = devices::Inclinometer::open(r->profile, r->port, incl->client_options(r->profile), core::real_clock());
       if (!dev) return error_exit(dev.error());
       Expected<devices::TiltReading> t = fail(ErrorKind::invalid_input, "no reading");
       std::optional<devices::TiltReading> sd;
@@ -93,7 +93,7 @@ Runner add_read_command(CLI::App& app) {
     }
     auto r = resolve(*tt);
     if (!r) return error_exit(r.error());
-    auto dev = devices::Turntable::open(r->profile, r->port, tt->client_options(r->profile));
+    auto dev = devices::Turntable::open(r->profile, r->port, tt->client_options(r->profile), core::real_clock());
     if (!dev) return error_exit(dev.error());
     auto s = (*dev)->read();
     if (!s) return error_exit(s.error());
@@ -128,7 +128,7 @@ Runner add_turntable_command(CLI::App& app) {
   return [cmd, set, o, rate, hold] {
     auto r = resolve(*o);
     if (!r) return error_exit(r.error());
-    auto dev = devices::Turntable::open(r->profile, r->port, o->client_options(r->profile));
+    auto dev = devices::Turntable::open(r->profile, r->port, o->client_options(r->profile), core::real_clock());
     if (!dev) return error_exit(dev.error());
     auto& tt = **dev;
     if (!cmd->got_subcommand(set)) {
@@ -191,8 +191,8 @@ Runner add_sim_command(CLI::App& app) {
       if (!f) return error_exit(f.error());
       faults = *f;
     }
-    auto incl = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed);
-    auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1);
+    auto incl = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed, core::real_clock());
+    auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1, core::real_clock());
     // One bus: a second device with the same unit id moves to the next free one.
     if (table->unit() == incl->unit()) table->set_unit(incl->unit() == 247 ? 1 : incl->unit() + 1);
     devices::sim::ModbusServer server({incl, table}, faults);

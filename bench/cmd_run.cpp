@@ -111,7 +111,7 @@ extern "C" void on_interrupt(int sig) {
 }
 
 int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json) {
-  const auto events = printer(as_json, bench.simulated());
+  const auto events = printer(as_json, bench.simulation() != nullptr);
   g_interrupts = 0;
   g_terminated = 0;
   struct sigaction sa {}, old_int {}, old_term {};
@@ -218,7 +218,7 @@ Runner add_run_command(CLI::App& app) {
       if (!bf) { spdlog::error("{}", bf.error().message); return 1; }
       RealBenchOptions ro;
       ro.rate_hz = a->rate;
-      auto rb = RealBench::open(bf->first, ro, make_operator(a->yes, a->json));
+      auto rb = RealBench::open(bf->first, ro, make_operator(a->yes, a->json), core::real_clock());
       if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
       bench = std::move(*rb);
       manifest.bench.kind = "file";
@@ -332,7 +332,7 @@ Runner add_resume_command(CLI::App& app) {
       for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
       RealBenchOptions ro;
       ro.rate_hz = m->bench.rate_hz;
-      auto rb = RealBench::open(bf->first, ro, make_operator(*yes, *as_json));
+      auto rb = RealBench::open(bf->first, ro, make_operator(*yes, *as_json), core::real_clock());
       if (!rb) { spdlog::error("{}", rb.error().message); return 1; }
       bench = std::move(*rb);
     } else {

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "bench/node_rows.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 
@@ -27,7 +28,7 @@ Expected<void> journal_to_csv(const fs::path& journal, const devices::nodes::Nod
   if (!in) return fail(ErrorKind::io, fmt::format("cannot read {}", journal.string()));
   auto out = core::AtomicFileWriter::open(csv);
   if (!out) return tl::unexpected(out.error());
-  if (auto w = out->write("segment,t,ax,ay,az,gx,gy,gz,temp_c\n"); !w) return w;
+  if (auto w = out->write(calib::recording_csv_header(true, true)); !w) return w;
   devices::nodes::StreamParser parser;
   std::vector<std::uint8_t> buf(std::size_t{1} << 16);
   std::string text;
@@ -38,8 +39,7 @@ Expected<void> journal_to_csv(const fs::path& journal, const devices::nodes::Nod
     if (n == 0) break;
     text.clear();
     for (const Sample& s : parser.push(std::span<const std::uint8_t>(buf.data(), n))) {
-      text += fmt::format(",{},{},{},{},{},{},{},{}\n", c.host_time(s.node_ticks) - t0, s.raw[0], s.raw[1], s.raw[2],
-                          s.raw[3], s.raw[4], s.raw[5], s.temp_centi_c / 100.0);
+      calib::append_recording_csv_row(text, recording_row(s, c.host_time(s.node_ticks) - t0, ""), true, true);
       ++rows;
     }
     if (auto w = out->write(text); !w) return w;

@@ -38,7 +38,7 @@ void stream_16(benchmark::State& state, std::vector<nodes::NodeLink*> links) {
   o.samples = 10000;  // 10 s
   std::uint64_t lost = 0, frames = 0, failed = 0;
   for (auto _ : state) {
-    auto caps = nodes::capture(links, o);
+    auto caps = nodes::capture(links, o, {}, calbench::core::real_clock());
     for (const auto& c : caps) {
       lost += c.stats.missing;
       frames += c.samples.size();

@@ -71,12 +71,22 @@ void yaml_emit(const json& j, int indent, std::string& out) {
 // "billion laughs"): the walk stops at a budget no calibration comes near.
 struct TooManyNodes {};
 
+// yaml-cpp can decode a scalar of a UTF-8 file into bytes that are not UTF-8
+// (found by fuzz_calibration: "final\a\0_cost" as a key comes back with a
+// 0xA0 byte): refused, since no calbench export holds one and JSON cannot
+// carry it.
+struct NotUtf8 {};
+const std::string& utf8_scalar(const std::string& s) {
+  if (core::first_invalid_utf8(s)) throw NotUtf8{};
+  return s;
+}
+
 json yaml_to_json(const YAML::Node& n, std::size_t& budget) {
   if (budget-- == 0) throw TooManyNodes{};
   switch (n.Type()) {
     case YAML::NodeType::Map: {
       json j = json::object();
-      for (const auto& kv : n) j[kv.first.Scalar()] = yaml_to_json(kv.second, budget);
+      for (const auto& kv : n) j[utf8_scalar(kv.first.Scalar())] = yaml_to_json(kv.second, budget);
       return j;
     }
     case YAML::NodeType::Sequence: {
@@ -85,7 +95,7 @@ json yaml_to_json(const YAML::Node& n, std::size_t& budget) {
       return j;
     }
     case YAML::NodeType::Scalar: {
-      const std::string& s = n.Scalar();
+      const std::string& s = utf8_scalar(n.Scalar());
       if (n.Tag() == "!") return s;  // quoted: a string
       if (s == "null" || s == "~") return nullptr;
       if (s == "true") return true;
@@ -412,6 +422,9 @@ Expected<CalibrationFile> read_calibration(const std::string& text, const std::s
   std::size_t budget = 1000000;
   try {
     return parse_calibration(yaml_to_json(root, budget).dump(), source);
+  } catch (const NotUtf8&) {
+    return fail(ErrorKind::integrity, fmt::format("{}: a YAML string decodes to bytes that are not UTF-8 (control characters in "
+                                                  "it?); not a calbench YAML export", source));
   } catch (const TooManyNodes&) {
     return fail(ErrorKind::integrity, fmt::format("{}: more than a million YAML nodes (aliases repeated?); not a calbench "
                                                   "YAML export", source));

@@ -254,6 +254,19 @@ json to_json(const Comparison& c) {
   return j;
 }
 
+Verdict verdict_from_json(const JsonFields& f, const json& j, const std::string& path) {
+  const std::string p = path + ".";
+  const auto& e = f.object(j, path);
+  Verdict v;
+  v.step = f.has(e, "step") ? f.string(e["step"], p + "step") : "";
+  v.measurement = f.has(e, "measurement") ? f.string(e["measurement"], p + "measurement") : "";
+  v.value = opt_number(f, e, "value", p);
+  v.min = opt_number(f, e, "min", p);
+  v.max = opt_number(f, e, "max", p);
+  v.verdict = f.has(e, "verdict") ? f.string(e["verdict"], p + "verdict") : "";
+  return v;
+}
+
 Expected<Comparison> comparison_from_json(const json& j, const std::string& source) {
   return core::read_json_fields(source, ErrorKind::integrity, [&](const JsonFields& f) {
     Comparison c;
@@ -318,15 +331,7 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
       const auto& vs = f.array(j["verdicts"], "verdicts");
       for (std::size_t i = 0; i < vs.size(); ++i) {
         const std::string p = fmt::format("verdicts[{}].", i);
-        const auto& e = f.object(vs[i], p.substr(0, p.size() - 1));
-        Verdict v;
-        v.step = f.has(e, "step") ? f.string(e["step"], p + "step") : "";
-        v.measurement = f.has(e, "measurement") ? f.string(e["measurement"], p + "measurement") : "";
-        v.value = opt_number(f, e, "value", p);
-        v.min = opt_number(f, e, "min", p);
-        v.max = opt_number(f, e, "max", p);
-        v.verdict = f.has(e, "verdict") ? f.string(e["verdict"], p + "verdict") : "";
-        c.verdicts->push_back(std::move(v));
+        c.verdicts->push_back(verdict_from_json(f, vs[i], p.substr(0, p.size() - 1)));
       }
     }
     if (f.has(j, "source")) c.source = j["source"];

@@ -16,6 +16,8 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "core/json_fields.hpp"
+
 #include "calib/metrics.hpp"
 #include "calib/node_fit.hpp"
 #include "core/error.hpp"
@@ -79,6 +81,9 @@ nlohmann::json to_json(const Comparison& c);
 Expected<Comparison> comparison_from_json(const nlohmann::json& j, const std::string& source);
 
 nlohmann::json to_json(const Verdict& v);
+// One verdict read back (the comparison's verdicts, a verify step's checks);
+// `path` names its fields in errors. Throws core::JsonFieldError.
+Verdict verdict_from_json(const core::JsonFields& f, const nlohmann::json& j, const std::string& path);
 
 // Per-segment scores as calibration files and comparisons hold them (the
 // `segments` of calib::scores_json), read back; errors name `path`.

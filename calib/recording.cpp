@@ -8,6 +8,8 @@
 #include <set>
 #include <sstream>
 
+#include <iterator>
+
 #include <fmt/format.h>
 
 #include "core/file_name.hpp"
@@ -315,16 +317,28 @@ Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_
   return rec;
 }
 
+std::string recording_csv_header(bool has_gyro, bool has_temp) {
+  std::string h = "segment,t,ax,ay,az";
+  if (has_gyro) h += ",gx,gy,gz";
+  if (has_temp) h += ",temp_c";
+  return h + "\n";
+}
+
+void append_recording_csv_row(std::string& out, const RecordingRow& r, bool has_gyro, bool has_temp) {
+  auto it = std::back_inserter(out);
+  fmt::format_to(it, "{},{},{},{},{}", r.segment, r.t, r.acc[0], r.acc[1], r.acc[2]);
+  if (has_gyro) fmt::format_to(it, ",{},{},{}", r.gyr[0], r.gyr[1], r.gyr[2]);
+  if (has_temp) fmt::format_to(it, ",{}", r.temp_c);
+  out += '\n';
+}
+
 void write_recording_csv(std::ostream& out, const Recording& rec) {
-  out << "segment,t,ax,ay,az";
-  if (rec.has_gyro) out << ",gx,gy,gz";
-  if (rec.has_temp) out << ",temp_c";
-  out << "\n";
+  out << recording_csv_header(rec.has_gyro, rec.has_temp);
+  std::string line;
   for (const auto& r : rec.rows) {
-    out << fmt::format("{},{},{},{},{}", r.segment, r.t, r.acc[0], r.acc[1], r.acc[2]);
-    if (rec.has_gyro) out << fmt::format(",{},{},{}", r.gyr[0], r.gyr[1], r.gyr[2]);
-    if (rec.has_temp) out << fmt::format(",{}", r.temp_c);
-    out << "\n";
+    line.clear();
+    append_recording_csv_row(line, r, rec.has_gyro, rec.has_temp);
+    out << line;
   }
 }
 

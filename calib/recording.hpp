@@ -56,5 +56,8 @@ Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_
 // Writes the CSV import format (the gyroscope and temperature columns only
 // when the recording has them). Numbers keep full precision.
 void write_recording_csv(std::ostream& out, const Recording& rec);
+// The same a line at a time, for writers that stream rows as they come.
+std::string recording_csv_header(bool has_gyro, bool has_temp);
+void append_recording_csv_row(std::string& out, const RecordingRow& row, bool has_gyro, bool has_temp);
 
 }  // namespace calbench::calib

@@ -88,7 +88,7 @@ Expected<void> AtomicFileWriter::write(std::string_view piece) {
   return {};
 }
 
-Expected<void> AtomicFileWriter::commit() {
+Expected<void> AtomicFileWriter::commit(Durability durability) {
   if (auto f = flush_buffer(); !f) return f;
   const auto fail_errno = [&](const char* what) {
     return fail(ErrorKind::io, fmt::format("cannot write {}: {} failed: {}", path_.string(), what, std::strerror(errno)));
@@ -100,12 +100,13 @@ Expected<void> AtomicFileWriter::commit() {
     return {};
   }
   if (::fchmod(fd_, 0644) != 0) return fail_errno("chmod");
-  if (::fsync(fd_) != 0) return fail_errno("fsync");
+  if (durability == Durability::now && ::fsync(fd_) != 0) return fail_errno("fsync");
   const int rc = ::close(fd_);
   fd_ = -1;
   if (rc != 0) return fail_errno("close");
   if (::rename(temp_.c_str(), path_.c_str()) != 0) return fail_errno("rename");
   temp_.clear();
+  if (durability == Durability::deferred) return {};
   // Make the rename itself durable.
   const auto dir = path_.has_parent_path() ? path_.parent_path() : fs::path(".");
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
@@ -116,11 +117,21 @@ Expected<void> AtomicFileWriter::commit() {
   return {};
 }
 
-Expected<void> write_file_atomically(const fs::path& path, std::string_view content) {
+Expected<void> write_file_atomically(const fs::path& path, std::string_view content, Durability durability) {
   auto w = AtomicFileWriter::open(path);
   if (!w) return tl::unexpected(w.error());
   if (auto r = w->write(content); !r) return r;
-  return w->commit();
+  return w->commit(durability);
+}
+
+Expected<void> sync_filesystem(const fs::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {} to flush it to disk: {}", path.string(), std::strerror(errno)));
+  const int rc = ::syncfs(fd);
+  const int e = errno;
+  ::close(fd);
+  if (rc != 0) return fail(ErrorKind::io, fmt::format("cannot flush {} to disk: {}", path.string(), std::strerror(e)));
+  return {};
 }
 
 Expected<std::string> read_text_file(const fs::path& path, std::size_t max_bytes) {

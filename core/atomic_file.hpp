@@ -15,7 +15,20 @@
 
 namespace calbench::core {
 
-Expected<void> write_file_atomically(const std::filesystem::path& path, std::string_view content);
+// Durability: `now` flushes the file and its folder entry to disk before
+// returning (fsync of both). `deferred` renames without flushing: the caller
+// makes a batch of such files durable with one sync_filesystem() before it
+// records that they exist (a session step: its captures, then the journal
+// record). Until then a crash may leave such a file empty or absent, never a
+// temporary one under its name.
+enum class Durability { now, deferred };
+
+Expected<void> write_file_atomically(const std::filesystem::path& path, std::string_view content,
+                                     Durability durability = Durability::now);
+
+// Flushes everything written to the file system holding `path` (syncfs(2)):
+// one call for the deferred files of a batch.
+Expected<void> sync_filesystem(const std::filesystem::path& path);
 
 // The same for content too large to hold at once: written in pieces into the
 // temporary file, renamed over the target by commit(). Destroyed without
@@ -30,7 +43,7 @@ class AtomicFileWriter {
   ~AtomicFileWriter();
 
   Expected<void> write(std::string_view piece);  // buffered
-  Expected<void> commit();
+  Expected<void> commit(Durability durability = Durability::now);
   const std::filesystem::path& path() const { return path_; }
 
  private:

@@ -23,8 +23,8 @@ struct SimBench {
     auto ip = bench::load_profile(incl_profile);
     auto tp = bench::load_profile(table_profile);
     EXPECT_TRUE(ip && tp);
-    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{tilt_x, tilt_y}, 5);
-    turntable = std::make_shared<devices::sim::SimTurntable>(*tp, 6);
+    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{tilt_x, tilt_y}, 5, core::real_clock());
+    turntable = std::make_shared<devices::sim::SimTurntable>(*tp, 6, core::real_clock());
     if (turntable->unit() == inclinometer->unit()) turntable->set_unit(inclinometer->unit() + 1);
     server = std::make_unique<devices::sim::ModbusServer>(
         std::vector<std::shared_ptr<devices::sim::SimDevice>>{inclinometer, turntable}, faults);

@@ -26,7 +26,7 @@ void campaign(const std::string& wire) {
   auto prof = sim.inclinometer->profile();
   prof.simulation.noise_deg = 0;
   prof.simulation.accuracy_deg = 0;
-  auto exact = std::make_shared<devices::sim::SimInclinometer>(prof, devices::sim::InclinometerWorld{12.5, -3.25}, 1);
+  auto exact = std::make_shared<devices::sim::SimInclinometer>(prof, devices::sim::InclinometerWorld{12.5, -3.25}, 1, core::real_clock());
   exact->set_unit(9);
   devices::sim::ModbusServer server({exact}, f);
   auto port_no = server.listen_tcp("127.0.0.1", 0);

@@ -138,6 +138,17 @@ TEST(Hardening, JsonNestedOneHundredThousandDeepIsRefused) {
                deep.string() + ":1: JSON nested more than 64 levels deep; this is not a file calbench wrote");
 }
 
+// Found by fuzz_calibration: a YAML key with control characters that yaml-cpp
+// decodes to a byte that is not UTF-8, in a file that is (it used to abort).
+TEST(Hardening, AYamlKeyThatDecodesToBytesNotUtf8IsNamed) {
+  test::TempDir tmp;
+  const auto cal = tmp.path() / "bad.calib.yaml";
+  test::write_file(cal, std::string("    final\x07\0_cost: 0.06\n", 23));
+  expect_error(run_calbench(fmt::format("export {} --format json", q(cal))), 1,
+               cal.string() + ": a YAML string decodes to bytes that are not UTF-8 (control characters in it?); not a "
+                              "calbench YAML export");
+}
+
 TEST(Hardening, AModelThatYieldsNonFiniteValuesIsRefusedOnLoad) {
   test::TempDir tmp;
   const auto cal = fitted(tmp);

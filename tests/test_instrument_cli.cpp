@@ -204,7 +204,7 @@ TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
   // Oriental AZ feedback speed at 0x00D0, upper word first: mbpoll -B.
   devices::modbus::ClientOptions o;
   o.unit = sim.turntable->unit();
-  auto tt = devices::Turntable::open(sim.turntable->profile(), *devices::modbus::parse_port(sim.tcp()), o);
+  auto tt = devices::Turntable::open(sim.turntable->profile(), *devices::modbus::parse_port(sim.tcp()), o, core::real_clock());
   ASSERT_TRUE(tt);
   ASSERT_TRUE((*tt)->set_rate(36));  // 1000 steps/s
   std::this_thread::sleep_for(400ms);

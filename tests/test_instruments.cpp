@@ -34,7 +34,7 @@ TEST_P(Drivers, InclinometerReadsTheTrueTilt) {
   ASSERT_TRUE(port);
   modbus::ClientOptions o;
   o.unit = sim.inclinometer->unit();
-  auto dev = Inclinometer::open(sim.inclinometer->profile(), *port, o);
+  auto dev = Inclinometer::open(sim.inclinometer->profile(), *port, o, core::real_clock());
   ASSERT_TRUE(dev) << dev.error().message;
   auto stable = dev->read_stable(20, 1ms);
   ASSERT_TRUE(stable) << stable.error().message;
@@ -61,7 +61,7 @@ TEST_P(Drivers, TurntableTurnsSettlesAndStops) {
   ASSERT_TRUE(port);
   modbus::ClientOptions o;
   o.unit = sim.turntable->unit();
-  auto dev = Turntable::open(sim.turntable->profile(), *port, o);
+  auto dev = Turntable::open(sim.turntable->profile(), *port, o, core::real_clock());
   ASSERT_TRUE(dev) << dev.error().message;
   auto& tt = **dev;
   // -120 deg/s: a whole number of rpm for the rpm drive, so both drives can hit it.
@@ -95,7 +95,7 @@ TEST_P(Drivers, AlarmIsReportedAndEndsSettling) {
   auto port = modbus::parse_port(c.wire == "tcp" ? sim.tcp() : sim.rtu(), sim.turntable->profile().serial);
   modbus::ClientOptions o;
   o.unit = sim.turntable->unit();
-  auto dev = Turntable::open(sim.turntable->profile(), *port, o);
+  auto dev = Turntable::open(sim.turntable->profile(), *port, o, core::real_clock());
   ASSERT_TRUE(dev);
   ASSERT_TRUE((*dev)->set_rate(60));
   sim.turntable->raise_alarm(0x30);
@@ -112,7 +112,7 @@ TEST(TurntableDriver, StopsWhenItGoesOutOfScope) {
   modbus::ClientOptions o;
   o.unit = sim.turntable->unit();
   {
-    auto dev = Turntable::open(sim.turntable->profile(), *modbus::parse_port(sim.tcp()), o);
+    auto dev = Turntable::open(sim.turntable->profile(), *modbus::parse_port(sim.tcp()), o, core::real_clock());
     ASSERT_TRUE(dev);
     ASSERT_TRUE((*dev)->set_rate(100));
     std::this_thread::sleep_for(300ms);

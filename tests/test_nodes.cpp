@@ -187,7 +187,7 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
   CaptureOptions o;
   o.rate_hz = 1000;
   o.samples = 1500;
-  auto caps = capture(s.links, o);
+  auto caps = capture(s.links, o, {}, core::real_clock());
   for (std::size_t i = 0; i < caps.size(); ++i) {
     ASSERT_FALSE(caps[i].error) << caps[i].error->message;
     ASSERT_EQ(caps[i].samples.size(), 1500u);
@@ -239,7 +239,7 @@ TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
   std::size_t seen = 0;
   auto caps = capture(s.links, o, [&](std::size_t i, const Sample&) {
     if (i == 1 && ++seen == 200) nodes[1]->unplug();
-  });
+  }, core::real_clock());
   EXPECT_FALSE(caps[0].error);
   EXPECT_FALSE(caps[2].error);
   EXPECT_EQ(caps[0].samples.size(), 600u);

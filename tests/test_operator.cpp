@@ -101,8 +101,9 @@ TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {
   EXPECT_EQ(segments_checked(*p, 7), (std::vector<std::string>{"b", "c"}));
   EXPECT_EQ(segments_checked(*p, 3), std::vector<std::string>{"b"});
   // The value farthest from zero over the segments decides.
-  const nlohmann::json records = {{"b", {{"stats", {{"N1", {{"noise_counts", 2.0}}}}}}},
-                                  {"c", {{"stats", {{"N1", {{"noise_counts", 6.5}}}}}}}};
+  StepRecords records;
+  records["b"].stats["N1"].noise_counts = 2.0;
+  records["c"].stats["N1"].noise_counts = 6.5;
   const auto v = measure("noise_counts", segments_checked(*p, 7), "N1", records, nullptr, nullptr);
   ASSERT_TRUE(v);
   EXPECT_DOUBLE_EQ(*v, 6.5);
@@ -120,6 +121,6 @@ TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {
   }
   r.has_temp = true;
   const auto st = capture_stats(r);
-  EXPECT_DOUBLE_EQ(st["noise_counts"].get<double>(), 2.0);
-  EXPECT_DOUBLE_EQ(st["temperature_c"].get<double>(), 22.0);
+  EXPECT_DOUBLE_EQ(st.noise_counts.value_or(0), 2.0);
+  EXPECT_DOUBLE_EQ(st.temperature_c.value_or(0), 22.0);
 }

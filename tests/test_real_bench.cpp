@@ -54,8 +54,8 @@ struct Lab {
   explicit Lab(int n) {
     node_to_fixture << 0, -1, 0, 1, 0, 0, 0, 0, 1;
     inclinometer = std::make_shared<devices::sim::SimInclinometer>(*bench::load_profile("witmotion-hwt9073-485"),
-                                                                   devices::sim::InclinometerWorld{0, 0}, 3);
-    turntable = std::make_shared<devices::sim::SimTurntable>(*bench::load_profile("oriental-az"), 4);
+                                                                   devices::sim::InclinometerWorld{0, 0}, 3, core::real_clock());
+    turntable = std::make_shared<devices::sim::SimTurntable>(*bench::load_profile("oriental-az"), 4, core::real_clock());
     turntable->set_unit(inclinometer->unit() + 1);
     server = std::make_unique<devices::sim::ModbusServer>(std::vector<std::shared_ptr<devices::sim::SimDevice>>{inclinometer, turntable});
     port = *server->listen_tcp("127.0.0.1", 0);
@@ -181,10 +181,10 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
   auto op = std::make_shared<TestOperator>(lab, "y_up");
   test::TempDir tmp;
   {
-    auto b = bench::RealBench::open(*file, {}, op);
+    auto b = bench::RealBench::open(*file, {}, op, core::real_clock());
     ASSERT_TRUE(b) << b.error().message;
     ASSERT_EQ((*b)->links().size(), 2u);
-    EXPECT_FALSE((*b)->simulated());
+    EXPECT_EQ((*b)->simulation(), nullptr);
     auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
     ASSERT_TRUE(session);
     std::vector<json> events;
@@ -268,7 +268,7 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   std::ostringstream shown;
   auto op = std::make_shared<bench::TerminalOperator>(answers, shown);
   test::TempDir tmp;
-  auto b = bench::RealBench::open(*file, {}, op);
+  auto b = bench::RealBench::open(*file, {}, op, core::real_clock());
   ASSERT_TRUE(b) << b.error().message;
   auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
   ASSERT_TRUE(session);
@@ -284,7 +284,7 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   b->reset();  // (umockdev serves one open handle per node)
   // Resumed with someone who answers: it goes on from x_up and finishes.
   auto op2 = std::make_shared<TestOperator>(lab, "");
-  auto b2 = bench::RealBench::open(*file, {}, op2);
+  auto b2 = bench::RealBench::open(*file, {}, op2, core::real_clock());
   ASSERT_TRUE(b2) << b2.error().message;
   session = tl::unexpected(Error{});  // the aborted run's process has ended
   auto again = bench::Session::resume(tmp.path() / "s");
@@ -301,7 +301,7 @@ TEST_F(RealBench, MissingNodesAreNamed) {
   auto file = bench::parse_bench_file(lab.bench_yaml(), "test-lab.yaml");
   ASSERT_TRUE(file);
   file->serials = {"SIM0001", "NOPE9"};
-  auto b = bench::RealBench::open(*file, {}, nullptr);
+  auto b = bench::RealBench::open(*file, {}, nullptr, core::real_clock());
   ASSERT_FALSE(b);
   EXPECT_EQ(b.error().message, "node NOPE9 (named in test-lab.yaml) is not connected; connected: SIM0001");
 }

@@ -80,7 +80,7 @@ TEST_F(Usb, StreamsWithTransfersInFlightAndSynchronises) {
   nodes::CaptureOptions o;
   o.rate_hz = 1000;
   o.samples = 800;
-  auto caps = nodes::capture(links, o);
+  auto caps = nodes::capture(links, o, {}, core::real_clock());
   for (std::size_t i = 0; i < caps.size(); ++i) {
     ASSERT_FALSE(caps[i].error) << caps[i].error->message;
     EXPECT_EQ(caps[i].samples.size(), 800u);
@@ -104,7 +104,7 @@ TEST_F(Usb, StallIsANamedErrorAndABulkStallIsCleared) {
   std::vector<nodes::NodeLink*> links = {&link};
   nodes::CaptureOptions o;
   o.samples = 300;
-  auto caps = nodes::capture(links, o);
+  auto caps = nodes::capture(links, o, {}, core::real_clock());
   ASSERT_FALSE(caps[0].error) << caps[0].error->message;
   EXPECT_EQ(caps[0].samples.size(), 300u);
   EXPECT_EQ(caps[0].stats.gaps, 0u);  // nothing lost to the stalls
@@ -139,7 +139,7 @@ TEST_F(Usb, UnpluggedNodeFailsAloneWhileTheOthersGoOn) {
   std::size_t seen = 0;
   auto caps = nodes::capture(links, o, [&](std::size_t i, const nodes::Sample&) {
     if (i == victim && ++seen == 200) b.bus.unplug(1);  // SIM0002 is the second emulated node
-  });
+  }, core::real_clock());
   ASSERT_TRUE(caps[victim].error);
   EXPECT_EQ(caps[victim].error->kind, ErrorKind::connection);
   EXPECT_NE(caps[victim].error->message.find("node SIM0002 (USB): unplugged"), std::string::npos) << caps[victim].error->message;

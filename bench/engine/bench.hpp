@@ -6,11 +6,14 @@
 // Two benches implement it: the simulated bench (virtual clock, simulated
 // instruments on Modbus loopback through the real drivers, simulated nodes)
 // and the real bench of a bench file (real time, instruments on their ports,
-// USB nodes, a technician answering prompts). The engine does not know which.
+// USB nodes, a technician answering prompts). The engine does not know which:
+// what differs is a plug (the instruments, the clock, the operator) or the
+// optional simulation hooks, never a branch on "simulated".
 //
 // Axes: steps speak in node axes. The inclinometer measures the fixture's
 // tilt; the bracket maps node axes to the fixture's (fixture = R · node), so a
 // measured gravity direction in node axes is Rᵀ · g_fixture.
+#include <chrono>
 #include <memory>
 #include <optional>
 #include <string>
@@ -19,8 +22,9 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
-#include "core/error.hpp"
+#include "bench/session/journal_records.hpp"
 #include "core/clock.hpp"
+#include "core/error.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/nodes/link.hpp"
@@ -50,17 +54,74 @@ class Operator {
   virtual std::string who() const = 0;
 };
 
+// The instruments the engine drives, as plugs: the Modbus drivers
+// (ModbusInclinometer, ModbusTurntable below) or an in-process fake.
+class Inclinometer {
+ public:
+  virtual ~Inclinometer() = default;
+  // Mean and spread of `samples` readings `interval` apart.
+  virtual Expected<devices::StableTilt> read_stable(int samples, std::chrono::milliseconds interval) = 0;
+};
+
+class Turntable {
+ public:
+  virtual ~Turntable() = default;
+  virtual Expected<void> set_rate(double dps) = 0;
+  virtual Expected<void> stop() = 0;
+  // Until the rate stays within tolerance of `target_dps` for the hold time;
+  // the state carries the mean rate over the hold.
+  virtual Expected<devices::TurntableState> wait_stable(double target_dps, const devices::SettleOptions& options) = 0;
+};
+
+class ModbusInclinometer : public Inclinometer {
+ public:
+  explicit ModbusInclinometer(devices::Inclinometer& driver) : driver_(driver) {}
+  Expected<devices::StableTilt> read_stable(int samples, std::chrono::milliseconds interval) override {
+    return driver_.read_stable(samples, interval);
+  }
+
+ private:
+  devices::Inclinometer& driver_;
+};
+
+class ModbusTurntable : public Turntable {
+ public:
+  explicit ModbusTurntable(devices::Turntable& driver) : driver_(driver) {}
+  Expected<void> set_rate(double dps) override { return driver_.set_rate(dps); }
+  Expected<void> stop() override { return driver_.stop(); }
+  Expected<devices::TurntableState> wait_stable(double target_dps, const devices::SettleOptions& options) override {
+    return driver_.wait_stable(target_dps, options);
+  }
+
+ private:
+  devices::Turntable& driver_;
+};
+
+// What only a simulated world has: noise streams restarted per step (so a
+// resumed run repeats exactly), a clock that resumes where the journal left
+// it, and the truth the nodes felt. A real bench has none (nullptr).
+class SimulationHooks {
+ public:
+  virtual ~SimulationHooks() = default;
+  virtual void begin_step(std::size_t index) = 0;
+  virtual void resume_at(double clock_s) = 0;
+  // What the nodes truly feel now: acc_g and rate_dps in node axes.
+  virtual StepTruth truth_now() const = 0;
+};
+
+// A bench: a clock, the instrument plugs, the nodes in the bracket, whoever
+// places the bracket (an operator, a tilt stage, the simulated operator), and
+// the simulation hooks when it is simulated.
 class Bench {
  public:
   virtual ~Bench() = default;
 
   virtual std::shared_ptr<core::BenchClock> clock() = 0;
-  virtual devices::Inclinometer& inclinometer() = 0;
-  virtual devices::Turntable& turntable() = 0;
+  virtual Inclinometer& inclinometer() = 0;
+  virtual Turntable& turntable() = 0;
   virtual std::vector<devices::nodes::NodeLink*> links() = 0;
   virtual int rate_hz() const = 0;
   virtual Eigen::Matrix3d node_to_fixture() const { return Eigen::Matrix3d::Identity(); }
-  virtual bool simulated() const = 0;
 
   // Puts the bracket where the step wants it (the operator is asked, or the
   // simulated operator does it). The engine then measures where it really is.
@@ -68,13 +129,7 @@ class Bench {
   // A procedure's prompt step.
   virtual Expected<void> prompt(const std::string& step, const std::string& text) = 0;
 
-  // Called before each step (simulated: restarts the noise streams from the
-  // seed and the step so steps repeat exactly on resume).
-  virtual void begin_step(std::size_t /*index*/) {}
-  // Resuming: the clock of the last finished step (simulated benches continue from it).
-  virtual void resume_at(double /*clock_s*/) {}
-  // What the nodes truly feel now (simulated benches only): acc_g and rate_dps in node axes.
-  virtual std::optional<nlohmann::json> truth_now() const { return std::nullopt; }
+  virtual SimulationHooks* simulation() { return nullptr; }
 };
 
 // Inclinometer angles of a gravity direction (node axes): x = roll, y = pitch,

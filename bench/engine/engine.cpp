@@ -1,6 +1,8 @@
 #include "bench/engine/engine.hpp"
 
 #include <cmath>
+#include <map>
+#include <type_traits>
 #include <numbers>
 #include <sstream>
 
@@ -8,6 +10,7 @@
 
 #include "bench/engine/measurements.hpp"
 #include "bench/node_identity.hpp"
+#include "bench/node_rows.hpp"
 #include "bench/engine/progress.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
@@ -24,7 +27,7 @@ constexpr double kDeg = 180.0 / std::numbers::pi;
 struct Captured {
   std::vector<std::size_t> counts;
   std::vector<std::pair<std::string, Stillness>> stillness;  // per node
-  json stats = json::object();  // per serial: capture_stats
+  std::map<std::string, CaptureStats> stats;                 // per serial
   double duration_s = 0;
 };
 
@@ -47,6 +50,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   Captured out;
   const auto links = b.links();
   std::vector<calib::Recording> recs(links.size());
+  std::vector<devices::nodes::Identity> ids(links.size());
   double first_t = INFINITY, last_t = -INFINITY;
   double captured = 0;
   const double chunk = spec.target_sem_counts ? std::min(spec.seconds, 0.5) : spec.seconds;
@@ -69,18 +73,12 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     auto caps = devices::nodes::capture(links, o, sink, clock);
     for (std::size_t i = 0; i < caps.size(); ++i) {
       if (caps[i].error) return tl::unexpected(*caps[i].error);
+      ids[i] = caps[i].identity;
       for (std::size_t k = 0; k < caps[i].samples.size(); ++k) {
-        calib::RecordingRow row;
-        row.segment = segment;
-        row.t = caps[i].host_s[k];
-        for (int a = 0; a < 3; ++a) {
-          row.acc[a] = caps[i].samples[k].raw[static_cast<std::size_t>(a)];
-          row.gyr[a] = caps[i].samples[k].raw[static_cast<std::size_t>(3 + a)];
-        }
-        row.temp_c = caps[i].samples[k].temp_centi_c / 100.0;
+        auto row = recording_row(caps[i].samples[k], caps[i].host_s[k], segment);
         first_t = std::min(first_t, row.t);
         last_t = std::max(last_t, row.t);
-        recs[i].rows.push_back(row);
+        recs[i].rows.push_back(std::move(row));
       }
     }
     captured += chunk;
@@ -91,13 +89,11 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     recs[i].has_gyro = recs[i].has_temp = true;
     std::ostringstream os;
     calib::write_recording_csv(os, recs[i]);
-    const auto id = links[i]->identity();
-    if (!id) return tl::unexpected(id.error());
-    if (auto w = s.write_file(std::filesystem::path("captures") / segment / (id->serial + ".csv"), os.str()); !w)
+    if (auto w = s.write_file(std::filesystem::path("captures") / segment / (ids[i].serial + ".csv"), os.str()); !w)
       return tl::unexpected(w.error());
     out.counts.push_back(recs[i].rows.size());
-    out.stats[id->serial] = capture_stats(recs[i]);
-    out.stillness.emplace_back(id->serial, stillness(recs[i], to_datasheet(id->accel)));
+    out.stats[ids[i].serial] = capture_stats(recs[i]);
+    out.stillness.emplace_back(ids[i].serial, stillness(recs[i], to_datasheet(ids[i].accel)));
   }
   out.duration_s = last_t - first_t;
   return out;
@@ -157,28 +153,233 @@ Expected<MeasuredPose> measure_pose(Bench& b, const Step& st, const StopFlag& st
 }
 
 // Checks a verify step's capture measurements now, per node, from the journal.
-json check_now(const Procedure& p, std::size_t index, Session& s, const std::vector<std::string>& serials) {
-  const json records = step_records(s.journal());
+std::map<std::string, std::vector<calib::Verdict>> check_now(const Procedure& p, std::size_t index, const Session& s,
+                                                             const std::vector<std::string>& serials) {
+  const StepRecords records = step_records(s.steps());
   const auto segments = segments_checked(p, index);
-  json out = json::object();
+  std::map<std::string, std::vector<calib::Verdict>> out;
   for (const auto& serial : serials) {
-    json checks = json::array();
+    auto& checks = out[serial];
     for (const auto& lim : p.steps[index].limits)
       if (is_capture_measurement(lim.measurement))
-        checks.push_back(to_json(verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr))));
-    out[serial] = checks;
+        checks.push_back(verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr)));
   }
   return out;
+}
+
+json checks_json(const std::map<std::string, std::vector<calib::Verdict>>& checks) {
+  json out = json::object();
+  for (const auto& [serial, vs] : checks) {
+    out[serial] = json::array();
+    for (const auto& v : vs) out[serial].push_back(calib::to_json(v));
+  }
+  return out;
+}
+
+// What every step's function is given.
+struct StepRun {
+  const Procedure& procedure;
+  std::size_t index;
+  const Step& step;
+  Bench& bench;
+  Session& session;
+  const EventSink& events;
+  const StopFlag& abort_now;
+  const RunOptions& options;
+  std::string instruction;  // the prompt just before this step, shown with its placement
+  const std::vector<std::string>& serials;
+
+  Error error(const Error& e) const { return step_error(step, e); }
+  StepDone record() const {
+    StepDone r;
+    r.step = step.name;
+    r.kind = step.kind_name();
+    r.use = step.use;
+    return r;
+  }
+  void emit(const json& e) const {
+    if (events) events(e);
+  }
+  void record_truth(StepDone& r) const {
+    if (auto* sim = bench.simulation()) r.truth = sim->truth_now();
+  }
+};
+
+void take_capture(StepDone& r, const Captured& cap) {
+  r.samples = cap.counts;
+  r.stats = cap.stats;
+}
+
+// A pose: placed (asked again when the inclinometer says it was missed),
+// measured, then captured while the nodes keep still.
+Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
+  const Step& st = run.step;
+  Bench& b = run.bench;
+  const auto clock = b.clock();
+  StepDone record = run.record();
+  Placement where{st.name, pose.gravity, Eigen::Vector3d::Zero(), pose.unknown, pose.motorised, run.instruction, ""};
+  Expected<MeasuredPose> measured = fail(ErrorKind::bench, "not measured");
+  for (int attempt = 1;; ++attempt) {
+    if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
+    measured = measure_pose(b, st, run.abort_now);
+    if (!measured) return tl::unexpected(run.error(measured.error()));
+    run.emit({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
+              {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)}, {"clock_s", clock->now_s()}});
+    const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
+    if (pose.unknown || miss <= pose.tolerance_deg) break;
+    where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
+                                   pose.tolerance_deg);
+    if (attempt >= run.options.pose_attempts)
+      return tl::unexpected(run.error(Error{ErrorKind::bench, "the pose is not reached: " + where.correction}));
+  }
+  // The nodes must keep still through the capture too: a bracket that was
+  // bumped is measured and captured again, until the settle timeout.
+  const double t_still = clock->now_s();
+  while (true) {
+    auto cap = capture_all(b, run.session, st.name, pose.capture, run.events, run.abort_now);
+    if (!cap) return tl::unexpected(run.error(cap.error()));
+    take_capture(record, *cap);
+    const std::pair<std::string, Stillness>* worst = nullptr;
+    for (const auto& n : cap->stillness)
+      if (n.second.moved_deg > st.settle.still_std_deg + n.second.noise_deg && (!worst || n.second.moved_deg > worst->second.moved_deg))
+        worst = &n;
+    if (!worst) break;
+    if (clock->now_s() - t_still > st.settle.timeout_s)
+      return tl::unexpected(run.error(Error{ErrorKind::bench, fmt::format("node {} did not keep still: its gravity moved {:.3f}° during the capture "
+                                                                         "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s", worst->first,
+                                                                         worst->second.moved_deg, st.settle.still_std_deg, worst->second.noise_deg,
+                                                                         st.settle.timeout_s)}));
+    run.emit({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
+    ++record.recaptures;
+    measured = measure_pose(b, st, run.abort_now);
+    if (!measured) return tl::unexpected(run.error(measured.error()));
+  }
+  const auto& tilt = measured->tilt;
+  record.reference = pose.unknown ? StepReference{calib::ReferenceKind::static_unknown, Eigen::Vector3d::Zero()}
+                                  : StepReference{calib::ReferenceKind::static_known, measured->gravity};
+  record.inclinometer_std_deg = std::max(tilt.std_dev.x_deg.value_or(0), tilt.std_dev.y_deg.value_or(0));
+  run.record_truth(record);
+  return record;
+}
+
+// The node axis turned about points up, its positive end (so a spin and its
+// reverse share one mounting); the table's signed rate gives the direction.
+struct TableMotion {
+  Eigen::Vector3d axis;
+  double table_rate;
+};
+TableMotion table_motion(const Eigen::Vector3d& rate_v) {
+  Eigen::Vector3d axis = rate_v.normalized();
+  int major = 0;
+  axis.cwiseAbs().maxCoeff(&major);
+  if (axis[major] < 0) axis = -axis;
+  return {axis, rate_v.dot(axis)};
+}
+
+// Mounts the bracket on the table and brings the table to its rate.
+Expected<devices::TurntableState> spin_up(const StepRun& run, const TableMotion& m) {
+  const Step& st = run.step;
+  Bench& b = run.bench;
+  Placement where{st.name, m.axis, m.axis, false, false, run.instruction, ""};
+  if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
+  if (auto r = b.turntable().set_rate(m.table_rate); !r) return tl::unexpected(run.error(r.error()));
+  auto settled = b.turntable().wait_stable(m.table_rate, rate_settle(st, run.abort_now));
+  if (!settled) return tl::unexpected(run.error(settled.error()));
+  run.emit({{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", b.clock()->now_s()}});
+  return settled;
+}
+
+// A spin: the table at a steady rate, then captured; the reference is the settled rate.
+Expected<StepDone> run_spin(const StepRun& run, const SpinStep& spin) {
+  const auto m = table_motion(spin.rate_dps);
+  auto settled = spin_up(run, m);
+  if (!settled) return tl::unexpected(settled.error());
+  StepDone record = run.record();
+  record.reference = StepReference{calib::ReferenceKind::rate, m.axis * settled->rate_dps};
+  auto cap = capture_all(run.bench, run.session, run.step.name, spin.capture, run.events, run.abort_now);
+  if (!cap) return tl::unexpected(run.error(cap.error()));
+  take_capture(record, *cap);
+  run.record_truth(record);
+  if (auto r = stop_table(run.bench, run.step); !r) return tl::unexpected(run.error(r.error()));
+  return record;
+}
+
+// A rotation: N turns captured at a steady rate; the reference is the angle
+// turned during the captured stretch (the settled rate over its duration).
+Expected<StepDone> run_rotate(const StepRun& run, const RotateStep& rot) {
+  const auto m = table_motion(rot.rate_dps);
+  auto settled = spin_up(run, m);
+  if (!settled) return tl::unexpected(settled.error());
+  StepDone record = run.record();
+  CaptureSpec turns;
+  turns.seconds = std::abs(rot.turns) * 360.0 / rot.rate_dps.norm();
+  auto cap = capture_all(run.bench, run.session, run.step.name, turns, run.events, run.abort_now);
+  if (!cap) return tl::unexpected(run.error(cap.error()));
+  take_capture(record, *cap);
+  record.reference = StepReference{calib::ReferenceKind::rotation, m.axis * settled->rate_dps * cap->duration_s};
+  run.record_truth(record);
+  if (auto r = stop_table(run.bench, run.step); !r) return tl::unexpected(run.error(r.error()));
+  return record;
+}
+
+// A prompt just before a step that places the bracket is shown with that
+// placement (one question, asked again on resume if that step is not done).
+bool places_bracket(const Step& x) {
+  return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
+         std::holds_alternative<RotateStep>(x.kind);
+}
+
+Expected<StepDone> run_prompt(const StepRun& run, const PromptStep& pr) {
+  run.emit({{"event", "prompt"}, {"step", run.step.name}, {"text", pr.text}, {"simulated", run.bench.simulation() != nullptr}});
+  const auto& steps = run.procedure.steps;
+  if (run.index + 1 >= steps.size() || !places_bracket(steps[run.index + 1]))
+    if (auto r = run.bench.prompt(run.step.name, pr.text); !r) return tl::unexpected(run.error(r.error()));
+  return run.record();
+}
+
+Expected<StepDone> run_verify(const StepRun& run, const VerifyStep& v) {
+  StepDone record = run.record();
+  record.checks = check_now(run.procedure, run.index, run.session, run.serials);
+  run.emit({{"event", "verify"}, {"step", run.step.name}, {"text", v.text}, {"checks", checks_json(*record.checks)}});
+  return record;
+}
+
+// A capture is bound to its pose or spin when the procedure is parsed and
+// runs as part of it: nothing of its own.
+Expected<StepDone> run_capture(const StepRun& run, const CaptureStep&) {
+  return tl::unexpected(run.error(Error{ErrorKind::invalid_input, "a capture must follow a pose or a spin"}));
+}
+
+Expected<StepDone> run_step(const StepRun& run) {
+  return std::visit(
+      [&](const auto& kind) -> Expected<StepDone> {
+        using K = std::decay_t<decltype(kind)>;
+        if constexpr (std::is_same_v<K, PoseStep>) return run_pose(run, kind);
+        else if constexpr (std::is_same_v<K, SpinStep>) return run_spin(run, kind);
+        else if constexpr (std::is_same_v<K, RotateStep>) return run_rotate(run, kind);
+        else if constexpr (std::is_same_v<K, PromptStep>) return run_prompt(run, kind);
+        else if constexpr (std::is_same_v<K, VerifyStep>) return run_verify(run, kind);
+        else return run_capture(run, kind);
+      },
+      run.step.kind);
 }
 
 }  // namespace
 
 Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now);
+                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
+                                   const RunOptions& options);
+
+std::optional<std::string> RunOptions::validate() const {
+  if (pose_attempts < 1 || pose_attempts > 100) return fmt::format("pose attempts {} must be 1-100", pose_attempts);
+  return std::nullopt;
+}
 
 Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                         const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now) {
-  auto r = run_steps_unguarded(p, b, s, events, stop_requested, abort_now);
+                         const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
+                         const RunOptions& options) {
+  if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
+  auto r = run_steps_unguarded(p, b, s, events, stop_requested, abort_now, options);
   if (!r) {
     // Whatever failed, the table does not keep turning.
     (void)b.turntable().stop();
@@ -188,16 +389,16 @@ Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSi
 }
 
 Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, const EventSink& events,
-                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now) {
+                                   const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
+                                   const RunOptions& options) {
   const auto done = s.completed_steps();
-  if (const auto& j = s.journal(); !j.empty()) {
-    // Resume where the last finished step left the clock (simulated benches).
-    for (auto it = j.rbegin(); it != j.rend(); ++it)
-      if ((*it)["event"] == "step_done" && it->contains("clock_s")) {
-        b.resume_at((*it)["clock_s"].get<double>());
+  // Resume where the last finished step left the clock (simulated benches).
+  if (auto* sim = b.simulation())
+    for (auto it = s.steps().rbegin(); it != s.steps().rend(); ++it)
+      if (it->clock_s) {
+        sim->resume_at(*it->clock_s);
         break;
       }
-  }
   std::vector<std::string> serials;
   for (auto* l : b.links()) {
     auto id = l->identity();
@@ -206,16 +407,19 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
   }
   const auto clock = b.clock();
   const std::size_t total = p.steps.size();
+  const auto bound_capture = [&](std::size_t i) {
+    return i + 1 < total && std::holds_alternative<CaptureStep>(p.steps[i + 1].kind);
+  };
   Progress progress(p, clock->now_s());
   for (std::size_t i = 0; i < total; ++i)
     if (done.count(p.steps[i].name)) {
       progress.skip(i);
-      if (i + 1 < total && std::holds_alternative<CaptureStep>(p.steps[i + 1].kind)) progress.skip(i + 1);
+      if (bound_capture(i)) progress.skip(i + 1);
     }
   for (std::size_t i = 0; i < total; ++i) {
     const Step& st = p.steps[i];
     // A pose or spin and its capture are one unit of work: both done, or neither.
-    const bool has_capture = i + 1 < total && std::holds_alternative<CaptureStep>(p.steps[i + 1].kind);
+    const bool has_capture = bound_capture(i);
     if (done.count(st.name)) {
       if (has_capture) ++i;
       continue;
@@ -226,123 +430,14 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       events({{"event", "step"}, {"index", i + 1}, {"of", total}, {"step", st.name}, {"kind", st.kind_name()},
               {"clock_s", clock->now_s()}, {"elapsed_s", progress.elapsed_s(clock->now_s())},
               {"eta_s", progress.eta_s(clock->now_s())}});
-    b.begin_step(i);
-    // A prompt just before a step that places the bracket is shown with that
-    // placement (one question, and asked again on resume if that step is not done).
-    const auto places = [](const Step& x) {
-      return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
-             std::holds_alternative<RotateStep>(x.kind);
-    };
+    if (auto* sim = b.simulation()) sim->begin_step(i);
     const std::string instruction = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind)
                                         ? std::get<PromptStep>(p.steps[i - 1].kind).text : "";
-    json record = {{"event", "step_done"}, {"step", st.name}, {"kind", st.kind_name()},
-                   {"use", st.use == calib::SegmentUse::verify ? "verify" : "fit"}};
-    std::optional<json> truth;
-    CaptureSpec capture_spec;
-    if (has_capture) capture_spec = std::get<CaptureStep>(p.steps[i + 1].kind).capture;
-    auto capture_into_record = [&](const CaptureSpec& spec) -> Expected<Captured> {
-      auto cap = capture_all(b, s, st.name, spec, events, abort_now);
-      if (!cap) return tl::unexpected(step_error(st, cap.error()));
-      record["samples"] = cap->counts;
-      record["stats"] = cap->stats;
-      return cap;
-    };
-    if (const auto* pose = std::get_if<PoseStep>(&st.kind)) {
-      Placement where{st.name, pose->gravity, Eigen::Vector3d::Zero(), pose->unknown, pose->motorised, instruction, ""};
-      // A technician may miss a pose: a real bench asks again (three tries); the simulated operator does not.
-      const int tries = b.simulated() ? 1 : 3;
-      Expected<MeasuredPose> measured = fail(ErrorKind::bench, "not measured");
-      for (int attempt = 1;; ++attempt) {
-        if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
-        measured = measure_pose(b, st, abort_now);
-        if (!measured) return tl::unexpected(step_error(st, measured.error()));
-        if (events)
-          events({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
-                  {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)}, {"clock_s", clock->now_s()}});
-        const double miss = std::acos(std::clamp(measured->gravity.dot(pose->gravity.normalized()), -1.0, 1.0)) * kDeg;
-        if (pose->unknown || miss <= pose->tolerance_deg) break;
-        where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
-                                       pose->tolerance_deg);
-        if (attempt >= tries) return tl::unexpected(step_error(st, Error{ErrorKind::bench, "the pose is not reached: " + where.correction}));
-      }
-      if (!has_capture)
-        return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a pose without a capture after it records nothing"}));
-      // The nodes must keep still through the capture too: a bracket that was
-      // bumped is measured and captured again, until the settle timeout.
-      const double t_still = clock->now_s();
-      int recaptures = 0;
-      while (true) {
-        auto cap = capture_into_record(capture_spec);
-        if (!cap) return tl::unexpected(cap.error());
-        const std::pair<std::string, Stillness>* worst = nullptr;
-        for (const auto& n : cap->stillness)
-          if (n.second.moved_deg > st.settle.still_std_deg + n.second.noise_deg && (!worst || n.second.moved_deg > worst->second.moved_deg))
-            worst = &n;
-        if (!worst) break;
-        if (clock->now_s() - t_still > st.settle.timeout_s)
-          return tl::unexpected(step_error(
-              st, Error{ErrorKind::bench, fmt::format("node {} did not keep still: its gravity moved {:.3f}° during the capture "
-                                                      "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s", worst->first,
-                                                      worst->second.moved_deg, st.settle.still_std_deg, worst->second.noise_deg,
-                                                      st.settle.timeout_s)}));
-        if (events) events({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
-        ++recaptures;
-        measured = measure_pose(b, st, abort_now);
-        if (!measured) return tl::unexpected(step_error(st, measured.error()));
-      }
-      if (recaptures) record["recaptures"] = recaptures;
-      const auto& tilt = measured->tilt;
-      record["reference"] = pose->unknown ? json{{"static", "unknown"}} : json{{"static", calib::vector_json(measured->gravity)}};
-      record["inclinometer_std_deg"] = std::max(tilt.std_dev.x_deg.value_or(0), tilt.std_dev.y_deg.value_or(0));
-      truth = b.truth_now();
-    } else if (std::holds_alternative<SpinStep>(st.kind) || std::holds_alternative<RotateStep>(st.kind)) {
-      const auto* spin = std::get_if<SpinStep>(&st.kind);
-      const auto* rot = std::get_if<RotateStep>(&st.kind);
-      const Eigen::Vector3d rate_v = spin ? spin->rate_dps : rot->rate_dps;
-      // The node axis turned about points up, its positive end (so a
-      // spin and its reverse share one mounting); the table's signed rate
-      // gives the direction.
-      Eigen::Vector3d axis = rate_v.normalized();
-      int major = 0;
-      axis.cwiseAbs().maxCoeff(&major);
-      if (axis[major] < 0) axis = -axis;
-      const double table_rate = rate_v.dot(axis);
-      Placement where{st.name, axis, axis, false, false, instruction, ""};
-      if (auto r = b.place(where); !r) return tl::unexpected(step_error(st, r.error()));
-      if (auto r = b.turntable().set_rate(table_rate); !r) return tl::unexpected(step_error(st, r.error()));
-      auto settled = b.turntable().wait_stable(table_rate, rate_settle(st, abort_now));
-      if (!settled) return tl::unexpected(step_error(st, settled.error()));
-      if (events)
-        events({{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", clock->now_s()}});
-      if (spin) {
-        if (!has_capture)
-          return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a spin without a capture after it records nothing"}));
-        record["reference"] = {{"rate_dps", calib::vector_json(Eigen::Vector3d(axis * settled->rate_dps))}};
-        if (auto cap = capture_into_record(capture_spec); !cap) return tl::unexpected(cap.error());
-      } else {
-        CaptureSpec turns;
-        turns.seconds = std::abs(rot->turns) * 360.0 / rate_v.norm();
-        auto cap = capture_into_record(turns);
-        if (!cap) return tl::unexpected(cap.error());
-        // The angle turned during the captured stretch: the settled rate over its duration.
-        record["reference"] = {{"rotation_deg", calib::vector_json(Eigen::Vector3d(axis * settled->rate_dps * cap->duration_s))}};
-      }
-      truth = b.truth_now();
-      if (auto r = stop_table(b, st); !r) return tl::unexpected(step_error(st, r.error()));
-    } else if (const auto* pr = std::get_if<PromptStep>(&st.kind)) {
-      if (events) events({{"event", "prompt"}, {"step", st.name}, {"text", pr->text}, {"simulated", b.simulated()}});
-      if (i + 1 >= total || !places(p.steps[i + 1]))
-        if (auto r = b.prompt(st.name, pr->text); !r) return tl::unexpected(step_error(st, r.error()));
-    } else if (std::holds_alternative<VerifyStep>(st.kind)) {
-      const json checks = check_now(p, i, s, serials);
-      record["checks"] = checks;
-      if (events) events({{"event", "verify"}, {"step", st.name}, {"text", std::get<VerifyStep>(st.kind).text}, {"checks", checks}});
-    } else if (std::holds_alternative<CaptureStep>(st.kind)) {
-      return tl::unexpected(step_error(st, Error{ErrorKind::invalid_input, "a capture must follow a pose or a spin"}));
-    }
-    if (truth) record["truth"] = *truth;
-    record["clock_s"] = clock->now_s();
-    if (auto a = s.append(record); !a) return a;
+    const StepRun run{p, i, st, b, s, events, abort_now, options, instruction, serials};
+    auto record = run_step(run);
+    if (!record) return tl::unexpected(record.error());
+    record->clock_s = clock->now_s();
+    if (auto a = s.append_step(*record); !a) return a;
     progress.done(i);
     if (has_capture) progress.done(++i);
   }

@@ -10,6 +10,8 @@
 // pose not reached, a rate that never settles) is an ERROR that stops the run
 // with the turntable stopped, and the session can be resumed.
 #include <functional>
+#include <optional>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -24,6 +26,14 @@ namespace calbench::bench {
 
 using EventSink = std::function<void(const nlohmann::json&)>;
 
+// What differs between benches and runs is an option, not a branch.
+struct RunOptions {
+  // A technician may miss a pose: asked again with how far it missed, this
+  // many placements in all before the step is an ERROR.
+  int pose_attempts = 3;
+  std::optional<std::string> validate() const;
+};
+
 // Runs the steps the session's journal does not yet have. When `abort_now`
 // turns true (a second Ctrl-C, SIGTERM), the step under way ends at once — its
 // waits for the table, the inclinometer and the capture stop — and the run
@@ -32,7 +42,7 @@ using EventSink = std::function<void(const nlohmann::json&)>;
 // stopped and an `interrupted` error; the session resumes from there.
 Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events,
                          const std::function<bool()>& stop_requested = {},
-                         const std::function<bool()>& abort_now = {});
+                         const std::function<bool()>& abort_now = {}, const RunOptions& options = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
                                                                      const devices::nodes::Identity& id);

@@ -27,9 +27,9 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   refs.node.firmware = id.firmware;
   refs.node.accel_datasheet = to_datasheet(id.accel);
   refs.node.gyro_datasheet = to_datasheet(id.gyro);
-  for (const auto& r : s.journal()) {
-    if (r["event"] != "step_done" || !r.contains("reference")) continue;
-    const std::string seg = r["step"];
+  for (const auto& r : s.steps()) {
+    if (!r.reference) continue;
+    const std::string& seg = r.step;
     const auto path = s.dir() / "captures" / seg / (id.serial + ".csv");
     auto text = core::read_text_file(path, core::kMaxRecordingBytes);
     if (!text) return tl::unexpected(text.error());
@@ -39,29 +39,20 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
     for (auto& row : part->rows) rec.rows.push_back(row);
     calib::SegmentReference sr;
     sr.name = seg;
-    sr.use = r["use"] == "verify" ? calib::SegmentUse::verify : calib::SegmentUse::fit;
-    const auto& ref = r["reference"];
-    if (ref.contains("static")) {
-      sr.kind = ref["static"].is_string() ? calib::ReferenceKind::static_unknown : calib::ReferenceKind::static_known;
-      if (ref["static"].is_array()) sr.value = calib::vector_from_json(ref["static"]);
-    } else if (ref.contains("rate_dps")) {
-      sr.kind = calib::ReferenceKind::rate;
-      sr.value = calib::vector_from_json(ref["rate_dps"]);
-    } else {
-      sr.kind = calib::ReferenceKind::rotation;
-      sr.value = calib::vector_from_json(ref["rotation_deg"]);
-    }
+    sr.use = r.use;
+    sr.kind = r.reference->kind;
+    if (sr.kind != calib::ReferenceKind::static_unknown) sr.value = r.reference->value;
     refs.segments.push_back(sr);
   }
   return std::pair{std::move(rec), std::move(refs)};
 }
 
 Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
-  const json records = step_records(s.journal());
+  const StepRecords records = step_records(s.steps());
   // What the simulated world was at each step: the same for every node in the bracket.
   json step_truth = json::object();
-  for (const auto& [step, r] : records.items())
-    if (r.contains("truth")) step_truth[step] = r["truth"];
+  for (const auto& [step, r] : records)
+    if (r.truth) step_truth[step] = to_json(*r.truth);
   json summary = {{"nodes", json::array()}};
   json truth = json::object();
   const std::string created = s.manifest().value("created", "");
@@ -104,7 +95,7 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
     if (events) events({{"event", "node_done"}, {"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
                         {"verdict", all_pass ? "PASS" : "FAIL"}});
   }
-  if (b.simulated())
+  if (!step_truth.empty())  // a simulated bench recorded what the nodes truly felt
     if (auto w = s.write_file("truth.json", truth.dump(2) + "\n"); !w) return tl::unexpected(w.error());
   if (auto w = s.write_file("summary.json", summary.dump(2) + "\n"); !w) return tl::unexpected(w.error());
   if (auto f = s.finish(); !f) return tl::unexpected(f.error());

@@ -25,16 +25,17 @@ ChannelStats channel_stats(const calib::Recording& r, int ch) {
   return s;
 }
 
-json capture_stats(const calib::Recording& r) {
-  if (r.rows.size() < 2) return json::object();
+CaptureStats capture_stats(const calib::Recording& r) {
+  if (r.rows.size() < 2) return {};
   const double n = static_cast<double>(r.rows.size());
   double worst = 0;
   for (int ch = 0; ch < 6; ++ch) worst = std::max(worst, channel_stats(r, ch).std_dev);
-  json out = {{"noise_counts", worst}};
+  CaptureStats out;
+  out.noise_counts = worst;
   if (r.has_temp) {
     double t = 0;
     for (const auto& row : r.rows) t += row.temp_c;
-    out["temperature_c"] = t / n;
+    out.temperature_c = t / n;
   }
   return out;
 }
@@ -61,10 +62,9 @@ Stillness stillness(const calib::Recording& r, const calib::Datasheet& ds) {
   return s;
 }
 
-json step_records(const std::vector<json>& journal) {
-  json records = json::object();
-  for (const auto& r : journal)
-    if (r["event"] == "step_done") records[r["step"].get<std::string>()] = r;
+StepRecords step_records(const std::vector<StepDone>& steps) {
+  StepRecords records;
+  for (const auto& r : steps) records[r.step] = r;  // a step done twice: the last record counts
   return records;
 }
 
@@ -76,16 +76,18 @@ void keep_worst(std::optional<double>& worst, double v) {
 }  // namespace
 
 std::optional<double> measure(const std::string& m, const std::vector<std::string>& segments, const std::string& serial,
-                              const json& records, const calib::Scores* accel, const calib::Scores* gyro) {
+                              const StepRecords& records, const calib::Scores* accel, const calib::Scores* gyro) {
   std::optional<double> worst;
   for (const auto& seg : segments) {
     if (is_capture_measurement(m)) {
-      if (!records.contains(seg)) continue;
-      const auto& r = records[seg];
+      const auto it = records.find(seg);
+      if (it == records.end()) continue;
+      const StepDone& r = it->second;
       if (m == "inclinometer_std_deg") {
-        if (r.contains(m)) keep_worst(worst, r[m].get<double>());
-      } else if (r.contains("stats") && r["stats"].contains(serial) && r["stats"][serial].contains(m)) {
-        keep_worst(worst, r["stats"][serial][m].get<double>());
+        if (r.inclinometer_std_deg) keep_worst(worst, *r.inclinometer_std_deg);
+      } else if (const auto st = r.stats.find(serial); st != r.stats.end()) {
+        const auto& v = m == "noise_counts" ? st->second.noise_counts : st->second.temperature_c;
+        if (v) keep_worst(worst, *v);
       }
       continue;
     }

@@ -12,6 +12,7 @@
 // `verify` step checks the segments since the previous `verify` step (or the
 // start): its value is the one farthest from zero, so one bad pose is enough
 // to FAIL it.
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -19,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/procedure/procedure.hpp"
+#include "bench/session/journal_records.hpp"
 #include "calib/comparison.hpp"
 #include "calib/metrics.hpp"
 #include "calib/recording.hpp"
@@ -34,17 +36,17 @@ struct ChannelStats {
 };
 ChannelStats channel_stats(const calib::Recording& capture, int channel);
 
-// Per-node statistics of one capture: {"noise_counts": .., "temperature_c": ..}.
-nlohmann::json capture_stats(const calib::Recording& capture);
+// Per-node statistics of one capture (none of fewer than two samples).
+CaptureStats capture_stats(const calib::Recording& capture);
 
-// The journal's finished steps by name: each step's `step_done` record, the
-// `records` that `measure` takes.
-nlohmann::json step_records(const std::vector<nlohmann::json>& journal);
+// The journal's finished steps by name: the `records` that `measure` takes.
+using StepRecords = std::map<std::string, StepDone>;
+StepRecords step_records(const std::vector<StepDone>& steps);
 
 // The value of `measurement` over `segments`, from the journal's records
 // (capture statistics of `serial`) or the scores; empty when none was taken.
 std::optional<double> measure(const std::string& measurement, const std::vector<std::string>& segments,
-                              const std::string& serial, const nlohmann::json& step_records,
+                              const std::string& serial, const StepRecords& step_records,
                               const calib::Scores* accel, const calib::Scores* gyro);
 
 // Did a node keep still through a capture? The angle between the mean

@@ -34,7 +34,7 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   b->file_ = file;
   b->options_ = options;
   b->operator_ = op ? std::move(op) : std::make_shared<UnattendedOperator>();
-  b->clock_ = clock ? std::move(clock) : core::real_clock();
+  b->clock_ = std::move(clock);
   // Every call to an instrument ends within its timeout; what fails is named with the bench file.
   const auto client = [](const InstrumentConfig& c) {
     return devices::modbus::ClientOptions::within(std::chrono::milliseconds(c.timeout_ms), c.retries, c.unit);
@@ -61,6 +61,8 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   if (!table) return named("turntable", table.error());
   b->turntable_ = std::move(*table);
   if (auto r = b->turntable_->read(); !r) return named("turntable", r.error());
+  b->inclinometer_plug_ = std::make_unique<ModbusInclinometer>(*b->inclinometer_);
+  b->turntable_plug_ = std::make_unique<ModbusTurntable>(*b->turntable_);
   devices::nodes::UsbOptions u;
   u.vid = file.vid;
   u.pid = file.pid;

@@ -32,16 +32,15 @@ class RealBench : public Bench {
   // node of the bench file missing is an error naming it.
   static Expected<std::unique_ptr<RealBench>> open(const BenchFile& file, const RealBenchOptions& options,
                                                    std::shared_ptr<Operator> op,
-                                                   std::shared_ptr<core::BenchClock> clock = nullptr);
+                                                   std::shared_ptr<core::BenchClock> clock);
   ~RealBench() override;
 
   std::shared_ptr<core::BenchClock> clock() override { return clock_; }
-  devices::Inclinometer& inclinometer() override { return *inclinometer_; }
-  devices::Turntable& turntable() override { return *turntable_; }
+  Inclinometer& inclinometer() override { return *inclinometer_plug_; }
+  Turntable& turntable() override { return *turntable_plug_; }
   std::vector<devices::nodes::NodeLink*> links() override;
   int rate_hz() const override { return options_.rate_hz; }
   Eigen::Matrix3d node_to_fixture() const override { return file_.node_to_fixture; }
-  bool simulated() const override { return false; }
   Expected<void> place(const Placement& where) override;
   Expected<void> prompt(const std::string& step, const std::string& text) override;
 
@@ -55,6 +54,8 @@ class RealBench : public Bench {
   std::shared_ptr<core::BenchClock> clock_;
   std::optional<devices::Inclinometer> inclinometer_;
   std::unique_ptr<devices::Turntable> turntable_;
+  std::unique_ptr<ModbusInclinometer> inclinometer_plug_;
+  std::unique_ptr<ModbusTurntable> turntable_plug_;
   devices::nodes::UsbNodes nodes_;
   Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // the node axis up on the turntable, once asked
 };

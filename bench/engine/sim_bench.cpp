@@ -37,6 +37,8 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   auto table = devices::Turntable::open(*tp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->turntable_sim->unit()), b->virtual_clock);
   if (!table) return tl::unexpected(table.error());
   b->turntable_driver = std::move(*table);
+  b->inclinometer_plug = std::make_unique<ModbusInclinometer>(*b->inclinometer_driver);
+  b->turntable_plug = std::make_unique<ModbusTurntable>(*b->turntable_driver);
   auto* self = b.get();
   b->nodes = devices::sim::make_sim_nodes(o.nodes, o.seed, [self] { return self->virtual_clock->now_s(); });
   // The nodes feel the bench's world: rebuild them with the world function.
@@ -83,10 +85,9 @@ Expected<void> SimBench::place(const Placement& where) {
   return {};
 }
 
-std::optional<nlohmann::json> SimBench::truth_now() const {
+StepTruth SimBench::truth_now() const {
   std::lock_guard lock(m_);
-  const Eigen::Vector3d w = spin_axis_ * turntable_sim->true_rate_dps();
-  return nlohmann::json{{"acc_g", {gravity_[0], gravity_[1], gravity_[2]}}, {"rate_dps", {w[0], w[1], w[2]}}};
+  return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps()};
 }
 
 void SimBench::resume_at(double clock_s) { virtual_clock->advance(clock_s - virtual_clock->now_s()); }

@@ -27,24 +27,24 @@ struct SimBenchOptions {
   std::string turntable = "oriental-az";
 };
 
-class SimBench : public Bench {
+class SimBench : public Bench, public SimulationHooks {
  public:
   static Expected<std::unique_ptr<SimBench>> create(const SimBenchOptions& options);
   ~SimBench() override;
 
   std::shared_ptr<core::BenchClock> clock() override { return virtual_clock; }
-  devices::Inclinometer& inclinometer() override { return *inclinometer_driver; }
-  devices::Turntable& turntable() override { return *turntable_driver; }
+  Inclinometer& inclinometer() override { return *inclinometer_plug; }
+  Turntable& turntable() override { return *turntable_plug; }
   std::vector<devices::nodes::NodeLink*> links() override;
   int rate_hz() const override { return options.rate_hz; }
-  bool simulated() const override { return true; }
   // The simulated operator: a free orientation is a random direction; every
   // pose is missed by about `placement_error_deg`.
   Expected<void> place(const Placement& where) override;
   Expected<void> prompt(const std::string&, const std::string&) override { return {}; }
+  SimulationHooks* simulation() override { return this; }
   void begin_step(std::size_t index) override;
   void resume_at(double clock_s) override;
-  std::optional<nlohmann::json> truth_now() const override;
+  StepTruth truth_now() const override;
 
   std::shared_ptr<core::VirtualClock> virtual_clock;
   std::shared_ptr<devices::sim::SimInclinometer> inclinometer_sim;
@@ -52,6 +52,8 @@ class SimBench : public Bench {
   std::unique_ptr<devices::sim::ModbusServer> server;
   std::optional<devices::Inclinometer> inclinometer_driver;
   std::unique_ptr<devices::Turntable> turntable_driver;
+  std::unique_ptr<ModbusInclinometer> inclinometer_plug;
+  std::unique_ptr<ModbusTurntable> turntable_plug;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes;
   SimBenchOptions options;
 

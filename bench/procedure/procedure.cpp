@@ -226,13 +226,24 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
   for (std::size_t i = 0; i < steps.size(); ++i) {
     Step s = parse_step(c, steps[i], i, settle, capture);
     if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));
-    if (std::holds_alternative<CaptureStep>(s.kind)) {
-      const bool after_target = !p.steps.empty() && (std::holds_alternative<PoseStep>(p.steps.back().kind) ||
-                                                     std::holds_alternative<SpinStep>(p.steps.back().kind));
+    // A pose or spin records through the capture after it: bound to it here,
+    // so a pose without one is refused before anything moves.
+    const bool after_target = !p.steps.empty() && (std::holds_alternative<PoseStep>(p.steps.back().kind) ||
+                                                   std::holds_alternative<SpinStep>(p.steps.back().kind));
+    if (const auto* cs = std::get_if<CaptureStep>(&s.kind)) {
       if (!after_target) c.fail(steps[i], fmt::format("step {} (capture) must follow a pose or a spin", i + 1));
+      if (auto* pose = std::get_if<PoseStep>(&p.steps.back().kind)) pose->capture = cs->capture;
+      if (auto* spin = std::get_if<SpinStep>(&p.steps.back().kind)) spin->capture = cs->capture;
+    } else if (after_target) {
+      c.fail(steps[i - 1], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing", i,
+                                       p.steps.back().kind_name(), p.steps.back().name));
     }
     p.steps.push_back(std::move(s));
   }
+  if (const auto& last = p.steps.back();
+      std::holds_alternative<PoseStep>(last.kind) || std::holds_alternative<SpinStep>(last.kind))
+    c.fail(steps[steps.size() - 1], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing",
+                                                steps.size(), last.kind_name(), last.name));
   return p;
 }
 

@@ -60,10 +60,12 @@ struct PoseStep {
   bool unknown = false;                                // a free orientation: only |a| = 1 g
   double tolerance_deg = 1.0;                          // inclinometer check of the placed pose
   bool motorised = false;                              // set by a tilt stage rather than the operator
+  CaptureSpec capture;                                 // the capture step after it (bound at parse)
 };
 
 struct SpinStep {
   Eigen::Vector3d rate_dps = Eigen::Vector3d::Zero();  // node axes; the table turns about the vertical
+  CaptureSpec capture;                                 // the capture step after it (bound at parse)
 };
 
 struct RotateStep {

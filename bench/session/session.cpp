@@ -24,20 +24,6 @@ constexpr const char* kLock = ".calbench.lock";
 
 std::string session_name(const fs::path& dir) { return fmt::format("session {}", dir.string()); }
 
-bool is_vec3(const json& j) {
-  if (!j.is_array() || j.size() != 3) return false;
-  for (const auto& v : j)
-    if (!v.is_number()) return false;
-  return true;
-}
-
-bool numbers_or_null(const json& j) {
-  if (!j.is_object()) return false;
-  for (const auto& [k, v] : j.items())
-    if (!v.is_number() && !v.is_null()) return false;
-  return true;
-}
-
 }  // namespace
 
 std::string journal_record_problem(const json& r) {
@@ -45,38 +31,8 @@ std::string journal_record_problem(const json& r) {
   if (!r.contains("event") || !r["event"].is_string()) return "it has no \"event\" string";
   if (r.contains("clock_s") && !r["clock_s"].is_number()) return "its clock_s is not a number";
   if (r["event"] != "step_done") return {};
-  if (!r.contains("step") || !r["step"].is_string()) return "a step_done record has no \"step\" string";
-  if (const auto bad = core::file_name_problem(r["step"].get<std::string>()); !bad.empty())
-    return fmt::format("its step name cannot be a capture folder: {}", bad);
-  if (r.contains("kind") && !r["kind"].is_string()) return "its kind is not a string";
-  if (r.contains("use") && r["use"] != "fit" && r["use"] != "verify") return "its use is not fit or verify";
-  if (r.contains("inclinometer_std_deg") && !r["inclinometer_std_deg"].is_number())
-    return "its inclinometer_std_deg is not a number";
-  if (r.contains("samples")) {
-    if (!r["samples"].is_array()) return "its samples is not an array";
-    for (const auto& n : r["samples"])
-      if (!n.is_number_unsigned() && !(n.is_number_integer() && n.get<std::int64_t>() >= 0))
-        return "its samples are not counts";
-  }
-  if (r.contains("stats")) {
-    if (!r["stats"].is_object()) return "its stats is not an object";
-    for (const auto& [serial, s] : r["stats"].items())
-      if (!numbers_or_null(s)) return "its stats are not numbers per node";
-  }
-  if (r.contains("reference")) {
-    const auto& ref = r["reference"];
-    if (!ref.is_object()) return "its reference is not an object";
-    if (ref.contains("static")) {
-      if (!(ref["static"] == "unknown" || is_vec3(ref["static"]))) return "its static reference is not [x, y, z] or unknown";
-    } else if (ref.contains("rate_dps")) {
-      if (!is_vec3(ref["rate_dps"])) return "its rate_dps reference is not [x, y, z]";
-    } else if (ref.contains("rotation_deg")) {
-      if (!is_vec3(ref["rotation_deg"])) return "its rotation_deg reference is not [x, y, z]";
-    } else {
-      return "its reference is none of static, rate_dps, rotation_deg";
-    }
-  }
-  return {};
+  auto step = step_done_from_json(r, "the step_done record");
+  return step ? std::string() : step.error().message;
 }
 
 Expected<JournalText> parse_journal(std::string_view text, const std::string& source) {
@@ -102,6 +58,7 @@ Expected<JournalText> parse_journal(std::string_view text, const std::string& so
       return fail(ErrorKind::integrity,
                   fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
     if ((*rec)["event"] == "finished") out.finished = true;
+    if ((*rec)["event"] == "step_done") out.steps.push_back(*step_done_from_json(*rec, where));
     out.records.push_back(std::move(*rec));
   }
   return out;
@@ -161,6 +118,7 @@ Expected<Session> Session::read(const fs::path& dir, bool repair) {
   auto parsed = parse_journal(*j, journal_path.string());
   if (!parsed) return tl::unexpected(parsed.error());
   s.journal_ = std::move(parsed->records);
+  s.steps_ = std::move(parsed->steps);
   s.finished_ = parsed->finished;
   s.recovery_note_ = std::move(parsed->torn_tail_note);
   if (repair && !s.finished_) {
@@ -189,6 +147,10 @@ Expected<void> Session::append(const json& record) {
   if (auto w = writable(); !w) return w;
   if (const auto problem = journal_record_problem(record); !problem.empty())
     return fail(ErrorKind::invalid_input, fmt::format("a journal record must be one calbench can read back: {}", problem));
+  if (unsynced_files_) {
+    if (auto f = core::sync_filesystem(dir_); !f) return f;
+    unsynced_files_ = false;
+  }
   const std::string line = core::dump_json(record) + "\n";
   const auto path = dir_ / kJournal;
   const int fd = ::open(path.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
@@ -208,14 +170,16 @@ Expected<void> Session::append(const json& record) {
   ::close(fd);
   if (!synced) return fail(ErrorKind::io, fmt::format("cannot flush {} to disk", path.string()));
   journal_.push_back(record);
+  if (record["event"] == "step_done") steps_.push_back(*step_done_from_json(record, path.string()));
   if (record["event"] == "finished") finished_ = true;
   return {};
 }
 
+Expected<void> Session::append_step(const StepDone& step) { return append(to_json(step)); }
+
 std::set<std::string> Session::completed_steps() const {
   std::set<std::string> done;
-  for (const auto& r : journal_)
-    if (r["event"] == "step_done") done.insert(r["step"].get<std::string>());
+  for (const auto& r : steps_) done.insert(r.step);
   return done;
 }
 
@@ -226,7 +190,9 @@ Expected<void> Session::write_file(const fs::path& relative, const std::string& 
   std::error_code ec;
   fs::create_directories((dir_ / relative).parent_path(), ec);
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", (dir_ / relative).parent_path().string(), ec.message()));
-  return core::write_file_atomically(dir_ / relative, content);
+  auto w = core::write_file_atomically(dir_ / relative, content, core::Durability::deferred);
+  if (w) unsynced_files_ = true;
+  return w;
 }
 
 Expected<void> Session::finish() {

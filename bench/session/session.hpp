@@ -8,7 +8,11 @@
 //   SESSION/...                  references, fits, calibration files (written atomically)
 //
 // The journal is the truth about progress: a step is done when its
-// `step_done` record is on disk. A crash (even kill -9) can cut only the last
+// `step_done` record is on disk. Files are written atomically but flushed as
+// a batch: the next journal record first makes every file written since the
+// last one durable (one syncfs), then itself (one fsync) — a step's captures
+// cost two flushes, not one per node, and a record never names a file that a
+// crash could still take away. A crash (even kill -9) can cut only the last
 // line short; resuming drops such a tail and says so, while a broken line
 // before the end is an integrity error. A finished session is read-only.
 //
@@ -24,6 +28,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "bench/session/journal_records.hpp"
 #include "core/error.hpp"
 #include "core/process_lock.hpp"
 
@@ -44,16 +49,21 @@ class Session {
   const std::filesystem::path& dir() const { return dir_; }
   const nlohmann::json& manifest() const { return manifest_; }
   const std::vector<nlohmann::json>& journal() const { return journal_; }
+  // The journal's step_done records, typed, in order.
+  const std::vector<StepDone>& steps() const { return steps_; }
   bool finished() const { return finished_; }
   // Notes about what resuming found and mended (a cut-short last line,
   // leftover temporary files), empty if nothing.
   const std::string& recovery_note() const { return recovery_note_; }
 
-  // Appends one record (an object with an "event" field) and flushes it to disk.
+  // Appends one record (an object with an "event" field) and flushes it to
+  // disk, after the files written since the last record.
   Expected<void> append(const nlohmann::json& record);
+  Expected<void> append_step(const StepDone& step);
   // Steps whose `step_done` record is in the journal.
   std::set<std::string> completed_steps() const;
-  // Writes a file inside the session atomically (relative path).
+  // Writes a file inside the session atomically (relative path); durable
+  // once the next record is appended.
   Expected<void> write_file(const std::filesystem::path& relative, const std::string& content);
   // Appends `finished` and makes the session read-only.
   Expected<void> finish();
@@ -65,7 +75,9 @@ class Session {
   std::filesystem::path dir_;
   nlohmann::json manifest_;
   std::vector<nlohmann::json> journal_;
+  std::vector<StepDone> steps_;
   bool finished_ = false;
+  bool unsynced_files_ = false;  // written since the last record, not yet flushed
   std::string recovery_note_;
   core::ProcessLock lock_;
 };
@@ -76,13 +88,14 @@ class Session {
 // could not have written, is an integrity error naming `source:line`.
 struct JournalText {
   std::vector<nlohmann::json> records;
+  std::vector<StepDone> steps;  // the step_done records among them, typed
   bool finished = false;
   std::string torn_tail_note;
 };
 Expected<JournalText> parse_journal(std::string_view text, const std::string& source);
 
-// Why a journal record cannot be one calbench wrote ("" if it can): the
-// fields the engine reads back, each of the type it reads.
+// Why a journal record cannot be one calbench wrote ("" if it can): an event
+// name, and for a step_done record what step_done_from_json refuses.
 std::string journal_record_problem(const nlohmann::json& record);
 
 }  // namespace calbench::bench

@@ -16,7 +16,7 @@ Expected<Inclinometer> Inclinometer::open(const Profile& profile, const PortSpec
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is a turntable, not an inclinometer", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return Inclinometer(profile, std::move(*c), clock ? std::move(clock) : core::real_clock());
+  return Inclinometer(profile, std::move(*c), std::move(clock));
 }
 
 Expected<TiltReading> Inclinometer::read() {

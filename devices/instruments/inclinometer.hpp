@@ -24,7 +24,7 @@ struct StableTilt {
 class Inclinometer {
  public:
   static Expected<Inclinometer> open(const modbus::Profile& profile, const modbus::PortSpec& port,
-                                     const modbus::ClientOptions& options, std::shared_ptr<core::BenchClock> clock = nullptr);
+                                     const modbus::ClientOptions& options, std::shared_ptr<core::BenchClock> clock);
   Expected<TiltReading> read();
   Expected<StableTilt> read_stable(int samples, std::chrono::milliseconds interval);
   modbus::ModbusClient& client() { return *client_; }

@@ -22,7 +22,7 @@ Expected<std::unique_ptr<Turntable>> Turntable::open(const Profile& profile, con
     return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
-  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), clock ? std::move(clock) : core::real_clock()));
+  return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), std::move(clock)));
 }
 
 Turntable::~Turntable() {

@@ -39,7 +39,7 @@ class Turntable {
  public:
   static Expected<std::unique_ptr<Turntable>> open(const modbus::Profile& profile, const modbus::PortSpec& port,
                                                    const modbus::ClientOptions& options,
-                                                   std::shared_ptr<core::BenchClock> clock = nullptr);
+                                                   std::shared_ptr<core::BenchClock> clock);
   ~Turntable();
 
   Expected<void> set_rate(double dps);  // configures and starts

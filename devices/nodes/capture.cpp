@@ -11,6 +11,8 @@ std::optional<std::string> CaptureOptions::validate() const {
   if (rate_hz < 1 || rate_hz > 10000) return fmt::format("rate {} Hz must be 1-10000", rate_hz);
   if (samples < 1) return "capture at least one sample";
   if (sync_exchanges < 2) return "at least 2 clock exchanges before and after";
+  if (idle_wait <= std::chrono::microseconds(0) || idle_wait > std::chrono::milliseconds(100))
+    return "the idle wait must be more than 0 and at most 100 ms";
   return std::nullopt;
 }
 
@@ -24,8 +26,7 @@ double NodeCapture::host_time(std::uint32_t node_ticks) const {
 }
 
 std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink,
-                                 std::shared_ptr<core::BenchClock> clock) {
-  if (!clock) clock = core::real_clock();
+                                 const std::shared_ptr<core::BenchClock>& clock) {
   std::vector<NodeCapture> out(links.size());
   std::vector<std::vector<ClockExchange>> exchanges(links.size());
   std::vector<StreamParser> parsers(links.size());
@@ -68,6 +69,12 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
       if (active[i] && out[i].received < o.samples) return true;
     return false;
   };
+  // One link: its receive waits for data. Several: each is asked without
+  // waiting, and a pass that brought nothing sleeps `idle_wait` before the
+  // next, so an idle bench does not spin a core (on a virtual clock the sleep
+  // is what makes simulated time pass).
+  const bool one_blocking_link = links.size() == 1 && !clock->is_virtual();
+  const auto receive_wait = one_blocking_link ? std::chrono::ceil<std::chrono::milliseconds>(o.idle_wait) : std::chrono::milliseconds(0);
   while (streaming()) {
     if (o.stop && o.stop()) {
       for (auto& c : out) c.stopped_early = true;
@@ -76,19 +83,19 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     bool any = false;
     for (std::size_t i = 0; i < links.size(); ++i) {
       if (!active[i] || out[i].received >= o.samples) continue;
-      auto bytes = links[i]->receive(std::chrono::milliseconds(links.size() > 1 || clock->is_virtual() ? 0 : 1));
+      auto bytes = links[i]->receive(receive_wait);
       if (!bytes) { fail_node(i, bytes.error()); continue; }
-      const double now = clock->now_s();
-      if (!bytes->empty()) {
-        last_data[i] = now;
-        any = true;
-      }
       for (const auto& s : parsers[i].push(*bytes)) {
         if (out[i].received >= o.samples) break;  // beyond the declared count: not ours
         if (stale(i, s.node_ticks)) { ++out[i].stale_dropped; continue; }
         ++out[i].received;
         if (o.keep_samples) out[i].samples.push_back(s);
         if (sink) sink(i, s);
+      }
+      const double now = clock->now_s();
+      if (!bytes->empty()) {
+        last_data[i] = now;
+        any = true;
       }
       if (now - last_data[i] > timeout_s)
         fail_node(i, Error{ErrorKind::timeout, fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
@@ -97,8 +104,7 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
         last_sync[i] = now;
       }
     }
-    // Nothing arrived: let time pass (on a virtual clock this is what makes it pass).
-    if (!any && clock->is_virtual()) clock->sleep_for(std::chrono::microseconds(500));
+    if (!any && !one_blocking_link) clock->sleep_for(o.idle_wait);
   }
   for (std::size_t i = 0; i < links.size(); ++i) {
     if (!active[i]) { out[i].stats = parsers[i].stats(); continue; }

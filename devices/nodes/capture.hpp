@@ -20,6 +20,9 @@ struct CaptureOptions {
   int sync_exchanges = 16;                 // before and after the stream
   std::chrono::milliseconds sync_every{500};  // one exchange this often while streaming
   std::chrono::milliseconds timeout{2000};    // no data for this long: the node has failed
+  // A pass over the links that brought nothing waits this long before the
+  // next: at 1 kHz a sample or two per node per pass, and no core spun idle.
+  std::chrono::microseconds idle_wait{500};
   // false: samples go only to the sink (which journals them) and are not kept,
   // so a stream of any length runs in constant memory; the caller gives them
   // host times with NodeCapture::host_time afterwards.
@@ -50,7 +53,7 @@ using SampleSink = std::function<void(std::size_t node, const Sample&)>;
 
 // Time (timeouts, the sync cadence, idle waits) comes from `clock`: with the
 // simulated bench's virtual clock, waiting for data advances simulated time.
-std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& options, const SampleSink& sink = {},
-                                 std::shared_ptr<core::BenchClock> clock = nullptr);
+std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& options, const SampleSink& sink,
+                                 const std::shared_ptr<core::BenchClock>& clock);
 
 }  // namespace calbench::devices::nodes

@@ -21,7 +21,7 @@ namespace calbench::devices::sim {
 
 class SimDevice {
  public:
-  explicit SimDevice(std::shared_ptr<core::BenchClock> clock) : clock_(clock ? std::move(clock) : core::real_clock()) {}
+  explicit SimDevice(std::shared_ptr<core::BenchClock> clock) : clock_(std::move(clock)) {}
   virtual ~SimDevice() = default;
   virtual const modbus::Profile& profile() const = 0;
   int unit() const { return unit_; }
@@ -53,7 +53,7 @@ struct InclinometerWorld {
 class SimInclinometer : public SimDevice {
  public:
   SimInclinometer(modbus::Profile profile, InclinometerWorld world, std::uint64_t seed,
-                  std::shared_ptr<core::BenchClock> clock = nullptr);
+                  std::shared_ptr<core::BenchClock> clock);
   const modbus::Profile& profile() const override { return profile_; }
   void set_tilt(double x_deg, double y_deg);
   void reseed(std::uint64_t seed);
@@ -70,7 +70,7 @@ class SimInclinometer : public SimDevice {
 
 class SimTurntable : public SimDevice {
  public:
-  SimTurntable(modbus::Profile profile, std::uint64_t seed, std::shared_ptr<core::BenchClock> clock = nullptr);
+  SimTurntable(modbus::Profile profile, std::uint64_t seed, std::shared_ptr<core::BenchClock> clock);
   const modbus::Profile& profile() const override { return profile_; }
   // World state, for tests: the true rate (deg/s) and position (deg).
   double true_rate_dps();

@@ -1,0 +1,144 @@
+#include "bench/session/journal_records.hpp"
+
+#include <fmt/format.h>
+
+#include "calib/calibration_file.hpp"
+#include "core/file_name.hpp"
+#include "core/json_fields.hpp"
+
+namespace calbench::bench {
+using core::JsonFields;
+using nlohmann::json;
+
+namespace {
+
+json vec(const Eigen::Vector3d& v) { return calib::vector_json(v); }
+
+Eigen::Vector3d vec_from(const JsonFields& f, const json& j, const std::string& path) {
+  const auto& a = f.array(j, path);
+  if (a.size() != 3) f.fail(path, "must be [x, y, z]");
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v[i] = f.number(a[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
+  return v;
+}
+
+std::optional<double> opt_number(const JsonFields& f, const json& j, const char* key, const std::string& path) {
+  if (!f.has(j, key) || j[key].is_null()) return std::nullopt;
+  return f.number(j[key], path + key);
+}
+
+}  // namespace
+
+json to_json(const StepReference& r) {
+  switch (r.kind) {
+    case calib::ReferenceKind::static_known: return {{"static", vec(r.value)}};
+    case calib::ReferenceKind::static_unknown: return {{"static", "unknown"}};
+    case calib::ReferenceKind::rate: return {{"rate_dps", vec(r.value)}};
+    case calib::ReferenceKind::rotation: return {{"rotation_deg", vec(r.value)}};
+    case calib::ReferenceKind::transition: break;  // recordings only: a session step is never one
+  }
+  return json::object();
+}
+
+json to_json(const StepTruth& t) { return {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}}; }
+
+json to_json(const StepDone& r) {
+  json j = {{"event", "step_done"}, {"step", r.step}, {"kind", r.kind},
+            {"use", r.use == calib::SegmentUse::verify ? "verify" : "fit"}};
+  if (r.has_capture()) {
+    j["samples"] = r.samples;
+    json stats = json::object();
+    for (const auto& [serial, s] : r.stats) {
+      json e = json::object();
+      if (s.noise_counts) e["noise_counts"] = *s.noise_counts;
+      if (s.temperature_c) e["temperature_c"] = *s.temperature_c;
+      stats[serial] = e;
+    }
+    j["stats"] = stats;
+  }
+  if (r.reference) j["reference"] = to_json(*r.reference);
+  if (r.inclinometer_std_deg) j["inclinometer_std_deg"] = *r.inclinometer_std_deg;
+  if (r.recaptures) j["recaptures"] = r.recaptures;
+  if (r.truth) j["truth"] = to_json(*r.truth);
+  if (r.checks) {
+    json checks = json::object();
+    for (const auto& [serial, vs] : *r.checks) {
+      checks[serial] = json::array();
+      for (const auto& v : vs) checks[serial].push_back(calib::to_json(v));
+    }
+    j["checks"] = checks;
+  }
+  if (r.clock_s) j["clock_s"] = *r.clock_s;
+  return j;
+}
+
+Expected<StepDone> step_done_from_json(const json& j, const std::string& source) {
+  return core::read_json_fields(source, ErrorKind::integrity, [&](const JsonFields& f) {
+    StepDone r;
+    f.object(j, "");
+    if (!f.has(j, "step")) f.fail("step", "is missing from a step_done record");
+    r.step = f.string(j["step"], "step");
+    if (const auto bad = core::file_name_problem(r.step); !bad.empty())
+      f.fail("step", fmt::format("cannot be a capture folder: {}", bad));
+    if (f.has(j, "kind")) r.kind = f.string(j["kind"], "kind");
+    if (f.has(j, "use")) {
+      const std::string use = f.string(j["use"], "use");
+      if (use != "fit" && use != "verify") f.fail("use", "must be fit or verify");
+      r.use = use == "verify" ? calib::SegmentUse::verify : calib::SegmentUse::fit;
+    }
+    if (f.has(j, "samples")) {
+      const auto& a = f.array(j["samples"], "samples");
+      for (std::size_t i = 0; i < a.size(); ++i)
+        r.samples.push_back(static_cast<std::size_t>(f.unsigned_integer(a[i], fmt::format("samples[{}]", i))));
+    }
+    if (f.has(j, "stats"))
+      for (const auto& [serial, s] : f.object(j["stats"], "stats").items()) {
+        const std::string p = "stats." + serial + ".";
+        f.object(s, p.substr(0, p.size() - 1));
+        r.stats[serial] = CaptureStats{opt_number(f, s, "noise_counts", p), opt_number(f, s, "temperature_c", p)};
+      }
+    if (f.has(j, "reference")) {
+      const auto& ref = f.object(j["reference"], "reference");
+      StepReference sr;
+      if (f.has(ref, "static")) {
+        if (ref["static"].is_string()) {
+          if (ref["static"] != "unknown") f.fail("reference.static", "must be [x, y, z] or unknown");
+          sr.kind = calib::ReferenceKind::static_unknown;
+        } else {
+          sr.kind = calib::ReferenceKind::static_known;
+          sr.value = vec_from(f, ref["static"], "reference.static");
+        }
+      } else if (f.has(ref, "rate_dps")) {
+        sr.kind = calib::ReferenceKind::rate;
+        sr.value = vec_from(f, ref["rate_dps"], "reference.rate_dps");
+      } else if (f.has(ref, "rotation_deg")) {
+        sr.kind = calib::ReferenceKind::rotation;
+        sr.value = vec_from(f, ref["rotation_deg"], "reference.rotation_deg");
+      } else {
+        f.fail("reference", "is none of static, rate_dps, rotation_deg");
+      }
+      r.reference = sr;
+    }
+    r.inclinometer_std_deg = opt_number(f, j, "inclinometer_std_deg", "");
+    if (f.has(j, "recaptures")) r.recaptures = static_cast<int>(f.integer(j["recaptures"], "recaptures", 0, 1000000));
+    if (f.has(j, "truth")) {
+      const auto& t = f.object(j["truth"], "truth");
+      StepTruth truth;
+      if (f.has(t, "acc_g")) truth.acc_g = vec_from(f, t["acc_g"], "truth.acc_g");
+      if (f.has(t, "rate_dps")) truth.rate_dps = vec_from(f, t["rate_dps"], "truth.rate_dps");
+      r.truth = truth;
+    }
+    if (f.has(j, "checks")) {
+      r.checks.emplace();
+      for (const auto& [serial, vs] : f.object(j["checks"], "checks").items()) {
+        const auto& a = f.array(vs, "checks." + serial);
+        auto& out = (*r.checks)[serial];
+        for (std::size_t i = 0; i < a.size(); ++i) out.push_back(calib::verdict_from_json(f, a[i], fmt::format("checks.{}[{}]", serial, i)));
+      }
+    }
+    r.clock_s = opt_number(f, j, "clock_s", "");
+    return r;
+  });
+}
+
+}  // namespace calbench::bench

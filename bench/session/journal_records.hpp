@@ -1,0 +1,67 @@
+#pragma once
+// The journal's step records (SESSION/journal.jsonl, one JSON object a line):
+// what the engine writes when a step is done, and what resume, the session's
+// finish, the measurements and `export-recording` read back. One struct, one
+// to_json and one step_done_from_json, here where the journal is owned.
+//
+//   {"event": "step_done", "step": NAME, "kind": "pose", "use": "fit" | "verify",
+//    "samples": [per node], "stats": {SERIAL: {"noise_counts", "temperature_c"}},
+//    "reference": {"static": [x, y, z] | "unknown"} | {"rate_dps": [x, y, z]}
+//                 | {"rotation_deg": [x, y, z]},
+//    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps"},
+//    "checks": {SERIAL: [verdicts]}, "clock_s"}
+//
+// Every field but "event" and "step" may be absent (a prompt step has none of
+// them). Sessions of calbench 0.1.0 wrote exactly these records.
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "calib/comparison.hpp"
+#include "calib/references.hpp"
+#include "core/error.hpp"
+
+namespace calbench::bench {
+
+// Per node, of one capture (measurements.hpp takes them).
+struct CaptureStats {
+  std::optional<double> noise_counts;   // the largest standard deviation of the six raw channels
+  std::optional<double> temperature_c;  // mean
+};
+
+// What the bench measured the nodes felt during the step's capture.
+struct StepReference {
+  calib::ReferenceKind kind = calib::ReferenceKind::static_known;
+  Eigen::Vector3d value = Eigen::Vector3d::Zero();  // g, °/s or ° (node axes); unused for static_unknown
+};
+
+// What the simulated world truly was (simulated benches only).
+struct StepTruth {
+  Eigen::Vector3d acc_g = Eigen::Vector3d::Zero(), rate_dps = Eigen::Vector3d::Zero();
+};
+
+struct StepDone {
+  std::string step, kind;
+  calib::SegmentUse use = calib::SegmentUse::fit;
+  std::vector<std::size_t> samples;             // per node, in the bracket's order
+  std::map<std::string, CaptureStats> stats;    // per serial
+  std::optional<StepReference> reference;
+  std::optional<double> inclinometer_std_deg;
+  int recaptures = 0;                           // a bumped bracket measured and captured again
+  std::optional<StepTruth> truth;
+  std::optional<std::map<std::string, std::vector<calib::Verdict>>> checks;  // verify steps, per serial
+  std::optional<double> clock_s;
+  bool has_capture() const { return !samples.empty(); }
+};
+
+nlohmann::json to_json(const StepDone& r);
+nlohmann::json to_json(const StepReference& r);
+nlohmann::json to_json(const StepTruth& t);
+// A step_done record read back; errors name `source` and the field.
+Expected<StepDone> step_done_from_json(const nlohmann::json& j, const std::string& source);
+
+}  // namespace calbench::bench
