@@ -1,8 +1,8 @@
-#include <iostream>
-#include <map>
-
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+
+#include <iostream>
+#include <map>
 
 #include "bench/commands.hpp"
 #include "core/version.hpp"

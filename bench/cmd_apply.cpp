@@ -1,17 +1,17 @@
 // calbench apply: calibrated values for every row of a recording.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <iostream>
 #include <memory>
 #include <sstream>
 
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
-
-#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
 #include "bench/output.hpp"
 #include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/atomic_file.hpp"
 
 namespace calbench::bench {
 namespace {
@@ -36,16 +36,27 @@ Runner add_apply_command(CLI::App& app) {
   cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
   args->recording.add_to(*cmd);
   cmd->add_option("-o,--output", args->out, "output CSV, written atomically (default, or -: standard output)");
-  cmd->footer("Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
-              "Columns of a sensor the file or the recording lacks are left empty.");
+  cmd->footer(
+      "Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
+      "Columns of a sensor the file or the recording lacks are left empty.");
   return [args] {
     auto text = core::read_text_file(args->calfile);
-    if (!text) { spdlog::error("{}", text.error().message); return 1; }
+    if (!text) {
+      spdlog::error("{}", text.error().message);
+      return 1;
+    }
     auto cal = calib::read_calibration(*text, args->calfile);
-    if (!cal) { spdlog::error("{}", cal.error().message); return 1; }
+    if (!cal) {
+      spdlog::error("{}", cal.error().message);
+      return 1;
+    }
     auto rec = load_recording(args->recording);
-    if (!rec) { spdlog::error("{}", rec.error().message); return 1; }
-    if (cal->gyro && !rec->has_gyro) spdlog::warn("{} has no gyroscope columns: gx_dps..gz_dps stay empty", rec->source);
+    if (!rec) {
+      spdlog::error("{}", rec.error().message);
+      return 1;
+    }
+    if (cal->gyro && !rec->has_gyro)
+      spdlog::warn("{} has no gyroscope columns: gx_dps..gz_dps stay empty", rec->source);
     std::ostringstream out;
     out << "segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps\n";
     for (const auto& r : rec->rows) {
@@ -53,7 +64,10 @@ Runner add_apply_command(CLI::App& app) {
       out << (cal->accel ? cells(cal->accel->model, r.acc) : ",,") << ',';
       out << (cal->gyro && rec->has_gyro ? cells(cal->gyro->model, r.gyr) : ",,") << '\n';
     }
-    if (auto w = write_output(args->out.empty() ? "-" : args->out, out.str()); !w) { spdlog::error("{}", w.error().message); return 1; }
+    if (auto w = write_output(args->out.empty() ? "-" : args->out, out.str()); !w) {
+      spdlog::error("{}", w.error().message);
+      return 1;
+    }
     return 0;
   };
 }

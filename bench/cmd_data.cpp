@@ -1,9 +1,9 @@
 // calbench procedures / calbench profiles: what is built in and found on the data path.
-#include <iostream>
-
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+
+#include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "bench/commands.hpp"
 #include "bench/data_files.hpp"
@@ -21,15 +21,17 @@ struct ListArgs {
 Runner add_list_command(CLI::App& app, DataKind kind) {
   auto a = std::make_shared<ListArgs>();
   const bool procs = kind == DataKind::procedures;
-  auto* cmd = app.add_subcommand(to_string(kind), procs ? "list the procedures calbench finds (`calbench run NAME`)"
-                                                        : "list the instrument profiles calbench finds (`--profile NAME`)");
+  auto* cmd =
+      app.add_subcommand(to_string(kind), procs ? "list the procedures calbench finds (`calbench run NAME`)"
+                                                : "list the instrument profiles calbench finds (`--profile NAME`)");
   cmd->add_flag("--json", a->json, "print one JSON object");
   cmd->add_flag("--names", a->names, "print the names only, one a line");
   std::string where;
   for (const auto& d : data_dirs(kind)) where += (where.empty() ? "" : ", ") + d.string();
-  cmd->footer(fmt::format("Searched in this order (the first NAME.yaml wins): next to the installed binary "
-                          "(BIN/../share/calbench/{0}), $CALBENCH_DATA/{0}, the source tree's fixtures/{0}.",
-                          to_string(kind)));
+  cmd->footer(
+      fmt::format("Searched in this order (the first NAME.yaml wins): next to the installed binary "
+                  "(BIN/../share/calbench/{0}), $CALBENCH_DATA/{0}, the source tree's fixtures/{0}.",
+                  to_string(kind)));
   return [a, kind, procs] {
     nlohmann::json out = nlohmann::json::array();
     for (const auto& name : list_data(kind)) {
@@ -62,11 +64,16 @@ Runner add_list_command(CLI::App& app, DataKind kind) {
       return 0;
     }
     for (const auto& e : out) {
-      if (a->names) { std::cout << e["name"].get<std::string>() << "\n"; continue; }
-      const std::string what = e.contains("error") ? "unreadable: " + e["error"].get<std::string>()
-                               : procs ? fmt::format("{} steps — {}", e["steps"].get<std::size_t>(), e["description"].get<std::string>())
-                                       : fmt::format("{} {}", e["kind"].get<std::string>(), e["model"].get<std::string>());
-      std::cout << fmt::format("{:<24} {}\n{:<24} {}\n", e["name"].get<std::string>(), what, "", e["file"].get<std::string>());
+      if (a->names) {
+        std::cout << e["name"].get<std::string>() << "\n";
+        continue;
+      }
+      const std::string what =
+          e.contains("error") ? "unreadable: " + e["error"].get<std::string>()
+          : procs ? fmt::format("{} steps — {}", e["steps"].get<std::size_t>(), e["description"].get<std::string>())
+                  : fmt::format("{} {}", e["kind"].get<std::string>(), e["model"].get<std::string>());
+      std::cout << fmt::format("{:<24} {}\n{:<24} {}\n", e["name"].get<std::string>(), what, "",
+                               e["file"].get<std::string>());
     }
     return 0;
   };
@@ -74,7 +81,11 @@ Runner add_list_command(CLI::App& app, DataKind kind) {
 
 }  // namespace
 
-Runner add_procedures_command(CLI::App& app) { return add_list_command(app, DataKind::procedures); }
-Runner add_profiles_command(CLI::App& app) { return add_list_command(app, DataKind::profiles); }
+Runner add_procedures_command(CLI::App& app) {
+  return add_list_command(app, DataKind::procedures);
+}
+Runner add_profiles_command(CLI::App& app) {
+  return add_list_command(app, DataKind::profiles);
+}
 
 }  // namespace calbench::bench

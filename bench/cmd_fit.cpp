@@ -1,18 +1,19 @@
 // calbench fit / calbench compare
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <chrono>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 
-#include <fmt/chrono.h>
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
-
-#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "bench/fit_outputs.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
+#include "core/atomic_file.hpp"
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
@@ -65,7 +66,8 @@ Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in) {
   bool explicit_methods = false;
   auto methods = methods_of(args.methods, explicit_methods);
   if (!methods) return tl::unexpected(methods.error());
-  for (const auto& note : in.observations.notes) spdlog::warn("{}", note.rfind("warning: ", 0) == 0 ? note.substr(9) : note);
+  for (const auto& note : in.observations.notes)
+    spdlog::warn("{}", note.rfind("warning: ", 0) == 0 ? note.substr(9) : note);
   auto nf = calib::fit_node(in.observations, in.references.node, *methods);
   for (const auto& w : nf.warnings) spdlog::warn("{}", w);
   for (const auto& m : nf.methods) {
@@ -107,16 +109,17 @@ Runner add_fit_command(CLI::App& app) {
         if (m.fitted_any()) names.push_back(calib::calibration_file_name(nf->node.serial, m.method));
       for (const auto& n : names)
         if (const auto p = std::filesystem::path(args->out) / n; std::filesystem::exists(p, ec))
-          return report_error({ErrorKind::invalid_input, fmt::format("{} exists; give --force to replace the calibration "
-                                                                     "files in {}, or choose another --out",
-                                                                     p.string(), args->out)});
+          return report_error(
+              {ErrorKind::invalid_input, fmt::format("{} exists; give --force to replace the calibration "
+                                                     "files in {}, or choose another --out",
+                                                     p.string(), args->out)});
     }
     const nlohmann::json source = {{"recording", args->input.recording.path},
                                    {"recording_sha256", in->recording_sha256},
                                    {"references", args->input.refs.empty() ? "--detect-static" : args->input.refs}};
-    const std::string created = now_utc();
-    int written = 0;
+    bool any = false;
     for (const auto& m : nf->methods) {
+      any |= m.fitted_any();
       if (!m.fitted_any()) {
         spdlog::warn("{}: not fitted: {}", m.method.name(), m.accel.skipped.empty() ? m.gyro.skipped : m.accel.skipped);
         continue;
@@ -125,18 +128,16 @@ Runner add_fit_command(CLI::App& app) {
         spdlog::warn("{} accelerometer: not fitted: {}", m.method.name(), m.accel.skipped);
       if (!m.gyro.fit && m.method.supports(calib::Sensor::gyro) && in->recording.has_gyro)
         spdlog::warn("{} gyroscope: not fitted: {}", m.method.name(), m.gyro.skipped);
-      const auto file = calib::make_calibration(*nf, m, created, source);
-      const auto path = std::filesystem::path(args->out) / calib::calibration_file_name(nf->node.serial, m.method);
-      if (auto w = core::write_file_atomically(path, calib::to_text(file)); !w) return report_error(w.error());
-      std::cout << "wrote " << path.string() << "\n";
-      ++written;
     }
-    if (!written) return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
-    auto cmp = calib::make_comparison(*nf, &in->observations);
-    cmp.source = source;
-    const auto cpath = std::filesystem::path(args->out) / calib::comparison_file_name(nf->node.serial);
-    if (auto w = core::write_file_atomically(cpath, to_json(cmp).dump(2) + "\n"); !w) return report_error(w.error());
-    std::cout << "wrote " << cpath.string() << "\n";
+    if (!any) return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
+    const std::filesystem::path out_dir(args->out);
+    auto written = write_fit_outputs(*nf, in->observations, {now_utc(), source, source, std::nullopt},
+                                     [&](const std::filesystem::path& name, const std::string& content) {
+                                       return core::write_file_atomically(out_dir / name, content);
+                                     });
+    if (!written) return report_error(written.error());
+    for (const auto& name : written->calibrations) std::cout << "wrote " << (out_dir / name).string() << "\n";
+    std::cout << "wrote " << (out_dir / written->comparison).string() << "\n";
     std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
                              nf->accel.method.empty() ? "-" : nf->accel.method,
                              nf->gyro.method.empty() ? "-" : nf->gyro.method);
@@ -151,8 +152,9 @@ Runner add_compare_command(CLI::App& app) {
   args->input.add_to(*cmd);
   cmd->add_option("--method", args->methods, "methods to compare (default: all)");
   cmd->add_flag("--json", args->json, "print one JSON object instead of the table");
-  cmd->footer("Errors are scored on the segments marked `use: verify`; without any, on the fitted segments "
-              "(and the table says so).");
+  cmd->footer(
+      "Errors are scored on the segments marked `use: verify`; without any, on the fitted segments "
+      "(and the table says so).");
   return [args] {
     auto in = load_input(args->input);
     if (!in) return report_error(in.error());

@@ -1,12 +1,12 @@
 // calbench read inclinometer|turntable, calbench turntable set-rate|stop, calbench sim
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <csignal>
 #include <iostream>
 #include <memory>
-#include <thread>
-
-#include <fmt/format.h>
 #include <nlohmann/json.hpp>
-#include <spdlog/spdlog.h>
+#include <thread>
 
 #include "bench/commands.hpp"
 #include "bench/instrument_options.hpp"
@@ -18,11 +18,14 @@ namespace calbench::bench {
 namespace {
 
 volatile std::sig_atomic_t g_signal = 0;
-extern "C" void on_signal(int s) { g_signal = s; }
+extern "C" void on_signal(int s) {
+  g_signal = s;
+}
 
 // SIGINT and SIGTERM end a waiting loop; the code after it stops the table.
 struct SignalScope {
-  struct sigaction old_int {}, old_term {};
+  struct sigaction old_int {
+  }, old_term{};
   SignalScope() {
     g_signal = 0;
     struct sigaction sa {};
@@ -42,7 +45,9 @@ int error_exit(const Error& e) {
   return 1;
 }
 
-nlohmann::json opt(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
+nlohmann::json opt(const std::optional<double>& v) {
+  return v ? nlohmann::json(*v) : nlohmann::json(nullptr);
+}
 
 }  // namespace
 
@@ -59,8 +64,9 @@ Runner add_read_command(CLI::App& app) {
   auto tt = std::make_shared<InstrumentOptions>();
   auto* ct = cmd->add_subcommand("turntable", "rate, position, turns, running, alarm");
   tt->add_to(*ct, true);
-  cmd->footer("Prints one line, or with --json one object: inclinometer {x_deg, y_deg, temperature_c} (null for what "
-              "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}.");
+  cmd->footer(
+      "Prints one line, or with --json one object: inclinometer {x_deg, y_deg, temperature_c} (null for what "
+      "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}.");
   return [cmd, ci, incl, tt, samples] {
     if (cmd->got_subcommand(ci)) {
       auto r = resolve(*incl);
@@ -84,9 +90,11 @@ Runner add_read_command(CLI::App& app) {
         j["y_std_deg"] = opt(sd->y_deg);
         j["samples"] = *samples;
       }
-      if (incl->json) std::cout << j.dump() << "\n";
+      if (incl->json)
+        std::cout << j.dump() << "\n";
       else
-        std::cout << fmt::format("x {} °, y {} °, temperature {} °C\n", t->x_deg ? fmt::format("{:.3f}", *t->x_deg) : "-",
+        std::cout << fmt::format("x {} °, y {} °, temperature {} °C\n",
+                                 t->x_deg ? fmt::format("{:.3f}", *t->x_deg) : "-",
                                  t->y_deg ? fmt::format("{:.3f}", *t->y_deg) : "-",
                                  t->temperature_c ? fmt::format("{:.2f}", *t->temperature_c) : "-");
       return 0;
@@ -102,7 +110,8 @@ Runner add_read_command(CLI::App& app) {
                               {"turns", s->turns},
                               {"running", s->running},
                               {"alarm", s->alarm ? nlohmann::json(*s->alarm) : nlohmann::json(nullptr)}};
-    if (tt->json) std::cout << j.dump() << "\n";
+    if (tt->json)
+      std::cout << j.dump() << "\n";
     else
       std::cout << fmt::format("rate {:.3f} °/s, position {:.2f}° ({:.3f} turns), {}, alarm {}\n", s->rate_dps,
                                s->position_deg, s->turns, s->running ? "running" : "stopped",
@@ -140,8 +149,10 @@ Runner add_turntable_command(CLI::App& app) {
     if (auto s = tt.set_rate(*rate); !s) return error_exit(s.error());  // the destructor stops the table
     if (!*hold) {
       tt.release();
-      if (o->json) std::cout << nlohmann::json{{"rate_dps", *rate}, {"running", true}}.dump() << "\n";
-      else std::cout << fmt::format("turning at {} °/s (stop with `calbench turntable ... stop`)\n", *rate);
+      if (o->json)
+        std::cout << nlohmann::json{{"rate_dps", *rate}, {"running", true}}.dump() << "\n";
+      else
+        std::cout << fmt::format("turning at {} °/s (stop with `calbench turntable ... stop`)\n", *rate);
       return 0;
     }
     std::cerr << fmt::format("turning at {} °/s; Ctrl-C stops the table\n", *rate);
@@ -170,7 +181,8 @@ Runner add_sim_command(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("sim", "serve a simulated inclinometer and turntable as real Modbus devices");
-  cmd->add_option("--tcp", a->tcp, "loopback address to listen on, HOST:PORT (port 0: a free one)")->default_val("127.0.0.1:0");
+  cmd->add_option("--tcp", a->tcp, "loopback address to listen on, HOST:PORT (port 0: a free one)")
+      ->default_val("127.0.0.1:0");
   cmd->add_flag("--rtu", a->rtu, "also serve Modbus RTU on a pseudo-terminal");
   cmd->add_option("--inclinometer", a->inclinometer, "inclinometer profile")->default_val("witmotion-wt901c-485");
   cmd->add_option("--turntable", a->turntable, "turntable profile")->default_val("oriental-az");
@@ -191,16 +203,23 @@ Runner add_sim_command(CLI::App& app) {
       if (!f) return error_exit(f.error());
       faults = *f;
     }
-    auto incl = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed, core::real_clock());
+    auto incl = std::make_shared<devices::sim::SimInclinometer>(
+        *ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed, core::real_clock());
     auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1, core::real_clock());
     // One bus: a second device with the same unit id moves to the next free one.
     if (table->unit() == incl->unit()) table->set_unit(incl->unit() == 247 ? 1 : incl->unit() + 1);
     devices::sim::ModbusServer server({incl, table}, faults);
     const auto colon = a->tcp.rfind(':');
-    if (colon == std::string::npos) return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': write HOST:PORT", a->tcp)});
+    if (colon == std::string::npos)
+      return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': write HOST:PORT", a->tcp)});
     int port_no = 0;
-    try { port_no = std::stoi(a->tcp.substr(colon + 1)); } catch (...) { port_no = -1; }
-    if (port_no < 0 || port_no > 65535) return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': bad port", a->tcp)});
+    try {
+      port_no = std::stoi(a->tcp.substr(colon + 1));
+    } catch (...) {
+      port_no = -1;
+    }
+    if (port_no < 0 || port_no > 65535)
+      return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': bad port", a->tcp)});
     auto port = server.listen_tcp(a->tcp.substr(0, colon), port_no);
     if (!port) return error_exit(port.error());
     std::string pty;
@@ -226,12 +245,14 @@ Runner add_sim_command(CLI::App& app) {
     }
     SignalScope signals;
     const auto start = std::chrono::steady_clock::now();
-    while (!g_signal && (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds)))
+    while (!g_signal &&
+           (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds)))
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     server.stop();
     const auto& st = server.stats();
-    spdlog::info("served {} requests ({} dropped, {} late, {} corrupted, {} exceptions, {} disconnects)", st.requests.load(),
-                 st.dropped.load(), st.late.load(), st.corrupted.load(), st.exceptions.load(), st.disconnects.load());
+    spdlog::info("served {} requests ({} dropped, {} late, {} corrupted, {} exceptions, {} disconnects)",
+                 st.requests.load(), st.dropped.load(), st.late.load(), st.corrupted.load(), st.exceptions.load(),
+                 st.disconnects.load());
     return 0;
   };
 }

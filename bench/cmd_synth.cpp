@@ -1,16 +1,16 @@
 // calbench synth-recording: a recording of the paper's protocol made by a
 // simulated node with known error sources, plus its references file.
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
 #include <sstream>
 
-#include <fmt/format.h>
-#include <spdlog/spdlog.h>
-
-#include "core/atomic_file.hpp"
 #include "bench/commands.hpp"
+#include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "devices/sim/synthetic_recording.hpp"
 
@@ -42,14 +42,17 @@ Runner add_synth_command(CLI::App& app) {
       ->default_val(0.0)
       ->check(CLI::Range(0.0, 45.0));
   return [args] {
-    if (auto ok = core::check_file_name(args->serial, "--serial"); !ok) { spdlog::error("{}", ok.error().message); return 1; }
+    if (auto ok = core::check_file_name(args->serial, "--serial"); !ok) {
+      spdlog::error("{}", ok.error().message);
+      return 1;
+    }
     // The recording is made in memory: at most 20 M rows (~2 GB of CSV).
     const auto plan = devices::sim::paper_protocol(args->seconds);
     double rows = 0;
     for (const auto& seg : plan) rows += seg.seconds * args->rate;
     if (rows > 20e6) {
-      spdlog::error("--seconds {} at --rate {} Hz makes {:.3g} rows over the protocol's {} segments; at most 2e+07", args->seconds,
-                    args->rate, rows, plan.size());
+      spdlog::error("--seconds {} at --rate {} Hz makes {:.3g} rows over the protocol's {} segments; at most 2e+07",
+                    args->seconds, args->rate, rows, plan.size());
       return 1;
     }
     const auto node = devices::sim::paper_node(args->seed, args->serial);
@@ -60,17 +63,24 @@ Runner add_synth_command(CLI::App& app) {
     const auto syn = devices::sim::synthesize(node, plan, opt);
     std::error_code ec;
     std::filesystem::create_directories(args->out, ec);
-    if (ec) { spdlog::error("cannot create {}: {}", args->out, ec.message()); return 1; }
+    if (ec) {
+      spdlog::error("cannot create {}: {}", args->out, ec.message());
+      return 1;
+    }
     std::ostringstream csv;
     calib::write_recording_csv(csv, syn.recording);
     const auto dir = std::filesystem::path(args->out);
     const auto csv_path = dir / (args->serial + ".csv");
     const auto refs_path = dir / (args->serial + ".refs.yaml");
-    const std::string header = fmt::format(
-        "# Synthetic references: `calbench synth-recording --seed {} --serial {} --seconds {} --rate {}`\n",
-        args->seed, args->serial, args->seconds, args->rate);
-    for (const auto& [path, content] : {std::pair{csv_path, csv.str()}, std::pair{refs_path, header + calib::to_yaml(syn.references)}}) {
-      if (auto w = core::write_file_atomically(path, content); !w) { spdlog::error("{}", w.error().message); return 1; }
+    const std::string header =
+        fmt::format("# Synthetic references: `calbench synth-recording --seed {} --serial {} --seconds {} --rate {}`\n",
+                    args->seed, args->serial, args->seconds, args->rate);
+    for (const auto& [path, content] :
+         {std::pair{csv_path, csv.str()}, std::pair{refs_path, header + calib::to_yaml(syn.references)}}) {
+      if (auto w = core::write_file_atomically(path, content); !w) {
+        spdlog::error("{}", w.error().message);
+        return 1;
+      }
       std::cout << "wrote " << path.string() << "\n";
     }
     return 0;

@@ -2,9 +2,8 @@
 // The calbench subcommands. Each registers itself on the CLI11 app and returns
 // a runner that yields the process exit code; messages go to stderr through
 // spdlog, results to stdout.
-#include <functional>
-
 #include <CLI/CLI.hpp>
+#include <functional>
 
 namespace calbench::bench {
 

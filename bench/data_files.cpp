@@ -1,15 +1,17 @@
 #include "bench/data_files.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cstdlib>
 #include <set>
 
-#include <fmt/format.h>
-
 namespace calbench::bench {
 namespace fs = std::filesystem;
 
-const char* to_string(DataKind kind) { return kind == DataKind::procedures ? "procedures" : "profiles"; }
+const char* to_string(DataKind kind) {
+  return kind == DataKind::procedures ? "procedures" : "profiles";
+}
 
 std::vector<fs::path> data_dirs(DataKind kind) {
   const std::string k = to_string(kind);
@@ -31,9 +33,9 @@ Expected<fs::path> find_data_file(DataKind kind, const std::string& name) {
     if (fs::is_regular_file(d / (name + ".yaml"), ec)) return d / (name + ".yaml");
   std::vector<std::string> where;
   for (const auto& d : dirs) where.push_back(d.string());
-  return fail(ErrorKind::invalid_input, fmt::format("no {} '{}' (looked for {}.yaml in {})",
-                                                    kind == DataKind::procedures ? "procedure" : "profile", name, name,
-                                                    fmt::join(where, ", ")));
+  return fail(ErrorKind::invalid_input,
+              fmt::format("no {} '{}' (looked for {}.yaml in {})",
+                          kind == DataKind::procedures ? "procedure" : "profile", name, name, fmt::join(where, ", ")));
 }
 
 std::vector<std::string> list_data(DataKind kind) {

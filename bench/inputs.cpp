@@ -1,25 +1,27 @@
 #include "bench/inputs.hpp"
 
+#include <fmt/format.h>
+
 #include <filesystem>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "core/atomic_file.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "core/sha256.hpp"
 
 namespace calbench::bench {
 
 void RecordingOptions::add_to(CLI::App& app) {
-  app.add_option("--format", format, "recording format: csv (segment,t,ax,...), xyz (whitespace 't x y z', "
-                                     "accelerometer; gyroscope in --gyro-file) or auto (by the first line)")
+  app.add_option("--format", format,
+                 "recording format: csv (segment,t,ax,...), xyz (whitespace 't x y z', "
+                 "accelerometer; gyroscope in --gyro-file) or auto (by the first line)")
       ->check(CLI::IsMember({"auto", "csv", "xyz"}))
       ->default_val("auto");
   app.add_option("--gyro-file", gyro_file, "xyz format: the gyroscope's 't x y z' file, same time stamps");
-  app.add_option("--column", columns, "map one of our columns to the file's: OURS=THEIRS, e.g. --column ax=AccX "
-                                      "(ours: segment, t, ax..az, gx..gz, temp_c, index)");
+  app.add_option("--column", columns,
+                 "map one of our columns to the file's: OURS=THEIRS, e.g. --column ax=AccX "
+                 "(ours: segment, t, ax..az, gx..gz, temp_c, index)");
   app.add_option("--sample-rate", sample_rate_hz, "Hz; turns a sample-index column into t when the file has no t")
       ->check(CLI::PositiveNumber);
 }
@@ -66,7 +68,8 @@ Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::stri
     return calib::parse_xyz_columns(acc, opt.path, &gyr, opt.gyro_file);
   }
   if (!opt.gyro_file.empty())
-    return fail(ErrorKind::invalid_input, "--gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns");
+    return fail(ErrorKind::invalid_input,
+                "--gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns");
   calib::RecordingFormat f;
   for (const auto& c : opt.columns) {
     const auto eq = c.find('=');
@@ -99,14 +102,15 @@ Expected<LoadedInput> load_input(const InputOptions& opt) {
         !ok)
       return fail(ErrorKind::invalid_input, ok.error().message + (opt.serial.empty() ? "; give --serial SERIAL" : ""));
   } else {
-    return fail(ErrorKind::invalid_input, "give --refs REFS.yaml (what each segment was), or --detect-static for an "
-                                          "unlabelled recording");
+    return fail(ErrorKind::invalid_input,
+                "give --refs REFS.yaml (what each segment was), or --detect-static for an "
+                "unlabelled recording");
   }
   if (opt.detect_static) {
     if (!in.references.segments.empty())
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{} lists segments, and --detect-static would replace them; use one or the other",
-                              opt.refs));
+      return fail(
+          ErrorKind::invalid_input,
+          fmt::format("{} lists segments, and --detect-static would replace them; use one or the other", opt.refs));
     auto intervals = calib::detect_static(in.recording, opt.detection);
     if (!intervals) return tl::unexpected(intervals.error());
     calib::label_static(in.recording, in.references, *intervals);

@@ -1,11 +1,10 @@
 #pragma once
 // Loading what `fit`, `compare` and `apply` are given: a recording in any of the
 // import formats (docs/recording-format.md) and its references.
+#include <CLI/CLI.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "calib/observations.hpp"
 #include "calib/static_detection.hpp"
@@ -14,8 +13,8 @@ namespace calbench::bench {
 
 struct RecordingOptions {
   std::string path;
-  std::string format = "auto";  // csv | xyz | auto
-  std::string gyro_file;        // xyz: the gyroscope's file
+  std::string format = "auto";       // csv | xyz | auto
+  std::string gyro_file;             // xyz: the gyroscope's file
   std::vector<std::string> columns;  // "ours=theirs"
   std::optional<double> sample_rate_hz;
 

@@ -1,26 +1,27 @@
 #include "bench/instrument_options.hpp"
 
-#include "bench/data_files.hpp"
-
+#include <fmt/format.h>
 #include <unistd.h>
 
 #include <filesystem>
 
-#include <fmt/format.h>
-
+#include "bench/data_files.hpp"
 #include "core/atomic_file.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
 
 void InstrumentOptions::add_to(CLI::App& app, bool turntable) {
-  app.add_option("--profile", profile, "instrument model: a profile name (see fixtures/profiles) or a YAML file")->required();
+  app.add_option("--profile", profile, "instrument model: a profile name (see fixtures/profiles) or a YAML file")
+      ->required();
   app.add_option("--port", port, "rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT")->required();
   app.add_option("--unit", unit, "Modbus unit id (default: the profile's)")->check(CLI::Range(0, 247));
   app.add_option("--timeout", timeout_ms, "ms: every call to the instrument ends within this, retries included")
       ->default_val(1000)
       ->check(CLI::Range(10, 600000));
-  app.add_option("--retries", retries, "retries after a timeout or busy reply")->default_val(2)->check(CLI::Range(0, 10));
+  app.add_option("--retries", retries, "retries after a timeout or busy reply")
+      ->default_val(2)
+      ->check(CLI::Range(0, 10));
   app.add_flag("--json", json, "print one JSON object");
   if (turntable) {
     app.add_option("--steps-per-rev", steps_per_rev, "motor steps per revolution (default: the profile's)")

@@ -1,8 +1,7 @@
 #pragma once
 // Options every instrument command shares, and finding profiles by name.
-#include <string>
-
 #include <CLI/CLI.hpp>
+#include <string>
 
 #include "devices/modbus/client.hpp"
 #include "devices/modbus/profile.hpp"

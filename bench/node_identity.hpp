@@ -7,7 +7,11 @@
 
 namespace calbench::bench {
 
-inline calib::Datasheet to_datasheet(const devices::nodes::NodeDatasheet& d) { return {d.sensitivity, d.offset}; }
-inline devices::nodes::NodeDatasheet to_node_datasheet(const calib::Datasheet& d) { return {d.sensitivity, d.offset}; }
+inline calib::Datasheet to_datasheet(const devices::nodes::NodeDatasheet& d) {
+  return {d.sensitivity, d.offset};
+}
+inline devices::nodes::NodeDatasheet to_node_datasheet(const calib::Datasheet& d) {
+  return {d.sensitivity, d.offset};
+}
 
 }  // namespace calbench::bench

@@ -16,7 +16,8 @@ Expected<NodeSet> open_nodes(const NodeSourceOptions& o) {
   if (o.sim > 0) {
     set.sim = devices::sim::make_sim_nodes(o.sim, o.seed, devices::sim::steady_host_clock());
     for (auto& n : set.sim)
-      if (o.serials.empty() || std::find(o.serials.begin(), o.serials.end(), n->options().truth.serial) != o.serials.end())
+      if (o.serials.empty() ||
+          std::find(o.serials.begin(), o.serials.end(), n->options().truth.serial) != o.serials.end())
         set.links.push_back(n->link());
     return set;
   }

@@ -1,9 +1,8 @@
 #pragma once
 // Where the nodes come from: simulated ones (--sim N) or the USB bus.
+#include <CLI/CLI.hpp>
 #include <memory>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "devices/nodes/link.hpp"
 #include "devices/sim/sim_node.hpp"

@@ -9,7 +9,9 @@
 
 namespace calbench::bench {
 
-inline bool is_stdout(const std::string& path) { return path == "-"; }
+inline bool is_stdout(const std::string& path) {
+  return path == "-";
+}
 
 Expected<void> write_output(const std::string& path, std::string_view content);
 

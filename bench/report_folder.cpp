@@ -1,8 +1,8 @@
 #include "bench/report_folder.hpp"
 
-#include <algorithm>
-
 #include <fmt/format.h>
+
+#include <algorithm>
 
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
@@ -31,16 +31,20 @@ Expected<calib::Comparison> read_comparison(const fs::path& p) {
 Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec))
-    return fail(ErrorKind::invalid_input, fmt::format("{} is not a folder: give a session folder (`calbench run`) or the "
-                                                      "--out folder of `calbench fit`", dir.string()));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} is not a folder: give a session folder (`calbench run`) or the "
+                            "--out folder of `calbench fit`",
+                            dir.string()));
   reports::ReportInput in;
   in.dir = dir;
   if (fs::exists(dir / "manifest.json", ec)) {
     auto session = Session::open(dir);
     if (!session) return tl::unexpected(session.error());
     if (!session->finished())
-      return fail(ErrorKind::invalid_input, fmt::format("{} is not finished: its nodes have no calibration yet; continue it "
-                                                        "with `calbench resume {}`", dir.string(), dir.string()));
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{} is not finished: its nodes have no calibration yet; continue it "
+                              "with `calbench resume {}`",
+                              dir.string(), dir.string()));
     auto m = manifest_from_json(session->manifest(), (dir / "manifest.json").string());
     if (!m) return tl::unexpected(m.error());
     reports::SessionFacts facts;
@@ -55,13 +59,17 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
   std::vector<fs::path> comparisons, calibrations;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
-    if (ends_with(name, ".comparison.json")) comparisons.push_back(e.path());
-    else if (ends_with(name, ".calib.json")) calibrations.push_back(e.path());
+    if (ends_with(name, ".comparison.json"))
+      comparisons.push_back(e.path());
+    else if (ends_with(name, ".calib.json"))
+      calibrations.push_back(e.path());
   }
   if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
   if (comparisons.empty())
-    return fail(ErrorKind::invalid_input, fmt::format("{} holds no SERIAL.comparison.json: give a finished session folder or "
-                                                      "the --out folder of `calbench fit`", dir.string()));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} holds no SERIAL.comparison.json: give a finished session folder or "
+                            "the --out folder of `calbench fit`",
+                            dir.string()));
   std::sort(comparisons.begin(), comparisons.end());
   std::sort(calibrations.begin(), calibrations.end());
   std::vector<std::pair<calib::Comparison, fs::path>> read;

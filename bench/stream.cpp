@@ -1,9 +1,9 @@
 #include "bench/stream.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <fstream>
-
-#include <fmt/format.h>
 
 #include "bench/node_rows.hpp"
 #include "core/atomic_file.hpp"
@@ -15,7 +15,8 @@ using devices::nodes::Sample;
 
 std::optional<std::string> StreamOptions::validate() const {
   if (rate_hz < 1 || rate_hz > 10000) return fmt::format("--rate {} Hz must be 1-10000", rate_hz);
-  if (!(seconds > 0) || seconds > 7 * 86400.0) return fmt::format("--seconds {:.6g} must be above 0 and at most a week (604800)", seconds);
+  if (!(seconds > 0) || seconds > 7 * 86400.0)
+    return fmt::format("--seconds {:.6g} must be above 0 and at most a week (604800)", seconds);
   return std::nullopt;
 }
 
@@ -50,7 +51,7 @@ Expected<void> journal_to_csv(const fs::path& journal, const devices::nodes::Nod
 }  // namespace
 
 Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeLink*>& links,
-                                                      const StreamOptions& o, std::shared_ptr<core::BenchClock> clock) {
+                                                     const StreamOptions& o, std::shared_ptr<core::BenchClock> clock) {
   if (auto bad = o.validate()) return fail(ErrorKind::invalid_input, *bad);
   if (links.empty()) return fail(ErrorKind::invalid_input, "no nodes to stream from");
   std::error_code ec;
@@ -77,11 +78,17 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
   if (auto bad = co.validate()) return fail(ErrorKind::invalid_input, *bad);
   // Raw frames as they arrive, flushed every 100: a crash loses nothing the OS was given.
   std::vector<std::size_t> since_flush(links.size(), 0);
-  auto caps = devices::nodes::capture(links, co, [&](std::size_t i, const Sample& s) {
-    const auto f = devices::nodes::encode_frame(s);
-    journals[i].write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
-    if (++since_flush[i] >= 100) { journals[i].flush(); since_flush[i] = 0; }
-  }, clock);
+  auto caps = devices::nodes::capture(
+      links, co,
+      [&](std::size_t i, const Sample& s) {
+        const auto f = devices::nodes::encode_frame(s);
+        journals[i].write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
+        if (++since_flush[i] >= 100) {
+          journals[i].flush();
+          since_flush[i] = 0;
+        }
+      },
+      clock);
   for (auto& j : journals) j.close();
   // Times count from the first node's first sample: the earliest stream start.
   double t0 = INFINITY;
@@ -104,9 +111,15 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
     n.clock = c.clock;
     n.stopped_early = c.stopped_early;
     n.samples = c.received;
-    if (c.error) { n.error = c.error; continue; }
+    if (c.error) {
+      n.error = c.error;
+      continue;
+    }
     std::size_t rows = 0;
-    if (auto w = journal_to_csv(n.journal, c, t0, n.csv, rows); !w) { n.error = w.error(); continue; }
+    if (auto w = journal_to_csv(n.journal, c, t0, n.csv, rows); !w) {
+      n.error = w.error();
+      continue;
+    }
     n.samples = rows;
     fs::remove(n.journal, ec);
   }

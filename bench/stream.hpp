@@ -42,7 +42,7 @@ struct StreamedNode {
 // The nodes' serials must be usable as file names (they are checked where
 // they enter); the folder is created.
 Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeLink*>& links,
-                                                      const StreamOptions& options,
-                                                      std::shared_ptr<core::BenchClock> clock);
+                                                     const StreamOptions& options,
+                                                     std::shared_ptr<core::BenchClock> clock);
 
 }  // namespace calbench::bench

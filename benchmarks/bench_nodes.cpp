@@ -67,18 +67,19 @@ BENCHMARK(stream_16_nodes_in_process)->Iterations(1)->Unit(benchmark::kSecond);
 static void stream_16_nodes_usb(benchmark::State& state) {
   if (!calbench::test::MockUsbBus::in_mock_environment()) {
     state.SkipWithError("run under umockdev-wrapper for the USB path");
-    for (auto _ : state) {}
+    for (auto _ : state) {
+    }
     return;
   }
   calbench::test::MockUsbBus bus;
-  auto sims = sim::make_sim_nodes(16, 3, [] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-  });
+  auto sims = sim::make_sim_nodes(
+      16, 3, [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); });
   for (auto& s : sims) bus.add_node(s);
   auto usb = nodes::open_usb_nodes({});
   if (!usb) {
     state.SkipWithError(usb.error().message.c_str());
-    for (auto _ : state) {}
+    for (auto _ : state) {
+    }
     return;
   }
   std::vector<nodes::NodeLink*> links;

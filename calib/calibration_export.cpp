@@ -1,13 +1,13 @@
 #include "calib/calibration_export.hpp"
 
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
+
 #include <charconv>
 #include <cmath>
 #include <map>
 #include <regex>
 #include <sstream>
-
-#include <fmt/format.h>
-#include <yaml-cpp/yaml.h>
 
 #include "core/csv.hpp"
 #include "core/file_name.hpp"
@@ -35,21 +35,32 @@ void yaml_emit(const json& j, int indent, std::string& out) {
   const std::string pad(static_cast<std::size_t>(indent), ' ');
   auto scalar = [](const json& v) { return v.dump(); };
   if (j.is_object()) {
-    if (j.empty()) { out += " {}\n"; return; }
+    if (j.empty()) {
+      out += " {}\n";
+      return;
+    }
     out += "\n";
     for (const auto& [k, v] : j.items()) {
       // Plain keys where YAML reads them back unchanged; quoted otherwise.
       static const std::regex plain("[A-Za-z_][A-Za-z0-9_]*");
       out += pad + (std::regex_match(k, plain) ? k : json(k).dump()) + ":";
-      if (v.is_structured() && !v.empty()) yaml_emit(v, indent + 2, out);
-      else out += " " + (v.is_structured() ? std::string(v.is_object() ? "{}" : "[]") : scalar(v)) + "\n";
+      if (v.is_structured() && !v.empty())
+        yaml_emit(v, indent + 2, out);
+      else
+        out += " " + (v.is_structured() ? std::string(v.is_object() ? "{}" : "[]") : scalar(v)) + "\n";
     }
   } else if (j.is_array()) {
-    if (j.empty()) { out += " []\n"; return; }
+    if (j.empty()) {
+      out += " []\n";
+      return;
+    }
     // Short arrays of scalars stay on one line (vectors, matrix rows).
     bool flat = j.size() <= 8;
     for (const auto& v : j) flat &= !v.is_structured();
-    if (flat) { out += " " + j.dump() + "\n"; return; }
+    if (flat) {
+      out += " " + j.dump() + "\n";
+      return;
+    }
     out += "\n";
     for (const auto& v : j) {
       out += pad + "-";
@@ -111,10 +122,14 @@ json yaml_to_json(const YAML::Node& n, std::size_t& budget) {
 }
 
 // --- CSV --------------------------------------------------------------------
-std::string num(double v) { return fmt::format("{:.17g}", v); }
+std::string num(double v) {
+  return fmt::format("{:.17g}", v);
+}
 
 void csv_model(std::string& out, const char* sensor, const SensorCalibration& s) {
-  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("{},{},{}\n", sensor, p, core::csv_field(v)); };
+  auto row = [&](const std::string& p, const std::string& v) {
+    out += fmt::format("{},{},{}\n", sensor, p, core::csv_field(v));
+  };
   row("method", s.method);
   row("kind", model_kind(s.model));
   if (const auto* m = std::get_if<PerAxisLinear>(&s.model)) {
@@ -139,7 +154,9 @@ void csv_model(std::string& out, const char* sensor, const SensorCalibration& s)
 
 std::string to_csv(const CalibrationFile& f, const std::string& checksum) {
   std::string out = "section,parameter,value\n";
-  auto row = [&](const std::string& p, const std::string& v) { out += fmt::format("node,{},{}\n", p, core::csv_field(v)); };
+  auto row = [&](const std::string& p, const std::string& v) {
+    out += fmt::format("node,{},{}\n", p, core::csv_field(v));
+  };
   row("schema", "calbench.calibration-csv/1");
   row("serial", f.serial);
   row("model", f.model);
@@ -157,7 +174,8 @@ std::string to_csv(const CalibrationFile& f, const std::string& checksum) {
 Expected<CalibrationFile> from_csv(const std::string& text, const std::string& source) {
   const auto bad = [&](const std::string& m) { return fail(ErrorKind::integrity, fmt::format("{}: {}", source, m)); };
   const auto end = text.rfind("end,rows_sha256,");
-  if (end == std::string::npos) return bad("no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export");
+  if (end == std::string::npos)
+    return bad("no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export");
   const std::string stored = text.substr(end + 16, text.find_first_of("\r\n", end) - end - 16);
   if (stored != core::sha256_hex(text.substr(0, end)))
     return bad("the rows do not match their SHA-256: the file was changed after calbench wrote it");
@@ -165,7 +183,8 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   std::map<std::string, std::map<std::string, std::string>> sections;
   const auto rows = core::csv_rows(text.substr(0, end));
   for (std::size_t k = 1; k < rows.size(); ++k) {
-    if (rows[k].size() != 3) return bad(fmt::format("row {} has {} fields; expected section,parameter,value", k + 1, rows[k].size()));
+    if (rows[k].size() != 3)
+      return bad(fmt::format("row {} has {} fields; expected section,parameter,value", k + 1, rows[k].size()));
     sections[rows[k][0]][rows[k][1]] = rows[k][2];
   }
   auto& node = sections["node"];
@@ -212,10 +231,12 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
             m.axes[a].values.push_back(value(fmt::format("axes[{}].values[{}]", a, k)));
           }
         for (const auto& a : m.axes) {
-          if (a.counts.size() < 2) throw std::runtime_error(fmt::format("{}: a piecewise axis needs at least 2 knots", sensor));
+          if (a.counts.size() < 2)
+            throw std::runtime_error(fmt::format("{}: a piecewise axis needs at least 2 knots", sensor));
           for (std::size_t k = 1; k < a.counts.size(); ++k)
             if (!(a.counts[k] > a.counts[k - 1]))
-              throw std::runtime_error(fmt::format("{}: a piecewise axis's counts must be strictly increasing", sensor));
+              throw std::runtime_error(
+                  fmt::format("{}: a piecewise axis's counts must be strictly increasing", sensor));
         }
         s.model = m;
       } else if (kind == "matrix") {
@@ -230,7 +251,8 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
         }
         s.model = m;
       } else {
-        throw std::runtime_error(fmt::format("{}.kind is '{}'; expected per_axis_linear, piecewise or matrix", sensor, kind));
+        throw std::runtime_error(
+            fmt::format("{}.kind is '{}'; expected per_axis_linear, piecewise or matrix", sensor, kind));
       }
     } catch (const std::exception& e) {
       return bad(e.what());
@@ -247,22 +269,30 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
 std::string c_string(const std::string& s) {
   std::string o = "\"";
   for (unsigned char c : s) {
-    if (c == '"' || c == '\\') { o += '\\'; o += static_cast<char>(c); }
-    else if (c < 0x20 || c >= 0x7F || c == '?') o += fmt::format("\\{:03o}", c);  // no trigraphs, no raw bytes
-    else o += static_cast<char>(c);
+    if (c == '"' || c == '\\') {
+      o += '\\';
+      o += static_cast<char>(c);
+    } else if (c < 0x20 || c >= 0x7F || c == '?')
+      o += fmt::format("\\{:03o}", c);  // no trigraphs, no raw bytes
+    else
+      o += static_cast<char>(c);
   }
   return o + "\"";
 }
 
-std::string c_num(double v) { return fmt::format("(CALBENCH_REAL){:.17g}", v); }
+std::string c_num(double v) {
+  return fmt::format("(CALBENCH_REAL){:.17g}", v);
+}
 
-std::string c_vec(const Eigen::Vector3d& v) { return fmt::format("{{{}, {}, {}}}", c_num(v[0]), c_num(v[1]), c_num(v[2])); }
+std::string c_vec(const Eigen::Vector3d& v) {
+  return fmt::format("{{{}, {}, {}}}", c_num(v[0]), c_num(v[1]), c_num(v[2]));
+}
 
 // Every field written, so that the struct compiles warning-free in strict C.
 std::string c_sensor(const std::optional<SensorCalibration>& s, std::size_t knots) {
   const std::string z3 = "{0, 0, 0}";
-  std::string kind = "CALBENCH_MODEL_NONE", sens = z3, off = z3, mat = "{0, 0, 0, 0, 0, 0, 0, 0, 0}", bias = z3, norm = z3,
-              quad = z3, cub = z3, n = z3, counts, values;
+  std::string kind = "CALBENCH_MODEL_NONE", sens = z3, off = z3, mat = "{0, 0, 0, 0, 0, 0, 0, 0, 0}", bias = z3,
+              norm = z3, quad = z3, cub = z3, n = z3, counts, values;
   const Piecewise* p = s ? std::get_if<Piecewise>(&s->model) : nullptr;
   for (std::size_t a = 0; a < 3; ++a) {
     std::string c, v;
@@ -295,8 +325,8 @@ std::string c_sensor(const std::optional<SensorCalibration>& s, std::size_t knot
       cub = c_vec(x.cubic);
     }
   }
-  return fmt::format("{{{}, {}, {}, {}, {}, {}, {}, {}, {}, {{{}}}, {{{}}}}}", kind, sens, off, mat, bias, norm, quad, cub, n, counts,
-                     values);
+  return fmt::format("{{{}, {}, {}, {}, {}, {}, {}, {}, {}, {{{}}}, {{{}}}}}", kind, sens, off, mat, bias, norm, quad,
+                     cub, n, counts, values);
 }
 
 std::string to_c_header(const CalibrationFile& f, const std::string& checksum) {
@@ -321,7 +351,8 @@ std::string to_c_header(const CalibrationFile& f, const std::string& checksum) {
 #define CALBENCH_CALIBRATION_TYPES
 )";
   o += fmt::format("#define CALBENCH_MAX_KNOTS {}\n", knots);
-  o += R"(enum { CALBENCH_MODEL_NONE = 0, CALBENCH_MODEL_PER_AXIS_LINEAR = 1, CALBENCH_MODEL_PIECEWISE = 2, CALBENCH_MODEL_MATRIX = 3 };
+  o +=
+      R"(enum { CALBENCH_MODEL_NONE = 0, CALBENCH_MODEL_PER_AXIS_LINEAR = 1, CALBENCH_MODEL_PIECEWISE = 2, CALBENCH_MODEL_MATRIX = 3 };
 
 /* One sensor's model (docs/calibration-file.md):
  *   per-axis linear  value_i = (counts_i - offset_i) / sensitivity_i
@@ -381,33 +412,37 @@ static inline int calbench_apply(const calbench_sensor_model* m, const CALBENCH_
 #endif /* CALBENCH_CALIBRATION_TYPES */
 
 )";
-  o += fmt::format("static const calbench_calibration_t calbench_calibration = {{\n  {},\n  {},\n  \"{}\",\n  {},\n  {}\n}};\n\n",
-                   c_string(f.serial), c_string(f.method), checksum, c_sensor(f.accel, knots), c_sensor(f.gyro, knots));
+  o += fmt::format(
+      "static const calbench_calibration_t calbench_calibration = {{\n  {},\n  {},\n  \"{}\",\n  {},\n  {}\n}};\n\n",
+      c_string(f.serial), c_string(f.method), checksum, c_sensor(f.accel, knots), c_sensor(f.gyro, knots));
   o += "#endif /* CALBENCH_CALIBRATION_H */\n";
   return o;
 }
-
 
 }  // namespace
 
 std::string export_calibration(const CalibrationFile& f, ExportFormat format) {
   switch (format) {
-    case ExportFormat::json: return to_text(f);
+    case ExportFormat::json:
+      return to_text(f);
     case ExportFormat::yaml: {
-      std::string out = "# calbench calibration (schema calbench.calibration/1) in YAML; the checksum covers the JSON it reads back to\n";
+      std::string out =
+          "# calbench calibration (schema calbench.calibration/1) in YAML; the checksum covers the JSON it reads back "
+          "to\n";
       std::string body;
       yaml_emit(json::parse(to_text(f)), 0, body);
       return out + body.substr(1);
     }
-    case ExportFormat::csv: return to_csv(f, checksum(f));
-    case ExportFormat::c_header: return to_c_header(f, checksum(f));
+    case ExportFormat::csv:
+      return to_csv(f, checksum(f));
+    case ExportFormat::c_header:
+      return to_c_header(f, checksum(f));
   }
   return {};
 }
 
 Expected<CalibrationFile> read_calibration(const std::string& text, const std::string& source) {
-  if (auto utf8 = core::check_utf8_file(text, source); !utf8)
-    return fail(ErrorKind::integrity, utf8.error().message);
+  if (auto utf8 = core::check_utf8_file(text, source); !utf8) return fail(ErrorKind::integrity, utf8.error().message);
   const auto first = text.find_first_not_of(" \t\r\n");
   if (first != std::string::npos && (text[first] == '{' || text[first] == '[')) return parse_calibration(text, source);
   if (text.rfind("section,parameter,value", 0) == 0) return from_csv(text, source);
@@ -415,7 +450,8 @@ Expected<CalibrationFile> read_calibration(const std::string& text, const std::s
   try {
     root = YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    return fail(ErrorKind::integrity, fmt::format("neither JSON, CSV nor a calbench YAML export: {}", core::yaml_error(e, source).message));
+    return fail(ErrorKind::integrity,
+                fmt::format("neither JSON, CSV nor a calbench YAML export: {}", core::yaml_error(e, source).message));
   }
   if (!root.IsMap())
     return fail(ErrorKind::integrity, fmt::format("{}: not a calbench calibration (JSON, YAML or CSV export)", source));
@@ -423,11 +459,15 @@ Expected<CalibrationFile> read_calibration(const std::string& text, const std::s
   try {
     return parse_calibration(yaml_to_json(root, budget).dump(), source);
   } catch (const NotUtf8&) {
-    return fail(ErrorKind::integrity, fmt::format("{}: a YAML string decodes to bytes that are not UTF-8 (control characters in "
-                                                  "it?); not a calbench YAML export", source));
+    return fail(ErrorKind::integrity,
+                fmt::format("{}: a YAML string decodes to bytes that are not UTF-8 (control characters in "
+                            "it?); not a calbench YAML export",
+                            source));
   } catch (const TooManyNodes&) {
-    return fail(ErrorKind::integrity, fmt::format("{}: more than a million YAML nodes (aliases repeated?); not a calbench "
-                                                  "YAML export", source));
+    return fail(ErrorKind::integrity,
+                fmt::format("{}: more than a million YAML nodes (aliases repeated?); not a calbench "
+                            "YAML export",
+                            source));
   }
 }
 

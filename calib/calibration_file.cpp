@@ -1,8 +1,8 @@
 #include "calib/calibration_file.hpp"
 
-#include <cmath>
-
 #include <fmt/format.h>
+
+#include <cmath>
 
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
@@ -15,8 +15,12 @@ using nlohmann::json;
 namespace {
 
 // JSON has no NaN or infinity; a value that is not finite is written as null.
-json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-json vec(const Eigen::Vector3d& v) { return json::array({num(v[0]), num(v[1]), num(v[2])}); }
+json num(double v) {
+  return std::isfinite(v) ? json(v) : json(nullptr);
+}
+json vec(const Eigen::Vector3d& v) {
+  return json::array({num(v[0]), num(v[1]), num(v[2])});
+}
 
 json model_json(const SensorModel& model) {
   json j;
@@ -31,8 +35,9 @@ json model_json(const SensorModel& model) {
     for (const auto& a : p->axes) j["axes"].push_back({{"counts", a.counts}, {"values", a.values}});
   } else {
     const auto& x = std::get<MatrixModel>(model);
-    j["equation"] = "u_i = (counts_i - bias_i) / normaliser_i; w_i = u_i + quadratic_i*u_i^2 + cubic_i*u_i^3; "
-                    "value = matrix * w";
+    j["equation"] =
+        "u_i = (counts_i - bias_i) / normaliser_i; w_i = u_i + quadratic_i*u_i^2 + cubic_i*u_i^3; "
+        "value = matrix * w";
     j["matrix"] = json::array();
     for (int r = 0; r < 3; ++r) j["matrix"].push_back(vec(x.matrix.row(r).transpose()));
     j["bias"] = vec(x.bias);
@@ -229,13 +234,17 @@ SensorCalibration parse_section(const json& j, const std::string& p) {
 
 }  // namespace
 
-json vector_json(const Eigen::Vector3d& v) { return vec(v); }
+json vector_json(const Eigen::Vector3d& v) {
+  return vec(v);
+}
 
 Eigen::Vector3d vector_from_json(const json& j) {
   return Eigen::Vector3d(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>());
 }
 
-json datasheet_json(const Datasheet& d) { return {{"sensitivity", vec(d.sensitivity)}, {"offset", vec(d.offset)}}; }
+json datasheet_json(const Datasheet& d) {
+  return {{"sensitivity", vec(d.sensitivity)}, {"offset", vec(d.offset)}};
+}
 
 std::optional<Datasheet> datasheet_from_json(const json& j) {
   if (!j.is_object() || !j.contains("sensitivity") || !j.contains("offset")) return std::nullopt;
@@ -252,20 +261,28 @@ CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, con
   f.created_utc = created_utc;
   f.software_version = core::software_version();
   f.source = source;
-  if (o.accel.fit) f.accel = section(*o.accel.fit, o.accel.scores);
-  else f.skipped["accel"] = o.accel.skipped;
-  if (o.gyro.fit) f.gyro = section(*o.gyro.fit, o.gyro.scores);
-  else f.skipped["gyro"] = o.gyro.skipped;
+  if (o.accel.fit)
+    f.accel = section(*o.accel.fit, o.accel.scores);
+  else
+    f.skipped["accel"] = o.accel.skipped;
+  if (o.gyro.fit)
+    f.gyro = section(*o.gyro.fit, o.gyro.scores);
+  else
+    f.skipped["gyro"] = o.gyro.skipped;
   return f;
 }
 
 namespace {
 // The checksum covers the compact canonical dump (keys sorted, shortest
 // round-trip numbers), so reformatting the file does not change it.
-std::string content_checksum(const json& content) { return "sha256:" + core::sha256_hex(content.dump()); }
+std::string content_checksum(const json& content) {
+  return "sha256:" + core::sha256_hex(content.dump());
+}
 }  // namespace
 
-std::string checksum(const CalibrationFile& f) { return content_checksum(content_json(f)); }
+std::string checksum(const CalibrationFile& f) {
+  return content_checksum(content_json(f));
+}
 
 std::string to_text(const CalibrationFile& f) {
   json j = content_json(f);
@@ -278,7 +295,8 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
   if (!parsed) return tl::unexpected(parsed.error());
   json j = std::move(*parsed);
   if (!j.is_object() || !j.contains("schema"))
-    return fail(ErrorKind::integrity, fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
+    return fail(ErrorKind::integrity,
+                fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
   if (j["schema"] != kCalibrationSchema)
     return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {}", source,
                                                   core::clip(core::dump_json(j["schema"])), kCalibrationSchema));

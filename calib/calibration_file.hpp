@@ -5,13 +5,12 @@
 // statistics, uncertainty and verification scores, the software version, the
 // creation time and a SHA-256 checksum over the canonical JSON of everything
 // else, so a file edited by hand or cut short is refused on load.
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
-#include <nlohmann/json.hpp>
-
-#include "core/error.hpp"
 #include "calib/node_fit.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 
@@ -30,7 +29,7 @@ struct CalibrationFile {
   nlohmann::json skipped = nlohmann::json::object();  // sensor -> why it has no section
   std::string created_utc;                            // ISO 8601
   std::string software_version;
-  nlohmann::json source = nlohmann::json::object();   // recording and references it came from
+  nlohmann::json source = nlohmann::json::object();  // recording and references it came from
 };
 
 // Builds the file content for one method of a node fit.

@@ -1,9 +1,9 @@
 #include "calib/comparison.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <limits>
-
-#include <fmt/format.h>
 
 #include "calib/calibration_file.hpp"
 #include "core/json_fields.hpp"
@@ -38,8 +38,11 @@ SensorComparison sensor_of(const SensorOutcome& o, bool with_segments) {
 json sensor_json(const SensorComparison& c, Sensor sensor) {
   if (!c.fitted) return {{"skipped", c.skipped}};
   const auto& s = c.scores;
-  json j = {{"held_out", s.held_out}, {"fit_residual_rms", c.fit_residual_rms}, {"converged", c.converged},
-            {"iterations", c.iterations}, {"solver", c.solver}};
+  json j = {{"held_out", s.held_out},
+            {"fit_residual_rms", c.fit_residual_rms},
+            {"converged", c.converged},
+            {"iterations", c.iterations},
+            {"solver", c.solver}};
   if (sensor == Sensor::accel) {
     j["tilt_count"] = s.tilt_count;
     j["tilt_rmse_deg"] = s.tilt_rmse_deg;
@@ -60,7 +63,9 @@ json sensor_json(const SensorComparison& c, Sensor sensor) {
   return j;
 }
 
-json opt_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+json opt_json(const std::optional<double>& v) {
+  return v ? json(*v) : json(nullptr);
+}
 
 // --- reading -----------------------------------------------------------------
 
@@ -113,12 +118,16 @@ Scores segments_from(const JsonFields& f, const json& segs, Sensor sensor, const
       GyroScore r;
       r.segment = f.has(g, "segment") ? f.string(g["segment"], p + "segment") : "";
       r.axis = f.has(g, "axis") ? axis_of(f, g["axis"], p + "axis") : -1;
-      r.reference_dps = f.has(g, "reference_dps") ? vec3(f, g["reference_dps"], p + "reference_dps") : Eigen::Vector3d::Constant(kNaN);
-      r.measured_dps = f.has(g, "measured_dps") ? vec3(f, g["measured_dps"], p + "measured_dps") : Eigen::Vector3d::Constant(kNaN);
+      r.reference_dps = f.has(g, "reference_dps") ? vec3(f, g["reference_dps"], p + "reference_dps")
+                                                  : Eigen::Vector3d::Constant(kNaN);
+      r.measured_dps =
+          f.has(g, "measured_dps") ? vec3(f, g["measured_dps"], p + "measured_dps") : Eigen::Vector3d::Constant(kNaN);
       r.rate_error_dps = num(f, g, "rate_error_dps", p);
       // Written only for a segment turning about an axis; read as the report always did (0 when absent or null).
-      r.rate_error_pct = f.has(g, "rate_error_pct") && !g["rate_error_pct"].is_null() ? num(f, g, "rate_error_pct", p) : 0;
-      r.vector_error_dps = f.has(g, "vector_error_dps") && !g["vector_error_dps"].is_null() ? num(f, g, "vector_error_dps", p) : 0;
+      r.rate_error_pct =
+          f.has(g, "rate_error_pct") && !g["rate_error_pct"].is_null() ? num(f, g, "rate_error_pct", p) : 0;
+      r.vector_error_dps =
+          f.has(g, "vector_error_dps") && !g["vector_error_dps"].is_null() ? num(f, g, "vector_error_dps", p) : 0;
       r.rotation = f.has(g, "angle_error_deg");
       r.angle_error_deg = r.rotation ? num(f, g, "angle_error_deg", p) : 0;
       s.gyro.push_back(std::move(r));
@@ -139,7 +148,8 @@ SensorComparison sensor_from(const JsonFields& f, const json& j, Sensor sensor, 
   s.held_out = f.boolean(j["held_out"], path + "held_out");
   c.fit_residual_rms = num(f, j, "fit_residual_rms", path);
   c.converged = f.has(j, "converged") ? f.boolean(j["converged"], path + "converged") : true;
-  c.iterations = f.has(j, "iterations") ? static_cast<int>(f.integer(j["iterations"], path + "iterations", 0, 1 << 30)) : 0;
+  c.iterations =
+      f.has(j, "iterations") ? static_cast<int>(f.integer(j["iterations"], path + "iterations", 0, 1 << 30)) : 0;
   c.solver = f.has(j, "solver") ? f.string(j["solver"], path + "solver") : "";
   if (sensor == Sensor::accel) {
     s.tilt_count = count(f, j, "tilt_count", path);
@@ -219,8 +229,8 @@ Comparison make_comparison(const NodeFit& fit, const Observations* obs) {
 }
 
 json to_json(const Verdict& v) {
-  return {{"step", v.step}, {"measurement", v.measurement}, {"value", opt_json(v.value)},
-          {"min", opt_json(v.min)}, {"max", opt_json(v.max)}, {"verdict", v.verdict}};
+  return {{"step", v.step},         {"measurement", v.measurement}, {"value", opt_json(v.value)},
+          {"min", opt_json(v.min)}, {"max", opt_json(v.max)},       {"verdict", v.verdict}};
 }
 
 json to_json(const Comparison& c) {
@@ -231,7 +241,8 @@ json to_json(const Comparison& c) {
     if (ds) j["node"]["datasheet"][name] = datasheet_json(*ds);
   j["methods"] = json::array();
   for (const auto& m : c.methods)
-    j["methods"].push_back({{"method", m.method}, {"accel", sensor_json(m.accel, Sensor::accel)},
+    j["methods"].push_back({{"method", m.method},
+                            {"accel", sensor_json(m.accel, Sensor::accel)},
                             {"gyro", sensor_json(m.gyro, Sensor::gyro)}});
   j["recommended"] = {{"accel", {{"method", c.accel.method}, {"reason", c.accel.reason}}},
                       {"gyro", {{"method", c.gyro.method}, {"reason", c.gyro.reason}}}};
@@ -239,8 +250,13 @@ json to_json(const Comparison& c) {
   if (c.observations) {
     j["observations"] = json::array();
     for (const auto& o : *c.observations) {
-      json e = {{"segment", o.segment}, {"kind", o.kind}, {"use", o.use}, {"reference", vector_json(o.reference)},
-                {"samples", o.samples}, {"duration_s", o.duration_s}, {"acc_mean_counts", vector_json(o.acc_mean_counts)}};
+      json e = {{"segment", o.segment},
+                {"kind", o.kind},
+                {"use", o.use},
+                {"reference", vector_json(o.reference)},
+                {"samples", o.samples},
+                {"duration_s", o.duration_s},
+                {"acc_mean_counts", vector_json(o.acc_mean_counts)}};
       if (o.gyr_mean_counts) e["gyr_mean_counts"] = vector_json(*o.gyr_mean_counts);
       if (o.mean_rate_dps) e["mean_rate_dps"] = vector_json(*o.mean_rate_dps);
       j["observations"].push_back(std::move(e));
@@ -274,7 +290,8 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
     if (f.has(j, "schema")) {
       c.schema = static_cast<int>(f.integer(j["schema"], "schema", 1, 1000000));
       if (c.schema > kComparisonSchema)
-        f.fail("schema", fmt::format("is {}: written by a newer calbench (this one reads {})", c.schema, kComparisonSchema));
+        f.fail("schema",
+               fmt::format("is {}: written by a newer calbench (this one reads {})", c.schema, kComparisonSchema));
     }
     if (!f.has(j, "node") || !f.has(j, "methods") || !f.has(j, "recommended"))
       throw core::JsonFieldError{"not a comparison (no node, methods or recommended)"};
@@ -292,8 +309,10 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
       const std::string p = fmt::format("methods[{}].", i);
       MethodComparison m;
       m.method = f.has(methods[i], "method") ? f.string(methods[i]["method"], p + "method") : "";
-      m.accel = f.has(methods[i], "accel") ? sensor_from(f, methods[i]["accel"], Sensor::accel, p + "accel.") : SensorComparison{};
-      m.gyro = f.has(methods[i], "gyro") ? sensor_from(f, methods[i]["gyro"], Sensor::gyro, p + "gyro.") : SensorComparison{};
+      m.accel = f.has(methods[i], "accel") ? sensor_from(f, methods[i]["accel"], Sensor::accel, p + "accel.")
+                                           : SensorComparison{};
+      m.gyro = f.has(methods[i], "gyro") ? sensor_from(f, methods[i]["gyro"], Sensor::gyro, p + "gyro.")
+                                         : SensorComparison{};
       c.methods.push_back(std::move(m));
     }
     const auto& rec = f.object(j["recommended"], "recommended");

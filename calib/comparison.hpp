@@ -9,18 +9,16 @@
 // field it uses, so an edited or damaged file is an error naming the field.
 // Files without a `schema` field (calbench 0.1.0) are schema 1, and older ones
 // without per-segment scores or observations still read (those parts empty).
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
-
-#include "core/json_fields.hpp"
-
 #include "calib/metrics.hpp"
 #include "calib/node_fit.hpp"
 #include "core/error.hpp"
+#include "core/json_fields.hpp"
 
 namespace calbench::calib {
 

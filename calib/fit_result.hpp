@@ -12,30 +12,30 @@
 namespace calbench::calib {
 
 struct SolverSummary {
-  std::string solver;        // "closed form", "newton-raphson", "gauss-newton", "ceres"
+  std::string solver;  // "closed form", "newton-raphson", "gauss-newton", "ceres"
   bool converged = true;
-  std::string termination;   // a sentence: why it stopped
+  std::string termination;  // a sentence: why it stopped
   int iterations = 0;
-  double initial_cost = 0;   // 0.5·sum of squared residuals
+  double initial_cost = 0;  // 0.5·sum of squared residuals
   double final_cost = 0;
 };
 
 struct ResidualStats {
-  std::string unit;      // "g" or "deg/s"
-  std::size_t count = 0; // residuals (segments × components)
+  std::string unit;       // "g" or "deg/s"
+  std::size_t count = 0;  // residuals (segments × components)
   double rms = 0;
   double max_abs = 0;
 };
 
 struct FitResult {
-  std::string method;   // "linear", "piecewise:5", ...
+  std::string method;  // "linear", "piecewise:5", ...
   Sensor sensor = Sensor::accel;
   SensorModel model;
-  std::vector<std::string> references;         // segment names the fit used
+  std::vector<std::string> references;  // segment names the fit used
   SolverSummary solver;
-  ResidualStats residuals;                     // on the fitted references
-  std::map<std::string, double> uncertainty;   // parameter -> standard uncertainty
-  std::map<std::string, double> statistics;    // method-specific figures, e.g. transition_gravity_rms_deg
+  ResidualStats residuals;                    // on the fitted references
+  std::map<std::string, double> uncertainty;  // parameter -> standard uncertainty
+  std::map<std::string, double> statistics;   // method-specific figures, e.g. transition_gravity_rms_deg
   std::vector<std::string> notes;
 };
 

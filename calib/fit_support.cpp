@@ -1,13 +1,15 @@
 #include "calib/fit_support.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
-#include <fmt/format.h>
-
 namespace calbench::calib::detail {
 
-bool is_fit(const SegmentObservation& s) { return s.ref.use == SegmentUse::fit; }
+bool is_fit(const SegmentObservation& s) {
+  return s.ref.use == SegmentUse::fit;
+}
 
 bool zero_rate_point(const Observations& obs, int axis, AxisPoint& out) {
   double sum = 0;
@@ -39,7 +41,10 @@ std::vector<AxisPoint> principal_axis_points(const Observations& obs, Sensor sen
   }
   if (sensor == Sensor::gyro) {
     double lo = INFINITY, hi = -INFINITY;
-    for (const auto& p : pts) { lo = std::min(lo, p.value); hi = std::max(hi, p.value); }
+    for (const auto& p : pts) {
+      lo = std::min(lo, p.value);
+      hi = std::max(hi, p.value);
+    }
     AxisPoint z;
     if ((pts.empty() || hi - lo < 1.0) && zero_rate_point(obs, axis, z)) pts.push_back(z);
   }
@@ -48,7 +53,10 @@ std::vector<AxisPoint> principal_axis_points(const Observations& obs, Sensor sen
 
 Line fit_line(const std::vector<AxisPoint>& pts) {
   double mx = 0, my = 0;
-  for (const auto& p : pts) { mx += p.value; my += p.counts; }
+  for (const auto& p : pts) {
+    mx += p.value;
+    my += p.counts;
+  }
   mx /= static_cast<double>(pts.size());
   my /= static_cast<double>(pts.size());
   double sxx = 0, sxy = 0;
@@ -64,7 +72,8 @@ Line fit_line(const std::vector<AxisPoint>& pts) {
 
 Eigen::Vector3d calibrated_mean(const SensorModel& model, const std::vector<Eigen::Vector3d>& raw) {
   // Linear models commute with the mean; skip the per-sample pass for them.
-  if (model.index() == 0) return calib::calibrate(model, [&] {
+  if (model.index() == 0)
+    return calib::calibrate(model, [&] {
       Eigen::Vector3d m = Eigen::Vector3d::Zero();
       for (const auto& r : raw) m += r;
       return Eigen::Vector3d(m / static_cast<double>(raw.size()));

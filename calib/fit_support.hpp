@@ -1,9 +1,8 @@
 #pragma once
 // Small pieces the methods share. Internal to calib/.
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/fit_result.hpp"
 #include "calib/observations.hpp"
@@ -14,7 +13,7 @@ inline constexpr const char* kAxis[3] = {"x", "y", "z"};
 
 // One reference level on one axis: a known value and the mean raw counts there.
 struct AxisPoint {
-  double value = 0;   // g or deg/s
+  double value = 0;  // g or deg/s
   double counts = 0;
   std::string segment;
 };

@@ -26,15 +26,15 @@
 // Huber loss so that one bad segment cannot drag the fit, and take each
 // parameter's standard uncertainty from the covariance at the solution, scaled
 // by the residual variance (residuals are not pre-whitened).
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <fmt/format.h>
+
+#include <Eigen/Dense>
 #include <cmath>
 #include <functional>
 #include <map>
 #include <memory>
-
-#include <Eigen/Dense>
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
-#include <fmt/format.h>
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
@@ -219,7 +219,8 @@ void uncertainty(ceres::Problem& problem, Blocks& bl, bool nonlinear, std::size_
   cov.GetCovarianceBlock(bl.b.data(), bl.b.data(), bcov);
   for (int i = 0; i < 9; ++i)
     r.uncertainty[fmt::format("matrix[{}][{}]", i / 3, i % 3)] = std::sqrt(std::max(0.0, sigma2 * mcov[i * 9 + i]));
-  for (int i = 0; i < 3; ++i) r.uncertainty[fmt::format("bias[{}]", i)] = std::sqrt(std::max(0.0, sigma2 * bcov[i * 3 + i]));
+  for (int i = 0; i < 3; ++i)
+    r.uncertainty[fmt::format("bias[{}]", i)] = std::sqrt(std::max(0.0, sigma2 * bcov[i * 3 + i]));
   if (nonlinear) {
     cov.GetCovarianceBlock(bl.q.data(), bl.q.data(), qcov);
     cov.GetCovarianceBlock(bl.c.data(), bl.c.data(), ccov);
@@ -283,9 +284,10 @@ Attempt select_model(const Blocks& start, bool allow_nonlinear, bool triangular,
   }
   Attempt nl = solve_attempt(*best.bl, true, triangular, add, opt);
   if (nl.summary.converged && nl.bic() < best.bic()) {
-    notes.push_back(fmt::format("per-axis quadratic and cubic terms fitted (BIC {:.1f} against {:.1f} for the linear "
-                                "model)",
-                                nl.bic(), best.bic()));
+    notes.push_back(
+        fmt::format("per-axis quadratic and cubic terms fitted (BIC {:.1f} against {:.1f} for the linear "
+                    "model)",
+                    nl.bic(), best.bic()));
     return nl;
   }
   notes.push_back(fmt::format("linear model: non-linearity terms did not lower the BIC ({:.1f} against {:.1f})",
@@ -300,7 +302,8 @@ Expected<FitResult> finish(Attempt& a, Sensor sensor, const Eigen::Vector3d& nor
                 fmt::format("full: {} residuals cannot determine {} {} parameters; add references", a.residuals,
                             a.params, what));
   if (!a.summary.converged)
-    return fail(ErrorKind::not_converged, fmt::format("full: the {} fit did not converge: {}", what, a.summary.termination));
+    return fail(ErrorKind::not_converged,
+                fmt::format("full: the {} fit did not converge: {}", what, a.summary.termination));
   FitResult r;
   r.sensor = sensor;
   r.solver = a.summary;
@@ -337,16 +340,23 @@ Expected<FitResult> fit_full_accel(const Observations& obs, const FullOptions& o
   Eigen::Vector3d norm;
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(INFINITY), hi = -lo;
   for (const auto& s : obs.segments)
-    if (is_fit(s) && s.ref.is_static()) { lo = lo.cwiseMin(s.acc_mean); hi = hi.cwiseMax(s.acc_mean); }
+    if (is_fit(s) && s.ref.is_static()) {
+      lo = lo.cwiseMin(s.acc_mean);
+      hi = hi.cwiseMax(s.acc_mean);
+    }
   const Eigen::Vector3d range = hi - lo;
   if (general) {
     std::vector<Eigen::Vector3d> x, y;
-    for (auto* s : known) { x.push_back(s->acc_mean); y.push_back(s->ref.value); }
+    for (auto* s : known) {
+      x.push_back(s->acc_mean);
+      y.push_back(s->ref.value);
+    }
     Eigen::Matrix3d a;
     Eigen::Vector3d c;
     if (!affine_fit(x, y, a, c))
-      return fail(ErrorKind::degenerate, "full: the known static directions do not determine the accelerometer's "
-                                         "3x3 model; use orientations along all three axes");
+      return fail(ErrorKind::degenerate,
+                  "full: the known static directions do not determine the accelerometer's "
+                  "3x3 model; use orientations along all three axes");
     for (int i = 0; i < 3; ++i) norm[i] = 1.0 / a.row(i).norm();
     start.b = -a.inverse() * c;
     start.m = a * norm.asDiagonal();
@@ -370,7 +380,8 @@ Expected<FitResult> fit_full_accel(const Observations& obs, const FullOptions& o
   const AddResiduals add = [&](ceres::Problem& problem, Blocks& bl, bool) {
     std::size_t n = 0;
     for (auto* s : known) {
-      auto* cost = new ceres::AutoDiffCostFunction<KnownCost, 3, 9, 3, 3, 3>(new KnownCost{s->acc_mean, s->ref.value, norm});
+      auto* cost =
+          new ceres::AutoDiffCostFunction<KnownCost, 3, 9, 3, 3, 3>(new KnownCost{s->acc_mean, s->ref.value, norm});
       problem.AddResidualBlock(cost, new ceres::HuberLoss(opt.accel_huber_g), bl.m.data(), bl.b.data(), bl.q.data(),
                                bl.c.data());
       n += 3;
@@ -461,7 +472,8 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     // Normalise by the full scale of the references, so u is about ±1 like the
     // accelerometer's and the non-linearity terms are fractions of full scale.
     for (int i = 0; i < 3; ++i)
-      norm[i] = full_scale * (node.gyro_datasheet ? std::abs(node.gyro_datasheet->sensitivity[i]) : 1.0 / a.row(i).norm());
+      norm[i] =
+          full_scale * (node.gyro_datasheet ? std::abs(node.gyro_datasheet->sensitivity[i]) : 1.0 / a.row(i).norm());
     start.b = -a.inverse() * c;
     start.m = a * norm.asDiagonal();
   } else {
@@ -471,7 +483,10 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     Eigen::Vector3d bias = Eigen::Vector3d::Zero();
     double n = 0;
     for (auto* s : segs)
-      if (s->ref.is_static()) { bias += s->gyr_mean * static_cast<double>(s->size()); n += static_cast<double>(s->size()); }
+      if (s->ref.is_static()) {
+        bias += s->gyr_mean * static_cast<double>(s->size());
+        n += static_cast<double>(s->size());
+      }
     if (n == 0)
       return fail(ErrorKind::insufficient, "full: the gyroscope's moves need static segments to give its bias");
     start.b = bias / n;
@@ -497,7 +512,10 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
         for (int k = 0; k <= 100; ++k) {
           const double scale = sign * std::pow(10.0, -5.0 + 0.06 * k);  // 1e-5 .. 1 deg/s per count
           const double cst = cost_of(scale);
-          if (cst < best_cost) { best_cost = cst; best_scale = scale; }
+          if (cst < best_cost) {
+            best_cost = cst;
+            best_scale = scale;
+          }
         }
     }
     norm = Eigen::Vector3d::Constant(1.0 / std::abs(best_scale));
@@ -511,8 +529,10 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     std::vector<double> v;
     for (auto* s : segs) {
       const Eigen::Vector3d w = s->mean_rate();
-      if (s->ref.is_static()) v.push_back(0);
-      else if (std::abs(w[i]) >= 0.9 * w.norm()) v.push_back(w[i]);
+      if (s->ref.is_static())
+        v.push_back(0);
+      else if (std::abs(w[i]) >= 0.9 * w.norm())
+        v.push_back(w[i]);
     }
     levels = distinct_levels(v, std::max(1.0, 0.01 * full_scale)) >= opt.nonlinear_min_levels;
   }
@@ -552,8 +572,8 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     const double rms = std::sqrt(ss / static_cast<double>(moves.size()));
     r->statistics["transition_gravity_rms_deg"] = rms;
     r->statistics["transitions"] = static_cast<double>(moves.size());
-    r->notes.push_back(fmt::format("moves between rests: gravity predicted within {:.3f}° RMS over {} moves", rms,
-                                   moves.size()));
+    r->notes.push_back(
+        fmt::format("moves between rests: gravity predicted within {:.3f}° RMS over {} moves", rms, moves.size()));
   }
   return r;
 }

@@ -1,7 +1,7 @@
 // datasheet (eq. 6) and linear (eq. 7 / least-squares line) methods.
-#include <cmath>
-
 #include <fmt/format.h>
+
+#include <cmath>
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
@@ -13,8 +13,8 @@ Expected<FitResult> fit_datasheet(const Observations& obs, Sensor sensor, const 
   const auto& ds = sensor == Sensor::accel ? node.accel_datasheet : node.gyro_datasheet;
   if (!ds)
     return fail(ErrorKind::insufficient,
-                fmt::format("datasheet: {} gives no node.datasheet.{} (sensitivity and offset)",
-                            obs.references_source, to_string(sensor)));
+                fmt::format("datasheet: {} gives no node.datasheet.{} (sensitivity and offset)", obs.references_source,
+                            to_string(sensor)));
   if (sensor == Sensor::gyro && !obs.has_gyro)
     return fail(ErrorKind::insufficient, fmt::format("datasheet: {} has no gyroscope columns", obs.recording_source));
   FitResult r;

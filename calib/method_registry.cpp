@@ -1,6 +1,6 @@
-#include <charconv>
-
 #include <fmt/format.h>
+
+#include <charconv>
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
@@ -9,11 +9,16 @@ namespace calbench::calib {
 
 std::string MethodSpec::name() const {
   switch (kind) {
-    case Kind::datasheet: return "datasheet";
-    case Kind::linear: return "linear";
-    case Kind::newton: return "newton";
-    case Kind::piecewise: return fmt::format("piecewise:{}", pieces);
-    case Kind::full: return "full";
+    case Kind::datasheet:
+      return "datasheet";
+    case Kind::linear:
+      return "linear";
+    case Kind::newton:
+      return "newton";
+    case Kind::piecewise:
+      return fmt::format("piecewise:{}", pieces);
+    case Kind::full:
+      return "full";
   }
   return "?";
 }
@@ -22,14 +27,20 @@ std::string MethodSpec::file_tag() const {
   return kind == Kind::piecewise ? fmt::format("piecewise{}", pieces) : name();
 }
 
-bool MethodSpec::supports(Sensor s) const { return !(kind == Kind::newton && s == Sensor::gyro); }
+bool MethodSpec::supports(Sensor s) const {
+  return !(kind == Kind::newton && s == Sensor::gyro);
+}
 
 Expected<MethodSpec> parse_method(const std::string& text) {
   MethodSpec m;
-  if (text == "datasheet") m.kind = MethodSpec::Kind::datasheet;
-  else if (text == "linear") m.kind = MethodSpec::Kind::linear;
-  else if (text == "newton") m.kind = MethodSpec::Kind::newton;
-  else if (text == "full") m.kind = MethodSpec::Kind::full;
+  if (text == "datasheet")
+    m.kind = MethodSpec::Kind::datasheet;
+  else if (text == "linear")
+    m.kind = MethodSpec::Kind::linear;
+  else if (text == "newton")
+    m.kind = MethodSpec::Kind::newton;
+  else if (text == "full")
+    m.kind = MethodSpec::Kind::full;
   else if (text.rfind("piecewise:", 0) == 0) {
     const std::string n = text.substr(10);
     int v = 0;
@@ -50,22 +61,31 @@ Expected<MethodSpec> parse_method(const std::string& text) {
 
 std::vector<MethodSpec> all_methods() {
   using K = MethodSpec::Kind;
-  return {{K::datasheet, 0}, {K::linear, 0},    {K::newton, 0},   {K::piecewise, 3},
+  return {{K::datasheet, 0}, {K::linear, 0},    {K::newton, 0}, {K::piecewise, 3},
           {K::piecewise, 5}, {K::piecewise, 7}, {K::full, 0}};
 }
 
-Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs,
-                               const NodeInfo& node) {
+Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node) {
   Expected<FitResult> r = fail(ErrorKind::invalid_input, "no method");
   if (!method.supports(sensor))
     return fail(ErrorKind::invalid_input,
                 fmt::format("{} calibrates only the accelerometer (it relies on |a| = 1 g)", method.name()));
   switch (method.kind) {
-    case MethodSpec::Kind::datasheet: r = fit_datasheet(obs, sensor, node); break;
-    case MethodSpec::Kind::linear: r = fit_linear(obs, sensor); break;
-    case MethodSpec::Kind::newton: r = fit_newton(obs, node); break;
-    case MethodSpec::Kind::piecewise: r = fit_piecewise(obs, sensor, method.pieces); break;
-    case MethodSpec::Kind::full: r = fit_full(obs, sensor, node); break;
+    case MethodSpec::Kind::datasheet:
+      r = fit_datasheet(obs, sensor, node);
+      break;
+    case MethodSpec::Kind::linear:
+      r = fit_linear(obs, sensor);
+      break;
+    case MethodSpec::Kind::newton:
+      r = fit_newton(obs, node);
+      break;
+    case MethodSpec::Kind::piecewise:
+      r = fit_piecewise(obs, sensor, method.pieces);
+      break;
+    case MethodSpec::Kind::full:
+      r = fit_full(obs, sensor, node);
+      break;
   }
   if (r) {
     r->method = method.name();

@@ -11,9 +11,9 @@
 #include <string>
 #include <vector>
 
-#include "core/error.hpp"
 #include "calib/fit_result.hpp"
 #include "calib/observations.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 
@@ -21,8 +21,8 @@ struct MethodSpec {
   enum class Kind { datasheet, linear, newton, piecewise, full } kind = Kind::linear;
   int pieces = 0;  // piecewise: number of references per axis
 
-  std::string name() const;                 // "piecewise:5"
-  std::string file_tag() const;             // "piecewise5", safe in a file name
+  std::string name() const;      // "piecewise:5"
+  std::string file_tag() const;  // "piecewise5", safe in a file name
   bool supports(Sensor s) const;
 };
 
@@ -38,7 +38,7 @@ struct NewtonOptions {
 };
 
 struct FullOptions {
-  double accel_huber_g = 0.01;       // residuals beyond this are down-weighted (robust loss)
+  double accel_huber_g = 0.01;  // residuals beyond this are down-weighted (robust loss)
   double gyro_huber_dps = 1.0;
   int max_iterations = 100;
   // Per-axis quadratic and cubic terms are fitted when every axis has at least
@@ -55,7 +55,6 @@ Expected<FitResult> fit_full(const Observations& obs, Sensor sensor, const NodeI
                              const FullOptions& options = {});
 
 // Runs one method for one sensor and fills in its residual statistics.
-Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs,
-                               const NodeInfo& node);
+Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node);
 
 }  // namespace calbench::calib

@@ -1,9 +1,8 @@
 #include "calib/metrics.hpp"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <numbers>
-
-#include <Eigen/Geometry>
 
 #include "calib/fit_support.hpp"
 
@@ -12,7 +11,9 @@ namespace calbench::calib {
 namespace {
 constexpr double kDeg = 180.0 / std::numbers::pi;
 
-bool scores_accel(const SegmentObservation& s) { return s.ref.is_static(); }
+bool scores_accel(const SegmentObservation& s) {
+  return s.ref.is_static();
+}
 bool scores_gyro(const SegmentObservation& s) {
   return !s.gyr.empty() && s.ref.kind != ReferenceKind::transition;
 }

@@ -10,10 +10,9 @@
 //   rate error:    calibrated mean rate - reference rate, on the axis the
 //                  segment turns about (Figure 5), in deg/s and in % of the rate
 //   angle error:   integrated calibrated rate - known angle, for rotations
+#include <Eigen/Core>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/fit_result.hpp"
 #include "calib/observations.hpp"
@@ -25,7 +24,7 @@ double tilt_angle_deg(const Eigen::Vector3d& a, int axis);
 struct AccelScore {
   std::string segment;
   int tilt_axis = 0;
-  bool known = true;               // false: orientation unknown, only the norm is scored
+  bool known = true;  // false: orientation unknown, only the norm is scored
   double reference_tilt_deg = 0;
   double measured_tilt_deg = 0;
   double tilt_error_deg = 0;
@@ -35,14 +34,14 @@ struct AccelScore {
 
 struct GyroScore {
   std::string segment;
-  int axis = -1;                   // axis it turns about; -1 for a static segment
+  int axis = -1;  // axis it turns about; -1 for a static segment
   Eigen::Vector3d reference_dps = Eigen::Vector3d::Zero();
   Eigen::Vector3d measured_dps = Eigen::Vector3d::Zero();
-  double rate_error_dps = 0;       // on `axis`, or |error| for a static segment
-  double rate_error_pct = 0;       // of the reference rate on `axis`
-  double vector_error_dps = 0;     // |measured − reference|: on-axis and cross-axis error together
+  double rate_error_dps = 0;    // on `axis`, or |error| for a static segment
+  double rate_error_pct = 0;    // of the reference rate on `axis`
+  double vector_error_dps = 0;  // |measured − reference|: on-axis and cross-axis error together
   bool rotation = false;
-  double angle_error_deg = 0;      // rotations only
+  double angle_error_deg = 0;  // rotations only
 };
 
 struct Scores {

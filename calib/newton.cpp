@@ -12,10 +12,10 @@
 // least-squares problem, solved by Gauss-Newton with Levenberg-Marquardt
 // damping. |a| is blind to the sign of S_i, so signs come from any
 // known-orientation segment, else the datasheet, else positive.
-#include <cmath>
+#include <fmt/format.h>
 
 #include <Eigen/Dense>
-#include <fmt/format.h>
+#include <cmath>
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
@@ -134,7 +134,10 @@ Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, co
                             sys.v.size(), names.empty() ? "none" : fmt::format("{}", fmt::join(names, ", "))));
   // Each axis must see gravity from both sides, or its S and O trade off.
   Eigen::Vector3d lo = sys.v[0], hi = sys.v[0];
-  for (const auto& v : sys.v) { lo = lo.cwiseMin(v); hi = hi.cwiseMax(v); }
+  for (const auto& v : sys.v) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
   const Eigen::Vector3d range = hi - lo;
   for (int a = 0; a < 3; ++a)
     if (range[a] < 0.25 * range.maxCoeff())
@@ -156,7 +159,8 @@ Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, co
   bool have = false;
   for (const auto& p0 : starts) {
     const Solve s = solve(sys, p0, opt);
-    if (!have || (s.converged && !best.converged) || (s.converged == best.converged && s.final_cost < best.final_cost)) {
+    if (!have || (s.converged && !best.converged) ||
+        (s.converged == best.converged && s.final_cost < best.final_cost)) {
       best = s;
       have = true;
     }
@@ -193,8 +197,10 @@ Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, co
       if (is_fit(s) && s.ref.kind == ReferenceKind::static_known)
         corr += (s.acc_mean[a] - m.offset[a]) * s.ref.value[a];
     double sign = 1;
-    if (corr != 0) sign = corr > 0 ? 1 : -1;
-    else if (node.accel_datasheet && node.accel_datasheet->sensitivity[a] < 0) sign = -1;
+    if (corr != 0)
+      sign = corr > 0 ? 1 : -1;
+    else if (node.accel_datasheet && node.accel_datasheet->sensitivity[a] < 0)
+      sign = -1;
     m.sensitivity[a] = sign * std::abs(m.sensitivity[a]);
   }
   r.model = m;

@@ -36,18 +36,31 @@ Recommendation recommend(const std::vector<MethodOutcome>& methods, Sensor senso
     if (!o.fit) continue;
     double e = 0;
     if (sensor == Sensor::accel) {
-      if (o.scores.tilt_count) { e = o.scores.tilt_rmse_deg; metric = "tilt RMSE"; }
-      else if (o.scores.norm_count) { e = o.scores.norm_rms_g; metric = "|a| - 1 g RMS"; }
-      else continue;
+      if (o.scores.tilt_count) {
+        e = o.scores.tilt_rmse_deg;
+        metric = "tilt RMSE";
+      } else if (o.scores.norm_count) {
+        e = o.scores.norm_rms_g;
+        metric = "|a| - 1 g RMS";
+      } else
+        continue;
     } else {
       // On-axis and cross-axis error together: a per-axis model can match
       // the turned axis and still report rate on the others.
-      if (o.scores.rate_count) { e = o.scores.rate_vector_rmse_dps; metric = "3-axis rate error RMS"; }
-      else if (o.scores.zero_rate_count) { e = o.scores.zero_rate_rms_dps; metric = "zero-rate error RMS"; }
-      else continue;
+      if (o.scores.rate_count) {
+        e = o.scores.rate_vector_rmse_dps;
+        metric = "3-axis rate error RMS";
+      } else if (o.scores.zero_rate_count) {
+        e = o.scores.zero_rate_rms_dps;
+        metric = "zero-rate error RMS";
+      } else
+        continue;
     }
     held_out = o.scores.held_out;
-    if (!best || e < best_err) { best = &m; best_err = e; }
+    if (!best || e < best_err) {
+      best = &m;
+      best_err = e;
+    }
   }
   Recommendation r;
   if (!best) {
@@ -57,9 +70,10 @@ Recommendation recommend(const std::vector<MethodOutcome>& methods, Sensor senso
   r.method = best->method.name();
   const char* unit = sensor == Sensor::accel ? (metric == "tilt RMSE" ? "°" : " g") : " °/s";
   r.reason = held_out ? fmt::format("lowest {} on the held-out segments ({:.4g}{})", metric, best_err, unit)
-                      : fmt::format("lowest {} on the fitted segments ({:.4g}{}); the recording holds nothing out, "
-                                    "so this favours flexible models — add `use: verify` segments to be sure",
-                                    metric, best_err, unit);
+                      : fmt::format(
+                            "lowest {} on the fitted segments ({:.4g}{}); the recording holds nothing out, "
+                            "so this favours flexible models — add `use: verify` segments to be sure",
+                            metric, best_err, unit);
   return r;
 }
 
@@ -81,10 +95,11 @@ NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vecto
       const bool accel = o == &m.accel;
       const double bound = accel ? kSaneAccelResidualG : kSaneGyroResidualDps;
       if (o->fit->residuals.rms > bound)
-        nf.warnings.push_back(fmt::format("{} {}: the fit leaves {:.3g} {} RMS on its own references (a calibration leaves "
-                                          "below {} {}); check the references and the recording",
-                                          m.method.name(), accel ? "accelerometer" : "gyroscope", o->fit->residuals.rms,
-                                          accel ? "g" : "°/s", bound, accel ? "g" : "°/s"));
+        nf.warnings.push_back(
+            fmt::format("{} {}: the fit leaves {:.3g} {} RMS on its own references (a calibration leaves "
+                        "below {} {}); check the references and the recording",
+                        m.method.name(), accel ? "accelerometer" : "gyroscope", o->fit->residuals.rms,
+                        accel ? "g" : "°/s", bound, accel ? "g" : "°/s"));
     }
   nf.accel = recommend(nf.methods, Sensor::accel);
   nf.gyro = recommend(nf.methods, Sensor::gyro);

@@ -6,15 +6,15 @@
 #include <string>
 #include <vector>
 
-#include "calib/metrics.hpp"
 #include "calib/methods.hpp"
+#include "calib/metrics.hpp"
 
 namespace calbench::calib {
 
 struct SensorOutcome {
-  std::optional<FitResult> fit;   // absent: not fitted, see `skipped`
-  std::string skipped;            // why not
-  Scores scores;                  // held out if the recording has verification segments
+  std::optional<FitResult> fit;  // absent: not fitted, see `skipped`
+  std::string skipped;           // why not
+  Scores scores;                 // held out if the recording has verification segments
 };
 
 struct MethodOutcome {

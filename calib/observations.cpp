@@ -1,19 +1,22 @@
 #include "calib/observations.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
 
-#include <fmt/format.h>
-
 namespace calbench::calib {
 
 Eigen::Vector3d SegmentObservation::mean_rate() const {
   switch (ref.kind) {
-    case ReferenceKind::rate: return ref.value;
-    case ReferenceKind::rotation: return duration > 0 ? Eigen::Vector3d(ref.value / duration) : Eigen::Vector3d::Zero();
-    default: return Eigen::Vector3d::Zero();
+    case ReferenceKind::rate:
+      return ref.value;
+    case ReferenceKind::rotation:
+      return duration > 0 ? Eigen::Vector3d(ref.value / duration) : Eigen::Vector3d::Zero();
+    default:
+      return Eigen::Vector3d::Zero();
   }
 }
 
@@ -37,16 +40,23 @@ std::optional<std::string> clipped(const std::vector<Eigen::Vector3d>& v, const 
   if (v.size() < 50) return std::nullopt;
   for (int a = 0; a < 3; ++a) {
     double hi = -INFINITY, lo = INFINITY;
-    for (const auto& s : v) { hi = std::max(hi, s[a]); lo = std::min(lo, s[a]); }
+    for (const auto& s : v) {
+      hi = std::max(hi, s[a]);
+      lo = std::min(lo, s[a]);
+    }
     std::size_t at_hi = 0, at_lo = 0;
-    for (const auto& s : v) { at_hi += s[a] == hi; at_lo += s[a] == lo; }
+    for (const auto& s : v) {
+      at_hi += s[a] == hi;
+      at_lo += s[a] == lo;
+    }
     const double sibling_noise = std::max(std_dev[(a + 1) % 3], std_dev[(a + 2) % 3]);
     const std::size_t pile = std::max(at_hi, at_lo);
     // Unclipped noise of even half a count never puts 80 % of samples on its extreme value.
     if (sibling_noise >= 1.0 && 5 * pile >= 4 * v.size())
-      return fmt::format("{}: {} {} looks saturated ({} of {} samples sit at {} counts while the other axes "
-                         "vary); calibrate within the sensor's range, or give node.adc to check exactly",
-                         seg.where(), sensor, kAxis[a], pile, v.size(), at_hi >= at_lo ? hi : lo);
+      return fmt::format(
+          "{}: {} {} looks saturated ({} of {} samples sit at {} counts while the other axes "
+          "vary); calibrate within the sensor's range, or give node.adc to check exactly",
+          seg.where(), sensor, kAxis[a], pile, v.size(), at_hi >= at_lo ? hi : lo);
   }
   return std::nullopt;
 }
@@ -68,14 +78,16 @@ std::optional<std::string> on_rail(const std::vector<Eigen::Vector3d>& v, const 
     }
     // Counts the ADC cannot produce: the recording does not match its node.adc.
     if (beyond)
-      return fmt::format("{}: {}: {} {} has {} of {} samples outside the ADC's range {} to {} counts ({}: node.adc), "
-                         "e.g. {} counts; the recording is not from this node, or node.adc is wrong",
-                         recording, seg.where(), sensor, kAxis[a], beyond, v.size(), adc.min, adc.max, references, worst);
+      return fmt::format(
+          "{}: {}: {} {} has {} of {} samples outside the ADC's range {} to {} counts ({}: node.adc), "
+          "e.g. {} counts; the recording is not from this node, or node.adc is wrong",
+          recording, seg.where(), sensor, kAxis[a], beyond, v.size(), adc.min, adc.max, references, worst);
     if (at_rail)
-      return fmt::format("{}: {}: {} {} is saturated ({} of {} samples at {} counts, the ADC's {} in {}: node.adc); "
-                         "calibrate within the sensor's range",
-                         recording, seg.where(), sensor, kAxis[a], at_rail, v.size(), worst,
-                         worst <= adc.min ? "minimum" : "maximum", references);
+      return fmt::format(
+          "{}: {}: {} {} is saturated ({} of {} samples at {} counts, the ADC's {} in {}: node.adc); "
+          "calibrate within the sensor's range",
+          recording, seg.where(), sensor, kAxis[a], at_rail, v.size(), worst, worst <= adc.min ? "minimum" : "maximum",
+          references);
   }
   return std::nullopt;
 }
@@ -86,37 +98,47 @@ std::optional<std::string> implausible_rate(const SegmentObservation& seg, const
   const auto& ref = seg.ref;
   const std::string at = fmt::format("{}:{}: segment '{}'", refs.source, ref.line, ref.name);
   Eigen::Vector3d rate = Eigen::Vector3d::Zero();
-  if (ref.kind == ReferenceKind::rate) rate = ref.value;
-  else if (ref.kind == ReferenceKind::rotation && seg.duration > 0) rate = ref.value / seg.duration;
-  else return std::nullopt;
+  if (ref.kind == ReferenceKind::rate)
+    rate = ref.value;
+  else if (ref.kind == ReferenceKind::rotation && seg.duration > 0)
+    rate = ref.value / seg.duration;
+  else
+    return std::nullopt;
   const double full_scale = [&] {
     if (!refs.node.adc || !refs.node.gyro_datasheet) return kMaxPlausibleRateDps;
     const auto& d = *refs.node.gyro_datasheet;
     double fs = kMaxPlausibleRateDps;
     for (int a = 0; a < 3; ++a)
-      fs = std::min(fs, std::max(std::abs(refs.node.adc->max - d.offset[a]), std::abs(refs.node.adc->min - d.offset[a])) /
-                            std::abs(d.sensitivity[a]));
+      fs = std::min(fs,
+                    std::max(std::abs(refs.node.adc->max - d.offset[a]), std::abs(refs.node.adc->min - d.offset[a])) /
+                        std::abs(d.sensitivity[a]));
     return fs;
   }();
   const char* what = ref.kind == ReferenceKind::rate ? "rate_dps" : "rotation_deg";
   if (rate.norm() > full_scale)
     return ref.kind == ReferenceKind::rate
                ? fmt::format("{}: rate_dps of {:.6g} °/s is beyond {} (±{:.6g} °/s); the references are wrong", at,
-                             rate.norm(), full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)" : "any gyroscope", full_scale)
-               : fmt::format("{}: rotation_deg of {:.6g}° in {:.6g} s is {:.6g} °/s, beyond {} (±{:.6g} °/s); the "
-                             "references are wrong",
-                             at, ref.value.norm(), seg.duration, rate.norm(),
-                             full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)" : "any gyroscope",
-                             full_scale);
+                             rate.norm(),
+                             full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)"
+                                                               : "any gyroscope",
+                             full_scale)
+               : fmt::format(
+                     "{}: rotation_deg of {:.6g}° in {:.6g} s is {:.6g} °/s, beyond {} (±{:.6g} °/s); the "
+                     "references are wrong",
+                     at, ref.value.norm(), seg.duration, rate.norm(),
+                     full_scale < kMaxPlausibleRateDps ? "the gyroscope's full scale (node.adc, datasheet)"
+                                                       : "any gyroscope",
+                     full_scale);
   if (ref.kind == ReferenceKind::rotation && refs.node.gyro_datasheet && seg.duration > 0) {
     const auto& d = *refs.node.gyro_datasheet;
     const Eigen::Vector3d turned =
         ((seg.gyr_integral - d.offset * seg.duration).array() / d.sensitivity.array()).matrix();
     const double said = ref.value.norm(), seen = turned.norm();
     if (said > 30 && (seen > 2 * said || seen < said / 2))
-      return fmt::format("{}: {} says the node turned {:.6g}°, but its gyroscope (read with the datasheet) turned {:.6g}° "
-                         "in {:.6g} s; the references do not match the recording",
-                         at, what, said, seen, seg.duration);
+      return fmt::format(
+          "{}: {} says the node turned {:.6g}°, but its gyroscope (read with the datasheet) turned {:.6g}° "
+          "in {:.6g} s; the references do not match the recording",
+          at, what, said, seen, seg.duration);
   }
   return std::nullopt;
 }
@@ -147,14 +169,14 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
   for (const auto& [name, idx] : rows)
     if (!refs.find(name)) unreferenced.insert(name);
   if (!unreferenced.empty())
-    obs.notes.push_back(fmt::format("segments in {} without a reference in {} are ignored: {}", rec.source,
-                                    refs.source, fmt::join(unreferenced, ", ")));
+    obs.notes.push_back(fmt::format("segments in {} without a reference in {} are ignored: {}", rec.source, refs.source,
+                                    fmt::join(unreferenced, ", ")));
 
   for (const auto& ref : refs.segments) {
     auto it = rows.find(ref.name);
     if (it == rows.end())
-      return fail(ErrorKind::insufficient, fmt::format("{}:{}: segment '{}' has no samples in {}", refs.source,
-                                                       ref.line, ref.name, rec.source));
+      return fail(ErrorKind::insufficient,
+                  fmt::format("{}:{}: segment '{}' has no samples in {}", refs.source, ref.line, ref.name, rec.source));
     const auto& idx = it->second;
     SegmentObservation seg;
     seg.ref = ref;
@@ -206,16 +228,14 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
         const std::string what =
             fmt::format("{}: time jumps by {:.6g} s between lines {} and {} (samples are {:.6g} s apart)", seg.where(),
                         dt[k], rec.rows[idx[k]].line, rec.rows[idx[k + 1]].line, median);
-        if (integrated)
-          return fail(ErrorKind::invalid_input, what + "; a rotation cannot be integrated across it");
+        if (integrated) return fail(ErrorKind::invalid_input, what + "; a rotation cannot be integrated across it");
         obs.notes.push_back("warning: " + what + "; its duration is not trusted");
         break;
       }
     }
     if (integrated && !(seg.duration > 0))
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: time does not advance, so the {} cannot be integrated", seg.where(),
-                              to_string(ref.kind)));
+      return fail(ErrorKind::invalid_input, fmt::format("{}: time does not advance, so the {} cannot be integrated",
+                                                        seg.where(), to_string(ref.kind)));
     if (auto e = implausible_rate(seg, refs)) return fail(ErrorKind::invalid_input, *e);
     if (refs.node.adc) {
       if (auto e = on_rail(seg.acc, *refs.node.adc, "accelerometer", seg, rec.source, refs.source))

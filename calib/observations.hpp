@@ -4,14 +4,13 @@
 // bad data is caught (missing segments, saturation, split rotations, time that
 // jumps within a segment, reference rates no gyroscope measures, a rotation
 // its own gyroscope contradicts), so every method can trust what it is given.
+#include <Eigen/Core>
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-
-#include "core/error.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 

@@ -5,11 +5,11 @@
 // passes through the mean counts at each level and is extended beyond the
 // outer levels by the end segments. Counts must be monotonic in the reference:
 // a fold means a reference or a segment label is wrong.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-
-#include <fmt/format.h>
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
@@ -34,7 +34,8 @@ std::vector<AxisPoint> candidates(const Observations& obs, Sensor sensor, int ax
   for (const auto& s : obs.segments) {
     if (!is_fit(s) || (s.ref.kind != ReferenceKind::rate && s.ref.kind != ReferenceKind::rotation)) continue;
     const Eigen::Vector3d w = s.mean_rate();
-    if (w.norm() > 0 && std::abs(w[axis]) >= 0.9 * w.norm()) pts.push_back({w[axis], s.gyr_time_mean()[axis], s.ref.name});
+    if (w.norm() > 0 && std::abs(w[axis]) >= 0.9 * w.norm())
+      pts.push_back({w[axis], s.gyr_time_mean()[axis], s.ref.name});
   }
   AxisPoint z;
   if (zero_rate_point(obs, axis, z)) pts.push_back(z);
@@ -67,7 +68,9 @@ std::vector<Level> cluster(std::vector<AxisPoint> pts, double tol) {
   return out;
 }
 
-std::string unit(Sensor s) { return s == Sensor::accel ? "g" : "deg/s"; }
+std::string unit(Sensor s) {
+  return s == Sensor::accel ? "g" : "deg/s";
+}
 
 }  // namespace
 
@@ -88,14 +91,15 @@ Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pi
     const auto levels = cluster(std::move(pts), tol);
     if (static_cast<int>(levels.size()) < pieces)
       return fail(ErrorKind::insufficient,
-                  fmt::format("{}: {} axis {} has {} distinct reference level{} ({}); it needs {}", name,
-                              to_string(sensor), kAxis[a], levels.size(), levels.size() == 1 ? "" : "s",
-                              [&] {
-                                std::vector<std::string> v;
-                                for (const auto& l : levels) v.push_back(fmt::format("{:.3g} {}", l.value, unit(sensor)));
-                                return v.empty() ? std::string("none") : fmt::format("{}", fmt::join(v, ", "));
-                              }(),
-                              pieces));
+                  fmt::format(
+                      "{}: {} axis {} has {} distinct reference level{} ({}); it needs {}", name, to_string(sensor),
+                      kAxis[a], levels.size(), levels.size() == 1 ? "" : "s",
+                      [&] {
+                        std::vector<std::string> v;
+                        for (const auto& l : levels) v.push_back(fmt::format("{:.3g} {}", l.value, unit(sensor)));
+                        return v.empty() ? std::string("none") : fmt::format("{}", fmt::join(v, ", "));
+                      }(),
+                      pieces));
     // The ideal levels, and for each the nearest available one.
     std::vector<double> ideal;
     double min_gap = INFINITY;
@@ -114,12 +118,13 @@ Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pi
       const bool too_far = sensor == Sensor::accel && std::abs(levels[best].value - want) > 0.3 * min_gap;
       const bool reused = !chosen.empty() && chosen.back() == best;
       if (too_far || reused) {
-        const std::string angle = sensor == Sensor::accel
-                                      ? fmt::format(" (θ = {:.0f}°)", std::acos(std::clamp(want, -1.0, 1.0)) * 180 / std::numbers::pi)
-                                      : "";
+        const std::string angle =
+            sensor == Sensor::accel
+                ? fmt::format(" (θ = {:.0f}°)", std::acos(std::clamp(want, -1.0, 1.0)) * 180 / std::numbers::pi)
+                : "";
         return fail(ErrorKind::insufficient,
-                    fmt::format("{}: {} axis {} has no reference near {:.3f} {}{}; the nearest is {:.3f} {} ({})",
-                                name, to_string(sensor), kAxis[a], want, unit(sensor), angle, levels[best].value,
+                    fmt::format("{}: {} axis {} has no reference near {:.3f} {}{}; the nearest is {:.3f} {} ({})", name,
+                                to_string(sensor), kAxis[a], want, unit(sensor), angle, levels[best].value,
                                 unit(sensor), fmt::join(levels[best].segments, ", ")));
       }
       chosen.push_back(best);
@@ -134,9 +139,8 @@ Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pi
         return fail(ErrorKind::degenerate,
                     fmt::format("{}: {} axis {}: the references are not monotonic: {} ({:.3f} {}) reads {:.1f} "
                                 "counts and {} ({:.3f} {}) reads {:.1f}; check the segment labels and references",
-                                name, to_string(sensor), kAxis[a], fmt::join(lo.segments, "+"), lo.value,
-                                unit(sensor), lo.counts, fmt::join(hi.segments, "+"), hi.value, unit(sensor),
-                                hi.counts));
+                                name, to_string(sensor), kAxis[a], fmt::join(lo.segments, "+"), lo.value, unit(sensor),
+                                lo.counts, fmt::join(hi.segments, "+"), hi.value, unit(sensor), hi.counts));
       direction = d;
     }
     auto& axis = model.axes[static_cast<std::size_t>(a)];

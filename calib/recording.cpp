@@ -1,16 +1,15 @@
 #include "calib/recording.hpp"
 
+#include <fmt/format.h>
+
 #include <array>
 #include <charconv>
 #include <cmath>
 #include <istream>
+#include <iterator>
 #include <ostream>
 #include <set>
 #include <sstream>
-
-#include <iterator>
-
-#include <fmt/format.h>
 
 #include "core/file_name.hpp"
 #include "core/text.hpp"
@@ -46,8 +45,7 @@ std::vector<std::string> split_csv(const std::string& line) {
 
 // Parses a finite number; NaN and infinities are refused because a fit over
 // them silently yields NaN parameters.
-Expected<double> parse_number(const std::string& text, const std::string& where,
-                              const std::string& column) {
+Expected<double> parse_number(const std::string& text, const std::string& where, const std::string& column) {
   double v = 0;
   const char* b = text.data();
   const char* e = text.data() + text.size();
@@ -60,12 +58,12 @@ Expected<double> parse_number(const std::string& text, const std::string& where,
     if (lower == "nan" || lower == "-nan" || lower == "inf" || lower == "-inf")
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}: column '{}' is {} (not a finite number)", where, column, text));
-    return fail(ErrorKind::invalid_input,
-                fmt::format("{}: column '{}' value {} is not a number", where, core::clip(column, 40), core::quote(text)));
+    return fail(ErrorKind::invalid_input, fmt::format("{}: column '{}' value {} is not a number", where,
+                                                      core::clip(column, 40), core::quote(text)));
   }
   if (!std::isfinite(v))
-    return fail(ErrorKind::invalid_input,
-                fmt::format("{}: column '{}' is {} (not a finite number)", where, core::clip(column, 40), core::clip(text, 40)));
+    return fail(ErrorKind::invalid_input, fmt::format("{}: column '{}' is {} (not a finite number)", where,
+                                                      core::clip(column, 40), core::clip(text, 40)));
   return v;
 }
 
@@ -97,8 +95,7 @@ std::vector<std::string> Recording::segment_names() const {
 }
 
 std::optional<std::string> RecordingFormat::validate() const {
-  static const std::set<std::string> ours = {"segment", "t", "ax", "ay", "az", "gx",
-                                             "gy", "gz", "temp_c", "index"};
+  static const std::set<std::string> ours = {"segment", "t", "ax", "ay", "az", "gx", "gy", "gz", "temp_c", "index"};
   for (const auto& [k, v] : columns) {
     if (!ours.count(k))
       return fmt::format("column mapping '{}={}': '{}' is not one of segment, t, ax, ay, az, gx, gy, gz, temp_c, index",
@@ -110,8 +107,7 @@ std::optional<std::string> RecordingFormat::validate() const {
   return std::nullopt;
 }
 
-Expected<Recording> parse_recording_csv(std::istream& in, const std::string& source,
-                                        const RecordingFormat& format) {
+Expected<Recording> parse_recording_csv(std::istream& in, const std::string& source, const RecordingFormat& format) {
   if (auto bad = format.validate()) return fail(ErrorKind::invalid_input, *bad);
   std::string line;
   std::size_t lineno = 0;
@@ -119,8 +115,10 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
   auto not_utf8 = [&](const std::string& l) -> std::optional<Error> {
     const auto bad = core::first_invalid_utf8(l);
     if (!bad) return std::nullopt;
-    return Error{ErrorKind::invalid_input, fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file "
-                                                       "as UTF-8", source, lineno, static_cast<unsigned char>(l[*bad]), *bad + 1)};
+    return Error{ErrorKind::invalid_input,
+                 fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file "
+                             "as UTF-8",
+                             source, lineno, static_cast<unsigned char>(l[*bad]), *bad + 1)};
   };
   // Skip blank and '#' comment lines before the header.
   while (std::getline(in, line)) {
@@ -131,7 +129,8 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
   }
   if (trim(line).empty())
     return fail(ErrorKind::invalid_input, fmt::format("{}: the file is empty (expected a header line "
-                                                      "'segment,t,ax,ay,az,gx,gy,gz')", source));
+                                                      "'segment,t,ax,ay,az,gx,gy,gz')",
+                                                      source));
   const auto header = split_csv(line);
   std::map<std::string, int> col;  // file column name -> index
   for (std::size_t i = 0; i < header.size(); ++i) col.emplace(header[i], static_cast<int>(i));
@@ -153,8 +152,8 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
     idx[n] = find(n);
     if (idx[n] == -2)
       return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: column mapping {}={} names a column the header does not have (header: {})",
-                              source, n, format.columns.at(n), core::clip(fmt::format("{}", fmt::join(header, ",")), 120)));
+                  fmt::format("{}: column mapping {}={} names a column the header does not have (header: {})", source,
+                              n, format.columns.at(n), core::clip(fmt::format("{}", fmt::join(header, ",")), 120)));
   }
   for (const char* n : {"ax", "ay", "az"})
     if (idx[n] < 0)
@@ -164,9 +163,9 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
                               source, lineno, n, core::clip(fmt::format("{}", fmt::join(header, ",")), 120), n));
   const int gyro_cols = (idx["gx"] >= 0) + (idx["gy"] >= 0) + (idx["gz"] >= 0);
   if (gyro_cols != 0 && gyro_cols != 3)
-    return fail(ErrorKind::invalid_input,
-                fmt::format("{}:{}: header has only some gyroscope columns; give all of gx, gy, gz or none",
-                            source, lineno));
+    return fail(
+        ErrorKind::invalid_input,
+        fmt::format("{}:{}: header has only some gyroscope columns; give all of gx, gy, gz or none", source, lineno));
   const bool time_from_index = idx["t"] < 0;
   if (time_from_index) {
     if (idx["index"] < 0)
@@ -198,8 +197,9 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
     if (idx["segment"] >= 0) {
       row.segment = f[static_cast<std::size_t>(idx["segment"])];
       if (row.segment.size() > core::kMaxNameBytes)
-        return fail(ErrorKind::invalid_input, fmt::format("{}: segment name {} is {} bytes long; at most {}", where,
-                                                          core::quote(row.segment), row.segment.size(), core::kMaxNameBytes));
+        return fail(ErrorKind::invalid_input,
+                    fmt::format("{}: segment name {} is {} bytes long; at most {}", where, core::quote(row.segment),
+                                row.segment.size(), core::kMaxNameBytes));
     }
     auto num = [&](const char* n) -> Expected<double> {
       return parse_number(f[static_cast<std::size_t>(idx[n])], where, header[static_cast<std::size_t>(idx[n])]);
@@ -262,18 +262,20 @@ Expected<std::vector<XyzRow>> read_xyz(std::istream& in, const std::string& sour
     for (std::string w; ss >> w;) f.push_back(w);
     const std::string where = fmt::format("{}:{}", source, lineno);
     if (f.size() < 4)
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: expected 4 columns 't x y z', found {}", where, f.size()));
+      return fail(ErrorKind::invalid_input, fmt::format("{}: expected 4 columns 't x y z', found {}", where, f.size()));
     XyzRow r{0, Eigen::Vector3d::Zero(), lineno};
     const std::array<const char*, 4> cols = {"t", "x", "y", "z"};
     for (std::size_t i = 0; i < 4; ++i) {
       auto v = parse_number(f[i], where, cols[i]);
       if (!v) return tl::unexpected(v.error());
-      if (i == 0) r.t = *v; else r.v[static_cast<int>(i - 1)] = *v;
+      if (i == 0)
+        r.t = *v;
+      else
+        r.v[static_cast<int>(i - 1)] = *v;
     }
     if (!rows.empty() && r.t < rows.back().t)
-      return fail(ErrorKind::invalid_input, fmt::format("{}: time goes backwards ({} s after {} s)", where, r.t,
-                                                        rows.back().t));
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{}: time goes backwards ({} s after {} s)", where, r.t, rows.back().t));
     rows.push_back(r);
   }
   if (rows.empty()) return fail(ErrorKind::invalid_input, fmt::format("{}: no samples", source));
@@ -295,8 +297,8 @@ Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_
     g = std::move(*gg);
     if (g.size() != a->size())
       return fail(ErrorKind::invalid_input,
-                  fmt::format("{} has {} samples but {} has {}; the two files must be sampled together",
-                              acc_source, a->size(), gyr_source, g.size()));
+                  fmt::format("{} has {} samples but {} has {}; the two files must be sampled together", acc_source,
+                              a->size(), gyr_source, g.size()));
     rec.has_gyro = true;
   }
   rec.rows.reserve(a->size());

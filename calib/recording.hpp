@@ -2,21 +2,20 @@
 // A recording is what a node produced: raw ADC counts per sample, labelled with
 // the segment (pose, spin, rotation) they belong to. It is the import format of
 // docs/recording-format.md, so recordings made by any tool can be fitted.
+#include <Eigen/Core>
 #include <iosfwd>
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include <Eigen/Core>
-
 #include "core/error.hpp"
 
 namespace calbench::calib {
 
 struct RecordingRow {
-  std::string segment;  // empty: not labelled (motion, or not yet segmented)
-  double t = 0;         // seconds
+  std::string segment;                            // empty: not labelled (motion, or not yet segmented)
+  double t = 0;                                   // seconds
   Eigen::Vector3d acc = Eigen::Vector3d::Zero();  // raw counts
   Eigen::Vector3d gyr = Eigen::Vector3d::Zero();  // raw counts; meaningless unless has_gyro
   double temp_c = 0;                              // meaningless unless has_temp
@@ -50,8 +49,8 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
 
 // Parses whitespace-separated "t x y z" files (imu_tk's ASCII .mat), one for the
 // accelerometer and optionally one for the gyroscope with the same time stamps.
-Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_source,
-                                      std::istream* gyr, const std::string& gyr_source);
+Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_source, std::istream* gyr,
+                                      const std::string& gyr_source);
 
 // Writes the CSV import format (the gyroscope and temperature columns only
 // when the recording has them). Numbers keep full precision.

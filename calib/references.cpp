@@ -1,10 +1,10 @@
 #include "calib/references.hpp"
 
-#include <cmath>
-#include <set>
-
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <set>
 
 #include "core/file_name.hpp"
 #include "core/text.hpp"
@@ -12,15 +12,22 @@
 
 namespace calbench::calib {
 
-const char* to_string(Sensor s) { return s == Sensor::accel ? "accel" : "gyro"; }
+const char* to_string(Sensor s) {
+  return s == Sensor::accel ? "accel" : "gyro";
+}
 
 const char* to_string(ReferenceKind k) {
   switch (k) {
-    case ReferenceKind::static_known: return "static";
-    case ReferenceKind::static_unknown: return "static (unknown orientation)";
-    case ReferenceKind::rate: return "rate";
-    case ReferenceKind::rotation: return "rotation";
-    case ReferenceKind::transition: return "transition";
+    case ReferenceKind::static_known:
+      return "static";
+    case ReferenceKind::static_unknown:
+      return "static (unknown orientation)";
+    case ReferenceKind::rate:
+      return "rate";
+    case ReferenceKind::rotation:
+      return "rotation";
+    case ReferenceKind::transition:
+      return "transition";
   }
   return "?";
 }
@@ -128,7 +135,8 @@ Expected<NodeInfo> node_info(const Ctx& c, const YAML::Node& n) {
     }
   }
   if (const auto adc = n["adc"]) {
-    if (!adc.IsMap()) return tl::unexpected(bad(c, adc, "node.adc must be {bits: N, signed: BOOL} or {min: A, max: B}"));
+    if (!adc.IsMap())
+      return tl::unexpected(bad(c, adc, "node.adc must be {bits: N, signed: BOOL} or {min: A, max: B}"));
     if (auto e = only_keys(c, adc, {"bits", "signed", "min", "max"}, "node.adc")) return tl::unexpected(*e);
     AdcRange r;
     if (adc["bits"]) {
@@ -156,8 +164,7 @@ Expected<NodeInfo> node_info(const Ctx& c, const YAML::Node& n) {
   return info;
 }
 
-Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const YAML::Node& key,
-                                   const YAML::Node& n) {
+Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const YAML::Node& key, const YAML::Node& n) {
   SegmentReference s;
   s.name = name;
   s.line = key.Mark().line + 1;
@@ -166,7 +173,8 @@ Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const 
     return tl::unexpected(bad(c, key, what + " must be a map such as {static: [0, 0, 1]} or {rate_dps: [0, 0, 200]}"));
   if (auto e = only_keys(c, n, {"static", "rate_dps", "rotation_deg", "between", "use", "axis"}, what))
     return tl::unexpected(*e);
-  const int kinds = (n["static"] ? 1 : 0) + (n["rate_dps"] ? 1 : 0) + (n["rotation_deg"] ? 1 : 0) + (n["between"] ? 1 : 0);
+  const int kinds =
+      (n["static"] ? 1 : 0) + (n["rate_dps"] ? 1 : 0) + (n["rotation_deg"] ? 1 : 0) + (n["between"] ? 1 : 0);
   if (kinds != 1)
     return tl::unexpected(bad(c, key, what + " needs exactly one of 'static', 'rate_dps', 'rotation_deg', 'between'"));
   if (const auto bt = n["between"]) {
@@ -183,9 +191,10 @@ Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const 
       if (!v) return tl::unexpected(bad(c, st, what + ".static must be [x, y, z] in g or 'unknown'"));
       const double norm = v->norm();
       if (norm < 0.95 || norm > 1.05)
-        return tl::unexpected(bad(c, st, fmt::format("{}.static [{}, {}, {}] has magnitude {:.3f} g; a static "
-                                                     "accelerometer reads 1 g",
-                                                     what, (*v)[0], (*v)[1], (*v)[2], norm)));
+        return tl::unexpected(bad(c, st,
+                                  fmt::format("{}.static [{}, {}, {}] has magnitude {:.3f} g; a static "
+                                              "accelerometer reads 1 g",
+                                              what, (*v)[0], (*v)[1], (*v)[2], norm)));
       s.kind = ReferenceKind::static_known;
       s.value = *v / norm;  // 3-digit cosines in files: make the direction exact
     }
@@ -204,16 +213,23 @@ Expected<SegmentReference> segment(const Ctx& c, const std::string& name, const 
   }
   if (const auto u = n["use"]) {
     const auto t = u.Scalar();
-    if (t == "fit") s.use = SegmentUse::fit;
-    else if (t == "verify") s.use = SegmentUse::verify;
-    else return tl::unexpected(bad(c, u, fmt::format("{}.use must be 'fit' or 'verify', not {}", what, core::quote(t))));
+    if (t == "fit")
+      s.use = SegmentUse::fit;
+    else if (t == "verify")
+      s.use = SegmentUse::verify;
+    else
+      return tl::unexpected(bad(c, u, fmt::format("{}.use must be 'fit' or 'verify', not {}", what, core::quote(t))));
   }
   if (const auto a = n["axis"]) {
     const auto t = a.Scalar();
-    if (t == "x") s.tilt_axis = 0;
-    else if (t == "y") s.tilt_axis = 1;
-    else if (t == "z") s.tilt_axis = 2;
-    else return tl::unexpected(bad(c, a, fmt::format("{}.axis must be x, y or z, not {}", what, core::quote(t))));
+    if (t == "x")
+      s.tilt_axis = 0;
+    else if (t == "y")
+      s.tilt_axis = 1;
+    else if (t == "z")
+      s.tilt_axis = 2;
+    else
+      return tl::unexpected(bad(c, a, fmt::format("{}.axis must be x, y or z, not {}", what, core::quote(t))));
   }
   return s;
 }
@@ -243,7 +259,8 @@ Expected<References> parse_references_root(const YAML::Node& root, const std::st
   if (auto e = only_keys(c, root, {"node", "segments"}, "the references file")) return tl::unexpected(*e);
   References refs;
   refs.source = source;
-  if (!root["node"]) return fail(ErrorKind::invalid_input, fmt::format("{}: no 'node' section (serial, datasheet)", source));
+  if (!root["node"])
+    return fail(ErrorKind::invalid_input, fmt::format("{}: no 'node' section (serial, datasheet)", source));
   auto node = node_info(c, root["node"]);
   if (!node) return tl::unexpected(node.error());
   refs.node = std::move(*node);
@@ -308,11 +325,15 @@ std::string to_yaml(const References& refs) {
                       : s.kind == ReferenceKind::transition ? "between"
                                                             : "static";
     out << YAML::Key << key << YAML::Value;
-    if (s.kind == ReferenceKind::static_unknown) out << "unknown";
-    else if (s.kind == ReferenceKind::transition) out << YAML::BeginSeq << s.from << s.to << YAML::EndSeq;
-    else out << YAML::BeginSeq << s.value[0] << s.value[1] << s.value[2] << YAML::EndSeq;
+    if (s.kind == ReferenceKind::static_unknown)
+      out << "unknown";
+    else if (s.kind == ReferenceKind::transition)
+      out << YAML::BeginSeq << s.from << s.to << YAML::EndSeq;
+    else
+      out << YAML::BeginSeq << s.value[0] << s.value[1] << s.value[2] << YAML::EndSeq;
     if (s.use == SegmentUse::verify) out << YAML::Key << "use" << YAML::Value << "verify";
-    if (s.tilt_axis != 0) out << YAML::Key << "axis" << YAML::Value << std::string(1, static_cast<char>('x' + s.tilt_axis));
+    if (s.tilt_axis != 0)
+      out << YAML::Key << "axis" << YAML::Value << std::string(1, static_cast<char>('x' + s.tilt_axis));
     out << YAML::EndMap;
   }
   out << YAML::EndMap << YAML::EndMap;

@@ -3,11 +3,10 @@
 // with a known (or unknown) gravity direction, a known constant rate, or a known
 // angle turned; and whether the segment is fitted or held out for verification.
 // Format: docs/references-format.md.
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/error.hpp"
 
@@ -56,7 +55,7 @@ struct SegmentReference {
   ReferenceKind kind = ReferenceKind::static_unknown;
   Eigen::Vector3d value = Eigen::Vector3d::Zero();
   SegmentUse use = SegmentUse::fit;
-  int tilt_axis = 0;  // axis whose eq. 1 tilt angle scores a static verification segment
+  int tilt_axis = 0;     // axis whose eq. 1 tilt angle scores a static verification segment
   std::string from, to;  // transition: the static segments before and after
 
   bool is_static() const { return kind == ReferenceKind::static_known || kind == ReferenceKind::static_unknown; }

@@ -1,9 +1,9 @@
 #include "calib/sensor_model.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cassert>
-
-#include <fmt/format.h>
 
 namespace calbench::calib {
 
@@ -35,8 +35,8 @@ struct Apply {
   Eigen::Vector3d operator()(const MatrixModel& m) const {
     Eigen::Matrix<double, 3, 3, Eigen::RowMajor> rm = m.matrix;
     Eigen::Vector3d out;
-    apply_matrix_model<double>(rm.data(), m.bias.data(), m.quadratic.data(), m.cubic.data(),
-                               m.normaliser.data(), raw.data(), out.data());
+    apply_matrix_model<double>(rm.data(), m.bias.data(), m.quadratic.data(), m.cubic.data(), m.normaliser.data(),
+                               raw.data(), out.data());
     return out;
   }
 };
@@ -53,18 +53,22 @@ std::string model_problem(const SensorModel& model) {
       for (double z : probes) {
         const Eigen::Vector3d v = calibrate(model, Eigen::Vector3d(x, y, z));
         if (!v.allFinite())
-          return fmt::format("it turns raw counts [{}, {}, {}] into [{}, {}, {}], which is not a finite value "
-                             "(a sensitivity or normaliser near 0?)",
-                             x, y, z, v[0], v[1], v[2]);
+          return fmt::format(
+              "it turns raw counts [{}, {}, {}] into [{}, {}, {}], which is not a finite value "
+              "(a sensitivity or normaliser near 0?)",
+              x, y, z, v[0], v[1], v[2]);
       }
   return {};
 }
 
 const char* model_kind(const SensorModel& model) {
   switch (model.index()) {
-    case 0: return "per_axis_linear";
-    case 1: return "piecewise";
-    default: return "matrix";
+    case 0:
+      return "per_axis_linear";
+    case 1:
+      return "piecewise";
+    default:
+      return "matrix";
   }
 }
 

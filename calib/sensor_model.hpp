@@ -12,12 +12,11 @@
 //
 // The matrix model is written once, templated on the scalar, so the Ceres cost
 // functions differentiate exactly the code that later applies the calibration.
+#include <Eigen/Core>
 #include <array>
 #include <string>
 #include <variant>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace calbench::calib {
 
@@ -36,11 +35,11 @@ struct Piecewise {
 };
 
 struct MatrixModel {
-  Eigen::Matrix3d matrix = Eigen::Matrix3d::Identity();     // T·K
-  Eigen::Vector3d bias = Eigen::Vector3d::Zero();           // counts
-  Eigen::Vector3d normaliser = Eigen::Vector3d::Ones();     // counts per unit, fixed before the fit
-  Eigen::Vector3d quadratic = Eigen::Vector3d::Zero();      // q_i
-  Eigen::Vector3d cubic = Eigen::Vector3d::Zero();          // c_i
+  Eigen::Matrix3d matrix = Eigen::Matrix3d::Identity();  // T·K
+  Eigen::Vector3d bias = Eigen::Vector3d::Zero();        // counts
+  Eigen::Vector3d normaliser = Eigen::Vector3d::Ones();  // counts per unit, fixed before the fit
+  Eigen::Vector3d quadratic = Eigen::Vector3d::Zero();   // q_i
+  Eigen::Vector3d cubic = Eigen::Vector3d::Zero();       // c_i
 };
 
 using SensorModel = std::variant<PerAxisLinear, Piecewise, MatrixModel>;
@@ -48,8 +47,8 @@ using SensorModel = std::variant<PerAxisLinear, Piecewise, MatrixModel>;
 // The matrix model on any scalar (double or ceres::Jet). Parameter layout:
 // m: 9 values, row-major; b: 3; q, c: 3 each (may be null for a linear model).
 template <typename T>
-void apply_matrix_model(const T* m, const T* b, const T* q, const T* c, const double* normaliser,
-                        const double* raw, T* out) {
+void apply_matrix_model(const T* m, const T* b, const T* q, const T* c, const double* normaliser, const double* raw,
+                        T* out) {
   T w[3];
   for (int i = 0; i < 3; ++i) {
     const T u = (T(raw[i]) - b[i]) / T(normaliser[i]);

@@ -1,9 +1,9 @@
 #include "calib/static_detection.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace calbench::calib {
 
@@ -48,7 +48,8 @@ double floor_of(std::vector<double> v) {
 Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const StaticDetectionOptions& opt) {
   if (auto bad = opt.validate()) return fail(ErrorKind::invalid_input, *bad);
   const std::size_t n = rec.rows.size();
-  if (n < 10) return fail(ErrorKind::insufficient, fmt::format("{}: too few samples to detect static intervals", rec.source));
+  if (n < 10)
+    return fail(ErrorKind::insufficient, fmt::format("{}: too few samples to detect static intervals", rec.source));
   for (std::size_t i = 1; i < n; ++i)
     if (rec.rows[i].t < rec.rows[i - 1].t)
       return fail(ErrorKind::invalid_input,
@@ -78,7 +79,10 @@ Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const 
     auto still = [&](std::size_t k) {
       return va[k] < opt.threshold_factor * fa && (!rec.has_gyro || vg[k] < opt.threshold_factor * fg);
     };
-    if (!still(i)) { ++i; continue; }
+    if (!still(i)) {
+      ++i;
+      continue;
+    }
     std::size_t j = i;
     while (j + 1 < n && still(j + 1)) ++j;
     // Trim the window's reach at both ends so no moving sample leaks in.

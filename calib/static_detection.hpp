@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "core/error.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
+#include "core/error.hpp"
 
 namespace calbench::calib {
 

@@ -1,13 +1,12 @@
 #include "core/atomic_file.hpp"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
-
-#include <fmt/format.h>
 
 namespace calbench::core {
 namespace fs = std::filesystem;
@@ -56,13 +55,18 @@ Expected<AtomicFileWriter> AtomicFileWriter::open(const fs::path& given) {
   name.append(w.path_.filename().string()).append(".XXXXXX");
   std::string tmpl = (dir / name).string();
   w.fd_ = ::mkstemp(tmpl.data());
-  if (w.fd_ < 0) return fail(ErrorKind::io, fmt::format("cannot create a file in {}: {}", dir.string(), std::strerror(errno)));
+  if (w.fd_ < 0)
+    return fail(ErrorKind::io, fmt::format("cannot create a file in {}: {}", dir.string(), std::strerror(errno)));
   w.temp_ = tmpl;
   return w;
 }
 
 AtomicFileWriter::AtomicFileWriter(AtomicFileWriter&& o) noexcept
-    : fd_(o.fd_), through_(o.through_), path_(std::move(o.path_)), temp_(std::move(o.temp_)), buffer_(std::move(o.buffer_)) {
+    : fd_(o.fd_),
+      through_(o.through_),
+      path_(std::move(o.path_)),
+      temp_(std::move(o.temp_)),
+      buffer_(std::move(o.buffer_)) {
   o.fd_ = -1;
   o.temp_.clear();
 }
@@ -91,7 +95,8 @@ Expected<void> AtomicFileWriter::write(std::string_view piece) {
 Expected<void> AtomicFileWriter::commit(Durability durability) {
   if (auto f = flush_buffer(); !f) return f;
   const auto fail_errno = [&](const char* what) {
-    return fail(ErrorKind::io, fmt::format("cannot write {}: {} failed: {}", path_.string(), what, std::strerror(errno)));
+    return fail(ErrorKind::io,
+                fmt::format("cannot write {}: {} failed: {}", path_.string(), what, std::strerror(errno)));
   };
   if (through_) {
     const int rc = ::close(fd_);
@@ -126,7 +131,9 @@ Expected<void> write_file_atomically(const fs::path& path, std::string_view cont
 
 Expected<void> sync_filesystem(const fs::path& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {} to flush it to disk: {}", path.string(), std::strerror(errno)));
+  if (fd < 0)
+    return fail(ErrorKind::io,
+                fmt::format("cannot open {} to flush it to disk: {}", path.string(), std::strerror(errno)));
   const int rc = ::syncfs(fd);
   const int e = errno;
   ::close(fd);
@@ -182,7 +189,8 @@ bool is_atomic_temp_file(const fs::path& path) {
 std::size_t remove_atomic_temp_files(const fs::path& dir) {
   std::size_t removed = 0;
   std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+  for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec)) {
     if (it->is_regular_file(ec) && is_atomic_temp_file(it->path()) && fs::remove(it->path(), ec)) ++removed;
   }
   return removed;

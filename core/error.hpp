@@ -4,24 +4,23 @@
 // meant for the technician: it names the file, line, segment or field and,
 // where there is one, the fix.
 #include <string>
-#include <utility>
-
 #include <tl/expected.hpp>
+#include <utility>
 
 namespace calbench {
 
 enum class ErrorKind {
-  invalid_input,    // a file or option the user gave is malformed
-  insufficient,     // the data does not contain what the method needs
-  degenerate,       // the data is there but does not determine the answer
-  not_converged,    // an iterative solver gave up
-  io,               // reading or writing a file failed
-  integrity,        // a file's schema or checksum is wrong
-  timeout,          // a device did not answer in time
-  device_exception, // a device answered with a Modbus exception (or an alarm)
-  protocol,         // a reply was malformed (bad CRC, wrong function, wrong length)
-  connection,       // a link was lost or could not be opened
-  bench,            // an instrument did something the bench cannot work with
+  invalid_input,     // a file or option the user gave is malformed
+  insufficient,      // the data does not contain what the method needs
+  degenerate,        // the data is there but does not determine the answer
+  not_converged,     // an iterative solver gave up
+  io,                // reading or writing a file failed
+  integrity,         // a file's schema or checksum is wrong
+  timeout,           // a device did not answer in time
+  device_exception,  // a device answered with a Modbus exception (or an alarm)
+  protocol,          // a reply was malformed (bad CRC, wrong function, wrong length)
+  connection,        // a link was lost or could not be opened
+  bench,             // an instrument did something the bench cannot work with
 };
 
 const char* to_string(ErrorKind kind);

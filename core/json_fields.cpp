@@ -1,9 +1,9 @@
 #include "core/json_fields.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <limits>
-
-#include <fmt/format.h>
 
 #include "core/text.hpp"
 
@@ -20,12 +20,16 @@ std::optional<std::size_t> too_deep_at(std::string_view text) {
   for (std::size_t i = 0; i < text.size(); ++i) {
     const char c = text[i];
     if (in_string) {
-      if (escaped) escaped = false;
-      else if (c == '\\') escaped = true;
-      else if (c == '"') in_string = false;
+      if (escaped)
+        escaped = false;
+      else if (c == '\\')
+        escaped = true;
+      else if (c == '"')
+        in_string = false;
       continue;
     }
-    if (c == '"') in_string = true;
+    if (c == '"')
+      in_string = true;
     else if (c == '[' || c == '{') {
       if (++depth > kMaxJsonDepth) return i;
     } else if (c == ']' || c == '}') {
@@ -35,7 +39,9 @@ std::optional<std::size_t> too_deep_at(std::string_view text) {
   return std::nullopt;
 }
 
-std::string field(std::string_view path) { return path.empty() ? "the document" : fmt::format("field '{}'", path); }
+std::string field(std::string_view path) {
+  return path.empty() ? "the document" : fmt::format("field '{}'", path);
+}
 
 }  // namespace
 
@@ -49,8 +55,10 @@ Expected<json> parse_json(std::string_view text, const std::string& source, Erro
     const std::size_t at = e.byte > 0 ? e.byte - 1 : 0;
     std::string what = e.what();
     // "[json.exception.parse_error.101] parse error at line 1, column 2: syntax error ..." -> the part after ": "
-    if (const auto p = what.find("error while parsing"); p != std::string::npos) what = what.substr(p);
-    else if (const auto q = what.rfind(": "); q != std::string::npos) what = what.substr(q + 2);
+    if (const auto p = what.find("error while parsing"); p != std::string::npos)
+      what = what.substr(p);
+    else if (const auto q = what.rfind(": "); q != std::string::npos)
+      what = what.substr(q + 2);
     return fail(kind, fmt::format("{}:{}: not valid JSON (byte {}: {}): the file is damaged or cut short", source,
                                   line_of(text, at), e.byte, clip(what, 160)));
   } catch (const json::out_of_range& e) {
@@ -76,7 +84,9 @@ void JsonFields::fail(std::string_view path, std::string_view what) const {
   throw JsonFieldError{fmt::format("{} {}", field(path), what)};
 }
 
-bool JsonFields::has(const json& j, std::string_view key) const { return j.is_object() && j.contains(key); }
+bool JsonFields::has(const json& j, std::string_view key) const {
+  return j.is_object() && j.contains(key);
+}
 
 const json& JsonFields::at(const json& j, std::string_view key, std::string_view path) const {
   if (!j.is_object()) fail(path.empty() ? path : path.substr(0, path.size() - 1), "must be an object");

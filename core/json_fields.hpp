@@ -13,10 +13,9 @@
 // whole number from 0 to 18446744073709551615"); like YamlFields it throws
 // JsonFieldError, which read_json_fields turns into an Error at the parser's edge.
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-
-#include <nlohmann/json.hpp>
 
 #include "core/error.hpp"
 

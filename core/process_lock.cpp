@@ -1,6 +1,8 @@
 #include "core/process_lock.hpp"
 
 #include <fcntl.h>
+#include <fmt/chrono.h>
+#include <fmt/format.h>
 #include <sys/file.h>
 #include <unistd.h>
 
@@ -9,13 +11,12 @@
 #include <cstring>
 #include <fstream>
 
-#include <fmt/chrono.h>
-#include <fmt/format.h>
-
 namespace calbench::core {
 namespace fs = std::filesystem;
 
-ProcessLock::ProcessLock(ProcessLock&& o) noexcept : fd_(o.fd_), path_(std::move(o.path_)) { o.fd_ = -1; }
+ProcessLock::ProcessLock(ProcessLock&& o) noexcept : fd_(o.fd_), path_(std::move(o.path_)) {
+  o.fd_ = -1;
+}
 
 ProcessLock& ProcessLock::operator=(ProcessLock&& o) noexcept {
   if (this != &o) {
@@ -27,7 +28,9 @@ ProcessLock& ProcessLock::operator=(ProcessLock&& o) noexcept {
   return *this;
 }
 
-ProcessLock::~ProcessLock() { release(); }
+ProcessLock::~ProcessLock() {
+  release();
+}
 
 void ProcessLock::release() {
   if (fd_ < 0) return;
@@ -60,8 +63,8 @@ Expected<ProcessLock> ProcessLock::acquire(const fs::path& path, const std::stri
   int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
   if (fd < 0 && (errno == EACCES || errno == EROFS)) fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
   if (fd < 0)
-    return fail(ErrorKind::io, fmt::format("cannot open the lock file {} for {}: {}", path.string(), what,
-                                           std::strerror(errno)));
+    return fail(ErrorKind::io,
+                fmt::format("cannot open the lock file {} for {}: {}", path.string(), what, std::strerror(errno)));
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int e = errno;
     std::string holder;

@@ -1,10 +1,9 @@
 #include "core/yaml_fields.hpp"
 
+#include <fmt/format.h>
 #include <yaml-cpp/depthguard.h>
 
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace calbench::core {
 
@@ -72,10 +71,13 @@ int YamlFields::axis(const YAML::Node& n, const std::string& field) const {
 }
 
 namespace {
-std::string with_unit(double v, const char* unit) { return *unit ? fmt::format("{:.6g} {}", v, unit) : fmt::format("{:.6g}", v); }
+std::string with_unit(double v, const char* unit) {
+  return *unit ? fmt::format("{:.6g} {}", v, unit) : fmt::format("{:.6g}", v);
+}
 }  // namespace
 
-double YamlFields::in_range(const YAML::Node& n, const std::string& field, double lo, double hi, const char* unit) const {
+double YamlFields::in_range(const YAML::Node& n, const std::string& field, double lo, double hi,
+                            const char* unit) const {
   const double v = number(n, field);
   if (v < lo || v > hi)
     fail(n, fmt::format("{} must be from {:.6g} to {}, not {:.6g}", field, lo, with_unit(hi, unit), v));
@@ -98,11 +100,12 @@ long long YamlFields::whole(const YAML::Node& n, const std::string& field, long 
 
 Error yaml_error(const YAML::Exception& e, const std::string& source) {
   if (dynamic_cast<const YAML::DeepRecursion*>(&e))
-    return Error{ErrorKind::invalid_input, fmt::format("{}:{}: nested too deeply to be a file calbench reads", source,
-                                                       e.mark.line + 1)};
+    return Error{ErrorKind::invalid_input,
+                 fmt::format("{}:{}: nested too deeply to be a file calbench reads", source, e.mark.line + 1)};
   if (e.mark.is_null())
     return Error{ErrorKind::invalid_input, fmt::format("{}: not a file calbench reads: {}", source, clip(e.msg, 120))};
-  return Error{ErrorKind::invalid_input, fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, clip(e.msg, 120))};
+  return Error{ErrorKind::invalid_input,
+               fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, clip(e.msg, 120))};
 }
 
 }  // namespace calbench::core

@@ -2,11 +2,11 @@
 // Reading the fields of a YAML file (profiles, procedures, bench files) so
 // that every error names the file, the line and the field. A failure throws
 // YamlFieldError, which the file's parser turns into an Error at its edge.
-#include <set>
-#include <string>
-
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
+
+#include <set>
+#include <string>
 
 #include "core/error.hpp"
 #include "core/text.hpp"

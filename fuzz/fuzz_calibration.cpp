@@ -14,7 +14,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (format == calib::ExportFormat::c_header) continue;
     auto back = calib::read_calibration(out, "export");
     if (!back) fuzz::broken("an export does not read back", back.error().message);
-    if (format != calib::ExportFormat::csv && calib::checksum(*back) != sum) fuzz::broken("an export changed the content");
+    if (format != calib::ExportFormat::csv && calib::checksum(*back) != sum)
+      fuzz::broken("an export changed the content");
   }
   return 0;
 }

@@ -13,7 +13,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const bool read = r.request.function == FunctionCode::read_holding_registers ||
                       r.request.function == FunctionCode::read_input_registers;
     const std::vector<std::uint16_t> regs(r.request.count, 0xA55A);
-    const auto reply = rtu_frame(r.request.unit, read ? read_response_pdu(r.request.function, regs) : write_response_pdu(r.request));
+    const auto reply =
+        rtu_frame(r.request.unit, read ? read_response_pdu(r.request.function, regs) : write_response_pdu(r.request));
     if (crc16(reply) != 0) calbench::fuzz::broken("a framed reply does not check its own CRC");
   }
   return 0;

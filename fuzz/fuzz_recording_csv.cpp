@@ -15,7 +15,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const calib::RecordingFormat* formats[] = {nullptr, &mapped, &indexed};
   for (const auto* format : formats) {
     std::istringstream in(input);
-    auto rec = format ? calib::parse_recording_csv(in, "fuzz.csv", *format) : calib::parse_recording_csv(in, "fuzz.csv");
+    auto rec =
+        format ? calib::parse_recording_csv(in, "fuzz.csv", *format) : calib::parse_recording_csv(in, "fuzz.csv");
     if (!rec) continue;
     if (rec->rows.empty()) fuzz::broken("an accepted recording has no rows");
     std::ostringstream out;

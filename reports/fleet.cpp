@@ -1,15 +1,16 @@
 #include "reports/fleet.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace calbench::reports {
 
 std::optional<std::string> FleetOptions::validate() const {
   if (min_nodes_for_outliers < 3) return "outliers among the nodes need at least 3 nodes";
-  if (!(robust_z > 0) || !(sensitivity_tolerance_pct > 0) || !(accel_offset_tolerance_g > 0) || !(gyro_offset_tolerance_dps > 0))
+  if (!(robust_z > 0) || !(sensitivity_tolerance_pct > 0) || !(accel_offset_tolerance_g > 0) ||
+      !(gyro_offset_tolerance_dps > 0))
     return "the fleet's thresholds must be positive";
   return std::nullopt;
 }
@@ -36,13 +37,11 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-
 }  // namespace
 
 Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
   Fleet f;
-  for (const auto& n : in.nodes)
-    f.nodes.push_back({n.serial, n.recommended("accel"), n.recommended("gyro"), {}});
+  for (const auto& n : in.nodes) f.nodes.push_back({n.serial, n.recommended("accel"), n.recommended("gyro"), {}});
   for (const std::string sensor : {"accel", "gyro"}) {
     std::vector<std::optional<EffectiveLinear>> eff;
     std::vector<std::optional<calib::Datasheet>> sheets;
@@ -63,21 +62,22 @@ Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
           if (eff[k]) v = kind == 0 ? eff[k]->sensitivity[axis] : eff[k]->offset[axis];
           p.values.push_back(v);
           if (v) present.push_back(*v);
-          if (sheets[k] && !p.datasheet) p.datasheet = kind == 0 ? sheets[k]->sensitivity[axis] : sheets[k]->offset[axis];
+          if (sheets[k] && !p.datasheet)
+            p.datasheet = kind == 0 ? sheets[k]->sensitivity[axis] : sheets[k]->offset[axis];
           // Against the datasheet.
           if (v && sheets[k]) {
             const double s_ds = sheets[k]->sensitivity[axis];
             if (kind == 0) {
               const double pct = 100 * (*v / s_ds - 1);
               if (std::abs(pct) > o.sensitivity_tolerance_pct)
-                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.1f} % off the datasheet (tolerance ±{:g} %)", sensor, p.name,
-                                                       pct, o.sensitivity_tolerance_pct));
+                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.1f} % off the datasheet (tolerance ±{:g} %)",
+                                                       sensor, p.name, pct, o.sensitivity_tolerance_pct));
             } else {
               const double off = (*v - sheets[k]->offset[axis]) / std::abs(eff[k]->sensitivity[axis]);
               const double tol = sensor == "accel" ? o.accel_offset_tolerance_g : o.gyro_offset_tolerance_dps;
               if (std::abs(off) > tol)
-                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.3g} {} off the datasheet (tolerance ±{:g})", sensor, p.name, off,
-                                                       sensor == "accel" ? "g" : "°/s", tol));
+                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.3g} {} off the datasheet (tolerance ±{:g})",
+                                                       sensor, p.name, off, sensor == "accel" ? "g" : "°/s", tol));
             }
           }
         }
@@ -94,10 +94,12 @@ Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
           for (std::size_t k = 0; k < p.values.size(); ++k) {
             if (!p.values[k]) continue;
             const double diff = *p.values[k] - p.median;
-            const double z = mad > 0 ? 0.6745 * diff / mad : (std::abs(diff) > 1e-12 * std::max(1.0, std::abs(p.median)) ? INFINITY : 0);
+            const double z = mad > 0 ? 0.6745 * diff / mad
+                                     : (std::abs(diff) > 1e-12 * std::max(1.0, std::abs(p.median)) ? INFINITY : 0);
             if (std::abs(z) > o.robust_z)
-              f.nodes[k].flags.push_back(fmt::format("{} {} = {:.6g} is an outlier among the nodes (median {:.6g}, robust z {:.1f})",
-                                                     sensor, p.name, *p.values[k], p.median, z));
+              f.nodes[k].flags.push_back(
+                  fmt::format("{} {} = {:.6g} is an outlier among the nodes (median {:.6g}, robust z {:.1f})", sensor,
+                              p.name, *p.values[k], p.median, z));
           }
         }
         f.parameters.push_back(std::move(p));

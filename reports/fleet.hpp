@@ -13,11 +13,10 @@
 // z = 0.6745 (x − median) / MAD above `robust_z` — Iglewicz and Hoaglin; with
 // fewer than `min_nodes_for_outliers` nodes the MAD says too little, so only
 // the datasheet counts) or off the datasheet by more than the tolerances.
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/sensor_model.hpp"
 #include "reports/report_input.hpp"
@@ -27,8 +26,8 @@ namespace calbench::reports {
 struct FleetOptions {
   double robust_z = 3.5;
   int min_nodes_for_outliers = 5;
-  double sensitivity_tolerance_pct = 10;   // |S / S_ds − 1|
-  double accel_offset_tolerance_g = 0.1;   // |O − O_ds| / S
+  double sensitivity_tolerance_pct = 10;  // |S / S_ds − 1|
+  double accel_offset_tolerance_g = 0.1;  // |O − O_ds| / S
   double gyro_offset_tolerance_dps = 10;
   std::optional<std::string> validate() const;
 };

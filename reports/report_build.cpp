@@ -1,10 +1,10 @@
 // Builds the report's tables and plots from the comparisons and calibration files.
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
-
-#include <fmt/format.h>
 
 #include "reports/report.hpp"
 
@@ -13,9 +13,15 @@ using nlohmann::json;
 
 namespace {
 
-Cell text(std::string s, bool flag = false) { return Cell{std::move(s), std::nullopt, flag}; }
-Cell number(double v, int precision) { return Cell{fmt::format("{:.{}f}", v, precision), v, false}; }
-Cell general(double v) { return Cell{fmt::format("{:.6g}", v), v, false}; }
+Cell text(std::string s, bool flag = false) {
+  return Cell{std::move(s), std::nullopt, flag};
+}
+Cell number(double v, int precision) {
+  return Cell{fmt::format("{:.{}f}", v, precision), v, false};
+}
+Cell general(double v) {
+  return Cell{fmt::format("{:.6g}", v), v, false};
+}
 // As `calbench compare` prints it: the value when something was scored, else "-".
 Cell scored(std::size_t count, double v, int precision) {
   if (count == 0 || std::isnan(v)) return text("-");
@@ -52,8 +58,10 @@ void drop_off_scale(Plot& p) {
   std::vector<PlotSeries> kept;
   for (std::size_t k = 0; k < p.series.size(); ++k) {
     p.series[k].colour = static_cast<int>(k);
-    if (typical > 0 && peaks[k] > 10 * typical) off.push_back(fmt::format("{} (max |error| {:.3g})", p.series[k].name, peaks[k]));
-    else kept.push_back(p.series[k]);
+    if (typical > 0 && peaks[k] > 10 * typical)
+      off.push_back(fmt::format("{} (max |error| {:.3g})", p.series[k].name, peaks[k]));
+    else
+      kept.push_back(p.series[k]);
   }
   if (off.empty()) return;
   p.series = kept;
@@ -62,12 +70,17 @@ void drop_off_scale(Plot& p) {
   p.note = "off scale, not drawn: " + list;
 }
 
-
 void accel_part(const NodeReport& n, NodeSection& sec) {
-  Table t{"accel_methods", "Accelerometer — every method (the paper's Table 1)",
-          {"method", "tilt RMSE°", "mean error°", "max |err|°", "|a|-1 RMS g", "fit RMS g", "solver", "recommended"}, {}, ""};
-  Table seg{"accel_segments", "Accelerometer — each verification pose",
-            {"method", "segment", "reference tilt°", "measured tilt°", "tilt error°", "|a|-1 g"}, {}, ""};
+  Table t{"accel_methods",
+          "Accelerometer — every method (the paper's Table 1)",
+          {"method", "tilt RMSE°", "mean error°", "max |err|°", "|a|-1 RMS g", "fit RMS g", "solver", "recommended"},
+          {},
+          ""};
+  Table seg{"accel_segments",
+            "Accelerometer — each verification pose",
+            {"method", "segment", "reference tilt°", "measured tilt°", "tilt error°", "|a|-1 g"},
+            {},
+            ""};
   Plot plot{"Angle error against the reference angle", "reference tilt (°)", "tilt error (°)", {}, "", 640, 300};
   bool held_out = true, any = false;
   for (const auto& m : n.comparison.methods) {
@@ -78,9 +91,10 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
     held_out = s.held_out;
     std::string solver = c.solver;
     if (c.iterations > 0) solver += fmt::format(", {} iterations", c.iterations);
-    t.rows.push_back({text(m.method), scored(s.tilt_count, s.tilt_rmse_deg, 3), scored(s.tilt_count, s.tilt_mean_deg, 3),
-                      scored(s.tilt_count, s.tilt_max_abs_deg, 3), scored(s.norm_count, s.norm_rms_g, 5),
-                      number(c.fit_residual_rms, 5), text(solver), text(m.method == n.recommended("accel") ? "yes" : "")});
+    t.rows.push_back({text(m.method), scored(s.tilt_count, s.tilt_rmse_deg, 3),
+                      scored(s.tilt_count, s.tilt_mean_deg, 3), scored(s.tilt_count, s.tilt_max_abs_deg, 3),
+                      scored(s.norm_count, s.norm_rms_g, 5), number(c.fit_residual_rms, 5), text(solver),
+                      text(m.method == n.recommended("accel") ? "yes" : "")});
     PlotSeries series{m.method, {}, true, true, -1};
     for (const auto& g : segments_of(n, m, calib::Sensor::accel).accel) {
       if (!g.known) continue;
@@ -100,14 +114,25 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
 }
 
 void gyro_part(const NodeReport& n, NodeSection& sec) {
-  Table t{"gyro_methods", "Gyroscope — every method (the paper's Figure 5)",
-          {"method", "rate RMSE°/s", "max |err|°/s", "RMS err %", "3-axis °/s", "zero-rate °/s", "fit RMS °/s", "recommended"}, {}, ""};
-  Table seg{"gyro_segments", "Gyroscope — each verification rate",
-            {"method", "segment", "axis", "reference °/s", "rate error °/s", "rate error %", "3-axis error °/s"}, {}, ""};
-  Table drift{"drift", "Integration drift of each rotation run (the paper's Figure 6)",
-              {"method", "segment", "duration s", "turns", "angle error°"}, {}, ""};
+  Table t{"gyro_methods",
+          "Gyroscope — every method (the paper's Figure 5)",
+          {"method", "rate RMSE°/s", "max |err|°/s", "RMS err %", "3-axis °/s", "zero-rate °/s", "fit RMS °/s",
+           "recommended"},
+          {},
+          ""};
+  Table seg{"gyro_segments",
+            "Gyroscope — each verification rate",
+            {"method", "segment", "axis", "reference °/s", "rate error °/s", "rate error %", "3-axis error °/s"},
+            {},
+            ""};
+  Table drift{"drift",
+              "Integration drift of each rotation run (the paper's Figure 6)",
+              {"method", "segment", "duration s", "turns", "angle error°"},
+              {},
+              ""};
   Plot fig5{"Rate error at the held-out rates", "reference rate (°/s)", "rate error (°/s)", {}, "", 640, 300};
-  Plot fig6{"Integration drift against time", "duration of the run (s)", "integrated angle error (°)", {}, "", 640, 300};
+  Plot fig6{
+      "Integration drift against time", "duration of the run (s)", "integrated angle error (°)", {}, "", 640, 300};
   std::map<std::string, const calib::ObservedSegment*> obs;
   if (n.comparison.observations)
     for (const auto& o : *n.comparison.observations) obs[o.segment] = &o;
@@ -123,7 +148,8 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
                       scored(s.rate_count, s.rate_rms_pct, 3), scored(s.rate_count, s.rate_vector_rmse_dps, 3),
                       scored(s.zero_rate_count, s.zero_rate_rms_dps, 3), number(c.fit_residual_rms, 4),
                       text(name == n.recommended("gyro") ? "yes" : "")});
-    PlotSeries rates{name, {}, true, true, -1}, plus{name + " +", {}, true, true, -1}, minus{name + " −", {}, true, true, -1};
+    PlotSeries rates{name, {}, true, true, -1}, plus{name + " +", {}, true, true, -1},
+        minus{name + " −", {}, true, true, -1};
     for (const auto& g : segments_of(n, m, calib::Sensor::gyro).gyro) {
       if (g.axis < 0) continue;
       const double ref = g.reference_dps[g.axis];
@@ -132,12 +158,14 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
         const double duration = it != obs.end() ? it->second->duration_s : NAN;
         const double turns = duration * ref / 360.0;
         (ref >= 0 ? plus : minus).points.emplace_back(duration, g.angle_error_deg);
-        drift.rows.push_back({text(name), text(g.segment), number(duration, 3), number(turns, 2), number(g.angle_error_deg, 3)});
+        drift.rows.push_back(
+            {text(name), text(g.segment), number(duration, 3), number(turns, 2), number(g.angle_error_deg, 3)});
         continue;
       }
       rates.points.emplace_back(ref, g.rate_error_dps);
-      seg.rows.push_back({text(name), text(g.segment), text(std::string(1, static_cast<char>('x' + g.axis))), general(ref),
-                          number(g.rate_error_dps, 4), number(g.rate_error_pct, 4), number(g.vector_error_dps, 4)});
+      seg.rows.push_back({text(name), text(g.segment), text(std::string(1, static_cast<char>('x' + g.axis))),
+                          general(ref), number(g.rate_error_dps, 4), number(g.rate_error_pct, 4),
+                          number(g.vector_error_dps, 4)});
     }
     rates.line = false;
     fig5.series.push_back(std::move(rates));
@@ -145,14 +173,19 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
       if (!s2->points.empty()) fig6.series.push_back(std::move(*s2));
   }
   if (!any) return;
-  t.caption = std::string(held_out ? "errors at the held-out rates" : "nothing was held out: errors at the fitted rates") +
-              "; error on the axis turned about, 3-axis: on and across it (what the recommendation ranks by)";
+  t.caption =
+      std::string(held_out ? "errors at the held-out rates" : "nothing was held out: errors at the fitted rates") +
+      "; error on the axis turned about, 3-axis: on and across it (what the recommendation ranks by)";
   drop_off_scale(fig5);
   sec.tables.push_back(std::move(t));
   sec.plots.push_back(std::move(fig5));
   sec.tables.push_back(std::move(seg));
   // Counts against rate per axis: the segments' mean counts and each method's line.
-  Table counts{"gyro_counts", "Gyroscope — mean counts at each reference rate", {"segment", "axis", "rate °/s", "counts"}, {}, ""};
+  Table counts{"gyro_counts",
+               "Gyroscope — mean counts at each reference rate",
+               {"segment", "axis", "rate °/s", "counts"},
+               {},
+               ""};
   for (int axis = 0; axis < 3; ++axis) {
     Plot p{fmt::format("Gyroscope {}: counts against rate", "xyz"[axis]), "rate (°/s)", "counts", {}, "", 420, 260};
     PlotSeries pts{"segments", {}, false, true, 6};
@@ -197,7 +230,11 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
 
 // The recommended models' parameters, with the fit's uncertainty where it has one.
 void parameters_part(const NodeReport& n, NodeSection& sec) {
-  Table t{"parameters", "Parameters of the recommended calibrations", {"sensor", "method", "parameter", "value", "± (1 σ)"}, {}, ""};
+  Table t{"parameters",
+          "Parameters of the recommended calibrations",
+          {"sensor", "method", "parameter", "value", "± (1 σ)"},
+          {},
+          ""};
   for (const char* sensor : {"accel", "gyro"}) {
     const auto* cal = n.recommended_calibration(sensor);
     if (!cal) continue;
@@ -231,11 +268,15 @@ void parameters_part(const NodeReport& n, NodeSection& sec) {
 
 void verdicts_part(const NodeReport& n, NodeSection& sec) {
   if (!n.comparison.verdicts) return;
-  Table t{"verdicts", "The procedure's limits, measured with the recommended methods",
-          {"step", "measurement", "value", "min", "max", "verdict"}, {}, ""};
+  Table t{"verdicts",
+          "The procedure's limits, measured with the recommended methods",
+          {"step", "measurement", "value", "min", "max", "verdict"},
+          {},
+          ""};
   auto opt = [](const std::optional<double>& v) { return v ? general(*v) : text("-"); };
   for (const auto& v : *n.comparison.verdicts)
-    t.rows.push_back({text(v.step), text(v.measurement), opt(v.value), opt(v.min), opt(v.max), text(v.verdict, v.verdict != "PASS")});
+    t.rows.push_back({text(v.step), text(v.measurement), opt(v.value), opt(v.min), opt(v.max),
+                      text(v.verdict, v.verdict != "PASS")});
   if (!t.rows.empty()) sec.tables.push_back(std::move(t));
 }
 
@@ -261,47 +302,65 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     r.facts.push_back(fmt::format("software: calbench {}", m.software_version));
   } else {
     r.title = fmt::format("Calibration report — {}", in.dir.filename().string());
-    if (!in.nodes.empty() && in.nodes.front().comparison.source.is_object() && in.nodes.front().comparison.source.contains("recording"))
-      r.facts.push_back(fmt::format("recording: {}", in.nodes.front().comparison.source["recording"].get<std::string>()));
+    if (!in.nodes.empty() && in.nodes.front().comparison.source.is_object() &&
+        in.nodes.front().comparison.source.contains("recording"))
+      r.facts.push_back(
+          fmt::format("recording: {}", in.nodes.front().comparison.source["recording"].get<std::string>()));
   }
   r.facts.push_back(fmt::format("nodes: {}", in.nodes.size()));
   // The fleet.
-  Table all{"fleet", "Every node",
-            {"serial", "model", "firmware", "accel method", "tilt RMSE°", "gyro method", "rate RMSE°/s", "verdict", "flags"}, {}, ""};
+  Table all{
+      "fleet",
+      "Every node",
+      {"serial", "model", "firmware", "accel method", "tilt RMSE°", "gyro method", "rate RMSE°/s", "verdict", "flags"},
+      {},
+      ""};
   for (std::size_t k = 0; k < in.nodes.size(); ++k) {
     const auto& n = in.nodes[k];
     auto score = [&](calib::Sensor sensor) {
       const auto* m = n.comparison.method(n.recommended(sensor == calib::Sensor::accel ? "accel" : "gyro"));
       if (!m || !m->of(sensor).fitted) return text("-");
       const auto& s = m->of(sensor).scores;
-      return sensor == calib::Sensor::accel ? scored(s.tilt_count, s.tilt_rmse_deg, 3) : scored(s.rate_count, s.rate_rmse_dps, 3);
+      return sensor == calib::Sensor::accel ? scored(s.tilt_count, s.tilt_rmse_deg, 3)
+                                            : scored(s.rate_count, s.rate_rmse_dps, 3);
     };
     std::string flags;
     for (const auto& f : fleet.nodes[k].flags) flags += (flags.empty() ? "" : "; ") + f;
     const std::string verdict = node_verdict(n);
     all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(n.recommended("accel")),
-                        score(calib::Sensor::accel), text(n.recommended("gyro")),
-                        score(calib::Sensor::gyro), text(verdict, verdict == "FAIL"),
-                        text(flags.empty() ? "-" : flags, !flags.empty())});
+                        score(calib::Sensor::accel), text(n.recommended("gyro")), score(calib::Sensor::gyro),
+                        text(verdict, verdict == "FAIL"), text(flags.empty() ? "-" : flags, !flags.empty())});
   }
   all.caption = "flags: a parameter off the datasheet beyond its tolerance, an outlier among the nodes, or a FAIL";
   r.fleet_tables.push_back(std::move(all));
-  Table spread{"fleet_parameters", "Parameter spread against the datasheet (recommended calibrations, as S and O of eq. 6)",
-               {"sensor", "parameter", "datasheet", "median", "min", "max", "median vs datasheet"}, {}, ""};
-  Table values{"fleet_values", "Each node's parameters", {"serial", "sensor", "parameter", "value", "datasheet"}, {}, ""};
-  Plot dev{"Sensitivity against the datasheet, per node", "node (in table order)", "S / S_datasheet − 1 (%)", {}, "", 640, 300};
+  Table spread{"fleet_parameters",
+               "Parameter spread against the datasheet (recommended calibrations, as S and O of eq. 6)",
+               {"sensor", "parameter", "datasheet", "median", "min", "max", "median vs datasheet"},
+               {},
+               ""};
+  Table values{
+      "fleet_values", "Each node's parameters", {"serial", "sensor", "parameter", "value", "datasheet"}, {}, ""};
+  Plot dev{"Sensitivity against the datasheet, per node",
+           "node (in table order)",
+           "S / S_datasheet − 1 (%)",
+           {},
+           "",
+           640,
+           300};
   for (const auto& p : fleet.parameters) {
     std::string vs = "-";
     if (p.datasheet && !p.values.empty())
-      vs = p.name[0] == 'S' ? fmt::format("{:+.2f} %", 100 * (p.median / *p.datasheet - 1)) : fmt::format("{:+.2f} counts", p.median - *p.datasheet);
-    spread.rows.push_back({text(p.sensor), text(p.name), p.datasheet ? general(*p.datasheet) : text("-"), general(p.median),
-                           general(p.min), general(p.max), text(vs)});
+      vs = p.name[0] == 'S' ? fmt::format("{:+.2f} %", 100 * (p.median / *p.datasheet - 1))
+                            : fmt::format("{:+.2f} counts", p.median - *p.datasheet);
+    spread.rows.push_back({text(p.sensor), text(p.name), p.datasheet ? general(*p.datasheet) : text("-"),
+                           general(p.median), general(p.min), general(p.max), text(vs)});
     PlotSeries s{p.sensor + " " + p.name, {}, false, true, -1};
     for (std::size_t k = 0; k < p.values.size(); ++k) {
       if (!p.values[k]) continue;
       values.rows.push_back({text(in.nodes[k].serial), text(p.sensor), text(p.name), general(*p.values[k]),
                              p.datasheet ? general(*p.datasheet) : text("-")});
-      if (p.name[0] == 'S' && p.datasheet) s.points.emplace_back(static_cast<double>(k + 1), 100 * (*p.values[k] / *p.datasheet - 1));
+      if (p.name[0] == 'S' && p.datasheet)
+        s.points.emplace_back(static_cast<double>(k + 1), 100 * (*p.values[k] / *p.datasheet - 1));
     }
     if (!s.points.empty()) dev.series.push_back(std::move(s));
   }
@@ -317,8 +376,9 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     for (const auto sensor : {calib::Sensor::accel, calib::Sensor::gyro}) {
       const auto& rec = n.comparison.recommended(sensor);
       if (rec.method.empty()) continue;
-      sec.summary.push_back(fmt::format("{}: recommended {} — {}", sensor == calib::Sensor::accel ? "accelerometer" : "gyroscope",
-                                        rec.method, rec.reason));
+      sec.summary.push_back(fmt::format("{}: recommended {} — {}",
+                                        sensor == calib::Sensor::accel ? "accelerometer" : "gyroscope", rec.method,
+                                        rec.reason));
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
     // Fits beyond a sane residual (calib/node_fit.hpp), said where the technician looks.
@@ -337,8 +397,10 @@ Expected<Report> build_report_checked(const ReportInput& input, const FleetOptio
     return build_report(input, analyse_fleet(input, options));
   } catch (const nlohmann::json::exception& e) {
     // Comparisons are typed; only a calibration file's free-form details are JSON still.
-    return fail(ErrorKind::integrity, fmt::format("{}: a calibration file there is not one calbench wrote ({}); refit the "
-                                                  "recording or rerun the session", input.dir.string(), e.what()));
+    return fail(ErrorKind::integrity,
+                fmt::format("{}: a calibration file there is not one calbench wrote ({}); refit the "
+                            "recording or rerun the session",
+                            input.dir.string(), e.what()));
   }
 }
 

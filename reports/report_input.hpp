@@ -39,7 +39,7 @@ struct SessionFacts {
 struct ReportInput {
   std::filesystem::path dir;
   std::optional<SessionFacts> session;  // empty for a fit folder
-  std::vector<NodeReport> nodes;         // ordered by serial
+  std::vector<NodeReport> nodes;        // ordered by serial
 };
 
 // A node's report from its comparison and the calibration files of its serial

@@ -1,8 +1,8 @@
 // The report as one self-contained HTML page (inline SVG and CSS, no script,
 // nothing fetched), as Markdown, and as CSV files.
-#include <map>
-
 #include <fmt/format.h>
+
+#include <map>
 
 #include "core/csv.hpp"
 #include "reports/report.hpp"
@@ -44,7 +44,8 @@ std::string table_body(const Table& t) {
     for (const auto& c : row) {
       std::string cls = c.value ? "" : "t";
       if (c.flag) cls += cls.empty() ? "flag" : " flag";
-      o += cls.empty() ? fmt::format("<td>{}</td>", escape_html(c.text)) : fmt::format("<td class=\"{}\">{}</td>", cls, escape_html(c.text));
+      o += cls.empty() ? fmt::format("<td>{}</td>", escape_html(c.text))
+                       : fmt::format("<td class=\"{}\">{}</td>", cls, escape_html(c.text));
     }
     o += "</tr>\n";
   }
@@ -57,9 +58,10 @@ std::string table_body(const Table& t) {
 std::string html_table(const Table& t, bool collapsed) {
   const std::string body = table_body(t);
   if (!collapsed) return fmt::format("<h3>{}</h3>\n{}", escape_html(t.title), body);
-  return fmt::format("<details class=\"screen\"><summary>{} ({} rows)</summary>\n{}</details>\n"
-                     "<div class=\"print-only\"><h3>{}</h3>\n{}</div>\n",
-                     escape_html(t.title), t.rows.size(), body, escape_html(t.title), body);
+  return fmt::format(
+      "<details class=\"screen\"><summary>{} ({} rows)</summary>\n{}</details>\n"
+      "<div class=\"print-only\"><h3>{}</h3>\n{}</div>\n",
+      escape_html(t.title), t.rows.size(), body, escape_html(t.title), body);
 }
 
 // Per-segment and per-node detail tables fold away on screen (and print in full).
@@ -71,7 +73,8 @@ bool detail(const Table& t) {
 std::string md_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (c == '|' || c == '\\' || c == '*' || c == '_' || c == '`' || c == '<' || c == '>' || c == '[' || c == ']') o += '\\';
+    if (c == '|' || c == '\\' || c == '*' || c == '_' || c == '`' || c == '<' || c == '>' || c == '[' || c == ']')
+      o += '\\';
     o += c == '\n' ? ' ' : c;
   }
   return o;
@@ -102,7 +105,8 @@ std::string md_table(const Table& t) {
 
 std::string render_html(const Report& r) {
   std::string o = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
-  o += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'; img-src data:\">\n";
+  o += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; style-src 'unsafe-inline'; img-src "
+       "data:\">\n";
   o += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
   o += fmt::format("<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n", escape_html(r.title), kStyle);
   o += fmt::format("<h1>{}</h1>\n<ul class=\"facts\">", escape_html(r.title));
@@ -132,7 +136,8 @@ std::string render_html(const Report& r) {
       if (t.id == "accel_methods" || t.id == "gyro_methods") {
         o += "<div class=\"plots\">\n";
         const std::size_t count = t.id == "accel_methods" ? 1 : n.plots.size() - plot;
-        for (std::size_t q = 0; q < count && plot < n.plots.size(); ++q, ++plot) o += "<div>" + render_svg(n.plots[plot]) + "</div>\n";
+        for (std::size_t q = 0; q < count && plot < n.plots.size(); ++q, ++plot)
+          o += "<div>" + render_svg(n.plots[plot]) + "</div>\n";
         o += "</div>\n";
       }
     }
@@ -149,8 +154,8 @@ std::string render_markdown(const Report& r) {
   o += "\n## Fleet\n\n";
   for (const auto& t : r.fleet_tables) o += md_table(t);
   for (const auto& n : r.nodes) {
-    o += fmt::format("## Node {}\n\nmodel {} · firmware {}\n\n", md_escape(n.serial), md_escape(n.model.empty() ? "-" : n.model),
-                     md_escape(n.firmware.empty() ? "-" : n.firmware));
+    o += fmt::format("## Node {}\n\nmodel {} · firmware {}\n\n", md_escape(n.serial),
+                     md_escape(n.model.empty() ? "-" : n.model), md_escape(n.firmware.empty() ? "-" : n.firmware));
     for (const auto& s : n.summary) o += fmt::format("- {}\n", md_escape(s));
     o += "\n";
     for (const auto& t : n.tables)
@@ -175,7 +180,8 @@ std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {
       if (serial) f.append(core::csv_field(*serial)).append(",");
       for (std::size_t k = 0; k < row.size(); ++k)
         f.append(k ? "," : "")
-            .append(row[k].value ? fmt::format("{:.17g}", *row[k].value) : core::csv_field(row[k].text == "-" ? "" : row[k].text));
+            .append(row[k].value ? fmt::format("{:.17g}", *row[k].value)
+                                 : core::csv_field(row[k].text == "-" ? "" : row[k].text));
       f += "\n";
     }
   };

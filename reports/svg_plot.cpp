@@ -1,9 +1,9 @@
 #include "reports/svg_plot.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace calbench::reports {
 
@@ -12,12 +12,23 @@ std::string escape_html(const std::string& s) {
   out.reserve(s.size());
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -33,7 +44,10 @@ std::vector<double> nice_ticks(double lo, double hi, int count) {
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
   double step = mag;
   for (double m : {1.0, 2.0, 2.5, 5.0, 10.0})
-    if (m * mag >= raw) { step = m * mag; break; }
+    if (m * mag >= raw) {
+      step = m * mag;
+      break;
+    }
   std::vector<double> t;
   // Integer multiples of the step, so that ticks do not collect rounding error.
   for (auto k = static_cast<long>(std::floor(lo / step + 1e-9)); static_cast<double>(k) * step <= hi + step * 1e-9; ++k)
@@ -45,7 +59,9 @@ namespace {
 // Colour-blind-safe palette (Okabe–Ito).
 const char* kPalette[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"};
 
-std::string tick_label(double v) { return fmt::format("{:.6g}", v); }
+std::string tick_label(double v) {
+  return fmt::format("{:.6g}", v);
+}
 }  // namespace
 
 std::string render_svg(const Plot& p) {
@@ -53,44 +69,60 @@ std::string render_svg(const Plot& p) {
   for (const auto& s : p.series)
     for (const auto& [x, y] : s.points) {
       if (!std::isfinite(x) || !std::isfinite(y)) continue;
-      x0 = std::min(x0, x); x1 = std::max(x1, x);
-      y0 = std::min(y0, y); y1 = std::max(y1, y);
+      x0 = std::min(x0, x);
+      x1 = std::max(x1, x);
+      y0 = std::min(y0, y);
+      y1 = std::max(y1, y);
     }
   const bool empty = !std::isfinite(x0);
-  if (empty) { x0 = 0; x1 = 1; y0 = 0; y1 = 1; }
+  if (empty) {
+    x0 = 0;
+    x1 = 1;
+    y0 = 0;
+    y1 = 1;
+  }
   const auto xt = nice_ticks(x0, x1), yt = nice_ticks(y0, y1);
-  x0 = std::min(x0, xt.front()); x1 = std::max(x1, xt.back());
-  y0 = std::min(y0, yt.front()); y1 = std::max(y1, yt.back());
+  x0 = std::min(x0, xt.front());
+  x1 = std::max(x1, xt.back());
+  y0 = std::min(y0, yt.front());
+  y1 = std::max(y1, yt.back());
   const int legend_w = 170, left = 70, right = legend_w + 10, top = 30, bottom = 45;
   const double pw = p.width - left - right, ph = p.height - top - bottom;
   auto sx = [&](double x) { return left + (x1 > x0 ? (x - x0) / (x1 - x0) : 0.5) * pw; };
   auto sy = [&](double y) { return top + ph - (y1 > y0 ? (y - y0) / (y1 - y0) : 0.5) * ph; };
   std::string o = fmt::format(
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\" role=\"img\" "
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\" "
+      "role=\"img\" "
       "aria-label=\"{}\">\n",
       p.width, p.height, p.width, p.height, escape_html(p.title));
   o += fmt::format("<text x=\"{}\" y=\"18\" class=\"plot-title\">{}</text>\n", left, escape_html(p.title));
   for (double t : xt) {
-    o += fmt::format("<line x1=\"{0:.1f}\" y1=\"{1}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" class=\"grid\"/>", sx(t), top, top + ph);
-    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" class=\"tick\">{}</text>\n", sx(t), top + ph + 15,
-                     tick_label(t));
+    o += fmt::format("<line x1=\"{0:.1f}\" y1=\"{1}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" class=\"grid\"/>", sx(t), top,
+                     top + ph);
+    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" class=\"tick\">{}</text>\n", sx(t),
+                     top + ph + 15, tick_label(t));
   }
   for (double t : yt) {
-    o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"grid\"/>", left, sy(t), left + pw);
-    o += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" class=\"tick\">{}</text>\n", left - 6, sy(t) + 4, tick_label(t));
+    o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"grid\"/>", left, sy(t),
+                     left + pw);
+    o += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" class=\"tick\">{}</text>\n", left - 6, sy(t) + 4,
+                     tick_label(t));
   }
   if (y0 < 0 && y1 > 0)
-    o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"zero\"/>\n", left, sy(0), left + pw);
+    o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"zero\"/>\n", left, sy(0),
+                     left + pw);
   o += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{:.1f}\" height=\"{:.1f}\" class=\"frame\"/>\n", left, top, pw, ph);
   o += fmt::format("<text x=\"{:.1f}\" y=\"{}\" text-anchor=\"middle\" class=\"axis-label\">{}</text>\n", left + pw / 2,
                    p.height - 8, escape_html(p.x_label));
-  o += fmt::format("<text transform=\"translate(16 {:.1f}) rotate(-90)\" text-anchor=\"middle\" class=\"axis-label\">{}</text>\n",
-                   top + ph / 2, escape_html(p.y_label));
+  o += fmt::format(
+      "<text transform=\"translate(16 {:.1f}) rotate(-90)\" text-anchor=\"middle\" class=\"axis-label\">{}</text>\n",
+      top + ph / 2, escape_html(p.y_label));
   for (std::size_t k = 0; k < p.series.size(); ++k) {
     const auto& s = p.series[k];
     const char* colour = kPalette[(s.colour >= 0 ? static_cast<std::size_t>(s.colour) : k) % std::size(kPalette)];
     auto pts = s.points;
-    pts.erase(std::remove_if(pts.begin(), pts.end(), [](const auto& q) { return !std::isfinite(q.first) || !std::isfinite(q.second); }),
+    pts.erase(std::remove_if(pts.begin(), pts.end(),
+                             [](const auto& q) { return !std::isfinite(q.first) || !std::isfinite(q.second); }),
               pts.end());
     if (s.line && pts.size() > 1) {
       std::sort(pts.begin(), pts.end());
@@ -99,15 +131,19 @@ std::string render_svg(const Plot& p) {
       o += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.6\"/>\n", d, colour);
     }
     if (s.markers)
-      for (const auto& [x, y] : pts) o += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.6\" fill=\"{}\"/>", sx(x), sy(y), colour);
+      for (const auto& [x, y] : pts)
+        o += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.6\" fill=\"{}\"/>", sx(x), sy(y), colour);
     const double ly = top + 8 + 16.0 * static_cast<double>(k);
     const double lx = p.width - legend_w + 4;
-    o += fmt::format("\n<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"3\"/>", lx, ly, lx + 18,
-                     ly, colour);
-    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" class=\"legend\">{}</text>\n", lx + 24, ly + 4, escape_html(s.name));
+    o += fmt::format(
+        "\n<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"3\"/>", lx, ly,
+        lx + 18, ly, colour);
+    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" class=\"legend\">{}</text>\n", lx + 24, ly + 4,
+                     escape_html(s.name));
   }
   if (empty)
-    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" class=\"tick\">no data</text>\n", left + pw / 2, top + ph / 2);
+    o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" class=\"tick\">no data</text>\n",
+                     left + pw / 2, top + ph / 2);
   o += "</svg>\n";
   if (!p.note.empty()) o += fmt::format("<p class=\"plot-note\">{}</p>\n", escape_html(p.note));
   return o;

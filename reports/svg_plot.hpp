@@ -11,15 +11,15 @@ namespace calbench::reports {
 struct PlotSeries {
   std::string name;
   std::vector<std::pair<double, double>> points;
-  bool line = true;     // joined in x order; otherwise markers only
+  bool line = true;  // joined in x order; otherwise markers only
   bool markers = true;
-  int colour = -1;      // index into the palette; -1: the series' position
+  int colour = -1;  // index into the palette; -1: the series' position
 };
 
 struct Plot {
   std::string title, x_label, y_label;
   std::vector<PlotSeries> series;
-  std::string note;     // under the plot (e.g. what is off scale)
+  std::string note;  // under the plot (e.g. what is off scale)
   int width = 640, height = 300;
 };
 

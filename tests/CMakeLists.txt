@@ -56,7 +56,7 @@ calbench_test(test_procedure test_procedure.cpp)
 calbench_test(test_session test_session.cpp)
 calbench_test(test_bench_file test_bench_file.cpp)
 calbench_test(test_run test_run.cpp)
-calbench_test(test_operator test_operator.cpp)
+calbench_test(test_operator test_operator.cpp test_engine_plugs.cpp)
 calbench_test(test_export test_export.cpp)
 
 # The report, rendered in headless Chromium (its screenshot read with libpng).

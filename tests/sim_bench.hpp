@@ -1,10 +1,10 @@
 #pragma once
 // A simulated inclinometer and turntable served for one test, stopped when the
 // test ends. Binds only to 127.0.0.1.
+#include <gtest/gtest.h>
+
 #include <memory>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "bench/instrument_options.hpp"
 #include "devices/sim/modbus_server.hpp"
@@ -23,7 +23,8 @@ struct SimBench {
     auto ip = bench::load_profile(incl_profile);
     auto tp = bench::load_profile(table_profile);
     EXPECT_TRUE(ip && tp);
-    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{tilt_x, tilt_y}, 5, core::real_clock());
+    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{tilt_x, tilt_y},
+                                                                   5, core::real_clock());
     turntable = std::make_shared<devices::sim::SimTurntable>(*tp, 6, core::real_clock());
     if (turntable->unit() == inclinometer->unit()) turntable->set_unit(inclinometer->unit() + 1);
     server = std::make_unique<devices::sim::ModbusServer>(

@@ -1,5 +1,6 @@
 #include "tests/support.hpp"
 
+#include <fmt/format.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -7,8 +8,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <random>
-
-#include <fmt/format.h>
 
 namespace calbench::test {
 

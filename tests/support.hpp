@@ -1,11 +1,11 @@
 #pragma once
 // Helpers shared by the tests: synthetic recordings from nodes with known
 // truth, and the paths of the datasets and the calbench binary.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <sstream>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "calib/observations.hpp"
 #include "devices/sim/synthetic_recording.hpp"
@@ -33,8 +33,12 @@ inline std::filesystem::path datasets_dir() {
   return std::filesystem::path(CALBENCH_SOURCE_DIR) / ".." / "shared" / "datasets";
 }
 
-inline std::filesystem::path source_dir() { return CALBENCH_SOURCE_DIR; }
-inline std::filesystem::path calbench_binary() { return CALBENCH_BINARY; }
+inline std::filesystem::path source_dir() {
+  return CALBENCH_SOURCE_DIR;
+}
+inline std::filesystem::path calbench_binary() {
+  return CALBENCH_BINARY;
+}
 
 struct CommandResult {
   int exit_code = -1;

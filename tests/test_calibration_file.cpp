@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include "core/sha256.hpp"
 #include "calib/calibration_file.hpp"
+#include "core/sha256.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;

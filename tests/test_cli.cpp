@@ -1,9 +1,9 @@
 // calbench as a technician runs it: the binary, real files, exit codes and the
 // messages they read.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
@@ -42,7 +42,9 @@ TEST(Cli, FitWritesOneFilePerMethod) {
 
 TEST(Cli, ApplyWritesOneRowPerInputRowInOrder) {
   test::TempDir out;
-  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --method full --out '" + out.path().string() + "'").exit_code, 0);
+  ASSERT_EQ(
+      run_calbench("fit " + kRec + " --refs " + kRefs + " --method full --out '" + out.path().string() + "'").exit_code,
+      0);
   const auto cal = out.path() / "SIM0001.full.calib.json";
   const auto csv = out.path() / "cal.csv";
   auto r = run_calbench("apply '" + cal.string() + "' " + kRec + " -o '" + csv.string() + "'");
@@ -61,13 +63,20 @@ TEST(Cli, ApplyWritesOneRowPerInputRowInOrder) {
   for (std::string line; std::getline(in, line); ++rows) {
     ASSERT_TRUE(std::getline(src, src_line));
     // Same segment and time, in the same order.
-    EXPECT_EQ(line.substr(0, line.find(',', line.find(',') + 1)), src_line.substr(0, src_line.find(',', src_line.find(',') + 1)));
+    EXPECT_EQ(line.substr(0, line.find(',', line.find(',') + 1)),
+              src_line.substr(0, src_line.find(',', src_line.find(',') + 1)));
     std::vector<std::string> f;
     std::stringstream ss(line);
     for (std::string c; std::getline(ss, c, ',');) f.push_back(c);
     ASSERT_EQ(f.size(), 8u) << line;
-    if (f[0] == "x_up") { x_up_ax += std::stod(f[2]); ++x_up_n; }
-    if (f[0] == "spin_z_p200") { spin_gz += std::stod(f[7]); ++spin_n; }
+    if (f[0] == "x_up") {
+      x_up_ax += std::stod(f[2]);
+      ++x_up_n;
+    }
+    if (f[0] == "spin_z_p200") {
+      spin_gz += std::stod(f[7]);
+      ++spin_n;
+    }
   }
   EXPECT_FALSE(std::getline(src, src_line)) << "apply dropped rows";
   EXPECT_GT(rows, 1000u);
@@ -83,7 +92,8 @@ TEST(Cli, CompareMatchesTheFitFiles) {
   const auto cmp = nlohmann::json::parse(r.out);
   for (const auto& m : cmp["methods"]) {
     auto spec = calib::parse_method(m["method"].get<std::string>());
-    const auto file = nlohmann::json::parse(test::read_file(out.path() / calib::calibration_file_name("SIM0001", *spec)));
+    const auto file =
+        nlohmann::json::parse(test::read_file(out.path() / calib::calibration_file_name("SIM0001", *spec)));
     if (m["accel"].contains("tilt_rmse_deg")) {
       EXPECT_DOUBLE_EQ(m["accel"]["tilt_rmse_deg"].get<double>(),
                        file["accel"]["verification"]["tilt_rmse_deg"].get<double>());
@@ -104,7 +114,8 @@ TEST(Cli, Errors) {
   EXPECT_EQ(missing.err, "error: cannot open nope.csv: No such file or directory\n");
   auto bad_method = run_calbench("compare " + kRec + " --refs " + kRefs + " --method spline");
   EXPECT_EQ(bad_method.exit_code, 1);
-  EXPECT_EQ(bad_method.err, "error: unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full or all\n");
+  EXPECT_EQ(bad_method.err,
+            "error: unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full or all\n");
   // A method asked for by name that the data cannot support is an error.
   test::TempDir out;
   auto synth = run_calbench("synth-recording --seed 2 --seconds 0.2 --out '" + out.path().string() + "'");
@@ -132,14 +143,17 @@ TEST(Cli, Errors) {
 
 TEST(Cli, ApplyRefusesATamperedFile) {
   test::TempDir out;
-  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + out.path().string() + "'").exit_code, 0);
+  ASSERT_EQ(run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + out.path().string() + "'")
+                .exit_code,
+            0);
   const auto cal = out.path() / "SIM0001.linear.calib.json";
   std::string text = test::read_file(cal);
   text.replace(text.find("\"serial\": \"SIM0001\""), 19, "\"serial\": \"SIM0002\"");
   test::write_file(cal, text);
   auto r = run_calbench("apply '" + cal.string() + "' " + kRec);
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("checksum mismatch: the content was changed after calbench wrote it"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("checksum mismatch: the content was changed after calbench wrote it"), std::string::npos)
+      << r.err;
 }
 
 TEST(Cli, HelpExplains) {
@@ -191,7 +205,8 @@ TEST(Cli, InputOptionErrors) {
 TEST(Cli, FitOutputFolderThatCannotBeCreated) {
   test::TempDir dir;
   test::write_file(dir.path() / "file", "x");
-  auto r = test::run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + (dir.path() / "file" / "sub").string() + "'");
+  auto r = test::run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" +
+                              (dir.path() / "file" / "sub").string() + "'");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.err.rfind("error: cannot create " + (dir.path() / "file" / "sub").string() + ": ", 0), 0u) << r.err;
 }

@@ -1,14 +1,13 @@
 // core/: the pieces every layer uses to read hostile input and write safely —
 // UTF-8 and quoting, the file-name gate, JSON without trust, process locks,
 // atomic and write-through files.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
@@ -24,7 +23,7 @@ TEST(Text, Utf8IsCheckedByteByByte) {
   EXPECT_FALSE(core::first_invalid_utf8("plain ASCII, ü, €, 𝄞"));
   EXPECT_EQ(core::first_invalid_utf8("ab\xff"), 2u);
   EXPECT_EQ(core::first_invalid_utf8("\xc0\xaf"), 0u);          // overlong '/'
-  EXPECT_EQ(core::first_invalid_utf8("x\xed\xa0\x80"), 1u);      // a UTF-16 surrogate
+  EXPECT_EQ(core::first_invalid_utf8("x\xed\xa0\x80"), 1u);     // a UTF-16 surrogate
   EXPECT_EQ(core::first_invalid_utf8("\xf4\x90\x80\x80"), 0u);  // past U+10FFFF
   EXPECT_EQ(core::first_invalid_utf8("\xe2\x82"), 0u);          // cut short
   auto e = core::check_utf8_file("a: 1\nb: \"x\xfey\"\n", "p.yaml");
@@ -42,7 +41,8 @@ TEST(Text, QuotesAtMostEightyCharacters) {
 }
 
 TEST(FileName, OneGateForEveryNameThatBecomesAFile) {
-  for (const char* ok : {"SIM0001", "node-7_b", "x_up", "N&'1 ü", "piecewise5"}) EXPECT_EQ(core::file_name_problem(ok), "") << ok;
+  for (const char* ok : {"SIM0001", "node-7_b", "x_up", "N&'1 ü", "piecewise5"})
+    EXPECT_EQ(core::file_name_problem(ok), "") << ok;
   EXPECT_EQ(core::file_name_problem("../x"), "it contains '/'");
   EXPECT_EQ(core::file_name_problem("/etc/passwd"), "it contains '/'");
   EXPECT_EQ(core::file_name_problem(".."), "it starts with '.'");
@@ -85,8 +85,9 @@ TEST(Json, FieldsNameTheirPath) {
   });
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().message, "m.json: field 'bench.seed' must be a whole number from 0 to 18446744073709551615");
-  auto missing = core::read_json_fields("m.json", ErrorKind::integrity,
-                                        [&](const core::JsonFields& f) { return f.string(f.at(j, "procedure", ""), "procedure"); });
+  auto missing = core::read_json_fields("m.json", ErrorKind::integrity, [&](const core::JsonFields& f) {
+    return f.string(f.at(j, "procedure", ""), "procedure");
+  });
   EXPECT_EQ(missing.error().message, "m.json: missing field 'procedure'");
   auto range = core::read_json_fields("m.json", ErrorKind::integrity,
                                       [&](const core::JsonFields& f) { return f.integer(j["n"], "n", 1, 64); });

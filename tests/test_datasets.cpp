@@ -1,9 +1,9 @@
 // The real recordings in ../shared/datasets fit without hand-tuning. The
 // figures asserted here are the ones docs/notes/real-recordings.md reports.
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 
 #include "bench/inputs.hpp"
 #include "calib/node_fit.hpp"

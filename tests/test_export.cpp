@@ -1,10 +1,10 @@
 // calbench export: every format reads back to the same calibration, and the
 // C header compiles (strict C99) and calibrates exactly as `calbench apply`.
-#include <cstdlib>
-#include <sstream>
-
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <sstream>
 
 #include "calib/calibration_export.hpp"
 #include "tests/support.hpp"
@@ -28,7 +28,9 @@ const std::filesystem::path& fitted() {
 
 const char* kMethods[] = {"datasheet", "linear", "newton", "piecewise3", "piecewise5", "piecewise7", "full"};
 
-std::filesystem::path recording() { return test::source_dir() / "fixtures/recordings/SIM0001.csv"; }
+std::filesystem::path recording() {
+  return test::source_dir() / "fixtures/recordings/SIM0001.csv";
+}
 
 std::vector<std::vector<double>> numbers(const std::string& csv) {
   std::vector<std::vector<double>> out;
@@ -66,7 +68,8 @@ TEST(Export, JsonYamlAndCsvReadBackToTheSameCalibration) {
     }
     // JSON and YAML keep everything: exported again as JSON they are the file itself.
     for (const char* format : {"json", "yaml"}) {
-      auto back = test::run_calbench(fmt::format("export '{}' --format json", (tmp.path() / fmt::format("{}.{}", m, format)).string()));
+      auto back = test::run_calbench(
+          fmt::format("export '{}' --format json", (tmp.path() / fmt::format("{}.{}", m, format)).string()));
       EXPECT_EQ(back.out, test::read_file(cal)) << m << " " << format;
     }
   }
@@ -77,27 +80,34 @@ TEST(Export, EditedExportsAreRefused) {
   const auto cal = fitted() / "SIM0001.linear.calib.json";
   for (const char* format : {"yaml", "csv"}) {
     const auto out = tmp.path() / fmt::format("x.{}", format);
-    ASSERT_EQ(test::run_calbench(fmt::format("export '{}' --format {} -o '{}'", cal.string(), format, out.string())).exit_code, 0);
+    ASSERT_EQ(test::run_calbench(fmt::format("export '{}' --format {} -o '{}'", cal.string(), format, out.string()))
+                  .exit_code,
+              0);
     std::string t = test::read_file(out);
     // One digit of a sensitivity changed, as a hand edit would.
-    const auto digit = t.find_first_of("123456789", t.find(format == std::string("csv") ? "accel,sensitivity[0]," : "sensitivity:"));
+    const auto digit =
+        t.find_first_of("123456789", t.find(format == std::string("csv") ? "accel,sensitivity[0]," : "sensitivity:"));
     ASSERT_NE(digit, std::string::npos);
     t[digit] = t[digit] == '9' ? '8' : static_cast<char>(t[digit] + 1);
     test::write_file(out, t);
     auto r = test::run_calbench(fmt::format("apply '{}' '{}'", out.string(), recording().string()));
     EXPECT_EQ(r.exit_code, 1) << format;
     EXPECT_NE(r.err.find(out.string()), std::string::npos) << r.err;
-    EXPECT_TRUE(r.err.find("checksum mismatch") != std::string::npos || r.err.find("do not match their SHA-256") != std::string::npos)
+    EXPECT_TRUE(r.err.find("checksum mismatch") != std::string::npos ||
+                r.err.find("do not match their SHA-256") != std::string::npos)
         << r.err;
   }
   // A CSV cut short.
   const auto csv = tmp.path() / "cut.csv";
-  ASSERT_EQ(test::run_calbench(fmt::format("export '{}' --format csv -o '{}'", cal.string(), csv.string())).exit_code, 0);
+  ASSERT_EQ(test::run_calbench(fmt::format("export '{}' --format csv -o '{}'", cal.string(), csv.string())).exit_code,
+            0);
   std::string t = test::read_file(csv);
   test::write_file(csv, t.substr(0, t.size() / 2));
   auto r = test::run_calbench(fmt::format("export '{}' --format json", csv.string()));
-  EXPECT_EQ(r.err, fmt::format("error: {}: no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export\n",
-                               csv.string()));
+  EXPECT_EQ(
+      r.err,
+      fmt::format("error: {}: no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export\n",
+                  csv.string()));
   auto bad = test::run_calbench(fmt::format("export '{}' --format toml", cal.string()));
   EXPECT_EQ(bad.err, "error: unknown export format 'toml' (json, yaml, csv, c-header)\n");
   auto missing = test::run_calbench(fmt::format("export '{}'", (tmp.path() / "none.json").string()));
@@ -144,24 +154,30 @@ int main(void) {
   for (const char* m : kMethods) {
     const auto cal = fitted() / fmt::format("SIM0001.{}.calib.json", m);
     ASSERT_EQ(test::run_calbench(fmt::format("export '{}' --format c-header -o '{}'", cal.string(),
-                                             (tmp.path() / "calibration.h").string())).exit_code, 0);
-    const auto want = numbers(test::run_calbench(fmt::format("apply '{}' '{}'", cal.string(), recording().string())).out);
+                                             (tmp.path() / "calibration.h").string()))
+                  .exit_code,
+              0);
+    const auto want =
+        numbers(test::run_calbench(fmt::format("apply '{}' '{}'", cal.string(), recording().string())).out);
     for (const char* real : {"double", "float"}) {
       const auto exe = tmp.path() / fmt::format("fw_{}_{}", m, real);
-      const std::string cc = fmt::format("cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wno-sign-conversion "
-                                         "-DCALBENCH_REAL={} -I'{}' '{}' -o '{}' 2>&1",
-                                         real, tmp.path().string(), (tmp.path() / "main.c").string(), exe.string());
+      const std::string cc = fmt::format(
+          "cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wno-sign-conversion "
+          "-DCALBENCH_REAL={} -I'{}' '{}' -o '{}' 2>&1",
+          real, tmp.path().string(), (tmp.path() / "main.c").string(), exe.string());
       int rc = -1;
       const std::string log = test::shell(cc, &rc);
       ASSERT_EQ(rc, 0) << m << " " << real << ":\n" << log;
-      const std::string out = test::shell(fmt::format("'{}' < '{}'", exe.string(), (tmp.path() / "raw.txt").string()), &rc);
+      const std::string out =
+          test::shell(fmt::format("'{}' < '{}'", exe.string(), (tmp.path() / "raw.txt").string()), &rc);
       ASSERT_EQ(rc, 0);
       std::istringstream lines(out);
       std::string head;
       std::getline(lines, head);
       const auto file = test::read_file(cal);
       const auto sum = file.substr(file.find("\"checksum\": \"") + 13, 71);
-      const std::string method = std::string(m).rfind("piecewise", 0) == 0 ? "piecewise:" + std::string(m).substr(9) : m;
+      const std::string method =
+          std::string(m).rfind("piecewise", 0) == 0 ? "piecewise:" + std::string(m).substr(9) : m;
       EXPECT_EQ(head, fmt::format("SIM0001 {} {}", method, sum));
       std::size_t row = 0;
       double worst = 0;

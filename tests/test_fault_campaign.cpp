@@ -2,10 +2,10 @@
 // drop, delay, corrupt and refuse replies and cut connections. No wrong value
 // may ever come back, every failure must be a named error that says where, and
 // no call may outlive its timeout bound. The figures are printed for the note.
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <map>
-
-#include <gtest/gtest.h>
 
 #include "devices/modbus/client.hpp"
 #include "tests/sim_bench.hpp"
@@ -26,7 +26,8 @@ void campaign(const std::string& wire) {
   auto prof = sim.inclinometer->profile();
   prof.simulation.noise_deg = 0;
   prof.simulation.accuracy_deg = 0;
-  auto exact = std::make_shared<devices::sim::SimInclinometer>(prof, devices::sim::InclinometerWorld{12.5, -3.25}, 1, core::real_clock());
+  auto exact = std::make_shared<devices::sim::SimInclinometer>(prof, devices::sim::InclinometerWorld{12.5, -3.25}, 1,
+                                                               core::real_clock());
   exact->set_unit(9);
   devices::sim::ModbusServer server({exact}, f);
   auto port_no = server.listen_tcp("127.0.0.1", 0);
@@ -71,9 +72,9 @@ void campaign(const std::string& wire) {
   }
   server.stop();
   const auto& st = server.stats();
-  std::cout << "[campaign " << wire << "] " << n << " transactions, " << st.requests << " requests served; faults: "
-            << st.dropped << " dropped, " << st.late << " late, " << st.corrupted << " corrupted, " << st.exceptions
-            << " exceptions, " << st.disconnects << " disconnects\n"
+  std::cout << "[campaign " << wire << "] " << n << " transactions, " << st.requests
+            << " requests served; faults: " << st.dropped << " dropped, " << st.late << " late, " << st.corrupted
+            << " corrupted, " << st.exceptions << " exceptions, " << st.disconnects << " disconnects\n"
             << "[campaign " << wire << "] " << ok << " good values, " << wrong << " wrong, failures:";
   for (auto [k, v] : errors) std::cout << " " << to_string(k) << "=" << v;
   std::cout << "; retries " << (*client)->stats().retries << ", reconnects " << (*client)->stats().reconnects
@@ -91,5 +92,9 @@ void campaign(const std::string& wire) {
 
 }  // namespace
 
-TEST(FaultCampaign, ModbusTcp) { campaign("tcp"); }
-TEST(FaultCampaign, ModbusRtuOnAPty) { campaign("rtu"); }
+TEST(FaultCampaign, ModbusTcp) {
+  campaign("tcp");
+}
+TEST(FaultCampaign, ModbusRtuOnAPty) {
+  campaign("rtu");
+}

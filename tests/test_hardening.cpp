@@ -2,22 +2,20 @@
 // it: each case ends as a clear error (exit 1–127, a message naming the file,
 // line or field), never a signal, a hang, a write outside the output folder
 // or a silent success. Also: one process per session, one per port.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
-#include <map>
-#include <thread>
-
 #include <iostream>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
+#include <map>
 #include <nlohmann/json.hpp>
-#include <spdlog/sinks/ostream_sink.h>
-#include <spdlog/spdlog.h>
+#include <thread>
 
 #include "bench/commands.hpp"
 #include "bench/engine/real_bench.hpp"
@@ -40,7 +38,9 @@ namespace {
 const std::string kRec = "fixtures/recordings/SIM0001.csv";
 const std::string kRefs = "fixtures/recordings/SIM0001.refs.yaml";
 
-std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+std::string q(const fs::path& p) {
+  return "'" + p.string() + "'";
+}
 
 // Exit code in 1–127 (no signal) and stderr equal to `message`.
 void expect_error(const test::CommandResult& r, int code, const std::string& message) {
@@ -145,8 +145,9 @@ TEST(Hardening, AYamlKeyThatDecodesToBytesNotUtf8IsNamed) {
   const auto cal = tmp.path() / "bad.calib.yaml";
   test::write_file(cal, std::string("    final\x07\0_cost: 0.06\n", 23));
   expect_error(run_calbench(fmt::format("export {} --format json", q(cal))), 1,
-               cal.string() + ": a YAML string decodes to bytes that are not UTF-8 (control characters in it?); not a "
-                              "calbench YAML export");
+               cal.string() +
+                   ": a YAML string decodes to bytes that are not UTF-8 (control characters in it?); not a "
+                   "calbench YAML export");
 }
 
 TEST(Hardening, AModelThatYieldsNonFiniteValuesIsRefusedOnLoad) {
@@ -183,15 +184,18 @@ TEST(Hardening, InvalidUtf8InAProcedureNameLeavesNoSession) {
 TEST(Hardening, InvalidUtf8InReferencesWritesNoCalibration) {
   test::TempDir tmp;
   const std::string refs = test::read_file(test::source_dir() / kRefs);
-  for (const auto& [what, with] : std::vector<std::pair<std::string, std::string>>{
-           {"model: simnode-1", "model: sim\xc3node"}, {"serial: \"SIM0001\"", "serial: \"SIM\xfe\""}, {"  rot_x:", "  rot\xff:"}}) {
+  for (const auto& [what, with] :
+       std::vector<std::pair<std::string, std::string>>{{"model: simnode-1", "model: sim\xc3node"},
+                                                        {"serial: \"SIM0001\"", "serial: \"SIM\xfe\""},
+                                                        {"  rot_x:", "  rot\xff:"}}) {
     const auto bad = tmp.path() / "bad.refs.yaml";
     const std::string text = replaced(refs, what, with);
     test::write_file(bad, text);
     const auto out = tmp.path() / "cal";
     const auto r = run_calbench(fmt::format("fit {} --refs {} --out {}", kRec, q(bad), q(out)));
     EXPECT_EQ(r.exit_code, 1) << what;
-    EXPECT_EQ(r.err.rfind(fmt::format("error: {}:{}: not UTF-8 text (byte 0x", bad.string(), line_of(text, with)), 0), 0u)
+    EXPECT_EQ(r.err.rfind(fmt::format("error: {}:{}: not UTF-8 text (byte 0x", bad.string(), line_of(text, with)), 0),
+              0u)
         << r.err;
     EXPECT_FALSE(fs::exists(out)) << "nothing written for " << what;
   }
@@ -209,7 +213,8 @@ TEST(Hardening, ASerialThatIsAPathWritesNothingOutsideTheFolder) {
   EXPECT_FALSE(fs::exists(out));
   // From a references file, and from --detect-static's --serial.
   const auto refs = tmp.path() / "r.yaml";
-  test::write_file(refs, replaced(test::read_file(test::source_dir() / kRefs), "serial: \"SIM0001\"", "serial: \"../SIM\""));
+  test::write_file(refs,
+                   replaced(test::read_file(test::source_dir() / kRefs), "serial: \"SIM0001\"", "serial: \"../SIM\""));
   expect_error(run_calbench(fmt::format("fit {} --refs {} --out {}", kRec, q(refs), q(out))), 1,
                refs.string() + ":2: node.serial '../SIM' cannot be a file name: it contains '/'");
   expect_error(run_calbench(fmt::format("fit {} --detect-static --serial ../x --out {}", kRec, q(out))), 1,
@@ -223,9 +228,11 @@ TEST(Hardening, ALongStepNameIsRefusedWhenTheProcedureIsLoaded) {
   const std::string text = replaced(test::read_file(test::source_dir() / "fixtures/procedures/full-short.yaml"),
                                     "name: x_down", "name: " + name);
   test::write_file(proc, text);
-  expect_error(run_calbench(fmt::format("run {} --out {}", q(proc), q(tmp.path() / "s"))), 1,
-               fmt::format("{}:{}: step 4 (pose).name '{}'… (300 bytes) cannot be a file name: it is 300 bytes long (at most 100)",
-                           proc.string(), line_of(text, name), std::string(80, 'n')));
+  expect_error(
+      run_calbench(fmt::format("run {} --out {}", q(proc), q(tmp.path() / "s"))), 1,
+      fmt::format(
+          "{}:{}: step 4 (pose).name '{}'… (300 bytes) cannot be a file name: it is 300 bytes long (at most 100)",
+          proc.string(), line_of(text, name), std::string(80, 'n')));
   EXPECT_FALSE(fs::exists(tmp.path() / "s"));
 }
 
@@ -247,10 +254,14 @@ TEST(Hardening, SettleParametersOutsideTheirRangeAreRefusedBeforeAnythingMoves) 
   test::TempDir tmp;
   const std::string base = test::read_file(test::source_dir() / "fixtures/procedures/full-short.yaml");
   for (const auto& [field, value, message] : std::vector<std::tuple<std::string, std::string, std::string>>{
-           {"still_hold_s: 0.3", "still_hold_s: 1e5", "defaults.settle.still_hold_s must be from 0 to 60 s, not 100000"},
-           {"still_hold_s: 0.3", "still_hold_s: 1e12", "defaults.settle.still_hold_s must be from 0 to 60 s, not 1e+12"},
-           {"timeout_s: 20", "timeout_s: 1e9", "defaults.settle.timeout_s must be above 0 and at most 3600 s, not 1e+09"},
-           {"max_seconds: 4", "max_seconds: 1e7", "defaults.capture.max_seconds must be above 0 and at most 300 s, not 1e+07"},
+           {"still_hold_s: 0.3", "still_hold_s: 1e5",
+            "defaults.settle.still_hold_s must be from 0 to 60 s, not 100000"},
+           {"still_hold_s: 0.3", "still_hold_s: 1e12",
+            "defaults.settle.still_hold_s must be from 0 to 60 s, not 1e+12"},
+           {"timeout_s: 20", "timeout_s: 1e9",
+            "defaults.settle.timeout_s must be above 0 and at most 3600 s, not 1e+09"},
+           {"max_seconds: 4", "max_seconds: 1e7",
+            "defaults.capture.max_seconds must be above 0 and at most 300 s, not 1e+07"},
            {"hold_s: 0.5,", "hold_s: -1,", "defaults.settle.hold_s must be from 0 to 600 s, not -1"}}) {
     const auto proc = tmp.path() / "p.yaml";
     const std::string text = replaced(base, field, value);
@@ -268,7 +279,8 @@ TEST(Hardening, CommandLineDurationsAreBounded) {
   const auto r = run_calbench(fmt::format("synth-recording --seconds 1e9 --out {}", q(tmp.path() / "syn")));
   EXPECT_EQ(r.exit_code, 105);  // CLI11's validation error
   EXPECT_NE(r.err.find("--seconds: Value 1e9 not in range 0.001000 to 600.000000"), std::string::npos) << r.err;
-  const auto many = run_calbench(fmt::format("synth-recording --seconds 600 --rate 10000 --out {}", q(tmp.path() / "syn")));
+  const auto many =
+      run_calbench(fmt::format("synth-recording --seconds 600 --rate 10000 --out {}", q(tmp.path() / "syn")));
   EXPECT_EQ(many.exit_code, 1);
   EXPECT_NE(many.err.find("rows over the protocol's"), std::string::npos) << many.err;
   EXPECT_FALSE(fs::exists(tmp.path() / "syn"));
@@ -279,8 +291,8 @@ TEST(Hardening, CommandLineDurationsAreBounded) {
 TEST(Hardening, ARotationNoGyroscopeCouldMakeIsRefused) {
   test::TempDir tmp;
   const auto refs = tmp.path() / "r.yaml";
-  const std::string text =
-      replaced(test::read_file(test::source_dir() / kRefs), "rot_x: {rotation_deg: [360, 0, 0]}", "rot_x: {rotation_deg: [2e9, 0, 0]}");
+  const std::string text = replaced(test::read_file(test::source_dir() / kRefs), "rot_x: {rotation_deg: [360, 0, 0]}",
+                                    "rot_x: {rotation_deg: [2e9, 0, 0]}");
   test::write_file(refs, text);
   const auto r = run_calbench(fmt::format("fit {} --refs {} --out {}", kRec, q(refs), q(tmp.path() / "cal")));
   EXPECT_EQ(r.exit_code, 1);
@@ -296,8 +308,9 @@ TEST(Hardening, ARotationNoGyroscopeCouldMakeIsRefused) {
                                   "rot_x: {rotation_deg: [36, 0, 0]}"));
   const auto wrong = run_calbench(fmt::format("fit {} --refs {} --out {}", kRec, q(refs), q(tmp.path() / "cal")));
   EXPECT_EQ(wrong.exit_code, 1);
-  EXPECT_NE(wrong.err.find("rotation_deg says the node turned 36°, but its gyroscope (read with the datasheet) turned 3"),
-            std::string::npos)
+  EXPECT_NE(
+      wrong.err.find("rotation_deg says the node turned 36°, but its gyroscope (read with the datasheet) turned 3"),
+      std::string::npos)
       << wrong.err;
 }
 
@@ -313,11 +326,13 @@ TEST(Hardening, ATimeJumpInARotationIsRefusedAndInAStaticSegmentWarned) {
   const std::size_t first = line_of(csv, "rot_x,"), end = first + 205;
   const auto r = run_calbench(fmt::format("fit {} --refs {} --out {}", q(rec), kRefs, q(tmp.path() / "cal")));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err.rfind(fmt::format("error: segment 'rot_x' (lines {}-{}): time jumps by 2e+09 s between lines {} and {} (samples "
-                                    "are 0.01 s apart); a rotation cannot be integrated across it\n",
-                                    first, end, end - 1, end),
-                        0),
-            0u)
+  EXPECT_EQ(
+      r.err.rfind(
+          fmt::format("error: segment 'rot_x' (lines {}-{}): time jumps by 2e+09 s between lines {} and {} (samples "
+                      "are 0.01 s apart); a rotation cannot be integrated across it\n",
+                      first, end, end - 1, end),
+          0),
+      0u)
       << r.err;
   // In a static segment the fit goes on, and says what it did not trust: the
   // last row of x_up stamped a million seconds later.
@@ -325,10 +340,11 @@ TEST(Hardening, ATimeJumpInARotationIsRefusedAndInAStaticSegmentWarned) {
   const auto last = moved.rfind("\nx_up,") + 1;
   moved.replace(last + 5, moved.find(',', last + 5) - last - 5, "1e6");
   test::write_file(rec, moved);
-  const auto w = run_calbench(fmt::format("fit {} --refs {} --method linear --out {}", q(rec), kRefs, q(tmp.path() / "cal2")));
+  const auto w =
+      run_calbench(fmt::format("fit {} --refs {} --method linear --out {}", q(rec), kRefs, q(tmp.path() / "cal2")));
   EXPECT_EQ(w.exit_code, 0) << w.err;
   EXPECT_NE(w.err.find(fmt::format("warning: segment 'x_up' (lines {}-{}): time jumps by ", line_of(csv, "x_up,"),
-                                   line_of(moved, "1e6")) ),
+                                   line_of(moved, "1e6"))),
             std::string::npos)
       << w.err;
   EXPECT_NE(w.err.find("; its duration is not trusted"), std::string::npos) << w.err;
@@ -347,9 +363,10 @@ TEST(Hardening, AFitBeyondASaneResidualIsWarnedInCompareAndTheComparison) {
   EXPECT_NE(r.err.find("warning: linear gyroscope: the fit leaves "), std::string::npos) << r.err;
   const auto j = json::parse(r.out);
   ASSERT_TRUE(j.contains("warnings")) << r.out.substr(0, 500);
-  EXPECT_NE(j["warnings"][0].get<std::string>().find("°/s RMS on its own references (a calibration leaves below 5 °/s); "
-                                                     "check the references and the recording"),
-            std::string::npos);
+  EXPECT_NE(
+      j["warnings"][0].get<std::string>().find("°/s RMS on its own references (a calibration leaves below 5 °/s); "
+                                               "check the references and the recording"),
+      std::string::npos);
 }
 
 // --- outputs ---------------------------------------------------------------
@@ -383,7 +400,8 @@ TEST(Hardening, FitRefusesToReplaceCalibrationFilesWithoutForce) {
                fmt::format("{} exists; give --force to replace the calibration files in {}, or choose another --out",
                            (cal / "SIM0001.comparison.json").string(), cal.string()));
   EXPECT_EQ(test::read_file(cal / "SIM0001.linear.calib.json"), before);
-  EXPECT_EQ(run_calbench(fmt::format("fit {} --refs {} --method linear --out {} --force", kRec, kRefs, q(cal))).exit_code, 0);
+  EXPECT_EQ(
+      run_calbench(fmt::format("fit {} --refs {} --method linear --out {} --force", kRec, kRefs, q(cal))).exit_code, 0);
 }
 
 // --- the last resort -------------------------------------------------------------
@@ -394,14 +412,15 @@ TEST(Hardening, AnExceptionThatEscapesACommandIsAnInternalErrorWithExit70) {
   logger->set_pattern("%l: %v");
   auto previous = spdlog::default_logger();
   spdlog::set_default_logger(logger);
-  const int rc = bench::run_guarded("fit", [] () -> int { throw std::runtime_error("boom"); });
-  const int oom = bench::run_guarded("stream", [] () -> int { throw std::bad_alloc(); });
+  const int rc = bench::run_guarded("fit", []() -> int { throw std::runtime_error("boom"); });
+  const int oom = bench::run_guarded("stream", []() -> int { throw std::bad_alloc(); });
   spdlog::set_default_logger(previous);
   EXPECT_EQ(rc, 70);
   EXPECT_EQ(oom, 70);
-  EXPECT_EQ(captured.str(),
-            "error: internal error in `calbench fit`: boom; this is a bug in calbench, please report it with the command\n"
-            "error: internal error in `calbench stream`: out of memory\n");
+  EXPECT_EQ(
+      captured.str(),
+      "error: internal error in `calbench fit`: boom; this is a bug in calbench, please report it with the command\n"
+      "error: internal error in `calbench stream`: out of memory\n");
 }
 
 // --- one process per session, one per port -------------------------------------
@@ -445,7 +464,9 @@ TEST(SessionLock, TwoResumesAtOnceOneProceedsTheOtherNamesTheHolder) {
   EXPECT_EQ(rc_a, 0) << test::read_file(err_a);
   EXPECT_EQ(rc_b, 1);
   const std::string msg = test::read_file(err_b);
-  EXPECT_EQ(msg.rfind(fmt::format("error: session {} is in use by another calbench (pid {} host ", dir.string(), a), 0), 0u) << msg;
+  EXPECT_EQ(msg.rfind(fmt::format("error: session {} is in use by another calbench (pid {} host ", dir.string(), a), 0),
+            0u)
+      << msg;
   EXPECT_NE(msg.find(" since 20"), std::string::npos) << msg;
   EXPECT_NE(msg.find("resume"), std::string::npos) << "the holder's command is named: " << msg;
   expect_each_step_once_and_one_finished(dir);
@@ -459,7 +480,8 @@ TEST(SessionLock, AResumeWhileTheRunGoesOnIsRefused) {
   const auto r = run_calbench(fmt::format("resume {}", q(dir)));
   EXPECT_EQ(test::wait_exit(run), 0);
   EXPECT_EQ(r.exit_code, 1) << r.err;
-  EXPECT_EQ(r.err.rfind(fmt::format("error: session {} is in use by another calbench (pid {} ", dir.string(), run), 0), 0u)
+  EXPECT_EQ(r.err.rfind(fmt::format("error: session {} is in use by another calbench (pid {} ", dir.string(), run), 0),
+            0u)
       << r.err;
   expect_each_step_once_and_one_finished(dir);
 }
@@ -478,7 +500,8 @@ TEST(SessionLock, KillingTheHolderFreesTheSessionAndLeftoversAreCleaned) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("removed 1 temporary file an interrupted write left"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "captures" / "x_up" / ".SIM0002.csv.Zz9Yy8"));
-  for (const auto& e : fs::recursive_directory_iterator(dir)) EXPECT_FALSE(core::is_atomic_temp_file(e.path())) << e.path();
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    EXPECT_FALSE(core::is_atomic_temp_file(e.path())) << e.path();
   expect_each_step_once_and_one_finished(dir);
 }
 
@@ -498,10 +521,11 @@ TEST(PortLock, ASecondRunOnTheSamePortIsRefusedNamingThePort) {
   const auto r = run_calbench(fmt::format("run paper --bench {} --out {}", q(bench_file), q(tmp.path() / "s")));
   ::unsetenv("CALBENCH_LOCK_DIR");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err.rfind(fmt::format("error: {}: turntable: port tcp://127.0.0.1:2 is in use by another calbench (pid {} ",
-                                    bench_file.string(), ::getpid()),
-                        0),
-            0u)
+  EXPECT_EQ(
+      r.err.rfind(fmt::format("error: {}: turntable: port tcp://127.0.0.1:2 is in use by another calbench (pid {} ",
+                              bench_file.string(), ::getpid()),
+                  0),
+      0u)
       << r.err;
   EXPECT_FALSE(fs::exists(tmp.path() / "s"));
 }
@@ -519,7 +543,9 @@ TEST(Signals, SigtermEndsTheStepUnderWayAndTheSessionResumes) {
   EXPECT_EQ(test::wait_exit(pid), 1);
   const std::string text = test::read_file(err);
   EXPECT_NE(text.find("interrupted"), std::string::npos) << text;
-  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"), std::string::npos) << text;
+  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
+            std::string::npos)
+      << text;
   const auto r = run_calbench(fmt::format("resume {}", q(dir)));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   expect_each_step_once_and_one_finished(dir);
@@ -544,12 +570,15 @@ long peak_rss_kb() {
     if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
   return -1;
 }
-void reset_peak_rss() { std::ofstream("/proc/self/clear_refs") << "5"; }
+void reset_peak_rss() {
+  std::ofstream("/proc/self/clear_refs") << "5";
+}
 }  // namespace
 
 TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
 #if CALBENCH_UNDER_ASAN
-  GTEST_SKIP() << "AddressSanitizer's shadow memory and quarantine are not the program's memory: measured in the plain build";
+  GTEST_SKIP()
+      << "AddressSanitizer's shadow memory and quarantine are not the program's memory: measured in the plain build";
 #endif
   test::TempDir tmp;
   auto clock = std::make_shared<core::VirtualClock>();
@@ -578,7 +607,8 @@ TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
   }
   // Held in memory, 4.8 M samples would take ≥ 150 MB (a sample and its host time,
   // the CSV text); streamed through the journal the peak stays flat.
-  std::cout << fmt::format("[stream] 16 nodes × 300 s × 1 kHz = {} samples: peak RSS {} kB → {} kB\n", samples, before, peak);
+  std::cout << fmt::format("[stream] 16 nodes × 300 s × 1 kHz = {} samples: peak RSS {} kB → {} kB\n", samples, before,
+                           peak);
   EXPECT_LT(peak - before, 40 * 1024) << "peak RSS grew by " << (peak - before) << " kB";
   // The CSV is the recording import format, one row per sample.
   const auto rows = test::shell(fmt::format("wc -l < '{}'", (o.out / "SIM0007.csv").string()));

@@ -1,6 +1,8 @@
 // The instrument commands as a technician runs them, against `calbench sim`
 // and an independent client (mbpoll).
 #include <arpa/inet.h>
+#include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -9,11 +11,8 @@
 
 #include <chrono>
 #include <cstdio>
-#include <thread>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "devices/instruments/turntable.hpp"
 #include "tests/sim_bench.hpp"
@@ -31,7 +30,8 @@ TEST(InstrumentCli, ReadInclinometerJson) {
   EXPECT_NEAR(j["y_deg"].get<double>(), -3.25, 0.2);
   EXPECT_TRUE(j["temperature_c"].is_number());
   // A stable reading: the mean of several, with their spread.
-  auto st = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + sim.tcp() + " --samples 5 --json");
+  auto st = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + sim.tcp() +
+                               " --samples 5 --json");
   ASSERT_EQ(st.exit_code, 0) << st.err;
   const auto js = nlohmann::json::parse(st.out);
   EXPECT_NEAR(js["x_deg"].get<double>(), 12.5, 0.2);
@@ -48,7 +48,8 @@ TEST(InstrumentCli, ReadInclinometerJson) {
 
 TEST(InstrumentCli, TurntableSetRateReadStop) {
   test::SimBench sim("witmotion-wt901c-485", "oriental-az", 0, 0);
-  const std::string common = "--profile oriental-az --port " + sim.tcp() + " --unit " + std::to_string(sim.turntable->unit());
+  const std::string common =
+      "--profile oriental-az --port " + sim.tcp() + " --unit " + std::to_string(sim.turntable->unit());
   auto set = test::run_calbench("turntable " + common + " set-rate 200 --json");
   ASSERT_EQ(set.exit_code, 0) << set.err;
   std::this_thread::sleep_for(800ms);
@@ -68,8 +69,9 @@ TEST(InstrumentCli, TurntableSetRateReadStop) {
 
 TEST(InstrumentCli, HoldStopsTheTableOnSigterm) {
   test::SimBench sim("witmotion-wt901c-485", "leadshine-pr0", 0, 0);
-  const std::string cmd = fmt::format("exec '{}' turntable --profile leadshine-pr0 --port {} --unit {} set-rate 90 --hold",
-                                      test::calbench_binary().string(), sim.tcp(), sim.turntable->unit());
+  const std::string cmd =
+      fmt::format("exec '{}' turntable --profile leadshine-pr0 --port {} --unit {} set-rate 90 --hold",
+                  test::calbench_binary().string(), sim.tcp(), sim.turntable->unit());
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
@@ -94,8 +96,9 @@ TEST(InstrumentCli, SilentDeviceFailsWithinItsTimeoutNamingPortUnitTimeout) {
                               "' --unit 42 --timeout 100 --retries 1");
   const auto dt = std::chrono::steady_clock::now() - t0;
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("error: rtu:" + sim.pty + "?baud=9600&parity=N&data=8&stop=1 unit 42: read 2 registers at 0x003D "
-                                                 "(FC03): no reply (timed out) (timeout 100 ms, 1 retries)"),
+  EXPECT_NE(r.err.find("error: rtu:" + sim.pty +
+                       "?baud=9600&parity=N&data=8&stop=1 unit 42: read 2 registers at 0x003D "
+                       "(FC03): no reply (timed out) (timeout 100 ms, 1 retries)"),
             std::string::npos)
       << r.err;
   // The call ends within its timeout (checked to the millisecond in-process by
@@ -129,7 +132,8 @@ TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
   auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port " + port + " --timeout 300");
   const auto dt = std::chrono::steady_clock::now() - t0;
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("error: " + port + " unit 80: read 2 registers at 0x003D (FC03): no reply (timed out) (timeout 300 ms, "
+  EXPECT_NE(r.err.find("error: " + port +
+                       " unit 80: read 2 registers at 0x003D (FC03): no reply (timed out) (timeout 300 ms, "
                        "2 retries)"),
             std::string::npos)
       << r.err;
@@ -155,7 +159,8 @@ TEST(InstrumentCli, BadProfileAndPort) {
   EXPECT_NE(p.err.find("port 'serial:/dev/ttyS0': unknown scheme"), std::string::npos) << p.err;
   auto wrong = test::run_calbench("read turntable --profile witmotion-wt901c-485 --port tcp://127.0.0.1:1");
   EXPECT_EQ(wrong.exit_code, 1);
-  EXPECT_NE(wrong.err.find("profile witmotion-wt901c-485 is an inclinometer, not a turntable"), std::string::npos) << wrong.err;
+  EXPECT_NE(wrong.err.find("profile witmotion-wt901c-485 is an inclinometer, not a turntable"), std::string::npos)
+      << wrong.err;
 }
 
 TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
@@ -163,7 +168,8 @@ TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
-    const std::string cmd = fmt::format("exec '{}' sim --rtu --json --tilt 1.5,2.5 > '{}'", test::calbench_binary().string(), out);
+    const std::string cmd =
+        fmt::format("exec '{}' sim --rtu --json --tilt 1.5,2.5 > '{}'", test::calbench_binary().string(), out);
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
@@ -176,7 +182,8 @@ TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
   ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["tcp"].get<std::string>().rfind("tcp://127.0.0.1:", 0), 0u);
   EXPECT_EQ(j["inclinometer"]["unit"], 0x50);
-  auto r = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port 'rtu:" + j["rtu"].get<std::string>() + "' --json");
+  auto r = test::run_calbench(
+      "read inclinometer --profile witmotion-wt901c-485 --port 'rtu:" + j["rtu"].get<std::string>() + "' --json");
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NEAR(nlohmann::json::parse(r.out)["x_deg"].get<double>(), 1.5, 0.2);
   ::kill(pid, SIGTERM);
@@ -187,12 +194,14 @@ TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
 }
 
 TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
-  if (test::shell("command -v mbpoll").empty()) GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll); CI installs it";
+  if (test::shell("command -v mbpoll").empty())
+    GTEST_SKIP() << "mbpoll is not installed (apt-get install mbpoll); CI installs it";
   test::SimBench sim("witmotion-hwt9073-485", "oriental-az", 33.333, -1.5);
   // HWT9073: roll int32 / 1000 at 0x3D-0x3E, low word first; mbpoll -t 4:int reads 32-bit values
   // low word first unless -B.
   int rc = 0;
-  const auto out = test::shell(fmt::format("mbpoll -m tcp -p {} -a 80 -t 4:int -r 0x3D -c 2 -0 -1 127.0.0.1 2>&1", sim.tcp_port), &rc);
+  const auto out = test::shell(
+      fmt::format("mbpoll -m tcp -p {} -a 80 -t 4:int -r 0x3D -c 2 -0 -1 127.0.0.1 2>&1", sim.tcp_port), &rc);
   ASSERT_EQ(rc, 0) << out;
   auto value_at = [&](const std::string& ref) {
     const auto at = out.find("[" + ref + "]:");
@@ -204,19 +213,21 @@ TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
   // Oriental AZ feedback speed at 0x00D0, upper word first: mbpoll -B.
   devices::modbus::ClientOptions o;
   o.unit = sim.turntable->unit();
-  auto tt = devices::Turntable::open(sim.turntable->profile(), *devices::modbus::parse_port(sim.tcp()), o, core::real_clock());
+  auto tt = devices::Turntable::open(sim.turntable->profile(), *devices::modbus::parse_port(sim.tcp()), o,
+                                     core::real_clock());
   ASSERT_TRUE(tt);
   ASSERT_TRUE((*tt)->set_rate(36));  // 1000 steps/s
   std::this_thread::sleep_for(400ms);
-  const auto speed = test::shell(fmt::format("mbpoll -m tcp -p {} -a {} -t 4:int -B -r 0xD0 -c 1 -0 -1 127.0.0.1 2>&1", sim.tcp_port,
-                                    sim.turntable->unit()),
-                        &rc);
+  const auto speed = test::shell(fmt::format("mbpoll -m tcp -p {} -a {} -t 4:int -B -r 0xD0 -c 1 -0 -1 127.0.0.1 2>&1",
+                                             sim.tcp_port, sim.turntable->unit()),
+                                 &rc);
   ASSERT_EQ(rc, 0) << speed;
   const auto at = speed.find("[208]:");
   ASSERT_NE(at, std::string::npos) << speed;
   EXPECT_NEAR(std::stod(speed.substr(at + 6)), 1000, 3);
   // An RTU read over the pty, 1-based reference as mbpoll counts by default.
-  const auto rtu = test::shell(fmt::format("timeout 10 mbpoll -m rtu -b 9600 -P none -a 80 -r 62 -c 1 -1 {} 2>&1", sim.pty), &rc);
+  const auto rtu =
+      test::shell(fmt::format("timeout 10 mbpoll -m rtu -b 9600 -P none -a 80 -r 62 -c 1 -1 {} 2>&1", sim.pty), &rc);
   EXPECT_EQ(rc, 0) << rtu;
   EXPECT_NE(rtu.find("[62]:"), std::string::npos) << rtu;
   ASSERT_TRUE((*tt)->stop());
@@ -228,7 +239,8 @@ TEST(InstrumentCli, SimOptionErrors) {
   EXPECT_EQ(bad_faults.err, "error: --faults 'drop=lots': 'drop' needs a non-negative number\n");
   auto unknown = test::run_calbench("sim --faults gremlins=0.1 --seconds 0.1");
   EXPECT_EQ(unknown.err,
-            "error: --faults 'gremlins=0.1': unknown kind 'gremlins' (drop, late, corrupt, exception, disconnect, all, late_ms, seed)\n");
+            "error: --faults 'gremlins=0.1': unknown kind 'gremlins' (drop, late, corrupt, exception, disconnect, all, "
+            "late_ms, seed)\n");
   auto too_much = test::run_calbench("sim --faults all=2 --seconds 0.1");
   EXPECT_EQ(too_much.err, "error: --faults 'all=2': probabilities add up to more than 1\n");
   auto public_addr = test::run_calbench("sim --tcp 0.0.0.0:5020 --seconds 0.1");

@@ -1,9 +1,9 @@
 // The real drivers against the simulated instruments, over Modbus TCP and over
 // Modbus RTU on a pseudo-terminal, for every profile.
+#include <gtest/gtest.h>
+
 #include <chrono>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
@@ -17,10 +17,13 @@ namespace {
 struct Case {
   std::string inclinometer, turntable, wire;
 };
-void PrintTo(const Case& c, std::ostream* os) { *os << c.inclinometer << " + " << c.turntable << " over " << c.wire; }
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << c.inclinometer << " + " << c.turntable << " over " << c.wire;
+}
 std::string name(const ::testing::TestParamInfo<Case>& i) {
   std::string n = i.param.inclinometer + "_" + i.param.turntable + "_" + i.param.wire;
-  for (auto& c : n) if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  for (auto& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
   return n;
 }
 }  // namespace
@@ -104,7 +107,8 @@ TEST_P(Drivers, AlarmIsReportedAndEndsSettling) {
   auto s = (*dev)->wait_stable(60, so);
   ASSERT_FALSE(s);
   EXPECT_EQ(s.error().kind, ErrorKind::device_exception);
-  EXPECT_NE(s.error().message.find("turntable alarm 48 while settling at 60 deg/s"), std::string::npos) << s.error().message;
+  EXPECT_NE(s.error().message.find("turntable alarm 48 while settling at 60 deg/s"), std::string::npos)
+      << s.error().message;
 }
 
 TEST(TurntableDriver, StopsWhenItGoesOutOfScope) {
@@ -122,13 +126,14 @@ TEST(TurntableDriver, StopsWhenItGoesOutOfScope) {
   EXPECT_NEAR(sim.turntable->true_rate_dps(), 0, 1e-9);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    Profiles, Drivers,
-    ::testing::Values(Case{"witmotion-wt901c-485", "oriental-az", "tcp"}, Case{"witmotion-wt901c-485", "oriental-az", "rtu"},
-                      Case{"witmotion-hwt9073-485", "leadshine-pr0", "tcp"},
-                      Case{"witmotion-hwt9073-485", "leadshine-pr0", "rtu"},
-                      Case{"balluff-bsi-r11a0", "oriental-az", "rtu"}, Case{"balluff-bsi-r11a0", "leadshine-pr0", "tcp"}),
-    name);
+INSTANTIATE_TEST_SUITE_P(Profiles, Drivers,
+                         ::testing::Values(Case{"witmotion-wt901c-485", "oriental-az", "tcp"},
+                                           Case{"witmotion-wt901c-485", "oriental-az", "rtu"},
+                                           Case{"witmotion-hwt9073-485", "leadshine-pr0", "tcp"},
+                                           Case{"witmotion-hwt9073-485", "leadshine-pr0", "rtu"},
+                                           Case{"balluff-bsi-r11a0", "oriental-az", "rtu"},
+                                           Case{"balluff-bsi-r11a0", "leadshine-pr0", "tcp"}),
+                         name);
 
 TEST(VirtualClock, TheSimulatedBenchRunsOnSimulatedTime) {
   // One virtual clock for the simulated drive and the driver: settling a 2 s

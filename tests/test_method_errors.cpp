@@ -51,22 +51,25 @@ TEST(MethodErrors, NewtonDegenerateOrientations) {
 }
 
 TEST(MethodErrors, LinearNeedsBothSignsOnEveryAxis) {
-  const auto obs = test::synth_obs(kNode, only({"x_up", "x_down", "y_up", "z_up", "z_down"}, devices::sim::paper_protocol()));
+  const auto obs =
+      test::synth_obs(kNode, only({"x_up", "x_down", "y_up", "z_up", "z_down"}, devices::sim::paper_protocol()));
   auto r = fit_linear(obs, Sensor::accel);
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message,
-            "linear: accelerometer axis y needs static references with y along +g and along -g (|expected y| >= 0.9 g); "
-            "found: y_up (+1)");
+  EXPECT_EQ(
+      r.error().message,
+      "linear: accelerometer axis y needs static references with y along +g and along -g (|expected y| >= 0.9 g); "
+      "found: y_up (+1)");
 }
 
 TEST(MethodErrors, LinearGyroNeedsRatesAboutEachAxis) {
-  const auto obs = test::synth_obs(kNode, only({"x_up", "spin_x_p200", "spin_x_m200", "spin_y_p200"},
-                                               devices::sim::paper_protocol()));
+  const auto obs = test::synth_obs(
+      kNode, only({"x_up", "spin_x_p200", "spin_x_m200", "spin_y_p200"}, devices::sim::paper_protocol()));
   auto r = fit_linear(obs, Sensor::gyro);
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message,
-            "linear: gyroscope axis z needs two rates about z (spins or rotations), or one and a static segment; found: "
-            "static segments (+0)");
+  EXPECT_EQ(
+      r.error().message,
+      "linear: gyroscope axis z needs two rates about z (spins or rotations), or one and a static segment; found: "
+      "static segments (+0)");
 }
 
 TEST(MethodErrors, PiecewiseNeedsItsLevels) {
@@ -85,8 +88,9 @@ TEST(MethodErrors, PiecewiseNamesTheMissingAngle) {
   const auto obs = test::synth_obs(kNode, keep);
   auto r = fit_piecewise(obs, Sensor::accel, 7);
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message.rfind("piecewise:7: accel axis x has no reference near -0.866 g (θ = 150°); the nearest is", 0),
-            0u)
+  EXPECT_EQ(
+      r.error().message.rfind("piecewise:7: accel axis x has no reference near -0.866 g (θ = 150°); the nearest is", 0),
+      0u)
       << r.error().message;
 }
 
@@ -97,8 +101,10 @@ TEST(MethodErrors, PiecewiseRefusesNonMonotonicReferences) {
   for (const auto& s : devices::sim::paper_protocol())
     if (s.name.rfind("tilt_x_", 0) == 0) plan.push_back(s);
   for (auto& s : plan) {
-    if (s.name == "tilt_x_030") s.gravity = Eigen::Vector3d(0.5, 0, 0.866);
-    else if (s.name == "tilt_x_060") s.gravity = Eigen::Vector3d(0.866, 0, 0.5);
+    if (s.name == "tilt_x_030")
+      s.gravity = Eigen::Vector3d(0.5, 0, 0.866);
+    else if (s.name == "tilt_x_060")
+      s.gravity = Eigen::Vector3d(0.866, 0, 0.5);
   }
   auto syn = devices::sim::synthesize(kNode, plan);
   for (auto& r : syn.references.segments) {
@@ -141,7 +147,8 @@ TEST(MethodErrors, DatasheetNeedsTheDatasheet) {
   bare.serial = "x";
   auto r = fit_datasheet(obs, Sensor::gyro, bare);
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message, "datasheet: synthetic:SIM0001.refs gives no node.datasheet.gyro (sensitivity and offset)");
+  EXPECT_EQ(r.error().message,
+            "datasheet: synthetic:SIM0001.refs gives no node.datasheet.gyro (sensitivity and offset)");
 }
 
 TEST(MethodErrors, MethodNames) {

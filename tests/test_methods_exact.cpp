@@ -1,8 +1,8 @@
 // Hand-computed cases: with noise-free, hand-written counts the closed-form
 // methods must give the textbook numbers exactly.
-#include <sstream>
-
 #include <gtest/gtest.h>
+
+#include <sstream>
 
 #include "calib/methods.hpp"
 #include "calib/metrics.hpp"
@@ -25,10 +25,12 @@ Observations obs_of(const std::string& csv, const std::string& yaml) {
 
 // Two samples per segment with the same counts.
 std::string rows(const std::string& seg, double t0, const std::string& counts) {
-  return seg + "," + std::to_string(t0) + "," + counts + "\n" + seg + "," + std::to_string(t0 + 0.5) + "," + counts + "\n";
+  return seg + "," + std::to_string(t0) + "," + counts + "\n" + seg + "," + std::to_string(t0 + 0.5) + "," + counts +
+         "\n";
 }
 
-const char* kFaces = R"(node: {serial: hand, datasheet: {accel: {sensitivity: 400, offset: 2048}, gyro: {sensitivity: 2.5, offset: 2000}}}
+const char* kFaces =
+    R"(node: {serial: hand, datasheet: {accel: {sensitivity: 400, offset: 2048}, gyro: {sensitivity: 2.5, offset: 2000}}}
 segments:
   x_up: {static: [1, 0, 0]}
   x_down: {static: [-1, 0, 0]}
@@ -91,7 +93,7 @@ TEST(ExactCases, DatasheetIsEquation6) {
   auto refs = parse_references(kFaces, "refs.yaml");
   auto a = fit_datasheet(obs, Sensor::accel, refs->node);
   ASSERT_TRUE(a);
-  EXPECT_DOUBLE_EQ(calibrate(a->model, Eigen::Vector3d(2448, 2048, 1648))[0], 1.0);   // (2448-2048)/400
+  EXPECT_DOUBLE_EQ(calibrate(a->model, Eigen::Vector3d(2448, 2048, 1648))[0], 1.0);  // (2448-2048)/400
   EXPECT_DOUBLE_EQ(calibrate(a->model, Eigen::Vector3d(2448, 2048, 1648))[2], -1.0);
   auto g = fit_datasheet(obs, Sensor::gyro, refs->node);
   ASSERT_TRUE(g);
@@ -160,11 +162,12 @@ TEST(ExactCases, TiltAngleIsEquation1) {
 
 TEST(ExactCases, RotationScoredByItsIntegral) {
   // Counts 2000 + 2.5·ω; a 90° turn in 1 s at 90 deg/s, sampled at 3 points.
-  const auto obs = obs_of("segment,t,ax,ay,az,gx,gy,gz\n"
-                          "r,0,0,0,1,2225,2000,2000\nr,0.5,0,0,1,2225,2000,2000\nr,1,0,0,1,2225,2000,2000\n"
-                          "s,2,0,0,1,2000,2000,2000\ns,3,0,0,1,2000,2000,2000\n",
-                          "node: {serial: hand, datasheet: {gyro: {sensitivity: 2.5, offset: 2000}}}\n"
-                          "segments: {r: {rotation_deg: [90, 0, 0], use: verify}, s: {static: unknown}}\n");
+  const auto obs = obs_of(
+      "segment,t,ax,ay,az,gx,gy,gz\n"
+      "r,0,0,0,1,2225,2000,2000\nr,0.5,0,0,1,2225,2000,2000\nr,1,0,0,1,2225,2000,2000\n"
+      "s,2,0,0,1,2000,2000,2000\ns,3,0,0,1,2000,2000,2000\n",
+      "node: {serial: hand, datasheet: {gyro: {sensitivity: 2.5, offset: 2000}}}\n"
+      "segments: {r: {rotation_deg: [90, 0, 0], use: verify}, s: {static: unknown}}\n");
   auto refs = parse_references("node: {serial: hand, datasheet: {gyro: {sensitivity: 2.5, offset: 2000}}}\n", "r");
   auto ds = fit_datasheet(obs, Sensor::gyro, refs->node);
   ASSERT_TRUE(ds);

@@ -1,13 +1,13 @@
 // Synthetic recordings from nodes with known parameters: every method must
 // recover them to within what the noise allows. Tolerances are derived from
 // the noise: a segment mean of n samples of noise σ has σ/√n.
-#include <cmath>
-#include <numbers>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <cmath>
+#include <numbers>
+#include <random>
 
 #include "calib/methods.hpp"
 #include "calib/metrics.hpp"
@@ -133,7 +133,8 @@ TEST(Recovery, FullAccelRecoversMatrixAndBias) {
   EXPECT_LT(m.cubic.cwiseAbs().maxCoeff(), 1e-3);
   // Each reported uncertainty covers the actual error of the bias.
   for (int i = 0; i < 3; ++i)
-    EXPECT_LT(std::abs(m.bias[i] - node.accel.offset[i]), 5 * f->uncertainty.at("bias[" + std::to_string(i) + "]") + 0.05);
+    EXPECT_LT(std::abs(m.bias[i] - node.accel.offset[i]),
+              5 * f->uncertainty.at("bias[" + std::to_string(i) + "]") + 0.05);
 }
 
 TEST(Recovery, FullAccelFromUnknownOrientationsOnly) {

@@ -60,7 +60,8 @@ TEST(ModbusFrame, ParsesRtuRequestsAndResynchronisesAfterGarbage) {
 }
 
 TEST(ModbusFrame, TcpFraming) {
-  auto f = tcp_frame(0x1234, 0x01, read_response_pdu(FunctionCode::read_holding_registers, std::vector<std::uint16_t>{0x0E38}));
+  auto f = tcp_frame(0x1234, 0x01,
+                     read_response_pdu(FunctionCode::read_holding_registers, std::vector<std::uint16_t>{0x0E38}));
   EXPECT_EQ(f, hex("12 34 00 00 00 05 01 03 02 0E 38"));
   auto req = hex("00 07 00 00 00 06 50 03 00 3D 00 04");
   auto r = parse_tcp_request(req);
@@ -99,7 +100,8 @@ TEST(Profiles, WitmotionWt901c) {
   EXPECT_DOUBLE_EQ(p.reg("temperature_c")->decode(std::vector<std::uint16_t>{0x0992}), 24.5);  // 2450 / 100
   ASSERT_EQ(p.unlock.size(), 1u);
   EXPECT_EQ(p.reg(p.unlock[0].reg)->address, 0x69);
-  EXPECT_EQ(p.reg(p.unlock[0].reg)->encode(std::vector<double>{*p.unlock[0].values[0]}), (std::vector<std::uint16_t>{0xB588}));
+  EXPECT_EQ(p.reg(p.unlock[0].reg)->encode(std::vector<double>{*p.unlock[0].values[0]}),
+            (std::vector<std::uint16_t>{0xB588}));
 }
 
 TEST(Profiles, WitmotionHwt9073) {
@@ -189,7 +191,8 @@ TEST(Profiles, BadFieldsAreNamedWithFileAndLine) {
             "bad.yaml:5: register 'x_deg'.word_order 'middle' must be high_first or low_first");
   EXPECT_EQ(e(head + "  y_deg: {function: 3, address: 1, type: int16, unit: deg}\n"),
             "bad.yaml:5: a inclinometer profile needs register 'x_deg' (the X angle)");
-  EXPECT_EQ(e("model: m\ninstrument: lidar\nsource: s\n"), "bad.yaml:2: instrument 'lidar' must be inclinometer or turntable");
+  EXPECT_EQ(e("model: m\ninstrument: lidar\nsource: s\n"),
+            "bad.yaml:2: instrument 'lidar' must be inclinometer or turntable");
 }
 
 TEST(Ports, ParseAndErrors) {
@@ -205,5 +208,7 @@ TEST(Ports, ParseAndErrors) {
             "port 'rtu:/dev/ttyUSB0?baud=fast': baud 'fast' is not a baud rate (expected "
             "rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT)");
   EXPECT_EQ(parse_port("serial:/dev/x").error().message.rfind("port 'serial:/dev/x': unknown scheme", 0), 0u);
-  EXPECT_EQ(parse_port("tcp://host:99999").error().message.rfind("port 'tcp://host:99999': the TCP port must be 1-65535", 0), 0u);
+  EXPECT_EQ(
+      parse_port("tcp://host:99999").error().message.rfind("port 'tcp://host:99999': the TCP port must be 1-65535", 0),
+      0u);
 }

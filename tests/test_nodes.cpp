@@ -1,22 +1,20 @@
 // The node protocol on byte fixtures, time synchronisation against known
 // clocks, and capturing simulated nodes.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
+#include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
 
-#include <gtest/gtest.h>
-
+#include "calib/recording.hpp"
 #include "devices/nodes/capture.hpp"
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/time_sync.hpp"
 #include "devices/sim/sim_node.hpp"
-#include <fstream>
-
-#include <fmt/format.h>
-#include <nlohmann/json.hpp>
-
-#include "calib/recording.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -72,9 +70,9 @@ TEST(NodeProtocol, ParserResynchronisesCountsCrcErrorsAndGaps) {
   };
   add(1);
   add(2);
-  add(3, true);   // CRC error
+  add(3, true);  // CRC error
   add(4);
-  add(7);         // 5 and 6 lost
+  add(7);                  // 5 and 6 lost
   stream.push_back(0xA5);  // trailing garbage that looks like a start
   StreamParser p;
   std::vector<Sample> got;
@@ -146,8 +144,8 @@ TEST(TimeSync, RecoversOffsetAndDriftWithJitteryDelays) {
   double worst = 0;
   for (double h = 0; h < 70; h += 0.37) worst = std::max(worst, std::abs(fit->host_time(node_time(h)) - h));
   EXPECT_LT(worst, 1e-3);  // synchronised sample times within 1 ms of the truth
-  std::cout << "[sync] 60 s, 120 exchanges: drift " << fit->drift_ppm() << " ppm (truth -73), worst error " << worst * 1e3
-            << " ms, stated uncertainty " << fit->uncertainty_s * 1e3 << " ms\n";
+  std::cout << "[sync] 60 s, 120 exchanges: drift " << fit->drift_ppm() << " ppm (truth -73), worst error "
+            << worst * 1e3 << " ms, stated uncertainty " << fit->uncertainty_s * 1e3 << " ms\n";
   EXPECT_LT(fit->uncertainty_s, 1e-3);
   EXPECT_GT(fit->uncertainty_s, 0.2 * worst);  // the stated uncertainty is of the size of the error
   // Eq. 4 without drift would be off by 73 ppm × 60 s = 4.4 ms at the end.
@@ -164,7 +162,9 @@ TEST(TimeSync, CrossCorrelationRecoversAKnownLag) {
   // A gait-like signal, the second stream 7.3 samples late.
   std::mt19937_64 rng(5);
   std::normal_distribution<double> n(0, 0.05);
-  auto sig = [](double t) { return std::sin(2 * std::numbers::pi * 0.9 * t) + 0.4 * std::sin(2 * std::numbers::pi * 2.3 * t + 1); };
+  auto sig = [](double t) {
+    return std::sin(2 * std::numbers::pi * 0.9 * t) + 0.4 * std::sin(2 * std::numbers::pi * 2.3 * t + 1);
+  };
   const double fs = 120, lag = 7.3;
   std::vector<double> x, y;
   for (int i = 0; i < 1200; ++i) {
@@ -225,7 +225,8 @@ TEST(SimNodes, CaptureOnTheVirtualClock) {
     EXPECT_EQ(caps[i].samples.size(), 10000u);
     EXPECT_EQ(caps[i].stats.gaps, 0u);
     const auto& c = nodes[i]->options().clock;
-    const double truth = c.host_time(caps[i].samples.back().node_ticks * 1e-6 + std::floor(c.node_time(0) / 4294.967296) * 4294.967296);
+    const double truth =
+        c.host_time(caps[i].samples.back().node_ticks * 1e-6 + std::floor(c.node_time(0) / 4294.967296) * 4294.967296);
     EXPECT_NEAR(caps[i].host_s.back(), truth, 1e-3);
   }
 }
@@ -237,9 +238,12 @@ TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
   o.rate_hz = 1000;
   o.samples = 600;
   std::size_t seen = 0;
-  auto caps = capture(s.links, o, [&](std::size_t i, const Sample&) {
-    if (i == 1 && ++seen == 200) nodes[1]->unplug();
-  }, core::real_clock());
+  auto caps = capture(
+      s.links, o,
+      [&](std::size_t i, const Sample&) {
+        if (i == 1 && ++seen == 200) nodes[1]->unplug();
+      },
+      core::real_clock());
   EXPECT_FALSE(caps[0].error);
   EXPECT_FALSE(caps[2].error);
   EXPECT_EQ(caps[0].samples.size(), 600u);

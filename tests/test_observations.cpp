@@ -1,6 +1,6 @@
-#include <sstream>
-
 #include <gtest/gtest.h>
+
+#include <sstream>
 
 #include "calib/observations.hpp"
 #include "tests/support.hpp"
@@ -59,9 +59,10 @@ TEST(Observations, SaturatedCountsAgainstTheAdcRange) {
                  "node: {serial: a, adc: {bits: 12}}\nsegments: {x_up: {static: [1, 0, 0]}}\n");
   auto obs = observe(in.rec, in.refs);
   ASSERT_FALSE(obs);
-  EXPECT_EQ(obs.error().message,
-            "rec.csv: segment 'x_up' (lines 2-3): accelerometer x is saturated (2 of 2 samples at 4095 counts, the ADC's "
-            "maximum in refs.yaml: node.adc); calibrate within the sensor's range");
+  EXPECT_EQ(
+      obs.error().message,
+      "rec.csv: segment 'x_up' (lines 2-3): accelerometer x is saturated (2 of 2 samples at 4095 counts, the ADC's "
+      "maximum in refs.yaml: node.adc); calibrate within the sensor's range");
 }
 
 TEST(Observations, CountsTheAdcCannotGiveNameTheRangeAndTheFiles) {
@@ -71,14 +72,15 @@ TEST(Observations, CountsTheAdcCannotGiveNameTheRangeAndTheFiles) {
   ASSERT_FALSE(obs);
   EXPECT_EQ(obs.error().message,
             "rec.csv: segment 'x_up' (lines 2-3): accelerometer x has 1 of 2 samples outside the ADC's range 0 to 4095 "
-            "counts (refs.yaml: node.adc), e.g. 1000000000 counts; the recording is not from this node, or node.adc is wrong");
+            "counts (refs.yaml: node.adc), e.g. 1000000000 counts; the recording is not from this node, or node.adc is "
+            "wrong");
 }
 
 TEST(Observations, ClippedChannelWithoutAnAdcRange) {
   std::string csv = "segment,t,ax,ay,az\n";
   for (int i = 0; i < 60; ++i)
-    csv += "x_up," + std::to_string(i) + "," + std::to_string(i % 10 ? 3000 : 2990) + "," + std::to_string(2040 + i % 5) +
-           "," + std::to_string(2050 - i % 7) + "\n";
+    csv += "x_up," + std::to_string(i) + "," + std::to_string(i % 10 ? 3000 : 2990) + "," +
+           std::to_string(2040 + i % 5) + "," + std::to_string(2050 - i % 7) + "\n";
   auto in = make(csv, "node: {serial: a}\nsegments: {x_up: {static: [1, 0, 0]}}\n");
   auto obs = observe(in.rec, in.refs);
   ASSERT_FALSE(obs);
@@ -98,8 +100,10 @@ TEST(Observations, SplitRotationIsRefused) {
 }
 
 TEST(Observations, GyroReferenceNeedsGyroColumns) {
-  auto in = make("segment,t,ax,ay,az\nr,0,0,0,1\nr,1,0,0,1\n", "node: {serial: a}\nsegments: {r: {rate_dps: [0, 0, 200]}}\n");
+  auto in =
+      make("segment,t,ax,ay,az\nr,0,0,0,1\nr,1,0,0,1\n", "node: {serial: a}\nsegments: {r: {rate_dps: [0, 0, 200]}}\n");
   auto obs = observe(in.rec, in.refs);
   ASSERT_FALSE(obs);
-  EXPECT_EQ(obs.error().message, "refs.yaml:2: segment 'r' is a gyroscope reference but rec.csv has no gyroscope columns");
+  EXPECT_EQ(obs.error().message,
+            "refs.yaml:2: segment 'r' is a gyroscope reference but rec.csv has no gyroscope columns");
 }

@@ -1,9 +1,9 @@
 // What the operator is told and how answers are read; the ETA arithmetic;
 // the measurements verify steps take.
-#include <sstream>
-
 #include <gtest/gtest.h>
+
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "bench/engine/measurements.hpp"
 #include "bench/engine/operator.hpp"
@@ -16,15 +16,18 @@ TEST(Operator, PlacementsAreDescribedInNodeAxesAndInclinometerAngles) {
   const Eigen::Matrix3d id = Eigen::Matrix3d::Identity();
   Placement p;
   p.gravity = Eigen::Vector3d(0, -1, 0);
-  EXPECT_EQ(describe_placement(p, id), "put the bracket with node -Y up: the inclinometer should read x -90.00°, y -0.00°");
-  p.gravity = Eigen::Vector3d(std::sqrt(3) / 2, 0, 0.5);
   EXPECT_EQ(describe_placement(p, id),
-            "put the bracket with gravity along node [0.866, 0.000, 0.500]: the inclinometer should read x 0.00°, y -60.00°");
+            "put the bracket with node -Y up: the inclinometer should read x -90.00°, y -0.00°");
+  p.gravity = Eigen::Vector3d(std::sqrt(3) / 2, 0, 0.5);
+  EXPECT_EQ(
+      describe_placement(p, id),
+      "put the bracket with gravity along node [0.866, 0.000, 0.500]: the inclinometer should read x 0.00°, y -60.00°");
   // The bracket turns node axes into the fixture's: node +X is fixture +Y.
   Eigen::Matrix3d r;
   r << 0, -1, 0, 1, 0, 0, 0, 0, 1;
   p.gravity = Eigen::Vector3d(1, 0, 0);
-  EXPECT_EQ(describe_placement(p, r), "put the bracket with node +X up: the inclinometer should read x 90.00°, y -0.00°");
+  EXPECT_EQ(describe_placement(p, r),
+            "put the bracket with node +X up: the inclinometer should read x 90.00°, y -0.00°");
   p.unknown = true;
   EXPECT_EQ(describe_placement(p, id), "put the bracket in a new orientation, unlike the ones before (any is fine)");
   p.spin_axis = Eigen::Vector3d(0, 0, 1);
@@ -42,8 +45,9 @@ TEST(Operator, TerminalAnswersEnterAbortAndClosedInput) {
   EXPECT_EQ(aborted.error().message, "aborted by the operator at step 's2'");
   auto closed = op.confirm("s3", "once more", nullptr);
   ASSERT_FALSE(closed);
-  EXPECT_EQ(closed.error().message, "step 's3' needs the operator, but nobody answered (input closed); unattended motorised "
-                                    "benches run with --yes");
+  EXPECT_EQ(closed.error().message,
+            "step 's3' needs the operator, but nobody answered (input closed); unattended motorised "
+            "benches run with --yes");
 }
 
 TEST(Operator, JsonQuestionsCarryThePlacement) {
@@ -63,15 +67,16 @@ TEST(Operator, JsonQuestionsCarryThePlacement) {
 }
 
 TEST(Progress, EtaIsTheNominalTimeLeftAtThisRunsPace) {
-  auto p = parse_procedure("procedure: t\n"
-                           "defaults: {settle: {hold_s: 1, still_hold_s: 0.5}, capture: {seconds: 2}}\n"
-                           "steps:\n"
-                           "  - pose: {name: a, gravity: [0, 0, 1]}\n"
-                           "  - capture: {}\n"
-                           "  - spin: {name: b, rate_dps: 100, axis: z}\n"
-                           "  - capture: {}\n"
-                           "  - rotate: {name: c, rate_dps: 180, axis: z, turns: 2}\n",
-                           "t.yaml");
+  auto p = parse_procedure(
+      "procedure: t\n"
+      "defaults: {settle: {hold_s: 1, still_hold_s: 0.5}, capture: {seconds: 2}}\n"
+      "steps:\n"
+      "  - pose: {name: a, gravity: [0, 0, 1]}\n"
+      "  - capture: {}\n"
+      "  - spin: {name: b, rate_dps: 100, axis: z}\n"
+      "  - capture: {}\n"
+      "  - rotate: {name: c, rate_dps: 180, axis: z, turns: 2}\n",
+      "t.yaml");
   ASSERT_TRUE(p) << p.error().message;
   EXPECT_DOUBLE_EQ(nominal_seconds(*p, 0), 3.0);        // two still windows of 0.5 s + 2 s capture
   EXPECT_DOUBLE_EQ(nominal_seconds(*p, 2), 1 + 4 + 2);  // hold + ramps + capture
@@ -85,17 +90,18 @@ TEST(Progress, EtaIsTheNominalTimeLeftAtThisRunsPace) {
 }
 
 TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {
-  auto p = parse_procedure("procedure: t\n"
-                           "steps:\n"
-                           "  - pose: {name: a, gravity: [0, 0, 1]}\n"
-                           "  - capture: {}\n"
-                           "  - verify: {name: v1, text: t, limits: {noise_counts: {max: 5}}}\n"
-                           "  - pose: {name: b, gravity: [0, 0, -1]}\n"
-                           "  - capture: {}\n"
-                           "  - pose: {name: c, gravity: [0, 1, 0]}\n"
-                           "  - capture: {}\n"
-                           "  - verify: {name: v2, text: t, limits: {noise_counts: {max: 5}}}\n",
-                           "t.yaml");
+  auto p = parse_procedure(
+      "procedure: t\n"
+      "steps:\n"
+      "  - pose: {name: a, gravity: [0, 0, 1]}\n"
+      "  - capture: {}\n"
+      "  - verify: {name: v1, text: t, limits: {noise_counts: {max: 5}}}\n"
+      "  - pose: {name: b, gravity: [0, 0, -1]}\n"
+      "  - capture: {}\n"
+      "  - pose: {name: c, gravity: [0, 1, 0]}\n"
+      "  - capture: {}\n"
+      "  - verify: {name: v2, text: t, limits: {noise_counts: {max: 5}}}\n",
+      "t.yaml");
   ASSERT_TRUE(p) << p.error().message;
   EXPECT_EQ(segments_checked(*p, 2), std::vector<std::string>{"a"});
   EXPECT_EQ(segments_checked(*p, 7), (std::vector<std::string>{"b", "c"}));

@@ -3,9 +3,9 @@
 // with n, and the best method under 0.1° on the 10° verification sweep. On the
 // gyroscope (Figure 5) datasheet is far worst and the full model is at the
 // noise floor.
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "calib/node_fit.hpp"
 #include "tests/support.hpp"

@@ -1,9 +1,9 @@
 // Procedure files: the shipped ones parse to the protocol they describe, and a
 // bad file is refused before anything moves, naming file, line and field.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <numbers>
-
-#include <gtest/gtest.h>
 
 #include "bench/procedure/procedure.hpp"
 #include "tests/support.hpp"
@@ -38,8 +38,8 @@ TEST(Procedures, PaperProtocol) {
   // 6 faces + 6 free orientations + 18 tilts (piecewise 3/5/7) fitted; 19 verification poses 0°..180°.
   EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 30);
   EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::verify), 19);
-  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 12);    // ±200, ±270 about each axis
-  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::verify), 9);  // held-out 100, -150, 300
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 12);       // ±200, ±270 about each axis
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::verify), 9);     // held-out 100, -150, 300
   EXPECT_EQ(count<RotateStep>(p, calib::SegmentUse::verify), 26);  // 1-10, 15, 20, 30 turns, both ways
   int unknown = 0;
   for (const auto& s : p.steps) {
@@ -81,6 +81,13 @@ TEST(Procedures, BadFilesNameFileLineAndField) {
             "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify)");
   EXPECT_EQ(error(kHead + "  - prompt: \"go\"\n  - capture: {seconds: 2}\n"),
             "proc.yaml:4: step 2 (capture) must follow a pose or a spin");
+  // A pose or spin records through the capture bound to it: refused before anything moves.
+  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - prompt: \"go\"\n"),
+            "proc.yaml:3: step 1 (pose 'a') has no capture after it: it would record nothing");
+  EXPECT_EQ(
+      error(kHead +
+            "  - pose: {name: a, gravity: [1, 0, 0]}\n  - capture: {}\n  - spin: {name: s, rate_dps: 10, axis: z}\n"),
+      "proc.yaml:5: step 3 (spin 's') has no capture after it: it would record nothing");
   EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [0, 0, 2]}\n"),
             "proc.yaml:3: step 1 (pose).gravity has magnitude 2.000 g; a static accelerometer reads 1 g");
   EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0], limits: {wobble: {max: 1}}}\n"),

@@ -5,16 +5,15 @@
 // that moves the simulated world when asked — so the libmodbus and libusb
 // driver code and the engine run exactly as on a real bench.
 // Runs under `umockdev-wrapper` (CTest does that).
+#include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <chrono>
 #include <cstdio>
 #include <mutex>
-
-#include <Eigen/Geometry>
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/engine.hpp"
@@ -33,7 +32,9 @@ namespace {
 
 constexpr double kDeg = 180.0 / 3.14159265358979323846;
 
-double steady_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double steady_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 // The physical world of the test bench: where the bracket is.
 struct World {
@@ -53,11 +54,13 @@ struct Lab {
 
   explicit Lab(int n) {
     node_to_fixture << 0, -1, 0, 1, 0, 0, 0, 0, 1;
-    inclinometer = std::make_shared<devices::sim::SimInclinometer>(*bench::load_profile("witmotion-hwt9073-485"),
-                                                                   devices::sim::InclinometerWorld{0, 0}, 3, core::real_clock());
-    turntable = std::make_shared<devices::sim::SimTurntable>(*bench::load_profile("oriental-az"), 4, core::real_clock());
+    inclinometer = std::make_shared<devices::sim::SimInclinometer>(
+        *bench::load_profile("witmotion-hwt9073-485"), devices::sim::InclinometerWorld{0, 0}, 3, core::real_clock());
+    turntable =
+        std::make_shared<devices::sim::SimTurntable>(*bench::load_profile("oriental-az"), 4, core::real_clock());
     turntable->set_unit(inclinometer->unit() + 1);
-    server = std::make_unique<devices::sim::ModbusServer>(std::vector<std::shared_ptr<devices::sim::SimDevice>>{inclinometer, turntable});
+    server = std::make_unique<devices::sim::ModbusServer>(
+        std::vector<std::shared_ptr<devices::sim::SimDevice>>{inclinometer, turntable});
     port = *server->listen_tcp("127.0.0.1", 0);
     server->start();
     for (auto& s : devices::sim::make_sim_nodes(n, 31, steady_s)) {
@@ -101,7 +104,8 @@ struct Lab {
 class TestOperator : public bench::Operator {
  public:
   TestOperator(Lab& lab, std::string miss_step) : lab_(lab), miss_step_(std::move(miss_step)) {}
-  Expected<void> confirm(const std::string& step, const std::string& instruction, const bench::Placement* where) override {
+  Expected<void> confirm(const std::string& step, const std::string& instruction,
+                         const bench::Placement* where) override {
     asked.push_back(step + ": " + instruction + (where && !where->correction.empty() ? " | " + where->correction : ""));
     if (!where) return {};
     if (where->spin_axis.squaredNorm() > 0) {
@@ -109,8 +113,7 @@ class TestOperator : public bench::Operator {
       return {};
     }
     Eigen::Vector3d g = where->unknown ? Eigen::Vector3d(0.3, -0.5, 0.8).normalized() : where->gravity;
-    if (step == miss_step_ && where->correction.empty())
-      g = Eigen::AngleAxisd(3 / kDeg, g.unitOrthogonal()) * g;
+    if (step == miss_step_ && where->correction.empty()) g = Eigen::AngleAxisd(3 / kDeg, g.unitOrthogonal()) * g;
     lab_.put(g, Eigen::Vector3d::Zero());
     placed[step] = g;
     return {};
@@ -211,13 +214,19 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
   for (const auto& a : op->asked) log += a + "\n";
   EXPECT_NE(log.find("y_up: put the bracket with node +Y up"), std::string::npos) << log;
   EXPECT_NE(log.find("| the bracket is 3.0"), std::string::npos) << log;
-  EXPECT_NE(log.find("spin_z_p120: mount the bracket on the turntable with node +Z pointing up"), std::string::npos) << log;
+  EXPECT_NE(log.find("spin_z_p120: mount the bracket on the turntable with node +Z pointing up"), std::string::npos)
+      << log;
   EXPECT_EQ(log.find("spin_z_m120"), std::string::npos) << log;
-  EXPECT_NE(log.find("spin_x_p120: Mount the bracket with x up on the turntable. — mount the bracket on the turntable with node +X "
-                     "pointing up"), std::string::npos) << log;
+  EXPECT_NE(log.find("spin_x_p120: Mount the bracket with x up on the turntable. — mount the bracket on the turntable "
+                     "with node +X "
+                     "pointing up"),
+            std::string::npos)
+      << log;
   EXPECT_EQ(log.find("prompt_23"), std::string::npos) << log;  // one question, not two
-  EXPECT_NE(log.find("x_up: Clamp both nodes in the bracket. — put the bracket with node +X up"), std::string::npos) << log;
-  EXPECT_NE(log.find("spin_y_p120: mount the bracket on the turntable with node +Y pointing up"), std::string::npos) << log;
+  EXPECT_NE(log.find("x_up: Clamp both nodes in the bracket. — put the bracket with node +X up"), std::string::npos)
+      << log;
+  EXPECT_NE(log.find("spin_y_p120: mount the bracket on the turntable with node +Y pointing up"), std::string::npos)
+      << log;
   EXPECT_EQ(log.find("turn_y"), std::string::npos) << log;
   // References were measured: each pose's reference (node axes, through the bracket) is
   // where the operator put it, to the inclinometer's accuracy.
@@ -236,7 +245,8 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
       EXPECT_LT(miss, 0.1) << step;
     }
     if (r["reference"].contains("rate_dps")) {
-      const Eigen::Vector3d ref(r["reference"]["rate_dps"][0].get<double>(), r["reference"]["rate_dps"][1].get<double>(),
+      const Eigen::Vector3d ref(r["reference"]["rate_dps"][0].get<double>(),
+                                r["reference"]["rate_dps"][1].get<double>(),
                                 r["reference"]["rate_dps"][2].get<double>());
       EXPECT_NEAR(ref.norm(), 120, 0.5) << step;
     }
@@ -246,11 +256,13 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
   // Calibration files per node, verdicts per limit.
   for (const auto& n : lab.nodes) {
     const auto serial = n->options().truth.serial;
-    EXPECT_TRUE(std::filesystem::exists(tmp.path() / "s" / calib::calibration_file_name(serial, *calib::parse_method("full"))))
+    EXPECT_TRUE(
+        std::filesystem::exists(tmp.path() / "s" / calib::calibration_file_name(serial, *calib::parse_method("full"))))
         << serial;
     const auto cmp = json::parse(test::read_file(tmp.path() / "s" / calib::comparison_file_name(serial)));
     std::map<std::string, std::string> v;
-    for (const auto& x : cmp["verdicts"]) v[x["step"].get<std::string>() + "/" + x["measurement"].get<std::string>()] = x["verdict"];
+    for (const auto& x : cmp["verdicts"])
+      v[x["step"].get<std::string>() + "/" + x["measurement"].get<std::string>()] = x["verdict"];
     EXPECT_EQ(v["quiet/noise_counts"], "PASS") << cmp["verdicts"].dump();
     EXPECT_EQ(v["quiet/temperature_c"], "PASS");
     EXPECT_EQ(v["check_30/tilt_error_deg"], "PASS") << cmp["verdicts"].dump();
@@ -274,10 +286,13 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   ASSERT_TRUE(session);
   auto r = bench::run_steps(*proc, **b, *session, {});
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("ERROR in step 'x_up' (pose, line 7): aborted by the operator at step 'x_up'"), std::string::npos)
+  EXPECT_NE(r.error().message.find("ERROR in step 'x_up' (pose, line 7): aborted by the operator at step 'x_up'"),
+            std::string::npos)
       << r.error().message;
-  EXPECT_NE(shown.str().find(">>> [x_up] Clamp both nodes in the bracket. — put the bracket with node +X up: the inclinometer "
-                             "should read x 90.00°, y -0.00°"), std::string::npos)
+  EXPECT_NE(shown.str().find(
+                ">>> [x_up] Clamp both nodes in the bracket. — put the bracket with node +X up: the inclinometer "
+                "should read x 90.00°, y -0.00°"),
+            std::string::npos)
       << shown.str();
   EXPECT_TRUE(session->completed_steps().count("prompt_1"));  // kept; the session resumes from x_up
   EXPECT_NEAR(lab.turntable->true_rate_dps(), 0, 1e-9);
@@ -325,8 +340,8 @@ TEST_F(RealBench, TheCommandLineAsksItsQuestionsAsJsonAndTakesAnswersOnStdin) {
     dup2(from_child[1], 1);
     close(to_child[1]);
     close(from_child[0]);
-    execl(test::calbench_binary().c_str(), "calbench", "run", procedure.c_str(), "--bench", bench_file.c_str(), "--json", "--out",
-          out.c_str(), static_cast<char*>(nullptr));
+    execl(test::calbench_binary().c_str(), "calbench", "run", procedure.c_str(), "--bench", bench_file.c_str(),
+          "--json", "--out", out.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
   close(to_child[0]);
@@ -342,12 +357,16 @@ TEST_F(RealBench, TheCommandLineAsksItsQuestionsAsJsonAndTakesAnswersOnStdin) {
       ++questions;
       if (e.contains("placement")) {
         const auto& p = e["placement"];
-        const Eigen::Vector3d axis(p["spin_axis"][0].get<double>(), p["spin_axis"][1].get<double>(), p["spin_axis"][2].get<double>());
-        const Eigen::Vector3d g = p["unknown"].get<bool>() ? Eigen::Vector3d(0.3, -0.5, 0.8).normalized()
-                                                           : Eigen::Vector3d(p["gravity"][0].get<double>(), p["gravity"][1].get<double>(),
-                                                                             p["gravity"][2].get<double>());
-        if (axis.squaredNorm() > 0) lab.put(axis, axis);
-        else lab.put(g, Eigen::Vector3d::Zero());
+        const Eigen::Vector3d axis(p["spin_axis"][0].get<double>(), p["spin_axis"][1].get<double>(),
+                                   p["spin_axis"][2].get<double>());
+        const Eigen::Vector3d g = p["unknown"].get<bool>()
+                                      ? Eigen::Vector3d(0.3, -0.5, 0.8).normalized()
+                                      : Eigen::Vector3d(p["gravity"][0].get<double>(), p["gravity"][1].get<double>(),
+                                                        p["gravity"][2].get<double>());
+        if (axis.squaredNorm() > 0)
+          lab.put(axis, axis);
+        else
+          lab.put(g, Eigen::Vector3d::Zero());
       }
       ASSERT_EQ(write(to_child[1], "\n", 1), 1);
     }

@@ -1,6 +1,6 @@
-#include <sstream>
-
 #include <gtest/gtest.h>
+
+#include <sstream>
 
 #include "calib/recording.hpp"
 
@@ -15,9 +15,10 @@ Expected<Recording> parse(const std::string& text, const RecordingFormat& f = {}
 }  // namespace
 
 TEST(Recording, ParsesTheImportFormat) {
-  auto r = parse("segment,t,ax,ay,az,gx,gy,gz,temp_c,extra\n"
-                 "x_up,0.00,2458,2048,2048,2048,2049,2047,24.5,foo\n"
-                 "x_up,0.01,2459,2047,2049,2048,2048,2048,24.5,bar\n");
+  auto r = parse(
+      "segment,t,ax,ay,az,gx,gy,gz,temp_c,extra\n"
+      "x_up,0.00,2458,2048,2048,2048,2049,2047,24.5,foo\n"
+      "x_up,0.01,2459,2047,2049,2048,2048,2048,24.5,bar\n");
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->has_gyro);
   EXPECT_TRUE(r->has_temp);
@@ -40,8 +41,9 @@ TEST(Recording, OtherToolsColumnNamesAndSampleIndex) {
   const std::string text = "part,samples,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\nx_p,0,1,2,3,4,5,6\nx_p,2,1,2,3,4,5,6\n";
   auto no_rate = parse(text);
   ASSERT_FALSE(no_rate);
-  EXPECT_EQ(no_rate.error().message,
-            "rec.csv:1: header has no column 't' but a sample index 'samples'; give --sample-rate HZ to turn it into time");
+  EXPECT_EQ(
+      no_rate.error().message,
+      "rec.csv:1: header has no column 't' but a sample index 'samples'; give --sample-rate HZ to turn it into time");
   RecordingFormat f;
   f.sample_rate_hz = 200;
   auto r = parse(text, f);
@@ -60,15 +62,17 @@ TEST(Recording, ExplicitColumnMapping) {
   f.columns["ax"] = "Nope";
   auto bad = parse("segment,t,AccX,AccY,AccZ\na,0,1,2,3\n", f);
   ASSERT_FALSE(bad);
-  EXPECT_EQ(bad.error().message,
-            "rec.csv: column mapping ax=Nope names a column the header does not have (header: segment,t,AccX,AccY,AccZ)");
+  EXPECT_EQ(
+      bad.error().message,
+      "rec.csv: column mapping ax=Nope names a column the header does not have (header: segment,t,AccX,AccY,AccZ)");
 }
 
 TEST(Recording, MissingColumnIsNamed) {
   auto r = parse("segment,t,ax,ay\na,0,1,2\n");
   ASSERT_FALSE(r);
-  EXPECT_EQ(r.error().message,
-            "rec.csv:1: header has no column 'az' (header: segment,t,ax,ay); name the file's column with --column az=NAME");
+  EXPECT_EQ(
+      r.error().message,
+      "rec.csv:1: header has no column 'az' (header: segment,t,ax,ay); name the file's column with --column az=NAME");
 }
 
 TEST(Recording, MalformedLineNamesFileLineAndColumn) {

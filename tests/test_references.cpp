@@ -6,7 +6,8 @@ using namespace calbench;
 using namespace calbench::calib;
 
 namespace {
-const char* kIssueExample = R"(node: {serial: "N0001", datasheet: {accel: {sensitivity: 409.6, offset: 2048},   # counts per g
+const char* kIssueExample =
+    R"(node: {serial: "N0001", datasheet: {accel: {sensitivity: 409.6, offset: 2048},   # counts per g
                                     gyro:  {sensitivity: 2.73,  offset: 2048}}}  # counts per deg/s
 segments:
   x_up:    {static: [1, 0, 0]}
@@ -44,16 +45,19 @@ TEST(References, ParsesTheDocumentedExample) {
 }
 
 TEST(References, PerAxisDatasheet) {
-  auto r = parse_references("node: {serial: a, datasheet: {gyro: {sensitivity: [1, -2, 3], offset: 0}}}\n"
-                            "segments: {s: {static: unknown}}\n",
-                            "refs.yaml");
+  auto r = parse_references(
+      "node: {serial: a, datasheet: {gyro: {sensitivity: [1, -2, 3], offset: 0}}}\n"
+      "segments: {s: {static: unknown}}\n",
+      "refs.yaml");
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_DOUBLE_EQ(r->node.gyro_datasheet->sensitivity[1], -2);
 }
 
 TEST(References, UnknownFieldIsNamedWithItsLine) {
   auto e = parse_error("node: {serial: a}\nsegments:\n  s1: {static: [0, 0, 1]}\n  s2: {statik: [0, 0, 1]}\n");
-  EXPECT_EQ(e.message, "refs.yaml:4: unknown field 'statik' in segment 's2' (allowed: axis, between, rate_dps, rotation_deg, static, use)");
+  EXPECT_EQ(e.message,
+            "refs.yaml:4: unknown field 'statik' in segment 's2' (allowed: axis, between, rate_dps, rotation_deg, "
+            "static, use)");
 }
 
 TEST(References, StaticMustBeOneG) {
@@ -91,9 +95,10 @@ TEST(References, InvalidYamlNamesTheLine) {
 }
 
 TEST(References, TransitionsNameTheirRests) {
-  auto r = parse_references("node: {serial: a}\nsegments:\n  a: {static: unknown}\n  m: {between: [a, b]}\n"
-                            "  b: {static: [0, 0, 1]}\n",
-                            "refs.yaml");
+  auto r = parse_references(
+      "node: {serial: a}\nsegments:\n  a: {static: unknown}\n  m: {between: [a, b]}\n"
+      "  b: {static: [0, 0, 1]}\n",
+      "refs.yaml");
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->segments[1].kind, ReferenceKind::transition);
   EXPECT_EQ(r->segments[1].from, "a");

@@ -1,16 +1,15 @@
 // calbench report: the numbers equal `calbench compare`'s, markup from devices
 // and files shows as text, and the HTML renders in headless Chromium to a page
 // that is not blank, with no console errors.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <png.h>
 
 #include <cstdio>
-#include <regex>
 #include <map>
-#include <set>
-
-#include <fmt/format.h>
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <regex>
+#include <set>
 
 #include "reports/fleet.hpp"
 #include "reports/svg_plot.hpp"
@@ -20,7 +19,6 @@ using namespace calbench;
 using nlohmann::json;
 
 namespace {
-
 
 // A finished full-short session with two nodes, made once for the tests here.
 const std::filesystem::path& session() {
@@ -35,7 +33,8 @@ const std::filesystem::path& session() {
 }
 
 // The row of an HTML table (data-table = id) whose first cell is `first`: its cells' text.
-std::vector<std::string> html_row(const std::string& html, const std::string& table, const std::string& first, std::size_t nth = 0) {
+std::vector<std::string> html_row(const std::string& html, const std::string& table, const std::string& first,
+                                  std::size_t nth = 0) {
   std::size_t at = 0;
   for (std::size_t k = 0; k <= nth; ++k) {
     at = html.find("<table data-table=\"" + table + "\">", at);
@@ -49,7 +48,8 @@ std::vector<std::string> html_row(const std::string& html, const std::string& ta
     std::vector<std::string> cells;
     const std::string r = (*it)[1];
     std::regex cell("<td[^>]*>(.*?)</td>");
-    for (auto c = std::sregex_iterator(r.begin(), r.end(), cell); c != std::sregex_iterator(); ++c) cells.push_back((*c)[1]);
+    for (auto c = std::sregex_iterator(r.begin(), r.end(), cell); c != std::sregex_iterator(); ++c)
+      cells.push_back((*c)[1]);
     if (!cells.empty() && cells[0] == first) return cells;
   }
   return {};
@@ -90,17 +90,19 @@ std::string chromium() {
 
 // Headless Chromium, no network, no GPU; console messages go to stderr.
 std::string chromium_flags(const std::filesystem::path& profile) {
-  return fmt::format("--headless --no-sandbox --disable-gpu --disable-dev-shm-usage --disable-background-networking "
-                     "--disable-extensions --no-first-run --hide-scrollbars --user-data-dir='{}' --enable-logging=stderr --v=0",
-                     profile.string());
+  return fmt::format(
+      "--headless --no-sandbox --disable-gpu --disable-dev-shm-usage --disable-background-networking "
+      "--disable-extensions --no-first-run --hide-scrollbars --user-data-dir='{}' --enable-logging=stderr --v=0",
+      profile.string());
 }
 
 // Renders `page` to a PNG; returns Chromium's log (console messages show as CONSOLE lines).
 std::string screenshot(const std::string& browser, const std::filesystem::path& page, const std::filesystem::path& png,
                        const std::string& size, int* rc) {
   return test::shell(fmt::format("{} {} --window-size={} --screenshot='{}' 'file://{}' 2>&1", browser,
-                        chromium_flags(png.parent_path() / (png.stem().string() + "-profile")), size, png.string(), page.string()),
-            rc);
+                                 chromium_flags(png.parent_path() / (png.stem().string() + "-profile")), size,
+                                 png.string(), page.string()),
+                     rc);
 }
 
 }  // namespace
@@ -108,15 +110,16 @@ std::string screenshot(const std::string& browser, const std::filesystem::path& 
 TEST(Report, NumbersEqualWhatComparePrints) {
   test::TempDir tmp;
   const auto& s = session();
-  auto exp = test::run_calbench(fmt::format("export-recording '{}' --node SIM0001 --out '{}'", s.string(), (tmp.path() / "rec").string()));
+  auto exp = test::run_calbench(
+      fmt::format("export-recording '{}' --node SIM0001 --out '{}'", s.string(), (tmp.path() / "rec").string()));
   ASSERT_EQ(exp.exit_code, 0) << exp.err;
   const auto rec = tmp.path() / "rec/SIM0001.csv", refs = tmp.path() / "rec/SIM0001.refs.yaml";
   auto text = test::run_calbench(fmt::format("compare '{}' --refs '{}'", rec.string(), refs.string()));
   auto js = test::run_calbench(fmt::format("compare '{}' --refs '{}' --json", rec.string(), refs.string()));
   ASSERT_EQ(text.exit_code, 0) << text.err;
   const auto cmp = json::parse(js.out);
-  auto r = test::run_calbench(fmt::format("report '{}' --html '{}' --csv '{}'", s.string(), (tmp.path() / "r.html").string(),
-                                          (tmp.path() / "csv").string()));
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}' --csv '{}'", s.string(),
+                                          (tmp.path() / "r.html").string(), (tmp.path() / "csv").string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string html = test::read_file(tmp.path() / "r.html");
   // Every accelerometer and gyroscope row of compare's table is in the report, cell for cell.
@@ -124,8 +127,14 @@ TEST(Report, NumbersEqualWhatComparePrints) {
   int rows = 0;
   std::string section;
   for (std::string line; std::getline(lines, line);) {
-    if (line.rfind("accelerometer", 0) == 0) { section = "accel_methods"; continue; }
-    if (line.rfind("gyroscope", 0) == 0) { section = "gyro_methods"; continue; }
+    if (line.rfind("accelerometer", 0) == 0) {
+      section = "accel_methods";
+      continue;
+    }
+    if (line.rfind("gyroscope", 0) == 0) {
+      section = "gyro_methods";
+      continue;
+    }
     if (line.rfind("not fitted:", 0) == 0) break;
     std::istringstream words(line);
     std::vector<std::string> w;
@@ -133,12 +142,14 @@ TEST(Report, NumbersEqualWhatComparePrints) {
     if (w.size() < 6 || section.empty() || w[0] == "method" || w[0] == "recommended:") continue;
     const auto cells = html_row(html, section, w[0]);
     ASSERT_GE(cells.size(), 6u) << section << " " << w[0];
-    for (std::size_t k = 1; k < 6; ++k) EXPECT_EQ(cells[k], w[k]) << section << " " << w[0] << " column " << k << ": " << line;
+    for (std::size_t k = 1; k < 6; ++k)
+      EXPECT_EQ(cells[k], w[k]) << section << " " << w[0] << " column " << k << ": " << line;
     ++rows;
   }
   EXPECT_GE(rows, 8);
   // The recommendation and why, as compare gives it.
-  EXPECT_NE(html.find(fmt::format("accelerometer: recommended {} — {}", cmp["recommended"]["accel"]["method"].get<std::string>(),
+  EXPECT_NE(html.find(fmt::format("accelerometer: recommended {} — {}",
+                                  cmp["recommended"]["accel"]["method"].get<std::string>(),
                                   reports::escape_html(cmp["recommended"]["accel"]["reason"].get<std::string>()))),
             std::string::npos);
   // CSV cells carry the full values of compare --json (the session fitted the
@@ -162,7 +173,8 @@ TEST(Report, NumbersEqualWhatComparePrints) {
   EXPECT_GE(checked, 5);
   // Verdicts of the procedure's limits are in it, PASS or FAIL.
   EXPECT_FALSE(html_row(html, "verdicts", "check_30").empty());
-  EXPECT_NE(test::read_file(tmp.path() / "csv/verdicts.csv").find("SIM0002,check_30,tilt_error_deg,"), std::string::npos);
+  EXPECT_NE(test::read_file(tmp.path() / "csv/verdicts.csv").find("SIM0002,check_30,tilt_error_deg,"),
+            std::string::npos);
 }
 
 TEST(Report, AFitFolderReportsToo) {
@@ -182,23 +194,31 @@ TEST(Report, BadFoldersAreNamed) {
   test::TempDir tmp;
   auto none = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "nope").string()));
   EXPECT_EQ(none.exit_code, 1);
-  EXPECT_EQ(none.err, fmt::format("error: {} is not a folder: give a session folder (`calbench run`) or the --out folder of "
-                                  "`calbench fit`\n", (tmp.path() / "nope").string()));
+  EXPECT_EQ(none.err,
+            fmt::format("error: {} is not a folder: give a session folder (`calbench run`) or the --out folder of "
+                        "`calbench fit`\n",
+                        (tmp.path() / "nope").string()));
   std::filesystem::create_directories(tmp.path() / "empty");
   auto empty = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "empty").string()));
-  EXPECT_EQ(empty.err, fmt::format("error: {} holds no SERIAL.comparison.json: give a finished session folder or the --out "
-                                   "folder of `calbench fit`\n", (tmp.path() / "empty").string()));
+  EXPECT_EQ(empty.err,
+            fmt::format("error: {} holds no SERIAL.comparison.json: give a finished session folder or the --out "
+                        "folder of `calbench fit`\n",
+                        (tmp.path() / "empty").string()));
   // An unfinished session.
   std::filesystem::create_directories(tmp.path() / "u");
   test::write_file(tmp.path() / "u/manifest.json", "{}");
   test::write_file(tmp.path() / "u/journal.jsonl", "{\"event\":\"step_done\",\"step\":\"a\"}\n");
   auto unfinished = test::run_calbench(fmt::format("report '{}'", (tmp.path() / "u").string()));
-  EXPECT_EQ(unfinished.err, fmt::format("error: {0} is not finished: its nodes have no calibration yet; continue it with "
-                                        "`calbench resume {0}`\n", (tmp.path() / "u").string()));
+  EXPECT_EQ(unfinished.err,
+            fmt::format("error: {0} is not finished: its nodes have no calibration yet; continue it with "
+                        "`calbench resume {0}`\n",
+                        (tmp.path() / "u").string()));
   // A calibration file edited by hand is not reported on.
   const auto src = test::source_dir() / "fixtures/recordings";
   ASSERT_EQ(test::run_calbench(fmt::format("fit '{}' --refs '{}' --out '{}'", (src / "SIM0001.csv").string(),
-                                           (src / "SIM0001.refs.yaml").string(), (tmp.path() / "cal").string())).exit_code, 0);
+                                           (src / "SIM0001.refs.yaml").string(), (tmp.path() / "cal").string()))
+                .exit_code,
+            0);
   const auto file = tmp.path() / "cal/SIM0001.linear.calib.json";
   std::string t = test::read_file(file);
   t.replace(t.find("\"closed form\""), 13, "\"closed f0rm\"");
@@ -208,10 +228,12 @@ TEST(Report, BadFoldersAreNamed) {
   EXPECT_NE(tampered.err.find(file.string()), std::string::npos) << tampered.err;
   EXPECT_NE(tampered.err.find("checksum"), std::string::npos) << tampered.err;
   // Nothing is written into a finished session.
-  auto inside = test::run_calbench(fmt::format("report '{}' --html '{}'", session().string(), (session() / "r.html").string()));
+  auto inside =
+      test::run_calbench(fmt::format("report '{}' --html '{}'", session().string(), (session() / "r.html").string()));
   EXPECT_EQ(inside.exit_code, 1);
-  EXPECT_EQ(inside.err, fmt::format("error: {} is a finished session and read-only: write the report elsewhere (not {})\n",
-                                    session().string(), (session() / "r.html").string()));
+  EXPECT_EQ(inside.err,
+            fmt::format("error: {} is a finished session and read-only: write the report elsewhere (not {})\n",
+                        session().string(), (session() / "r.html").string()));
   EXPECT_FALSE(std::filesystem::exists(session() / "r.html"));
   auto bad_opt = test::run_calbench(fmt::format("report '{}' --outlier-z -1", (tmp.path() / "cal").string()));
   EXPECT_EQ(bad_opt.err, "error: the fleet's thresholds must be positive\n");
@@ -243,12 +265,14 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   EXPECT_NE(html.find("&lt;script&gt;alert(1)&lt;/script&gt;&quot;&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos);
   // Chromium parses it: the serial is text in the DOM, there is no script or img element.
   int rc = -1;
-  const std::string dom = test::shell(fmt::format("{} {} --dump-dom 'file://{}' 2>/dev/null", browser, chromium_flags(tmp.path() / "p1"),
-                                         page.string()), &rc);
+  const std::string dom = test::shell(fmt::format("{} {} --dump-dom 'file://{}' 2>/dev/null", browser,
+                                                  chromium_flags(tmp.path() / "p1"), page.string()),
+                                      &rc);
   ASSERT_EQ(rc, 0);
   EXPECT_EQ(dom.find("<script"), std::string::npos);
   EXPECT_EQ(dom.find("<img"), std::string::npos);
-  EXPECT_NE(dom.find("model &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos) << dom.substr(0, 3000);
+  EXPECT_NE(dom.find("model &lt;script&gt;alert(1)&lt;/script&gt;\"&amp;amp;&lt;b&gt;x&lt;/b&gt;"), std::string::npos)
+      << dom.substr(0, 3000);
   EXPECT_NE(dom.find("Node N&amp;amp;1'"), std::string::npos) << dom.substr(0, 3000);
   EXPECT_NE(dom.find("firmware &lt;img src=x onerror=alert(2)&gt;"), std::string::npos) << dom.substr(0, 3000);
   // A screenshot that is not blank, and no console messages.
@@ -259,10 +283,10 @@ TEST(Report, MarkupInASerialShowsAsTextInChromium) {
   const auto px = read_png(shot);
   EXPECT_EQ(px.width, 1200);
   EXPECT_EQ(px.height, 1600);
-  EXPECT_GT(px.distinct, 50u);      // text, tables and plots in several colours
-  EXPECT_GT(px.not_white, 0.03);    // ink on the page
-  std::cout << fmt::format("[report] screenshot {}x{}: {} colours, {:.1f} % not white\n", px.width, px.height, px.distinct,
-                           100 * px.not_white);
+  EXPECT_GT(px.distinct, 50u);    // text, tables and plots in several colours
+  EXPECT_GT(px.not_white, 0.03);  // ink on the page
+  std::cout << fmt::format("[report] screenshot {}x{}: {} colours, {:.1f} % not white\n", px.width, px.height,
+                           px.distinct, 100 * px.not_white);
 }
 
 TEST(Report, SessionRendersInChromiumWithoutConsoleErrors) {
@@ -319,15 +343,18 @@ TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
     calib::CalibrationFile f;
     f.serial = n.serial;
     f.method = "linear";
-    f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{Eigen::Vector3d(sx[k], 400, 400), ds.offset}, json::object()};
+    f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{Eigen::Vector3d(sx[k], 400, 400), ds.offset},
+                                       json::object()};
     n.calibrations["linear"] = f;
     in.nodes.push_back(n);
   }
   auto fleet = reports::analyse_fleet(in);
-  for (std::size_t k = 0; k + 1 < sx.size(); ++k) EXPECT_TRUE(fleet.nodes[k].flags.empty()) << fleet.nodes[k].flags.front();
+  for (std::size_t k = 0; k + 1 < sx.size(); ++k)
+    EXPECT_TRUE(fleet.nodes[k].flags.empty()) << fleet.nodes[k].flags.front();
   ASSERT_EQ(fleet.nodes.back().flags.size(), 2u);
   EXPECT_EQ(fleet.nodes.back().flags[0], "accel S_x is +17.5 % off the datasheet (tolerance ±10 %)");
-  EXPECT_NE(fleet.nodes.back().flags[1].find("accel S_x = 470 is an outlier among the nodes (median 400.25"), std::string::npos)
+  EXPECT_NE(fleet.nodes.back().flags[1].find("accel S_x = 470 is an outlier among the nodes (median 400.25"),
+            std::string::npos)
       << fleet.nodes.back().flags[1];
   // With four nodes the spread among them says too little: only the datasheet flags.
   in.nodes.erase(in.nodes.begin(), in.nodes.begin() + 2);
@@ -358,12 +385,14 @@ TEST(Report, FoldersOfTheLastReleaseReportAsTheyDid) {
     const auto folder = test::source_dir() / "fixtures/sessions" / name;
     const auto expected = test::source_dir() / "fixtures/sessions/expected";
     const auto html = tmp.path() / "r.html", csv = tmp.path() / "csv";
-    auto r = test::run_calbench(fmt::format("report '{}' --html '{}' --csv '{}'", folder.string(), html.string(), csv.string()));
+    auto r = test::run_calbench(
+        fmt::format("report '{}' --html '{}' --csv '{}'", folder.string(), html.string(), csv.string()));
     ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
     auto md = test::run_calbench(fmt::format("report '{}' --markdown", folder.string()));
     ASSERT_EQ(md.exit_code, 0) << md.err;
     const auto placed = [&](std::string text) {
-      for (std::size_t at; (at = text.find(folder.string())) != std::string::npos;) text.replace(at, folder.string().size(), "@FOLDER@");
+      for (std::size_t at; (at = text.find(folder.string())) != std::string::npos;)
+        text.replace(at, folder.string().size(), "@FOLDER@");
       return text;
     };
     EXPECT_EQ(placed(test::read_file(html)), test::read_file(expected / (name + ".report.html"))) << name;
@@ -371,7 +400,8 @@ TEST(Report, FoldersOfTheLastReleaseReportAsTheyDid) {
     std::size_t tables = 0;
     for (const auto& e : std::filesystem::directory_iterator(expected / (name + ".report-csv"))) {
       ++tables;
-      EXPECT_EQ(placed(test::read_file(csv / e.path().filename())), test::read_file(e.path())) << name << " " << e.path().filename();
+      EXPECT_EQ(placed(test::read_file(csv / e.path().filename())), test::read_file(e.path()))
+          << name << " " << e.path().filename();
     }
     EXPECT_GT(tables, 3u);
   }

@@ -1,16 +1,15 @@
 // The bench end to end on the simulated bench: calibrations against the
 // simulated truth, kill -9 and resume, faults mid-run, bad files.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <chrono>
-#include <thread>
-
 #include <Eigen/Geometry>
-#include <fmt/format.h>
-#include <gtest/gtest.h>
+#include <chrono>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "bench/engine/engine.hpp"
 #include "bench/engine/sim_bench.hpp"
@@ -64,7 +63,8 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
     ASSERT_EQ(cmp["recommended"]["accel"]["method"], "full");
     const auto best_acc = load_cal(dir / (serial + ".full.calib.json"));
     const auto best_gyr =
-        load_cal(dir / calib::calibration_file_name(serial, *calib::parse_method(cmp["recommended"]["gyro"]["method"].get<std::string>())));
+        load_cal(dir / calib::calibration_file_name(
+                           serial, *calib::parse_method(cmp["recommended"]["gyro"]["method"].get<std::string>())));
     // Verification poses: tilt (eq. 1) of the calibrated mean against the true gravity.
     double ss = 0;
     int poses = 0;
@@ -101,7 +101,8 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
 TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {
   test::TempDir tmp;
   const auto whole = tmp.path() / "whole";
-  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 2 --seed 9", whole.string())).exit_code, 0);
+  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 2 --seed 9", whole.string())).exit_code,
+            0);
   for (std::size_t kill_after : {3u, 9u, 16u}) {
     const auto dir = tmp.path() / fmt::format("killed{}", kill_after);
     const pid_t pid = ::fork();
@@ -139,8 +140,8 @@ TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
-    const std::string cmd = fmt::format("exec '{}' run paper --out '{}' --nodes 2 >/dev/null 2>'{}'", test::calbench_binary().string(),
-                                        dir.string(), err.string());
+    const std::string cmd = fmt::format("exec '{}' run paper --out '{}' --nodes 2 >/dev/null 2>'{}'",
+                                        test::calbench_binary().string(), dir.string(), err.string());
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
@@ -155,7 +156,9 @@ TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
   EXPECT_EQ(WEXITSTATUS(status), 1);
   const std::string text = test::read_file(err);
   EXPECT_NE(text.find("interrupted before step"), std::string::npos) << text;
-  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"), std::string::npos) << text;
+  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
+            std::string::npos)
+      << text;
   auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(std::filesystem::exists(dir / "SIM0002.full.calib.json"));
@@ -168,7 +171,8 @@ struct Faulty {
   std::optional<bench::Session> session;
   bench::Procedure proc;
   Faulty() {
-    auto p = bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/full-short.yaml"), "full-short.yaml");
+    auto p = bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/full-short.yaml"),
+                                    "full-short.yaml");
     EXPECT_TRUE(p);
     proc = *p;
     bench::SimBenchOptions o;
@@ -236,7 +240,8 @@ TEST(Run, BadProcedureIsRefusedBeforeAnythingMoves) {
   const auto out = tmp.path() / "never";
   auto r = test::run_calbench(fmt::format("run '{}' --out '{}'", (tmp.path() / "bad.yaml").string(), out.string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, fmt::format("error: {}:3: step 1 (spin).axis must be x, y or z, not 'q'\n", (tmp.path() / "bad.yaml").string()));
+  EXPECT_EQ(r.err, fmt::format("error: {}:3: step 1 (spin).axis must be x, y or z, not 'q'\n",
+                               (tmp.path() / "bad.yaml").string()));
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
@@ -244,13 +249,16 @@ TEST(Run, ExportRecordingFitsLikeTheSession) {
   test::TempDir tmp;
   const auto dir = tmp.path() / "s";
   ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 1", dir.string())).exit_code, 0);
-  auto e = test::run_calbench(fmt::format("export-recording '{}' --node SIM0001 --out '{}'", dir.string(), (tmp.path() / "x").string()));
+  auto e = test::run_calbench(
+      fmt::format("export-recording '{}' --node SIM0001 --out '{}'", dir.string(), (tmp.path() / "x").string()));
   ASSERT_EQ(e.exit_code, 0) << e.err;
-  auto c = test::run_calbench(fmt::format("compare '{0}/SIM0001.csv' --refs '{0}/SIM0001.refs.yaml' --json", (tmp.path() / "x").string()));
+  auto c = test::run_calbench(
+      fmt::format("compare '{0}/SIM0001.csv' --refs '{0}/SIM0001.refs.yaml' --json", (tmp.path() / "x").string()));
   ASSERT_EQ(c.exit_code, 0) << c.err;
   const auto mine = json::parse(c.out), theirs = json::parse(test::read_file(dir / "SIM0001.comparison.json"));
   EXPECT_EQ(mine["recommended"], theirs["recommended"]);
-  auto none = test::run_calbench(fmt::format("export-recording '{}' --node NOPE --out '{}'", dir.string(), (tmp.path() / "y").string()));
+  auto none = test::run_calbench(
+      fmt::format("export-recording '{}' --node NOPE --out '{}'", dir.string(), (tmp.path() / "y").string()));
   EXPECT_EQ(none.exit_code, 1);
   EXPECT_EQ(none.err, fmt::format("error: {} has no node 'NOPE'\n", dir.string()));
 }
@@ -260,17 +268,20 @@ TEST(Run, ExportRecordingFitsLikeTheSession) {
 TEST(RunBench, ABadBenchFileIsRefusedBeforeAnythingMoves) {
   test::TempDir tmp;
   const auto file = tmp.path() / "bench.yaml";
-  test::write_file(file, "bench: t\n"
-                         "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
-                         "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\", gear: -3}\n");
+  test::write_file(file,
+                   "bench: t\n"
+                   "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
+                   "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\", gear: -3}\n");
   const auto out = tmp.path() / "never";
   auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), out.string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, fmt::format("error: {}:3: turntable.gear must be above 0 and at most 10000, not -3\n", file.string()));
+  EXPECT_EQ(r.err,
+            fmt::format("error: {}:3: turntable.gear must be above 0 and at most 10000, not -3\n", file.string()));
   EXPECT_FALSE(std::filesystem::exists(out));
   auto missing = test::run_calbench(fmt::format("run full-short --bench '{}'", (tmp.path() / "nope.yaml").string()));
   EXPECT_EQ(missing.exit_code, 1);
-  EXPECT_NE(missing.err.find("error: no bench file '" + (tmp.path() / "nope.yaml").string() + "'"), std::string::npos) << missing.err;
+  EXPECT_NE(missing.err.find("error: no bench file '" + (tmp.path() / "nope.yaml").string() + "'"), std::string::npos)
+      << missing.err;
 }
 
 TEST(RunBench, SimulatedOnlyOptionsAreRefused) {
@@ -282,12 +293,16 @@ TEST(RunBench, SimulatedOnlyOptionsAreRefused) {
 TEST(RunBench, AnInstrumentThatIsNotThereIsNamed) {
   test::TempDir tmp;
   const auto file = tmp.path() / "bench.yaml";
-  test::write_file(file, "bench: t\n"
-                         "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
-                         "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\"}\n");
-  auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
+  test::write_file(file,
+                   "bench: t\n"
+                   "inclinometer: {profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:1\"}\n"
+                   "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:1\"}\n");
+  auto r = test::run_calbench(
+      fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, fmt::format("error: {}: inclinometer: tcp://127.0.0.1:1 unit 80: cannot connect: Connection refused\n", file.string()));
+  EXPECT_EQ(r.err,
+            fmt::format("error: {}: inclinometer: tcp://127.0.0.1:1 unit 80: cannot connect: Connection refused\n",
+                        file.string()));
   EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
 }
 
@@ -295,15 +310,18 @@ TEST(RunBench, NoNodesOnTheBusIsNamed) {
   test::SimBench sim("witmotion-hwt9073-485", "oriental-az", 0, 0);
   test::TempDir tmp;
   const auto file = tmp.path() / "bench.yaml";
-  test::write_file(file, fmt::format("bench: t\n"
-                                     "inclinometer: {{profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:{0}\", unit: {1}}}\n"
-                                     "turntable: {{profile: oriental-az, port: \"tcp://127.0.0.1:{0}\", unit: {2}}}\n"
-                                     "nodes: {{vid_pid: \"1209:0001\"}}\n",
-                                     sim.tcp_port, sim.inclinometer->unit(), sim.turntable->unit()));
-  auto r = test::run_calbench(fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
+  test::write_file(
+      file, fmt::format("bench: t\n"
+                        "inclinometer: {{profile: witmotion-hwt9073-485, port: \"tcp://127.0.0.1:{0}\", unit: {1}}}\n"
+                        "turntable: {{profile: oriental-az, port: \"tcp://127.0.0.1:{0}\", unit: {2}}}\n"
+                        "nodes: {{vid_pid: \"1209:0001\"}}\n",
+                        sim.tcp_port, sim.inclinometer->unit(), sim.turntable->unit()));
+  auto r = test::run_calbench(
+      fmt::format("run full-short --bench '{}' --out '{}'", file.string(), (tmp.path() / "s").string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, "error: no sensor nodes with USB id 1209:0001 are connected; check the cables and the udev rule "
-                   "(docs/node-protocol.md)\n");
+  EXPECT_EQ(r.err,
+            "error: no sensor nodes with USB id 1209:0001 are connected; check the cables and the udev rule "
+            "(docs/node-protocol.md)\n");
   EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
 }
 
@@ -314,7 +332,8 @@ struct Bumped {
   test::TempDir tmp;
   std::optional<bench::Session> session;
   Bumped() {
-    proc = *bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/paper.yaml"), "paper.yaml");
+    proc =
+        *bench::parse_procedure(test::read_file(test::source_dir() / "fixtures/procedures/paper.yaml"), "paper.yaml");
     bench::SimBenchOptions o;
     o.nodes = 2;
     bench = std::move(*bench::SimBench::create(o));
@@ -326,8 +345,9 @@ struct Bumped {
     return bench::run_steps(proc, *bench, *session, [&](const json& e) {
       if (e["event"] == "reading" && e["step"] == "y_up" && e.contains("captured_s") && bumps < times) {
         ++bumps;
-        bench->set_world(Eigen::AngleAxisd(2.0 * bumps / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY(),
-                         Eigen::Vector3d::Zero());
+        bench->set_world(
+            Eigen::AngleAxisd(2.0 * bumps / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY(),
+            Eigen::Vector3d::Zero());
       }
     });
   }
@@ -343,7 +363,8 @@ TEST(Run, ANodeBumpedDuringACaptureIsMeasuredAndCapturedAgain) {
     // The reference is where the bracket ended up (2° about x from +Y), not where it was.
     const Eigen::Vector3d ref(r["reference"]["static"][0].get<double>(), r["reference"]["static"][1].get<double>(),
                               r["reference"]["static"][2].get<double>());
-    const Eigen::Vector3d now = Eigen::AngleAxisd(2.0 / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
+    const Eigen::Vector3d now =
+        Eigen::AngleAxisd(2.0 / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY();
     EXPECT_LT(std::acos(std::min(1.0, ref.dot(now))) * 57.3, 0.05);
   }
 }
@@ -352,10 +373,10 @@ TEST(Run, ANodeThatNeverKeepsStillIsAnError) {
   Bumped b;
   auto r = b.run(1000);
   ASSERT_FALSE(r);
-  EXPECT_NE(r.error().message.find("ERROR in step 'y_up' (pose, line 16): node SIM0001 did not keep still: its gravity moved "),
+  EXPECT_NE(r.error().message.find(
+                "ERROR in step 'y_up' (pose, line 16): node SIM0001 did not keep still: its gravity moved "),
             std::string::npos)
       << r.error().message;
-  EXPECT_NE(r.error().message.find("° during the capture (allowed 0.020° + "), std::string::npos)
-      << r.error().message;
+  EXPECT_NE(r.error().message.find("° during the capture (allowed 0.020° + "), std::string::npos) << r.error().message;
   EXPECT_NE(r.error().message.find("° of noise) for 30 s"), std::string::npos) << r.error().message;
 }

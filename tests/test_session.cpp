@@ -1,11 +1,12 @@
 // Sessions on disk: an append-only journal that survives a crash mid-write,
 // atomic files, and a finished session that refuses changes.
-#include <fstream>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
-#include <gtest/gtest.h>
+#include <fstream>
 
 #include "bench/session/session.hpp"
+#include "core/file_name.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -42,7 +43,8 @@ TEST(Session, ARecordCutShortByACrashIsDropped) {
   auto again = Session::resume(dir);
   ASSERT_TRUE(again) << again.error().message;
   EXPECT_EQ(again->completed_steps(), (std::set<std::string>{"x_up"}));
-  EXPECT_EQ(again->recovery_note(), (dir / "journal.jsonl").string() + ":2: dropped a record cut short by an interruption");
+  EXPECT_EQ(again->recovery_note(),
+            (dir / "journal.jsonl").string() + ":2: dropped a record cut short by an interruption");
   ASSERT_TRUE(again->append({{"event", "step_done"}, {"step", "x_down"}}));
   auto third = Session::open(dir);
   ASSERT_TRUE(third) << third.error().message;
@@ -57,7 +59,8 @@ TEST(Session, DamageBeforeTheEndIsAnIntegrityError) {
   auto s = Session::open(dir);
   ASSERT_FALSE(s);
   EXPECT_EQ(s.error().kind, ErrorKind::integrity);
-  EXPECT_EQ(s.error().message, (dir / "journal.jsonl").string() + ":2: the journal line is not a JSON record; the session is damaged");
+  EXPECT_EQ(s.error().message,
+            (dir / "journal.jsonl").string() + ":2: the journal line is not a JSON record; the session is damaged");
 }
 
 TEST(Session, FinishedIsReadOnly) {
@@ -94,4 +97,59 @@ TEST(Session, CreateRefusesAnOccupiedFolderAndPathsOutside) {
   ASSERT_FALSE(none);
   EXPECT_EQ(none.error().message.rfind((tmp.path() / "nope").string() + " is not a session: cannot open", 0), 0u)
       << none.error().message;
+}
+
+TEST(JournalRecords, AStepRecordReadsBackToWhatWasWritten) {
+  StepDone r;
+  r.step = "spin_z";
+  r.kind = "spin";
+  r.use = calib::SegmentUse::verify;
+  r.samples = {400, 399};
+  r.stats["SIM0001"] = {2.5, 24.5};
+  r.stats["SIM0002"] = {};  // fewer than two samples: no statistics
+  r.reference = StepReference{calib::ReferenceKind::rate, Eigen::Vector3d(0, 0, 200)};
+  r.recaptures = 2;
+  r.truth = StepTruth{Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0, 0, 199.5)};
+  r.checks = std::map<std::string, std::vector<calib::Verdict>>{
+      {"SIM0001", {calib::Verdict{"spin_z", "noise_counts", 2.5, std::nullopt, 5.0, "PASS"}}}};
+  r.clock_s = 12.25;
+  const auto j = to_json(r);
+  EXPECT_EQ(j["reference"], nlohmann::json::parse(R"({"rate_dps": [0.0, 0.0, 200.0]})"));
+  EXPECT_EQ(j["stats"]["SIM0002"], nlohmann::json::object());
+  auto back = step_done_from_json(j, "j");
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(to_json(*back), j);
+  EXPECT_EQ(back->samples, r.samples);
+  EXPECT_EQ(back->use, calib::SegmentUse::verify);
+  EXPECT_EQ(back->reference->kind, calib::ReferenceKind::rate);
+  EXPECT_EQ(back->checks->at("SIM0001")[0].verdict, "PASS");
+  // A static reference that is unknown has no value; a prompt record has nothing but its name.
+  auto unknown = step_done_from_json(
+      nlohmann::json::parse(R"({"event":"step_done","step":"free","reference":{"static":"unknown"}})"), "j");
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->reference->kind, calib::ReferenceKind::static_unknown);
+  EXPECT_FALSE(unknown->has_capture());
+}
+
+TEST(JournalRecords, ARecordCalbenchCouldNotHaveWrittenIsNamedWithItsField) {
+  test::TempDir tmp;
+  const auto dir = tmp.path() / "s9";
+  ASSERT_TRUE(Session::create(dir, {{"procedure", "paper"}}));
+  const auto journal = dir / "journal.jsonl";
+  const auto damaged = [&](const std::string& record) {
+    test::write_file(journal, record + "\n");
+    auto s = Session::open(dir);
+    return s ? std::string("opened") : s.error().message;
+  };
+  const std::string head =
+      journal.string() + ":1: the journal record is not one calbench wrote: the step_done record: ";
+  EXPECT_EQ(damaged(R"({"event":"step_done","step":"a","samples":[-1]})"),
+            head + "field 'samples[0]' must be a whole number from 0 to 18446744073709551615; the session is damaged");
+  EXPECT_EQ(damaged(R"({"event":"step_done","step":"a","reference":{"static":[1,0]}})"),
+            head + "field 'reference.static' must be [x, y, z]; the session is damaged");
+  EXPECT_EQ(damaged(R"({"event":"step_done","step":"a","reference":{"spin":[1,0,0]}})"),
+            head + "field 'reference' is none of static, rate_dps, rotation_deg; the session is damaged");
+  EXPECT_EQ(damaged(R"({"event":"step_done","step":"../x"})"),
+            head + "field 'step' cannot be a capture folder: " + core::file_name_problem("../x") +
+                "; the session is damaged");
 }

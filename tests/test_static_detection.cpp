@@ -1,8 +1,8 @@
-#include <numbers>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <numbers>
+#include <random>
 
 #include "calib/methods.hpp"
 #include "calib/static_detection.hpp"

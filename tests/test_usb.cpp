@@ -137,12 +137,16 @@ TEST_F(Usb, UnpluggedNodeFailsAloneWhileTheOthersGoOn) {
   nodes::CaptureOptions o;
   o.samples = 600;
   std::size_t seen = 0;
-  auto caps = nodes::capture(links, o, [&](std::size_t i, const nodes::Sample&) {
-    if (i == victim && ++seen == 200) b.bus.unplug(1);  // SIM0002 is the second emulated node
-  }, core::real_clock());
+  auto caps = nodes::capture(
+      links, o,
+      [&](std::size_t i, const nodes::Sample&) {
+        if (i == victim && ++seen == 200) b.bus.unplug(1);  // SIM0002 is the second emulated node
+      },
+      core::real_clock());
   ASSERT_TRUE(caps[victim].error);
   EXPECT_EQ(caps[victim].error->kind, ErrorKind::connection);
-  EXPECT_NE(caps[victim].error->message.find("node SIM0002 (USB): unplugged"), std::string::npos) << caps[victim].error->message;
+  EXPECT_NE(caps[victim].error->message.find("node SIM0002 (USB): unplugged"), std::string::npos)
+      << caps[victim].error->message;
   EXPECT_GE(caps[victim].samples.size(), 200u);
   const std::size_t other = 1 - victim;
   ASSERT_FALSE(caps[other].error) << caps[other].error->message;

@@ -1,5 +1,6 @@
 #include "tests/usb_mock.hpp"
 
+#include <fmt/format.h>
 #include <linux/usbdevice_fs.h>
 #include <sys/ioctl.h>
 #include <umockdev.h>
@@ -9,8 +10,6 @@
 #include <cstring>
 #include <deque>
 #include <list>
-
-#include <fmt/format.h>
 
 #include "devices/nodes/protocol.hpp"
 
@@ -49,18 +48,21 @@ struct MockUsbBus::Node {
       } else {
         const std::string s = index == 3 ? sim->options().truth.serial : index == 1 ? "calbench" : "sensor node";
         reply = {static_cast<std::uint8_t>(2 + 2 * s.size()), 3};
-        for (char c : s) { reply.push_back(static_cast<std::uint8_t>(c)); reply.push_back(0); }
+        for (char c : s) {
+          reply.push_back(static_cast<std::uint8_t>(c));
+          reply.push_back(0);
+        }
       }
     } else if (type == 0xC1 && req == static_cast<int>(Request::get_identity)) {
       auto id = link->identity();
       if (!id) return -EPIPE;
       reply = encode_identity(*id);
     } else if (type == 0xC1 && req == static_cast<int>(Request::get_clock)) {
-      const double node_s = sim->options().clock.node_time(std::chrono::duration<double>(
-          std::chrono::steady_clock::now().time_since_epoch()).count());
+      const double node_s = sim->options().clock.node_time(
+          std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count());
       const auto ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(node_s * 1e6));
-      reply = {static_cast<std::uint8_t>(ticks), static_cast<std::uint8_t>(ticks >> 8), static_cast<std::uint8_t>(ticks >> 16),
-               static_cast<std::uint8_t>(ticks >> 24)};
+      reply = {static_cast<std::uint8_t>(ticks), static_cast<std::uint8_t>(ticks >> 8),
+               static_cast<std::uint8_t>(ticks >> 16), static_cast<std::uint8_t>(ticks >> 24)};
     } else if (type == 0x41 && req == static_cast<int>(Request::start)) {
       if (value == 0 || !link->start(value)) return -EPIPE;
     } else if (type == 0x41 && req == static_cast<int>(Request::stop)) {
@@ -196,7 +198,9 @@ struct MockUsbBus::Impl {
   std::vector<std::unique_ptr<Node>> nodes;
 };
 
-MockUsbBus::MockUsbBus() : impl_(std::make_unique<Impl>()) { impl_->testbed = umockdev_testbed_new(); }
+MockUsbBus::MockUsbBus() : impl_(std::make_unique<Impl>()) {
+  impl_->testbed = umockdev_testbed_new();
+}
 
 MockUsbBus::~MockUsbBus() {
   for (auto& n : impl_->nodes) {

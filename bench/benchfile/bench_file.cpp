@@ -1,9 +1,9 @@
 #include "bench/benchfile/bench_file.hpp"
 
-#include <cmath>
+#include <fmt/format.h>
 
 #include <Eigen/Dense>
-#include <fmt/format.h>
+#include <cmath>
 
 #include "bench/instrument_options.hpp"
 #include "core/file_name.hpp"
@@ -21,8 +21,9 @@ InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, cons
   auto p = load_profile(c.text(n["profile"], what + ".profile"));
   if (!p) c.fail(n["profile"], fmt::format("{}.profile: {}", what, p.error().message));
   if (p->instrument != kind)
-    c.fail(n["profile"], fmt::format("{}.profile {} is a{} profile", what, p->model,
-                                     p->instrument == devices::modbus::Instrument::turntable ? " turntable" : "n inclinometer"));
+    c.fail(n["profile"],
+           fmt::format("{}.profile {} is a{} profile", what, p->model,
+                       p->instrument == devices::modbus::Instrument::turntable ? " turntable" : "n inclinometer"));
   ic.profile = *p;
   if (!n["port"]) c.fail(n, what + " has no 'port'");
   auto port = devices::modbus::parse_port(c.text(n["port"], what + ".port"), ic.profile.serial);
@@ -32,7 +33,8 @@ InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, cons
   if (n["unit"]) ic.unit = static_cast<int>(c.whole(n["unit"], what + ".unit", 0, 247));
   if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.whole(n["timeout_ms"], what + ".timeout_ms", 10, 60000));
   if (n["retries"]) ic.retries = static_cast<int>(c.whole(n["retries"], what + ".retries", 0, 10));
-  if (n["steps_per_rev"]) ic.profile.turntable.steps_per_rev = c.positive_up_to(n["steps_per_rev"], what + ".steps_per_rev", 1e8);
+  if (n["steps_per_rev"])
+    ic.profile.turntable.steps_per_rev = c.positive_up_to(n["steps_per_rev"], what + ".steps_per_rev", 1e8);
   if (n["gear"]) ic.profile.turntable.gear = c.positive_up_to(n["gear"], what + ".gear", 1e4);
   return ic;
 }

@@ -4,11 +4,10 @@
 // the fixture's. Everything is checked — profiles loaded, ports parsed, the
 // bracket a rotation — before anything moves; errors name file, line, field.
 // Format: docs/bench-file.md.
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/error.hpp"
 #include "devices/modbus/port.hpp"
@@ -28,7 +27,7 @@ struct BenchFile {
   std::string name, file;
   InstrumentConfig inclinometer, turntable;
   std::uint16_t vid = 0x1209, pid = 0x0001;
-  std::vector<std::string> serials;             // empty: every node found
+  std::vector<std::string> serials;                               // empty: every node found
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
 };
 

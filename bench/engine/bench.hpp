@@ -13,14 +13,13 @@
 // Axes: steps speak in node axes. The inclinometer measures the fixture's
 // tilt; the bracket maps node axes to the fixture's (fixture = R · node), so a
 // measured gravity direction in node axes is Rᵀ · g_fixture.
+#include <Eigen/Core>
 #include <chrono>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "bench/session/journal_records.hpp"
 #include "core/clock.hpp"
@@ -34,12 +33,12 @@ namespace calbench::bench {
 // Where a step wants the bracket.
 struct Placement {
   std::string step;
-  Eigen::Vector3d gravity = Eigen::Vector3d::UnitZ();  // wanted gravity direction, node axes (pose steps)
+  Eigen::Vector3d gravity = Eigen::Vector3d::UnitZ();   // wanted gravity direction, node axes (pose steps)
   Eigen::Vector3d spin_axis = Eigen::Vector3d::Zero();  // node axis pointing up on the turntable (spin/rotate)
-  bool unknown = false;    // a free orientation, different from the others
-  bool motorised = false;  // a tilt stage sets it rather than the operator
-  std::string instruction;    // the procedure's prompt just before this step, shown with the placement
-  std::string correction;     // set when asking again: how far the last attempt missed
+  bool unknown = false;                                 // a free orientation, different from the others
+  bool motorised = false;                               // a tilt stage sets it rather than the operator
+  std::string instruction;  // the procedure's prompt just before this step, shown with the placement
+  std::string correction;   // set when asking again: how far the last attempt missed
 };
 
 // Whoever answers a bench's questions: a technician at a terminal, `--yes`, or a test.

@@ -1,17 +1,17 @@
 #include "bench/engine/engine.hpp"
 
-#include <cmath>
-#include <map>
-#include <type_traits>
-#include <numbers>
-#include <sstream>
-
 #include <fmt/format.h>
 
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <sstream>
+#include <type_traits>
+
 #include "bench/engine/measurements.hpp"
+#include "bench/engine/progress.hpp"
 #include "bench/node_identity.hpp"
 #include "bench/node_rows.hpp"
-#include "bench/engine/progress.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
 #include "devices/nodes/capture.hpp"
@@ -21,7 +21,6 @@ using nlohmann::json;
 namespace {
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
-
 
 // One capture from every node, written into the session under `segment`.
 struct Captured {
@@ -67,8 +66,12 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       if (node == 0) ++in_chunk;
       if (!events || node != 0 || clock->now_s() < next_report) return;
       next_report = clock->now_s() + 1;
-      events({{"event", "reading"}, {"step", segment}, {"captured_s", captured + static_cast<double>(in_chunk) / b.rate_hz()}, {"node", 0},
-              {"raw", json(std::vector<int>(smp.raw.begin(), smp.raw.end()))}, {"clock_s", clock->now_s()}});
+      events({{"event", "reading"},
+              {"step", segment},
+              {"captured_s", captured + static_cast<double>(in_chunk) / b.rate_hz()},
+              {"node", 0},
+              {"raw", json(std::vector<int>(smp.raw.begin(), smp.raw.end()))},
+              {"clock_s", clock->now_s()}});
     };
     auto caps = devices::nodes::capture(links, o, sink, clock);
     for (std::size_t i = 0; i < caps.size(); ++i) {
@@ -87,13 +90,10 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   }
   for (std::size_t i = 0; i < recs.size(); ++i) {
     recs[i].has_gyro = recs[i].has_temp = true;
-    std::ostringstream os;
-    calib::write_recording_csv(os, recs[i]);
-    if (auto w = s.write_file(std::filesystem::path("captures") / segment / (ids[i].serial + ".csv"), os.str()); !w)
-      return tl::unexpected(w.error());
     out.counts.push_back(recs[i].rows.size());
     out.stats[ids[i].serial] = capture_stats(recs[i]);
     out.stillness.emplace_back(ids[i].serial, stillness(recs[i], to_datasheet(ids[i].accel)));
+    if (auto w = s.write_capture(segment, ids[i].serial, std::move(recs[i])); !w) return tl::unexpected(w.error());
   }
   out.duration_s = last_t - first_t;
   return out;
@@ -121,7 +121,8 @@ Expected<void> stop_table(Bench& b, const Step& st) {
 }
 
 Error step_error(const Step& st, const Error& e) {
-  return Error{e.kind, fmt::format("ERROR in step '{}' ({}, line {}): {}", st.name, st.kind_name(), st.line, e.message)};
+  return Error{e.kind,
+               fmt::format("ERROR in step '{}' ({}, line {}): {}", st.name, st.kind_name(), st.line, e.message)};
 }
 
 struct MeasuredPose {
@@ -147,8 +148,9 @@ Expected<MeasuredPose> measure_pose(Bench& b, const Step& st, const StopFlag& st
       return MeasuredPose{b.node_to_fixture().transpose() * fixture, *tilt};
     }
     if (b.clock()->now_s() - t_start > st.settle.timeout_s)
-      return fail(ErrorKind::bench, fmt::format("the inclinometer did not settle within {:.0f} s (spread {:.3f}° against {:.3f}°)",
-                                                st.settle.timeout_s, spread, st.settle.still_std_deg));
+      return fail(ErrorKind::bench,
+                  fmt::format("the inclinometer did not settle within {:.0f} s (spread {:.3f}° against {:.3f}°)",
+                              st.settle.timeout_s, spread, st.settle.still_std_deg));
   }
 }
 
@@ -162,7 +164,8 @@ std::map<std::string, std::vector<calib::Verdict>> check_now(const Procedure& p,
     auto& checks = out[serial];
     for (const auto& lim : p.steps[index].limits)
       if (is_capture_measurement(lim.measurement))
-        checks.push_back(verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr)));
+        checks.push_back(
+            verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr)));
   }
   return out;
 }
@@ -223,8 +226,11 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
     if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
     measured = measure_pose(b, st, run.abort_now);
     if (!measured) return tl::unexpected(run.error(measured.error()));
-    run.emit({{"event", "reading"}, {"step", st.name}, {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
-              {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)}, {"clock_s", clock->now_s()}});
+    run.emit({{"event", "reading"},
+              {"step", st.name},
+              {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
+              {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)},
+              {"clock_s", clock->now_s()}});
     const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
     if (pose.unknown || miss <= pose.tolerance_deg) break;
     where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
@@ -241,14 +247,16 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
     take_capture(record, *cap);
     const std::pair<std::string, Stillness>* worst = nullptr;
     for (const auto& n : cap->stillness)
-      if (n.second.moved_deg > st.settle.still_std_deg + n.second.noise_deg && (!worst || n.second.moved_deg > worst->second.moved_deg))
+      if (n.second.moved_deg > st.settle.still_std_deg + n.second.noise_deg &&
+          (!worst || n.second.moved_deg > worst->second.moved_deg))
         worst = &n;
     if (!worst) break;
     if (clock->now_s() - t_still > st.settle.timeout_s)
-      return tl::unexpected(run.error(Error{ErrorKind::bench, fmt::format("node {} did not keep still: its gravity moved {:.3f}° during the capture "
-                                                                         "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s", worst->first,
-                                                                         worst->second.moved_deg, st.settle.still_std_deg, worst->second.noise_deg,
-                                                                         st.settle.timeout_s)}));
+      return tl::unexpected(run.error(Error{
+          ErrorKind::bench, fmt::format("node {} did not keep still: its gravity moved {:.3f}° during the capture "
+                                        "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s",
+                                        worst->first, worst->second.moved_deg, st.settle.still_std_deg,
+                                        worst->second.noise_deg, st.settle.timeout_s)}));
     run.emit({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
     ++record.recaptures;
     measured = measure_pose(b, st, run.abort_now);
@@ -285,7 +293,8 @@ Expected<devices::TurntableState> spin_up(const StepRun& run, const TableMotion&
   if (auto r = b.turntable().set_rate(m.table_rate); !r) return tl::unexpected(run.error(r.error()));
   auto settled = b.turntable().wait_stable(m.table_rate, rate_settle(st, run.abort_now));
   if (!settled) return tl::unexpected(run.error(settled.error()));
-  run.emit({{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", b.clock()->now_s()}});
+  run.emit(
+      {{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", b.clock()->now_s()}});
   return settled;
 }
 
@@ -330,7 +339,10 @@ bool places_bracket(const Step& x) {
 }
 
 Expected<StepDone> run_prompt(const StepRun& run, const PromptStep& pr) {
-  run.emit({{"event", "prompt"}, {"step", run.step.name}, {"text", pr.text}, {"simulated", run.bench.simulation() != nullptr}});
+  run.emit({{"event", "prompt"},
+            {"step", run.step.name},
+            {"text", pr.text},
+            {"simulated", run.bench.simulation() != nullptr}});
   const auto& steps = run.procedure.steps;
   if (run.index + 1 >= steps.size() || !places_bracket(steps[run.index + 1]))
     if (auto r = run.bench.prompt(run.step.name, pr.text); !r) return tl::unexpected(run.error(r.error()));
@@ -354,12 +366,18 @@ Expected<StepDone> run_step(const StepRun& run) {
   return std::visit(
       [&](const auto& kind) -> Expected<StepDone> {
         using K = std::decay_t<decltype(kind)>;
-        if constexpr (std::is_same_v<K, PoseStep>) return run_pose(run, kind);
-        else if constexpr (std::is_same_v<K, SpinStep>) return run_spin(run, kind);
-        else if constexpr (std::is_same_v<K, RotateStep>) return run_rotate(run, kind);
-        else if constexpr (std::is_same_v<K, PromptStep>) return run_prompt(run, kind);
-        else if constexpr (std::is_same_v<K, VerifyStep>) return run_verify(run, kind);
-        else return run_capture(run, kind);
+        if constexpr (std::is_same_v<K, PoseStep>)
+          return run_pose(run, kind);
+        else if constexpr (std::is_same_v<K, SpinStep>)
+          return run_spin(run, kind);
+        else if constexpr (std::is_same_v<K, RotateStep>)
+          return run_rotate(run, kind);
+        else if constexpr (std::is_same_v<K, PromptStep>)
+          return run_prompt(run, kind);
+        else if constexpr (std::is_same_v<K, VerifyStep>)
+          return run_verify(run, kind);
+        else
+          return run_capture(run, kind);
       },
       run.step.kind);
 }
@@ -425,14 +443,21 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       continue;
     }
     if (stop_requested && stop_requested())
-      return fail(ErrorKind::bench, fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
+      return fail(ErrorKind::bench,
+                  fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
     if (events)
-      events({{"event", "step"}, {"index", i + 1}, {"of", total}, {"step", st.name}, {"kind", st.kind_name()},
-              {"clock_s", clock->now_s()}, {"elapsed_s", progress.elapsed_s(clock->now_s())},
+      events({{"event", "step"},
+              {"index", i + 1},
+              {"of", total},
+              {"step", st.name},
+              {"kind", st.kind_name()},
+              {"clock_s", clock->now_s()},
+              {"elapsed_s", progress.elapsed_s(clock->now_s())},
               {"eta_s", progress.eta_s(clock->now_s())}});
     if (auto* sim = b.simulation()) sim->begin_step(i);
     const std::string instruction = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind)
-                                        ? std::get<PromptStep>(p.steps[i - 1].kind).text : "";
+                                        ? std::get<PromptStep>(p.steps[i - 1].kind).text
+                                        : "";
     const StepRun run{p, i, st, b, s, events, abort_now, options, instruction, serials};
     auto record = run_step(run);
     if (!record) return tl::unexpected(record.error());

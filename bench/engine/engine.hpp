@@ -10,10 +10,9 @@
 // pose not reached, a rate that never settles) is an ERROR that stops the run
 // with the turntable stopped, and the session can be resumed.
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "bench/engine/bench.hpp"
 #include "bench/procedure/procedure.hpp"
@@ -41,12 +40,13 @@ struct RunOptions {
 // turns true (Ctrl-C), the run ends after the current step with the table
 // stopped and an `interrupted` error; the session resumes from there.
 Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events,
-                         const std::function<bool()>& stop_requested = {},
-                         const std::function<bool()>& abort_now = {}, const RunOptions& options = {});
+                         const std::function<bool()>& stop_requested = {}, const std::function<bool()>& abort_now = {},
+                         const RunOptions& options = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
-                                                                     const devices::nodes::Identity& id);
+                                                                        const devices::nodes::Identity& id);
 // Fits, writes calibration files, comparison, verdicts and truth; finishes the session.
-Expected<nlohmann::json> finish_run(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events);
+Expected<nlohmann::json> finish_run(const Procedure& procedure, Bench& bench, Session& session,
+                                    const EventSink& events);
 
 }  // namespace calbench::bench

@@ -1,22 +1,23 @@
+#include <fmt/format.h>
+
 #include <map>
 #include <sstream>
 
-#include <fmt/format.h>
-
-#include "core/atomic_file.hpp"
 #include "bench/engine/engine.hpp"
-#include "bench/node_identity.hpp"
 #include "bench/engine/measurements.hpp"
+#include "bench/fit_outputs.hpp"
+#include "bench/node_identity.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_fit.hpp"
 #include "calib/recording.hpp"
+#include "core/atomic_file.hpp"
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
 using nlohmann::json;
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s,
-                                                                     const devices::nodes::Identity& id) {
+                                                                        const devices::nodes::Identity& id) {
   calib::Recording rec;
   rec.source = fmt::format("{}/captures/*/{}.csv", s.dir().string(), id.serial);
   rec.has_gyro = rec.has_temp = true;
@@ -30,11 +31,7 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   for (const auto& r : s.steps()) {
     if (!r.reference) continue;
     const std::string& seg = r.step;
-    const auto path = s.dir() / "captures" / seg / (id.serial + ".csv");
-    auto text = core::read_text_file(path, core::kMaxRecordingBytes);
-    if (!text) return tl::unexpected(text.error());
-    std::istringstream in(*text);
-    auto part = calib::parse_recording_csv(in, path.string());
+    auto part = s.capture(seg, id.serial);
     if (!part) return tl::unexpected(part.error());
     for (auto& row : part->rows) rec.rows.push_back(row);
     calib::SegmentReference sr;
@@ -66,12 +63,6 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
     auto obs = calib::observe(rec, refs);
     if (!obs) return tl::unexpected(obs.error());
     const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());
-    for (const auto& m : fit.methods) {
-      if (!m.fitted_any()) continue;
-      const auto file = calib::make_calibration(fit, m, created, {{"session", s.dir().string()}});
-      if (auto w = s.write_file(calib::calibration_file_name(id->serial, m.method), calib::to_text(file)); !w)
-        return tl::unexpected(w.error());
-    }
     // Verdicts: each limit of a step, measured with the recommended method.
     std::vector<calib::Verdict> verdicts;
     auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {
@@ -85,15 +76,24 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
         verdicts.push_back(verdict(p.steps[k].name, lim,
                                    measure(lim.measurement, segments_checked(p, k), id->serial, records,
                                            scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
-    auto cmp = calib::make_comparison(fit, &*obs);
-    cmp.verdicts = verdicts;
-    if (auto w = s.write_file(calib::comparison_file_name(id->serial), to_json(cmp).dump(2) + "\n"); !w) return tl::unexpected(w.error());
+    const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
+    if (auto w = write_fit_outputs(
+            fit, *obs, out,
+            [&](const std::filesystem::path& name, const std::string& content) { return s.write_file(name, content); });
+        !w)
+      return tl::unexpected(w.error());
     bool all_pass = true;
     for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
-    summary["nodes"].push_back({{"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
+    summary["nodes"].push_back({{"serial", id->serial},
+                                {"accel", fit.accel.method},
+                                {"gyro", fit.gyro.method},
                                 {"verdict", all_pass ? "PASS" : "FAIL"}});
-    if (events) events({{"event", "node_done"}, {"serial", id->serial}, {"accel", fit.accel.method}, {"gyro", fit.gyro.method},
-                        {"verdict", all_pass ? "PASS" : "FAIL"}});
+    if (events)
+      events({{"event", "node_done"},
+              {"serial", id->serial},
+              {"accel", fit.accel.method},
+              {"gyro", fit.gyro.method},
+              {"verdict", all_pass ? "PASS" : "FAIL"}});
   }
   if (!step_truth.empty())  // a simulated bench recorded what the nodes truly felt
     if (auto w = s.write_file("truth.json", truth.dump(2) + "\n"); !w) return tl::unexpected(w.error());

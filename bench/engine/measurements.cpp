@@ -1,8 +1,7 @@
 #include "bench/engine/measurements.hpp"
 
-#include <cmath>
-
 #include <Eigen/Geometry>
+#include <cmath>
 #include <variant>
 
 namespace calbench::bench {
@@ -93,12 +92,15 @@ std::optional<double> measure(const std::string& m, const std::vector<std::strin
     }
     if (accel && (m == "tilt_error_deg" || m == "norm_error_g"))
       for (const auto& a : accel->accel)
-        if (a.segment == seg && (m == "norm_error_g" || a.known)) keep_worst(worst, m == "tilt_error_deg" ? a.tilt_error_deg : a.norm_error_g);
+        if (a.segment == seg && (m == "norm_error_g" || a.known))
+          keep_worst(worst, m == "tilt_error_deg" ? a.tilt_error_deg : a.norm_error_g);
     if (gyro && (m == "rate_error_dps" || m == "rate_error_pct" || m == "drift_deg"))
       for (const auto& g : gyro->gyro) {
         if (g.segment != seg) continue;
         if (m == "drift_deg" && !g.rotation) continue;
-        keep_worst(worst, m == "rate_error_dps" ? g.rate_error_dps : m == "rate_error_pct" ? g.rate_error_pct : g.angle_error_deg);
+        keep_worst(worst, m == "rate_error_dps"   ? g.rate_error_dps
+                          : m == "rate_error_pct" ? g.rate_error_pct
+                                                  : g.angle_error_deg);
       }
   }
   return worst;

@@ -13,11 +13,10 @@
 // start): its value is the one farthest from zero, so one bad pose is enough
 // to FAIL it.
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "bench/procedure/procedure.hpp"
 #include "bench/session/journal_records.hpp"
@@ -46,8 +45,8 @@ StepRecords step_records(const std::vector<StepDone>& steps);
 // The value of `measurement` over `segments`, from the journal's records
 // (capture statistics of `serial`) or the scores; empty when none was taken.
 std::optional<double> measure(const std::string& measurement, const std::vector<std::string>& segments,
-                              const std::string& serial, const StepRecords& step_records,
-                              const calib::Scores* accel, const calib::Scores* gyro);
+                              const std::string& serial, const StepRecords& step_records, const calib::Scores* accel,
+                              const calib::Scores* gyro);
 
 // Did a node keep still through a capture? The angle between the mean
 // acceleration (datasheet scale) of its first and second half, and how much of

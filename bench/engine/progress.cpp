@@ -22,7 +22,9 @@ Progress::Progress(const Procedure& p, double now_s) : finished_(p.steps.size(),
   for (std::size_t i = 0; i < p.steps.size(); ++i) nominal_.push_back(nominal_seconds(p, i));
 }
 
-void Progress::skip(std::size_t i) { finished_[i] = true; }
+void Progress::skip(std::size_t i) {
+  finished_[i] = true;
+}
 
 void Progress::done(std::size_t i) {
   if (!finished_[i]) nominal_done_here_ += nominal_[i];

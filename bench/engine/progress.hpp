@@ -17,8 +17,8 @@ double nominal_seconds(const Procedure& procedure, std::size_t index);
 class Progress {
  public:
   Progress(const Procedure& procedure, double now_s);
-  void skip(std::size_t index);                 // finished before (resume)
-  void done(std::size_t index);                 // finished now
+  void skip(std::size_t index);  // finished before (resume)
+  void done(std::size_t index);  // finished now
   double elapsed_s(double now_s) const { return now_s - start_s_; }
   double eta_s(double now_s) const;
 

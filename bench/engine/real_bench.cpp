@@ -1,8 +1,8 @@
 #include "bench/engine/real_bench.hpp"
 
-#include <algorithm>
-
 #include <fmt/format.h>
+
+#include <algorithm>
 
 #include "bench/engine/operator.hpp"
 
@@ -28,7 +28,8 @@ std::optional<std::string> RealBenchOptions::validate() const {
 }
 
 Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, const RealBenchOptions& options,
-                                                     std::shared_ptr<Operator> op, std::shared_ptr<core::BenchClock> clock) {
+                                                     std::shared_ptr<Operator> op,
+                                                     std::shared_ptr<core::BenchClock> clock) {
   if (auto m = options.validate()) return fail(ErrorKind::invalid_input, *m);
   auto b = std::unique_ptr<RealBench>(new RealBench());
   b->file_ = file;
@@ -52,7 +53,8 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
     b->port_locks_.push_back(std::move(*lock));
     locked.push_back(path);
   }
-  auto incl = devices::Inclinometer::open(file.inclinometer.profile, file.inclinometer.port, client(file.inclinometer), b->clock_);
+  auto incl = devices::Inclinometer::open(file.inclinometer.profile, file.inclinometer.port, client(file.inclinometer),
+                                          b->clock_);
   if (!incl) return named("inclinometer", incl.error());
   b->inclinometer_.emplace(std::move(*incl));
   // Reading once proves the instrument answers before anything moves.
@@ -74,13 +76,15 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   for (auto& l : b->nodes_.links)
     if (auto id = l->identity()) found.push_back(id->serial);
   if (b->nodes_.links.empty())
-    return fail(ErrorKind::connection, fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected{}; check the cables "
-                                                   "and the udev rule (docs/node-protocol.md)", file.vid, file.pid,
-                                                   file.serials.empty() ? "" : " (none of the serials the bench file names)"));
+    return fail(
+        ErrorKind::connection,
+        fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected{}; check the cables "
+                    "and the udev rule (docs/node-protocol.md)",
+                    file.vid, file.pid, file.serials.empty() ? "" : " (none of the serials the bench file names)"));
   for (const auto& s : file.serials)
     if (std::find(found.begin(), found.end(), s) == found.end())
-      return fail(ErrorKind::connection, fmt::format("node {} (named in {}) is not connected; connected: {}", s, file.file,
-                                                     fmt::join(found, ", ")));
+      return fail(ErrorKind::connection, fmt::format("node {} (named in {}) is not connected; connected: {}", s,
+                                                     file.file, fmt::join(found, ", ")));
   return b;
 }
 

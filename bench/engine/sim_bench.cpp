@@ -1,10 +1,10 @@
 #include "bench/engine/sim_bench.hpp"
 
-#include <cmath>
-#include <numbers>
+#include <fmt/format.h>
 
 #include <Eigen/Geometry>
-#include <fmt/format.h>
+#include <cmath>
+#include <numbers>
 
 #include "bench/instrument_options.hpp"
 
@@ -22,19 +22,25 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   if (!ip) return tl::unexpected(ip.error());
   auto tp = load_profile(o.turntable);
   if (!tp) return tl::unexpected(tp.error());
-  b->inclinometer_sim = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{0, 0}, o.seed, b->virtual_clock);
+  b->inclinometer_sim = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{0, 0},
+                                                                        o.seed, b->virtual_clock);
   b->turntable_sim = std::make_shared<devices::sim::SimTurntable>(*tp, o.seed + 1, b->virtual_clock);
-  if (b->turntable_sim->unit() == b->inclinometer_sim->unit()) b->turntable_sim->set_unit(b->inclinometer_sim->unit() + 1);
+  if (b->turntable_sim->unit() == b->inclinometer_sim->unit())
+    b->turntable_sim->set_unit(b->inclinometer_sim->unit() + 1);
   b->server = std::make_unique<devices::sim::ModbusServer>(
       std::vector<std::shared_ptr<devices::sim::SimDevice>>{b->inclinometer_sim, b->turntable_sim});
   auto port = b->server->listen_tcp("127.0.0.1", 0);
   if (!port) return tl::unexpected(port.error());
   b->server->start();
   const auto uri = *devices::modbus::parse_port(fmt::format("tcp://127.0.0.1:{}", *port));
-  auto incl = devices::Inclinometer::open(*ip, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->inclinometer_sim->unit()), b->virtual_clock);
+  auto incl = devices::Inclinometer::open(
+      *ip, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->inclinometer_sim->unit()),
+      b->virtual_clock);
   if (!incl) return tl::unexpected(incl.error());
   b->inclinometer_driver.emplace(std::move(*incl));
-  auto table = devices::Turntable::open(*tp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->turntable_sim->unit()), b->virtual_clock);
+  auto table = devices::Turntable::open(
+      *tp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->turntable_sim->unit()),
+      b->virtual_clock);
   if (!table) return tl::unexpected(table.error());
   b->turntable_driver = std::move(*table);
   b->inclinometer_plug = std::make_unique<ModbusInclinometer>(*b->inclinometer_driver);
@@ -49,7 +55,7 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
       std::lock_guard lock(self->m_);
       g = self->gravity_;
       w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
-                                              : Eigen::Vector3d::Zero();
+                                             : Eigen::Vector3d::Zero();
     };
     rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, [self] { return self->virtual_clock->now_s(); }));
   }
@@ -75,7 +81,8 @@ Expected<void> SimBench::place(const Placement& where) {
     return {};
   }
   std::normal_distribution<double> n(0, 1);
-  Eigen::Vector3d g = where.unknown ? Eigen::Vector3d(n(rng_), n(rng_), n(rng_)).normalized() : where.gravity.normalized();
+  Eigen::Vector3d g =
+      where.unknown ? Eigen::Vector3d(n(rng_), n(rng_), n(rng_)).normalized() : where.gravity.normalized();
   if (options.placement_error_deg > 0) {
     std::normal_distribution<double> miss(0, options.placement_error_deg / kDeg);
     const Eigen::Vector3d a = g.unitOrthogonal(), c = g.cross(a);
@@ -90,7 +97,9 @@ StepTruth SimBench::truth_now() const {
   return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps()};
 }
 
-void SimBench::resume_at(double clock_s) { virtual_clock->advance(clock_s - virtual_clock->now_s()); }
+void SimBench::resume_at(double clock_s) {
+  virtual_clock->advance(clock_s - virtual_clock->now_s());
+}
 
 void SimBench::set_world(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis) {
   {

@@ -3,14 +3,12 @@
 // served as real Modbus devices on loopback and driven through the real
 // drivers; simulated nodes in a bracket whose gravity and rate follow what the
 // (simulated) operator and turntable do. Everything is seeded.
+#include <Eigen/Core>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <vector>
-
 #include <random>
-
-#include <Eigen/Core>
+#include <vector>
 
 #include "bench/engine/bench.hpp"
 #include "devices/sim/modbus_server.hpp"

@@ -1,15 +1,15 @@
 #include "bench/procedure/procedure.hpp"
 
-#include "core/file_name.hpp"
-#include "core/text.hpp"
-#include "core/yaml_fields.hpp"
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <numbers>
 #include <set>
 
-#include <fmt/format.h>
-#include <yaml-cpp/yaml.h>
+#include "core/file_name.hpp"
+#include "core/text.hpp"
+#include "core/yaml_fields.hpp"
 
 namespace calbench::bench {
 
@@ -31,9 +31,8 @@ Eigen::Vector3d vec3(const core::YamlFields& c, const YAML::Node& n, const std::
 using Ctx = core::YamlFields;
 
 const std::set<std::string>& measurements() {
-  static const std::set<std::string> m = {"tilt_error_deg", "norm_error_g",   "noise_counts",  "rate_error_dps",
-                                          "rate_error_pct", "drift_deg",      "inclinometer_std_deg",
-                                          "temperature_c"};
+  static const std::set<std::string> m = {"tilt_error_deg", "norm_error_g", "noise_counts",         "rate_error_dps",
+                                          "rate_error_pct", "drift_deg",    "inclinometer_std_deg", "temperature_c"};
   return m;
 }
 
@@ -41,10 +40,13 @@ void parse_settle(const Ctx& c, const YAML::Node& n, SettleCriteria& s, const st
   c.only(n, {"rate_tolerance_dps", "hold_s", "still_std_deg", "still_hold_s", "timeout_s"}, what);
   // The ranges (docs/procedures.md) keep every wait finite and every buffer bounded.
   if (n["rate_tolerance_dps"])
-    s.rate_tolerance_dps = c.positive_up_to(n["rate_tolerance_dps"], what + ".rate_tolerance_dps", kLimits.rate_tolerance_dps, "°/s");
+    s.rate_tolerance_dps =
+        c.positive_up_to(n["rate_tolerance_dps"], what + ".rate_tolerance_dps", kLimits.rate_tolerance_dps, "°/s");
   if (n["hold_s"]) s.hold_s = c.in_range(n["hold_s"], what + ".hold_s", 0, kLimits.hold_s, "s");
-  if (n["still_std_deg"]) s.still_std_deg = c.positive_up_to(n["still_std_deg"], what + ".still_std_deg", kLimits.still_std_deg, "°");
-  if (n["still_hold_s"]) s.still_hold_s = c.in_range(n["still_hold_s"], what + ".still_hold_s", 0, kLimits.still_hold_s, "s");
+  if (n["still_std_deg"])
+    s.still_std_deg = c.positive_up_to(n["still_std_deg"], what + ".still_std_deg", kLimits.still_std_deg, "°");
+  if (n["still_hold_s"])
+    s.still_hold_s = c.in_range(n["still_hold_s"], what + ".still_hold_s", 0, kLimits.still_hold_s, "s");
   if (n["timeout_s"]) s.timeout_s = c.positive_up_to(n["timeout_s"], what + ".timeout_s", kLimits.timeout_s, "s");
   if (s.hold_s >= s.timeout_s) c.fail(n, what + ": hold_s must be shorter than timeout_s, or nothing can settle");
 }
@@ -53,8 +55,10 @@ void parse_capture(const Ctx& c, const YAML::Node& n, CaptureSpec& s, const std:
   c.only(n, {"seconds", "target_sem_counts", "max_seconds"}, what);
   if (n["seconds"]) s.seconds = c.positive_up_to(n["seconds"], what + ".seconds", kLimits.capture_s, "s");
   if (n["target_sem_counts"])
-    s.target_sem_counts = c.positive_up_to(n["target_sem_counts"], what + ".target_sem_counts", kLimits.target_sem_counts, "counts");
-  if (n["max_seconds"]) s.max_seconds = c.positive_up_to(n["max_seconds"], what + ".max_seconds", kLimits.capture_s, "s");
+    s.target_sem_counts =
+        c.positive_up_to(n["target_sem_counts"], what + ".target_sem_counts", kLimits.target_sem_counts, "counts");
+  if (n["max_seconds"])
+    s.max_seconds = c.positive_up_to(n["max_seconds"], what + ".max_seconds", kLimits.capture_s, "s");
   if (s.target_sem_counts && s.max_seconds < s.seconds)
     c.fail(n["max_seconds"] ? n["max_seconds"] : n["target_sem_counts"],
            what + ": max_seconds must be at least seconds (the adaptive capture's minimum)");
@@ -70,7 +74,8 @@ std::vector<Limit> parse_limits(const Ctx& c, const YAML::Node& n, const std::st
     if (!measurements().count(l.measurement)) {
       std::string list;
       for (const auto& m : measurements()) list += (list.empty() ? "" : ", ") + m;
-      c.fail(kv.first, fmt::format("{}.limits: unknown measurement {} (known: {})", what, core::quote(l.measurement), list));
+      c.fail(kv.first,
+             fmt::format("{}.limits: unknown measurement {} (known: {})", what, core::quote(l.measurement), list));
     }
     const std::string f = fmt::format("{}.limits.{}", what, l.measurement);
     c.only(kv.second, {"min", "max"}, f);
@@ -94,8 +99,8 @@ Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string&
     v[c.axis(n["axis"], what + ".axis")] = c.number(n["rate_dps"], what + ".rate_dps");
   }
   if (v.norm() > kLimits.rate_dps)
-    c.fail(n["rate_dps"], fmt::format("{}.rate_dps is {:.6g} °/s; a turntable step turns at most {} °/s", what, v.norm(),
-                                      kLimits.rate_dps));
+    c.fail(n["rate_dps"], fmt::format("{}.rate_dps is {:.6g} °/s; a turntable step turns at most {} °/s", what,
+                                      v.norm(), kLimits.rate_dps));
   return v;
 }
 
@@ -130,7 +135,8 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       } else {
         const Eigen::Vector3d g = vec3(c, n["gravity"], what + ".gravity");
         if (g.norm() < 0.95 || g.norm() > 1.05)
-          c.fail(n["gravity"], fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
+          c.fail(n["gravity"],
+                 fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
         p.gravity = g.normalized();
       }
     } else if (n["tilt_deg"]) {
@@ -143,7 +149,8 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     } else {
       c.fail(n, what + " needs 'gravity' ([x, y, z] or unknown) or 'tilt_deg'");
     }
-    if (n["tolerance_deg"]) p.tolerance_deg = c.positive_up_to(n["tolerance_deg"], what + ".tolerance_deg", kLimits.tolerance_deg, "°");
+    if (n["tolerance_deg"])
+      p.tolerance_deg = c.positive_up_to(n["tolerance_deg"], what + ".tolerance_deg", kLimits.tolerance_deg, "°");
     if (n["motorised"]) p.motorised = n["motorised"].as<std::string>() == "true";
     s.kind = p;
   } else if (kind == "spin") {
@@ -161,8 +168,9 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     // The rotation is one capture: bounded like every capture.
     const double seconds = r.turns * 360.0 / r.rate_dps.norm();
     if (seconds > kLimits.capture_s)
-      c.fail(n["turns"], fmt::format("{}: {} turns at {:.6g} °/s take {:.0f} s; a rotation is one capture of at most {} s", what,
-                                     r.turns, r.rate_dps.norm(), seconds, kLimits.capture_s));
+      c.fail(n["turns"],
+             fmt::format("{}: {} turns at {:.6g} °/s take {:.0f} s; a rotation is one capture of at most {} s", what,
+                         r.turns, r.rate_dps.norm(), seconds, kLimits.capture_s));
     s.kind = r;
   } else if (kind == "capture") {
     c.only(n, allowed({"seconds", "target_sem_counts", "max_seconds"}), what);
@@ -179,8 +187,10 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     const std::string text = n["text"].Scalar();
     if (text.size() > kLimits.text_bytes)
       c.fail(n["text"], fmt::format("{}.text is {} bytes long; at most {}", what, text.size(), kLimits.text_bytes));
-    if (kind == "prompt") s.kind = PromptStep{text};
-    else s.kind = VerifyStep{text};
+    if (kind == "prompt")
+      s.kind = PromptStep{text};
+    else
+      s.kind = VerifyStep{text};
   } else {
     c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify)", core::quote(kind)));
   }
@@ -192,9 +202,12 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
   if (s.name.empty()) s.name = fmt::format("{}_{}", kind, index + 1);
   if (n["use"]) {
     const auto u = n["use"].Scalar();
-    if (u == "fit") s.use = calib::SegmentUse::fit;
-    else if (u == "verify") s.use = calib::SegmentUse::verify;
-    else c.fail(n["use"], fmt::format("{}.use must be fit or verify, not {}", what, core::quote(u)));
+    if (u == "fit")
+      s.use = calib::SegmentUse::fit;
+    else if (u == "verify")
+      s.use = calib::SegmentUse::verify;
+    else
+      c.fail(n["use"], fmt::format("{}.use must be fit or verify, not {}", what, core::quote(u)));
   }
   if (n["settle"]) parse_settle(c, n["settle"], s.settle, what + ".settle");
   if (n["limits"]) s.limits = parse_limits(c, n["limits"], what);
@@ -208,7 +221,8 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
   if (!root["procedure"]) c.fail(root, "the procedure has no 'procedure' (its name)");
   p.name = c.text(root["procedure"], "procedure");
   // The default session folder is named after the procedure.
-  if (auto ok = core::check_file_name(p.name, "the procedure's name"); !ok) c.fail(root["procedure"], ok.error().message);
+  if (auto ok = core::check_file_name(p.name, "the procedure's name"); !ok)
+    c.fail(root["procedure"], ok.error().message);
   if (root["description"]) p.description = root["description"].Scalar();
   SettleCriteria settle;
   CaptureSpec capture;

@@ -4,15 +4,14 @@
 // each step's settle criteria and the measurements it declares with limits.
 // Parsing checks everything before anything moves; errors name the file, the
 // line and the field. Format: docs/procedures.md.
+#include <Eigen/Core>
 #include <optional>
 #include <string>
 #include <variant>
 #include <vector>
 
-#include <Eigen/Core>
-
-#include "core/error.hpp"
 #include "calib/references.hpp"
+#include "core/error.hpp"
 
 namespace calbench::bench {
 
@@ -42,17 +41,17 @@ struct Limit {
 };
 
 struct SettleCriteria {
-  double rate_tolerance_dps = 0.5;   // turntable within this of the target...
-  double hold_s = 1.0;               // ...for this long
-  double still_std_deg = 0.02;       // inclinometer and node signals stationary: std below this
+  double rate_tolerance_dps = 0.5;  // turntable within this of the target...
+  double hold_s = 1.0;              // ...for this long
+  double still_std_deg = 0.02;      // inclinometer and node signals stationary: std below this
   double still_hold_s = 0.5;
-  double timeout_s = 30;             // a step that never settles is an ERROR naming what did not
+  double timeout_s = 30;  // a step that never settles is an ERROR naming what did not
 };
 
 struct CaptureSpec {
-  double seconds = 2;                         // fixed duration, or
-  std::optional<double> target_sem_counts;    // adaptive: until every channel's standard error is below this
-  double max_seconds = 10;                    // adaptive: at most
+  double seconds = 2;                       // fixed duration, or
+  std::optional<double> target_sem_counts;  // adaptive: until every channel's standard error is below this
+  double max_seconds = 10;                  // adaptive: at most
 };
 
 struct PoseStep {

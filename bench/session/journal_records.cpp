@@ -12,7 +12,9 @@ using nlohmann::json;
 
 namespace {
 
-json vec(const Eigen::Vector3d& v) { return calib::vector_json(v); }
+json vec(const Eigen::Vector3d& v) {
+  return calib::vector_json(v);
+}
 
 Eigen::Vector3d vec_from(const JsonFields& f, const json& j, const std::string& path) {
   const auto& a = f.array(j, path);
@@ -31,19 +33,28 @@ std::optional<double> opt_number(const JsonFields& f, const json& j, const char*
 
 json to_json(const StepReference& r) {
   switch (r.kind) {
-    case calib::ReferenceKind::static_known: return {{"static", vec(r.value)}};
-    case calib::ReferenceKind::static_unknown: return {{"static", "unknown"}};
-    case calib::ReferenceKind::rate: return {{"rate_dps", vec(r.value)}};
-    case calib::ReferenceKind::rotation: return {{"rotation_deg", vec(r.value)}};
-    case calib::ReferenceKind::transition: break;  // recordings only: a session step is never one
+    case calib::ReferenceKind::static_known:
+      return {{"static", vec(r.value)}};
+    case calib::ReferenceKind::static_unknown:
+      return {{"static", "unknown"}};
+    case calib::ReferenceKind::rate:
+      return {{"rate_dps", vec(r.value)}};
+    case calib::ReferenceKind::rotation:
+      return {{"rotation_deg", vec(r.value)}};
+    case calib::ReferenceKind::transition:
+      break;  // recordings only: a session step is never one
   }
   return json::object();
 }
 
-json to_json(const StepTruth& t) { return {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}}; }
+json to_json(const StepTruth& t) {
+  return {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}};
+}
 
 json to_json(const StepDone& r) {
-  json j = {{"event", "step_done"}, {"step", r.step}, {"kind", r.kind},
+  json j = {{"event", "step_done"},
+            {"step", r.step},
+            {"kind", r.kind},
             {"use", r.use == calib::SegmentUse::verify ? "verify" : "fit"}};
   if (r.has_capture()) {
     j["samples"] = r.samples;
@@ -133,7 +144,8 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
       for (const auto& [serial, vs] : f.object(j["checks"], "checks").items()) {
         const auto& a = f.array(vs, "checks." + serial);
         auto& out = (*r.checks)[serial];
-        for (std::size_t i = 0; i < a.size(); ++i) out.push_back(calib::verdict_from_json(f, a[i], fmt::format("checks.{}[{}]", serial, i)));
+        for (std::size_t i = 0; i < a.size(); ++i)
+          out.push_back(calib::verdict_from_json(f, a[i], fmt::format("checks.{}[{}]", serial, i)));
       }
     }
     r.clock_s = opt_number(f, j, "clock_s", "");

@@ -13,13 +13,12 @@
 //
 // Every field but "event" and "step" may be absent (a prompt step has none of
 // them). Sessions of calbench 0.1.0 wrote exactly these records.
+#include <Eigen/Core>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include "calib/comparison.hpp"
 #include "calib/references.hpp"
@@ -47,11 +46,11 @@ struct StepTruth {
 struct StepDone {
   std::string step, kind;
   calib::SegmentUse use = calib::SegmentUse::fit;
-  std::vector<std::size_t> samples;             // per node, in the bracket's order
-  std::map<std::string, CaptureStats> stats;    // per serial
+  std::vector<std::size_t> samples;           // per node, in the bracket's order
+  std::map<std::string, CaptureStats> stats;  // per serial
   std::optional<StepReference> reference;
   std::optional<double> inclinometer_std_deg;
-  int recaptures = 0;                           // a bumped bracket measured and captured again
+  int recaptures = 0;  // a bumped bracket measured and captured again
   std::optional<StepTruth> truth;
   std::optional<std::map<std::string, std::vector<calib::Verdict>>> checks;  // verify steps, per serial
   std::optional<double> clock_s;

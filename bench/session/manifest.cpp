@@ -29,8 +29,11 @@ json to_json(const SessionManifest& m) {
   }
   json nodes = json::array();
   for (const auto& n : m.nodes)
-    nodes.push_back({{"serial", n.serial}, {"model", n.model}, {"firmware", n.firmware},
-                     {"datasheet", {{"accel", calib::datasheet_json(n.accel)}, {"gyro", calib::datasheet_json(n.gyro)}}}});
+    nodes.push_back(
+        {{"serial", n.serial},
+         {"model", n.model},
+         {"firmware", n.firmware},
+         {"datasheet", {{"accel", calib::datasheet_json(n.accel)}, {"gyro", calib::datasheet_json(n.gyro)}}}});
   return {{"schema", m.schema},
           {"software", {{"name", "calbench"}, {"version", m.software_version}}},
           {"created", m.created},

@@ -5,10 +5,9 @@
 // checks every field, so a damaged or edited manifest is an error naming the
 // field, never a crash halfway through a resume.
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "calib/references.hpp"
 #include "core/error.hpp"

@@ -1,13 +1,13 @@
 #include "bench/session/session.hpp"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
-
-#include <fmt/format.h>
+#include <sstream>
 
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
@@ -22,7 +22,9 @@ constexpr const char* kManifest = "manifest.json";
 constexpr const char* kJournal = "journal.jsonl";
 constexpr const char* kLock = ".calbench.lock";
 
-std::string session_name(const fs::path& dir) { return fmt::format("session {}", dir.string()); }
+std::string session_name(const fs::path& dir) {
+  return fmt::format("session {}", dir.string());
+}
 
 }  // namespace
 
@@ -53,10 +55,12 @@ Expected<JournalText> parse_journal(std::string_view text, const std::string& so
       break;
     }
     if (!rec)
-      return fail(ErrorKind::integrity, fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
-    if (const auto problem = journal_record_problem(*rec); !problem.empty())
       return fail(ErrorKind::integrity,
-                  fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
+                  fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
+    if (const auto problem = journal_record_problem(*rec); !problem.empty())
+      return fail(
+          ErrorKind::integrity,
+          fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
     if ((*rec)["event"] == "finished") out.finished = true;
     if ((*rec)["event"] == "step_done") out.steps.push_back(*step_done_from_json(*rec, where));
     out.records.push_back(std::move(*rec));
@@ -68,8 +72,9 @@ Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   std::error_code ec;
   if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
-    return fail(ErrorKind::invalid_input,
-                fmt::format("{} already exists and is not an empty folder; choose a new --out, or resume it", dir.string()));
+    return fail(
+        ErrorKind::invalid_input,
+        fmt::format("{} already exists and is not an empty folder; choose a new --out, or resume it", dir.string()));
   fs::create_directories(dir / "captures", ec);
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", dir.string(), ec.message()));
   Session s;
@@ -80,7 +85,8 @@ Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   s.lock_ = std::move(*lock);
   // Another process may have created it between our check and our lock.
   if (fs::exists(dir / kManifest, ec))
-    return fail(ErrorKind::invalid_input, fmt::format("{} was created by another calbench meanwhile; resume it", dir.string()));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} was created by another calbench meanwhile; resume it", dir.string()));
   if (auto w = core::write_file_atomically(dir / kJournal, ""); !w) return tl::unexpected(w.error());
   // The manifest last: a folder with a manifest is a session.
   if (auto w = core::write_file_atomically(dir / kManifest, core::dump_json(manifest, 2) + "\n"); !w)
@@ -88,7 +94,9 @@ Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   return s;
 }
 
-Expected<Session> Session::open(const fs::path& dir) { return read(dir, false); }
+Expected<Session> Session::open(const fs::path& dir) {
+  return read(dir, false);
+}
 
 Expected<Session> Session::resume(const fs::path& dir) {
   std::error_code ec;
@@ -139,14 +147,16 @@ Expected<Session> Session::read(const fs::path& dir, bool repair) {
 Expected<void> Session::writable() const {
   if (finished_) return fail(ErrorKind::invalid_input, fmt::format("{} is finished and read-only", dir_.string()));
   if (!lock_.held())
-    return fail(ErrorKind::invalid_input, fmt::format("{} was opened to be read; resume it to change it", dir_.string()));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} was opened to be read; resume it to change it", dir_.string()));
   return {};
 }
 
 Expected<void> Session::append(const json& record) {
   if (auto w = writable(); !w) return w;
   if (const auto problem = journal_record_problem(record); !problem.empty())
-    return fail(ErrorKind::invalid_input, fmt::format("a journal record must be one calbench can read back: {}", problem));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("a journal record must be one calbench can read back: {}", problem));
   if (unsynced_files_) {
     if (auto f = core::sync_filesystem(dir_); !f) return f;
     unsynced_files_ = false;
@@ -175,7 +185,9 @@ Expected<void> Session::append(const json& record) {
   return {};
 }
 
-Expected<void> Session::append_step(const StepDone& step) { return append(to_json(step)); }
+Expected<void> Session::append_step(const StepDone& step) {
+  return append(to_json(step));
+}
 
 std::set<std::string> Session::completed_steps() const {
   std::set<std::string> done;
@@ -189,10 +201,29 @@ Expected<void> Session::write_file(const fs::path& relative, const std::string& 
     return fail(ErrorKind::invalid_input, fmt::format("'{}' is not a path inside the session", relative.string()));
   std::error_code ec;
   fs::create_directories((dir_ / relative).parent_path(), ec);
-  if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", (dir_ / relative).parent_path().string(), ec.message()));
+  if (ec)
+    return fail(ErrorKind::io,
+                fmt::format("cannot create {}: {}", (dir_ / relative).parent_path().string(), ec.message()));
   auto w = core::write_file_atomically(dir_ / relative, content, core::Durability::deferred);
   if (w) unsynced_files_ = true;
   return w;
+}
+
+Expected<void> Session::write_capture(const std::string& step, const std::string& serial, calib::Recording capture) {
+  std::ostringstream os;
+  calib::write_recording_csv(os, capture);
+  if (auto w = write_file(fs::path("captures") / step / (serial + ".csv"), os.str()); !w) return w;
+  captures_[{step, serial}] = std::move(capture);
+  return {};
+}
+
+Expected<calib::Recording> Session::capture(const std::string& step, const std::string& serial) const {
+  if (const auto it = captures_.find({step, serial}); it != captures_.end()) return it->second;
+  const auto path = dir_ / "captures" / step / (serial + ".csv");
+  auto text = core::read_text_file(path, core::kMaxRecordingBytes);
+  if (!text) return tl::unexpected(text.error());
+  std::istringstream in(*text);
+  return calib::parse_recording_csv(in, path.string());
 }
 
 Expected<void> Session::finish() {

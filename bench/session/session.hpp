@@ -22,13 +22,14 @@
 // holder (pid, host, since when). `open` only reads: reports and exports may
 // look at a session while it runs.
 #include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "bench/session/journal_records.hpp"
+#include "calib/recording.hpp"
 #include "core/error.hpp"
 #include "core/process_lock.hpp"
 
@@ -65,6 +66,12 @@ class Session {
   // Writes a file inside the session atomically (relative path); durable
   // once the next record is appended.
   Expected<void> write_file(const std::filesystem::path& relative, const std::string& content);
+  // A node's capture of a step: written to captures/STEP/SERIAL.csv (the
+  // recording format) and kept in memory, so the finish of this run fits
+  // from what it captured rather than parsing it back.
+  Expected<void> write_capture(const std::string& step, const std::string& serial, calib::Recording capture);
+  // A capture from memory when this process wrote it, else read from its file.
+  Expected<calib::Recording> capture(const std::string& step, const std::string& serial) const;
   // Appends `finished` and makes the session read-only.
   Expected<void> finish();
 
@@ -76,6 +83,7 @@ class Session {
   nlohmann::json manifest_;
   std::vector<nlohmann::json> journal_;
   std::vector<StepDone> steps_;
+  std::map<std::pair<std::string, std::string>, calib::Recording> captures_;  // (step, serial), this process's
   bool finished_ = false;
   bool unsynced_files_ = false;  // written since the last record, not yet flushed
   std::string recovery_note_;

@@ -1,8 +1,8 @@
 #include "devices/instruments/register_reader.hpp"
 
-#include <algorithm>
-
 #include <fmt/format.h>
+
+#include <algorithm>
 
 namespace calbench::devices {
 using namespace modbus;
@@ -28,14 +28,16 @@ Expected<RegisterValues> read_registers(ModbusClient& client, const Profile& pro
       ++j;
       end = std::max(end, regs[j]->address + regs[j]->width());
     }
-    const FunctionCode fc = regs[i]->function == FunctionCode::read_input_registers ? FunctionCode::read_input_registers
-                                                                                      : FunctionCode::read_holding_registers;
+    const FunctionCode fc = regs[i]->function == FunctionCode::read_input_registers
+                                ? FunctionCode::read_input_registers
+                                : FunctionCode::read_holding_registers;
     auto block = client.read(fc, regs[i]->address, static_cast<std::uint16_t>(end - regs[i]->address));
     if (!block) return tl::unexpected(block.error());
     for (std::size_t k = i; k <= j; ++k) {
       const auto off = static_cast<std::size_t>(regs[k]->address - regs[i]->address);
-      out[regs[k]->name] = std::vector<std::uint16_t>(block->begin() + static_cast<std::ptrdiff_t>(off),
-                                                      block->begin() + static_cast<std::ptrdiff_t>(off + static_cast<std::size_t>(regs[k]->width())));
+      out[regs[k]->name] = std::vector<std::uint16_t>(
+          block->begin() + static_cast<std::ptrdiff_t>(off),
+          block->begin() + static_cast<std::ptrdiff_t>(off + static_cast<std::size_t>(regs[k]->width())));
     }
     i = j + 1;
   }
@@ -44,7 +46,8 @@ Expected<RegisterValues> read_registers(ModbusClient& client, const Profile& pro
 
 Expected<void> write_step(ModbusClient& client, const Profile& profile, const CommandStep& step, double speed) {
   const auto* reg = profile.reg(step.reg);
-  if (!reg) return fail(ErrorKind::invalid_input, fmt::format("{}: profile has no register '{}'", profile.file, step.reg));
+  if (!reg)
+    return fail(ErrorKind::invalid_input, fmt::format("{}: profile has no register '{}'", profile.file, step.reg));
   std::vector<double> values;
   for (const auto& v : step.values) values.push_back(v ? *v : speed);
   const auto words = reg->encode(values);

@@ -18,7 +18,7 @@ Expected<RegisterValues> read_registers(modbus::ModbusClient& client, const modb
                                         const std::vector<std::string>& names);
 
 // Writes one command step, its value `speed` replaced by the argument `speed`.
-Expected<void> write_step(modbus::ModbusClient& client, const modbus::Profile& profile,
-                          const modbus::CommandStep& step, double speed = 0);
+Expected<void> write_step(modbus::ModbusClient& client, const modbus::Profile& profile, const modbus::CommandStep& step,
+                          double speed = 0);
 
 }  // namespace calbench::devices

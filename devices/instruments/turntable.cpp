@@ -1,9 +1,9 @@
 #include "devices/instruments/turntable.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <thread>
-
-#include <fmt/format.h>
 
 #include "devices/instruments/register_reader.hpp"
 
@@ -17,9 +17,11 @@ std::optional<std::string> SettleOptions::validate() const {
 }
 
 Expected<std::unique_ptr<Turntable>> Turntable::open(const Profile& profile, const PortSpec& port,
-                                                     const ClientOptions& options, std::shared_ptr<core::BenchClock> clock) {
+                                                     const ClientOptions& options,
+                                                     std::shared_ptr<core::BenchClock> clock) {
   if (profile.instrument != Instrument::turntable)
-    return fail(ErrorKind::invalid_input, fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{}: profile {} is an inclinometer, not a turntable", profile.file, profile.model));
   auto c = ModbusClient::open(port, options);
   if (!c) return tl::unexpected(c.error());
   return std::unique_ptr<Turntable>(new Turntable(profile, std::move(*c), std::move(clock)));
@@ -110,13 +112,14 @@ Expected<TurntableState> Turntable::wait_stable(double target, const SettleOptio
   TurntableState s;
   while (true) {
     if (o.cancelled && o.cancelled())
-      return fail(ErrorKind::bench, fmt::format("{}: interrupted while the turntable settled at {} deg/s", client_->describe(), target));
+      return fail(ErrorKind::bench,
+                  fmt::format("{}: interrupted while the turntable settled at {} deg/s", client_->describe(), target));
     auto r = read();
     if (!r) return tl::unexpected(r.error());
     s = *r;
     if (s.alarm)
-      return fail(ErrorKind::device_exception,
-                  fmt::format("{}: turntable alarm {} while settling at {} deg/s", client_->describe(), *s.alarm, target));
+      return fail(ErrorKind::device_exception, fmt::format("{}: turntable alarm {} while settling at {} deg/s",
+                                                           client_->describe(), *s.alarm, target));
     const double now = clock_->now_s();
     if (std::abs(s.rate_dps - target) <= o.tolerance_dps) {
       if (!within_since) {

@@ -27,7 +27,7 @@ struct TurntableState {
 
 struct SettleOptions {
   double tolerance_dps = 0.5;
-  std::chrono::milliseconds hold{500};      // within tolerance for this long
+  std::chrono::milliseconds hold{500};  // within tolerance for this long
   std::chrono::milliseconds timeout{15000};
   std::chrono::milliseconds poll{50};
   // Asked before every poll: true (Ctrl-C, SIGTERM) ends the wait at once.

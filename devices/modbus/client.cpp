@@ -1,12 +1,11 @@
 #include "devices/modbus/client.hpp"
 
+#include <fmt/format.h>
 #include <modbus.h>
 
 #include <cerrno>
 #include <cstring>
 #include <thread>
-
-#include <fmt/format.h>
 
 namespace calbench::devices::modbus {
 
@@ -60,7 +59,9 @@ ModbusClient::ModbusClient(PortSpec port, ClientOptions options)
 
 ModbusClient::~ModbusClient() = default;
 
-std::string ModbusClient::describe() const { return fmt::format("{} unit {}", port_.to_string(), options_.unit); }
+std::string ModbusClient::describe() const {
+  return fmt::format("{} unit {}", port_.to_string(), options_.unit);
+}
 
 Expected<std::unique_ptr<ModbusClient>> ModbusClient::open(const PortSpec& port, const ClientOptions& options) {
   if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
@@ -117,7 +118,8 @@ Failure classify(int err) {
   if (err == EMBBADCRC) return {ErrorKind::protocol, "reply with a bad CRC", Verdict::retry};
   if (err == EMBBADDATA || err == EMBBADEXC || err == EMBMDATA || err == EMBBADSLAVE || err == EMBUNKEXC)
     return {ErrorKind::protocol, fmt::format("malformed reply ({})", modbus_strerror(err)), Verdict::retry};
-  if (err == EPIPE || err == ECONNRESET || err == ECONNREFUSED || err == EBADF || err == ENOTCONN || err == ECONNABORTED)
+  if (err == EPIPE || err == ECONNRESET || err == ECONNREFUSED || err == EBADF || err == ENOTCONN ||
+      err == ECONNABORTED)
     return {ErrorKind::connection, fmt::format("link lost ({})", modbus_strerror(err)), Verdict::reconnect};
   return {ErrorKind::connection, fmt::format("i/o error ({})", modbus_strerror(err)), Verdict::reconnect};
 }
@@ -138,8 +140,9 @@ Expected<void> ModbusClient::transact(const char* what, Op op) {
   auto backoff = options_.backoff;
   const auto start = Clock::now();
   auto remaining = [&] {
-    return options_.deadline ? *options_.deadline - std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start)
-                             : std::chrono::milliseconds::max();
+    return options_.deadline
+               ? *options_.deadline - std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start)
+               : std::chrono::milliseconds::max();
   };
   Failure last{ErrorKind::connection, "not attempted", Verdict::retry};
   for (int attempt = 0; attempt <= options_.retries; ++attempt) {

@@ -57,7 +57,7 @@ class ModbusClient {
 
   // FC03 (holding) or FC04 (input) registers.
   Expected<std::vector<std::uint16_t>> read(FunctionCode fc, std::uint16_t address, std::uint16_t count);
-  Expected<void> write_single(std::uint16_t address, std::uint16_t value);                  // FC06
+  Expected<void> write_single(std::uint16_t address, std::uint16_t value);                      // FC06
   Expected<void> write_multiple(std::uint16_t address, std::span<const std::uint16_t> values);  // FC16
 
   const PortSpec& port() const { return port_; }

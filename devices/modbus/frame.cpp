@@ -1,24 +1,32 @@
 #include "devices/modbus/frame.hpp"
 
+#include <fmt/format.h>
+
 #include <bit>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
-#include <fmt/format.h>
-
 namespace calbench::devices::modbus {
 
 const char* to_string(ExceptionCode code) {
   switch (code) {
-    case ExceptionCode::illegal_function: return "illegal function";
-    case ExceptionCode::illegal_data_address: return "illegal data address";
-    case ExceptionCode::illegal_data_value: return "illegal data value";
-    case ExceptionCode::server_device_failure: return "server device failure";
-    case ExceptionCode::acknowledge: return "acknowledge";
-    case ExceptionCode::server_device_busy: return "server device busy";
-    case ExceptionCode::gateway_path_unavailable: return "gateway path unavailable";
-    case ExceptionCode::gateway_target_failed: return "gateway target device failed to respond";
+    case ExceptionCode::illegal_function:
+      return "illegal function";
+    case ExceptionCode::illegal_data_address:
+      return "illegal data address";
+    case ExceptionCode::illegal_data_value:
+      return "illegal data value";
+    case ExceptionCode::server_device_failure:
+      return "server device failure";
+    case ExceptionCode::acknowledge:
+      return "acknowledge";
+    case ExceptionCode::server_device_busy:
+      return "server device busy";
+    case ExceptionCode::gateway_path_unavailable:
+      return "gateway path unavailable";
+    case ExceptionCode::gateway_target_failed:
+      return "gateway target device failed to respond";
   }
   return "unknown exception";
 }
@@ -27,7 +35,8 @@ std::uint16_t crc16(std::span<const std::uint8_t> bytes) {
   std::uint16_t crc = 0xFFFF;
   for (std::uint8_t b : bytes) {
     crc ^= b;
-    for (int i = 0; i < 8; ++i) crc = (crc & 1) ? static_cast<std::uint16_t>((crc >> 1) ^ 0xA001) : static_cast<std::uint16_t>(crc >> 1);
+    for (int i = 0; i < 8; ++i)
+      crc = (crc & 1) ? static_cast<std::uint16_t>((crc >> 1) ^ 0xA001) : static_cast<std::uint16_t>(crc >> 1);
   }
   return crc;
 }
@@ -89,9 +98,14 @@ namespace {
 long pdu_length(std::span<const std::uint8_t> pdu) {
   if (pdu.empty()) return 0;
   switch (pdu[0]) {
-    case 0x03: case 0x04: case 0x06: return 5;
-    case 0x10: return pdu.size() < 6 ? 0 : 6 + static_cast<long>(pdu[5]);
-    default: return -1;
+    case 0x03:
+    case 0x04:
+    case 0x06:
+      return 5;
+    case 0x10:
+      return pdu.size() < 6 ? 0 : 6 + static_cast<long>(pdu[5]);
+    default:
+      return -1;
   }
 }
 
@@ -183,16 +197,23 @@ ParseResult parse_tcp_request(std::span<const std::uint8_t> buf) {
 
 const char* to_string(ValueType t) {
   switch (t) {
-    case ValueType::int16: return "int16";
-    case ValueType::uint16: return "uint16";
-    case ValueType::int32: return "int32";
-    case ValueType::uint32: return "uint32";
-    case ValueType::float32: return "float32";
+    case ValueType::int16:
+      return "int16";
+    case ValueType::uint16:
+      return "uint16";
+    case ValueType::int32:
+      return "int32";
+    case ValueType::uint32:
+      return "uint32";
+    case ValueType::float32:
+      return "float32";
   }
   return "?";
 }
 
-int register_count(ValueType t) { return t == ValueType::int16 || t == ValueType::uint16 ? 1 : 2; }
+int register_count(ValueType t) {
+  return t == ValueType::int16 || t == ValueType::uint16 ? 1 : 2;
+}
 
 double decode_value(ValueType type, WordOrder order, std::span<const std::uint16_t> regs) {
   if (register_count(type) == 1) {
@@ -202,9 +223,12 @@ double decode_value(ValueType type, WordOrder order, std::span<const std::uint16
   const std::uint32_t lo = order == WordOrder::high_first ? regs[1] : regs[0];
   const std::uint32_t u = (hi << 16) | lo;
   switch (type) {
-    case ValueType::int32: return static_cast<double>(static_cast<std::int32_t>(u));
-    case ValueType::uint32: return static_cast<double>(u);
-    default: return static_cast<double>(std::bit_cast<float>(u));
+    case ValueType::int32:
+      return static_cast<double>(static_cast<std::int32_t>(u));
+    case ValueType::uint32:
+      return static_cast<double>(u);
+    default:
+      return static_cast<double>(std::bit_cast<float>(u));
   }
 }
 
@@ -217,14 +241,20 @@ std::vector<std::uint16_t> encode_value(ValueType type, WordOrder order, double 
   };
   if (saturated) *saturated = false;
   switch (type) {
-    case ValueType::int16: return {static_cast<std::uint16_t>(static_cast<std::int16_t>(clamp(-32768, 32767)))};
-    case ValueType::uint16: return {static_cast<std::uint16_t>(clamp(0, 65535))};
-    default: break;
+    case ValueType::int16:
+      return {static_cast<std::uint16_t>(static_cast<std::int16_t>(clamp(-32768, 32767)))};
+    case ValueType::uint16:
+      return {static_cast<std::uint16_t>(clamp(0, 65535))};
+    default:
+      break;
   }
   std::uint32_t u = 0;
-  if (type == ValueType::int32) u = static_cast<std::uint32_t>(static_cast<std::int32_t>(clamp(-2147483648.0, 2147483647.0)));
-  else if (type == ValueType::uint32) u = static_cast<std::uint32_t>(clamp(0, 4294967295.0));
-  else u = std::bit_cast<std::uint32_t>(static_cast<float>(value));
+  if (type == ValueType::int32)
+    u = static_cast<std::uint32_t>(static_cast<std::int32_t>(clamp(-2147483648.0, 2147483647.0)));
+  else if (type == ValueType::uint32)
+    u = static_cast<std::uint32_t>(clamp(0, 4294967295.0));
+  else
+    u = std::bit_cast<std::uint32_t>(static_cast<float>(value));
   const auto hi = static_cast<std::uint16_t>(u >> 16), lo = static_cast<std::uint16_t>(u & 0xFFFF);
   return order == WordOrder::high_first ? std::vector<std::uint16_t>{hi, lo} : std::vector<std::uint16_t>{lo, hi};
 }

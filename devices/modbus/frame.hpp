@@ -44,9 +44,9 @@ struct Request {
   std::uint8_t unit = 0;
   FunctionCode function = FunctionCode::read_holding_registers;
   std::uint16_t address = 0;
-  std::uint16_t count = 0;              // reads: registers to read; writes: registers written
-  std::vector<std::uint16_t> values;    // writes
-  std::uint16_t transaction = 0;        // TCP only
+  std::uint16_t count = 0;            // reads: registers to read; writes: registers written
+  std::vector<std::uint16_t> values;  // writes
+  std::uint16_t transaction = 0;      // TCP only
 };
 
 // Response PDUs for a request.
@@ -63,7 +63,7 @@ struct ParseResult {
   enum class Status { need_more, ok, bad } status = Status::need_more;
   std::size_t consumed = 0;  // bytes to drop from the front of the buffer
   Request request;
-  std::string error;         // status bad: why (bad CRC, unknown function, length)
+  std::string error;                  // status bad: why (bad CRC, unknown function, length)
   bool unsupported_function = false;  // well-framed request with a function we do not serve
 };
 

@@ -1,8 +1,8 @@
 #include "devices/modbus/port.hpp"
 
-#include <charconv>
-
 #include <fmt/format.h>
+
+#include <charconv>
 
 namespace calbench::devices::modbus {
 
@@ -32,7 +32,8 @@ Expected<PortSpec> parse_port(const std::string& uri, const PortSpec& defaults) 
     const auto colon = rest.rfind(':');
     if (colon == std::string::npos || colon == 0) return bad("no HOST:PORT");
     p.host = rest.substr(0, colon);
-    if (!to_int(rest.substr(colon + 1), p.port) || p.port < 1 || p.port > 65535) return bad("the TCP port must be 1-65535");
+    if (!to_int(rest.substr(colon + 1), p.port) || p.port < 1 || p.port > 65535)
+      return bad("the TCP port must be 1-65535");
     return p;
   }
   if (uri.rfind("rtu:", 0) == 0) {

@@ -1,34 +1,44 @@
 #include "devices/modbus/profile.hpp"
 
-#include "core/text.hpp"
-#include "core/yaml_fields.hpp"
+#include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <set>
 
-#include <fmt/format.h>
-#include <yaml-cpp/yaml.h>
+#include "core/text.hpp"
+#include "core/yaml_fields.hpp"
 
 namespace calbench::devices::modbus {
 
 const char* to_string(Unit u) {
   switch (u) {
-    case Unit::deg: return "deg";
-    case Unit::degC: return "degC";
-    case Unit::dps: return "dps";
-    case Unit::steps: return "steps";
-    case Unit::steps_per_s: return "steps_per_s";
-    case Unit::rpm: return "rpm";
-    case Unit::flags: return "flags";
-    case Unit::code: return "code";
-    case Unit::raw: return "raw";
+    case Unit::deg:
+      return "deg";
+    case Unit::degC:
+      return "degC";
+    case Unit::dps:
+      return "dps";
+    case Unit::steps:
+      return "steps";
+    case Unit::steps_per_s:
+      return "steps_per_s";
+    case Unit::rpm:
+      return "rpm";
+    case Unit::flags:
+      return "flags";
+    case Unit::code:
+      return "code";
+    case Unit::raw:
+      return "raw";
   }
   return "?";
 }
 
 double RegisterDef::decode(std::span<const std::uint16_t> regs, int index) const {
   const int w = register_count(type);
-  double v = decode_value(type, order, regs.subspan(static_cast<std::size_t>(index * w), static_cast<std::size_t>(w))) * scale;
+  double v =
+      decode_value(type, order, regs.subspan(static_cast<std::size_t>(index * w), static_cast<std::size_t>(w))) * scale;
   if (signed_angle && v >= 180) v -= 360;
   return v;
 }
@@ -49,7 +59,9 @@ double TurntableGeometry::to_device_speed(double dps) const {
 double TurntableGeometry::from_device_speed(double v) const {
   return speed_unit == Unit::rpm ? v * 6.0 / gear : v * 360.0 / (steps_per_rev * gear);
 }
-double TurntableGeometry::steps_to_deg(double steps) const { return steps * 360.0 / (steps_per_rev * gear); }
+double TurntableGeometry::steps_to_deg(double steps) const {
+  return steps * 360.0 / (steps_per_rev * gear);
+}
 
 const RegisterDef* Profile::reg(const std::string& name) const {
   auto it = registers.find(name);
@@ -65,10 +77,15 @@ namespace {
 using Ctx = core::YamlFields;
 
 Unit parse_unit(const Ctx& c, const YAML::Node& n, const std::string& field) {
-  static const std::map<std::string, Unit> units = {
-      {"deg", Unit::deg},   {"degC", Unit::degC},   {"dps", Unit::dps},   {"steps", Unit::steps},
-      {"steps_per_s", Unit::steps_per_s}, {"rpm", Unit::rpm}, {"flags", Unit::flags}, {"code", Unit::code},
-      {"raw", Unit::raw}};
+  static const std::map<std::string, Unit> units = {{"deg", Unit::deg},
+                                                    {"degC", Unit::degC},
+                                                    {"dps", Unit::dps},
+                                                    {"steps", Unit::steps},
+                                                    {"steps_per_s", Unit::steps_per_s},
+                                                    {"rpm", Unit::rpm},
+                                                    {"flags", Unit::flags},
+                                                    {"code", Unit::code},
+                                                    {"raw", Unit::raw}};
   auto it = units.find(c.text(n, field));
   if (it == units.end())
     c.fail(n, fmt::format("{} {} is not one of deg, degC, dps, steps, steps_per_s, rpm, flags, code, raw", field,
@@ -84,10 +101,15 @@ RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::No
   r.line = key.Mark().line + 1;
   if (!n["function"]) c.fail(key, what + " has no 'function' (3 or 4)");
   const double fc = c.number(n["function"], what + ".function");
-  if (fc == 3) r.function = FunctionCode::read_holding_registers;
-  else if (fc == 4) r.function = FunctionCode::read_input_registers;
-  else if (fc == 16) r.function = FunctionCode::write_multiple_registers;
-  else c.fail(n["function"], fmt::format("{}.function {} must be 3 (holding), 4 (input) or 16 (write-only block)", what, fc));
+  if (fc == 3)
+    r.function = FunctionCode::read_holding_registers;
+  else if (fc == 4)
+    r.function = FunctionCode::read_input_registers;
+  else if (fc == 16)
+    r.function = FunctionCode::write_multiple_registers;
+  else
+    c.fail(n["function"],
+           fmt::format("{}.function {} must be 3 (holding), 4 (input) or 16 (write-only block)", what, fc));
   if (!n["address"]) c.fail(key, what + " has no 'address'");
   r.address = static_cast<std::uint16_t>(c.whole(n["address"], what + ".address", 0, 65535));
   if (!n["type"]) c.fail(key, what + " has no 'type'");
@@ -97,13 +119,18 @@ RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::No
                                                          {"uint32", ValueType::uint32},
                                                          {"float32", ValueType::float32}};
   auto t = types.find(c.text(n["type"], what + ".type"));
-  if (t == types.end()) c.fail(n["type"], fmt::format("{}.type {} is not int16, uint16, int32, uint32 or float32", what, core::quote(n["type"].Scalar())));
+  if (t == types.end())
+    c.fail(n["type"], fmt::format("{}.type {} is not int16, uint16, int32, uint32 or float32", what,
+                                  core::quote(n["type"].Scalar())));
   r.type = t->second;
   if (n["word_order"]) {
     const auto w = c.text(n["word_order"], what + ".word_order");
-    if (w == "high_first") r.order = WordOrder::high_first;
-    else if (w == "low_first") r.order = WordOrder::low_first;
-    else c.fail(n["word_order"], fmt::format("{}.word_order {} must be high_first or low_first", what, core::quote(w)));
+    if (w == "high_first")
+      r.order = WordOrder::high_first;
+    else if (w == "low_first")
+      r.order = WordOrder::low_first;
+    else
+      c.fail(n["word_order"], fmt::format("{}.word_order {} must be high_first or low_first", what, core::quote(w)));
   }
   if (n["count"]) {
     r.count = static_cast<int>(c.whole(n["count"], what + ".count", 1, 60));
@@ -121,7 +148,8 @@ RegisterDef parse_register(const Ctx& c, const std::string& name, const YAML::No
     for (const auto& kv : b) {
       const double bit = c.number(kv.second, what + ".bits." + kv.first.as<std::string>());
       if (bit < 0 || bit >= 16 * r.width() || std::floor(bit) != bit)
-        c.fail(kv.second, fmt::format("{}.bits.{} must be a bit number below {}", what, kv.first.as<std::string>(), 16 * r.width()));
+        c.fail(kv.second, fmt::format("{}.bits.{} must be a bit number below {}", what, kv.first.as<std::string>(),
+                                      16 * r.width()));
       r.bits[kv.first.as<std::string>()] = static_cast<int>(bit);
     }
   }
@@ -142,19 +170,22 @@ CommandStep parse_step(const Ctx& c, const Profile& p, const YAML::Node& n, cons
     return c.in_range(v, what + ".value", -1e12, 1e12);
   };
   if (n["value"] && n["values"]) c.fail(n, what + " has both 'value' and 'values'");
-  if (n["value"]) s.values.push_back(value(n["value"]));
+  if (n["value"])
+    s.values.push_back(value(n["value"]));
   else if (n["values"] && n["values"].IsSequence())
     for (const auto& v : n["values"]) s.values.push_back(value(v));
-  else c.fail(n, what + " needs 'value' or 'values'");
+  else
+    c.fail(n, what + " needs 'value' or 'values'");
   if (static_cast<int>(s.values.size()) != r->count)
     c.fail(n, fmt::format("{} gives {} value(s) but register '{}' holds {}", what, s.values.size(), s.reg, r->count));
   return s;
 }
 
 Profile parse(const Ctx& c, const YAML::Node& root) {
-  c.only(root, {"model", "instrument", "source", "unit", "serial", "registers", "unlock", "commands", "turntable",
-                "simulation"},
-         "the profile");
+  c.only(
+      root,
+      {"model", "instrument", "source", "unit", "serial", "registers", "unlock", "commands", "turntable", "simulation"},
+      "the profile");
   Profile p;
   p.file = c.source;
   if (!root["model"]) c.fail(root, "the profile has no 'model'");
@@ -163,9 +194,12 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
   p.source = c.text(root["source"], "source");
   if (!root["instrument"]) c.fail(root, "the profile has no 'instrument' (inclinometer or turntable)");
   const auto inst = c.text(root["instrument"], "instrument");
-  if (inst == "inclinometer") p.instrument = Instrument::inclinometer;
-  else if (inst == "turntable") p.instrument = Instrument::turntable;
-  else c.fail(root["instrument"], fmt::format("instrument '{}' must be inclinometer or turntable", inst));
+  if (inst == "inclinometer")
+    p.instrument = Instrument::inclinometer;
+  else if (inst == "turntable")
+    p.instrument = Instrument::turntable;
+  else
+    c.fail(root["instrument"], fmt::format("instrument '{}' must be inclinometer or turntable", inst));
   if (root["unit"]) {
     p.unit = static_cast<int>(c.whole(root["unit"], "unit", 1, 247));
   }
@@ -193,7 +227,8 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
       if (p.turntable.speed_unit != Unit::steps_per_s && p.turntable.speed_unit != Unit::rpm)
         c.fail(t["speed_unit"], "turntable.speed_unit must be steps_per_s or rpm");
     }
-    if (t["steps_per_rev"]) p.turntable.steps_per_rev = c.positive_up_to(t["steps_per_rev"], "turntable.steps_per_rev", 1e8);
+    if (t["steps_per_rev"])
+      p.turntable.steps_per_rev = c.positive_up_to(t["steps_per_rev"], "turntable.steps_per_rev", 1e8);
     if (t["gear"]) p.turntable.gear = c.positive_up_to(t["gear"], "turntable.gear", 1e4);
   }
   if (const auto u = root["unlock"]) {
@@ -213,14 +248,15 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
         cmd.steps.push_back(parse_step(c, p, steps[i], fmt::format("{} step {}", what, i)));
       cmd.trigger = static_cast<int>(cmd.steps.size()) - 1;
       if (kv.second["trigger"]) {
-        cmd.trigger = static_cast<int>(c.whole(kv.second["trigger"], what + ".trigger", 0,
-                                               static_cast<long long>(cmd.steps.size()) - 1));
+        cmd.trigger = static_cast<int>(
+            c.whole(kv.second["trigger"], what + ".trigger", 0, static_cast<long long>(cmd.steps.size()) - 1));
       }
       p.commands[name] = cmd;
     }
   }
   if (const auto s = root["simulation"]) {
-    c.only(s, {"noise_deg", "accuracy_deg", "temperature_c", "max_accel_dps2", "ripple_dps", "ripple_hz"}, "simulation");
+    c.only(s, {"noise_deg", "accuracy_deg", "temperature_c", "max_accel_dps2", "ripple_dps", "ripple_hz"},
+           "simulation");
     auto opt = [&](const char* k, double& v, double lo, double hi, const char* unit) {
       if (s[k]) v = c.in_range(s[k], std::string("simulation.") + k, lo, hi, unit);
     };

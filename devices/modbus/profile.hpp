@@ -27,11 +27,11 @@ struct RegisterDef {
   std::uint16_t address = 0;
   ValueType type = ValueType::uint16;
   WordOrder order = WordOrder::high_first;
-  int count = 1;          // values in a block (e.g. a direct-data operation block)
-  double scale = 1;       // physical = raw · scale
+  int count = 1;     // values in a block (e.g. a direct-data operation block)
+  double scale = 1;  // physical = raw · scale
   Unit unit = Unit::raw;
-  bool signed_angle = false;          // 0..360 device angles reported as -180..180
-  std::map<std::string, int> bits;    // flag names -> bit numbers
+  bool signed_angle = false;        // 0..360 device angles reported as -180..180
+  std::map<std::string, int> bits;  // flag names -> bit numbers
 
   int width() const { return register_count(type) * count; }  // in 16-bit registers
   // Registers -> physical value of element `index` of the block.
@@ -64,7 +64,7 @@ struct TurntableGeometry {
 
 struct SimulationParams {
   double noise_deg = 0.01, accuracy_deg = 0.05, temperature_c = 25;  // inclinometers
-  double max_accel_dps2 = 600, ripple_dps = 0.05, ripple_hz = 1;      // turntables
+  double max_accel_dps2 = 600, ripple_dps = 0.05, ripple_hz = 1;     // turntables
 };
 
 struct Profile {

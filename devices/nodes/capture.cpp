@@ -1,9 +1,9 @@
 #include "devices/nodes/capture.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <fmt/format.h>
 
 namespace calbench::devices::nodes {
 
@@ -21,7 +21,8 @@ double NodeCapture::host_time(std::uint32_t node_ticks) const {
   // counter that wraps between the two still lines up.
   const auto ref_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(ref_node_s * 1e6)));
   const std::uint32_t delta = node_ticks - ref_ticks;
-  const double signed_delta = delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
+  const double signed_delta =
+      delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
   return clock.host_time(ref_node_s + signed_delta * 1e-6);
 }
 
@@ -38,13 +39,18 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
   auto sync = [&](std::size_t i, int n) {
     for (int k = 0; k < n && active[i]; ++k) {
       auto x = links[i]->exchange_clock();
-      if (!x) fail_node(i, x.error());
-      else exchanges[i].push_back(*x);
+      if (!x)
+        fail_node(i, x.error());
+      else
+        exchanges[i].push_back(*x);
     }
   };
   for (std::size_t i = 0; i < links.size(); ++i) {
     auto id = links[i]->identity();
-    if (!id) { fail_node(i, id.error()); continue; }
+    if (!id) {
+      fail_node(i, id.error());
+      continue;
+    }
     out[i].identity = *id;
     if (o.keep_samples) out[i].samples.reserve(std::min<std::size_t>(o.samples, std::size_t{1} << 22));
     sync(i, o.sync_exchanges);
@@ -54,7 +60,8 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
   std::vector<std::uint32_t> start_ticks(links.size(), 0);
   for (std::size_t i = 0; i < links.size(); ++i)
     if (active[i] && !exchanges[i].empty())
-      start_ticks[i] = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(exchanges[i].back().node_s * 1e6)));
+      start_ticks[i] =
+          static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(exchanges[i].back().node_s * 1e6)));
   auto stale = [&](std::size_t i, std::uint32_t ticks) {
     return exchanges[i].empty() ? false : static_cast<std::uint32_t>(ticks - start_ticks[i]) >= 0x80000000u;
   };
@@ -74,7 +81,8 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
   // next, so an idle bench does not spin a core (on a virtual clock the sleep
   // is what makes simulated time pass).
   const bool one_blocking_link = links.size() == 1 && !clock->is_virtual();
-  const auto receive_wait = one_blocking_link ? std::chrono::ceil<std::chrono::milliseconds>(o.idle_wait) : std::chrono::milliseconds(0);
+  const auto receive_wait =
+      one_blocking_link ? std::chrono::ceil<std::chrono::milliseconds>(o.idle_wait) : std::chrono::milliseconds(0);
   while (streaming()) {
     if (o.stop && o.stop()) {
       for (auto& c : out) c.stopped_early = true;
@@ -84,10 +92,16 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     for (std::size_t i = 0; i < links.size(); ++i) {
       if (!active[i] || out[i].received >= o.samples) continue;
       auto bytes = links[i]->receive(receive_wait);
-      if (!bytes) { fail_node(i, bytes.error()); continue; }
+      if (!bytes) {
+        fail_node(i, bytes.error());
+        continue;
+      }
       for (const auto& s : parsers[i].push(*bytes)) {
         if (out[i].received >= o.samples) break;  // beyond the declared count: not ours
-        if (stale(i, s.node_ticks)) { ++out[i].stale_dropped; continue; }
+        if (stale(i, s.node_ticks)) {
+          ++out[i].stale_dropped;
+          continue;
+        }
         ++out[i].received;
         if (o.keep_samples) out[i].samples.push_back(s);
         if (sink) sink(i, s);
@@ -98,7 +112,8 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
         any = true;
       }
       if (now - last_data[i] > timeout_s)
-        fail_node(i, Error{ErrorKind::timeout, fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
+        fail_node(i, Error{ErrorKind::timeout,
+                           fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
       if (active[i] && now - last_sync[i] > sync_every_s) {
         sync(i, 1);
         last_sync[i] = now;
@@ -107,12 +122,21 @@ std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOpti
     if (!any && !one_blocking_link) clock->sleep_for(o.idle_wait);
   }
   for (std::size_t i = 0; i < links.size(); ++i) {
-    if (!active[i]) { out[i].stats = parsers[i].stats(); continue; }
-    if (auto s = links[i]->stop(); !s) { fail_node(i, s.error()); continue; }
+    if (!active[i]) {
+      out[i].stats = parsers[i].stats();
+      continue;
+    }
+    if (auto s = links[i]->stop(); !s) {
+      fail_node(i, s.error());
+      continue;
+    }
     sync(i, o.sync_exchanges);
     out[i].stats = parsers[i].stats();
     auto fit = fit_clock(exchanges[i]);
-    if (!fit) { fail_node(i, fit.error()); continue; }
+    if (!fit) {
+      fail_node(i, fit.error());
+      continue;
+    }
     out[i].clock = *fit;
     out[i].ref_node_s = exchanges[i].front().node_s;
     out[i].host_s.reserve(out[i].samples.size());

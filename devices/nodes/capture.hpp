@@ -16,8 +16,8 @@ namespace calbench::devices::nodes {
 
 struct CaptureOptions {
   int rate_hz = 1000;
-  std::size_t samples = 1000;              // per node
-  int sync_exchanges = 16;                 // before and after the stream
+  std::size_t samples = 1000;                 // per node
+  int sync_exchanges = 16;                    // before and after the stream
   std::chrono::milliseconds sync_every{500};  // one exchange this often while streaming
   std::chrono::milliseconds timeout{2000};    // no data for this long: the node has failed
   // A pass over the links that brought nothing waits this long before the
@@ -42,7 +42,7 @@ struct NodeCapture {
   double ref_node_s = 0;        // node time of the first clock exchange: where tick counts start
   ClockFit clock;
   StreamStats stats;
-  std::optional<Error> error;   // this node failed; the others went on
+  std::optional<Error> error;       // this node failed; the others went on
   std::uint64_t stale_dropped = 0;  // frames from before this stream started, not kept
 
   // Host seconds of a sample stamped `node_ticks` (µs, wrapping at 2^32).

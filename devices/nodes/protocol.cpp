@@ -1,9 +1,9 @@
 #include "devices/nodes/protocol.hpp"
 
+#include <fmt/format.h>
+
 #include <bit>
 #include <cstring>
-
-#include <fmt/format.h>
 
 namespace calbench::devices::nodes {
 
@@ -11,7 +11,8 @@ std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes) {
   std::uint16_t crc = 0xFFFF;
   for (std::uint8_t b : bytes) {
     crc ^= static_cast<std::uint16_t>(b << 8);
-    for (int i = 0; i < 8; ++i) crc = (crc & 0x8000) ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021) : static_cast<std::uint16_t>(crc << 1);
+    for (int i = 0; i < 8; ++i)
+      crc = (crc & 0x8000) ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021) : static_cast<std::uint16_t>(crc << 1);
   }
   return crc;
 }
@@ -24,7 +25,9 @@ void put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
 void put32(std::vector<std::uint8_t>& v, std::uint32_t x) {
   for (int i = 0; i < 4; ++i) v.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
 }
-std::uint16_t get16(const std::uint8_t* p) { return static_cast<std::uint16_t>(p[0] | (p[1] << 8)); }
+std::uint16_t get16(const std::uint8_t* p) {
+  return static_cast<std::uint16_t>(p[0] | (p[1] << 8));
+}
 std::uint32_t get32(const std::uint8_t* p) {
   return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
          (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
@@ -56,11 +59,13 @@ std::vector<std::uint8_t> encode_identity(const Identity& id) {
 Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
   if (b.size() < kIdentityLength)
     return fail(ErrorKind::protocol, fmt::format("identity block of {} bytes; {} expected", b.size(), kIdentityLength));
-  if (b[0] != 1) return fail(ErrorKind::protocol, fmt::format("identity block version {}; this calbench reads version 1", b[0]));
+  if (b[0] != 1)
+    return fail(ErrorKind::protocol, fmt::format("identity block version {}; this calbench reads version 1", b[0]));
   Identity id;
   id.adc_bits = b[1];
   if (id.adc_bits < 8 || id.adc_bits > 16)
-    return fail(ErrorKind::protocol, fmt::format("identity gives {} ADC bits; 8-16 expected (raw counts are 16-bit)", id.adc_bits));
+    return fail(ErrorKind::protocol,
+                fmt::format("identity gives {} ADC bits; 8-16 expected (raw counts are 16-bit)", id.adc_bits));
   auto f32 = [&](std::size_t at) { return static_cast<double>(std::bit_cast<float>(get32(&b[at]))); };
   for (int i = 0; i < 3; ++i) {
     id.accel.sensitivity[i] = f32(2 + 4 * static_cast<std::size_t>(i));

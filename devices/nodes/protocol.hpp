@@ -9,14 +9,13 @@
 // Stream, bulk IN endpoint 0x81, frames back to back, little-endian:
 //   0xA5 0x5A | len u8 = 20 | seq u16 | t u32 | ax ay az gx gy gz i16 | temp i16 (0.01 °C) | crc u16
 //   crc = CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over len and the 20 payload bytes.
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "core/error.hpp"
 
@@ -31,8 +30,8 @@ inline constexpr std::size_t kFrameLength = 2 + 1 + kPayloadLength + 2;  // 25
 
 struct Sample {
   std::uint16_t seq = 0;
-  std::uint32_t node_ticks = 0;         // node clock, µs nominal
-  std::array<std::int16_t, 6> raw{};    // ax ay az gx gy gz, counts
+  std::uint32_t node_ticks = 0;       // node clock, µs nominal
+  std::array<std::int16_t, 6> raw{};  // ax ay az gx gy gz, counts
   std::int16_t temp_centi_c = 0;
 };
 

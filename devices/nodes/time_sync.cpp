@@ -1,21 +1,23 @@
 #include "devices/nodes/time_sync.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 
-#include <fmt/format.h>
-
 namespace calbench::devices::nodes {
 
 Expected<ClockFit> fit_clock(std::span<const ClockExchange> ex, const ClockFitOptions& o) {
-  if (ex.size() < 4) return fail(ErrorKind::insufficient, fmt::format("clock fit needs at least 4 exchanges, got {}", ex.size()));
+  if (ex.size() < 4)
+    return fail(ErrorKind::insufficient, fmt::format("clock fit needs at least 4 exchanges, got {}", ex.size()));
   std::vector<std::size_t> idx(ex.size());
   std::iota(idx.begin(), idx.end(), 0);
   std::sort(idx.begin(), idx.end(), [&](auto a, auto b) {
     return ex[a].host_receive_s - ex[a].host_send_s < ex[b].host_receive_s - ex[b].host_send_s;
   });
-  const std::size_t keep = std::max<std::size_t>(4, static_cast<std::size_t>(o.keep_fraction * static_cast<double>(ex.size())));
+  const std::size_t keep =
+      std::max<std::size_t>(4, static_cast<std::size_t>(o.keep_fraction * static_cast<double>(ex.size())));
   idx.resize(std::min(keep, idx.size()));
   // Centre both axes before the fit: node and host times are large numbers.
   double mx = 0, my = 0, half_rtt = 0;
@@ -79,13 +81,17 @@ Expected<LagEstimate> cross_correlation_lag(std::span<const double> x, std::span
   std::vector<double> c(static_cast<std::size_t>(2 * max_lag + 1));
   for (long lag = -max_lag; lag <= max_lag; ++lag) {
     c[static_cast<std::size_t>(lag + max_lag)] = corr(lag);
-    if (c[static_cast<std::size_t>(lag + max_lag)] > best_c) { best_c = c[static_cast<std::size_t>(lag + max_lag)]; best = lag; }
+    if (c[static_cast<std::size_t>(lag + max_lag)] > best_c) {
+      best_c = c[static_cast<std::size_t>(lag + max_lag)];
+      best = lag;
+    }
   }
   LagEstimate e;
   e.lag_samples = static_cast<double>(best);
   e.peak = best_c;
   if (best > -max_lag && best < max_lag) {
-    const double cm = c[static_cast<std::size_t>(best - 1 + max_lag)], c0 = best_c, cp = c[static_cast<std::size_t>(best + 1 + max_lag)];
+    const double cm = c[static_cast<std::size_t>(best - 1 + max_lag)], c0 = best_c,
+                 cp = c[static_cast<std::size_t>(best + 1 + max_lag)];
     const double den = cm - 2 * c0 + cp;
     if (den < 0) e.lag_samples += 0.5 * (cm - cp) / den;
   }

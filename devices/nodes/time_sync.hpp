@@ -33,8 +33,8 @@ struct ClockExchange {
 };
 
 struct ClockFit {
-  double offset_s = 0;   // α
-  double ratio = 1;      // β: host seconds per node second
+  double offset_s = 0;  // α
+  double ratio = 1;     // β: host seconds per node second
   double uncertainty_s = 0;
   std::size_t used = 0;  // exchanges kept after the round-trip filter
   double host_time(double node_s) const { return offset_s + ratio * node_s; }

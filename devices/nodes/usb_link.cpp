@@ -1,8 +1,6 @@
 #include "devices/nodes/usb_link.hpp"
 
-#include "core/file_name.hpp"
-#include "core/text.hpp"
-
+#include <fmt/format.h>
 #include <libusb.h>
 
 #include <atomic>
@@ -12,7 +10,8 @@
 #include <mutex>
 #include <thread>
 
-#include <fmt/format.h>
+#include "core/file_name.hpp"
+#include "core/text.hpp"
 
 namespace calbench::devices::nodes {
 
@@ -64,10 +63,14 @@ double host_now() {
 
 ErrorKind kind_of(int rc) {
   switch (rc) {
-    case LIBUSB_ERROR_TIMEOUT: return ErrorKind::timeout;
-    case LIBUSB_ERROR_NO_DEVICE: return ErrorKind::connection;
-    case LIBUSB_ERROR_PIPE: return ErrorKind::device_exception;
-    default: return ErrorKind::connection;
+    case LIBUSB_ERROR_TIMEOUT:
+      return ErrorKind::timeout;
+    case LIBUSB_ERROR_NO_DEVICE:
+      return ErrorKind::connection;
+    case LIBUSB_ERROR_PIPE:
+      return ErrorKind::device_exception;
+    default:
+      return ErrorKind::connection;
   }
 }
 
@@ -86,7 +89,8 @@ class UsbNodeLink : public NodeLink {
   Expected<Identity> identity() override {
     std::vector<std::uint8_t> buf(kIdentityLength + 16);
     const int n = libusb_control_transfer(h_, kIn, static_cast<std::uint8_t>(Request::get_identity), 0, 0, buf.data(),
-                                          static_cast<std::uint16_t>(buf.size()), static_cast<unsigned>(o_.control_timeout.count()));
+                                          static_cast<std::uint16_t>(buf.size()),
+                                          static_cast<unsigned>(o_.control_timeout.count()));
     if (n < 0) return error("GET_IDENTITY", n);
     auto id = decode_identity(std::span(buf.data(), static_cast<std::size_t>(n)));
     if (!id) return fail(id.error().kind, fmt::format("{}: {}", describe(), id.error().message));
@@ -102,7 +106,8 @@ class UsbNodeLink : public NodeLink {
                                           static_cast<unsigned>(o_.control_timeout.count()));
     x.host_receive_s = host_now();
     if (n < 0) return error("GET_CLOCK", n);
-    if (n != 4) return fail(ErrorKind::protocol, fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", describe(), n));
+    if (n != 4)
+      return fail(ErrorKind::protocol, fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", describe(), n));
     const std::uint32_t ticks = static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
                                 (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
     x.node_s = static_cast<double>(unwrap_.unwrap(ticks)) * 1e-6;
@@ -110,14 +115,16 @@ class UsbNodeLink : public NodeLink {
   }
 
   Expected<void> start(int rate_hz) override {
-    const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(Request::start), static_cast<std::uint16_t>(rate_hz), 0,
-                                           nullptr, 0, static_cast<unsigned>(o_.control_timeout.count()));
+    const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(Request::start),
+                                           static_cast<std::uint16_t>(rate_hz), 0, nullptr, 0,
+                                           static_cast<unsigned>(o_.control_timeout.count()));
     if (rc < 0) return error("START", rc);
     stopping_ = false;
     for (int i = 0; i < o_.transfers_in_flight; ++i) {
       auto* t = libusb_alloc_transfer(0);
       buffers_.emplace_back(static_cast<std::size_t>(o_.transfer_bytes));
-      libusb_fill_bulk_transfer(t, h_, kBulkEndpoint, buffers_.back().data(), o_.transfer_bytes, &UsbNodeLink::done, this, 1000);
+      libusb_fill_bulk_transfer(t, h_, kBulkEndpoint, buffers_.back().data(), o_.transfer_bytes, &UsbNodeLink::done,
+                                this, 1000);
       transfers_.push_back(t);
       if (libusb_submit_transfer(t) == 0) ++pending_;
     }
@@ -173,7 +180,8 @@ class UsbNodeLink : public NodeLink {
         resubmit = false;
         break;
       default:
-        self->failure_ = Error{ErrorKind::connection, fmt::format("{}: bulk transfer failed (status {})", self->describe(), static_cast<int>(t->status))};
+        self->failure_ = Error{ErrorKind::connection, fmt::format("{}: bulk transfer failed (status {})",
+                                                                  self->describe(), static_cast<int>(t->status))};
         resubmit = false;
         break;
     }
@@ -233,33 +241,37 @@ Expected<UsbNodes> open_usb_nodes(const UsbOptions& o) {
     return fail(ErrorKind::connection, fmt::format("libusb: cannot initialise: {}", libusb_error_name(rc)));
   if (libusb_has_capability(LIBUSB_CAP_HAS_HOTPLUG)) {
     out.context->has_hotplug =
-        libusb_hotplug_register_callback(out.context->ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT, LIBUSB_HOTPLUG_NO_FLAGS, o.vid,
-                                         o.pid, LIBUSB_HOTPLUG_MATCH_ANY, on_hotplug, out.context.get(),
+        libusb_hotplug_register_callback(out.context->ctx, LIBUSB_HOTPLUG_EVENT_DEVICE_LEFT, LIBUSB_HOTPLUG_NO_FLAGS,
+                                         o.vid, o.pid, LIBUSB_HOTPLUG_MATCH_ANY, on_hotplug, out.context.get(),
                                          &out.context->hotplug) == LIBUSB_SUCCESS;
   }
   libusb_device** list = nullptr;
   const ssize_t n = libusb_get_device_list(out.context->ctx, &list);
-  if (n < 0) return fail(ErrorKind::connection, fmt::format("libusb: cannot list devices: {}", libusb_error_name(static_cast<int>(n))));
+  if (n < 0)
+    return fail(ErrorKind::connection,
+                fmt::format("libusb: cannot list devices: {}", libusb_error_name(static_cast<int>(n))));
   std::vector<std::string> denied;
   for (ssize_t i = 0; i < n; ++i) {
     libusb_device_descriptor d{};
     if (libusb_get_device_descriptor(list[i], &d) != 0 || d.idVendor != o.vid || d.idProduct != o.pid) continue;
     libusb_device_handle* h = nullptr;
     if (int rc = libusb_open(list[i], &h); rc != 0) {
-      denied.push_back(fmt::format("bus {} device {}: {}", libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]),
-                                   libusb_error_name(rc)));
+      denied.push_back(fmt::format("bus {} device {}: {}", libusb_get_bus_number(list[i]),
+                                   libusb_get_device_address(list[i]), libusb_error_name(rc)));
       continue;
     }
     unsigned char serial[128] = {0};
     if (d.iSerialNumber == 0 || libusb_get_string_descriptor_ascii(h, d.iSerialNumber, serial, sizeof serial) < 0) {
       libusb_close(h);
-      denied.push_back(fmt::format("bus {} device {}: no serial number", libusb_get_bus_number(list[i]), libusb_get_device_address(list[i])));
+      denied.push_back(fmt::format("bus {} device {}: no serial number", libusb_get_bus_number(list[i]),
+                                   libusb_get_device_address(list[i])));
       continue;
     }
     const std::string s(reinterpret_cast<char*>(serial));
     // The serial names the node's files: one that cannot be a file name is refused, never rewritten.
     if (const auto bad = core::file_name_problem(s); !bad.empty()) {
-      const auto where = fmt::format("bus {} device {}", libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]));
+      const auto where =
+          fmt::format("bus {} device {}", libusb_get_bus_number(list[i]), libusb_get_device_address(list[i]));
       libusb_close(h);
       libusb_free_device_list(list, 1);
       return fail(ErrorKind::invalid_input,
@@ -280,9 +292,10 @@ Expected<UsbNodes> open_usb_nodes(const UsbOptions& o) {
   }
   libusb_free_device_list(list, 1);
   if (out.links.empty() && !denied.empty())
-    return fail(ErrorKind::connection, fmt::format("no node could be opened: {}; see docs/node-protocol.md for the udev "
-                                                   "rule that gives non-root access",
-                                                   fmt::join(denied, "; ")));
+    return fail(ErrorKind::connection,
+                fmt::format("no node could be opened: {}; see docs/node-protocol.md for the udev "
+                            "rule that gives non-root access",
+                            fmt::join(denied, "; ")));
   auto* c = out.context.get();
   c->events = std::thread([c] {
     while (c->running) {

@@ -7,7 +7,7 @@ namespace calbench::devices::sim {
 using namespace modbus;
 
 std::variant<std::vector<std::uint16_t>, ExceptionCode> SimDevice::read(FunctionCode fc, std::uint16_t address,
-                                                                         std::uint16_t count) {
+                                                                        std::uint16_t count) {
   std::lock_guard lock(mutex_);
   if (count == 0 || count > 125) return ExceptionCode::illegal_data_value;
   refresh(clock_->now_s());
@@ -17,8 +17,8 @@ std::variant<std::vector<std::uint16_t>, ExceptionCode> SimDevice::read(Function
     auto k = kind_.find(static_cast<std::uint16_t>(a));
     if (it == memory_.end()) return ExceptionCode::illegal_data_address;
     // An input register is not a holding register and vice versa.
-    const bool ok = k->second == fc || (k->second == FunctionCode::write_multiple_registers &&
-                                        fc == FunctionCode::read_holding_registers);
+    const bool ok = k->second == fc ||
+                    (k->second == FunctionCode::write_multiple_registers && fc == FunctionCode::read_holding_registers);
     if (!ok) return ExceptionCode::illegal_data_address;
     out.push_back(it->second);
   }
@@ -91,7 +91,8 @@ void SimInclinometer::refresh(double) {
   };
   put("x_deg", world_.x_deg + bias_x_ + noise(rng_));
   put("y_deg", world_.y_deg + bias_y_ + noise(rng_));
-  put("temperature_c", profile_.simulation.temperature_c + 0.02 * noise(rng_) / std::max(1e-9, profile_.simulation.noise_deg));
+  put("temperature_c",
+      profile_.simulation.temperature_c + 0.02 * noise(rng_) / std::max(1e-9, profile_.simulation.noise_deg));
 }
 
 // --- turntable ----------------------------------------------------------------
@@ -142,9 +143,10 @@ void SimTurntable::refresh(double now) {
   advance(now);
   const auto& g = profile_.turntable;
   const double t = now - start_;
-  const double ripple = std::abs(rate_dps_) > 1e-9
-                            ? profile_.simulation.ripple_dps * std::sin(2 * std::numbers::pi * profile_.simulation.ripple_hz * t)
-                            : 0.0;
+  const double ripple =
+      std::abs(rate_dps_) > 1e-9
+          ? profile_.simulation.ripple_dps * std::sin(2 * std::numbers::pi * profile_.simulation.ripple_hz * t)
+          : 0.0;
   auto put = [&](const char* name, double v) {
     if (const auto* r = profile_.reg(name)) {
       const double vv[1] = {v};

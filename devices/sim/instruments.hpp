@@ -9,8 +9,8 @@
 #include <mutex>
 #include <optional>
 #include <random>
-#include <variant>
 #include <span>
+#include <variant>
 #include <vector>
 
 #include "core/clock.hpp"

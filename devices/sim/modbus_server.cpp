@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
@@ -16,8 +17,6 @@
 #include <map>
 #include <mutex>
 #include <random>
-
-#include <fmt/format.h>
 
 namespace calbench::devices::sim {
 using namespace modbus;
@@ -38,21 +37,30 @@ Expected<FaultSpec> FaultSpec::parse(const std::string& text) {
     auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), x);
     if (ec != std::errc() || p != v.data() + v.size() || x < 0)
       return fail(ErrorKind::invalid_input, fmt::format("--faults '{}': '{}' needs a non-negative number", text, k));
-    if (k == "drop") f.drop = x;
-    else if (k == "late") f.late = x;
-    else if (k == "corrupt") f.corrupt = x;
-    else if (k == "exception") f.exception = x;
-    else if (k == "disconnect") f.disconnect = x;
-    else if (k == "all") f.drop = f.late = f.corrupt = f.exception = f.disconnect = x / 5;
-    else if (k == "late_ms") f.late_ms = static_cast<int>(x);
-    else if (k == "seed") f.seed = static_cast<std::uint64_t>(x);
+    if (k == "drop")
+      f.drop = x;
+    else if (k == "late")
+      f.late = x;
+    else if (k == "corrupt")
+      f.corrupt = x;
+    else if (k == "exception")
+      f.exception = x;
+    else if (k == "disconnect")
+      f.disconnect = x;
+    else if (k == "all")
+      f.drop = f.late = f.corrupt = f.exception = f.disconnect = x / 5;
+    else if (k == "late_ms")
+      f.late_ms = static_cast<int>(x);
+    else if (k == "seed")
+      f.seed = static_cast<std::uint64_t>(x);
     else
       return fail(ErrorKind::invalid_input,
                   fmt::format("--faults '{}': unknown kind '{}' (drop, late, corrupt, exception, disconnect, all, "
                               "late_ms, seed)",
                               text, k));
   }
-  if (f.total() > 1) return fail(ErrorKind::invalid_input, fmt::format("--faults '{}': probabilities add up to more than 1", text));
+  if (f.total() > 1)
+    return fail(ErrorKind::invalid_input, fmt::format("--faults '{}': probabilities add up to more than 1", text));
   return f;
 }
 
@@ -70,7 +78,10 @@ void write_all(int fd, const std::vector<std::uint8_t>& bytes) {
     const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
     if (n < 0) {
       if (errno == EINTR) continue;
-      if (errno == EAGAIN) { ::usleep(1000); continue; }
+      if (errno == EAGAIN) {
+        ::usleep(1000);
+        continue;
+      }
       return;
     }
     done += static_cast<std::size_t>(n);
@@ -148,11 +159,18 @@ struct ModbusServer::Impl {
     auto pdu = answer(req, tcp);
     if (!pdu) return true;
     const Fault f = draw(tcp);
-    if (f == Fault::drop) { ++stats->dropped; return true; }
-    if (f == Fault::disconnect) { ++stats->disconnects; return false; }
+    if (f == Fault::drop) {
+      ++stats->dropped;
+      return true;
+    }
+    if (f == Fault::disconnect) {
+      ++stats->disconnects;
+      return false;
+    }
     if (f == Fault::exception) {
       ++stats->exceptions;
-      pdu = exception_pdu(req.function, coin() ? ExceptionCode::server_device_busy : ExceptionCode::server_device_failure);
+      pdu = exception_pdu(req.function,
+                          coin() ? ExceptionCode::server_device_busy : ExceptionCode::server_device_failure);
     }
     auto frame = tcp ? tcp_frame(req.transaction, req.unit, *pdu) : rtu_frame(req.unit, *pdu);
     if (f == Fault::corrupt) {
@@ -265,7 +283,9 @@ ModbusServer::ModbusServer(std::vector<std::shared_ptr<SimDevice>> devices, Faul
   if (::pipe(impl_->wake) != 0) impl_->wake[0] = impl_->wake[1] = -1;
 }
 
-ModbusServer::~ModbusServer() { stop(); }
+ModbusServer::~ModbusServer() {
+  stop();
+}
 
 void ModbusServer::set_faults(const FaultSpec& f) {
   std::lock_guard lock(impl_->fault_mutex);

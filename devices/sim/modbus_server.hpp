@@ -33,8 +33,8 @@ struct FaultSpec {
 };
 
 struct ServerStats {
-  std::atomic<std::uint64_t> requests{0}, replies{0}, dropped{0}, late{0}, corrupted{0}, exceptions{0},
-      disconnects{0}, bad_frames{0};
+  std::atomic<std::uint64_t> requests{0}, replies{0}, dropped{0}, late{0}, corrupted{0}, exceptions{0}, disconnects{0},
+      bad_frames{0};
 };
 
 class ModbusServer {

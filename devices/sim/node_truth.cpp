@@ -1,9 +1,8 @@
 #include "devices/sim/node_truth.hpp"
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <numbers>
-
-#include <Eigen/Geometry>
 
 namespace calbench::devices::sim {
 

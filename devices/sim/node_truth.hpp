@@ -8,10 +8,9 @@
 //
 // Tests and fixtures draw nodes from this so that every fit can be checked
 // against the parameters that produced the data.
+#include <Eigen/Core>
 #include <random>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "calib/references.hpp"
 

@@ -1,9 +1,9 @@
 #include "devices/sim/sim_node.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <thread>
-
-#include <fmt/format.h>
 
 namespace calbench::devices::sim {
 using namespace nodes;
@@ -13,7 +13,8 @@ HostClock steady_host_clock() {
   return [t0] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 }
 
-SimNode::SimNode(SimNodeOptions options, HostClock clock) : opt_(std::move(options)), clock_(std::move(clock)), rng_(opt_.seed) {
+SimNode::SimNode(SimNodeOptions options, HostClock clock)
+    : opt_(std::move(options)), clock_(std::move(clock)), rng_(opt_.seed) {
   if (!opt_.world)
     opt_.world = [](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
       g = Eigen::Vector3d::UnitZ();
@@ -49,14 +50,16 @@ class SimNodeLink : public NodeLink {
     ClockExchange x;
     x.host_send_s = n_->clock_();
     const double at_node = x.host_send_s + n_->delay_s();
-    const auto ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::floor(n_->opt_.clock.node_time(at_node) * 1e6)));
+    const auto ticks =
+        static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::floor(n_->opt_.clock.node_time(at_node) * 1e6)));
     x.node_s = unwrap_.unwrap(ticks) * 1e-6;
     x.host_receive_s = at_node + n_->delay_s();
     return x;
   }
   Expected<void> start(int rate_hz) override {
     if (auto e = gone()) return tl::unexpected(*e);
-    if (rate_hz < 1 || rate_hz > 10000) return fail(ErrorKind::invalid_input, fmt::format("{}: rate {} Hz out of 1-10000", describe(), rate_hz));
+    if (rate_hz < 1 || rate_hz > 10000)
+      return fail(ErrorKind::invalid_input, fmt::format("{}: rate {} Hz out of 1-10000", describe(), rate_hz));
     n_->streaming_ = true;
     n_->rate_hz_ = rate_hz;
     n_->start_node_s_ = n_->opt_.clock.node_time(n_->clock_());
@@ -94,7 +97,8 @@ class SimNodeLink : public NodeLink {
       out.insert(out.end(), f.begin(), f.end());
       ++n_->next_;
     }
-    if (out.empty() && timeout.count() > 0) std::this_thread::sleep_for(std::min(timeout, std::chrono::milliseconds(1)));
+    if (out.empty() && timeout.count() > 0)
+      std::this_thread::sleep_for(std::min(timeout, std::chrono::milliseconds(1)));
     return out;
   }
   std::string describe() const override { return fmt::format("node {} (simulated)", n_->opt_.truth.serial); }
@@ -108,7 +112,9 @@ class SimNodeLink : public NodeLink {
   TickUnwrapper unwrap_;
 };
 
-std::unique_ptr<NodeLink> SimNode::link() { return std::make_unique<SimNodeLink>(this); }
+std::unique_ptr<NodeLink> SimNode::link() {
+  return std::make_unique<SimNodeLink>(this);
+}
 
 std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock) {
   std::vector<std::shared_ptr<SimNode>> out;

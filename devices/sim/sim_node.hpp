@@ -17,8 +17,8 @@ using HostClock = std::function<double()>;
 HostClock steady_host_clock();
 
 struct SimNodeClock {
-  double offset_s = 0;    // node time at host time 0
-  double drift_ppm = 0;   // the node's oscillator is fast by this much
+  double offset_s = 0;   // node time at host time 0
+  double drift_ppm = 0;  // the node's oscillator is fast by this much
   double node_time(double host_s) const { return offset_s + host_s * (1 + drift_ppm * 1e-6); }
   double host_time(double node_s) const { return (node_s - offset_s) / (1 + drift_ppm * 1e-6); }
 };
@@ -26,7 +26,7 @@ struct SimNodeClock {
 struct SimNodeOptions {
   NodeTruth truth;
   SimNodeClock clock;
-  double delay_min_ms = 0.1;    // one-way USB delay: minimum plus exponential jitter
+  double delay_min_ms = 0.1;  // one-way USB delay: minimum plus exponential jitter
   double delay_jitter_ms = 0.4;
   std::uint64_t seed = 1;
   // What the node feels at a host time: gravity direction (node axes) and rate (deg/s).

@@ -1,11 +1,11 @@
 #include "devices/sim/synthetic_recording.hpp"
 
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
 #include <cmath>
 #include <numbers>
 #include <random>
-
-#include <Eigen/Geometry>
-#include <fmt/format.h>
 
 namespace calbench::devices::sim {
 using calib::ReferenceKind;
@@ -114,7 +114,9 @@ SegmentPlan still(std::string name, Eigen::Vector3d g, double s, SegmentUse use 
   return p;
 }
 
-Eigen::Vector3d axis_vec(int a, double sign = 1) { return sign * Eigen::Vector3d::Unit(a); }
+Eigen::Vector3d axis_vec(int a, double sign = 1) {
+  return sign * Eigen::Vector3d::Unit(a);
+}
 
 }  // namespace
 
@@ -146,8 +148,8 @@ std::vector<SegmentPlan> paper_protocol(double s) {
   // Verification: the x axis swept from up (0°) to down (180°) in 10° steps.
   for (int deg = 0; deg <= 180; deg += 10) {
     const double th = deg * kRad;
-    p.push_back(still(fmt::format("verify_{:03}", deg), Eigen::Vector3d(std::cos(th), 0, std::sin(th)), s,
-                      SegmentUse::verify));
+    p.push_back(
+        still(fmt::format("verify_{:03}", deg), Eigen::Vector3d(std::cos(th), 0, std::sin(th)), s, SegmentUse::verify));
   }
   // Gyroscope: spins with the axis vertical (gravity along it).
   auto spin = [&](int a, double rate, SegmentUse use) {

@@ -3,11 +3,10 @@
 // of segments — static poses, constant spins, rotations — sampled as the bench
 // would record it. Used by the tests (known truth) and to make the bundled
 // demo recording in fixtures/.
+#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "calib/recording.hpp"
 #include "calib/references.hpp"

@@ -1,0 +1,25 @@
+#include "bench/fit_outputs.hpp"
+
+#include "calib/calibration_file.hpp"
+
+namespace calbench::bench {
+
+Expected<FitOutputs> write_fit_outputs(const calib::NodeFit& fit, const calib::Observations& observations,
+                                       const FitOutputOptions& o, const OutputWriter& write) {
+  FitOutputs out;
+  for (const auto& m : fit.methods) {
+    if (!m.fitted_any()) continue;
+    const auto file = calib::make_calibration(fit, m, o.created, o.calibration_source);
+    const std::filesystem::path name = calib::calibration_file_name(fit.node.serial, m.method);
+    if (auto w = write(name, calib::to_text(file)); !w) return tl::unexpected(w.error());
+    out.calibrations.push_back(name);
+  }
+  auto cmp = calib::make_comparison(fit, &observations);
+  cmp.source = o.comparison_source;
+  cmp.verdicts = o.verdicts;
+  out.comparison = calib::comparison_file_name(fit.node.serial);
+  if (auto w = write(out.comparison, to_json(cmp).dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  return out;
+}
+
+}  // namespace calbench::bench
