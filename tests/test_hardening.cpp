@@ -575,11 +575,17 @@ void reset_peak_rss() {
 }
 }  // namespace
 
-TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
 #if CALBENCH_UNDER_ASAN
-  GTEST_SKIP()
-      << "AddressSanitizer's shadow memory and quarantine are not the program's memory: measured in the plain build";
+// The stream test below measures the program's memory. AddressSanitizer holds
+// freed blocks back (a 256 MB quarantine by default), which would read as
+// growth: in this binary it holds at most 16 MB, still enough to catch a
+// use-after-free of the recent past.
+extern "C" const char* __asan_default_options() {
+  return "quarantine_size_mb=16";
+}
 #endif
+
+TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
   test::TempDir tmp;
   auto clock = std::make_shared<core::VirtualClock>();
   auto nodes = devices::sim::make_sim_nodes(16, 5, [clock] { return clock->now_s(); });
