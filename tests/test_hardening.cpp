@@ -615,7 +615,11 @@ TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
   // the CSV text); streamed through the journal the peak stays flat.
   std::cout << fmt::format("[stream] 16 nodes × 300 s × 1 kHz = {} samples: peak RSS {} kB → {} kB\n", samples, before,
                            peak);
-  EXPECT_LT(peak - before, 40 * 1024) << "peak RSS grew by " << (peak - before) << " kB";
+  // Under AddressSanitizer every block carries redzones and freed ones wait in
+  // its quarantine, so the flat line sits higher (62 MB measured); held in
+  // memory the samples would still take several times that.
+  const long limit_kb = CALBENCH_UNDER_ASAN ? 100 * 1024 : 40 * 1024;
+  EXPECT_LT(peak - before, limit_kb) << "peak RSS grew by " << (peak - before) << " kB";
   // The CSV is the recording import format, one row per sample.
   const auto rows = test::shell(fmt::format("wc -l < '{}'", (o.out / "SIM0007.csv").string()));
   EXPECT_EQ(std::stoul(rows), 300001u);

@@ -100,8 +100,14 @@ Expected<Session> Session::open(const fs::path& dir) {
 
 Expected<Session> Session::resume(const fs::path& dir) {
   std::error_code ec;
-  if (!fs::exists(dir / kManifest, ec))
+  if (!fs::exists(dir / kManifest, ec)) {
+    // A run that is starting holds the lock before its manifest is written:
+    // "in use" is the answer then, not "not a session".
+    if (fs::exists(dir / kLock, ec))
+      if (auto held = core::ProcessLock::acquire(dir / kLock, session_name(dir)); !held)
+        return tl::unexpected(held.error());
     return fail(ErrorKind::io, fmt::format("{} is not a session: it has no {}", dir.string(), kManifest));
+  }
   auto lock = core::ProcessLock::acquire(dir / kLock, session_name(dir));
   if (!lock) return tl::unexpected(lock.error());
   auto s = read(dir, true);

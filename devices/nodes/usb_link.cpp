@@ -167,7 +167,6 @@ class UsbNodeLink : public NodeLink {
         self->queue_.insert(self->queue_.end(), t->buffer, t->buffer + t->actual_length);
         break;  // no data in the window: ask again
       case LIBUSB_TRANSFER_STALL:
-        ++self->stalls_;
         lock.unlock();
         libusb_clear_halt(self->h_, kBulkEndpoint);  // a stalled endpoint is cleared and read on
         lock.lock();
@@ -221,7 +220,6 @@ class UsbNodeLink : public NodeLink {
   std::optional<Error> failure_;
   bool stopping_ = false;
   int pending_ = 0;
-  int stalls_ = 0;
   std::vector<libusb_transfer*> transfers_;
   std::deque<std::vector<std::uint8_t>> buffers_;
 };
