@@ -28,13 +28,26 @@ std::string session_name(const fs::path& dir) {
 
 }  // namespace
 
-std::string journal_record_problem(const json& r) {
+namespace {
+
+// Why a record cannot be one calbench wrote ("" if it can); a step_done
+// record's typed form goes to `step`, so it is read once.
+std::string check_record(const json& r, std::optional<StepDone>& step) {
   if (!r.is_object()) return "it is not a JSON object";
   if (!r.contains("event") || !r["event"].is_string()) return "it has no \"event\" string";
   if (r.contains("clock_s") && !r["clock_s"].is_number()) return "its clock_s is not a number";
   if (r["event"] != "step_done") return {};
-  auto step = step_done_from_json(r, "the step_done record");
-  return step ? std::string() : step.error().message;
+  auto parsed = step_done_from_json(r, "the step_done record");
+  if (!parsed) return parsed.error().message;
+  step = std::move(*parsed);
+  return {};
+}
+
+}  // namespace
+
+std::string journal_record_problem(const json& r) {
+  std::optional<StepDone> step;
+  return check_record(r, step);
 }
 
 Expected<JournalText> parse_journal(std::string_view text, const std::string& source) {
@@ -57,12 +70,13 @@ Expected<JournalText> parse_journal(std::string_view text, const std::string& so
     if (!rec)
       return fail(ErrorKind::integrity,
                   fmt::format("{}: the journal line is not a JSON record; the session is damaged", where));
-    if (const auto problem = journal_record_problem(*rec); !problem.empty())
+    std::optional<StepDone> step;
+    if (const auto problem = check_record(*rec, step); !problem.empty())
       return fail(
           ErrorKind::integrity,
           fmt::format("{}: the journal record is not one calbench wrote: {}; the session is damaged", where, problem));
     if ((*rec)["event"] == "finished") out.finished = true;
-    if ((*rec)["event"] == "step_done") out.steps.push_back(*step_done_from_json(*rec, where));
+    if (step) out.steps.push_back(std::move(*step));
     out.records.push_back(std::move(*rec));
   }
   return out;
@@ -160,7 +174,8 @@ Expected<void> Session::writable() const {
 
 Expected<void> Session::append(const json& record) {
   if (auto w = writable(); !w) return w;
-  if (const auto problem = journal_record_problem(record); !problem.empty())
+  std::optional<StepDone> step;
+  if (const auto problem = check_record(record, step); !problem.empty())
     return fail(ErrorKind::invalid_input,
                 fmt::format("a journal record must be one calbench can read back: {}", problem));
   if (unsynced_files_) {
@@ -186,7 +201,7 @@ Expected<void> Session::append(const json& record) {
   ::close(fd);
   if (!synced) return fail(ErrorKind::io, fmt::format("cannot flush {} to disk", path.string()));
   journal_.push_back(record);
-  if (record["event"] == "step_done") steps_.push_back(*step_done_from_json(record, path.string()));
+  if (step) steps_.push_back(std::move(*step));
   if (record["event"] == "finished") finished_ = true;
   return {};
 }
