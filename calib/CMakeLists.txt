@@ -1,5 +1,5 @@
 # calib: pure maths — sensor models, fits, metrics, the calibration-file schema.
-add_library(calbench_calib comparison.cpp
+add_library(calbench_calib comparison.cpp record_json.cpp
   recording.cpp references.cpp observations.cpp sensor_model.cpp
   fit_support.cpp linear.cpp newton.cpp piecewise.cpp full.cpp method_registry.cpp
   metrics.cpp node_fit.cpp static_detection.cpp calibration_file.cpp calibration_export.cpp)

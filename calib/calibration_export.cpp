@@ -213,7 +213,6 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
     };
     SensorCalibration s;
     s.method = p["method"];
-    s.details = json::object();
     try {
       const std::string kind = p["kind"];
       if (kind == "per_axis_linear") {

@@ -14,12 +14,11 @@ namespace calbench::calib {
 using nlohmann::json;
 namespace {
 
-// JSON has no NaN or infinity; a value that is not finite is written as null.
 json num(double v) {
-  return std::isfinite(v) ? json(v) : json(nullptr);
+  return number_json(v);
 }
 json vec(const Eigen::Vector3d& v) {
-  return json::array({num(v[0]), num(v[1]), num(v[2])});
+  return vector_json(v);
 }
 
 json model_json(const SensorModel& model) {
@@ -50,85 +49,49 @@ json model_json(const SensorModel& model) {
 
 }  // namespace
 
-json scores_json(const Scores& s, Sensor sensor) {
-  json j;
-  j["held_out"] = s.held_out;
-  if (sensor == Sensor::accel) {
-    j["tilt_count"] = s.tilt_count;
-    j["tilt_rmse_deg"] = num(s.tilt_rmse_deg);
-    j["tilt_mean_error_deg"] = num(s.tilt_mean_deg);
-    j["tilt_max_abs_error_deg"] = num(s.tilt_max_abs_deg);
-    j["norm_count"] = s.norm_count;
-    j["norm_rms_g"] = num(s.norm_rms_g);
-    j["segments"] = json::array();
-    for (const auto& a : s.accel)
-      j["segments"].push_back({{"segment", a.segment},
-                               {"tilt_axis", std::string(1, static_cast<char>('x' + a.tilt_axis))},
-                               {"known", a.known},
-                               {"reference_tilt_deg", num(a.reference_tilt_deg)},
-                               {"measured_tilt_deg", num(a.measured_tilt_deg)},
-                               {"tilt_error_deg", num(a.tilt_error_deg)},
-                               {"direction_error_deg", num(a.direction_error_deg)},
-                               {"norm_error_g", num(a.norm_error_g)}});
-  } else {
-    j["rate_count"] = s.rate_count;
-    j["rate_rmse_dps"] = num(s.rate_rmse_dps);
-    j["rate_max_abs_error_dps"] = num(s.rate_max_abs_dps);
-    j["rate_rms_error_pct"] = num(s.rate_rms_pct);
-    j["rate_vector_rmse_dps"] = num(s.rate_vector_rmse_dps);
-    j["zero_rate_count"] = s.zero_rate_count;
-    j["zero_rate_rms_dps"] = num(s.zero_rate_rms_dps);
-    j["segments"] = json::array();
-    for (const auto& g : s.gyro) {
-      json e = {{"segment", g.segment},
-                {"reference_dps", vec(g.reference_dps)},
-                {"measured_dps", vec(g.measured_dps)},
-                {"rate_error_dps", num(g.rate_error_dps)},
-                {"vector_error_dps", num(g.vector_error_dps)}};
-      if (g.axis >= 0) {
-        e["axis"] = std::string(1, static_cast<char>('x' + g.axis));
-        e["rate_error_pct"] = num(g.rate_error_pct);
-      }
-      if (g.rotation) e["angle_error_deg"] = num(g.angle_error_deg);
-      j["segments"].push_back(e);
-    }
-  }
-  return j;
-}
-
 namespace {
 
 SensorCalibration section(const FitResult& f, const Scores& s) {
-  SensorCalibration c;
-  c.method = f.method;
-  c.model = f.model;
-  json d;
-  d["unit"] = f.sensor == Sensor::accel ? "g" : "deg/s";
-  d["references"] = f.references;
-  d["solver"] = {{"solver", f.solver.solver},
-                 {"converged", f.solver.converged},
-                 {"termination", f.solver.termination},
-                 {"iterations", f.solver.iterations},
-                 {"initial_cost", num(f.solver.initial_cost)},
-                 {"final_cost", num(f.solver.final_cost)}};
-  d["residuals"] = {{"unit", f.residuals.unit},
-                    {"count", f.residuals.count},
-                    {"rms", num(f.residuals.rms)},
-                    {"max_abs", num(f.residuals.max_abs)}};
-  d["uncertainty"] = json::object();
-  for (const auto& [k, v] : f.uncertainty) d["uncertainty"][k] = num(v);
-  d["statistics"] = json::object();
-  for (const auto& [k, v] : f.statistics) d["statistics"][k] = num(v);
-  d["verification"] = scores_json(s, f.sensor);
-  d["notes"] = f.notes;
-  c.details = d;
-  return c;
+  SensorDetails d;
+  d.unit = f.sensor == Sensor::accel ? "g" : "deg/s";
+  d.references = f.references;
+  d.solver = f.solver;
+  d.residuals = f.residuals;
+  d.uncertainty = f.uncertainty;
+  d.statistics = f.statistics;
+  d.verification = s;
+  d.notes = f.notes;
+  return SensorCalibration{f.method, f.model, std::move(d)};
 }
 
-json section_json(const SensorCalibration& s) {
-  json j = s.details;
+json number_map_json(const std::map<std::string, double>& m) {
+  json j = json::object();
+  for (const auto& [k, v] : m) j[k] = num(v);
+  return j;
+}
+
+json section_json(const SensorCalibration& s, Sensor sensor) {
+  json j;
   j["method"] = s.method;
   j["model"] = model_json(s.model);
+  if (!s.details) return j;
+  const auto& d = *s.details;
+  j["unit"] = d.unit;
+  j["references"] = d.references;
+  j["solver"] = {{"solver", d.solver.solver},
+                 {"converged", d.solver.converged},
+                 {"termination", d.solver.termination},
+                 {"iterations", d.solver.iterations},
+                 {"initial_cost", num(d.solver.initial_cost)},
+                 {"final_cost", num(d.solver.final_cost)}};
+  j["residuals"] = {{"unit", d.residuals.unit},
+                    {"count", d.residuals.count},
+                    {"rms", num(d.residuals.rms)},
+                    {"max_abs", num(d.residuals.max_abs)}};
+  j["uncertainty"] = number_map_json(d.uncertainty);
+  j["statistics"] = number_map_json(d.statistics);
+  j["verification"] = scores_json(d.verification, sensor);
+  j["notes"] = d.notes;
   return j;
 }
 
@@ -140,8 +103,8 @@ json content_json(const CalibrationFile& f) {
   j["created"] = f.created_utc;
   j["software"] = {{"name", "calbench"}, {"version", f.software_version}};
   j["source"] = f.source;
-  if (f.accel) j["accel"] = section_json(*f.accel);
-  if (f.gyro) j["gyro"] = section_json(*f.gyro);
+  if (f.accel) j["accel"] = section_json(*f.accel, Sensor::accel);
+  if (f.gyro) j["gyro"] = section_json(*f.gyro, Sensor::gyro);
   j["skipped"] = f.skipped;
   return j;
 }
@@ -220,36 +183,64 @@ SensorModel parse_model(const json& j, const std::string& p) {
   throw Bad{fmt::format("field '{}kind' is '{}'; expected per_axis_linear, piecewise or matrix", p, kind)};
 }
 
-SensorCalibration parse_section(const json& j, const std::string& p) {
+std::map<std::string, double> number_map_from(const core::JsonFields& f, const json& j, const std::string& path) {
+  std::map<std::string, double> m;
+  for (const auto& [k, v] : f.object(j, path).items()) m[k] = f.number_or_null(v, path + "." + k);
+  return m;
+}
+
+std::vector<std::string> strings_from(const core::JsonFields& f, const json& j, const std::string& path) {
+  std::vector<std::string> out;
+  const auto& a = f.array(j, path);
+  for (std::size_t i = 0; i < a.size(); ++i) out.push_back(f.string(a[i], fmt::format("{}[{}]", path, i)));
+  return out;
+}
+
+SensorDetails details_from(const core::JsonFields& f, const json& j, Sensor sensor, const std::string& p) {
+  SensorDetails d;
+  d.unit = f.string(f.at(j, "unit", p), p + "unit");
+  d.references = strings_from(f, f.at(j, "references", p), p + "references");
+  const std::string sp = p + "solver.";
+  const auto& solver = f.object(f.at(j, "solver", p), p + "solver");
+  d.solver.solver = f.string(f.at(solver, "solver", sp), sp + "solver");
+  d.solver.converged = f.boolean(f.at(solver, "converged", sp), sp + "converged");
+  d.solver.termination = f.string(f.at(solver, "termination", sp), sp + "termination");
+  d.solver.iterations =
+      static_cast<int>(f.integer(f.at(solver, "iterations", sp), sp + "iterations", 0, std::int64_t{1} << 30));
+  d.solver.initial_cost = f.number_or_null(f.at(solver, "initial_cost", sp), sp + "initial_cost");
+  d.solver.final_cost = f.number_or_null(f.at(solver, "final_cost", sp), sp + "final_cost");
+  const std::string rp = p + "residuals.";
+  const auto& res = f.object(f.at(j, "residuals", p), p + "residuals");
+  d.residuals.unit = f.string(f.at(res, "unit", rp), rp + "unit");
+  d.residuals.count = static_cast<std::size_t>(f.unsigned_integer(f.at(res, "count", rp), rp + "count"));
+  d.residuals.rms = f.number_or_null(f.at(res, "rms", rp), rp + "rms");
+  d.residuals.max_abs = f.number_or_null(f.at(res, "max_abs", rp), rp + "max_abs");
+  d.uncertainty = number_map_from(f, f.at(j, "uncertainty", p), p + "uncertainty");
+  d.statistics = number_map_from(f, f.at(j, "statistics", p), p + "statistics");
+  const auto& ver = f.object(f.at(j, "verification", p), p + "verification");
+  d.verification = scores_from(f, ver, sensor, p + "verification.");
+  d.notes = strings_from(f, f.at(j, "notes", p), p + "notes");
+  return d;
+}
+
+SensorCalibration parse_section(const json& j, Sensor sensor, const std::string& p) {
   SensorCalibration s;
   s.method = get_str(at(j, "method", p), p + "method");
   s.model = parse_model(at(j, "model", p), p + "model.");
   if (const auto problem = model_problem(s.model); !problem.empty())
     throw Bad{fmt::format("the {}model cannot be applied: {}", p, problem)};
-  s.details = j;
-  s.details.erase("method");
-  s.details.erase("model");
+  // A section holding only its method and model was read back from a CSV export.
+  if (j.size() > 2) {
+    try {
+      s.details = details_from(core::JsonFields{}, j, sensor, p);
+    } catch (const core::JsonFieldError& e) {
+      throw Bad{e.message};
+    }
+  }
   return s;
 }
 
 }  // namespace
-
-json vector_json(const Eigen::Vector3d& v) {
-  return vec(v);
-}
-
-Eigen::Vector3d vector_from_json(const json& j) {
-  return Eigen::Vector3d(j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>());
-}
-
-json datasheet_json(const Datasheet& d) {
-  return {{"sensitivity", vec(d.sensitivity)}, {"offset", vec(d.offset)}};
-}
-
-std::optional<Datasheet> datasheet_from_json(const json& j) {
-  if (!j.is_object() || !j.contains("sensitivity") || !j.contains("offset")) return std::nullopt;
-  return Datasheet{vector_from_json(j["sensitivity"]), vector_from_json(j["offset"])};
-}
 
 CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, const std::string& created_utc,
                                  const json& source) {
@@ -322,10 +313,20 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     f.created_utc = get_str(at(j, "created", ""), "created");
     f.software_version = get_str(at(at(j, "software", ""), "version", "software."), "software.version");
     f.source = at(j, "source", "");
-    if (j.contains("accel")) f.accel = parse_section(j["accel"], "accel.");
-    if (j.contains("gyro")) f.gyro = parse_section(j["gyro"], "gyro.");
-    if (j.contains("skipped")) f.skipped = j["skipped"];
+    if (j.contains("accel")) f.accel = parse_section(j["accel"], Sensor::accel, "accel.");
+    if (j.contains("gyro")) f.gyro = parse_section(j["gyro"], Sensor::gyro, "gyro.");
+    if (j.contains("skipped")) {
+      if (!j["skipped"].is_object()) throw Bad{"field 'skipped' must be an object"};
+      for (const auto& [sensor, why] : j["skipped"].items()) f.skipped[sensor] = get_str(why, "skipped." + sensor);
+    }
     if (!f.accel && !f.gyro) throw Bad{"the file has neither an 'accel' nor a 'gyro' section"};
+    // What was read must be all there is: the typed record written again is the
+    // file's content, so an export or a copy of it keeps the checksum.
+    if (content_json(f).dump() != j.dump())
+      throw Bad{
+          fmt::format("the content has fields this calbench does not read, or fields of another type "
+                      "(schema {} written by another calbench?)",
+                      kCalibrationSchema)};
   } catch (const Bad& b) {
     return fail(ErrorKind::integrity, fmt::format("{}: {}", source, b.message));
   }

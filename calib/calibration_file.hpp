@@ -5,29 +5,45 @@
 // statistics, uncertainty and verification scores, the software version, the
 // creation time and a SHA-256 checksum over the canonical JSON of everything
 // else, so a file edited by hand or cut short is refused on load.
+#include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "calib/node_fit.hpp"
+#include "calib/record_json.hpp"
 #include "core/error.hpp"
 
 namespace calbench::calib {
 
 inline constexpr const char* kCalibrationSchema = "calbench.calibration/1";
 
+// What a sensor's section records beside its model: how the fit went and how
+// it scored on the verification segments.
+struct SensorDetails {
+  std::string unit;                     // "g" or "deg/s"
+  std::vector<std::string> references;  // segments the fit used
+  SolverSummary solver;
+  ResidualStats residuals;
+  std::map<std::string, double> uncertainty;  // parameter -> standard uncertainty
+  std::map<std::string, double> statistics;   // method-specific figures
+  Scores verification;
+  std::vector<std::string> notes;
+};
+
 struct SensorCalibration {
   std::string method;
   SensorModel model;
-  nlohmann::json details;  // references, solver, residuals, uncertainty, verification, notes
+  std::optional<SensorDetails> details;  // none in a file read back from a CSV export
 };
 
 struct CalibrationFile {
   std::string serial, model, firmware;
   std::string method;  // the method the file is named after
   std::optional<SensorCalibration> accel, gyro;
-  nlohmann::json skipped = nlohmann::json::object();  // sensor -> why it has no section
-  std::string created_utc;                            // ISO 8601
+  std::map<std::string, std::string> skipped;  // sensor -> why it has no section
+  std::string created_utc;                     // ISO 8601
   std::string software_version;
   nlohmann::json source = nlohmann::json::object();  // recording and references it came from
 };
@@ -47,16 +63,5 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method);
 // "<serial>.comparison.json": every method's scores for the node.
 std::string comparison_file_name(const std::string& serial);
-
-// Vectors and datasheets as the project's JSON files hold them: [x, y, z]
-// (null for a value that is not finite) and {"sensitivity": [...], "offset": [...]}.
-nlohmann::json vector_json(const Eigen::Vector3d& v);
-Eigen::Vector3d vector_from_json(const nlohmann::json& j);  // throws json errors on a malformed array
-nlohmann::json datasheet_json(const Datasheet& d);
-std::optional<Datasheet> datasheet_from_json(const nlohmann::json& j);
-
-// A method's verification scores as written in calibration files and comparisons:
-// the summaries and, per segment, reference, measured value and error.
-nlohmann::json scores_json(const Scores& scores, Sensor sensor);
 
 }  // namespace calbench::calib

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "calib/calibration_file.hpp"
+#include "calib/record_json.hpp"
 #include "core/json_fields.hpp"
 
 namespace calbench::calib {
@@ -37,29 +37,12 @@ SensorComparison sensor_of(const SensorOutcome& o, bool with_segments) {
 
 json sensor_json(const SensorComparison& c, Sensor sensor) {
   if (!c.fitted) return {{"skipped", c.skipped}};
-  const auto& s = c.scores;
-  json j = {{"held_out", s.held_out},
-            {"fit_residual_rms", c.fit_residual_rms},
-            {"converged", c.converged},
-            {"iterations", c.iterations},
-            {"solver", c.solver}};
-  if (sensor == Sensor::accel) {
-    j["tilt_count"] = s.tilt_count;
-    j["tilt_rmse_deg"] = s.tilt_rmse_deg;
-    j["tilt_mean_error_deg"] = s.tilt_mean_deg;
-    j["tilt_max_abs_error_deg"] = s.tilt_max_abs_deg;
-    j["norm_count"] = s.norm_count;
-    j["norm_rms_g"] = s.norm_rms_g;
-  } else {
-    j["rate_count"] = s.rate_count;
-    j["rate_rmse_dps"] = s.rate_rmse_dps;
-    j["rate_max_abs_error_dps"] = s.rate_max_abs_dps;
-    j["rate_rms_error_pct"] = s.rate_rms_pct;
-    j["rate_vector_rmse_dps"] = s.rate_vector_rmse_dps;
-    j["zero_rate_count"] = s.zero_rate_count;
-    j["zero_rate_rms_dps"] = s.zero_rate_rms_dps;
-  }
-  if (c.has_segments) j["segments"] = scores_json(s, sensor)["segments"];
+  json j = scores_json(c.scores, sensor);
+  if (!c.has_segments) j.erase("segments");
+  j["fit_residual_rms"] = c.fit_residual_rms;
+  j["converged"] = c.converged;
+  j["iterations"] = c.iterations;
+  j["solver"] = c.solver;
   return j;
 }
 
@@ -70,71 +53,6 @@ json opt_json(const std::optional<double>& v) {
 // --- reading -----------------------------------------------------------------
 
 using core::JsonFields;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// A number, or null / absent (a value that was not finite, or an older file): NaN.
-double num(const JsonFields& f, const json& j, const char* key, const std::string& path) {
-  if (!f.has(j, key)) return kNaN;
-  return f.number_or_null(j[key], path + key);
-}
-
-std::size_t count(const JsonFields& f, const json& j, const char* key, const std::string& path) {
-  if (!f.has(j, key)) return 0;
-  return static_cast<std::size_t>(f.integer(j[key], path + key, 0, std::numeric_limits<std::int32_t>::max()));
-}
-
-Eigen::Vector3d vec3(const JsonFields& f, const json& j, const std::string& path) {
-  f.array(j, path);
-  if (j.size() != 3) f.fail(path, "must be [x, y, z]");
-  Eigen::Vector3d v;
-  for (int i = 0; i < 3; ++i) v[i] = f.number_or_null(j[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
-  return v;
-}
-
-int axis_of(const JsonFields& f, const json& j, const std::string& path) {
-  const std::string a = f.string(j, path);
-  if (a != "x" && a != "y" && a != "z") f.fail(path, "must be x, y or z");
-  return a[0] - 'x';
-}
-
-Scores segments_from(const JsonFields& f, const json& segs, Sensor sensor, const std::string& path) {
-  Scores s;
-  f.array(segs, path);
-  for (std::size_t i = 0; i < segs.size(); ++i) {
-    const std::string p = fmt::format("{}[{}].", path, i);
-    const auto& g = f.object(segs[i], p.substr(0, p.size() - 1));
-    if (sensor == Sensor::accel) {
-      AccelScore a;
-      a.segment = f.has(g, "segment") ? f.string(g["segment"], p + "segment") : "";
-      a.tilt_axis = f.has(g, "tilt_axis") ? axis_of(f, g["tilt_axis"], p + "tilt_axis") : 0;
-      a.known = f.has(g, "known") ? f.boolean(g["known"], p + "known") : true;
-      a.reference_tilt_deg = num(f, g, "reference_tilt_deg", p);
-      a.measured_tilt_deg = num(f, g, "measured_tilt_deg", p);
-      a.tilt_error_deg = num(f, g, "tilt_error_deg", p);
-      a.direction_error_deg = num(f, g, "direction_error_deg", p);
-      a.norm_error_g = num(f, g, "norm_error_g", p);
-      s.accel.push_back(std::move(a));
-    } else {
-      GyroScore r;
-      r.segment = f.has(g, "segment") ? f.string(g["segment"], p + "segment") : "";
-      r.axis = f.has(g, "axis") ? axis_of(f, g["axis"], p + "axis") : -1;
-      r.reference_dps = f.has(g, "reference_dps") ? vec3(f, g["reference_dps"], p + "reference_dps")
-                                                  : Eigen::Vector3d::Constant(kNaN);
-      r.measured_dps =
-          f.has(g, "measured_dps") ? vec3(f, g["measured_dps"], p + "measured_dps") : Eigen::Vector3d::Constant(kNaN);
-      r.rate_error_dps = num(f, g, "rate_error_dps", p);
-      // Written only for a segment turning about an axis; read as the report always did (0 when absent or null).
-      r.rate_error_pct =
-          f.has(g, "rate_error_pct") && !g["rate_error_pct"].is_null() ? num(f, g, "rate_error_pct", p) : 0;
-      r.vector_error_dps =
-          f.has(g, "vector_error_dps") && !g["vector_error_dps"].is_null() ? num(f, g, "vector_error_dps", p) : 0;
-      r.rotation = f.has(g, "angle_error_deg");
-      r.angle_error_deg = r.rotation ? num(f, g, "angle_error_deg", p) : 0;
-      s.gyro.push_back(std::move(r));
-    }
-  }
-  return s;
-}
 
 SensorComparison sensor_from(const JsonFields& f, const json& j, Sensor sensor, const std::string& path) {
   SensorComparison c;
@@ -144,48 +62,14 @@ SensorComparison sensor_from(const JsonFields& f, const json& j, Sensor sensor, 
     return c;
   }
   c.fitted = true;
-  auto& s = c.scores;
-  s.held_out = f.boolean(j["held_out"], path + "held_out");
-  c.fit_residual_rms = num(f, j, "fit_residual_rms", path);
+  c.scores = scores_from(f, j, sensor, path);
+  c.has_segments = f.has(j, "segments");
+  c.fit_residual_rms = number_or_nan(f, j, "fit_residual_rms", path);
   c.converged = f.has(j, "converged") ? f.boolean(j["converged"], path + "converged") : true;
   c.iterations =
       f.has(j, "iterations") ? static_cast<int>(f.integer(j["iterations"], path + "iterations", 0, 1 << 30)) : 0;
   c.solver = f.has(j, "solver") ? f.string(j["solver"], path + "solver") : "";
-  if (sensor == Sensor::accel) {
-    s.tilt_count = count(f, j, "tilt_count", path);
-    s.tilt_rmse_deg = num(f, j, "tilt_rmse_deg", path);
-    s.tilt_mean_deg = num(f, j, "tilt_mean_error_deg", path);
-    s.tilt_max_abs_deg = num(f, j, "tilt_max_abs_error_deg", path);
-    s.norm_count = count(f, j, "norm_count", path);
-    s.norm_rms_g = num(f, j, "norm_rms_g", path);
-  } else {
-    s.rate_count = count(f, j, "rate_count", path);
-    s.rate_rmse_dps = num(f, j, "rate_rmse_dps", path);
-    s.rate_max_abs_dps = num(f, j, "rate_max_abs_error_dps", path);
-    s.rate_rms_pct = num(f, j, "rate_rms_error_pct", path);
-    s.rate_vector_rmse_dps = num(f, j, "rate_vector_rmse_dps", path);
-    s.zero_rate_count = count(f, j, "zero_rate_count", path);
-    s.zero_rate_rms_dps = num(f, j, "zero_rate_rms_dps", path);
-  }
-  if (f.has(j, "segments")) {
-    const Scores segs = segments_from(f, j["segments"], sensor, path + "segments");
-    s.accel = segs.accel;
-    s.gyro = segs.gyro;
-    c.has_segments = true;
-  }
   return c;
-}
-
-std::optional<double> opt_number(const JsonFields& f, const json& j, const char* key, const std::string& path) {
-  if (!f.has(j, key) || j[key].is_null()) return std::nullopt;
-  return f.number(j[key], path + key);
-}
-
-Datasheet datasheet_from(const JsonFields& f, const json& j, const std::string& path) {
-  Datasheet d;
-  d.sensitivity = vec3(f, f.at(j, "sensitivity", path + "."), path + ".sensitivity");
-  d.offset = vec3(f, f.at(j, "offset", path + "."), path + ".offset");
-  return d;
 }
 
 }  // namespace
@@ -276,9 +160,9 @@ Verdict verdict_from_json(const JsonFields& f, const json& j, const std::string&
   Verdict v;
   v.step = f.has(e, "step") ? f.string(e["step"], p + "step") : "";
   v.measurement = f.has(e, "measurement") ? f.string(e["measurement"], p + "measurement") : "";
-  v.value = opt_number(f, e, "value", p);
-  v.min = opt_number(f, e, "min", p);
-  v.max = opt_number(f, e, "max", p);
+  v.value = optional_number(f, e, "value", p);
+  v.min = optional_number(f, e, "min", p);
+  v.max = optional_number(f, e, "max", p);
   v.verdict = f.has(e, "verdict") ? f.string(e["verdict"], p + "verdict") : "";
   return v;
 }
@@ -336,12 +220,14 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
         o.segment = f.has(e, "segment") ? f.string(e["segment"], p + "segment") : "";
         o.kind = f.has(e, "kind") ? f.string(e["kind"], p + "kind") : "";
         o.use = f.has(e, "use") ? f.string(e["use"], p + "use") : "";
-        if (f.has(e, "reference")) o.reference = vec3(f, e["reference"], p + "reference");
-        o.samples = count(f, e, "samples", p);
-        o.duration_s = num(f, e, "duration_s", p);
-        if (f.has(e, "acc_mean_counts")) o.acc_mean_counts = vec3(f, e["acc_mean_counts"], p + "acc_mean_counts");
-        if (f.has(e, "gyr_mean_counts")) o.gyr_mean_counts = vec3(f, e["gyr_mean_counts"], p + "gyr_mean_counts");
-        if (f.has(e, "mean_rate_dps")) o.mean_rate_dps = vec3(f, e["mean_rate_dps"], p + "mean_rate_dps");
+        if (f.has(e, "reference")) o.reference = vector_from(f, e["reference"], p + "reference");
+        o.samples = count_or_zero(f, e, "samples", p);
+        o.duration_s = number_or_nan(f, e, "duration_s", p);
+        if (f.has(e, "acc_mean_counts"))
+          o.acc_mean_counts = vector_from(f, e["acc_mean_counts"], p + "acc_mean_counts");
+        if (f.has(e, "gyr_mean_counts"))
+          o.gyr_mean_counts = vector_from(f, e["gyr_mean_counts"], p + "gyr_mean_counts");
+        if (f.has(e, "mean_rate_dps")) o.mean_rate_dps = vector_from(f, e["mean_rate_dps"], p + "mean_rate_dps");
         c.observations->push_back(std::move(o));
       }
     }
@@ -356,11 +242,6 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
     if (f.has(j, "source")) c.source = j["source"];
     return c;
   });
-}
-
-Expected<Scores> segment_scores_from_json(const json& segments, Sensor sensor, const std::string& path) {
-  return core::read_json_fields(path, ErrorKind::integrity,
-                                [&](const JsonFields& f) { return segments_from(f, segments, sensor, "segments"); });
 }
 
 }  // namespace calbench::calib

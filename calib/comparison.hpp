@@ -83,8 +83,4 @@ nlohmann::json to_json(const Verdict& v);
 // `path` names its fields in errors. Throws core::JsonFieldError.
 Verdict verdict_from_json(const core::JsonFields& f, const nlohmann::json& j, const std::string& path);
 
-// Per-segment scores as calibration files and comparisons hold them (the
-// `segments` of calib::scores_json), read back; errors name `path`.
-Expected<Scores> segment_scores_from_json(const nlohmann::json& segments, Sensor sensor, const std::string& path);
-
 }  // namespace calbench::calib

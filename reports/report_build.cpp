@@ -36,9 +36,8 @@ calib::Scores segments_of(const NodeReport& n, const calib::MethodComparison& m,
   auto it = n.calibrations.find(m.method);
   if (it == n.calibrations.end()) return {};
   const auto& cal = sensor == calib::Sensor::accel ? it->second.accel : it->second.gyro;
-  if (!cal || !cal->details.contains("verification") || !cal->details["verification"].contains("segments")) return {};
-  auto read = calib::segment_scores_from_json(cal->details["verification"]["segments"], sensor, it->second.serial);
-  return read ? *read : calib::Scores{};
+  if (!cal || !cal->details) return {};
+  return cal->details->verification;
 }
 
 // Methods whose errors dwarf the rest are left off a plot (and named under
@@ -239,10 +238,12 @@ void parameters_part(const NodeReport& n, NodeSection& sec) {
     const auto* cal = n.recommended_calibration(sensor);
     if (!cal) continue;
     const std::string method = n.recommended(sensor);
-    const json unc = cal->details.value("uncertainty", json::object());
+    const std::map<std::string, double> none;
+    const auto& unc = cal->details ? cal->details->uncertainty : none;
     auto row = [&](const std::string& name, double v) {
+      const auto u = unc.find(name);
       t.rows.push_back({text(sensor), text(method), text(name), general(v),
-                        unc.contains(name) && unc[name].is_number() ? general(unc[name].get<double>()) : text("-")});
+                        u != unc.end() && std::isfinite(u->second) ? general(u->second) : text("-")});
     };
     if (const auto* m = std::get_if<calib::PerAxisLinear>(&cal->model)) {
       for (int i = 0; i < 3; ++i) row(fmt::format("sensitivity[{}]", i), m->sensitivity[i]);
@@ -303,7 +304,8 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
   } else {
     r.title = fmt::format("Calibration report — {}", in.dir.filename().string());
     if (!in.nodes.empty() && in.nodes.front().comparison.source.is_object() &&
-        in.nodes.front().comparison.source.contains("recording"))
+        in.nodes.front().comparison.source.contains("recording") &&
+        in.nodes.front().comparison.source["recording"].is_string())
       r.facts.push_back(
           fmt::format("recording: {}", in.nodes.front().comparison.source["recording"].get<std::string>()));
   }
@@ -396,7 +398,7 @@ Expected<Report> build_report_checked(const ReportInput& input, const FleetOptio
   try {
     return build_report(input, analyse_fleet(input, options));
   } catch (const nlohmann::json::exception& e) {
-    // Comparisons are typed; only a calibration file's free-form details are JSON still.
+    // Records are typed; only a comparison's free-form `source` (provenance) is JSON still.
     return fail(ErrorKind::integrity,
                 fmt::format("{}: a calibration file there is not one calbench wrote ({}); refit the "
                             "recording or rerun the session",

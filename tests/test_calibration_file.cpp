@@ -103,3 +103,56 @@ TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
   j["checksum"] = "sha256:" + core::sha256_hex(j.dump());
   EXPECT_EQ(parse_calibration(j.dump(), "x.json").error().message, "x.json: missing field 'node.firmware'");
 }
+
+namespace {
+// Re-signs edited content as calbench would, so the check after the checksum is reached.
+std::string resigned(nlohmann::json j) {
+  j.erase("checksum");
+  j["checksum"] = "sha256:" + core::sha256_hex(j.dump());
+  return j.dump(2);
+}
+}  // namespace
+
+TEST(CalibrationFile, DetailsAreTypedFieldsOfTheFit) {
+  const auto m = make();
+  const auto& o = m.fit.methods.back();  // full
+  auto back = parse_calibration(to_text(make_calibration(m.fit, o, "2026-12-12T08:00:00Z", {})), "f.json");
+  ASSERT_TRUE(back) << back.error().message;
+  ASSERT_TRUE(back->accel && back->accel->details);
+  const auto& d = *back->accel->details;
+  EXPECT_EQ(d.unit, "g");
+  EXPECT_EQ(d.references, o.accel.fit->references);
+  EXPECT_EQ(d.solver.solver, o.accel.fit->solver.solver);
+  EXPECT_EQ(d.solver.iterations, o.accel.fit->solver.iterations);
+  EXPECT_EQ(d.residuals.count, o.accel.fit->residuals.count);
+  EXPECT_EQ(d.residuals.rms, o.accel.fit->residuals.rms);
+  EXPECT_EQ(d.uncertainty, o.accel.fit->uncertainty);
+  EXPECT_EQ(d.verification.tilt_count, o.accel.scores.tilt_count);
+  EXPECT_EQ(d.verification.tilt_rmse_deg, o.accel.scores.tilt_rmse_deg);
+  ASSERT_EQ(d.verification.accel.size(), o.accel.scores.accel.size());
+  EXPECT_EQ(d.verification.accel.front().tilt_error_deg, o.accel.scores.accel.front().tilt_error_deg);
+  ASSERT_TRUE(back->gyro && back->gyro->details);
+  EXPECT_EQ(back->gyro->details->unit, "deg/s");
+  ASSERT_EQ(back->gyro->details->verification.gyro.size(), o.gyro.scores.gyro.size());
+  EXPECT_EQ(back->gyro->details->verification.rate_rmse_dps, o.gyro.scores.rate_rmse_dps);
+}
+
+TEST(CalibrationFile, ContentBeyondTheSchemaIsRefusedByName) {
+  const auto m = make();
+  const auto j = nlohmann::json::parse(to_text(make_calibration(m.fit, m.fit.methods[1], "2026-12-12T08:00:00Z", {})));
+  // A field this calbench does not know: an export of it could not keep the checksum.
+  auto extra = j;
+  extra["accel"]["solver"]["trust_region"] = "dogleg";
+  EXPECT_EQ(parse_calibration(resigned(extra), "x.json").error().message,
+            "x.json: the content has fields this calbench does not read, or fields of another type (schema "
+            "calbench.calibration/1 written by another calbench?)");
+  // A detail of the wrong type is named.
+  auto wrong = j;
+  wrong["accel"]["residuals"]["count"] = "many";
+  EXPECT_EQ(parse_calibration(resigned(wrong), "x.json").error().message,
+            "x.json: field 'accel.residuals.count' must be a whole number from 0 to 18446744073709551615");
+  auto missing = j;
+  missing["gyro"].erase("verification");
+  EXPECT_EQ(parse_calibration(resigned(missing), "x.json").error().message,
+            "x.json: missing field 'gyro.verification'");
+}

@@ -203,7 +203,7 @@ TEST(Export, CHeaderEscapesTheSerial) {
   calib::CalibrationFile f;
   f.serial = std::string("N\"1\\*/?") + "?=\n";
   f.method = "linear";
-  f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{}, nlohmann::json::object()};
+  f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{}, std::nullopt};
   const auto h = calib::export_calibration(f, calib::ExportFormat::c_header);
   EXPECT_NE(h.find(R"("N\"1\\*/\077\077=\012")"), std::string::npos) << h.substr(0, 400);
   EXPECT_EQ(h.find(std::string("*/?") + "?"), std::string::npos);  // cannot end the comment or form a trigraph

@@ -344,7 +344,7 @@ TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
     f.serial = n.serial;
     f.method = "linear";
     f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{Eigen::Vector3d(sx[k], 400, 400), ds.offset},
-                                       json::object()};
+                                       std::nullopt};
     n.calibrations["linear"] = f;
     in.nodes.push_back(n);
   }

@@ -2,7 +2,7 @@
 
 #include <fmt/format.h>
 
-#include "calib/calibration_file.hpp"
+#include "calib/record_json.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 
@@ -16,18 +16,12 @@ json vec(const Eigen::Vector3d& v) {
   return calib::vector_json(v);
 }
 
+// References and truths are finite: a null component is an error, not NaN.
 Eigen::Vector3d vec_from(const JsonFields& f, const json& j, const std::string& path) {
-  const auto& a = f.array(j, path);
-  if (a.size() != 3) f.fail(path, "must be [x, y, z]");
-  Eigen::Vector3d v;
-  for (int i = 0; i < 3; ++i) v[i] = f.number(a[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
-  return v;
+  return calib::vector_from(f, j, path, calib::NonFinite::refuse);
 }
 
-std::optional<double> opt_number(const JsonFields& f, const json& j, const char* key, const std::string& path) {
-  if (!f.has(j, key) || j[key].is_null()) return std::nullopt;
-  return f.number(j[key], path + key);
-}
+using calib::optional_number;
 
 }  // namespace
 
@@ -106,7 +100,8 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
       for (const auto& [serial, s] : f.object(j["stats"], "stats").items()) {
         const std::string p = "stats." + serial + ".";
         f.object(s, p.substr(0, p.size() - 1));
-        r.stats[serial] = CaptureStats{opt_number(f, s, "noise_counts", p), opt_number(f, s, "temperature_c", p)};
+        r.stats[serial] =
+            CaptureStats{optional_number(f, s, "noise_counts", p), optional_number(f, s, "temperature_c", p)};
       }
     if (f.has(j, "reference")) {
       const auto& ref = f.object(j["reference"], "reference");
@@ -130,7 +125,7 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
       }
       r.reference = sr;
     }
-    r.inclinometer_std_deg = opt_number(f, j, "inclinometer_std_deg", "");
+    r.inclinometer_std_deg = optional_number(f, j, "inclinometer_std_deg", "");
     if (f.has(j, "recaptures")) r.recaptures = static_cast<int>(f.integer(j["recaptures"], "recaptures", 0, 1000000));
     if (f.has(j, "truth")) {
       const auto& t = f.object(j["truth"], "truth");
@@ -148,7 +143,7 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
           out.push_back(calib::verdict_from_json(f, a[i], fmt::format("checks.{}[{}]", serial, i)));
       }
     }
-    r.clock_s = opt_number(f, j, "clock_s", "");
+    r.clock_s = optional_number(f, j, "clock_s", "");
     return r;
   });
 }
