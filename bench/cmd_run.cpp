@@ -12,101 +12,22 @@
 #include <memory>
 #include <sstream>
 
-#include "bench/benchfile/bench_file.hpp"
 #include "bench/commands.hpp"
-#include "bench/data_files.hpp"
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
-#include "bench/engine/real_bench.hpp"
-#include "bench/engine/sim_bench.hpp"
 #include "bench/node_identity.hpp"
+#include "bench/run_printer.hpp"
+#include "bench/run_session.hpp"
 #include "bench/session/manifest.hpp"
-#include "calib/calibration_file.hpp"
+#include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
-#include "core/sha256.hpp"
 #include "core/text.hpp"
-#include "core/version.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
-
-Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
-  fs::path path = name_or_path;
-  if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
-    auto found = find_data_file(DataKind::procedures, name_or_path);
-    if (!found) return tl::unexpected(found.error());
-    path = *found;
-  }
-  auto text = core::read_text_file(path);
-  if (!text)
-    return fail(ErrorKind::invalid_input, fmt::format("no procedure '{}': {}", name_or_path, text.error().message));
-  auto p = parse_procedure(*text, path.string());
-  if (!p) return tl::unexpected(p.error());
-  return std::pair{*p, core::sha256_hex(*text)};
-}
-
-std::string clock_text(double s) {
-  const auto t = static_cast<long>(std::lround(std::max(0.0, s)));
-  return t >= 3600 ? fmt::format("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60)
-                   : fmt::format("{}:{:02}", t / 60, t % 60);
-}
-
-// Progress for people (a status line on a terminal, plain lines otherwise) or
-// one JSON event per line.
-EventSink printer(bool as_json, bool simulated) {
-  const bool tty = !as_json && isatty(STDOUT_FILENO);
-  return [as_json, simulated, tty](const json& e) {
-    if (as_json) {
-      std::cout << e.dump() << std::endl;
-      return;
-    }
-    const std::string ev = e["event"];
-    if (ev == "step") {
-      std::cout << fmt::format("{}[{}/{}] {} {} — elapsed {}, ETA {}{}\n", tty ? "\r\033[K" : "", e["index"].get<int>(),
-                               e["of"].get<int>(), e["kind"].get<std::string>(), e["step"].get<std::string>(),
-                               clock_text(e["elapsed_s"].get<double>()), clock_text(e["eta_s"].get<double>()),
-                               simulated ? " (simulated time)" : "");
-    } else if (ev == "reading") {
-      std::string text;
-      if (e.contains("inclinometer_x_deg"))
-        text = fmt::format("inclinometer x {:.3f}°, y {:.3f}°", e["inclinometer_x_deg"].get<double>(),
-                           e["inclinometer_y_deg"].get<double>());
-      else if (e.contains("table_dps"))
-        text = fmt::format("turntable {:.3f} °/s, settled", e["table_dps"].get<double>());
-      else if (tty)
-        text = fmt::format("capturing {:.1f} s — node 1 raw {}", e["captured_s"].get<double>(), e["raw"].dump());
-      if (text.empty()) return;
-      if (tty)
-        std::cout << "\r\033[K    " << text << std::flush;
-      else
-        std::cout << "    " << text << "\n";
-    } else if (ev == "prompt") {
-      if (simulated)
-        std::cout << fmt::format("{}    operator: {} (the simulated operator does it)\n", tty ? "\r\033[K" : "",
-                                 e["text"].get<std::string>());
-    } else if (ev == "verify") {
-      for (const auto& [serial, checks] : e["checks"].items())
-        for (const auto& c : checks)
-          std::cout << fmt::format(
-              "{}    check {} on {}: {} = {} → {}\n", tty ? "\r\033[K" : "", e["step"].get<std::string>(), serial,
-              c["measurement"].get<std::string>(),
-              c["value"].is_null() ? "not measured" : fmt::format("{:.4g}", c["value"].get<double>()),
-              c["verdict"].get<std::string>());
-    } else if (ev == "moved") {
-      std::cout << fmt::format(
-          "{}    node {} moved {:.3f}° during the capture: measuring the pose and capturing again\n",
-          tty ? "\r\033[K" : "", e["serial"].get<std::string>(), e["moved_deg"].get<double>());
-    } else if (ev == "node_done") {
-      std::cout << fmt::format("{}node {}: {} — accelerometer {}, gyroscope {}\n", tty ? "\r\033[K" : "",
-                               e["serial"].get<std::string>(), e["verdict"].get<std::string>(),
-                               e["accel"].get<std::string>(), e["gyro"].get<std::string>());
-    }
-    std::cout << std::flush;
-  };
-}
 
 // Ctrl-C once: the run ends after the step under way. Ctrl-C again, or
 // SIGTERM (a service being stopped): the step under way ends now.
@@ -118,7 +39,7 @@ extern "C" void on_interrupt(int sig) {
 }
 
 int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json) {
-  const auto events = printer(as_json, bench.simulation() != nullptr);
+  const auto events = run_printer(std::cout, as_json, bench.simulation() != nullptr);
   g_interrupts = 0;
   g_terminated = 0;
   struct sigaction sa {
@@ -142,47 +63,13 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json)
     spdlog::error("{}", summary.error().message);
     return 1;
   }
-  if (as_json)
-    std::cout << json{{"event", "finished"}, {"session", session.dir().string()}, {"summary", *summary}}.dump() << "\n";
-  else
-    std::cout << fmt::format(
-        "session {0} finished: calibration files per node are in it; see them with "
-        "`calbench report {0} --html {0}.report.html`\n",
-        session.dir().string());
+  events(RunFinished{session.dir().string(), *summary});
   return 0;
-}
-
-SimBenchOptions sim_options(const SessionManifest& m) {
-  SimBenchOptions o;
-  o.seed = m.bench.seed;
-  o.nodes = m.bench.nodes;
-  o.rate_hz = m.bench.rate_hz;
-  o.inclinometer = m.bench.inclinometer;
-  o.turntable = m.bench.turntable;
-  return o;
-}
-
-Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& path) {
-  auto text = core::read_text_file(path);
-  if (!text) return fail(ErrorKind::invalid_input, fmt::format("no bench file '{}': {}", path, text.error().message));
-  auto b = parse_bench_file(*text, path);
-  if (!b) return tl::unexpected(b.error());
-  return std::pair{*b, core::sha256_hex(*text)};
 }
 
 std::shared_ptr<Operator> make_operator(bool yes, bool as_json) {
   if (yes) return std::make_shared<UnattendedOperator>();
   return std::make_shared<TerminalOperator>(std::cin, std::cout, as_json);
-}
-
-Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
-  std::vector<ManifestNode> nodes;
-  for (auto* l : bench.links()) {
-    auto id = l->identity();
-    if (!id) return tl::unexpected(id.error());
-    nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
-  }
-  return nodes;
 }
 
 Expected<SessionManifest> read_manifest(const Session& session) {
@@ -227,71 +114,20 @@ Runner add_run_command(CLI::App& app) {
       "The session folder holds the manifest, the journal, the raw captures, calibration files per node "
       "and method, comparisons (with PASS/FAIL per limit) and, simulated, truth.json.");
   return [a] {
-    // Everything is checked before anything moves.
-    auto proc = load_procedure(a->procedure);
-    if (!proc) {
-      spdlog::error("{}", proc.error().message);
+    RunRequest request;
+    request.procedure = a->procedure;
+    request.bench_file = a->bench_file;
+    request.seed = a->seed;
+    request.nodes = a->nodes;
+    request.rate_hz = a->rate;
+    request.out = a->out;
+    request.op = make_operator(a->yes, a->json);
+    auto run = start_run(request);
+    if (!run) {
+      spdlog::error("{}", run.error().message);
       return 1;
     }
-    std::unique_ptr<Bench> bench;
-    SessionManifest manifest;
-    if (!a->bench_file.empty()) {
-      auto bf = load_bench_file(a->bench_file);
-      if (!bf) {
-        spdlog::error("{}", bf.error().message);
-        return 1;
-      }
-      RealBenchOptions ro;
-      ro.rate_hz = a->rate;
-      auto rb = RealBench::open(bf->first, ro, make_operator(a->yes, a->json), core::real_clock());
-      if (!rb) {
-        spdlog::error("{}", rb.error().message);
-        return 1;
-      }
-      bench = std::move(*rb);
-      manifest.bench.kind = "file";
-      manifest.bench.name = bf->first.name;
-      manifest.bench.file = fs::absolute(a->bench_file).string();
-      manifest.bench.sha256 = bf->second;
-      manifest.bench.rate_hz = a->rate;
-    } else {
-      SimBenchOptions o;
-      o.seed = a->seed;
-      o.nodes = a->nodes;
-      o.rate_hz = a->rate;
-      auto sb = SimBench::create(o);
-      if (!sb) {
-        spdlog::error("{}", sb.error().message);
-        return 1;
-      }
-      bench = std::move(*sb);
-      manifest.bench.kind = "simulated";
-      manifest.bench.seed = o.seed;
-      manifest.bench.nodes = o.nodes;
-      manifest.bench.rate_hz = o.rate_hz;
-      manifest.bench.inclinometer = o.inclinometer;
-      manifest.bench.turntable = o.turntable;
-    }
-    const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
-    const std::string out =
-        a->out.empty() ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now)) : a->out;
-    auto nodes = node_manifest(*bench);
-    if (!nodes) {
-      spdlog::error("{}", nodes.error().message);
-      return 1;
-    }
-    manifest.software_version = core::software_version();
-    manifest.created = fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now));
-    manifest.procedure_name = proc->first.name;
-    manifest.procedure_file = proc->first.file;
-    manifest.procedure_sha256 = proc->second;
-    manifest.nodes = std::move(*nodes);
-    auto session = Session::create(out, to_json(manifest));
-    if (!session) {
-      spdlog::error("{}", session.error().message);
-      return 1;
-    }
-    return execute(proc->first, *bench, *session, a->json);
+    return execute(run->procedure, *run->bench, run->session, a->json);
   };
 }
 
@@ -365,68 +201,13 @@ Runner add_resume_command(CLI::App& app) {
       "A simulated session resumes on the simulated bench it started on (same seed); a real one reopens its "
       "bench file, which must be unchanged, and needs every node it started with.");
   return [dir, as_json, yes] {
-    // A finished session needs no lock to say so; one that is not is locked
-    // before anything else is read, so two resumes cannot both go on.
-    if (auto peek = Session::open(*dir); peek && peek->finished()) {
-      spdlog::error("{} is finished; nothing to resume", *dir);
+    auto run = prepare_resume(*dir, make_operator(*yes, *as_json));
+    if (!run) {
+      spdlog::error("{}", run.error().message);
       return 1;
     }
-    auto session = Session::resume(*dir);
-    if (!session) {
-      spdlog::error("{}", session.error().message);
-      return 1;
-    }
-    if (!session->recovery_note().empty()) spdlog::warn("{}", session->recovery_note());
-    if (session->finished()) {
-      spdlog::error("{} is finished; nothing to resume", *dir);
-      return 1;
-    }
-    auto m = read_manifest(*session);
-    if (!m) {
-      spdlog::error("{}", m.error().message);
-      return 1;
-    }
-    auto proc = load_procedure(m->procedure_file);
-    if (!proc) {
-      spdlog::error("{}", proc.error().message);
-      return 1;
-    }
-    if (proc->second != m->procedure_sha256) {
-      spdlog::error("{} changed since the session started; a session resumes only the procedure it began",
-                    proc->first.file);
-      return 1;
-    }
-    std::unique_ptr<Bench> bench;
-    if (m->bench.kind == "file") {
-      auto bf = load_bench_file(m->bench.file);
-      if (!bf) {
-        spdlog::error("{}", bf.error().message);
-        return 1;
-      }
-      if (bf->second != m->bench.sha256) {
-        spdlog::error("{} changed since the session started; a session resumes only on the bench it began on",
-                      bf->first.file);
-        return 1;
-      }
-      bf->first.serials.clear();
-      for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
-      RealBenchOptions ro;
-      ro.rate_hz = m->bench.rate_hz;
-      auto rb = RealBench::open(bf->first, ro, make_operator(*yes, *as_json), core::real_clock());
-      if (!rb) {
-        spdlog::error("{}", rb.error().message);
-        return 1;
-      }
-      bench = std::move(*rb);
-    } else {
-      auto sb = SimBench::create(sim_options(*m));
-      if (!sb) {
-        spdlog::error("{}", sb.error().message);
-        return 1;
-      }
-      bench = std::move(*sb);
-    }
-    return execute(proc->first, *bench, *session, *as_json);
+    if (!run->recovery_note.empty()) spdlog::warn("{}", run->recovery_note);
+    return execute(run->procedure, *run->bench, run->session, *as_json);
   };
 }
 

@@ -192,7 +192,7 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
     ASSERT_TRUE(session);
     std::vector<json> events;
     const double t0 = steady_s();
-    auto r = bench::run_steps(*proc, **b, *session, [&](const json& e) { events.push_back(e); });
+    auto r = bench::run_steps(*proc, **b, *session, [&](const bench::RunEvent& e) { events.push_back(to_json(e)); });
     ASSERT_TRUE(r) << r.error().message;
     const double wall = steady_s() - t0;
     auto summary = bench::finish_run(*proc, **b, *session, {});

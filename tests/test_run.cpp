@@ -54,7 +54,10 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
   const auto dir = tmp.path() / "s";
   auto r = test::run_calbench(fmt::format("run paper --out '{}' --nodes 4 --seed 3", dir.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const auto truth = json::parse(test::read_file(dir / "truth.json"));
+  auto truth_file = bench::session_truth_from_json(json::parse(test::read_file(dir / "truth.json")), "truth.json");
+  ASSERT_TRUE(truth_file) << truth_file.error().message;
+  EXPECT_EQ(truth_file->schema, 1);
+  const auto& truth = truth_file->nodes;
   for (int n = 1; n <= 4; ++n) {
     const std::string serial = fmt::format("SIM{:04}", n);
     for (const char* m : {"datasheet", "linear", "newton", "piecewise3", "piecewise5", "piecewise7", "full"})
@@ -70,8 +73,7 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
     int poses = 0;
     for (int deg = 0; deg <= 180; deg += 10) {
       const std::string seg = fmt::format("verify_{:03}", deg);
-      const auto& t = truth[serial][seg]["acc_g"];
-      const Eigen::Vector3d g(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
+      const Eigen::Vector3d g = truth.at(serial).at(seg).acc_g;
       const Eigen::Vector3d a = mean_of(best_acc.accel->model, dir / "captures" / seg / (serial + ".csv"), false);
       const double e = calib::tilt_angle_deg(a, 0) - calib::tilt_angle_deg(g, 0);
       ss += e * e;
@@ -85,8 +87,7 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
     for (const char* a : {"x", "y", "z"})
       for (const char* rate : {"p100", "m150", "p300"}) {
         const std::string seg = fmt::format("spin_{}_{}", a, rate);
-        const auto& t = truth[serial][seg]["rate_dps"];
-        const Eigen::Vector3d w(t[0].get<double>(), t[1].get<double>(), t[2].get<double>());
+        const Eigen::Vector3d w = truth.at(serial).at(seg).rate_dps;
         const Eigen::Vector3d m = mean_of(best_gyr.gyro->model, dir / "captures" / seg / (serial + ".csv"), true);
         worst_pct = std::max(worst_pct, 100 * (m - w).norm() / w.norm());
       }
@@ -181,8 +182,8 @@ struct Faulty {
     session.emplace(std::move(*bench::Session::create(tmp.path() / "s", {{"procedure", "full-short"}})));
   }
   Expected<void> run_with(const std::string& at_step, const std::function<void()>& fault) {
-    return bench::run_steps(proc, *bench, *session, [&](const json& e) {
-      if (e["event"] == "step" && e["step"] == at_step) fault();
+    return bench::run_steps(proc, *bench, *session, [&](const bench::RunEvent& e) {
+      if (const auto* s = std::get_if<bench::StepStarted>(&e); s && s->step == at_step) fault();
     });
   }
 };
@@ -342,8 +343,9 @@ struct Bumped {
   // Knocks the bracket 2° during y_up's capture, `times` times.
   Expected<void> run(int times) {
     int bumps = 0;
-    return bench::run_steps(proc, *bench, *session, [&](const json& e) {
-      if (e["event"] == "reading" && e["step"] == "y_up" && e.contains("captured_s") && bumps < times) {
+    return bench::run_steps(proc, *bench, *session, [&](const bench::RunEvent& e) {
+      const auto* reading = std::get_if<bench::CaptureReading>(&e);
+      if (reading && reading->step == "y_up" && bumps < times) {
         ++bumps;
         bench->set_world(
             Eigen::AngleAxisd(2.0 * bumps / 57.29577951308232, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitY(),

@@ -5,7 +5,11 @@
 
 #include <fstream>
 
+#include "bench/engine/run_events.hpp"
+#include "bench/engine/run_records.hpp"
 #include "bench/session/session.hpp"
+#include "calib/calibration_file.hpp"
+#include "calib/comparison.hpp"
 #include "core/file_name.hpp"
 #include "tests/support.hpp"
 
@@ -152,4 +156,92 @@ TEST(JournalRecords, ARecordCalbenchCouldNotHaveWrittenIsNamedWithItsField) {
   EXPECT_EQ(damaged(R"({"event":"step_done","step":"../x"})"),
             head + "field 'step' cannot be a capture folder: " + core::file_name_problem("../x") +
                 "; the session is damaged");
+}
+
+TEST(RunRecords, SummaryAndTruthCarryASchemaAndReadBack) {
+  RunSummary summary;
+  summary.nodes = {{"SIM0001", "full", "newton", "PASS"}, {"SIM0002", "full", "full", "FAIL"}};
+  const auto sj = to_json(summary);
+  EXPECT_EQ(sj, nlohmann::json::parse(R"({"schema": 1, "nodes": [
+      {"serial": "SIM0001", "accel": "full", "gyro": "newton", "verdict": "PASS"},
+      {"serial": "SIM0002", "accel": "full", "gyro": "full", "verdict": "FAIL"}]})"));
+  auto back = run_summary_from_json(sj, "summary.json");
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(to_json(*back), sj);
+  // calbench 0.1.0's summary had no schema.
+  EXPECT_TRUE(run_summary_from_json(nlohmann::json::parse(R"({"nodes": []})"), "old.json"));
+  EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"schema": 2, "nodes": []})"), "new.json").error().message,
+            "new.json: field 'schema' is 2: written by a newer calbench (this one reads 1)");
+  EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"nodes": [{"serial": 1}]})"), "bad.json").error().message,
+            "bad.json: field 'nodes[0].serial' must be a string");
+
+  SessionTruth truth;
+  truth.nodes["SIM0001"]["x_up"] = StepTruth{Eigen::Vector3d::UnitX(), Eigen::Vector3d::Zero()};
+  const auto tj = to_json(truth);
+  EXPECT_EQ(tj["schema"], 1);
+  EXPECT_EQ(tj["nodes"]["SIM0001"]["x_up"]["acc_g"], nlohmann::json::parse("[1.0, 0.0, 0.0]"));
+  auto t = session_truth_from_json(tj, "truth.json");
+  ASSERT_TRUE(t) << t.error().message;
+  EXPECT_EQ(t->nodes.at("SIM0001").at("x_up").acc_g, Eigen::Vector3d::UnitX());
+  // calbench 0.1.0's truth.json: serials at the top.
+  auto old = session_truth_from_json(
+      nlohmann::json::parse(R"({"SIM0003": {"spin": {"acc_g": [0, 0, 1], "rate_dps": [0, 0, 200]}}})"), "t.json");
+  ASSERT_TRUE(old) << old.error().message;
+  EXPECT_EQ(old->nodes.at("SIM0003").at("spin").rate_dps, Eigen::Vector3d(0, 0, 200));
+  EXPECT_EQ(session_truth_from_json(nlohmann::json::parse(R"({"SIM0003": {"spin": {"acc_g": [0, 1]}}})"), "t.json")
+                .error()
+                .message,
+            "t.json: field 'SIM0003.spin.acc_g' must be [x, y, z]");
+}
+
+TEST(RunEvents, EachEventIsOneJsonObjectNamedByItsKind) {
+  EXPECT_EQ(to_json(RunEvent{StepStarted{2, 9, "x_up", "pose", 10.5, 10.0, 90.0}}),
+            nlohmann::json::parse(R"({"event": "step", "index": 2, "of": 9, "step": "x_up", "kind": "pose",
+                                      "clock_s": 10.5, "elapsed_s": 10.0, "eta_s": 90.0})"));
+  EXPECT_EQ(to_json(RunEvent{CaptureReading{"x_up", 0.5, 0, {1, 2, 3, -4, 5, 6}, 11.0}}),
+            nlohmann::json::parse(R"({"event": "reading", "step": "x_up", "captured_s": 0.5, "node": 0,
+                                      "raw": [1, 2, 3, -4, 5, 6], "clock_s": 11.0})"));
+  EXPECT_EQ(to_json(RunEvent{TableReading{"spin", 199.9, 3.0}}),
+            nlohmann::json::parse(R"({"event": "reading", "step": "spin", "table_dps": 199.9, "clock_s": 3.0})"));
+  EXPECT_EQ(to_json(RunEvent{NodeOutcome{"SIM0001", "full", "newton", "PASS"}}),
+            nlohmann::json::parse(R"({"event": "node_done", "serial": "SIM0001", "accel": "full",
+                                      "gyro": "newton", "verdict": "PASS"})"));
+  NodeChecks checks{{"SIM0001", {calib::Verdict{"check", "noise_counts", 2.5, std::nullopt, 5.0, "PASS"}}}};
+  const auto v = to_json(RunEvent{ChecksDone{"check", "is it quiet?", checks}});
+  EXPECT_EQ(v["event"], "verify");
+  EXPECT_EQ(v["checks"]["SIM0001"][0]["verdict"], "PASS");
+  const auto f = to_json(RunEvent{RunFinished{"s1", RunSummary{}}});
+  EXPECT_EQ(f,
+            nlohmann::json::parse(R"({"event": "finished", "session": "s1", "summary": {"schema": 1, "nodes": []}})"));
+}
+
+// A session written by calbench 0.1.0 (fixtures/sessions/): every file reads
+// through its typed record.
+TEST(RunRecords, TheLastReleasesSessionReadsThroughTheTypedRecords) {
+  const auto dir = test::source_dir() / "fixtures/sessions/full-short-2nodes";
+  auto session = Session::open(dir);
+  ASSERT_TRUE(session) << session.error().message;
+  EXPECT_TRUE(session->finished());
+  EXPECT_FALSE(session->steps().empty());
+  auto summary = run_summary_from_json(nlohmann::json::parse(test::read_file(dir / "summary.json")), "summary.json");
+  ASSERT_TRUE(summary) << summary.error().message;
+  ASSERT_EQ(summary->nodes.size(), 2u);
+  EXPECT_EQ(summary->nodes[0].serial, "SIM0001");
+  auto truth = session_truth_from_json(nlohmann::json::parse(test::read_file(dir / "truth.json")), "truth.json");
+  ASSERT_TRUE(truth) << truth.error().message;
+  EXPECT_EQ(truth->nodes.size(), 2u);
+  EXPECT_FALSE(truth->nodes.at("SIM0002").empty());
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    const auto name = e.path().filename().string();
+    if (name.size() > 11 && name.substr(name.size() - 11) == ".calib.json") {
+      auto cal = calib::parse_calibration(test::read_file(e.path()), name);
+      ASSERT_TRUE(cal) << cal.error().message;
+      ASSERT_TRUE(cal->accel && cal->accel->details) << name;
+      EXPECT_EQ(calib::to_text(*cal), test::read_file(e.path())) << name << " reads back to its bytes";
+    } else if (name.size() > 16 && name.substr(name.size() - 16) == ".comparison.json") {
+      auto cmp = calib::comparison_from_json(nlohmann::json::parse(test::read_file(e.path())), name);
+      ASSERT_TRUE(cmp) << cmp.error().message;
+      EXPECT_TRUE(cmp->verdicts.has_value()) << name;
+    }
+  }
 }

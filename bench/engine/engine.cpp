@@ -66,12 +66,8 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       if (node == 0) ++in_chunk;
       if (!events || node != 0 || clock->now_s() < next_report) return;
       next_report = clock->now_s() + 1;
-      events({{"event", "reading"},
-              {"step", segment},
-              {"captured_s", captured + static_cast<double>(in_chunk) / b.rate_hz()},
-              {"node", 0},
-              {"raw", json(std::vector<int>(smp.raw.begin(), smp.raw.end()))},
-              {"clock_s", clock->now_s()}});
+      events(
+          CaptureReading{segment, captured + static_cast<double>(in_chunk) / b.rate_hz(), 0, smp.raw, clock->now_s()});
     };
     auto caps = devices::nodes::capture(links, o, sink, clock);
     for (std::size_t i = 0; i < caps.size(); ++i) {
@@ -170,15 +166,6 @@ std::map<std::string, std::vector<calib::Verdict>> check_now(const Procedure& p,
   return out;
 }
 
-json checks_json(const std::map<std::string, std::vector<calib::Verdict>>& checks) {
-  json out = json::object();
-  for (const auto& [serial, vs] : checks) {
-    out[serial] = json::array();
-    for (const auto& v : vs) out[serial].push_back(calib::to_json(v));
-  }
-  return out;
-}
-
 // What every step's function is given.
 struct StepRun {
   const Procedure& procedure;
@@ -200,7 +187,7 @@ struct StepRun {
     r.use = step.use;
     return r;
   }
-  void emit(const json& e) const {
+  void emit(const RunEvent& e) const {
     if (events) events(e);
   }
   void record_truth(StepDone& r) const {
@@ -226,11 +213,8 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
     if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
     measured = measure_pose(b, st, run.abort_now);
     if (!measured) return tl::unexpected(run.error(measured.error()));
-    run.emit({{"event", "reading"},
-              {"step", st.name},
-              {"inclinometer_x_deg", *measured->tilt.mean.x_deg},
-              {"inclinometer_y_deg", measured->tilt.mean.y_deg.value_or(0)},
-              {"clock_s", clock->now_s()}});
+    run.emit(InclinometerReading{st.name, *measured->tilt.mean.x_deg, measured->tilt.mean.y_deg.value_or(0),
+                                 clock->now_s()});
     const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
     if (pose.unknown || miss <= pose.tolerance_deg) break;
     where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
@@ -257,7 +241,7 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
                                         "(allowed {:.3f}° + {:.3f}° of noise) for {:.0f} s",
                                         worst->first, worst->second.moved_deg, st.settle.still_std_deg,
                                         worst->second.noise_deg, st.settle.timeout_s)}));
-    run.emit({{"event", "moved"}, {"step", st.name}, {"serial", worst->first}, {"moved_deg", worst->second.moved_deg}});
+    run.emit(NodeMoved{st.name, worst->first, worst->second.moved_deg});
     ++record.recaptures;
     measured = measure_pose(b, st, run.abort_now);
     if (!measured) return tl::unexpected(run.error(measured.error()));
@@ -293,8 +277,7 @@ Expected<devices::TurntableState> spin_up(const StepRun& run, const TableMotion&
   if (auto r = b.turntable().set_rate(m.table_rate); !r) return tl::unexpected(run.error(r.error()));
   auto settled = b.turntable().wait_stable(m.table_rate, rate_settle(st, run.abort_now));
   if (!settled) return tl::unexpected(run.error(settled.error()));
-  run.emit(
-      {{"event", "reading"}, {"step", st.name}, {"table_dps", settled->rate_dps}, {"clock_s", b.clock()->now_s()}});
+  run.emit(TableReading{st.name, settled->rate_dps, b.clock()->now_s()});
   return settled;
 }
 
@@ -339,10 +322,7 @@ bool places_bracket(const Step& x) {
 }
 
 Expected<StepDone> run_prompt(const StepRun& run, const PromptStep& pr) {
-  run.emit({{"event", "prompt"},
-            {"step", run.step.name},
-            {"text", pr.text},
-            {"simulated", run.bench.simulation() != nullptr}});
+  run.emit(PromptShown{run.step.name, pr.text, run.bench.simulation() != nullptr});
   const auto& steps = run.procedure.steps;
   if (run.index + 1 >= steps.size() || !places_bracket(steps[run.index + 1]))
     if (auto r = run.bench.prompt(run.step.name, pr.text); !r) return tl::unexpected(run.error(r.error()));
@@ -352,7 +332,7 @@ Expected<StepDone> run_prompt(const StepRun& run, const PromptStep& pr) {
 Expected<StepDone> run_verify(const StepRun& run, const VerifyStep& v) {
   StepDone record = run.record();
   record.checks = check_now(run.procedure, run.index, run.session, run.serials);
-  run.emit({{"event", "verify"}, {"step", run.step.name}, {"text", v.text}, {"checks", checks_json(*record.checks)}});
+  run.emit(ChecksDone{run.step.name, v.text, *record.checks});
   return record;
 }
 
@@ -446,14 +426,8 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       return fail(ErrorKind::bench,
                   fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
     if (events)
-      events({{"event", "step"},
-              {"index", i + 1},
-              {"of", total},
-              {"step", st.name},
-              {"kind", st.kind_name()},
-              {"clock_s", clock->now_s()},
-              {"elapsed_s", progress.elapsed_s(clock->now_s())},
-              {"eta_s", progress.eta_s(clock->now_s())}});
+      events(StepStarted{i + 1, total, st.name, st.kind_name(), clock->now_s(), progress.elapsed_s(clock->now_s()),
+                         progress.eta_s(clock->now_s())});
     if (auto* sim = b.simulation()) sim->begin_step(i);
     const std::string instruction = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind)
                                         ? std::get<PromptStep>(p.steps[i - 1].kind).text

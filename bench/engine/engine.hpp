@@ -15,6 +15,8 @@
 #include <string>
 
 #include "bench/engine/bench.hpp"
+#include "bench/engine/run_events.hpp"
+#include "bench/engine/run_records.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "bench/session/session.hpp"
 #include "calib/recording.hpp"
@@ -22,8 +24,6 @@
 #include "devices/nodes/protocol.hpp"
 
 namespace calbench::bench {
-
-using EventSink = std::function<void(const nlohmann::json&)>;
 
 // What differs between benches and runs is an option, not a branch.
 struct RunOptions {
@@ -45,8 +45,8 @@ Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& sess
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
                                                                         const devices::nodes::Identity& id);
-// Fits, writes calibration files, comparison, verdicts and truth; finishes the session.
-Expected<nlohmann::json> finish_run(const Procedure& procedure, Bench& bench, Session& session,
-                                    const EventSink& events);
+// Fits, writes calibration files, comparisons with verdicts, summary.json and (simulated) truth.json;
+// finishes the session.
+Expected<RunSummary> finish_run(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events);
 
 }  // namespace calbench::bench

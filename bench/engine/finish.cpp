@@ -44,14 +44,14 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   return std::pair{std::move(rec), std::move(refs)};
 }
 
-Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
+Expected<RunSummary> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
   const StepRecords records = step_records(s.steps());
   // What the simulated world was at each step: the same for every node in the bracket.
-  json step_truth = json::object();
+  std::map<std::string, StepTruth> step_truth;
   for (const auto& [step, r] : records)
-    if (r.truth) step_truth[step] = to_json(*r.truth);
-  json summary = {{"nodes", json::array()}};
-  json truth = json::object();
+    if (r.truth) step_truth[step] = *r.truth;
+  RunSummary summary;
+  SessionTruth truth;
   const std::string created = s.manifest().value("created", "");
   for (auto* link : b.links()) {
     auto id = link->identity();
@@ -59,7 +59,7 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
     auto assembled = node_recording(s, *id);
     if (!assembled) return tl::unexpected(assembled.error());
     auto& [rec, refs] = *assembled;
-    truth[id->serial] = step_truth;
+    truth.nodes[id->serial] = step_truth;
     auto obs = calib::observe(rec, refs);
     if (!obs) return tl::unexpected(obs.error());
     const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());
@@ -84,20 +84,13 @@ Expected<json> finish_run(const Procedure& p, Bench& b, Session& s, const EventS
       return tl::unexpected(w.error());
     bool all_pass = true;
     for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
-    summary["nodes"].push_back({{"serial", id->serial},
-                                {"accel", fit.accel.method},
-                                {"gyro", fit.gyro.method},
-                                {"verdict", all_pass ? "PASS" : "FAIL"}});
-    if (events)
-      events({{"event", "node_done"},
-              {"serial", id->serial},
-              {"accel", fit.accel.method},
-              {"gyro", fit.gyro.method},
-              {"verdict", all_pass ? "PASS" : "FAIL"}});
+    const NodeOutcome outcome{id->serial, fit.accel.method, fit.gyro.method, all_pass ? "PASS" : "FAIL"};
+    summary.nodes.push_back(outcome);
+    if (events) events(outcome);
   }
   if (!step_truth.empty())  // a simulated bench recorded what the nodes truly felt
-    if (auto w = s.write_file("truth.json", truth.dump(2) + "\n"); !w) return tl::unexpected(w.error());
-  if (auto w = s.write_file("summary.json", summary.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+    if (auto w = s.write_file("truth.json", to_json(truth).dump(2) + "\n"); !w) return tl::unexpected(w.error());
+  if (auto w = s.write_file("summary.json", to_json(summary).dump(2) + "\n"); !w) return tl::unexpected(w.error());
   if (auto f = s.finish(); !f) return tl::unexpected(f.error());
   return summary;
 }

@@ -45,6 +45,15 @@ json to_json(const StepTruth& t) {
   return {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}};
 }
 
+json to_json(const NodeChecks& c) {
+  json out = json::object();
+  for (const auto& [serial, vs] : c) {
+    out[serial] = json::array();
+    for (const auto& v : vs) out[serial].push_back(calib::to_json(v));
+  }
+  return out;
+}
+
 json to_json(const StepDone& r) {
   json j = {{"event", "step_done"},
             {"step", r.step},
@@ -66,15 +75,18 @@ json to_json(const StepDone& r) {
   if (r.recaptures) j["recaptures"] = r.recaptures;
   if (r.truth) j["truth"] = to_json(*r.truth);
   if (r.checks) {
-    json checks = json::object();
-    for (const auto& [serial, vs] : *r.checks) {
-      checks[serial] = json::array();
-      for (const auto& v : vs) checks[serial].push_back(calib::to_json(v));
-    }
-    j["checks"] = checks;
+    j["checks"] = to_json(*r.checks);
   }
   if (r.clock_s) j["clock_s"] = *r.clock_s;
   return j;
+}
+
+StepTruth step_truth_from(const JsonFields& f, const json& j, const std::string& path) {
+  const auto& t = f.object(j, path);
+  StepTruth truth;
+  if (f.has(t, "acc_g")) truth.acc_g = vec_from(f, t["acc_g"], path + ".acc_g");
+  if (f.has(t, "rate_dps")) truth.rate_dps = vec_from(f, t["rate_dps"], path + ".rate_dps");
+  return truth;
 }
 
 Expected<StepDone> step_done_from_json(const json& j, const std::string& source) {
@@ -127,13 +139,7 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
     }
     r.inclinometer_std_deg = optional_number(f, j, "inclinometer_std_deg", "");
     if (f.has(j, "recaptures")) r.recaptures = static_cast<int>(f.integer(j["recaptures"], "recaptures", 0, 1000000));
-    if (f.has(j, "truth")) {
-      const auto& t = f.object(j["truth"], "truth");
-      StepTruth truth;
-      if (f.has(t, "acc_g")) truth.acc_g = vec_from(f, t["acc_g"], "truth.acc_g");
-      if (f.has(t, "rate_dps")) truth.rate_dps = vec_from(f, t["rate_dps"], "truth.rate_dps");
-      r.truth = truth;
-    }
+    if (f.has(j, "truth")) r.truth = step_truth_from(f, j["truth"], "truth");
     if (f.has(j, "checks")) {
       r.checks.emplace();
       for (const auto& [serial, vs] : f.object(j["checks"], "checks").items()) {

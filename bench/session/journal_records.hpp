@@ -23,6 +23,7 @@
 #include "calib/comparison.hpp"
 #include "calib/references.hpp"
 #include "core/error.hpp"
+#include "core/json_fields.hpp"
 
 namespace calbench::bench {
 
@@ -43,6 +44,9 @@ struct StepTruth {
   Eigen::Vector3d acc_g = Eigen::Vector3d::Zero(), rate_dps = Eigen::Vector3d::Zero();
 };
 
+// A verify step's verdicts, per serial.
+using NodeChecks = std::map<std::string, std::vector<calib::Verdict>>;
+
 struct StepDone {
   std::string step, kind;
   calib::SegmentUse use = calib::SegmentUse::fit;
@@ -52,7 +56,7 @@ struct StepDone {
   std::optional<double> inclinometer_std_deg;
   int recaptures = 0;  // a bumped bracket measured and captured again
   std::optional<StepTruth> truth;
-  std::optional<std::map<std::string, std::vector<calib::Verdict>>> checks;  // verify steps, per serial
+  std::optional<NodeChecks> checks;  // verify steps
   std::optional<double> clock_s;
   bool has_capture() const { return !samples.empty(); }
 };
@@ -60,6 +64,9 @@ struct StepDone {
 nlohmann::json to_json(const StepDone& r);
 nlohmann::json to_json(const StepReference& r);
 nlohmann::json to_json(const StepTruth& t);
+nlohmann::json to_json(const NodeChecks& c);
+// A truth read back (a step_done's, truth.json's); throws core::JsonFieldError naming `path`.
+StepTruth step_truth_from(const core::JsonFields& f, const nlohmann::json& j, const std::string& path);
 // A step_done record read back; errors name `source` and the field.
 Expected<StepDone> step_done_from_json(const nlohmann::json& j, const std::string& source);
 

@@ -1,0 +1,63 @@
+#include "bench/engine/run_events.hpp"
+
+namespace calbench::bench {
+using nlohmann::json;
+
+namespace {
+
+json event_json(const StepStarted& e) {
+  return {{"event", "step"},         {"index", e.index},         {"of", e.of},
+          {"step", e.step},          {"kind", e.kind},           {"clock_s", e.clock_s},
+          {"elapsed_s", e.elapsed_s}, {"eta_s", e.eta_s}};
+}
+
+json event_json(const CaptureReading& e) {
+  return {{"event", "reading"},
+          {"step", e.step},
+          {"captured_s", e.captured_s},
+          {"node", e.node},
+          {"raw", json(std::vector<int>(e.raw.begin(), e.raw.end()))},
+          {"clock_s", e.clock_s}};
+}
+
+json event_json(const InclinometerReading& e) {
+  return {{"event", "reading"},
+          {"step", e.step},
+          {"inclinometer_x_deg", e.x_deg},
+          {"inclinometer_y_deg", e.y_deg},
+          {"clock_s", e.clock_s}};
+}
+
+json event_json(const TableReading& e) {
+  return {{"event", "reading"}, {"step", e.step}, {"table_dps", e.table_dps}, {"clock_s", e.clock_s}};
+}
+
+json event_json(const NodeMoved& e) {
+  return {{"event", "moved"}, {"step", e.step}, {"serial", e.serial}, {"moved_deg", e.moved_deg}};
+}
+
+json event_json(const PromptShown& e) {
+  return {{"event", "prompt"}, {"step", e.step}, {"text", e.text}, {"simulated", e.simulated}};
+}
+
+json event_json(const ChecksDone& e) {
+  return {{"event", "verify"}, {"step", e.step}, {"text", e.text}, {"checks", to_json(e.checks)}};
+}
+
+json event_json(const NodeOutcome& e) {
+  json j = to_json(e);
+  j["event"] = "node_done";
+  return j;
+}
+
+json event_json(const RunFinished& e) {
+  return {{"event", "finished"}, {"session", e.session}, {"summary", to_json(e.summary)}};
+}
+
+}  // namespace
+
+json to_json(const RunEvent& e) {
+  return std::visit([](const auto& x) { return event_json(x); }, e);
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,81 @@
+#pragma once
+// What a run tells as it goes, in order: a step starts, live readings, a node
+// moved, a prompt, a verify step's checks, each node's outcome, the end.
+// `run --json` prints each as one JSON line ({"event": KIND, ...}); the
+// terminal printer shows them to people. One struct per kind, one to_json.
+//
+//   step      {"index", "of", "step", "kind", "clock_s", "elapsed_s", "eta_s"}
+//   reading   {"step", "captured_s", "node", "raw": [6 counts], "clock_s"}   capturing
+//             {"step", "inclinometer_x_deg", "inclinometer_y_deg", "clock_s"} a pose measured
+//             {"step", "table_dps", "clock_s"}                               the table settled
+//   moved     {"step", "serial", "moved_deg"}     a node moved during its capture
+//   prompt    {"step", "text", "simulated"}
+//   verify    {"step", "text", "checks": {SERIAL: [verdicts]}}
+//   node_done {"serial", "accel", "gyro", "verdict"}
+//   finished  {"session", "summary": summary.json's content}
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <variant>
+
+#include "bench/engine/run_records.hpp"
+#include "bench/session/journal_records.hpp"
+
+namespace calbench::bench {
+
+struct StepStarted {
+  std::size_t index = 0, of = 0;  // 1-based
+  std::string step, kind;
+  double clock_s = 0, elapsed_s = 0, eta_s = 0;
+};
+
+struct CaptureReading {
+  std::string step;
+  double captured_s = 0;
+  std::size_t node = 0;                // position in the bracket
+  std::array<std::int16_t, 6> raw{};  // ax ay az gx gy gz, counts
+  double clock_s = 0;
+};
+
+struct InclinometerReading {
+  std::string step;
+  double x_deg = 0, y_deg = 0;
+  double clock_s = 0;
+};
+
+struct TableReading {
+  std::string step;
+  double table_dps = 0;
+  double clock_s = 0;
+};
+
+struct NodeMoved {
+  std::string step, serial;
+  double moved_deg = 0;
+};
+
+struct PromptShown {
+  std::string step, text;
+  bool simulated = false;  // the simulated operator does it
+};
+
+struct ChecksDone {
+  std::string step, text;
+  NodeChecks checks;
+};
+
+struct RunFinished {
+  std::string session;
+  RunSummary summary;
+};
+
+using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, NodeMoved,
+                              PromptShown, ChecksDone, NodeOutcome, RunFinished>;
+
+nlohmann::json to_json(const RunEvent& e);
+
+using EventSink = std::function<void(const RunEvent&)>;
+
+}  // namespace calbench::bench

@@ -1,0 +1,82 @@
+#include "bench/run_printer.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <iostream>
+
+namespace calbench::bench {
+namespace {
+
+std::string clock_text(double s) {
+  const auto t = static_cast<long>(std::lround(std::max(0.0, s)));
+  return t >= 3600 ? fmt::format("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60)
+                   : fmt::format("{}:{:02}", t / 60, t % 60);
+}
+
+struct Lines {
+  std::ostream& out;
+  bool simulated, tty;
+  const char* clear() const { return tty ? "\r\033[K" : ""; }
+
+  // A live reading overwrites itself on a terminal.
+  void live(const std::string& text) const {
+    if (tty)
+      out << "\r\033[K    " << text << std::flush;
+    else
+      out << "    " << text << "\n";
+  }
+
+  void operator()(const StepStarted& e) const {
+    out << fmt::format("{}[{}/{}] {} {} — elapsed {}, ETA {}{}\n", clear(), e.index, e.of, e.kind, e.step,
+                       clock_text(e.elapsed_s), clock_text(e.eta_s), simulated ? " (simulated time)" : "");
+  }
+  void operator()(const CaptureReading& e) const {
+    if (!tty) return;  // once a second is too much for a log
+    out << "\r\033[K    "
+        << fmt::format("capturing {:.1f} s — node 1 raw [{}]", e.captured_s, fmt::join(e.raw, ","))
+        << std::flush;
+  }
+  void operator()(const InclinometerReading& e) const {
+    live(fmt::format("inclinometer x {:.3f}°, y {:.3f}°", e.x_deg, e.y_deg));
+  }
+  void operator()(const TableReading& e) const { live(fmt::format("turntable {:.3f} °/s, settled", e.table_dps)); }
+  void operator()(const NodeMoved& e) const {
+    out << fmt::format("{}    node {} moved {:.3f}° during the capture: measuring the pose and capturing again\n",
+                       clear(), e.serial, e.moved_deg);
+  }
+  void operator()(const PromptShown& e) const {
+    if (e.simulated) out << fmt::format("{}    operator: {} (the simulated operator does it)\n", clear(), e.text);
+  }
+  void operator()(const ChecksDone& e) const {
+    for (const auto& [serial, checks] : e.checks)
+      for (const auto& c : checks)
+        out << fmt::format("{}    check {} on {}: {} = {} → {}\n", clear(), e.step, serial, c.measurement,
+                           c.value ? fmt::format("{:.4g}", *c.value) : "not measured", c.verdict);
+  }
+  void operator()(const NodeOutcome& e) const {
+    out << fmt::format("{}node {}: {} — accelerometer {}, gyroscope {}\n", clear(), e.serial, e.verdict, e.accel,
+                       e.gyro);
+  }
+  void operator()(const RunFinished& e) const {
+    out << fmt::format(
+        "{}session {} finished: calibration files per node are in it; see them with "
+        "`calbench report {} --html {}.report.html`\n",
+        clear(), e.session, e.session, e.session);
+  }
+};
+
+}  // namespace
+
+EventSink run_printer(std::ostream& out, bool as_json, bool simulated) {
+  if (as_json) return [&out](const RunEvent& e) { out << to_json(e).dump() << std::endl; };
+  const Lines lines{out, simulated, &out == &std::cout && isatty(STDOUT_FILENO)};
+  return [lines](const RunEvent& e) {
+    std::visit(lines, e);
+    lines.out << std::flush;
+  };
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,164 @@
+#include "bench/run_session.hpp"
+
+#include <fmt/chrono.h>
+#include <fmt/format.h>
+
+#include <chrono>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "bench/data_files.hpp"
+#include "bench/engine/real_bench.hpp"
+#include "bench/engine/sim_bench.hpp"
+#include "bench/node_identity.hpp"
+#include "bench/session/manifest.hpp"
+#include "core/atomic_file.hpp"
+#include "core/sha256.hpp"
+#include "core/version.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+
+namespace {
+
+Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& path) {
+  auto text = core::read_text_file(path);
+  if (!text) return fail(ErrorKind::invalid_input, fmt::format("no bench file '{}': {}", path, text.error().message));
+  auto b = parse_bench_file(*text, path);
+  if (!b) return tl::unexpected(b.error());
+  return std::pair{*b, core::sha256_hex(*text)};
+}
+
+Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
+  std::vector<ManifestNode> nodes;
+  for (auto* l : bench.links()) {
+    auto id = l->identity();
+    if (!id) return tl::unexpected(id.error());
+    nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
+  }
+  return nodes;
+}
+
+Expected<std::unique_ptr<Bench>> open_real(const BenchFile& file, int rate_hz, std::shared_ptr<Operator> op) {
+  RealBenchOptions ro;
+  ro.rate_hz = rate_hz;
+  auto rb = RealBench::open(file, ro, std::move(op), core::real_clock());
+  if (!rb) return tl::unexpected(rb.error());
+  return std::unique_ptr<Bench>(std::move(*rb));
+}
+
+Expected<std::unique_ptr<Bench>> open_simulated(const SimBenchOptions& o) {
+  auto sb = SimBench::create(o);
+  if (!sb) return tl::unexpected(sb.error());
+  return std::unique_ptr<Bench>(std::move(*sb));
+}
+
+SimBenchOptions sim_options(const ManifestBench& b) {
+  SimBenchOptions o;
+  o.seed = b.seed;
+  o.nodes = b.nodes;
+  o.rate_hz = b.rate_hz;
+  o.inclinometer = b.inclinometer;
+  o.turntable = b.turntable;
+  return o;
+}
+
+}  // namespace
+
+Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
+  fs::path path = name_or_path;
+  if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
+    auto found = find_data_file(DataKind::procedures, name_or_path);
+    if (!found) return tl::unexpected(found.error());
+    path = *found;
+  }
+  auto text = core::read_text_file(path);
+  if (!text)
+    return fail(ErrorKind::invalid_input, fmt::format("no procedure '{}': {}", name_or_path, text.error().message));
+  auto p = parse_procedure(*text, path.string());
+  if (!p) return tl::unexpected(p.error());
+  return std::pair{*p, core::sha256_hex(*text)};
+}
+
+Expected<PreparedRun> start_run(const RunRequest& request) {
+  auto proc = load_procedure(request.procedure);
+  if (!proc) return tl::unexpected(proc.error());
+  SessionManifest manifest;
+  Expected<std::unique_ptr<Bench>> bench = nullptr;
+  if (!request.bench_file.empty()) {
+    auto bf = load_bench_file(request.bench_file);
+    if (!bf) return tl::unexpected(bf.error());
+    bench = open_real(bf->first, request.rate_hz, request.op);
+    manifest.bench.kind = "file";
+    manifest.bench.name = bf->first.name;
+    manifest.bench.file = fs::absolute(request.bench_file).string();
+    manifest.bench.sha256 = bf->second;
+    manifest.bench.rate_hz = request.rate_hz;
+  } else {
+    SimBenchOptions o;
+    o.seed = request.seed;
+    o.nodes = request.nodes;
+    o.rate_hz = request.rate_hz;
+    bench = open_simulated(o);
+    manifest.bench.kind = "simulated";
+    manifest.bench.seed = o.seed;
+    manifest.bench.nodes = o.nodes;
+    manifest.bench.rate_hz = o.rate_hz;
+    manifest.bench.inclinometer = o.inclinometer;
+    manifest.bench.turntable = o.turntable;
+  }
+  if (!bench) return tl::unexpected(bench.error());
+  const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  const std::string out = request.out.empty()
+                              ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now))
+                              : request.out;
+  auto nodes = node_manifest(**bench);
+  if (!nodes) return tl::unexpected(nodes.error());
+  manifest.software_version = core::software_version();
+  manifest.created = fmt::format("{:%Y-%m-%dT%H:%M:%SZ}", fmt::gmtime(now));
+  manifest.procedure_name = proc->first.name;
+  manifest.procedure_file = proc->first.file;
+  manifest.procedure_sha256 = proc->second;
+  manifest.nodes = std::move(*nodes);
+  auto session = Session::create(out, to_json(manifest));
+  if (!session) return tl::unexpected(session.error());
+  return PreparedRun{std::move(proc->first), std::move(*bench), std::move(*session), ""};
+}
+
+Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operator> op) {
+  const auto finished = [&] {
+    return fail(ErrorKind::invalid_input, fmt::format("{} is finished; nothing to resume", dir.string()));
+  };
+  // A finished session needs no lock to say so; one that is not is locked
+  // before anything else is read, so two resumes cannot both go on.
+  if (auto peek = Session::open(dir); peek && peek->finished()) return finished();
+  auto session = Session::resume(dir);
+  if (!session) return tl::unexpected(session.error());
+  if (session->finished()) return finished();
+  auto m = manifest_from_json(session->manifest(), (session->dir() / "manifest.json").string());
+  if (!m) return tl::unexpected(m.error());
+  auto proc = load_procedure(m->procedure_file);
+  if (!proc) return tl::unexpected(proc.error());
+  if (proc->second != m->procedure_sha256)
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} changed since the session started; a session resumes only the procedure it began",
+                            proc->first.file));
+  Expected<std::unique_ptr<Bench>> bench = nullptr;
+  if (m->bench.kind == "file") {
+    auto bf = load_bench_file(m->bench.file);
+    if (!bf) return tl::unexpected(bf.error());
+    if (bf->second != m->bench.sha256)
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{} changed since the session started; a session resumes only on the bench it began on",
+                              bf->first.file));
+    bf->first.serials.clear();
+    for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
+    bench = open_real(bf->first, m->bench.rate_hz, std::move(op));
+  } else {
+    bench = open_simulated(sim_options(m->bench));
+  }
+  if (!bench) return tl::unexpected(bench.error());
+  std::string note = session->recovery_note();
+  return PreparedRun{std::move(proc->first), std::move(*bench), std::move(*session), std::move(note)};
+}
+
+}  // namespace calbench::bench

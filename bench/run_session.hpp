@@ -1,0 +1,44 @@
+#pragma once
+// Starting and resuming a run, between the command line (and later the
+// station page) and the engine: the procedure and bench file loaded and
+// checked, the bench opened, the session created (its manifest written) or
+// reopened under its lock — everything checked before anything moves.
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "bench/engine/bench.hpp"
+#include "bench/engine/operator.hpp"
+#include "bench/procedure/procedure.hpp"
+#include "bench/session/session.hpp"
+#include "core/error.hpp"
+
+namespace calbench::bench {
+
+struct RunRequest {
+  std::string procedure = "paper";  // a built-in name or a YAML file
+  std::string bench_file;           // empty: the simulated bench
+  std::uint64_t seed = 1;           // simulated bench only
+  int nodes = 4;                    // simulated bench only
+  int rate_hz = 200;
+  std::string out;                   // empty: sessions/<procedure>-<UTC time>
+  std::shared_ptr<Operator> op;      // places the bracket on a real bench
+};
+
+struct PreparedRun {
+  Procedure procedure;
+  std::unique_ptr<Bench> bench;
+  Session session;
+  std::string recovery_note;  // resume: what the journal's repair did, if anything
+};
+
+// A new session of `request.procedure` on its bench.
+Expected<PreparedRun> start_run(const RunRequest& request);
+// An interrupted session, on the bench it started on (same seed, or the same
+// unchanged bench file with the same nodes) and the unchanged procedure.
+Expected<PreparedRun> prepare_resume(const std::filesystem::path& dir, std::shared_ptr<Operator> op);
+
+// A built-in procedure by name, or a YAML file, with the SHA-256 of its text.
+Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path);
+
+}  // namespace calbench::bench
