@@ -58,7 +58,7 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json)
     spdlog::error("the turntable is stopped; continue with `calbench resume {}`", session.dir().string());
     return 1;
   }
-  auto summary = finish_run(proc, bench, session, events);
+  auto summary = finish_run(proc, session, events);
   if (!summary) {
     spdlog::error("{}", summary.error().message);
     return 1;
@@ -157,13 +157,7 @@ Runner add_export_recording_command(CLI::App& app) {
       spdlog::error("{} has no node {}", *dir, core::quote(*serial));
       return 1;
     }
-    devices::nodes::Identity id;
-    id.serial = node->serial;
-    id.model = node->model;
-    id.firmware = node->firmware;
-    id.accel = to_node_datasheet(node->accel);
-    id.gyro = to_node_datasheet(node->gyro);
-    auto assembled = node_recording(*session, id);
+    auto assembled = node_recording(*session, *node);
     if (!assembled) {
       spdlog::error("{}", assembled.error().message);
       return 1;

@@ -35,8 +35,7 @@ struct Lines {
   }
   void operator()(const CaptureReading& e) const {
     if (!tty) return;  // once a second is too much for a log
-    out << "\r\033[K    "
-        << fmt::format("capturing {:.1f} s — node 1 raw [{}]", e.captured_s, fmt::join(e.raw, ","))
+    out << "\r\033[K    " << fmt::format("capturing {:.1f} s — node 1 raw [{}]", e.captured_s, fmt::join(e.raw, ","))
         << std::flush;
   }
   void operator()(const InclinometerReading& e) const {

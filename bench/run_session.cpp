@@ -28,16 +28,6 @@ Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& p
   return std::pair{*b, core::sha256_hex(*text)};
 }
 
-Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
-  std::vector<ManifestNode> nodes;
-  for (auto* l : bench.links()) {
-    auto id = l->identity();
-    if (!id) return tl::unexpected(id.error());
-    nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
-  }
-  return nodes;
-}
-
 Expected<std::unique_ptr<Bench>> open_real(const BenchFile& file, int rate_hz, std::shared_ptr<Operator> op) {
   RealBenchOptions ro;
   ro.rate_hz = rate_hz;
@@ -63,6 +53,16 @@ SimBenchOptions sim_options(const ManifestBench& b) {
 }
 
 }  // namespace
+
+Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
+  std::vector<ManifestNode> nodes;
+  for (auto* l : bench.links()) {
+    auto id = l->identity();
+    if (!id) return tl::unexpected(id.error());
+    nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
+  }
+  return nodes;
+}
 
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
   fs::path path = name_or_path;

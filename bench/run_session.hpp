@@ -10,6 +10,7 @@
 #include "bench/engine/bench.hpp"
 #include "bench/engine/operator.hpp"
 #include "bench/procedure/procedure.hpp"
+#include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
 #include "core/error.hpp"
 
@@ -21,8 +22,8 @@ struct RunRequest {
   std::uint64_t seed = 1;           // simulated bench only
   int nodes = 4;                    // simulated bench only
   int rate_hz = 200;
-  std::string out;                   // empty: sessions/<procedure>-<UTC time>
-  std::shared_ptr<Operator> op;      // places the bracket on a real bench
+  std::string out;               // empty: sessions/<procedure>-<UTC time>
+  std::shared_ptr<Operator> op;  // places the bracket on a real bench
 };
 
 struct PreparedRun {
@@ -37,6 +38,9 @@ Expected<PreparedRun> start_run(const RunRequest& request);
 // An interrupted session, on the bench it started on (same seed, or the same
 // unchanged bench file with the same nodes) and the unchanged procedure.
 Expected<PreparedRun> prepare_resume(const std::filesystem::path& dir, std::shared_ptr<Operator> op);
+
+// The bench's nodes as a manifest lists them (each link's identity, asked once).
+Expected<std::vector<ManifestNode>> node_manifest(Bench& bench);
 
 // A built-in procedure by name, or a YAML file, with the SHA-256 of its text.
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path);

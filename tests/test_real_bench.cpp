@@ -20,6 +20,7 @@
 #include "bench/engine/operator.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/instrument_options.hpp"
+#include "bench/run_session.hpp"
 #include "calib/calibration_file.hpp"
 #include "devices/sim/modbus_server.hpp"
 #include "tests/support.hpp"
@@ -29,6 +30,22 @@ using namespace calbench;
 using nlohmann::json;
 
 namespace {
+
+// The manifest `calbench run` writes for a bench file, with the bench's nodes.
+nlohmann::json manifest_of(bench::Bench& b) {
+  bench::SessionManifest m;
+  m.software_version = "test";
+  m.created = "2026-12-17T00:00:00Z";
+  m.procedure_name = "real-short";
+  m.procedure_file = "real-short.yaml";
+  m.procedure_sha256 = "0";
+  m.bench.kind = "file";
+  m.bench.name = m.bench.file = "test-lab.yaml";
+  m.bench.sha256 = "0";
+  auto nodes = bench::node_manifest(b);
+  if (nodes) m.nodes = *nodes;
+  return to_json(m);
+}
 
 constexpr double kDeg = 180.0 / 3.14159265358979323846;
 
@@ -188,14 +205,14 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
     ASSERT_TRUE(b) << b.error().message;
     ASSERT_EQ((*b)->links().size(), 2u);
     EXPECT_EQ((*b)->simulation(), nullptr);
-    auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
+    auto session = bench::Session::create(tmp.path() / "s", manifest_of(**b));
     ASSERT_TRUE(session);
     std::vector<json> events;
     const double t0 = steady_s();
     auto r = bench::run_steps(*proc, **b, *session, [&](const bench::RunEvent& e) { events.push_back(to_json(e)); });
     ASSERT_TRUE(r) << r.error().message;
     const double wall = steady_s() - t0;
-    auto summary = bench::finish_run(*proc, **b, *session, {});
+    auto summary = bench::finish_run(*proc, *session, {});
     ASSERT_TRUE(summary) << summary.error().message;
     // Real time: the captures alone take 14 × 0.4 s plus a 2 s turn.
     EXPECT_GT(wall, 7.0);
@@ -282,7 +299,7 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   test::TempDir tmp;
   auto b = bench::RealBench::open(*file, {}, op, core::real_clock());
   ASSERT_TRUE(b) << b.error().message;
-  auto session = bench::Session::create(tmp.path() / "s", {{"procedure", "real-short"}});
+  auto session = bench::Session::create(tmp.path() / "s", manifest_of(**b));
   ASSERT_TRUE(session);
   auto r = bench::run_steps(*proc, **b, *session, {});
   ASSERT_FALSE(r);
@@ -307,7 +324,7 @@ TEST_F(RealBench, AnOperatorWhoAbortsStopsTheRunSafely) {
   ASSERT_TRUE(bench::run_steps(*proc, **b2, *again, {}));
   ASSERT_FALSE(op2->asked.empty());
   EXPECT_EQ(op2->asked.front().rfind("x_up: Clamp both nodes in the bracket.", 0), 0u) << op2->asked.front();
-  ASSERT_TRUE(bench::finish_run(*proc, **b2, *again, {}));
+  ASSERT_TRUE(bench::finish_run(*proc, *again, {}));
   EXPECT_TRUE(std::filesystem::exists(tmp.path() / "s/SIM0001.comparison.json"));
 }
 

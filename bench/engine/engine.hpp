@@ -18,6 +18,7 @@
 #include "bench/engine/run_events.hpp"
 #include "bench/engine/run_records.hpp"
 #include "bench/procedure/procedure.hpp"
+#include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
 #include "calib/recording.hpp"
 #include "calib/references.hpp"
@@ -44,9 +45,9 @@ Expected<void> run_steps(const Procedure& procedure, Bench& bench, Session& sess
                          const RunOptions& options = {});
 // One node's recording and references, assembled from the session's captures and journal.
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& session,
-                                                                        const devices::nodes::Identity& id);
+                                                                        const ManifestNode& node);
 // Fits, writes calibration files, comparisons with verdicts, summary.json and (simulated) truth.json;
 // finishes the session.
-Expected<RunSummary> finish_run(const Procedure& procedure, Bench& bench, Session& session, const EventSink& events);
+Expected<RunSummary> finish_run(const Procedure& procedure, Session& session, const EventSink& events);
 
 }  // namespace calbench::bench

@@ -6,7 +6,7 @@
 #include "bench/engine/engine.hpp"
 #include "bench/engine/measurements.hpp"
 #include "bench/fit_outputs.hpp"
-#include "bench/node_identity.hpp"
+#include "bench/session/manifest.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_fit.hpp"
@@ -16,8 +16,7 @@
 
 namespace calbench::bench {
 using nlohmann::json;
-Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s,
-                                                                        const devices::nodes::Identity& id) {
+Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s, const ManifestNode& id) {
   calib::Recording rec;
   rec.source = fmt::format("{}/captures/*/{}.csv", s.dir().string(), id.serial);
   rec.has_gyro = rec.has_temp = true;
@@ -26,8 +25,8 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   refs.node.serial = id.serial;
   refs.node.model = id.model;
   refs.node.firmware = id.firmware;
-  refs.node.accel_datasheet = to_datasheet(id.accel);
-  refs.node.gyro_datasheet = to_datasheet(id.gyro);
+  refs.node.accel_datasheet = id.accel;
+  refs.node.gyro_datasheet = id.gyro;
   for (const auto& r : s.steps()) {
     if (!r.reference) continue;
     const std::string& seg = r.step;
@@ -44,7 +43,11 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   return std::pair{std::move(rec), std::move(refs)};
 }
 
-Expected<RunSummary> finish_run(const Procedure& p, Bench& b, Session& s, const EventSink& events) {
+Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink& events) {
+  // The nodes as the session recorded them when it started (their links
+  // asked once, then): a resumed session finishes with the same identities.
+  auto manifest = manifest_from_json(s.manifest(), (s.dir() / "manifest.json").string());
+  if (!manifest) return tl::unexpected(manifest.error());
   const StepRecords records = step_records(s.steps());
   // What the simulated world was at each step: the same for every node in the bracket.
   std::map<std::string, StepTruth> step_truth;
@@ -52,14 +55,12 @@ Expected<RunSummary> finish_run(const Procedure& p, Bench& b, Session& s, const 
     if (r.truth) step_truth[step] = *r.truth;
   RunSummary summary;
   SessionTruth truth;
-  const std::string created = s.manifest().value("created", "");
-  for (auto* link : b.links()) {
-    auto id = link->identity();
-    if (!id) return tl::unexpected(id.error());
-    auto assembled = node_recording(s, *id);
+  const std::string created = manifest->created;
+  for (const auto& node : manifest->nodes) {
+    auto assembled = node_recording(s, node);
     if (!assembled) return tl::unexpected(assembled.error());
     auto& [rec, refs] = *assembled;
-    truth.nodes[id->serial] = step_truth;
+    truth.nodes[node.serial] = step_truth;
     auto obs = calib::observe(rec, refs);
     if (!obs) return tl::unexpected(obs.error());
     const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());
@@ -74,7 +75,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Bench& b, Session& s, const 
     for (std::size_t k = 0; k < p.steps.size(); ++k)
       for (const auto& lim : p.steps[k].limits)
         verdicts.push_back(verdict(p.steps[k].name, lim,
-                                   measure(lim.measurement, segments_checked(p, k), id->serial, records,
+                                   measure(lim.measurement, segments_checked(p, k), node.serial, records,
                                            scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
     const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
     if (auto w = write_fit_outputs(
@@ -84,7 +85,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Bench& b, Session& s, const 
       return tl::unexpected(w.error());
     bool all_pass = true;
     for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
-    const NodeOutcome outcome{id->serial, fit.accel.method, fit.gyro.method, all_pass ? "PASS" : "FAIL"};
+    const NodeOutcome outcome{node.serial, fit.accel.method, fit.gyro.method, all_pass ? "PASS" : "FAIL"};
     summary.nodes.push_back(outcome);
     if (events) events(outcome);
   }

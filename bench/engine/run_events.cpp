@@ -6,9 +6,8 @@ using nlohmann::json;
 namespace {
 
 json event_json(const StepStarted& e) {
-  return {{"event", "step"},         {"index", e.index},         {"of", e.of},
-          {"step", e.step},          {"kind", e.kind},           {"clock_s", e.clock_s},
-          {"elapsed_s", e.elapsed_s}, {"eta_s", e.eta_s}};
+  return {{"event", "step"},      {"index", e.index},         {"of", e.of},      {"step", e.step}, {"kind", e.kind},
+          {"clock_s", e.clock_s}, {"elapsed_s", e.elapsed_s}, {"eta_s", e.eta_s}};
 }
 
 json event_json(const CaptureReading& e) {

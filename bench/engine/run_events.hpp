@@ -34,7 +34,7 @@ struct StepStarted {
 struct CaptureReading {
   std::string step;
   double captured_s = 0;
-  std::size_t node = 0;                // position in the bracket
+  std::size_t node = 0;               // position in the bracket
   std::array<std::int16_t, 6> raw{};  // ax ay az gx gy gz, counts
   double clock_s = 0;
 };
@@ -71,8 +71,8 @@ struct RunFinished {
   RunSummary summary;
 };
 
-using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, NodeMoved,
-                              PromptShown, ChecksDone, NodeOutcome, RunFinished>;
+using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, NodeMoved, PromptShown,
+                              ChecksDone, NodeOutcome, RunFinished>;
 
 nlohmann::json to_json(const RunEvent& e);
 

@@ -2,7 +2,7 @@
 
 #include <fmt/format.h>
 
-#include "calib/calibration_file.hpp"
+#include "calib/record_json.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 
@@ -44,18 +44,12 @@ json to_json(const SessionManifest& m) {
 
 namespace {
 
-Eigen::Vector3d vec3(const core::JsonFields& f, const json& j, const std::string& path) {
-  f.array(j, path);
-  if (j.size() != 3) f.fail(path, "must be [x, y, z]");
-  Eigen::Vector3d v;
-  for (int i = 0; i < 3; ++i) v[i] = f.number(j[static_cast<std::size_t>(i)], fmt::format("{}[{}]", path, i));
-  return v;
-}
-
 calib::Datasheet datasheet(const core::JsonFields& f, const json& j, const std::string& path) {
+  // A node's datasheet is finite, and its sensitivity divides.
   calib::Datasheet d;
-  d.sensitivity = vec3(f, f.at(j, "sensitivity", path + "."), path + ".sensitivity");
-  d.offset = vec3(f, f.at(j, "offset", path + "."), path + ".offset");
+  d.sensitivity =
+      calib::vector_from(f, f.at(j, "sensitivity", path + "."), path + ".sensitivity", calib::NonFinite::refuse);
+  d.offset = calib::vector_from(f, f.at(j, "offset", path + "."), path + ".offset", calib::NonFinite::refuse);
   for (int i = 0; i < 3; ++i)
     if (d.sensitivity[i] == 0) f.fail(path + ".sensitivity", "must not be 0");
   return d;
