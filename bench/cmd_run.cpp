@@ -1,11 +1,7 @@
 // calbench run / calbench resume: a procedure on a bench (simulated, or a bench file's), into a session.
-#include <fmt/chrono.h>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
-#include <unistd.h>
 
-#include <chrono>
-#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <iostream>
@@ -15,7 +11,6 @@
 #include "bench/commands.hpp"
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
-#include "bench/node_identity.hpp"
 #include "bench/run_printer.hpp"
 #include "bench/run_session.hpp"
 #include "bench/session/manifest.hpp"
@@ -25,7 +20,6 @@
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
-using nlohmann::json;
 
 namespace {
 
