@@ -104,7 +104,8 @@ Runner add_fit_command(CLI::App& app) {
     if (ec) return report_error({ErrorKind::io, fmt::format("cannot create {}: {}", args->out, ec.message())});
     // A calibration already written is never replaced by accident.
     if (!args->force) {
-      std::vector<std::string> names = {calib::comparison_file_name(nf->node.serial)};
+      std::vector<std::string> names = {calib::comparison_file_name(nf->node.serial),
+                                        calib::node_calibration_file_name(nf->node.serial)};
       for (const auto& m : nf->methods)
         if (m.fitted_any()) names.push_back(calib::calibration_file_name(nf->node.serial, m.method));
       for (const auto& n : names)
@@ -138,9 +139,17 @@ Runner add_fit_command(CLI::App& app) {
     if (!written) return report_error(written.error());
     for (const auto& name : written->calibrations) std::cout << "wrote " << (out_dir / name).string() << "\n";
     std::cout << "wrote " << (out_dir / written->comparison).string() << "\n";
+    if (written->node_calibration)
+      std::cout << "wrote " << (out_dir / *written->node_calibration).string() << " (the node's calibration)\n";
     std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
                              nf->accel.method.empty() ? "-" : nf->accel.method,
                              nf->gyro.method.empty() ? "-" : nf->gyro.method);
+    const auto& d = written->decision;
+    if (d.action == calib::NodeAction::flash)
+      std::cout << fmt::format("node {}: flash {} ({})\n", nf->node.serial,
+                               (out_dir / *written->node_calibration).string(), written->node_methods);
+    else
+      std::cout << fmt::format("node {}: {}: {}\n", nf->node.serial, calib::action_name(d.action), d.why);
     return 0;
   };
 }

@@ -1,8 +1,10 @@
 #pragma once
 // What a node's fit leaves on disk, the same for `calbench fit` and for a
-// session's finish: one calibration file per fitted method
-// (SERIAL.METHOD.calib.json) and the comparison (SERIAL.comparison.json),
-// each through the caller's writer (an --out folder, or the session).
+// session's finish: the node's calibration (SERIAL.calib.json, the recommended
+// model of each sensor: the file to flash), one calibration file per fitted
+// method (SERIAL.METHOD.calib.json, for comparison) and the comparison
+// (SERIAL.comparison.json), each through the caller's writer (an --out
+// folder, or the session).
 #include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -11,6 +13,7 @@
 #include <vector>
 
 #include "calib/comparison.hpp"
+#include "calib/node_decision.hpp"
 #include "calib/node_fit.hpp"
 #include "calib/observations.hpp"
 #include "core/error.hpp"
@@ -28,8 +31,11 @@ struct FitOutputOptions {
 using OutputWriter = std::function<Expected<void>(const std::filesystem::path& relative, const std::string& content)>;
 
 struct FitOutputs {
-  std::vector<std::filesystem::path> calibrations;  // as given to the writer
+  std::optional<std::filesystem::path> node_calibration;  // none when no sensor has a recommendation
+  std::string node_methods;                               // "accel newton, gyro full"
+  std::vector<std::filesystem::path> calibrations;        // per method, as given to the writer
   std::filesystem::path comparison;
+  calib::NodeDecision decision;  // flash / recalibrate / reject, and why
 };
 
 Expected<FitOutputs> write_fit_outputs(const calib::NodeFit& fit, const calib::Observations& observations,

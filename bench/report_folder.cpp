@@ -36,7 +36,9 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
                             "--out folder of `calbench fit`",
                             dir.string()));
   reports::ReportInput in;
-  in.dir = dir;
+  // "s1/" is the folder s1: its name titles the report.
+  in.dir = dir.lexically_normal();
+  if (in.dir.filename().empty() && in.dir.has_parent_path()) in.dir = in.dir.parent_path();
   if (fs::exists(dir / "manifest.json", ec)) {
     auto session = Session::open(dir);
     if (!session) return tl::unexpected(session.error());
@@ -79,16 +81,22 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
     read.emplace_back(std::move(*c), p);
   }
   std::map<std::string, std::map<std::string, calib::CalibrationFile>> by_serial;
+  std::map<std::string, std::pair<calib::CalibrationFile, std::string>> node_files;
   for (const auto& p : calibrations) {
     auto text = core::read_text_file(p);
     if (!text) return tl::unexpected(text.error());
     auto c = calib::parse_calibration(*text, p.string());
     if (!c) return tl::unexpected(c.error());  // a file edited by hand or cut short is not reported on
-    by_serial[c->serial][c->method] = *c;
+    if (calib::is_node_calibration(*c))
+      node_files[c->serial] = {*c, p.filename().string()};
+    else
+      by_serial[c->serial][c->method] = *c;
   }
   for (auto& [c, p] : read) {
     const std::string serial = c.serial;
-    in.nodes.push_back(reports::node_report(std::move(c), p.string(), by_serial[serial]));
+    std::optional<std::pair<calib::CalibrationFile, std::string>> node;
+    if (auto it = node_files.find(serial); it != node_files.end()) node = it->second;
+    in.nodes.push_back(reports::node_report(std::move(c), p.string(), by_serial[serial], std::move(node)));
   }
   return in;
 }

@@ -56,14 +56,22 @@ struct Lines {
                            c.value ? fmt::format("{:.4g}", *c.value) : "not measured", c.verdict);
   }
   void operator()(const NodeOutcome& e) const {
-    out << fmt::format("{}node {}: {} — accelerometer {}, gyroscope {}\n", clear(), e.serial, e.verdict, e.accel,
-                       e.gyro);
+    out << fmt::format("{}node {}: {} — {}\n", clear(), e.serial, e.verdict, closing_line(e));
   }
   void operator()(const RunFinished& e) const {
+    int flash = 0, recalibrate = 0, reject = 0;
+    for (const auto& n : e.summary.nodes) {
+      flash += n.action == "flash";
+      recalibrate += n.action == "recalibrate";
+      reject += n.action == "reject";
+    }
+    // The report goes beside the session: a finished session is read-only.
+    std::string name = e.session;
+    while (name.size() > 1 && name.back() == '/') name.pop_back();
     out << fmt::format(
-        "{}session {} finished: calibration files per node are in it; see them with "
+        "{}session {} finished: {} to flash, {} to recalibrate, {} to reject; the report: "
         "`calbench report {} --html {}.report.html`\n",
-        clear(), e.session, e.session, e.session);
+        clear(), name, flash, recalibrate, reject, name, name);
   }
 };
 

@@ -9,6 +9,7 @@
 #include <regex>
 #include <sstream>
 
+#include "calib/c_header.hpp"
 #include "core/csv.hpp"
 #include "core/file_name.hpp"
 #include "core/sha256.hpp"
@@ -264,163 +265,9 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
   return f;
 }
 
-// --- C header -------------------------------------------------------------
-std::string c_string(const std::string& s) {
-  std::string o = "\"";
-  for (unsigned char c : s) {
-    if (c == '"' || c == '\\') {
-      o += '\\';
-      o += static_cast<char>(c);
-    } else if (c < 0x20 || c >= 0x7F || c == '?')
-      o += fmt::format("\\{:03o}", c);  // no trigraphs, no raw bytes
-    else
-      o += static_cast<char>(c);
-  }
-  return o + "\"";
-}
-
-std::string c_num(double v) {
-  return fmt::format("(CALBENCH_REAL){:.17g}", v);
-}
-
-std::string c_vec(const Eigen::Vector3d& v) {
-  return fmt::format("{{{}, {}, {}}}", c_num(v[0]), c_num(v[1]), c_num(v[2]));
-}
-
-// Every field written, so that the struct compiles warning-free in strict C.
-std::string c_sensor(const std::optional<SensorCalibration>& s, std::size_t knots) {
-  const std::string z3 = "{0, 0, 0}";
-  std::string kind = "CALBENCH_MODEL_NONE", sens = z3, off = z3, mat = "{0, 0, 0, 0, 0, 0, 0, 0, 0}", bias = z3,
-              norm = z3, quad = z3, cub = z3, n = z3, counts, values;
-  const Piecewise* p = s ? std::get_if<Piecewise>(&s->model) : nullptr;
-  for (std::size_t a = 0; a < 3; ++a) {
-    std::string c, v;
-    for (std::size_t k = 0; k < knots; ++k) {
-      const bool in = p && k < p->axes[a].counts.size();
-      c += fmt::format("{}{}", k ? ", " : "", in ? c_num(p->axes[a].counts[k]) : "0");
-      v += fmt::format("{}{}", k ? ", " : "", in ? c_num(p->axes[a].values[k]) : "0");
-    }
-    counts += fmt::format("{}{{{}}}", a ? ", " : "", c);
-    values += fmt::format("{}{{{}}}", a ? ", " : "", v);
-  }
-  if (s) {
-    if (const auto* m = std::get_if<PerAxisLinear>(&s->model)) {
-      kind = "CALBENCH_MODEL_PER_AXIS_LINEAR";
-      sens = c_vec(m->sensitivity);
-      off = c_vec(m->offset);
-    } else if (p) {
-      kind = "CALBENCH_MODEL_PIECEWISE";
-      n = fmt::format("{{{}, {}, {}}}", p->axes[0].counts.size(), p->axes[1].counts.size(), p->axes[2].counts.size());
-    } else {
-      const auto& x = std::get<MatrixModel>(s->model);
-      kind = "CALBENCH_MODEL_MATRIX";
-      mat.clear();
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) mat += fmt::format("{}{}", r || c ? ", " : "{", c_num(x.matrix(r, c)));
-      mat += "}";
-      bias = c_vec(x.bias);
-      norm = c_vec(x.normaliser);
-      quad = c_vec(x.quadratic);
-      cub = c_vec(x.cubic);
-    }
-  }
-  return fmt::format("{{{}, {}, {}, {}, {}, {}, {}, {}, {}, {{{}}}, {{{}}}}}", kind, sens, off, mat, bias, norm, quad,
-                     cub, n, counts, values);
-}
-
-std::string to_c_header(const CalibrationFile& f, const std::string& checksum) {
-  std::size_t knots = 2;
-  for (const auto* s : {&f.accel, &f.gyro})
-    if (*s)
-      if (const auto* p = std::get_if<Piecewise>(&(*s)->model))
-        for (const auto& a : p->axes) knots = std::max(knots, a.counts.size());
-  std::string o = fmt::format(
-      "/* calbench calibration of node {}, method {}, written {} by calbench {}.\n"
-      " * Generated from the calibration file with checksum {}; do not edit.\n"
-      " * Include it in one translation unit; CALBENCH_REAL is float unless defined before. */\n",
-      c_string(f.serial), c_string(f.method), c_string(f.created_utc), c_string(f.software_version), checksum);
-  o += R"(#ifndef CALBENCH_CALIBRATION_H
-#define CALBENCH_CALIBRATION_H
-
-#ifndef CALBENCH_REAL
-#define CALBENCH_REAL float
-#endif
-
-#ifndef CALBENCH_CALIBRATION_TYPES
-#define CALBENCH_CALIBRATION_TYPES
-)";
-  o += fmt::format("#define CALBENCH_MAX_KNOTS {}\n", knots);
-  o +=
-      R"(enum { CALBENCH_MODEL_NONE = 0, CALBENCH_MODEL_PER_AXIS_LINEAR = 1, CALBENCH_MODEL_PIECEWISE = 2, CALBENCH_MODEL_MATRIX = 3 };
-
-/* One sensor's model (docs/calibration-file.md):
- *   per-axis linear  value_i = (counts_i - offset_i) / sensitivity_i
- *   piecewise        value_i = linear interpolation between knots, end segments extended
- *   matrix           u_i = (counts_i - bias_i) / normaliser_i; w_i = u_i + quadratic_i u_i^2 + cubic_i u_i^3;
- *                    value = matrix (row-major) * w */
-typedef struct {
-  int kind;
-  CALBENCH_REAL sensitivity[3], offset[3];
-  CALBENCH_REAL matrix[9], bias[3], normaliser[3], quadratic[3], cubic[3];
-  int knots[3];
-  CALBENCH_REAL knot_counts[3][CALBENCH_MAX_KNOTS], knot_values[3][CALBENCH_MAX_KNOTS];
-} calbench_sensor_model;
-
-typedef struct {
-  const char* serial;
-  const char* method;
-  const char* checksum; /* of the calibration file this was generated from */
-  calbench_sensor_model accel; /* g */
-  calbench_sensor_model gyro;  /* deg/s */
-} calbench_calibration_t;
-
-/* Calibrated value of one raw sample; returns 0, or -1 when the sensor has no model. */
-static inline int calbench_apply(const calbench_sensor_model* m, const CALBENCH_REAL raw[3], CALBENCH_REAL out[3]) {
-  int i, k;
-  switch (m->kind) {
-    case CALBENCH_MODEL_PER_AXIS_LINEAR:
-      for (i = 0; i < 3; ++i) out[i] = (raw[i] - m->offset[i]) / m->sensitivity[i];
-      return 0;
-    case CALBENCH_MODEL_PIECEWISE:
-      for (i = 0; i < 3; ++i) {
-        const CALBENCH_REAL* x = m->knot_counts[i];
-        const CALBENCH_REAL* y = m->knot_values[i];
-        int hi = 0;
-        while (hi < m->knots[i] && !(x[hi] > raw[i])) ++hi; /* the first knot above */
-        if (hi < 1) hi = 1;
-        if (hi > m->knots[i] - 1) hi = m->knots[i] - 1;
-        out[i] = y[hi - 1] + (y[hi] - y[hi - 1]) / (x[hi] - x[hi - 1]) * (raw[i] - x[hi - 1]);
-      }
-      return 0;
-    case CALBENCH_MODEL_MATRIX: {
-      CALBENCH_REAL w[3];
-      for (i = 0; i < 3; ++i) {
-        const CALBENCH_REAL u = (raw[i] - m->bias[i]) / m->normaliser[i];
-        w[i] = u + m->quadratic[i] * u * u + m->cubic[i] * u * u * u;
-      }
-      for (i = 0; i < 3; ++i) {
-        out[i] = 0;
-        for (k = 0; k < 3; ++k) out[i] += m->matrix[3 * i + k] * w[k];
-      }
-      return 0;
-    }
-    default:
-      return -1;
-  }
-}
-#endif /* CALBENCH_CALIBRATION_TYPES */
-
-)";
-  o += fmt::format(
-      "static const calbench_calibration_t calbench_calibration = {{\n  {},\n  {},\n  \"{}\",\n  {},\n  {}\n}};\n\n",
-      c_string(f.serial), c_string(f.method), checksum, c_sensor(f.accel, knots), c_sensor(f.gyro, knots));
-  o += "#endif /* CALBENCH_CALIBRATION_H */\n";
-  return o;
-}
-
 }  // namespace
 
-std::string export_calibration(const CalibrationFile& f, ExportFormat format) {
+std::string export_calibration(const CalibrationFile& f, ExportFormat format, const std::string& symbol) {
   switch (format) {
     case ExportFormat::json:
       return to_text(f);
@@ -435,7 +282,43 @@ std::string export_calibration(const CalibrationFile& f, ExportFormat format) {
     case ExportFormat::csv:
       return to_csv(f, checksum(f));
     case ExportFormat::c_header:
-      return to_c_header(f, checksum(f));
+      return c_header(f, checksum(f), symbol);
+  }
+  return {};
+}
+
+Expected<std::string> export_fleet(const std::vector<CalibrationFile>& nodes, const std::string& session,
+                                   ExportFormat format, const std::string& symbol) {
+  if (nodes.empty()) return fail(ErrorKind::invalid_input, fmt::format("{} holds no node calibration", session));
+  switch (format) {
+    case ExportFormat::json:
+    case ExportFormat::yaml: {
+      json doc = {{"schema", kFleetSchema}, {"session", session}, {"nodes", json::array()}};
+      for (const auto& f : nodes) doc["nodes"].push_back(json::parse(to_text(f)));
+      if (format == ExportFormat::json) return doc.dump(2) + "\n";
+      std::string body;
+      yaml_emit(doc, 0, body);
+      return "# calbench calibrations of a session (schema calbench.fleet/1) in YAML; each node's checksum covers the "
+             "JSON it reads back to\n" +
+             body.substr(1);
+    }
+    case ExportFormat::csv: {
+      // Each node's own export, its rows led by the serial: a node's rows with
+      // the first column taken off are its CSV export, SHA-256 row included.
+      std::string out = "serial,section,parameter,value\n";
+      for (const auto& f : nodes) {
+        std::istringstream rows(to_csv(f, checksum(f)));
+        std::string row;
+        std::getline(rows, row);  // its own header
+        while (std::getline(rows, row)) out += core::csv_field(f.serial) + "," + row + "\n";
+      }
+      return out;
+    }
+    case ExportFormat::c_header: {
+      std::vector<std::pair<CalibrationFile, std::string>> with_sums;
+      for (const auto& f : nodes) with_sums.emplace_back(f, checksum(f));
+      return c_fleet_header(with_sums, session, symbol);
+    }
   }
   return {};
 }

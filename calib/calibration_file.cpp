@@ -106,6 +106,11 @@ json content_json(const CalibrationFile& f) {
   if (f.accel) j["accel"] = section_json(*f.accel, Sensor::accel);
   if (f.gyro) j["gyro"] = section_json(*f.gyro, Sensor::gyro);
   j["skipped"] = f.skipped;
+  if (!f.recommendation.empty()) {
+    json r = json::object();
+    for (const auto& [sensor, c] : f.recommendation) r[sensor] = {{"method", c.method}, {"reason", c.reason}};
+    j["recommendation"] = r;
+  }
   return j;
 }
 
@@ -263,6 +268,46 @@ CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& o, con
   return f;
 }
 
+std::optional<CalibrationFile> make_node_calibration(const NodeFit& fit, const std::string& created_utc,
+                                                     const json& source) {
+  CalibrationFile f;
+  f.serial = fit.node.serial;
+  f.model = fit.node.model;
+  f.firmware = fit.node.firmware;
+  f.method = kRecommendedMethod;
+  f.created_utc = created_utc;
+  f.software_version = core::software_version();
+  f.source = source;
+  for (const auto sensor : {Sensor::accel, Sensor::gyro}) {
+    const bool accel = sensor == Sensor::accel;
+    const Recommendation& r = accel ? fit.accel : fit.gyro;
+    const char* key = accel ? "accel" : "gyro";
+    const MethodOutcome* chosen = nullptr;
+    for (const auto& m : fit.methods)
+      if (!r.method.empty() && m.method.name() == r.method) chosen = &m;
+    const SensorOutcome* o = chosen ? (accel ? &chosen->accel : &chosen->gyro) : nullptr;
+    if (!o || !o->fit) {
+      f.skipped[key] = r.reason.empty() ? "no method was recommended" : r.reason;
+      continue;
+    }
+    (accel ? f.accel : f.gyro) = section(*o->fit, o->scores);
+    f.recommendation[key] = SensorChoice{r.method, r.reason};
+  }
+  if (!f.accel && !f.gyro) return std::nullopt;
+  return f;
+}
+
+bool is_node_calibration(const CalibrationFile& file) {
+  return file.method == kRecommendedMethod;
+}
+
+std::string methods_summary(const CalibrationFile& file) {
+  std::string out;
+  if (file.accel) out = "accel " + file.accel->method;
+  if (file.gyro) out += (out.empty() ? "gyro " : ", gyro ") + file.gyro->method;
+  return out;
+}
+
 namespace {
 // The checksum covers the compact canonical dump (keys sorted, shortest
 // round-trip numbers), so reformatting the file does not change it.
@@ -319,7 +364,24 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
       if (!j["skipped"].is_object()) throw Bad{"field 'skipped' must be an object"};
       for (const auto& [sensor, why] : j["skipped"].items()) f.skipped[sensor] = get_str(why, "skipped." + sensor);
     }
+    if (j.contains("recommendation")) {
+      const auto& r = j["recommendation"];
+      if (!r.is_object()) throw Bad{"field 'recommendation' must be an object"};
+      for (const auto& [sensor, c] : r.items()) {
+        const std::string p = "recommendation." + sensor + ".";
+        f.recommendation[sensor] =
+            SensorChoice{get_str(at(c, "method", p), p + "method"), get_str(at(c, "reason", p), p + "reason")};
+      }
+    }
     if (!f.accel && !f.gyro) throw Bad{"the file has neither an 'accel' nor a 'gyro' section"};
+    for (const auto& [sensor, c] : f.recommendation) {
+      const auto* s = sensor == "accel" ? &f.accel : sensor == "gyro" ? &f.gyro : nullptr;
+      if (!s || !*s)
+        throw Bad{fmt::format("field 'recommendation.{}' names a sensor the file has no section for", sensor)};
+      if ((*s)->method != c.method)
+        throw Bad{fmt::format("field 'recommendation.{}.method' is {} but the {} section is from {}", sensor,
+                              core::quote(c.method), sensor, core::quote((*s)->method))};
+    }
     // What was read must be all there is: the typed record written again is the
     // file's content, so an export or a copy of it keeps the checksum.
     if (content_json(f).dump() != j.dump())
@@ -337,6 +399,10 @@ std::string calibration_file_name(const std::string& serial, const MethodSpec& m
   // Serials are checked where they enter (references, devices, manifests,
   // options: core::check_file_name), so the serial is the file name's start.
   return fmt::format("{}.{}.calib.json", serial, method.file_tag());
+}
+
+std::string node_calibration_file_name(const std::string& serial) {
+  return fmt::format("{}.calib.json", serial);
 }
 
 std::string comparison_file_name(const std::string& serial) {

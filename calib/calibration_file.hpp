@@ -1,6 +1,9 @@
 #pragma once
-// The calibration file: one per node and method, schema
-// "calbench.calibration/1" (docs/calibration-file.md). It carries the node's
+// The calibration file, schema "calbench.calibration/1"
+// (docs/calibration-file.md): one per node and method (SERIAL.METHOD.calib.json,
+// for comparison) and the node's own (SERIAL.calib.json, the one to flash),
+// which holds the recommended accelerometer model and the recommended gyroscope
+// model, each from its own best method, with the choice and its reason. It carries the node's
 // identity, per sensor the method, model parameters, references used, residual
 // statistics, uncertainty and verification scores, the software version, the
 // creation time and a SHA-256 checksum over the canonical JSON of everything
@@ -38,9 +41,19 @@ struct SensorCalibration {
   std::optional<SensorDetails> details;  // none in a file read back from a CSV export
 };
 
+// Why a node's file holds a sensor's section from this method.
+struct SensorChoice {
+  std::string method;  // "newton", "piecewise:5", ...
+  std::string reason;  // the recommendation's: "lowest tilt RMSE on the held-out segments (0.0123°)"
+};
+
+// The `method` of a node's file: its sections come from the recommended methods.
+inline constexpr const char* kRecommendedMethod = "recommended";
+
 struct CalibrationFile {
   std::string serial, model, firmware;
-  std::string method;  // the method the file is named after
+  std::string method;                                  // the method the file is named after, or kRecommendedMethod
+  std::map<std::string, SensorChoice> recommendation;  // a node's file only: sensor -> the choice
   std::optional<SensorCalibration> accel, gyro;
   std::map<std::string, std::string> skipped;  // sensor -> why it has no section
   std::string created_utc;                     // ISO 8601
@@ -52,6 +65,16 @@ struct CalibrationFile {
 CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& outcome, const std::string& created_utc,
                                  const nlohmann::json& source);
 
+// The node's file: the accel section of the recommended accel method and the
+// gyro section of the recommended gyro method, `recommendation` saying which and
+// why; a sensor with no recommendation is listed under `skipped` with the reason.
+// None when neither sensor has one.
+std::optional<CalibrationFile> make_node_calibration(const NodeFit& fit, const std::string& created_utc,
+                                                     const nlohmann::json& source);
+bool is_node_calibration(const CalibrationFile& file);
+// "accel newton, gyro full" (a sensor without a section is left out).
+std::string methods_summary(const CalibrationFile& file);
+
 // The file's checksum ("sha256:<hex>"), as to_text writes it.
 std::string checksum(const CalibrationFile& file);
 // Serialises with the checksum; the text ends in a newline.
@@ -61,6 +84,8 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
 
 // "<serial>.<method-tag>.calib.json"; the serial has passed core::check_file_name.
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method);
+// "<serial>.calib.json": the node's file, the one to flash.
+std::string node_calibration_file_name(const std::string& serial);
 // "<serial>.comparison.json": every method's scores for the node.
 std::string comparison_file_name(const std::string& serial);
 

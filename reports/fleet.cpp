@@ -37,6 +37,21 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// A parameter off the datasheet is an advisory, not a limit: the calibration
+// corrects it, but a node this far off may be damaged. It is decided on the
+// value as shown (`decimals`), so "+10.00 against ±10" reads as at the
+// tolerance and is flagged as such, never as beyond it.
+std::optional<std::string> datasheet_advisory(const std::string& sensor, const std::string& parameter, double off,
+                                              double tolerance, const char* unit, int decimals) {
+  const double scale = std::pow(10.0, decimals);
+  const double as_shown = std::round(std::abs(off) * scale), tol = std::round(std::abs(tolerance) * scale);
+  const std::string shown = fmt::format("{:+.{}f}", off, decimals);
+  if (as_shown < tol) return std::nullopt;
+  const char* where = as_shown > tol ? "beyond" : "at";
+  return fmt::format("advisory: {} {} is {} {} off the datasheet, {} its ±{:g} {} tolerance", sensor, parameter, shown,
+                     unit, where, tolerance, unit);
+}
+
 }  // namespace
 
 Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
@@ -69,15 +84,14 @@ Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
             const double s_ds = sheets[k]->sensitivity[axis];
             if (kind == 0) {
               const double pct = 100 * (*v / s_ds - 1);
-              if (std::abs(pct) > o.sensitivity_tolerance_pct)
-                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.1f} % off the datasheet (tolerance ±{:g} %)",
-                                                       sensor, p.name, pct, o.sensitivity_tolerance_pct));
+              if (auto flag = datasheet_advisory(sensor, p.name, pct, o.sensitivity_tolerance_pct, "%", 1))
+                f.nodes[k].flags.push_back(*flag);
             } else {
               const double off = (*v - sheets[k]->offset[axis]) / std::abs(eff[k]->sensitivity[axis]);
               const double tol = sensor == "accel" ? o.accel_offset_tolerance_g : o.gyro_offset_tolerance_dps;
-              if (std::abs(off) > tol)
-                f.nodes[k].flags.push_back(fmt::format("{} {} is {:+.3g} {} off the datasheet (tolerance ±{:g})",
-                                                       sensor, p.name, off, sensor == "accel" ? "g" : "°/s", tol));
+              const bool accel = sensor == "accel";
+              if (auto flag = datasheet_advisory(sensor, p.name, off, tol, accel ? "g" : "°/s", accel ? 3 : 2))
+                f.nodes[k].flags.push_back(*flag);
             }
           }
         }
@@ -98,8 +112,8 @@ Fleet analyse_fleet(const ReportInput& in, const FleetOptions& o) {
                                      : (std::abs(diff) > 1e-12 * std::max(1.0, std::abs(p.median)) ? INFINITY : 0);
             if (std::abs(z) > o.robust_z)
               f.nodes[k].flags.push_back(
-                  fmt::format("{} {} = {:.6g} is an outlier among the nodes (median {:.6g}, robust z {:.1f})", sensor,
-                              p.name, *p.values[k], p.median, z));
+                  fmt::format("advisory: {} {} = {:.6g} is an outlier among the nodes (median {:.6g}, robust z {:.1f})",
+                              sensor, p.name, *p.values[k], p.median, z));
           }
         }
         f.parameters.push_back(std::move(p));

@@ -9,6 +9,8 @@
 // runs against time (Figure 6); the recommendation and why; the recommended
 // models' parameters with uncertainty; the procedure's verdicts. First, the
 // fleet: every node, its parameters' spread against the datasheet, outliers.
+// Last, what to do with each node: flash its SERIAL.calib.json, recalibrate or
+// reject it (calib/node_decision.hpp).
 //
 // Numbers are formatted as `calbench compare` prints them; CSV cells carry
 // full precision.
@@ -49,6 +51,7 @@ struct Report {
   std::vector<Table> fleet_tables;
   std::vector<Plot> fleet_plots;
   std::vector<NodeSection> nodes;
+  std::vector<std::string> to_do;  // the closing lines: per node, flash / recalibrate / reject
 };
 
 Report build_report(const ReportInput& input, const Fleet& fleet);

@@ -311,12 +311,12 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
   }
   r.facts.push_back(fmt::format("nodes: {}", in.nodes.size()));
   // The fleet.
-  Table all{
-      "fleet",
-      "Every node",
-      {"serial", "model", "firmware", "accel method", "tilt RMSE°", "gyro method", "rate RMSE°/s", "verdict", "flags"},
-      {},
-      ""};
+  Table all{"fleet",
+            "Every node",
+            {"serial", "model", "firmware", "accel method", "tilt RMSE°", "gyro method", "rate RMSE°/s", "verdict",
+             "to do", "calibration to flash", "flags"},
+            {},
+            ""};
   for (std::size_t k = 0; k < in.nodes.size(); ++k) {
     const auto& n = in.nodes[k];
     auto score = [&](calib::Sensor sensor) {
@@ -329,11 +329,20 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     std::string flags;
     for (const auto& f : fleet.nodes[k].flags) flags += (flags.empty() ? "" : "; ") + f;
     const std::string verdict = node_verdict(n);
+    const auto decision = n.decision();
+    const std::string action = decision ? calib::action_name(decision->action) : "-";
     all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(n.recommended("accel")),
                         score(calib::Sensor::accel), text(n.recommended("gyro")), score(calib::Sensor::gyro),
-                        text(verdict, verdict == "FAIL"), text(flags.empty() ? "-" : flags, !flags.empty())});
+                        text(verdict, verdict == "FAIL"), text(action, decision && action != "flash"),
+                        text(n.node_calibration ? n.node_calibration_file : "-"),
+                        text(flags.empty() ? "-" : flags, !flags.empty())});
+    r.to_do.push_back(fmt::format("{}: {}", n.serial, n.to_do()));
   }
-  all.caption = "flags: a parameter off the datasheet beyond its tolerance, an outlier among the nodes, or a FAIL";
+  all.caption =
+      "to do: flash the node's calibration, recalibrate (the data cannot vouch for it) or reject (a limit FAILed); "
+      "flags: FAILs, and advisories — a parameter off the datasheet beyond (or at) its tolerance, or an outlier among "
+      "the nodes: not limits, the calibration corrects them, but a node this far off may have been dropped or "
+      "damaged: inspect it before flashing";
   r.fleet_tables.push_back(std::move(all));
   Table spread{"fleet_parameters",
                "Parameter spread against the datasheet (recommended calibrations, as S and O of eq. 6)",
@@ -383,6 +392,7 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
                                         rec.reason));
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
+    sec.summary.push_back("to do: " + n.to_do());
     // Fits beyond a sane residual (calib/node_fit.hpp), said where the technician looks.
     for (const auto& w : n.comparison.warnings) sec.summary.push_back("warning: " + w);
     accel_part(n, sec);

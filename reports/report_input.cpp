@@ -1,5 +1,7 @@
 #include "reports/report_input.hpp"
 
+#include <fmt/format.h>
+
 namespace calbench::reports {
 
 std::string NodeReport::recommended(const std::string& sensor) const {
@@ -13,9 +15,30 @@ const calib::SensorCalibration* NodeReport::recommended_calibration(const std::s
   return s ? &*s : nullptr;
 }
 
+std::optional<calib::NodeDecision> NodeReport::decision() const {
+  const bool recommends = !recommended("accel").empty() || !recommended("gyro").empty();
+  if (!node_calibration && recommends) return std::nullopt;
+  return calib::decide_node(comparison, node_calibration.has_value());
+}
+
+std::string NodeReport::to_do() const {
+  const auto d = decision();
+  if (!d)
+    return fmt::format("no {} in the folder (an older calbench wrote it): fit it again to get the file to flash",
+                       calib::node_calibration_file_name(serial));
+  if (d->action == calib::NodeAction::flash)
+    return fmt::format("flash {} ({})", node_calibration_file, calib::methods_summary(*node_calibration));
+  return fmt::format("{}: {}", calib::action_name(d->action), d->why);
+}
+
 NodeReport node_report(calib::Comparison comparison, std::string comparison_file,
-                       std::map<std::string, calib::CalibrationFile> calibrations) {
+                       std::map<std::string, calib::CalibrationFile> calibrations,
+                       std::optional<std::pair<calib::CalibrationFile, std::string>> node_calibration) {
   NodeReport n;
+  if (node_calibration) {
+    n.node_calibration = std::move(node_calibration->first);
+    n.node_calibration_file = std::move(node_calibration->second);
+  }
   n.serial = comparison.serial;
   n.model = comparison.model;
   n.firmware = comparison.firmware;

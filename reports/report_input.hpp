@@ -14,13 +14,16 @@
 
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
+#include "calib/node_decision.hpp"
 
 namespace calbench::reports {
 
 struct NodeReport {
   std::string serial, model, firmware;
   calib::Comparison comparison;
-  std::map<std::string, calib::CalibrationFile> calibrations;  // by method name ("piecewise:5")
+  std::map<std::string, calib::CalibrationFile> calibrations;  // per method, by method name ("piecewise:5")
+  std::optional<calib::CalibrationFile> node_calibration;      // SERIAL.calib.json: the one to flash
+  std::string node_calibration_file;                           // its file name
   std::optional<calib::Datasheet> accel_datasheet, gyro_datasheet;
   std::string comparison_file;
 
@@ -28,6 +31,11 @@ struct NodeReport {
   // calibration of that sensor when the folder holds it.
   std::string recommended(const std::string& sensor) const;
   const calib::SensorCalibration* recommended_calibration(const std::string& sensor) const;
+  // flash / recalibrate / reject (calib/node_decision.hpp); none for a folder an
+  // older calbench wrote, which has no SERIAL.calib.json.
+  std::optional<calib::NodeDecision> decision() const;
+  // "flash SIM0006.calib.json (accel newton, gyro full)", "reject: …", or what an older folder lacks.
+  std::string to_do() const;
 };
 
 // What a session ran, from its manifest.
@@ -45,6 +53,7 @@ struct ReportInput {
 // A node's report from its comparison and the calibration files of its serial
 // (older comparisons carry no datasheet: the datasheet method's file gives it).
 NodeReport node_report(calib::Comparison comparison, std::string comparison_file,
-                       std::map<std::string, calib::CalibrationFile> calibrations);
+                       std::map<std::string, calib::CalibrationFile> calibrations,
+                       std::optional<std::pair<calib::CalibrationFile, std::string>> node_calibration = std::nullopt);
 
 }  // namespace calbench::reports

@@ -143,7 +143,9 @@ std::string render_html(const Report& r) {
     }
     o += "</section>\n";
   }
-  o += "</body>\n</html>\n";
+  o += "<section class=\"to-do\">\n<h2>What to do with each node</h2>\n<ul>";
+  for (const auto& line : r.to_do) o += fmt::format("<li>{}</li>", escape_html(line));
+  o += "</ul>\n</section>\n</body>\n</html>\n";
   return o;
 }
 
@@ -161,7 +163,9 @@ std::string render_markdown(const Report& r) {
     for (const auto& t : n.tables)
       if (!detail(t) || t.id == "parameters") o += md_table(t);
   }
-  o += "_Plots and per-segment tables are in the HTML report (`--html`) and the CSV files (`--csv`)._\n";
+  o += "## What to do with each node\n\n";
+  for (const auto& line : r.to_do) o += fmt::format("- {}\n", md_escape(line));
+  o += "\n_Plots and per-segment tables are in the HTML report (`--html`) and the CSV files (`--csv`)._\n";
   return o;
 }
 

@@ -31,6 +31,16 @@ TEST(Cli, FitWritesOneFilePerMethod) {
   }
   EXPECT_TRUE(std::filesystem::exists(out.path() / "SIM0001.comparison.json"));
   EXPECT_NE(r.out.find("recommended: accelerometer full, gyroscope full"), std::string::npos) << r.out;
+  // The node's own file, the one to flash, and what to do with it.
+  const auto node = out.path() / "SIM0001.calib.json";
+  auto n = calib::parse_calibration(test::read_file(node), node.string());
+  ASSERT_TRUE(n) << n.error().message;
+  EXPECT_EQ(n->method, "recommended");
+  EXPECT_EQ(n->accel->method, "full");
+  EXPECT_EQ(n->gyro->method, "full");
+  EXPECT_NE(r.out.find("wrote " + node.string() + " (the node's calibration)\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("node SIM0001: flash " + node.string() + " (accel full, gyro full)\n"), std::string::npos)
+      << r.out;
   // piecewise:7 has too few gyro rates: said, not silently dropped.
   EXPECT_NE(r.err.find("piecewise:7 gyroscope: not fitted: piecewise:7: gyro axis x has 6 distinct reference levels"),
             std::string::npos)

@@ -125,13 +125,13 @@ int main(void) {
   double r[6];
   CALBENCH_REAL raw[3], out[3];
   int i;
-  printf("%s %s %s\n", calbench_calibration.serial, calbench_calibration.method, calbench_calibration.checksum);
+  printf("%s %s %s\n", calbench_sim0001.serial, calbench_sim0001.method, calbench_sim0001.checksum);
   while (fgets(line, sizeof line, stdin)) {
     if (sscanf(line, "%lf %lf %lf %lf %lf %lf", &r[0], &r[1], &r[2], &r[3], &r[4], &r[5]) != 6) continue;
     for (i = 0; i < 3; ++i) raw[i] = (CALBENCH_REAL)r[i];
-    if (calbench_apply(&calbench_calibration.accel, raw, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+    if (calbench_apply(&calbench_sim0001.accel, raw, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
     for (i = 0; i < 3; ++i) raw[i] = (CALBENCH_REAL)r[3 + i];
-    if (calbench_apply(&calbench_calibration.gyro, raw, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+    if (calbench_apply(&calbench_sim0001.gyro, raw, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
     printf("\n");
   }
   return 0;

@@ -352,15 +352,46 @@ TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
   for (std::size_t k = 0; k + 1 < sx.size(); ++k)
     EXPECT_TRUE(fleet.nodes[k].flags.empty()) << fleet.nodes[k].flags.front();
   ASSERT_EQ(fleet.nodes.back().flags.size(), 2u);
-  EXPECT_EQ(fleet.nodes.back().flags[0], "accel S_x is +17.5 % off the datasheet (tolerance ±10 %)");
-  EXPECT_NE(fleet.nodes.back().flags[1].find("accel S_x = 470 is an outlier among the nodes (median 400.25"),
+  EXPECT_EQ(fleet.nodes.back().flags[0],
+            "advisory: accel S_x is +17.5 % off the datasheet, beyond its ±10 % tolerance");
+  EXPECT_NE(fleet.nodes.back().flags[1].find("advisory: accel S_x = 470 is an outlier among the nodes (median 400.25"),
             std::string::npos)
       << fleet.nodes.back().flags[1];
   // With four nodes the spread among them says too little: only the datasheet flags.
   in.nodes.erase(in.nodes.begin(), in.nodes.begin() + 2);
   fleet = reports::analyse_fleet(in);
   ASSERT_EQ(fleet.nodes.back().flags.size(), 1u);
-  EXPECT_EQ(fleet.nodes.back().flags[0], "accel S_x is +17.5 % off the datasheet (tolerance ±10 %)");
+  EXPECT_EQ(fleet.nodes.back().flags[0],
+            "advisory: accel S_x is +17.5 % off the datasheet, beyond its ±10 % tolerance");
+}
+
+// A flag is decided on the value as it is shown: +10.00 against ±10 is at the
+// tolerance (and says so), +10.01 beyond it, +9.99 not flagged.
+TEST(Fleet, DatasheetAdvisoriesUseTheRoundingTheyShow) {
+  const calib::Datasheet ds{Eigen::Vector3d(2.73, 2.73, 2.73), Eigen::Vector3d(2048, 2048, 2048)};
+  auto flags_for = [&](double off_dps) {
+    reports::ReportInput in;
+    reports::NodeReport n;
+    n.serial = "N1";
+    n.comparison.gyro.method = "linear";
+    n.gyro_datasheet = ds;
+    calib::CalibrationFile f;
+    f.serial = n.serial;
+    f.method = "linear";
+    Eigen::Vector3d offset = ds.offset;
+    offset[1] += off_dps * 2.73;
+    f.gyro = calib::SensorCalibration{"linear", calib::PerAxisLinear{ds.sensitivity, offset}, std::nullopt};
+    n.calibrations["linear"] = f;
+    in.nodes.push_back(n);
+    return reports::analyse_fleet(in).nodes[0].flags;
+  };
+  EXPECT_TRUE(flags_for(9.99).empty());
+  auto at = flags_for(9.996);
+  ASSERT_EQ(at.size(), 1u);
+  EXPECT_EQ(at[0], "advisory: gyro O_y is +10.00 °/s off the datasheet, at its ±10 °/s tolerance");
+  auto beyond = flags_for(10.04);
+  ASSERT_EQ(beyond.size(), 1u);
+  EXPECT_EQ(beyond[0], "advisory: gyro O_y is +10.04 °/s off the datasheet, beyond its ±10 °/s tolerance");
 }
 
 TEST(Svg, TicksAndEscaping) {

@@ -382,3 +382,26 @@ TEST(Run, ANodeThatNeverKeepsStillIsAnError) {
   EXPECT_NE(r.error().message.find("° during the capture (allowed 0.020° + "), std::string::npos) << r.error().message;
   EXPECT_NE(r.error().message.find("° of noise) for 30 s"), std::string::npos) << r.error().message;
 }
+
+// The closing line names what to do per node and a report command that works
+// as printed: beside the session (a finished session is read-only), titled by
+// the session's name even when --out ends in a slash.
+TEST(Run, TheClosingLinesSayWhatToDoAndTheirReportCommandWorks) {
+  test::TempDir tmp;
+  const std::string out = (tmp.path() / "s1").string() + "/";
+  auto r = test::run_calbench(fmt::format("run full-short --nodes 2 --seed 3 --out '{}'", out));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("node SIM0001: PASS — flash SIM0001.calib.json (accel "), std::string::npos) << r.out;
+  const std::string s1 = (tmp.path() / "s1").string();
+  const std::string suggested = fmt::format("report {} --html {}.report.html", s1, s1);
+  EXPECT_NE(r.out.find(fmt::format("session {} finished: 2 to flash, 0 to recalibrate, 0 to reject; the report: "
+                                   "`calbench {}`",
+                                   s1, suggested)),
+            std::string::npos)
+      << r.out;
+  auto report = test::run_calbench(suggested);
+  ASSERT_EQ(report.exit_code, 0) << report.err;
+  EXPECT_NE(test::read_file(s1 + ".report.html").find("<h1>Calibration report — session s1</h1>"), std::string::npos);
+  auto md = test::run_calbench(fmt::format("report '{}' --markdown", out));
+  EXPECT_EQ(md.out.rfind("# Calibration report — session s1\n", 0), 0u) << md.out.substr(0, 80);
+}

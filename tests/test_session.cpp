@@ -160,18 +160,37 @@ TEST(JournalRecords, ARecordCalbenchCouldNotHaveWrittenIsNamedWithItsField) {
 
 TEST(RunRecords, SummaryAndTruthCarryASchemaAndReadBack) {
   RunSummary summary;
-  summary.nodes = {{"SIM0001", "full", "newton", "PASS"}, {"SIM0002", "full", "full", "FAIL"}};
+  summary.nodes = {{"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json", "flash", "every limit passed"},
+                   {"SIM0002", "full", "full", "FAIL", "SIM0002.calib.json", "reject", "out of limits: check_30 …"}};
   const auto sj = to_json(summary);
-  EXPECT_EQ(sj, nlohmann::json::parse(R"({"schema": 1, "nodes": [
-      {"serial": "SIM0001", "accel": "full", "gyro": "newton", "verdict": "PASS"},
-      {"serial": "SIM0002", "accel": "full", "gyro": "full", "verdict": "FAIL"}]})"));
+  EXPECT_EQ(sj, nlohmann::json::parse(R"({"schema": 2, "nodes": [
+      {"serial": "SIM0001", "accel": "full", "gyro": "newton", "verdict": "PASS", "calibration": "SIM0001.calib.json",
+       "action": "flash", "why": "every limit passed"},
+      {"serial": "SIM0002", "accel": "full", "gyro": "full", "verdict": "FAIL", "calibration": "SIM0002.calib.json",
+       "action": "reject", "why": "out of limits: check_30 …"}]})"));
   auto back = run_summary_from_json(sj, "summary.json");
   ASSERT_TRUE(back) << back.error().message;
   EXPECT_EQ(to_json(*back), sj);
-  // calbench 0.1.0's summary had no schema.
+  EXPECT_EQ(closing_line(back->nodes[0]), "flash SIM0001.calib.json (accel full, gyro newton)");
+  EXPECT_EQ(closing_line(back->nodes[1]), "reject: out of limits: check_30 …");
+  // calbench 0.1.0's summary had no schema; schema 1 had no file, action or why.
   EXPECT_TRUE(run_summary_from_json(nlohmann::json::parse(R"({"nodes": []})"), "old.json"));
-  EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"schema": 2, "nodes": []})"), "new.json").error().message,
-            "new.json: field 'schema' is 2: written by a newer calbench (this one reads 1)");
+  auto one = run_summary_from_json(
+      nlohmann::json::parse(R"({"schema": 1, "nodes": [{"serial": "A", "accel": "full", "gyro": "full",
+                                                         "verdict": "PASS"}]})"),
+      "one.json");
+  ASSERT_TRUE(one) << one.error().message;
+  EXPECT_EQ(one->nodes[0].action, "");
+  EXPECT_EQ(closing_line(one->nodes[0]), "PASS");
+  EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"schema": 3, "nodes": []})"), "new.json").error().message,
+            "new.json: field 'schema' is 3: written by a newer calbench (this one reads 2)");
+  EXPECT_EQ(run_summary_from_json(
+                nlohmann::json::parse(R"({"schema": 2, "nodes": [{"serial": "A", "accel": "full", "gyro": "full",
+                    "verdict": "PASS", "calibration": "A.calib.json", "action": "burn", "why": ""}]})"),
+                "s.json")
+                .error()
+                .message,
+            "s.json: field 'nodes[0].action' is \"burn\"; expected flash, recalibrate or reject");
   EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"nodes": [{"serial": 1}]})"), "bad.json").error().message,
             "bad.json: field 'nodes[0].serial' must be a string");
 
@@ -203,16 +222,17 @@ TEST(RunEvents, EachEventIsOneJsonObjectNamedByItsKind) {
                                       "raw": [1, 2, 3, -4, 5, 6], "clock_s": 11.0})"));
   EXPECT_EQ(to_json(RunEvent{TableReading{"spin", 199.9, 3.0}}),
             nlohmann::json::parse(R"({"event": "reading", "step": "spin", "table_dps": 199.9, "clock_s": 3.0})"));
-  EXPECT_EQ(to_json(RunEvent{NodeOutcome{"SIM0001", "full", "newton", "PASS"}}),
-            nlohmann::json::parse(R"({"event": "node_done", "serial": "SIM0001", "accel": "full",
-                                      "gyro": "newton", "verdict": "PASS"})"));
+  EXPECT_EQ(to_json(RunEvent{NodeOutcome{"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json", "flash", "fine"}}),
+            nlohmann::json::parse(R"({"event": "node_done", "serial": "SIM0001", "accel": "full", "gyro": "newton",
+                                "verdict": "PASS", "calibration": "SIM0001.calib.json", "action": "flash",
+                                "why": "fine"})"));
   NodeChecks checks{{"SIM0001", {calib::Verdict{"check", "noise_counts", 2.5, std::nullopt, 5.0, "PASS"}}}};
   const auto v = to_json(RunEvent{ChecksDone{"check", "is it quiet?", checks}});
   EXPECT_EQ(v["event"], "verify");
   EXPECT_EQ(v["checks"]["SIM0001"][0]["verdict"], "PASS");
   const auto f = to_json(RunEvent{RunFinished{"s1", RunSummary{}}});
   EXPECT_EQ(f,
-            nlohmann::json::parse(R"({"event": "finished", "session": "s1", "summary": {"schema": 1, "nodes": []}})"));
+            nlohmann::json::parse(R"({"event": "finished", "session": "s1", "summary": {"schema": 2, "nodes": []}})"));
 }
 
 // A session written by calbench 0.1.0 (fixtures/sessions/): every file reads

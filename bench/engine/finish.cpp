@@ -15,7 +15,6 @@
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
-using nlohmann::json;
 Expected<std::pair<calib::Recording, calib::References>> node_recording(const Session& s, const ManifestNode& id) {
   calib::Recording rec;
   rec.source = fmt::format("{}/captures/*/{}.csv", s.dir().string(), id.serial);
@@ -78,14 +77,19 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
                                    measure(lim.measurement, segments_checked(p, k), node.serial, records,
                                            scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
     const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
-    if (auto w = write_fit_outputs(
-            fit, *obs, out,
-            [&](const std::filesystem::path& name, const std::string& content) { return s.write_file(name, content); });
-        !w)
-      return tl::unexpected(w.error());
+    auto written = write_fit_outputs(
+        fit, *obs, out,
+        [&](const std::filesystem::path& name, const std::string& content) { return s.write_file(name, content); });
+    if (!written) return tl::unexpected(written.error());
     bool all_pass = true;
     for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
-    const NodeOutcome outcome{node.serial, fit.accel.method, fit.gyro.method, all_pass ? "PASS" : "FAIL"};
+    const NodeOutcome outcome{node.serial,
+                              fit.accel.method,
+                              fit.gyro.method,
+                              all_pass ? "PASS" : "FAIL",
+                              written->node_calibration ? written->node_calibration->string() : "",
+                              calib::action_name(written->decision.action),
+                              written->decision.why};
     summary.nodes.push_back(outcome);
     if (events) events(outcome);
   }

@@ -24,7 +24,18 @@ std::string string_field(const JsonFields& f, const json& j, const char* key, co
 }  // namespace
 
 json to_json(const NodeOutcome& n) {
-  return {{"serial", n.serial}, {"accel", n.accel}, {"gyro", n.gyro}, {"verdict", n.verdict}};
+  return {{"serial", n.serial},           {"accel", n.accel},   {"gyro", n.gyro}, {"verdict", n.verdict},
+          {"calibration", n.calibration}, {"action", n.action}, {"why", n.why}};
+}
+
+std::string closing_line(const NodeOutcome& n) {
+  std::string methods;
+  if (!n.accel.empty()) methods = "accel " + n.accel;
+  if (!n.gyro.empty()) methods += (methods.empty() ? "gyro " : ", gyro ") + n.gyro;
+  if (n.action == "flash") return fmt::format("flash {} ({})", n.calibration, methods);
+  if (n.action == "reject") return fmt::format("reject: {}", n.why);
+  if (n.action == "recalibrate") return fmt::format("recalibrate: {}", n.why);
+  return n.verdict;  // a summary of calbench 0.1.0 says no more
 }
 
 json to_json(const RunSummary& s) {
@@ -51,8 +62,21 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
     for (std::size_t i = 0; i < nodes.size(); ++i) {
       const std::string p = fmt::format("nodes[{}]", i);
       const auto& e = f.object(nodes[i], p);
-      s.nodes.push_back({string_field(f, e, "serial", p + "."), string_field(f, e, "accel", p + "."),
-                         string_field(f, e, "gyro", p + "."), string_field(f, e, "verdict", p + ".")});
+      NodeOutcome n{string_field(f, e, "serial", p + "."),
+                    string_field(f, e, "accel", p + "."),
+                    string_field(f, e, "gyro", p + "."),
+                    string_field(f, e, "verdict", p + "."),
+                    "",
+                    "",
+                    ""};
+      if (s.schema >= 2) {
+        n.calibration = string_field(f, e, "calibration", p + ".");
+        n.action = string_field(f, e, "action", p + ".");
+        n.why = string_field(f, e, "why", p + ".");
+        if (n.action != "flash" && n.action != "recalibrate" && n.action != "reject")
+          f.fail(p + ".action", fmt::format("is \"{}\"; expected flash, recalibrate or reject", n.action));
+      }
+      s.nodes.push_back(std::move(n));
     }
     return s;
   });

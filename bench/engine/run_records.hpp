@@ -2,13 +2,16 @@
 // The files a session's finish writes beside the calibrations, as typed
 // records (one to_json / from_json each):
 //
-//   summary.json  {"schema": 1, "nodes": [{"serial", "accel", "gyro", "verdict"}]}
-//                 the recommended method per sensor and PASS / FAIL per node
+//   summary.json  {"schema": 2, "nodes": [{"serial", "accel", "gyro", "verdict", "calibration",
+//                                          "action", "why"}]}
+//                 the recommended method per sensor, PASS / FAIL, the node's file
+//                 to flash and what to do with the node (calib/node_decision.hpp)
 //   truth.json    {"schema": 1, "nodes": {SERIAL: {STEP: {"acc_g", "rate_dps"}}}}
 //                 what each node truly felt at each step (simulated benches only)
 //
 // Sessions of calbench 0.1.0 wrote summary.json without "schema" and
-// truth.json as {SERIAL: {STEP: ...}}; both still read.
+// truth.json as {SERIAL: {STEP: ...}}; both still read, as does schema 1 of
+// summary.json (no calibration, action or why: those read empty).
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -19,14 +22,20 @@
 
 namespace calbench::bench {
 
-inline constexpr int kRunSummarySchema = 1;
+inline constexpr int kRunSummarySchema = 2;
 inline constexpr int kSessionTruthSchema = 1;
 
 struct NodeOutcome {
   std::string serial;
   std::string accel, gyro;  // recommended methods
   std::string verdict;      // PASS or FAIL
+  std::string calibration;  // the node's file to flash, "SIM0006.calib.json" ("" when none)
+  std::string action;       // flash, recalibrate or reject
+  std::string why;          // the reason for the action
 };
+
+// "SIM0006: flash SIM0006.calib.json (accel newton, gyro full)", or what to do instead.
+std::string closing_line(const NodeOutcome& n);
 
 struct RunSummary {
   int schema = kRunSummarySchema;
