@@ -53,6 +53,7 @@ int run_cli(int argc, char** argv) {
   runners["export"] = add_export_command(app);
   runners["procedures"] = add_procedures_command(app);
   runners["profiles"] = add_profiles_command(app);
+  runners["check"] = add_check_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

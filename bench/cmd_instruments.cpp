@@ -1,11 +1,15 @@
 // calbench read inclinometer|turntable, calbench turntable set-rate|stop, calbench sim
 #include <fmt/format.h>
+#include <poll.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
+#include <cmath>
 #include <csignal>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "bench/commands.hpp"
@@ -177,10 +181,13 @@ Runner add_sim_command(CLI::App& app) {
     std::string faults;
     double seconds = 0;
     std::uint64_t seed = 1;
-    bool json = false;
+    bool json = false, control = false;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("sim", "serve a simulated inclinometer and turntable as real Modbus devices");
+  cmd->add_flag("--control", a->control,
+                "read `tilt X Y` lines on standard input and tilt the simulated inclinometer (the technician's "
+                "hands when a bench is rehearsed against the simulator); each is answered `tilt X Y` on stdout");
   cmd->add_option("--tcp", a->tcp, "loopback address to listen on, HOST:PORT (port 0: a free one)")
       ->default_val("127.0.0.1:0");
   cmd->add_flag("--rtu", a->rtu, "also serve Modbus RTU on a pseudo-terminal");
@@ -191,7 +198,9 @@ Runner add_sim_command(CLI::App& app) {
   cmd->add_option("--seconds", a->seconds, "stop after this many seconds (default: until Ctrl-C)");
   cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1);
   cmd->add_flag("--json", a->json, "print the endpoints as one JSON object");
-  cmd->footer("Prints where each device is (port and unit) and serves until Ctrl-C or SIGTERM.");
+  cmd->footer(
+      "Prints where each device is (port and unit) and serves until Ctrl-C or SIGTERM (or, with --control, "
+      "until standard input closes).");
   return [a] {
     auto ip = load_profile(a->inclinometer);
     if (!ip) return error_exit(ip.error());
@@ -245,9 +254,37 @@ Runner add_sim_command(CLI::App& app) {
     }
     SignalScope signals;
     const auto start = std::chrono::steady_clock::now();
+    std::string pending;  // --control: what stdin has brought, up to its last newline
+    bool input_open = a->control;
     while (!g_signal &&
-           (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds)))
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+           (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds))) {
+      if (!input_open) {
+        if (a->control) break;  // stdin closed: whoever drove the simulator is done
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        continue;
+      }
+      pollfd in{STDIN_FILENO, POLLIN, 0};
+      if (poll(&in, 1, 20) <= 0) continue;
+      char buf[512];
+      const ssize_t n = read(STDIN_FILENO, buf, sizeof buf);
+      if (n <= 0) {
+        input_open = false;
+        continue;
+      }
+      pending.append(buf, static_cast<std::size_t>(n));
+      for (std::size_t eol; (eol = pending.find('\n')) != std::string::npos; pending.erase(0, eol + 1)) {
+        std::istringstream line(pending.substr(0, eol));
+        std::string word;
+        double x = 0, y = 0;
+        if (line >> word && word == "tilt" && line >> x >> y && std::abs(x) <= 180 && std::abs(y) <= 90) {
+          incl->set_tilt(x, y);
+          std::cout << fmt::format("tilt {:g} {:g}", x, y) << std::endl;
+        } else {
+          spdlog::error("--control: {}: expected `tilt X Y` (X within ±180°, Y within ±90°)",
+                        pending.substr(0, std::min<std::size_t>(eol, 80)));
+        }
+      }
+    }
     server.stop();
     const auto& st = server.stats();
     spdlog::info("served {} requests ({} dropped, {} late, {} corrupted, {} exceptions, {} disconnects)",

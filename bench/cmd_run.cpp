@@ -76,7 +76,7 @@ Runner add_run_command(CLI::App& app) {
   struct Args {
     std::string procedure = "paper", out, bench_file;
     std::uint64_t seed = 1;
-    int nodes = 4, rate = 200;
+    int sim = 0, rate = 200;  // sim 0: 4 on the simulated bench, the bench file's own nodes with --bench
     bool json = false, yes = false;
   };
   auto a = std::make_shared<Args>();
@@ -89,10 +89,11 @@ Runner add_run_command(CLI::App& app) {
   cmd->add_option("--out", a->out, "session folder (default: sessions/<procedure>-<time>)");
   // A real bench has no seed and its nodes are the ones connected.
   cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1)->excludes(bench_opt);
-  cmd->add_option("--nodes", a->nodes, "simulated nodes in the bracket")
-      ->default_val(4)
-      ->check(CLI::Range(1, 32))
-      ->excludes(bench_opt);
+  cmd->add_option("--sim", a->sim,
+                  "simulated nodes in the bracket (default 4); with --bench, a rehearsal: the bench's real "
+                  "instruments with N simulated nodes (docs/bench-file.md)")
+      ->check(CLI::Range(1, 32));
+  add_deprecated_option(cmd, "--nodes", "--sim", a->sim);
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json,
                 "one JSON event per line (operator questions too; answer each with a line on stdin)");
@@ -112,7 +113,7 @@ Runner add_run_command(CLI::App& app) {
     request.procedure = a->procedure;
     request.bench_file = a->bench_file;
     request.seed = a->seed;
-    request.nodes = a->nodes;
+    request.nodes = a->sim ? a->sim : a->bench_file.empty() ? 4 : 0;
     request.rate_hz = a->rate;
     request.out = a->out;
     request.op = make_operator(a->yes, a->json);

@@ -2,8 +2,11 @@
 // The calbench subcommands. Each registers itself on the CLI11 app and returns
 // a runner that yields the process exit code; messages go to stderr through
 // spdlog, results to stdout.
+#include <spdlog/spdlog.h>
+
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <string>
 
 namespace calbench::bench {
 
@@ -12,6 +15,20 @@ using Runner = std::function<int()>;
 // Exit codes: 0 success, 1 an error the user can act on (named in the
 // message), 2 a command line CLI11 refused, 70 an internal error (EX_SOFTWARE).
 inline constexpr int kInternalErrorExit = 70;
+
+// An option's old spelling, kept for one release: hidden from --help, it sets
+// the same value as the new one and says it is going.
+template <class T>
+void add_deprecated_option(CLI::App* cmd, const std::string& old_name, const std::string& new_name, T& target) {
+  cmd->add_option_function<T>(
+         old_name,
+         [&target, old_name, new_name](const T& value) {
+           spdlog::warn("{} is now {}; the old spelling goes in the next release", old_name, new_name);
+           target = value;
+         },
+         "deprecated: " + new_name)
+      ->group("");
+}
 
 Runner add_fit_command(CLI::App& app);
 Runner add_compare_command(CLI::App& app);
@@ -29,6 +46,7 @@ Runner add_report_command(CLI::App& app);
 Runner add_export_command(CLI::App& app);
 Runner add_procedures_command(CLI::App& app);
 Runner add_profiles_command(CLI::App& app);
+Runner add_check_command(CLI::App& app);
 
 // Runs one command behind the top-level guard: an exception that escapes it
 // becomes "error: internal error in `calbench COMMAND`: ..." and exit 70.

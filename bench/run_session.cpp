@@ -28,9 +28,11 @@ Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& p
   return std::pair{*b, core::sha256_hex(*text)};
 }
 
-Expected<std::unique_ptr<Bench>> open_real(const BenchFile& file, int rate_hz, std::shared_ptr<Operator> op) {
+Expected<std::unique_ptr<Bench>> open_real(const BenchFile& file, int rate_hz, int simulated_nodes,
+                                           std::shared_ptr<Operator> op) {
   RealBenchOptions ro;
   ro.rate_hz = rate_hz;
+  ro.simulated_nodes = simulated_nodes;
   auto rb = RealBench::open(file, ro, std::move(op), core::real_clock());
   if (!rb) return tl::unexpected(rb.error());
   return std::unique_ptr<Bench>(std::move(*rb));
@@ -87,8 +89,9 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
   if (!request.bench_file.empty()) {
     auto bf = load_bench_file(request.bench_file);
     if (!bf) return tl::unexpected(bf.error());
-    bench = open_real(bf->first, request.rate_hz, request.op);
+    bench = open_real(bf->first, request.rate_hz, request.nodes, request.op);
     manifest.bench.kind = "file";
+    manifest.bench.nodes = request.nodes ? request.nodes : bf->first.simulated_nodes;  // 0: its own nodes
     manifest.bench.name = bf->first.name;
     manifest.bench.file = fs::absolute(request.bench_file).string();
     manifest.bench.sha256 = bf->second;
@@ -151,8 +154,9 @@ Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operat
                   fmt::format("{} changed since the session started; a session resumes only on the bench it began on",
                               bf->first.file));
     bf->first.serials.clear();
-    for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
-    bench = open_real(bf->first, m->bench.rate_hz, std::move(op));
+    if (m->bench.nodes == 0)  // the same USB nodes; a rehearsal makes the same simulated ones
+      for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
+    bench = open_real(bf->first, m->bench.rate_hz, m->bench.nodes, std::move(op));
   } else {
     bench = open_simulated(sim_options(m->bench));
   }

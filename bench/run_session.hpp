@@ -20,7 +20,8 @@ struct RunRequest {
   std::string procedure = "paper";  // a built-in name or a YAML file
   std::string bench_file;           // empty: the simulated bench
   std::uint64_t seed = 1;           // simulated bench only
-  int nodes = 4;                    // simulated bench only
+  int nodes = 4;                    // simulated nodes: on the simulated bench; with a bench file, 0 = its
+                                    // own nodes, N = a rehearsal with N simulated ones (engine/rehearsal.hpp)
   int rate_hz = 200;
   std::string out;               // empty: sessions/<procedure>-<UTC time>
   std::shared_ptr<Operator> op;  // places the bracket on a real bench

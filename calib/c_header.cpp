@@ -169,15 +169,14 @@ std::string c_node(const CalibrationFile& f, const std::string& checksum, const 
   const std::size_t knots = knots_of(f);
   std::string o;
   o += fmt::format("#if defined({0}) && {0} != {1}\n", id, id_value);
-  o += fmt::format(
-      "#error \"two different calibrations of node {} ({}) in one build: include one of them\"\n#endif\n",
-      c_string(f.serial).substr(1, c_string(f.serial).size() - 2), symbol);
+  o += fmt::format("#error \"two different calibrations of node {} ({}) in one build: include one of them\"\n#endif\n",
+                   c_string(f.serial).substr(1, c_string(f.serial).size() - 2), symbol);
   if (knots > 2) o += fmt::format("#if CALBENCH_MAX_KNOTS < {}\n", knots);
   if (knots > 2)
     o += fmt::format(
-      "#error \"{} has {} piecewise knots: #define CALBENCH_MAX_KNOTS {} (or more) before the first calbench "
-      "header\"\n#endif\n",
-      symbol, knots, knots);
+        "#error \"{} has {} piecewise knots: #define CALBENCH_MAX_KNOTS {} (or more) before the first calbench "
+        "header\"\n#endif\n",
+        symbol, knots, knots);
   o += fmt::format("#ifndef {0}\n#define {0}\n#define {1} {2} /* the first 32 bits of its checksum */\n", guard, id,
                    id_value);
   o += fmt::format(
@@ -235,7 +234,8 @@ Expected<std::string> c_fleet_header(const std::vector<std::pair<CalibrationFile
       return fail(ErrorKind::invalid_input,
                   fmt::format("nodes {} and {} both become the C symbol {}: a fleet header cannot hold both",
                               it->second, f.serial, s));
-    if (s == sym) return fail(ErrorKind::invalid_input, fmt::format("node {} has the fleet's symbol {}", f.serial, sym));
+    if (s == sym)
+      return fail(ErrorKind::invalid_input, fmt::format("node {} has the fleet's symbol {}", f.serial, sym));
     knots = std::max(knots, knots_of(f));
   }
   const std::string guard = upper(sym) + "_H";

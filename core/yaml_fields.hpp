@@ -7,6 +7,7 @@
 
 #include <set>
 #include <string>
+#include <vector>
 
 #include "core/error.hpp"
 #include "core/text.hpp"
@@ -19,6 +20,27 @@ struct YamlFieldError {
 
 struct YamlFields {
   const std::string& source;
+  // Set by yaml_file_mistakes: each part that fails is recorded here and the
+  // file is read on, so `calbench check` lists every mistake at once.
+  std::vector<std::string>* mistakes = nullptr;
+
+  // Reads one part of a file that does not depend on the others (a step, an
+  // instrument). Without `mistakes` a failure propagates as usual; with it,
+  // it is recorded and false returned.
+  template <typename F>
+  bool part(F&& read) const {
+    if (!mistakes) {
+      read();
+      return true;
+    }
+    try {
+      read();
+      return true;
+    } catch (const YamlFieldError& e) {
+      mistakes->push_back(e.message);
+      return false;
+    }
+  }
 
   [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const;
   // A map whose keys must come from `allowed` (named in the message when not).
@@ -58,6 +80,23 @@ auto parse_yaml_file(const std::string& text, const std::string& source, Parse&&
   } catch (const YAML::Exception& e) {
     return tl::unexpected(yaml_error(e, source));
   }
+}
+
+// Every mistake `parse` finds in `text`, its parts read on after one fails
+// (YamlFields::part); a file that is not YAML (or not UTF-8) is one mistake.
+template <typename Parse>
+std::vector<std::string> yaml_file_mistakes(const std::string& text, const std::string& source, Parse&& parse) {
+  if (auto utf8 = check_utf8_file(text, source); !utf8) return {utf8.error().message};
+  std::vector<std::string> mistakes;
+  const YamlFields fields{source, &mistakes};
+  try {
+    (void)parse(fields, YAML::Load(text));
+  } catch (const YamlFieldError& e) {
+    mistakes.push_back(e.message);
+  } catch (const YAML::Exception& e) {
+    mistakes.push_back(yaml_error(e, source).message);
+  }
+  return mistakes;
 }
 
 }  // namespace calbench::core

@@ -18,7 +18,7 @@ done
   fail "paper is not found under the prefix: $("$prefix/bin/calbench" procedures --json)"
 "$prefix/bin/calbench" profiles --json | grep -q "\"file\": \"$prefix/share/calbench/profiles/witmotion-wt901c-485.yaml\"" ||
   fail "witmotion-wt901c-485 is not found under the prefix"
-"$prefix/bin/calbench" run full-short --nodes 1 --out "$prefix/s" >/dev/null
+"$prefix/bin/calbench" run full-short --sim 1 --out "$prefix/s" >/dev/null
 grep -q "\"file\": \"$prefix/share/calbench/procedures/full-short.yaml\"" "$prefix/s/manifest.json" ||
   fail "the session did not run the installed procedure"
 # The completion script loads and completes subcommands.

@@ -430,7 +430,7 @@ namespace {
 // A session interrupted after a few steps (kill -9), to be resumed.
 fs::path interrupted_session(const test::TempDir& tmp, const std::string& name) {
   const auto dir = tmp.path() / name;
-  const int pid = test::spawn_calbench(fmt::format("run full-short --nodes 2 --out {}", q(dir)));
+  const int pid = test::spawn_calbench(fmt::format("run full-short --sim 2 --out {}", q(dir)));
   for (int i = 0; i < 5000; ++i) {
     if (fs::exists(dir / "journal.jsonl") && journal_events(dir).size() >= 4) break;
     std::this_thread::sleep_for(1ms);
@@ -475,7 +475,7 @@ TEST(SessionLock, TwoResumesAtOnceOneProceedsTheOtherNamesTheHolder) {
 TEST(SessionLock, AResumeWhileTheRunGoesOnIsRefused) {
   test::TempDir tmp;
   const auto dir = tmp.path() / "s";
-  const int run = test::spawn_calbench(fmt::format("run paper --nodes 4 --out {}", q(dir)));
+  const int run = test::spawn_calbench(fmt::format("run paper --sim 4 --out {}", q(dir)));
   ASSERT_TRUE(wait_for_holder(dir / ".calbench.lock", run));
   const auto r = run_calbench(fmt::format("resume {}", q(dir)));
   EXPECT_EQ(test::wait_exit(run), 0);
@@ -534,7 +534,7 @@ TEST(Signals, SigtermEndsTheStepUnderWayAndTheSessionResumes) {
   test::TempDir tmp;
   const auto dir = tmp.path() / "s";
   const auto err = tmp.path() / "err";
-  const int pid = test::spawn_calbench(fmt::format("run paper --nodes 2 --out {}", q(dir)), "/dev/null", err.string());
+  const int pid = test::spawn_calbench(fmt::format("run paper --sim 2 --out {}", q(dir)), "/dev/null", err.string());
   for (int i = 0; i < 5000; ++i) {
     if (fs::exists(dir / "journal.jsonl") && journal_events(dir).size() >= 8) break;
     std::this_thread::sleep_for(1ms);

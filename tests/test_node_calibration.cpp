@@ -25,7 +25,7 @@ const fs::path& session() {
   static test::TempDir* tmp = new test::TempDir();
   static const fs::path dir = [] {
     const auto s = tmp->path() / "s1";
-    auto r = test::run_calbench(fmt::format("run full-short --nodes 32 --seed 1 --out '{}'", s.string()));
+    auto r = test::run_calbench(fmt::format("run full-short --sim 32 --seed 1 --out '{}'", s.string()));
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return s;
   }();
@@ -112,10 +112,10 @@ TEST(NodeCalibration, TheRunNamesTheFileToFlashPerNode) {
   EXPECT_NE(r.out.find("| to do | calibration to flash |"), std::string::npos);
   EXPECT_NE(r.out.find("## What to do with each node"), std::string::npos);
   const std::string serial = s["nodes"][5]["serial"];
-  EXPECT_NE(r.out.find(fmt::format("- {}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
-                                   s["nodes"][5]["accel"].get<std::string>(),
-                                   s["nodes"][5]["gyro"].get<std::string>())),
-            std::string::npos);
+  EXPECT_NE(
+      r.out.find(fmt::format("- {}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
+                             s["nodes"][5]["accel"].get<std::string>(), s["nodes"][5]["gyro"].get<std::string>())),
+      std::string::npos);
 }
 
 TEST(NodeCalibration, ARecommendationThatDisagreesWithItsSectionIsRefused) {
@@ -132,8 +132,7 @@ TEST(NodeCalibration, ARecommendationThatDisagreesWithItsSectionIsRefused) {
   f.recommendation["gyro"] = {"full", "lowest rate error"};
   r = calib::parse_calibration(calib::to_text(f), "N1.calib.json");
   ASSERT_FALSE(r.has_value());
-  EXPECT_EQ(r.error().message,
-            "N1.calib.json: field 'recommendation.gyro' names a sensor the file has no section for");
+  EXPECT_EQ(r.error().message, "N1.calib.json: field 'recommendation.gyro' names a sensor the file has no section for");
 }
 
 // --- what to do with a node -------------------------------------------------
@@ -216,9 +215,10 @@ std::string compile(const fs::path& dir, const std::string& program, const std::
   test::write_file(dir / (exe + ".c"), program);
   int rc = -1;
   const std::string log = test::shell(
-      fmt::format("cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wno-sign-conversion -DCALBENCH_REAL=double "
-                  "-I'{0}' '{0}/{1}.c' -o '{0}/{1}' 2>&1",
-                  dir.string(), exe),
+      fmt::format(
+          "cc -std=c99 -pedantic -Wall -Wextra -Werror -Wconversion -Wno-sign-conversion -DCALBENCH_REAL=double "
+          "-I'{0}' '{0}/{1}.c' -o '{0}/{1}' 2>&1",
+          dir.string(), exe),
       &rc);
   return rc == 0 ? "" : log.empty() ? "failed" : log;
 }
@@ -298,10 +298,10 @@ int main(int argc, char** argv) {{
     EXPECT_EQ(row, want.size()) << serial;
     EXPECT_LT(worst, 2e-8) << serial << " " << args;  // apply prints 9 digits
   };
-  check(a, "");                 // A's own header
+  check(a, "");                      // A's own header
   check(b, fmt::format("{} b", b));  // B's own header
   const std::string third = summary()["nodes"][31]["serial"];
-  check(third, third);          // a third node, found in the fleet header by its serial
+  check(third, third);  // a third node, found in the fleet header by its serial
 }
 
 TEST(NodeCalibration, TwoDifferentCalibrationsOfOneNodeStopTheCompiler) {
@@ -317,8 +317,7 @@ TEST(NodeCalibration, TwoDifferentCalibrationsOfOneNodeStopTheCompiler) {
                 .exit_code,
             0);
   const auto log = compile(tmp.path(), "#include \"x.h\"\n#include \"y.h\"\nint main(void) { return 0; }\n", "two");
-  EXPECT_NE(log.find(fmt::format("two different calibrations of node {} ({}) in one build", a,
-                                 calib::c_symbol_of(a))),
+  EXPECT_NE(log.find(fmt::format("two different calibrations of node {} ({}) in one build", a, calib::c_symbol_of(a))),
             std::string::npos)
       << log;
   // --symbol names it apart, and both go in.

@@ -25,7 +25,7 @@ const std::filesystem::path& session() {
   static test::TempDir* tmp = new test::TempDir();
   static const auto dir = [] {
     const auto d = tmp->path() / "s";
-    auto r = test::run_calbench(fmt::format("run full-short --nodes 2 --seed 5 --out '{}'", d.string()));
+    auto r = test::run_calbench(fmt::format("run full-short --sim 2 --seed 5 --out '{}'", d.string()));
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return d;
   }();

@@ -52,7 +52,7 @@ std::size_t steps_done(const std::filesystem::path& session) {
 TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
   test::TempDir tmp;
   const auto dir = tmp.path() / "s";
-  auto r = test::run_calbench(fmt::format("run paper --out '{}' --nodes 4 --seed 3", dir.string()));
+  auto r = test::run_calbench(fmt::format("run paper --out '{}' --sim 4 --seed 3", dir.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto truth_file = bench::session_truth_from_json(json::parse(test::read_file(dir / "truth.json")), "truth.json");
   ASSERT_TRUE(truth_file) << truth_file.error().message;
@@ -102,14 +102,13 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
 TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {
   test::TempDir tmp;
   const auto whole = tmp.path() / "whole";
-  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 2 --seed 9", whole.string())).exit_code,
-            0);
+  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --sim 2 --seed 9", whole.string())).exit_code, 0);
   for (std::size_t kill_after : {3u, 9u, 16u}) {
     const auto dir = tmp.path() / fmt::format("killed{}", kill_after);
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) {
-      const std::string cmd = fmt::format("exec '{}' run full-short --out '{}' --nodes 2 --seed 9 >/dev/null 2>&1",
+      const std::string cmd = fmt::format("exec '{}' run full-short --out '{}' --sim 2 --seed 9 >/dev/null 2>&1",
                                           test::calbench_binary().string(), dir.string());
       ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
       ::_exit(127);
@@ -141,7 +140,7 @@ TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
   const pid_t pid = ::fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) {
-    const std::string cmd = fmt::format("exec '{}' run paper --out '{}' --nodes 2 >/dev/null 2>'{}'",
+    const std::string cmd = fmt::format("exec '{}' run paper --out '{}' --sim 2 >/dev/null 2>'{}'",
                                         test::calbench_binary().string(), dir.string(), err.string());
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
@@ -249,7 +248,11 @@ TEST(Run, BadProcedureIsRefusedBeforeAnythingMoves) {
 TEST(Run, ExportRecordingFitsLikeTheSession) {
   test::TempDir tmp;
   const auto dir = tmp.path() / "s";
-  ASSERT_EQ(test::run_calbench(fmt::format("run full-short --out '{}' --nodes 1", dir.string())).exit_code, 0);
+  // --nodes is --sim's old spelling: it still works, for one release, and says so.
+  auto r = test::run_calbench(fmt::format("run full-short --out '{}' --nodes 1", dir.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("warning: --nodes is now --sim; the old spelling goes in the next release\n", 0), 0u) << r.err;
+  EXPECT_EQ(json::parse(test::read_file(dir / "manifest.json"))["nodes"].size(), 1u);
   auto e = test::run_calbench(
       fmt::format("export-recording '{}' --node SIM0001 --out '{}'", dir.string(), (tmp.path() / "x").string()));
   ASSERT_EQ(e.exit_code, 0) << e.err;
@@ -389,7 +392,7 @@ TEST(Run, ANodeThatNeverKeepsStillIsAnError) {
 TEST(Run, TheClosingLinesSayWhatToDoAndTheirReportCommandWorks) {
   test::TempDir tmp;
   const std::string out = (tmp.path() / "s1").string() + "/";
-  auto r = test::run_calbench(fmt::format("run full-short --nodes 2 --seed 3 --out '{}'", out));
+  auto r = test::run_calbench(fmt::format("run full-short --sim 2 --seed 3 --out '{}'", out));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("node SIM0001: PASS — flash SIM0001.calib.json (accel "), std::string::npos) << r.out;
   const std::string s1 = (tmp.path() / "s1").string();

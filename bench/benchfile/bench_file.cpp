@@ -17,68 +17,101 @@ InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, cons
                             devices::modbus::Instrument kind) {
   c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "steps_per_rev", "gear"}, what);
   InstrumentConfig ic;
-  if (!n["profile"]) c.fail(n, what + " has no 'profile'");
-  auto p = load_profile(c.text(n["profile"], what + ".profile"));
-  if (!p) c.fail(n["profile"], fmt::format("{}.profile: {}", what, p.error().message));
-  if (p->instrument != kind)
-    c.fail(n["profile"],
-           fmt::format("{}.profile {} is a{} profile", what, p->model,
-                       p->instrument == devices::modbus::Instrument::turntable ? " turntable" : "n inclinometer"));
-  ic.profile = *p;
-  if (!n["port"]) c.fail(n, what + " has no 'port'");
-  auto port = devices::modbus::parse_port(c.text(n["port"], what + ".port"), ic.profile.serial);
-  if (!port) c.fail(n["port"], fmt::format("{}.port: {}", what, port.error().message));
-  ic.port = *port;
+  // Each field a part of its own: `calbench check` names every wrong one.
+  c.part([&] {
+    if (!n["profile"]) c.fail(n, what + " has no 'profile'");
+    auto p = load_profile(c.text(n["profile"], what + ".profile"));
+    if (!p) c.fail(n["profile"], fmt::format("{}.profile: {}", what, p.error().message));
+    if (p->instrument != kind)
+      c.fail(n["profile"],
+             fmt::format("{}.profile {} is a{} profile", what, p->model,
+                         p->instrument == devices::modbus::Instrument::turntable ? " turntable" : "n inclinometer"));
+    ic.profile = *p;
+  });
+  c.part([&] {
+    if (!n["port"]) c.fail(n, what + " has no 'port'");
+    auto port = devices::modbus::parse_port(c.text(n["port"], what + ".port"), ic.profile.serial);
+    if (!port) c.fail(n["port"], fmt::format("{}.port: {}", what, port.error().message));
+    ic.port = *port;
+  });
   ic.unit = ic.profile.unit;
-  if (n["unit"]) ic.unit = static_cast<int>(c.whole(n["unit"], what + ".unit", 0, 247));
-  if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.whole(n["timeout_ms"], what + ".timeout_ms", 10, 60000));
-  if (n["retries"]) ic.retries = static_cast<int>(c.whole(n["retries"], what + ".retries", 0, 10));
-  if (n["steps_per_rev"])
-    ic.profile.turntable.steps_per_rev = c.positive_up_to(n["steps_per_rev"], what + ".steps_per_rev", 1e8);
-  if (n["gear"]) ic.profile.turntable.gear = c.positive_up_to(n["gear"], what + ".gear", 1e4);
+  c.part([&] {
+    if (n["unit"]) ic.unit = static_cast<int>(c.whole(n["unit"], what + ".unit", 0, 247));
+  });
+  c.part([&] {
+    if (n["timeout_ms"]) ic.timeout_ms = static_cast<int>(c.whole(n["timeout_ms"], what + ".timeout_ms", 10, 60000));
+  });
+  c.part([&] {
+    if (n["retries"]) ic.retries = static_cast<int>(c.whole(n["retries"], what + ".retries", 0, 10));
+  });
+  c.part([&] {
+    if (n["steps_per_rev"])
+      ic.profile.turntable.steps_per_rev = c.positive_up_to(n["steps_per_rev"], what + ".steps_per_rev", 1e8);
+  });
+  c.part([&] {
+    if (n["gear"]) ic.profile.turntable.gear = c.positive_up_to(n["gear"], what + ".gear", 1e4);
+  });
   return ic;
 }
 
+void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
+  c.only(n, {"vid_pid", "serials", "simulated"}, "nodes");
+  if (n["simulated"]) {
+    b.simulated_nodes = static_cast<int>(c.whole(n["simulated"], "nodes.simulated", 1, 64));
+    if (n["serials"] || n["vid_pid"])
+      c.fail(n["simulated"],
+             "nodes.simulated rehearses with simulated nodes (SIM0001, …): it takes no serials or vid_pid");
+  }
+  if (n["vid_pid"]) {
+    auto vp = devices::nodes::parse_vid_pid(c.text(n["vid_pid"], "nodes.vid_pid"));
+    if (!vp) c.fail(n["vid_pid"], "nodes.vid_pid: " + vp.error().message);
+    b.vid = vp->first;
+    b.pid = vp->second;
+  }
+  if (n["serials"]) {
+    if (!n["serials"].IsSequence()) c.fail(n["serials"], "nodes.serials must be a list");
+    for (const auto& s : n["serials"]) {
+      b.serials.push_back(c.text(s, "nodes.serials"));
+      if (auto ok = core::check_file_name(b.serials.back(), "nodes.serials:"); !ok) c.fail(s, ok.error().message);
+    }
+  }
+}
+
+void parse_bracket(const core::YamlFields& c, const YAML::Node& br, BenchFile& b) {
+  c.only(br, {"node_to_fixture"}, "bracket");
+  const auto m = br["node_to_fixture"];
+  if (!m || !m.IsSequence() || m.size() != 3) c.fail(br, "bracket.node_to_fixture must be 3 rows of 3 numbers");
+  for (std::size_t r = 0; r < 3; ++r) {
+    if (!m[r].IsSequence() || m[r].size() != 3) c.fail(m[r], "bracket.node_to_fixture must be 3 rows of 3 numbers");
+    for (std::size_t k = 0; k < 3; ++k)
+      b.node_to_fixture(static_cast<int>(r), static_cast<int>(k)) = c.number(m[r][k], "bracket.node_to_fixture");
+  }
+  const Eigen::Matrix3d rtr = b.node_to_fixture.transpose() * b.node_to_fixture;
+  if ((rtr - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || b.node_to_fixture.determinant() < 0)
+    c.fail(m, "bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)");
+}
+
 BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
-  c.only(root, {"bench", "inclinometer", "turntable", "nodes", "bracket"}, "the bench file");
   BenchFile b;
   b.file = c.source;
-  if (!root["bench"]) c.fail(root, "the bench file has no 'bench' (its name)");
-  b.name = c.text(root["bench"], "bench");
+  if (!root.IsMap()) c.fail(root, "the bench file must be a map");
+  // Each part on its own, so `calbench check` lists every mistake at once.
+  c.part([&] { c.only(root, {"bench", "inclinometer", "turntable", "nodes", "bracket"}, "the bench file"); });
+  c.part([&] {
+    if (!root["bench"]) c.fail(root, "the bench file has no 'bench' (its name)");
+    b.name = c.text(root["bench"], "bench");
+  });
   using devices::modbus::Instrument;
-  if (!root["inclinometer"]) c.fail(root, "the bench file has no 'inclinometer'");
-  b.inclinometer = instrument(c, root["inclinometer"], "inclinometer", Instrument::inclinometer);
-  if (!root["turntable"]) c.fail(root, "the bench file has no 'turntable'");
-  b.turntable = instrument(c, root["turntable"], "turntable", Instrument::turntable);
-  if (const auto n = root["nodes"]) {
-    c.only(n, {"vid_pid", "serials"}, "nodes");
-    if (n["vid_pid"]) {
-      auto vp = devices::nodes::parse_vid_pid(c.text(n["vid_pid"], "nodes.vid_pid"));
-      if (!vp) c.fail(n["vid_pid"], "nodes.vid_pid: " + vp.error().message);
-      b.vid = vp->first;
-      b.pid = vp->second;
-    }
-    if (n["serials"]) {
-      if (!n["serials"].IsSequence()) c.fail(n["serials"], "nodes.serials must be a list");
-      for (const auto& s : n["serials"]) {
-        b.serials.push_back(c.text(s, "nodes.serials"));
-        if (auto ok = core::check_file_name(b.serials.back(), "nodes.serials:"); !ok) c.fail(s, ok.error().message);
-      }
-    }
-  }
-  if (const auto br = root["bracket"]) {
-    c.only(br, {"node_to_fixture"}, "bracket");
-    const auto m = br["node_to_fixture"];
-    if (!m || !m.IsSequence() || m.size() != 3) c.fail(br, "bracket.node_to_fixture must be 3 rows of 3 numbers");
-    for (std::size_t r = 0; r < 3; ++r) {
-      if (!m[r].IsSequence() || m[r].size() != 3) c.fail(m[r], "bracket.node_to_fixture must be 3 rows of 3 numbers");
-      for (std::size_t k = 0; k < 3; ++k)
-        b.node_to_fixture(static_cast<int>(r), static_cast<int>(k)) = c.number(m[r][k], "bracket.node_to_fixture");
-    }
-    const Eigen::Matrix3d rtr = b.node_to_fixture.transpose() * b.node_to_fixture;
-    if ((rtr - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-6 || b.node_to_fixture.determinant() < 0)
-      c.fail(m, "bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)");
-  }
+  c.part([&] {
+    if (!root["inclinometer"]) c.fail(root, "the bench file has no 'inclinometer'");
+    b.inclinometer = instrument(c, root["inclinometer"], "inclinometer", Instrument::inclinometer);
+  });
+  c.part([&] {
+    if (!root["turntable"]) c.fail(root, "the bench file has no 'turntable'");
+    b.turntable = instrument(c, root["turntable"], "turntable", Instrument::turntable);
+  });
+  if (const auto n = root["nodes"]) c.part([&] { parse_nodes(c, n, b); });
+  if (const auto br = root["bracket"]) c.part([&] { parse_bracket(c, br, b); });
   return b;
 }
 
@@ -86,6 +119,10 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
 
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source) {
   return core::parse_yaml_file(yaml_text, source, parse);
+}
+
+std::vector<std::string> bench_file_mistakes(const std::string& yaml_text, const std::string& source) {
+  return core::yaml_file_mistakes(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

@@ -27,11 +27,14 @@ struct BenchFile {
   std::string name, file;
   InstrumentConfig inclinometer, turntable;
   std::uint16_t vid = 0x1209, pid = 0x0001;
-  std::vector<std::string> serials;                               // empty: every node found
+  std::vector<std::string> serials;  // empty: every node found
+  int simulated_nodes = 0;           // `nodes: {simulated: N}`: rehearse with N simulated nodes (engine/rehearsal.hpp)
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
 };
 
 // `load_profile` finds a profile by name (bench/instrument_options.hpp).
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source);
+// Every mistake of the file, not the first only (`calbench check`); empty when it parses.
+std::vector<std::string> bench_file_mistakes(const std::string& yaml_text, const std::string& source);
 
 }  // namespace calbench::bench

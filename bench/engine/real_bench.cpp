@@ -24,6 +24,8 @@ std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port) {
 
 std::optional<std::string> RealBenchOptions::validate() const {
   if (rate_hz < 10 || rate_hz > 2000) return fmt::format("the node sample rate must be 10-2000 Hz, not {}", rate_hz);
+  if (simulated_nodes < 0 || simulated_nodes > 64)
+    return fmt::format("the simulated nodes must be 1-64, not {}", simulated_nodes);
   return std::nullopt;
 }
 
@@ -65,6 +67,13 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   if (auto r = b->turntable_->read(); !r) return named("turntable", r.error());
   b->inclinometer_plug_ = std::make_unique<ModbusInclinometer>(*b->inclinometer_);
   b->turntable_plug_ = std::make_unique<ModbusTurntable>(*b->turntable_);
+  if (const int simulated = options.simulated_nodes ? options.simulated_nodes : file.simulated_nodes) {
+    b->rehearsal_ = std::make_unique<RehearsalNodes>(simulated, options.seed, file.node_to_fixture, b->clock_);
+    b->inclinometer_plug_ = b->rehearsal_->watch(std::move(b->inclinometer_plug_));
+    b->turntable_plug_ = b->rehearsal_->watch(std::move(b->turntable_plug_));
+    b->rehearsal_links_ = b->rehearsal_->links();
+    return b;
+  }
   devices::nodes::UsbOptions u;
   u.vid = file.vid;
   u.pid = file.pid;
@@ -95,10 +104,12 @@ RealBench::~RealBench() {
 std::vector<devices::nodes::NodeLink*> RealBench::links() {
   std::vector<devices::nodes::NodeLink*> out;
   for (auto& l : nodes_.links) out.push_back(l.get());
+  for (auto& l : rehearsal_links_) out.push_back(l.get());
   return out;
 }
 
 Expected<void> RealBench::place(const Placement& where) {
+  if (rehearsal_) rehearsal_->placed(where);
   // The procedure's own words (a prompt just before) come first, then what exactly is wanted.
   const auto ask = [&] {
     const std::string what = describe_placement(where, file_.node_to_fixture);

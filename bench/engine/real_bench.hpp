@@ -9,6 +9,7 @@
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/bench.hpp"
+#include "bench/engine/rehearsal.hpp"
 #include "core/process_lock.hpp"
 #include "devices/nodes/usb_link.hpp"
 
@@ -21,6 +22,8 @@ std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port);
 
 struct RealBenchOptions {
   int rate_hz = 200;
+  int simulated_nodes = 0;  // rehearsal (rehearsal.hpp): simulated nodes instead of USB ones; beats the file's
+  std::uint64_t seed = 1;   // of the simulated nodes
   std::optional<std::string> validate() const;
 };
 
@@ -28,8 +31,10 @@ class RealBench : public Bench {
  public:
   // Takes the lock of each instrument port (one calbench per port: two runs
   // must never drive one turntable), then opens the instruments and the
-  // nodes; a port in use, an instrument that does not answer, no nodes, or a
-  // node of the bench file missing is an error naming it.
+  // nodes (USB, or simulated ones when rehearsing: the bench file's
+  // `nodes: {simulated: N}` or options.simulated_nodes); a port in use, an
+  // instrument that does not answer, no nodes, or a node of the bench file
+  // missing is an error naming it.
   static Expected<std::unique_ptr<RealBench>> open(const BenchFile& file, const RealBenchOptions& options,
                                                    std::shared_ptr<Operator> op,
                                                    std::shared_ptr<core::BenchClock> clock);
@@ -54,9 +59,11 @@ class RealBench : public Bench {
   std::shared_ptr<core::BenchClock> clock_;
   std::optional<devices::Inclinometer> inclinometer_;
   std::unique_ptr<devices::Turntable> turntable_;
-  std::unique_ptr<ModbusInclinometer> inclinometer_plug_;
-  std::unique_ptr<ModbusTurntable> turntable_plug_;
+  std::unique_ptr<Inclinometer> inclinometer_plug_;
+  std::unique_ptr<Turntable> turntable_plug_;
   devices::nodes::UsbNodes nodes_;
+  std::unique_ptr<RehearsalNodes> rehearsal_;  // simulated nodes, when rehearsing
+  std::vector<std::unique_ptr<devices::nodes::NodeLink>> rehearsal_links_;
   Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // the node axis up on the turntable, once asked
 };
 

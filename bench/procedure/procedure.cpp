@@ -215,21 +215,25 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
 }
 
 Procedure parse(const Ctx& c, const YAML::Node& root) {
-  c.only(root, {"procedure", "description", "defaults", "steps"}, "the procedure");
+  if (!root.IsMap()) c.fail(root, "the procedure must be a map");
   Procedure p;
   p.file = c.source;
-  if (!root["procedure"]) c.fail(root, "the procedure has no 'procedure' (its name)");
-  p.name = c.text(root["procedure"], "procedure");
-  // The default session folder is named after the procedure.
-  if (auto ok = core::check_file_name(p.name, "the procedure's name"); !ok)
-    c.fail(root["procedure"], ok.error().message);
+  // Parts read on their own (each step too), so `calbench check` lists every mistake at once.
+  c.part([&] { c.only(root, {"procedure", "description", "defaults", "steps"}, "the procedure"); });
+  c.part([&] {
+    if (!root["procedure"]) c.fail(root, "the procedure has no 'procedure' (its name)");
+    p.name = c.text(root["procedure"], "procedure");
+    // The default session folder is named after the procedure.
+    if (auto ok = core::check_file_name(p.name, "the procedure's name"); !ok)
+      c.fail(root["procedure"], ok.error().message);
+  });
   if (root["description"]) p.description = root["description"].Scalar();
   SettleCriteria settle;
   CaptureSpec capture;
   if (const auto d = root["defaults"]) {
-    c.only(d, {"settle", "capture"}, "defaults");
-    if (d["settle"]) parse_settle(c, d["settle"], settle, "defaults.settle");
-    if (d["capture"]) parse_capture(c, d["capture"], capture, "defaults.capture");
+    c.part([&] { c.only(d, {"settle", "capture"}, "defaults"); });
+    if (d["settle"]) c.part([&] { parse_settle(c, d["settle"], settle, "defaults.settle"); });
+    if (d["capture"]) c.part([&] { parse_capture(c, d["capture"], capture, "defaults.capture"); });
   }
   if (!root["steps"] || !root["steps"].IsSequence() || root["steps"].size() == 0)
     c.fail(root, "the procedure has no 'steps' list");
@@ -237,8 +241,16 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
   const auto steps = root["steps"];
   if (steps.size() > kLimits.steps)
     c.fail(root["steps"], fmt::format("the procedure has {} steps; at most {}", steps.size(), kLimits.steps));
+  bool previous_read = true;  // a step that failed to read is not there to bind a capture to
   for (std::size_t i = 0; i < steps.size(); ++i) {
-    Step s = parse_step(c, steps[i], i, settle, capture);
+    Step s;
+    const bool read = c.part([&] { s = parse_step(c, steps[i], i, settle, capture); });
+    if (!read || !previous_read) {
+      previous_read = read;
+      if (read && !std::holds_alternative<CaptureStep>(s.kind) && names.insert(s.name).second)
+        p.steps.push_back(std::move(s));
+      continue;
+    }
     if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));
     // A pose or spin records through the capture after it: bound to it here,
     // so a pose without one is refused before anything moves.
@@ -254,8 +266,9 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
     }
     p.steps.push_back(std::move(s));
   }
+  if (p.steps.empty()) return p;  // every step had a mistake (listed)
   if (const auto& last = p.steps.back();
-      std::holds_alternative<PoseStep>(last.kind) || std::holds_alternative<SpinStep>(last.kind))
+      (std::holds_alternative<PoseStep>(last.kind) || std::holds_alternative<SpinStep>(last.kind)) && previous_read)
     c.fail(steps[steps.size() - 1], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing",
                                                 steps.size(), last.kind_name(), last.name));
   return p;
@@ -265,6 +278,10 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
 
 Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source) {
   return core::parse_yaml_file(yaml_text, source, parse);
+}
+
+std::vector<std::string> procedure_mistakes(const std::string& yaml_text, const std::string& source) {
+  return core::yaml_file_mistakes(yaml_text, source, parse);
 }
 
 }  // namespace calbench::bench

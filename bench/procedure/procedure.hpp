@@ -103,5 +103,7 @@ struct Procedure {
 };
 
 Expected<Procedure> parse_procedure(const std::string& yaml_text, const std::string& source);
+// Every mistake of the file, not the first only (`calbench check`); empty when it parses.
+std::vector<std::string> procedure_mistakes(const std::string& yaml_text, const std::string& source);
 
 }  // namespace calbench::bench

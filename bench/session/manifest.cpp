@@ -26,6 +26,7 @@ json to_json(const SessionManifest& m) {
     bench["name"] = m.bench.name;
     bench["file"] = m.bench.file;
     bench["sha256"] = m.bench.sha256;
+    if (m.bench.nodes > 0) bench["simulated_nodes"] = m.bench.nodes;  // a rehearsal
   }
   json nodes = json::array();
   for (const auto& n : m.nodes)
@@ -85,6 +86,8 @@ Expected<SessionManifest> manifest_from_json(const json& j, const std::string& s
       m.bench.name = f.string(f.at(b, "name", "bench."), "bench.name");
       m.bench.file = f.string(f.at(b, "file", "bench."), "bench.file");
       m.bench.sha256 = f.string(f.at(b, "sha256", "bench."), "bench.sha256");
+      if (f.has(b, "simulated_nodes"))
+        m.bench.nodes = static_cast<int>(f.integer(b["simulated_nodes"], "bench.simulated_nodes", 1, 64));
     } else {
       f.fail("bench.kind", "must be simulated or file");
     }

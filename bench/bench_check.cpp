@@ -1,0 +1,154 @@
+#include "bench/bench_check.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "bench/data_files.hpp"
+#include "bench/engine/real_bench.hpp"
+#include "bench/procedure/procedure.hpp"
+#include "core/atomic_file.hpp"
+#include "core/process_lock.hpp"
+#include "devices/instruments/inclinometer.hpp"
+#include "devices/instruments/turntable.hpp"
+#include "devices/nodes/usb_link.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+
+bool BenchCheck::ready() const {
+  if (!mistakes.empty() || probes.empty()) return false;
+  return std::all_of(probes.begin(), probes.end(), [](const ProbeLine& p) { return p.ok; });
+}
+
+namespace {
+
+// The procedure's text, found like `run` finds it.
+std::vector<std::string> procedure_check(const std::string& name_or_path) {
+  fs::path path = name_or_path;
+  if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
+    auto found = find_data_file(DataKind::procedures, name_or_path);
+    if (!found) return {found.error().message};
+    path = *found;
+  }
+  auto text = core::read_text_file(path);
+  if (!text) return {fmt::format("no procedure '{}': {}", name_or_path, text.error().message)};
+  return procedure_mistakes(*text, path.string());
+}
+
+std::string not_answering(const Error& e) {
+  switch (e.kind) {
+    case ErrorKind::device_exception:
+    case ErrorKind::protocol:
+      return "answers, but not as this model (wrong profile or unit id?): " + e.message;
+    case ErrorKind::bench:
+      return e.message;  // a port in use, named with its holder
+    default:
+      return "no answer: " + e.message + " (check the cable, the port, its serial settings and the unit id)";
+  }
+}
+
+ProbeLine probe_inclinometer(const InstrumentConfig& c, std::chrono::milliseconds timeout) {
+  ProbeLine line{"inclinometer", false, fmt::format("{} at {} unit {}: ", c.profile.model, c.port.to_string(), c.unit)};
+  const auto options = devices::modbus::ClientOptions::within(timeout, 0, c.unit);
+  auto incl = devices::Inclinometer::open(c.profile, c.port, options, core::real_clock());
+  if (!incl) return line.detail += not_answering(incl.error()), line;
+  auto r = incl->read();
+  if (!r) return line.detail += not_answering(r.error()), line;
+  const double x = r->x_deg.value_or(0), y = r->y_deg.value_or(0);
+  if (!(std::abs(x) <= 180 && std::abs(y) <= 180))
+    return line.detail += fmt::format("answers x {:.6g}°, y {:.6g}°: no inclinometer reads that (wrong profile?)", x,
+                                      y),
+           line;
+  line.ok = true;
+  line.detail += fmt::format("answers (x {:.2f}°, y {:.2f}°)", x, y);
+  return line;
+}
+
+ProbeLine probe_turntable(const InstrumentConfig& c, std::chrono::milliseconds timeout) {
+  ProbeLine line{"turntable", false, fmt::format("{} at {} unit {}: ", c.profile.model, c.port.to_string(), c.unit)};
+  const auto options = devices::modbus::ClientOptions::within(timeout, 0, c.unit);
+  auto table = devices::Turntable::open(c.profile, c.port, options, core::real_clock());
+  if (!table) return line.detail += not_answering(table.error()), line;
+  auto r = (*table)->read();
+  if (!r) return line.detail += not_answering(r.error()), line;
+  line.ok = true;
+  line.detail += fmt::format("answers ({:.2f} °/s{})", r->rate_dps, r->alarm ? ", ALARM: clear it before a run" : "");
+  if (r->alarm) line.ok = false;
+  return line;
+}
+
+}  // namespace
+
+BenchCheck check_bench(const BenchCheckRequest& request) {
+  BenchCheck out;
+  if (!request.procedure.empty()) out.mistakes = procedure_check(request.procedure);
+  auto text = core::read_text_file(request.bench_file);
+  if (!text) {
+    out.mistakes.push_back(fmt::format("no bench file '{}': {}", request.bench_file, text.error().message));
+    return out;
+  }
+  const auto bench_mistakes = bench_file_mistakes(*text, request.bench_file);
+  out.mistakes.insert(out.mistakes.end(), bench_mistakes.begin(), bench_mistakes.end());
+  if (!bench_mistakes.empty()) return out;
+  auto file = parse_bench_file(*text, request.bench_file);
+  if (!file) {
+    out.mistakes.push_back(file.error().message);
+    return out;
+  }
+  // Each port once, under its lock: a running calbench keeps its bench.
+  std::vector<core::ProcessLock> locks;
+  for (const auto* c : {&file->inclinometer, &file->turntable}) {
+    const bool incl = c == &file->inclinometer;
+    const auto path = port_lock_path(c->port);
+    const bool shared = !incl && path == port_lock_path(file->inclinometer.port);
+    if (!shared) {
+      auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", c->port.to_string()));
+      if (!lock) {
+        out.probes.push_back({incl ? "inclinometer" : "turntable", false, lock.error().message});
+        continue;
+      }
+      locks.push_back(std::move(*lock));
+    }
+    out.probes.push_back(incl ? probe_inclinometer(*c, request.timeout) : probe_turntable(*c, request.timeout));
+  }
+  const int simulated = request.simulated_nodes ? request.simulated_nodes : file->simulated_nodes;
+  if (simulated) {
+    out.probes.push_back(
+        {"nodes", true, fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04})", simulated, simulated)});
+    return out;
+  }
+  devices::nodes::UsbOptions u;
+  u.vid = file->vid;
+  u.pid = file->pid;
+  u.serials = file->serials;
+  auto nodes = devices::nodes::open_usb_nodes(u);
+  if (!nodes) {
+    out.probes.push_back({"nodes", false, nodes.error().message});
+    return out;
+  }
+  std::vector<std::string> found;
+  for (auto& l : nodes->links) {
+    auto id = l->identity();
+    if (!id) {
+      out.probes.push_back({"node", false, "a node does not say who it is: " + id.error().message});
+      continue;
+    }
+    found.push_back(id->serial);
+    out.probes.push_back({"node " + id->serial, true, fmt::format("{} firmware {}: answers", id->model, id->firmware)});
+  }
+  for (const auto& s : file->serials)
+    if (std::find(found.begin(), found.end(), s) == found.end())
+      out.probes.push_back({"node " + s, false, fmt::format("named in {} but not connected", file->file)});
+  if (nodes->links.empty())
+    out.probes.push_back({"nodes", false,
+                          fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected; check the cables and "
+                                      "the udev rule (docs/node-protocol.md)",
+                                      file->vid, file->pid)});
+  return out;
+}
+
+}  // namespace calbench::bench

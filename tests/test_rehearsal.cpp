@@ -1,0 +1,307 @@
+// `calbench check` and rehearsal, as a technician meets them: a bench file
+// with mistakes lists every one; a good one pointed at an independent
+// `calbench sim` process (real Modbus on 127.0.0.1) with simulated nodes is
+// ready, and a run of it finishes, the test tilting the simulator's
+// inclinometer where each pose asks (`calbench sim --control`).
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "bench/engine/bench.hpp"
+#include "bench/engine/real_bench.hpp"
+#include "core/process_lock.hpp"
+#include "devices/modbus/port.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A calbench process with its stdin and stdout on pipes.
+class Child {
+ public:
+  explicit Child(const std::vector<std::string>& args) {
+    int in[2], out[2];
+    if (pipe(in) != 0 || pipe(out) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(in[0], 0);
+      dup2(out[1], 1);
+      close(in[1]);
+      close(out[0]);
+      std::vector<char*> argv;
+      const std::string bin = test::calbench_binary().string();
+      argv.push_back(const_cast<char*>(bin.c_str()));
+      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      execv(bin.c_str(), argv.data());
+      _exit(127);
+    }
+    close(in[0]);
+    close(out[1]);
+    to_ = in[1];
+    from_ = fdopen(out[0], "r");
+  }
+  ~Child() {
+    close_input();
+    if (from_) fclose(from_);
+    if (pid_ > 0 && !waited_) {
+      kill(pid_, SIGTERM);
+      waitpid(pid_, nullptr, 0);
+    }
+  }
+  bool line(std::string& text) {
+    char buf[1 << 16];
+    if (!from_ || !std::fgets(buf, sizeof buf, from_)) return false;
+    text = buf;
+    return true;
+  }
+  void write_line(const std::string& text) {
+    const std::string l = text + "\n";
+    ASSERT_EQ(::write(to_, l.data(), l.size()), static_cast<ssize_t>(l.size()));
+  }
+  void close_input() {
+    if (to_ >= 0) close(to_);
+    to_ = -1;
+  }
+  int wait() {
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    waited_ = true;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int to_ = -1;
+  FILE* from_ = nullptr;
+  bool waited_ = false;
+};
+
+// `calbench sim --control` and a bench file for it.
+struct Simulator {
+  Child process{{"sim", "--control", "--json"}};
+  json endpoints;
+  Simulator() {
+    std::string l;
+    if (process.line(l)) endpoints = json::parse(l);
+  }
+  std::string bench_yaml(const std::string& nodes) const {
+    return fmt::format(
+        "bench: rehearsal\n"
+        "inclinometer: {{profile: witmotion-wt901c-485, port: \"{0}\", unit: {1}}}\n"
+        "turntable: {{profile: oriental-az, port: \"{0}\", unit: {2}}}\n{3}",
+        endpoints["tcp"].get<std::string>(), endpoints["inclinometer"]["unit"].get<int>(),
+        endpoints["turntable"]["unit"].get<int>(), nodes);
+  }
+  // The technician's hands: the bracket (and the inclinometer on it) tilted.
+  void tilt(double x, double y) {
+    process.write_line(fmt::format("tilt {:.9g} {:.9g}", x, y));
+    std::string ack;
+    ASSERT_TRUE(process.line(ack));
+    EXPECT_EQ(ack.rfind("tilt ", 0), 0u) << ack;
+  }
+};
+
+const char* kShort = R"(procedure: rehearse-short
+defaults:
+  settle: {rate_tolerance_dps: 0.5, hold_s: 0.3, still_std_deg: 0.02, still_hold_s: 0.2, timeout_s: 10}
+  capture: {seconds: 0.4}
+steps:
+  - prompt: "Clamp the nodes in the bracket."
+  - pose: {name: x_up, gravity: [1, 0, 0]}
+  - capture: {}
+  - pose: {name: x_down, gravity: [-1, 0, 0]}
+  - capture: {}
+  - pose: {name: y_up, gravity: [0, 1, 0]}
+  - capture: {}
+  - pose: {name: y_down, gravity: [0, -1, 0]}
+  - capture: {}
+  - pose: {name: z_up, gravity: [0, 0, 1]}
+  - capture: {}
+  - pose: {name: z_down, gravity: [0, 0, -1]}
+  - capture: {}
+  - pose: {name: check_30, tilt_deg: 30, axis: x, toward: z, use: verify, limits: {tilt_error_deg: {min: -0.5, max: 0.5}}}
+  - capture: {}
+  - spin: {name: spin_z_p120, rate_dps: 120, axis: z}
+  - capture: {}
+  - spin: {name: spin_z_m120, rate_dps: -120, axis: z}
+  - capture: {}
+  - spin: {name: spin_x_p120, rate_dps: 120, axis: x}
+  - capture: {}
+  - spin: {name: spin_y_p120, rate_dps: 120, axis: y}
+  - capture: {}
+  - spin: {name: spin_z_p60, rate_dps: 60, axis: z, use: verify}
+  - capture: {}
+)";
+
+}  // namespace
+
+TEST(Check, AFileWithThreeMistakesListsAllThree) {
+  test::TempDir tmp;
+  const auto bad = tmp.path() / "bad.yaml";
+  test::write_file(bad,
+                   "bench: bad\n"
+                   "inclinometer: {profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:99999\"}\n"
+                   "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:5020\", timeout_ms: 5}\n"
+                   "bracket: {node_to_fixture: [[1, 0, 0], [0, 1, 0], [0, 0, 2]]}\n");
+  auto r = test::run_calbench(fmt::format("check paper --bench '{}'", bad.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  const std::string f = bad.string();
+  EXPECT_EQ(r.out, fmt::format("3 mistakes:\n"
+                               "  {0}:2: inclinometer.port: port 'tcp://127.0.0.1:99999': the TCP port must be "
+                               "1-65535 (expected rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT)\n"
+                               "  {0}:3: turntable.timeout_ms must be a whole number from 10 to 60000, not 5\n"
+                               "  {0}:4: bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)\n"
+                               "the bench {0} cannot run paper yet: 3 mistakes to mend (the instruments are probed once "
+                               "the bench file reads)\n",
+                               f));
+  // `run` of the same file still stops at the first, as before: nothing moves.
+  auto run = test::run_calbench(fmt::format("run paper --bench '{}'", f));
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find(f + ":2: inclinometer.port"), std::string::npos) << run.err;
+}
+
+TEST(Check, AProcedureWithMistakesInTwoStepsListsBoth) {
+  test::TempDir tmp;
+  const auto proc = tmp.path() / "two.yaml", bench = tmp.path() / "b.yaml";
+  test::write_file(proc,
+                   "procedure: two\n"
+                   "steps:\n"
+                   "  - pose: {name: a, gravity: [1, 0]}\n"
+                   "  - capture: {}\n"
+                   "  - spin: {name: b, rate_dps: 9000, axis: z}\n"
+                   "  - capture: {}\n"
+                   "  - pose: {name: c, gravity: [0, 0, 1]}\n"
+                   "  - capture: {seconds: 0.5}\n");
+  test::write_file(bench, "bench: b\n");
+  auto r = test::run_calbench(fmt::format("check '{}' --bench '{}' --json", proc.string(), bench.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  const auto j = json::parse(r.out);
+  ASSERT_EQ(j["mistakes"].size(), 4u) << j.dump(2);
+  EXPECT_EQ(j["mistakes"][0], proc.string() + ":3: step 1 (pose).gravity must be [x, y, z]");
+  EXPECT_NE(j["mistakes"][1].get<std::string>().find(proc.string() + ":5: step 3 (spin).rate_dps is 9000 °/s"),
+            std::string::npos)
+      << j["mistakes"][1];
+  EXPECT_EQ(j["mistakes"][2], bench.string() + ":1: the bench file has no 'inclinometer'");
+  EXPECT_EQ(j["mistakes"][3], bench.string() + ":1: the bench file has no 'turntable'");
+  EXPECT_EQ(j["ready"], false);
+  EXPECT_TRUE(j["probes"].empty());
+}
+
+TEST(Check, AGoodBenchAtTheSimulatorIsReadyAndItsRehearsalFinishes) {
+  test::TempDir tmp;
+  Simulator sim;
+  ASSERT_TRUE(sim.endpoints.is_object());
+  const auto bench = tmp.path() / "rehearsal.yaml", proc = tmp.path() / "short.yaml", out = tmp.path() / "s";
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 2}\n"));
+  test::write_file(proc, kShort);
+  auto check = test::run_calbench(fmt::format("check paper --bench '{}'", bench.string()));
+  EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  const std::string tcp = sim.endpoints["tcp"];
+  EXPECT_NE(check.out.find(fmt::format("inclinometer   ok   witmotion-wt901c-485 at {} unit {}: answers (x ", tcp,
+                                       sim.endpoints["inclinometer"]["unit"].get<int>())),
+            std::string::npos)
+      << check.out;
+  EXPECT_NE(check.out.find(fmt::format("turntable      ok   oriental-az at {} unit {}: answers (0.00 °/s)", tcp,
+                                       sim.endpoints["turntable"]["unit"].get<int>())),
+            std::string::npos)
+      << check.out;
+  EXPECT_NE(check.out.find("nodes          ok   2 simulated (a rehearsal: SIM0001…SIM0002)\n"), std::string::npos);
+  EXPECT_NE(check.out.find(fmt::format("the bench {} can run paper\n", bench.string())), std::string::npos);
+
+  // The rehearsal: real Modbus instruments, simulated nodes, the test as the technician.
+  Child run({"run", proc.string(), "--bench", bench.string(), "--json", "--out", out.string()});
+  int questions = 0;
+  json finished;
+  for (std::string l; run.line(l);) {
+    const auto e = json::parse(l, nullptr, false);
+    if (e.is_discarded()) continue;
+    if (e["event"] == "operator") {
+      ++questions;
+      if (e.contains("placement") && e["placement"]["spin_axis"] == json::parse("[0.0, 0.0, 0.0]")) {
+        const auto& g = e["placement"]["gravity"];
+        double x = 0, y = 0;
+        bench::gravity_to_tilt(Eigen::Vector3d(g[0].get<double>(), g[1].get<double>(), g[2].get<double>()), x, y);
+        sim.tilt(x, y);
+      }
+      run.write_line("");
+    }
+    if (e["event"] == "finished") finished = e;
+  }
+  EXPECT_EQ(run.wait(), 0);
+  EXPECT_EQ(questions, 11);  // 7 poses, the turntable with z, x and y up, and the prompt with the first pose
+  ASSERT_TRUE(finished.is_object());
+  ASSERT_EQ(finished["summary"]["nodes"].size(), 2u);
+  for (const auto& n : finished["summary"]["nodes"]) {
+    EXPECT_EQ(n["action"], "flash") << n.dump();
+    EXPECT_TRUE(fs::exists(out / n["calibration"].get<std::string>()));
+  }
+  const auto manifest = json::parse(test::read_file(out / "manifest.json"));
+  EXPECT_EQ(manifest["bench"]["kind"], "file");
+  EXPECT_EQ(manifest["bench"]["simulated_nodes"], 2);
+  EXPECT_EQ(manifest["nodes"][0]["serial"], "SIM0001");
+}
+
+TEST(Check, AnInstrumentThatIsNotThereOrInUseIsNamedAndNothingMoves) {
+  test::TempDir tmp;
+  Simulator sim;
+  ASSERT_TRUE(sim.endpoints.is_object());
+  const auto bench = tmp.path() / "b.yaml";
+  // The turntable's profile on the inclinometer's unit: it answers, but not as that model.
+  test::write_file(bench, fmt::format("bench: b\n"
+                                      "inclinometer: {{profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:9\"}}\n"
+                                      "turntable: {{profile: leadshine-pr0, port: \"{}\", unit: {}}}\n",
+                                      sim.endpoints["tcp"].get<std::string>(),
+                                      sim.endpoints["turntable"]["unit"].get<int>()));
+  auto r = test::run_calbench(fmt::format("check --bench '{}' --sim 3", bench.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("inclinometer   FAIL witmotion-wt901c-485 at tcp://127.0.0.1:9 unit 80: no answer: "),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("(check the cable, the port, its serial settings and the unit id)"), std::string::npos);
+  EXPECT_NE(r.out.find("turntable      FAIL leadshine-pr0 at "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("answers, but not as this model (wrong profile or unit id?)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("nodes          ok   3 simulated (a rehearsal: SIM0001…SIM0003)"), std::string::npos);
+  EXPECT_NE(r.out.find("cannot run a procedure yet: 2 to see to (above)"), std::string::npos) << r.out;
+  // A port held by another calbench (a run) is named and not touched.
+  auto port = devices::modbus::parse_port(sim.endpoints["tcp"].get<std::string>());
+  ASSERT_TRUE(port);
+  auto held = core::ProcessLock::acquire(bench::port_lock_path(*port), "port");
+  ASSERT_TRUE(held) << held.error().message;
+  r = test::run_calbench(fmt::format("check --bench '{}' --sim 1", bench.string()));
+  EXPECT_NE(r.out.find("turntable      FAIL port " + port->to_string() + " is in use by"), std::string::npos) << r.out;
+}
+
+TEST(Check, TheSimulatorsControlAndTheRehearsalsFieldsRefuseNonsense) {
+  Simulator sim;
+  ASSERT_TRUE(sim.endpoints.is_object());
+  sim.process.write_line("tilt 10");
+  sim.tilt(1, 2);  // the bad line is skipped, the next one answered
+  test::TempDir tmp;
+  const auto bench = tmp.path() / "b.yaml";
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 2, serials: [N1]}\n"));
+  auto r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find(bench.string() +
+                       ":4: nodes.simulated rehearses with simulated nodes (SIM0001, …): it takes no serials or "
+                       "vid_pid"),
+            std::string::npos)
+      << r.out;
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 0}\n"));
+  r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
+  EXPECT_NE(r.out.find(bench.string() + ":4: nodes.simulated must be a whole number from 1 to 64, not 0"),
+            std::string::npos)
+      << r.out;
+  r = test::run_calbench("check");
+  EXPECT_EQ(r.exit_code, 106);  // CLI11's code for a missing required option
+  EXPECT_NE(r.err.find("--bench is required"), std::string::npos) << r.err;
+}
