@@ -60,8 +60,8 @@ ProbeLine probe_inclinometer(const InstrumentConfig& c, std::chrono::millisecond
   if (!r) return line.detail += not_answering(r.error()), line;
   const double x = r->x_deg.value_or(0), y = r->y_deg.value_or(0);
   if (!(std::abs(x) <= 180 && std::abs(y) <= 180))
-    return line.detail += fmt::format("answers x {:.6g}°, y {:.6g}°: no inclinometer reads that (wrong profile?)", x,
-                                      y),
+    return line.detail +=
+           fmt::format("answers x {:.6g}°, y {:.6g}°: no inclinometer reads that (wrong profile?)", x, y),
            line;
   line.ok = true;
   line.detail += fmt::format("answers (x {:.2f}°, y {:.2f}°)", x, y);

@@ -1,10 +1,12 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <iostream>
 #include <map>
 
 #include "bench/commands.hpp"
+#include "core/did_you_mean.hpp"
 #include "core/version.hpp"
 
 namespace calbench::bench {
@@ -35,7 +37,7 @@ int run_cli(int argc, char** argv) {
   CLI::App app{"calbench — calibration bench for inertial sensor nodes"};
   app.set_version_flag("--version", core::software_version());
   app.require_subcommand(1);
-  app.footer("Formats: docs/recording-format.md, docs/references-format.md, docs/calibration-file.md.");
+  app.footer("Each command's --help says what it does; the formats and the bench are in docs/ (README.md lists them).");
   std::map<std::string, Runner> runners;
   runners["fit"] = add_fit_command(app);
   runners["compare"] = add_compare_command(app);
@@ -54,6 +56,17 @@ int run_cli(int argc, char** argv) {
   runners["procedures"] = add_procedures_command(app);
   runners["profiles"] = add_profiles_command(app);
   runners["check"] = add_check_command(app);
+  // A mistyped command is named with the nearest one, not "A subcommand is required".
+  if (argc > 1 && argv[1][0] != '-') {
+    std::vector<std::string> names;
+    for (const auto* sub : app.get_subcommands({})) names.push_back(sub->get_name());
+    if (std::find(names.begin(), names.end(), argv[1]) == names.end()) {
+      const auto near = core::nearest_name(argv[1], names);
+      spdlog::error("there is no command '{}'{}; `calbench --help` lists them", argv[1],
+                    near ? fmt::format(" — did you mean `calbench {}`?", *near) : "");
+      return 2;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

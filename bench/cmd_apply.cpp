@@ -4,6 +4,7 @@
 
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "bench/commands.hpp"
@@ -20,6 +21,7 @@ struct ApplyArgs {
   std::string calfile;
   RecordingOptions recording;
   std::string out;
+  bool json = false;
 };
 
 std::string cells(const calib::SensorModel& model, const Eigen::Vector3d& raw) {
@@ -36,10 +38,16 @@ Runner add_apply_command(CLI::App& app) {
   cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
   args->recording.add_to(*cmd);
   cmd->add_option("-o,--output", args->out, "output CSV, written atomically (default, or -: standard output)");
+  cmd->add_flag("--json", args->json, "with -o FILE: print one JSON object saying what was written");
   cmd->footer(
       "Writes segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps, one row per input row in input order. "
       "Columns of a sensor the file or the recording lacks are left empty.");
   return [args] {
+    const std::string target = args->out.empty() ? "-" : args->out;
+    if (args->json && is_stdout(target)) {
+      spdlog::error("--json says what was written: give -o FILE (the values themselves are the CSV)");
+      return 1;
+    }
     auto text = core::read_text_file(args->calfile);
     if (!text) {
       spdlog::error("{}", text.error().message);
@@ -64,10 +72,20 @@ Runner add_apply_command(CLI::App& app) {
       out << (cal->accel ? cells(cal->accel->model, r.acc) : ",,") << ',';
       out << (cal->gyro && rec->has_gyro ? cells(cal->gyro->model, r.gyr) : ",,") << '\n';
     }
-    if (auto w = write_output(args->out.empty() ? "-" : args->out, out.str()); !w) {
+    if (auto w = write_output(target, out.str()); !w) {
       spdlog::error("{}", w.error().message);
       return 1;
     }
+    if (args->json)
+      std::cout << nlohmann::json{{"wrote", target},
+                                  {"rows", rec->rows.size()},
+                                  {"calibration", args->calfile},
+                                  {"serial", cal->serial},
+                                  {"accel", cal->accel ? nlohmann::json(cal->accel->method) : nlohmann::json(nullptr)},
+                                  {"gyro", cal->gyro && rec->has_gyro ? nlohmann::json(cal->gyro->method)
+                                                                      : nlohmann::json(nullptr)}}
+                       .dump()
+                << "\n";
     return 0;
   };
 }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "bench/commands.hpp"
 #include "bench/inputs.hpp"
@@ -54,6 +55,7 @@ Expected<std::vector<calib::CalibrationFile>> node_calibrations(const fs::path& 
 Runner add_export_command(CLI::App& app) {
   struct Args {
     std::string calfile, format = "json", out, symbol;
+    bool json = false;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand(
@@ -64,6 +66,7 @@ Runner add_export_command(CLI::App& app) {
       ->required();
   cmd->add_option("--format", a->format, "json | yaml | csv | c-header")->default_val("json");
   cmd->add_option("-o,--output", a->out, "output file, written atomically (default, or -: standard output)");
+  cmd->add_flag("--json", a->json, "with -o FILE: print one JSON object saying what was written");
   cmd->add_option("--symbol", a->symbol,
                   "c-header: the C name of the node's calibration (default calbench_<serial>) or of a folder's "
                   "array (default calbench_fleet)");
@@ -90,6 +93,12 @@ Runner add_export_command(CLI::App& app) {
         return 1;
       }
     }
+    const std::string target = a->out.empty() ? "-" : a->out;
+    if (a->json && is_stdout(target)) {
+      spdlog::error("--json says what was written: give -o FILE (the export itself goes to standard output)");
+      return 1;
+    }
+    std::vector<std::string> serials;
     std::error_code ec;
     Expected<std::string> out = "";
     if (fs::is_directory(a->calfile, ec)) {
@@ -100,6 +109,7 @@ Runner add_export_command(CLI::App& app) {
       }
       fs::path dir = fs::path(a->calfile).lexically_normal();
       if (dir.filename().empty()) dir = dir.parent_path();
+      for (const auto& n : *nodes) serials.push_back(n.serial);
       out = calib::export_fleet(*nodes, dir.filename().string(), *format, a->symbol);
     } else {
       auto cal = read_calibration_file(a->calfile);
@@ -107,18 +117,21 @@ Runner add_export_command(CLI::App& app) {
         spdlog::error("{}", cal.error().message);
         return 1;
       }
+      serials.push_back(cal->serial);
       out = calib::export_calibration(*cal, *format, a->symbol);
     }
     if (!out) {
       spdlog::error("{}", out.error().message);
       return 1;
     }
-    const std::string target = a->out.empty() ? "-" : a->out;
     if (auto w = write_output(target, *out); !w) {
       spdlog::error("{}", w.error().message);
       return 1;
     }
-    if (!is_stdout(target)) std::cerr << "wrote " << a->out << "\n";
+    if (a->json)
+      std::cout << nlohmann::json{{"wrote", target}, {"format", a->format}, {"nodes", serials}}.dump() << "\n";
+    else if (!is_stdout(target))
+      std::cerr << "wrote " << a->out << "\n";
     return 0;
   };
 }

@@ -88,8 +88,11 @@ Runner add_fit_command(CLI::App& app) {
                   "datasheet, linear, newton, piecewise:N, full, or all (the default); repeat for several");
   cmd->add_option("--out", args->out, "folder for the calibration files (created)")->required();
   cmd->add_flag("--force", args->force, "replace calibration files and the comparison already in --out");
+  cmd->add_flag("--json", args->json,
+                "print one JSON object: the files written, the recommended methods, what to do with the node");
   cmd->footer(
-      "Writes OUT/<serial>.<method>.calib.json for every method that could be fitted, and "
+      "Writes OUT/<serial>.calib.json (the node's calibration to flash: each sensor from its recommended method), "
+      "OUT/<serial>.<method>.calib.json for every method that could be fitted, and "
       "OUT/<serial>.comparison.json. Methods asked for by name must fit; with 'all', methods the "
       "recording cannot support are listed and skipped.");
   return [args] {
@@ -137,6 +140,23 @@ Runner add_fit_command(CLI::App& app) {
                                        return core::write_file_atomically(out_dir / name, content);
                                      });
     if (!written) return report_error(written.error());
+    const auto& d = written->decision;
+    if (args->json) {
+      nlohmann::json files = nlohmann::json::array();
+      for (const auto& name : written->calibrations) files.push_back((out_dir / name).string());
+      std::cout << nlohmann::json{{"node", nf->node.serial},
+                                  {"calibration", written->node_calibration
+                                                      ? nlohmann::json((out_dir / *written->node_calibration).string())
+                                                      : nlohmann::json(nullptr)},
+                                  {"recommended", {{"accel", nf->accel.method}, {"gyro", nf->gyro.method}}},
+                                  {"method_files", files},
+                                  {"comparison", (out_dir / written->comparison).string()},
+                                  {"action", calib::action_name(d.action)},
+                                  {"why", d.why}}
+                       .dump()
+                << "\n";
+      return 0;
+    }
     for (const auto& name : written->calibrations) std::cout << "wrote " << (out_dir / name).string() << "\n";
     std::cout << "wrote " << (out_dir / written->comparison).string() << "\n";
     if (written->node_calibration)
@@ -144,7 +164,6 @@ Runner add_fit_command(CLI::App& app) {
     std::cout << fmt::format("recommended: accelerometer {}, gyroscope {}\n",
                              nf->accel.method.empty() ? "-" : nf->accel.method,
                              nf->gyro.method.empty() ? "-" : nf->gyro.method);
-    const auto& d = written->decision;
     if (d.action == calib::NodeAction::flash)
       std::cout << fmt::format("node {}: flash {} ({})\n", nf->node.serial,
                                (out_dir / *written->node_calibration).string(), written->node_methods);

@@ -88,6 +88,16 @@ Runner add_read_command(CLI::App& app) {
         t = dev->read();
       }
       if (!t) return error_exit(t.error());
+      // Register values times a scale carry binary noise (24.490000000000002); a
+      // millionth of a degree is far below any inclinometer's resolution.
+      const auto tidy = [](std::optional<double> v) { return v ? std::optional(std::round(*v * 1e6) / 1e6) : v; };
+      t->x_deg = tidy(t->x_deg);
+      t->y_deg = tidy(t->y_deg);
+      t->temperature_c = tidy(t->temperature_c);
+      if (sd) {
+        sd->x_deg = tidy(sd->x_deg);
+        sd->y_deg = tidy(sd->y_deg);
+      }
       nlohmann::json j = {{"x_deg", opt(t->x_deg)}, {"y_deg", opt(t->y_deg)}, {"temperature_c", opt(t->temperature_c)}};
       if (sd) {
         j["x_std_deg"] = opt(sd->x_deg);
@@ -109,9 +119,10 @@ Runner add_read_command(CLI::App& app) {
     if (!dev) return error_exit(dev.error());
     auto s = (*dev)->read();
     if (!s) return error_exit(s.error());
-    const nlohmann::json j = {{"rate_dps", s->rate_dps},
-                              {"position_deg", s->position_deg},
-                              {"turns", s->turns},
+    const auto tidy = [](double v) { return std::round(v * 1e6) / 1e6; };
+    const nlohmann::json j = {{"rate_dps", tidy(s->rate_dps)},
+                              {"position_deg", tidy(s->position_deg)},
+                              {"turns", tidy(s->turns)},
                               {"running", s->running},
                               {"alarm", s->alarm ? nlohmann::json(*s->alarm) : nlohmann::json(nullptr)}};
     if (tt->json)
@@ -146,7 +157,10 @@ Runner add_turntable_command(CLI::App& app) {
     auto& tt = **dev;
     if (!cmd->got_subcommand(set)) {
       if (auto s = tt.stop(); !s) return error_exit(s.error());
-      if (o->json) std::cout << nlohmann::json{{"stopped", true}}.dump() << "\n";
+      if (o->json)
+        std::cout << nlohmann::json{{"stopped", true}}.dump() << "\n";
+      else
+        std::cout << "stopped: the table is told to stop (check with `calbench read turntable ...`)\n";
       return 0;
     }
     SignalScope signals;

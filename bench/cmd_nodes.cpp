@@ -29,11 +29,13 @@ extern "C" void on_stream_signal(int) {
 Runner add_nodes_command(CLI::App& app) {
   auto src = std::make_shared<NodeSourceOptions>();
   auto json = std::make_shared<bool>(false);
-  auto rate = std::make_shared<int>(1000);
+  auto rate = std::make_shared<int>(kDefaultNodeRateHz);
   auto* cmd = app.add_subcommand("nodes", "list the sensor nodes (USB, or simulated with --sim N)");
   src->add_to(*cmd);
-  cmd->add_flag("--json", *json, "print {\"nodes\":[{serial, model, firmware, rate_hz}]}");
-  cmd->add_option("--rate", *rate, "the rate each node would stream at, Hz")->default_val(1000);
+  cmd->add_flag("--json", *json, "print {\"nodes\":[{serial, model, firmware, stream_rate_hz}]}");
+  cmd->add_option("--rate", *rate,
+                  "the rate to ask each node to stream at, Hz (shown as asked: a node does not report its rate)")
+      ->default_val(kDefaultNodeRateHz);
   return [src, json, rate] {
     auto nodes = open_nodes(*src);
     if (!nodes) {
@@ -50,13 +52,18 @@ Runner add_nodes_command(CLI::App& app) {
         continue;
       }
       j["nodes"].push_back(
-          {{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"rate_hz", *rate}});
-      if (!*json) std::cout << fmt::format("{}  {}  firmware {}  {} Hz\n", id->serial, id->model, id->firmware, *rate);
+          {{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", *rate}});
+      if (!*json)
+        std::cout << fmt::format("{}  {}  firmware {}  would stream at {} Hz (--rate)\n", id->serial, id->model,
+                                 id->firmware, *rate);
     }
     if (*json)
       std::cout << j.dump() << "\n";
     else if (nodes->links.empty())
-      std::cout << "no nodes found\n";
+      std::cout << fmt::format(
+          "no nodes found with USB id {}: check the cables, that the node is powered, and the udev rule that "
+          "lets this user open it (docs/node-protocol.md); `lsusb` should list it\n",
+          src->vid_pid);
     return rc;
   };
 }
@@ -65,8 +72,9 @@ Runner add_stream_command(CLI::App& app) {
   struct Args {
     NodeSourceOptions src;
     double seconds = 2;
-    int rate = 1000;
+    int rate = kDefaultNodeRateHz;
     std::string out;
+    bool json = false;
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("stream", "record every node to DIR/<serial>.csv (the recording import format)");
@@ -75,8 +83,11 @@ Runner add_stream_command(CLI::App& app) {
                   "how long to record (at most a week; Ctrl-C ends it early and keeps what arrived)")
       ->required()
       ->check(CLI::PositiveNumber);
-  cmd->add_option("--rate", a->rate, "sample rate, Hz")->default_val(1000)->check(CLI::Range(1, 10000));
+  cmd->add_option("--rate", a->rate, "node sample rate, Hz")
+      ->default_val(kDefaultNodeRateHz)
+      ->check(CLI::Range(1, 10000));
   cmd->add_option("--out", a->out, "folder for the recordings (created)")->required();
+  cmd->add_flag("--json", a->json, "print one JSON object: per node its file, counts and clock");
   cmd->footer(
       "Each node records rate × seconds samples. Times are host seconds from the first node's first "
       "sample, synchronised per node (clock offset and drift). Samples are journaled to "
@@ -119,15 +130,42 @@ Runner add_stream_command(CLI::App& app) {
       return 1;
     }
     int rc = 0;
+    if (a->json) {
+      nlohmann::json nodes = nlohmann::json::array();
+      for (const auto& n : *streamed) {
+        nlohmann::json j = {{"serial", n.serial},
+                            {"samples", n.samples},
+                            {"gaps", n.stats.gaps},
+                            {"missing", n.stats.missing},
+                            {"crc_errors", n.stats.crc_errors},
+                            {"stale_dropped", n.stale_dropped},
+                            {"stopped_early", n.stopped_early}};
+        if (n.error) {
+          j["error"] = n.error->message;
+          j["journal"] = n.journal.string();
+          rc = 1;
+        } else {
+          j["csv"] = n.csv.string();
+          j["node_clock_ppm"] = n.clock.node_rate_error_ppm();
+          j["sync_ms"] = n.clock.uncertainty_s * 1e3;
+        }
+        nodes.push_back(j);
+      }
+      std::cout << nlohmann::json{{"nodes", nodes}}.dump() << "\n";
+      return rc;
+    }
     for (const auto& n : *streamed) {
       if (n.error) {
         spdlog::error("{} (its {} samples stay in {})", n.error->message, n.samples, n.journal.string());
         rc = 1;
         continue;
       }
-      std::cout << fmt::format("wrote {} ({} samples, {} gaps, {} CRC errors; clock drift {:+.1f} ppm, ±{:.3f} ms){}\n",
-                               n.csv.string(), n.samples, n.stats.gaps, n.stats.crc_errors, n.clock.drift_ppm(),
-                               n.clock.uncertainty_s * 1e3, n.stopped_early ? "; stopped early by a signal" : "");
+      std::cout << fmt::format(
+          "wrote {} ({} samples; {} gaps missing {} samples, {} CRC errors, {} stale frames dropped; node clock "
+          "{:+.1f} ppm {}, synchronised to ±{:.3f} ms){}\n",
+          n.csv.string(), n.samples, n.stats.gaps, n.stats.missing, n.stats.crc_errors, n.stale_dropped,
+          n.clock.node_rate_error_ppm(), n.clock.node_rate_error_ppm() >= 0 ? "fast" : "slow",
+          n.clock.uncertainty_s * 1e3, n.stopped_early ? "; stopped early by a signal" : "");
     }
     return rc;
   };

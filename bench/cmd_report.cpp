@@ -18,7 +18,7 @@ namespace fs = std::filesystem;
 Runner add_report_command(CLI::App& app) {
   struct Args {
     std::string dir, html, csv;
-    bool markdown = false;
+    bool markdown = false, json = false;
     reports::FleetOptions fleet;
   };
   auto a = std::make_shared<Args>();
@@ -26,7 +26,10 @@ Runner add_report_command(CLI::App& app) {
   cmd->add_option("folder", a->dir, "a finished session (calbench run) or the --out folder of calbench fit")
       ->required();
   cmd->add_option("--html", a->html, "write one self-contained HTML page (inline SVG plots, printable) to this file");
-  cmd->add_flag("--markdown", a->markdown, "print the tables as Markdown (the default when no output is named)");
+  auto* md =
+      cmd->add_flag("--markdown", a->markdown, "print the tables as Markdown (the default when no output is named)");
+  cmd->add_flag("--json", a->json, "print the tables, summaries and what to do per node as one JSON object")
+      ->excludes(md);
   cmd->add_option("--csv", a->csv, "write every table as CSV into this folder (created), full precision");
   cmd->add_option("--outlier-z", a->fleet.robust_z, "fleet: robust z-score above which a parameter is an outlier")
       ->default_val(3.5);
@@ -97,7 +100,10 @@ Runner add_report_command(CLI::App& app) {
         std::cerr << "wrote " << (fs::path(a->csv) / name).string() << "\n";
       }
     }
-    if (a->markdown || (a->html.empty() && a->csv.empty())) std::cout << reports::render_markdown(*report);
+    if (a->json)
+      std::cout << reports::render_json(*report);
+    else if (a->markdown || (a->html.empty() && a->csv.empty()))
+      std::cout << reports::render_markdown(*report);
     return 0;
   };
 }

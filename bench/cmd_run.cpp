@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "bench/commands.hpp"
@@ -48,6 +49,13 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json)
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   if (!r) {
+    // Interrupted on request, nothing failed: said as such, with its own exit code.
+    if (r.error().kind == ErrorKind::interrupted) {
+      spdlog::warn("{}", r.error().message);
+      spdlog::warn("stopped as asked; the turntable is stopped; continue with `calbench resume {}`",
+                   session.dir().string());
+      return kInterruptedExit;
+    }
     spdlog::error("{}", r.error().message);
     spdlog::error("the turntable is stopped; continue with `calbench resume {}`", session.dir().string());
     return 1;
@@ -130,13 +138,15 @@ Runner add_export_recording_command(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto serial = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
+  auto json = std::make_shared<bool>(false);
   auto* cmd = app.add_subcommand("export-recording", "write a node's captures as a recording CSV and references file");
   cmd->add_option("session", *dir, "session folder")->required();
   cmd->add_option("--node", *serial, "node serial")->required();
   cmd->add_option("--out", *out, "folder for SERIAL.csv and SERIAL.refs.yaml (created)")->required();
+  cmd->add_flag("--json", *json, "print one JSON object: the files written");
   cmd->footer(
       "The files are in the import format of `calbench fit` (docs/recording-format.md, docs/references-format.md).");
-  return [dir, serial, out] {
+  return [dir, serial, out, json] {
     auto session = Session::open(*dir);
     if (!session) {
       spdlog::error("{}", session.error().message);
@@ -165,6 +175,7 @@ Runner add_export_recording_command(CLI::App& app) {
     }
     std::ostringstream csv;
     calib::write_recording_csv(csv, assembled->first);
+    std::vector<std::string> wrote;
     for (const auto& [path, text] :
          {std::pair{fs::path(*out) / (*serial + ".csv"), csv.str()},
           std::pair{fs::path(*out) / (*serial + ".refs.yaml"), calib::to_yaml(assembled->second)}}) {
@@ -172,8 +183,10 @@ Runner add_export_recording_command(CLI::App& app) {
         spdlog::error("{}", w.error().message);
         return 1;
       }
-      std::cout << "wrote " << path.string() << "\n";
+      wrote.push_back(path.string());
+      if (!*json) std::cout << "wrote " << path.string() << "\n";
     }
+    if (*json) std::cout << nlohmann::json{{"wrote", wrote}}.dump() << "\n";
     return 0;
   };
 }

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "bench/commands.hpp"
@@ -23,6 +24,7 @@ struct SynthArgs {
   double seconds = 1.0;
   double rate = 100;
   double placement_deg = 0;
+  bool json = false;
 };
 }  // namespace
 
@@ -33,11 +35,15 @@ Runner add_synth_command(CLI::App& app) {
   cmd->add_option("--seed", args->seed, "seed of the simulated node and its noise")->default_val(1);
   cmd->add_option("--serial", args->serial, "serial of the simulated node")->default_val("SIM0001");
   cmd->add_option("--out", args->out, "folder for <serial>.csv and <serial>.refs.yaml (created)")->required();
+  cmd->add_flag("--json", args->json, "print one JSON object: the files written");
   // Bounded so the recording (held in memory, then written) stays a file a fit can read.
   cmd->add_option("--seconds", args->seconds, "seconds per segment (above 0, at most 600)")
       ->default_val(1.0)
       ->check(CLI::Range(1e-3, 600.0));
-  cmd->add_option("--rate", args->rate, "sample rate, Hz (1-10000)")->default_val(100)->check(CLI::Range(1.0, 10000.0));
+  cmd->add_option("--rate", args->rate,
+                  "sample rate of the synthetic recording, Hz (1-10000; 100 as the bundled recordings)")
+      ->default_val(100)
+      ->check(CLI::Range(1.0, 10000.0));
   cmd->add_option("--placement-error", args->placement_deg, "degrees: random error of each placed pose (0-45)")
       ->default_val(0.0)
       ->check(CLI::Range(0.0, 45.0));
@@ -75,14 +81,17 @@ Runner add_synth_command(CLI::App& app) {
     const std::string header =
         fmt::format("# Synthetic references: `calbench synth-recording --seed {} --serial {} --seconds {} --rate {}`\n",
                     args->seed, args->serial, args->seconds, args->rate);
+    std::vector<std::string> wrote;
     for (const auto& [path, content] :
          {std::pair{csv_path, csv.str()}, std::pair{refs_path, header + calib::to_yaml(syn.references)}}) {
       if (auto w = core::write_file_atomically(path, content); !w) {
         spdlog::error("{}", w.error().message);
         return 1;
       }
-      std::cout << "wrote " << path.string() << "\n";
+      wrote.push_back(path.string());
+      if (!args->json) std::cout << "wrote " << path.string() << "\n";
     }
+    if (args->json) std::cout << nlohmann::json{{"wrote", wrote}}.dump() << "\n";
     return 0;
   };
 }

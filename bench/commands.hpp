@@ -13,8 +13,14 @@ namespace calbench::bench {
 using Runner = std::function<int()>;
 
 // Exit codes: 0 success, 1 an error the user can act on (named in the
-// message), 2 a command line CLI11 refused, 70 an internal error (EX_SOFTWARE).
+// message), 2 and CLI11's 1xx a command line it refused, 70 an internal error
+// (EX_SOFTWARE), 75 a run interrupted on request (EX_TEMPFAIL: resume it).
 inline constexpr int kInternalErrorExit = 70;
+// A run interrupted on request (Ctrl-C, SIGTERM): nothing failed, `resume` goes on (EX_TEMPFAIL).
+inline constexpr int kInterruptedExit = 75;
+
+// The node sample rate wherever a command asks nodes to stream (run, stream, nodes).
+inline constexpr int kDefaultNodeRateHz = 200;
 
 // An option's old spelling, kept for one release: hidden from --help, it sets
 // the same value as the new one and says it is going.

@@ -1,10 +1,13 @@
 #include "bench/data_files.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cstdlib>
 #include <set>
+
+#include "core/did_you_mean.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -33,9 +36,15 @@ Expected<fs::path> find_data_file(DataKind kind, const std::string& name) {
     if (fs::is_regular_file(d / (name + ".yaml"), ec)) return d / (name + ".yaml");
   std::vector<std::string> where;
   for (const auto& d : dirs) where.push_back(d.string());
+  const char* what = kind == DataKind::procedures ? "procedure" : "profile";
+  const auto known = list_data(kind);
+  const auto near = core::nearest_name(name, known);
   return fail(ErrorKind::invalid_input,
-              fmt::format("no {} '{}' (looked for {}.yaml in {})",
-                          kind == DataKind::procedures ? "procedure" : "profile", name, name, fmt::join(where, ", ")));
+              fmt::format("no {} '{}'{}; there are: {} (`calbench {}s` lists them with where each is; looked for "
+                          "{}.yaml in {})",
+                          what, name, near ? fmt::format(" (did you mean '{}'?)", *near) : "",
+                          known.empty() ? "none" : fmt::format("{}", fmt::join(known, ", ")), what, name,
+                          fmt::join(where, ", ")));
 }
 
 std::vector<std::string> list_data(DataKind kind) {

@@ -39,7 +39,9 @@ struct Lines {
         << std::flush;
   }
   void operator()(const InclinometerReading& e) const {
-    live(fmt::format("inclinometer x {:.3f}°, y {:.3f}°", e.x_deg, e.y_deg));
+    live(fmt::format("inclinometer x {:.3f}°, y {:.3f}°{}", e.x_deg, e.y_deg,
+                     e.wanted_x_deg ? fmt::format(" (wanted x {:.2f}°, y {:.2f}°)", *e.wanted_x_deg, *e.wanted_y_deg)
+                                    : " (a free orientation)"));
   }
   void operator()(const TableReading& e) const { live(fmt::format("turntable {:.3f} °/s, settled", e.table_dps)); }
   void operator()(const NodeMoved& e) const {

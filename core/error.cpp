@@ -26,6 +26,8 @@ const char* to_string(ErrorKind kind) {
       return "connection error";
     case ErrorKind::bench:
       return "bench error";
+    case ErrorKind::interrupted:
+      return "interrupted";
   }
   return "error";
 }

@@ -21,6 +21,7 @@ enum class ErrorKind {
   protocol,          // a reply was malformed (bad CRC, wrong function, wrong length)
   connection,        // a link was lost or could not be opened
   bench,             // an instrument did something the bench cannot work with
+  interrupted,       // stopped on request (Ctrl-C, SIGTERM): nothing failed
 };
 
 const char* to_string(ErrorKind kind);

@@ -62,6 +62,9 @@ Expected<Report> build_report_checked(const ReportInput& input, const FleetOptio
 
 std::string render_html(const Report& report);
 std::string render_markdown(const Report& report);
+// The tables as one JSON object (cells: the number behind a cell where it has
+// one, else its text), the per-node summaries and what to do with each node.
+std::string render_json(const Report& report);
 // One CSV per table id (file name, content); rows of per-node tables are led
 // by the node's serial. The caller writes them (atomically).
 std::vector<std::pair<std::string, std::string>> render_csv(const Report& report);

@@ -69,6 +69,17 @@ void drop_off_scale(Plot& p) {
   p.note = "off scale, not drawn: " + list;
 }
 
+// The methods a sensor's table leaves out, and why, so none is dropped silently.
+std::string not_fitted(const NodeReport& n, calib::Sensor sensor) {
+  std::string out;
+  for (const auto& m : n.comparison.methods) {
+    const auto& c = m.of(sensor);
+    if (c.fitted) continue;
+    out += fmt::format("{}{} ({})", out.empty() ? "" : "; ", m.method, c.skipped.empty() ? "not fitted" : c.skipped);
+  }
+  return out.empty() ? "" : ". Not fitted: " + out;
+}
+
 void accel_part(const NodeReport& n, NodeSection& sec) {
   Table t{"accel_methods",
           "Accelerometer — every method (the paper's Table 1)",
@@ -106,6 +117,7 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
   if (!any) return;
   t.caption = held_out ? "errors on the held-out verification poses (tilt by eq. 1)"
                        : "nothing was held out: errors on the fitted poses, which favour flexible models";
+  t.caption += not_fitted(n, calib::Sensor::accel);
   drop_off_scale(plot);
   sec.tables.push_back(std::move(t));
   sec.plots.push_back(std::move(plot));
@@ -174,7 +186,8 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
   if (!any) return;
   t.caption =
       std::string(held_out ? "errors at the held-out rates" : "nothing was held out: errors at the fitted rates") +
-      "; error on the axis turned about, 3-axis: on and across it (what the recommendation ranks by)";
+      "; error on the axis turned about, 3-axis: on and across it (what the recommendation ranks by)" +
+      not_fitted(n, calib::Sensor::gyro);
   drop_off_scale(fig5);
   sec.tables.push_back(std::move(t));
   sec.plots.push_back(std::move(fig5));
@@ -204,11 +217,13 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
       cmax = std::max(cmax, c);
     }
     if (pts.points.empty() || !n.gyro_datasheet) continue;
-    int colour = 0;
+    // The segments are black (palette 6); each method's line keeps one colour of the others.
+    static constexpr int kLineColours[] = {1, 2, 3, 4, 5, 7, 0};
+    std::size_t colour = 0;
     for (const auto& [method, cal] : n.calibrations) {
-      ++colour;
+      const int line_colour = kLineColours[colour++ % std::size(kLineColours)];
       if (!cal.gyro || method == "datasheet") continue;
-      PlotSeries line{method, {}, true, false, colour};
+      PlotSeries line{method, {}, true, false, line_colour};
       for (int k = 0; k <= 24; ++k) {
         Eigen::Vector3d raw = n.gyro_datasheet->offset;
         raw[axis] = cmin + (cmax - cmin) * k / 24.0;

@@ -2,7 +2,9 @@
 // nothing fetched), as Markdown, and as CSV files.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <map>
+#include <nlohmann/json.hpp>
 
 #include "core/csv.hpp"
 #include "reports/report.hpp"
@@ -167,6 +169,39 @@ std::string render_markdown(const Report& r) {
   for (const auto& line : r.to_do) o += fmt::format("- {}\n", md_escape(line));
   o += "\n_Plots and per-segment tables are in the HTML report (`--html`) and the CSV files (`--csv`)._\n";
   return o;
+}
+
+namespace {
+nlohmann::json table_json(const Table& t) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const auto& row : t.rows) {
+    nlohmann::json cells = nlohmann::json::array();
+    for (const auto& c : row)
+      cells.push_back(c.value && std::isfinite(*c.value) ? nlohmann::json(*c.value)
+                      : c.text == "-"                    ? nlohmann::json(nullptr)
+                                                         : nlohmann::json(c.text));
+    rows.push_back(cells);
+  }
+  return {{"id", t.id}, {"title", t.title}, {"columns", t.columns}, {"rows", rows}, {"caption", t.caption}};
+}
+}  // namespace
+
+std::string render_json(const Report& r) {
+  nlohmann::json fleet = nlohmann::json::array(), nodes = nlohmann::json::array();
+  for (const auto& t : r.fleet_tables) fleet.push_back(table_json(t));
+  for (const auto& n : r.nodes) {
+    nlohmann::json tables = nlohmann::json::array();
+    for (const auto& t : n.tables) tables.push_back(table_json(t));
+    nodes.push_back({{"serial", n.serial},
+                     {"model", n.model},
+                     {"firmware", n.firmware},
+                     {"summary", n.summary},
+                     {"tables", tables}});
+  }
+  return nlohmann::json{{"title", r.title}, {"source", r.source}, {"facts", r.facts},
+                        {"fleet", fleet},   {"nodes", nodes},     {"to_do", r.to_do}}
+             .dump() +
+         "\n";
 }
 
 std::vector<std::pair<std::string, std::string>> render_csv(const Report& r) {

@@ -48,6 +48,7 @@ TEST(BenchFile, BadFilesNameFileLineAndField) {
             "bench.yaml:4: unknown field 'camera' in the bench file (allowed: bench, bracket, inclinometer, nodes, "
             "turntable)");
   const auto nosuch = error("bench: b\ninclinometer: {profile: nosuch, port: \"tcp://127.0.0.1:1\"}\n" + kTable);
-  EXPECT_EQ(nosuch.rfind("bench.yaml:2: inclinometer.profile: no profile 'nosuch' (looked for nosuch.yaml in", 0), 0u)
+  EXPECT_EQ(nosuch.rfind("bench.yaml:2: inclinometer.profile: no profile 'nosuch'; there are: balluff-bsi-r11a0, ", 0),
+            0u)
       << nosuch;
 }

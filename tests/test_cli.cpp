@@ -2,8 +2,11 @@
 // messages they read.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
@@ -170,7 +173,7 @@ TEST(Cli, HelpExplains) {
   auto r = run_calbench("fit --help");
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("--method"), std::string::npos);
-  EXPECT_NE(r.out.find("Writes OUT/<serial>.<method>.calib.json"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("OUT/<serial>.<method>.calib.json for every method"), std::string::npos) << r.out;
   auto top = run_calbench("--help");
   EXPECT_NE(top.out.find("compare"), std::string::npos);
   EXPECT_NE(top.out.find("apply"), std::string::npos);
@@ -219,4 +222,137 @@ TEST(Cli, FitOutputFolderThatCannotBeCreated) {
                               (dir.path() / "file" / "sub").string() + "'");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(r.err.rfind("error: cannot create " + (dir.path() / "file" / "sub").string() + ": ", 0), 0u) << r.err;
+}
+
+// One command line: every subcommand's --help, read as a user reads it, uses
+// the same names for the same things.
+namespace {
+
+struct HelpOption {
+  std::string names;  // "-o,--output", "--json"
+  std::string rest;   // type, default and description
+};
+
+std::vector<HelpOption> help_options(const std::string& command) {
+  auto r = run_calbench(command + " --help");
+  EXPECT_EQ(r.exit_code, 0) << command << ": " << r.err;
+  std::vector<HelpOption> out;
+  std::istringstream in(r.out);
+  for (std::string line; std::getline(in, line);) {
+    const auto at = line.find_first_not_of(' ');
+    if (at != 2 || line.size() < 4 || line[2] != '-') continue;
+    const auto end = line.find(' ', at);
+    out.push_back({line.substr(at, end - at), end == std::string::npos ? "" : line.substr(end)});
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(Cli, EverySubcommandsHelpUsesTheSharedNames) {
+  auto top = run_calbench("--help");
+  std::vector<std::string> commands;
+  std::istringstream in(top.out.substr(top.out.find("Subcommands:")));
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line) && line.rfind("  ", 0) == 0) commands.push_back(line.substr(2, line.find(' ', 2) - 2));
+  ASSERT_GE(commands.size(), 17u);
+  // `read` prints through its two instruments.
+  std::replace(commands.begin(), commands.end(), std::string("read"), std::string("read inclinometer"));
+  commands.push_back("read turntable");
+  for (const auto& c : commands) {
+    const auto options = help_options(c);
+    ASSERT_FALSE(options.empty()) << c;
+    bool json = false;
+    for (const auto& o : options) {
+      json |= o.names == "--json";
+      // A file is -o/--output, a folder --out.
+      if ((o.names.find("--out,") != std::string::npos || o.names.find("--output") != std::string::npos ||
+           o.names.find("-o,") != std::string::npos) &&
+          o.names != "--out") {
+        EXPECT_EQ(o.names, "-o,--output") << c;
+      }
+      if (o.names == "-o,--output") {
+        EXPECT_EQ(o.rest.find("folder"), std::string::npos) << c << o.rest;
+      }
+      if (o.names == "--out") {
+        EXPECT_NE(o.rest.find("folder"), std::string::npos) << c << o.rest;
+      }
+      // Simulated nodes are --sim, the node a command is about --node; --serial only assigns one.
+      EXPECT_NE(o.names, "--nodes") << c;
+      if (o.names == "--serial") {
+        EXPECT_TRUE(c == "fit" || c == "compare" || c == "synth-recording") << c << " filters with --serial";
+      }
+      if (o.names == "--sim") {
+        EXPECT_NE(o.rest.find("simulated nodes"), std::string::npos) << c << o.rest;
+      }
+      // A node's sample rate has one default.
+      if (o.names == "--rate" && c != "synth-recording") {
+        EXPECT_NE(o.rest.find("=200"), std::string::npos) << c << o.rest;
+      }
+    }
+    // Every command that prints results can print them as JSON.
+    EXPECT_TRUE(json) << c << " has no --json";
+  }
+}
+
+TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
+  auto r = run_calbench("reprot s1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err,
+            "error: there is no command 'reprot' — did you mean `calbench report`?; `calbench --help` lists them\n");
+  r = run_calbench("frobnicate");
+  EXPECT_EQ(r.err, "error: there is no command 'frobnicate'; `calbench --help` lists them\n");
+  r = run_calbench("run papr");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, paper "
+                        "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
+                        0),
+            0u)
+      << r.err;
+  r = run_calbench("read turntable --profile orintal-az --port tcp://127.0.0.1:9");
+  EXPECT_NE(r.err.find("error: no profile 'orintal-az' (did you mean 'oriental-az'?); there are: "), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("leadshine-pr0, oriental-az, witmotion-hwt9073-485"), std::string::npos) << r.err;
+  // Old spellings still work for a release, and say so.
+  r = run_calbench("nodes --sim 3 --serial SIM0002 --json");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err, "warning: --serial is now --node; the old spelling goes in the next release\n");
+  EXPECT_EQ(nlohmann::json::parse(r.out)["nodes"].size(), 1u);
+  r = run_calbench("nodes --sim 3 --node SIM0002 --node SIM0003");
+  EXPECT_EQ(r.out,
+            "SIM0002  simnode-1  firmware sim  would stream at 200 Hz (--rate)\n"
+            "SIM0003  simnode-1  firmware sim  would stream at 200 Hz (--rate)\n");
+}
+
+TEST(Cli, JsonSaysWhatWasWritten) {
+  test::TempDir out;
+  const std::string dir = (out.path() / "fit").string();
+  auto fit = run_calbench("fit " + kRec + " --refs " + kRefs + " --method linear --out '" + dir + "' --json");
+  ASSERT_EQ(fit.exit_code, 0) << fit.err;
+  const auto f = nlohmann::json::parse(fit.out);
+  EXPECT_EQ(f["node"], "SIM0001");
+  EXPECT_EQ(f["calibration"], dir + "/SIM0001.calib.json");
+  EXPECT_EQ(f["recommended"]["accel"], "linear");
+  EXPECT_EQ(f["action"], "flash");
+  EXPECT_EQ(f["method_files"], nlohmann::json::array({dir + "/SIM0001.linear.calib.json"}));
+  const std::string applied = (out.path() / "a.csv").string();
+  auto apply = run_calbench("apply '" + dir + "/SIM0001.calib.json' " + kRec + " -o '" + applied + "' --json");
+  ASSERT_EQ(apply.exit_code, 0) << apply.err;
+  const auto a = nlohmann::json::parse(apply.out);
+  EXPECT_EQ(a["wrote"], applied);
+  EXPECT_EQ(a["accel"], "linear");
+  EXPECT_GT(a["rows"].get<int>(), 100);
+  auto to_stdout = run_calbench("apply '" + dir + "/SIM0001.calib.json' " + kRec + " --json");
+  EXPECT_EQ(to_stdout.exit_code, 1);
+  EXPECT_EQ(to_stdout.err, "error: --json says what was written: give -o FILE (the values themselves are the CSV)\n");
+  auto exp = run_calbench("export '" + dir + "' --format yaml -o '" + (out.path() / "f.yaml").string() + "' --json");
+  ASSERT_EQ(exp.exit_code, 0) << exp.err;
+  EXPECT_EQ(nlohmann::json::parse(exp.out)["nodes"], nlohmann::json::array({"SIM0001"}));
+  auto rep = run_calbench("report '" + dir + "' --json");
+  ASSERT_EQ(rep.exit_code, 0) << rep.err;
+  const auto j = nlohmann::json::parse(rep.out);
+  EXPECT_EQ(j["to_do"][0], "SIM0001: flash SIM0001.calib.json (accel linear, gyro linear)");
+  EXPECT_EQ(j["fleet"][0]["id"], "fleet");
+  EXPECT_EQ(j["fleet"][0]["rows"][0][9], "SIM0001.calib.json");
 }

@@ -540,11 +540,12 @@ TEST(Signals, SigtermEndsTheStepUnderWayAndTheSessionResumes) {
     std::this_thread::sleep_for(1ms);
   }
   ::kill(pid, SIGTERM);
-  EXPECT_EQ(test::wait_exit(pid), 1);
+  EXPECT_EQ(test::wait_exit(pid), 75);  // interrupted as asked (EX_TEMPFAIL), not an error
   const std::string text = test::read_file(err);
-  EXPECT_NE(text.find("interrupted"), std::string::npos) << text;
-  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
-            std::string::npos)
+  EXPECT_NE(text.find("warning: interrupted"), std::string::npos) << text;
+  EXPECT_NE(
+      text.find("stopped as asked; the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
+      std::string::npos)
       << text;
   const auto r = run_calbench(fmt::format("resume {}", q(dir)));
   EXPECT_EQ(r.exit_code, 0) << r.err;

@@ -153,7 +153,9 @@ TEST(InstrumentCli, TcpPeerThatNeverAnswers) {
 TEST(InstrumentCli, BadProfileAndPort) {
   auto r = test::run_calbench("read inclinometer --profile nosuch --port tcp://127.0.0.1:1");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("error: no profile 'nosuch' (looked for nosuch.yaml in"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("error: no profile 'nosuch'; there are: balluff-bsi-r11a0, leadshine-pr0, oriental-az, "),
+            std::string::npos)
+      << r.err;
   auto p = test::run_calbench("read inclinometer --profile witmotion-wt901c-485 --port serial:/dev/ttyS0");
   EXPECT_EQ(p.exit_code, 1);
   EXPECT_NE(p.err.find("port 'serial:/dev/ttyS0': unknown scheme"), std::string::npos) << p.err;

@@ -140,7 +140,8 @@ TEST(TimeSync, RecoversOffsetAndDriftWithJitteryDelays) {
   }
   auto fit = fit_clock(ex);
   ASSERT_TRUE(fit) << fit.error().message;
-  EXPECT_NEAR(fit->drift_ppm(), -73, 2);  // host runs slow relative to the node
+  EXPECT_NEAR(fit->drift_ppm(), -73, 2);           // host runs slow relative to the node
+  EXPECT_NEAR(fit->node_rate_error_ppm(), 73, 2);  // what `stream` prints: the node is 73 ppm fast
   double worst = 0;
   for (double h = 0; h < 70; h += 0.37) worst = std::max(worst, std::abs(fit->host_time(node_time(h)) - h));
   EXPECT_LT(worst, 1e-3);  // synchronised sample times within 1 ms of the truth
@@ -256,7 +257,7 @@ TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
 
 TEST(StreamCli, FourSimulatedNodesTwoSeconds) {
   test::TempDir out;
-  auto r = test::run_calbench("stream --sim 4 --seconds 2 --out '" + (out.path() / "rec").string() + "'");
+  auto r = test::run_calbench("stream --sim 4 --seconds 2 --rate 1000 --out '" + (out.path() / "rec").string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (int i = 1; i <= 4; ++i) {
     const auto p = out.path() / "rec" / fmt::format("SIM{:04}.csv", i);
@@ -272,13 +273,18 @@ TEST(StreamCli, FourSimulatedNodesTwoSeconds) {
       ASSERT_NEAR(rec->rows[k].t - rec->rows[k - 1].t, 1e-3, 1e-6) << p << " row " << k;
   }
   EXPECT_NE(r.out.find("wrote"), std::string::npos);
-  EXPECT_NE(r.out.find("2000 samples, 0 gaps, 0 CRC errors"), std::string::npos) << r.out;
+  // Every count the protocol keeps, and the node's own clock rate error (signed as the node's: TimeSync tests it).
+  EXPECT_NE(r.out.find("2000 samples; 0 gaps missing 0 samples, 0 CRC errors, "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" stale frames dropped; node clock "), std::string::npos) << r.out;
+  EXPECT_TRUE(r.out.find(" ppm fast, synchronised to ±") != std::string::npos ||
+              r.out.find(" ppm slow, synchronised to ±") != std::string::npos)
+      << r.out;
   auto list = test::run_calbench("nodes --sim 2 --json");
   ASSERT_EQ(list.exit_code, 0);
   const auto j = nlohmann::json::parse(list.out);
   ASSERT_EQ(j["nodes"].size(), 2u);
   EXPECT_EQ(j["nodes"][0]["serial"], "SIM0001");
-  EXPECT_EQ(j["nodes"][1]["rate_hz"], 1000);
+  EXPECT_EQ(j["nodes"][1]["stream_rate_hz"], 200);  // as asked (--rate): a node does not report its rate
   EXPECT_TRUE(j["nodes"][0].contains("model"));
   EXPECT_TRUE(j["nodes"][0].contains("firmware"));
 }

@@ -156,14 +156,15 @@ TEST(Check, AFileWithThreeMistakesListsAllThree) {
   auto r = test::run_calbench(fmt::format("check paper --bench '{}'", bad.string()));
   EXPECT_EQ(r.exit_code, 1);
   const std::string f = bad.string();
-  EXPECT_EQ(r.out, fmt::format("3 mistakes:\n"
-                               "  {0}:2: inclinometer.port: port 'tcp://127.0.0.1:99999': the TCP port must be "
-                               "1-65535 (expected rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT)\n"
-                               "  {0}:3: turntable.timeout_ms must be a whole number from 10 to 60000, not 5\n"
-                               "  {0}:4: bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)\n"
-                               "the bench {0} cannot run paper yet: 3 mistakes to mend (the instruments are probed once "
-                               "the bench file reads)\n",
-                               f));
+  EXPECT_EQ(r.out,
+            fmt::format("3 mistakes:\n"
+                        "  {0}:2: inclinometer.port: port 'tcp://127.0.0.1:99999': the TCP port must be "
+                        "1-65535 (expected rtu:/dev/ttyUSB0?baud=9600&parity=N&data=8&stop=1 or tcp://HOST:PORT)\n"
+                        "  {0}:3: turntable.timeout_ms must be a whole number from 10 to 60000, not 5\n"
+                        "  {0}:4: bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)\n"
+                        "the bench {0} cannot run paper yet: 3 mistakes to mend (the instruments are probed once "
+                        "the bench file reads)\n",
+                        f));
   // `run` of the same file still stops at the first, as before: nothing moves.
   auto run = test::run_calbench(fmt::format("run paper --bench '{}'", f));
   EXPECT_EQ(run.exit_code, 1);
@@ -257,11 +258,11 @@ TEST(Check, AnInstrumentThatIsNotThereOrInUseIsNamedAndNothingMoves) {
   ASSERT_TRUE(sim.endpoints.is_object());
   const auto bench = tmp.path() / "b.yaml";
   // The turntable's profile on the inclinometer's unit: it answers, but not as that model.
-  test::write_file(bench, fmt::format("bench: b\n"
-                                      "inclinometer: {{profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:9\"}}\n"
-                                      "turntable: {{profile: leadshine-pr0, port: \"{}\", unit: {}}}\n",
-                                      sim.endpoints["tcp"].get<std::string>(),
-                                      sim.endpoints["turntable"]["unit"].get<int>()));
+  test::write_file(bench,
+                   fmt::format("bench: b\n"
+                               "inclinometer: {{profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:9\"}}\n"
+                               "turntable: {{profile: leadshine-pr0, port: \"{}\", unit: {}}}\n",
+                               sim.endpoints["tcp"].get<std::string>(), sim.endpoints["turntable"]["unit"].get<int>()));
   auto r = test::run_calbench(fmt::format("check --bench '{}' --sim 3", bench.string()));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.out.find("inclinometer   FAIL witmotion-wt901c-485 at tcp://127.0.0.1:9 unit 80: no answer: "),

@@ -153,11 +153,13 @@ TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
   int status = 0;
   ::waitpid(pid, &status, 0);
   ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 1);
+  EXPECT_EQ(WEXITSTATUS(status), 75);  // interrupted as asked: not an error
   const std::string text = test::read_file(err);
-  EXPECT_NE(text.find("interrupted before step"), std::string::npos) << text;
-  EXPECT_NE(text.find("the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
-            std::string::npos)
+  EXPECT_EQ(text.find("error"), std::string::npos) << text;
+  EXPECT_NE(text.find("warning: interrupted before step"), std::string::npos) << text;
+  EXPECT_NE(
+      text.find("stopped as asked; the turntable is stopped; continue with `calbench resume " + dir.string() + "`"),
+      std::string::npos)
       << text;
   auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
   EXPECT_EQ(r.exit_code, 0) << r.err;

@@ -41,7 +41,7 @@ bool precise_enough(const std::vector<calib::Recording>& recs, double target_sem
 using StopFlag = std::function<bool()>;
 
 Error interrupted(const std::string& what) {
-  return Error{ErrorKind::bench, fmt::format("interrupted while {}; nothing finished is lost", what)};
+  return Error{ErrorKind::interrupted, fmt::format("interrupted while {}; nothing finished is lost", what)};
 }
 
 Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment, const CaptureSpec& spec,
@@ -117,6 +117,9 @@ Expected<void> stop_table(Bench& b, const Step& st) {
 }
 
 Error step_error(const Step& st, const Error& e) {
+  // An interruption is not a bench error (OpenHTF's ERROR): it is said as what it is.
+  if (e.kind == ErrorKind::interrupted)
+    return Error{e.kind, fmt::format("{} (in step '{}', {}, line {})", e.message, st.name, st.kind_name(), st.line)};
   return Error{e.kind,
                fmt::format("ERROR in step '{}' ({}, line {}): {}", st.name, st.kind_name(), st.line, e.message)};
 }
@@ -213,8 +216,16 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
     if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
     measured = measure_pose(b, st, run.abort_now);
     if (!measured) return tl::unexpected(run.error(measured.error()));
-    run.emit(InclinometerReading{st.name, *measured->tilt.mean.x_deg, measured->tilt.mean.y_deg.value_or(0),
-                                 clock->now_s()});
+    InclinometerReading reading{
+        st.name,     *measured->tilt.mean.x_deg, measured->tilt.mean.y_deg.value_or(0), clock->now_s(), std::nullopt,
+        std::nullopt};
+    if (!pose.unknown) {
+      double wx = 0, wy = 0;
+      gravity_to_tilt(b.node_to_fixture() * pose.gravity.normalized(), wx, wy);
+      reading.wanted_x_deg = wx;
+      reading.wanted_y_deg = wy;
+    }
+    run.emit(reading);
     const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
     if (pose.unknown || miss <= pose.tolerance_deg) break;
     where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
@@ -423,7 +434,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       continue;
     }
     if (stop_requested && stop_requested())
-      return fail(ErrorKind::bench,
+      return fail(ErrorKind::interrupted,
                   fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
     if (events)
       events(StepStarted{i + 1, total, st.name, st.kind_name(), clock->now_s(), progress.elapsed_s(clock->now_s()),

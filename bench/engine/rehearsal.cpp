@@ -79,7 +79,8 @@ void RehearsalNodes::placed(const Placement& where) {
 
 void RehearsalNodes::tilt_read(double x_deg, double y_deg) {
   std::lock_guard lock(m_);
-  if (spin_axis_.squaredNorm() == 0) gravity_ = (node_to_fixture_.transpose() * tilt_to_gravity(x_deg, y_deg)).normalized();
+  if (spin_axis_.squaredNorm() == 0)
+    gravity_ = (node_to_fixture_.transpose() * tilt_to_gravity(x_deg, y_deg)).normalized();
 }
 
 void RehearsalNodes::rate_commanded(double dps) {

@@ -24,6 +24,8 @@ json event_json(const InclinometerReading& e) {
           {"step", e.step},
           {"inclinometer_x_deg", e.x_deg},
           {"inclinometer_y_deg", e.y_deg},
+          {"wanted_x_deg", e.wanted_x_deg ? json(*e.wanted_x_deg) : json(nullptr)},
+          {"wanted_y_deg", e.wanted_y_deg ? json(*e.wanted_y_deg) : json(nullptr)},
           {"clock_s", e.clock_s}};
 }
 

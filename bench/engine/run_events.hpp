@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <variant>
 
@@ -43,6 +44,7 @@ struct InclinometerReading {
   std::string step;
   double x_deg = 0, y_deg = 0;
   double clock_s = 0;
+  std::optional<double> wanted_x_deg, wanted_y_deg;  // what the pose asks for (none: a free orientation)
 };
 
 struct TableReading {

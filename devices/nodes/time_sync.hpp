@@ -38,7 +38,10 @@ struct ClockFit {
   double uncertainty_s = 0;
   std::size_t used = 0;  // exchanges kept after the round-trip filter
   double host_time(double node_s) const { return offset_s + ratio * node_s; }
-  double drift_ppm() const { return (ratio - 1) * 1e6; }
+  double drift_ppm() const { return (ratio - 1) * 1e6; }  // host seconds per node second, minus 1
+  // The node's own rate error, as a technician reads it: a node whose crystal
+  // runs 1000 ppm fast gives +1000 (drift_ppm is then about -999).
+  double node_rate_error_ppm() const { return (1 / ratio - 1) * 1e6; }
 };
 
 struct ClockFitOptions {
