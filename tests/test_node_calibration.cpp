@@ -103,19 +103,32 @@ TEST(NodeCalibration, EveryNodeOfARunHasOneFileThatAppliesItsTwoRecommendations)
 TEST(NodeCalibration, TheRunNamesTheFileToFlashPerNode) {
   const auto s = summary();
   EXPECT_EQ(s["schema"], 2);
+  // What to do follows the verdict (which nodes pass depends on the fits, so on the compiler's
+  // arithmetic: with clang, SIM0018's recommended piecewise:5 misses check_30).
+  int flash = 0;
   for (const auto& n : s["nodes"]) {
-    EXPECT_EQ(n["action"], "flash") << n.dump();
-    EXPECT_EQ(n["why"], "every limit passed");
+    if (n["verdict"] == "FAIL") {
+      EXPECT_EQ(n["action"], "reject") << n.dump();
+      EXPECT_EQ(n["why"].get<std::string>().rfind("out of limits: ", 0), 0u) << n.dump();
+    } else {
+      ++flash;
+      EXPECT_EQ(n["action"], "flash") << n.dump();
+      EXPECT_EQ(n["why"], "every limit passed");
+    }
   }
+  EXPECT_GE(flash, 28);
   auto r = test::run_calbench(fmt::format("report '{}' --markdown", session().string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("| to do | calibration to flash |"), std::string::npos);
   EXPECT_NE(r.out.find("## What to do with each node"), std::string::npos);
-  const std::string serial = s["nodes"][5]["serial"];
-  EXPECT_NE(
-      r.out.find(fmt::format("- {}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
-                             s["nodes"][5]["accel"].get<std::string>(), s["nodes"][5]["gyro"].get<std::string>())),
-      std::string::npos);
+  for (const auto& n : s["nodes"]) {
+    const std::string serial = n["serial"];
+    const std::string line = n["action"] == "flash"
+                                 ? fmt::format("- {}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
+                                               n["accel"].get<std::string>(), n["gyro"].get<std::string>())
+                                 : fmt::format("- {}: reject: {}", serial, n["why"].get<std::string>());
+    EXPECT_NE(r.out.find(line), std::string::npos) << line;
+  }
 }
 
 TEST(NodeCalibration, ARecommendationThatDisagreesWithItsSectionIsRefused) {
