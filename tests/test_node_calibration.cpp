@@ -121,13 +121,18 @@ TEST(NodeCalibration, TheRunNamesTheFileToFlashPerNode) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("| to do | calibration to flash |"), std::string::npos);
   EXPECT_NE(r.out.find("## What to do with each node"), std::string::npos);
-  for (const auto& n : s["nodes"]) {
+  // The report's closing lines, as text (the Markdown escapes underscores).
+  auto j = test::run_calbench(fmt::format("report '{}' --json", session().string()));
+  ASSERT_EQ(j.exit_code, 0) << j.err;
+  const auto to_do = nlohmann::json::parse(j.out)["to_do"];
+  ASSERT_EQ(to_do.size(), s["nodes"].size());
+  for (std::size_t k = 0; k < to_do.size(); ++k) {
+    const auto& n = s["nodes"][k];
     const std::string serial = n["serial"];
-    const std::string line = n["action"] == "flash"
-                                 ? fmt::format("- {}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
-                                               n["accel"].get<std::string>(), n["gyro"].get<std::string>())
-                                 : fmt::format("- {}: reject: {}", serial, n["why"].get<std::string>());
-    EXPECT_NE(r.out.find(line), std::string::npos) << line;
+    EXPECT_EQ(to_do[k], n["action"] == "flash"
+                            ? fmt::format("{}: flash {}.calib.json (accel {}, gyro {})", serial, serial,
+                                          n["accel"].get<std::string>(), n["gyro"].get<std::string>())
+                            : fmt::format("{}: reject: {}", serial, n["why"].get<std::string>()));
   }
 }
 
