@@ -391,7 +391,7 @@ TEST(Run, ANodeThatNeverKeepsStillIsAnError) {
 // The closing line names what to do per node and a report command that works
 // as printed: beside the session (a finished session is read-only), titled by
 // the session's name even when --out ends in a slash.
-TEST(Run, TheClosingLinesSayWhatToDoAndTheirReportCommandWorks) {
+TEST(Run, TheClosingLinesNameEachNodesNextStepAndAReportCommandThatWorks) {
   test::TempDir tmp;
   const std::string out = (tmp.path() / "s1").string() + "/";
   auto r = test::run_calbench(fmt::format("run full-short --sim 2 --seed 3 --out '{}'", out));
