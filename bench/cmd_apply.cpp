@@ -68,7 +68,7 @@ Runner add_apply_command(CLI::App& app) {
     std::ostringstream out;
     out << "segment,t,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps\n";
     for (const auto& r : rec->rows) {
-      out << r.segment << ',' << fmt::format("{}", r.t) << ',';
+      out << rec->segment_name(r) << ',' << fmt::format("{}", r.t) << ',';
       out << (cal->accel ? cells(cal->accel->model, r.acc) : ",,") << ',';
       out << (cal->gyro && rec->has_gyro ? cells(cal->gyro->model, r.gyr) : ",,") << '\n';
     }

@@ -3,12 +3,11 @@
 #include <fmt/format.h>
 
 #include <filesystem>
-#include <sstream>
 
 #include "calib/calibration_file.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
-#include "core/sha256.hpp"
+#include "core/text_lines.hpp"
 
 namespace calbench::bench {
 
@@ -38,48 +37,43 @@ void InputOptions::add_to(CLI::App& app) {
       ->default_val(0.5);
 }
 
-namespace {
-
-Expected<std::string> detect_format(const std::string& text) {
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos || line[0] == '#' || line[0] == '%') continue;
-    return std::string(line.find(',') != std::string::npos ? "csv" : "xyz");
-  }
-  return std::string("csv");
-}
-
-}  // namespace
-
+// The file is parsed as it is read (core::FileLines): its rows plus one block
+// in memory, its SHA-256 taken on the way.
 Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::string* sha256) {
-  auto text = core::read_text_file(opt.path, core::kMaxRecordingBytes);
-  if (!text) return tl::unexpected(text.error());
-  if (sha256) *sha256 = core::sha256_hex(*text);
+  auto lines = core::FileLines::open(opt.path, core::kMaxRecordingBytes);
+  if (!lines) return tl::unexpected(lines.error());
   std::string format = opt.format;
-  if (format == "auto") format = *detect_format(*text);
+  if (format == "auto") {
+    const auto first = lines->first_content_line();
+    format = first.find(',') != std::string_view::npos || first.empty() ? "csv" : "xyz";
+  }
+  Expected<calib::Recording> rec;
   if (format == "xyz") {
     if (!opt.columns.empty() || opt.sample_rate_hz)
       return fail(ErrorKind::invalid_input, "--column and --sample-rate apply to CSV recordings, not to xyz files");
-    std::istringstream acc(*text);
-    if (opt.gyro_file.empty()) return calib::parse_xyz_columns(acc, opt.path, nullptr, "");
-    auto gtext = core::read_text_file(opt.gyro_file, core::kMaxRecordingBytes);
-    if (!gtext) return tl::unexpected(gtext.error());
-    std::istringstream gyr(*gtext);
-    return calib::parse_xyz_columns(acc, opt.path, &gyr, opt.gyro_file);
+    if (opt.gyro_file.empty()) {
+      rec = calib::parse_xyz_columns(*lines, opt.path, nullptr, "");
+    } else {
+      auto gyr = core::FileLines::open(opt.gyro_file, core::kMaxRecordingBytes);
+      if (!gyr) return tl::unexpected(gyr.error());
+      rec = calib::parse_xyz_columns(*lines, opt.path, &*gyr, opt.gyro_file);
+    }
+  } else {
+    if (!opt.gyro_file.empty())
+      return fail(ErrorKind::invalid_input,
+                  "--gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns");
+    calib::RecordingFormat f;
+    for (const auto& c : opt.columns) {
+      const auto eq = c.find('=');
+      if (eq == std::string::npos)
+        return fail(ErrorKind::invalid_input, fmt::format("--column '{}': write it as OURS=THEIRS, e.g. ax=acc_x", c));
+      f.columns[c.substr(0, eq)] = c.substr(eq + 1);
+    }
+    f.sample_rate_hz = opt.sample_rate_hz;
+    rec = calib::parse_recording_csv(*lines, opt.path, f);
   }
-  if (!opt.gyro_file.empty())
-    return fail(ErrorKind::invalid_input,
-                "--gyro-file goes with xyz recordings; a CSV recording has gx, gy, gz columns");
-  calib::RecordingFormat f;
-  for (const auto& c : opt.columns) {
-    const auto eq = c.find('=');
-    if (eq == std::string::npos)
-      return fail(ErrorKind::invalid_input, fmt::format("--column '{}': write it as OURS=THEIRS, e.g. ax=acc_x", c));
-    f.columns[c.substr(0, eq)] = c.substr(eq + 1);
-  }
-  f.sample_rate_hz = opt.sample_rate_hz;
-  std::istringstream in(*text);
-  return calib::parse_recording_csv(in, opt.path, f);
+  if (rec && sha256) *sha256 = lines->sha256_hex();
+  return rec;
 }
 
 Expected<LoadedInput> load_input(const InputOptions& opt) {

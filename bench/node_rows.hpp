@@ -1,16 +1,14 @@
 #pragma once
 // One conversion from a node's sample to a recording row: raw ADC counts as
 // they came, the temperature in °C, the host time the clock fit gave it.
-#include <string>
-
 #include "calib/recording.hpp"
 #include "devices/nodes/protocol.hpp"
 
 namespace calbench::bench {
 
-inline calib::RecordingRow recording_row(const devices::nodes::Sample& s, double t_s, std::string segment) {
+// (Its segment is set by the recording it joins: Recording::add_row.)
+inline calib::RecordingRow recording_row(const devices::nodes::Sample& s, double t_s) {
   calib::RecordingRow row;
-  row.segment = std::move(segment);
   row.t = t_s;
   for (int a = 0; a < 3; ++a) {
     row.acc[a] = s.raw[static_cast<std::size_t>(a)];

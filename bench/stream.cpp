@@ -40,7 +40,7 @@ Expected<void> journal_to_csv(const fs::path& journal, const devices::nodes::Nod
     if (n == 0) break;
     text.clear();
     for (const Sample& s : parser.push(std::span<const std::uint8_t>(buf.data(), n))) {
-      calib::append_recording_csv_row(text, recording_row(s, c.host_time(s.node_ticks) - t0, ""), true, true);
+      calib::append_recording_csv_row(text, "", recording_row(s, c.host_time(s.node_ticks) - t0), true, true);
       ++rows;
     }
     if (auto w = out->write(text); !w) return w;

@@ -161,9 +161,16 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
   obs.has_gyro = rec.has_gyro;
 
   // Group row indices by segment, remembering whether each segment is one stretch.
+  std::vector<std::vector<std::size_t>> by_id;
+  for (std::size_t i = 0; i < rec.rows.size(); ++i) {
+    const auto id = rec.rows[i].segment;
+    if (id == 0) continue;
+    if (by_id.size() <= id) by_id.resize(id + 1);
+    by_id[id].push_back(i);
+  }
   std::map<std::string, std::vector<std::size_t>> rows;
-  for (std::size_t i = 0; i < rec.rows.size(); ++i)
-    if (!rec.rows[i].segment.empty()) rows[rec.rows[i].segment].push_back(i);
+  for (std::size_t id = 1; id < by_id.size(); ++id)
+    if (!by_id[id].empty()) rows.emplace(rec.segment_name(static_cast<std::uint32_t>(id)), std::move(by_id[id]));
 
   std::set<std::string> unreferenced;
   for (const auto& [name, idx] : rows)
@@ -198,6 +205,7 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
                               refs.source, ref.line, ref.name, rec.source));
     seg.t.reserve(idx.size());
     seg.acc.reserve(idx.size());
+    if (rec.has_gyro) seg.gyr.reserve(idx.size());
     for (std::size_t i : idx) {
       seg.t.push_back(rec.rows[i].t);
       seg.acc.push_back(rec.rows[i].acc);

@@ -5,11 +5,9 @@
 #include <array>
 #include <charconv>
 #include <cmath>
-#include <istream>
 #include <iterator>
 #include <ostream>
 #include <set>
-#include <sstream>
 
 #include "core/file_name.hpp"
 #include "core/text.hpp"
@@ -17,55 +15,120 @@
 namespace calbench::calib {
 namespace {
 
-std::string trim(std::string_view s) {
-  const auto b = s.find_first_not_of(" \t\r\n");
-  if (b == std::string_view::npos) return {};
-  const auto e = s.find_last_not_of(" \t\r\n");
-  std::string out(s.substr(b, e - b + 1));
-  if (out.size() >= 2 && out.front() == '"' && out.back() == '"') out = out.substr(1, out.size() - 2);
-  return out;
+// (By hand rather than find_first_not_of(" \t\r\n"), which looks each byte
+// up in the set with a call: a third of the time of loading a file.)
+constexpr bool is_blank(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\n';
 }
 
-std::vector<std::string> split_csv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  bool quoted = false;
-  for (char c : line) {
-    if (c == '"') quoted = !quoted;
-    if (c == ',' && !quoted) {
-      out.push_back(trim(cur));
-      cur.clear();
-    } else {
-      cur.push_back(c);
+std::size_t first_non_blank(std::string_view s, std::size_t from = 0) {
+  while (from < s.size() && is_blank(s[from])) ++from;
+  return from;
+}
+std::size_t first_blank(std::string_view s, std::size_t from) {
+  while (from < s.size() && !is_blank(s[from])) ++from;
+  return from;
+}
+
+// A field without the blanks around it, and without the quotes around it when
+// it is quoted.
+std::string_view trim(std::string_view s) {
+  const auto b = first_non_blank(s);
+  auto e = s.size();
+  while (e > b && is_blank(s[e - 1])) --e;
+  s = s.substr(b, e - b);
+  if (s.size() >= 2 && s.front() == '"' && s.back() == '"') s = s.substr(1, s.size() - 2);
+  return s;
+}
+
+bool blank_or_comment(std::string_view line, std::string_view comment_marks) {
+  const auto b = first_non_blank(line);
+  return b == line.size() || comment_marks.find(line[b]) != std::string_view::npos;
+}
+
+// Splits at the commas outside quotes, into views of `line` (reused between lines).
+void split_csv(std::string_view line, std::vector<std::string_view>& out) {
+  out.clear();
+  if (line.find('"') == std::string_view::npos) {
+    for (std::size_t b = 0;;) {
+      const auto c = line.find(',', b);
+      out.push_back(trim(line.substr(b, c == std::string_view::npos ? std::string_view::npos : c - b)));
+      if (c == std::string_view::npos) return;
+      b = c + 1;
     }
   }
-  out.push_back(trim(cur));
-  return out;
+  bool quoted = false;
+  std::size_t b = 0;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    if (line[i] == '"') quoted = !quoted;
+    if (line[i] == ',' && !quoted) {
+      out.push_back(trim(line.substr(b, i - b)));
+      b = i + 1;
+    }
+  }
+  out.push_back(trim(line.substr(b)));
 }
 
-// Parses a finite number; NaN and infinities are refused because a fit over
-// them silently yields NaN parameters.
-Expected<double> parse_number(const std::string& text, const std::string& where, const std::string& column) {
+// Where a message points: "SOURCE:LINE", formatted only when there is a message.
+struct Place {
+  const std::string& source;
+  std::size_t line;
+};
+
+Error bad_number(std::string_view text, Place at, std::string_view column) {
+  const auto where = fmt::format("{}:{}", at.source, at.line);
+  if (text.empty()) return {ErrorKind::invalid_input, fmt::format("{}: column '{}' is empty", where, column)};
+  std::string lower;
+  for (char c : text.substr(0, 8)) lower.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+  if (text.size() <= 4 && (lower == "nan" || lower == "-nan" || lower == "inf" || lower == "-inf"))
+    return {ErrorKind::invalid_input,
+            fmt::format("{}: column '{}' is {} (not a finite number)", where, core::clip(column, 40), text)};
+  return {ErrorKind::invalid_input,
+          fmt::format("{}: column '{}' value {} is not a number", where, core::clip(column, 40), core::quote(text))};
+}
+
+// Parses a finite number in place; NaN and infinities are refused because a
+// fit over them silently yields NaN parameters.
+Expected<double> parse_number(std::string_view text, Place at, std::string_view column) {
   double v = 0;
   const char* b = text.data();
   const char* e = text.data() + text.size();
   if (!text.empty() && *b == '+') ++b;
-  auto [p, ec] = std::from_chars(b, e, v);
-  if (text.empty()) return fail(ErrorKind::invalid_input, fmt::format("{}: column '{}' is empty", where, column));
-  if (ec != std::errc() || p != e) {
-    std::string lower;
-    for (char c : text) lower.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
-    if (lower == "nan" || lower == "-nan" || lower == "inf" || lower == "-inf")
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: column '{}' is {} (not a finite number)", where, column, text));
-    return fail(ErrorKind::invalid_input, fmt::format("{}: column '{}' value {} is not a number", where,
-                                                      core::clip(column, 40), core::quote(text)));
-  }
+  const auto [p, ec] = std::from_chars(b, e, v);
+  if (text.empty() || ec != std::errc() || p != e) return tl::unexpected(bad_number(text, at, column));
   if (!std::isfinite(v))
-    return fail(ErrorKind::invalid_input, fmt::format("{}: column '{}' is {} (not a finite number)", where,
-                                                      core::clip(column, 40), core::clip(text, 40)));
+    return fail(ErrorKind::invalid_input, fmt::format("{}:{}: column '{}' is {} (not a finite number)", at.source,
+                                                      at.line, core::clip(column, 40), core::clip(text, 40)));
   return v;
 }
+
+// Names and numbers end up in JSON and messages: the text must be UTF-8.
+std::optional<Error> not_utf8(std::string_view line, Place at) {
+  const auto bad = core::first_invalid_utf8(line);
+  if (!bad) return std::nullopt;
+  return Error{ErrorKind::invalid_input,
+               fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file as UTF-8", at.source,
+                           at.line, static_cast<unsigned char>(line[*bad]), *bad + 1)};
+}
+
+// Reserves the rows of the whole text once a sample of lines shows their length,
+// so that a large file's rows are allocated once, not doubled as they come.
+class RowReserve {
+ public:
+  using Rows = decltype(Recording::rows);
+  RowReserve(const core::TextLines& lines, Rows& rows) : lines_(lines), rows_(rows) {}
+  // After each row.
+  void row_added() {
+    if (rows_.size() != kSample || !lines_.size_bytes()) return;
+    const double per_row = static_cast<double>(lines_.consumed_bytes()) / static_cast<double>(kSample);
+    rows_.reserve(static_cast<std::size_t>(1.02 * static_cast<double>(*lines_.size_bytes()) / per_row) + kSample);
+  }
+
+ private:
+  static constexpr std::size_t kSample = 1024;
+  const core::TextLines& lines_;
+  Rows& rows_;
+};
 
 // Names other tools use for our columns (docs/recording-format.md).
 const std::map<std::string, std::vector<std::string>>& aliases() {
@@ -84,13 +147,44 @@ const std::map<std::string, std::vector<std::string>>& aliases() {
   return a;
 }
 
+std::uint32_t line_of(const core::TextLines& lines) {
+  return static_cast<std::uint32_t>(std::min<std::size_t>(lines.line_number(), UINT32_MAX));
+}
+
 }  // namespace
+
+std::uint32_t Recording::segment_id(std::string_view name) {
+  if (name.empty()) return 0;
+  if (const auto it = segment_index_.find(name); it != segment_index_.end()) return it->second;
+  const auto id = static_cast<std::uint32_t>(segment_table_.size());
+  segment_table_.emplace_back(name);
+  segment_index_.emplace(segment_table_.back(), id);
+  return id;
+}
+
+void Recording::add_row(RecordingRow row, std::string_view segment) {
+  row.segment = segment_id(segment);
+  rows.push_back(row);
+}
+
+void Recording::append(const Recording& other) {
+  std::vector<std::uint32_t> to(other.segment_table_.size());
+  for (std::size_t i = 0; i < to.size(); ++i) to[i] = segment_id(other.segment_table_[i]);
+  rows.reserve(rows.size() + other.rows.size());
+  for (auto row : other.rows) {
+    row.segment = to.at(row.segment);
+    rows.push_back(row);
+  }
+}
 
 std::vector<std::string> Recording::segment_names() const {
   std::vector<std::string> names;
-  std::set<std::string> seen;
+  std::vector<bool> seen(segment_table_.size(), false);
   for (const auto& r : rows)
-    if (!r.segment.empty() && seen.insert(r.segment).second) names.push_back(r.segment);
+    if (r.segment != 0 && !seen.at(r.segment)) {
+      seen[r.segment] = true;
+      names.push_back(segment_table_[r.segment]);
+    }
   return names;
 }
 
@@ -107,32 +201,32 @@ std::optional<std::string> RecordingFormat::validate() const {
   return std::nullopt;
 }
 
-Expected<Recording> parse_recording_csv(std::istream& in, const std::string& source, const RecordingFormat& format) {
+Expected<Recording> parse_recording_csv(std::string_view text, const std::string& source,
+                                        const RecordingFormat& format) {
+  core::MemoryLines lines(text);
+  return parse_recording_csv(lines, source, format);
+}
+
+Expected<Recording> parse_recording_csv(core::TextLines& lines, const std::string& source,
+                                        const RecordingFormat& format) {
   if (auto bad = format.validate()) return fail(ErrorKind::invalid_input, *bad);
-  std::string line;
-  std::size_t lineno = 0;
-  // Names and numbers end up in JSON and messages: the text must be UTF-8.
-  auto not_utf8 = [&](const std::string& l) -> std::optional<Error> {
-    const auto bad = core::first_invalid_utf8(l);
-    if (!bad) return std::nullopt;
-    return Error{ErrorKind::invalid_input,
-                 fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file "
-                             "as UTF-8",
-                             source, lineno, static_cast<unsigned char>(l[*bad]), *bad + 1)};
-  };
+  auto at = [&] { return Place{source, lines.line_number()}; };
   // Skip blank and '#' comment lines before the header.
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (auto e = not_utf8(line)) return tl::unexpected(*e);
-    if (!trim(line).empty() && trim(line)[0] != '#') break;
-    line.clear();
+  std::optional<std::string_view> line;
+  while ((line = lines.next())) {
+    if (auto e = not_utf8(*line, at())) return tl::unexpected(*e);
+    if (!blank_or_comment(*line, "#")) break;
   }
-  if (trim(line).empty())
+  if (auto e = lines.error()) return tl::unexpected(*e);
+  if (!line)
     return fail(ErrorKind::invalid_input, fmt::format("{}: the file is empty (expected a header line "
                                                       "'segment,t,ax,ay,az,gx,gy,gz')",
                                                       source));
-  const auto header = split_csv(line);
-  std::map<std::string, int> col;  // file column name -> index
+  const std::size_t lineno = lines.line_number();
+  std::vector<std::string_view> fields;
+  split_csv(*line, fields);
+  const std::vector<std::string> header(fields.begin(), fields.end());
+  std::map<std::string, int, std::less<>> col;  // file column name -> index
   for (std::size_t i = 0; i < header.size(); ++i) col.emplace(header[i], static_cast<int>(i));
 
   auto find = [&](const std::string& ours) -> int {
@@ -145,97 +239,101 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
       if (auto c = col.find(alt); c != col.end()) return c->second;
     return -1;
   };
+  const auto header_text = [&] { return core::clip(fmt::format("{}", fmt::join(header, ",")), 120); };
 
-  const std::array<std::string, 10> names = {"segment", "t", "ax", "ay", "az", "gx", "gy", "gz", "temp_c", "index"};
-  std::map<std::string, int> idx;
-  for (const auto& n : names) {
-    idx[n] = find(n);
+  enum Column { kSegment, kT, kAx, kAy, kAz, kGx, kGy, kGz, kTemp, kIndex, kColumns };
+  const std::array<std::string, kColumns> names = {"segment", "t",  "ax", "ay",     "az",
+                                                   "gx",      "gy", "gz", "temp_c", "index"};
+  std::array<int, kColumns> idx{};
+  for (int n = 0; n < kColumns; ++n) {
+    idx[n] = find(names[n]);
     if (idx[n] == -2)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}: column mapping {}={} names a column the header does not have (header: {})", source,
-                              n, format.columns.at(n), core::clip(fmt::format("{}", fmt::join(header, ",")), 120)));
+                              names[n], format.columns.at(names[n]), header_text()));
   }
-  for (const char* n : {"ax", "ay", "az"})
+  for (int n : {kAx, kAy, kAz})
     if (idx[n] < 0)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}:{}: header has no column '{}' (header: {}); name the file's column with "
                               "--column {}=NAME",
-                              source, lineno, n, core::clip(fmt::format("{}", fmt::join(header, ",")), 120), n));
-  const int gyro_cols = (idx["gx"] >= 0) + (idx["gy"] >= 0) + (idx["gz"] >= 0);
+                              source, lineno, names[n], header_text(), names[n]));
+  const int gyro_cols = (idx[kGx] >= 0) + (idx[kGy] >= 0) + (idx[kGz] >= 0);
   if (gyro_cols != 0 && gyro_cols != 3)
     return fail(
         ErrorKind::invalid_input,
         fmt::format("{}:{}: header has only some gyroscope columns; give all of gx, gy, gz or none", source, lineno));
-  const bool time_from_index = idx["t"] < 0;
+  const bool time_from_index = idx[kT] < 0;
   if (time_from_index) {
-    if (idx["index"] < 0)
+    if (idx[kIndex] < 0)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}:{}: header has no column 't' (seconds) and no sample index column", source, lineno));
     if (!format.sample_rate_hz)
       return fail(ErrorKind::invalid_input,
                   fmt::format("{}:{}: header has no column 't' but a sample index '{}'; give --sample-rate HZ to "
                               "turn it into time",
-                              source, lineno, core::clip(header[static_cast<std::size_t>(idx["index"])], 40)));
+                              source, lineno, core::clip(header[static_cast<std::size_t>(idx[kIndex])], 40)));
   }
 
   Recording rec;
   rec.source = source;
   rec.has_gyro = gyro_cols == 3;
-  rec.has_temp = idx["temp_c"] >= 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    const std::string trimmed = trim(line);
-    if (trimmed.empty() || trimmed[0] == '#') continue;
-    if (auto e = not_utf8(line)) return tl::unexpected(*e);
-    const auto f = split_csv(line);
-    const std::string where = fmt::format("{}:{}", source, lineno);
-    if (f.size() < header.size())
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: line has {} fields, the header has {}", where, f.size(), header.size()));
+  rec.has_temp = idx[kTemp] >= 0;
+  RowReserve reserve(lines, rec.rows);
+  std::uint32_t last_segment = 0;
+  while ((line = lines.next())) {
+    if (blank_or_comment(*line, "#")) continue;
+    if (auto e = not_utf8(*line, at())) return tl::unexpected(*e);
+    split_csv(*line, fields);
+    if (fields.size() < header.size())
+      return fail(ErrorKind::invalid_input, fmt::format("{}:{}: line has {} fields, the header has {}", source,
+                                                        lines.line_number(), fields.size(), header.size()));
     RecordingRow row;
-    row.line = lineno;
-    if (idx["segment"] >= 0) {
-      row.segment = f[static_cast<std::size_t>(idx["segment"])];
-      if (row.segment.size() > core::kMaxNameBytes)
+    row.line = line_of(lines);
+    if (idx[kSegment] >= 0) {
+      const auto name = fields[static_cast<std::size_t>(idx[kSegment])];
+      if (name.size() > core::kMaxNameBytes)
         return fail(ErrorKind::invalid_input,
-                    fmt::format("{}: segment name {} is {} bytes long; at most {}", where, core::quote(row.segment),
-                                row.segment.size(), core::kMaxNameBytes));
+                    fmt::format("{}:{}: segment name {} is {} bytes long; at most {}", source, lines.line_number(),
+                                core::quote(name), name.size(), core::kMaxNameBytes));
+      row.segment = !name.empty() && !rec.rows.empty() && rec.segment_name(rec.rows.back()) == name
+                        ? rec.rows.back().segment
+                        : rec.segment_id(name);
     }
-    auto num = [&](const char* n) -> Expected<double> {
-      return parse_number(f[static_cast<std::size_t>(idx[n])], where, header[static_cast<std::size_t>(idx[n])]);
+    const auto num = [&](int n) -> Expected<double> {
+      const auto i = static_cast<std::size_t>(idx[n]);
+      return parse_number(fields[i], at(), header[i]);
     };
-    if (time_from_index) {
-      auto v = num("index");
-      if (!v) return tl::unexpected(v.error());
-      row.t = *v / *format.sample_rate_hz;
-    } else {
-      auto v = num("t");
-      if (!v) return tl::unexpected(v.error());
-      row.t = *v;
-    }
+    const auto t = num(time_from_index ? kIndex : kT);
+    if (!t) return tl::unexpected(t.error());
+    row.t = time_from_index ? *t / *format.sample_rate_hz : *t;
     for (int a = 0; a < 3; ++a) {
-      auto v = num(std::array{"ax", "ay", "az"}[static_cast<std::size_t>(a)]);
+      const auto v = num(kAx + a);
       if (!v) return tl::unexpected(v.error());
       row.acc[a] = *v;
       if (rec.has_gyro) {
-        auto g = num(std::array{"gx", "gy", "gz"}[static_cast<std::size_t>(a)]);
+        const auto g = num(kGx + a);
         if (!g) return tl::unexpected(g.error());
         row.gyr[a] = *g;
       }
     }
     if (rec.has_temp) {
-      auto v = num("temp_c");
+      const auto v = num(kTemp);
       if (!v) return tl::unexpected(v.error());
       row.temp_c = *v;
     }
     // Time may restart between segments (files grouped by segment), but not
     // within one: that would make a rotation's integral meaningless.
-    if (!rec.rows.empty() && row.t < rec.rows.back().t && row.segment == rec.rows.back().segment)
-      return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: time goes backwards within segment '{}' ({} s after {} s on line {})", where,
-                              row.segment, row.t, rec.rows.back().t, rec.rows.back().line));
-    rec.rows.push_back(std::move(row));
+    if (!rec.rows.empty() && row.t < rec.rows.back().t && row.segment == last_segment)
+      return fail(
+          ErrorKind::invalid_input,
+          fmt::format("{}:{}: time goes backwards within segment '{}' ({} s after {} s on line {})", source,
+                      lines.line_number(), rec.segment_name(row), row.t, rec.rows.back().t, rec.rows.back().line));
+    last_segment = row.segment;
+    rec.rows.push_back(row);
+    reserve.row_added();
   }
+  if (auto e = lines.error()) return tl::unexpected(*e);
   if (rec.rows.empty())
     return fail(ErrorKind::invalid_input, fmt::format("{}: the file has a header but no samples", source));
   return rec;
@@ -244,78 +342,111 @@ Expected<Recording> parse_recording_csv(std::istream& in, const std::string& sou
 namespace {
 
 struct XyzRow {
-  double t;
-  Eigen::Vector3d v;
-  std::size_t line;
+  double t = 0;
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
 };
 
-Expected<std::vector<XyzRow>> read_xyz(std::istream& in, const std::string& source) {
-  std::vector<XyzRow> rows;
-  std::string line;
-  std::size_t lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    const auto t = trim(line);
-    if (t.empty() || t[0] == '#' || t[0] == '%') continue;
-    std::istringstream ss(t);
-    std::vector<std::string> f;
-    for (std::string w; ss >> w;) f.push_back(w);
-    const std::string where = fmt::format("{}:{}", source, lineno);
-    if (f.size() < 4)
-      return fail(ErrorKind::invalid_input, fmt::format("{}: expected 4 columns 't x y z', found {}", where, f.size()));
-    XyzRow r{0, Eigen::Vector3d::Zero(), lineno};
-    const std::array<const char*, 4> cols = {"t", "x", "y", "z"};
-    for (std::size_t i = 0; i < 4; ++i) {
-      auto v = parse_number(f[i], where, cols[i]);
-      if (!v) return tl::unexpected(v.error());
-      if (i == 0)
-        r.t = *v;
-      else
-        r.v[static_cast<int>(i - 1)] = *v;
+// The next sample of an xyz file: nullopt at its end, an error for a bad line.
+Expected<std::optional<XyzRow>> next_xyz(core::TextLines& lines, const std::string& source) {
+  while (const auto line = lines.next()) {
+    if (blank_or_comment(*line, "#%")) continue;
+    std::array<std::string_view, 4> f;
+    std::size_t n = 0, i = 0;
+    while (true) {
+      i = first_non_blank(*line, i);
+      if (i == line->size()) break;
+      const auto e = first_blank(*line, i);
+      if (n < f.size()) f[n] = line->substr(i, e - i);
+      ++n;
+      i = e;
     }
-    if (!rows.empty() && r.t < rows.back().t)
+    const Place at{source, lines.line_number()};
+    if (n < 4)
       return fail(ErrorKind::invalid_input,
-                  fmt::format("{}: time goes backwards ({} s after {} s)", where, r.t, rows.back().t));
-    rows.push_back(r);
+                  fmt::format("{}:{}: expected 4 columns 't x y z', found {}", source, at.line, n));
+    XyzRow r;
+    constexpr std::array<std::string_view, 4> cols = {"t", "x", "y", "z"};
+    for (std::size_t c = 0; c < 4; ++c) {
+      const auto v = parse_number(f[c], at, cols[c]);
+      if (!v) return tl::unexpected(v.error());
+      (c == 0 ? r.t : r.v[static_cast<int>(c - 1)]) = *v;
+    }
+    return std::optional<XyzRow>(r);
   }
-  if (rows.empty()) return fail(ErrorKind::invalid_input, fmt::format("{}: no samples", source));
-  return rows;
+  if (auto e = lines.error()) return tl::unexpected(*e);
+  return std::optional<XyzRow>();
+}
+
+// Samples left in a file after the other ended: for the message that says both counts.
+Expected<std::size_t> count_rest(core::TextLines& lines, const std::string& source) {
+  std::size_t n = 0;
+  while (true) {
+    auto r = next_xyz(lines, source);
+    if (!r) return tl::unexpected(r.error());
+    if (!*r) return n;
+    ++n;
+  }
 }
 
 }  // namespace
 
-Expected<Recording> parse_xyz_columns(std::istream& acc, const std::string& acc_source, std::istream* gyr,
+Expected<Recording> parse_xyz_columns(std::string_view acc, const std::string& acc_source,
+                                      std::optional<std::string_view> gyr, const std::string& gyr_source) {
+  core::MemoryLines a(acc);
+  if (!gyr) return parse_xyz_columns(a, acc_source, nullptr, gyr_source);
+  core::MemoryLines g(*gyr);
+  return parse_xyz_columns(a, acc_source, &g, gyr_source);
+}
+
+Expected<Recording> parse_xyz_columns(core::TextLines& acc, const std::string& acc_source, core::TextLines* gyr,
                                       const std::string& gyr_source) {
-  auto a = read_xyz(acc, acc_source);
-  if (!a) return tl::unexpected(a.error());
   Recording rec;
   rec.source = acc_source;
-  std::vector<XyzRow> g;
-  if (gyr) {
-    auto gg = read_xyz(*gyr, gyr_source);
-    if (!gg) return tl::unexpected(gg.error());
-    g = std::move(*gg);
-    if (g.size() != a->size())
+  rec.has_gyro = gyr != nullptr;
+  RowReserve reserve(acc, rec.rows);
+  std::optional<double> last_t[2];
+  while (true) {
+    auto a = next_xyz(acc, acc_source);
+    if (!a) return tl::unexpected(a.error());
+    Expected<std::optional<XyzRow>> g = std::optional<XyzRow>();
+    if (gyr) {
+      g = next_xyz(*gyr, gyr_source);
+      if (!g) return tl::unexpected(g.error());
+    }
+    if (!*a && (!gyr || !*g)) break;
+    if (gyr && (!*a || !*g)) {
+      // One file ended first: count the other's rest for the message.
+      auto rest = count_rest(*a ? acc : *gyr, *a ? acc_source : gyr_source);
+      if (!rest) return tl::unexpected(rest.error());
+      const std::size_t shorter = rec.rows.size(), longer = rec.rows.size() + 1 + *rest;
       return fail(ErrorKind::invalid_input,
                   fmt::format("{} has {} samples but {} has {}; the two files must be sampled together", acc_source,
-                              a->size(), gyr_source, g.size()));
-    rec.has_gyro = true;
-  }
-  rec.rows.reserve(a->size());
-  for (std::size_t i = 0; i < a->size(); ++i) {
+                              *a ? longer : shorter, gyr_source, *a ? shorter : longer));
+    }
+    const XyzRow* rows[2] = {&**a, gyr ? &**g : nullptr};
+    core::TextLines* files[2] = {&acc, gyr};
+    const std::string* sources[2] = {&acc_source, &gyr_source};
+    for (int k = 0; k < (gyr ? 2 : 1); ++k) {
+      if (last_t[k] && rows[k]->t < *last_t[k])
+        return fail(ErrorKind::invalid_input, fmt::format("{}:{}: time goes backwards ({} s after {} s)", *sources[k],
+                                                          files[k]->line_number(), rows[k]->t, *last_t[k]));
+      last_t[k] = rows[k]->t;
+    }
     RecordingRow r;
-    r.t = (*a)[i].t;
-    r.acc = (*a)[i].v;
-    r.line = (*a)[i].line;
-    if (rec.has_gyro) {
-      if (std::abs(g[i].t - r.t) > 1e-6)
+    r.t = rows[0]->t;
+    r.acc = rows[0]->v;
+    r.line = line_of(acc);
+    if (gyr) {
+      if (std::abs(rows[1]->t - r.t) > 1e-6)
         return fail(ErrorKind::invalid_input,
                     fmt::format("{}:{}: time {} s differs from {}:{} ({} s); the files must share time stamps",
-                                gyr_source, g[i].line, g[i].t, acc_source, r.line, r.t));
-      r.gyr = g[i].v;
+                                gyr_source, gyr->line_number(), rows[1]->t, acc_source, r.line, r.t));
+      r.gyr = rows[1]->v;
     }
     rec.rows.push_back(r);
+    reserve.row_added();
   }
+  if (rec.rows.empty()) return fail(ErrorKind::invalid_input, fmt::format("{}: no samples", acc_source));
   return rec;
 }
 
@@ -326,9 +457,10 @@ std::string recording_csv_header(bool has_gyro, bool has_temp) {
   return h + "\n";
 }
 
-void append_recording_csv_row(std::string& out, const RecordingRow& r, bool has_gyro, bool has_temp) {
+void append_recording_csv_row(std::string& out, std::string_view segment, const RecordingRow& r, bool has_gyro,
+                              bool has_temp) {
   auto it = std::back_inserter(out);
-  fmt::format_to(it, "{},{},{},{},{}", r.segment, r.t, r.acc[0], r.acc[1], r.acc[2]);
+  fmt::format_to(it, "{},{},{},{},{}", segment, r.t, r.acc[0], r.acc[1], r.acc[2]);
   if (has_gyro) fmt::format_to(it, ",{},{},{}", r.gyr[0], r.gyr[1], r.gyr[2]);
   if (has_temp) fmt::format_to(it, ",{}", r.temp_c);
   out += '\n';
@@ -339,7 +471,7 @@ void write_recording_csv(std::ostream& out, const Recording& rec) {
   std::string line;
   for (const auto& r : rec.rows) {
     line.clear();
-    append_recording_csv_row(line, r, rec.has_gyro, rec.has_temp);
+    append_recording_csv_row(line, rec.segment_name(r), r, rec.has_gyro, rec.has_temp);
     out << line;
   }
 }

@@ -14,15 +14,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   indexed.sample_rate_hz = 204.8;
   const calib::RecordingFormat* formats[] = {nullptr, &mapped, &indexed};
   for (const auto* format : formats) {
-    std::istringstream in(input);
     auto rec =
-        format ? calib::parse_recording_csv(in, "fuzz.csv", *format) : calib::parse_recording_csv(in, "fuzz.csv");
+        format ? calib::parse_recording_csv(input, "fuzz.csv", *format) : calib::parse_recording_csv(input, "fuzz.csv");
     if (!rec) continue;
     if (rec->rows.empty()) fuzz::broken("an accepted recording has no rows");
     std::ostringstream out;
     calib::write_recording_csv(out, *rec);
-    std::istringstream back(out.str());
-    auto again = calib::parse_recording_csv(back, "back.csv");
+    auto again = calib::parse_recording_csv(out.str(), "back.csv");
     if (!again) fuzz::broken("a recording written back does not read", again.error().message);
     if (again->rows.size() != rec->rows.size()) fuzz::broken("a recording written back lost rows");
   }

@@ -1,6 +1,6 @@
 // imu_tk's whitespace 't x y z' layout: the input split into an accelerometer
 // and a gyroscope file at the first NUL byte.
-#include <sstream>
+#include <string_view>
 
 #include "calib/recording.hpp"
 #include "fuzz/fuzz_support.hpp"
@@ -9,13 +9,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace calbench;
   const std::string input = fuzz::text(data, size);
   const auto cut = input.find('\0');
-  std::istringstream acc(input.substr(0, cut));
+  const std::string_view text(input);
   if (cut == std::string::npos) {
-    (void)calib::parse_xyz_columns(acc, "acc.mat", nullptr, "");
+    (void)calib::parse_xyz_columns(text, "acc.mat", std::nullopt, "");
     return 0;
   }
-  std::istringstream gyr(input.substr(cut + 1));
-  auto rec = calib::parse_xyz_columns(acc, "acc.mat", &gyr, "gyr.mat");
+  auto rec = calib::parse_xyz_columns(text.substr(0, cut), "acc.mat", text.substr(cut + 1), "gyr.mat");
   if (rec && !rec->has_gyro) fuzz::broken("a pair of files read without its gyroscope");
   return 0;
 }

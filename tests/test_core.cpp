@@ -13,7 +13,9 @@
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 #include "core/process_lock.hpp"
+#include "core/sha256.hpp"
 #include "core/text.hpp"
+#include "core/text_lines.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -199,4 +201,48 @@ TEST(ReadTextFile, SizeIsBoundedSoNoFileExhaustsMemory) {
   auto zero = core::read_text_file("/dev/zero", 1 << 20);
   ASSERT_FALSE(zero);
   EXPECT_EQ(zero.error().message, "/dev/zero is larger than 1 MiB; this is not a file calbench reads");
+}
+
+// Lines of a file read in blocks: cut by a block's end, longer than a
+// block, the last one without a newline; the same lines as from memory, the
+// SHA-256 of the whole file, the size bounded.
+TEST(TextLines, FileBlocksGiveTheLinesMemoryGives) {
+  test::TempDir dir;
+  std::string text;
+  for (int i = 0; text.size() < 3 * core::FileLines::kBlockBytes; ++i) text += fmt::format("line {},{}\r\n", i, i * i);
+  text += std::string(core::FileLines::kBlockBytes + 17, 'x') + "\n\n";  // longer than a block, then an empty line
+  text += "last, no newline";
+  const auto path = dir.path() / "lines.csv";
+  test::write_file(path, text);
+  auto file = core::FileLines::open(path, text.size());
+  ASSERT_TRUE(file) << file.error().message;
+  EXPECT_EQ(file->size_bytes(), text.size());
+  core::MemoryLines memory(text);
+  std::size_t n = 0;
+  while (auto want = memory.next()) {
+    const auto got = file->next();
+    ASSERT_TRUE(got) << "line " << memory.line_number();
+    ASSERT_EQ(*got, *want) << "line " << memory.line_number();
+    ASSERT_EQ(file->line_number(), memory.line_number());
+    ++n;
+  }
+  EXPECT_FALSE(file->next());
+  EXPECT_FALSE(file->error());
+  EXPECT_EQ(memory.consumed_bytes(), text.size());
+  EXPECT_EQ(file->consumed_bytes(), text.size());
+  EXPECT_EQ(file->sha256_hex(), core::sha256_hex(text));
+  EXPECT_GT(n, core::FileLines::kBlockBytes / 10);  // many lines cut by blocks
+
+  auto small = core::FileLines::open(path, 1 << 20);
+  ASSERT_FALSE(small);
+  EXPECT_EQ(small.error().message, path.string() + " is larger than 1 MiB; this is not a file calbench reads");
+  auto folder = core::FileLines::open(dir.path(), 1 << 20);
+  ASSERT_FALSE(folder);
+  EXPECT_EQ(folder.error().message, dir.path().string() + " is a folder, not a file");
+  // A device has no size to refuse it by: it is stopped as it is read.
+  auto zero = core::FileLines::open("/dev/zero", 1 << 20);
+  ASSERT_TRUE(zero);
+  EXPECT_FALSE(zero->next());
+  ASSERT_TRUE(zero->error());
+  EXPECT_EQ(zero->error()->message, "/dev/zero is larger than 1 MiB; this is not a file calbench reads");
 }

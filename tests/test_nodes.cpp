@@ -11,6 +11,7 @@
 #include <random>
 
 #include "calib/recording.hpp"
+#include "core/atomic_file.hpp"
 #include "devices/nodes/capture.hpp"
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/time_sync.hpp"
@@ -261,10 +262,9 @@ TEST(StreamCli, FourSimulatedNodesTwoSeconds) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (int i = 1; i <= 4; ++i) {
     const auto p = out.path() / "rec" / fmt::format("SIM{:04}.csv", i);
-    std::ifstream in(p);
-    ASSERT_TRUE(in) << p;
-    std::istringstream text(test::read_file(p));
-    auto rec = calib::parse_recording_csv(text, p.string());
+    auto lines = core::FileLines::open(p, core::kMaxRecordingBytes);
+    ASSERT_TRUE(lines) << lines.error().message;
+    auto rec = calib::parse_recording_csv(*lines, p.string());
     ASSERT_TRUE(rec) << rec.error().message;
     EXPECT_EQ(rec->rows.size(), 2000u);  // 1000 Hz × 2 s
     EXPECT_TRUE(rec->has_gyro);

@@ -15,8 +15,7 @@ struct Input {
 };
 
 Input make(const std::string& csv, const std::string& yaml) {
-  std::istringstream in(csv);
-  auto rec = parse_recording_csv(in, "rec.csv");
+  auto rec = parse_recording_csv(csv, "rec.csv");
   EXPECT_TRUE(rec) << rec.error().message;
   auto refs = parse_references(yaml, "refs.yaml");
   EXPECT_TRUE(refs) << refs.error().message;

@@ -9,8 +9,7 @@ using namespace calbench::calib;
 
 namespace {
 Expected<Recording> parse(const std::string& text, const RecordingFormat& f = {}) {
-  std::istringstream in(text);
-  return parse_recording_csv(in, "rec.csv", f);
+  return parse_recording_csv(text, "rec.csv", f);
 }
 }  // namespace
 
@@ -23,7 +22,7 @@ TEST(Recording, ParsesTheImportFormat) {
   EXPECT_TRUE(r->has_gyro);
   EXPECT_TRUE(r->has_temp);
   ASSERT_EQ(r->rows.size(), 2u);
-  EXPECT_EQ(r->rows[1].segment, "x_up");
+  EXPECT_EQ(r->segment_name(r->rows[1]), "x_up");
   EXPECT_DOUBLE_EQ(r->rows[1].t, 0.01);
   EXPECT_DOUBLE_EQ(r->rows[1].acc[0], 2459);
   EXPECT_DOUBLE_EQ(r->rows[0].gyr[1], 2049);
@@ -49,7 +48,7 @@ TEST(Recording, OtherToolsColumnNamesAndSampleIndex) {
   auto r = parse(text, f);
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_DOUBLE_EQ(r->rows[1].t, 0.01);
-  EXPECT_EQ(r->rows[0].segment, "x_p");
+  EXPECT_EQ(r->segment_name(r->rows[0]), "x_p");
   EXPECT_DOUBLE_EQ(r->rows[0].gyr[2], 6);
 }
 
@@ -114,20 +113,16 @@ TEST(Recording, PartialGyroColumnsAreAnError) {
 }
 
 TEST(Recording, XyzPair) {
-  std::istringstream acc("  0.01 100 200 300\n  0.02 101 201 301\n");
-  std::istringstream gyr("  0.01 1 2 3\n  0.02 4 5 6\n");
-  auto r = parse_xyz_columns(acc, "acc.mat", &gyr, "gyro.mat");
+  auto r = parse_xyz_columns("  0.01 100 200 300\n  0.02 101 201 301\n", "acc.mat", "  0.01 1 2 3\n  0.02 4 5 6\n",
+                             "gyro.mat");
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->has_gyro);
   EXPECT_DOUBLE_EQ(r->rows[1].acc[2], 301);
   EXPECT_DOUBLE_EQ(r->rows[1].gyr[0], 4);
-  std::istringstream acc2("0.01 1 2 3\n0.02 1 2 3\n");
-  std::istringstream gyr2("0.01 1 2 3\n");
-  auto bad = parse_xyz_columns(acc2, "acc.mat", &gyr2, "gyro.mat");
+  auto bad = parse_xyz_columns("0.01 1 2 3\n0.02 1 2 3\n", "acc.mat", "0.01 1 2 3\n", "gyro.mat");
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.error().message, "acc.mat has 2 samples but gyro.mat has 1; the two files must be sampled together");
-  std::istringstream short_row("0.01 1 2\n");
-  auto bad2 = parse_xyz_columns(short_row, "acc.mat", nullptr, "");
+  auto bad2 = parse_xyz_columns("0.01 1 2\n", "acc.mat", std::nullopt, "");
   ASSERT_FALSE(bad2);
   EXPECT_EQ(bad2.error().message, "acc.mat:1: expected 4 columns 't x y z', found 3");
 }
@@ -140,7 +135,24 @@ TEST(Recording, WriteThenReadRoundTrips) {
   auto again = parse(out.str());
   ASSERT_TRUE(again) << again.error().message;
   ASSERT_EQ(again->rows.size(), 2u);
-  EXPECT_EQ(again->rows[1].segment, "");
+  EXPECT_EQ(again->segment_name(again->rows[1]), "");
   EXPECT_DOUBLE_EQ(again->rows[0].acc[0], 1.5);
   EXPECT_DOUBLE_EQ(again->rows[1].gyr[2], 12);
+}
+
+// A row names its segment by an index into its recording's names; joining
+// recordings renames them, so rows keep their segments.
+TEST(Recording, SegmentsAreNamedByTheirRecording) {
+  auto a = parse("segment,t,ax,ay,az\nx_up,0,1,2,3\n,0.5,1,2,3\nx_down,1,1,2,3\nx_up,2,1,2,3\n");
+  auto b = parse("segment,t,ax,ay,az\nspin,0,4,5,6\nx_down,1,4,5,6\n");
+  ASSERT_TRUE(a && b);
+  EXPECT_EQ(a->rows[0].segment, a->rows[3].segment);
+  EXPECT_EQ(a->rows[1].segment, 0u);
+  EXPECT_EQ(a->segment_names(), (std::vector<std::string>{"x_up", "x_down"}));
+  a->append(*b);
+  ASSERT_EQ(a->rows.size(), 6u);
+  EXPECT_EQ(a->segment_name(a->rows[4]), "spin");
+  EXPECT_EQ(a->segment_name(a->rows[5]), "x_down");
+  EXPECT_EQ(a->rows[5].segment, a->rows[2].segment);
+  EXPECT_EQ(a->segment_names(), (std::vector<std::string>{"x_up", "x_down", "spin"}));
 }

@@ -32,8 +32,7 @@ calib::CalibrationFile load_cal(const std::filesystem::path& p) {
 }
 
 Eigen::Vector3d mean_of(const calib::SensorModel& m, const std::filesystem::path& csv, bool gyro) {
-  std::istringstream in(test::read_file(csv));
-  auto rec = calib::parse_recording_csv(in, csv.string());
+  auto rec = calib::parse_recording_csv(test::read_file(csv), csv.string());
   EXPECT_TRUE(rec) << rec.error().message;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (const auto& r : rec->rows) sum += calib::calibrate(m, gyro ? r.gyr : r.acc);

@@ -35,7 +35,7 @@ TEST(StaticDetection, FindsEveryRestBetweenMoves) {
   for (std::size_t k = 0; k < 6; ++k) {
     const auto& iv = (*intervals)[k];
     for (std::size_t i = iv.first_row; i <= iv.last_row; ++i)
-      ASSERT_EQ(syn.recording.rows[i].segment, faces[k].name) << "row " << i;
+      ASSERT_EQ(syn.recording.segment_name(syn.recording.rows[i]), faces[k].name) << "row " << i;
     EXPECT_GT(iv.last_row - iv.first_row, 200u);  // most of the 300-sample rest
   }
   References refs;

@@ -74,10 +74,10 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       if (caps[i].error) return tl::unexpected(*caps[i].error);
       ids[i] = caps[i].identity;
       for (std::size_t k = 0; k < caps[i].samples.size(); ++k) {
-        auto row = recording_row(caps[i].samples[k], caps[i].host_s[k], segment);
+        const auto row = recording_row(caps[i].samples[k], caps[i].host_s[k]);
         first_t = std::min(first_t, row.t);
         last_t = std::max(last_t, row.t);
-        recs[i].rows.push_back(std::move(row));
+        recs[i].add_row(row, segment);
       }
     }
     captured += chunk;

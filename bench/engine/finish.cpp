@@ -31,7 +31,7 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
     const std::string& seg = r.step;
     auto part = s.capture(seg, id.serial);
     if (!part) return tl::unexpected(part.error());
-    for (auto& row : part->rows) rec.rows.push_back(row);
+    rec.append(*part);
     calib::SegmentReference sr;
     sr.name = seg;
     sr.use = r.use;

@@ -241,10 +241,9 @@ Expected<void> Session::write_capture(const std::string& step, const std::string
 Expected<calib::Recording> Session::capture(const std::string& step, const std::string& serial) const {
   if (const auto it = captures_.find({step, serial}); it != captures_.end()) return it->second;
   const auto path = dir_ / "captures" / step / (serial + ".csv");
-  auto text = core::read_text_file(path, core::kMaxRecordingBytes);
-  if (!text) return tl::unexpected(text.error());
-  std::istringstream in(*text);
-  return calib::parse_recording_csv(in, path.string());
+  auto lines = core::FileLines::open(path, core::kMaxRecordingBytes);
+  if (!lines) return tl::unexpected(lines.error());
+  return calib::parse_recording_csv(*lines, path.string());
 }
 
 Expected<void> Session::finish() {

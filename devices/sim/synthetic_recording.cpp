@@ -90,12 +90,11 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
         gk = Eigen::AngleAxisd(-prof.angle_at(tk) * kRad, axis) * g;
       }
       calib::RecordingRow row;
-      row.segment = seg.name;
       row.t = t + tk;
       row.acc = node.accel.sample(gk, rng);
       row.gyr = node.gyro.sample(w, rng);
-      row.line = line++;
-      out.recording.rows.push_back(row);
+      row.line = static_cast<std::uint32_t>(line++);
+      out.recording.add_row(row, seg.name);
     }
     t += static_cast<double>(samples) * dt + 1.0;  // a second between segments to move the node
     out.references.segments.push_back(ref);
