@@ -31,6 +31,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -38,6 +39,7 @@
 
 #include "calib/fit_support.hpp"
 #include "calib/methods.hpp"
+#include "calib/move_cost.hpp"
 
 namespace calbench::calib {
 using namespace detail;
@@ -97,34 +99,6 @@ struct RotationCost {
     }
     const Eigen::Vector3d want = seg->mean_rate();
     for (int i = 0; i < 3; ++i) r[i] = sum[i] / T(seg->duration) - T(want[i]);
-    return true;
-  }
-};
-
-// A move between two rests (imu_tk's gyroscope calibration): starting from the
-// gravity direction measured before the move, turn it by the calibrated rate
-// sample by sample; it must arrive at the direction measured after. A vector
-// fixed in the world turns by -ω·dt in the sensor frame. Residual in degrees.
-struct TransitionCost {
-  const SegmentObservation* seg;
-  Eigen::Vector3d from, to, norm;
-  template <typename T>
-  bool operator()(const T* m, const T* b, const T* q, const T* c, T* r) const {
-    constexpr double kRad = 3.14159265358979323846 / 180;
-    T g[3] = {T(from[0]), T(from[1]), T(from[2])}, prev[3], cur[3], next[3];
-    apply_matrix_model<T>(m, b, q, c, norm.data(), seg->gyr[0].data(), prev);
-    for (std::size_t k = 1; k < seg->gyr.size(); ++k) {
-      apply_matrix_model<T>(m, b, q, c, norm.data(), seg->gyr[k].data(), cur);
-      const double dt = seg->t[k] - seg->t[k - 1];
-      T aa[3];
-      for (int i = 0; i < 3; ++i) {
-        aa[i] = T(-0.5 * dt * kRad) * (prev[i] + cur[i]);
-        prev[i] = cur[i];
-      }
-      ceres::AngleAxisRotatePoint(aa, g, next);
-      for (int i = 0; i < 3; ++i) g[i] = next[i];
-    }
-    for (int i = 0; i < 3; ++i) r[i] = (g[i] - T(to[i])) / T(kRad);
     return true;
   }
 };
@@ -266,8 +240,9 @@ Attempt solve_attempt(const Blocks& start, bool nonlinear, bool triangular, cons
   } else {
     a.bl->q.setZero();
     a.bl->c.setZero();
-    a.problem->SetParameterBlockConstant(a.bl->q.data());
-    a.problem->SetParameterBlockConstant(a.bl->c.data());
+    // (Costs of the linear model may leave the two out of the problem.)
+    for (double* block : {a.bl->q.data(), a.bl->c.data()})
+      if (a.problem->HasParameterBlock(block)) a.problem->SetParameterBlockConstant(block);
   }
   if (a.residuals > a.params) a.summary = run(*a.problem, opt.max_iterations);
   return a;
@@ -490,36 +465,17 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     if (n == 0)
       return fail(ErrorKind::insufficient, "full: the gyroscope's moves need static segments to give its bias");
     start.b = bias / n;
-    auto cost_of = [&](double scale) {
-      Blocks trial;
-      trial.b = start.b;
-      trial.m = scale * Eigen::Matrix3d::Identity();
-      const Eigen::Vector3d ones = Eigen::Vector3d::Ones();
-      double ss = 0;
-      for (auto* mv : moves) {
-        TransitionCost tc{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), ones};
-        double r[3];
-        tc(trial.m.data(), trial.b.data(), trial.q.data(), trial.c.data(), r);
-        ss += r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-      }
-      return ss;
-    };
-    double best_scale = 0, best_cost = INFINITY;
-    if (node.gyro_datasheet) {
-      best_scale = 1.0 / node.gyro_datasheet->sensitivity.mean();
-    } else {
-      for (double sign : {1.0, -1.0})
-        for (int k = 0; k <= 100; ++k) {
-          const double scale = sign * std::pow(10.0, -5.0 + 0.06 * k);  // 1e-5 .. 1 deg/s per count
-          const double cst = cost_of(scale);
-          if (cst < best_cost) {
-            best_cost = cst;
-            best_scale = scale;
-          }
-        }
-    }
-    norm = Eigen::Vector3d::Constant(1.0 / std::abs(best_scale));
-    start.m = (best_scale > 0 ? 1.0 : -1.0) * Eigen::Matrix3d::Identity();
+    const auto from_moves = move_scale(moves, gravity, start.b);
+    const std::optional<double> scale =
+        node.gyro_datasheet ? std::optional<double>(1.0 / node.gyro_datasheet->sensitivity.mean()) : from_moves;
+    if (!scale || !std::isfinite(*scale) || *scale == 0)
+      return fail(ErrorKind::insufficient,
+                  fmt::format("full: none of the {} moves between rests turned more than 10° about one axis that is "
+                              "not vertical, which the gyroscope's scale is started from; give node.datasheet.gyro in "
+                              "the references, or add rates",
+                              moves.size()));
+    norm = Eigen::Vector3d::Constant(1.0 / std::abs(*scale));
+    start.m = (*scale > 0 ? 1.0 : -1.0) * Eigen::Matrix3d::Identity();
     notes.push_back(fmt::format("scale from {} moves between rests, gravity measured by the accelerometer's full model",
                                 moves.size()));
   }
@@ -547,10 +503,14 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
                                bl.c.data());
     }
     for (auto* mv : moves) {
-      auto* cost = new ceres::AutoDiffCostFunction<TransitionCost, 3, 9, 3, 3, 3>(
-          new TransitionCost{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), norm});
-      problem.AddResidualBlock(cost, new ceres::HuberLoss(opt.gyro_huber_dps), bl.m.data(), bl.b.data(), bl.q.data(),
-                               bl.c.data());
+      const TransitionCost move{mv, gravity.at(mv->ref.from), gravity.at(mv->ref.to), norm};
+      if (nonlinear)
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<TransitionCost, 3, 9, 3, 3, 3>(new TransitionCost(move)),
+            new ceres::HuberLoss(opt.gyro_huber_dps), bl.m.data(), bl.b.data(), bl.q.data(), bl.c.data());
+      else
+        problem.AddResidualBlock(new LinearTransitionCost(move), new ceres::HuberLoss(opt.gyro_huber_dps), bl.m.data(),
+                                 bl.b.data());
     }
     return 3 * (segs.size() + moves.size());
   };
