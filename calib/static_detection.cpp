@@ -16,31 +16,46 @@ std::optional<std::string> StaticDetectionOptions::validate() const {
 
 namespace {
 
-// Variance (summed over the 3 axes) over a centred window, from prefix sums.
-std::vector<double> window_variance(const std::vector<Eigen::Vector3d>& v, std::size_t half) {
-  const std::size_t n = v.size();
-  std::vector<Eigen::Vector3d> s(n + 1, Eigen::Vector3d::Zero()), s2(n + 1, Eigen::Vector3d::Zero());
-  // Centre on the first sample so sums of squares keep their precision.
-  const Eigen::Vector3d c = v.front();
-  for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d d = v[i] - c;
-    s[i + 1] = s[i] + d;
-    s2[i + 1] = s2[i] + d.cwiseAbs2();
-  }
+// Variance (summed over the 3 axes) of one sensor's rows over a centred
+// window, from sums that slide with the window, without copying the samples.
+// Values are centred on the first sample so that squares keep their
+// precision, and the sums are recomputed exactly every 4 096 samples so that
+// rounding cannot pile up along a long recording.
+std::vector<double> window_variance(const Recording& rec, Eigen::Vector3d RecordingRow::*sensor, std::size_t half) {
+  const std::size_t n = rec.rows.size();
+  const Eigen::Vector3d c = rec.rows.front().*sensor;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sum2 = Eigen::Vector3d::Zero();
+  std::size_t lo = 0, hi = 0;  // the sums cover rows [lo, hi)
+  auto add = [&](std::size_t k, double sign) {
+    const Eigen::Vector3d d = rec.rows[k].*sensor - c;
+    sum += sign * d;
+    sum2 += sign * d.cwiseAbs2();
+  };
   std::vector<double> out(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const std::size_t lo = i >= half ? i - half : 0, hi = std::min(n, i + half + 1);
+    const std::size_t want_lo = i >= half ? i - half : 0, want_hi = std::min(n, i + half + 1);
+    if (i % 4096 == 0) {
+      sum.setZero();
+      sum2.setZero();
+      for (lo = hi = want_lo; hi < want_hi; ++hi) add(hi, 1);
+    }
+    for (; hi < want_hi; ++hi) add(hi, 1);
+    for (; lo < want_lo; ++lo) add(lo, -1);
     const double m = static_cast<double>(hi - lo);
-    const Eigen::Vector3d mean = (s[hi] - s[lo]) / m;
-    out[i] = ((s2[hi] - s2[lo]) / m - mean.cwiseAbs2()).sum();
+    const Eigen::Vector3d mean = sum / m;
+    out[i] = std::max(0.0, (sum2 / m - mean.cwiseAbs2()).sum());
   }
   return out;
 }
 
-double floor_of(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 10), v.end());
+// The 10th percentile of a variance: the noise floor of a rest. `scratch` is
+// reused between the two sensors, so the copy that nth_element reorders costs
+// its pages once.
+double floor_of(const std::vector<double>& v, std::vector<double>& scratch) {
+  scratch.assign(v.begin(), v.end());
+  std::nth_element(scratch.begin(), scratch.begin() + static_cast<std::ptrdiff_t>(scratch.size() / 10), scratch.end());
   // Quantisation alone gives 1/12 count² per axis; never go below it.
-  return std::max(v[v.size() / 10], 0.25);
+  return std::max(scratch[scratch.size() / 10], 0.25);
 }
 
 }  // namespace
@@ -60,18 +75,14 @@ Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const 
   if (!(span > 0)) return fail(ErrorKind::invalid_input, fmt::format("{}: time does not advance", rec.source));
   const double dt = span / static_cast<double>(n - 1);
   const auto half = static_cast<std::size_t>(std::max(2.0, std::round(opt.window_s / dt / 2)));
-  std::vector<Eigen::Vector3d> acc, gyr;
-  for (const auto& r : rec.rows) {
-    acc.push_back(r.acc);
-    if (rec.has_gyro) gyr.push_back(r.gyr);
-  }
-  const auto va = window_variance(acc, half);
-  const double fa = floor_of(va);
+  const auto va = window_variance(rec, &RecordingRow::acc, half);
+  std::vector<double> scratch;
+  const double fa = floor_of(va, scratch);
   std::vector<double> vg;
   double fg = 0;
   if (rec.has_gyro) {
-    vg = window_variance(gyr, half);
-    fg = floor_of(vg);
+    vg = window_variance(rec, &RecordingRow::gyr, half);
+    fg = floor_of(vg, scratch);
   }
   std::vector<StaticInterval> out;
   std::size_t i = 0;
@@ -98,10 +109,11 @@ Expected<std::vector<StaticInterval>> detect_static(const Recording& rec, const 
 }
 
 void label_static(Recording& rec, References& refs, const std::vector<StaticInterval>& intervals) {
-  for (auto& r : rec.rows) r.segment.clear();
+  for (auto& r : rec.rows) r.segment = 0;
   auto name = [](std::size_t k) { return fmt::format("static_{:03}", k + 1); };
   for (std::size_t k = 0; k < intervals.size(); ++k) {
-    for (std::size_t i = intervals[k].first_row; i <= intervals[k].last_row; ++i) rec.rows[i].segment = name(k);
+    const auto id = rec.segment_id(name(k));
+    for (std::size_t i = intervals[k].first_row; i <= intervals[k].last_row; ++i) rec.rows[i].segment = id;
     SegmentReference s;
     s.name = name(k);
     s.kind = ReferenceKind::static_unknown;
@@ -114,7 +126,8 @@ void label_static(Recording& rec, References& refs, const std::vector<StaticInte
     const std::size_t first = intervals[k].last_row + 1, last = intervals[k + 1].first_row - 1;
     if (last <= first) continue;
     const std::string move = fmt::format("move_{:03}", k + 1);
-    for (std::size_t i = first; i <= last; ++i) rec.rows[i].segment = move;
+    const auto id = rec.segment_id(move);
+    for (std::size_t i = first; i <= last; ++i) rec.rows[i].segment = id;
     SegmentReference s;
     s.name = move;
     s.kind = ReferenceKind::transition;
