@@ -8,3 +8,12 @@ if(TARGET calbench_usb_mock)
   calbench_target_defaults(bench_nodes)
   target_link_libraries(bench_nodes PRIVATE calbench_devices calbench_usb_mock benchmark::benchmark)
 endif()
+
+# Loading recordings, and imu_tk's recording as `calbench compare` fits it.
+add_executable(bench_loading bench_loading.cpp)
+calbench_target_defaults(bench_loading)
+target_link_libraries(bench_loading PRIVATE calbench_bench benchmark::benchmark)
+add_executable(bench_imu_tk bench_imu_tk.cpp)
+calbench_target_defaults(bench_imu_tk)
+target_compile_definitions(bench_imu_tk PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_imu_tk PRIVATE calbench_bench benchmark::benchmark)
