@@ -15,8 +15,8 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 
 bool LinearTransitionCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
   if (!jacobians || (!jacobians[0] && !jacobians[1]))
-    return move_(parameters[0], parameters[1], static_cast<const double*>(nullptr),
-                 static_cast<const double*>(nullptr), residuals);
+    return move_(parameters[0], parameters[1], static_cast<const double*>(nullptr), static_cast<const double*>(nullptr),
+                 residuals);
   constexpr double kRad = 3.14159265358979323846 / 180;
   const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> m(parameters[0]);
   const Eigen::Map<const Eigen::Vector3d> b(parameters[1]);
