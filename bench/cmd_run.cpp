@@ -78,6 +78,44 @@ Expected<SessionManifest> read_manifest(const Session& session) {
   return manifest_from_json(session.manifest(), (session.dir() / "manifest.json").string());
 }
 
+int print_plan(const RunRequest& request, bool as_json) {
+  auto proc = load_procedure(request.procedure);
+  if (!proc) {
+    spdlog::error("{}", proc.error().message);
+    return 1;
+  }
+  auto assumptions = plan_assumptions(request);
+  if (!assumptions) {
+    spdlog::error("{}", assumptions.error().message);
+    return 1;
+  }
+  const Plan plan = plan_procedure(proc->first, *assumptions);
+  // A bench file's own nodes are not counted before they are opened.
+  const int nodes = request.nodes > 0 ? request.nodes : 1;
+  if (!as_json) {
+    std::cout << plan_text(proc->first, plan, *assumptions, nodes);
+    return 0;
+  }
+  nlohmann::json steps = nlohmann::json::array();
+  for (const auto& s : plan.steps)
+    steps.push_back({{"step", s.name}, {"kind", s.kind}, {"seconds", s.seconds}, {"placement", s.placement}});
+  std::cout << nlohmann::json{{"plan",
+                               {{"procedure", proc->first.name},
+                                {"file", proc->first.file},
+                                {"steps", steps},
+                                {"bench_s", plan.bench_s},
+                                {"nodes", nodes},
+                                {"per_node_s", plan.bench_s / nodes},
+                                {"placements", plan.placements},
+                                {"assumed",
+                                 {{"node_rate_hz", assumptions->node_rate_hz},
+                                  {"noise_counts", assumptions->noise_counts},
+                                  {"table_accel_dps2", assumptions->table_accel_dps2}}}}}}
+                   .dump()
+            << "\n";
+  return 0;
+}
+
 }  // namespace
 
 Runner add_run_command(CLI::App& app) {
@@ -85,7 +123,7 @@ Runner add_run_command(CLI::App& app) {
     std::string procedure = "paper", out, bench_file;
     std::uint64_t seed = 1;
     int sim = 0, rate = 200;  // sim 0: 4 on the simulated bench, the bench file's own nodes with --bench
-    bool json = false, yes = false;
+    bool json = false, yes = false, plan = false;
   };
   auto a = std::make_shared<Args>();
   auto* cmd =
@@ -105,6 +143,9 @@ Runner add_run_command(CLI::App& app) {
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json,
                 "one JSON event per line (operator questions too; answer each with a line on stdin)");
+  cmd->add_flag("--plan", a->plan,
+                "print the steps, the expected bench time and the operator placements, and exit: nothing is "
+                "opened, nothing moves, no session is made");
   cmd->add_flag("--yes", a->yes,
                 "answer every operator question at once: unattended motorised benches (the instruments "
                 "still check every pose)");
@@ -124,6 +165,7 @@ Runner add_run_command(CLI::App& app) {
     request.nodes = a->sim ? a->sim : a->bench_file.empty() ? 4 : 0;
     request.rate_hz = a->rate;
     request.out = a->out;
+    if (a->plan) return print_plan(request, a->json);
     request.op = make_operator(a->yes, a->json);
     auto run = start_run(request);
     if (!run) {

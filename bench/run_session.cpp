@@ -9,6 +9,7 @@
 #include "bench/data_files.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
+#include "bench/instrument_options.hpp"
 #include "bench/node_identity.hpp"
 #include "bench/session/manifest.hpp"
 #include "core/atomic_file.hpp"
@@ -79,6 +80,22 @@ Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& na
   auto p = parse_procedure(*text, path.string());
   if (!p) return tl::unexpected(p.error());
   return std::pair{*p, core::sha256_hex(*text)};
+}
+
+Expected<PlanAssumptions> plan_assumptions(const RunRequest& request) {
+  PlanAssumptions a;
+  a.node_rate_hz = request.rate_hz;
+  if (!request.bench_file.empty()) {
+    auto bf = load_bench_file(request.bench_file);
+    if (!bf) return tl::unexpected(bf.error());
+    a.table_accel_dps2 = bf->first.turntable.profile.simulation.max_accel_dps2;
+  } else {
+    auto profile = load_profile(SimBenchOptions{}.turntable);
+    if (!profile) return tl::unexpected(profile.error());
+    a.table_accel_dps2 = profile->simulation.max_accel_dps2;
+  }
+  if (auto bad = a.validate()) return fail(ErrorKind::invalid_input, *bad);
+  return a;
 }
 
 Expected<PreparedRun> start_run(const RunRequest& request) {

@@ -9,6 +9,7 @@
 
 #include "bench/engine/bench.hpp"
 #include "bench/engine/operator.hpp"
+#include "bench/engine/plan.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
@@ -45,5 +46,10 @@ Expected<std::vector<ManifestNode>> node_manifest(Bench& bench);
 
 // A built-in procedure by name, or a YAML file, with the SHA-256 of its text.
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path);
+
+// What `run --plan` assumes of the bench the request names, read from its files
+// without opening anything: the turntable's acceleration from its profile (the
+// bench file's, or the simulated bench's), the node rate asked for.
+Expected<PlanAssumptions> plan_assumptions(const RunRequest& request);
 
 }  // namespace calbench::bench

@@ -78,15 +78,16 @@ TEST(Progress, EtaIsTheNominalTimeLeftAtThisRunsPace) {
       "  - rotate: {name: c, rate_dps: 180, axis: z, turns: 2}\n",
       "t.yaml");
   ASSERT_TRUE(p) << p.error().message;
-  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 0), 3.0);        // two still windows of 0.5 s + 2 s capture
-  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 2), 1 + 4 + 2);  // hold + ramps + capture
-  EXPECT_DOUBLE_EQ(nominal_seconds(*p, 4), 1 + 4 + 4);  // hold + ramps + 720° at 180 °/s
+  // The plan's bench time per step (tests/test_plan.cpp checks it): the pose
+  // 2 × 0.45 s + 2 s; the spin 2 × 1/6 s of ramps, 1.05 s held, 0.15 s at rest, 2 s;
+  // the turns 2 × 0.3 s, 1.05 s, 0.15 s and 720° at 180 °/s.
+  const double pose = 2.9, spin = 1.0 / 3 + 1.2 + 2, turns = 0.6 + 1.2 + 4;
   Progress pr(*p, 100);
-  EXPECT_DOUBLE_EQ(pr.eta_s(100), 19);
-  pr.done(0);  // 3 s of nominal work took 6 s (at 106): the rest (16 s) will take 32 s
+  EXPECT_DOUBLE_EQ(pr.eta_s(100), pose + spin + turns);
+  pr.done(0);  // 2.9 s of nominal work took 6 s (at 106): the rest takes 6 / 2.9 as long
   pr.done(1);
   EXPECT_DOUBLE_EQ(pr.elapsed_s(106), 6);
-  EXPECT_DOUBLE_EQ(pr.eta_s(106), 32);
+  EXPECT_NEAR(pr.eta_s(106), (spin + turns) * 6 / 2.9, 1e-9);
 }
 
 TEST(Measurements, AVerifyStepChecksTheSegmentsSinceTheLastOne) {

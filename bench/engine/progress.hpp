@@ -1,18 +1,15 @@
 #pragma once
-// Elapsed time and ETA of a run. Each step has a nominal duration (captures,
-// turns at their rate, settling holds, the table spinning up and down); the
-// ETA is the nominal time left scaled by this run's pace so far (measured
-// over the steps it did itself), so prompts that wait for a technician and
-// adaptive captures that stop early both show up in it.
+// Elapsed time and ETA of a run. Each step's nominal duration is its bench
+// time in the plan (engine/plan.hpp: captures, turns at their rate, settling
+// holds, the table's ramps); the ETA is the nominal time left scaled by this
+// run's pace so far (measured over the steps it did itself), so prompts that
+// wait for a technician and captures that stop early both show up in it.
 #include <cstddef>
 #include <vector>
 
 #include "bench/procedure/procedure.hpp"
 
 namespace calbench::bench {
-
-// The step's nominal duration, including the capture that follows a pose or spin.
-double nominal_seconds(const Procedure& procedure, std::size_t index);
 
 class Progress {
  public:

@@ -1,0 +1,108 @@
+#include "bench/engine/plan.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+namespace calbench::bench {
+namespace {
+
+constexpr double kInclinometerWindowS = 0.05;  // engine: measure_pose's window
+constexpr double kPollS = 0.05;                // the turntable driver's poll
+constexpr double kChunkS = 0.5;                // engine: an adaptive capture's chunk
+constexpr double kRestHoldS = 0.1;             // engine: stop_table's hold at rest
+
+double capture_seconds(const CaptureSpec& c, const PlanAssumptions& a) {
+  if (!c.target_sem_counts) return c.seconds;
+  const double needed = std::pow(a.noise_counts / *c.target_sem_counts, 2) / a.node_rate_hz;
+  const double chunk = std::min(c.seconds, kChunkS);
+  double t = c.seconds;
+  if (needed > t) t += std::ceil((needed - t) / chunk - 1e-9) * chunk;
+  return std::min(t, std::max(c.seconds, c.max_seconds));
+}
+
+// Ramp up, the hold counted in polls, ramp down and the rest at the end.
+double table_seconds(const Step& st, double rate_dps, const PlanAssumptions& a) {
+  const double ramp = std::abs(rate_dps) / a.table_accel_dps2;
+  const double hold = std::ceil(st.settle.hold_s / kPollS - 1e-9) * kPollS + kPollS;
+  return 2 * ramp + hold + kRestHoldS + kPollS;
+}
+
+// The axis a spin or rotation is mounted on (a spin and its reverse share it).
+Eigen::Vector3d mounting(const Eigen::Vector3d& rate) {
+  Eigen::Vector3d axis = rate.normalized();
+  int major = 0;
+  axis.cwiseAbs().maxCoeff(&major);
+  return axis[major] < 0 ? Eigen::Vector3d(-axis) : axis;
+}
+
+}  // namespace
+
+std::optional<std::string> PlanAssumptions::validate() const {
+  if (!(node_rate_hz > 0 && std::isfinite(node_rate_hz))) return "the node rate must be a positive number of Hz";
+  if (!(noise_counts >= 0 && std::isfinite(noise_counts))) return "the node noise must be a number of counts >= 0";
+  if (!(table_accel_dps2 > 0 && std::isfinite(table_accel_dps2)))
+    return "the turntable's acceleration must be a positive number of deg/s²";
+  return std::nullopt;
+}
+
+// A prompt just before a step that places the bracket is asked with that
+// placement, as one question (engine: run_prompt).
+bool places_bracket(const Step& x) {
+  return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
+         std::holds_alternative<RotateStep>(x.kind);
+}
+
+Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
+  Plan plan;
+  Eigen::Vector3d mounted = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < p.steps.size(); ++i) {
+    const Step& st = p.steps[i];
+    const bool after_prompt = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind);
+    PlannedStep s{st.name, st.kind_name(), 0, false};
+    auto on_table = [&](const Eigen::Vector3d& rate) {
+      s.placement = after_prompt || (mounting(rate) - mounted).norm() > 1e-9;
+      mounted = mounting(rate);
+    };
+    if (const auto* pose = std::get_if<PoseStep>(&st.kind)) {
+      const int n = std::max(4, static_cast<int>(std::lround(st.settle.still_hold_s / kInclinometerWindowS)));
+      s.seconds = 2 * (n - 1) * kInclinometerWindowS + capture_seconds(pose->capture, a);
+      s.placement = !pose->motorised || after_prompt;
+      mounted.setZero();
+    } else if (const auto* spin = std::get_if<SpinStep>(&st.kind)) {
+      s.seconds = table_seconds(st, spin->rate_dps.norm(), a) + capture_seconds(spin->capture, a);
+      on_table(spin->rate_dps);
+    } else if (const auto* rot = std::get_if<RotateStep>(&st.kind)) {
+      s.seconds = table_seconds(st, rot->rate_dps.norm(), a) + std::abs(rot->turns) * 360.0 / rot->rate_dps.norm();
+      on_table(rot->rate_dps);
+    } else if (std::holds_alternative<PromptStep>(st.kind)) {
+      s.placement = i + 1 >= p.steps.size() || !places_bracket(p.steps[i + 1]);
+    }
+    plan.bench_s += s.seconds;
+    plan.placements += s.placement ? 1 : 0;
+    plan.steps.push_back(std::move(s));
+  }
+  return plan;
+}
+
+std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumptions& a, int nodes) {
+  std::string out = fmt::format("procedure {} ({}): {} steps\n", p.name, p.file, p.steps.size());
+  out += "  #    step                        kind       bench s  by hand (a capture is counted with its pose or spin)\n";
+  for (std::size_t i = 0; i < plan.steps.size(); ++i) {
+    const auto& s = plan.steps[i];
+    if (s.kind == "capture") continue;  // bound to the pose or spin before it, and counted there
+    out += fmt::format("  {:<4} {:<27} {:<9} {:>8.1f}  {}\n", i + 1, s.name, s.kind, s.seconds,
+                       s.placement ? (s.kind == "prompt" ? "prompt" : "place") : "");
+  }
+  out += fmt::format(
+      "expected bench time {:.0f} s ({:.1f} min), {:.1f} s per node with {} node{} captured at once; {} "
+      "operator placement{} (their time is the operator's, not counted)\n",
+      plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s",
+      plan.placements, plan.placements == 1 ? "" : "s");
+  out += fmt::format(
+      "assumed: nodes at {:.0f} Hz with {:.2f} counts of noise (adaptive captures), turntable at {:.0f} deg/s²\n",
+      a.node_rate_hz, a.noise_counts, a.table_accel_dps2);
+  return out;
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,52 @@
+#pragma once
+// How long a procedure keeps a bench busy, and how often it needs the
+// operator, before anything moves (`calbench run PROCEDURE --plan`), and the
+// nominal step durations the run's ETA is scaled from. The model is the
+// engine's own waits, step by step:
+//   pose     the inclinometer read until two windows in a row are still:
+//            2·(n − 1)·50 ms with n = max(4, still_hold_s / 50 ms); then its capture
+//   capture  fixed: its seconds. Adaptive: until every channel's standard error
+//            is below the target, i.e. (σ / target)² samples at the node rate,
+//            taken in chunks of min(seconds, 0.5 s) from `seconds` on, at most
+//            max_seconds
+//   spin     the ramp |ω| / a to the rate, the hold within tolerance (hold_s,
+//            counted in polls of 50 ms), the capture, the ramp down |ω| / a and
+//            0.1 s at rest
+//   rotate   the same with a capture of turns · 360° / |ω|
+//   prompt, verify: no bench time (a prompt is the operator's)
+// Placements are what the operator does by hand: every pose not set by a tilt
+// stage, every mounting on a new turntable axis (a spin and its reverse share
+// one), every prompt (one just before a placement is asked with it, as one
+// question). Their time is the operator's and is not in the estimate.
+#include <string>
+#include <vector>
+
+#include "bench/procedure/procedure.hpp"
+
+namespace calbench::bench {
+
+struct PlanAssumptions {
+  double node_rate_hz = 200;        // samples per second of every node
+  double noise_counts = 1.53;       // the noisiest channel's standard deviation (the simulated node's accelerometer)
+  double table_accel_dps2 = 600;    // the turntable's acceleration (its profile's)
+  std::optional<std::string> validate() const;
+};
+
+struct PlannedStep {
+  std::string name, kind;
+  double seconds = 0;      // bench time, its capture included
+  bool placement = false;  // the operator places or mounts the bracket first
+};
+
+struct Plan {
+  std::vector<PlannedStep> steps;
+  double bench_s = 0;
+  int placements = 0;  // questions to the operator: poses, new mountings, prompts
+};
+
+Plan plan_procedure(const Procedure& procedure, const PlanAssumptions& assumptions = {});
+
+// The plan as text for a technician: one line per step, then the totals.
+std::string plan_text(const Procedure& procedure, const Plan& plan, const PlanAssumptions& assumptions, int nodes);
+
+}  // namespace calbench::bench
