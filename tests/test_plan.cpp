@@ -95,7 +95,8 @@ TEST(Plan, NothingIsOpenedAndMistakesAreNamed) {
   auto missing = test::run_calbench("run no-such-procedure --plan");
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.err.find("no procedure 'no-such-procedure'"), std::string::npos) << missing.err;
-  auto bench = test::run_calbench(fmt::format("run full-short --plan --bench '{}'", (tmp.path() / "none.yaml").string()));
+  auto bench =
+      test::run_calbench(fmt::format("run full-short --plan --bench '{}'", (tmp.path() / "none.yaml").string()));
   EXPECT_EQ(bench.exit_code, 1);
   EXPECT_NE(bench.err.find("no bench file '" + (tmp.path() / "none.yaml").string() + "'"), std::string::npos)
       << bench.err;

@@ -87,7 +87,8 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
 
 std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumptions& a, int nodes) {
   std::string out = fmt::format("procedure {} ({}): {} steps\n", p.name, p.file, p.steps.size());
-  out += "  #    step                        kind       bench s  by hand (a capture is counted with its pose or spin)\n";
+  out +=
+      "  #    step                        kind       bench s  by hand (a capture is counted with its pose or spin)\n";
   for (std::size_t i = 0; i < plan.steps.size(); ++i) {
     const auto& s = plan.steps[i];
     if (s.kind == "capture") continue;  // bound to the pose or spin before it, and counted there
@@ -97,8 +98,8 @@ std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumption
   out += fmt::format(
       "expected bench time {:.0f} s ({:.1f} min), {:.1f} s per node with {} node{} captured at once; {} "
       "operator placement{} (their time is the operator's, not counted)\n",
-      plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s",
-      plan.placements, plan.placements == 1 ? "" : "s");
+      plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s", plan.placements,
+      plan.placements == 1 ? "" : "s");
   out += fmt::format(
       "assumed: nodes at {:.0f} Hz with {:.2f} counts of noise (adaptive captures), turntable at {:.0f} deg/s²\n",
       a.node_rate_hz, a.noise_counts, a.table_accel_dps2);

@@ -26,9 +26,9 @@
 namespace calbench::bench {
 
 struct PlanAssumptions {
-  double node_rate_hz = 200;        // samples per second of every node
-  double noise_counts = 1.53;       // the noisiest channel's standard deviation (the simulated node's accelerometer)
-  double table_accel_dps2 = 600;    // the turntable's acceleration (its profile's)
+  double node_rate_hz = 200;      // samples per second of every node
+  double noise_counts = 1.53;     // the noisiest channel's standard deviation (the simulated node's accelerometer)
+  double table_accel_dps2 = 600;  // the turntable's acceleration (its profile's)
   std::optional<std::string> validate() const;
 };
 
