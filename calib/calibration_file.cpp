@@ -301,11 +301,15 @@ bool is_node_calibration(const CalibrationFile& file) {
   return file.method == kRecommendedMethod;
 }
 
-std::string methods_summary(const CalibrationFile& file) {
+std::string methods_summary(const std::string& accel_method, const std::string& gyro_method) {
   std::string out;
-  if (file.accel) out = "accel " + file.accel->method;
-  if (file.gyro) out += (out.empty() ? "gyro " : ", gyro ") + file.gyro->method;
+  if (!accel_method.empty()) out = "accel " + accel_method;
+  if (!gyro_method.empty()) out += (out.empty() ? "gyro " : ", gyro ") + gyro_method;
   return out;
+}
+
+std::string methods_summary(const CalibrationFile& file) {
+  return methods_summary(file.accel ? file.accel->method : "", file.gyro ? file.gyro->method : "");
 }
 
 namespace {

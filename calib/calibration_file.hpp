@@ -74,6 +74,8 @@ std::optional<CalibrationFile> make_node_calibration(const NodeFit& fit, const s
 bool is_node_calibration(const CalibrationFile& file);
 // "accel newton, gyro full" (a sensor without a section is left out).
 std::string methods_summary(const CalibrationFile& file);
+// The same from the two method names ("" for a sensor not calibrated).
+std::string methods_summary(const std::string& accel_method, const std::string& gyro_method);
 
 // The file's checksum ("sha256:<hex>"), as to_text writes it.
 std::string checksum(const CalibrationFile& file);

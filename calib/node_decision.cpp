@@ -39,6 +39,17 @@ NodeDecision decide_node(const Comparison& c, bool has_node_calibration) {
   return {NodeAction::flash, verdicts.empty() ? "calibrated; no limits were checked" : "every limit passed"};
 }
 
+std::optional<NodeAction> node_action(std::string_view name) {
+  for (const auto a : {NodeAction::flash, NodeAction::recalibrate, NodeAction::reject})
+    if (name == action_name(a)) return a;
+  return std::nullopt;
+}
+
+std::string to_do_line(const NodeDecision& d, const std::string& calibration_file, const std::string& methods) {
+  if (d.action == NodeAction::flash) return fmt::format("flash {} ({})", calibration_file, methods);
+  return fmt::format("{}: {}", action_name(d.action), d.why);
+}
+
 const char* action_name(NodeAction a) {
   switch (a) {
     case NodeAction::flash:

@@ -11,7 +11,9 @@
 //   flash        otherwise: the node's SERIAL.calib.json goes into the node.
 //
 // Rejection comes first: a sensor out of limits stays out after a repeat run.
+#include <optional>
 #include <string>
+#include <string_view>
 
 #include "calib/comparison.hpp"
 
@@ -26,7 +28,13 @@ struct NodeDecision {
 
 NodeDecision decide_node(const Comparison& comparison, bool has_node_calibration);
 
-// "flash", "recalibrate", "reject".
+// "flash", "recalibrate", "reject"; and back (nullopt for another word).
 const char* action_name(NodeAction action);
+std::optional<NodeAction> node_action(std::string_view name);
+
+// What to do with the node in one line, as the closing lines and the report
+// say it: "flash SERIAL.calib.json (accel newton, gyro full)" with the file
+// and calib::methods_summary, or "recalibrate: WHY", "reject: WHY".
+std::string to_do_line(const NodeDecision& decision, const std::string& calibration_file, const std::string& methods);
 
 }  // namespace calbench::calib

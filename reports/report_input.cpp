@@ -26,9 +26,8 @@ std::string NodeReport::to_do() const {
   if (!d)
     return fmt::format("no {} in the folder (an older calbench wrote it): fit it again to get the file to flash",
                        calib::node_calibration_file_name(serial));
-  if (d->action == calib::NodeAction::flash)
-    return fmt::format("flash {} ({})", node_calibration_file, calib::methods_summary(*node_calibration));
-  return fmt::format("{}: {}", calib::action_name(d->action), d->why);
+  return calib::to_do_line(*d, node_calibration_file,
+                           node_calibration ? calib::methods_summary(*node_calibration) : std::string());
 }
 
 NodeReport node_report(calib::Comparison comparison, std::string comparison_file,

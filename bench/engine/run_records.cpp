@@ -2,6 +2,9 @@
 
 #include <fmt/format.h>
 
+#include "calib/calibration_file.hpp"
+#include "calib/node_decision.hpp"
+
 namespace calbench::bench {
 using core::JsonFields;
 using nlohmann::json;
@@ -29,13 +32,9 @@ json to_json(const NodeOutcome& n) {
 }
 
 std::string closing_line(const NodeOutcome& n) {
-  std::string methods;
-  if (!n.accel.empty()) methods = "accel " + n.accel;
-  if (!n.gyro.empty()) methods += (methods.empty() ? "gyro " : ", gyro ") + n.gyro;
-  if (n.action == "flash") return fmt::format("flash {} ({})", n.calibration, methods);
-  if (n.action == "reject") return fmt::format("reject: {}", n.why);
-  if (n.action == "recalibrate") return fmt::format("recalibrate: {}", n.why);
-  return n.verdict;  // a summary of calbench 0.1.0 says no more
+  const auto action = calib::node_action(n.action);
+  if (!action) return n.verdict;  // a summary of calbench 0.1.0 says no more
+  return calib::to_do_line({*action, n.why}, n.calibration, calib::methods_summary(n.accel, n.gyro));
 }
 
 json to_json(const RunSummary& s) {
