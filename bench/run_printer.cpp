@@ -63,9 +63,9 @@ struct Lines {
   void operator()(const RunFinished& e) const {
     int flash = 0, recalibrate = 0, reject = 0;
     for (const auto& n : e.summary.nodes) {
-      flash += n.action == "flash";
-      recalibrate += n.action == "recalibrate";
-      reject += n.action == "reject";
+      flash += n.action == calib::NodeAction::flash;
+      recalibrate += n.action == calib::NodeAction::recalibrate;
+      reject += n.action == calib::NodeAction::reject;
     }
     // The report goes beside the session: a finished session is read-only.
     std::string name = e.session;

@@ -160,8 +160,10 @@ TEST(JournalRecords, ARecordCalbenchCouldNotHaveWrittenIsNamedWithItsField) {
 
 TEST(RunRecords, SummaryAndTruthCarryASchemaAndReadBack) {
   RunSummary summary;
-  summary.nodes = {{"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json", "flash", "every limit passed"},
-                   {"SIM0002", "full", "full", "FAIL", "SIM0002.calib.json", "reject", "out of limits: check_30 …"}};
+  summary.nodes = {
+      {"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json", calib::NodeAction::flash, "every limit passed"},
+      {"SIM0002", "full", "full", "FAIL", "SIM0002.calib.json", calib::NodeAction::reject,
+       "out of limits: check_30 …"}};
   const auto sj = to_json(summary);
   EXPECT_EQ(sj, nlohmann::json::parse(R"({"schema": 2, "nodes": [
       {"serial": "SIM0001", "accel": "full", "gyro": "newton", "verdict": "PASS", "calibration": "SIM0001.calib.json",
@@ -180,7 +182,7 @@ TEST(RunRecords, SummaryAndTruthCarryASchemaAndReadBack) {
                                                          "verdict": "PASS"}]})"),
       "one.json");
   ASSERT_TRUE(one) << one.error().message;
-  EXPECT_EQ(one->nodes[0].action, "");
+  EXPECT_FALSE(one->nodes[0].action);
   EXPECT_EQ(closing_line(one->nodes[0]), "PASS");
   EXPECT_EQ(run_summary_from_json(nlohmann::json::parse(R"({"schema": 3, "nodes": []})"), "new.json").error().message,
             "new.json: field 'schema' is 3: written by a newer calbench (this one reads 2)");
@@ -222,7 +224,8 @@ TEST(RunEvents, EachEventIsOneJsonObjectNamedByItsKind) {
                                       "raw": [1, 2, 3, -4, 5, 6], "clock_s": 11.0})"));
   EXPECT_EQ(to_json(RunEvent{TableReading{"spin", 199.9, 3.0}}),
             nlohmann::json::parse(R"({"event": "reading", "step": "spin", "table_dps": 199.9, "clock_s": 3.0})"));
-  EXPECT_EQ(to_json(RunEvent{NodeOutcome{"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json", "flash", "fine"}}),
+  EXPECT_EQ(to_json(RunEvent{NodeOutcome{"SIM0001", "full", "newton", "PASS", "SIM0001.calib.json",
+                                         calib::NodeAction::flash, "fine"}}),
             nlohmann::json::parse(R"({"event": "node_done", "serial": "SIM0001", "accel": "full", "gyro": "newton",
                                 "verdict": "PASS", "calibration": "SIM0001.calib.json", "action": "flash",
                                 "why": "fine"})"));

@@ -88,7 +88,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
                               fit.gyro.method,
                               all_pass ? "PASS" : "FAIL",
                               written->node_calibration ? written->node_calibration->string() : "",
-                              calib::action_name(written->decision.action),
+                              written->decision.action,
                               written->decision.why};
     summary.nodes.push_back(outcome);
     if (events) events(outcome);

@@ -27,14 +27,18 @@ std::string string_field(const JsonFields& f, const json& j, const char* key, co
 }  // namespace
 
 json to_json(const NodeOutcome& n) {
-  return {{"serial", n.serial},           {"accel", n.accel},   {"gyro", n.gyro}, {"verdict", n.verdict},
-          {"calibration", n.calibration}, {"action", n.action}, {"why", n.why}};
+  return {{"serial", n.serial},
+          {"accel", n.accel},
+          {"gyro", n.gyro},
+          {"verdict", n.verdict},
+          {"calibration", n.calibration},
+          {"action", n.action ? calib::action_name(*n.action) : ""},
+          {"why", n.why}};
 }
 
 std::string closing_line(const NodeOutcome& n) {
-  const auto action = calib::node_action(n.action);
-  if (!action) return n.verdict;  // a summary of calbench 0.1.0 says no more
-  return calib::to_do_line({*action, n.why}, n.calibration, calib::methods_summary(n.accel, n.gyro));
+  if (!n.action) return n.verdict;  // a summary of schema 1 says no more
+  return calib::to_do_line({*n.action, n.why}, n.calibration, calib::methods_summary(n.accel, n.gyro));
 }
 
 json to_json(const RunSummary& s) {
@@ -66,14 +70,14 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
                     string_field(f, e, "gyro", p + "."),
                     string_field(f, e, "verdict", p + "."),
                     "",
-                    "",
+                    std::nullopt,
                     ""};
       if (s.schema >= 2) {
         n.calibration = string_field(f, e, "calibration", p + ".");
-        n.action = string_field(f, e, "action", p + ".");
+        const auto action = string_field(f, e, "action", p + ".");
+        n.action = calib::node_action(action);
         n.why = string_field(f, e, "why", p + ".");
-        if (n.action != "flash" && n.action != "recalibrate" && n.action != "reject")
-          f.fail(p + ".action", fmt::format("is \"{}\"; expected flash, recalibrate or reject", n.action));
+        if (!n.action) f.fail(p + ".action", fmt::format("is \"{}\"; expected flash, recalibrate or reject", action));
       }
       s.nodes.push_back(std::move(n));
     }

@@ -14,10 +14,12 @@
 // summary.json (no calibration, action or why: those read empty).
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "bench/session/journal_records.hpp"
+#include "calib/node_decision.hpp"
 #include "core/error.hpp"
 
 namespace calbench::bench {
@@ -27,11 +29,11 @@ inline constexpr int kSessionTruthSchema = 1;
 
 struct NodeOutcome {
   std::string serial;
-  std::string accel, gyro;  // recommended methods
-  std::string verdict;      // PASS or FAIL
-  std::string calibration;  // the node's file to flash, "SIM0006.calib.json" ("" when none)
-  std::string action;       // flash, recalibrate or reject
-  std::string why;          // the reason for the action
+  std::string accel, gyro;                  // recommended methods
+  std::string verdict;                      // PASS or FAIL
+  std::string calibration;                  // the node's file to flash, "SIM0006.calib.json" ("" when none)
+  std::optional<calib::NodeAction> action;  // none in a summary of schema 1
+  std::string why;                          // the reason for the action
 };
 
 // "SIM0006: flash SIM0006.calib.json (accel newton, gyro full)", or what to do instead.
