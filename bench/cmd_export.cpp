@@ -14,6 +14,7 @@
 #include "calib/c_header.hpp"
 #include "calib/calibration_export.hpp"
 #include "core/atomic_file.hpp"
+#include "core/file_name.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
@@ -107,8 +108,7 @@ Runner add_export_command(CLI::App& app) {
         spdlog::error("{}", nodes.error().message);
         return 1;
       }
-      fs::path dir = fs::path(a->calfile).lexically_normal();
-      if (dir.filename().empty()) dir = dir.parent_path();
+      const fs::path dir = core::folder_path(a->calfile);
       for (const auto& n : *nodes) serials.push_back(n.serial);
       out = calib::export_fleet(*nodes, dir.filename().string(), *format, a->symbol);
     } else {

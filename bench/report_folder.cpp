@@ -7,6 +7,7 @@
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
 #include "core/atomic_file.hpp"
+#include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 
 namespace calbench::bench {
@@ -37,8 +38,7 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
                             dir.string()));
   reports::ReportInput in;
   // "s1/" is the folder s1: its name titles the report.
-  in.dir = dir.lexically_normal();
-  if (in.dir.filename().empty() && in.dir.has_parent_path()) in.dir = in.dir.parent_path();
+  in.dir = core::folder_path(dir);
   if (fs::exists(dir / "manifest.json", ec)) {
     auto session = Session::open(dir);
     if (!session) return tl::unexpected(session.error());

@@ -7,6 +7,8 @@
 #include <cmath>
 #include <iostream>
 
+#include "core/file_name.hpp"
+
 namespace calbench::bench {
 namespace {
 
@@ -68,8 +70,7 @@ struct Lines {
       reject += n.action == calib::NodeAction::reject;
     }
     // The report goes beside the session: a finished session is read-only.
-    std::string name = e.session;
-    while (name.size() > 1 && name.back() == '/') name.pop_back();
+    const std::string name = core::folder_path(e.session).string();
     out << fmt::format(
         "{}session {} finished: {} to flash, {} to recalibrate, {} to reject; the report: "
         "`calbench report {} --html {}.report.html`\n",

@@ -28,4 +28,10 @@ Expected<void> check_file_name(std::string_view name, std::string_view what) {
   return fail(ErrorKind::invalid_input, fmt::format("{} {} cannot be a file name: {}", what, quote(name), problem));
 }
 
+std::filesystem::path folder_path(const std::filesystem::path& typed) {
+  auto p = typed.lexically_normal();
+  if (p.filename().empty() && p.has_parent_path() && p != p.root_path()) p = p.parent_path();
+  return p;
+}
+
 }  // namespace calbench::core

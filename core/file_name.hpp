@@ -12,6 +12,7 @@
 // Names that fail are refused with the reason rather than rewritten: two
 // different serials must never share a calibration file.
 #include <cstddef>
+#include <filesystem>
 #include <string>
 #include <string_view>
 
@@ -28,5 +29,9 @@ std::string file_name_problem(std::string_view name);
 // An invalid_input error "WHAT 'NAME' cannot be a file name: REASON" unless
 // the name is usable.
 Expected<void> check_file_name(std::string_view name, std::string_view what);
+
+// A folder as a user types it, normalised and without a trailing slash
+// ("s1/" is the folder s1, "./a//b/" is a/b), so that filename() is its name.
+std::filesystem::path folder_path(const std::filesystem::path& typed);
 
 }  // namespace calbench::core

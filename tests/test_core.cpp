@@ -42,6 +42,14 @@ TEST(Text, QuotesAtMostEightyCharacters) {
   EXPECT_EQ(core::quote("üüü", 2), "'üü'… (6 bytes)");  // never cut inside a character
 }
 
+TEST(FileName, AFolderAsTypedIsNamedByItsLastPart) {
+  EXPECT_EQ(core::folder_path("s1/"), "s1");
+  EXPECT_EQ(core::folder_path("./a//b/"), "a/b");
+  EXPECT_EQ(core::folder_path("/tmp/s1"), "/tmp/s1");
+  EXPECT_EQ(core::folder_path("/"), "/");
+  EXPECT_EQ(core::folder_path("sessions/s1/").filename(), "s1");
+}
+
 TEST(FileName, OneGateForEveryNameThatBecomesAFile) {
   for (const char* ok : {"SIM0001", "node-7_b", "x_up", "N&'1 ü", "piecewise5"})
     EXPECT_EQ(core::file_name_problem(ok), "") << ok;
