@@ -9,6 +9,7 @@
 #include <type_traits>
 
 #include "bench/engine/measurements.hpp"
+#include "bench/engine/plan.hpp"
 #include "bench/engine/progress.hpp"
 #include "bench/node_identity.hpp"
 #include "bench/node_rows.hpp"
@@ -52,7 +53,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   std::vector<devices::nodes::Identity> ids(links.size());
   double first_t = INFINITY, last_t = -INFINITY;
   double captured = 0;
-  const double chunk = spec.target_sem_counts ? std::min(spec.seconds, 0.5) : spec.seconds;
+  const double chunk = spec.target_sem_counts ? std::min(spec.seconds, kAdaptiveChunkS) : spec.seconds;
   const auto clock = b.clock();
   double next_report = clock->now_s() + 1;
   while (true) {
@@ -110,7 +111,7 @@ Expected<void> stop_table(Bench& b, const Step& st) {
   if (auto r = b.turntable().stop(); !r) return r;
   devices::SettleOptions so = rate_settle(st);
   so.tolerance_dps = 0.05;
-  so.hold = std::chrono::milliseconds(100);
+  so.hold = std::chrono::milliseconds(std::lround(kTableRestHoldS * 1000));
   auto s = b.turntable().wait_stable(0, so);
   if (!s) return tl::unexpected(s.error());
   return {};
@@ -132,8 +133,8 @@ struct MeasuredPose {
 // Settled when the inclinometer's spread over a window stays below the
 // threshold for the hold time (two windows in a row: hysteresis).
 Expected<MeasuredPose> measure_pose(Bench& b, const Step& st, const StopFlag& stop) {
-  const auto window = std::chrono::milliseconds(50);
-  const int samples = std::max(4, static_cast<int>(std::lround(st.settle.still_hold_s / 0.05)));
+  const auto window = std::chrono::milliseconds(std::lround(kInclinometerWindowS * 1000));
+  const int samples = still_samples(st.settle);
   const double t_start = b.clock()->now_s();
   int still = 0;
   while (true) {
@@ -272,10 +273,7 @@ struct TableMotion {
   double table_rate;
 };
 TableMotion table_motion(const Eigen::Vector3d& rate_v) {
-  Eigen::Vector3d axis = rate_v.normalized();
-  int major = 0;
-  axis.cwiseAbs().maxCoeff(&major);
-  if (axis[major] < 0) axis = -axis;
+  const Eigen::Vector3d axis = mounting_axis(rate_v);
   return {axis, rate_v.dot(axis)};
 }
 
@@ -325,13 +323,9 @@ Expected<StepDone> run_rotate(const StepRun& run, const RotateStep& rot) {
   return record;
 }
 
-// A prompt just before a step that places the bracket is shown with that
-// placement (one question, asked again on resume if that step is not done).
-bool places_bracket(const Step& x) {
-  return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
-         std::holds_alternative<RotateStep>(x.kind);
-}
-
+// A prompt just before a step that places the bracket (places_bracket) is
+// shown with that placement (one question, asked again on resume if that step
+// is not done).
 Expected<StepDone> run_prompt(const StepRun& run, const PromptStep& pr) {
   run.emit(PromptShown{run.step.name, pr.text, run.bench.simulation() != nullptr});
   const auto& steps = run.procedure.steps;

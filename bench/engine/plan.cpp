@@ -2,20 +2,21 @@
 
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cmath>
+
+#include "devices/instruments/turntable.hpp"
 
 namespace calbench::bench {
 namespace {
 
-constexpr double kInclinometerWindowS = 0.05;  // engine: measure_pose's window
-constexpr double kPollS = 0.05;                // the turntable driver's poll
-constexpr double kChunkS = 0.5;                // engine: an adaptive capture's chunk
-constexpr double kRestHoldS = 0.1;             // engine: stop_table's hold at rest
+// The turntable driver's poll while it waits for a rate.
+const double kPollS = std::chrono::duration<double>(devices::SettleOptions{}.poll).count();
 
 double capture_seconds(const CaptureSpec& c, const PlanAssumptions& a) {
   if (!c.target_sem_counts) return c.seconds;
   const double needed = std::pow(a.noise_counts / *c.target_sem_counts, 2) / a.node_rate_hz;
-  const double chunk = std::min(c.seconds, kChunkS);
+  const double chunk = std::min(c.seconds, kAdaptiveChunkS);
   double t = c.seconds;
   if (needed > t) t += std::ceil((needed - t) / chunk - 1e-9) * chunk;
   return std::min(t, std::max(c.seconds, c.max_seconds));
@@ -25,18 +26,26 @@ double capture_seconds(const CaptureSpec& c, const PlanAssumptions& a) {
 double table_seconds(const Step& st, double rate_dps, const PlanAssumptions& a) {
   const double ramp = std::abs(rate_dps) / a.table_accel_dps2;
   const double hold = std::ceil(st.settle.hold_s / kPollS - 1e-9) * kPollS + kPollS;
-  return 2 * ramp + hold + kRestHoldS + kPollS;
+  return 2 * ramp + hold + kTableRestHoldS + kPollS;
 }
 
-// The axis a spin or rotation is mounted on (a spin and its reverse share it).
-Eigen::Vector3d mounting(const Eigen::Vector3d& rate) {
-  Eigen::Vector3d axis = rate.normalized();
+}  // namespace
+
+int still_samples(const SettleCriteria& settle) {
+  return std::max(4, static_cast<int>(std::lround(settle.still_hold_s / kInclinometerWindowS)));
+}
+
+Eigen::Vector3d mounting_axis(const Eigen::Vector3d& rate_dps) {
+  Eigen::Vector3d axis = rate_dps.normalized();
   int major = 0;
   axis.cwiseAbs().maxCoeff(&major);
   return axis[major] < 0 ? Eigen::Vector3d(-axis) : axis;
 }
 
-}  // namespace
+bool places_bracket(const Step& x) {
+  return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
+         std::holds_alternative<RotateStep>(x.kind);
+}
 
 std::optional<std::string> PlanAssumptions::validate() const {
   if (!(node_rate_hz > 0 && std::isfinite(node_rate_hz))) return "the node rate must be a positive number of Hz";
@@ -44,13 +53,6 @@ std::optional<std::string> PlanAssumptions::validate() const {
   if (!(table_accel_dps2 > 0 && std::isfinite(table_accel_dps2)))
     return "the turntable's acceleration must be a positive number of deg/s²";
   return std::nullopt;
-}
-
-// A prompt just before a step that places the bracket is asked with that
-// placement, as one question (engine: run_prompt).
-bool places_bracket(const Step& x) {
-  return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
-         std::holds_alternative<RotateStep>(x.kind);
 }
 
 Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
@@ -61,12 +63,11 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
     const bool after_prompt = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind);
     PlannedStep s{st.name, st.kind_name(), 0, false};
     auto on_table = [&](const Eigen::Vector3d& rate) {
-      s.placement = after_prompt || (mounting(rate) - mounted).norm() > 1e-9;
-      mounted = mounting(rate);
+      s.placement = after_prompt || (mounting_axis(rate) - mounted).norm() > 1e-9;
+      mounted = mounting_axis(rate);
     };
     if (const auto* pose = std::get_if<PoseStep>(&st.kind)) {
-      const int n = std::max(4, static_cast<int>(std::lround(st.settle.still_hold_s / kInclinometerWindowS)));
-      s.seconds = 2 * (n - 1) * kInclinometerWindowS + capture_seconds(pose->capture, a);
+      s.seconds = 2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + capture_seconds(pose->capture, a);
       s.placement = !pose->motorised || after_prompt;
       mounted.setZero();
     } else if (const auto* spin = std::get_if<SpinStep>(&st.kind)) {

@@ -25,6 +25,19 @@
 
 namespace calbench::bench {
 
+// The engine's own waits and rules, defined here once: the engine runs by
+// them and the plan counts with them.
+inline constexpr double kInclinometerWindowS = 0.05;  // a pose's still window, between readings
+inline constexpr double kAdaptiveChunkS = 0.5;        // an adaptive capture's longest chunk
+inline constexpr double kTableRestHoldS = 0.1;        // the table at rest after a spin, before the next step
+// Readings per still window of a pose.
+int still_samples(const SettleCriteria& settle);
+// The node axis a spin or rotation turns about, its positive end up, so that
+// a spin and its reverse share one mounting.
+Eigen::Vector3d mounting_axis(const Eigen::Vector3d& rate_dps);
+// A pose, spin or rotation: a prompt just before one is asked with its placement.
+bool places_bracket(const Step& step);
+
 struct PlanAssumptions {
   double node_rate_hz = 200;      // samples per second of every node
   double noise_counts = 1.53;     // the noisiest channel's standard deviation (the simulated node's accelerometer)
