@@ -465,9 +465,9 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
     if (n == 0)
       return fail(ErrorKind::insufficient, "full: the gyroscope's moves need static segments to give its bias");
     start.b = bias / n;
-    const auto from_moves = move_scale(moves, gravity, start.b);
-    const std::optional<double> scale =
-        node.gyro_datasheet ? std::optional<double>(1.0 / node.gyro_datasheet->sensitivity.mean()) : from_moves;
+    const std::optional<double> scale = node.gyro_datasheet
+                                            ? std::optional<double>(1.0 / node.gyro_datasheet->sensitivity.mean())
+                                            : move_scale(moves, gravity, start.b);
     if (!scale || !std::isfinite(*scale) || *scale == 0)
       return fail(ErrorKind::insufficient,
                   fmt::format("full: none of the {} moves between rests turned more than 10° about one axis that is "

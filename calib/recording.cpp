@@ -280,7 +280,6 @@ Expected<Recording> parse_recording_csv(core::TextLines& lines, const std::strin
   rec.has_gyro = gyro_cols == 3;
   rec.has_temp = idx[kTemp] >= 0;
   RowReserve reserve(lines, rec.rows);
-  std::uint32_t last_segment = 0;
   while ((line = lines.next())) {
     if (blank_or_comment(*line, "#")) continue;
     if (auto e = not_utf8(*line, at())) return tl::unexpected(*e);
@@ -324,12 +323,11 @@ Expected<Recording> parse_recording_csv(core::TextLines& lines, const std::strin
     }
     // Time may restart between segments (files grouped by segment), but not
     // within one: that would make a rotation's integral meaningless.
-    if (!rec.rows.empty() && row.t < rec.rows.back().t && row.segment == last_segment)
+    if (!rec.rows.empty() && row.t < rec.rows.back().t && row.segment == rec.rows.back().segment)
       return fail(
           ErrorKind::invalid_input,
           fmt::format("{}:{}: time goes backwards within segment '{}' ({} s after {} s on line {})", source,
                       lines.line_number(), rec.segment_name(row), row.t, rec.rows.back().t, rec.rows.back().line));
-    last_segment = row.segment;
     rec.rows.push_back(row);
     reserve.row_added();
   }
