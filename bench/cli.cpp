@@ -45,6 +45,7 @@ int run_cli(int argc, char** argv) {
   runners["synth-recording"] = add_synth_command(app);
   runners["read"] = add_read_command(app);
   runners["turntable"] = add_turntable_command(app);
+  runners["chamber"] = add_chamber_command(app);
   runners["sim"] = add_sim_command(app);
   runners["nodes"] = add_nodes_command(app);
   runners["stream"] = add_stream_command(app);

@@ -29,13 +29,15 @@ struct FitArgs {
   StoreOptions store;
 };
 
-Expected<std::vector<calib::MethodSpec>> methods_of(const std::vector<std::string>& names, bool& explicit_methods) {
+// `all` (or nothing) is every method, and the thermal ones for a recording made at several temperatures.
+Expected<std::vector<calib::MethodSpec>> methods_of(const std::vector<std::string>& names,
+                                                    const calib::Observations& obs, bool& explicit_methods) {
   explicit_methods = false;
-  if (names.empty()) return calib::all_methods();
+  if (names.empty()) return calib::methods_for(obs);
   std::vector<calib::MethodSpec> out;
   for (const auto& n : names) {
     if (n == "all") {
-      for (const auto& m : calib::all_methods()) out.push_back(m);
+      for (const auto& m : calib::methods_for(obs)) out.push_back(m);
       continue;
     }
     auto m = calib::parse_method(n);
@@ -66,12 +68,13 @@ int report_error(const Error& e) {
 // Fits and, where the user named methods, turns "could not fit" into an error.
 Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in) {
   bool explicit_methods = false;
-  auto methods = methods_of(args.methods, explicit_methods);
+  auto methods = methods_of(args.methods, in.observations, explicit_methods);
   if (!methods) return tl::unexpected(methods.error());
   for (const auto& note : in.observations.notes)
     spdlog::warn("{}", note.rfind("warning: ", 0) == 0 ? note.substr(9) : note);
   auto nf = calib::fit_node(in.observations, in.references.node, *methods);
   for (const auto& w : nf.warnings) spdlog::warn("{}", w);
+  for (const auto& n : nf.notes) spdlog::info("{}", n);
   for (const auto& m : nf.methods) {
     if (explicit_methods && !m.fitted_any())
       return fail(ErrorKind::insufficient, m.accel.skipped.empty() ? m.gyro.skipped : m.accel.skipped);

@@ -1,4 +1,5 @@
-// calbench read inclinometer|turntable, calbench turntable set-rate|stop, calbench sim
+// calbench read inclinometer|turntable|chamber, calbench turntable set-rate|stop,
+// calbench chamber set|stop, calbench sim
 #include <fmt/format.h>
 #include <poll.h>
 #include <spdlog/spdlog.h>
@@ -14,6 +15,7 @@
 
 #include "bench/commands.hpp"
 #include "bench/instrument_options.hpp"
+#include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/sim/modbus_server.hpp"
@@ -68,10 +70,35 @@ Runner add_read_command(CLI::App& app) {
   auto tt = std::make_shared<InstrumentOptions>();
   auto* ct = cmd->add_subcommand("turntable", "rate, position, turns, running, alarm");
   tt->add_to(*ct, true);
+  auto ch = std::make_shared<InstrumentOptions>();
+  auto* cc = cmd->add_subcommand("chamber", "a thermal chamber's air temperature and set point");
+  ch->add_to(*cc, false);
   cmd->footer(
       "Prints one line, or with --json one object: inclinometer {x_deg, y_deg, temperature_c} (null for what "
-      "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}.");
-  return [cmd, ci, incl, tt, samples] {
+      "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}; chamber {air_c, "
+      "set_point_c}.");
+  return [cmd, ci, cc, incl, tt, ch, samples] {
+    if (cmd->got_subcommand(cc)) {
+      auto r = resolve(*ch);
+      if (!r) return error_exit(r.error());
+      // Reading writes nothing but the profile's unlock (a Watlow's units): nothing to put back.
+      auto dev = devices::Chamber::open(r->profile, r->port, ch->client_options(r->profile), devices::ChamberLimits{},
+                                        core::real_clock());
+      if (!dev) return error_exit(dev.error());
+      auto t = (*dev)->read();
+      if (!t) return error_exit(t.error());
+      const auto tidy = [](double v) { return std::round(v * 1e6) / 1e6; };
+      if (ch->json)
+        std::cout << nlohmann::json{{"air_c", tidy(t->air_c)},
+                                    {"set_point_c",
+                                     t->set_point_c ? nlohmann::json(tidy(*t->set_point_c)) : nlohmann::json(nullptr)}}
+                         .dump()
+                  << "\n";
+      else
+        std::cout << fmt::format("air {:.2f} °C, set point {}\n", t->air_c,
+                                 t->set_point_c ? fmt::format("{:.2f} °C", *t->set_point_c) : "-");
+      return 0;
+    }
     if (cmd->got_subcommand(ci)) {
       auto r = resolve(*incl);
       if (!r) return error_exit(r.error());
@@ -186,11 +213,92 @@ Runner add_turntable_command(CLI::App& app) {
   };
 }
 
+Runner add_chamber_command(CLI::App& app) {
+  struct Args {
+    InstrumentOptions instrument;
+    devices::ChamberLimits limits;
+    double celsius = 25;
+    bool wait = false;
+    double tolerance_c = 0.5, hold_s = 60, max_wait_s = 3600;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("chamber", "drive a thermal chamber: set C [--wait] or stop");
+  a->instrument.add_to(*cmd, false);
+  cmd->add_option("--min", a->limits.min_c, "°C: the lowest set point allowed (lower ones are clamped)")
+      ->default_val(-40);
+  cmd->add_option("--max", a->limits.max_c, "°C: the highest set point allowed (higher ones are clamped)")
+      ->default_val(85);
+  cmd->add_option("--safe", a->limits.safe_c, "°C: the safe set point `stop` writes, and Ctrl-C during --wait")
+      ->default_val(25);
+  cmd->require_subcommand(1);
+  auto* set = cmd->add_subcommand("set", "write a set point (clamped into --min..--max); the chamber keeps it");
+  set->add_option("celsius", a->celsius, "°C")->required()->allow_extra_args(false);
+  set->add_flag("--wait", a->wait,
+                "then wait until the air is within --tolerance for --hold (Ctrl-C or SIGTERM: back to --safe)");
+  set->add_option("--tolerance", a->tolerance_c, "°C")->default_val(0.5)->check(CLI::Range(0.01, 10.0));
+  set->add_option("--hold", a->hold_s, "s")->default_val(60)->check(CLI::Range(0.0, 14400.0));
+  set->add_option("--max-wait", a->max_wait_s, "s: an error naming the chamber if it has not settled by then")
+      ->default_val(3600)
+      ->check(CLI::Range(1.0, 86400.0));
+  auto* stop = cmd->add_subcommand("stop", "write the safe set point (--safe)");
+  set->fallthrough();
+  stop->fallthrough();
+  cmd->footer(
+      "The profiles hold a chamber by its set point: `stop` writes the safe one. Inside a run, the bench file's "
+      "`chamber:` gives the range and the safe set point (docs/bench-file.md).");
+  return [a, cmd, set] {
+    if (auto bad = a->limits.validate()) return error_exit({ErrorKind::invalid_input, *bad});
+    auto r = resolve(a->instrument);
+    if (!r) return error_exit(r.error());
+    auto dev = devices::Chamber::open(r->profile, r->port, a->instrument.client_options(r->profile), a->limits,
+                                      core::real_clock());
+    if (!dev) return error_exit(dev.error());
+    auto& chamber = **dev;
+    if (!cmd->got_subcommand(set)) {
+      if (auto s = chamber.to_safe(); !s) return error_exit(s.error());
+      if (a->instrument.json)
+        std::cout << nlohmann::json{{"set_point_c", a->limits.safe_c}}.dump() << "\n";
+      else
+        std::cout << fmt::format("the chamber is set to its safe set point {:.2f} °C\n", a->limits.safe_c);
+      return 0;
+    }
+    SignalScope signals;
+    auto written = chamber.set(a->celsius);
+    if (!written) return error_exit(written.error());
+    if (*written != a->celsius)
+      spdlog::warn("{} °C is outside the allowed {}..{} °C: the set point is {} °C", a->celsius, a->limits.min_c,
+                   a->limits.max_c, *written);
+    std::optional<devices::ChamberReading> settled;
+    if (a->wait) {
+      devices::SoakOptions so;
+      so.tolerance_c = a->tolerance_c;
+      so.hold = std::chrono::milliseconds(std::llround(a->hold_s * 1000));
+      so.max_wait = std::chrono::milliseconds(std::llround(a->max_wait_s * 1000));
+      so.cancelled = [] { return g_signal != 0; };
+      std::cerr << fmt::format("waiting for the chamber at {:.2f} °C; Ctrl-C sets it back to {:.2f} °C\n", *written,
+                               a->limits.safe_c);
+      auto w = chamber.wait_settled(*written, so);
+      if (!w) return error_exit(w.error());  // the driver puts the safe set point back
+      settled = *w;
+    }
+    chamber.release();  // it keeps the set point
+    if (a->instrument.json) {
+      nlohmann::json j = {{"set_point_c", *written}};
+      if (settled) j["air_c"] = std::round(settled->air_c * 1e6) / 1e6;
+      std::cout << j.dump() << "\n";
+    } else {
+      std::cout << fmt::format("set point {:.2f} °C{} (back to safe with `calbench chamber ... stop`)\n", *written,
+                               settled ? fmt::format(", settled: air {:.2f} °C", settled->air_c) : "");
+    }
+    return 0;
+  };
+}
+
 Runner add_sim_command(CLI::App& app) {
   struct Args {
     std::string tcp = "127.0.0.1:0";
     bool rtu = false;
-    std::string inclinometer = "witmotion-wt901c-485", turntable = "oriental-az";
+    std::string inclinometer = "witmotion-wt901c-485", turntable = "oriental-az", chamber = "watlow-ez-zone-pm";
     std::vector<double> tilt = {0, 0};
     std::string faults;
     double seconds = 0;
@@ -198,7 +306,8 @@ Runner add_sim_command(CLI::App& app) {
     bool json = false, control = false;
   };
   auto a = std::make_shared<Args>();
-  auto* cmd = app.add_subcommand("sim", "serve a simulated inclinometer and turntable as real Modbus devices");
+  auto* cmd =
+      app.add_subcommand("sim", "serve a simulated inclinometer, turntable and thermal chamber as real Modbus devices");
   cmd->add_flag("--control", a->control,
                 "read `tilt X Y` lines on standard input and tilt the simulated inclinometer (the technician's "
                 "hands when a bench is rehearsed against the simulator); each is answered `tilt X Y` on stdout");
@@ -207,6 +316,8 @@ Runner add_sim_command(CLI::App& app) {
   cmd->add_flag("--rtu", a->rtu, "also serve Modbus RTU on a pseudo-terminal");
   cmd->add_option("--inclinometer", a->inclinometer, "inclinometer profile")->default_val("witmotion-wt901c-485");
   cmd->add_option("--turntable", a->turntable, "turntable profile")->default_val("oriental-az");
+  cmd->add_option("--chamber", a->chamber, "thermal chamber profile (none: no chamber)")
+      ->default_val("watlow-ez-zone-pm");
   cmd->add_option("--tilt", a->tilt, "true tilt X,Y in degrees")->delimiter(',')->expected(2);
   cmd->add_option("--faults", a->faults, "fault injection, e.g. all=0.05 or drop=0.01,late=0.02,late_ms=700");
   cmd->add_option("--seconds", a->seconds, "stop after this many seconds (default: until Ctrl-C)");
@@ -231,7 +342,17 @@ Runner add_sim_command(CLI::App& app) {
     auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1, core::real_clock());
     // One bus: a second device with the same unit id moves to the next free one.
     if (table->unit() == incl->unit()) table->set_unit(incl->unit() == 247 ? 1 : incl->unit() + 1);
-    devices::sim::ModbusServer server({incl, table}, faults);
+    std::vector<std::shared_ptr<devices::sim::SimDevice>> devices_served{incl, table};
+    std::shared_ptr<devices::sim::SimChamber> chamber;
+    if (a->chamber != "none") {
+      auto cp = load_profile(a->chamber);
+      if (!cp) return error_exit(cp.error());
+      chamber = std::make_shared<devices::sim::SimChamber>(*cp, core::real_clock());
+      while (chamber->unit() == incl->unit() || chamber->unit() == table->unit())
+        chamber->set_unit(chamber->unit() % 247 + 1);
+      devices_served.push_back(chamber);
+    }
+    devices::sim::ModbusServer server(devices_served, faults);
     const auto colon = a->tcp.rfind(':');
     if (colon == std::string::npos)
       return error_exit({ErrorKind::invalid_input, fmt::format("--tcp '{}': write HOST:PORT", a->tcp)});
@@ -257,6 +378,7 @@ Runner add_sim_command(CLI::App& app) {
                         {"inclinometer", {{"profile", ip->model}, {"unit", incl->unit()}}},
                         {"turntable", {{"profile", tp->model}, {"unit", table->unit()}}}};
     if (!pty.empty()) j["rtu"] = pty;
+    if (chamber) j["chamber"] = {{"profile", chamber->profile().model}, {"unit", chamber->unit()}};
     if (a->json) {
       std::cout << j.dump() << std::endl;
     } else {
@@ -264,6 +386,9 @@ Runner add_sim_command(CLI::App& app) {
                                pty.empty() ? "" : " and rtu:" + pty);
       std::cout << fmt::format("turntable {} unit {} at {}{}\n", tp->model, table->unit(), tcp_uri,
                                pty.empty() ? "" : " and rtu:" + pty);
+      if (chamber)
+        std::cout << fmt::format("chamber {} unit {} at {}{}\n", chamber->profile().model, chamber->unit(), tcp_uri,
+                                 pty.empty() ? "" : " and rtu:" + pty);
       std::cout << std::flush;
     }
     SignalScope signals;

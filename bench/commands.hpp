@@ -42,6 +42,7 @@ Runner add_apply_command(CLI::App& app);
 Runner add_synth_command(CLI::App& app);
 Runner add_read_command(CLI::App& app);
 Runner add_turntable_command(CLI::App& app);
+Runner add_chamber_command(CLI::App& app);
 Runner add_sim_command(CLI::App& app);
 Runner add_nodes_command(CLI::App& app);
 Runner add_stream_command(CLI::App& app);

@@ -46,6 +46,20 @@ struct Lines {
                                     : " (a free orientation)"));
   }
   void operator()(const TableReading& e) const { live(fmt::format("turntable {:.3f} °/s, settled", e.table_dps)); }
+  void operator()(const ChamberTemperature& e) const {
+    const std::string air = e.air_c ? fmt::format(", air {:.2f} °C", *e.air_c) : "";
+    if (e.state == "set")
+      out << fmt::format("{}    chamber set to {:.2f} °C{}; soaking\n", clear(), e.set_point_c, air);
+    else if (e.state == "settled")
+      out << fmt::format("{}    chamber settled at {:.2f} °C{}\n", clear(), e.set_point_c, air);
+    else if (e.state == "soak again")
+      out << fmt::format(
+          "{}    soaking again at {:.2f} °C before the next capture: the temperature a stopped run left is not "
+          "trusted\n",
+          clear(), e.set_point_c);
+    else
+      out << fmt::format("{}chamber back at its safe set point {:.2f} °C{}\n", clear(), e.set_point_c, air);
+  }
   void operator()(const NodeMoved& e) const {
     out << fmt::format("{}    node {} moved {:.3f}° during the capture: measuring the pose and capturing again\n",
                        clear(), e.serial, e.moved_deg);

@@ -68,8 +68,25 @@ std::string c_sensor(const std::optional<SensorCalibration>& s, std::size_t knot
       cub = c_vec(x.cubic);
     }
   }
-  return fmt::format("{{{}, {}, {}, {}, {}, {}, {}, {}, {}, {{{}}}, {{{}}}}}", kind, sens, off, mat, bias, norm, quad,
-                     cub, n, counts, values);
+  // The temperature correction (thermal_model.hpp): off, or the reference, range, pivot and per axis
+  // the polynomials' coefficients of ΔT, ΔT², ΔT³ (a lower order's others 0).
+  std::string thermal = "0, 0, 0, 0, {0, 0, 0}, {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}";
+  if (s && s->thermal) {
+    const auto& t = *s->thermal;
+    auto poly = [&](bool scale) {
+      std::string o;
+      for (std::size_t a = 0; a < 3; ++a) {
+        const auto& c = (scale ? t.axes[a].scale : t.axes[a].bias).coefficients;
+        o += fmt::format("{}{{{}, {}, {}}}", a ? ", " : "", c.size() > 0 ? c_num(c[0]) : "0",
+                         c.size() > 1 ? c_num(c[1]) : "0", c.size() > 2 ? c_num(c[2]) : "0");
+      }
+      return o;
+    };
+    thermal = fmt::format("1, {}, {}, {}, {}, {{{}}}, {{{}}}", c_num(t.reference_c), c_num(t.min_c), c_num(t.max_c),
+                          c_vec(t.pivot), poly(false), poly(true));
+  }
+  return fmt::format("{{{}, {}, {}, {}, {}, {}, {}, {}, {}, {{{}}}, {{{}}}, {}}}", kind, sens, off, mat, bias, norm,
+                     quad, cub, n, counts, values, thermal);
 }
 
 std::size_t knots_of(const CalibrationFile& f) {
@@ -103,13 +120,18 @@ std::string c_types(std::size_t knots) {
  *   per-axis linear  value_i = (counts_i - offset_i) / sensitivity_i
  *   piecewise        value_i = linear interpolation between knots, end segments extended
  *   matrix           u_i = (counts_i - bias_i) / normaliser_i; w_i = u_i + quadratic_i u_i^2 + cubic_i u_i^3;
- *                    value = matrix (row-major) * w */
+ *                    value = matrix (row-major) * w
+ * and, when `thermal` is 1 (thermal-linear, thermal-full, thermal-bias), the counts first brought to
+ * the reference temperature: dT = clamp(T, t_min, t_max) - t_ref,
+ *   counts_i = pivot_i + (counts_i - pivot_i - sum_k bias_tc[i][k] dT^(k+1)) / (1 + sum_k scale_tc[i][k] dT^(k+1)) */
 typedef struct {
   int kind;
   CALBENCH_REAL sensitivity[3], offset[3];
   CALBENCH_REAL matrix[9], bias[3], normaliser[3], quadratic[3], cubic[3];
   int knots[3];
   CALBENCH_REAL knot_counts[3][CALBENCH_MAX_KNOTS], knot_values[3][CALBENCH_MAX_KNOTS];
+  int thermal;
+  CALBENCH_REAL t_ref, t_min, t_max, pivot[3], bias_tc[3][3], scale_tc[3][3];
 } calbench_sensor_model;
 
 typedef struct {
@@ -120,9 +142,22 @@ typedef struct {
   calbench_sensor_model gyro;  /* deg/s */
 } calbench_calibration_t;
 
-/* Calibrated value of one raw sample; returns 0, or -1 when the sensor has no model. */
-static inline int calbench_apply(const calbench_sensor_model* m, const CALBENCH_REAL raw[3], CALBENCH_REAL out[3]) {
+/* Calibrated value of one raw sample at the node's temperature temp_c (deg C; used only by a thermal
+ * model, and clamped into the range it was fitted on); returns 0, or -1 when the sensor has no model. */
+static inline int calbench_apply(const calbench_sensor_model* m, const CALBENCH_REAL counts[3], CALBENCH_REAL temp_c,
+                                 CALBENCH_REAL out[3]) {
   int i, k;
+  CALBENCH_REAL raw[3];
+  for (i = 0; i < 3; ++i) raw[i] = counts[i];
+  if (m->thermal) {
+    const CALBENCH_REAL t = temp_c < m->t_min ? m->t_min : temp_c > m->t_max ? m->t_max : temp_c;
+    const CALBENCH_REAL d = t - m->t_ref;
+    for (i = 0; i < 3; ++i) {
+      const CALBENCH_REAL b = d * (m->bias_tc[i][0] + d * (m->bias_tc[i][1] + d * m->bias_tc[i][2]));
+      const CALBENCH_REAL s = d * (m->scale_tc[i][0] + d * (m->scale_tc[i][1] + d * m->scale_tc[i][2]));
+      raw[i] = m->pivot[i] + (counts[i] - m->pivot[i] - b) / (1 + s);
+    }
+  }
   switch (m->kind) {
     case CALBENCH_MODEL_PER_AXIS_LINEAR:
       for (i = 0; i < 3; ++i) out[i] = (raw[i] - m->offset[i]) / m->sensitivity[i];
@@ -214,7 +249,7 @@ std::string c_header(const CalibrationFile& f, const std::string& checksum, cons
   std::string o = fmt::format(
       "/* calbench calibration of node {}, method {}, written {} by calbench {}.\n"
       " * Generated from the calibration file with checksum {}; do not edit.\n"
-      " * `static const calbench_calibration_t {}`; calbench_apply(&{}.accel, raw, out).\n"
+      " * `static const calbench_calibration_t {}`; calbench_apply(&{}.accel, raw, temp_c, out).\n"
       " * CALBENCH_REAL is float unless defined before; headers of many nodes go into one build. */\n",
       comment_text(f.serial), comment_text(f.method), comment_text(f.created_utc), comment_text(f.software_version),
       checksum, sym, sym);

@@ -151,6 +151,21 @@ void csv_model(std::string& out, const char* sensor, const SensorCalibration& s)
     for (int i = 0; i < 3; ++i) row(fmt::format("quadratic[{}]", i), num(x.quadratic[i]));
     for (int i = 0; i < 3; ++i) row(fmt::format("cubic[{}]", i), num(x.cubic[i]));
   }
+  if (s.thermal) {
+    const auto& t = *s.thermal;
+    row("thermal.reference_c", num(t.reference_c));
+    row("thermal.min_c", num(t.min_c));
+    row("thermal.max_c", num(t.max_c));
+    for (int i = 0; i < 3; ++i) row(fmt::format("thermal.pivot[{}]", i), num(t.pivot[i]));
+    for (std::size_t a = 0; a < 3; ++a)
+      for (const char* kind : {"bias", "scale"}) {
+        const auto& p = std::string(kind) == "bias" ? t.axes[a].bias : t.axes[a].scale;
+        for (std::size_t k = 0; k < p.coefficients.size(); ++k) {
+          row(fmt::format("thermal.{}[{}][{}]", kind, a, k), num(p.coefficients[k]));
+          row(fmt::format("thermal.{}_uncertainty[{}][{}]", kind, a, k), num(p.uncertainty[k]));
+        }
+      }
+  }
 }
 
 std::string to_csv(const CalibrationFile& f, const std::string& checksum) {
@@ -257,6 +272,28 @@ Expected<CalibrationFile> from_csv(const std::string& text, const std::string& s
     } catch (const std::exception& e) {
       return bad(e.what());
     }
+    if (p.count("thermal.reference_c")) {
+      try {
+        ThermalCorrection t;
+        t.reference_c = value("thermal.reference_c");
+        t.min_c = value("thermal.min_c");
+        t.max_c = value("thermal.max_c");
+        for (int i = 0; i < 3; ++i) t.pivot[i] = value(fmt::format("thermal.pivot[{}]", i));
+        for (std::size_t a = 0; a < 3; ++a)
+          for (const char* kind : {"bias", "scale"}) {
+            auto& poly = std::string(kind) == "bias" ? t.axes[a].bias : t.axes[a].scale;
+            for (std::size_t k = 0; k < 3 && p.count(fmt::format("thermal.{}[{}][{}]", kind, a, k)); ++k) {
+              poly.coefficients.push_back(value(fmt::format("thermal.{}[{}][{}]", kind, a, k)));
+              poly.uncertainty.push_back(value(fmt::format("thermal.{}_uncertainty[{}][{}]", kind, a, k)));
+            }
+          }
+        s.thermal = t;
+      } catch (const std::exception& e) {
+        return bad(e.what());
+      }
+      if (const auto problem = s.thermal->problem(); !problem.empty())
+        return bad(fmt::format("the {} temperature correction cannot be applied: {}", sensor, problem));
+    }
     if (const auto problem = model_problem(s.model); !problem.empty())
       return bad(fmt::format("the {} model cannot be applied: {}", sensor, problem));
     (std::string(sensor) == "accel" ? f.accel : f.gyro) = s;
@@ -273,8 +310,8 @@ std::string export_calibration(const CalibrationFile& f, ExportFormat format, co
       return to_text(f);
     case ExportFormat::yaml: {
       std::string out =
-          "# calbench calibration (schema calbench.calibration/1) in YAML; the checksum covers the JSON it reads back "
-          "to\n";
+          fmt::format("# calbench calibration (schema {}) in YAML; the checksum covers the JSON it reads back to\n",
+                      calibration_schema(f.schema_version));
       std::string body;
       yaml_emit(json::parse(to_text(f)), 0, body);
       return out + body.substr(1);

@@ -1,7 +1,7 @@
 #pragma once
 // Calibration exports for firmware and other tools, and reading them back.
 //
-//   json      the calibration file itself (schema calbench.calibration/1)
+//   json      the calibration file itself (schema calbench.calibration/2)
 //   yaml      the same document in block YAML, checksum included: reading it
 //             back gives the JSON whose checksum it carries, number for number
 //   csv       the models only, one parameter a row (section,parameter,value),

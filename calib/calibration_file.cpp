@@ -14,6 +14,10 @@ namespace calbench::calib {
 using nlohmann::json;
 namespace {
 
+std::string detail_axis(std::size_t a) {
+  return std::string(1, static_cast<char>('x' + a));
+}
+
 json num(double v) {
   return number_json(v);
 }
@@ -47,6 +51,31 @@ json model_json(const SensorModel& model) {
   return j;
 }
 
+json polynomials_json(const ThermalCorrection& t, bool scale, bool uncertainty) {
+  json j = json::object();
+  for (std::size_t a = 0; a < 3; ++a) {
+    const auto& p = scale ? t.axes[a].scale : t.axes[a].bias;
+    json v = json::array();
+    for (const double c : uncertainty ? p.uncertainty : p.coefficients) v.push_back(num(c));
+    j[detail_axis(a)] = v;
+  }
+  return j;
+}
+
+json thermal_json(const ThermalCorrection& t) {
+  return {{"equation",
+           "counts_ref_i = pivot_i + (counts_i - pivot_i - bias_i(dT)) / (1 + scale_i(dT)); dT = clamp(T, range_c) - "
+           "reference_c; bias_i(dT) = sum over k of bias_i[k-1] * dT^k (scale_i likewise); the model applies to "
+           "counts_ref"},
+          {"reference_c", num(t.reference_c)},
+          {"range_c", json::array({num(t.min_c), num(t.max_c)})},
+          {"pivot", vec(t.pivot)},
+          {"bias", polynomials_json(t, false, false)},
+          {"bias_uncertainty", polynomials_json(t, false, true)},
+          {"scale", polynomials_json(t, true, false)},
+          {"scale_uncertainty", polynomials_json(t, true, true)}};
+}
+
 }  // namespace
 
 namespace {
@@ -61,7 +90,7 @@ SensorCalibration section(const FitResult& f, const Scores& s) {
   d.statistics = f.statistics;
   d.verification = s;
   d.notes = f.notes;
-  return SensorCalibration{f.method, f.model, std::move(d)};
+  return SensorCalibration{f.method, f.model, f.thermal, std::move(d)};
 }
 
 json number_map_json(const std::map<std::string, double>& m) {
@@ -74,6 +103,7 @@ json section_json(const SensorCalibration& s, Sensor sensor) {
   json j;
   j["method"] = s.method;
   j["model"] = model_json(s.model);
+  if (s.thermal) j["thermal"] = thermal_json(*s.thermal);
   if (!s.details) return j;
   const auto& d = *s.details;
   j["unit"] = d.unit;
@@ -97,7 +127,7 @@ json section_json(const SensorCalibration& s, Sensor sensor) {
 
 json content_json(const CalibrationFile& f) {
   json j;
-  j["schema"] = kCalibrationSchema;
+  j["schema"] = calibration_schema(f.schema_version);
   j["node"] = {{"serial", f.serial}, {"model", f.model}, {"firmware", f.firmware}};
   j["method"] = f.method;
   j["created"] = f.created_utc;
@@ -228,14 +258,59 @@ SensorDetails details_from(const core::JsonFields& f, const json& j, Sensor sens
   return d;
 }
 
-SensorCalibration parse_section(const json& j, Sensor sensor, const std::string& p) {
+ThermalPolynomial polynomial_from(const json& coefficients, const json& uncertainty, const std::string& p,
+                                  const std::string& up) {
+  ThermalPolynomial out;
+  if (!coefficients.is_array() || coefficients.size() > 3)
+    throw Bad{fmt::format("field '{}' must be an array of at most 3 coefficients", p)};
+  if (!uncertainty.is_array() || uncertainty.size() != coefficients.size())
+    throw Bad{fmt::format("field '{}' must hold one uncertainty per coefficient of '{}'", up, p)};
+  for (std::size_t k = 0; k < coefficients.size(); ++k) {
+    out.coefficients.push_back(get_num(coefficients[k], fmt::format("{}[{}]", p, k)));
+    out.uncertainty.push_back(get_num(uncertainty[k], fmt::format("{}[{}]", up, k)));
+  }
+  return out;
+}
+
+ThermalCorrection parse_thermal(const json& j, const std::string& p) {
+  ThermalCorrection t;
+  (void)get_str(at(j, "equation", p), p + "equation");
+  t.reference_c = get_num(at(j, "reference_c", p), p + "reference_c");
+  const auto& range = at(j, "range_c", p);
+  if (!range.is_array() || range.size() != 2) throw Bad{fmt::format("field '{}range_c' must be [min, max]", p)};
+  t.min_c = get_num(range[0], p + "range_c[0]");
+  t.max_c = get_num(range[1], p + "range_c[1]");
+  t.pivot = get_vec(at(j, "pivot", p), p + "pivot");
+  for (const char* kind : {"bias", "scale"}) {
+    const std::string up = std::string(kind) + "_uncertainty";
+    const auto& c = at(j, kind, p);
+    const auto& u = at(j, up, p);
+    for (std::size_t a = 0; a < 3; ++a) {
+      const std::string axis = detail_axis(a);
+      auto poly = polynomial_from(at(c, axis, p + kind + "."), at(u, axis, p + up + "."), p + kind + "." + axis,
+                                  p + up + "." + axis);
+      (std::string(kind) == "bias" ? t.axes[a].bias : t.axes[a].scale) = std::move(poly);
+    }
+  }
+  return t;
+}
+
+SensorCalibration parse_section(const json& j, Sensor sensor, const std::string& p, int schema_version) {
   SensorCalibration s;
   s.method = get_str(at(j, "method", p), p + "method");
   s.model = parse_model(at(j, "model", p), p + "model.");
   if (const auto problem = model_problem(s.model); !problem.empty())
     throw Bad{fmt::format("the {}model cannot be applied: {}", p, problem)};
-  // A section holding only its method and model was read back from a CSV export.
-  if (j.size() > 2) {
+  if (j.contains("thermal")) {
+    if (schema_version < 2)
+      throw Bad{fmt::format("field '{}thermal' needs schema {}2; this file says {}", p, kCalibrationSchemaPrefix,
+                            calibration_schema(schema_version))};
+    s.thermal = parse_thermal(j["thermal"], p + "thermal.");
+    if (const auto problem = s.thermal->problem(); !problem.empty())
+      throw Bad{fmt::format("the {}thermal correction cannot be applied: {}", p, problem)};
+  }
+  // A section holding only its method and model (and temperature correction) was read back from a CSV export.
+  if (j.size() > (s.thermal ? 3u : 2u)) {
     try {
       s.details = details_from(core::JsonFields{}, j, sensor, p);
     } catch (const core::JsonFieldError& e) {
@@ -337,9 +412,13 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
   if (!j.is_object() || !j.contains("schema"))
     return fail(ErrorKind::integrity,
                 fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
-  if (j["schema"] != kCalibrationSchema)
-    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {}", source,
-                                                  core::clip(core::dump_json(j["schema"])), kCalibrationSchema));
+  int version = 0;
+  for (int v = kOldestCalibrationSchema; v <= kCalibrationSchemaVersion; ++v)
+    if (j["schema"] == calibration_schema(v)) version = v;
+  if (!version)
+    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {} to {}", source,
+                                                  core::clip(core::dump_json(j["schema"])),
+                                                  calibration_schema(kOldestCalibrationSchema), calibration_schema()));
   if (!j.contains("checksum") || !j["checksum"].is_string())
     return fail(ErrorKind::integrity, fmt::format("{}: no 'checksum' field", source));
   const std::string stored = j["checksum"].get<std::string>();
@@ -351,6 +430,7 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
                             "content gives {})",
                             source, core::clip(stored), actual));
   CalibrationFile f;
+  f.schema_version = version;
   try {
     const auto& node = at(j, "node", "");
     f.serial = get_str(at(node, "serial", "node."), "node.serial");
@@ -362,8 +442,8 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     f.created_utc = get_str(at(j, "created", ""), "created");
     f.software_version = get_str(at(at(j, "software", ""), "version", "software."), "software.version");
     f.source = at(j, "source", "");
-    if (j.contains("accel")) f.accel = parse_section(j["accel"], Sensor::accel, "accel.");
-    if (j.contains("gyro")) f.gyro = parse_section(j["gyro"], Sensor::gyro, "gyro.");
+    if (j.contains("accel")) f.accel = parse_section(j["accel"], Sensor::accel, "accel.", f.schema_version);
+    if (j.contains("gyro")) f.gyro = parse_section(j["gyro"], Sensor::gyro, "gyro.", f.schema_version);
     if (j.contains("skipped")) {
       if (!j["skipped"].is_object()) throw Bad{"field 'skipped' must be an object"};
       for (const auto& [sensor, why] : j["skipped"].items()) f.skipped[sensor] = get_str(why, "skipped." + sensor);
@@ -392,11 +472,23 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
       throw Bad{
           fmt::format("the content has fields this calbench does not read, or fields of another type "
                       "(schema {} written by another calbench?)",
-                      kCalibrationSchema)};
+                      calibration_schema(version))};
   } catch (const Bad& b) {
     return fail(ErrorKind::integrity, fmt::format("{}: {}", source, b.message));
   }
   return f;
+}
+
+std::string calibration_schema(int version) {
+  return fmt::format("{}{}", kCalibrationSchemaPrefix, version);
+}
+
+Eigen::Vector3d apply_section(const SensorCalibration& s, const Eigen::Vector3d& raw, double temp_c) {
+  return calibrate(s.model, s.thermal ? s.thermal->at_reference(raw, temp_c) : raw);
+}
+
+bool is_thermal(const CalibrationFile& file) {
+  return (file.accel && file.accel->thermal) || (file.gyro && file.gyro->thermal);
 }
 
 std::string calibration_file_name(const std::string& serial, const MethodSpec& method) {

@@ -1,5 +1,6 @@
 #pragma once
-// The calibration file, schema "calbench.calibration/1"
+// The calibration file, schema "calbench.calibration/2" (/1 files still read;
+// /2 added a sensor's `thermal` section)
 // (docs/calibration-file.md): one per node and method (SERIAL.METHOD.calib.json,
 // for comparison) and the node's own (SERIAL.calib.json, the one to flash),
 // which holds the recommended accelerometer model and the recommended gyroscope
@@ -20,7 +21,9 @@
 
 namespace calbench::calib {
 
-inline constexpr const char* kCalibrationSchema = "calbench.calibration/1";
+inline constexpr const char* kCalibrationSchemaPrefix = "calbench.calibration/";
+inline constexpr int kCalibrationSchemaVersion = 2;  // what this calbench writes
+inline constexpr int kOldestCalibrationSchema = 1;   // and the oldest it reads
 
 // What a sensor's section records beside its model: how the fit went and how
 // it scored on the verification segments.
@@ -38,7 +41,8 @@ struct SensorDetails {
 struct SensorCalibration {
   std::string method;
   SensorModel model;
-  std::optional<SensorDetails> details;  // none in a file read back from a CSV export
+  std::optional<ThermalCorrection> thermal;  // a thermal method's: counts brought to its reference temperature
+  std::optional<SensorDetails> details;      // none in a file read back from a CSV export
 };
 
 // Why a node's file holds a sensor's section from this method.
@@ -51,6 +55,7 @@ struct SensorChoice {
 inline constexpr const char* kRecommendedMethod = "recommended";
 
 struct CalibrationFile {
+  int schema_version = kCalibrationSchemaVersion;  // a file read back keeps its own
   std::string serial, model, firmware;
   std::string method;                                  // the method the file is named after, or kRecommendedMethod
   std::map<std::string, SensorChoice> recommendation;  // a node's file only: sensor -> the choice
@@ -60,6 +65,15 @@ struct CalibrationFile {
   std::string software_version;
   nlohmann::json source = nlohmann::json::object();  // recording and references it came from
 };
+
+// One sample through a section: for a thermal section the counts are first
+// brought to its reference temperature (temp_c clamped into its fitted range).
+Eigen::Vector3d apply_section(const SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c);
+
+// "calbench.calibration/2"
+std::string calibration_schema(int version = kCalibrationSchemaVersion);
+// Whether any section needs each row's temperature.
+bool is_thermal(const CalibrationFile& file);
 
 // Builds the file content for one method of a node fit.
 CalibrationFile make_calibration(const NodeFit& fit, const MethodOutcome& outcome, const std::string& created_utc,

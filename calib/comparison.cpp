@@ -91,6 +91,7 @@ Comparison make_comparison(const NodeFit& fit, const Observations* obs) {
   c.accel = fit.accel;
   c.gyro = fit.gyro;
   c.warnings = fit.warnings;
+  c.notes = fit.notes;
   if (obs) {
     c.observations.emplace();
     for (const auto& s : obs->segments) {
@@ -106,6 +107,7 @@ Comparison make_comparison(const NodeFit& fit, const Observations* obs) {
         o.gyr_mean_counts = s.gyr_time_mean();
         o.mean_rate_dps = s.mean_rate();
       }
+      o.temp_c = s.temp_mean;
       c.observations->push_back(std::move(o));
     }
   }
@@ -131,6 +133,7 @@ json to_json(const Comparison& c) {
   j["recommended"] = {{"accel", {{"method", c.accel.method}, {"reason", c.accel.reason}}},
                       {"gyro", {{"method", c.gyro.method}, {"reason", c.gyro.reason}}}};
   if (!c.warnings.empty()) j["warnings"] = c.warnings;
+  if (!c.notes.empty()) j["notes"] = c.notes;
   if (c.observations) {
     j["observations"] = json::array();
     for (const auto& o : *c.observations) {
@@ -143,6 +146,7 @@ json to_json(const Comparison& c) {
                 {"acc_mean_counts", vector_json(o.acc_mean_counts)}};
       if (o.gyr_mean_counts) e["gyr_mean_counts"] = vector_json(*o.gyr_mean_counts);
       if (o.mean_rate_dps) e["mean_rate_dps"] = vector_json(*o.mean_rate_dps);
+      if (o.temp_c) e["temp_c"] = *o.temp_c;
       j["observations"].push_back(std::move(e));
     }
   }
@@ -210,6 +214,9 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
     if (f.has(j, "warnings"))
       for (std::size_t i = 0; i < f.array(j["warnings"], "warnings").size(); ++i)
         c.warnings.push_back(f.string(j["warnings"][i], fmt::format("warnings[{}]", i)));
+    if (f.has(j, "notes"))
+      for (std::size_t i = 0; i < f.array(j["notes"], "notes").size(); ++i)
+        c.notes.push_back(f.string(j["notes"][i], fmt::format("notes[{}]", i)));
     if (f.has(j, "observations")) {
       c.observations.emplace();
       const auto& obs = f.array(j["observations"], "observations");
@@ -228,6 +235,7 @@ Expected<Comparison> comparison_from_json(const json& j, const std::string& sour
         if (f.has(e, "gyr_mean_counts"))
           o.gyr_mean_counts = vector_from(f, e["gyr_mean_counts"], p + "gyr_mean_counts");
         if (f.has(e, "mean_rate_dps")) o.mean_rate_dps = vector_from(f, e["mean_rate_dps"], p + "mean_rate_dps");
+        o.temp_c = optional_number(f, e, "temp_c", p);
         c.observations->push_back(std::move(o));
       }
     }

@@ -50,6 +50,7 @@ struct ObservedSegment {
   double duration_s = 0;
   Eigen::Vector3d acc_mean_counts = Eigen::Vector3d::Zero();
   std::optional<Eigen::Vector3d> gyr_mean_counts, mean_rate_dps;
+  std::optional<double> temp_c;  // the node's mean temperature, when the recording has one
 };
 
 // One limit of a procedure measured on one node (OpenHTF style: the engine decides).
@@ -66,6 +67,7 @@ struct Comparison {
   std::vector<MethodComparison> methods;
   Recommendation accel, gyro;
   std::vector<std::string> warnings;
+  std::vector<std::string> notes;  // how the fit went (NodeFit::notes)
   std::optional<std::vector<ObservedSegment>> observations;
   std::optional<std::vector<Verdict>> verdicts;  // sessions only
   nlohmann::json source;                         // `calbench fit`: the recording and references (null otherwise)

@@ -3,11 +3,13 @@
 // solver ended, residuals and parameter uncertainty. Callers check
 // `solver.converged` before trusting the model (Ceres style).
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "calib/references.hpp"
 #include "calib/sensor_model.hpp"
+#include "calib/thermal_model.hpp"
 
 namespace calbench::calib {
 
@@ -31,7 +33,8 @@ struct FitResult {
   std::string method;  // "linear", "piecewise:5", ...
   Sensor sensor = Sensor::accel;
   SensorModel model;
-  std::vector<std::string> references;  // segment names the fit used
+  std::optional<ThermalCorrection> thermal;  // thermal methods: the counts corrected before `model`
+  std::vector<std::string> references;       // segment names the fit used
   SolverSummary solver;
   ResidualStats residuals;                    // on the fitted references
   std::map<std::string, double> uncertainty;  // parameter -> standard uncertainty

@@ -19,6 +19,12 @@ std::string MethodSpec::name() const {
       return fmt::format("piecewise:{}", pieces);
     case Kind::full:
       return "full";
+    case Kind::thermal_linear:
+      return "thermal-linear";
+    case Kind::thermal_full:
+      return "thermal-full";
+    case Kind::thermal_bias:
+      return "thermal-bias";
   }
   return "?";
 }
@@ -41,6 +47,12 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     m.kind = MethodSpec::Kind::newton;
   else if (text == "full")
     m.kind = MethodSpec::Kind::full;
+  else if (text == "thermal-linear")
+    m.kind = MethodSpec::Kind::thermal_linear;
+  else if (text == "thermal-full")
+    m.kind = MethodSpec::Kind::thermal_full;
+  else if (text == "thermal-bias")
+    m.kind = MethodSpec::Kind::thermal_bias;
   else if (text.rfind("piecewise:", 0) == 0) {
     const std::string n = text.substr(10);
     int v = 0;
@@ -54,7 +66,9 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     m.pieces = v;
   } else {
     return fail(ErrorKind::invalid_input,
-                fmt::format("unknown method '{}'; choose datasheet, linear, newton, piecewise:N, full or all", text));
+                fmt::format("unknown method '{}'; choose datasheet, linear, newton, piecewise:N, full, thermal-linear, "
+                            "thermal-full, thermal-bias or all",
+                            text));
   }
   return m;
 }
@@ -63,6 +77,18 @@ std::vector<MethodSpec> all_methods() {
   using K = MethodSpec::Kind;
   return {{K::datasheet, 0}, {K::linear, 0},    {K::newton, 0}, {K::piecewise, 3},
           {K::piecewise, 5}, {K::piecewise, 7}, {K::full, 0}};
+}
+
+std::vector<MethodSpec> thermal_methods() {
+  using K = MethodSpec::Kind;
+  return {{K::thermal_linear, 0}, {K::thermal_full, 0}, {K::thermal_bias, 0}};
+}
+
+std::vector<MethodSpec> methods_for(const Observations& obs) {
+  auto out = all_methods();
+  if (spans_temperatures(obs))
+    for (const auto& m : thermal_methods()) out.push_back(m);
+  return out;
 }
 
 Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node) {
@@ -86,10 +112,21 @@ Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Ob
     case MethodSpec::Kind::full:
       r = fit_full(obs, sensor, node);
       break;
+    case MethodSpec::Kind::thermal_linear:
+      r = fit_thermal(obs, sensor, ThermalTerms::bias_and_scale, method.name(),
+                      [&](const Observations& o) { return fit_linear(o, sensor); });
+      break;
+    case MethodSpec::Kind::thermal_full:
+    case MethodSpec::Kind::thermal_bias:
+      r = fit_thermal(
+          obs, sensor,
+          method.kind == MethodSpec::Kind::thermal_bias ? ThermalTerms::bias_only : ThermalTerms::bias_and_scale,
+          method.name(), [&](const Observations& o) { return fit_full(o, sensor, node); });
+      break;
   }
   if (r) {
     r->method = method.name();
-    r->residuals = detail::fit_residuals(r->model, sensor, obs);
+    r->residuals = detail::fit_residuals(r->model, sensor, r->thermal ? corrected(obs, sensor, *r->thermal) : obs);
   }
   return r;
 }

@@ -7,6 +7,11 @@
 //   newton       eq. 8-9: S, O from >= 6 static orientations, |a| = 1 g  (accel)
 //   piecewise:N  eq. 10 through N references per axis                   (accel, gyro)
 //   full         a = T·K·(V - b) (+ per-axis non-linearity), Ceres      (accel, gyro)
+//   thermal-linear, thermal-full   linear / full at the reference temperature, bias and scale per
+//                axis polynomials in ΔT of order 0-3 by BIC (thermal_model.hpp)  (accel, gyro)
+//   thermal-bias full with the bias alone a cubic in ΔT, as ArduPilot (INS_TCALn) and PX4 (TC_*)
+//                learn it: the scale stays the reference temperature's       (accel, gyro)
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,18 +23,35 @@
 namespace calbench::calib {
 
 struct MethodSpec {
-  enum class Kind { datasheet, linear, newton, piecewise, full } kind = Kind::linear;
+  enum class Kind {
+    datasheet,
+    linear,
+    newton,
+    piecewise,
+    full,
+    thermal_linear,
+    thermal_full,
+    thermal_bias
+  } kind = Kind::linear;
   int pieces = 0;  // piecewise: number of references per axis
 
   std::string name() const;      // "piecewise:5"
   std::string file_tag() const;  // "piecewise5", safe in a file name
   bool supports(Sensor s) const;
+  bool thermal() const {
+    return kind == Kind::thermal_linear || kind == Kind::thermal_full || kind == Kind::thermal_bias;
+  }
 };
 
 // Parses "linear", "piecewise:5", ...; the error lists the valid names.
 Expected<MethodSpec> parse_method(const std::string& text);
 // The methods `--method all` runs, in the order of the paper's Table 1.
 std::vector<MethodSpec> all_methods();
+// The thermal methods, which `all` adds for a recording made at several
+// temperatures (spans_temperatures, thermal_model.hpp).
+std::vector<MethodSpec> thermal_methods();
+// all_methods(), and the thermal ones when the observations span temperatures.
+std::vector<MethodSpec> methods_for(const Observations& obs);
 
 struct NewtonOptions {
   int max_iterations = 50;
@@ -53,6 +75,14 @@ Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, co
 Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pieces);
 Expected<FitResult> fit_full(const Observations& obs, Sensor sensor, const NodeInfo& node,
                              const FullOptions& options = {});
+
+enum class ThermalTerms { bias_and_scale, bias_only };
+// A thermal model named `name`: `fit_base` (linear or full) at the reference
+// temperature, and the correction of thermal_model.hpp. An error names the
+// method when the recording has no temperatures or they span less than
+// kMinThermalSpanC.
+Expected<FitResult> fit_thermal(const Observations& obs, Sensor sensor, ThermalTerms terms, const std::string& name,
+                                const std::function<Expected<FitResult>(const Observations&)>& fit_base);
 
 // Runs one method for one sensor and fills in its residual statistics.
 Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node);

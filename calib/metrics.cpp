@@ -31,6 +31,12 @@ bool has_segments(const Observations& obs, SegmentUse use, Sensor sensor) {
 }
 
 Scores score(const FitResult& fit, const Observations& obs, SegmentUse use) {
+  if (fit.thermal) {
+    // A thermal model is its model applied to the counts brought to the reference temperature.
+    FitResult at_reference = fit;
+    at_reference.thermal.reset();
+    return score(at_reference, corrected(obs, fit.sensor, *fit.thermal), use);
+  }
   Scores out;
   out.held_out = use == SegmentUse::verify;
   double tilt_ss = 0, tilt_sum = 0, norm_ss = 0, rate_ss = 0, pct_ss = 0, zero_ss = 0, vector_ss = 0;

@@ -5,7 +5,11 @@
 namespace calbench::calib {
 namespace {
 
-SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, const NodeInfo& node) {
+// `obs` is what a method is scored on; `at_one` what a method without a
+// thermal model is fitted on (a recording made at several temperatures: the
+// reference soak's segments, as a bench without a chamber would calibrate).
+SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, const Observations& at_one,
+                  const NodeInfo& node) {
   SensorOutcome out;
   if (!m.supports(sensor)) {
     out.skipped = fmt::format("{} calibrates only the accelerometer", m.name());
@@ -15,7 +19,7 @@ SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, c
     out.skipped = "the recording has no gyroscope columns";
     return out;
   }
-  auto r = fit_method(m, sensor, obs, node);
+  auto r = fit_method(m, sensor, m.thermal() ? obs : at_one, node);
   if (!r) {
     out.skipped = r.error().message;
     return out;
@@ -82,11 +86,23 @@ Recommendation recommend(const std::vector<MethodOutcome>& methods, Sensor senso
 NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vector<MethodSpec>& methods) {
   NodeFit nf;
   nf.node = node;
+  std::optional<Observations> at_one;
+  if (spans_temperatures(obs)) {
+    const double reference_c = *reference_temperature(obs);
+    at_one = at_one_temperature(obs, reference_c);
+    const auto span = *temperature_span(obs);
+    std::size_t fitted = 0;
+    for (const auto& s : at_one->segments) fitted += s.ref.use == SegmentUse::fit;
+    nf.notes.push_back(fmt::format(
+        "the recording spans {:.1f}..{:.1f} °C: methods without a thermal model are fitted at {:.1f} °C (the {} "
+        "fit segments within {:g} °C of it), as at a bench without a chamber, and scored like the others",
+        span.min_c, span.max_c, reference_c, fitted, kSoakBandC));
+  }
   for (const auto& m : methods) {
     MethodOutcome o;
     o.method = m;
-    o.accel = run(m, Sensor::accel, obs, node);
-    o.gyro = run(m, Sensor::gyro, obs, node);
+    o.accel = run(m, Sensor::accel, obs, at_one ? *at_one : obs, node);
+    o.gyro = run(m, Sensor::gyro, obs, at_one ? *at_one : obs, node);
     nf.methods.push_back(std::move(o));
   }
   for (const auto& m : nf.methods)

@@ -39,6 +39,7 @@ struct NodeFit {
   std::vector<MethodOutcome> methods;
   Recommendation accel, gyro;
   std::vector<std::string> warnings;  // fits beyond a sane residual
+  std::vector<std::string> notes;     // how the fit went, for the comparison (a recording at several temperatures)
 };
 
 // Fits each method to each sensor it supports. A method that cannot be fitted

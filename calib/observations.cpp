@@ -154,11 +154,31 @@ void stats(const std::vector<Eigen::Vector3d>& v, Eigen::Vector3d& mean, Eigen::
 
 }  // namespace
 
+void SegmentObservation::summarise() {
+  stats(acc, acc_mean, acc_std);
+  duration = t.back() - t.front();
+  gyr_integral.setZero();
+  if (!gyr.empty()) {
+    stats(gyr, gyr_mean, gyr_std);
+    if (contiguous)
+      for (std::size_t k = 1; k < t.size(); ++k) gyr_integral += 0.5 * (gyr[k - 1] + gyr[k]) * (t[k] - t[k - 1]);
+    else
+      gyr_integral = gyr_mean * duration;
+  }
+  temp_mean.reset();
+  if (!temp.empty()) {
+    double sum = 0;
+    for (const double v : temp) sum += v;
+    temp_mean = sum / static_cast<double>(temp.size());
+  }
+}
+
 Expected<Observations> observe(const Recording& rec, const References& refs) {
   Observations obs;
   obs.recording_source = rec.source;
   obs.references_source = refs.source;
   obs.has_gyro = rec.has_gyro;
+  obs.has_temp = rec.has_temp;
 
   // Group row indices by segment, remembering whether each segment is one stretch.
   std::vector<std::vector<std::size_t>> by_id;
@@ -206,21 +226,15 @@ Expected<Observations> observe(const Recording& rec, const References& refs) {
     seg.t.reserve(idx.size());
     seg.acc.reserve(idx.size());
     if (rec.has_gyro) seg.gyr.reserve(idx.size());
+    if (rec.has_temp) seg.temp.reserve(idx.size());
     for (std::size_t i : idx) {
       seg.t.push_back(rec.rows[i].t);
       seg.acc.push_back(rec.rows[i].acc);
       if (rec.has_gyro) seg.gyr.push_back(rec.rows[i].gyr);
+      if (rec.has_temp) seg.temp.push_back(rec.rows[i].temp_c);
     }
-    stats(seg.acc, seg.acc_mean, seg.acc_std);
-    seg.duration = seg.t.back() - seg.t.front();
-    if (rec.has_gyro) {
-      stats(seg.gyr, seg.gyr_mean, seg.gyr_std);
-      if (contiguous)
-        for (std::size_t k = 1; k < seg.t.size(); ++k)
-          seg.gyr_integral += 0.5 * (seg.gyr[k - 1] + seg.gyr[k]) * (seg.t[k] - seg.t[k - 1]);
-      else
-        seg.gyr_integral = seg.gyr_mean * seg.duration;
-    }
+    seg.contiguous = contiguous;
+    seg.summarise();
     // A sample stamped far from its neighbours (a clock glitch, a row pasted in)
     // would stretch the segment's duration and every rate taken from it.
     if (seg.t.size() >= 3) {

@@ -5,6 +5,7 @@
 // jumps within a segment, reference rates no gyroscope measures, a rotation
 // its own gyroscope contradicts), so every method can trust what it is given.
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,10 @@ struct SegmentObservation {
   // mean that matches a rotation's mean rate exactly under any linear model.
   Eigen::Vector3d gyr_integral = Eigen::Vector3d::Zero();
   double duration = 0;
+  bool contiguous = true;  // one unbroken stretch of rows (else the integral is mean × duration)
+  // The node's own temperature per sample, °C (empty when the recording has none), and its mean.
+  std::vector<double> temp;
+  std::optional<double> temp_mean;
 
   std::size_t size() const { return t.size(); }
   // Mean reference rate over the segment in deg/s (0 for static segments).
@@ -33,11 +38,14 @@ struct SegmentObservation {
   // Time-weighted mean raw gyro counts (equals gyr_mean for even sampling).
   Eigen::Vector3d gyr_time_mean() const;
   std::string where() const;  // "segment 'x_up' (lines 2-1001)"
+  // Means, spreads and the integral again, after the counts were changed (a thermal correction).
+  void summarise();
 };
 
 struct Observations {
   std::string recording_source, references_source;
   bool has_gyro = false;
+  bool has_temp = false;  // every segment has its temperatures
   std::vector<SegmentObservation> segments;
   std::vector<std::string> notes;  // what was ignored, and why
 };

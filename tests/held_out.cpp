@@ -24,12 +24,12 @@ calib::CalibrationFile load_calibration(const std::filesystem::path& file) {
 namespace {
 
 // The calibrated mean of one node's capture of one step.
-Eigen::Vector3d calibrated_mean(const calib::SensorModel& m, const std::filesystem::path& csv, bool gyro) {
+Eigen::Vector3d calibrated_mean(const calib::SensorCalibration& m, const std::filesystem::path& csv, bool gyro) {
   auto rec = calib::parse_recording_csv(read_file(csv), csv.string());
   EXPECT_TRUE(rec) << rec.error().message;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   if (!rec || rec->rows.empty()) return sum;
-  for (const auto& r : rec->rows) sum += calib::calibrate(m, gyro ? r.gyr : r.acc);
+  for (const auto& r : rec->rows) sum += calib::apply_section(m, gyro ? r.gyr : r.acc, r.temp_c);
   return sum / static_cast<double>(rec->rows.size());
 }
 
@@ -49,14 +49,14 @@ HeldOutScores held_out_scores(const calib::CalibrationFile& cal, const std::file
   auto csv = [&](const std::string& step) { return session / "captures" / step / (serial + ".csv"); };
   double ss = 0;
   for (const auto& step : poses) {
-    const Eigen::Vector3d a = calibrated_mean(cal.accel->model, csv(step), false);
+    const Eigen::Vector3d a = calibrated_mean(*cal.accel, csv(step), false);
     const double e = calib::tilt_angle_deg(a, 0) - calib::tilt_angle_deg(node.at(step).acc_g, 0);
     ss += e * e;
   }
   s.tilt_rmse_deg = poses.empty() ? 0 : std::sqrt(ss / static_cast<double>(poses.size()));
   for (const auto& step : spins) {
     const Eigen::Vector3d w = node.at(step).rate_dps;
-    const Eigen::Vector3d m = calibrated_mean(cal.gyro->model, csv(step), true);
+    const Eigen::Vector3d m = calibrated_mean(*cal.gyro, csv(step), true);
     const double pct = 100 * (m - w).norm() / w.norm();
     if (pct > s.worst_rate_pct) {
       s.worst_rate_pct = pct;
@@ -68,17 +68,18 @@ HeldOutScores held_out_scores(const calib::CalibrationFile& cal, const std::file
 
 HeldOutScores calibration_error_alone(const calib::CalibrationFile& cal, const devices::sim::NodeTruth& truth,
                                       const std::vector<Eigen::Vector3d>& gravity,
-                                      const std::vector<Eigen::Vector3d>& rates) {
+                                      const std::vector<Eigen::Vector3d>& rates, std::optional<double> temp_c) {
   HeldOutScores s;
   double ss = 0;
+  const double temp = temp_c.value_or(truth.accel.thermal.reference_c);
   for (const auto& g : gravity) {
-    const Eigen::Vector3d a = calib::calibrate(cal.accel->model, truth.accel.ideal_counts(g));
+    const Eigen::Vector3d a = calib::apply_section(*cal.accel, truth.accel.ideal_counts(g, temp), temp);
     const double e = calib::tilt_angle_deg(a, 0) - calib::tilt_angle_deg(g, 0);
     ss += e * e;
   }
   s.tilt_rmse_deg = gravity.empty() ? 0 : std::sqrt(ss / static_cast<double>(gravity.size()));
   for (const auto& w : rates) {
-    const Eigen::Vector3d m = calib::calibrate(cal.gyro->model, truth.gyro.ideal_counts(w));
+    const Eigen::Vector3d m = calib::apply_section(*cal.gyro, truth.gyro.ideal_counts(w, temp), temp);
     const double pct = 100 * (m - w).norm() / w.norm();
     if (pct > s.worst_rate_pct) {
       s.worst_rate_pct = pct;

@@ -4,6 +4,7 @@
 // calibrated mean at each held-out pose against the true gravity's, and the
 // calibrated mean rate at each held-out spin against the true rate.
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -28,10 +29,13 @@ HeldOutScores held_out_scores(const calib::CalibrationFile& calibration, const s
                               const std::vector<std::string>& spins);
 
 // The same directions and rates judged on the true node's noise-free counts:
-// the calibration's own error, without the noise of any held-out capture.
+// the calibration's own error, without the noise of any held-out capture. The
+// node is at `temp_c` (default: its truth's reference temperature), and a
+// thermal calibration is given that temperature.
 HeldOutScores calibration_error_alone(const calib::CalibrationFile& calibration, const devices::sim::NodeTruth& truth,
                                       const std::vector<Eigen::Vector3d>& gravity,
-                                      const std::vector<Eigen::Vector3d>& rates_dps);
+                                      const std::vector<Eigen::Vector3d>& rates_dps,
+                                      std::optional<double> temp_c = std::nullopt);
 // `paper`'s held-out directions (every 10° from x up toward z) and rates (100, -150, 300 deg/s about each axis).
 std::vector<Eigen::Vector3d> paper_held_out_gravity();
 std::vector<Eigen::Vector3d> paper_held_out_rates();

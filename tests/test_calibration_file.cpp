@@ -53,7 +53,7 @@ TEST(CalibrationFile, CarriesWhatTheSchemaPromises) {
   const auto m = make();
   const auto file = make_calibration(m.fit, m.fit.methods.back(), "2026-12-12T08:00:00Z", {});
   const auto j = nlohmann::json::parse(to_text(file));
-  EXPECT_EQ(j["schema"], "calbench.calibration/1");
+  EXPECT_EQ(j["schema"], "calbench.calibration/2");
   EXPECT_EQ(j["node"]["serial"], "N&'0001 ü");
   EXPECT_EQ(j["method"], "full");
   EXPECT_EQ(j["accel"]["model"]["kind"], "matrix");
@@ -95,7 +95,8 @@ TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
   EXPECT_EQ(parse_calibration("{\"a\": 1}", "x.json").error().message,
             "x.json: no 'schema' field; this is not a calbench calibration file");
   EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/9\"}", "x.json").error().message,
-            "x.json: schema is \"calbench.calibration/9\"; this calbench reads calbench.calibration/1");
+            "x.json: schema is \"calbench.calibration/9\"; this calbench reads calbench.calibration/1 to "
+            "calbench.calibration/2");
   EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/1\"}", "x.json").error().message,
             "x.json: no 'checksum' field");
   // A well-formed checksum over content that lacks a field: the field is named.
@@ -145,7 +146,7 @@ TEST(CalibrationFile, ContentBeyondTheSchemaIsRefusedByName) {
   extra["accel"]["solver"]["trust_region"] = "dogleg";
   EXPECT_EQ(parse_calibration(resigned(extra), "x.json").error().message,
             "x.json: the content has fields this calbench does not read, or fields of another type (schema "
-            "calbench.calibration/1 written by another calbench?)");
+            "calbench.calibration/2 written by another calbench?)");
   // A detail of the wrong type is named.
   auto wrong = j;
   wrong["accel"]["residuals"]["count"] = "many";

@@ -128,7 +128,8 @@ TEST(Cli, Errors) {
   auto bad_method = run_calbench("compare " + kRec + " --refs " + kRefs + " --method spline");
   EXPECT_EQ(bad_method.exit_code, 1);
   EXPECT_EQ(bad_method.err,
-            "error: unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full or all\n");
+            "error: unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full, thermal-linear, "
+            "thermal-full, thermal-bias or all\n");
   // A method asked for by name that the data cannot support is an error.
   test::TempDir out;
   auto synth = run_calbench("synth-recording --seed 2 --seconds 0.2 --out '" + out.path().string() + "'");
@@ -305,10 +306,11 @@ TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   EXPECT_EQ(r.err, "error: there is no command 'frobnicate'; `calbench --help` lists them\n");
   r = run_calbench("run papr");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, paper, quick "
-                        "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
-                        0),
-            0u)
+  EXPECT_EQ(
+      r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, paper, quick, thermal "
+                  "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
+                  0),
+      0u)
       << r.err;
   r = run_calbench("read turntable --profile orintal-az --port tcp://127.0.0.1:9");
   EXPECT_NE(r.err.find("error: no profile 'orintal-az' (did you mean 'oriental-az'?); there are: "), std::string::npos)

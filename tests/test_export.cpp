@@ -129,9 +129,9 @@ int main(void) {
   while (fgets(line, sizeof line, stdin)) {
     if (sscanf(line, "%lf %lf %lf %lf %lf %lf", &r[0], &r[1], &r[2], &r[3], &r[4], &r[5]) != 6) continue;
     for (i = 0; i < 3; ++i) raw[i] = (CALBENCH_REAL)r[i];
-    if (calbench_apply(&calbench_sim0001.accel, raw, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+    if (calbench_apply(&calbench_sim0001.accel, raw, 25, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
     for (i = 0; i < 3; ++i) raw[i] = (CALBENCH_REAL)r[3 + i];
-    if (calbench_apply(&calbench_sim0001.gyro, raw, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+    if (calbench_apply(&calbench_sim0001.gyro, raw, 25, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
     printf("\n");
   }
   return 0;
@@ -203,7 +203,7 @@ TEST(Export, CHeaderEscapesTheSerial) {
   calib::CalibrationFile f;
   f.serial = std::string("N\"1\\*/?") + "?=\n";
   f.method = "linear";
-  f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{}, std::nullopt};
+  f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{}, std::nullopt, std::nullopt};
   const auto h = calib::export_calibration(f, calib::ExportFormat::c_header);
   EXPECT_NE(h.find(R"("N\"1\\*/\077\077=\012")"), std::string::npos) << h.substr(0, 400);
   EXPECT_EQ(h.find(std::string("*/?") + "?"), std::string::npos);  // cannot end the comment or form a trigraph

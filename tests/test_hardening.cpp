@@ -96,7 +96,7 @@ TEST(Hardening, ANumberBeyondADoubleInACalibrationFileIsNamedByApplyAndExport) {
   const auto cal = fitted(tmp);
   const std::string text = test::read_file(cal / "SIM0001.linear.calib.json");
   const auto bad = tmp.path() / "big.calib.json";
-  test::write_file(bad, replaced(text, "\"schema\": \"calbench.calibration/1\"", "\"schema\": 1e400"));
+  test::write_file(bad, replaced(text, "\"schema\": \"calbench.calibration/2\"", "\"schema\": 1e400"));
   const std::string message = fmt::format("{}:{}: the number '1e400' is beyond the range of a double", bad.string(),
                                           line_of(text, "\"schema\""));
   expect_error(run_calbench(fmt::format("apply {} {}", q(bad), kRec)), 1, message);

@@ -152,8 +152,10 @@ TEST(MethodErrors, DatasheetNeedsTheDatasheet) {
 }
 
 TEST(MethodErrors, MethodNames) {
-  EXPECT_EQ(parse_method("spline").error().message,
-            "unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full or all");
+  EXPECT_EQ(
+      parse_method("spline").error().message,
+      "unknown method 'spline'; choose datasheet, linear, newton, piecewise:N, full, thermal-linear, thermal-full, "
+      "thermal-bias or all");
   EXPECT_EQ(parse_method("piecewise:1").error().message,
             "method 'piecewise:1': piecewise needs a whole number of references from 2 to 64, e.g. piecewise:5");
   EXPECT_EQ(parse_method("piecewise:7")->name(), "piecewise:7");

@@ -140,7 +140,7 @@ TEST(NodeCalibration, ARecommendationThatDisagreesWithItsSectionIsRefused) {
   calib::CalibrationFile f;
   f.serial = "N1";
   f.method = calib::kRecommendedMethod;
-  f.accel = calib::SensorCalibration{"newton", calib::PerAxisLinear{}, std::nullopt};
+  f.accel = calib::SensorCalibration{"newton", calib::PerAxisLinear{}, std::nullopt, std::nullopt};
   f.recommendation["accel"] = {"full", "lowest tilt RMSE"};
   auto r = calib::parse_calibration(calib::to_text(f), "N1.calib.json");
   ASSERT_FALSE(r.has_value());
@@ -269,8 +269,8 @@ TEST(NodeCalibration, TwoNodesHeadersAndTheFleetHeaderMakeOneC99Program) {
 #include "fleet.h"
 static void print(const calbench_calibration_t* c, const CALBENCH_REAL r[6]) {{
   CALBENCH_REAL out[3];
-  if (calbench_apply(&c->accel, r, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
-  if (calbench_apply(&c->gyro, r + 3, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+  if (calbench_apply(&c->accel, r, 25, out) == 0) printf("%.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
+  if (calbench_apply(&c->gyro, r + 3, 25, out) == 0) printf(" %.9g %.9g %.9g", (double)out[0], (double)out[1], (double)out[2]);
   printf("\n");
 }}
 int main(int argc, char** argv) {{

@@ -344,7 +344,7 @@ TEST(Fleet, OutliersNeedEnoughNodesAndTheDatasheetAlwaysCounts) {
     f.serial = n.serial;
     f.method = "linear";
     f.accel = calib::SensorCalibration{"linear", calib::PerAxisLinear{Eigen::Vector3d(sx[k], 400, 400), ds.offset},
-                                       std::nullopt};
+                                       std::nullopt, std::nullopt};
     n.calibrations["linear"] = f;
     in.nodes.push_back(n);
   }
@@ -380,7 +380,8 @@ TEST(Fleet, DatasheetAdvisoriesUseTheRoundingTheyShow) {
     f.method = "linear";
     Eigen::Vector3d offset = ds.offset;
     offset[1] += off_dps * 2.73;
-    f.gyro = calib::SensorCalibration{"linear", calib::PerAxisLinear{ds.sensitivity, offset}, std::nullopt};
+    f.gyro =
+        calib::SensorCalibration{"linear", calib::PerAxisLinear{ds.sensitivity, offset}, std::nullopt, std::nullopt};
     n.calibrations["linear"] = f;
     in.nodes.push_back(n);
     return reports::analyse_fleet(in).nodes[0].flags;

@@ -16,7 +16,10 @@ namespace {
 
 InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, const std::string& what,
                             devices::modbus::Instrument kind) {
-  c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "steps_per_rev", "gear", "calibrated"}, what);
+  if (kind == devices::modbus::Instrument::chamber)
+    c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "calibrated", "min_c", "max_c", "safe_c"}, what);
+  else
+    c.only(n, {"profile", "port", "unit", "timeout_ms", "retries", "steps_per_rev", "gear", "calibrated"}, what);
   InstrumentConfig ic;
   // Each field a part of its own: `calbench check` names every wrong one.
   c.part([&] {
@@ -59,6 +62,21 @@ InstrumentConfig instrument(const core::YamlFields& c, const YAML::Node& n, cons
       c.fail(n["calibrated"], fmt::format("{}.calibrated: {}", what, t.error().message));
   });
   return ic;
+}
+
+ChamberConfig chamber(const core::YamlFields& c, const YAML::Node& n) {
+  ChamberConfig cc;
+  cc.instrument = instrument(c, n, "chamber", devices::modbus::Instrument::chamber);
+  // No default range: what the chamber, the nodes and the fixture stand is the bench's to say.
+  c.part([&] {
+    if (!n["min_c"] || !n["max_c"] || !n["safe_c"])
+      c.fail(n, "chamber needs min_c and max_c (the set points this bench allows) and safe_c (where it is left)");
+    cc.limits.min_c = c.in_range(n["min_c"], "chamber.min_c", -100, 200, "°C");
+    cc.limits.max_c = c.in_range(n["max_c"], "chamber.max_c", -100, 200, "°C");
+    cc.limits.safe_c = c.in_range(n["safe_c"], "chamber.safe_c", -100, 200, "°C");
+    if (auto bad = cc.limits.validate()) c.fail(n, "chamber: " + *bad);
+  });
+  return cc;
 }
 
 void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
@@ -104,7 +122,7 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
   if (!root.IsMap()) c.fail(root, "the bench file must be a map");
   // Each part on its own, so `calbench check` lists every mistake at once.
   c.part([&] {
-    c.only(root, {"bench", "station", "inclinometer", "turntable", "nodes", "bracket"}, "the bench file");
+    c.only(root, {"bench", "station", "inclinometer", "turntable", "chamber", "nodes", "bracket"}, "the bench file");
   });
   c.part([&] {
     if (root["station"]) b.station = c.text(root["station"], "station");
@@ -122,6 +140,7 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
     if (!root["turntable"]) c.fail(root, "the bench file has no 'turntable'");
     b.turntable = instrument(c, root["turntable"], "turntable", Instrument::turntable);
   });
+  if (const auto n = root["chamber"]) c.part([&] { b.chamber = chamber(c, n); });
   if (const auto n = root["nodes"]) c.part([&] { parse_nodes(c, n, b); });
   if (const auto br = root["bracket"]) c.part([&] { parse_bracket(c, br, b); });
   return b;

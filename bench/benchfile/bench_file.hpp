@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "devices/instruments/chamber.hpp"
 #include "devices/modbus/port.hpp"
 #include "devices/modbus/profile.hpp"
 
@@ -24,10 +25,18 @@ struct InstrumentConfig {
   std::string calibrated;  // the instrument's own calibration date (ISO 8601), where the file gives it
 };
 
+// `chamber:` — a thermal chamber's controller: an instrument, and the range of
+// set points this bench allows and where it is left however a run ends.
+struct ChamberConfig {
+  InstrumentConfig instrument;
+  devices::ChamberLimits limits;
+};
+
 struct BenchFile {
   std::string name, file;
   std::string station;  // `station:`, what the calibration store records (default: the host name)
   InstrumentConfig inclinometer, turntable;
+  std::optional<ChamberConfig> chamber;  // none: no soak step can run here
   std::uint16_t vid = 0x1209, pid = 0x0001;
   std::vector<std::string> serials;  // empty: every node found
   int simulated_nodes = 0;           // `nodes: {simulated: N}`: rehearse with N simulated nodes (engine/rehearsal.hpp)

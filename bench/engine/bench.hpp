@@ -1,6 +1,6 @@
 #pragma once
 // What the procedure engine drives: a bench. It has a clock, an inclinometer,
-// a turntable, the nodes in the bracket and someone (an operator, a tilt
+// a turntable, perhaps a thermal chamber, the nodes in the bracket and someone (an operator, a tilt
 // stage, or the simulated operator) who puts the bracket where a step wants it.
 //
 // Two benches implement it: the simulated bench (virtual clock, simulated
@@ -24,6 +24,7 @@
 #include "bench/session/journal_records.hpp"
 #include "core/clock.hpp"
 #include "core/error.hpp"
+#include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/nodes/link.hpp"
@@ -74,6 +75,36 @@ class Turntable {
   virtual Expected<devices::TurntableState> read() = 0;
 };
 
+// A thermal chamber (optional: a bench without one has none).
+class Chamber {
+ public:
+  virtual ~Chamber() = default;
+  virtual Expected<devices::ChamberReading> read() = 0;
+  // Writes the set point (clamped into the bench's range); returns what was written.
+  virtual Expected<double> set(double celsius) = 0;
+  virtual Expected<devices::ChamberReading> wait_settled(double target_c, const devices::SoakOptions& options) = 0;
+  // Back to the bench's safe set point, if anything set it since it was opened.
+  virtual Expected<void> leave() = 0;
+  virtual bool was_set() const = 0;
+  virtual const devices::ChamberLimits& limits() const = 0;
+};
+
+class ModbusChamber : public Chamber {
+ public:
+  explicit ModbusChamber(devices::Chamber& driver) : driver_(driver) {}
+  Expected<devices::ChamberReading> read() override { return driver_.read(); }
+  Expected<double> set(double celsius) override { return driver_.set(celsius); }
+  Expected<devices::ChamberReading> wait_settled(double target_c, const devices::SoakOptions& options) override {
+    return driver_.wait_settled(target_c, options);
+  }
+  Expected<void> leave() override { return driver_.was_set() ? driver_.to_safe() : Expected<void>{}; }
+  bool was_set() const override { return driver_.was_set(); }
+  const devices::ChamberLimits& limits() const override { return driver_.limits(); }
+
+ private:
+  devices::Chamber& driver_;
+};
+
 class ModbusInclinometer : public Inclinometer {
  public:
   explicit ModbusInclinometer(devices::Inclinometer& driver) : driver_(driver) {}
@@ -121,6 +152,7 @@ class Bench {
   virtual std::shared_ptr<core::BenchClock> clock() = 0;
   virtual Inclinometer& inclinometer() = 0;
   virtual Turntable& turntable() = 0;
+  virtual Chamber* chamber() { return nullptr; }  // none: the bench has no chamber
   virtual std::vector<devices::nodes::NodeLink*> links() = 0;
   virtual int rate_hz() const = 0;
   virtual Eigen::Matrix3d node_to_fixture() const { return Eigen::Matrix3d::Identity(); }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <numbers>
+#include <set>
 #include <sstream>
 #include <type_traits>
 
@@ -206,6 +207,7 @@ struct StepRun {
   Session& session;
   const EventSink& events;
   const StopFlag& abort_now;
+  const StopFlag& stop_requested;
   const RunOptions& options;
   std::string instruction;  // the prompt just before this step, shown with its placement
   const std::vector<std::string>& serials;
@@ -423,6 +425,41 @@ Expected<StepDone> run_verify(const StepRun& run, const VerifyStep& v) {
   return record;
 }
 
+// The chamber to the soak's set point, then waiting until it holds it. Only
+// waiting is lost to an interruption, so Ctrl-C ends a soak at once too (it
+// is done again on resume).
+Expected<devices::ChamberReading> soak(const StepRun& run, const SoakStep& sk, const char* state) {
+  Chamber* chamber = run.bench.chamber();
+  if (!chamber)
+    return tl::unexpected(run.error(Error{ErrorKind::invalid_input, "this bench has no chamber to soak in"}));
+  auto written = chamber->set(sk.set_point_c);
+  if (!written) return tl::unexpected(run.error(written.error()));
+  if (std::abs(*written - sk.set_point_c) > 1e-9)
+    return tl::unexpected(run.error(
+        Error{ErrorKind::invalid_input,
+              fmt::format("the bench allows the chamber {}..{} °C; the step asks {} °C (the chamber was set to {} °C)",
+                          chamber->limits().min_c, chamber->limits().max_c, sk.set_point_c, *written)}));
+  const auto clock = run.bench.clock();
+  run.emit(ChamberTemperature{run.step.name, *written, std::nullopt, state, clock->now_s()});
+  devices::SoakOptions so;
+  so.tolerance_c = sk.tolerance_c;
+  so.hold = std::chrono::milliseconds(std::llround(sk.hold_s * 1000));
+  so.max_wait = std::chrono::milliseconds(std::llround(sk.max_wait_s * 1000));
+  so.cancelled = [&run] { return (run.abort_now && run.abort_now()) || (run.stop_requested && run.stop_requested()); };
+  auto settled = chamber->wait_settled(*written, so);
+  if (!settled) return tl::unexpected(run.error(settled.error()));
+  run.emit(ChamberTemperature{run.step.name, *written, settled->air_c, "settled", clock->now_s()});
+  return settled;
+}
+
+Expected<StepDone> run_soak(const StepRun& run, const SoakStep& sk) {
+  auto settled = soak(run, sk, "set");
+  if (!settled) return tl::unexpected(settled.error());
+  StepDone record = run.record();
+  record.chamber = ChamberRecord{sk.set_point_c, settled->air_c};
+  return record;
+}
+
 // A capture is bound to its pose or spin when the procedure is parsed and
 // runs as part of it: nothing of its own.
 Expected<StepDone> run_capture(const StepRun& run, const CaptureStep&) {
@@ -443,10 +480,44 @@ Expected<StepDone> run_step(const StepRun& run) {
           return run_prompt(run, kind);
         else if constexpr (std::is_same_v<K, VerifyStep>)
           return run_verify(run, kind);
+        else if constexpr (std::is_same_v<K, SoakStep>)
+          return run_soak(run, kind);
         else
           return run_capture(run, kind);
       },
       run.step.kind);
+}
+
+// What a procedure needs of the bench before anything moves: a chamber for a soak.
+std::optional<std::string> needs_of(const Procedure& p, Bench& b) {
+  for (const auto& st : p.steps)
+    if (const auto* sk = std::get_if<SoakStep>(&st.kind)) {
+      Chamber* chamber = b.chamber();
+      if (!chamber)
+        return fmt::format(
+            "procedure '{}' soaks a thermal chamber (step '{}', line {}), but this bench has none: add `chamber:` "
+            "to the bench file (docs/bench-file.md)",
+            p.name, st.name, st.line);
+      const auto& lim = chamber->limits();
+      if (sk->set_point_c < lim.min_c || sk->set_point_c > lim.max_c)
+        return fmt::format(
+            "procedure '{}' step '{}' (line {}) soaks at {} °C, outside the {}..{} °C the bench allows "
+            "its chamber",
+            p.name, st.name, st.line, sk->set_point_c, lim.min_c, lim.max_c);
+    }
+  return std::nullopt;
+}
+
+// The soak a resumed run is within: the last soak before step `next` when it
+// is done. The temperature a stopped run left is not trusted (a kill -9 left
+// the chamber wherever it was, and someone may have opened its door).
+const SoakStep* soak_to_redo(const Procedure& p, std::size_t next, const std::set<std::string>& done, std::size_t& at) {
+  for (std::size_t k = next; k-- > 0;)
+    if (const auto* sk = std::get_if<SoakStep>(&p.steps[k].kind)) {
+      at = k;
+      return done.count(p.steps[k].name) ? sk : nullptr;
+    }
+  return nullptr;
 }
 
 }  // namespace
@@ -464,11 +535,27 @@ Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSi
                          const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
                          const RunOptions& options) {
   if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
+  if (auto bad = needs_of(p, b)) return fail(ErrorKind::invalid_input, *bad);
   auto r = run_steps_unguarded(p, b, s, events, stop_requested, abort_now, options);
   if (!r) {
     // Whatever failed, the table does not keep turning.
     (void)b.turntable().stop();
     (void)s.append({{"event", "error"}, {"message", r.error().message}, {"clock_s", b.clock()->now_s()}});
+  }
+  // However the run ends, a chamber it set goes back to the bench's safe set point.
+  if (Chamber* chamber = b.chamber(); chamber && chamber->was_set()) {
+    const auto left = chamber->leave();
+    const double safe = chamber->limits().safe_c;
+    if (left) {
+      (void)s.append({{"event", "chamber_safe"}, {"set_point_c", safe}, {"clock_s", b.clock()->now_s()}});
+      if (events) events(ChamberTemperature{"", safe, std::nullopt, "safe", b.clock()->now_s()});
+    } else {
+      const std::string message =
+          fmt::format("the chamber could not be set back to its safe set point {} °C: {}; set it by hand", safe,
+                      left.error().message);
+      (void)s.append({{"event", "error"}, {"message", message}, {"clock_s", b.clock()->now_s()}});
+      if (r) return fail(left.error().kind, message);
+    }
   }
   return r;
 }
@@ -501,6 +588,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
       progress.skip(i);
       if (bound_capture(i)) progress.skip(i + 1);
     }
+  bool resumed = !done.empty();
   for (std::size_t i = 0; i < total; ++i) {
     const Step& st = p.steps[i];
     // A pose or spin and its capture are one unit of work: both done, or neither.
@@ -508,6 +596,21 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     if (done.count(st.name)) {
       if (has_capture) ++i;
       continue;
+    }
+    if (resumed) {
+      resumed = false;
+      std::size_t at = 0;
+      if (const SoakStep* sk = soak_to_redo(p, i, done, at)) {
+        const StepRun again{p, at, p.steps[at], b, s, events, abort_now, stop_requested, options, "", serials};
+        auto settled = soak(again, *sk, "soak again");
+        if (!settled) return tl::unexpected(settled.error());
+        if (auto a = s.append({{"event", "soak_again"},
+                               {"step", p.steps[at].name},
+                               {"air_c", settled->air_c},
+                               {"clock_s", clock->now_s()}});
+            !a)
+          return a;
+      }
     }
     if (stop_requested && stop_requested())
       return fail(ErrorKind::interrupted,
@@ -519,7 +622,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     const std::string instruction = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind)
                                         ? std::get<PromptStep>(p.steps[i - 1].kind).text
                                         : "";
-    const StepRun run{p, i, st, b, s, events, abort_now, options, instruction, serials};
+    const StepRun run{p, i, st, b, s, events, abort_now, stop_requested, options, instruction, serials};
     const double started = clock->now_s();
     auto record = run_step(run);
     if (!record) return tl::unexpected(record.error());

@@ -76,7 +76,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
     truth.nodes[node.serial] = step_truth;
     auto obs = calib::observe(rec, refs);
     if (!obs) return tl::unexpected(obs.error());
-    const auto fit = calib::fit_node(*obs, refs.node, calib::all_methods());
+    const auto fit = calib::fit_node(*obs, refs.node, calib::methods_for(*obs));
     // Verdicts: each limit of a step, measured with the recommended method.
     std::vector<calib::Verdict> verdicts;
     auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {

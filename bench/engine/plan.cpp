@@ -74,6 +74,8 @@ std::optional<std::string> PlanAssumptions::validate() const {
     return "the gyroscope noise must be a number of counts >= 0";
   if (!(table_accel_dps2 > 0 && std::isfinite(table_accel_dps2)))
     return "the turntable's acceleration must be a positive number of deg/s²";
+  if (!(chamber_tau_s > 0 && std::isfinite(chamber_tau_s) && std::isfinite(room_c)))
+    return "the chamber's time constant must be a positive number of seconds, the room a temperature";
   return std::nullopt;
 }
 
@@ -81,6 +83,7 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
   Plan plan;
   Eigen::Vector3d mounted = Eigen::Vector3d::Zero();
   double turning_at = 0;  // the table's rate when the step before kept it turning
+  double chamber_c = a.room_c;
   for (std::size_t i = 0; i < p.steps.size(); ++i) {
     const Step& st = p.steps[i];
     const bool after_prompt = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind);
@@ -106,6 +109,10 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
       on_table(rot->rate_dps);
     } else if (std::holds_alternative<PromptStep>(st.kind)) {
       s.placement = i + 1 >= p.steps.size() || !places_bracket(p.steps[i + 1]);
+    } else if (const auto* sk = std::get_if<SoakStep>(&st.kind)) {
+      const double gap = std::abs(sk->set_point_c - chamber_c);
+      s.seconds = (gap > sk->tolerance_c ? a.chamber_tau_s * std::log(gap / sk->tolerance_c) : 0) + sk->hold_s;
+      chamber_c = sk->set_point_c;
     }
     plan.bench_s += s.seconds;
     plan.placements += s.placement ? 1 : 0;

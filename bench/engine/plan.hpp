@@ -16,6 +16,9 @@
 //            0.1 s at rest. An adaptive spin capture is judged on the
 //            gyroscope's noise, a pose's on the noisier accelerometer's
 //   rotate   the same with a capture of turns · 360° / |ω|
+//   soak     the chamber's air as a first-order lag from the temperature the
+//            soak before left (or the room) to within the tolerance,
+//            τ·ln(|ΔT| / tolerance), then the hold
 //   prompt, verify: no bench time (a prompt is the operator's)
 // Placements are what the operator does by hand: every pose not set by a tilt
 // stage, every mounting on a new turntable axis (a spin and its reverse share
@@ -54,6 +57,8 @@ struct PlanAssumptions {
   double noise_counts = 1.53;      // the noisiest channel's standard deviation (the simulated node's accelerometer)
   double gyro_noise_counts = 1.0;  // the noisiest gyroscope channel's (a spin's capture is judged on these)
   double table_accel_dps2 = 600;   // the turntable's acceleration (its profile's)
+  double chamber_tau_s = 120;      // the chamber's air time constant (the simulated chamber's)
+  double room_c = 25;              // where the chamber starts
   std::optional<std::string> validate() const;
 };
 

@@ -47,11 +47,14 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   };
   // One calbench per port; instruments sharing one RS-485 bus share its lock.
   std::vector<std::filesystem::path> locked;
-  for (const auto* c : {&file.inclinometer, &file.turntable}) {
+  std::vector<std::pair<const InstrumentConfig*, const char*>> instruments = {{&file.inclinometer, "inclinometer"},
+                                                                              {&file.turntable, "turntable"}};
+  if (file.chamber) instruments.emplace_back(&file.chamber->instrument, "chamber");
+  for (const auto& [c, what] : instruments) {
     const auto path = port_lock_path(c->port);
     if (std::find(locked.begin(), locked.end(), path) != locked.end()) continue;
     auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", c->port.to_string()));
-    if (!lock) return named(c == &file.inclinometer ? "inclinometer" : "turntable", lock.error());
+    if (!lock) return named(what, lock.error());
     b->port_locks_.push_back(std::move(*lock));
     locked.push_back(path);
   }
@@ -65,12 +68,21 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   if (!table) return named("turntable", table.error());
   b->turntable_ = std::move(*table);
   if (auto r = b->turntable_->read(); !r) return named("turntable", r.error());
+  if (file.chamber) {
+    const auto& cc = file.chamber->instrument;
+    auto chamber = devices::Chamber::open(cc.profile, cc.port, client(cc), file.chamber->limits, b->clock_);
+    if (!chamber) return named("chamber", chamber.error());
+    b->chamber_ = std::move(*chamber);
+    if (auto r = b->chamber_->read(); !r) return named("chamber", r.error());
+    b->chamber_plug_ = std::make_unique<ModbusChamber>(*b->chamber_);
+  }
   b->inclinometer_plug_ = std::make_unique<ModbusInclinometer>(*b->inclinometer_);
   b->turntable_plug_ = std::make_unique<ModbusTurntable>(*b->turntable_);
   if (const int simulated = options.simulated_nodes ? options.simulated_nodes : file.simulated_nodes) {
     b->rehearsal_ = std::make_unique<RehearsalNodes>(simulated, options.seed, file.node_to_fixture, b->clock_);
     b->inclinometer_plug_ = b->rehearsal_->watch(std::move(b->inclinometer_plug_));
     b->turntable_plug_ = b->rehearsal_->watch(std::move(b->turntable_plug_));
+    if (b->chamber_plug_) b->chamber_plug_ = b->rehearsal_->watch(std::move(b->chamber_plug_));
     b->rehearsal_links_ = b->rehearsal_->links();
     return b;
   }

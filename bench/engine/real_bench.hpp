@@ -43,6 +43,7 @@ class RealBench : public Bench {
   std::shared_ptr<core::BenchClock> clock() override { return clock_; }
   Inclinometer& inclinometer() override { return *inclinometer_plug_; }
   Turntable& turntable() override { return *turntable_plug_; }
+  Chamber* chamber() override { return chamber_plug_.get(); }
   std::vector<devices::nodes::NodeLink*> links() override;
   int rate_hz() const override { return options_.rate_hz; }
   Eigen::Matrix3d node_to_fixture() const override { return file_.node_to_fixture; }
@@ -61,6 +62,8 @@ class RealBench : public Bench {
   std::unique_ptr<devices::Turntable> turntable_;
   std::unique_ptr<Inclinometer> inclinometer_plug_;
   std::unique_ptr<Turntable> turntable_plug_;
+  std::unique_ptr<devices::Chamber> chamber_;  // left at its safe set point when closed, if a run set it
+  std::unique_ptr<Chamber> chamber_plug_;
   devices::nodes::UsbNodes nodes_;
   std::unique_ptr<RehearsalNodes> rehearsal_;  // simulated nodes, when rehearsing
   std::vector<std::unique_ptr<devices::nodes::NodeLink>> rehearsal_links_;

@@ -39,6 +39,27 @@ class RehearsalNodes::WatchedTurntable : public Turntable {
   RehearsalNodes& world_;
 };
 
+class RehearsalNodes::WatchedChamber : public Chamber {
+ public:
+  WatchedChamber(std::unique_ptr<Chamber> plug, RehearsalNodes& world) : plug_(std::move(plug)), world_(world) {}
+  Expected<devices::ChamberReading> read() override { return seen(plug_->read()); }
+  Expected<double> set(double celsius) override { return plug_->set(celsius); }
+  Expected<devices::ChamberReading> wait_settled(double target_c, const devices::SoakOptions& options) override {
+    return seen(plug_->wait_settled(target_c, options));
+  }
+  Expected<void> leave() override { return plug_->leave(); }
+  bool was_set() const override { return plug_->was_set(); }
+  const devices::ChamberLimits& limits() const override { return plug_->limits(); }
+
+ private:
+  Expected<devices::ChamberReading> seen(Expected<devices::ChamberReading> r) {
+    if (r) world_.air_read(r->air_c);
+    return r;
+  }
+  std::unique_ptr<Chamber> plug_;
+  RehearsalNodes& world_;
+};
+
 RehearsalNodes::RehearsalNodes(int count, std::uint64_t seed, const Eigen::Matrix3d& node_to_fixture,
                                std::shared_ptr<core::BenchClock> clock)
     : node_to_fixture_(node_to_fixture) {
@@ -49,6 +70,10 @@ RehearsalNodes::RehearsalNodes(int count, std::uint64_t seed, const Eigen::Matri
       std::lock_guard lock(m_);
       g = gravity_;
       w = spin_axis_ * rate_dps_;
+    };
+    opt.temperature = [this](double) {
+      std::lock_guard lock(m_);
+      return temp_c_;
     };
     nodes_.push_back(std::make_shared<devices::sim::SimNode>(opt, host));
   }
@@ -66,6 +91,15 @@ std::unique_ptr<Inclinometer> RehearsalNodes::watch(std::unique_ptr<Inclinometer
 
 std::unique_ptr<Turntable> RehearsalNodes::watch(std::unique_ptr<Turntable> plug) {
   return std::make_unique<WatchedTurntable>(std::move(plug), *this);
+}
+
+std::unique_ptr<Chamber> RehearsalNodes::watch(std::unique_ptr<Chamber> plug) {
+  return std::make_unique<WatchedChamber>(std::move(plug), *this);
+}
+
+void RehearsalNodes::air_read(double celsius) {
+  std::lock_guard lock(m_);
+  temp_c_ = celsius;
 }
 
 void RehearsalNodes::placed(const Placement& where) {

@@ -29,12 +29,15 @@ class RehearsalNodes {
   // The instrument plugs, watched: what they read and command is what the nodes feel.
   std::unique_ptr<Inclinometer> watch(std::unique_ptr<Inclinometer> plug);
   std::unique_ptr<Turntable> watch(std::unique_ptr<Turntable> plug);
+  std::unique_ptr<Chamber> watch(std::unique_ptr<Chamber> plug);
   // Where the bracket was put (a spin's axis up; a pose waits for the inclinometer).
   void placed(const Placement& where);
 
  private:
   class WatchedInclinometer;
   class WatchedTurntable;
+  class WatchedChamber;
+  void air_read(double celsius);
   void tilt_read(double x_deg, double y_deg);
   void rate_commanded(double dps);
 
@@ -43,6 +46,7 @@ class RehearsalNodes {
   std::mutex m_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();
   double rate_dps_ = 0;
+  double temp_c_ = 25;
 };
 
 }  // namespace calbench::bench

@@ -33,6 +33,15 @@ json event_json(const TableReading& e) {
   return {{"event", "reading"}, {"step", e.step}, {"table_dps", e.table_dps}, {"clock_s", e.clock_s}};
 }
 
+json event_json(const ChamberTemperature& e) {
+  return {{"event", "chamber"},
+          {"step", e.step},
+          {"set_point_c", e.set_point_c},
+          {"air_c", e.air_c ? json(*e.air_c) : json(nullptr)},
+          {"state", e.state},
+          {"clock_s", e.clock_s}};
+}
+
 json event_json(const NodeMoved& e) {
   return {{"event", "moved"}, {"step", e.step}, {"serial", e.serial}, {"moved_deg", e.moved_deg}};
 }

@@ -53,6 +53,16 @@ struct TableReading {
   double clock_s = 0;
 };
 
+// The chamber during a soak: when it was set, when it settled, and at the end
+// of a run that set it (back at its safe set point).
+struct ChamberTemperature {
+  std::string step;
+  double set_point_c = 0;
+  std::optional<double> air_c;
+  std::string state;  // "set", "settled", "soak again" (a resumed run), "safe"
+  double clock_s = 0;
+};
+
 struct NodeMoved {
   std::string step, serial;
   double moved_deg = 0;
@@ -73,8 +83,8 @@ struct RunFinished {
   RunSummary summary;
 };
 
-using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, NodeMoved, PromptShown,
-                              ChecksDone, NodeOutcome, RunFinished>;
+using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, ChamberTemperature,
+                              NodeMoved, PromptShown, ChecksDone, NodeOutcome, RunFinished>;
 
 nlohmann::json to_json(const RunEvent& e);
 

@@ -22,13 +22,20 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   if (!ip) return tl::unexpected(ip.error());
   auto tp = load_profile(o.turntable);
   if (!tp) return tl::unexpected(tp.error());
+  auto cp = load_profile(o.chamber);
+  if (!cp) return tl::unexpected(cp.error());
+  cp->simulation.ambient_c = o.ambient_c;
   b->inclinometer_sim = std::make_shared<devices::sim::SimInclinometer>(*ip, devices::sim::InclinometerWorld{0, 0},
                                                                         o.seed, b->virtual_clock);
   b->turntable_sim = std::make_shared<devices::sim::SimTurntable>(*tp, o.seed + 1, b->virtual_clock);
+  b->chamber_sim = std::make_shared<devices::sim::SimChamber>(*cp, b->virtual_clock);
   if (b->turntable_sim->unit() == b->inclinometer_sim->unit())
     b->turntable_sim->set_unit(b->inclinometer_sim->unit() + 1);
+  // The chamber on the same bus, at a unit of its own.
+  while (b->chamber_sim->unit() == b->inclinometer_sim->unit() || b->chamber_sim->unit() == b->turntable_sim->unit())
+    b->chamber_sim->set_unit(b->chamber_sim->unit() % 247 + 1);
   b->server = std::make_unique<devices::sim::ModbusServer>(
-      std::vector<std::shared_ptr<devices::sim::SimDevice>>{b->inclinometer_sim, b->turntable_sim});
+      std::vector<std::shared_ptr<devices::sim::SimDevice>>{b->inclinometer_sim, b->turntable_sim, b->chamber_sim});
   auto port = b->server->listen_tcp("127.0.0.1", 0);
   if (!port) return tl::unexpected(port.error());
   b->server->start();
@@ -43,10 +50,17 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
       b->virtual_clock);
   if (!table) return tl::unexpected(table.error());
   b->turntable_driver = std::move(*table);
+  auto chamber = devices::Chamber::open(
+      *cp, uri, devices::modbus::ClientOptions::within(std::chrono::seconds(1), 2, b->chamber_sim->unit()),
+      devices::ChamberLimits{}, b->virtual_clock);
+  if (!chamber) return tl::unexpected(chamber.error());
+  b->chamber_driver = std::move(*chamber);
+  b->chamber_plug = std::make_unique<ModbusChamber>(*b->chamber_driver);
   b->inclinometer_plug = std::make_unique<ModbusInclinometer>(*b->inclinometer_driver);
   b->turntable_plug = std::make_unique<ModbusTurntable>(*b->turntable_driver);
   auto* self = b.get();
-  b->nodes = devices::sim::make_sim_nodes(o.nodes, o.seed, [self] { return self->virtual_clock->now_s(); });
+  b->nodes = devices::sim::make_sim_nodes(
+      o.nodes, o.seed, [self] { return self->virtual_clock->now_s(); }, o.hysteresis);
   // The nodes feel the bench's world: rebuild them with the world function.
   std::vector<std::shared_ptr<devices::sim::SimNode>> rebuilt;
   for (auto& n : b->nodes) {
@@ -57,6 +71,8 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
       w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
                                              : Eigen::Vector3d::Zero();
     };
+    // The nodes sit in the chamber: their temperature lags its air.
+    opt.temperature = [self](double) { return self->chamber_sim->node_c(); };
     rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, [self] { return self->virtual_clock->now_s(); }));
   }
   b->nodes = std::move(rebuilt);
@@ -66,6 +82,8 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
 
 SimBench::~SimBench() {
   if (turntable_driver) (void)turntable_driver->stop();
+  chamber_plug.reset();
+  chamber_driver.reset();  // back at its safe set point if the run set one
   if (server) server->stop();
 }
 
@@ -94,7 +112,7 @@ Expected<void> SimBench::place(const Placement& where) {
 
 StepTruth SimBench::truth_now() const {
   std::lock_guard lock(m_);
-  return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps()};
+  return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps(), chamber_sim->node_c()};
 }
 
 void SimBench::resume_at(double clock_s) {

@@ -23,6 +23,9 @@ struct SimBenchOptions {
   double placement_error_deg = 0.2;  // how far the operator misses a commanded pose
   std::string inclinometer = "witmotion-hwt9073-485";
   std::string turntable = "oriental-az";
+  std::string chamber = "watlow-ez-zone-pm";
+  double ambient_c = 25;    // the room, where the chamber starts (the nodes' errors are drawn for 25 °C)
+  bool hysteresis = false;  // the nodes' bias differs between warming and cooling (node_truth.hpp)
 };
 
 class SimBench : public Bench, public SimulationHooks {
@@ -33,6 +36,7 @@ class SimBench : public Bench, public SimulationHooks {
   std::shared_ptr<core::BenchClock> clock() override { return virtual_clock; }
   Inclinometer& inclinometer() override { return *inclinometer_plug; }
   Turntable& turntable() override { return *turntable_plug; }
+  Chamber* chamber() override { return chamber_plug.get(); }
   std::vector<devices::nodes::NodeLink*> links() override;
   int rate_hz() const override { return options.rate_hz; }
   // The simulated operator: a free orientation is a random direction; every
@@ -47,11 +51,14 @@ class SimBench : public Bench, public SimulationHooks {
   std::shared_ptr<core::VirtualClock> virtual_clock;
   std::shared_ptr<devices::sim::SimInclinometer> inclinometer_sim;
   std::shared_ptr<devices::sim::SimTurntable> turntable_sim;
+  std::shared_ptr<devices::sim::SimChamber> chamber_sim;
   std::unique_ptr<devices::sim::ModbusServer> server;
   std::optional<devices::Inclinometer> inclinometer_driver;
   std::unique_ptr<devices::Turntable> turntable_driver;
   std::unique_ptr<ModbusInclinometer> inclinometer_plug;
   std::unique_ptr<ModbusTurntable> turntable_plug;
+  std::unique_ptr<devices::Chamber> chamber_driver;
+  std::unique_ptr<ModbusChamber> chamber_plug;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes;
   SimBenchOptions options;
 

@@ -14,7 +14,7 @@
 namespace calbench::bench {
 
 const char* Step::kind_name() const {
-  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify"};
+  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak"};
   return names[kind.index()];
 }
 
@@ -107,7 +107,7 @@ Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string&
 Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const SettleCriteria& settle,
                 const CaptureSpec& capture) {
   if (!item.IsMap() || item.size() != 1)
-    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify (e.g. '- pose: {...}')");
+    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify, soak (e.g. '- pose: {...}')");
   const auto kind = item.begin()->first.as<std::string>();
   const YAML::Node n = item.begin()->second;
   Step s;
@@ -191,8 +191,22 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       s.kind = PromptStep{text};
     else
       s.kind = VerifyStep{text};
+  } else if (kind == "soak") {
+    c.only(n, allowed({"set_point_c", "tolerance_c", "hold_s", "max_wait_s"}), what);
+    SoakStep sk;
+    if (!n["set_point_c"]) c.fail(n, what + " has no 'set_point_c'");
+    sk.set_point_c =
+        c.in_range(n["set_point_c"], what + ".set_point_c", -kLimits.set_point_c, kLimits.set_point_c, "°C");
+    if (n["tolerance_c"])
+      sk.tolerance_c = c.positive_up_to(n["tolerance_c"], what + ".tolerance_c", kLimits.soak_tolerance_c, "°C");
+    if (n["hold_s"]) sk.hold_s = c.in_range(n["hold_s"], what + ".hold_s", 0, kLimits.soak_hold_s, "s");
+    if (n["max_wait_s"])
+      sk.max_wait_s = c.positive_up_to(n["max_wait_s"], what + ".max_wait_s", kLimits.soak_wait_s, "s");
+    if (sk.hold_s >= sk.max_wait_s)
+      c.fail(n, what + ": hold_s must be shorter than max_wait_s, or the chamber can never settle");
+    s.kind = sk;
   } else {
-    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify)", core::quote(kind)));
+    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak)", core::quote(kind)));
   }
   if (n["name"]) {
     s.name = c.text(n["name"], what + ".name");

@@ -28,6 +28,10 @@ struct ProcedureLimits {
   double tolerance_deg = 45;        // pose.tolerance_deg: (0, 45] °
   double rate_dps = 2000;           // spin/rotate rate_dps: |rate| ≤ 2000 °/s
   double turns = 100;               // rotate.turns: (0, 100]
+  double set_point_c = 200;         // soak.set_point_c: within ±200 °C (the bench file narrows it)
+  double soak_tolerance_c = 10;     // soak.tolerance_c: (0, 10] °C
+  double soak_hold_s = 14400;       // soak.hold_s: [0, 4 h]
+  double soak_wait_s = 86400;       // soak.max_wait_s: (0, 24 h]
   std::size_t text_bytes = 2000;    // prompt and verify text
   std::size_t steps = 10000;
 };
@@ -84,7 +88,18 @@ struct VerifyStep {
   std::string text;  // what is checked; the limits say how
 };
 
-using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep>;
+// The chamber to a set point, then a wait until its air stays within the
+// tolerance for the hold (long enough for the nodes to follow the air), or an
+// ERROR naming the chamber after max_wait. The captures after it are at this
+// temperature; a resumed run soaks again before its next capture.
+struct SoakStep {
+  double set_point_c = 25;
+  double tolerance_c = 0.5;
+  double hold_s = 900;
+  double max_wait_s = 7200;
+};
+
+using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep>;
 
 struct Step {
   std::string name;  // unique; segments of recordings are named after pose/spin/rotate steps

@@ -42,7 +42,9 @@ json to_json(const StepReference& r) {
 }
 
 json to_json(const StepTruth& t) {
-  return {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}};
+  json j = {{"acc_g", vec(t.acc_g)}, {"rate_dps", vec(t.rate_dps)}};
+  if (t.temp_c) j["temp_c"] = *t.temp_c;
+  return j;
 }
 
 json to_json(const NodeChecks& c) {
@@ -74,6 +76,7 @@ json to_json(const StepDone& r) {
   if (r.inclinometer_std_deg) j["inclinometer_std_deg"] = *r.inclinometer_std_deg;
   if (r.recaptures) j["recaptures"] = r.recaptures;
   if (r.truth) j["truth"] = to_json(*r.truth);
+  if (r.chamber) j["chamber"] = {{"set_point_c", r.chamber->set_point_c}, {"air_c", r.chamber->air_c}};
   if (r.checks) {
     j["checks"] = to_json(*r.checks);
   }
@@ -87,6 +90,7 @@ StepTruth step_truth_from(const JsonFields& f, const json& j, const std::string&
   StepTruth truth;
   if (f.has(t, "acc_g")) truth.acc_g = vec_from(f, t["acc_g"], path + ".acc_g");
   if (f.has(t, "rate_dps")) truth.rate_dps = vec_from(f, t["rate_dps"], path + ".rate_dps");
+  truth.temp_c = optional_number(f, t, "temp_c", path + ".");
   return truth;
 }
 
@@ -141,6 +145,11 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
     r.inclinometer_std_deg = optional_number(f, j, "inclinometer_std_deg", "");
     if (f.has(j, "recaptures")) r.recaptures = static_cast<int>(f.integer(j["recaptures"], "recaptures", 0, 1000000));
     if (f.has(j, "truth")) r.truth = step_truth_from(f, j["truth"], "truth");
+    if (f.has(j, "chamber")) {
+      const auto& c = f.object(j["chamber"], "chamber");
+      r.chamber = ChamberRecord{f.number(f.at(c, "set_point_c", "chamber."), "chamber.set_point_c"),
+                                f.number(f.at(c, "air_c", "chamber."), "chamber.air_c")};
+    }
     if (f.has(j, "checks")) {
       r.checks.emplace();
       for (const auto& [serial, vs] : f.object(j["checks"], "checks").items()) {

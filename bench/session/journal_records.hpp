@@ -8,7 +8,8 @@
 //    "samples": [per node], "stats": {SERIAL: {"noise_counts", "temperature_c"}},
 //    "reference": {"static": [x, y, z] | "unknown"} | {"rate_dps": [x, y, z]}
 //                 | {"rotation_deg": [x, y, z]},
-//    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps"},
+//    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps", "temp_c"},
+//    "chamber": {"set_point_c", "air_c"} (a soak: where it settled),
 //    "checks": {SERIAL: [verdicts]}, "clock_s"}
 //
 // Every field but "event" and "step" may be absent (a prompt step has none of
@@ -42,6 +43,12 @@ struct StepReference {
 // What the simulated world truly was (simulated benches only).
 struct StepTruth {
   Eigen::Vector3d acc_g = Eigen::Vector3d::Zero(), rate_dps = Eigen::Vector3d::Zero();
+  std::optional<double> temp_c;  // the nodes' true temperature at the capture's end
+};
+
+// A soak's chamber when it settled.
+struct ChamberRecord {
+  double set_point_c = 0, air_c = 0;
 };
 
 // A verify step's verdicts, per serial.
@@ -56,7 +63,8 @@ struct StepDone {
   std::optional<double> inclinometer_std_deg;
   int recaptures = 0;  // captured again: a bumped bracket, or a table that left its rate
   std::optional<StepTruth> truth;
-  std::optional<NodeChecks> checks;  // verify steps
+  std::optional<NodeChecks> checks;      // verify steps
+  std::optional<ChamberRecord> chamber;  // soak steps
   std::optional<double> clock_s;
   std::optional<double> seconds;  // how long the step kept the bench (an operator's placement included)
   bool has_capture() const { return !samples.empty(); }

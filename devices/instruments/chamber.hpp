@@ -51,6 +51,8 @@ class Chamber {
   // naming the chamber, its reading and the target when it does not within max_wait.
   Expected<ChamberReading> wait_settled(double target_c, const SoakOptions& options);
   void release() { safe_on_exit_ = false; }
+  // Whether a set point was written since it was opened (or last put back at the safe one).
+  bool was_set() const { return safe_on_exit_; }
   const ChamberLimits& limits() const { return limits_; }
   modbus::ModbusClient& client() { return *client_; }
 

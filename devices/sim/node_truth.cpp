@@ -1,24 +1,56 @@
 #include "devices/sim/node_truth.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
 namespace calbench::devices::sim {
 
+Eigen::Vector3d ThermalTruth::bias_shift(double temp_c, double hysteresis_state) const {
+  const double d = temp_c - reference_c;
+  return bias_tc[0] * d + bias_tc[1] * d * d + bias_tc[2] * d * d * d + hysteresis_counts * hysteresis_state;
+}
+
+Eigen::Vector3d ThermalTruth::scale_shift(double temp_c) const {
+  const double d = temp_c - reference_c;
+  return scale_tc[0] * d + scale_tc[1] * d * d + scale_tc[2] * d * d * d;
+}
+
+double HysteresisState::update(double temp_c) {
+  if (last_c) {
+    const double change = temp_c - *last_c;
+    const double share = std::min(1.0, std::abs(change) / width_c);
+    if (change != 0) x += ((change > 0 ? 1.0 : -1.0) - x) * share;
+  }
+  last_c = temp_c;
+  return x;
+}
+
 Eigen::Vector3d SensorTruth::ideal_counts(const Eigen::Vector3d& physical) const {
+  return ideal_counts(physical, thermal.reference_c, 0);
+}
+
+Eigen::Vector3d SensorTruth::ideal_counts(const Eigen::Vector3d& physical, double temp_c,
+                                          double hysteresis_state) const {
   const Eigen::Vector3d u = coupling * physical / full_scale;
+  const Eigen::Vector3d bias = thermal.bias_shift(temp_c, hysteresis_state), scale = thermal.scale_shift(temp_c);
   Eigen::Vector3d v;
   for (int i = 0; i < 3; ++i) {
     const double f = u[i] + quadratic[i] * u[i] * u[i] + cubic[i] * u[i] * u[i] * u[i];
-    v[i] = offset[i] + sensitivity[i] * full_scale * f;
+    v[i] = offset[i] + bias[i] + sensitivity[i] * (1 + scale[i]) * full_scale * f;
   }
   return v;
 }
 
 Eigen::Vector3d SensorTruth::sample(const Eigen::Vector3d& physical, std::mt19937_64& rng) const {
+  return sample(physical, rng, thermal.reference_c, 0);
+}
+
+Eigen::Vector3d SensorTruth::sample(const Eigen::Vector3d& physical, std::mt19937_64& rng, double temp_c,
+                                    double hysteresis_state) const {
   std::normal_distribution<double> noise(0.0, noise_counts);
-  Eigen::Vector3d v = ideal_counts(physical);
+  Eigen::Vector3d v = ideal_counts(physical, temp_c, hysteresis_state);
   for (int i = 0; i < 3; ++i) {
     const double n = noise_counts > 0 ? noise(rng) : 0.0;
     v[i] = std::clamp(std::round(v[i] + n), adc_min, adc_max);
@@ -84,6 +116,28 @@ NodeTruth paper_node(std::uint64_t seed, const std::string& serial) {
   g.coupling = coupling(rng, 0.004, 0.5);
   g.noise_counts = 1.0;
   return t;
+}
+
+void draw_thermal(NodeTruth& node, std::uint64_t seed, bool hysteresis) {
+  std::mt19937_64 rng(seed * 6364136223846793005ull + 1442695040888963407ull);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  // A magnitude between lo and hi with a random sign.
+  auto signed_in = [&](double lo, double hi) {
+    const double s = u(rng);
+    return (s < 0 ? -1 : 1) * (lo + (hi - lo) * std::abs(u(rng)));
+  };
+  for (SensorTruth* s : {&node.accel, &node.gyro}) {
+    const bool accel = s == &node.accel;
+    auto& th = s->thermal;
+    for (int i = 0; i < 3; ++i) {
+      th.bias_tc[0][i] = accel ? signed_in(0.15, 0.3) : signed_in(0.03, 0.06);
+      th.bias_tc[1][i] = (accel ? 0.004 : 0.0008) * u(rng);
+      th.bias_tc[2][i] = (accel ? 4e-5 : 8e-6) * u(rng);
+      th.scale_tc[0][i] = accel ? signed_in(1e-4, 2e-4) : signed_in(2e-4, 4e-4);
+      th.scale_tc[1][i] = (accel ? 2e-6 : 4e-6) * u(rng);
+      th.hysteresis_counts[i] = hysteresis ? (accel ? 0.2 : 0.137) * (0.75 + 0.25 * std::abs(u(rng))) : 0.0;
+    }
+  }
 }
 
 NodeTruth ideal_node(double noise_counts) {

@@ -4,17 +4,46 @@
 //
 //   u   = C · p                         C: cross-axis sensitivity and misalignment
 //   f_i = u_i + q_i u_i² + c_i u_i³     per-axis non-linearity (u in full-scale units)
-//   V_i = clamp(round(O_i + S_i·f_i + noise), ADC range)
+//   V_i = clamp(round(O_i + β_i(ΔT) + h_i·x + S_i·(1 + σ_i(ΔT))·f_i + noise), ADC range)
+//
+// with ΔT = T − T_ref the node's temperature from where O and S hold,
+// β_i(ΔT) = Σ_k bias_tc[k-1]_i ΔT^k (counts) and σ_i(ΔT) = Σ_k scale_tc[k-1]_i ΔT^k
+// (relative), k = 1..3, and a hysteresis: x ∈ [−1, 1] follows the sign of the
+// temperature's last change (+1 after warming, −1 after cooling; node_truth's
+// HysteresisState), so warming and cooling through one temperature differ by 2·h_i.
 //
 // Tests and fixtures draw nodes from this so that every fit can be checked
 // against the parameters that produced the data.
 #include <Eigen/Core>
+#include <array>
+#include <optional>
 #include <random>
 #include <string>
 
 #include "calib/references.hpp"
 
 namespace calbench::devices::sim {
+
+// How a sensor's bias and scale move with temperature (all zero: they do not).
+struct ThermalTruth {
+  double reference_c = 25;  // where offset and sensitivity hold
+  std::array<Eigen::Vector3d, 3> bias_tc{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                         Eigen::Vector3d::Zero()};  // counts / °C^k, k = 1, 2, 3
+  std::array<Eigen::Vector3d, 3> scale_tc{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                          Eigen::Vector3d::Zero()};  // relative / °C^k
+  Eigen::Vector3d hysteresis_counts = Eigen::Vector3d::Zero();       // h_i
+  // β(ΔT) + h·x and σ(ΔT) at a temperature.
+  Eigen::Vector3d bias_shift(double temp_c, double hysteresis_state) const;
+  Eigen::Vector3d scale_shift(double temp_c) const;
+};
+
+// The hysteresis state x: it moves toward +1 while the temperature rises and
+// toward −1 while it falls, by |ΔT| / width_c of the way (a play of width_c).
+struct HysteresisState {
+  double x = 0, width_c = 3;
+  std::optional<double> last_c;
+  double update(double temp_c);
+};
 
 struct SensorTruth {
   Eigen::Matrix3d coupling = Eigen::Matrix3d::Identity();  // C
@@ -25,11 +54,15 @@ struct SensorTruth {
   double full_scale = 1;                                   // unit of u in the non-linearity
   double noise_counts = 0;                                 // white noise, standard deviation
   double adc_min = 0, adc_max = 4095;
+  ThermalTruth thermal;
 
-  // Noise-free, unquantised counts for a physical vector.
+  // Noise-free, unquantised counts for a physical vector (at the reference temperature, or at temp_c).
   Eigen::Vector3d ideal_counts(const Eigen::Vector3d& physical) const;
+  Eigen::Vector3d ideal_counts(const Eigen::Vector3d& physical, double temp_c, double hysteresis_state = 0) const;
   // One sample: noise, rounding and the ADC rails.
   Eigen::Vector3d sample(const Eigen::Vector3d& physical, std::mt19937_64& rng) const;
+  Eigen::Vector3d sample(const Eigen::Vector3d& physical, std::mt19937_64& rng, double temp_c,
+                         double hysteresis_state) const;
 };
 
 struct NodeTruth {
@@ -46,6 +79,14 @@ struct NodeTruth {
 // drawn at random around the datasheet: sensitivity ±4 %, offset ±40 counts,
 // cross-axis ~0.5 %, misalignment ~0.5°, non-linearity up to ~2 % of full scale.
 NodeTruth paper_node(std::uint64_t seed, const std::string& serial = "SIM0001");
+
+// Temperature coefficients like a MEMS part's, drawn from their own stream
+// (paper_node's other draws stay as they were): accelerometer bias 0.15–0.3
+// counts/°C (0.4–0.7 mg/°C) with curvature, scale 1–2·10⁻⁴/°C; gyroscope bias
+// 0.03–0.06 counts/°C (0.01–0.02 °/s/°C), scale 2–4·10⁻⁴/°C. With `hysteresis`,
+// the gyroscope's bias differs by ~0.1 °/s between warming and cooling (and the
+// accelerometer's by ~1 mg), as analog devices' notes show.
+void draw_thermal(NodeTruth& node, std::uint64_t seed, bool hysteresis);
 
 // A node with no error source but noise: datasheet values are the truth.
 NodeTruth ideal_node(double noise_counts = 0);

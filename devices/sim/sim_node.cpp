@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <thread>
 
@@ -84,7 +85,9 @@ class SimNodeLink : public NodeLink {
       if (host_s + n_->opt_.delay_min_ms * 1e-3 > now) break;
       Eigen::Vector3d g, w;
       n_->opt_.world(host_s, g, w);
-      const Eigen::Vector3d a = truth.accel.sample(g, n_->rng_), r = truth.gyro.sample(w, n_->rng_);
+      const double temp = n_->opt_.temperature ? n_->opt_.temperature(host_s) : truth.accel.thermal.reference_c;
+      const double x = n_->hysteresis_.update(temp);
+      const Eigen::Vector3d a = truth.accel.sample(g, n_->rng_, temp, x), r = truth.gyro.sample(w, n_->rng_, temp, x);
       Sample s;
       s.seq = static_cast<std::uint16_t>(n_->next_);
       s.node_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(node_s * 1e6)));
@@ -92,7 +95,7 @@ class SimNodeLink : public NodeLink {
         s.raw[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(a[i]);
         s.raw[static_cast<std::size_t>(3 + i)] = static_cast<std::int16_t>(r[i]);
       }
-      s.temp_centi_c = 2450;
+      s.temp_centi_c = static_cast<std::int16_t>(std::clamp(std::lround(temp * 100), -32768l, 32767l));
       const auto f = encode_frame(s);
       out.insert(out.end(), f.begin(), f.end());
       ++n_->next_;
@@ -116,13 +119,14 @@ std::unique_ptr<NodeLink> SimNode::link() {
   return std::make_unique<SimNodeLink>(this);
 }
 
-std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock) {
+std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock, bool hysteresis) {
   std::vector<std::shared_ptr<SimNode>> out;
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1, 1);
   for (int i = 0; i < count; ++i) {
     SimNodeOptions o;
     o.truth = paper_node(seed * 1000 + static_cast<std::uint64_t>(i), fmt::format("SIM{:04}", i + 1));
+    draw_thermal(o.truth, seed * 1000 + static_cast<std::uint64_t>(i), hysteresis);
     o.clock.offset_s = 100 + 50 * u(rng);  // nodes booted at different times
     o.clock.drift_ppm = 50 * u(rng);
     o.seed = seed * 7919 + static_cast<std::uint64_t>(i);

@@ -31,6 +31,8 @@ struct SimNodeOptions {
   std::uint64_t seed = 1;
   // What the node feels at a host time: gravity direction (node axes) and rate (deg/s).
   std::function<void(double host_s, Eigen::Vector3d& gravity, Eigen::Vector3d& rate_dps)> world;
+  // The node's temperature at a host time (°C); none: its truth's reference temperature.
+  std::function<double(double host_s)> temperature;
 };
 
 class SimNode {
@@ -53,9 +55,12 @@ class SimNode {
   int rate_hz_ = 0;
   double start_node_s_ = 0;
   std::uint64_t next_ = 0;  // index of the next sample to emit
+  HysteresisState hysteresis_;
 };
 
-// Fills `count` simulated nodes with serials SIM0001... drawn with paper_node().
-std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock);
+// Fills `count` simulated nodes with serials SIM0001... drawn with paper_node()
+// and draw_thermal() (their temperature coefficients, and a hysteresis when asked).
+std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock,
+                                                     bool hysteresis = false);
 
 }  // namespace calbench::devices::sim

@@ -57,6 +57,7 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
   const double dt = 1.0 / opt.sample_rate_hz;
   double t = 0;
   std::size_t line = 2;
+  for (const auto& seg : plan) out.recording.has_temp |= seg.temp_c.has_value();
   for (const auto& seg : plan) {
     calib::SegmentReference ref;
     ref.name = seg.name;
@@ -91,14 +92,27 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
       }
       calib::RecordingRow row;
       row.t = t + tk;
-      row.acc = node.accel.sample(gk, rng);
-      row.gyr = node.gyro.sample(w, rng);
+      const double temp = seg.temp_c.value_or(node.accel.thermal.reference_c);
+      row.acc = node.accel.sample(gk, rng, temp, seg.hysteresis_state);
+      row.gyr = node.gyro.sample(w, rng, temp, seg.hysteresis_state);
+      row.temp_c = temp;
       row.line = static_cast<std::uint32_t>(line++);
       out.recording.add_row(row, seg.name);
     }
     t += static_cast<double>(samples) * dt + 1.0;  // a second between segments to move the node
     out.references.segments.push_back(ref);
   }
+  return out;
+}
+
+std::vector<SegmentPlan> at_temperatures(const std::vector<SegmentPlan>& plan, const std::vector<double>& temps_c) {
+  std::vector<SegmentPlan> out;
+  for (const double temp : temps_c)
+    for (auto seg : plan) {
+      seg.name = fmt::format("{}@{:g}", seg.name, temp);
+      seg.temp_c = temp;
+      out.push_back(std::move(seg));
+    }
   return out;
 }
 

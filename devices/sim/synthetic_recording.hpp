@@ -5,6 +5,7 @@
 // demo recording in fixtures/.
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,10 @@ struct SegmentPlan {
   calib::SegmentUse use = calib::SegmentUse::fit;
   int tilt_axis = 0;
   double seconds = 1.0;
+  // The node's temperature through the segment (none: its truth's reference
+  // temperature), and the hysteresis state it is in (node_truth.hpp).
+  std::optional<double> temp_c;
+  double hysteresis_state = 0;
 };
 
 struct SynthesisOptions {
@@ -48,6 +53,10 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
 // 10° from 0° to 180°; spins at ±200 and ±270 deg/s about each axis with
 // held-out rates 100, -150 and 300 deg/s; one 360° rotation about each axis.
 std::vector<SegmentPlan> paper_protocol(double seconds_per_segment = 1.0);
+
+// A plan at several temperatures: `plan` repeated at each of `temps_c`, its
+// segments named NAME@T (e.g. x_up@10) and kept as `use` says.
+std::vector<SegmentPlan> at_temperatures(const std::vector<SegmentPlan>& plan, const std::vector<double>& temps_c);
 
 // Only the six faces (each axis along ±g), for two-point cases.
 std::vector<SegmentPlan> six_faces(double seconds_per_segment = 1.0);

@@ -1,0 +1,100 @@
+// `thermal` on the simulated bench (issue 15): the nodes' bias and scale move
+// with their temperature (node_truth.hpp); at the held-out temperature the
+// thermal-full calibration is judged against the truth next to `full` fitted
+// and verified at that one temperature, `full` fitted at 25 °C, and
+// thermal-bias (bias only, as ArduPilot and PX4).
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "calib/metrics.hpp"
+#include "devices/sim/sim_node.hpp"
+#include "tests/held_out.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using nlohmann::json;
+
+namespace {
+
+constexpr double kHeldOutC = 17.5;
+
+// quick's steps after one soak at `celsius`: `full` fitted and verified at one temperature.
+std::string quick_at(double celsius) {
+  std::string text = test::read_file(std::filesystem::path(CALBENCH_SOURCE_DIR) / "fixtures/procedures/quick.yaml");
+  const auto name = text.find("procedure: quick");
+  text.replace(name, 16, "procedure: quick-at-one-temperature");
+  const auto steps = text.find("steps:\n") + 7;
+  text.insert(steps, fmt::format("  - soak: {{name: soak, set_point_c: {}, hold_s: 900}}\n", celsius));
+  return text;
+}
+
+struct Pooled {
+  double tilt_ss = 0, worst_rate = 0;
+  int nodes = 0;
+  void add(const test::HeldOutScores& s) {
+    tilt_ss += s.tilt_rmse_deg * s.tilt_rmse_deg;
+    worst_rate = std::max(worst_rate, s.worst_rate_pct);
+    ++nodes;
+  }
+  double tilt() const { return std::sqrt(tilt_ss / nodes); }
+};
+
+}  // namespace
+
+TEST(Thermal, ThermalFullAtTheHeldOutTemperatureIsAsGoodAsAFitThere) {
+  test::TempDir tmp;
+  const auto thermal = tmp.path() / "thermal", one = tmp.path() / "one";
+  auto t = test::run_calbench(fmt::format("run thermal --out '{}' --sim 4 --seed 3", thermal.string()));
+  ASSERT_EQ(t.exit_code, 0) << t.err;
+  EXPECT_NE(t.out.find("chamber back at its safe set point 25.00 °C"), std::string::npos) << t.out;
+  test::write_file(tmp.path() / "one.yaml", quick_at(kHeldOutC));
+  auto o = test::run_calbench(
+      fmt::format("run '{}' --out '{}' --sim 4 --seed 3", (tmp.path() / "one.yaml").string(), one.string()));
+  ASSERT_EQ(o.exit_code, 0) << o.err;
+  // The calibrations' own errors at the held-out temperature: the true node's
+  // noise-free counts at 17.5 °C, for paper's held-out directions and rates.
+  const auto nodes = devices::sim::make_sim_nodes(4, 3, [] { return 0.0; });
+  Pooled thermal_full, one_temperature, full_at_25, thermal_bias;
+  for (int n = 1; n <= 4; ++n) {
+    const std::string serial = fmt::format("SIM{:04}", n);
+    SCOPED_TRACE(serial);
+    const auto& truth = nodes[static_cast<std::size_t>(n - 1)]->options().truth;
+    auto judge = [&](const std::filesystem::path& file) {
+      return test::calibration_error_alone(test::load_calibration(file), truth, test::paper_held_out_gravity(),
+                                           test::paper_held_out_rates(), kHeldOutC);
+    };
+    const auto tf = judge(thermal / (serial + ".thermal-full.calib.json"));
+    const auto one_t = judge(one / (serial + ".full.calib.json"));
+    const auto f25 = judge(thermal / (serial + ".full.calib.json"));
+    const auto tb = judge(thermal / (serial + ".thermal-bias.calib.json"));
+    std::cout << fmt::format(
+        "[thermal] {}: tilt RMSE thermal-full {:.4f}°, full at 17.5 °C {:.4f}°, full at 25 °C {:.4f}°, "
+        "thermal-bias {:.4f}°; worst rate thermal-full {:.3f} %, at 17.5 °C {:.3f} %, at 25 °C {:.3f} %, "
+        "thermal-bias {:.3f} %\n",
+        serial, tf.tilt_rmse_deg, one_t.tilt_rmse_deg, f25.tilt_rmse_deg, tb.tilt_rmse_deg, tf.worst_rate_pct,
+        one_t.worst_rate_pct, f25.worst_rate_pct, tb.worst_rate_pct);
+    thermal_full.add(tf);
+    one_temperature.add(one_t);
+    full_at_25.add(f25);
+    thermal_bias.add(tb);
+    // The thermal model corrects the scale that bias-only compensation leaves.
+    EXPECT_LT(tf.worst_rate_pct, tb.worst_rate_pct);
+  }
+  // Over the four nodes: within 1.2x of a fit at that temperature; the model fitted at 25 °C at least 5x worse.
+  EXPECT_LE(thermal_full.tilt(), 1.2 * one_temperature.tilt());
+  EXPECT_LE(thermal_full.worst_rate, 1.2 * one_temperature.worst_rate);
+  EXPECT_GE(full_at_25.tilt(), 5 * thermal_full.tilt());
+  EXPECT_GE(full_at_25.worst_rate, 5 * thermal_full.worst_rate);
+  // thermal-bias in between on the gyroscope: its bias follows temperature, its scale does not.
+  EXPECT_GT(thermal_bias.worst_rate, thermal_full.worst_rate);
+  EXPECT_LT(thermal_bias.worst_rate, full_at_25.worst_rate);
+  std::cout << fmt::format(
+      "[thermal] over 4 nodes at {} °C: tilt RMSE thermal-full {:.4f}°, full at {} °C {:.4f}°, full at 25 °C "
+      "{:.4f}°, thermal-bias {:.4f}°; worst rate {:.3f} %, {:.3f} %, {:.3f} %, {:.3f} %\n",
+      kHeldOutC, thermal_full.tilt(), kHeldOutC, one_temperature.tilt(), full_at_25.tilt(), thermal_bias.tilt(),
+      thermal_full.worst_rate, one_temperature.worst_rate, full_at_25.worst_rate, thermal_bias.worst_rate);
+}
