@@ -72,6 +72,7 @@ class Child {
     if (to_ >= 0) close(to_);
     to_ = -1;
   }
+  void signal(int sig) { ::kill(pid_, sig); }
   int wait() {
     int status = 0;
     waitpid(pid_, &status, 0);
@@ -101,6 +102,22 @@ struct Simulator {
         "turntable: {{profile: oriental-az, port: \"{0}\", unit: {2}}}\n{3}",
         endpoints["tcp"].get<std::string>(), endpoints["inclinometer"]["unit"].get<int>(),
         endpoints["turntable"]["unit"].get<int>(), nodes);
+  }
+  // The same with the simulator's chamber, allowed 0-60 °C and left at 22 °C.
+  std::string bench_with_chamber_yaml(const std::string& nodes) const {
+    return bench_yaml(nodes) +
+           fmt::format(
+               "chamber: {{profile: watlow-ez-zone-pm, port: \"{}\", unit: {}, min_c: 0, max_c: 60, "
+               "safe_c: 22}}\n",
+               endpoints["tcp"].get<std::string>(), endpoints["chamber"]["unit"].get<int>());
+  }
+  // The chamber's set point, as `calbench read chamber` (a process of its own) reads it.
+  double chamber_set_point() const {
+    auto r =
+        test::run_calbench(fmt::format("read chamber --profile watlow-ez-zone-pm --port '{}' --unit {} --json",
+                                       endpoints["tcp"].get<std::string>(), endpoints["chamber"]["unit"].get<int>()));
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return r.exit_code == 0 ? json::parse(r.out)["set_point_c"].get<double>() : NAN;
   }
   // The technician's hands: the bracket (and the inclinometer on it) tilted.
   void tilt(double x, double y) {
@@ -305,4 +322,115 @@ TEST(Check, TheSimulatorsControlAndTheRehearsalsFieldsRefuseNonsense) {
   r = test::run_calbench("check");
   EXPECT_EQ(r.exit_code, 106);  // CLI11's code for a missing required option
   EXPECT_NE(r.err.find("--bench is required"), std::string::npos) << r.err;
+}
+
+namespace {
+
+// A soak the simulated chamber (22 °C, 2 min to settle) cannot finish quickly.
+std::string soak_procedure(double max_wait_s, double hold_s = 60) {
+  return fmt::format(R"(procedure: soak-then-pose
+steps:
+  - soak: {{name: warm, set_point_c: 50, tolerance_c: 0.5, hold_s: {}, max_wait_s: {}}}
+  - pose: {{name: z_up, gravity: [0, 0, 1]}}
+  - capture: {{seconds: 0.4}}
+)",
+                     hold_s, max_wait_s);
+}
+
+}  // namespace
+
+TEST(Chamber, ASoakThatNeverSettlesIsAnErrorNamingTheChamberAndLeavesItSafe) {
+  test::TempDir tmp;
+  Simulator sim;
+  ASSERT_TRUE(sim.endpoints.contains("chamber")) << sim.endpoints.dump();
+  test::write_file(tmp.path() / "bench.yaml", sim.bench_with_chamber_yaml("nodes: {simulated: 2}\n"));
+  test::write_file(tmp.path() / "soak.yaml", soak_procedure(2, 1));
+  auto r = test::run_calbench(fmt::format("run '{}' --bench '{}' --yes --out '{}'", (tmp.path() / "soak.yaml").string(),
+                                          (tmp.path() / "bench.yaml").string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("ERROR in step 'warm' (soak, line 3): "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(fmt::format("unit {}", sim.endpoints["chamber"]["unit"].get<int>())), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("the chamber did not settle at 50 ± 0.5 °C within 2 s (it reads "), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("chamber back at its safe set point 22.00 °C"), std::string::npos) << r.out;
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 22);
+}
+
+TEST(Chamber, SigtermAndCtrlCDuringASoakLeaveTheChamberAtItsSafeSetPoint) {
+  for (const int sig : {SIGTERM, SIGINT}) {
+    SCOPED_TRACE(sig == SIGTERM ? "SIGTERM" : "SIGINT");
+    test::TempDir tmp;
+    Simulator sim;
+    test::write_file(tmp.path() / "bench.yaml", sim.bench_with_chamber_yaml("nodes: {simulated: 2}\n"));
+    test::write_file(tmp.path() / "soak.yaml", soak_procedure(600));
+    Child run({"run", (tmp.path() / "soak.yaml").string(), "--bench", (tmp.path() / "bench.yaml").string(), "--yes",
+               "--json", "--out", (tmp.path() / "s").string()});
+    // Until the run says it set the chamber; the chamber then holds 50 °C.
+    std::string l;
+    bool set = false;
+    while (!set && run.line(l)) {
+      const auto e = json::parse(l, nullptr, false);
+      set = e.is_object() && e.value("event", "") == "chamber" && e.value("state", "") == "set";
+    }
+    ASSERT_TRUE(set);
+    EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 50);
+    run.signal(sig);
+    std::string rest;
+    while (run.line(l)) rest += l;
+    EXPECT_EQ(run.wait(), 75) << rest;  // interrupted as asked
+    EXPECT_NE(rest.find(R"("set_point_c":22.0,"state":"safe")"), std::string::npos) << rest;
+    EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 22);
+    // The journal says so too, and the soak is not done: a resume soaks.
+    const std::string journal = test::read_file(tmp.path() / "s" / "journal.jsonl");
+    EXPECT_NE(journal.find(R"("event":"chamber_safe")"), std::string::npos) << journal;
+    EXPECT_EQ(journal.find(R"("step":"warm")"), std::string::npos) << journal;
+  }
+}
+
+TEST(Chamber, ASoakOnABenchWithoutAChamberIsRefusedBeforeAnythingMoves) {
+  test::TempDir tmp;
+  Simulator sim;
+  test::write_file(tmp.path() / "bench.yaml", sim.bench_yaml("nodes: {simulated: 2}\n"));
+  test::write_file(tmp.path() / "soak.yaml", soak_procedure(600));
+  auto r = test::run_calbench(fmt::format("run '{}' --bench '{}' --yes --out '{}'", (tmp.path() / "soak.yaml").string(),
+                                          (tmp.path() / "bench.yaml").string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error: procedure 'soak-then-pose' soaks a thermal chamber (step 'warm', line 3), but this "
+                       "bench has none: add `chamber:` to the bench file (docs/bench-file.md)"),
+            std::string::npos)
+      << r.err;
+  // Nothing was captured.
+  EXPECT_FALSE(fs::exists(tmp.path() / "s" / "captures" / "z_up"));
+}
+
+TEST(Chamber, ReadSetAndStopFromTheCommandLine) {
+  Simulator sim;
+  const std::string at =
+      fmt::format("--profile watlow-ez-zone-pm --port '{}' --unit {}", sim.endpoints["tcp"].get<std::string>(),
+                  sim.endpoints["chamber"]["unit"].get<int>());
+  auto read = test::run_calbench("read chamber " + at);
+  EXPECT_EQ(read.exit_code, 0) << read.err;
+  EXPECT_EQ(read.out.rfind("air 22.", 0), 0u) << read.out;
+  auto set = test::run_calbench("chamber set 40 " + at);
+  EXPECT_EQ(set.exit_code, 0) << set.err;
+  EXPECT_EQ(set.out, "set point 40.00 °C (back to safe with `calbench chamber ... stop`)\n");
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 40);
+  // Beyond the allowed range: clamped, and said.
+  auto hot = test::run_calbench("chamber set 120 --max 60 " + at);
+  EXPECT_EQ(hot.exit_code, 0) << hot.err;
+  EXPECT_NE(hot.err.find("120 °C is outside the allowed -40..60 °C: the set point is 60 °C"), std::string::npos)
+      << hot.err;
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 60);
+  auto stop = test::run_calbench("chamber stop --safe 23 " + at);
+  EXPECT_EQ(stop.exit_code, 0) << stop.err;
+  EXPECT_EQ(stop.out, "the chamber is set to its safe set point 23.00 °C\n");
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 23);
+  auto bad = test::run_calbench("chamber set 30 --min 50 --max 40 " + at);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(bad.err, "error: the chamber's range 50..40 °C must be two numbers, the first below the second\n");
+  // A turntable's profile is not a chamber's.
+  auto wrong = test::run_calbench(
+      fmt::format("read chamber --profile oriental-az --port '{}'", sim.endpoints["tcp"].get<std::string>()));
+  EXPECT_EQ(wrong.exit_code, 1);
+  EXPECT_NE(wrong.err.find("profile oriental-az is a turntable, not a chamber"), std::string::npos) << wrong.err;
 }

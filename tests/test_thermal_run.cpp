@@ -5,10 +5,16 @@
 // thermal-bias (bias only, as ArduPilot and PX4).
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
 
 #include "calib/metrics.hpp"
 #include "devices/sim/sim_node.hpp"
@@ -97,4 +103,73 @@ TEST(Thermal, ThermalFullAtTheHeldOutTemperatureIsAsGoodAsAFitThere) {
       "{:.4f}°, thermal-bias {:.4f}°; worst rate {:.3f} %, {:.3f} %, {:.3f} %, {:.3f} %\n",
       kHeldOutC, thermal_full.tilt(), kHeldOutC, one_temperature.tilt(), full_at_25.tilt(), thermal_bias.tilt(),
       thermal_full.worst_rate, one_temperature.worst_rate, full_at_25.worst_rate, thermal_bias.worst_rate);
+}
+
+namespace {
+
+std::vector<json> journal(const std::filesystem::path& session) {
+  std::istringstream in(test::read_file(session / "journal.jsonl"));
+  std::vector<json> out;
+  for (std::string line; std::getline(in, line);) {
+    auto j = json::parse(line, nullptr, false);
+    if (j.is_object()) out.push_back(std::move(j));
+  }
+  return out;
+}
+
+std::size_t steps_done(const std::filesystem::path& session) {
+  std::size_t n = 0;
+  for (const auto& j : journal(session)) n += j.value("event", "") == "step_done";
+  return n;
+}
+
+}  // namespace
+
+TEST(Thermal, AfterKillNineResumeSoaksAgainBeforeTheNextCapture) {
+  test::TempDir tmp;
+  std::string proc = "procedure: soak-then-poses\nsteps:\n  - soak: {name: warm, set_point_c: 40, hold_s: 900}\n";
+  for (int i = 0; i < 60; ++i)
+    proc += fmt::format("  - pose: {{name: p{:02}, gravity: [0, 0, 1]}}\n  - capture: {{seconds: 2}}\n", i);
+  test::write_file(tmp.path() / "p.yaml", proc);
+  const auto dir = tmp.path() / "s";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string cmd =
+        fmt::format("exec '{}' run '{}' --out '{}' --sim 2 >/dev/null 2>&1", test::calbench_binary().string(),
+                    (tmp.path() / "p.yaml").string(), dir.string());
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  // kill -9 once the soak and two poses are done: the chamber is left at 40 °C, the process gone.
+  for (int i = 0; i < 5000; ++i) {
+    if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= 3) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  ASSERT_FALSE(std::filesystem::exists(dir / "summary.json")) << "the run finished before it was killed";
+  const std::size_t before = steps_done(dir);
+  auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("soaking again at 40.00 °C before the next capture: the temperature a stopped run left is "
+                       "not trusted"),
+            std::string::npos)
+      << r.out;
+  // The journal: the soak done once, soaked again on resume, and every capture after it at 40 °C
+  // (a fresh simulated chamber starts at 25 °C: without the soak they would be there).
+  int soaks = 0, again = 0;
+  std::size_t seen = 0;
+  for (const auto& j : journal(dir)) {
+    if (j.value("event", "") == "soak_again") ++again;
+    if (j.value("event", "") != "step_done") continue;
+    ++seen;
+    if (j["step"] == "warm") ++soaks;
+    if (seen <= before || !j.contains("stats")) continue;
+    for (const auto& [serial, st] : j["stats"].items())
+      EXPECT_NEAR(st["temperature_c"].get<double>(), 40, 0.5) << j["step"] << " " << serial;
+  }
+  EXPECT_EQ(soaks, 1);
+  EXPECT_EQ(again, 1);
+  EXPECT_EQ(seen, 61u);
 }
