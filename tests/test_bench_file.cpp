@@ -33,6 +33,28 @@ TEST(BenchFile, ExampleLab) {
   EXPECT_TRUE(b->node_to_fixture.isIdentity());
 }
 
+TEST(BenchFile, AChamberWithItsRangeAndSafeSetPoint) {
+  const std::string chamber = "chamber: {profile: watlow-ez-zone-pm, port: \"tcp://127.0.0.1:1502\", unit: 3, ";
+  auto b = parse_bench_file("bench: b\n" + kIncl + kTable + chamber + "min_c: 0, max_c: 60, safe_c: 22}\n", "b.yaml");
+  ASSERT_TRUE(b) << b.error().message;
+  ASSERT_TRUE(b->chamber);
+  EXPECT_EQ(b->chamber->instrument.profile.model, "watlow-ez-zone-pm");
+  EXPECT_EQ(b->chamber->instrument.unit, 3);
+  EXPECT_DOUBLE_EQ(b->chamber->limits.max_c, 60);
+  EXPECT_DOUBLE_EQ(b->chamber->limits.safe_c, 22);
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + chamber + "min_c: 0, max_c: 60}\n"),
+            "bench.yaml:4: chamber needs min_c and max_c (the set points this bench allows) and safe_c (where it is "
+            "left)");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + chamber + "min_c: 0, max_c: 60, safe_c: 80}\n"),
+            "bench.yaml:4: chamber: the chamber's safe set point 80 °C must be within its range 0..60 °C");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable + chamber + "min_c: 0, max_c: 60, safe_c: 20, gear: 2}\n"),
+            "bench.yaml:4: unknown field 'gear' in chamber (allowed: calibrated, max_c, min_c, port, profile, "
+            "retries, safe_c, timeout_ms, unit)");
+  EXPECT_EQ(error("bench: b\n" + kIncl + kTable +
+                  "chamber: {profile: oriental-az, port: \"tcp://127.0.0.1:1\", min_c: 0, max_c: 60, safe_c: 20}\n"),
+            "bench.yaml:4: chamber.profile oriental-az is a turntable profile");
+}
+
 TEST(BenchFile, BadFilesNameFileLineAndField) {
   EXPECT_EQ(error("bench: b\n" + kTable), "bench.yaml:1: the bench file has no 'inclinometer'");
   EXPECT_EQ(error("bench: b\ninclinometer: {profile: oriental-az, port: \"tcp://127.0.0.1:1\"}\n" + kTable),

@@ -76,6 +76,32 @@ TEST(Procedures, ShortFullProcedure) {
     }
 }
 
+TEST(Procedures, Thermal) {
+  const auto p = load("thermal");
+  std::vector<double> soaks;
+  for (const auto& s : p.steps)
+    if (const auto* sk = std::get_if<SoakStep>(&s.kind)) soaks.push_back(sk->set_point_c);
+  // Four temperatures fitted from 10 to 45 °C, held-out checks at 17.5 °C between them.
+  EXPECT_EQ(soaks, (std::vector<double>{25, 10, 17.5, 35, 45}));
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 4 * 14);
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 4 * 18);
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::verify), 3);
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::verify), 3);
+}
+
+TEST(Procedures, BadSoaksNameTheField) {
+  EXPECT_EQ(error(kHead + "  - soak: {name: s, tolerance_c: 1}\n"), "proc.yaml:3: step 1 (soak) has no 'set_point_c'");
+  EXPECT_EQ(error(kHead + "  - soak: {set_point_c: 500}\n"),
+            "proc.yaml:3: step 1 (soak).set_point_c must be from -200 to 200 °C, not 500");
+  EXPECT_EQ(error(kHead + "  - soak: {set_point_c: 30, hold_s: 900, max_wait_s: 600}\n"),
+            "proc.yaml:3: step 1 (soak): hold_s must be shorter than max_wait_s, or the chamber can never settle");
+  EXPECT_EQ(error(kHead + "  - soak: {set_point_c: 30, tolerance_c: 0}\n"),
+            "proc.yaml:3: step 1 (soak).tolerance_c must be above 0 and at most 10 °C, not 0");
+  EXPECT_EQ(error(kHead + "  - soak: {set_point_c: 30, ramp: 2}\n"),
+            "proc.yaml:3: unknown field 'ramp' in step 1 (soak) (allowed: hold_s, limits, max_wait_s, name, "
+            "set_point_c, settle, tolerance_c, use)");
+}
+
 TEST(Procedures, BadFilesNameFileLineAndField) {
   EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - wiggle: {}\n"),
             "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify, soak)");
