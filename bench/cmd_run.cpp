@@ -126,6 +126,7 @@ Runner add_run_command(CLI::App& app) {
   struct Args {
     std::string procedure = "paper", out, bench_file;
     std::uint64_t seed = 1;
+    bool hysteresis = false;
     int sim = 0, rate = 200;  // sim 0: 4 on the simulated bench, the bench file's own nodes with --bench
     bool json = false, yes = false, plan = false;
     StoreOptions store;
@@ -140,6 +141,10 @@ Runner add_run_command(CLI::App& app) {
   cmd->add_option("--out", a->out, "session folder (default: sessions/<procedure>-<time>)");
   // A real bench has no seed and its nodes are the ones connected.
   cmd->add_option("--seed", a->seed, "seed of the simulated world")->default_val(1)->excludes(bench_opt);
+  cmd->add_flag("--hysteresis", a->hysteresis,
+                "simulated bench: the nodes' bias differs between warming and cooling (~0.1 °/s, ~1 mg), which no "
+                "polynomial in temperature removes")
+      ->excludes(bench_opt);
   cmd->add_option("--sim", a->sim,
                   "simulated nodes in the bracket (default 4); with --bench, a rehearsal: the bench's real "
                   "instruments with N simulated nodes (docs/bench-file.md)")
@@ -168,6 +173,7 @@ Runner add_run_command(CLI::App& app) {
     request.procedure = a->procedure;
     request.bench_file = a->bench_file;
     request.seed = a->seed;
+    request.hysteresis = a->hysteresis;
     request.nodes = a->sim ? a->sim : a->bench_file.empty() ? 4 : 0;
     request.rate_hz = a->rate;
     request.out = a->out;

@@ -53,6 +53,7 @@ SimBenchOptions sim_options(const ManifestBench& b) {
   o.rate_hz = b.rate_hz;
   o.inclinometer = b.inclinometer;
   o.turntable = b.turntable;
+  o.hysteresis = b.hysteresis;
   return o;
 }
 
@@ -122,11 +123,13 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     };
     manifest.instruments = {{"inclinometer", instrument(bf->first.inclinometer)},
                             {"turntable", instrument(bf->first.turntable)}};
+    if (bf->first.chamber) manifest.instruments["chamber"] = instrument(bf->first.chamber->instrument);
   } else {
     SimBenchOptions o;
     o.seed = request.seed;
     o.nodes = request.nodes;
     o.rate_hz = request.rate_hz;
+    o.hysteresis = request.hysteresis;
     bench = open_simulated(o);
     manifest.bench.kind = "simulated";
     manifest.bench.seed = o.seed;
@@ -134,8 +137,10 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     manifest.bench.rate_hz = o.rate_hz;
     manifest.bench.inclinometer = o.inclinometer;
     manifest.bench.turntable = o.turntable;
+    manifest.bench.hysteresis = o.hysteresis;
     manifest.instruments = {{"inclinometer", {{"profile", o.inclinometer}, {"port", "simulated"}}},
-                            {"turntable", {{"profile", o.turntable}, {"port", "simulated"}}}};
+                            {"turntable", {{"profile", o.turntable}, {"port", "simulated"}}},
+                            {"chamber", {{"profile", o.chamber}, {"port", "simulated"}}}};
   }
   if (!bench) return tl::unexpected(bench.error());
   const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());

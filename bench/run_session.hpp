@@ -24,6 +24,7 @@ struct RunRequest {
   int nodes = 4;                    // simulated nodes: on the simulated bench; with a bench file, 0 = its
                                     // own nodes, N = a rehearsal with N simulated ones (engine/rehearsal.hpp)
   int rate_hz = 200;
+  bool hysteresis = false;       // simulated bench only: the nodes' bias hysteresis
   std::string out;               // empty: sessions/<procedure>-<UTC time>
   std::shared_ptr<Operator> op;  // places the bracket on a real bench
   std::string operator_name;     // who runs it (`--operator`, else the login name)

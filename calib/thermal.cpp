@@ -109,10 +109,7 @@ Observations corrected(const Observations& obs, Sensor sensor, const ThermalCorr
   return out;
 }
 
-namespace {
-
-// The counts a model gives a physical vector: its inverse. The per-axis
-// non-linearity w = u + q u² + c u³ is inverted by Newton's method from u = w.
+// The per-axis non-linearity w = u + q u² + c u³ is inverted by Newton's method from u = w.
 std::optional<Eigen::Vector3d> counts_for(const SensorModel& model, const Eigen::Vector3d& physical) {
   if (const auto* l = std::get_if<PerAxisLinear>(&model))
     return Eigen::Vector3d(l->offset + l->sensitivity.cwiseProduct(physical));
@@ -132,6 +129,8 @@ std::optional<Eigen::Vector3d> counts_for(const SensorModel& model, const Eigen:
   }
   return v;
 }
+
+namespace {
 
 Eigen::Vector3d model_offset(const SensorModel& model) {
   if (const auto* l = std::get_if<PerAxisLinear>(&model)) return l->offset;

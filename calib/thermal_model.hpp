@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "calib/observations.hpp"
+#include "calib/sensor_model.hpp"
 
 namespace calbench::calib {
 
@@ -71,6 +72,9 @@ bool spans_temperatures(const Observations& obs);
 std::optional<double> reference_temperature(const Observations& obs);
 // The fit segments within kSoakBandC of `reference_c`, and every held-out segment.
 Observations at_one_temperature(const Observations& obs, double reference_c);
+// The counts a linear or matrix model gives a physical vector (its inverse); none for piecewise.
+std::optional<Eigen::Vector3d> counts_for(const SensorModel& model, const Eigen::Vector3d& physical);
+
 // Every sample of one sensor brought to the reference temperature (each with its own temperature).
 Observations corrected(const Observations& obs, Sensor sensor, const ThermalCorrection& correction);
 

@@ -6,22 +6,13 @@
 #include <map>
 #include <set>
 
+#include "reports/cells.hpp"
 #include "reports/report.hpp"
 
 namespace calbench::reports {
 using nlohmann::json;
 
 namespace {
-
-Cell text(std::string s, bool flag = false) {
-  return Cell{std::move(s), std::nullopt, flag};
-}
-Cell number(double v, int precision) {
-  return Cell{fmt::format("{:.{}f}", v, precision), v, false};
-}
-Cell general(double v) {
-  return Cell{fmt::format("{:.6g}", v), v, false};
-}
 // As `calbench compare` prints it: the value when something was scored, else "-".
 Cell scored(std::size_t count, double v, int precision) {
   if (count == 0 || std::isnan(v)) return text("-");
@@ -412,6 +403,7 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     for (const auto& w : n.comparison.warnings) sec.summary.push_back("warning: " + w);
     accel_part(n, sec);
     gyro_part(n, sec);
+    thermal_part(n, sec);
     parameters_part(n, sec);
     verdicts_part(n, sec);
     r.nodes.push_back(std::move(sec));

@@ -82,9 +82,10 @@ TEST(Procedures, Thermal) {
   for (const auto& s : p.steps)
     if (const auto* sk = std::get_if<SoakStep>(&s.kind)) soaks.push_back(sk->set_point_c);
   // Four temperatures fitted from 10 to 45 °C, held-out checks at 17.5 °C between them.
-  EXPECT_EQ(soaks, (std::vector<double>{25, 10, 17.5, 35, 45}));
-  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 4 * 14);
-  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 4 * 18);
+  // and 25 °C again after cooling (faces and ±200 °/s), where a hysteresis shows.
+  EXPECT_EQ(soaks, (std::vector<double>{25, 10, 17.5, 35, 45, 25}));
+  EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::fit), 4 * 14 + 6);
+  EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::fit), 4 * 18 + 6);
   EXPECT_EQ(count<PoseStep>(p, calib::SegmentUse::verify), 3);
   EXPECT_EQ(count<SpinStep>(p, calib::SegmentUse::verify), 3);
 }

@@ -113,7 +113,7 @@ TEST(JournalRecords, AStepRecordReadsBackToWhatWasWritten) {
   r.stats["SIM0002"] = {};  // fewer than two samples: no statistics
   r.reference = StepReference{calib::ReferenceKind::rate, Eigen::Vector3d(0, 0, 200)};
   r.recaptures = 2;
-  r.truth = StepTruth{Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0, 0, 199.5)};
+  r.truth = StepTruth{Eigen::Vector3d::UnitZ(), Eigen::Vector3d(0, 0, 199.5), std::nullopt};
   r.checks = std::map<std::string, std::vector<calib::Verdict>>{
       {"SIM0001", {calib::Verdict{"spin_z", "noise_counts", 2.5, std::nullopt, 5.0, "PASS"}}}};
   r.clock_s = 12.25;
@@ -211,7 +211,7 @@ TEST(RunRecords, SummaryAndTruthCarryASchemaAndReadBack) {
             "bad.json: field 'nodes[0].serial' must be a string");
 
   SessionTruth truth;
-  truth.nodes["SIM0001"]["x_up"] = StepTruth{Eigen::Vector3d::UnitX(), Eigen::Vector3d::Zero()};
+  truth.nodes["SIM0001"]["x_up"] = StepTruth{Eigen::Vector3d::UnitX(), Eigen::Vector3d::Zero(), std::nullopt};
   const auto tj = to_json(truth);
   EXPECT_EQ(tj["schema"], 1);
   EXPECT_EQ(tj["nodes"]["SIM0001"]["x_up"]["acc_g"], nlohmann::json::parse("[1.0, 0.0, 0.0]"));

@@ -173,3 +173,58 @@ TEST(Thermal, AfterKillNineResumeSoaksAgainBeforeTheNextCapture) {
   EXPECT_EQ(again, 1);
   EXPECT_EQ(seen, 61u);
 }
+
+namespace {
+
+// Over the nodes and axes, the mean of what the gyroscope's thermal-full compensation leaves at
+// 25 °C on the first soak minus what it leaves on the last (reached by cooling), in counts,
+// read from the report's table.
+double left_at_25_first_minus_cooling(const std::filesystem::path& session) {
+  auto r = test::run_calbench(fmt::format("report '{}' --json", session.string()));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  const auto j = json::parse(r.out);
+  double sum = 0;
+  int n = 0;
+  for (const auto& node : j["nodes"])
+    for (const auto& t : node["tables"]) {
+      if (t["id"] != "gyro_thermal") continue;
+      const json *first = nullptr, *cooled = nullptr;
+      for (const auto& row : t["rows"]) {
+        if (std::abs(row[0].get<double>() - 25) > 1) continue;
+        (row[1] == "first" ? first : cooled) = &row;
+      }
+      EXPECT_TRUE(first && cooled) << t.dump();
+      if (!first || !cooled) continue;
+      for (int a = 0; a < 3; ++a, ++n) sum += (*first)[9 + a].get<double>() - (*cooled)[9 + a].get<double>();
+    }
+  return n ? sum / n : NAN;
+}
+
+}  // namespace
+
+TEST(Thermal, WithAHysteresisTheReportShowsWhatNoPolynomialRemoves) {
+  test::TempDir tmp;
+  const auto plain = tmp.path() / "plain", hyst = tmp.path() / "hysteresis";
+  ASSERT_EQ(test::run_calbench(fmt::format("run thermal --out '{}' --sim 2", plain.string())).exit_code, 0);
+  auto h = test::run_calbench(fmt::format("run thermal --out '{}' --sim 2 --hysteresis", hyst.string()));
+  ASSERT_EQ(h.exit_code, 0) << h.err;
+  // The simulated gyroscopes' bias is 0.10-0.14 counts higher after warming than after cooling:
+  // 25 °C reached from the room and from 45 °C differ by about that, after the compensation.
+  const double with = left_at_25_first_minus_cooling(hyst), without = left_at_25_first_minus_cooling(plain);
+  std::cout << fmt::format(
+      "[thermal] left at 25 °C, first soak minus after cooling: {:.3f} counts with the "
+      "hysteresis, {:.3f} without\n",
+      with, without);
+  EXPECT_GT(with, 0.08);
+  EXPECT_LT(std::abs(without), 0.05);
+  // The HTML report draws it: the residual plot has a series per way the soak was reached.
+  auto html =
+      test::run_calbench(fmt::format("report '{}' --html '{}'", hyst.string(), (tmp.path() / "h.html").string()));
+  ASSERT_EQ(html.exit_code, 0) << html.err;
+  const std::string page = test::read_file(tmp.path() / "h.html");
+  EXPECT_NE(page.find("Gyroscope: what is left after the compensation, per segment"), std::string::npos);
+  EXPECT_NE(page.find("x after cooling"), std::string::npos);
+  EXPECT_NE(page.find("x after warming"), std::string::npos);
+  EXPECT_NE(page.find("Gyroscope: bias against temperature (thermal-full)"), std::string::npos);
+  EXPECT_NE(page.find("x +1σ"), std::string::npos);
+}

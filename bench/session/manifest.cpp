@@ -22,6 +22,7 @@ json to_json(const SessionManifest& m) {
     bench["nodes"] = m.bench.nodes;
     bench["inclinometer"] = m.bench.inclinometer;
     bench["turntable"] = m.bench.turntable;
+    if (m.bench.hysteresis) bench["hysteresis"] = true;
   } else {
     bench["name"] = m.bench.name;
     bench["file"] = m.bench.file;
@@ -91,6 +92,7 @@ Expected<SessionManifest> manifest_from_json(const json& j, const std::string& s
       m.bench.nodes = static_cast<int>(f.integer(f.at(b, "nodes", "bench."), "bench.nodes", 1, 64));
       m.bench.inclinometer = f.string(f.at(b, "inclinometer", "bench."), "bench.inclinometer");
       m.bench.turntable = f.string(f.at(b, "turntable", "bench."), "bench.turntable");
+      if (f.has(b, "hysteresis")) m.bench.hysteresis = f.boolean(b["hysteresis"], "bench.hysteresis");
     } else if (m.bench.kind == "file") {
       m.bench.name = f.string(f.at(b, "name", "bench."), "bench.name");
       m.bench.file = f.string(f.at(b, "file", "bench."), "bench.file");

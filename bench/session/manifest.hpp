@@ -28,6 +28,7 @@ struct ManifestBench {
   std::uint64_t seed = 1;
   int nodes = 0;
   std::string inclinometer, turntable;  // profile names
+  bool hysteresis = false;              // the simulated nodes' bias hysteresis (node_truth.hpp)
   // file (and `nodes`: simulated nodes of a rehearsal, 0 for the bench's own)
   std::string name, file, sha256;
 };
