@@ -103,9 +103,31 @@ TEST(Procedures, BadSoaksNameTheField) {
             "set_point_c, settle, tolerance_c, use)");
 }
 
+TEST(Procedures, RampsAndTheirMistakes) {
+  auto p = parse_procedure(kHead +
+                               "  - ramp: {name: warm, gravity: [0, 0, 1], from_c: 10, to_c: 40, rate_c_per_min: 1, "
+                               "every_s: 120, capture_s: 5}\n",
+                           "proc.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& r = std::get<RampStep>(p->steps[0].kind);
+  EXPECT_DOUBLE_EQ(r.seconds(), 1800);
+  EXPECT_EQ(r.captures(), 16);
+  EXPECT_STREQ(p->steps[0].kind_name(), "ramp");
+  EXPECT_EQ(error(kHead + "  - ramp: {gravity: [0, 0, 1], from_c: 10, rate_c_per_min: 1}\n"),
+            "proc.yaml:3: step 1 (ramp) has no 'to_c'");
+  EXPECT_EQ(error(kHead + "  - ramp: {gravity: [0, 0, 1], from_c: 10, to_c: 10, rate_c_per_min: 1}\n"),
+            "proc.yaml:3: step 1 (ramp): to_c must differ from from_c (a soak holds one temperature)");
+  EXPECT_EQ(error(kHead + "  - ramp: {gravity: unknown, from_c: 10, to_c: 20, rate_c_per_min: 1}\n"),
+            "proc.yaml:3: step 1 (ramp): a ramp's captures need a known gravity");
+  EXPECT_EQ(error(kHead + "  - ramp: {gravity: [0, 0, 1], from_c: 10, to_c: 40, rate_c_per_min: 20}\n"),
+            "proc.yaml:3: step 1 (ramp).rate_c_per_min must be above 0 and at most 10 °C/min, not 20");
+  EXPECT_EQ(error(kHead + "  - ramp: {gravity: [0, 0, 1], from_c: -100, to_c: 100, rate_c_per_min: 0.1, every_s: 5}\n"),
+            "proc.yaml:3: step 1 (ramp): 120000 s of ramp every 5 s is 24001 captures; at most 1000");
+}
+
 TEST(Procedures, BadFilesNameFileLineAndField) {
   EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - wiggle: {}\n"),
-            "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify, soak)");
+            "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify, soak, ramp)");
   EXPECT_EQ(error(kHead + "  - prompt: \"go\"\n  - capture: {seconds: 2}\n"),
             "proc.yaml:4: step 2 (capture) must follow a pose or a spin");
   // A pose or spin records through the capture bound to it: refused before anything moves.

@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -17,6 +18,7 @@
 #include <thread>
 
 #include "calib/metrics.hpp"
+#include "calib/recording.hpp"
 #include "devices/sim/sim_node.hpp"
 #include "tests/held_out.hpp"
 #include "tests/support.hpp"
@@ -227,4 +229,48 @@ TEST(Thermal, WithAHysteresisTheReportShowsWhatNoPolynomialRemoves) {
   EXPECT_NE(page.find("x after warming"), std::string::npos);
   EXPECT_NE(page.find("Gyroscope: bias against temperature (thermal-full)"), std::string::npos);
   EXPECT_NE(page.find("x +1σ"), std::string::npos);
+}
+
+TEST(Thermal, ARampCapturesTheStillNodesWhileTheTemperatureMoves) {
+  test::TempDir tmp;
+  // quick at 25 °C, then a warm-up from 10 to 40 °C at 1 °C/min, z up, a capture every 2 min.
+  std::string text = quick_at(25);
+  text +=
+      "  - ramp: {name: warm_up, gravity: [0, 0, 1], from_c: 10, to_c: 40, rate_c_per_min: 1, every_s: 120, "
+      "capture_s: 5}\n";
+  test::write_file(tmp.path() / "ramp.yaml", text);
+  const auto dir = tmp.path() / "s";
+  auto r =
+      test::run_calbench(fmt::format("run '{}' --out '{}' --sim 2", (tmp.path() / "ramp.yaml").string(), dir.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // One step, 16 captures of its own, each at the nodes' temperature then: behind the air (still
+  // cooling from 25 °C when the air has reached 10 °C), then rising with the ramp.
+  std::vector<std::string> parts;
+  for (const auto& j : journal(dir))
+    if (j.value("step", "") == "warm_up") parts = j["parts"].get<std::vector<std::string>>();
+  ASSERT_EQ(parts.size(), 16u);
+  EXPECT_EQ(parts.front(), "warm_up.01");
+  std::vector<double> temps;
+  for (const auto& part : parts) {
+    const auto csv = test::read_file(dir / "captures" / part / "SIM0001.csv");
+    const auto rec = calib::parse_recording_csv(csv, part);
+    ASSERT_TRUE(rec) << rec.error().message;
+    ASSERT_TRUE(rec->has_temp);
+    temps.push_back(rec->rows.front().temp_c);
+  }
+  const auto coldest = std::min_element(temps.begin(), temps.end());
+  for (auto it = coldest + 1; it != temps.end(); ++it) EXPECT_GT(*it, *(it - 1));
+  EXPECT_GT(temps.back() - *coldest, 15);
+  // The ramp's segments are in the fit: the recording spans enough for the thermal models, and the
+  // gyroscope's bias learned from them (bias only, as ArduPilot does on a warm-up) follows the truth.
+  const auto nodes = devices::sim::make_sim_nodes(2, 1, [] { return 0.0; });
+  const auto cal = test::load_calibration(dir / "SIM0001.thermal-bias.calib.json");
+  ASSERT_TRUE(cal.gyro && cal.gyro->thermal);
+  const auto& t = *cal.gyro->thermal;
+  const auto& truth = nodes[0]->options().truth.gyro.thermal;
+  for (double temp = std::ceil(t.min_c); temp <= t.max_c; temp += 2)
+    for (int a = 0; a < 3; ++a)
+      EXPECT_NEAR(t.axes[static_cast<std::size_t>(a)].bias.at(temp - t.reference_c),
+                  truth.bias_shift(temp, 0)[a] - truth.bias_shift(t.reference_c, 0)[a], 0.1)
+          << "axis " << a << " at " << temp << " °C";
 }

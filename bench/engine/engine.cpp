@@ -233,13 +233,12 @@ void take_capture(StepDone& r, const Captured& cap) {
   r.stats = cap.stats;
 }
 
-// A pose: placed (asked again when the inclinometer says it was missed),
-// measured, then captured while the nodes keep still.
-Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
+// The bracket placed where a pose wants it (asked again when the inclinometer
+// says it was missed) and measured.
+Expected<MeasuredPose> place_and_measure(const StepRun& run, const PoseStep& pose) {
   const Step& st = run.step;
   Bench& b = run.bench;
   const auto clock = b.clock();
-  StepDone record = run.record();
   Placement where{st.name, pose.gravity, Eigen::Vector3d::Zero(), pose.unknown, pose.motorised, run.instruction, ""};
   Expected<MeasuredPose> measured = fail(ErrorKind::bench, "not measured");
   for (int attempt = 1;; ++attempt) {
@@ -263,6 +262,17 @@ Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
     if (attempt >= run.options.pose_attempts)
       return tl::unexpected(run.error(Error{ErrorKind::bench, "the pose is not reached: " + where.correction}));
   }
+  return measured;
+}
+
+// A pose: placed, measured, then captured while the nodes keep still.
+Expected<StepDone> run_pose(const StepRun& run, const PoseStep& pose) {
+  const Step& st = run.step;
+  Bench& b = run.bench;
+  const auto clock = b.clock();
+  StepDone record = run.record();
+  auto measured = place_and_measure(run, pose);
+  if (!measured) return tl::unexpected(measured.error());
   // The nodes must keep still through the capture too: a bracket that was
   // bumped is measured and captured again, until the settle timeout.
   const double t_still = clock->now_s();
@@ -460,6 +470,58 @@ Expected<StepDone> run_soak(const StepRun& run, const SoakStep& sk) {
   return record;
 }
 
+// The chamber's set point moved along a ramp every this often between captures.
+constexpr double kRampSetPointEveryS = 10;
+
+// A ramp: soaked at its start, the pose placed and measured, then the set
+// point moved along the ramp and the still nodes captured every `every_s`,
+// each capture a segment of its own at the pose's measured gravity.
+Expected<StepDone> run_ramp(const StepRun& run, const RampStep& rp) {
+  if (auto settled = soak(run, SoakStep{rp.from_c, rp.tolerance_c, rp.hold_s, rp.max_wait_s}, "set"); !settled)
+    return tl::unexpected(settled.error());
+  auto measured = place_and_measure(run, rp.pose);
+  if (!measured) return tl::unexpected(measured.error());
+  Chamber& chamber = *run.bench.chamber();
+  const auto clock = run.bench.clock();
+  const double t0 = clock->now_s(), span = std::abs(rp.to_c - rp.from_c), sign = rp.to_c > rp.from_c ? 1 : -1;
+  auto follow = [&]() -> Expected<void> {
+    const double along = std::min(span, rp.rate_c_per_min * (clock->now_s() - t0) / 60);
+    auto w = chamber.set(rp.from_c + sign * along);
+    if (!w) return tl::unexpected(run.error(w.error()));
+    return {};
+  };
+  StepDone record = run.record();
+  const int captures = rp.captures();
+  const CaptureSpec spec{rp.capture_s, std::nullopt, rp.capture_s};
+  for (int k = 0; k < captures; ++k) {
+    const double due = t0 + k * rp.every_s;
+    while (clock->now_s() < due - 1e-9) {
+      if ((run.abort_now && run.abort_now()) || (run.stop_requested && run.stop_requested()))
+        return tl::unexpected(run.error(interrupted("the chamber ramped")));
+      if (auto f = follow(); !f) return tl::unexpected(f.error());
+      clock->sleep_for(std::chrono::duration<double>(std::min(kRampSetPointEveryS, due - clock->now_s())));
+    }
+    if (auto f = follow(); !f) return tl::unexpected(f.error());
+    const std::string part = fmt::format("{}.{:0{}}", run.step.name, k + 1, captures > 99 ? 3 : 2);
+    auto cap = capture_all(run.bench, run.session, part, {spec, Informs::both_sensors, {}}, run.events, run.abort_now);
+    if (!cap) return tl::unexpected(run.error(cap.error()));
+    record.samples.resize(cap->counts.size());
+    for (std::size_t i = 0; i < cap->counts.size(); ++i) record.samples[i] += cap->counts[i];
+    record.stats = cap->stats;  // the last capture's: the ramp's end
+    record.parts.push_back(part);
+  }
+  auto end = chamber.set(rp.to_c);
+  if (!end) return tl::unexpected(run.error(end.error()));
+  auto reading = chamber.read();
+  if (!reading) return tl::unexpected(run.error(reading.error()));
+  record.chamber = ChamberRecord{rp.to_c, reading->air_c};
+  record.reference = StepReference{calib::ReferenceKind::static_known, measured->gravity};
+  record.inclinometer_std_deg =
+      std::max(measured->tilt.std_dev.x_deg.value_or(0), measured->tilt.std_dev.y_deg.value_or(0));
+  run.record_truth(record);
+  return record;
+}
+
 // A capture is bound to its pose or spin when the procedure is parsed and
 // runs as part of it: nothing of its own.
 Expected<StepDone> run_capture(const StepRun& run, const CaptureStep&) {
@@ -482,6 +544,8 @@ Expected<StepDone> run_step(const StepRun& run) {
           return run_verify(run, kind);
         else if constexpr (std::is_same_v<K, SoakStep>)
           return run_soak(run, kind);
+        else if constexpr (std::is_same_v<K, RampStep>)
+          return run_ramp(run, kind);
         else
           return run_capture(run, kind);
       },
@@ -511,13 +575,20 @@ std::optional<std::string> needs_of(const Procedure& p, Bench& b) {
 // The soak a resumed run is within: the last soak before step `next` when it
 // is done. The temperature a stopped run left is not trusted (a kill -9 left
 // the chamber wherever it was, and someone may have opened its door).
-const SoakStep* soak_to_redo(const Procedure& p, std::size_t next, const std::set<std::string>& done, std::size_t& at) {
-  for (std::size_t k = next; k-- > 0;)
-    if (const auto* sk = std::get_if<SoakStep>(&p.steps[k].kind)) {
-      at = k;
-      return done.count(p.steps[k].name) ? sk : nullptr;
-    }
-  return nullptr;
+std::optional<SoakStep> soak_to_redo(const Procedure& p, std::size_t next, const std::set<std::string>& done,
+                                     std::size_t& at) {
+  for (std::size_t k = next; k-- > 0;) {
+    std::optional<SoakStep> soak;
+    if (const auto* sk = std::get_if<SoakStep>(&p.steps[k].kind)) soak = *sk;
+    // After a ramp: its end temperature, soaked as the ramp's start is.
+    if (const auto* rp = std::get_if<RampStep>(&p.steps[k].kind))
+      soak = SoakStep{rp->to_c, rp->tolerance_c, rp->hold_s, rp->max_wait_s};
+    if (!soak) continue;
+    at = k;
+    if (!done.count(p.steps[k].name)) return std::nullopt;
+    return soak;
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -600,7 +671,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     if (resumed) {
       resumed = false;
       std::size_t at = 0;
-      if (const SoakStep* sk = soak_to_redo(p, i, done, at)) {
+      if (const auto sk = soak_to_redo(p, i, done, at)) {
         const StepRun again{p, at, p.steps[at], b, s, events, abort_now, stop_requested, options, "", serials};
         auto settled = soak(again, *sk, "soak again");
         if (!settled) return tl::unexpected(settled.error());

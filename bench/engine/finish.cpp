@@ -28,16 +28,19 @@ Expected<std::pair<calib::Recording, calib::References>> node_recording(const Se
   refs.node.gyro_datasheet = id.gyro;
   for (const auto& r : s.steps()) {
     if (!r.reference) continue;
-    const std::string& seg = r.step;
-    auto part = s.capture(seg, id.serial);
-    if (!part) return tl::unexpected(part.error());
-    rec.append(*part);
-    calib::SegmentReference sr;
-    sr.name = seg;
-    sr.use = r.use;
-    sr.kind = r.reference->kind;
-    if (sr.kind != calib::ReferenceKind::static_unknown) sr.value = r.reference->value;
-    refs.segments.push_back(sr);
+    // A step is its own segment; a ramp's captures are each one, at the ramp's pose.
+    const std::vector<std::string> segments = r.parts.empty() ? std::vector<std::string>{r.step} : r.parts;
+    for (const auto& seg : segments) {
+      auto part = s.capture(seg, id.serial);
+      if (!part) return tl::unexpected(part.error());
+      rec.append(*part);
+      calib::SegmentReference sr;
+      sr.name = seg;
+      sr.use = r.use;
+      sr.kind = r.reference->kind;
+      if (sr.kind != calib::ReferenceKind::static_unknown) sr.value = r.reference->value;
+      refs.segments.push_back(sr);
+    }
   }
   return std::pair{std::move(rec), std::move(refs)};
 }

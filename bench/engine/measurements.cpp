@@ -118,7 +118,9 @@ std::vector<std::string> segments_checked(const Procedure& p, std::size_t index)
   for (std::size_t k = index; k-- > 0;) {
     const auto& s = p.steps[k];
     // A soak starts another temperature: what was captured before it is not checked with what follows.
-    if (std::holds_alternative<VerifyStep>(s.kind) || std::holds_alternative<SoakStep>(s.kind)) break;
+    if (std::holds_alternative<VerifyStep>(s.kind) || std::holds_alternative<SoakStep>(s.kind) ||
+        std::holds_alternative<RampStep>(s.kind))
+      break;
     if (std::holds_alternative<PoseStep>(s.kind) || std::holds_alternative<SpinStep>(s.kind) ||
         std::holds_alternative<RotateStep>(s.kind))
       out.insert(out.begin(), s.name);

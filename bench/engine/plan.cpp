@@ -64,7 +64,7 @@ bool table_keeps_turning(const Procedure& p, std::size_t i) {
 
 bool places_bracket(const Step& x) {
   return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
-         std::holds_alternative<RotateStep>(x.kind);
+         std::holds_alternative<RotateStep>(x.kind) || std::holds_alternative<RampStep>(x.kind);
 }
 
 std::optional<std::string> PlanAssumptions::validate() const {
@@ -113,6 +113,12 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
       const double gap = std::abs(sk->set_point_c - chamber_c);
       s.seconds = (gap > sk->tolerance_c ? a.chamber_tau_s * std::log(gap / sk->tolerance_c) : 0) + sk->hold_s;
       chamber_c = sk->set_point_c;
+    } else if (const auto* rp = std::get_if<RampStep>(&st.kind)) {
+      const double gap = std::abs(rp->from_c - chamber_c);
+      s.seconds = (gap > rp->tolerance_c ? a.chamber_tau_s * std::log(gap / rp->tolerance_c) : 0) + rp->hold_s +
+                  2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + rp->seconds() + rp->capture_s;
+      s.placement = !rp->pose.motorised || after_prompt;
+      chamber_c = rp->to_c;
     }
     plan.bench_s += s.seconds;
     plan.placements += s.placement ? 1 : 0;

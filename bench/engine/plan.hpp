@@ -19,6 +19,8 @@
 //   soak     the chamber's air as a first-order lag from the temperature the
 //            soak before left (or the room) to within the tolerance,
 //            τ·ln(|ΔT| / tolerance), then the hold
+//   ramp     the soak at from_c, the pose measured, then |to − from| / rate and
+//            the last capture
 //   prompt, verify: no bench time (a prompt is the operator's)
 // Placements are what the operator does by hand: every pose not set by a tilt
 // stage, every mounting on a new turntable axis (a spin and its reverse share

@@ -14,7 +14,7 @@
 namespace calbench::bench {
 
 const char* Step::kind_name() const {
-  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak"};
+  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak", "ramp"};
   return names[kind.index()];
 }
 
@@ -104,10 +104,40 @@ Eigen::Vector3d parse_rate(const Ctx& c, const YAML::Node& n, const std::string&
   return v;
 }
 
+// Where a pose (or a ramp) wants the bracket: gravity, or a tilt of an axis toward another.
+PoseStep parse_pose(const Ctx& c, const YAML::Node& n, const std::string& what) {
+  PoseStep p;
+  if (n["gravity"] && n["tilt_deg"]) c.fail(n, what + ": give 'gravity' or 'tilt_deg', not both");
+  if (n["gravity"]) {
+    if (n["gravity"].IsScalar() && n["gravity"].Scalar() == "unknown") {
+      p.unknown = true;
+    } else {
+      const Eigen::Vector3d g = vec3(c, n["gravity"], what + ".gravity");
+      if (g.norm() < 0.95 || g.norm() > 1.05)
+        c.fail(n["gravity"],
+               fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
+      p.gravity = g.normalized();
+    }
+  } else if (n["tilt_deg"]) {
+    // `axis` at tilt_deg from straight up, turned toward `toward`.
+    if (!n["axis"] || !n["toward"]) c.fail(n, what + ": tilt_deg needs 'axis' and 'toward'");
+    const int a = c.axis(n["axis"], what + ".axis"), t = c.axis(n["toward"], what + ".toward");
+    if (a == t) c.fail(n["toward"], what + ".toward must differ from axis");
+    const double th = c.in_range(n["tilt_deg"], what + ".tilt_deg", -360, 360, "°") * std::numbers::pi / 180;
+    p.gravity = std::cos(th) * Eigen::Vector3d::Unit(a) + std::sin(th) * Eigen::Vector3d::Unit(t);
+  } else {
+    c.fail(n, what + " needs 'gravity' ([x, y, z] or unknown) or 'tilt_deg'");
+  }
+  if (n["tolerance_deg"])
+    p.tolerance_deg = c.positive_up_to(n["tolerance_deg"], what + ".tolerance_deg", kLimits.tolerance_deg, "°");
+  if (n["motorised"]) p.motorised = n["motorised"].as<std::string>() == "true";
+  return p;
+}
+
 Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const SettleCriteria& settle,
                 const CaptureSpec& capture) {
   if (!item.IsMap() || item.size() != 1)
-    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify, soak (e.g. '- pose: {...}')");
+    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify, soak, ramp (e.g. '- pose: {...}')");
   const auto kind = item.begin()->first.as<std::string>();
   const YAML::Node n = item.begin()->second;
   Step s;
@@ -127,31 +157,7 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
   if (!n.IsMap()) c.fail(item, what + " needs a map of fields");
   if (kind == "pose") {
     c.only(n, allowed({"gravity", "tilt_deg", "axis", "toward", "tolerance_deg", "motorised"}), what);
-    PoseStep p;
-    if (n["gravity"] && n["tilt_deg"]) c.fail(n, what + ": give 'gravity' or 'tilt_deg', not both");
-    if (n["gravity"]) {
-      if (n["gravity"].IsScalar() && n["gravity"].Scalar() == "unknown") {
-        p.unknown = true;
-      } else {
-        const Eigen::Vector3d g = vec3(c, n["gravity"], what + ".gravity");
-        if (g.norm() < 0.95 || g.norm() > 1.05)
-          c.fail(n["gravity"],
-                 fmt::format("{}.gravity has magnitude {:.3f} g; a static accelerometer reads 1 g", what, g.norm()));
-        p.gravity = g.normalized();
-      }
-    } else if (n["tilt_deg"]) {
-      // `axis` at tilt_deg from straight up, turned toward `toward`.
-      if (!n["axis"] || !n["toward"]) c.fail(n, what + ": tilt_deg needs 'axis' and 'toward'");
-      const int a = c.axis(n["axis"], what + ".axis"), t = c.axis(n["toward"], what + ".toward");
-      if (a == t) c.fail(n["toward"], what + ".toward must differ from axis");
-      const double th = c.in_range(n["tilt_deg"], what + ".tilt_deg", -360, 360, "°") * std::numbers::pi / 180;
-      p.gravity = std::cos(th) * Eigen::Vector3d::Unit(a) + std::sin(th) * Eigen::Vector3d::Unit(t);
-    } else {
-      c.fail(n, what + " needs 'gravity' ([x, y, z] or unknown) or 'tilt_deg'");
-    }
-    if (n["tolerance_deg"])
-      p.tolerance_deg = c.positive_up_to(n["tolerance_deg"], what + ".tolerance_deg", kLimits.tolerance_deg, "°");
-    if (n["motorised"]) p.motorised = n["motorised"].as<std::string>() == "true";
+    PoseStep p = parse_pose(c, n, what);
     s.kind = p;
   } else if (kind == "spin") {
     c.only(n, allowed({"rate_dps", "axis"}), what);
@@ -205,8 +211,37 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
     if (sk.hold_s >= sk.max_wait_s)
       c.fail(n, what + ": hold_s must be shorter than max_wait_s, or the chamber can never settle");
     s.kind = sk;
+  } else if (kind == "ramp") {
+    c.only(n,
+           allowed({"gravity", "tilt_deg", "axis", "toward", "tolerance_deg", "motorised", "from_c", "to_c",
+                    "rate_c_per_min", "every_s", "capture_s", "tolerance_c", "hold_s", "max_wait_s"}),
+           what);
+    RampStep r;
+    r.pose = parse_pose(c, n, what);
+    if (r.pose.unknown) c.fail(n["gravity"], what + ": a ramp's captures need a known gravity");
+    for (const char* k : {"from_c", "to_c", "rate_c_per_min"})
+      if (!n[k]) c.fail(n, fmt::format("{} has no '{}'", what, k));
+    r.from_c = c.in_range(n["from_c"], what + ".from_c", -kLimits.set_point_c, kLimits.set_point_c, "°C");
+    r.to_c = c.in_range(n["to_c"], what + ".to_c", -kLimits.set_point_c, kLimits.set_point_c, "°C");
+    if (r.from_c == r.to_c) c.fail(n["to_c"], what + ": to_c must differ from from_c (a soak holds one temperature)");
+    r.rate_c_per_min =
+        c.positive_up_to(n["rate_c_per_min"], what + ".rate_c_per_min", kLimits.ramp_rate_c_per_min, "°C/min");
+    if (n["capture_s"]) r.capture_s = c.positive_up_to(n["capture_s"], what + ".capture_s", kLimits.capture_s, "s");
+    if (n["every_s"]) r.every_s = c.in_range(n["every_s"], what + ".every_s", r.capture_s, 3600, "s");
+    if (r.every_s < r.capture_s) c.fail(n, what + ": every_s must be at least capture_s");
+    if (n["tolerance_c"])
+      r.tolerance_c = c.positive_up_to(n["tolerance_c"], what + ".tolerance_c", kLimits.soak_tolerance_c, "°C");
+    if (n["hold_s"]) r.hold_s = c.in_range(n["hold_s"], what + ".hold_s", 0, kLimits.soak_hold_s, "s");
+    if (n["max_wait_s"])
+      r.max_wait_s = c.positive_up_to(n["max_wait_s"], what + ".max_wait_s", kLimits.soak_wait_s, "s");
+    if (r.hold_s >= r.max_wait_s) c.fail(n, what + ": hold_s must be shorter than max_wait_s");
+    if (r.captures() > kLimits.ramp_captures)
+      c.fail(n, fmt::format("{}: {:.0f} s of ramp every {} s is {} captures; at most {}", what, r.seconds(), r.every_s,
+                            r.captures(), kLimits.ramp_captures));
+    s.kind = r;
   } else {
-    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak)", core::quote(kind)));
+    c.fail(item,
+           fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak, ramp)", core::quote(kind)));
   }
   if (n["name"]) {
     s.name = c.text(n["name"], what + ".name");

@@ -5,6 +5,7 @@
 // Parsing checks everything before anything moves; errors name the file, the
 // line and the field. Format: docs/procedures.md.
 #include <Eigen/Core>
+#include <cmath>
 #include <optional>
 #include <string>
 #include <variant>
@@ -32,6 +33,8 @@ struct ProcedureLimits {
   double soak_tolerance_c = 10;     // soak.tolerance_c: (0, 10] °C
   double soak_hold_s = 14400;       // soak.hold_s: [0, 4 h]
   double soak_wait_s = 86400;       // soak.max_wait_s: (0, 24 h]
+  double ramp_rate_c_per_min = 10;  // ramp.rate_c_per_min: (0, 10] °C/min
+  int ramp_captures = 1000;         // ramp: at most this many captures
   std::size_t text_bytes = 2000;    // prompt and verify text
   std::size_t steps = 10000;
 };
@@ -99,7 +102,22 @@ struct SoakStep {
   double max_wait_s = 7200;
 };
 
-using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep>;
+// The chamber taken from one temperature to another at a rate while the
+// bracket keeps still at a pose, captured every `every_s` (as ArduPilot and
+// PX4 learn on a warm-up): first a soak at from_c, then the pose placed and
+// measured, then the set point moved in steps along the ramp. Each capture is
+// a segment of its own, NAME.01, NAME.02, … at the nodes' temperature then.
+struct RampStep {
+  PoseStep pose;
+  double from_c = 25, to_c = 25;
+  double rate_c_per_min = 1;
+  double every_s = 60, capture_s = 5;
+  double tolerance_c = 0.5, hold_s = 60, max_wait_s = 7200;  // the soak at from_c
+  double seconds() const { return std::abs(to_c - from_c) / rate_c_per_min * 60; }
+  int captures() const { return static_cast<int>(seconds() / every_s) + 1; }
+};
+
+using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep>;
 
 struct Step {
   std::string name;  // unique; segments of recordings are named after pose/spin/rotate steps

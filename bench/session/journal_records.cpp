@@ -77,6 +77,7 @@ json to_json(const StepDone& r) {
   if (r.recaptures) j["recaptures"] = r.recaptures;
   if (r.truth) j["truth"] = to_json(*r.truth);
   if (r.chamber) j["chamber"] = {{"set_point_c", r.chamber->set_point_c}, {"air_c", r.chamber->air_c}};
+  if (!r.parts.empty()) j["parts"] = r.parts;
   if (r.checks) {
     j["checks"] = to_json(*r.checks);
   }
@@ -145,6 +146,14 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
     r.inclinometer_std_deg = optional_number(f, j, "inclinometer_std_deg", "");
     if (f.has(j, "recaptures")) r.recaptures = static_cast<int>(f.integer(j["recaptures"], "recaptures", 0, 1000000));
     if (f.has(j, "truth")) r.truth = step_truth_from(f, j["truth"], "truth");
+    if (f.has(j, "parts")) {
+      const auto& a = f.array(j["parts"], "parts");
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        r.parts.push_back(f.string(a[i], fmt::format("parts[{}]", i)));
+        if (const auto bad = core::file_name_problem(r.parts.back()); !bad.empty())
+          f.fail(fmt::format("parts[{}]", i), fmt::format("cannot be a capture folder: {}", bad));
+      }
+    }
     if (f.has(j, "chamber")) {
       const auto& c = f.object(j["chamber"], "chamber");
       r.chamber = ChamberRecord{f.number(f.at(c, "set_point_c", "chamber."), "chamber.set_point_c"),

@@ -9,7 +9,7 @@
 //    "reference": {"static": [x, y, z] | "unknown"} | {"rate_dps": [x, y, z]}
 //                 | {"rotation_deg": [x, y, z]},
 //    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps", "temp_c"},
-//    "chamber": {"set_point_c", "air_c"} (a soak: where it settled),
+//    "chamber": {"set_point_c", "air_c"} (a soak: where it settled), "parts": [segments] (a ramp),
 //    "checks": {SERIAL: [verdicts]}, "clock_s"}
 //
 // Every field but "event" and "step" may be absent (a prompt step has none of
@@ -64,7 +64,8 @@ struct StepDone {
   int recaptures = 0;  // captured again: a bumped bracket, or a table that left its rate
   std::optional<StepTruth> truth;
   std::optional<NodeChecks> checks;      // verify steps
-  std::optional<ChamberRecord> chamber;  // soak steps
+  std::optional<ChamberRecord> chamber;  // soak and ramp steps
+  std::vector<std::string> parts;        // a ramp: its captures' segments (NAME.01, …), all at `reference`
   std::optional<double> clock_s;
   std::optional<double> seconds;  // how long the step kept the bench (an operator's placement included)
   bool has_capture() const { return !samples.empty(); }
