@@ -12,6 +12,7 @@
 #include "bench/output.hpp"
 #include "bench/store_use.hpp"
 #include "calib/calibration_export.hpp"
+#include "calib/calibration_file.hpp"
 #include "calib/methods.hpp"
 #include "core/who.hpp"
 #include "reports/svg_plot.hpp"
@@ -430,8 +431,46 @@ std::vector<FleetNode> fleet_nodes(const std::vector<store::NodeRecord>& all, co
   return out;
 }
 
+// Each node's temperature coefficients, from its valid calibration (`latest`: a record a node, with
+// its files): per sensor with a thermal section, the linear terms of bias (counts/°C) and scale
+// (ppm/°C) per axis, and the range.
+std::string thermal_table(const std::vector<store::NodeRecord>& latest) {
+  using reports::escape_html;
+  std::string rows;
+  for (const auto& record : latest) {
+    for (const auto& f : record.files) {
+      if (f.method != calib::kRecommendedMethod) continue;
+      auto cal = calib::parse_calibration(f.content, f.name);
+      if (!cal) continue;
+      for (const auto* s : {&cal->accel, &cal->gyro}) {
+        if (!*s || !(*s)->thermal) continue;
+        const auto& t = *(*s)->thermal;
+        std::string cells;
+        for (const bool scale : {false, true})
+          for (const auto& ax : t.axes) {
+            const auto& p = scale ? ax.scale : ax.bias;
+            cells += fmt::format("<td>{}</td>", p.order() == 0
+                                                    ? std::string("0")
+                                                    : fmt::format("{:.4g}", p.coefficients[0] * (scale ? 1e6 : 1)));
+          }
+        rows += fmt::format("<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.1f}..{:.1f} (ref {:.1f})</td>{}</tr>",
+                            escape_html(record.serial), s == &cal->accel ? "accel" : "gyro", escape_html((*s)->method),
+                            t.min_c, t.max_c, t.reference_c, cells);
+      }
+    }
+  }
+  if (rows.empty()) return "";
+  return "<h2>Temperature coefficients</h2><p>Of each node's latest calibration with a thermal model: the linear "
+         "term of each axis's bias (counts/°C) and scale (ppm/°C) about the reference temperature (0: that "
+         "axis does not change with temperature; the calibration file has the higher orders and their "
+         "uncertainty).</p><table><tr><th>node</th><th>sensor</th><th>method</th><th>fitted °C</th><th>bias "
+         "x</th><th>bias y</th><th>bias z</th><th>scale x</th><th>scale y</th><th>scale z</th></tr>" +
+         rows + "</table>";
+}
+
 std::string fleet_html(const std::string& where, const std::vector<store::NodeRecord>& all,
-                       const std::vector<FleetNode>& nodes, const FleetOptions& o) {
+                       const std::vector<FleetNode>& nodes, const FleetOptions& o,
+                       const std::vector<store::NodeRecord>& valid) {
   using reports::escape_html;
   std::string h = fmt::format(
       "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><meta http-equiv=\"Content-Security-Policy\" "
@@ -452,7 +491,9 @@ std::string fleet_html(const std::string& where, const std::vector<store::NodeRe
                      n.due ? " class=\"due\"" : "", escape_html(n.serial), escape_html(n.latest), n.age_days,
                      escape_html(n.outcome), n.why(), fmt::join(moved, ", "));
   }
-  h += "</table><h2>Parameters against calibration date</h2><div class=\"plots\">";
+  h += "</table>";
+  h += thermal_table(valid);
+  h += "<h2>Parameters against calibration date</h2><div class=\"plots\">";
   // Days since the first calibration in the store on x; one series per node.
   const std::string first =
       all.empty() ? "" : std::min_element(all.begin(), all.end(), [](const auto& a, const auto& b) {
@@ -514,8 +555,20 @@ Runner add_fleet_command(CLI::App& app) {
       return 1;
     }
     const auto nodes = fleet_nodes(*all, a->fleet, store::utc_now());
+    // Each node's valid calibration with its files (the page shows its temperature coefficients).
+    std::vector<store::NodeRecord> valid;
     if (!a->html.empty())
-      if (auto w = write_output(a->html, fleet_html(s->store->database().describe(), *all, nodes, a->fleet)); !w) {
+      for (const auto& n : nodes) {
+        auto found = s->store->calibration_at(n.serial, store::utc_now(), calib::kRecommendedMethod);
+        if (!found) {
+          spdlog::error("{}", found.error().message);
+          return 1;
+        }
+        if (*found) valid.push_back(std::move(**found));
+      }
+    if (!a->html.empty())
+      if (auto w = write_output(a->html, fleet_html(s->store->database().describe(), *all, nodes, a->fleet, valid));
+          !w) {
         spdlog::error("{}", w.error().message);
         return 1;
       }

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <nlohmann/json.hpp>
 
+#include "calib/calibration_file.hpp"
 #include "store/store.hpp"
 #include "tests/pg_cluster.hpp"
 #include "tests/support.hpp"
@@ -322,4 +323,27 @@ TEST(StoreTimes, IsoDatesAsTheStoreWritesThem) {
   EXPECT_EQ(*store::parse_utc("2026-12-16T00:15:00-01:30"), "2026-12-16T01:45:00.000Z");
   for (const char* bad : {"2026-13-01", "2026-02-30", "yesterday", "2026-12-15T25:00", "2026-12-15T10:00Zjunk", ""})
     EXPECT_FALSE(store::parse_utc(bad)) << bad;
+}
+
+TEST(StoreFleet, ThePageShowsEachNodesTemperatureCoefficients) {
+  test::TempDir tmp;
+  const std::string store = fmt::format("--store 'sqlite:{}'", (tmp.path() / "s.db").string());
+  const auto session = tmp.path() / "thermal";
+  auto r = test::run_calbench(fmt::format("run thermal --sim 2 --out '{}' {}", session.string(), store));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto page = tmp.path() / "fleet.html";
+  auto f = test::run_calbench(fmt::format("fleet --html '{}' {}", page.string(), store));
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  const std::string html = test::read_file(page);
+  ASSERT_NE(html.find("<h2>Temperature coefficients</h2>"), std::string::npos);
+  // Each node's row carries the linear bias term of its flashed file's gyroscope, as the file has it.
+  for (const char* serial : {"SIM0001", "SIM0002"}) {
+    const auto cal = calib::parse_calibration(test::read_file(session / (std::string(serial) + ".calib.json")), "f");
+    ASSERT_TRUE(cal && cal->gyro && cal->gyro->thermal) << serial;
+    const auto& x = cal->gyro->thermal->axes[0].bias;
+    const std::string cell = x.order() ? fmt::format("<td>{:.4g}</td>", x.coefficients[0]) : "<td>0</td>";
+    const auto row = html.find(fmt::format("<tr><td>{}</td><td>gyro</td>", serial));
+    ASSERT_NE(row, std::string::npos) << serial;
+    EXPECT_NE(html.substr(row, html.find("</tr>", row) - row).find(cell), std::string::npos) << serial << " " << cell;
+  }
 }

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -53,19 +54,22 @@ struct Pooled {
 
 }  // namespace
 
+// Seed 3; CALBENCH_THERMAL_SEED runs it on other nodes (docs/notes/thermal.md has seeds 1-6).
 TEST(Thermal, ThermalFullAtTheHeldOutTemperatureIsAsGoodAsAFitThere) {
+  const char* env = std::getenv("CALBENCH_THERMAL_SEED");
+  const std::uint64_t seed = env ? std::stoull(env) : 3;
   test::TempDir tmp;
   const auto thermal = tmp.path() / "thermal", one = tmp.path() / "one";
-  auto t = test::run_calbench(fmt::format("run thermal --out '{}' --sim 4 --seed 3", thermal.string()));
+  auto t = test::run_calbench(fmt::format("run thermal --out '{}' --sim 4 --seed {}", thermal.string(), seed));
   ASSERT_EQ(t.exit_code, 0) << t.err;
   EXPECT_NE(t.out.find("chamber back at its safe set point 25.00 °C"), std::string::npos) << t.out;
   test::write_file(tmp.path() / "one.yaml", quick_at(kHeldOutC));
   auto o = test::run_calbench(
-      fmt::format("run '{}' --out '{}' --sim 4 --seed 3", (tmp.path() / "one.yaml").string(), one.string()));
+      fmt::format("run '{}' --out '{}' --sim 4 --seed {}", (tmp.path() / "one.yaml").string(), one.string(), seed));
   ASSERT_EQ(o.exit_code, 0) << o.err;
   // The calibrations' own errors at the held-out temperature: the true node's
   // noise-free counts at 17.5 °C, for paper's held-out directions and rates.
-  const auto nodes = devices::sim::make_sim_nodes(4, 3, [] { return 0.0; });
+  const auto nodes = devices::sim::make_sim_nodes(4, seed, [] { return 0.0; });
   Pooled thermal_full, one_temperature, full_at_25, thermal_bias;
   for (int n = 1; n <= 4; ++n) {
     const std::string serial = fmt::format("SIM{:04}", n);
