@@ -12,6 +12,7 @@
 #include "bench/procedure/procedure.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
+#include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/nodes/usb_link.hpp"
@@ -81,6 +82,25 @@ ProbeLine probe_turntable(const InstrumentConfig& c, std::chrono::milliseconds t
   return line;
 }
 
+// Reading writes only the profile's unlock (a Watlow's units), never a set point.
+ProbeLine probe_chamber(const ChamberConfig& c, std::chrono::milliseconds timeout) {
+  const auto& ic = c.instrument;
+  ProbeLine line{"chamber", false, fmt::format("{} at {} unit {}: ", ic.profile.model, ic.port.to_string(), ic.unit)};
+  const auto options = devices::modbus::ClientOptions::within(timeout, 0, ic.unit);
+  auto chamber = devices::Chamber::open(ic.profile, ic.port, options, c.limits, core::real_clock());
+  if (!chamber) return line.detail += not_answering(chamber.error()), line;
+  auto r = (*chamber)->read();
+  if (!r) return line.detail += not_answering(r.error()), line;
+  if (!(r->air_c > -100 && r->air_c < 300))
+    return line.detail += fmt::format("answers {:.6g} °C: no chamber reads that (wrong profile, or °F?)", r->air_c),
+           line;
+  line.ok = true;
+  line.detail += fmt::format("answers (air {:.2f} °C{}); allowed {}..{} °C, left at {} °C", r->air_c,
+                             r->set_point_c ? fmt::format(", set point {:.2f} °C", *r->set_point_c) : "",
+                             c.limits.min_c, c.limits.max_c, c.limits.safe_c);
+  return line;
+}
+
 }  // namespace
 
 BenchCheck check_bench(const BenchCheckRequest& request) {
@@ -114,6 +134,19 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
       locks.push_back(std::move(*lock));
     }
     out.probes.push_back(incl ? probe_inclinometer(*c, request.timeout) : probe_turntable(*c, request.timeout));
+  }
+  if (file->chamber) {
+    const auto path = port_lock_path(file->chamber->instrument.port);
+    const bool shared = path == port_lock_path(file->inclinometer.port) || path == port_lock_path(file->turntable.port);
+    std::optional<std::string> busy;
+    if (!shared) {
+      auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", file->chamber->instrument.port.to_string()));
+      if (lock)
+        locks.push_back(std::move(*lock));
+      else
+        busy = lock.error().message;
+    }
+    out.probes.push_back(busy ? ProbeLine{"chamber", false, *busy} : probe_chamber(*file->chamber, request.timeout));
   }
   const int simulated = request.simulated_nodes ? request.simulated_nodes : file->simulated_nodes;
   if (simulated) {

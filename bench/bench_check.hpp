@@ -26,7 +26,7 @@ struct BenchCheckRequest {
 };
 
 struct ProbeLine {
-  std::string what;  // "inclinometer", "turntable", "nodes", "node N0001"
+  std::string what;  // "inclinometer", "turntable", "chamber", "nodes", "node N0001"
   bool ok = false;
   std::string detail;  // "witmotion-wt901c-485 at tcp://…: answers (x 0.01°, y -0.02°)"
 };

@@ -434,3 +434,24 @@ TEST(Chamber, ReadSetAndStopFromTheCommandLine) {
   EXPECT_EQ(wrong.exit_code, 1);
   EXPECT_NE(wrong.err.find("profile oriental-az is a turntable, not a chamber"), std::string::npos) << wrong.err;
 }
+
+TEST(Chamber, CheckProbesTheChamber) {
+  test::TempDir tmp;
+  Simulator sim;
+  test::write_file(tmp.path() / "bench.yaml", sim.bench_with_chamber_yaml("nodes: {simulated: 2}\n"));
+  auto r = test::run_calbench(fmt::format("check thermal --bench '{}' --json", (tmp.path() / "bench.yaml").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const auto j = json::parse(r.out);
+  bool seen = false;
+  for (const auto& p : j["probes"])
+    if (p["what"] == "chamber") {
+      seen = true;
+      EXPECT_TRUE(p["ok"].get<bool>()) << p.dump();
+      EXPECT_NE(p["detail"].get<std::string>().find("answers (air 22.00 °C, set point 22.00 °C); allowed 0..60 °C, "
+                                                    "left at 22 °C"),
+                std::string::npos)
+          << p.dump();
+    }
+  EXPECT_TRUE(seen) << j.dump(2);
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 22);  // a check writes no set point
+}
