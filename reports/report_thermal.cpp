@@ -5,6 +5,7 @@
 // and what is left after the compensation, per soak and by how the soak was
 // reached (warming or cooling), so a hysteresis stays visible.
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <map>
 
