@@ -82,10 +82,13 @@ class FakeTurntable : public Turntable {
 
 class FakeBench : public Bench {
  public:
-  FakeBench() : clock_(std::make_shared<core::VirtualClock>()), inclinometer_(world_), turntable_(world_) {
+  // `reply_delay_ms`: the second node's clock exchanges answer that much slower than they ask.
+  explicit FakeBench(double reply_delay_ms = 0)
+      : clock_(std::make_shared<core::VirtualClock>()), inclinometer_(world_), turntable_(world_) {
     auto c = clock_;
     for (auto& n : devices::sim::make_sim_nodes(2, 9, [c] { return c->now_s(); })) {
       auto o = n->options();
+      if (!nodes_.empty()) o.reply_delay_ms = reply_delay_ms;
       o.world = [this](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
         std::lock_guard lock(world_.m);
         g = world_.gravity;
@@ -154,7 +157,7 @@ TEST(EnginePlugs, AProcedureRunsOnInProcessFakeInstruments) {
   EXPECT_EQ(steps[2].reference->kind, calib::ReferenceKind::rate);
   EXPECT_NEAR(steps[2].reference->value.z(), 90, 1e-12);
   EXPECT_EQ(steps[3].reference->kind, calib::ReferenceKind::rotation);
-  EXPECT_NEAR(steps[3].reference->value.z(), 360, 360 * 0.02);  // one turn, over the captured stretch
+  EXPECT_NEAR(steps[3].reference->value.z(), 180 * 399 / 200.0, 0.01);  // 400 samples: 399 intervals at 180 °/s
   EXPECT_FALSE(steps[1].truth) << "no simulation hooks: no truth";
   ASSERT_TRUE(steps[4].checks);
   EXPECT_EQ(steps[4].checks->size(), 2u);  // one list per node
@@ -166,6 +169,31 @@ TEST(EnginePlugs, AProcedureRunsOnInProcessFakeInstruments) {
   EXPECT_EQ(b.turntable_.rates, (std::vector<double>{90, 0, 180, 0}));
   EXPECT_EQ(b.placements, 3);
   EXPECT_GE(b.inclinometer_.reads, 2);  // settled: two still windows in a row
+}
+
+// Two nodes' clocks are aligned only to a sync's accuracy. A rotation's
+// reference is the angle turned over a node's own samples, so a sync that
+// stamps the second node's samples 60 ms off must not lengthen it (it did:
+// by 60 ms, 10.8° at 180 °/s, when it was the span of all nodes together).
+TEST(EnginePlugs, ARotationsReferenceIsTheAngleOverEachNodesOwnSamples) {
+  test::TempDir tmp;
+  auto proc = parse_procedure(kProcedure, "fake.yaml");
+  ASSERT_TRUE(proc) << proc.error().message;
+  FakeBench b(120);  // the second node's sync errs by half of it
+  auto session = Session::create(tmp.path() / "s", {{"procedure", "fake"}});
+  ASSERT_TRUE(session) << session.error().message;
+  ASSERT_TRUE(run_steps(*proc, b, *session, {}));
+  const auto& turn = session->steps()[3];
+  ASSERT_EQ(turn.step, "turn_z");
+  EXPECT_NEAR(turn.reference->value.z(), 180 * 399 / 200.0, 0.01);
+  // The skew is there: the two nodes' first samples are stamped about 60 ms apart.
+  std::vector<double> first;
+  for (const auto& serial : {"SIM0001", "SIM0002"}) {
+    const auto csv = test::read_file(tmp.path() / "s/captures/turn_z" / (std::string(serial) + ".csv"));
+    const auto line = csv.substr(csv.find('\n') + 1);
+    first.push_back(std::stod(line.substr(line.find(',') + 1)));
+  }
+  EXPECT_NEAR(std::abs(first[0] - first[1]), 0.060, 0.005);
 }
 
 TEST(EnginePlugs, APoseThatIsNeverReachedIsAskedAgainThenAnError) {

@@ -29,6 +29,10 @@ struct Captured {
   std::vector<std::size_t> counts;
   std::vector<std::pair<std::string, Stillness>> stillness;  // per node
   std::map<std::string, CaptureStats> stats;                 // per serial
+  // The mean of each node's own span, first sample to last. Not the span of
+  // all nodes together: their clocks are aligned only to a sync's accuracy
+  // (tens of ms on a loaded host), and a rotation's reference is the angle
+  // turned over each node's own samples.
   double duration_s = 0;
 };
 
@@ -67,7 +71,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   const auto links = b.links();
   std::vector<calib::Recording> recs(links.size());
   std::vector<devices::nodes::Identity> ids(links.size());
-  double first_t = INFINITY, last_t = -INFINITY;
+  std::vector<double> first_t(links.size(), INFINITY), last_t(links.size(), -INFINITY);
   double captured = 0;
   // `seconds` first; an adaptive capture then adds chunks of min(seconds, 0.5 s)
   // until it is precise enough or reaches max_seconds.
@@ -104,8 +108,8 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       ids[i] = caps[i].identity;
       for (std::size_t k = 0; k < caps[i].samples.size(); ++k) {
         const auto row = recording_row(caps[i].samples[k], caps[i].host_s[k]);
-        first_t = std::min(first_t, row.t);
-        last_t = std::max(last_t, row.t);
+        first_t[i] = std::min(first_t[i], row.t);
+        last_t[i] = std::max(last_t[i], row.t);
         recs[i].add_row(row, segment);
       }
     }
@@ -119,8 +123,8 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     out.stats[ids[i].serial] = capture_stats(recs[i]);
     out.stillness.emplace_back(ids[i].serial, stillness(recs[i], to_datasheet(ids[i].accel)));
     if (auto w = s.write_capture(segment, ids[i].serial, std::move(recs[i])); !w) return tl::unexpected(w.error());
+    out.duration_s += (last_t[i] - first_t[i]) / static_cast<double>(recs.size());
   }
-  out.duration_s = last_t - first_t;
   return out;
 }
 

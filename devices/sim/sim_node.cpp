@@ -54,7 +54,7 @@ class SimNodeLink : public NodeLink {
     const auto ticks =
         static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::floor(n_->opt_.clock.node_time(at_node) * 1e6)));
     x.node_s = unwrap_.unwrap(ticks) * 1e-6;
-    x.host_receive_s = at_node + n_->delay_s();
+    x.host_receive_s = at_node + n_->delay_s() + n_->opt_.reply_delay_ms * 1e-3;
     return x;
   }
   Expected<void> start(int rate_hz) override {

@@ -28,6 +28,10 @@ struct SimNodeOptions {
   SimNodeClock clock;
   double delay_min_ms = 0.1;  // one-way USB delay: minimum plus exponential jitter
   double delay_jitter_ms = 0.4;
+  // Extra delay on a clock exchange's way back (a hub or a loaded host that
+  // answers slower than it asks): the sync's offset then errs by half of it,
+  // as a real node's does, since a round trip cannot tell the two ways apart.
+  double reply_delay_ms = 0;
   std::uint64_t seed = 1;
   // What the node feels at a host time: gravity direction (node axes) and rate (deg/s).
   std::function<void(double host_s, Eigen::Vector3d& gravity, Eigen::Vector3d& rate_dps)> world;
