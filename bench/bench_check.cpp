@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
+#include <map>
+#include <optional>
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/data_files.hpp"
@@ -119,34 +122,30 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
     out.mistakes.push_back(file.error().message);
     return out;
   }
-  // Each port once, under its lock: a running calbench keeps its bench.
+  // Each port once, under its lock: a running calbench keeps its bench. An
+  // instrument on a port another calbench holds is named busy, not probed.
+  struct Probe {
+    const char* what;
+    const devices::modbus::PortSpec& port;
+    std::function<ProbeLine()> probe;
+  };
+  std::vector<Probe> probes = {
+      {"inclinometer", file->inclinometer.port,
+       [&] { return probe_inclinometer(file->inclinometer, request.timeout); }},
+      {"turntable", file->turntable.port, [&] { return probe_turntable(file->turntable, request.timeout); }}};
+  if (file->chamber)
+    probes.push_back(
+        {"chamber", file->chamber->instrument.port, [&] { return probe_chamber(*file->chamber, request.timeout); }});
   std::vector<core::ProcessLock> locks;
-  for (const auto* c : {&file->inclinometer, &file->turntable}) {
-    const bool incl = c == &file->inclinometer;
-    const auto path = port_lock_path(c->port);
-    const bool shared = !incl && path == port_lock_path(file->inclinometer.port);
-    if (!shared) {
-      auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", c->port.to_string()));
-      if (!lock) {
-        out.probes.push_back({incl ? "inclinometer" : "turntable", false, lock.error().message});
-        continue;
-      }
-      locks.push_back(std::move(*lock));
+  std::map<std::filesystem::path, std::optional<std::string>> busy;  // per port: why it is not ours
+  for (const auto& p : probes) {
+    const auto path = port_lock_path(p.port);
+    if (!busy.contains(path)) {
+      auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", p.port.to_string()));
+      if (lock) locks.push_back(std::move(*lock));
+      busy[path] = lock ? std::nullopt : std::optional<std::string>(lock.error().message);
     }
-    out.probes.push_back(incl ? probe_inclinometer(*c, request.timeout) : probe_turntable(*c, request.timeout));
-  }
-  if (file->chamber) {
-    const auto path = port_lock_path(file->chamber->instrument.port);
-    const bool shared = path == port_lock_path(file->inclinometer.port) || path == port_lock_path(file->turntable.port);
-    std::optional<std::string> busy;
-    if (!shared) {
-      auto lock = core::ProcessLock::acquire(path, fmt::format("port {}", file->chamber->instrument.port.to_string()));
-      if (lock)
-        locks.push_back(std::move(*lock));
-      else
-        busy = lock.error().message;
-    }
-    out.probes.push_back(busy ? ProbeLine{"chamber", false, *busy} : probe_chamber(*file->chamber, request.timeout));
+    out.probes.push_back(busy[path] ? ProbeLine{p.what, false, *busy[path]} : p.probe());
   }
   const int simulated = request.simulated_nodes ? request.simulated_nodes : file->simulated_nodes;
   if (simulated) {

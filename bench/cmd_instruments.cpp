@@ -340,18 +340,15 @@ Runner add_sim_command(CLI::App& app) {
     auto incl = std::make_shared<devices::sim::SimInclinometer>(
         *ip, devices::sim::InclinometerWorld{a->tilt[0], a->tilt[1]}, a->seed, core::real_clock());
     auto table = std::make_shared<devices::sim::SimTurntable>(*tp, a->seed + 1, core::real_clock());
-    // One bus: a second device with the same unit id moves to the next free one.
-    if (table->unit() == incl->unit()) table->set_unit(incl->unit() == 247 ? 1 : incl->unit() + 1);
     std::vector<std::shared_ptr<devices::sim::SimDevice>> devices_served{incl, table};
     std::shared_ptr<devices::sim::SimChamber> chamber;
     if (a->chamber != "none") {
       auto cp = load_profile(a->chamber);
       if (!cp) return error_exit(cp.error());
       chamber = std::make_shared<devices::sim::SimChamber>(*cp, core::real_clock());
-      while (chamber->unit() == incl->unit() || chamber->unit() == table->unit())
-        chamber->set_unit(chamber->unit() % 247 + 1);
       devices_served.push_back(chamber);
     }
+    devices::sim::give_distinct_units(devices_served);
     devices::sim::ModbusServer server(devices_served, faults);
     const auto colon = a->tcp.rfind(':');
     if (colon == std::string::npos)

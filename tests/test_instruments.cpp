@@ -167,3 +167,20 @@ TEST(VirtualClock, TheSimulatedBenchRunsOnSimulatedTime) {
   ASSERT_TRUE((*dev)->stop());
   server.stop();
 }
+
+// Profiles share default unit ids; on one simulated bus each device moves to
+// the next id no earlier device has, wrapping after 247.
+TEST(SimBus, DevicesThatShareAUnitMoveToTheNextFreeOne) {
+  auto clock = std::make_shared<core::VirtualClock>();
+  auto profile = bench::load_profile("oriental-az");
+  ASSERT_TRUE(profile);
+  std::vector<std::shared_ptr<devices::sim::SimDevice>> bus;
+  for (int unit : {5, 5, 6, 247, 247}) {
+    bus.push_back(std::make_shared<devices::sim::SimTurntable>(*profile, 3, clock));
+    bus.back()->set_unit(unit);
+  }
+  devices::sim::give_distinct_units(bus);
+  std::vector<int> units;
+  for (const auto& d : bus) units.push_back(d->unit());
+  EXPECT_EQ(units, (std::vector<int>{5, 6, 7, 247, 1}));
+}

@@ -481,8 +481,7 @@ constexpr double kRampSetPointEveryS = 10;
 // point moved along the ramp and the still nodes captured every `every_s`,
 // each capture a segment of its own at the pose's measured gravity.
 Expected<StepDone> run_ramp(const StepRun& run, const RampStep& rp) {
-  if (auto settled = soak(run, SoakStep{rp.from_c, rp.tolerance_c, rp.hold_s, rp.max_wait_s}, "set"); !settled)
-    return tl::unexpected(settled.error());
+  if (auto settled = soak(run, rp.start_soak(), "set"); !settled) return tl::unexpected(settled.error());
   auto measured = place_and_measure(run, rp.pose);
   if (!measured) return tl::unexpected(measured.error());
   Chamber& chamber = *run.bench.chamber();
@@ -585,8 +584,7 @@ std::optional<SoakStep> soak_to_redo(const Procedure& p, std::size_t next, const
     std::optional<SoakStep> soak;
     if (const auto* sk = std::get_if<SoakStep>(&p.steps[k].kind)) soak = *sk;
     // After a ramp: its end temperature, soaked as the ramp's start is.
-    if (const auto* rp = std::get_if<RampStep>(&p.steps[k].kind))
-      soak = SoakStep{rp->to_c, rp->tolerance_c, rp->hold_s, rp->max_wait_s};
+    if (const auto* rp = std::get_if<RampStep>(&p.steps[k].kind)) soak = rp->end_soak();
     if (!soak) continue;
     at = k;
     if (!done.count(p.steps[k].name)) return std::nullopt;

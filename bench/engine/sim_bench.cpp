@@ -29,13 +29,10 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
                                                                         o.seed, b->virtual_clock);
   b->turntable_sim = std::make_shared<devices::sim::SimTurntable>(*tp, o.seed + 1, b->virtual_clock);
   b->chamber_sim = std::make_shared<devices::sim::SimChamber>(*cp, b->virtual_clock);
-  if (b->turntable_sim->unit() == b->inclinometer_sim->unit())
-    b->turntable_sim->set_unit(b->inclinometer_sim->unit() + 1);
-  // The chamber on the same bus, at a unit of its own.
-  while (b->chamber_sim->unit() == b->inclinometer_sim->unit() || b->chamber_sim->unit() == b->turntable_sim->unit())
-    b->chamber_sim->set_unit(b->chamber_sim->unit() % 247 + 1);
-  b->server = std::make_unique<devices::sim::ModbusServer>(
-      std::vector<std::shared_ptr<devices::sim::SimDevice>>{b->inclinometer_sim, b->turntable_sim, b->chamber_sim});
+  const std::vector<std::shared_ptr<devices::sim::SimDevice>> on_the_bus{b->inclinometer_sim, b->turntable_sim,
+                                                                         b->chamber_sim};
+  devices::sim::give_distinct_units(on_the_bus);
+  b->server = std::make_unique<devices::sim::ModbusServer>(on_the_bus);
   auto port = b->server->listen_tcp("127.0.0.1", 0);
   if (!port) return tl::unexpected(port.error());
   b->server->start();

@@ -115,6 +115,9 @@ struct RampStep {
   double tolerance_c = 0.5, hold_s = 60, max_wait_s = 7200;  // the soak at from_c
   double seconds() const { return std::abs(to_c - from_c) / rate_c_per_min * 60; }
   int captures() const { return static_cast<int>(seconds() / every_s) + 1; }
+  // The soak that starts the ramp, and the one a resumed run redoes at its end.
+  SoakStep start_soak() const { return {from_c, tolerance_c, hold_s, max_wait_s}; }
+  SoakStep end_soak() const { return {to_c, tolerance_c, hold_s, max_wait_s}; }
 };
 
 using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep>;

@@ -11,6 +11,7 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cstring>
@@ -273,6 +274,17 @@ struct ModbusServer::Impl {
     }
   }
 };
+
+void give_distinct_units(const std::vector<std::shared_ptr<SimDevice>>& devices) {
+  for (std::size_t i = 1; i < devices.size(); ++i) {
+    auto taken = [&](int unit) {
+      return std::any_of(devices.begin(), devices.begin() + static_cast<std::ptrdiff_t>(i),
+                         [unit](const auto& d) { return d->unit() == unit; });
+    };
+    for (int tries = 0; tries < 247 && taken(devices[i]->unit()); ++tries)
+      devices[i]->set_unit(devices[i]->unit() % 247 + 1);
+  }
+}
 
 ModbusServer::ModbusServer(std::vector<std::shared_ptr<SimDevice>> devices, FaultSpec faults)
     : impl_(std::make_unique<Impl>()) {

@@ -37,6 +37,10 @@ struct ServerStats {
       bad_frames{0};
 };
 
+// One bus: a device whose unit id an earlier one already has moves to the
+// next free id (1-247, wrapping), so profiles that share a default still serve.
+void give_distinct_units(const std::vector<std::shared_ptr<SimDevice>>& devices);
+
 class ModbusServer {
  public:
   ModbusServer(std::vector<std::shared_ptr<SimDevice>> devices, FaultSpec faults = {});
