@@ -2,18 +2,30 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <bit>
 #include <cstring>
 
 namespace calbench::devices::nodes {
 
-std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes) {
-  std::uint16_t crc = 0xFFFF;
-  for (std::uint8_t b : bytes) {
-    crc ^= static_cast<std::uint16_t>(b << 8);
+namespace {
+// CRC-16/CCITT-FALSE a byte at a time: the bitwise loop's eight steps for each
+// leading byte, done once at compile time (every frame in and out is checked).
+constexpr std::array<std::uint16_t, 256> kCrcTable = [] {
+  std::array<std::uint16_t, 256> t{};
+  for (unsigned b = 0; b < 256; ++b) {
+    auto crc = static_cast<std::uint16_t>(b << 8);
     for (int i = 0; i < 8; ++i)
       crc = (crc & 0x8000) ? static_cast<std::uint16_t>((crc << 1) ^ 0x1021) : static_cast<std::uint16_t>(crc << 1);
+    t[b] = crc;
   }
+  return t;
+}();
+}  // namespace
+
+std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes) {
+  std::uint16_t crc = 0xFFFF;
+  for (std::uint8_t b : bytes) crc = static_cast<std::uint16_t>((crc << 8) ^ kCrcTable[(crc >> 8) ^ b]);
   return crc;
 }
 
@@ -36,6 +48,7 @@ std::uint32_t get32(const std::uint8_t* p) {
 
 std::vector<std::uint8_t> encode_frame(const Sample& s) {
   std::vector<std::uint8_t> f = {0xA5, 0x5A, static_cast<std::uint8_t>(kPayloadLength)};
+  f.reserve(kFrameLength);
   put16(f, s.seq);
   put32(f, s.node_ticks);
   for (auto r : s.raw) put16(f, static_cast<std::uint16_t>(r));
