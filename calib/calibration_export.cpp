@@ -123,7 +123,7 @@ json yaml_to_json(const YAML::Node& n, std::size_t& budget) {
 }
 
 // --- CSV --------------------------------------------------------------------
-std::string num(double v) {
+std::string number_text(double v) {
   return fmt::format("{:.17g}", v);
 }
 
@@ -134,35 +134,35 @@ void csv_model(std::string& out, const char* sensor, const SensorCalibration& s)
   row("method", s.method);
   row("kind", model_kind(s.model));
   if (const auto* m = std::get_if<PerAxisLinear>(&s.model)) {
-    for (int i = 0; i < 3; ++i) row(fmt::format("sensitivity[{}]", i), num(m->sensitivity[i]));
-    for (int i = 0; i < 3; ++i) row(fmt::format("offset[{}]", i), num(m->offset[i]));
+    for (int i = 0; i < 3; ++i) row(fmt::format("sensitivity[{}]", i), number_text(m->sensitivity[i]));
+    for (int i = 0; i < 3; ++i) row(fmt::format("offset[{}]", i), number_text(m->offset[i]));
   } else if (const auto* p = std::get_if<Piecewise>(&s.model)) {
     for (std::size_t a = 0; a < 3; ++a)
       for (std::size_t k = 0; k < p->axes[a].counts.size(); ++k) {
-        row(fmt::format("axes[{}].counts[{}]", a, k), num(p->axes[a].counts[k]));
-        row(fmt::format("axes[{}].values[{}]", a, k), num(p->axes[a].values[k]));
+        row(fmt::format("axes[{}].counts[{}]", a, k), number_text(p->axes[a].counts[k]));
+        row(fmt::format("axes[{}].values[{}]", a, k), number_text(p->axes[a].values[k]));
       }
   } else {
     const auto& x = std::get<MatrixModel>(s.model);
     for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) row(fmt::format("matrix[{}][{}]", r, c), num(x.matrix(r, c)));
-    for (int i = 0; i < 3; ++i) row(fmt::format("bias[{}]", i), num(x.bias[i]));
-    for (int i = 0; i < 3; ++i) row(fmt::format("normaliser[{}]", i), num(x.normaliser[i]));
-    for (int i = 0; i < 3; ++i) row(fmt::format("quadratic[{}]", i), num(x.quadratic[i]));
-    for (int i = 0; i < 3; ++i) row(fmt::format("cubic[{}]", i), num(x.cubic[i]));
+      for (int c = 0; c < 3; ++c) row(fmt::format("matrix[{}][{}]", r, c), number_text(x.matrix(r, c)));
+    for (int i = 0; i < 3; ++i) row(fmt::format("bias[{}]", i), number_text(x.bias[i]));
+    for (int i = 0; i < 3; ++i) row(fmt::format("normaliser[{}]", i), number_text(x.normaliser[i]));
+    for (int i = 0; i < 3; ++i) row(fmt::format("quadratic[{}]", i), number_text(x.quadratic[i]));
+    for (int i = 0; i < 3; ++i) row(fmt::format("cubic[{}]", i), number_text(x.cubic[i]));
   }
   if (s.thermal) {
     const auto& t = *s.thermal;
-    row("thermal.reference_c", num(t.reference_c));
-    row("thermal.min_c", num(t.min_c));
-    row("thermal.max_c", num(t.max_c));
-    for (int i = 0; i < 3; ++i) row(fmt::format("thermal.pivot[{}]", i), num(t.pivot[i]));
+    row("thermal.reference_c", number_text(t.reference_c));
+    row("thermal.min_c", number_text(t.min_c));
+    row("thermal.max_c", number_text(t.max_c));
+    for (int i = 0; i < 3; ++i) row(fmt::format("thermal.pivot[{}]", i), number_text(t.pivot[i]));
     for (std::size_t a = 0; a < 3; ++a)
       for (const char* kind : {"bias", "scale"}) {
         const auto& p = std::string(kind) == "bias" ? t.axes[a].bias : t.axes[a].scale;
         for (std::size_t k = 0; k < p.coefficients.size(); ++k) {
-          row(fmt::format("thermal.{}[{}][{}]", kind, a, k), num(p.coefficients[k]));
-          row(fmt::format("thermal.{}_uncertainty[{}][{}]", kind, a, k), num(p.uncertainty[k]));
+          row(fmt::format("thermal.{}[{}][{}]", kind, a, k), number_text(p.coefficients[k]));
+          row(fmt::format("thermal.{}_uncertainty[{}][{}]", kind, a, k), number_text(p.uncertainty[k]));
         }
       }
   }

@@ -5,11 +5,12 @@
 #include <numbers>
 
 #include "calib/fit_support.hpp"
+#include "core/units.hpp"
 
 namespace calbench::calib {
 
 namespace {
-constexpr double kDeg = 180.0 / std::numbers::pi;
+using core::kDeg;
 
 bool scores_accel(const SegmentObservation& s) {
   return s.ref.is_static();

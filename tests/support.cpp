@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -45,6 +46,29 @@ std::string read_file(const std::filesystem::path& p) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+std::vector<std::vector<double>> csv_numbers(const std::string& csv) {
+  std::vector<std::vector<double>> out;
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);  // the header
+  while (std::getline(in, line)) {
+    std::vector<double> row;
+    std::istringstream cells(line);
+    std::string c;
+    for (int k = 0; std::getline(cells, c, ','); ++k)
+      if (k >= 2) row.push_back(c.empty() ? NAN : std::stod(c));
+    out.push_back(row);
+  }
+  return out;
+}
+
+std::size_t steps_done(const std::filesystem::path& session) {
+  std::istringstream in(read_file(session / "journal.jsonl"));
+  std::size_t n = 0;
+  for (std::string line; std::getline(in, line);) n += line.find("\"event\":\"step_done\"") != std::string::npos;
+  return n;
 }
 
 void write_file(const std::filesystem::path& p, const std::string& content) {

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "calib/observations.hpp"
 #include "devices/sim/synthetic_recording.hpp"
@@ -76,5 +77,11 @@ class TempDir {
 
 std::string read_file(const std::filesystem::path& p);
 void write_file(const std::filesystem::path& p, const std::string& content);
+
+// A CSV's rows after its header, each from its third column on (`apply`'s
+// output: serial and segment first); an empty cell is NaN.
+std::vector<std::vector<double>> csv_numbers(const std::string& csv);
+// How many steps a session's journal records as done.
+std::size_t steps_done(const std::filesystem::path& session);
 
 }  // namespace calbench::test

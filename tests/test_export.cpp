@@ -32,24 +32,6 @@ std::filesystem::path recording() {
   return test::source_dir() / "fixtures/recordings/SIM0001.csv";
 }
 
-std::vector<std::vector<double>> numbers(const std::string& csv) {
-  std::vector<std::vector<double>> out;
-  std::istringstream in(csv);
-  std::string line;
-  std::getline(in, line);  // header
-  while (std::getline(in, line)) {
-    std::vector<double> row;
-    std::istringstream cells(line);
-    std::string c;
-    int k = 0;
-    while (std::getline(cells, c, ',')) {
-      if (k++ >= 2) row.push_back(c.empty() ? NAN : std::stod(c));
-    }
-    out.push_back(row);
-  }
-  return out;
-}
-
 }  // namespace
 
 TEST(Export, JsonYamlAndCsvReadBackToTheSameCalibration) {
@@ -158,7 +140,7 @@ int main(void) {
                   .exit_code,
               0);
     const auto want =
-        numbers(test::run_calbench(fmt::format("apply '{}' '{}'", cal.string(), recording().string())).out);
+        test::csv_numbers(test::run_calbench(fmt::format("apply '{}' '{}'", cal.string(), recording().string())).out);
     for (const char* real : {"double", "float"}) {
       const auto exe = tmp.path() / fmt::format("fw_{}_{}", m, real);
       const std::string cc = fmt::format(

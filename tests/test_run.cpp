@@ -24,16 +24,7 @@ using namespace calbench;
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-namespace {
-
-std::size_t steps_done(const std::filesystem::path& session) {
-  std::istringstream in(test::read_file(session / "journal.jsonl"));
-  std::size_t n = 0;
-  for (std::string line; std::getline(in, line);) n += line.find("\"step_done\"") != std::string::npos;
-  return n;
-}
-
-}  // namespace
+namespace {}  // namespace
 
 TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
   test::TempDir tmp;
@@ -82,16 +73,17 @@ TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {
     }
     // kill -9 once the journal holds `kill_after` finished steps.
     for (int i = 0; i < 2000; ++i) {
-      if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= kill_after) break;
+      if (std::filesystem::exists(dir / "journal.jsonl") && test::steps_done(dir) >= kill_after) break;
       std::this_thread::sleep_for(1ms);
     }
     ::kill(pid, SIGKILL);
     int status = 0;
     ::waitpid(pid, &status, 0);
-    const auto before = steps_done(dir);
+    const auto before = test::steps_done(dir);
     auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    EXPECT_EQ(steps_done(dir), steps_done(whole)) << "no step lost or done twice (killed after " << before << ")";
+    EXPECT_EQ(test::steps_done(dir), test::steps_done(whole))
+        << "no step lost or done twice (killed after " << before << ")";
     for (const char* f : {"SIM0001.full.calib.json", "SIM0002.full.calib.json", "SIM0002.linear.calib.json"}) {
       const auto a = json::parse(test::read_file(whole / f)), b = json::parse(test::read_file(dir / f));
       EXPECT_EQ(a["accel"]["model"], b["accel"]["model"]) << f << " killed after " << before;
@@ -113,7 +105,7 @@ TEST(Run, CtrlCEndsTheRunSafelyAndItResumes) {
     ::_exit(127);
   }
   for (int i = 0; i < 3000; ++i) {
-    if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= 10) break;
+    if (std::filesystem::exists(dir / "journal.jsonl") && test::steps_done(dir) >= 10) break;
     std::this_thread::sleep_for(1ms);
   }
   ::kill(pid, SIGINT);

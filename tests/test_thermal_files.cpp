@@ -61,22 +61,6 @@ const ThermalFiles& files() {
   return *f;
 }
 
-std::vector<std::vector<double>> numbers(const std::string& csv) {
-  std::vector<std::vector<double>> out;
-  std::istringstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<double> row;
-    std::istringstream cells(line);
-    std::string c;
-    for (int k = 0; std::getline(cells, c, ','); ++k)
-      if (k >= 2) row.push_back(std::stod(c));
-    out.push_back(row);
-  }
-  return out;
-}
-
 }  // namespace
 
 TEST(ThermalFiles, ApplyUsesEachRowsTemperatureAndSaysWhatItClamped) {
@@ -106,7 +90,7 @@ TEST(ThermalFiles, ApplyUsesEachRowsTemperatureAndSaysWhatItClamped) {
       fmt::format("apply '{}' '{}' --temperature 20", f.calibration.string(), f.without_temperature.string()));
   ASSERT_EQ(given.exit_code, 0) << given.err;
   // At 20 °C for every row: the 20 °C segment's rows match the run with the column.
-  const auto with_column = numbers(test::read_file(out)), at_20 = numbers(given.out);
+  const auto with_column = test::csv_numbers(test::read_file(out)), at_20 = test::csv_numbers(given.out);
   ASSERT_EQ(with_column.size(), at_20.size());
   const std::size_t third = with_column.size() / 3;
   for (std::size_t k = third; k < 2 * third; ++k) EXPECT_EQ(with_column[k], at_20[k]) << "row " << k;
@@ -182,8 +166,8 @@ int main(void) {
     }
   }
   test::write_file(dir / "raw.txt", raw);
-  const auto want =
-      numbers(test::run_calbench(fmt::format("apply '{}' '{}'", f.calibration.string(), f.recording.string())).out);
+  const auto want = test::csv_numbers(
+      test::run_calbench(fmt::format("apply '{}' '{}'", f.calibration.string(), f.recording.string())).out);
   int rc = -1;
   const std::string log = test::shell(
       fmt::format(

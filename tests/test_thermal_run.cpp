@@ -123,12 +123,6 @@ std::vector<json> journal(const std::filesystem::path& session) {
   return out;
 }
 
-std::size_t steps_done(const std::filesystem::path& session) {
-  std::size_t n = 0;
-  for (const auto& j : journal(session)) n += j.value("event", "") == "step_done";
-  return n;
-}
-
 }  // namespace
 
 TEST(Thermal, AfterKillNineResumeSoaksAgainBeforeTheNextCapture) {
@@ -149,13 +143,13 @@ TEST(Thermal, AfterKillNineResumeSoaksAgainBeforeTheNextCapture) {
   }
   // kill -9 once the soak and two poses are done: the chamber is left at 40 °C, the process gone.
   for (int i = 0; i < 5000; ++i) {
-    if (std::filesystem::exists(dir / "journal.jsonl") && steps_done(dir) >= 3) break;
+    if (std::filesystem::exists(dir / "journal.jsonl") && test::steps_done(dir) >= 3) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   ::kill(pid, SIGKILL);
   ::waitpid(pid, nullptr, 0);
   ASSERT_FALSE(std::filesystem::exists(dir / "summary.json")) << "the run finished before it was killed";
-  const std::size_t before = steps_done(dir);
+  const std::size_t before = test::steps_done(dir);
   auto r = test::run_calbench(fmt::format("resume '{}'", dir.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("soaking again at 40.00 °C before the next capture: the temperature a stopped run left is "

@@ -3,10 +3,12 @@
 #include <cmath>
 #include <numbers>
 
+#include "core/units.hpp"
+
 namespace calbench::bench {
 
 namespace {
-constexpr double kDeg = 180.0 / std::numbers::pi;
+using core::kDeg;
 }
 
 void gravity_to_tilt(const Eigen::Vector3d& g, double& x_deg, double& y_deg) {

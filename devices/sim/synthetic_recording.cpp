@@ -26,7 +26,7 @@ Eigen::Vector3d tilt_randomly(const Eigen::Vector3d& g, double sd_deg, std::mt19
 }
 
 // Rate profile of a rotation: ramp up, hold, ramp down, turning `angle` in all.
-struct Profile {
+struct RateProfile {
   double peak, ramp, hold;
   double total() const { return 2 * ramp + hold; }
   double at(double t) const {
@@ -67,7 +67,7 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
     ref.line = out.references.segments.size() + 1;
     const Eigen::Vector3d g = tilt_randomly(seg.gravity.normalized(), opt.placement_error_deg, rng);
     std::size_t samples = static_cast<std::size_t>(std::llround(seg.seconds * opt.sample_rate_hz));
-    Profile prof{0, 0, 0};
+    RateProfile prof{0, 0, 0};
     Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
     if (seg.kind == ReferenceKind::static_known) ref.value = seg.gravity.normalized();
     if (seg.kind == ReferenceKind::rate) ref.value = seg.rate;
@@ -75,7 +75,7 @@ SyntheticRecording synthesize(const NodeTruth& node, const std::vector<SegmentPl
       axis = seg.rate.normalized();
       const double peak = seg.rate.norm() * (seg.rotation_deg < 0 ? -1 : 1);
       const double ramp = opt.ramp_s;
-      prof = Profile{peak, ramp, std::abs(seg.rotation_deg) / seg.rate.norm() - ramp};
+      prof = RateProfile{peak, ramp, std::abs(seg.rotation_deg) / seg.rate.norm() - ramp};
       samples = static_cast<std::size_t>(std::ceil(prof.total() / dt)) + 1;
       ref.value = axis * seg.rotation_deg;
     }
