@@ -34,8 +34,8 @@ extern "C" void on_interrupt(int sig) {
   if (sig == SIGTERM) g_terminated = 1;
 }
 
-int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json, const StoreOptions& store) {
-  const auto events = run_printer(std::cout, as_json, bench.simulation() != nullptr);
+int execute(PreparedRun& run, bool as_json, const StoreOptions& store) {
+  const auto events = run_printer(std::cout, as_json, run.bench->simulation() != nullptr);
   g_interrupts = 0;
   g_terminated = 0;
   struct sigaction sa {
@@ -44,32 +44,24 @@ int execute(const Procedure& proc, Bench& bench, Session& session, bool as_json,
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, &old_int);
   sigaction(SIGTERM, &sa, &old_term);
-  auto r = run_steps(
-      proc, bench, session, events, [] { return g_interrupts != 0; },
-      [] { return g_interrupts > 1 || g_terminated != 0; });
+  const auto outcome = run_to_end(
+      run, events, [] { return g_interrupts != 0; }, [] { return g_interrupts > 1 || g_terminated != 0; }, store);
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
-  if (!r) {
-    // Interrupted on request, nothing failed: said as such, with its own exit code.
-    if (r.error().kind == ErrorKind::interrupted) {
-      spdlog::warn("{}", r.error().message);
-      spdlog::warn("stopped as asked; the turntable is stopped; continue with `calbench resume {}`",
-                   session.dir().string());
+  const auto dir = run.session.dir().string();
+  switch (outcome.end) {
+    case RunOutcome::End::finished:
+      return 0;
+    case RunOutcome::End::interrupted:
+      spdlog::warn("{}", outcome.message);
+      spdlog::warn("stopped as asked; the turntable is stopped; continue with `calbench resume {}`", dir);
       return kInterruptedExit;
-    }
-    spdlog::error("{}", r.error().message);
-    spdlog::error("the turntable is stopped; continue with `calbench resume {}`", session.dir().string());
-    record_error(store, session.dir(), r.error().message);
-    return 1;
+    case RunOutcome::End::error:
+      spdlog::error("{}", outcome.message);
+      if (outcome.in_steps) spdlog::error("the turntable is stopped; continue with `calbench resume {}`", dir);
+      return 1;
   }
-  auto summary = finish_run(proc, session, events);
-  if (!summary) {
-    spdlog::error("{}", summary.error().message);
-    return 1;
-  }
-  events(RunFinished{session.dir().string(), *summary});
-  record_folder(store, session.dir());
-  return 0;
+  return 1;
 }
 
 std::shared_ptr<Operator> make_operator(bool yes, bool as_json) {
@@ -185,7 +177,7 @@ Runner add_run_command(CLI::App& app) {
       spdlog::error("{}", run.error().message);
       return 1;
     }
-    return execute(run->procedure, *run->bench, run->session, a->json, a->store);
+    return execute(*run, a->json, a->store);
   };
 }
 
@@ -266,7 +258,7 @@ Runner add_resume_command(CLI::App& app) {
       return 1;
     }
     if (!run->recovery_note.empty()) spdlog::warn("{}", run->recovery_note);
-    return execute(run->procedure, *run->bench, run->session, *as_json, *store);
+    return execute(*run, *as_json, *store);
   };
 }
 

@@ -40,6 +40,7 @@ struct Lines {
     out << "\r\033[K    " << fmt::format("capturing {:.1f} s — node 1 raw [{}]", e.captured_s, fmt::join(e.raw, ","))
         << std::flush;
   }
+  void operator()(const NodeStreams&) const {}  // the capture line says enough in a terminal
   void operator()(const InclinometerReading& e) const {
     live(fmt::format("inclinometer x {:.3f}°, y {:.3f}°{}", e.x_deg, e.y_deg,
                      e.wanted_x_deg ? fmt::format(" (wanted x {:.2f}°, y {:.2f}°)", *e.wanted_x_deg, *e.wanted_y_deg)

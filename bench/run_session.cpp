@@ -7,6 +7,7 @@
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/data_files.hpp"
+#include "bench/engine/engine.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
 #include "bench/instrument_options.hpp"
@@ -130,6 +131,7 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     o.nodes = request.nodes;
     o.rate_hz = request.rate_hz;
     o.hysteresis = request.hysteresis;
+    if (request.attended_sim) o.op = request.op;
     bench = open_simulated(o);
     manifest.bench.kind = "simulated";
     manifest.bench.seed = o.seed;
@@ -163,7 +165,7 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
   return PreparedRun{std::move(proc->first), std::move(*bench), std::move(*session), ""};
 }
 
-Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operator> op) {
+Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operator> op, bool attended_sim) {
   const auto finished = [&] {
     return fail(ErrorKind::invalid_input, fmt::format("{} is finished; nothing to resume", dir.string()));
   };
@@ -194,11 +196,37 @@ Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operat
       for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
     bench = open_real(bf->first, m->bench.rate_hz, m->bench.nodes, std::move(op));
   } else {
-    bench = open_simulated(sim_options(m->bench));
+    auto o = sim_options(m->bench);
+    if (attended_sim) o.op = std::move(op);
+    bench = open_simulated(o);
   }
   if (!bench) return tl::unexpected(bench.error());
   std::string note = session->recovery_note();
   return PreparedRun{std::move(proc->first), std::move(*bench), std::move(*session), std::move(note)};
+}
+
+RunOutcome run_to_end(PreparedRun& run, const EventSink& events, const std::function<bool()>& stop_requested,
+                      const std::function<bool()>& abort_now, const StoreOptions& store) {
+  RunOutcome out;
+  auto r = run_steps(run.procedure, *run.bench, run.session, events, stop_requested, abort_now);
+  if (!r) {
+    out.message = r.error().message;
+    out.in_steps = true;
+    // Interrupted on request, nothing failed: said as such, and no ERROR in the store.
+    out.end = r.error().kind == ErrorKind::interrupted ? RunOutcome::End::interrupted : RunOutcome::End::error;
+    if (out.end == RunOutcome::End::error) record_error(store, run.session.dir(), out.message);
+    return out;
+  }
+  auto summary = finish_run(run.procedure, run.session, events);
+  if (!summary) {
+    out.message = summary.error().message;
+    return out;
+  }
+  if (events) events(RunFinished{run.session.dir().string(), *summary});
+  record_folder(store, run.session.dir());
+  out.end = RunOutcome::End::finished;
+  out.summary = std::move(*summary);
+  return out;
 }
 
 }  // namespace calbench::bench

@@ -10,9 +10,11 @@
 #include "bench/engine/bench.hpp"
 #include "bench/engine/operator.hpp"
 #include "bench/engine/plan.hpp"
+#include "bench/engine/run_events.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
+#include "bench/store_use.hpp"
 #include "core/error.hpp"
 
 namespace calbench::bench {
@@ -27,6 +29,7 @@ struct RunRequest {
   bool hysteresis = false;       // simulated bench only: the nodes' bias hysteresis
   std::string out;               // empty: sessions/<procedure>-<UTC time>
   std::shared_ptr<Operator> op;  // places the bracket on a real bench
+  bool attended_sim = false;     // the simulated bench asks `op` too (the station page: Done moves the bracket)
   std::string operator_name;     // who runs it (`--operator`, else the login name)
 };
 
@@ -41,7 +44,24 @@ struct PreparedRun {
 Expected<PreparedRun> start_run(const RunRequest& request);
 // An interrupted session, on the bench it started on (same seed, or the same
 // unchanged bench file with the same nodes) and the unchanged procedure.
-Expected<PreparedRun> prepare_resume(const std::filesystem::path& dir, std::shared_ptr<Operator> op);
+Expected<PreparedRun> prepare_resume(const std::filesystem::path& dir, std::shared_ptr<Operator> op,
+                                     bool attended_sim = false);
+
+// How a run ended: finished (its summary), interrupted on request (resume goes
+// on) or stopped by an error (the message names it). Either way the turntable
+// is stopped and the chamber, if the run set it, is back at its safe set point.
+struct RunOutcome {
+  enum class End { finished, interrupted, error } end = End::error;
+  std::string message;
+  bool in_steps = false;  // the error stopped a step (resume goes on), not the fit at the end
+  std::optional<RunSummary> summary;
+};
+
+// Runs what the session has not done, fits and finishes it, sends
+// RunFinished, and records the session in the store (an error's records too).
+// The command line and the station page both end a run through here.
+RunOutcome run_to_end(PreparedRun& run, const EventSink& events, const std::function<bool()>& stop_requested,
+                      const std::function<bool()>& abort_now, const StoreOptions& store);
 
 // The bench's nodes as a manifest lists them (each link's identity, asked once).
 Expected<std::vector<ManifestNode>> node_manifest(Bench& bench);

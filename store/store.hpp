@@ -78,7 +78,7 @@ class Store {
   // Records every node of one session in one transaction; a record already
   // there (same session id and serial) is left as it is. Returns how many were new.
   Expected<int> record(const std::vector<NodeRecord>& nodes);
-  // Every record of a node, oldest first (by end time), with its files.
+  // Every record of a node, oldest first (by end time), without its files (calibration_at has them).
   Expected<std::vector<NodeRecord>> history(const std::string& serial);
   // The latest record of `serial` finished at or before `at_utc` and not
   // withdrawn that has a file of `method` ("recommended": the node's file).

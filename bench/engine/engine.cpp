@@ -16,13 +16,14 @@
 #include "bench/node_rows.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
+#include "core/units.hpp"
 #include "devices/nodes/capture.hpp"
 
 namespace calbench::bench {
 using nlohmann::json;
 namespace {
 
-constexpr double kDeg = 180.0 / std::numbers::pi;
+using core::kDeg;
 
 // One capture from every node, written into the session under `segment`.
 struct Captured {
@@ -52,6 +53,8 @@ bool precise_enough(const std::vector<calib::Recording>& recs, double target_sem
 
 using StopFlag = std::function<bool()>;
 
+constexpr double kStreamsEveryS = 0.5;  // the station page updates at least twice a second
+
 Error interrupted(const std::string& what) {
   return Error{ErrorKind::interrupted, fmt::format("interrupted while {}; nothing finished is lost", what)};
 }
@@ -80,6 +83,17 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     return std::min({spec.seconds, kAdaptiveChunkS, spec.max_seconds - captured});
   };
   const auto clock = b.clock();
+  // Each node's stream, for the `streams` event (serials in the bracket's order, as the manifest lists them).
+  struct Stream {
+    std::size_t frames = 0, lost = 0, in_window = 0;
+    std::uint16_t last_seq = 0;
+  };
+  std::vector<Stream> streams(links.size());
+  std::vector<std::string> serials(links.size());
+  const auto& listed = s.manifest().contains("nodes") ? s.manifest()["nodes"] : nlohmann::json::array();
+  for (std::size_t i = 0; i < links.size(); ++i)
+    serials[i] = i < listed.size() ? listed[i].value("serial", "") : fmt::format("node {}", i + 1);
+  double streams_since = clock->now_s(), next_streams = streams_since + kStreamsEveryS;
   double next_report = clock->now_s() + 1;
   double next_poll = clock->now_s() + table_poll_s();
   while (true) {
@@ -89,10 +103,28 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     const double chunk = next_chunk();
     o.samples = static_cast<std::size_t>(std::llround(chunk * b.rate_hz()));
     if (o.samples == 0 && captured > 0) break;  // what is left of max_seconds is less than a sample
-    // Live readings: about once a second, the first node's raw channels.
+    // Live readings: about once a second, the first node's raw channels;
+    // every half second, each node's stream.
     std::size_t in_chunk = 0;
     auto sink = [&](std::size_t node, const devices::nodes::Sample& smp) {
       if (node == 0) ++in_chunk;
+      auto& st = streams[node];
+      if (st.frames > 0) st.lost += static_cast<std::uint16_t>(smp.seq - st.last_seq - 1);
+      st.last_seq = smp.seq;
+      ++st.frames;
+      ++st.in_window;
+      if (events && node == 0 && clock->now_s() >= next_streams) {
+        const double now = clock->now_s(), window = now - streams_since;
+        NodeStreams e{segment, {}, now};
+        for (std::size_t i = 0; i < streams.size(); ++i) {
+          e.nodes.push_back({serials[i], window > 0 ? static_cast<double>(streams[i].in_window) / window : 0,
+                             streams[i].frames, streams[i].lost});
+          streams[i].in_window = 0;
+        }
+        streams_since = now;
+        next_streams = now + kStreamsEveryS;
+        events(e);
+      }
       if (job.every_poll && node == 0 && clock->now_s() >= next_poll) {
         next_poll = clock->now_s() + table_poll_s();
         job.every_poll();

@@ -39,18 +39,22 @@ std::string describe_placement(const Placement& w, const Eigen::Matrix3d& r) {
   return fmt::format("put the bracket with {}: the inclinometer should read x {:.2f}°, y {:.2f}°", what, x, y);
 }
 
+nlohmann::json operator_question(const std::string& step, const std::string& instruction, const Placement* where) {
+  nlohmann::json q = {{"event", "operator"}, {"step", step}, {"instruction", instruction}};
+  if (where) {
+    const auto v = calib::vector_json;
+    q["placement"] = {{"gravity", v(where->gravity)},
+                      {"spin_axis", v(where->spin_axis)},
+                      {"unknown", where->unknown},
+                      {"correction", where->correction}};
+  }
+  return q;
+}
+
 Expected<void> TerminalOperator::confirm(const std::string& step, const std::string& instruction,
                                          const Placement* where) {
   if (json_) {
-    nlohmann::json q = {{"event", "operator"}, {"step", step}, {"instruction", instruction}};
-    if (where) {
-      const auto v = calib::vector_json;
-      q["placement"] = {{"gravity", v(where->gravity)},
-                        {"spin_axis", v(where->spin_axis)},
-                        {"unknown", where->unknown},
-                        {"correction", where->correction}};
-    }
-    out_ << q.dump() << std::endl;
+    out_ << operator_question(step, instruction, where).dump() << std::endl;
   } else {
     out_ << fmt::format("\n>>> [{}] {}\n", step, instruction);
     if (where && !where->correction.empty()) out_ << fmt::format("    ({})\n", where->correction);

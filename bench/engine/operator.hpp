@@ -4,6 +4,7 @@
 // unattended motorised benches, which answers every question at once and
 // leaves the check of the result to the instruments.
 #include <iosfwd>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "bench/engine/bench.hpp"
@@ -29,6 +30,10 @@ class UnattendedOperator : public Operator {
   Expected<void> confirm(const std::string&, const std::string&, const Placement*) override { return {}; }
   std::string who() const override { return "--yes"; }
 };
+
+// The operator question as a JSON record ({"event": "operator", "step",
+// "instruction", "placement"}): `run --json`'s and the station page's.
+nlohmann::json operator_question(const std::string& step, const std::string& instruction, const Placement* where);
 
 // "node +X up" for an axis, otherwise the direction and the inclinometer
 // angles that a technician tilts the fixture to.

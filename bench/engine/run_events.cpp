@@ -19,6 +19,13 @@ json event_json(const CaptureReading& e) {
           {"clock_s", e.clock_s}};
 }
 
+json event_json(const NodeStreams& e) {
+  json nodes = json::array();
+  for (const auto& n : e.nodes)
+    nodes.push_back({{"serial", n.serial}, {"rate_hz", n.rate_hz}, {"frames", n.frames}, {"lost", n.lost}});
+  return {{"event", "streams"}, {"step", e.step}, {"nodes", nodes}, {"clock_s", e.clock_s}};
+}
+
 json event_json(const InclinometerReading& e) {
   return {{"event", "reading"},
           {"step", e.step},

@@ -8,6 +8,7 @@
 //   reading   {"step", "captured_s", "node", "raw": [6 counts], "clock_s"}   capturing
 //             {"step", "inclinometer_x_deg", "inclinometer_y_deg", "clock_s"} a pose measured
 //             {"step", "table_dps", "clock_s"}                               the table settled
+//   streams   {"step", "nodes": [{"serial", "rate_hz", "frames", "lost"}], "clock_s"}  twice a second, capturing
 //   moved     {"step", "serial", "moved_deg"}     a node moved during its capture
 //   prompt    {"step", "text", "simulated"}
 //   verify    {"step", "text", "checks": {SERIAL: [verdicts]}}
@@ -20,6 +21,7 @@
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "bench/engine/run_records.hpp"
 #include "bench/session/journal_records.hpp"
@@ -37,6 +39,20 @@ struct CaptureReading {
   double captured_s = 0;
   std::size_t node = 0;               // position in the bracket
   std::array<std::int16_t, 6> raw{};  // ax ay az gx gy gz, counts
+  double clock_s = 0;
+};
+
+// Each node's stream while a capture runs, every half second of bench time:
+// the rate its frames arrive at over the last half second, the frames of this
+// capture so far and how many of them its sequence numbers say were lost.
+struct NodeStreams {
+  struct Node {
+    std::string serial;
+    double rate_hz = 0;
+    std::size_t frames = 0, lost = 0;
+  };
+  std::string step;
+  std::vector<Node> nodes;
   double clock_s = 0;
 };
 
@@ -83,8 +99,8 @@ struct RunFinished {
   RunSummary summary;
 };
 
-using RunEvent = std::variant<StepStarted, CaptureReading, InclinometerReading, TableReading, ChamberTemperature,
-                              NodeMoved, PromptShown, ChecksDone, NodeOutcome, RunFinished>;
+using RunEvent = std::variant<StepStarted, CaptureReading, NodeStreams, InclinometerReading, TableReading,
+                              ChamberTemperature, NodeMoved, PromptShown, ChecksDone, NodeOutcome, RunFinished>;
 
 nlohmann::json to_json(const RunEvent& e);
 

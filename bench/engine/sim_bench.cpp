@@ -6,12 +6,14 @@
 #include <cmath>
 #include <numbers>
 
+#include "bench/engine/operator.hpp"
 #include "bench/instrument_options.hpp"
+#include "core/units.hpp"
 
 namespace calbench::bench {
 
 namespace {
-constexpr double kDeg = 180.0 / std::numbers::pi;
+using core::kDeg;
 }
 
 Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
@@ -91,7 +93,18 @@ std::vector<devices::nodes::NodeLink*> SimBench::links() {
 }
 
 Expected<void> SimBench::place(const Placement& where) {
-  if (where.spin_axis.squaredNorm() > 0) {
+  const bool spin = where.spin_axis.squaredNorm() > 0;
+  const bool mounted = spin && (where.spin_axis.normalized() - mounted_axis_).norm() < 1e-9 &&
+                       where.instruction.empty() && where.correction.empty();
+  if (options.op && !mounted) {  // as RealBench::place asks
+    const std::string what = describe_placement(where, Eigen::Matrix3d::Identity());
+    if (auto r = options.op->confirm(where.step, where.instruction.empty() ? what : where.instruction + " — " + what,
+                                     &where);
+        !r)
+      return r;
+  }
+  mounted_axis_ = spin ? Eigen::Vector3d(where.spin_axis.normalized()) : Eigen::Vector3d::Zero();
+  if (spin) {
     set_world(where.spin_axis, where.spin_axis);  // the axis turned about points up
     return {};
   }

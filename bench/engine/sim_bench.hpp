@@ -26,6 +26,11 @@ struct SimBenchOptions {
   std::string chamber = "watlow-ez-zone-pm";
   double ambient_c = 25;    // the room, where the chamber starts (the nodes' errors are drawn for 25 °C)
   bool hysteresis = false;  // the nodes' bias differs between warming and cooling (node_truth.hpp)
+  // Attended: each placement and prompt is asked of this operator first, as a
+  // real bench asks (the station page's Done puts the simulated bracket where
+  // asked). Asking takes no simulated time and draws nothing from the world's
+  // random streams, so an attended run gives the unattended one's files.
+  std::shared_ptr<Operator> op;
 };
 
 class SimBench : public Bench, public SimulationHooks {
@@ -42,7 +47,9 @@ class SimBench : public Bench, public SimulationHooks {
   // The simulated operator: a free orientation is a random direction; every
   // pose is missed by about `placement_error_deg`.
   Expected<void> place(const Placement& where) override;
-  Expected<void> prompt(const std::string&, const std::string&) override { return {}; }
+  Expected<void> prompt(const std::string& step, const std::string& text) override {
+    return options.op ? options.op->confirm(step, text, nullptr) : Expected<void>{};
+  }
   SimulationHooks* simulation() override { return this; }
   void begin_step(std::size_t index) override;
   void resume_at(double clock_s) override;
@@ -71,6 +78,7 @@ class SimBench : public Bench, public SimulationHooks {
   mutable std::mutex m_;
   std::mt19937_64 rng_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // attended: mounting is asked once per axis
 };
 
 }  // namespace calbench::bench
