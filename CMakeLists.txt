@@ -47,6 +47,7 @@ pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
 pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the station page (serve/)
 if(CALBENCH_BENCHMARKS)
   find_package(benchmark REQUIRED)
 endif()
@@ -59,6 +60,8 @@ add_subdirectory(devices)
 add_subdirectory(reports)
 add_subdirectory(store)
 add_subdirectory(bench)
+add_subdirectory(serve)
+add_subdirectory(app)
 
 # Installed layout (GNUInstallDirs): the binary, the built-in procedures and
 # profiles where the binary finds them (BIN/../share/calbench, bench/data_files.hpp),

@@ -8,7 +8,3 @@ calbench_target_defaults(calbench_bench)
 target_compile_definitions(calbench_bench PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(calbench_bench PUBLIC calbench_calib calbench_devices calbench_reports calbench_store CLI11::CLI11 spdlog::spdlog)
 
-add_executable(calbench main.cpp)
-calbench_target_defaults(calbench)
-target_link_libraries(calbench PRIVATE calbench_bench)
-set_target_properties(calbench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

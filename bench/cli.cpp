@@ -28,7 +28,7 @@ int run_guarded(const std::string& command, const Runner& runner) {
   return kInternalErrorExit;
 }
 
-int run_cli(int argc, char** argv) {
+int run_cli(int argc, char** argv, const std::vector<std::pair<std::string, CommandAdder>>& more) {
   // Messages for the technician go to stderr; stdout carries results only.
   auto logger = spdlog::stderr_color_mt("calbench");
   logger->set_pattern("%^%l%$: %v");
@@ -61,6 +61,7 @@ int run_cli(int argc, char** argv) {
   runners["history"] = add_history_command(app);
   runners["calibration"] = add_calibration_command(app);
   runners["fleet"] = add_fleet_command(app);
+  for (const auto& [name, add] : more) runners[name] = add(app);
   // A mistyped command is named with the nearest one, not "A subcommand is required".
   if (argc > 1 && argv[1][0] != '-') {
     std::vector<std::string> names;

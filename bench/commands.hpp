@@ -7,6 +7,8 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace calbench::bench {
 
@@ -62,6 +64,8 @@ Runner add_fleet_command(CLI::App& app);
 // Runs one command behind the top-level guard: an exception that escapes it
 // becomes "error: internal error in `calbench COMMAND`: ..." and exit 70.
 int run_guarded(const std::string& command, const Runner& runner);
-int run_cli(int argc, char** argv);
+// More commands from the layers above bench (serve), by name.
+using CommandAdder = Runner (*)(CLI::App&);
+int run_cli(int argc, char** argv, const std::vector<std::pair<std::string, CommandAdder>>& more = {});
 
 }  // namespace calbench::bench

@@ -22,3 +22,8 @@ target_link_libraries(bench_imu_tk PRIVATE calbench_bench benchmark::benchmark)
 add_executable(bench_store bench_store.cpp)
 calbench_target_defaults(bench_store)
 target_link_libraries(bench_store PRIVATE calbench_store fmt::fmt benchmark::benchmark)
+
+# The station page's cost per event: published, streamed to open pages.
+add_executable(bench_station bench_station.cpp)
+calbench_target_defaults(bench_station)
+target_link_libraries(bench_station PRIVATE calbench_serve benchmark::benchmark)

@@ -64,8 +64,14 @@ target_link_libraries(test_store PRIVATE calbench_store)
 
 # The report, rendered in headless Chromium (its screenshot read with libpng).
 find_package(PNG REQUIRED)
+add_library(calbench_test_browser STATIC browser.cpp)
+calbench_target_defaults(calbench_test_browser)
+target_link_libraries(calbench_test_browser PUBLIC calbench_test_support PNG::PNG OpenSSL::Crypto nlohmann_json::nlohmann_json)
 calbench_test(test_report test_report.cpp)
-target_link_libraries(test_report PRIVATE PNG::PNG)
+target_link_libraries(test_report PRIVATE calbench_test_browser)
+# calbench serve: its security and HTTP API, and the station page driven in Chromium.
+calbench_test(test_station test_station.cpp test_station_page.cpp)
+target_link_libraries(test_station PRIVATE calbench_serve calbench_test_browser)
 
 # The include graph of docs/architecture.md, and proof that the check bites.
 add_test(NAME include_graph COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})

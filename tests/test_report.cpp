@@ -3,7 +3,6 @@
 // that is not blank, with no console errors.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
-#include <png.h>
 
 #include <cstdio>
 #include <map>
@@ -13,6 +12,7 @@
 
 #include "reports/fleet.hpp"
 #include "reports/svg_plot.hpp"
+#include "tests/browser.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -55,38 +55,8 @@ std::vector<std::string> html_row(const std::string& html, const std::string& ta
   return {};
 }
 
-struct Pixels {
-  int width = 0, height = 0;
-  std::size_t distinct = 0;
-  double not_white = 0;  // fraction of pixels that are not (nearly) white
-};
-
-Pixels read_png(const std::filesystem::path& p) {
-  png_image img{};
-  img.version = PNG_IMAGE_VERSION;
-  Pixels out;
-  if (!png_image_begin_read_from_file(&img, p.c_str())) return out;
-  img.format = PNG_FORMAT_RGB;
-  std::vector<png_byte> buf(PNG_IMAGE_SIZE(img));
-  if (!png_image_finish_read(&img, nullptr, buf.data(), 0, nullptr)) return out;
-  out.width = static_cast<int>(img.width);
-  out.height = static_cast<int>(img.height);
-  std::set<std::uint32_t> colours;
-  std::size_t dark = 0;
-  for (std::size_t i = 0; i + 2 < buf.size(); i += 3) {
-    colours.insert(static_cast<std::uint32_t>(buf[i] << 16 | buf[i + 1] << 8 | buf[i + 2]));
-    if (buf[i] < 240 || buf[i + 1] < 240 || buf[i + 2] < 240) ++dark;
-  }
-  out.distinct = colours.size();
-  out.not_white = static_cast<double>(dark) / static_cast<double>(buf.size() / 3);
-  return out;
-}
-
-std::string chromium() {
-  for (const char* c : {"chromium", "chromium-browser", "google-chrome"})
-    if (test::shell(fmt::format("command -v {} 2>/dev/null", c)).size()) return c;
-  return {};
-}
+using test::chromium;
+using test::read_png;
 
 // Headless Chromium, no network, no GPU; console messages go to stderr.
 std::string chromium_flags(const std::filesystem::path& profile) {

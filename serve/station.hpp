@@ -1,0 +1,79 @@
+#pragma once
+// One bench's station: at most one run at a time, on its own thread, its
+// events into the hub, its questions through the page's operator. The HTTP
+// layer (http_server.hpp) only calls these; the run is the engine's, ended
+// through bench::run_to_end exactly as `calbench run` ends it, so a run from
+// the page and one from the command line give the same files.
+//
+// Closing or reloading a page never touches the run. `stop()` (Ctrl-C on the
+// server) ends the step under way at once, stops the table and waits for the
+// run's thread; the session resumes later, from the page or `calbench resume`.
+#include <atomic>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "bench/run_session.hpp"
+#include "bench/store_use.hpp"
+#include "serve/event_hub.hpp"
+#include "serve/web_operator.hpp"
+
+namespace calbench::serve {
+
+struct StationOptions {
+  std::string bench_file;  // empty: the simulated bench
+  std::filesystem::path sessions = "sessions";
+  bench::StoreOptions store;
+  std::optional<std::string> validate() const;
+};
+
+struct StartRequest {
+  std::string procedure = "quick";
+  int nodes = 4;  // the simulated bench's nodes (with a bench file: 0, its own)
+  std::uint64_t seed = 1;
+  std::string operator_name;
+  std::optional<std::string> validate() const;
+};
+
+class Station {
+ public:
+  Station(StationOptions options, EventHub& hub);
+  ~Station();  // stops a run under way
+  Station(const Station&) = delete;
+  Station& operator=(const Station&) = delete;
+
+  // Starts a run; its session's name, or why not (a run holds the bench, a
+  // bad procedure, an instrument that does not answer: before anything moves).
+  Expected<std::string> start(const StartRequest& request);
+  // Resumes an interrupted session of the sessions folder.
+  Expected<std::string> resume(const std::string& session_name);
+  // The page's answer to the question of `step`.
+  Expected<void> answer(const std::string& step, Answer a);
+  // Ends the step under way at once (the table stopped); the session resumes.
+  void interrupt();
+  // interrupt(), then waits for the run's thread.
+  void stop();
+  bool running() const;
+  // {"running", "session", "asking", "bench"}
+  nlohmann::json state() const;
+  const StationOptions& options() const { return options_; }
+
+ private:
+  Expected<std::string> launch(Expected<bench::PreparedRun> prepared, std::shared_ptr<WebOperator> op,
+                               const nlohmann::json& started);
+  void join_finished();
+
+  StationOptions options_;
+  EventHub& hub_;
+  mutable std::mutex m_;
+  std::thread thread_;
+  std::atomic<bool> running_{false}, abort_{false};
+  std::shared_ptr<WebOperator> op_;
+  std::string session_;
+};
+
+}  // namespace calbench::serve

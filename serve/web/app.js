@@ -1,0 +1,444 @@
+// The calbench station page. Everything it shows comes from the station's
+// event stream (/api/events: the run's typed records, as `run --json` prints
+// them) and its JSON API. Text from devices, files and people is only ever
+// set as textContent, never parsed as HTML.
+'use strict';
+
+const token = document.querySelector('meta[name="calbench-token"]').content;
+const $ = (id) => document.getElementById(id);
+
+function el(tag, attrs, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs || {})) {
+    if (k === 'text') e.textContent = v;
+    else if (k === 'class') e.className = v;
+    else e.setAttribute(k, v);
+  }
+  for (const c of children) e.append(c);
+  return e;
+}
+
+async function post(path, body) {
+  const r = await fetch(path, {
+    method: 'POST',
+    headers: {'Content-Type': 'application/json', 'X-Calbench-Token': token},
+    body: JSON.stringify(body || {}),
+  });
+  const j = await r.json().catch(() => ({error: `HTTP ${r.status}`}));
+  if (!r.ok) throw new Error(j.error || `HTTP ${r.status}`);
+  return j;
+}
+
+async function get(path) {
+  const r = await fetch(path);
+  const j = await r.json().catch(() => ({error: `HTTP ${r.status}`}));
+  if (!r.ok) throw new Error(j.error || `HTTP ${r.status}`);
+  return j;
+}
+
+// ---- sections ---------------------------------------------------------------
+function show() {
+  const name = (location.hash || '#start').slice(1);
+  for (const s of document.querySelectorAll('main > section')) s.classList.toggle('shown', s.id === name);
+  for (const a of document.querySelectorAll('nav a')) a.classList.toggle('here', a.getAttribute('href') === '#' + name);
+  if (name === 'sessions') loadSessions();
+}
+window.addEventListener('hashchange', show);
+
+// ---- start ------------------------------------------------------------------
+let simulated = true;
+
+async function loadStart() {
+  const [procs, state] = await Promise.all([get('/api/procedures'), get('/api/state')]);
+  const sel = $('procedure');
+  sel.replaceChildren();
+  for (const p of procs.procedures) sel.append(el('option', {value: p, text: p}));
+  if (procs.procedures.includes('quick')) sel.value = 'quick';
+  simulated = state.bench === 'simulated';
+  $('station-state').textContent = simulated ? 'simulated bench' : `bench ${state.bench}`;
+  $('nodes-label').hidden = !simulated;
+  $('seed-label').hidden = !simulated;
+  updatePlan();
+  if (state.running) location.hash = '#live';
+}
+
+function chosenProcedure() {
+  return $('procedure-file').value.trim() || $('procedure').value;
+}
+
+function minutes(s) {
+  if (s < 90) return `${s.toFixed(0)} s`;
+  if (s < 5400) return `${(s / 60).toFixed(1)} min`;
+  return `${(s / 3600).toFixed(1)} h`;
+}
+
+async function updatePlan() {
+  try {
+    const nodes = simulated ? $('nodes').value : 0;
+    const p = await get(`/api/plan?procedure=${encodeURIComponent(chosenProcedure())}&nodes=${nodes}`);
+    $('plan').textContent = `${p.procedure}: ${p.steps} steps, about ${minutes(p.bench_s)} of bench time, ` +
+        `${p.placements} placements by the operator`;
+  } catch (e) {
+    $('plan').textContent = e.message;
+  }
+}
+
+$('procedure').addEventListener('change', updatePlan);
+$('procedure-file').addEventListener('change', updatePlan);
+$('nodes').addEventListener('change', updatePlan);
+$('start-form').addEventListener('submit', async (ev) => {
+  ev.preventDefault();
+  $('start-error').textContent = '';
+  try {
+    await post('/api/start', {
+      procedure: chosenProcedure(),
+      nodes: simulated ? Number($('nodes').value) : 0,
+      seed: Number($('seed').value),
+      operator: $('operator').value,
+    });
+    location.hash = '#live';
+  } catch (e) {
+    $('start-error').textContent = e.message;
+  }
+});
+
+// ---- the bracket ------------------------------------------------------------
+// The bracket as a box in node axes, turned so that the node direction that
+// must point up does, seen from above and in front; gravity is the arrow down.
+const SVG = 'http://www.w3.org/2000/svg';
+function svg(tag, attrs) {
+  const e = document.createElementNS(SVG, tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  return e;
+}
+
+function rotationTakingToUp(u) {
+  const n = Math.hypot(u[0], u[1], u[2]) || 1;
+  const a = [u[0] / n, u[1] / n, u[2] / n], up = [0, 0, 1];
+  const c = a[2];
+  const k = [a[1], -a[0], 0];  // a × up
+  const s = Math.hypot(k[0], k[1]);
+  if (s < 1e-9) return c > 0 ? [[1, 0, 0], [0, 1, 0], [0, 0, 1]] : [[1, 0, 0], [0, -1, 0], [0, 0, -1]];
+  const x = k[0] / s, y = k[1] / s, t = 1 - c;  // Rodrigues about (x, y, 0)
+  return [[t * x * x + c, t * x * y, y * s], [t * x * y, t * y * y + c, -x * s], [-y * s, x * s, c]];
+}
+
+function drawBracket(placement) {
+  const box = $('bracket');
+  box.replaceChildren();
+  if (!placement || placement.unknown) {
+    box.append(el('p', {class: 'note', text: placement ? 'Any new orientation, unlike the ones before.' : ''}));
+    return;
+  }
+  const spin = placement.spin_axis && Math.hypot(...placement.spin_axis) > 0;
+  const upNode = spin ? placement.spin_axis : placement.gravity;
+  const R = rotationTakingToUp(upNode);
+  const world = (v) => [0, 1, 2].map((i) => R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2]);
+  const S = 60, cx = 160, cy = 130;
+  const screen = (w) => [cx + S * (w[0] - w[1]) * 0.866, cy + S * ((w[0] + w[1]) * 0.5 - w[2])];
+  const s = svg('svg', {viewBox: '0 0 320 280', width: '320', height: '280', role: 'img',
+                        'aria-label': spin ? 'the bracket on the turntable' : 'the bracket and gravity'});
+  if (spin) s.append(svg('ellipse', {cx, cy: cy + 75, rx: 120, ry: 40, class: 'table'}));
+  const h = [0.9, 0.6, 0.25];  // half sizes along node x, y, z
+  const corners = [];
+  for (const i of [-1, 1]) for (const j of [-1, 1]) for (const k of [-1, 1]) corners.push([i * h[0], j * h[1], k * h[2]]);
+  for (let a = 0; a < 8; ++a)
+    for (let b = a + 1; b < 8; ++b) {
+      const d = [0, 1, 2].filter((i) => corners[a][i] !== corners[b][i]);
+      if (d.length !== 1) continue;
+      const p = screen(world(corners[a])), q = screen(world(corners[b]));
+      s.append(svg('line', {x1: p[0], y1: p[1], x2: q[0], y2: q[1], class: 'edge'}));
+    }
+  const o = screen(world([0, 0, 0]));
+  ['x', 'y', 'z'].forEach((name, i) => {
+    const v = [0, 0, 0];
+    v[i] = 1.3;
+    const p = screen(world(v));
+    s.append(svg('line', {x1: o[0], y1: o[1], x2: p[0], y2: p[1], class: 'axis axis-' + name}));
+    const t = svg('text', {x: p[0] + 4, y: p[1] + 4, class: 'axis-' + name});
+    t.textContent = '+' + name.toUpperCase();
+    s.append(t);
+  });
+  const g = svg('line', {x1: 290, y1: 40, x2: 290, y2: 200, class: 'gravity', 'marker-end': 'url(#arrow)'});
+  const defs = svg('defs', {});
+  const marker = svg('marker', {id: 'arrow', viewBox: '0 0 10 10', refX: '5', refY: '5', markerWidth: '6',
+                                markerHeight: '6', orient: 'auto-start-reverse'});
+  marker.append(svg('path', {d: 'M 0 0 L 10 5 L 0 10 z', class: 'gravity-head'}));
+  defs.append(marker);
+  s.append(defs, g);
+  const gl = svg('text', {x: 270, y: 225, class: 'gravity-label'});
+  gl.textContent = 'gravity';
+  s.append(gl);
+  box.append(s);
+}
+
+// ---- live run ---------------------------------------------------------------
+let asking = null;
+let serials = [];
+const stepRows = new Map();
+const streamRows = new Map();
+
+function resetLive(e) {
+  $('steps').tBodies[0].replaceChildren();
+  $('measurements').tBodies[0].replaceChildren();
+  $('outcomes').tBodies[0].replaceChildren();
+  $('streams').tBodies[0].replaceChildren();
+  stepRows.clear();
+  streamRows.clear();
+  serials = e.serials || [];
+  for (const id of ['r-inclinometer', 'r-table', 'r-chamber', 'r-capture']) $(id).textContent = '–';
+  $('run-title').textContent = `Session ${e.session}${e.procedure ? ' — ' + e.procedure : ''}` +
+      `${e.resumed ? ' (resumed)' : ''}`;
+  $('run-end').textContent = '';
+  $('run-end').className = '';
+  $('progress').value = 0;
+  $('progress-text').textContent = '';
+  $('stop').hidden = false;
+  hidePrompt();
+}
+
+function hidePrompt() {
+  asking = null;
+  $('prompt').hidden = true;
+}
+
+function verdictCell(v) {
+  return el('td', {class: 'verdict ' + String(v).replace(/[^A-Z]/g, ''), text: v});
+}
+
+function limits(v) {
+  if (v.min != null && v.max != null) return `${v.min} … ${v.max}`;
+  if (v.min != null) return `≥ ${v.min}`;
+  if (v.max != null) return `≤ ${v.max}`;
+  return '';
+}
+
+function fmt(x, digits) {
+  return typeof x === 'number' ? x.toFixed(digits) : '–';
+}
+
+const handlers = {
+  run_started: resetLive,
+  step(e) {
+    $('progress').max = e.of;
+    $('progress').value = e.index - 1;
+    $('progress-text').textContent = `step ${e.index} of ${e.of}: ${e.step} — ETA ${minutes(e.eta_s)}`;
+    for (const r of stepRows.values()) if (r.dataset.state === 'running') {
+      r.dataset.state = 'done';
+      r.cells[3].textContent = 'done';
+    }
+    let row = stepRows.get(e.step);
+    if (!row) {
+      row = el('tr', {}, el('td', {text: String(e.index)}), el('td', {text: e.step}), el('td', {text: e.kind}),
+               el('td', {text: 'running'}));
+      stepRows.set(e.step, row);
+      $('steps').tBodies[0].append(row);
+    }
+    row.dataset.state = 'running';
+    row.cells[3].textContent = 'running';
+  },
+  reading(e) {
+    if ('inclinometer_x_deg' in e)
+      $('r-inclinometer').textContent = `x ${fmt(e.inclinometer_x_deg, 3)}°, y ${fmt(e.inclinometer_y_deg, 3)}°, ` +
+          'still for the pose' + (e.wanted_x_deg == null ? ' (a free orientation)' :
+          ` (wanted x ${fmt(e.wanted_x_deg, 2)}°, y ${fmt(e.wanted_y_deg, 2)}°)`);
+    else if ('table_dps' in e)
+      $('r-table').textContent = `${fmt(e.table_dps, 2)} °/s, settled`;
+    else if ('raw' in e)
+      $('r-capture').textContent = `${e.step}: ${fmt(e.captured_s, 1)} s captured; node 1 raw ${e.raw.join(' ')}`;
+  },
+  streams(e) {
+    for (const n of e.nodes) {
+      let row = streamRows.get(n.serial);
+      if (!row) {
+        row = el('tr', {}, el('td', {text: n.serial}), el('td'), el('td'), el('td'));
+        streamRows.set(n.serial, row);
+        $('streams').tBodies[0].append(row);
+      }
+      row.cells[1].textContent = `${fmt(n.rate_hz, 1)} Hz`;
+      row.cells[2].textContent = String(n.frames);
+      row.cells[3].textContent = String(n.lost);
+    }
+  },
+  chamber(e) {
+    $('r-chamber').textContent = `air ${fmt(e.air_c, 2)} °C, set point ${fmt(e.set_point_c, 1)} °C (${e.state})`;
+  },
+  moved(e) {
+    $('r-capture').textContent = `${e.step}: node ${e.serial} moved ${fmt(e.moved_deg, 3)}°; captured again`;
+  },
+  operator(e) {
+    asking = e.step;
+    $('prompt').hidden = false;
+    $('prompt-text').textContent = `${e.step}: ${e.instruction}`;
+    $('prompt-correction').textContent = e.placement && e.placement.correction ? e.placement.correction : '';
+    $('pose-distance').textContent = '';
+    drawBracket(e.placement);
+  },
+  pose_distance(e) {
+    if (e.step !== asking) return;
+    $('pose-distance').textContent = `The inclinometer reads x ${fmt(e.inclinometer_x_deg, 2)}°, ` +
+        `y ${fmt(e.inclinometer_y_deg, 2)}°: ${fmt(e.off_deg, 2)}° from the wanted pose`;
+  },
+  answered(e) {
+    if (e.step === asking) hidePrompt();
+  },
+  verify(e) {
+    for (const [serial, verdicts] of Object.entries(e.checks))
+      for (const v of verdicts)
+        $('measurements').tBodies[0].append(el('tr', {}, el('td', {text: v.step}), el('td', {text: serial}),
+            el('td', {text: v.measurement}), el('td', {text: v.value == null ? '–' : Number(v.value).toPrecision(4)}),
+            el('td', {text: limits(v)}), verdictCell(v.verdict)));
+  },
+  node_done(e) {
+    const method = (m) => (m && (m.method || m.recommended)) || '–';
+    $('outcomes').tBodies[0].append(el('tr', {class: 'node-outcome'}, el('td', {text: e.serial}),
+        el('td', {text: method(e.accel)}), el('td', {text: method(e.gyro)}), verdictCell(e.verdict)));
+  },
+  finished(e) {
+    $('progress').value = $('progress').max;
+  },
+  run_ended(e) {
+    hidePrompt();
+    $('stop').hidden = true;
+    for (const r of stepRows.values()) if (r.dataset.state === 'running') {
+      r.dataset.state = e.end === 'finished' ? 'done' : e.end;
+      r.cells[3].textContent = e.end === 'finished' ? 'done' : e.end === 'error' ? 'ERROR' : 'stopped';
+    }
+    const end = $('run-end');
+    end.className = e.end === 'finished' ? 'ok' : 'error';
+    end.textContent = e.end === 'finished' ? `Finished: ${e.session}` :
+        e.end === 'interrupted' ? `Stopped; resume it from Sessions. ${e.message || ''}` : `ERROR: ${e.message || ''}`;
+    if (e.end === 'error')
+      for (const serial of serials)
+        $('outcomes').tBodies[0].append(el('tr', {class: 'node-outcome'}, el('td', {text: serial}), el('td'),
+            el('td'), verdictCell('ERROR')));
+  },
+};
+
+function connect() {
+  const source = new EventSource('/api/events');
+  source.onmessage = (m) => {
+    let e;
+    try {
+      e = JSON.parse(m.data);
+    } catch (err) {
+      return;
+    }
+    const h = handlers[e.event];
+    if (h) h(e);
+    document.body.dataset.lastEvent = m.lastEventId;
+  };
+}
+
+$('done').addEventListener('click', () => answer('done'));
+$('abort').addEventListener('click', () => answer('abort'));
+$('stop').addEventListener('click', () => post('/api/stop').catch((e) => alert(e.message)));
+
+async function answer(a) {
+  if (!asking) return;
+  const step = asking;
+  try {
+    await post('/api/answer', {step, answer: a});
+  } catch (e) {
+    $('prompt-correction').textContent = e.message;
+  }
+}
+
+// ---- sessions ---------------------------------------------------------------
+async function loadSessions() {
+  let list;
+  try {
+    list = await get('/api/sessions');
+  } catch (e) {
+    $('session-files').textContent = e.message;
+    return;
+  }
+  const body = $('session-list').tBodies[0];
+  body.replaceChildren();
+  for (const s of list.sessions) {
+    const actions = el('td');
+    if (s.state === 'finished') {
+      actions.append(el('a', {href: `/sessions/${encodeURIComponent(s.name)}/report`, text: 'Report'}), ' ');
+      const files = el('button', {type: 'button', text: 'Files'});
+      files.addEventListener('click', () => loadFiles(s));
+      actions.append(files);
+    } else if (s.state === 'interrupted') {
+      const b = el('button', {type: 'button', text: 'Resume', class: 'resume'});
+      b.addEventListener('click', async () => {
+        try {
+          await post('/api/resume', {session: s.name});
+          location.hash = '#live';
+        } catch (e) {
+          $('session-files').textContent = e.message;
+        }
+      });
+      actions.append(b);
+    }
+    const nodes = (s.nodes || []).map((n) => s.verdicts && s.verdicts[n] ? `${n} ${s.verdicts[n]}` : n).join(', ');
+    body.append(el('tr', {'data-session': s.name}, el('td', {text: s.name}), el('td', {text: s.procedure || ''}),
+        el('td', {text: s.created || ''}), el('td', {class: 'state ' + s.state, text: s.state}),
+        el('td', {text: nodes}), actions));
+  }
+}
+
+async function loadFiles(s) {
+  const box = $('session-files');
+  box.replaceChildren(el('h3', {text: `Files of ${s.name}`}));
+  let list;
+  try {
+    list = await get(`/api/sessions/${encodeURIComponent(s.name)}/files`);
+  } catch (e) {
+    box.append(el('p', {class: 'error', text: e.message}));
+    return;
+  }
+  const ul = el('ul');
+  for (const f of list.files) {
+    const a = el('a', {href: `/sessions/${encodeURIComponent(s.name)}/files/${encodeURIComponent(f.name)}`,
+                       download: f.name, text: f.name, class: 'download'});
+    ul.append(el('li', {}, a, el('span', {class: 'note', text: ` ${f.bytes} bytes, sha256 ${f.sha256}`})));
+  }
+  box.append(ul);
+  const ex = el('ul');
+  for (const n of s.nodes || [])
+    for (const [format, label] of [['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV']])
+      ex.append(el('li', {}, el('a', {href: `/sessions/${encodeURIComponent(s.name)}/export/${encodeURIComponent(n)}` +
+          `?format=${format}`, download: '', text: `${n}: ${label}`})));
+  box.append(el('h3', {text: 'Exports'}), ex);
+}
+
+// ---- nodes ------------------------------------------------------------------
+$('node-form').addEventListener('submit', async (ev) => {
+  ev.preventDefault();
+  const serial = $('serial').value.trim();
+  const box = $('node-history');
+  box.replaceChildren();
+  let h;
+  try {
+    h = await get(`/api/nodes?serial=${encodeURIComponent(serial)}`);
+  } catch (e) {
+    box.append(el('p', {class: 'error', text: e.message}));
+    return;
+  }
+  box.append(el('h3', {text: `${h.serial}: ${h.history.length} calibrations in ${h.store}`}));
+  const t = el('table', {id: 'history'}, el('thead', {}, el('tr', {}, ...['Finished', 'Session', 'Procedure',
+      'Station', 'Operator', 'Methods', 'Outcome'].map((c) => el('th', {text: c})))));
+  const tb = el('tbody');
+  for (const r of h.history)
+    tb.append(el('tr', {class: r.withdrawn ? 'withdrawn' : ''}, el('td', {text: r.finished}),
+        el('td', {text: r.session}), el('td', {text: r.procedure}), el('td', {text: r.station}),
+        el('td', {text: r.operator}), el('td', {text: `${r.accel_method} / ${r.gyro_method}`}),
+        el('td', {text: r.withdrawn ? `withdrawn: ${r.withdrawn}` : r.outcome})));
+  t.append(tb);
+  box.append(t);
+  if (h.history.length) {
+    const ex = el('p', {text: 'Current calibration: '});
+    for (const [format, label] of [['json', 'JSON'], ['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV']])
+      ex.append(el('a', {href: `/api/nodes/${encodeURIComponent(h.serial)}/export?format=${format}`, download: '',
+                         text: label}), ' ');
+    box.append(ex);
+  }
+});
+
+loadStart().catch((e) => { $('start-error').textContent = e.message; });
+connect();
+show();

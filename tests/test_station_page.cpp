@@ -1,0 +1,201 @@
+// The station page in Debian's headless Chromium, driven over the DevTools
+// Protocol as a technician would use it: Start a short procedure on the
+// simulated bench, answer every prompt by clicking Done (one tab reloaded and
+// a second tab opened mid-run), see PASS per node, open the report, download a
+// calibration file and check its checksum; then a run aborted at its first
+// prompt. Screenshots of each page go to station-screenshots/ beside the test
+// binary and are checked for content, with the page's DOM.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "tests/browser.hpp"
+#include "tests/station_server.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path screenshot_dir() {
+  const auto d = fs::current_path() / "station-screenshots";
+  fs::create_directories(d);
+  return d;
+}
+
+// A screenshot that is not blank: the page's size, several colours, ink on it.
+void check_screenshot(test::Browser& b, const std::string& tab, const std::string& name) {
+  const auto png = screenshot_dir() / (name + ".png");
+  b.screenshot(tab, png);
+  const auto px = test::read_png(png);
+  EXPECT_EQ(px.width, 1280) << name;
+  EXPECT_GT(px.height, 500) << name;
+  EXPECT_GT(px.distinct, 8u) << name;
+  EXPECT_GT(px.not_white, 0.02) << name;
+  std::cout << fmt::format("[station] {}: {}x{}, {} colours, {:.1f} % not white\n", png.string(), px.width, px.height,
+                           px.distinct, 100 * px.not_white);
+}
+
+std::string text_of(test::Browser& b, const std::string& tab, const std::string& selector) {
+  const auto v =
+      b.eval(tab, fmt::format("(document.querySelector({}) || {{}}).textContent || ''", json(selector).dump()));
+  return v.is_string() ? v.get<std::string>() : "";
+}
+
+const char* kPromptShown = "!document.getElementById('prompt').hidden";
+const char* kRunEnded = "document.getElementById('run-end').textContent !== ''";
+
+}  // namespace
+
+TEST(StationPage, ARunFromThePageWithEveryPromptClickedThenTheReportAndADownload) {
+  if (test::chromium().empty()) GTEST_SKIP() << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  test::StationServer s(tmp.path());
+  ASSERT_GT(s.port(), 0) << s.log();
+  const auto downloads = tmp.path() / "downloads";
+  fs::create_directories(downloads);
+  test::Browser b(tmp.path() / "profile", downloads);
+  const auto tab = b.open_tab(s.url());
+  // Start: the procedures, the plan, Start.
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('#procedure option').length > 3"));
+  ASSERT_TRUE(b.wait_for(tab, "document.getElementById('plan').textContent.includes('bench time')"));
+  EXPECT_EQ(text_of(b, tab, "#start h2"), "Start a run");
+  b.eval(tab,
+         "document.getElementById('procedure').value = 'full-short';"
+         "document.getElementById('procedure').dispatchEvent(new Event('change'));"
+         "document.getElementById('nodes').value = '2'; document.getElementById('operator').value = 'Ana'");
+  ASSERT_TRUE(b.wait_for(tab, "document.getElementById('plan').textContent.startsWith('full-short')"));
+  check_screenshot(b, tab, "1-start");
+  b.click(tab, "#start-button");
+  // Live: each prompt answered by clicking Done.
+  ASSERT_TRUE(b.wait_for(tab, kPromptShown)) << s.log();
+  EXPECT_EQ(b.eval(tab, "location.hash"), "#live");
+  EXPECT_NE(text_of(b, tab, "#prompt-text").find("x_up: "), std::string::npos);
+  EXPECT_EQ(b.eval(tab, "document.querySelectorAll('#bracket svg line.edge').length"), 12);  // the bracket
+  EXPECT_EQ(b.eval(tab, "document.querySelectorAll('#bracket svg line.gravity').length"), 1);
+  check_screenshot(b, tab, "2-live-prompt");
+  int clicked = 0;
+  std::string second;
+  while (!b.eval(tab, kRunEnded).get<bool>()) {
+    if (!b.wait_for(tab, std::string(kPromptShown) + " || " + kRunEnded, std::chrono::seconds(60))) break;
+    if (b.eval(tab, kRunEnded).get<bool>()) break;
+    const auto asked = text_of(b, tab, "#prompt-text");
+    if (clicked == 2) {
+      // A reload mid-run: the run goes on and the page shows the same question again.
+      b.reload(tab);
+      ASSERT_TRUE(b.wait_for(tab, kPromptShown));
+      EXPECT_EQ(text_of(b, tab, "#prompt-text"), asked);
+      // A second tab sees the same run live; its Start is refused while the run holds the bench.
+      second = b.open_tab(s.url() + "#live");
+      ASSERT_TRUE(b.wait_for(second, kPromptShown));
+      EXPECT_EQ(text_of(b, second, "#prompt-text"), asked);
+      EXPECT_EQ(text_of(b, second, "#run-title"), text_of(b, tab, "#run-title"));
+      b.navigate(second, s.url() + "#start");
+      ASSERT_TRUE(b.wait_for(second, "document.querySelectorAll('#procedure option').length > 3"));
+      b.click(second, "#start-button");
+      ASSERT_TRUE(b.wait_for(second, "document.getElementById('start-error').textContent !== ''"));
+      EXPECT_NE(text_of(b, second, "#start-error").find("a run holds the bench: session "), std::string::npos);
+    }
+    b.click(tab, "#done");
+    ++clicked;
+    // The question goes away once answered (or the next one is asked).
+    b.wait_for(tab,
+               fmt::format("document.getElementById('prompt').hidden || "
+                           "document.getElementById('prompt-text').textContent !== {}",
+                           json(asked).dump()),
+               std::chrono::seconds(20));
+    ASSERT_LT(clicked, 100);
+  }
+  ASSERT_TRUE(b.wait_for(tab, kRunEnded, std::chrono::seconds(60)));
+  EXPECT_GT(clicked, 5);
+  EXPECT_NE(text_of(b, tab, "#run-end").find("Finished"), std::string::npos) << text_of(b, tab, "#run-end");
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('tr.node-outcome').length === 2"));
+  for (const auto* serial : {"SIM0001", "SIM0002"}) {
+    const auto row = b.eval(tab, fmt::format("[...document.querySelectorAll('tr.node-outcome')].map(r => r.textContent)"
+                                             ".find(t => t.startsWith('{}')) || ''",
+                                             serial));
+    EXPECT_NE(row.get<std::string>().find("PASS"), std::string::npos) << serial << ": " << row;
+  }
+  EXPECT_GT(b.eval(tab, "document.querySelectorAll('#measurements tbody tr').length").get<int>(), 0);
+  EXPECT_GT(b.eval(tab, "document.querySelectorAll('#streams tbody tr').length").get<int>(), 1);  // each node's stream
+  check_screenshot(b, tab, "3-live-finished");
+  // The second tab saw it end too.
+  EXPECT_TRUE(b.wait_for(second, "location.hash = '#live', document.getElementById('run-end').textContent !== ''"));
+  // Sessions: the finished session, its report, a download with its checksum.
+  b.navigate(tab, s.url() + "#sessions");
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('#session-list tbody tr').length === 1"));
+  const std::string name = b.eval(tab, "document.querySelector('#session-list tbody tr').dataset.session");
+  EXPECT_NE(text_of(b, tab, "#session-list tbody tr").find("finished"), std::string::npos);
+  check_screenshot(b, tab, "4-sessions");
+  b.click(tab, "#session-list button");
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('a.download').length > 3"));
+  b.click(tab, "a.download[download='SIM0001.calib.json']");
+  const auto got = downloads / "SIM0001.calib.json";
+  for (int i = 0; i < 100 && !fs::exists(got); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(fs::exists(got));
+  const auto sha = [](const fs::path& p) {
+    return test::shell(fmt::format("sha256sum '{}' | cut -c1-64 | tr -d '\\n'", p.string()));
+  };
+  EXPECT_EQ(sha(got), sha(tmp.path() / "sessions" / name / "SIM0001.calib.json"));
+  EXPECT_NE(text_of(b, tab, "#session-files").find("sha256 " + sha(got)), std::string::npos);
+  b.click(tab, "#session-list a");  // Report
+  ASSERT_TRUE(b.wait_for(tab, "location.pathname.endsWith('/report') && document.readyState === 'complete'"));
+  const std::string dom = b.eval(tab, "document.documentElement.outerHTML");
+  EXPECT_NE(dom.find("SIM0001"), std::string::npos);
+  EXPECT_NE(dom.find("SIM0002"), std::string::npos);
+  EXPECT_NE(dom.find("<h1"), std::string::npos);
+  check_screenshot(b, tab, "5-report");
+  // Nodes: the store's history of a node and its current calibration.
+  b.navigate(tab, s.url() + "#nodes");
+  ASSERT_TRUE(b.wait_for(tab, "document.getElementById('serial')")) << b.eval(tab, "location.href");
+  b.eval(tab, "document.getElementById('serial').value = 'SIM0002'");
+  b.click(tab, "#node-form button");
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('#history tbody tr').length === 1"))
+      << b.eval(tab, "location.href + ' ' + document.body.textContent.slice(0, 300)");
+  EXPECT_NE(text_of(b, tab, "#node-history").find("SIM0002: 1 calibrations"), std::string::npos);
+  check_screenshot(b, tab, "6-nodes");
+  // The one refused request is the second tab's Start (409), which the page shows as its error.
+  auto errors = b.console_errors();
+  std::erase_if(errors, [](const std::string& e) { return e.find("status of 409 (Conflict)") != std::string::npos; });
+  EXPECT_TRUE(errors.empty()) << fmt::format("{}", fmt::join(errors, "\n"));
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(StationPage, AbortAtAPromptEndsTheRunAsAnErrorAndTheSessionResumes) {
+  if (test::chromium().empty()) GTEST_SKIP() << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  test::StationServer s(tmp.path());
+  ASSERT_GT(s.port(), 0) << s.log();
+  test::Browser b(tmp.path() / "profile", tmp.path());
+  const auto tab = b.open_tab(s.url());
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('#procedure option').length > 3"));
+  b.eval(tab,
+         "document.getElementById('procedure').value = 'full-short'; document.getElementById('nodes').value = '1'");
+  b.click(tab, "#start-button");
+  ASSERT_TRUE(b.wait_for(tab, kPromptShown));
+  b.click(tab, "#abort");
+  ASSERT_TRUE(b.wait_for(tab, kRunEnded));
+  EXPECT_NE(text_of(b, tab, "#run-end").find("ERROR: ERROR in step 'x_up'"), std::string::npos)
+      << text_of(b, tab, "#run-end");
+  EXPECT_NE(text_of(b, tab, "#run-end").find("aborted by the operator at step 'x_up' (station page)"),
+            std::string::npos);
+  EXPECT_NE(text_of(b, tab, "#outcomes").find("ERROR"), std::string::npos);
+  check_screenshot(b, tab, "7-aborted");
+  // The session is interrupted, not lost: Resume from Sessions runs it to the end.
+  b.navigate(tab, s.url() + "#sessions");
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelector('#session-list button.resume')"));
+  b.click(tab, "#session-list button.resume");
+  ASSERT_TRUE(b.wait_for(tab, kPromptShown));
+  for (int i = 0; i < 100 && !b.eval(tab, kRunEnded).get<bool>(); ++i) {
+    if (b.eval(tab, kPromptShown).get<bool>()) b.click(tab, "#done");
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  }
+  ASSERT_TRUE(b.wait_for(tab, kRunEnded));
+  EXPECT_NE(text_of(b, tab, "#run-end").find("Finished"), std::string::npos) << text_of(b, tab, "#run-end");
+  EXPECT_TRUE(b.console_errors().empty()) << fmt::format("{}", fmt::join(b.console_errors(), "\n"));
+  EXPECT_EQ(s.stop(), 0);
+}
