@@ -94,8 +94,10 @@ TEST(StationPage, ARunFromThePageWithEveryPromptClickedThenTheReportAndADownload
       ASSERT_TRUE(b.wait_for(second, kPromptShown));
       EXPECT_EQ(text_of(b, second, "#prompt-text"), asked);
       EXPECT_EQ(text_of(b, second, "#run-title"), text_of(b, tab, "#run-title"));
-      b.navigate(second, s.url() + "#start");
-      ASSERT_TRUE(b.wait_for(second, "document.querySelectorAll('#procedure option').length > 3"));
+      b.eval(second, "location.hash = '#start'");
+      ASSERT_TRUE(b.wait_for(second,
+                             "document.getElementById('start').classList.contains('shown') && "
+                             "document.querySelectorAll('#procedure option').length > 3"));
       b.click(second, "#start-button");
       ASSERT_TRUE(b.wait_for(second, "document.getElementById('start-error').textContent !== ''"));
       EXPECT_NE(text_of(b, second, "#start-error").find("a run holds the bench: session "), std::string::npos);

@@ -59,7 +59,7 @@ async function loadStart() {
   $('nodes-label').hidden = !simulated;
   $('seed-label').hidden = !simulated;
   updatePlan();
-  if (state.running) location.hash = '#live';
+  if (state.running && !location.hash) location.hash = '#live';  // unless a section was asked for
 }
 
 function chosenProcedure() {
