@@ -172,13 +172,30 @@ bool Browser::wait_for(const std::string& tab, const std::string& expression, st
 }
 
 void Browser::click(const std::string& tab, const std::string& selector) {
-  const auto where =
-      eval(tab, fmt::format("(() => {{ const e = document.querySelector({}); if (!e) return null;"
-                            " e.scrollIntoView({{block: 'center'}}); const r = e.getBoundingClientRect();"
-                            " return [r.left + r.width / 2, r.top + r.height / 2]; }})()",
-                            json(selector).dump()));
-  if (!where.is_array()) throw std::runtime_error("nothing to click at " + selector);
+  // The point is taken with the tab in front, and the element must be what a
+  // mouse there would hit: a page still laying out (a line of text filled in
+  // above the button) moves it, and a click at its old place would land on
+  // something else. So the point is looked for again until it holds.
   call("Page.bringToFront", json::object(), tab);
+  const auto where_js = fmt::format(
+      "(() => {{ const e = document.querySelector({}); if (!e) return 'none';"
+      " e.scrollIntoView({{block: 'center'}}); const r = e.getBoundingClientRect();"
+      " const x = r.left + r.width / 2, y = r.top + r.height / 2;"
+      " const hit = document.elementFromPoint(x, y);"
+      " return hit && (hit === e || e.contains(hit)) ? [x, y] : 'covered'; }})()",
+      json(selector).dump());
+  json where;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    where = eval(tab, where_js);
+    if (where.is_array()) {
+      // Still there a moment later: the layout has settled.
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      if (eval(tab, where_js) == where) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (where == "none") throw std::runtime_error("nothing to click at " + selector);
+  if (!where.is_array()) throw std::runtime_error(selector + " is covered by another element, or still moving");
   for (const char* type : {"mousePressed", "mouseReleased"})
     call("Input.dispatchMouseEvent",
          {{"type", type}, {"x", where[0]}, {"y", where[1]}, {"button", "left"}, {"clickCount", 1}}, tab);

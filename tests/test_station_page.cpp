@@ -97,7 +97,8 @@ TEST(StationPage, ARunFromThePageWithEveryPromptClickedThenTheReportAndADownload
       b.eval(second, "location.hash = '#start'");
       ASSERT_TRUE(b.wait_for(second,
                              "document.getElementById('start').classList.contains('shown') && "
-                             "document.querySelectorAll('#procedure option').length > 3"));
+                             "document.querySelectorAll('#procedure option').length > 3 && "
+                             "document.getElementById('plan').textContent !== ''"));
       b.click(second, "#start-button");
       ASSERT_TRUE(b.wait_for(second, "document.getElementById('start-error').textContent !== ''"));
       EXPECT_NE(text_of(b, second, "#start-error").find("a run holds the bench: session "), std::string::npos);
