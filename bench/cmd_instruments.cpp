@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <cmath>
-#include <csignal>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -15,6 +14,7 @@
 
 #include "bench/commands.hpp"
 #include "bench/instrument_options.hpp"
+#include "bench/stop_signals.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
@@ -22,29 +22,6 @@
 
 namespace calbench::bench {
 namespace {
-
-volatile std::sig_atomic_t g_signal = 0;
-extern "C" void on_signal(int s) {
-  g_signal = s;
-}
-
-// SIGINT and SIGTERM end a waiting loop; the code after it stops the table.
-struct SignalScope {
-  struct sigaction old_int {
-  }, old_term{};
-  SignalScope() {
-    g_signal = 0;
-    struct sigaction sa {};
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int);
-    sigaction(SIGTERM, &sa, &old_term);
-  }
-  ~SignalScope() {
-    sigaction(SIGINT, &old_int, nullptr);
-    sigaction(SIGTERM, &old_term, nullptr);
-  }
-};
 
 int error_exit(const Error& e) {
   spdlog::error("{}", e.message);
@@ -190,7 +167,7 @@ Runner add_turntable_command(CLI::App& app) {
         std::cout << "stopped: the table is told to stop (check with `calbench read turntable ...`)\n";
       return 0;
     }
-    SignalScope signals;
+    StopSignals signals;
     if (auto s = tt.set_rate(*rate); !s) return error_exit(s.error());  // the destructor stops the table
     if (!*hold) {
       tt.release();
@@ -201,11 +178,11 @@ Runner add_turntable_command(CLI::App& app) {
       return 0;
     }
     std::cerr << fmt::format("turning at {} °/s; Ctrl-C stops the table\n", *rate);
-    while (!g_signal) {
+    while (!signals.requested()) {
       auto s = tt.read();
       if (!s) return error_exit(s.error());  // the destructor stops the table
       if (s->alarm) return error_exit({ErrorKind::device_exception, fmt::format("turntable alarm {}", *s->alarm)});
-      for (int i = 0; i < 10 && !g_signal; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      for (int i = 0; i < 10 && !signals.requested(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     if (auto s = tt.stop(); !s) return error_exit(s.error());
     std::cerr << "stopped\n";
@@ -262,7 +239,7 @@ Runner add_chamber_command(CLI::App& app) {
         std::cout << fmt::format("the chamber is set to its safe set point {:.2f} °C\n", a->limits.safe_c);
       return 0;
     }
-    SignalScope signals;
+    StopSignals signals;
     auto written = chamber.set(a->celsius);
     if (!written) return error_exit(written.error());
     if (*written != a->celsius)
@@ -274,7 +251,7 @@ Runner add_chamber_command(CLI::App& app) {
       so.tolerance_c = a->tolerance_c;
       so.hold = std::chrono::milliseconds(std::llround(a->hold_s * 1000));
       so.max_wait = std::chrono::milliseconds(std::llround(a->max_wait_s * 1000));
-      so.cancelled = [] { return g_signal != 0; };
+      so.cancelled = [&signals] { return signals.requested(); };
       std::cerr << fmt::format("waiting for the chamber at {:.2f} °C; Ctrl-C sets it back to {:.2f} °C\n", *written,
                                a->limits.safe_c);
       auto w = chamber.wait_settled(*written, so);
@@ -388,11 +365,11 @@ Runner add_sim_command(CLI::App& app) {
                                  pty.empty() ? "" : " and rtu:" + pty);
       std::cout << std::flush;
     }
-    SignalScope signals;
+    StopSignals signals;
     const auto start = std::chrono::steady_clock::now();
     std::string pending;  // --control: what stdin has brought, up to its last newline
     bool input_open = a->control;
-    while (!g_signal &&
+    while (!signals.requested() &&
            (a->seconds <= 0 || std::chrono::steady_clock::now() - start < std::chrono::duration<double>(a->seconds))) {
       if (!input_open) {
         if (a->control) break;  // stdin closed: whoever drove the simulator is done

@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -11,6 +10,7 @@
 
 #include "bench/commands.hpp"
 #include "bench/node_sources.hpp"
+#include "bench/stop_signals.hpp"
 #include "bench/stream.hpp"
 #include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
@@ -18,13 +18,6 @@
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
-
-namespace {
-volatile std::sig_atomic_t g_stream_stop = 0;
-extern "C" void on_stream_signal(int) {
-  g_stream_stop = 1;
-}
-}  // namespace
 
 Runner add_nodes_command(CLI::App& app) {
   auto src = std::make_shared<NodeSourceOptions>();
@@ -114,17 +107,11 @@ Runner add_stream_command(CLI::App& app) {
     std::vector<devices::nodes::NodeLink*> links;
     for (auto& l : nodes->links) links.push_back(l.get());
     // Ctrl-C (or SIGTERM) ends the stream and keeps what arrived.
-    g_stream_stop = 0;
-    struct sigaction sa {
-    }, old_int{}, old_term{};
-    sa.sa_handler = on_stream_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int);
-    sigaction(SIGTERM, &sa, &old_term);
-    so.stop = [] { return g_stream_stop != 0; };
-    auto streamed = stream_to_folder(links, so, core::real_clock());
-    sigaction(SIGINT, &old_int, nullptr);
-    sigaction(SIGTERM, &old_term, nullptr);
+    auto streamed = [&] {
+      StopSignals signals;
+      so.stop = [&] { return signals.requested(); };
+      return stream_to_folder(links, so, core::real_clock());
+    }();
     if (!streamed) {
       spdlog::error("{}", streamed.error().message);
       return 1;

@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
-#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -15,6 +14,7 @@
 #include "bench/run_printer.hpp"
 #include "bench/run_session.hpp"
 #include "bench/session/manifest.hpp"
+#include "bench/stop_signals.hpp"
 #include "bench/store_use.hpp"
 #include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
@@ -25,29 +25,15 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Ctrl-C once: the run ends after the step under way. Ctrl-C again, or
-// SIGTERM (a service being stopped): the step under way ends now.
-volatile std::sig_atomic_t g_interrupts = 0;
-volatile std::sig_atomic_t g_terminated = 0;
-extern "C" void on_interrupt(int sig) {
-  g_interrupts = g_interrupts + 1;
-  if (sig == SIGTERM) g_terminated = 1;
-}
-
 int execute(PreparedRun& run, bool as_json, const StoreOptions& store) {
   const auto events = run_printer(std::cout, as_json, run.bench->simulation() != nullptr);
-  g_interrupts = 0;
-  g_terminated = 0;
-  struct sigaction sa {
-  }, old_int{}, old_term{};
-  sa.sa_handler = on_interrupt;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, &old_int);
-  sigaction(SIGTERM, &sa, &old_term);
-  const auto outcome = run_to_end(
-      run, events, [] { return g_interrupts != 0; }, [] { return g_interrupts > 1 || g_terminated != 0; }, store);
-  sigaction(SIGINT, &old_int, nullptr);
-  sigaction(SIGTERM, &old_term, nullptr);
+  // Ctrl-C once: the run ends after the step under way. Ctrl-C again, or
+  // SIGTERM (a service being stopped): the step under way ends now.
+  const auto outcome = [&] {
+    StopSignals signals;
+    return run_to_end(
+        run, events, [&] { return signals.requested(); }, [&] { return signals.urgent(); }, store);
+  }();
   const auto dir = run.session.dir().string();
   switch (outcome.end) {
     case RunOutcome::End::finished:

@@ -25,16 +25,12 @@ namespace {
 
 // Opens the store or says why not; a store that is off is an error for these commands.
 std::optional<OpenedStore> open_or_say(const StoreOptions& o) {
-  auto s = open_store(o);
+  auto s = open_store_required(o);
   if (!s) {
     spdlog::error("{}", s.error().message);
     return std::nullopt;
   }
-  if (!*s) {
-    spdlog::error("the store is off (--store none or CALBENCH_STORE=none): give --store URI");
-    return std::nullopt;
-  }
-  return std::move(**s);
+  return std::move(*s);
 }
 
 // S and O of eq. 6 (the linear method's) of one record, and the change from the one before.

@@ -126,6 +126,14 @@ Expected<std::optional<OpenedStore>> open_store(const StoreOptions& o) {
   return std::optional<OpenedStore>{std::move(out)};
 }
 
+Expected<OpenedStore> open_store_required(const StoreOptions& o) {
+  auto s = open_store(o);
+  if (!s) return tl::unexpected(s.error());
+  if (!*s)
+    return fail(ErrorKind::invalid_input, "the store is off (--store none or CALBENCH_STORE=none): give --store URI");
+  return std::move(**s);
+}
+
 namespace {
 
 // Records what `make` reads from the folder, or keeps it in the outbox.

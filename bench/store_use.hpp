@@ -35,6 +35,9 @@ struct OpenedStore {
 };
 // nullopt: the store is off (`none`). The outbox's records for this store are sent first.
 Expected<std::optional<OpenedStore>> open_store(const StoreOptions& o);
+// The same for commands and pages that need a store: one that is off is an
+// invalid_input error saying how to give one.
+Expected<OpenedStore> open_store_required(const StoreOptions& o);
 
 // Records a finished session or fit folder; says on stderr what happened
 // (recorded, already there, or kept in the outbox and why). Never fails the

@@ -4,22 +4,15 @@
 #include <spdlog/spdlog.h>
 
 #include <atomic>
-#include <csignal>
 #include <iostream>
 #include <memory>
 #include <thread>
 
+#include "bench/stop_signals.hpp"
 #include "bench/store_use.hpp"
 #include "serve/http_server.hpp"
 
 namespace calbench::serve {
-
-namespace {
-volatile std::sig_atomic_t g_stop = 0;
-extern "C" void on_stop(int) {
-  g_stop = 1;
-}
-}  // namespace
 
 bench::Runner add_serve_command(CLI::App& app) {
   struct Args {
@@ -76,20 +69,15 @@ bench::Runner add_serve_command(CLI::App& app) {
       std::cout << fmt::format("calbench station on {}{}\n", url,
                                o.bind.loopback() ? "" : " (keep the token to yourself)")
                 << std::flush;
-    g_stop = 0;
-    struct sigaction sa {
-    }, old_int{}, old_term{};
-    sa.sa_handler = on_stop;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, &old_int);
-    sigaction(SIGTERM, &sa, &old_term);
-    std::thread http([&] { (*server)->serve(); });
-    while (!g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    const bool was_running = (*server)->station().running();
-    (*server)->stop();  // the run first (table stopped), then the listener
-    http.join();
-    sigaction(SIGINT, &old_int, nullptr);
-    sigaction(SIGTERM, &old_term, nullptr);
+    bool was_running = false;
+    {
+      bench::StopSignals signals;
+      std::thread http([&] { (*server)->serve(); });
+      while (!signals.requested()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      was_running = (*server)->station().running();
+      (*server)->stop();  // the run first (table stopped), then the listener
+      http.join();
+    }
     spdlog::info("stopped{}", was_running ? "; the run was ended with the table stopped: resume it from the page "
                                             "or with `calbench resume`"
                                           : "");

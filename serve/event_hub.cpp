@@ -29,7 +29,6 @@ void EventHub::publish(const nlohmann::json& event) {
   {
     std::lock_guard lock(m_);
     NumberedEvent e{next_id_++, event.dump()};
-    ++published_;
     if (is_live_reading(event))
       latest_[reading_key(event)] = e;
     else
@@ -80,16 +79,6 @@ void EventHub::close() {
 bool EventHub::closed() const {
   std::lock_guard lock(m_);
   return closed_;
-}
-
-std::uint64_t EventHub::last_id() const {
-  std::lock_guard lock(m_);
-  return next_id_ - 1;
-}
-
-std::uint64_t EventHub::published() const {
-  std::lock_guard lock(m_);
-  return published_;
 }
 
 }  // namespace calbench::serve

@@ -34,13 +34,11 @@ class EventHub {
   // Wakes every waiting connection so it can see the server is stopping.
   void close();
   bool closed() const;
-  std::uint64_t last_id() const;
-  std::uint64_t published() const;
 
  private:
   mutable std::mutex m_;
   std::condition_variable cv_;
-  std::uint64_t next_id_ = 1, published_ = 0;
+  std::uint64_t next_id_ = 1;
   std::vector<NumberedEvent> kept_;              // the run's events, readings excepted
   std::map<std::string, NumberedEvent> latest_;  // per reading kind and node: the last one
   std::vector<NumberedEvent> recent_;            // every event of the last few seconds, for live connections

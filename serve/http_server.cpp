@@ -34,6 +34,35 @@ void send_error(httplib::Response& res, int status, const std::string& message) 
   send_json(res, {{"error", message}}, status);
 }
 
+// A session's folder, or a path inside it: refused (the reply sent, nullopt
+// returned) unless `name` is a session's name and the path resolves inside
+// the sessions folder, links followed.
+std::optional<fs::path> session_path(httplib::Response& res, const fs::path& sessions, const std::string& name,
+                                     const std::string& inside = "") {
+  if (!is_session_name(name)) {
+    send_error(res, 404, fmt::format("no session '{}'", name));
+    return std::nullopt;
+  }
+  auto path = resolve_inside(sessions, inside.empty() ? name : name + "/" + inside);
+  if (!path) {
+    send_error(res, inside.empty() ? 404 : 403,
+               inside.empty() ? fmt::format("no session '{}'", name) : path.error().message);
+    return std::nullopt;
+  }
+  return *path;
+}
+
+// The store the Nodes page reads, or the reply saying why there is none:
+// 404 when it is off, 503 when it cannot be opened.
+std::optional<bench::OpenedStore> store_for_page(httplib::Response& res, const bench::StoreOptions& o) {
+  auto opened = bench::open_store_required(o);
+  if (!opened) {
+    send_error(res, opened.error().kind == ErrorKind::invalid_input ? 404 : 503, opened.error().message);
+    return std::nullopt;
+  }
+  return std::move(*opened);
+}
+
 std::string cookie_value(const std::string& cookies, const std::string& name) {
   std::size_t at = 0;
   while (at < cookies.size()) {
@@ -232,7 +261,6 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
         out += fmt::format("id: {}\ndata: {}\n\n", e.id, e.data);
         *cursor = std::max(*cursor, e.id);
       }
-      if (events.empty() && *cursor == 0) *cursor = self->hub_.last_id();
       if (out.empty()) out = ": idle\n\n";  // finds a closed connection
       return sink.write(out.data(), out.size());
     });
@@ -243,9 +271,9 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
   });
   http.Get(R"(/api/sessions/([^/]+)/files)", [self](const httplib::Request& req, httplib::Response& res) {
     const std::string name = req.matches[1];
-    auto dir = resolve_inside(self->options_.station.sessions, name);
-    if (!dir || !is_session_name(name) || !fs::is_directory(*dir))
-      return send_error(res, 404, fmt::format("no session '{}'", name));
+    const auto dir = session_path(res, self->options_.station.sessions, name);
+    if (!dir) return;
+    if (!fs::is_directory(*dir)) return send_error(res, 404, fmt::format("no session '{}'", name));
     json files = json::array();
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(*dir, ec))
@@ -259,9 +287,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
     send_json(res, {{"session", name}, {"files", files}});
   });
   http.Get(R"(/sessions/([^/]+)/report)", [self](const httplib::Request& req, httplib::Response& res) {
-    const std::string name = req.matches[1];
-    auto dir = resolve_inside(self->options_.station.sessions, name);
-    if (!dir || !is_session_name(name)) return send_error(res, 404, fmt::format("no session '{}'", name));
+    const auto dir = session_path(res, self->options_.station.sessions, req.matches[1]);
+    if (!dir) return;
     auto in = bench::load_report_input(*dir);
     if (!in) return send_error(res, 404, in.error().message);
     auto report = reports::build_report_checked(*in, {});
@@ -277,9 +304,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
   });
   http.Get(R"(/sessions/([^/]+)/files/(.+))", [self](const httplib::Request& req, httplib::Response& res) {
     const std::string name = req.matches[1], rel = req.matches[2];
-    if (!is_session_name(name)) return send_error(res, 404, fmt::format("no session '{}'", name));
-    auto path = resolve_inside(self->options_.station.sessions, name + "/" + rel);
-    if (!path) return send_error(res, 403, path.error().message);
+    const auto path = session_path(res, self->options_.station.sessions, name, rel);
+    if (!path) return;
     if (!fs::is_regular_file(*path)) return send_error(res, 404, fmt::format("no file '{}' in {}", rel, name));
     auto text = core::read_text_file(*path);
     if (!text) return send_error(res, 500, text.error().message);
@@ -288,12 +314,11 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
   });
   http.Get(R"(/sessions/([^/]+)/export/([^/]+))", [self](const httplib::Request& req, httplib::Response& res) {
     const std::string name = req.matches[1], serial = req.matches[2];
-    if (!is_session_name(name)) return send_error(res, 404, fmt::format("no session '{}'", name));
     auto format = calib::parse_export_format(req.has_param("format") ? req.get_param_value("format") : "json");
     if (!format) return send_error(res, 400, format.error().message);
-    auto path = resolve_inside(self->options_.station.sessions, name + "/" + serial + ".calib.json");
-    if (!path || !fs::is_regular_file(*path))
-      return send_error(res, 404, fmt::format("no calibration of '{}'", serial));
+    const auto path = session_path(res, self->options_.station.sessions, name, serial + ".calib.json");
+    if (!path) return;
+    if (!fs::is_regular_file(*path)) return send_error(res, 404, fmt::format("no calibration of '{}'", serial));
     auto text = core::read_text_file(*path);
     if (!text) return send_error(res, 500, text.error().message);
     auto file = calib::read_calibration(*text, path->string());
@@ -308,10 +333,9 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
   http.Get("/api/nodes", [self](const httplib::Request& req, httplib::Response& res) {
     const auto serial = req.get_param_value("serial");
     if (serial.empty()) return send_error(res, 400, "give a serial");
-    auto opened = bench::open_store(self->options_.station.store);
-    if (!opened) return send_error(res, 503, opened.error().message);
-    if (!*opened) return send_error(res, 404, "the store is off (--store none)");
-    auto history = (*opened)->store->history(serial);
+    auto opened = store_for_page(res, self->options_.station.store);
+    if (!opened) return;
+    auto history = opened->store->history(serial);
     if (!history) return send_error(res, 500, history.error().message);
     json rows = json::array();
     for (const auto& r : *history) {
@@ -325,17 +349,16 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
                       {"gyro_method", r.gyro_method},
                       {"withdrawn", r.withdrawn ? json(*r.withdrawn) : json()}});
     }
-    send_json(res, {{"serial", serial}, {"store", (*opened)->uri}, {"history", rows}});
+    send_json(res, {{"serial", serial}, {"store", opened->uri}, {"history", rows}});
   });
   http.Get(R"(/api/nodes/([^/]+)/export)", [self](const httplib::Request& req, httplib::Response& res) {
     const std::string serial = req.matches[1];
     auto format = calib::parse_export_format(req.has_param("format") ? req.get_param_value("format") : "json");
     if (!format) return send_error(res, 400, format.error().message);
-    auto opened = bench::open_store(self->options_.station.store);
-    if (!opened) return send_error(res, 503, opened.error().message);
-    if (!*opened) return send_error(res, 404, "the store is off (--store none)");
+    auto opened = store_for_page(res, self->options_.station.store);
+    if (!opened) return;
     // The current calibration: the newest record not withdrawn, its node file.
-    auto current = (*opened)->store->calibration_at(serial, "9999-12-31T23:59:59Z", "recommended");
+    auto current = opened->store->calibration_at(serial, "9999-12-31T23:59:59Z", "recommended");
     if (!current) return send_error(res, 500, current.error().message);
     if (*current && !(*current)->files.empty()) {
       const auto& f = (*current)->files.front();

@@ -30,17 +30,19 @@ Station::~Station() {
   stop();
 }
 
-void Station::join_finished() {
-  if (!running_ && thread_.joinable()) thread_.join();
+Expected<std::shared_ptr<WebOperator>> Station::claim_bench() {
+  if (running_)
+    return fail(ErrorKind::bench, fmt::format("a run holds the bench: session {} (open it from Sessions)", session_));
+  if (thread_.joinable()) thread_.join();  // the last run's thread, which has ended
+  return std::make_shared<WebOperator>(hub_);
 }
 
 Expected<std::string> Station::start(const StartRequest& request) {
   if (auto bad = request.validate()) return fail(ErrorKind::invalid_input, *bad);
   std::lock_guard lock(m_);
-  if (running_)
-    return fail(ErrorKind::bench, fmt::format("a run holds the bench: session {} (open it from Sessions)", session_));
-  join_finished();
-  auto op = std::make_shared<WebOperator>(hub_);
+  auto claimed = claim_bench();
+  if (!claimed) return tl::unexpected(claimed.error());
+  auto op = *claimed;
   bench::RunRequest r;
   r.procedure = request.procedure;
   r.bench_file = options_.bench_file;
@@ -69,10 +71,9 @@ Expected<std::string> Station::resume(const std::string& session_name) {
   if (!is_session_name(session_name))
     return fail(ErrorKind::invalid_input, fmt::format("'{}' is not a session of this station", session_name));
   std::lock_guard lock(m_);
-  if (running_)
-    return fail(ErrorKind::bench, fmt::format("a run holds the bench: session {} (open it from Sessions)", session_));
-  join_finished();
-  auto op = std::make_shared<WebOperator>(hub_);
+  auto claimed = claim_bench();
+  if (!claimed) return tl::unexpected(claimed.error());
+  auto op = *claimed;
   return launch(bench::prepare_resume(options_.sessions / session_name, op, true), op,
                 {{"event", "run_started"}, {"session", session_name}, {"resumed", true}});
 }
@@ -111,10 +112,7 @@ Expected<std::string> Station::launch(Expected<bench::PreparedRun> prepared, std
   hub_.start_run();
   auto first = started;
   first["session"] = session_;
-  nlohmann::json serials = nlohmann::json::array();
-  for (const auto& n : run->session.manifest().value("nodes", nlohmann::json::array()))
-    serials.push_back(n.value("serial", ""));
-  first["serials"] = serials;
+  first["serials"] = run->session.serials();
   if (!run->recovery_note.empty()) first["note"] = run->recovery_note;
   hub_.publish(first);
   thread_ = std::thread([this, run] {

@@ -65,7 +65,9 @@ class Station {
  private:
   Expected<std::string> launch(Expected<bench::PreparedRun> prepared, std::shared_ptr<WebOperator> op,
                                const nlohmann::json& started);
-  void join_finished();
+  // Under m_: refused while a run holds the bench; else the last run's thread
+  // joined and a new operator for the next.
+  Expected<std::shared_ptr<WebOperator>> claim_bench();
 
   StationOptions options_;
   EventHub& hub_;

@@ -20,11 +20,14 @@ namespace calbench::test {
 
 class StationServer {
  public:
-  explicit StationServer(const std::filesystem::path& dir, const std::string& extra = "") : dir_(dir) {
+  // `store`: the --store URI; empty for an SQLite file in `dir`.
+  explicit StationServer(const std::filesystem::path& dir, const std::string& extra = "", const std::string& store = "")
+      : dir_(dir) {
     std::filesystem::create_directories(dir);
-    pid_ = spawn_calbench(fmt::format("serve --bind 127.0.0.1:0 --json --sessions '{}' --store 'sqlite:{}' {}",
-                                      (dir / "sessions").string(), (dir / "store.db").string(), extra),
-                          (dir / "serve.out").string(), (dir / "serve.err").string());
+    pid_ = spawn_calbench(
+        fmt::format("serve --bind 127.0.0.1:0 --json --sessions '{}' --store '{}' {}", (dir / "sessions").string(),
+                    store.empty() ? "sqlite:" + (dir / "store.db").string() : store, extra),
+        (dir / "serve.out").string(), (dir / "serve.err").string());
     for (int i = 0; i < 200 && port_ == 0; ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
       const auto out = read_file(dir / "serve.out");

@@ -323,3 +323,23 @@ TEST(Station, CtrlCOnTheServerEndsTheRunAndItResumes) {
   EXPECT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_TRUE(bench::Session::open(dir)->finished());
 }
+
+TEST(Station, TheNodesPageSaysWhenThereIsNoStoreOrNoSerial) {
+  test::TempDir tmp;
+  test::StationServer s(tmp.path(), "", "none");
+  ASSERT_GT(s.port(), 0) << s.log();
+  const char* off = "the store is off (--store none or CALBENCH_STORE=none): give --store URI";
+  auto history = s.client().Get("/api/nodes?serial=SIM0001");
+  ASSERT_TRUE(history);
+  EXPECT_EQ(history->status, 404);
+  EXPECT_EQ(json::parse(history->body)["error"], off);
+  auto current = s.client().Get("/api/nodes/SIM0001/export?format=yaml");
+  ASSERT_TRUE(current);
+  EXPECT_EQ(current->status, 404);
+  EXPECT_EQ(json::parse(current->body)["error"], off);
+  auto no_serial = s.client().Get("/api/nodes?serial=");
+  ASSERT_TRUE(no_serial);
+  EXPECT_EQ(no_serial->status, 400);
+  EXPECT_EQ(json::parse(no_serial->body)["error"], "give a serial");
+  EXPECT_EQ(s.stop(), 0);
+}

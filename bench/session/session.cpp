@@ -82,6 +82,15 @@ Expected<JournalText> parse_journal(std::string_view text, const std::string& so
   return out;
 }
 
+void Session::set_manifest(nlohmann::json manifest) {
+  manifest_ = std::move(manifest);
+  serials_.clear();
+  if (manifest_.contains("nodes") && manifest_["nodes"].is_array())
+    for (const auto& n : manifest_["nodes"])
+      serials_.push_back(
+          n.is_object() && n.contains("serial") && n["serial"].is_string() ? n["serial"].get<std::string>() : "");
+}
+
 Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   std::error_code ec;
@@ -93,7 +102,7 @@ Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", dir.string(), ec.message()));
   Session s;
   s.dir_ = dir;
-  s.manifest_ = manifest;
+  s.set_manifest(manifest);
   auto lock = core::ProcessLock::acquire(dir / kLock, session_name(dir));
   if (!lock) return tl::unexpected(lock.error());
   s.lock_ = std::move(*lock);
@@ -139,7 +148,7 @@ Expected<Session> Session::read(const fs::path& dir, bool repair) {
   if (!manifest) return tl::unexpected(manifest.error());
   if (!manifest->is_object())
     return fail(ErrorKind::integrity, fmt::format("{}: the manifest is not a JSON object", (dir / kManifest).string()));
-  s.manifest_ = std::move(*manifest);
+  s.set_manifest(std::move(*manifest));
   const auto journal_path = dir / kJournal;
   auto j = core::read_text_file(journal_path, core::kMaxRecordingBytes);
   if (!j) return tl::unexpected(j.error());

@@ -49,6 +49,8 @@ class Session {
 
   const std::filesystem::path& dir() const { return dir_; }
   const nlohmann::json& manifest() const { return manifest_; }
+  // The nodes' serials in the bracket's order, as the manifest lists them (read once, when it is).
+  const std::vector<std::string>& serials() const { return serials_; }
   const std::vector<nlohmann::json>& journal() const { return journal_; }
   // The journal's step_done records, typed, in order.
   const std::vector<StepDone>& steps() const { return steps_; }
@@ -81,6 +83,8 @@ class Session {
 
   std::filesystem::path dir_;
   nlohmann::json manifest_;
+  std::vector<std::string> serials_;
+  void set_manifest(nlohmann::json manifest);
   std::vector<nlohmann::json> journal_;
   std::vector<StepDone> steps_;
   std::map<std::pair<std::string, std::string>, calib::Recording> captures_;  // (step, serial), this process's
