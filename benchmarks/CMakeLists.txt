@@ -27,3 +27,12 @@ target_link_libraries(bench_store PRIVATE calbench_store fmt::fmt benchmark::ben
 add_executable(bench_station bench_station.cpp)
 calbench_target_defaults(bench_station)
 target_link_libraries(bench_station PRIVATE calbench_serve benchmark::benchmark)
+
+# The station's cost end to end: a real-time rehearsal run with 8 simulated
+# nodes, by `calbench run` and from `calbench serve` (minutes: not in CI's smoke pass).
+if(TARGET calbench_test_support)
+  add_executable(bench_station_run bench_station_run.cpp)
+  calbench_target_defaults(bench_station_run)
+  target_link_libraries(bench_station_run PRIVATE calbench_test_support calbench_bench PkgConfig::HTTPLIB CLI11::CLI11)
+  add_dependencies(bench_station_run calbench)
+endif()

@@ -1,7 +1,7 @@
 # One test binary per area; all registered with CTest through gtest_discover_tests.
 include(GoogleTest)
 
-add_library(calbench_test_support STATIC support.cpp)
+add_library(calbench_test_support STATIC support.cpp rehearsal.cpp)
 calbench_target_defaults(calbench_test_support)
 target_link_libraries(calbench_test_support PUBLIC calbench_calib calbench_devices GTest::gtest fmt::fmt)
 target_compile_definitions(calbench_test_support PUBLIC

@@ -17,116 +17,16 @@
 #include "bench/engine/real_bench.hpp"
 #include "core/process_lock.hpp"
 #include "devices/modbus/port.hpp"
+#include "tests/rehearsal.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
 using nlohmann::json;
+using test::Child;
+using test::Simulator;
 namespace fs = std::filesystem;
 
 namespace {
-
-// A calbench process with its stdin and stdout on pipes.
-class Child {
- public:
-  explicit Child(const std::vector<std::string>& args) {
-    int in[2], out[2];
-    if (pipe(in) != 0 || pipe(out) != 0) return;
-    pid_ = fork();
-    if (pid_ == 0) {
-      dup2(in[0], 0);
-      dup2(out[1], 1);
-      close(in[1]);
-      close(out[0]);
-      std::vector<char*> argv;
-      const std::string bin = test::calbench_binary().string();
-      argv.push_back(const_cast<char*>(bin.c_str()));
-      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(bin.c_str(), argv.data());
-      _exit(127);
-    }
-    close(in[0]);
-    close(out[1]);
-    to_ = in[1];
-    from_ = fdopen(out[0], "r");
-  }
-  ~Child() {
-    close_input();
-    if (from_) fclose(from_);
-    if (pid_ > 0 && !waited_) {
-      kill(pid_, SIGTERM);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-  bool line(std::string& text) {
-    char buf[1 << 16];
-    if (!from_ || !std::fgets(buf, sizeof buf, from_)) return false;
-    text = buf;
-    return true;
-  }
-  void write_line(const std::string& text) {
-    const std::string l = text + "\n";
-    ASSERT_EQ(::write(to_, l.data(), l.size()), static_cast<ssize_t>(l.size()));
-  }
-  void close_input() {
-    if (to_ >= 0) close(to_);
-    to_ = -1;
-  }
-  void signal(int sig) { ::kill(pid_, sig); }
-  int wait() {
-    int status = 0;
-    waitpid(pid_, &status, 0);
-    waited_ = true;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int to_ = -1;
-  FILE* from_ = nullptr;
-  bool waited_ = false;
-};
-
-// `calbench sim --control` and a bench file for it.
-struct Simulator {
-  Child process{{"sim", "--control", "--json"}};
-  json endpoints;
-  Simulator() {
-    std::string l;
-    if (process.line(l)) endpoints = json::parse(l);
-  }
-  std::string bench_yaml(const std::string& nodes) const {
-    return fmt::format(
-        "bench: rehearsal\n"
-        "inclinometer: {{profile: witmotion-wt901c-485, port: \"{0}\", unit: {1}}}\n"
-        "turntable: {{profile: oriental-az, port: \"{0}\", unit: {2}}}\n{3}",
-        endpoints["tcp"].get<std::string>(), endpoints["inclinometer"]["unit"].get<int>(),
-        endpoints["turntable"]["unit"].get<int>(), nodes);
-  }
-  // The same with the simulator's chamber, allowed 0-60 °C and left at 22 °C.
-  std::string bench_with_chamber_yaml(const std::string& nodes) const {
-    return bench_yaml(nodes) +
-           fmt::format(
-               "chamber: {{profile: watlow-ez-zone-pm, port: \"{}\", unit: {}, min_c: 0, max_c: 60, "
-               "safe_c: 22}}\n",
-               endpoints["tcp"].get<std::string>(), endpoints["chamber"]["unit"].get<int>());
-  }
-  // The chamber's set point, as `calbench read chamber` (a process of its own) reads it.
-  double chamber_set_point() const {
-    auto r =
-        test::run_calbench(fmt::format("read chamber --profile watlow-ez-zone-pm --port '{}' --unit {} --json",
-                                       endpoints["tcp"].get<std::string>(), endpoints["chamber"]["unit"].get<int>()));
-    EXPECT_EQ(r.exit_code, 0) << r.err;
-    return r.exit_code == 0 ? json::parse(r.out)["set_point_c"].get<double>() : NAN;
-  }
-  // The technician's hands: the bracket (and the inclinometer on it) tilted.
-  void tilt(double x, double y) {
-    process.write_line(fmt::format("tilt {:.9g} {:.9g}", x, y));
-    std::string ack;
-    ASSERT_TRUE(process.line(ack));
-    EXPECT_EQ(ack.rfind("tilt ", 0), 0u) << ack;
-  }
-};
 
 const char* kShort = R"(procedure: rehearse-short
 defaults:

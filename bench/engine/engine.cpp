@@ -53,7 +53,10 @@ bool precise_enough(const std::vector<calib::Recording>& recs, double target_sem
 
 using StopFlag = std::function<bool()>;
 
-constexpr double kStreamsEveryS = 0.5;  // the station page updates at least twice a second
+// Each node's stream is reported this often while it streams: under half a
+// second, so that with a frame's own spacing added the station page still
+// updates at least twice a second (bench_station_run measures the gaps).
+constexpr double kStreamsEveryS = 0.4;
 
 Error interrupted(const std::string& what) {
   return Error{ErrorKind::interrupted, fmt::format("interrupted while {}; nothing finished is lost", what)};
@@ -90,9 +93,8 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   };
   std::vector<Stream> streams(links.size());
   std::vector<std::string> serials(links.size());
-  const auto& listed = s.manifest().contains("nodes") ? s.manifest()["nodes"] : nlohmann::json::array();
   for (std::size_t i = 0; i < links.size(); ++i)
-    serials[i] = i < listed.size() ? listed[i].value("serial", "") : fmt::format("node {}", i + 1);
+    serials[i] = i < s.serials().size() ? s.serials()[i] : fmt::format("node {}", i + 1);
   double streams_since = clock->now_s(), next_streams = streams_since + kStreamsEveryS;
   double next_report = clock->now_s() + 1;
   double next_poll = clock->now_s() + table_poll_s();
@@ -104,7 +106,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     o.samples = static_cast<std::size_t>(std::llround(chunk * b.rate_hz()));
     if (o.samples == 0 && captured > 0) break;  // what is left of max_seconds is less than a sample
     // Live readings: about once a second, the first node's raw channels;
-    // every half second, each node's stream.
+    // every 0.4 s, each node's stream.
     std::size_t in_chunk = 0;
     auto sink = [&](std::size_t node, const devices::nodes::Sample& smp) {
       if (node == 0) ++in_chunk;

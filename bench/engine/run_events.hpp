@@ -8,7 +8,7 @@
 //   reading   {"step", "captured_s", "node", "raw": [6 counts], "clock_s"}   capturing
 //             {"step", "inclinometer_x_deg", "inclinometer_y_deg", "clock_s"} a pose measured
 //             {"step", "table_dps", "clock_s"}                               the table settled
-//   streams   {"step", "nodes": [{"serial", "rate_hz", "frames", "lost"}], "clock_s"}  twice a second, capturing
+//   streams   {"step", "nodes": [{"serial", "rate_hz", "frames", "lost"}], "clock_s"}  every 0.4 s, capturing
 //   moved     {"step", "serial", "moved_deg"}     a node moved during its capture
 //   prompt    {"step", "text", "simulated"}
 //   verify    {"step", "text", "checks": {SERIAL: [verdicts]}}
@@ -42,8 +42,8 @@ struct CaptureReading {
   double clock_s = 0;
 };
 
-// Each node's stream while a capture runs, every half second of bench time:
-// the rate its frames arrive at over the last half second, the frames of this
+// Each node's stream while a capture runs, every 0.4 s of bench time: the
+// rate its frames arrived at since the last report, the frames of this
 // capture so far and how many of them its sequence numbers say were lost.
 struct NodeStreams {
   struct Node {
