@@ -12,7 +12,12 @@
 // `streams` events within a capture). The server's cost is the CPU difference
 // over the wall time, in % of one core.
 //
-//   bench_station_run [--nodes 8] [--capture-s 3] [--pages 1] [--repeat 1]
+// With --browser the station's own page is open in Debian's headless
+// Chromium too, and the gaps between its updates of the node stream table
+// are measured in the page itself (a MutationObserver), the browser's CPU
+// being its own and not the server's.
+//
+//   bench_station_run [--nodes 8] [--capture-s 3] [--pages 1] [--repeat 1] [--browser]
 #include <fmt/format.h>
 #include <httplib.h>
 // httplib.h brings <resolv.h>, whose `_res` macro breaks Eigen's headers (a parameter of that name).
@@ -27,9 +32,11 @@
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <thread>
 
 #include "bench/engine/bench.hpp"
+#include "tests/browser.hpp"
 #include "tests/rehearsal.hpp"
 #include "tests/support.hpp"
 
@@ -78,7 +85,29 @@ struct Measured {
   double streamed_s = 0;  // the time between a capture's first and last `streams` event, summed
   int gaps = 0;           // the number of in-capture gaps
   std::string end;        // finished / interrupted / error
+  // In the browser's page, when one was open: its updates of the stream table.
+  int page_updates = 0, page_gaps = 0;
+  double page_max_gap_s = 0, page_streamed_s = 0;
 };
+
+// The station page's updates of the node stream table, as a MutationObserver
+// in the page sees them: [ms, frames of the first node]. Within a capture the
+// frames grow; a new capture starts them again.
+const char* kObserveStreams =
+    "window.__updates = []; new MutationObserver(() => { const r = document.querySelector('#streams tbody tr');"
+    " if (r) window.__updates.push([performance.now(), Number(r.cells[2].textContent)]); })"
+    ".observe(document.getElementById('streams'), {subtree: true, childList: true, characterData: true}); true";
+
+void page_figures(const json& updates, Measured& m) {
+  m.page_updates = static_cast<int>(updates.size());
+  for (std::size_t i = 1; i < updates.size(); ++i) {
+    if (updates[i][1].get<double>() <= updates[i - 1][1].get<double>()) continue;  // a new capture
+    const double gap = (updates[i][0].get<double>() - updates[i - 1][0].get<double>()) / 1000;
+    m.page_max_gap_s = std::max(m.page_max_gap_s, gap);
+    m.page_streamed_s += gap;
+    ++m.page_gaps;
+  }
+}
 
 // The stream events' arrival times, step by step.
 struct StreamClock {
@@ -179,13 +208,14 @@ class Page {
   std::thread thread_;
 };
 
-Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::path& proc, const fs::path& dir,
-                      int pages) {
+Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::path& proc, const fs::path& dir, int pages,
+                      bool browser) {
   test::Child serve({"serve", "--bench", bench.string(), "--bind", "127.0.0.1:0", "--json", "--sessions",
                      (dir / "sessions").string(), "--store", "none"});
   std::string l;
   if (!serve.line(l)) throw std::runtime_error("calbench serve did not start");
-  const int port = json::parse(l)["port"];
+  const auto address = json::parse(l);
+  const int port = address["port"];
   const std::string origin = fmt::format("http://127.0.0.1:{}", port);
   httplib::Client api("127.0.0.1", port);
   api.set_read_timeout(std::chrono::seconds(30));
@@ -226,6 +256,15 @@ Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::pat
         cv.notify_all();
       }
     }));
+  std::optional<test::Browser> chromium;
+  std::string tab;
+  if (browser) {
+    chromium.emplace(dir / "profile", dir);
+    tab = chromium->open_tab(address["url"].get<std::string>() + "#live");
+    if (!chromium->wait_for(tab, "document.getElementById('streams') && document.readyState === 'complete'") ||
+        chromium->eval(tab, kObserveStreams) != true)
+      throw std::runtime_error("the station page did not load in Chromium");
+  }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the pages connected
   const auto started = api.Post(
       "/api/start", page_headers,
@@ -236,6 +275,7 @@ Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::pat
     std::unique_lock lock(mu);
     cv.wait_for(lock, std::chrono::minutes(15), [&] { return ended; });
   }
+  if (chromium) page_figures(chromium->eval(tab, "window.__updates"), m);
   open.clear();
   serve.signal(SIGINT);
   serve.wait();
@@ -246,6 +286,9 @@ void print(const std::string& what, const Measured& m) {
   fmt::print("{:<34} {:>7.1f} s {:>7.2f} s {:>6.1f} % {:>4} {:>8} {:>9.2f}/s {:>8.3f} s  {}\n", what, m.wall_s, m.cpu_s,
              100 * m.cpu_s / m.wall_s, m.questions, m.streams, m.gaps > 0 ? m.gaps / m.streamed_s : 0.0, m.max_gap_s,
              m.end);
+  if (m.page_updates > 0)
+    fmt::print("{:<34} {:>54} {:>9.2f}/s {:>8.3f} s  (the page in Chromium: {} updates)\n", "", "",
+               m.page_gaps > 0 ? m.page_gaps / m.page_streamed_s : 0.0, m.page_max_gap_s, m.page_updates);
 }
 
 }  // namespace
@@ -258,6 +301,8 @@ int main(int argc, char** argv) {
   app.add_option("--capture-s", capture_s, "seconds of each capture")->check(CLI::Range(0.5, 60.0));
   app.add_option("--pages", pages, "open pages watching the station's run")->check(CLI::Range(1, 16));
   app.add_option("--repeat", repeat, "runs of each kind, alternating")->check(CLI::Range(1, 10));
+  bool browser = false;
+  app.add_flag("--browser", browser, "also open the station's page in headless Chromium and time its updates there");
   CLI11_PARSE(app, argc, argv);
 
   test::TempDir tmp;
@@ -278,7 +323,11 @@ int main(int argc, char** argv) {
   for (int r = 0; r < repeat; ++r) {
     const auto a = with_run(sim, bench, proc, tmp.path() / fmt::format("run-{}", r));
     print("calbench run --json", a);
-    const auto b = with_station(sim, bench, proc, tmp.path() / fmt::format("station-{}", r), pages);
+    if (browser && test::chromium().empty()) {
+      std::cerr << "--browser: no chromium installed (`apt-get install chromium`)\n";
+      return 1;
+    }
+    const auto b = with_station(sim, bench, proc, tmp.path() / fmt::format("station-{}", r), pages, browser);
     print(fmt::format("calbench serve, {} page(s)", pages), b);
     if (a.end != "finished" || b.end != "finished") {
       std::cerr << "a run did not finish: the figures mean nothing\n";
@@ -288,7 +337,7 @@ int main(int argc, char** argv) {
     run_wall += a.wall_s;
     station_cpu += b.cpu_s;
     station_wall += b.wall_s;
-    worst_gap = std::max(worst_gap, b.max_gap_s);
+    worst_gap = std::max({worst_gap, b.max_gap_s, b.page_max_gap_s});
   }
   fmt::print(
       "the station adds {:.2f} % of one core ({:.1f} % with it, {:.1f} % without); the page's longest wait for a "
