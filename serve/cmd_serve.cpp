@@ -22,7 +22,9 @@ bench::Runner add_serve_command(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("serve", "the station page: start, watch and answer runs of one bench in a browser");
-  cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md); without it, the simulated bench");
+  cmd->add_option("--bench", a->bench_file,
+                  "bench file (docs/bench-file.md) the Start page offers first (a run may name another); without it, "
+                  "the simulated bench");
   cmd->add_option("--bind", a->bind, "HOST:PORT to listen on; port 0 takes a free one")->default_val("127.0.0.1:8470");
   cmd->add_option("--sessions", a->sessions, "the folder new sessions go to and the page lists")
       ->default_val("sessions");

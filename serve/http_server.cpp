@@ -222,7 +222,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
   http.Get("/api/plan", [self](const httplib::Request& req, httplib::Response& res) {
     bench::RunRequest r;
     r.procedure = req.get_param_value("procedure");
-    r.bench_file = self->options_.station.bench_file;
+    // `bench` given, even empty (the simulated bench), is the page's choice; absent, the station's own.
+    r.bench_file = req.has_param("bench") ? req.get_param_value("bench") : self->options_.station.bench_file;
     try {
       r.nodes = req.has_param("nodes") ? std::stoi(req.get_param_value("nodes")) : 4;
     } catch (const std::exception&) {
@@ -376,6 +377,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
     StartRequest r;
     try {
       r.procedure = body->value("procedure", r.procedure);
+      r.use_bench_file = body->contains("bench");
+      r.bench_file = body->value("bench", r.bench_file);
       r.nodes = body->value("nodes", r.nodes);
       r.seed = body->value("seed", r.seed);
       r.operator_name = body->value("operator", r.operator_name);

@@ -19,6 +19,7 @@ std::optional<std::string> StationOptions::validate() const {
 
 std::optional<std::string> StartRequest::validate() const {
   if (procedure.empty()) return "choose a procedure";
+  if (bench_file.size() > 4096) return "the bench file's path is longer than 4096 characters";
   if (nodes < 0 || nodes > 32) return fmt::format("nodes must be 1-32 (0: the bench file's own), not {}", nodes);
   if (operator_name.size() > 100) return "the operator's name is longer than 100 characters";
   return std::nullopt;
@@ -45,9 +46,9 @@ Expected<std::string> Station::start(const StartRequest& request) {
   auto op = *claimed;
   bench::RunRequest r;
   r.procedure = request.procedure;
-  r.bench_file = options_.bench_file;
+  r.bench_file = request.use_bench_file ? request.bench_file : options_.bench_file;
   r.seed = request.seed;
-  r.nodes = options_.bench_file.empty() && request.nodes == 0 ? 4 : request.nodes;
+  r.nodes = r.bench_file.empty() && request.nodes == 0 ? 4 : request.nodes;
   r.op = op;
   r.attended_sim = true;
   r.operator_name = request.operator_name.empty() ? options_.store.operator_name : request.operator_name;
@@ -63,7 +64,7 @@ Expected<std::string> Station::start(const StartRequest& request) {
                 {{"event", "run_started"},
                  {"session", out.filename().string()},
                  {"procedure", request.procedure},
-                 {"bench", options_.bench_file.empty() ? "simulated" : options_.bench_file},
+                 {"bench", r.bench_file.empty() ? "simulated" : r.bench_file},
                  {"nodes", r.nodes}});
 }
 

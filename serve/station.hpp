@@ -33,6 +33,10 @@ struct StationOptions {
 
 struct StartRequest {
   std::string procedure = "quick";
+  // The bench file when use_bench_file ("": the simulated bench); else the
+  // station's own (--bench, or the simulated bench without it).
+  bool use_bench_file = false;
+  std::string bench_file;
   int nodes = 4;  // the simulated bench's nodes (with a bench file: 0, its own)
   std::uint64_t seed = 1;
   std::string operator_name;

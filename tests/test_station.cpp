@@ -343,3 +343,24 @@ TEST(Station, TheNodesPageSaysWhenThereIsNoStoreOrNoSerial) {
   EXPECT_EQ(json::parse(no_serial->body)["error"], "give a serial");
   EXPECT_EQ(s.stop(), 0);
 }
+
+TEST(Station, StartTakesTheBenchThePageChoseAndNamesOneItCannotUse) {
+  test::TempDir tmp;
+  test::StationServer s(tmp.path());
+  ASSERT_GT(s.port(), 0) << s.log();
+  auto refused = s.post("/api/start", {{"procedure", "quick"}, {"bench", "/nonexistent/lab.yaml"}});
+  ASSERT_TRUE(refused);
+  EXPECT_EQ(refused->status, 400);
+  EXPECT_EQ(json::parse(refused->body)["error"],
+            "no bench file '/nonexistent/lab.yaml': cannot open /nonexistent/lab.yaml: No such file or directory");
+  auto plan = s.client().Get("/api/plan?procedure=quick&nodes=2&bench=%2Fnonexistent%2Flab.yaml");
+  ASSERT_TRUE(plan);
+  EXPECT_EQ(plan->status, 400);
+  EXPECT_NE(plan->body.find("no bench file '/nonexistent/lab.yaml'"), std::string::npos) << plan->body;
+  EXPECT_FALSE(s.get_json("/api/state")["running"].get<bool>());
+  // An empty bench is the simulated one.
+  auto started = s.post("/api/start", {{"procedure", "quick"}, {"bench", ""}, {"nodes", 1}});
+  ASSERT_TRUE(started);
+  EXPECT_EQ(started->status, 200) << started->body;
+  EXPECT_EQ(s.stop(), 0);
+}

@@ -54,12 +54,19 @@ async function loadStart() {
   sel.replaceChildren();
   for (const p of procs.procedures) sel.append(el('option', {value: p, text: p}));
   if (procs.procedures.includes('quick')) sel.value = 'quick';
-  simulated = state.bench === 'simulated';
-  $('station-state').textContent = simulated ? 'simulated bench' : `bench ${state.bench}`;
+  if (state.bench !== 'simulated') $('bench-file').value = state.bench;
+  chooseBench();
+  if (state.running && !location.hash) location.hash = '#live';  // unless a section was asked for
+}
+
+// The bench a run uses: the file named on the page, else the simulated bench
+// (the field starts with the server's --bench).
+function chooseBench() {
+  simulated = $('bench-file').value.trim() === '';
+  $('station-state').textContent = simulated ? 'simulated bench' : `bench ${$('bench-file').value.trim()}`;
   $('nodes-label').hidden = !simulated;
   $('seed-label').hidden = !simulated;
   updatePlan();
-  if (state.running && !location.hash) location.hash = '#live';  // unless a section was asked for
 }
 
 function chosenProcedure() {
@@ -75,7 +82,8 @@ function minutes(s) {
 async function updatePlan() {
   try {
     const nodes = simulated ? $('nodes').value : 0;
-    const p = await get(`/api/plan?procedure=${encodeURIComponent(chosenProcedure())}&nodes=${nodes}`);
+    const bench = encodeURIComponent($('bench-file').value.trim());
+    const p = await get(`/api/plan?procedure=${encodeURIComponent(chosenProcedure())}&nodes=${nodes}&bench=${bench}`);
     $('plan').textContent = `${p.procedure}: ${p.steps} steps, about ${minutes(p.bench_s)} of bench time, ` +
         `${p.placements} placements by the operator`;
   } catch (e) {
@@ -86,12 +94,14 @@ async function updatePlan() {
 $('procedure').addEventListener('change', updatePlan);
 $('procedure-file').addEventListener('change', updatePlan);
 $('nodes').addEventListener('change', updatePlan);
+$('bench-file').addEventListener('change', chooseBench);
 $('start-form').addEventListener('submit', async (ev) => {
   ev.preventDefault();
   $('start-error').textContent = '';
   try {
     await post('/api/start', {
       procedure: chosenProcedure(),
+      bench: $('bench-file').value.trim(),
       nodes: simulated ? Number($('nodes').value) : 0,
       seed: Number($('seed').value),
       operator: $('operator').value,
