@@ -71,10 +71,9 @@ int print_plan(const RunRequest& request, bool as_json) {
     return 1;
   }
   const Plan plan = plan_procedure(proc->first, *assumptions);
-  // A bench file's own nodes are not counted before they are opened.
-  const int nodes = request.nodes > 0 ? request.nodes : 1;
+  const int nodes = assumptions->nodes;
   if (!as_json) {
-    std::cout << plan_text(proc->first, plan, *assumptions, nodes);
+    std::cout << plan_text(proc->first, plan, *assumptions);
     return 0;
   }
   nlohmann::json steps = nlohmann::json::array();
@@ -86,6 +85,7 @@ int print_plan(const RunRequest& request, bool as_json) {
                                 {"steps", steps},
                                 {"bench_s", plan.bench_s},
                                 {"nodes", nodes},
+                                {"nodes_known", assumptions->nodes_known},
                                 {"per_node_s", plan.bench_s / nodes},
                                 {"placements", plan.placements},
                                 {"assumed",

@@ -92,7 +92,14 @@ Expected<PlanAssumptions> plan_assumptions(const RunRequest& request) {
     auto bf = load_bench_file(request.bench_file);
     if (!bf) return tl::unexpected(bf.error());
     a.table_accel_dps2 = bf->first.turntable.profile.simulation.max_accel_dps2;
+    const auto& b = bf->first;
+    a.nodes = request.nodes > 0       ? request.nodes
+              : b.simulated_nodes > 0 ? b.simulated_nodes
+              : !b.serials.empty()    ? static_cast<int>(b.serials.size())
+                                      : 1;
+    a.nodes_known = request.nodes > 0 || b.simulated_nodes > 0 || !b.serials.empty();
   } else {
+    a.nodes = request.nodes > 0 ? request.nodes : 4;
     auto profile = load_profile(SimBenchOptions{}.turntable);
     if (!profile) return tl::unexpected(profile.error());
     a.table_accel_dps2 = profile->simulation.max_accel_dps2;

@@ -238,7 +238,8 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
                     {"steps", plan.steps.size()},
                     {"bench_s", plan.bench_s},
                     {"placements", plan.placements},
-                    {"per_node_s", plan.bench_s / std::max(1, r.nodes)}});
+                    {"nodes", assumptions->nodes},
+                    {"per_node_s", plan.bench_s / assumptions->nodes}});
   });
 
   http.Get("/api/events", [self](const httplib::Request& req, httplib::Response& res) {

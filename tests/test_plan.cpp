@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <tuple>
+#include <vector>
 
 #include "bench/engine/plan.hpp"
 #include "tests/held_out.hpp"
@@ -89,4 +91,36 @@ TEST(Plan, NothingIsOpenedAndMistakesAreNamed) {
   EXPECT_EQ(bench.exit_code, 1);
   EXPECT_NE(bench.err.find("no bench file '" + (tmp.path() / "none.yaml").string() + "'"), std::string::npos)
       << bench.err;
+}
+
+// With a bench file the time per node counts the nodes the file says are in
+// the bracket: a rehearsal's simulated ones, or the serials it names; a file
+// that takes every node found is counted as one, and says so.
+TEST(Plan, ABenchFilesNodesAreCountedPerNode) {
+  test::TempDir tmp;
+  const std::string instruments =
+      "bench: b\n"
+      "inclinometer: {profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:5020\"}\n"
+      "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:5020\", unit: 2}\n";
+  const auto plan_of = [&](const std::string& nodes, const std::string& extra = "") {
+    const auto file = tmp.path() / "bench.yaml";
+    test::write_file(file, instruments + nodes);
+    return test::run_calbench(fmt::format("run full-short --plan --bench '{}' {}", file.string(), extra));
+  };
+  for (const auto& [nodes, extra, count] : std::vector<std::tuple<std::string, std::string, int>>{
+           {"nodes: {simulated: 3}\n", "", 3}, {"nodes: {serials: [N1, N2]}\n", "", 2}, {"", "--sim 5", 5}}) {
+    SCOPED_TRACE(nodes + extra);
+    auto r = plan_of(nodes, extra + " --json");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = json::parse(r.out)["plan"];
+    EXPECT_EQ(j["nodes"], count);
+    EXPECT_EQ(j["nodes_known"], true);
+    EXPECT_NEAR(j["per_node_s"].get<double>(), j["bench_s"].get<double>() / count, 1e-9);
+  }
+  auto every = plan_of("");
+  ASSERT_EQ(every.exit_code, 0) << every.err;
+  EXPECT_NE(every.out.find(" s per node with 1 node captured at once (the bench file names no serials: every node "
+                           "found, counted as 1); "),
+            std::string::npos)
+      << every.out;
 }

@@ -69,6 +69,7 @@ bool places_bracket(const Step& x) {
 
 std::optional<std::string> PlanAssumptions::validate() const {
   if (!(node_rate_hz > 0 && std::isfinite(node_rate_hz))) return "the node rate must be a positive number of Hz";
+  if (nodes < 1) return fmt::format("the plan needs at least one node, not {}", nodes);
   if (!(noise_counts >= 0 && std::isfinite(noise_counts))) return "the node noise must be a number of counts >= 0";
   if (!(gyro_noise_counts >= 0 && std::isfinite(gyro_noise_counts)))
     return "the gyroscope noise must be a number of counts >= 0";
@@ -127,7 +128,8 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
   return plan;
 }
 
-std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumptions& a, int nodes) {
+std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumptions& a) {
+  const int nodes = a.nodes;
   std::string out = fmt::format("procedure {} ({}): {} steps\n", p.name, p.file, p.steps.size());
   out +=
       "  #    step                        kind       bench s  by hand (a capture is counted with its pose or spin)\n";
@@ -138,9 +140,10 @@ std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumption
                        s.placement ? (s.kind == "prompt" ? "prompt" : "place") : "");
   }
   out += fmt::format(
-      "expected bench time {:.0f} s ({:.1f} min), {:.1f} s per node with {} node{} captured at once; {} "
+      "expected bench time {:.0f} s ({:.1f} min), {:.1f} s per node with {} node{} captured at once{}; {} "
       "operator placement{} (their time is the operator's, not counted)\n",
-      plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s", plan.placements,
+      plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s",
+      a.nodes_known ? "" : " (the bench file names no serials: every node found, counted as 1)", plan.placements,
       plan.placements == 1 ? "" : "s");
   out += fmt::format(
       "assumed: nodes at {:.0f} Hz with {:.2f} counts of accelerometer and {:.2f} of gyroscope noise (adaptive "

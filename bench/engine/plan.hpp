@@ -61,6 +61,10 @@ struct PlanAssumptions {
   double table_accel_dps2 = 600;   // the turntable's acceleration (its profile's)
   double chamber_tau_s = 120;      // the chamber's air time constant (the simulated chamber's)
   double room_c = 25;              // where the chamber starts
+  // Nodes captured at once, for the time per node: a bench file's simulated N
+  // or the serials it names; 1 for "every node found", unknown until they are.
+  int nodes = 1;
+  bool nodes_known = true;
   std::optional<std::string> validate() const;
 };
 
@@ -79,6 +83,6 @@ struct Plan {
 Plan plan_procedure(const Procedure& procedure, const PlanAssumptions& assumptions = {});
 
 // The plan as text for a technician: one line per step, then the totals.
-std::string plan_text(const Procedure& procedure, const Plan& plan, const PlanAssumptions& assumptions, int nodes);
+std::string plan_text(const Procedure& procedure, const Plan& plan, const PlanAssumptions& assumptions);
 
 }  // namespace calbench::bench
