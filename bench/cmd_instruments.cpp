@@ -68,12 +68,16 @@ Runner add_read_command(CLI::App& app) {
       if (ch->json)
         std::cout << nlohmann::json{{"air_c", tidy(t->air_c)},
                                     {"set_point_c",
-                                     t->set_point_c ? nlohmann::json(tidy(*t->set_point_c)) : nlohmann::json(nullptr)}}
+                                     t->set_point_c ? nlohmann::json(tidy(*t->set_point_c)) : nlohmann::json(nullptr)},
+                                    {"running", t->running ? nlohmann::json(*t->running) : nlohmann::json(nullptr)}}
                          .dump()
                   << "\n";
       else
-        std::cout << fmt::format("air {:.2f} °C, set point {}\n", t->air_c,
-                                 t->set_point_c ? fmt::format("{:.2f} °C", *t->set_point_c) : "-");
+        std::cout << fmt::format("air {:.2f} °C, set point {}{}\n", t->air_c,
+                                 t->set_point_c ? fmt::format("{:.2f} °C", *t->set_point_c) : "-",
+                                 !t->running   ? ""
+                                 : *t->running ? ", loop on"
+                                               : ", loop off");
       return 0;
     }
     if (cmd->got_subcommand(ci)) {
@@ -208,7 +212,9 @@ Runner add_chamber_command(CLI::App& app) {
   cmd->add_option("--safe", a->limits.safe_c, "°C: the safe set point `stop` writes, and Ctrl-C during --wait")
       ->default_val(25);
   cmd->require_subcommand(1);
-  auto* set = cmd->add_subcommand("set", "write a set point (clamped into --min..--max); the chamber keeps it");
+  auto* set = cmd->add_subcommand(
+      "set",
+      "write a set point (clamped into --min..--max) and run the loop if it can be stopped; the chamber keeps it");
   set->add_option("celsius", a->celsius, "°C")->required()->allow_extra_args(false);
   set->add_flag("--wait", a->wait,
                 "then wait until the air is within --tolerance for --hold (Ctrl-C or SIGTERM: back to --safe)");
@@ -217,12 +223,15 @@ Runner add_chamber_command(CLI::App& app) {
   set->add_option("--max-wait", a->max_wait_s, "s: an error naming the chamber if it has not settled by then")
       ->default_val(3600)
       ->check(CLI::Range(1.0, 86400.0));
-  auto* stop = cmd->add_subcommand("stop", "write the safe set point (--safe)");
+  auto* stop =
+      cmd->add_subcommand("stop", "write the safe set point (--safe), then switch the loop off where the profile can");
   set->fallthrough();
   stop->fallthrough();
   cmd->footer(
-      "The profiles hold a chamber by its set point: `stop` writes the safe one. Inside a run, the bench file's "
-      "`chamber:` gives the range and the safe set point (docs/bench-file.md).");
+      "`stop` writes the safe set point; with a profile that has run/stop (watlow-ez-zone-pm: its Loop Control "
+      "Mode) it then switches the loop off, and the next `set` switches it on. Others (eurotherm-3200) are held by "
+      "their set point alone. Inside a run, the bench file's `chamber:` gives the range and the safe set point "
+      "(docs/bench-file.md).");
   return [a, cmd, set] {
     if (auto bad = a->limits.validate()) return error_exit({ErrorKind::invalid_input, *bad});
     auto r = resolve(a->instrument);
@@ -233,10 +242,17 @@ Runner add_chamber_command(CLI::App& app) {
     auto& chamber = **dev;
     if (!cmd->got_subcommand(set)) {
       if (auto s = chamber.to_safe(); !s) return error_exit(s.error());
+      const bool stops = chamber.can_run_stop();
+      if (stops)
+        if (auto s = chamber.stop(); !s) return error_exit(s.error());
       if (a->instrument.json)
-        std::cout << nlohmann::json{{"set_point_c", a->limits.safe_c}}.dump() << "\n";
+        std::cout << nlohmann::json{{"set_point_c", a->limits.safe_c},
+                                    {"running", stops ? nlohmann::json(false) : nlohmann::json(nullptr)}}
+                         .dump()
+                  << "\n";
       else
-        std::cout << fmt::format("the chamber is set to its safe set point {:.2f} °C\n", a->limits.safe_c);
+        std::cout << fmt::format("the chamber is set to its safe set point {:.2f} °C{}\n", a->limits.safe_c,
+                                 stops ? " and its loop is off" : "");
       return 0;
     }
     StopSignals signals;

@@ -129,3 +129,45 @@ TEST(Chamber, ASoakThatNeverSettlesIsAnErrorNamingTheChamber) {
                 .message.find("profile oriental-az is a turntable, not a chamber"),
             std::string::npos);
 }
+
+// Run/stop where the profile has it (the Watlow's loop control mode): stopped,
+// the air drifts back to ambient whatever the set point; the next set point
+// runs the loop again. A profile without it (the Eurotherm) says so by name.
+TEST(Chamber, AStoppedLoopLetsTheAirGoToAmbientAndASetPointRunsItAgain) {
+  ChamberOnLoopback bench("watlow-ez-zone-pm");
+  auto ch = bench.open({0, 60, 25});
+  ASSERT_TRUE(ch) << ch.error().message;
+  ASSERT_TRUE((*ch)->can_run_stop());
+  ASSERT_TRUE((*ch)->set(45));
+  bench.clock->advance(1200);  // ten air time constants
+  auto warm = (*ch)->read();
+  ASSERT_TRUE(warm) << warm.error().message;
+  EXPECT_NEAR(warm->air_c, 45, 0.01);
+  EXPECT_EQ(warm->running, true);
+  auto stopped = (*ch)->stop();
+  ASSERT_TRUE(stopped) << stopped.error().message;
+  EXPECT_FALSE(bench.chamber->running());
+  bench.clock->advance(120);  // one time constant toward ambient (22 °C)
+  auto cooling = (*ch)->read();
+  ASSERT_TRUE(cooling);
+  EXPECT_EQ(cooling->running, false);
+  EXPECT_NEAR(cooling->air_c, 22 + 23 * std::exp(-1.0), 0.01);
+  EXPECT_NEAR(*cooling->set_point_c, 45, 0.01);  // the set point is kept, the loop is off
+  ASSERT_TRUE((*ch)->set(30));
+  EXPECT_TRUE(bench.chamber->running());
+  bench.clock->advance(1200);
+  EXPECT_NEAR((*ch)->read()->air_c, 30, 0.01);
+
+  ChamberOnLoopback euro("eurotherm-3200");
+  auto e = euro.open({0, 60, 25});
+  ASSERT_TRUE(e);
+  EXPECT_FALSE((*e)->can_run_stop());
+  auto refused = (*e)->stop();
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().kind, ErrorKind::invalid_input);
+  EXPECT_NE(refused.error().message.find(": profile eurotherm-3200 has no run/stop (it holds the chamber by its set "
+                                         "point)"),
+            std::string::npos)
+      << refused.error().message;
+  EXPECT_FALSE((*e)->read()->running);  // not known
+}

@@ -188,6 +188,12 @@ TEST(Profiles, WatlowEzZonePm) {
   ASSERT_EQ(p.unlock.size(), 1u);
   EXPECT_EQ(p.reg(p.unlock[0].reg)->address, 2490);
   EXPECT_EQ(*p.unlock[0].values[0], 15);
+  // Run/stop: the Loop Control Mode at 1880, Auto (10) and Off (62).
+  EXPECT_EQ(p.reg("control_mode")->address, 1880);
+  ASSERT_TRUE(p.command("run") && p.command("stop"));
+  EXPECT_EQ(p.command("run")->steps.at(0).reg, "control_mode");
+  EXPECT_EQ(*p.command("run")->steps.at(0).values.at(0), 10);
+  EXPECT_EQ(*p.command("stop")->steps.at(0).values.at(0), 62);
 }
 
 TEST(Profiles, Eurotherm3200) {
@@ -229,6 +235,18 @@ TEST(Profiles, BadFieldsAreNamedWithFileAndLine) {
   EXPECT_EQ(e(chamber + "  process_value: {function: 3, address: 1, type: int16, unit: raw}\n"
                         "  set_point: {function: 3, address: 2, type: int16, unit: degC}\n"),
             "bad.yaml:5: a chamber's register 'process_value' must be in degC (not raw)");
+  const std::string temps = chamber +
+                            "  process_value: {function: 3, address: 1, type: int16, unit: degC}\n"
+                            "  set_point: {function: 3, address: 2, type: int16, unit: degC}\n";
+  EXPECT_EQ(e(temps + "  mode: {function: 3, address: 3, type: uint16, unit: code}\n"
+                      "commands:\n  run: {steps: [{write: mode, value: 1}]}\n"),
+            "bad.yaml:9: a chamber's commands 'run' and 'stop' come together (or neither)");
+  EXPECT_EQ(e(temps +
+              "  mode: {function: 3, address: 3, type: uint16, unit: code}\n"
+              "commands:\n  run: {steps: [{write: mode, value: speed}]}\n  stop: {steps: [{write: mode, value: 0}]}\n"),
+            "bad.yaml:9: a chamber's command 'run' cannot write 'speed'");
+  EXPECT_EQ(e(temps + "  control_mode: {function: 3, address: 3, type: uint16, unit: code}\n"),
+            "bad.yaml:5: a chamber's register 'control_mode' needs the commands 'run' and 'stop' that write it");
 }
 
 TEST(Ports, ParseAndErrors) {

@@ -323,8 +323,17 @@ TEST(Chamber, ReadSetAndStopFromTheCommandLine) {
   EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 60);
   auto stop = test::run_calbench("chamber stop --safe 23 " + at);
   EXPECT_EQ(stop.exit_code, 0) << stop.err;
-  EXPECT_EQ(stop.out, "the chamber is set to its safe set point 23.00 °C\n");
+  EXPECT_EQ(stop.out, "the chamber is set to its safe set point 23.00 °C and its loop is off\n");
   EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 23);
+  // The Watlow's loop control mode reads back off; the next set point runs it again.
+  auto off = test::run_calbench("read chamber --json " + at);
+  ASSERT_EQ(off.exit_code, 0) << off.err;
+  EXPECT_EQ(json::parse(off.out)["running"], false) << off.out;
+  EXPECT_EQ(test::run_calbench("chamber set 30 " + at).exit_code, 0);
+  auto on = test::run_calbench("read chamber " + at);
+  EXPECT_NE(on.out.find(", set point 30.00 °C, loop on\n"), std::string::npos) << on.out;
+  EXPECT_EQ(test::run_calbench("chamber stop --json --safe 23 " + at).out,
+            "{\"running\":false,\"set_point_c\":23.0}\n");
   auto bad = test::run_calbench("chamber set 30 --min 50 --max 40 " + at);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_EQ(bad.err, "error: the chamber's range 50..40 °C must be two numbers, the first below the second\n");

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include "devices/instruments/register_reader.hpp"
 
@@ -49,11 +51,45 @@ Expected<ChamberReading> Chamber::read() {
       if (auto r = write_step(*client_, profile_, step); !r) return tl::unexpected(r.error());
     unlocked_ = true;
   }
-  auto regs = read_registers(*client_, profile_, {"process_value", "set_point"});
+  const auto* mode = can_run_stop() ? profile_.reg("control_mode") : nullptr;
+  std::vector<std::string> names = {"process_value", "set_point"};
+  if (mode) names.push_back("control_mode");
+  auto regs = read_registers(*client_, profile_, names);
   if (!regs) return tl::unexpected(regs.error());
   ChamberReading r;
   r.air_c = profile_.reg("process_value")->decode(regs->at("process_value"));
   r.set_point_c = profile_.reg("set_point")->decode(regs->at("set_point"));
+  if (mode) {
+    // Running when the register holds what `run` writes to it.
+    const auto& run = *profile_.command("run");
+    for (const auto& step : run.steps)
+      if (step.reg == "control_mode" && !step.values.empty() && step.values[0])
+        r.running = mode->decode(regs->at("control_mode")) == *step.values[0];
+  }
+  return r;
+}
+
+Expected<void> Chamber::command(const char* name) {
+  const auto* cmd = profile_.command(name);
+  if (!cmd)
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{}: profile {} has no run/stop (it holds the chamber by its set point)",
+                            client_->describe(), profile_.model));
+  if (auto r = read(); !r) return tl::unexpected(r.error());  // unlocked, and the controller answers
+  for (const auto& step : cmd->steps)
+    if (auto w = write_step(*client_, profile_, step); !w) return w;
+  return {};
+}
+
+Expected<void> Chamber::run() {
+  auto r = command("run");
+  if (r) ran_ = true;
+  return r;
+}
+
+Expected<void> Chamber::stop() {
+  auto r = command("stop");
+  if (r) ran_ = false;
   return r;
 }
 
@@ -68,6 +104,9 @@ Expected<double> Chamber::set(double celsius) {
   auto w =
       regs.size() == 1 ? client_->write_single(reg->address, regs[0]) : client_->write_multiple(reg->address, regs);
   if (!w) return tl::unexpected(w.error());
+  // A stopped loop would hold nothing: the first set point runs it.
+  if (can_run_stop() && !ran_)
+    if (auto r = run(); !r) return tl::unexpected(r.error());
   return c;
 }
 

@@ -6,6 +6,12 @@
 // the first write on, a Chamber that goes out of scope — an error, an
 // interruption, the end — writes the bench's safe set point back (unless
 // told the chamber may keep its temperature: `release()`).
+//
+// Run/stop: a profile may have the commands `run` and `stop` (the loop on and
+// off, e.g. a Watlow's Loop Control Mode) and a `control_mode` register to
+// read back. Writing a set point runs the loop first, so a chamber that was
+// stopped does not ignore a soak; `stop()` switches it off. A profile without
+// them holds the chamber by its set point alone.
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -26,6 +32,7 @@ struct ChamberLimits {
 struct ChamberReading {
   double air_c = 0;                   // the process value
   std::optional<double> set_point_c;  // as the controller holds it
+  std::optional<bool> running;        // the loop on, when the profile can read it back
 };
 
 struct SoakOptions {
@@ -47,6 +54,11 @@ class Chamber {
   // Writes the set point clamped into the limits; returns what was written.
   Expected<double> set(double celsius);
   Expected<void> to_safe();  // the safe set point
+  // Whether the profile can switch the loop on and off.
+  bool can_run_stop() const { return profile_.command("run") && profile_.command("stop"); }
+  // The loop on / off (an invalid_input error naming the profile when it cannot).
+  Expected<void> run();
+  Expected<void> stop();
   // Until the air stays within tolerance of `target_c` for the hold; an error
   // naming the chamber, its reading and the target when it does not within max_wait.
   Expected<ChamberReading> wait_settled(double target_c, const SoakOptions& options);
@@ -64,7 +76,8 @@ class Chamber {
   std::unique_ptr<modbus::ModbusClient> client_;
   ChamberLimits limits_;
   std::shared_ptr<core::BenchClock> clock_;
-  bool safe_on_exit_ = false, unlocked_ = false;
+  Expected<void> command(const char* name);
+  bool safe_on_exit_ = false, unlocked_ = false, ran_ = false;
 };
 
 }  // namespace calbench::devices

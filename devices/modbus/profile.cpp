@@ -303,6 +303,19 @@ Profile parse(const Ctx& c, const YAML::Node& root) {
       if (const auto* r = p.reg(name); r && r->unit != Unit::degC)
         c.fail(root["registers"],
                fmt::format("a chamber's register '{}' must be in degC (not {})", name, to_string(r->unit)));
+    // Run/stop is optional, but comes as a pair of plain writes (no `speed`).
+    if (!p.command("run") != !p.command("stop"))
+      c.fail(root["commands"], "a chamber's commands 'run' and 'stop' come together (or neither)");
+    for (const auto& [name, cmd] : p.commands) {
+      if (name != "run" && name != "stop")
+        c.fail(root["commands"], fmt::format("a chamber has commands 'run' and 'stop' only, not '{}'", name));
+      for (const auto& st : cmd.steps)
+        for (const auto& v : st.values)
+          if (!v) c.fail(root["commands"], fmt::format("a chamber's command '{}' cannot write 'speed'", name));
+    }
+    if (p.reg("control_mode") && !p.command("run"))
+      c.fail(root["registers"],
+             "a chamber's register 'control_mode' needs the commands 'run' and 'stop' that write it");
   } else {
     need("feedback_position", "the table's position");
     for (const char* cmd : {"run", "stop"})

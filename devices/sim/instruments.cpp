@@ -215,6 +215,19 @@ SimChamber::SimChamber(Profile profile, std::shared_ptr<core::BenchClock> clock)
   zero_registers(profile_);
   const double sp[1] = {set_c_};
   store(*profile_.reg("set_point"), sp);
+  // The loop's mode register, if the profile switches it: the value of the run and stop writes to it.
+  const auto written_to_mode = [&](const char* name) -> std::optional<double> {
+    if (const auto* cmd = profile_.command(name))
+      for (const auto& step : cmd->steps)
+        if (step.reg == "control_mode" && !step.values.empty()) return step.values[0];
+    return std::nullopt;
+  };
+  run_value_ = written_to_mode("run");
+  stop_value_ = written_to_mode("stop");
+  if (const auto* mode = profile_.reg("control_mode"); mode && run_value_) {
+    const double v[1] = {*run_value_};
+    store(*mode, v);
+  }
   refresh(last_);
 }
 
@@ -225,11 +238,18 @@ void SimChamber::advance(double now) {
   const double ta = profile_.simulation.air_tau_s, tn = profile_.simulation.node_tau_s;
   // Exact for a constant set point: the air's step response, and the node's
   // response to it (the sum of two exponentials; equal constants are the limit).
+  // The air goes to the set point while the loop runs, to ambient while it is off.
+  const double target = running_ ? set_c_ : profile_.simulation.ambient_c;
   const double ea = std::exp(-dt / ta), en = std::exp(-dt / tn);
-  const double a0 = air_c_ - set_c_, n0 = node_c_ - set_c_;
+  const double a0 = air_c_ - target, n0 = node_c_ - target;
   const double coupling = std::abs(ta - tn) < 1e-9 ? a0 * dt / tn * en : a0 * ta / (ta - tn) * (ea - en);
-  air_c_ = set_c_ + a0 * ea;
-  node_c_ = set_c_ + n0 * en + coupling;
+  air_c_ = target + a0 * ea;
+  node_c_ = target + n0 * en + coupling;
+}
+
+bool SimChamber::running() {
+  std::lock_guard lock(mutex_);
+  return running_;
 }
 
 double SimChamber::air_c() {
@@ -260,11 +280,19 @@ void SimChamber::refresh(double now) {
 }
 
 void SimChamber::on_write(std::uint16_t address, std::size_t count) {
-  const auto* reg = profile_.reg("set_point");
-  if (address < reg->address + reg->width() && reg->address < address + count)
+  const auto written = [&](const modbus::RegisterDef& reg) {
+    return address < reg.address + reg.width() && reg.address < address + count;
+  };
+  if (written(*profile_.reg("set_point")))
     if (const auto v = value("set_point")) {
       advance(clock_->now_s());  // the air so far followed the old set point
       set_c_ = *v;
+    }
+  if (const auto* mode = profile_.reg("control_mode"); mode && written(*mode))
+    if (const auto v = value("control_mode")) {
+      advance(clock_->now_s());
+      if (run_value_ && *v == *run_value_) running_ = true;
+      if (stop_value_ && *v == *stop_value_) running_ = false;
     }
 }
 

@@ -106,6 +106,8 @@ class SimChamber : public SimDevice {
   double air_c();
   double node_c();
   double set_point_c();
+  // The loop on (a profile with run/stop can switch it off: the air then drifts to ambient).
+  bool running();
 
  protected:
   void refresh(double now) override;
@@ -115,6 +117,8 @@ class SimChamber : public SimDevice {
   void advance(double now);
   modbus::Profile profile_;
   double last_ = 0, set_c_ = 0, air_c_ = 0, node_c_ = 0;
+  bool running_ = true;                           // a controller powers up with its loop on
+  std::optional<double> run_value_, stop_value_;  // what the profile's run and stop write to control_mode
 };
 
 }  // namespace calbench::devices::sim
