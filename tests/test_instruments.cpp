@@ -72,7 +72,10 @@ TEST_P(Drivers, TurntableTurnsSettlesAndStops) {
   SettleOptions so;
   so.tolerance_dps = 1.0;
   so.hold = 300ms;
-  so.timeout = 5s;
+  // Generous: a drive without a speed register (the Leadshine) is read by its
+  // differentiated position, which a loaded host's late polls make jumpy, so a
+  // 300 ms hold may take several tries (CI saw 5 s run out at -119.84 °/s).
+  so.timeout = 30s;
   auto s = tt.wait_stable(-120, so);
   ASSERT_TRUE(s) << s.error().message;
   EXPECT_NEAR(s->rate_dps, -120, 1.0);
