@@ -231,7 +231,7 @@ Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::pat
   StreamClock streams;
   Clock::time_point t0{};
   double cpu0 = 0;
-  // The first page is the technician's: it answers. Every page counts its own streams; the figures are the first's.
+  // The first page is the technician's: it answers and times the streams. The others only read, as watchers do.
   std::vector<std::unique_ptr<Page>> open;
   for (int i = 0; i < pages; ++i)
     open.push_back(std::make_unique<Page>(port, [&, i](const json& e) {

@@ -44,13 +44,17 @@ Chamber::~Chamber() {
   if (safe_on_exit_) (void)to_safe();
 }
 
+Expected<void> Chamber::unlock() {
+  if (unlocked_) return {};
+  // The profile's first writes (a Watlow sends °F until told °C) come before any reading.
+  for (const auto& step : profile_.unlock)
+    if (auto r = write_step(*client_, profile_, step); !r) return r;
+  unlocked_ = true;
+  return {};
+}
+
 Expected<ChamberReading> Chamber::read() {
-  if (!unlocked_) {
-    // The profile's first writes (a Watlow sends °F until told °C) come before any reading.
-    for (const auto& step : profile_.unlock)
-      if (auto r = write_step(*client_, profile_, step); !r) return tl::unexpected(r.error());
-    unlocked_ = true;
-  }
+  if (auto u = unlock(); !u) return tl::unexpected(u.error());
   const auto* mode = can_run_stop() ? profile_.reg("control_mode") : nullptr;
   std::vector<std::string> names = {"process_value", "set_point"};
   if (mode) names.push_back("control_mode");
@@ -75,7 +79,7 @@ Expected<void> Chamber::command(const char* name) {
     return fail(ErrorKind::invalid_input,
                 fmt::format("{}: profile {} has no run/stop (it holds the chamber by its set point)",
                             client_->describe(), profile_.model));
-  if (auto r = read(); !r) return tl::unexpected(r.error());  // unlocked, and the controller answers
+  if (auto u = unlock(); !u) return u;
   for (const auto& step : cmd->steps)
     if (auto w = write_step(*client_, profile_, step); !w) return w;
   return {};

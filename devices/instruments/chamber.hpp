@@ -76,6 +76,7 @@ class Chamber {
   std::unique_ptr<modbus::ModbusClient> client_;
   ChamberLimits limits_;
   std::shared_ptr<core::BenchClock> clock_;
+  Expected<void> unlock();  // the profile's first writes, once
   Expected<void> command(const char* name);
   bool safe_on_exit_ = false, unlocked_ = false, ran_ = false;
 };
