@@ -46,11 +46,26 @@ find_package(Threads REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
-pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # headers only: loaded when used (store/libpq.hpp)
+pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)  # SHA-256 (core/sha256.hpp)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the station page (serve/)
 if(CALBENCH_BENCHMARKS)
   find_package(benchmark REQUIRED)
 endif()
+
+# Static libraries of ours also go into the modules (core/module.hpp).
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# A binary or module records only the libraries it calls itself, not each
+# dependency's whole link interface (docs/notes/start-up.md).
+add_link_options(LINKER:--as-needed)
+
+# Installed layout (GNUInstallDirs): the binary, the modules in libexec/calbench
+# (found from the binary: core/module.hpp), the built-in procedures and profiles
+# where the binary finds them (BIN/../share/calbench, bench/data_files.hpp), the
+# udev rule, the documents and bash completion.
+include(GNUInstallDirs)
+set(CALBENCH_INSTALL_MODULEDIR ${CMAKE_INSTALL_LIBEXECDIR}/calbench)
+file(RELATIVE_PATH CALBENCH_MODULE_RELDIR /usr/${CMAKE_INSTALL_BINDIR} /usr/${CALBENCH_INSTALL_MODULEDIR})
 
 include(cmake/CalbenchTarget.cmake)
 
@@ -63,10 +78,6 @@ add_subdirectory(bench)
 add_subdirectory(serve)
 add_subdirectory(app)
 
-# Installed layout (GNUInstallDirs): the binary, the built-in procedures and
-# profiles where the binary finds them (BIN/../share/calbench, bench/data_files.hpp),
-# the udev rule, the documents and bash completion.
-include(GNUInstallDirs)
 install(TARGETS calbench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY fixtures/procedures/ DESTINATION ${CMAKE_INSTALL_DATADIR}/calbench/procedures FILES_MATCHING PATTERN "*.yaml")
 install(DIRECTORY fixtures/profiles/ DESTINATION ${CMAKE_INSTALL_DATADIR}/calbench/profiles FILES_MATCHING PATTERN "*.yaml")
@@ -90,6 +101,9 @@ set(CPACK_STRIP_FILES ON)
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+# libpq is loaded only when a PostgreSQL store is opened (store/libpq.hpp), so
+# dpkg-shlibdeps cannot see it: named here.
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libpq5")
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_HOMEPAGE "https://example.org/calbench")
 include(CPack)

@@ -1,6 +1,7 @@
-#include "bench/commands.hpp"
-#include "serve/cmd_serve.hpp"
+#include "app/commands.hpp"
+#include "core/heap.hpp"
 
 int main(int argc, char** argv) {
-  return calbench::bench::run_cli(argc, argv, {{"serve", calbench::serve::add_serve_command}});
+  calbench::core::use_huge_pages_for_the_heap();
+  return calbench::cli::run_cli(argc, argv);
 }

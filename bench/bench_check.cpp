@@ -15,6 +15,7 @@
 #include "bench/procedure/procedure.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
+#include "core/read_file.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"

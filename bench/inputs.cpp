@@ -7,44 +7,20 @@
 #include "calib/calibration_file.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
+#include "core/read_file.hpp"
 #include "core/text_lines.hpp"
 
 namespace calbench::bench {
 
-void RecordingOptions::add_to(CLI::App& app) {
-  app.add_option("--format", format,
-                 "recording format: csv (segment,t,ax,...), xyz (whitespace 't x y z', "
-                 "accelerometer; gyroscope in --gyro-file) or auto (by the first line)")
-      ->check(CLI::IsMember({"auto", "csv", "xyz"}))
-      ->default_val("auto");
-  app.add_option("--gyro-file", gyro_file, "xyz format: the gyroscope's 't x y z' file, same time stamps");
-  app.add_option("--column", columns,
-                 "map one of our columns to the file's: OURS=THEIRS, e.g. --column ax=AccX "
-                 "(ours: segment, t, ax..az, gx..gz, temp_c, index)");
-  app.add_option("--sample-rate", sample_rate_hz, "Hz; turns a sample-index column into t when the file has no t")
-      ->check(CLI::PositiveNumber);
-}
-
-void InputOptions::add_to(CLI::App& app) {
-  recording.add_to(app);
-  app.add_option("--refs", refs, "references file (YAML): node identity, datasheet, what each segment was");
-  app.add_option("--serial", serial, "node serial when no references file is given (default: the file name)");
-  app.add_flag("--detect-static", detect_static,
-               "segment an unlabelled recording into static intervals of unknown orientation");
-  app.add_option("--min-static", detection.min_duration_s, "seconds: shortest static interval --detect-static uses")
-      ->default_val(1.0);
-  app.add_option("--static-window", detection.window_s, "seconds: variance window of --detect-static")
-      ->default_val(0.5);
-}
-
 // The file is parsed as it is read (core::FileLines): its rows plus one block
 // in memory, its SHA-256 taken on the way.
 Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::string* sha256) {
-  auto lines = core::FileLines::open(opt.path, core::kMaxRecordingBytes);
+  auto lines = core::FileLines::open(opt.path, core::kMaxRecordingBytes,
+                                     sha256 ? core::FileLines::Digest::sha256 : core::FileLines::Digest::none);
   if (!lines) return tl::unexpected(lines.error());
   std::string format = opt.format;
   if (format == "auto") {
-    const auto first = lines->first_content_line();
+    const auto first = calib::first_content_line(lines->head());
     format = first.find(',') != std::string_view::npos || first.empty() ? "csv" : "xyz";
   }
   Expected<calib::Recording> rec;
@@ -78,7 +54,7 @@ Expected<calib::Recording> load_recording(const RecordingOptions& opt, std::stri
 
 Expected<LoadedInput> load_input(const InputOptions& opt) {
   LoadedInput in;
-  auto rec = load_recording(opt.recording, &in.recording_sha256);
+  auto rec = load_recording(opt.recording, opt.recording_sha256 ? &in.recording_sha256 : nullptr);
   if (!rec) return tl::unexpected(rec.error());
   in.recording = std::move(*rec);
   if (!opt.refs.empty()) {

@@ -1,7 +1,6 @@
 #pragma once
 // Loading what `fit`, `compare` and `apply` are given: a recording in any of the
 // import formats (docs/recording-format.md) and its references.
-#include <CLI/CLI.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -17,8 +16,6 @@ struct RecordingOptions {
   std::string gyro_file;             // xyz: the gyroscope's file
   std::vector<std::string> columns;  // "ours=theirs"
   std::optional<double> sample_rate_hz;
-
-  void add_to(CLI::App& app);
 };
 
 struct InputOptions {
@@ -27,8 +24,9 @@ struct InputOptions {
   std::string serial;  // with --detect-static and no refs
   bool detect_static = false;
   calib::StaticDetectionOptions detection;
-
-  void add_to(CLI::App& app);
+  // Take the recording's SHA-256 (LoadedInput::recording_sha256): for the
+  // commands whose files record it, not for `compare`, which writes none.
+  bool recording_sha256 = true;
 };
 
 struct LoadedInput {

@@ -1,17 +1,10 @@
 #include "bench/node_sources.hpp"
 
-#include "bench/commands.hpp"
+#include <algorithm>
+
 #include "devices/nodes/usb_link.hpp"
 
 namespace calbench::bench {
-
-void NodeSourceOptions::add_to(CLI::App& app) {
-  app.add_option("--sim", sim, "use N simulated nodes instead of the USB bus")->check(CLI::Range(0, 64));
-  app.add_option("--seed", seed, "seed of the simulated nodes")->default_val(1);
-  app.add_option("--vid-pid", vid_pid, "USB vendor:product id of the nodes, hexadecimal")->default_val("1209:0001");
-  app.add_option("--node", serials, "only the node with this serial (repeat for several)");
-  add_deprecated_option(&app, "--serial", "--node", serials);
-}
 
 Expected<NodeSet> open_nodes(const NodeSourceOptions& o) {
   NodeSet set;

@@ -1,6 +1,5 @@
 #pragma once
 // Where the nodes come from: simulated ones (--sim N) or the USB bus.
-#include <CLI/CLI.hpp>
 #include <memory>
 #include <vector>
 
@@ -14,7 +13,6 @@ struct NodeSourceOptions {
   std::uint64_t seed = 1;
   std::string vid_pid = "1209:0001";
   std::vector<std::string> serials;
-  void add_to(CLI::App& app);
 };
 
 struct NodeSet {

@@ -9,6 +9,7 @@
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
+#include "core/read_file.hpp"
 
 namespace calbench::bench {
 namespace fs = std::filesystem;

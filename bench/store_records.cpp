@@ -9,6 +9,7 @@
 #include "bench/engine/run_records.hpp"
 #include "bench/session/manifest.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "core/sha256.hpp"
 
 namespace calbench::bench {

@@ -4,9 +4,11 @@
 #include <spdlog/spdlog.h>
 
 #include <functional>
+#include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "core/sha256.hpp"
 #include "core/who.hpp"
 
@@ -68,15 +70,6 @@ std::string store_key(const std::string& uri) {
 }
 
 }  // namespace
-
-void add_store_options(CLI::App* cmd, StoreOptions& o, bool with_operator) {
-  cmd->add_option("--store", o.store,
-                  "calibration store: sqlite:PATH, postgresql://… (or a libpq connection string such as "
-                  "'service=NAME'), or none; default $CALBENCH_STORE, else "
-                  "sqlite:$XDG_DATA_HOME/calbench/calbench.db");
-  if (with_operator)
-    cmd->add_option("--operator", o.operator_name, "who does this, as the store records it (default: the login name)");
-}
 
 fs::path outbox_dir() {
   return store::data_dir() / "outbox";

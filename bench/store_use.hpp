@@ -8,7 +8,6 @@
 // its store by the SHA-256 of the URI (never the URI: it may hold a password).
 // Sending is idempotent (the store keeps one record per session and node), so
 // a file sent but not yet removed when a process dies is sent again harmlessly.
-#include <CLI/CLI.hpp>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -24,7 +23,6 @@ struct StoreOptions {
   std::string store;          // --store URI ("" → CALBENCH_STORE → the default; "none": off)
   std::string operator_name;  // --operator ("" → the login name)
 };
-void add_store_options(CLI::App* cmd, StoreOptions& o, bool with_operator);
 
 std::filesystem::path outbox_dir();
 

@@ -36,3 +36,10 @@ if(TARGET calbench_test_support)
   target_link_libraries(bench_station_run PRIVATE calbench_test_browser calbench_bench PkgConfig::HTTPLIB CLI11::CLI11)
   add_dependencies(bench_station_run calbench)
 endif()
+
+# Every benchmark that fits may load the full model's solver (core/module.hpp).
+foreach(b bench_methods bench_loading bench_imu_tk bench_station bench_station_run)
+  if(TARGET ${b})
+    add_dependencies(${b} calbench_full)
+  endif()
+endforeach()

@@ -38,6 +38,7 @@
 #include "bench/engine/bench.hpp"
 #include "tests/browser.hpp"
 #include "tests/rehearsal.hpp"
+#include "tests/short_procedure.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -48,33 +49,7 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 std::string procedure_yaml(double capture_s) {
-  return fmt::format(R"(procedure: station-overhead
-defaults:
-  settle: {{rate_tolerance_dps: 0.5, hold_s: 0.3, still_std_deg: 0.02, still_hold_s: 0.2, timeout_s: 10}}
-  capture: {{seconds: {}}}
-steps:
-  - pose: {{name: x_up, gravity: [1, 0, 0]}}
-  - capture: {{}}
-  - pose: {{name: x_down, gravity: [-1, 0, 0]}}
-  - capture: {{}}
-  - pose: {{name: y_up, gravity: [0, 1, 0]}}
-  - capture: {{}}
-  - pose: {{name: y_down, gravity: [0, -1, 0]}}
-  - capture: {{}}
-  - pose: {{name: z_up, gravity: [0, 0, 1]}}
-  - capture: {{}}
-  - pose: {{name: z_down, gravity: [0, 0, -1]}}
-  - capture: {{}}
-  - spin: {{name: spin_z_p120, rate_dps: 120, axis: z}}
-  - capture: {{}}
-  - spin: {{name: spin_z_m120, rate_dps: -120, axis: z}}
-  - capture: {{}}
-  - spin: {{name: spin_x_p120, rate_dps: 120, axis: x}}
-  - capture: {{}}
-  - spin: {{name: spin_y_p120, rate_dps: 120, axis: y}}
-  - capture: {{}}
-)",
-                     capture_s);
+  return test::short_procedure_yaml({.name = "station-overhead", .capture_s = capture_s});
 }
 
 // One run's figures.

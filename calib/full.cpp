@@ -38,6 +38,7 @@
 #include <memory>
 
 #include "calib/fit_support.hpp"
+#include "calib/full_api.hpp"
 #include "calib/methods.hpp"
 #include "calib/move_cost.hpp"
 
@@ -395,7 +396,10 @@ std::map<std::string, Eigen::Vector3d> gravity_directions(const Observations& ob
   return g;
 }
 
-Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node, const FullOptions& opt) {
+// `accel_full` gives the accelerometer's full fit of `obs` (or why it failed),
+// asked for only when there are moves between rests.
+Expected<FitResult> full_gyro(const Observations& obs, const NodeInfo& node, const FullOptions& opt,
+                              const std::function<Expected<FitResult>()>& accel_full) {
   if (!obs.has_gyro)
     return fail(ErrorKind::insufficient, fmt::format("full: {} has no gyroscope columns", obs.recording_source));
   std::vector<const SegmentObservation*> segs, moves;
@@ -429,7 +433,7 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
   std::map<std::string, Eigen::Vector3d> gravity;
   std::vector<std::string> notes;
   if (!moves.empty()) {
-    auto accel = fit_full_accel(obs, opt);
+    const auto accel = accel_full();
     if (!accel) {
       if (!by_rates)
         return fail(ErrorKind::insufficient,
@@ -545,11 +549,23 @@ Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node,
 
 }  // namespace
 
+namespace full_solver {
+
 Expected<FitResult> fit_full(const Observations& obs, Sensor sensor, const NodeInfo& node, const FullOptions& options) {
   if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
-  auto r = sensor == Sensor::accel ? fit_full_accel(obs, options) : fit_full_gyro(obs, node, options);
+  auto r = sensor == Sensor::accel ? fit_full_accel(obs, options)
+                                   : full_gyro(obs, node, options, [&] { return fit_full_accel(obs, options); });
   if (r) r->method = "full";
   return r;
 }
 
+Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node, const Expected<FitResult>& accel_full,
+                                  const FullOptions& options) {
+  if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
+  auto r = full_gyro(obs, node, options, [&] { return accel_full; });
+  if (r) r->method = "full";
+  return r;
+}
+
+}  // namespace full_solver
 }  // namespace calbench::calib

@@ -91,7 +91,8 @@ std::vector<MethodSpec> methods_for(const Observations& obs) {
   return out;
 }
 
-Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node) {
+Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node,
+                               const Expected<FitResult>* accel_full) {
   Expected<FitResult> r = fail(ErrorKind::invalid_input, "no method");
   if (!method.supports(sensor))
     return fail(ErrorKind::invalid_input,
@@ -110,7 +111,7 @@ Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Ob
       r = fit_piecewise(obs, sensor, method.pieces);
       break;
     case MethodSpec::Kind::full:
-      r = fit_full(obs, sensor, node);
+      r = sensor == Sensor::gyro && accel_full ? fit_full_gyro(obs, node, *accel_full) : fit_full(obs, sensor, node);
       break;
     case MethodSpec::Kind::thermal_linear:
       r = fit_thermal(obs, sensor, ThermalTerms::bias_and_scale, method.name(),
@@ -126,7 +127,9 @@ Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Ob
   }
   if (r) {
     r->method = method.name();
-    r->residuals = detail::fit_residuals(r->model, sensor, r->thermal ? corrected(obs, sensor, *r->thermal) : obs);
+    // Two calls, not `thermal ? corrected(…) : obs`: that expression is a prvalue, a copy of every sample.
+    r->residuals = r->thermal ? detail::fit_residuals(r->model, sensor, corrected(obs, sensor, *r->thermal))
+                              : detail::fit_residuals(r->model, sensor, obs);
   }
   return r;
 }

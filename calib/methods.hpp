@@ -73,8 +73,15 @@ Expected<FitResult> fit_datasheet(const Observations& obs, Sensor sensor, const 
 Expected<FitResult> fit_linear(const Observations& obs, Sensor sensor);
 Expected<FitResult> fit_newton(const Observations& obs, const NodeInfo& node, const NewtonOptions& options = {});
 Expected<FitResult> fit_piecewise(const Observations& obs, Sensor sensor, int pieces);
+// The gyroscope's full fit needs the accelerometer's (its moves between rests
+// are predicted from the gravity directions the accelerometer measures): given
+// Sensor::gyro, fit_full fits the accelerometer first when there are moves.
 Expected<FitResult> fit_full(const Observations& obs, Sensor sensor, const NodeInfo& node,
                              const FullOptions& options = {});
+// The same with the accelerometer's full fit of `obs` that the caller has
+// already made (or why it failed), so it is not fitted twice.
+Expected<FitResult> fit_full_gyro(const Observations& obs, const NodeInfo& node, const Expected<FitResult>& accel_full,
+                                  const FullOptions& options = {});
 
 enum class ThermalTerms { bias_and_scale, bias_only };
 // A thermal model named `name`: `fit_base` (linear or full) at the reference
@@ -85,6 +92,9 @@ Expected<FitResult> fit_thermal(const Observations& obs, Sensor sensor, ThermalT
                                 const std::function<Expected<FitResult>(const Observations&)>& fit_base);
 
 // Runs one method for one sensor and fills in its residual statistics.
-Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node);
+// `accel_full`: for the full method's gyroscope, the accelerometer's full fit
+// of the same observations when the caller has it (fit_full_gyro).
+Expected<FitResult> fit_method(const MethodSpec& method, Sensor sensor, const Observations& obs, const NodeInfo& node,
+                               const Expected<FitResult>* accel_full = nullptr);
 
 }  // namespace calbench::calib

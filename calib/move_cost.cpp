@@ -55,13 +55,16 @@ bool LinearTransitionCost::Evaluate(double const* const* parameters, double* res
     rot += sa * skew(a);
     Eigen::Matrix3d jac = 2 * (dc * g + da * axg + db * adg * a) * a.transpose();
     jac += -sa * skew(g) + vb * (adg * Eigen::Matrix3d::Identity() + a * g.transpose());
-    Eigen::Matrix<double, 3, 12> da_dp;
-    for (int r = 0; r < 3; ++r) {
-      da_dp.row(r).setZero();
-      da_dp.block<1, 3>(r, 3 * r) = -h * sum.transpose();
-    }
-    da_dp.rightCols<3>() = 2 * h * m * inv_n.asDiagonal();
-    dg = rot * dg + jac * da_dp;
+    // dg ← rot·dg + jac·∂a/∂p. ∂a/∂p is sparse — row r of ∂a/∂M is −h·sumᵀ in
+    // columns 3r..3r+2 and zero elsewhere — so its product is three outer
+    // products and one 3×3 block: half the work of the dense 3×12 product,
+    // with the same sums.
+    const Eigen::RowVector3d da_dm = -h * sum.transpose();
+    const Eigen::Matrix3d da_db = 2 * h * m * inv_n.asDiagonal();
+    Eigen::Matrix<double, 3, 12> next = rot * dg;
+    for (int r = 0; r < 3; ++r) next.block<3, 3>(0, 3 * r).noalias() += jac.col(r) * da_dm;
+    next.rightCols<3>().noalias() += jac * da_db;
+    dg = next;
     g = c * g + sa * axg + vb * adg * a;
   }
   for (int i = 0; i < 3; ++i) residuals[i] = (g[i] - move_.to[i]) / kRad;

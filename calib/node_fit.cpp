@@ -8,8 +8,10 @@ namespace {
 // `obs` is what a method is scored on; `at_one` what a method without a
 // thermal model is fitted on (a recording made at several temperatures: the
 // reference soak's segments, as a bench without a chamber would calibrate).
+// `accel`: for the gyroscope, the same method's accelerometer outcome (the
+// full model's gyroscope uses that fit instead of making it again).
 SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, const Observations& at_one,
-                  const NodeInfo& node) {
+                  const NodeInfo& node, const SensorOutcome* accel = nullptr) {
   SensorOutcome out;
   if (!m.supports(sensor)) {
     out.skipped = fmt::format("{} calibrates only the accelerometer", m.name());
@@ -19,7 +21,11 @@ SensorOutcome run(const MethodSpec& m, Sensor sensor, const Observations& obs, c
     out.skipped = "the recording has no gyroscope columns";
     return out;
   }
-  auto r = fit_method(m, sensor, m.thermal() ? obs : at_one, node);
+  std::optional<Expected<FitResult>> accel_full;
+  if (accel && m.kind == MethodSpec::Kind::full)
+    accel_full = accel->fit ? Expected<FitResult>(*accel->fit)
+                            : Expected<FitResult>(tl::unexpected(Error{ErrorKind::insufficient, accel->skipped}));
+  auto r = fit_method(m, sensor, m.thermal() ? obs : at_one, node, accel_full ? &*accel_full : nullptr);
   if (!r) {
     out.skipped = r.error().message;
     return out;
@@ -102,7 +108,7 @@ NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vecto
     MethodOutcome o;
     o.method = m;
     o.accel = run(m, Sensor::accel, obs, at_one ? *at_one : obs, node);
-    o.gyro = run(m, Sensor::gyro, obs, at_one ? *at_one : obs, node);
+    o.gyro = run(m, Sensor::gyro, obs, at_one ? *at_one : obs, node, &o.accel);
     nf.methods.push_back(std::move(o));
   }
   for (const auto& m : nf.methods)

@@ -215,7 +215,7 @@ Expected<Recording> parse_recording_csv(core::TextLines& lines, const std::strin
   std::optional<std::string_view> line;
   while ((line = lines.next())) {
     if (auto e = not_utf8(*line, at())) return tl::unexpected(*e);
-    if (!blank_or_comment(*line, "#")) break;
+    if (!blank_or_comment(*line, kCsvCommentMarks)) break;
   }
   if (auto e = lines.error()) return tl::unexpected(*e);
   if (!line)
@@ -281,7 +281,7 @@ Expected<Recording> parse_recording_csv(core::TextLines& lines, const std::strin
   rec.has_temp = idx[kTemp] >= 0;
   RowReserve reserve(lines, rec.rows);
   while ((line = lines.next())) {
-    if (blank_or_comment(*line, "#")) continue;
+    if (blank_or_comment(*line, kCsvCommentMarks)) continue;
     if (auto e = not_utf8(*line, at())) return tl::unexpected(*e);
     split_csv(*line, fields);
     if (fields.size() < header.size())
@@ -347,7 +347,7 @@ struct XyzRow {
 // The next sample of an xyz file: nullopt at its end, an error for a bad line.
 Expected<std::optional<XyzRow>> next_xyz(core::TextLines& lines, const std::string& source) {
   while (const auto line = lines.next()) {
-    if (blank_or_comment(*line, "#%")) continue;
+    if (blank_or_comment(*line, kXyzCommentMarks)) continue;
     std::array<std::string_view, 4> f;
     std::size_t n = 0, i = 0;
     while (true) {
@@ -472,6 +472,17 @@ void write_recording_csv(std::ostream& out, const Recording& rec) {
     append_recording_csv_row(line, rec.segment_name(r), r, rec.has_gyro, rec.has_temp);
     out << line;
   }
+}
+
+std::string_view first_content_line(std::string_view head) {
+  while (!head.empty()) {
+    const auto nl = head.find('\n');
+    const auto line = head.substr(0, nl);
+    if (!blank_or_comment(line, kXyzCommentMarks)) return line;
+    if (nl == std::string_view::npos) break;
+    head.remove_prefix(nl + 1);
+  }
+  return {};
 }
 
 }  // namespace calbench::calib

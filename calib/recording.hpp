@@ -83,6 +83,14 @@ Expected<Recording> parse_xyz_columns(core::TextLines& acc, const std::string& a
 Expected<Recording> parse_xyz_columns(std::string_view acc, const std::string& acc_source,
                                       std::optional<std::string_view> gyr, const std::string& gyr_source);
 
+// The comment marks of the formats: '#' in the CSV import format, '#' and '%'
+// (MATLAB's) in the xyz files.
+inline constexpr std::string_view kCsvCommentMarks = "#";
+inline constexpr std::string_view kXyzCommentMarks = "#%";
+// The first line of `head` that is neither blank nor a comment of either
+// format: what tells the formats apart (a comma: CSV). Empty if there is none.
+std::string_view first_content_line(std::string_view head);
+
 // Writes the CSV import format (the gyroscope and temperature columns only
 // when the recording has them). Numbers keep full precision.
 void write_recording_csv(std::ostream& out, const Recording& rec);

@@ -30,3 +30,16 @@ function(calbench_target_defaults target)
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()
+
+# A module (core/module.hpp): libcalbench_NAME.so from `entry` (the file that
+# exports calbench_NAME_api) and the static libraries it links, built into the
+# build tree's modules/ and installed in libexec/calbench beside nothing else.
+# The calbench binary depends on every module, so a build of it builds them.
+function(calbench_module name entry)
+  add_library(calbench_${name} MODULE ${entry})
+  calbench_target_defaults(calbench_${name})
+  target_link_libraries(calbench_${name} PRIVATE ${ARGN})
+  set_target_properties(calbench_${name} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/modules)
+  set_property(GLOBAL APPEND PROPERTY CALBENCH_MODULES calbench_${name})
+  install(TARGETS calbench_${name} LIBRARY DESTINATION ${CALBENCH_INSTALL_MODULEDIR})
+endfunction()

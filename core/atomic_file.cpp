@@ -141,42 +141,6 @@ Expected<void> sync_filesystem(const fs::path& path) {
   return {};
 }
 
-Expected<std::string> read_text_file(const fs::path& path, std::size_t max_bytes) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY);
-  if (fd < 0) return fail(ErrorKind::io, fmt::format("cannot open {}: {}", path.string(), std::strerror(errno)));
-  struct stat st {};
-  if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) {
-    ::close(fd);
-    return fail(ErrorKind::io, fmt::format("{} is a folder, not a file", path.string()));
-  }
-  // One read into a buffer sized from the file (a pipe or device: grown as it comes).
-  std::string text;
-  const auto too_big = [&] {
-    ::close(fd);
-    return fail(ErrorKind::io, fmt::format("{} is larger than {} MiB; this is not a file calbench reads", path.string(),
-                                           max_bytes >> 20));
-  };
-  if (S_ISREG(st.st_mode)) {
-    if (static_cast<std::size_t>(st.st_size) > max_bytes) return too_big();
-    text.reserve(static_cast<std::size_t>(st.st_size));
-  }
-  char buf[1 << 16];
-  while (true) {
-    const ssize_t n = ::read(fd, buf, sizeof buf);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const int e = errno;
-      ::close(fd);
-      return fail(ErrorKind::io, fmt::format("cannot read {}: {}", path.string(), std::strerror(e)));
-    }
-    if (n == 0) break;
-    if (text.size() + static_cast<std::size_t>(n) > max_bytes) return too_big();
-    text.append(buf, static_cast<std::size_t>(n));
-  }
-  ::close(fd);
-  return text;
-}
-
 bool is_atomic_temp_file(const fs::path& path) {
   const std::string name = path.filename().string();
   // "." + NAME + "." + 6 characters

@@ -54,12 +54,6 @@ class AtomicFileWriter {
   std::filesystem::path path_, temp_;
   std::string buffer_;
 };
-// Refuses files larger than `max_bytes` (so /dev/zero or a wrong file cannot
-// exhaust memory): small files by default, recordings pass a larger bound.
-inline constexpr std::size_t kMaxTextFileBytes = std::size_t{64} << 20;
-inline constexpr std::size_t kMaxRecordingBytes = std::size_t{2} << 30;
-Expected<std::string> read_text_file(const std::filesystem::path& path, std::size_t max_bytes = kMaxTextFileBytes);
-
 // True for the temporary files write_file_atomically leaves when it is killed
 // between creating and renaming one: ".NAME.XXXXXX" (six characters of mkstemp).
 bool is_atomic_temp_file(const std::filesystem::path& path);

@@ -1,5 +1,6 @@
 #pragma once
-// SHA-256 as lower-case hex (OpenSSL's EVP digest): of a byte string at once,
+// SHA-256 as lower-case hex (Nettle's, which loads in a fraction of the time
+// libcrypto takes: docs/notes/start-up.md): of a byte string at once,
 // or of text that arrives in pieces (a file read block by block).
 #include <memory>
 #include <string>

@@ -22,35 +22,20 @@ std::optional<std::string_view> MemoryLines::next() {
   return line;
 }
 
-Expected<FileLines> FileLines::open(const std::filesystem::path& path, std::size_t max_bytes) {
-  FileLines f;
-  f.path_ = path;
-  f.max_bytes_ = max_bytes;
-  f.fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOCTTY);
-  if (f.fd_ < 0) return fail(ErrorKind::io, fmt::format("cannot open {}: {}", path.string(), std::strerror(errno)));
-  struct stat st {};
-  if (::fstat(f.fd_, &st) == 0) {
-    if (S_ISDIR(st.st_mode)) return fail(ErrorKind::io, fmt::format("{} is a folder, not a file", path.string()));
-    if (S_ISREG(st.st_mode)) {
-      f.size_ = static_cast<std::size_t>(st.st_size);
-      if (*f.size_ > max_bytes)
-        return fail(ErrorKind::io, fmt::format("{} is larger than {} MiB; this is not a file calbench reads",
-                                               path.string(), max_bytes >> 20));
-      ::posix_fadvise(f.fd_, 0, 0, POSIX_FADV_SEQUENTIAL);
-    }
-  }
+Expected<FileLines> FileLines::open(const std::filesystem::path& path, std::size_t max_bytes, Digest digest) {
+  auto file = ReadableFile::open(path, max_bytes);
+  if (!file) return tl::unexpected(file.error());
+  if (file->size()) ::posix_fadvise(file->fd(), 0, 0, POSIX_FADV_SEQUENTIAL);
+  FileLines f(std::move(*file));
   f.buf_ = std::make_unique_for_overwrite<char[]>(kBlockBytes);
   f.capacity_ = kBlockBytes;
+  if (digest == Digest::sha256) f.sha_.emplace();
   return f;
 }
 
 FileLines::FileLines(FileLines&& o) noexcept
     : TextLines(o),
-      fd_(std::exchange(o.fd_, -1)),
-      path_(std::move(o.path_)),
-      max_bytes_(o.max_bytes_),
-      read_(o.read_),
-      size_(o.size_),
+      file_(std::move(o.file_)),
       error_(std::move(o.error_)),
       buf_(std::move(o.buf_)),
       capacity_(o.capacity_),
@@ -59,9 +44,7 @@ FileLines::FileLines(FileLines&& o) noexcept
       eof_(o.eof_),
       sha_(std::move(o.sha_)) {}
 
-FileLines::~FileLines() {
-  if (fd_ >= 0) ::close(fd_);
-}
+FileLines::~FileLines() = default;
 
 bool FileLines::fill() {
   if (eof_ || error_) return false;
@@ -78,27 +61,18 @@ bool FileLines::fill() {
     buf_ = std::move(bigger);
     capacity_ *= 2;
   }
-  while (true) {
-    const ssize_t n = ::read(fd_, buf_.get() + end_, capacity_ - end_);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      error_ = Error{ErrorKind::io, fmt::format("cannot read {}: {}", path_.string(), std::strerror(errno))};
-      return false;
-    }
-    if (n == 0) {
-      eof_ = true;
-      return false;
-    }
-    read_ += static_cast<std::size_t>(n);
-    if (read_ > max_bytes_) {
-      error_ = Error{ErrorKind::io, fmt::format("{} is larger than {} MiB; this is not a file calbench reads",
-                                                path_.string(), max_bytes_ >> 20)};
-      return false;
-    }
-    sha_.update(std::string_view(buf_.get() + end_, static_cast<std::size_t>(n)));
-    end_ += static_cast<std::size_t>(n);
-    return true;
+  auto n = file_.read(buf_.get() + end_, capacity_ - end_);
+  if (!n) {
+    error_ = n.error();
+    return false;
   }
+  if (*n == 0) {
+    eof_ = true;
+    return false;
+  }
+  if (sha_) sha_->update(std::string_view(buf_.get() + end_, *n));
+  end_ += *n;
+  return true;
 }
 
 std::optional<std::string_view> FileLines::next() {
@@ -123,18 +97,9 @@ std::optional<std::string_view> FileLines::next() {
   }
 }
 
-std::string_view FileLines::first_content_line() {
+std::string_view FileLines::head() {
   if (begin_ == end_) fill();
-  std::string_view rest(buf_.get() + begin_, end_ - begin_);
-  while (!rest.empty()) {
-    const auto nl = rest.find('\n');
-    const auto line = rest.substr(0, nl);
-    const auto b = line.find_first_not_of(" \t\r");
-    if (b != std::string_view::npos && line[b] != '#' && line[b] != '%') return line;
-    if (nl == std::string_view::npos) break;
-    rest.remove_prefix(nl + 1);
-  }
-  return {};
+  return {buf_.get() + begin_, end_ - begin_};
 }
 
 }  // namespace calbench::core

@@ -12,6 +12,7 @@
 #include <string_view>
 
 #include "core/error.hpp"
+#include "core/read_file.hpp"
 #include "core/sha256.hpp"
 
 namespace calbench::core {
@@ -51,37 +52,38 @@ class FileLines final : public TextLines {
   // Large enough that reading costs a system call per 256 KiB, small enough
   // that the block's pages cost little to touch (a fresh page is a fault).
   static constexpr std::size_t kBlockBytes = std::size_t{256} << 10;
+  // Whether the file's SHA-256 is taken as it is read: only for a file whose
+  // digest is recorded (a fit's calibration files record the recording's),
+  // since hashing costs as much as parsing a recording's numbers.
+  enum class Digest { none, sha256 };
   // Refuses folders, and files (or pipes) longer than `max_bytes`.
-  static Expected<FileLines> open(const std::filesystem::path& path, std::size_t max_bytes);
+  static Expected<FileLines> open(const std::filesystem::path& path, std::size_t max_bytes,
+                                  Digest digest = Digest::none);
   FileLines(FileLines&& other) noexcept;
   FileLines& operator=(FileLines&&) = delete;
   FileLines(const FileLines&) = delete;
   ~FileLines() override;
 
   std::optional<std::string_view> next() override;
-  std::optional<std::size_t> size_bytes() const override { return size_; }
+  std::optional<std::size_t> size_bytes() const override { return file_.size(); }
   std::optional<Error> error() const override { return error_; }
-  // The first line that is not blank and does not start with '#' or '%',
-  // without consuming anything (to tell formats apart); empty if there is none
-  // in the first block.
-  std::string_view first_content_line();
-  // SHA-256 of what has been read so far: of the whole file once next()
-  // returned nullopt without an error.
-  std::string sha256_hex() const { return sha_.hex(); }
+  // What is buffered and not yet consumed, the first block read if nothing
+  // is (to tell formats apart without consuming anything).
+  std::string_view head();
+  // SHA-256 of what has been read so far (opened with Digest::sha256): of the
+  // whole file once next() returned nullopt without an error.
+  std::string sha256_hex() const { return sha_ ? sha_->hex() : std::string(); }
 
  private:
-  FileLines() = default;
+  explicit FileLines(ReadableFile file) : file_(std::move(file)) {}
   bool fill();  // reads one more block after what is buffered; false at the end or on error
-  int fd_ = -1;
-  std::filesystem::path path_;
-  std::size_t max_bytes_ = 0, read_ = 0;
-  std::optional<std::size_t> size_;
+  ReadableFile file_;
   std::optional<Error> error_;
   std::unique_ptr<char[]> buf_;  // not zero-filled: only what read() wrote is looked at
   std::size_t capacity_ = 0;
   std::size_t begin_ = 0, end_ = 0;  // unread bytes are buf_[begin_, end_)
   bool eof_ = false;
-  Sha256 sha_;
+  std::optional<Sha256> sha_;
 };
 
 }  // namespace calbench::core

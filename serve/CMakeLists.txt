@@ -10,7 +10,9 @@ foreach(asset IN LISTS CALBENCH_WEB_ASSETS)
 endforeach()
 configure_file(page_assets.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/page_assets.cpp @ONLY)
 
-add_library(calbench_serve security.cpp event_hub.cpp web_operator.cpp station.cpp http_server.cpp cmd_serve.cpp
+add_library(calbench_serve security.cpp event_hub.cpp web_operator.cpp station.cpp http_server.cpp serve_main.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/page_assets.cpp)
 calbench_target_defaults(calbench_serve)
 target_link_libraries(calbench_serve PUBLIC calbench_bench PkgConfig::HTTPLIB OpenSSL::Crypto)
+# The module `calbench serve` loads (station_api.hpp): the HTTP stack is loaded by serve alone.
+calbench_module(station station_module.cpp calbench_serve)

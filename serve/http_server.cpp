@@ -11,10 +11,12 @@
 
 #include "bench/data_files.hpp"
 #include "bench/engine/plan.hpp"
+#include "bench/node_history.hpp"
 #include "bench/report_folder.hpp"
 #include "bench/session/session.hpp"
 #include "calib/calibration_export.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "core/sha256.hpp"
 #include "reports/report.hpp"
 #include "serve/page_assets.hpp"
@@ -339,19 +341,10 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
     if (!opened) return;
     auto history = opened->store->history(serial);
     if (!history) return send_error(res, 500, history.error().message);
-    json rows = json::array();
-    for (const auto& r : *history) {
-      rows.push_back({{"session", r.session_id},
-                      {"procedure", r.procedure},
-                      {"finished", r.finished_utc},
-                      {"outcome", r.outcome},
-                      {"station", r.station},
-                      {"operator", r.operator_name},
-                      {"accel_method", r.accel_method},
-                      {"gyro_method", r.gyro_method},
-                      {"withdrawn", r.withdrawn ? json(*r.withdrawn) : json()}});
-    }
-    send_json(res, {{"serial", serial}, {"store", opened->uri}, {"history", rows}});
+    // The same record writer as `calbench history --json`, and the store it came from.
+    json answer = bench::history_json(serial, *history);
+    answer["store"] = opened->uri;
+    send_json(res, answer);
   });
   http.Get(R"(/api/nodes/([^/]+)/export)", [self](const httplib::Request& req, httplib::Response& res) {
     const std::string serial = req.matches[1];

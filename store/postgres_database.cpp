@@ -1,7 +1,7 @@
 #include <fmt/format.h>
-#include <libpq-fe.h>
 
 #include "store/database.hpp"
+#include "store/libpq.hpp"
 
 namespace calbench::store {
 namespace {
@@ -22,30 +22,31 @@ std::string numbered(const std::string& sql) {
 
 class PostgresDatabase : public Database {
  public:
-  PostgresDatabase(PGconn* c, std::string where) : conn_(c), where_(std::move(where)) {}
-  ~PostgresDatabase() override { PQfinish(conn_); }
+  PostgresDatabase(const Libpq& pq, PGconn* c, std::string where) : pq_(pq), conn_(c), where_(std::move(where)) {}
+  ~PostgresDatabase() override { pq_.finish(conn_); }
   std::string dialect() const override { return "postgresql"; }
   std::string describe() const override { return where_; }
 
   Expected<Rows> query(const std::string& sql, const std::vector<Value>& params) override {
     std::vector<const char*> values;
     for (const auto& p : params) values.push_back(p ? p->c_str() : nullptr);
-    PGresult* r = PQexecParams(conn_, numbered(sql).c_str(), static_cast<int>(values.size()), nullptr, values.data(),
-                               nullptr, nullptr, 0);
+    PGresult* r = pq_.exec_params(conn_, numbered(sql).c_str(), static_cast<int>(values.size()), nullptr, values.data(),
+                                  nullptr, nullptr, 0);
     struct Clear {
+      const Libpq& pq;
       PGresult* r;
-      ~Clear() { PQclear(r); }
-    } clear{r};
-    const auto status = PQresultStatus(r);
+      ~Clear() { pq.clear(r); }
+    } clear{pq_, r};
+    const auto status = pq_.result_status(r);
     if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK)
-      return tl::unexpected(Error{PQstatus(conn_) == CONNECTION_BAD ? ErrorKind::connection : ErrorKind::io,
-                                  fmt::format("{}: {}", where_, trimmed(PQresultErrorMessage(r)))});
+      return tl::unexpected(Error{pq_.status(conn_) == CONNECTION_BAD ? ErrorKind::connection : ErrorKind::io,
+                                  fmt::format("{}: {}", where_, trimmed(pq_.result_error_message(r)))});
     Rows rows;
-    for (int i = 0; i < PQntuples(r); ++i) {
+    for (int i = 0; i < pq_.ntuples(r); ++i) {
       Row row;
-      for (int c = 0; c < PQnfields(r); ++c)
-        row.emplace_back(PQgetisnull(r, i, c) ? Value{}
-                                              : Value{std::string(PQgetvalue(r, i, c), PQgetlength(r, i, c))});
+      for (int c = 0; c < pq_.nfields(r); ++c)
+        row.emplace_back(pq_.getisnull(r, i, c) ? Value{}
+                                                : Value{std::string(pq_.getvalue(r, i, c), pq_.getlength(r, i, c))});
       rows.push_back(std::move(row));
     }
     return rows;
@@ -66,6 +67,7 @@ class PostgresDatabase : public Database {
   }
 
  private:
+  const Libpq& pq_;
   PGconn* conn_;
   std::string where_;
 };
@@ -73,23 +75,26 @@ class PostgresDatabase : public Database {
 }  // namespace
 
 Expected<std::unique_ptr<Database>> open_postgresql(const std::string& conninfo) {
-  PGconn* c = PQconnectdb(conninfo.c_str());
+  auto loaded = libpq();
+  if (!loaded) return tl::unexpected(loaded.error());
+  const Libpq& pq = **loaded;
+  PGconn* c = pq.connectdb(conninfo.c_str());
   // Named by what the connection reached, never by the string given (it may hold a password).
   auto where = [&] {
-    const char* db = c ? PQdb(c) : nullptr;
-    const char* host = c ? PQhost(c) : nullptr;
-    const char* port = c ? PQport(c) : nullptr;
+    const char* db = c ? pq.db(c) : nullptr;
+    const char* host = c ? pq.host(c) : nullptr;
+    const char* port = c ? pq.port(c) : nullptr;
     return fmt::format("postgresql database {} on {}:{}", db ? db : "?", host ? host : "?", port ? port : "?");
   };
-  if (!c || PQstatus(c) != CONNECTION_OK) {
+  if (!c || pq.status(c) != CONNECTION_OK) {
     Error e{ErrorKind::connection, fmt::format("cannot reach the store ({}): {}", where(),
-                                               PostgresDatabase::trimmed(c ? PQerrorMessage(c) : "out of memory"))};
-    PQfinish(c);
+                                               PostgresDatabase::trimmed(c ? pq.error_message(c) : "out of memory"))};
+    pq.finish(c);
     return tl::unexpected(e);
   }
-  auto out = std::make_unique<PostgresDatabase>(c, where());
+  auto out = std::make_unique<PostgresDatabase>(pq, c, where());
   // Notices (e.g. "relation already exists, skipping") are not the user's business.
-  PQsetNoticeProcessor(
+  pq.set_notice_processor(
       c, [](void*, const char*) {}, nullptr);
   return std::unique_ptr<Database>(std::move(out));
 }

@@ -1,7 +1,7 @@
 # One test binary per area; all registered with CTest through gtest_discover_tests.
 include(GoogleTest)
 
-add_library(calbench_test_support STATIC support.cpp rehearsal.cpp)
+add_library(calbench_test_support STATIC support.cpp rehearsal.cpp short_procedure.cpp)
 calbench_target_defaults(calbench_test_support)
 target_link_libraries(calbench_test_support PUBLIC calbench_calib calbench_devices GTest::gtest fmt::fmt)
 target_compile_definitions(calbench_test_support PUBLIC
@@ -19,8 +19,10 @@ endfunction()
 
 calbench_test(test_core test_core.cpp)
 calbench_test(test_hardening test_hardening.cpp)
+target_link_libraries(test_hardening PRIVATE calbench_cli)
 calbench_test(test_inputs test_recording.cpp test_references.cpp test_observations.cpp)
 calbench_test(test_methods test_methods_exact.cpp test_methods_recovery.cpp test_method_errors.cpp test_move_cost.cpp test_thermal.cpp)
+target_link_libraries(test_methods PRIVATE calbench_calib_full)  # test_move_cost: the solver's internals
 calbench_test(test_paper test_paper_shape.cpp)
 calbench_test(test_calibration_file test_calibration_file.cpp)
 calbench_test(test_static_detection test_static_detection.cpp)
@@ -75,7 +77,9 @@ target_link_libraries(test_station PRIVATE calbench_serve calbench_test_browser)
 
 # The include graph of docs/architecture.md, and proof that the check bites.
 add_test(NAME include_graph COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})
-add_test(NAME include_graph_refuses_calib_to_devices
-         COMMAND ${PROJECT_SOURCE_DIR}/tests/check_includes_catches.sh ${PROJECT_SOURCE_DIR})
+foreach(planted calib-to-devices bench-to-app cli11-in-serve)
+  add_test(NAME include_graph_refuses_${planted}
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/check_includes_catches.sh ${PROJECT_SOURCE_DIR} ${planted})
+endforeach()
 add_test(NAME install_into_a_prefix COMMAND ${PROJECT_SOURCE_DIR}/tests/install_test.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(install_into_a_prefix PROPERTIES TIMEOUT 300)

@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "devices/sim/modbus_server.hpp"
 
 namespace calbench::test {

@@ -8,7 +8,7 @@
 #include <chrono>
 #include <cmath>
 
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/sim/instruments.hpp"
 #include "devices/sim/modbus_server.hpp"

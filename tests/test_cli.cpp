@@ -1,5 +1,6 @@
 // calbench as a technician runs it: the binary, real files, exit codes and the
 // messages they read.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -358,4 +359,45 @@ TEST(Cli, JsonSaysWhatWasWritten) {
   EXPECT_EQ(j["to_do"][0], "SIM0001: flash SIM0001.calib.json (accel linear, gyro linear)");
   EXPECT_EQ(j["fleet"][0]["id"], "fleet");
   EXPECT_EQ(j["fleet"][0]["rows"][0][9], "SIM0001.calib.json");
+}
+
+// The heavy parts are modules loaded when used (core/module.hpp): a command
+// that fits nothing maps neither, one that fits the full model maps the
+// solver, and a module that cannot be found is named with where it was looked for.
+TEST(Cli, ModulesAreLoadedOnlyByTheCommandsThatUseThem) {
+  const auto maps_after = [](const std::string& args) {
+    // LD_DEBUG=files names every object the loader maps, with its path.
+    return test::shell(
+        fmt::format("cd '{}' && LD_DEBUG=files '{}' {} 2>&1 >/dev/null | grep -o "
+                    "'file=[^ ]*calbench_[a-z]*\\.so' | sort -u",
+                    test::source_dir().string(), test::calbench_binary().string(), args));
+  };
+  EXPECT_EQ(maps_after("--version"), "");
+  EXPECT_EQ(maps_after("procedures"), "");
+  const std::string compare = "compare " + kRec + " --refs " + kRefs;
+  const auto mapped = maps_after(compare);
+  EXPECT_NE(mapped.find("libcalbench_full.so"), std::string::npos) << mapped;
+  EXPECT_EQ(mapped.find("libcalbench_station.so"), std::string::npos) << mapped;
+
+  test::TempDir empty;
+  auto r = test::run_calbench(fmt::format("{} --method full --json", compare));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string env = fmt::format("CALBENCH_MODULE_DIR='{}' ", empty.path().string());
+  const auto cmd = fmt::format("cd '{}' && {}'{}' {} --method full 2>&1", test::source_dir().string(), env,
+                               test::calbench_binary().string(), compare);
+  int rc = 0;
+  const auto out = test::shell(cmd, &rc);
+  EXPECT_EQ(rc, 1) << out;
+  EXPECT_NE(out.find(fmt::format("error: the full model's solver (libcalbench_full.so) cannot be loaded ({}: not "
+                                 "there); reinstall calbench, or set CALBENCH_MODULE_DIR to the folder that holds it",
+                                 (empty.path() / "libcalbench_full.so").string())),
+            std::string::npos)
+      << out;
+  const auto serve = test::shell(
+      fmt::format("{}'{}' serve --bind 127.0.0.1:0 --store none 2>&1", env, test::calbench_binary().string()), &rc);
+  EXPECT_EQ(rc, 1) << serve;
+  EXPECT_NE(serve.find(fmt::format("error: the station (libcalbench_station.so) cannot be loaded ({}: not there)",
+                                   (empty.path() / "libcalbench_station.so").string())),
+            std::string::npos)
+      << serve;
 }

@@ -13,6 +13,7 @@
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
 #include "core/process_lock.hpp"
+#include "core/read_file.hpp"
 #include "core/sha256.hpp"
 #include "core/text.hpp"
 #include "core/text_lines.hpp"
@@ -222,7 +223,7 @@ TEST(TextLines, FileBlocksGiveTheLinesMemoryGives) {
   text += "last, no newline";
   const auto path = dir.path() / "lines.csv";
   test::write_file(path, text);
-  auto file = core::FileLines::open(path, text.size());
+  auto file = core::FileLines::open(path, text.size(), core::FileLines::Digest::sha256);
   ASSERT_TRUE(file) << file.error().message;
   EXPECT_EQ(file->size_bytes(), text.size());
   core::MemoryLines memory(text);

@@ -2,11 +2,14 @@
 // figures asserted here are the ones docs/notes/real-recordings.md reports.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
 #include "bench/inputs.hpp"
+#include "calib/fit_support.hpp"
 #include "calib/node_fit.hpp"
+#include "calib/sensor_model.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -91,4 +94,25 @@ TEST(Datasets, ImuTkXsensUnlabelled) {
   EXPECT_GE(full.gyro.fit->statistics.at("transitions"), 30);
   EXPECT_LT(full.gyro.fit->statistics.at("transition_gravity_rms_deg"), 1.0);
   EXPECT_LT(full.gyro.scores.zero_rate_rms_dps, 0.5);
+  // The accelerometer's residuals, in m/s² as imu_tk's users compare them: |a| − g over every sample
+  // of the 40 rests as observed (32 150 samples), and over each rest's mean (the fit's own measure).
+  // Issue 25's restructuring left them as they were (docs/notes/start-up.md).
+  constexpr double kG = 9.80665;
+  double ss_samples = 0, ss_means = 0;
+  std::size_t samples = 0, rests = 0;
+  for (const auto& seg : loaded->observations.segments) {
+    if (!seg.ref.is_static()) continue;
+    for (const auto& raw : seg.acc) {
+      const double e = (calib::calibrate(full.accel.fit->model, raw).norm() - 1) * kG;
+      ss_samples += e * e;
+      ++samples;
+    }
+    const double e = (calib::detail::calibrated_mean(full.accel.fit->model, seg.acc).norm() - 1) * kG;
+    ss_means += e * e;
+    ++rests;
+  }
+  EXPECT_NEAR(std::sqrt(ss_samples / static_cast<double>(samples)), 0.008076, 0.000001) << samples << " samples";
+  EXPECT_NEAR(std::sqrt(ss_means / static_cast<double>(rests)), 0.00098, 0.000005) << rests << " rests";
+  EXPECT_EQ(samples, 32150u);
+  EXPECT_EQ(rests, 40u);
 }

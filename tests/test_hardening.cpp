@@ -17,7 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/stream.hpp"
 #include "calib/calibration_file.hpp"
@@ -412,8 +412,8 @@ TEST(Hardening, AnExceptionThatEscapesACommandIsAnInternalErrorWithExit70) {
   logger->set_pattern("%l: %v");
   auto previous = spdlog::default_logger();
   spdlog::set_default_logger(logger);
-  const int rc = bench::run_guarded("fit", []() -> int { throw std::runtime_error("boom"); });
-  const int oom = bench::run_guarded("stream", []() -> int { throw std::bad_alloc(); });
+  const int rc = cli::run_guarded("fit", []() -> int { throw std::runtime_error("boom"); });
+  const int oom = cli::run_guarded("stream", []() -> int { throw std::bad_alloc(); });
   spdlog::set_default_logger(previous);
   EXPECT_EQ(rc, 70);
   EXPECT_EQ(oom, 70);

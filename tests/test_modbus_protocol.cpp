@@ -2,7 +2,7 @@
 // from the vendors' register maps and the Modbus specification's examples.
 #include <gtest/gtest.h>
 
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "devices/modbus/frame.hpp"
 #include "devices/modbus/port.hpp"
 #include "tests/support.hpp"

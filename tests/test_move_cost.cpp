@@ -187,6 +187,20 @@ TEST(MoveCost, ScaleInClosedFormAndTheFitRecoverTheNode) {
     EXPECT_NEAR(mm.bias[r], node.b[r], 0.5) << "bias " << r;
   }
   EXPECT_LT(gyro->statistics.at("transition_gravity_rms_deg"), 0.05);
+
+  // Given the accelerometer's fit, the gyroscope uses it rather than fitting it again: the same result.
+  auto given = fit_full_gyro(*obs, s.refs.node, accel);
+  ASSERT_TRUE(given) << given.error().message;
+  EXPECT_EQ(std::get<MatrixModel>(given->model).matrix, mm.matrix);
+  EXPECT_EQ(std::get<MatrixModel>(given->model).bias, mm.bias);
+  EXPECT_EQ(given->statistics, gyro->statistics);
+  // ... and what it is given is what it uses: an accelerometer fit that failed leaves the moves unusable.
+  const Expected<FitResult> failed = fail(ErrorKind::insufficient, "full: the accelerometer failed here");
+  auto without = fit_full_gyro(*obs, s.refs.node, failed);
+  ASSERT_FALSE(without);
+  EXPECT_EQ(without.error().message,
+            "full: the gyroscope's moves between rests need the accelerometer's full model, which failed: full: the "
+            "accelerometer failed here");
 }
 
 TEST(MoveCost, MovesThatNeverKeepToOneAxisCannotStartTheFit) {

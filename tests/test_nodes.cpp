@@ -12,6 +12,7 @@
 
 #include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "devices/nodes/capture.hpp"
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/time_sync.hpp"

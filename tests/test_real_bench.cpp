@@ -19,10 +19,11 @@
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
 #include "bench/engine/real_bench.hpp"
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "bench/run_session.hpp"
 #include "calib/calibration_file.hpp"
 #include "devices/sim/modbus_server.hpp"
+#include "tests/short_procedure.hpp"
 #include "tests/support.hpp"
 #include "tests/usb_mock.hpp"
 
@@ -144,44 +145,17 @@ class TestOperator : public bench::Operator {
   std::string miss_step_;
 };
 
-const char* kProcedure = R"(procedure: real-short
-defaults:
-  settle: {rate_tolerance_dps: 0.5, hold_s: 0.3, still_std_deg: 0.02, still_hold_s: 0.2, timeout_s: 10}
-  capture: {seconds: 0.4}
-steps:
-  - prompt: "Clamp both nodes in the bracket."
-  - pose: {name: x_up, gravity: [1, 0, 0]}
-  - capture: {}
-  - pose: {name: x_down, gravity: [-1, 0, 0]}
-  - capture: {}
-  - pose: {name: y_up, gravity: [0, 1, 0]}
-  - capture: {}
-  - pose: {name: y_down, gravity: [0, -1, 0]}
-  - capture: {}
-  - pose: {name: z_up, gravity: [0, 0, 1]}
-  - capture: {}
-  - pose: {name: z_down, gravity: [0, 0, -1]}
-  - capture: {}
-  - pose: {name: free_1, gravity: unknown}
-  - capture: {}
-  - verify: {name: quiet, text: "quiet at rest", limits: {noise_counts: {max: 10}, temperature_c: {min: 10, max: 40}}}
-  - pose: {name: check_30, tilt_deg: 30, axis: x, toward: z, use: verify, limits: {tilt_error_deg: {min: -0.5, max: 0.5}}}
-  - capture: {}
-  - spin: {name: spin_z_p120, rate_dps: 120, axis: z}
-  - capture: {}
-  - spin: {name: spin_z_m120, rate_dps: -120, axis: z}
-  - capture: {}
-  - prompt: "Mount the bracket with x up on the turntable."
-  - spin: {name: spin_x_p120, rate_dps: 120, axis: x}
-  - capture: {}
-  - spin: {name: spin_x_m120, rate_dps: -120, axis: x}
-  - capture: {}
-  - spin: {name: spin_y_p120, rate_dps: 120, axis: y}
-  - capture: {}
-  - spin: {name: spin_y_m120, rate_dps: -120, axis: y}
-  - capture: {}
-  - rotate: {name: turn_y, turns: 1, rate_dps: 180, axis: y, use: verify, limits: {drift_deg: {min: -5, max: 5}}}
-)";
+// The short procedure with what a real bench adds: a free rest, a quiet check,
+// the remount for the spins about x and y, both signs, and a held-out turn.
+const std::string kProcedure =
+    test::short_procedure_yaml({.name = "real-short",
+                                .clamp_prompt = "Clamp both nodes in the bracket.",
+                                .free_pose = true,
+                                .quiet_check = true,
+                                .held_out_tilt = true,
+                                .remount_prompt = "Mount the bracket with x up on the turntable.",
+                                .both_signs = true,
+                                .held_out_turn = true});
 
 class RealBench : public ::testing::Test {
  protected:

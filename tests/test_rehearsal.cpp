@@ -18,6 +18,7 @@
 #include "core/process_lock.hpp"
 #include "devices/modbus/port.hpp"
 #include "tests/rehearsal.hpp"
+#include "tests/short_procedure.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -28,37 +29,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const char* kShort = R"(procedure: rehearse-short
-defaults:
-  settle: {rate_tolerance_dps: 0.5, hold_s: 0.3, still_std_deg: 0.02, still_hold_s: 0.2, timeout_s: 10}
-  capture: {seconds: 0.4}
-steps:
-  - prompt: "Clamp the nodes in the bracket."
-  - pose: {name: x_up, gravity: [1, 0, 0]}
-  - capture: {}
-  - pose: {name: x_down, gravity: [-1, 0, 0]}
-  - capture: {}
-  - pose: {name: y_up, gravity: [0, 1, 0]}
-  - capture: {}
-  - pose: {name: y_down, gravity: [0, -1, 0]}
-  - capture: {}
-  - pose: {name: z_up, gravity: [0, 0, 1]}
-  - capture: {}
-  - pose: {name: z_down, gravity: [0, 0, -1]}
-  - capture: {}
-  - pose: {name: check_30, tilt_deg: 30, axis: x, toward: z, use: verify, limits: {tilt_error_deg: {min: -0.5, max: 0.5}}}
-  - capture: {}
-  - spin: {name: spin_z_p120, rate_dps: 120, axis: z}
-  - capture: {}
-  - spin: {name: spin_z_m120, rate_dps: -120, axis: z}
-  - capture: {}
-  - spin: {name: spin_x_p120, rate_dps: 120, axis: x}
-  - capture: {}
-  - spin: {name: spin_y_p120, rate_dps: 120, axis: y}
-  - capture: {}
-  - spin: {name: spin_z_p60, rate_dps: 60, axis: z, use: verify}
-  - capture: {}
-)";
+// The short procedure, with a held-out tilt and a held-out rate.
+const std::string kShort = test::short_procedure_yaml({.name = "rehearse-short",
+                                                       .clamp_prompt = "Clamp the nodes in the bracket.",
+                                                       .held_out_tilt = true,
+                                                       .held_out_spin = true});
 
 }  // namespace
 

@@ -289,12 +289,21 @@ TEST(Station, ARunThroughTheApiGivesTheCommandLinesFilesAndOneRunHoldsTheBench) 
   EXPECT_NE(report->get_header_value("Content-Security-Policy").find("style-src 'sha256-"), std::string::npos);
   // The store has the node's history.
   const auto history = s.get_json("/api/nodes?serial=SIM0001");
-  ASSERT_EQ(history["history"].size(), 1u) << history.dump();
-  EXPECT_EQ(history["history"][0]["outcome"], "PASS");
+  ASSERT_EQ(history["calibrations"].size(), 1u) << history.dump();
+  EXPECT_EQ(history["calibrations"][0]["outcome"], "PASS");
+  EXPECT_EQ(history["calibrations"][0]["operator"], "Ana");
+  // ... written by the same writer as `calbench history --json`: the same object, and the store it came from.
+  auto cli_history =
+      test::run_calbench(fmt::format("history SIM0001 --json --store 'sqlite:{}'", (tmp.path() / "store.db").string()));
+  ASSERT_EQ(cli_history.exit_code, 0) << cli_history.err;
+  json page_history = history;
+  EXPECT_EQ(page_history["store"], "sqlite:" + (tmp.path() / "store.db").string());
+  page_history.erase("store");
+  EXPECT_EQ(page_history, json::parse(cli_history.out));
   auto current = s.client().Get("/api/nodes/SIM0001/export?format=json");
   EXPECT_EQ(current->status, 200) << current->body;
   EXPECT_EQ(json::parse(current->body)["node"]["serial"], "SIM0001");
-  EXPECT_EQ(s.get_json("/api/nodes?serial=NOPE")["history"].size(), 0u);
+  EXPECT_EQ(s.get_json("/api/nodes?serial=NOPE")["calibrations"].size(), 0u);
   EXPECT_EQ(s.stop(), 0);
 }
 

@@ -5,7 +5,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "core/file_name.hpp"
 #include "core/yaml_fields.hpp"
 #include "devices/nodes/usb_link.hpp"

@@ -43,7 +43,7 @@ struct BenchFile {
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
 };
 
-// `load_profile` finds a profile by name (bench/instrument_options.hpp).
+// `load_profile` finds a profile by name (bench/profiles.hpp).
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source);
 // Every mistake of the file, not the first only (`calbench check`); empty when it parses.
 std::vector<std::string> bench_file_mistakes(const std::string& yaml_text, const std::string& source);

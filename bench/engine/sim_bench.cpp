@@ -7,7 +7,7 @@
 #include <numbers>
 
 #include "bench/engine/operator.hpp"
-#include "bench/instrument_options.hpp"
+#include "bench/profiles.hpp"
 #include "core/units.hpp"
 
 namespace calbench::bench {

@@ -429,18 +429,18 @@ $('node-form').addEventListener('submit', async (ev) => {
     box.append(el('p', {class: 'error', text: e.message}));
     return;
   }
-  box.append(el('h3', {text: `${h.serial}: ${h.history.length} calibrations in ${h.store}`}));
+  box.append(el('h3', {text: `${h.serial}: ${h.calibrations.length} calibrations in ${h.store}`}));
   const t = el('table', {id: 'history'}, el('thead', {}, el('tr', {}, ...['Finished', 'Session', 'Procedure',
       'Station', 'Operator', 'Methods', 'Outcome'].map((c) => el('th', {text: c})))));
   const tb = el('tbody');
-  for (const r of h.history)
+  for (const r of h.calibrations)
     tb.append(el('tr', {class: r.withdrawn ? 'withdrawn' : ''}, el('td', {text: r.finished}),
         el('td', {text: r.session}), el('td', {text: r.procedure}), el('td', {text: r.station}),
-        el('td', {text: r.operator}), el('td', {text: `${r.accel_method} / ${r.gyro_method}`}),
+        el('td', {text: r.operator}), el('td', {text: `${r.accel} / ${r.gyro}`}),
         el('td', {text: r.withdrawn ? `withdrawn: ${r.withdrawn}` : r.outcome})));
   t.append(tb);
   box.append(t);
-  if (h.history.length) {
+  if (h.calibrations.length) {
     const ex = el('p', {text: 'Current calibration: '});
     for (const [format, label] of [['json', 'JSON'], ['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV']])
       ex.append(el('a', {href: `/api/nodes/${encodeURIComponent(h.serial)}/export?format=${format}`, download: '',

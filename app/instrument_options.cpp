@@ -1,15 +1,14 @@
-#include "bench/instrument_options.hpp"
+#include "app/instrument_options.hpp"
 
 #include <fmt/format.h>
 #include <unistd.h>
 
 #include <filesystem>
 
-#include "bench/data_files.hpp"
+#include "bench/profiles.hpp"
 #include "core/atomic_file.hpp"
 
-namespace calbench::bench {
-namespace fs = std::filesystem;
+namespace calbench::cli {
 
 void InstrumentOptions::add_to(CLI::App& app, bool turntable) {
   app.add_option("--profile", profile, "instrument model: a profile name (see fixtures/profiles) or a YAML file")
@@ -34,20 +33,8 @@ modbus::ClientOptions InstrumentOptions::client_options(const modbus::Profile& p
   return modbus::ClientOptions::within(std::chrono::milliseconds(timeout_ms), retries, unit >= 0 ? unit : p.unit);
 }
 
-Expected<modbus::Profile> load_profile(const std::string& name) {
-  fs::path path = name;
-  if (name.find('/') == std::string::npos && path.extension() != ".yaml") {
-    auto found = find_data_file(DataKind::profiles, name);
-    if (!found) return tl::unexpected(found.error());
-    path = *found;
-  }
-  auto text = core::read_text_file(path);
-  if (!text) return tl::unexpected(text.error());
-  return modbus::parse_profile(*text, path.string());
-}
-
 Expected<Opened> resolve(const InstrumentOptions& o) {
-  auto p = load_profile(o.profile);
+  auto p = bench::load_profile(o.profile);
   if (!p) return tl::unexpected(p.error());
   if (o.steps_per_rev > 0) p->turntable.steps_per_rev = o.steps_per_rev;
   if (o.gear > 0) p->turntable.gear = o.gear;
@@ -56,4 +43,4 @@ Expected<Opened> resolve(const InstrumentOptions& o) {
   return Opened{*p, *port};
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -8,15 +8,16 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/output.hpp"
 #include "bench/inputs.hpp"
-#include "bench/output.hpp"
 #include "calib/c_header.hpp"
 #include "calib/calibration_export.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
+#include "core/read_file.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace fs = std::filesystem;
 
 namespace {
@@ -136,4 +137,4 @@ Runner add_export_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

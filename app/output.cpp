@@ -1,10 +1,10 @@
-#include "bench/output.hpp"
+#include "app/output.hpp"
 
 #include <cstdio>
 
 #include "core/atomic_file.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 
 Expected<void> write_output(const std::string& path, std::string_view content) {
   if (!is_stdout(path)) return core::write_file_atomically(path, content);
@@ -13,4 +13,4 @@ Expected<void> write_output(const std::string& path, std::string_view content) {
   return {};
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

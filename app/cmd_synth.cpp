@@ -10,12 +10,12 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "devices/sim/synthetic_recording.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 struct SynthArgs {
   std::uint64_t seed = 1;
@@ -96,4 +96,4 @@ Runner add_synth_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -12,15 +12,15 @@
 #include <sstream>
 #include <thread>
 
-#include "bench/commands.hpp"
-#include "bench/instrument_options.hpp"
+#include "app/commands.hpp"
+#include "app/instrument_options.hpp"
 #include "bench/stop_signals.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/sim/modbus_server.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 
 int error_exit(const Error& e) {
@@ -423,4 +423,4 @@ Runner add_sim_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

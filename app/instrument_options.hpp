@@ -3,10 +3,11 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "bench/profiles.hpp"
 #include "devices/modbus/client.hpp"
 #include "devices/modbus/profile.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace modbus = devices::modbus;
 
 struct InstrumentOptions {
@@ -23,13 +24,10 @@ struct InstrumentOptions {
   modbus::ClientOptions client_options(const modbus::Profile& p) const;
 };
 
-// A profile by name (NAME.yaml in the data folders, bench/data_files.hpp) or by path.
-Expected<modbus::Profile> load_profile(const std::string& name_or_path);
-
 struct Opened {
   modbus::Profile profile;
   modbus::PortSpec port;
 };
 Expected<Opened> resolve(const InstrumentOptions& o);
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

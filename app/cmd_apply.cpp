@@ -8,14 +8,16 @@
 #include <optional>
 #include <sstream>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/options.hpp"
+#include "app/output.hpp"
 #include "bench/inputs.hpp"
-#include "bench/output.hpp"
 #include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 
 struct ApplyArgs {
@@ -46,7 +48,7 @@ Runner add_apply_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("apply", "apply a calibration file to a recording");
   cmd->add_option("calfile", args->calfile, "calibration file (*.calib.json, or its yaml/csv export)")->required();
   cmd->add_option("recording", args->recording.path, "recording to calibrate")->required();
-  args->recording.add_to(*cmd);
+  add_recording_options(*cmd, args->recording);
   cmd->add_option("-o,--output", args->out, "output CSV, written atomically (default, or -: standard output)");
   cmd->add_option("--temperature", args->temperature_c,
                   "°C: the temperature of every row, for a thermal calibration applied to a recording without a "
@@ -129,4 +131,4 @@ Runner add_apply_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -7,7 +7,7 @@
 
 #include "core/error.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 
 inline bool is_stdout(const std::string& path) {
   return path == "-";
@@ -15,4 +15,4 @@ inline bool is_stdout(const std::string& path) {
 
 Expected<void> write_output(const std::string& path, std::string_view content);
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -5,13 +5,14 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/instrument_options.hpp"
 #include "bench/data_files.hpp"
-#include "bench/instrument_options.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 
 struct ListArgs {
@@ -88,4 +89,4 @@ Runner add_profiles_command(CLI::App& app) {
   return add_list_command(app, DataKind::profiles);
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

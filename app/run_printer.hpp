@@ -5,10 +5,10 @@
 
 #include "bench/engine/run_events.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 
 // `simulated`: times are simulated time, and the simulated operator places
 // the bracket. `out` must outlive the sink.
-EventSink run_printer(std::ostream& out, bool as_json, bool simulated);
+bench::EventSink run_printer(std::ostream& out, bool as_json, bool simulated);
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

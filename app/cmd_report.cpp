@@ -6,13 +6,13 @@
 #include <filesystem>
 #include <iostream>
 
-#include "bench/commands.hpp"
-#include "bench/output.hpp"
+#include "app/commands.hpp"
+#include "app/output.hpp"
 #include "bench/report_folder.hpp"
 #include "core/atomic_file.hpp"
 #include "reports/report.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace fs = std::filesystem;
 
 Runner add_report_command(CLI::App& app) {
@@ -108,4 +108,4 @@ Runner add_report_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

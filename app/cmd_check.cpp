@@ -4,10 +4,10 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "app/commands.hpp"
 #include "bench/bench_check.hpp"
-#include "bench/commands.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 
 Runner add_check_command(CLI::App& app) {
   struct Args {
@@ -68,4 +68,4 @@ Runner add_check_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -8,7 +8,8 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/options.hpp"
 #include "bench/node_sources.hpp"
 #include "bench/stop_signals.hpp"
 #include "bench/stream.hpp"
@@ -16,7 +17,7 @@
 #include "core/atomic_file.hpp"
 #include "devices/nodes/capture.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace fs = std::filesystem;
 
 Runner add_nodes_command(CLI::App& app) {
@@ -24,7 +25,7 @@ Runner add_nodes_command(CLI::App& app) {
   auto json = std::make_shared<bool>(false);
   auto rate = std::make_shared<int>(kDefaultNodeRateHz);
   auto* cmd = app.add_subcommand("nodes", "list the sensor nodes (USB, or simulated with --sim N)");
-  src->add_to(*cmd);
+  add_node_source_options(*cmd, *src);
   cmd->add_flag("--json", *json, "print {\"nodes\":[{serial, model, firmware, stream_rate_hz}]}");
   cmd->add_option("--rate", *rate,
                   "the rate to ask each node to stream at, Hz (shown as asked: a node does not report its rate)")
@@ -71,7 +72,7 @@ Runner add_stream_command(CLI::App& app) {
   };
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("stream", "record every node to DIR/<serial>.csv (the recording import format)");
-  a->src.add_to(*cmd);
+  add_node_source_options(*cmd, a->src);
   cmd->add_option("--seconds", a->seconds,
                   "how long to record (at most a week; Ctrl-C ends it early and keeps what arrived)")
       ->required()
@@ -158,4 +159,4 @@ Runner add_stream_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

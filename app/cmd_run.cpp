@@ -8,10 +8,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/options.hpp"
+#include "app/run_printer.hpp"
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
-#include "bench/run_printer.hpp"
 #include "bench/run_session.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/stop_signals.hpp"
@@ -20,7 +21,7 @@
 #include "core/atomic_file.hpp"
 #include "core/text.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace fs = std::filesystem;
 
 namespace {
@@ -248,4 +249,4 @@ Runner add_resume_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -8,8 +8,10 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 
-#include "bench/commands.hpp"
-#include "bench/output.hpp"
+#include "app/commands.hpp"
+#include "app/options.hpp"
+#include "app/output.hpp"
+#include "bench/node_history.hpp"
 #include "bench/store_use.hpp"
 #include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
@@ -17,7 +19,7 @@
 #include "core/who.hpp"
 #include "reports/svg_plot.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
@@ -31,51 +33,6 @@ std::optional<OpenedStore> open_or_say(const StoreOptions& o) {
     return std::nullopt;
   }
   return std::move(*s);
-}
-
-// S and O of eq. 6 (the linear method's) of one record, and the change from the one before.
-json linear_of(const store::NodeRecord& r) {
-  auto d = json::parse(r.detail, nullptr, false);
-  return d.is_object() && d.contains("linear") ? d["linear"] : json::object();
-}
-
-json change(const json& now, const json& before) {
-  json out = json::object();
-  for (const char* sensor : {"accel", "gyro"})
-    for (const char* what : {"sensitivity", "offset"}) {
-      if (!now.contains(sensor) || !before.contains(sensor)) continue;
-      const auto& a = now[sensor][what];
-      const auto& b = before[sensor][what];
-      if (!a.is_array() || !b.is_array() || a.size() != b.size()) continue;
-      json d = json::array();
-      for (std::size_t i = 0; i < a.size(); ++i) d.push_back(a[i].get<double>() - b[i].get<double>());
-      out[sensor][what] = d;
-    }
-  return out;
-}
-
-json history_json(const std::string& serial, const std::vector<store::NodeRecord>& rs) {
-  json list = json::array();
-  for (std::size_t i = 0; i < rs.size(); ++i) {
-    const auto& r = rs[i];
-    auto d = json::parse(r.detail, nullptr, false);
-    json e = {{"session", r.session_id},
-              {"started", r.started_utc},
-              {"finished", r.finished_utc},
-              {"station", r.station},
-              {"operator", r.operator_name},
-              {"procedure", r.procedure},
-              {"procedure_sha256", r.procedure_sha256},
-              {"outcome", r.outcome},
-              {"accel", r.accel_method},
-              {"gyro", r.gyro_method},
-              {"held_out", d.is_object() ? d.value("held_out", json::object()) : json::object()},
-              {"linear", linear_of(r)},
-              {"change", i ? change(linear_of(r), linear_of(rs[i - 1])) : json(nullptr)},
-              {"withdrawn", r.withdrawn ? json(*r.withdrawn) : json(nullptr)}};
-    list.push_back(std::move(e));
-  }
-  return {{"serial", serial}, {"calibrations", list}};
 }
 
 std::string vec(const json& v, const char* fmt_one) {
@@ -370,9 +327,9 @@ Runner add_calibration_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 
 struct FleetOptions {
@@ -596,4 +553,4 @@ Runner add_fleet_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -1,4 +1,4 @@
-#include "bench/run_printer.hpp"
+#include "app/run_printer.hpp"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -9,7 +9,8 @@
 
 #include "core/file_name.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
+using namespace bench;  // the run events it prints
 namespace {
 
 std::string clock_text(double s) {
@@ -105,4 +106,4 @@ EventSink run_printer(std::ostream& out, bool as_json, bool simulated) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

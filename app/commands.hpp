@@ -10,7 +10,10 @@
 #include <utility>
 #include <vector>
 
-namespace calbench::bench {
+namespace calbench::bench {}
+namespace calbench::cli {
+// The command line is a thin layer over bench's services: its files name them unqualified.
+using namespace calbench::bench;
 
 using Runner = std::function<int()>;
 
@@ -60,12 +63,11 @@ Runner add_store_command(CLI::App& app);
 Runner add_history_command(CLI::App& app);
 Runner add_calibration_command(CLI::App& app);
 Runner add_fleet_command(CLI::App& app);
+Runner add_serve_command(CLI::App& app);
 
 // Runs one command behind the top-level guard: an exception that escapes it
 // becomes "error: internal error in `calbench COMMAND`: ..." and exit 70.
 int run_guarded(const std::string& command, const Runner& runner);
-// More commands from the layers above bench (serve), by name.
-using CommandAdder = Runner (*)(CLI::App&);
-int run_cli(int argc, char** argv, const std::vector<std::pair<std::string, CommandAdder>>& more = {});
+int run_cli(int argc, char** argv);
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

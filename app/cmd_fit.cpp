@@ -8,7 +8,8 @@
 #include <iostream>
 #include <memory>
 
-#include "bench/commands.hpp"
+#include "app/commands.hpp"
+#include "app/options.hpp"
 #include "bench/fit_outputs.hpp"
 #include "bench/inputs.hpp"
 #include "bench/store_use.hpp"
@@ -17,7 +18,7 @@
 #include "core/atomic_file.hpp"
 #include "reports/comparison.hpp"
 
-namespace calbench::bench {
+namespace calbench::cli {
 namespace {
 
 struct FitArgs {
@@ -88,7 +89,7 @@ Runner add_fit_command(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
   auto* cmd = app.add_subcommand("fit", "fit calibrations to a recording and write one calibration file per method");
   cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
-  args->input.add_to(*cmd);
+  add_input_options(*cmd, args->input);
   cmd->add_option("--method", args->methods,
                   "datasheet, linear, newton, piecewise:N, full, or all (the default); repeat for several");
   cmd->add_option("--out", args->out, "folder for the calibration files (created)")->required();
@@ -182,9 +183,10 @@ Runner add_fit_command(CLI::App& app) {
 
 Runner add_compare_command(CLI::App& app) {
   auto args = std::make_shared<FitArgs>();
+  args->input.recording_sha256 = false;  // compare writes no file that records it
   auto* cmd = app.add_subcommand("compare", "fit every method and print, per method, the verification errors");
   cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
-  args->input.add_to(*cmd);
+  add_input_options(*cmd, args->input);
   cmd->add_option("--method", args->methods, "methods to compare (default: all)");
   cmd->add_flag("--json", args->json, "print one JSON object instead of the table");
   cmd->footer(
@@ -204,4 +206,4 @@ Runner add_compare_command(CLI::App& app) {
   };
 }
 
-}  // namespace calbench::bench
+}  // namespace calbench::cli

@@ -1,0 +1,94 @@
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <iostream>
+#include <map>
+
+#include "app/commands.hpp"
+#include "core/did_you_mean.hpp"
+#include "core/version.hpp"
+
+namespace calbench::cli {
+
+int run_guarded(const std::string& command, const Runner& runner) {
+  // The last resort: whatever escapes a command is a bug in calbench, not a
+  // bad input (every parser returns its own error). Say so, and which command.
+  try {
+    return runner();
+  } catch (const std::bad_alloc&) {
+    spdlog::error("internal error in `calbench {}`: out of memory", command);
+  } catch (const std::exception& e) {
+    spdlog::error("internal error in `calbench {}`: {}; this is a bug in calbench, please report it with the command",
+                  command, e.what());
+  } catch (...) {
+    spdlog::error("internal error in `calbench {}`: unknown exception; this is a bug in calbench, please report it",
+                  command);
+  }
+  return kInternalErrorExit;
+}
+
+int run_cli(int argc, char** argv) {
+  // Messages for the technician go to stderr; stdout carries results only.
+  auto logger = spdlog::stderr_color_mt("calbench");
+  logger->set_pattern("%^%l%$: %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"calbench — calibration bench for inertial sensor nodes"};
+  app.set_version_flag("--version", core::software_version());
+  app.require_subcommand(1);
+  app.footer("Each command's --help says what it does; the formats and the bench are in docs/ (README.md lists them).");
+  // Each command's options are built only when they can be used: the named
+  // command's alone, none for --version, every command's only for the list
+  // (--help, a mistyped name). Building all 23 costs more than the rest of a
+  // start-up (docs/notes/start-up.md).
+  static constexpr std::pair<const char*, Runner (*)(CLI::App&)> kCommands[] = {
+      {"fit", add_fit_command},
+      {"compare", add_compare_command},
+      {"apply", add_apply_command},
+      {"synth-recording", add_synth_command},
+      {"read", add_read_command},
+      {"turntable", add_turntable_command},
+      {"chamber", add_chamber_command},
+      {"sim", add_sim_command},
+      {"nodes", add_nodes_command},
+      {"stream", add_stream_command},
+      {"run", add_run_command},
+      {"resume", add_resume_command},
+      {"export-recording", add_export_recording_command},
+      {"report", add_report_command},
+      {"export", add_export_command},
+      {"procedures", add_procedures_command},
+      {"profiles", add_profiles_command},
+      {"check", add_check_command},
+      {"store", add_store_command},
+      {"history", add_history_command},
+      {"calibration", add_calibration_command},
+      {"fleet", add_fleet_command},
+      {"serve", add_serve_command},
+  };
+  const std::string first = argc > 1 ? argv[1] : "";
+  const bool named =
+      std::any_of(std::begin(kCommands), std::end(kCommands), [&](const auto& c) { return first == c.first; });
+  // A mistyped command is named with the nearest one, not "A subcommand is required".
+  if (!first.empty() && first[0] != '-' && !named) {
+    std::vector<std::string> names;
+    for (const auto& c : kCommands) names.emplace_back(c.first);
+    const auto near = core::nearest_name(first, names);
+    spdlog::error("there is no command '{}'{}; `calbench --help` lists them", first,
+                  near ? fmt::format(" — did you mean `calbench {}`?", *near) : "");
+    return 2;
+  }
+  std::map<std::string, Runner> runners;
+  for (const auto& [name, add] : kCommands)
+    if (named ? first == name : first != "--version") runners[name] = add(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  for (auto* sub : app.get_subcommands()) return run_guarded(sub->get_name(), runners.at(sub->get_name()));
+  return 2;
+}
+
+}  // namespace calbench::cli

@@ -1,0 +1,51 @@
+#include "bench/node_history.hpp"
+
+namespace calbench::bench {
+using nlohmann::json;
+
+// S and O of eq. 6 (the linear method's) of one record, and the change from the one before.
+json linear_of(const store::NodeRecord& r) {
+  auto d = json::parse(r.detail, nullptr, false);
+  return d.is_object() && d.contains("linear") ? d["linear"] : json::object();
+}
+
+json linear_change(const json& now, const json& before) {
+  json out = json::object();
+  for (const char* sensor : {"accel", "gyro"})
+    for (const char* what : {"sensitivity", "offset"}) {
+      if (!now.contains(sensor) || !before.contains(sensor)) continue;
+      const auto& a = now[sensor][what];
+      const auto& b = before[sensor][what];
+      if (!a.is_array() || !b.is_array() || a.size() != b.size()) continue;
+      json d = json::array();
+      for (std::size_t i = 0; i < a.size(); ++i) d.push_back(a[i].get<double>() - b[i].get<double>());
+      out[sensor][what] = d;
+    }
+  return out;
+}
+
+json history_json(const std::string& serial, const std::vector<store::NodeRecord>& rs) {
+  json list = json::array();
+  for (std::size_t i = 0; i < rs.size(); ++i) {
+    const auto& r = rs[i];
+    auto d = json::parse(r.detail, nullptr, false);
+    json e = {{"session", r.session_id},
+              {"started", r.started_utc},
+              {"finished", r.finished_utc},
+              {"station", r.station},
+              {"operator", r.operator_name},
+              {"procedure", r.procedure},
+              {"procedure_sha256", r.procedure_sha256},
+              {"outcome", r.outcome},
+              {"accel", r.accel_method},
+              {"gyro", r.gyro_method},
+              {"held_out", d.is_object() ? d.value("held_out", json::object()) : json::object()},
+              {"linear", linear_of(r)},
+              {"change", i ? linear_change(linear_of(r), linear_of(rs[i - 1])) : json(nullptr)},
+              {"withdrawn", r.withdrawn ? json(*r.withdrawn) : json(nullptr)}};
+    list.push_back(std::move(e));
+  }
+  return {{"serial", serial}, {"calibrations", list}};
+}
+
+}  // namespace calbench::bench
