@@ -45,7 +45,7 @@ find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 pkg_check_modules(LIBMODBUS REQUIRED IMPORTED_TARGET libmodbus)
-pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)
+pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)  # headers only: loaded when used (store/libsqlite.hpp)
 pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)  # headers only: loaded when used (store/libpq.hpp)
 pkg_check_modules(NETTLE REQUIRED IMPORTED_TARGET nettle)  # SHA-256 (core/sha256.hpp)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)  # the station page (serve/)
@@ -101,9 +101,9 @@ set(CPACK_STRIP_FILES ON)
 set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
-# libpq is loaded only when a PostgreSQL store is opened (store/libpq.hpp), so
-# dpkg-shlibdeps cannot see it: named here.
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "libpq5")
+# libpq and SQLite are loaded only when a store is opened (store/libpq.hpp,
+# store/libsqlite.hpp), so dpkg-shlibdeps cannot see them: named here.
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libpq5, libsqlite3-0")
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_HOMEPAGE "https://example.org/calbench")
 include(CPack)

@@ -149,7 +149,12 @@ SolverSummary run(ceres::Problem& problem, int max_iterations) {
   ceres::Solver::Options o;
   o.linear_solver_type = ceres::DENSE_QR;
   o.max_num_iterations = max_iterations;
-  o.function_tolerance = 1e-14;
+  // Just above the cost's round-off (~1e-13 relative for these sums): below
+  // it, a fit that has converged goes on proposing steps that round-off alone
+  // rejects — imu_tk's gyroscope converged at iteration 4 and then spent six
+  // more evaluations on steps that changed the cost by −2e-13 relative. A
+  // rejected step changes nothing, so the solution is the same.
+  o.function_tolerance = 1e-12;
   // Ceres's default. A start already at the least-squares solution (the
   // gyroscope's closed-form affine start, when every residual is inside the
   // Huber threshold) has a gradient of round-off, ~1e-12: below 1e-16 no step

@@ -2,28 +2,32 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace calbench::calib::detail {
-namespace {
-
-Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d s;
-  s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return s;
-}
-}  // namespace
 
 bool LinearTransitionCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
-  if (!jacobians || (!jacobians[0] && !jacobians[1]))
-    return move_(parameters[0], parameters[1], static_cast<const double*>(nullptr), static_cast<const double*>(nullptr),
-                 residuals);
+  // Without Jacobians (a step's candidate cost), the forward pass alone and nothing kept: the same
+  // arithmetic, so the cost Ceres compares is the one the Jacobian was taken at.
+  const bool with_jacobian = jacobians && (jacobians[0] || jacobians[1]);
   constexpr double kRad = 3.14159265358979323846 / 180;
   const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> m(parameters[0]);
   const Eigen::Map<const Eigen::Vector3d> b(parameters[1]);
   const Eigen::Vector3d inv_n = move_.norm.cwiseInverse();
   const auto& seg = *move_.seg;
+  // Reverse mode: a forward pass turns gravity step by step and keeps each
+  // step's R_k, J_k and ∂a_k/∂M's row s_k = −h·(u_{k−1} + u_k); a backward pass
+  // then carries P = ∂g_N/∂g_k (3×3) from the end, so that
+  //   ∂g_N/∂M_rc = Σ_k (P·J_k)_{·r}·s_kc,   ∂g_N/∂b = (Σ_k 2h_k·P·J_k)·M·diag(1/n)
+  // — a 3×3 product per step where carrying G = ∂g/∂(M, b) forward took a 3×12.
+  struct Step {
+    Eigen::Matrix3d rot, jac;
+    Eigen::RowVector3d s;
+    double two_h;
+  };
+  thread_local std::vector<Step> steps;
+  steps.resize(with_jacobian && !seg.gyr.empty() ? seg.gyr.size() - 1 : 0);
   Eigen::Vector3d g = move_.from;
-  Eigen::Matrix<double, 3, 12> dg = Eigen::Matrix<double, 3, 12>::Zero();
   Eigen::Vector3d u_prev = (seg.gyr[0] - b).cwiseProduct(inv_n);
   for (std::size_t k = 1; k < seg.gyr.size(); ++k) {
     const Eigen::Vector3d u = (seg.gyr[k] - b).cwiseProduct(inv_n);
@@ -32,49 +36,62 @@ bool LinearTransitionCost::Evaluate(double const* const* parameters, double* res
     const double h = 0.5 * (seg.t[k] - seg.t[k - 1]) * kRad;
     const Eigen::Vector3d a = -h * (m * sum);
     const double t = a.squaredNorm();
-    double c, sa, vb, dc, da, db;  // C, A, B and their derivatives in t
-    if (t < 0.01) {
-      c = 1 - t * (0.5 - t / 24);
-      sa = 1 - t * (1.0 / 6 - t / 120);
-      vb = 0.5 - t * (1.0 / 24 - t / 720);
-      dc = -0.5 + t / 12;
-      da = -1.0 / 6 + t / 60;
-      db = -1.0 / 24 + t / 360;
-    } else {
-      const double th = std::sqrt(t), sn = std::sin(th), cs = std::cos(th);
-      c = cs;
-      sa = sn / th;
-      vb = (1 - cs) / t;
-      dc = -sn / (2 * th);
-      da = (th * cs - sn) / (2 * t * th);
-      db = (th * sn - 2 * (1 - cs)) / (2 * t * t);
-    }
     const Eigen::Vector3d axg = a.cross(g);
     const double adg = a.dot(g);
-    Eigen::Matrix3d rot = c * Eigen::Matrix3d::Identity() + vb * a * a.transpose();
-    rot += sa * skew(a);
-    Eigen::Matrix3d jac = 2 * (dc * g + da * axg + db * adg * a) * a.transpose();
-    jac += -sa * skew(g) + vb * (adg * Eigen::Matrix3d::Identity() + a * g.transpose());
-    // dg ← rot·dg + jac·∂a/∂p. ∂a/∂p is sparse — row r of ∂a/∂M is −h·sumᵀ in
-    // columns 3r..3r+2 and zero elsewhere — so its product is three outer
-    // products and one 3×3 block: half the work of the dense 3×12 product,
-    // with the same sums.
-    const Eigen::RowVector3d da_dm = -h * sum.transpose();
-    const Eigen::Matrix3d da_db = 2 * h * m * inv_n.asDiagonal();
-    Eigen::Matrix<double, 3, 12> next = rot * dg;
-    for (int r = 0; r < 3; ++r) next.block<3, 3>(0, 3 * r).noalias() += jac.col(r) * da_dm;
-    next.rightCols<3>().noalias() += jac * da_db;
-    dg = next;
+    // C, A, B, as series when the step is small (as rotate() does)
+    const bool small = t < 0.01;
+    const double th = small ? 0 : std::sqrt(t), sn = small ? 0 : std::sin(th), cs = small ? 0 : std::cos(th);
+    const double c = small ? 1 - t * (0.5 - t / 24) : cs;
+    const double sa = small ? 1 - t * (1.0 / 6 - t / 120) : sn / th;
+    const double vb = small ? 0.5 - t * (1.0 / 24 - t / 720) : (1 - cs) / t;
+    if (!with_jacobian) {
+      g = c * g + sa * axg + vb * adg * a;
+      continue;
+    }
+    // and their derivatives in t
+    const double dc = small ? -0.5 + t / 12 : -sn / (2 * th);
+    const double da = small ? -1.0 / 6 + t / 60 : (th * cs - sn) / (2 * t * th);
+    const double db = small ? -1.0 / 24 + t / 360 : (th * sn - 2 * (1 - cs)) / (2 * t * t);
+    // R = C·I + A·[a]× + B·a·aᵀ and J = w·aᵀ − A·[g]× + B·((a·g)·I + a·gᵀ), w = 2·(C'·g + A'·(a × g) + B'·(a·g)·a),
+    // element by element (Eigen's outer-product assignments were a fifth of the time).
+    Step& st = steps[k - 1];
+    const Eigen::Vector3d w = 2 * (dc * g + da * axg + db * adg * a);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        st.rot(i, j) = vb * a[i] * a[j];
+        st.jac(i, j) = w[i] * a[j] + vb * a[i] * g[j];
+      }
+    for (int i = 0; i < 3; ++i) {
+      st.rot(i, i) += c;
+      st.jac(i, i) += vb * adg;
+    }
+    // + A·[a]× in R, − A·[g]× in J
+    st.rot(0, 1) -= sa * a[2], st.rot(0, 2) += sa * a[1], st.rot(1, 2) -= sa * a[0];
+    st.rot(1, 0) += sa * a[2], st.rot(2, 0) -= sa * a[1], st.rot(2, 1) += sa * a[0];
+    st.jac(0, 1) += sa * g[2], st.jac(0, 2) -= sa * g[1], st.jac(1, 2) += sa * g[0];
+    st.jac(1, 0) -= sa * g[2], st.jac(2, 0) += sa * g[1], st.jac(2, 1) -= sa * g[0];
+    st.s = -h * sum.transpose();
+    st.two_h = 2 * h;
     g = c * g + sa * axg + vb * adg * a;
   }
   for (int i = 0; i < 3; ++i) residuals[i] = (g[i] - move_.to[i]) / kRad;
+  if (!with_jacobian) return true;
+  Eigen::Matrix3d p = Eigen::Matrix3d::Identity(), dm[3], gb = Eigen::Matrix3d::Zero();
+  for (auto& d : dm) d.setZero();
+  for (std::size_t k = steps.size(); k-- > 0;) {
+    const Step& st = steps[k];
+    const Eigen::Matrix3d pj = p * st.jac;
+    for (int r = 0; r < 3; ++r) dm[r].noalias() += pj.col(r) * st.s;
+    gb += st.two_h * pj;
+    p = p * st.rot;
+  }
   if (jacobians[0]) {
     Eigen::Map<Eigen::Matrix<double, 3, 9, Eigen::RowMajor>> jm(jacobians[0]);
-    jm = dg.leftCols<9>() / kRad;
+    for (int r = 0; r < 3; ++r) jm.block<3, 3>(0, 3 * r) = dm[r] / kRad;
   }
   if (jacobians[1]) {
     Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> jb(jacobians[1]);
-    jb = dg.rightCols<3>() / kRad;
+    jb = gb * (m * inv_n.asDiagonal()) / kRad;
   }
   return true;
 }

@@ -87,6 +87,57 @@ Error bad_number(std::string_view text, Place at, std::string_view column) {
           fmt::format("{}: column '{}' value {} is not a number", where, core::clip(column, 40), core::quote(text))};
 }
 
+// The numbers recordings hold — at most 15 significant digits and a power of
+// ten within ±22, such as imu_tk's "3.3108000e+04" — exactly, in one
+// multiplication or division of two exactly representable doubles (Clinger's
+// fast path, the first thing std::from_chars tries too, here without its
+// general machinery: half the time of loading such a file). False for anything
+// else, which std::from_chars then parses; the result is the same either way
+// (tested against it).
+bool parse_simple_decimal(const char* b, const char* e, double& out) {
+  static constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                                      1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+  const bool negative = b < e && *b == '-';
+  if (negative) ++b;
+  std::uint64_t mantissa = 0;
+  int significant = 0, exponent = 0;
+  bool any = false;
+  const auto digit = [&](char c, bool after_point) {
+    any = true;
+    if (mantissa == 0 && c == '0') {  // a leading zero: no significant digit
+      exponent -= after_point;
+      return true;
+    }
+    if (++significant > 15) return false;
+    mantissa = mantissa * 10 + static_cast<std::uint64_t>(c - '0');
+    exponent -= after_point;
+    return true;
+  };
+  for (; b < e && *b >= '0' && *b <= '9'; ++b)
+    if (!digit(*b, false)) return false;
+  if (b < e && *b == '.')
+    for (++b; b < e && *b >= '0' && *b <= '9'; ++b)
+      if (!digit(*b, true)) return false;
+  if (!any) return false;
+  if (b < e && (*b == 'e' || *b == 'E')) {
+    ++b;
+    const bool minus = b < e && *b == '-';
+    if (b < e && (*b == '-' || *b == '+')) ++b;
+    int x = 0, n = 0;
+    for (; b < e && *b >= '0' && *b <= '9' && n < 4; ++b, ++n) x = x * 10 + (*b - '0');
+    if (n == 0 || n == 4) return false;
+    exponent += minus ? -x : x;
+  }
+  if (b != e) return false;
+  double v = static_cast<double>(mantissa);  // exact: below 10^15 < 2^53
+  if (mantissa != 0) {
+    if (exponent < -22 || exponent > 22) return false;
+    v = exponent >= 0 ? v * kPow10[exponent] : v / kPow10[-exponent];
+  }
+  out = negative ? -v : v;
+  return true;
+}
+
 // Parses a finite number in place; NaN and infinities are refused because a
 // fit over them silently yields NaN parameters.
 Expected<double> parse_number(std::string_view text, Place at, std::string_view column) {
@@ -94,6 +145,7 @@ Expected<double> parse_number(std::string_view text, Place at, std::string_view 
   const char* b = text.data();
   const char* e = text.data() + text.size();
   if (!text.empty() && *b == '+') ++b;
+  if (b < e && *b != '+' && parse_simple_decimal(b, e, v)) return v;
   const auto [p, ec] = std::from_chars(b, e, v);
   if (text.empty() || ec != std::errc() || p != e) return tl::unexpected(bad_number(text, at, column));
   if (!std::isfinite(v))
@@ -345,8 +397,31 @@ struct XyzRow {
 };
 
 // The next sample of an xyz file: nullopt at its end, an error for a bad line.
+// A line of four plain numbers (every line of such a file), parsed in one
+// pass; false sends the line to the general path, which names what is wrong.
+bool plain_xyz_line(std::string_view line, XyzRow& r) {
+  const char* p = line.data();
+  const char* const e = p + line.size();
+  double v[4];
+  int n = 0;
+  while (true) {
+    while (p < e && is_blank(*p)) ++p;
+    if (p == e) break;
+    if (n == 4) return false;
+    const char* q = p;
+    while (q < e && !is_blank(*q)) ++q;
+    if (!parse_simple_decimal(p, q, v[n++])) return false;
+    p = q;
+  }
+  if (n != 4) return false;
+  r.t = v[0];
+  r.v = Eigen::Vector3d(v[1], v[2], v[3]);
+  return true;
+}
+
 Expected<std::optional<XyzRow>> next_xyz(core::TextLines& lines, const std::string& source) {
   while (const auto line = lines.next()) {
+    if (XyzRow r; plain_xyz_line(*line, r)) return std::optional<XyzRow>(r);
     if (blank_or_comment(*line, kXyzCommentMarks)) continue;
     std::array<std::string_view, 4> f;
     std::size_t n = 0, i = 0;

@@ -35,7 +35,15 @@ void use_huge_pages_for_the_heap() {
   const auto end = reinterpret_cast<std::uintptr_t>(::sbrk(0));
   if (end <= start || end - start > 2 * kPad) return;  // not the brk heap
   const std::uintptr_t aligned = (start + kHuge - 1) & ~(kHuge - 1);
-  if (aligned < end) ::madvise(reinterpret_cast<void*>(aligned), end - aligned, MADV_HUGEPAGE);
+  if (aligned >= end) return;
+  // The heap's first bytes up to the 2 MiB boundary cannot be a huge page:
+  // a block that is never freed (nor touched past its header, so it costs no
+  // memory) fills them, and the next allocations start at the boundary.
+  constexpr std::size_t kHeader = 2 * sizeof(std::size_t);
+  if (aligned - start > 2 * kHeader) {
+    [[maybe_unused]] static void* filler = std::malloc(aligned - start - 2 * kHeader);
+  }
+  ::madvise(reinterpret_cast<void*>(aligned), end - aligned, MADV_HUGEPAGE);
 #endif
 }
 

@@ -12,9 +12,11 @@
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
+#include "core/module.hpp"
 #include "core/process_lock.hpp"
 #include "core/read_file.hpp"
 #include "core/sha256.hpp"
+#include "core/shared_library.hpp"
 #include "core/text.hpp"
 #include "core/text_lines.hpp"
 #include "tests/support.hpp"
@@ -254,4 +256,41 @@ TEST(TextLines, FileBlocksGiveTheLinesMemoryGives) {
   EXPECT_FALSE(zero->next());
   ASSERT_TRUE(zero->error());
   EXPECT_EQ(zero->error()->message, "/dev/zero is larger than 1 MiB; this is not a file calbench reads");
+}
+
+// A system library opened when first needed (the store's SQLite and libpq) that is not there, or lacks a
+// function, is named with the package that brings it.
+TEST(SharedLibrary, AMissingLibraryOrFunctionIsNamedWithItsPackage) {
+  auto none = core::SharedLibrary::open("libcalbench-nowhere.so.7", "the test", "libcalbench-nowhere7");
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().message.rfind("the test needs libcalbench-nowhere.so.7, which cannot be loaded: ", 0), 0u)
+      << none.error().message;
+  EXPECT_NE(none.error().message.find("; on Debian: apt-get install libcalbench-nowhere7"), std::string::npos)
+      << none.error().message;
+  auto libc = core::SharedLibrary::open("libc.so.6", "the test", "libc6");
+  ASSERT_TRUE(libc) << libc.error().message;
+  int (*puts_fn)(const char*) = nullptr;
+  void (*nothing)() = nullptr;
+  libc->bind("puts", puts_fn);
+  EXPECT_NE(puts_fn, nullptr);
+  EXPECT_TRUE(libc->complete());
+  libc->bind("calbench_no_such_function", nothing);
+  libc->bind("calbench_nor_this", nothing);
+  auto incomplete = libc->complete();
+  ASSERT_FALSE(incomplete);
+  EXPECT_EQ(incomplete.error().message,
+            "the libc.so.6 loaded lacks calbench_no_such_function, calbench_nor_this; install Debian's libc6");
+}
+
+// Where a module is looked for: CALBENCH_MODULE_DIR alone when it is set, else beside the binary and in the build.
+TEST(Module, LookedForWhereTheEnvironmentSaysOrBesideTheBinaryThenInTheBuild) {
+  ::setenv("CALBENCH_MODULE_DIR", "/opt/elsewhere", 1);
+  EXPECT_EQ(core::module_paths("full"), std::vector<std::filesystem::path>{"/opt/elsewhere/libcalbench_full.so"});
+  ::unsetenv("CALBENCH_MODULE_DIR");
+  const auto paths = core::module_paths("full");
+  ASSERT_EQ(paths.size(), 2u);
+  EXPECT_EQ(paths[0].filename(), "libcalbench_full.so");
+  EXPECT_EQ(paths[0].parent_path().filename(), "calbench");
+  EXPECT_EQ(paths[0].parent_path().parent_path().filename(), "libexec");
+  EXPECT_EQ(paths[1].parent_path().filename(), "modules");
 }

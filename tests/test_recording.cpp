@@ -1,6 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <random>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "calib/recording.hpp"
 
@@ -155,4 +161,56 @@ TEST(Recording, SegmentsAreNamedByTheirRecording) {
   EXPECT_EQ(a->segment_name(a->rows[5]), "x_down");
   EXPECT_EQ(a->rows[5].segment, a->rows[2].segment);
   EXPECT_EQ(a->segment_names(), (std::vector<std::string>{"x_up", "x_down", "spin"}));
+}
+
+// Numbers of an xyz file are parsed by a fast path (at most 15 significant
+// digits, a power of ten within ±22) and otherwise by std::from_chars: every
+// number gives the double std::from_chars gives, bit for bit, in every spelling.
+TEST(Recording, XyzNumbersAreWhatFromCharsReads) {
+  std::mt19937_64 rng(25);
+  std::vector<std::string> tokens = {"0",
+                                     "-0",
+                                     "0.0",
+                                     "1",
+                                     "-1",
+                                     "+2.5",
+                                     ".5",
+                                     "5.",
+                                     "1e22",
+                                     "1e23",
+                                     "9007199254740993",
+                                     "123456789012345",
+                                     "1234567890123456",
+                                     "0.000000000000000000001",
+                                     "1e-22",
+                                     "1e-23",
+                                     "3.3108000e+04",
+                                     "2.9840000e-02",
+                                     "-3.3108000E+04",
+                                     "00012.500",
+                                     "1e+0",
+                                     "7e-0300"};
+  std::uniform_int_distribution<int> digits(1, 17), exponent(-30, 30), sign(0, 1);
+  for (int i = 0; i < 20000; ++i) {
+    std::string m;
+    const int n = digits(rng);
+    for (int d = 0; d < n; ++d) m += static_cast<char>('0' + rng() % 10);
+    const auto point = rng() % (m.size() + 1);
+    if (point < m.size()) m.insert(point, ".");
+    std::string t = (sign(rng) ? "-" : "") + m;
+    if (rng() % 2) t += (rng() % 2 ? "e" : "E") + std::to_string(exponent(rng));
+    tokens.push_back(t);
+  }
+  std::string text;
+  for (std::size_t i = 0; i < tokens.size(); ++i) text += "0.01 " + tokens[i] + " 1 2\n";
+  auto r = parse_xyz_columns(text, "acc.mat", std::nullopt, "");
+  ASSERT_TRUE(r) << r.error().message;
+  ASSERT_EQ(r->rows.size(), tokens.size());
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    const std::string& t = tokens[i];
+    const char* b = t.data() + (t[0] == '+');
+    double want = 0;
+    std::from_chars(b, t.data() + t.size(), want);
+    EXPECT_EQ(std::bit_cast<std::uint64_t>(r->rows[i].acc[0]), std::bit_cast<std::uint64_t>(want)) << t;
+  }
 }

@@ -10,8 +10,6 @@
 namespace calbench::bench {
 namespace {
 
-const double kPollS = table_poll_s();
-
 // `noise`: the standard deviation of the channels the capture is judged on.
 double capture_seconds(const CaptureSpec& c, double noise, const PlanAssumptions& a) {
   if (!c.target_sem_counts) return c.seconds;
@@ -25,10 +23,11 @@ double capture_seconds(const CaptureSpec& c, double noise, const PlanAssumptions
 // The ramp from the rate before, the hold counted in polls, and unless the
 // table keeps turning the ramp down and the rest at the end.
 double table_seconds(const Step& st, double from_dps, double rate_dps, bool keeps_turning, const PlanAssumptions& a) {
-  const double hold = std::ceil(st.settle.hold_s / kPollS - 1e-9) * kPollS + kPollS;
+  const double poll = table_poll_s();
+  const double hold = std::ceil(st.settle.hold_s / poll - 1e-9) * poll + poll;
   const double up = std::abs(rate_dps - from_dps) / a.table_accel_dps2;
   if (keeps_turning) return up + hold;
-  return up + hold + std::abs(rate_dps) / a.table_accel_dps2 + kTableRestHoldS + kPollS;
+  return up + hold + std::abs(rate_dps) / a.table_accel_dps2 + kTableRestHoldS + poll;
 }
 
 }  // namespace
