@@ -78,12 +78,22 @@ bool LinearTransitionCost::Evaluate(double const* const* parameters, double* res
   if (!with_jacobian) return true;
   Eigen::Matrix3d p = Eigen::Matrix3d::Identity(), dm[3], gb = Eigen::Matrix3d::Zero();
   for (auto& d : dm) d.setZero();
+  // The 3×3 products by hand: Eigen's generic assignment loops took a tenth of this pass.
+  const auto product = [](const Eigen::Matrix3d& x, const Eigen::Matrix3d& y, Eigen::Matrix3d& out) {
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) out(i, j) = x(i, 0) * y(0, j) + x(i, 1) * y(1, j) + x(i, 2) * y(2, j);
+  };
+  Eigen::Matrix3d pj, next;
   for (std::size_t k = steps.size(); k-- > 0;) {
     const Step& st = steps[k];
-    const Eigen::Matrix3d pj = p * st.jac;
-    for (int r = 0; r < 3; ++r) dm[r].noalias() += pj.col(r) * st.s;
-    gb += st.two_h * pj;
-    p = p * st.rot;
+    product(p, st.jac, pj);
+    for (int r = 0; r < 3; ++r)
+      for (int i = 0; i < 3; ++i)
+        for (int c = 0; c < 3; ++c) dm[r](i, c) += pj(i, r) * st.s[c];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) gb(i, j) += st.two_h * pj(i, j);
+    product(p, st.rot, next);
+    p = next;
   }
   if (jacobians[0]) {
     Eigen::Map<Eigen::Matrix<double, 3, 9, Eigen::RowMajor>> jm(jacobians[0]);
