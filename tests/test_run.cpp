@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 #include <chrono>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "bench/engine/engine.hpp"
@@ -368,4 +369,25 @@ TEST(Run, TheClosingLinesNameEachNodesNextStepAndAReportCommandThatWorks) {
   EXPECT_NE(test::read_file(s1 + ".report.html").find("<h1>Calibration report — session s1</h1>"), std::string::npos);
   auto md = test::run_calbench(fmt::format("report '{}' --markdown", out));
   EXPECT_EQ(md.out.rfind("# Calibration report — session s1\n", 0), 0u) << md.out.substr(0, 80);
+}
+
+// Issue 27, item 3: an adaptive capture restarts the node's stream per chunk, and its sequence with it; the
+// restart is not a loss. Simulated nodes lose nothing, so every `streams` event must say so.
+TEST(Run, StreamsOfNodesThatLoseNothingCountNoLostFrames) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(
+      fmt::format("run full-short --sim 2 --json --store none --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::istringstream in(r.out);
+  std::string line;
+  int events = 0;
+  while (std::getline(in, line)) {
+    const auto j = json::parse(line, nullptr, false);
+    if (j.is_discarded() || j.value("event", "") != "streams") continue;
+    ++events;
+    for (const auto& n : j["nodes"]) {
+      EXPECT_EQ(n["lost"], 0) << line;
+    }
+  }
+  EXPECT_GT(events, 20);
 }

@@ -90,6 +90,9 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   struct Stream {
     std::size_t frames = 0, lost = 0, in_window = 0;
     std::uint16_t last_seq = 0;
+    // An adaptive capture starts the stream again for every chunk, and its
+    // sequence from 0: the first frame of a chunk follows no frame of it.
+    bool chunk_started = false;
   };
   std::vector<Stream> streams(links.size());
   std::vector<std::string> serials(links.size());
@@ -111,7 +114,8 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     auto sink = [&](std::size_t node, const devices::nodes::Sample& smp) {
       if (node == 0) ++in_chunk;
       auto& st = streams[node];
-      if (st.frames > 0) st.lost += static_cast<std::uint16_t>(smp.seq - st.last_seq - 1);
+      if (st.chunk_started) st.lost += static_cast<std::uint16_t>(smp.seq - st.last_seq - 1);
+      st.chunk_started = true;
       st.last_seq = smp.seq;
       ++st.frames;
       ++st.in_window;
@@ -136,6 +140,7 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
       events(
           CaptureReading{segment, captured + static_cast<double>(in_chunk) / b.rate_hz(), 0, smp.raw, clock->now_s()});
     };
+    for (auto& st : streams) st.chunk_started = false;
     auto caps = devices::nodes::capture(links, o, sink, clock);
     for (std::size_t i = 0; i < caps.size(); ++i) {
       if (caps[i].error) return tl::unexpected(*caps[i].error);
