@@ -67,14 +67,16 @@ int report_error(const Error& e) {
 }
 
 // Fits and, where the user named methods, turns "could not fit" into an error.
-Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in) {
+// `warn`: the fit's warnings on stderr too (not where the printed comparison carries them).
+Expected<calib::NodeFit> fit(const FitArgs& args, LoadedInput& in, bool warn = true) {
   bool explicit_methods = false;
   auto methods = methods_of(args.methods, in.observations, explicit_methods);
   if (!methods) return tl::unexpected(methods.error());
   for (const auto& note : in.observations.notes)
     spdlog::warn("{}", note.rfind("warning: ", 0) == 0 ? note.substr(9) : note);
   auto nf = calib::fit_node(in.observations, in.references.node, *methods);
-  for (const auto& w : nf.warnings) spdlog::warn("{}", w);
+  if (warn)
+    for (const auto& w : nf.warnings) spdlog::warn("{}", w);
   for (const auto& n : nf.notes) spdlog::info("{}", n);
   for (const auto& m : nf.methods) {
     if (explicit_methods && !m.fitted_any())
@@ -195,7 +197,8 @@ Runner add_compare_command(CLI::App& app) {
   return [args] {
     auto in = load_input(args->input);
     if (!in) return report_error(in.error());
-    auto nf = fit(*args, *in);
+    // The comparison text ends with the warnings; --json carries them and says them on stderr too.
+    auto nf = fit(*args, *in, args->json);
     if (!nf) return report_error(nf.error());
     if (args->json)
       std::cout << to_json(calib::make_comparison(*nf, &in->observations)).dump(2) << "\n";

@@ -113,7 +113,8 @@ NodeFit fit_node(const Observations& obs, const NodeInfo& node, const std::vecto
   }
   for (const auto& m : nf.methods)
     for (const auto* o : {&m.accel, &m.gyro}) {
-      if (!o->fit) continue;
+      // The datasheet's S and O are not fitted: they are the baseline that is expected to be off.
+      if (!o->fit || m.method.kind == MethodSpec::Kind::datasheet) continue;
       const bool accel = o == &m.accel;
       const double bound = accel ? kSaneAccelResidualG : kSaneGyroResidualDps;
       if (o->fit->residuals.rms > bound)

@@ -350,6 +350,30 @@ TEST(Hardening, ATimeJumpInARotationIsRefusedAndInAStaticSegmentWarned) {
   EXPECT_NE(w.err.find("; its duration is not trusted"), std::string::npos) << w.err;
 }
 
+// Issue 27, item 6: the datasheet's S and O are not fitted, so they draw no warning on a good node; a
+// warning of a method that fits is said once in compare's text (its last lines), not also on stderr.
+TEST(Hardening, OnlyMethodsThatFitAreWarnedAndCompareSaysItOnce) {
+  const auto good = run_calbench(fmt::format("compare {} --refs {}", kRec, kRefs));
+  ASSERT_EQ(good.exit_code, 0) << good.err;
+  EXPECT_EQ((good.out + good.err).find("the fit leaves"), std::string::npos) << good.out << good.err;
+  const auto fitted = run_calbench(fmt::format("compare {} --refs {} --json", kRec, kRefs));
+  ASSERT_EQ(fitted.exit_code, 0) << fitted.err;
+  EXPECT_EQ(json::parse(fitted.out).value("warnings", json::array()).size(), 0u) << fitted.out.substr(0, 300);
+
+  test::TempDir tmp;
+  std::string refs = test::read_file(test::source_dir() / kRefs);
+  refs = replaced(refs, "spin_x_p200: {rate_dps: [200, 0, 0]}", "spin_x_p200: {rate_dps: [700, 0, 0]}");
+  refs = replaced(refs, "spin_x_m200: {rate_dps: [-200, -0, -0]}", "spin_x_m200: {rate_dps: [-700, -0, -0]}");
+  const auto bad = tmp.path() / "r.yaml";
+  test::write_file(bad, refs);
+  const auto r = run_calbench(fmt::format("compare {} --refs {} --method linear", kRec, q(bad)));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("the fit leaves"), std::string::npos) << r.err;
+  const auto at = r.out.find("warning: linear gyroscope: the fit leaves ");
+  EXPECT_NE(at, std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("warning: linear gyroscope: the fit leaves ", at + 1), std::string::npos) << r.out;
+}
+
 TEST(Hardening, AFitBeyondASaneResidualIsWarnedInCompareAndTheComparison) {
   test::TempDir tmp;
   // rate_dps references ten times what was spun: plausible for a gyroscope, but no calibration fits them.
