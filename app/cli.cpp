@@ -1,9 +1,11 @@
+#include <fmt/ranges.h>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <iostream>
 #include <map>
+#include <optional>
 
 #include "app/commands.hpp"
 #include "core/did_you_mean.hpp"
@@ -27,6 +29,47 @@ int run_guarded(const std::string& command, const Runner& runner) {
   }
   return kInternalErrorExit;
 }
+
+namespace {
+
+// A mistyped option or sub-command of `cmd`, answered with the nearest one
+// (CLI11 would say "The following arguments were not expected" or "A
+// subcommand is required"). argv[from…] are cmd's arguments; `path` names it.
+std::optional<std::string> mistyped(CLI::App& cmd, int argc, char** argv, int from, const std::string& path) {
+  std::vector<std::string> options, subcommands;
+  for (const auto* o : cmd.get_options())
+    for (const auto& n : o->get_lnames()) options.push_back("--" + n);
+  options.emplace_back("--help");
+  for (const auto* sub : cmd.get_subcommands({})) subcommands.push_back(sub->get_name());
+  for (int i = from; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--") break;
+    if (std::find(subcommands.begin(), subcommands.end(), a) != subcommands.end())
+      return mistyped(*cmd.get_subcommand(a), argc, argv, i + 1, path + " " + a);
+    if (a.rfind("--", 0) == 0) {
+      const std::string name = a.substr(0, a.find('='));
+      if (std::find(options.begin(), options.end(), name) != options.end()) continue;
+      // An option cut short is the likeliest slip, then the nearest by spelling.
+      std::optional<std::string> near;
+      int prefixed = 0;
+      for (const auto& o : options)
+        if (o.rfind(name, 0) == 0 && ++prefixed) near = o;
+      if (prefixed != 1) near = core::nearest_name(name, options);
+      return fmt::format("`{}` has no option {}{}; `{} --help` lists them", path, name,
+                         near ? fmt::format(" — did you mean {}?", *near) : "", path);
+    }
+    // A word where only a sub-command can stand.
+    if (!subcommands.empty() && cmd.get_require_subcommand_min() > 0 && a[0] != '-' && i == from) {
+      const auto near = core::nearest_name(a, subcommands);
+      return fmt::format("`{}` has no '{}'{}; it is one of: {}", path, a,
+                         near ? fmt::format(" — did you mean `{} {}`?", path, *near) : "",
+                         fmt::join(subcommands, ", "));
+    }
+  }
+  return std::nullopt;
+}
+
+}  // namespace
 
 int run_cli(int argc, char** argv) {
   // Messages for the technician go to stderr; stdout carries results only.
@@ -82,6 +125,11 @@ int run_cli(int argc, char** argv) {
   std::map<std::string, Runner> runners;
   for (const auto& [name, add] : kCommands)
     if (named ? first == name : first != "--version") runners[name] = add(app);
+  if (named)
+    if (auto slip = mistyped(*app.get_subcommand(first), argc, argv, 2, "calbench " + first)) {
+      spdlog::error("{}", *slip);
+      return 2;
+    }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -303,8 +303,29 @@ TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(r.err,
             "error: there is no command 'reprot' — did you mean `calbench report`?; `calbench --help` lists them\n");
+  // Two letters swapped are one slip (issue 27: `rnu` got no suggestion).
+  r = run_calbench("rnu quick");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err, "error: there is no command 'rnu' — did you mean `calbench run`?; `calbench --help` lists them\n");
   r = run_calbench("frobnicate");
   EXPECT_EQ(r.err, "error: there is no command 'frobnicate'; `calbench --help` lists them\n");
+  // A mistyped option or sub-command is answered the same way (CLI11 said "The following arguments were not
+  // expected" and "A subcommand is required").
+  r = run_calbench("run --sims 2");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err,
+            "error: `calbench run` has no option --sims — did you mean --sim?; `calbench run --help` lists them\n");
+  r = run_calbench("read inclinometr");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err,
+            "error: `calbench read` has no 'inclinometr' — did you mean `calbench read inclinometer`?; it is one of: "
+            "inclinometer, turntable, chamber\n");
+  r = run_calbench("read inclinometer --prof witmotion-wt901c-485 --port tcp://127.0.0.1:9");
+  EXPECT_EQ(r.err,
+            "error: `calbench read inclinometer` has no option --prof — did you mean --profile?; `calbench read "
+            "inclinometer --help` lists them\n");
+  r = run_calbench("run --s 1");
+  EXPECT_EQ(r.err, "error: `calbench run` has no option --s; `calbench run --help` lists them\n");
   r = run_calbench("run papr");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(
