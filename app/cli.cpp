@@ -35,8 +35,10 @@ namespace {
 // A mistyped option or sub-command of `cmd`, answered with the nearest one
 // (CLI11 would say "The following arguments were not expected" or "A
 // subcommand is required"). argv[from…] are cmd's arguments; `path` names it.
-std::optional<std::string> mistyped(CLI::App& cmd, int argc, char** argv, int from, const std::string& path) {
-  std::vector<std::string> options, subcommands;
+std::optional<std::string> mistyped(CLI::App& cmd, int argc, char** argv, int from, const std::string& path,
+                                    std::vector<std::string> options = {}) {
+  // A sub-command also takes the options of the commands above it (given after it, they fall through).
+  std::vector<std::string> subcommands;
   for (const auto* o : cmd.get_options())
     for (const auto& n : o->get_lnames()) options.push_back("--" + n);
   options.emplace_back("--help");
@@ -45,7 +47,7 @@ std::optional<std::string> mistyped(CLI::App& cmd, int argc, char** argv, int fr
     const std::string a = argv[i];
     if (a == "--") break;
     if (std::find(subcommands.begin(), subcommands.end(), a) != subcommands.end())
-      return mistyped(*cmd.get_subcommand(a), argc, argv, i + 1, path + " " + a);
+      return mistyped(*cmd.get_subcommand(a), argc, argv, i + 1, path + " " + a, options);
     if (a.rfind("--", 0) == 0) {
       const std::string name = a.substr(0, a.find('='));
       if (std::find(options.begin(), options.end(), name) != options.end()) continue;
