@@ -127,6 +127,8 @@ Runner add_apply_command(CLI::App& app) {
                                                                       : nlohmann::json(nullptr)}}
                        .dump()
                 << "\n";
+    else if (!is_stdout(target))
+      std::cerr << fmt::format("wrote {} ({} rows)\n", target, rec->rows.size());
     return 0;
   };
 }

@@ -80,19 +80,20 @@ Runner add_export_command(CLI::App& app) {
       "every node, `calbench_fleet[]`, `calbench_fleet_count` and `calbench_fleet_find(serial)`. "
       "Formats: docs/calibration-file.md.");
   return [a] {
+    // A format or symbol that cannot be used is a command line refused: exit 2, as for CLI11's own checks.
     auto format = calib::parse_export_format(a->format);
     if (!format) {
       spdlog::error("{}", format.error().message);
-      return 1;
+      return 2;
     }
     if (!a->symbol.empty()) {
       if (*format != calib::ExportFormat::c_header) {
         spdlog::error("--symbol names the C header's symbol: give it with --format c-header");
-        return 1;
+        return 2;
       }
       if (const auto bad = calib::c_symbol_problem(a->symbol); !bad.empty()) {
         spdlog::error("--symbol {} cannot be a C symbol: {}", a->symbol, bad);
-        return 1;
+        return 2;
       }
     }
     const std::string target = a->out.empty() ? "-" : a->out;

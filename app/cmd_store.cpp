@@ -252,9 +252,9 @@ Runner add_calibration_command(CLI::App& app) {
     }
     // What was asked is checked before the store is opened.
     auto format = calib::parse_export_format(a->format);
-    if (!format) {
+    if (!format) {  // a command line refused, as export's
       spdlog::error("{}", format.error().message);
-      return 1;
+      return 2;
     }
     if (a->json && (a->out.empty() || is_stdout(a->out))) {
       spdlog::error("--json says what was written: give -o FILE (the calibration itself goes to standard output)");

@@ -63,6 +63,9 @@ TEST(Cli, ApplyWritesOneRowPerInputRowInOrder) {
   const auto csv = out.path() / "cal.csv";
   auto r = run_calbench("apply '" + cal.string() + "' " + kRec + " -o '" + csv.string() + "'");
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Says what it wrote, as export does (issue 27: `apply -o F` printed nothing).
+  EXPECT_EQ(r.err.rfind("wrote " + csv.string() + " (", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find(" rows)\n"), std::string::npos) << r.err;
   const std::string text = test::read_file(csv);
   std::istringstream in(text);
   std::string header;

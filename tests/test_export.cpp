@@ -92,6 +92,13 @@ TEST(Export, EditedExportsAreRefused) {
                   csv.string()));
   auto bad = test::run_calbench(fmt::format("export '{}' --format toml", cal.string()));
   EXPECT_EQ(bad.err, "error: unknown export format 'toml' (json, yaml, csv, c-header)\n");
+  EXPECT_EQ(bad.exit_code, 2);  // a command line refused (issue 27: `--format c_header` exited 1)
+  bad = test::run_calbench(fmt::format("export '{}' --format c_header", cal.string()));
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_EQ(bad.err, "error: unknown export format 'c_header' (json, yaml, csv, c-header)\n");
+  bad = test::run_calbench("calibration SIM0001 --format c_header --store none");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_EQ(bad.err, "error: unknown export format 'c_header' (json, yaml, csv, c-header)\n");
   auto missing = test::run_calbench(fmt::format("export '{}'", (tmp.path() / "none.json").string()));
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.err.find((tmp.path() / "none.json").string()), std::string::npos) << missing.err;

@@ -354,12 +354,12 @@ TEST(NodeCalibration, ExportErrorsNameWhatIsWrong) {
   test::TempDir tmp;
   const auto node = (session() / "SIM0001.calib.json").string();
   auto r = test::run_calbench(fmt::format("export '{}' --format c-header --symbol 9lives", node));
-  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(r.err, "error: --symbol 9lives cannot be a C symbol: it starts with a digit\n");
   r = test::run_calbench(fmt::format("export '{}' --format c-header --symbol 'a-b'", node));
   EXPECT_EQ(r.err, "error: --symbol a-b cannot be a C symbol: C symbols are letters, digits and '_'\n");
   r = test::run_calbench(fmt::format("export '{}' --format yaml --symbol abc", node));
-  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(r.err, "error: --symbol names the C header's symbol: give it with --format c-header\n");
   r = test::run_calbench(fmt::format("export '{}'", tmp.path().string()));
   EXPECT_EQ(r.exit_code, 1);
