@@ -11,6 +11,7 @@
 
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/data_files.hpp"
+#include "bench/engine/needs.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "core/atomic_file.hpp"
@@ -31,8 +32,9 @@ bool BenchCheck::ready() const {
 
 namespace {
 
-// The procedure's text, found like `run` finds it.
-std::vector<std::string> procedure_check(const std::string& name_or_path) {
+// The procedure's text, found like `run` finds it: its mistakes, and the
+// procedure when it has none (to check what it needs of the bench).
+std::vector<std::string> procedure_check(const std::string& name_or_path, std::optional<Procedure>& parsed) {
   fs::path path = name_or_path;
   if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
     auto found = find_data_file(DataKind::procedures, name_or_path);
@@ -41,7 +43,10 @@ std::vector<std::string> procedure_check(const std::string& name_or_path) {
   }
   auto text = core::read_text_file(path);
   if (!text) return {fmt::format("no procedure '{}': {}", name_or_path, text.error().message)};
-  return procedure_mistakes(*text, path.string());
+  auto mistakes = procedure_mistakes(*text, path.string());
+  if (mistakes.empty())
+    if (auto p = parse_procedure(*text, path.string())) parsed = std::move(*p);
+  return mistakes;
 }
 
 std::string not_answering(const Error& e) {
@@ -109,7 +114,8 @@ ProbeLine probe_chamber(const ChamberConfig& c, std::chrono::milliseconds timeou
 
 BenchCheck check_bench(const BenchCheckRequest& request) {
   BenchCheck out;
-  if (!request.procedure.empty()) out.mistakes = procedure_check(request.procedure);
+  std::optional<Procedure> procedure;
+  if (!request.procedure.empty()) out.mistakes = procedure_check(request.procedure, procedure);
   auto text = core::read_text_file(request.bench_file);
   if (!text) {
     out.mistakes.push_back(fmt::format("no bench file '{}': {}", request.bench_file, text.error().message));
@@ -123,6 +129,10 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
     out.mistakes.push_back(file.error().message);
     return out;
   }
+  // Every rule `run` applies before anything moves (engine/needs.hpp).
+  if (procedure)
+    for (auto& need : procedure_needs(*procedure, file->chamber ? &file->chamber->limits : nullptr))
+      out.mistakes.push_back(std::move(need));
   // Each port once, under its lock: a running calbench keeps its bench. An
   // instrument on a port another calbench holds is named busy, not probed.
   struct Probe {

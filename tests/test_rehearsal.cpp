@@ -278,6 +278,67 @@ TEST(Chamber, ASoakOnABenchWithoutAChamberIsRefusedBeforeAnythingMoves) {
   EXPECT_FALSE(fs::exists(tmp.path() / "s" / "captures" / "z_up"));
 }
 
+// Issue 27, item 1: `check` applies every rule `run` applies before anything moves (engine/needs.hpp), so it
+// gives no green light that run takes back: a soak without a chamber, a soak or ramp outside its range.
+TEST(Chamber, CheckRefusesWhatRunWouldRefuse) {
+  test::TempDir tmp;
+  Simulator sim;
+  test::write_file(tmp.path() / "plain.yaml", sim.bench_yaml("nodes: {simulated: 2}\n"));
+  test::write_file(tmp.path() / "chamber.yaml", sim.bench_with_chamber_yaml("nodes: {simulated: 2}\n"));
+  test::write_file(tmp.path() / "soak.yaml", soak_procedure(600));
+  std::string hot = soak_procedure(600);
+  hot.replace(hot.find("set_point_c: 50"), 15, "set_point_c: 80");
+  test::write_file(tmp.path() / "hot.yaml", hot);
+  const auto check = [&](const char* procedure, const char* bench) {
+    return test::run_calbench(fmt::format("check '{}' --bench '{}' --json", (tmp.path() / procedure).string(),
+                                          (tmp.path() / bench).string()));
+  };
+  auto r = check("soak.yaml", "plain.yaml");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  auto j = json::parse(r.out);
+  EXPECT_EQ(j["ready"], false);
+  ASSERT_EQ(j["mistakes"].size(), 1u) << r.out;
+  EXPECT_EQ(j["mistakes"][0],
+            "procedure 'soak-then-pose' soaks a thermal chamber (step 'warm', line 3), but this bench has none: add "
+            "`chamber:` to the bench file (docs/bench-file.md)");
+  r = check("hot.yaml", "chamber.yaml");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  j = json::parse(r.out);
+  ASSERT_EQ(j["mistakes"].size(), 1u) << r.out;
+  EXPECT_EQ(j["mistakes"][0],
+            "procedure 'soak-then-pose' step 'warm' (line 3) soaks at 80 °C, outside the 0..60 °C the bench allows its "
+            "chamber");
+  // run refuses the same, with the same words.
+  auto run =
+      test::run_calbench(fmt::format("run '{}' --bench '{}' --yes --out '{}'", (tmp.path() / "hot.yaml").string(),
+                                     (tmp.path() / "chamber.yaml").string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("soaks at 80 °C, outside the 0..60 °C the bench allows its chamber"), std::string::npos)
+      << run.err;
+  // And a procedure it can run is ready.
+  r = check("soak.yaml", "chamber.yaml");
+  EXPECT_EQ(r.exit_code, 0) << r.out << r.err;
+}
+
+// A ramp needs a chamber too (it was not checked: a run would have reached the ramp and found none).
+TEST(Chamber, ARampOnABenchWithoutAChamberIsRefusedBeforeAnythingMoves) {
+  test::TempDir tmp;
+  const auto bench = tmp.path() / "bench.yaml";
+  test::write_file(tmp.path() / "ramp.yaml", R"(procedure: ramp-only
+steps:
+  - ramp: {name: warm, gravity: [0, 0, 1], from_c: 20, to_c: 30, rate_c_per_min: 1, every_s: 60}
+)");
+  Simulator sim;
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 1}\n"));
+  auto r = test::run_calbench(fmt::format("run '{}' --bench '{}' --yes --out '{}'", (tmp.path() / "ramp.yaml").string(),
+                                          bench.string(), (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("error: procedure 'ramp-only' ramps a thermal chamber (step 'warm', line 3), but this bench has "
+                       "none"),
+            std::string::npos)
+      << r.err;
+}
+
 TEST(Chamber, ReadSetAndStopFromTheCommandLine) {
   Simulator sim;
   const std::string at =

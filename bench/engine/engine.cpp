@@ -10,6 +10,7 @@
 #include <type_traits>
 
 #include "bench/engine/measurements.hpp"
+#include "bench/engine/needs.hpp"
 #include "bench/engine/plan.hpp"
 #include "bench/engine/progress.hpp"
 #include "bench/node_identity.hpp"
@@ -594,24 +595,11 @@ Expected<StepDone> run_step(const StepRun& run) {
       run.step.kind);
 }
 
-// What a procedure needs of the bench before anything moves: a chamber for a soak.
+// What a procedure needs of the bench before anything moves (needs.hpp, which `check` applies too).
 std::optional<std::string> needs_of(const Procedure& p, Bench& b) {
-  for (const auto& st : p.steps)
-    if (const auto* sk = std::get_if<SoakStep>(&st.kind)) {
-      Chamber* chamber = b.chamber();
-      if (!chamber)
-        return fmt::format(
-            "procedure '{}' soaks a thermal chamber (step '{}', line {}), but this bench has none: add `chamber:` "
-            "to the bench file (docs/bench-file.md)",
-            p.name, st.name, st.line);
-      const auto& lim = chamber->limits();
-      if (sk->set_point_c < lim.min_c || sk->set_point_c > lim.max_c)
-        return fmt::format(
-            "procedure '{}' step '{}' (line {}) soaks at {} °C, outside the {}..{} °C the bench allows "
-            "its chamber",
-            p.name, st.name, st.line, sk->set_point_c, lim.min_c, lim.max_c);
-    }
-  return std::nullopt;
+  const auto needs = procedure_needs(p, b.chamber() ? &b.chamber()->limits() : nullptr);
+  if (needs.empty()) return std::nullopt;
+  return needs.front();
 }
 
 // The soak a resumed run is within: the last soak before step `next` when it
