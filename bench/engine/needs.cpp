@@ -29,10 +29,11 @@ std::vector<std::string> procedure_needs(const Procedure& p, const devices::Cham
     }
     for (const double c : set_points)
       if (c < chamber->min_c || c > chamber->max_c)
-        out.push_back(fmt::format("procedure '{}' step '{}' (line {}) {} at {} °C, outside the {}..{} °C the bench "
-                                  "allows its chamber",
-                                  p.name, st.name, st.line, what == std::string("soaks") ? "soaks" : "ramps through",
-                                  c, chamber->min_c, chamber->max_c));
+        out.push_back(
+            fmt::format("procedure '{}' step '{}' (line {}) {} at {} °C, outside the {}..{} °C the bench "
+                        "allows its chamber",
+                        p.name, st.name, st.line, what == std::string("soaks") ? "soaks" : "ramps through", c,
+                        chamber->min_c, chamber->max_c));
   }
   return out;
 }
