@@ -55,6 +55,17 @@ std::string replaced(std::string text, const std::string& what, const std::strin
   return text;
 }
 
+// The fixture's references with rate_dps 3.5 times what was spun about x: plausible for a gyroscope, but no
+// calibration fits them. Written into `dir`; its path.
+fs::path unfittable_rate_refs(const fs::path& dir) {
+  std::string refs = test::read_file(test::source_dir() / kRefs);
+  refs = replaced(refs, "spin_x_p200: {rate_dps: [200, 0, 0]}", "spin_x_p200: {rate_dps: [700, 0, 0]}");
+  refs = replaced(refs, "spin_x_m200: {rate_dps: [-200, -0, -0]}", "spin_x_m200: {rate_dps: [-700, -0, -0]}");
+  const auto bad = dir / "r.yaml";
+  test::write_file(bad, refs);
+  return bad;
+}
+
 // A folder with SIM0001's linear calibration and comparison.
 fs::path fitted(const test::TempDir& tmp) {
   const auto cal = tmp.path() / "cal";
@@ -361,11 +372,7 @@ TEST(Hardening, OnlyMethodsThatFitAreWarnedAndCompareSaysItOnce) {
   EXPECT_EQ(json::parse(fitted.out).value("warnings", json::array()).size(), 0u) << fitted.out.substr(0, 300);
 
   test::TempDir tmp;
-  std::string refs = test::read_file(test::source_dir() / kRefs);
-  refs = replaced(refs, "spin_x_p200: {rate_dps: [200, 0, 0]}", "spin_x_p200: {rate_dps: [700, 0, 0]}");
-  refs = replaced(refs, "spin_x_m200: {rate_dps: [-200, -0, -0]}", "spin_x_m200: {rate_dps: [-700, -0, -0]}");
-  const auto bad = tmp.path() / "r.yaml";
-  test::write_file(bad, refs);
+  const auto bad = unfittable_rate_refs(tmp.path());
   const auto r = run_calbench(fmt::format("compare {} --refs {} --method linear", kRec, q(bad)));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.find("the fit leaves"), std::string::npos) << r.err;
@@ -376,12 +383,7 @@ TEST(Hardening, OnlyMethodsThatFitAreWarnedAndCompareSaysItOnce) {
 
 TEST(Hardening, AFitBeyondASaneResidualIsWarnedInCompareAndTheComparison) {
   test::TempDir tmp;
-  // rate_dps references ten times what was spun: plausible for a gyroscope, but no calibration fits them.
-  std::string refs = test::read_file(test::source_dir() / kRefs);
-  refs = replaced(refs, "spin_x_p200: {rate_dps: [200, 0, 0]}", "spin_x_p200: {rate_dps: [700, 0, 0]}");
-  refs = replaced(refs, "spin_x_m200: {rate_dps: [-200, -0, -0]}", "spin_x_m200: {rate_dps: [-700, -0, -0]}");
-  const auto bad = tmp.path() / "r.yaml";
-  test::write_file(bad, refs);
+  const auto bad = unfittable_rate_refs(tmp.path());
   const auto r = run_calbench(fmt::format("compare {} --refs {} --method linear --json", kRec, q(bad)));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("warning: linear gyroscope: the fit leaves "), std::string::npos) << r.err;
