@@ -131,13 +131,16 @@ class ModbusTurntable : public Turntable {
 };
 
 // What only a simulated world has: noise streams restarted per step (so a
-// resumed run repeats exactly), a clock that resumes where the journal left
-// it, and the truth the nodes felt. A real bench has none (nullptr).
+// resumed run repeats exactly), a clock and a turntable that resume where the
+// journal left them, and the truth the nodes felt. A real bench has none (nullptr).
 class SimulationHooks {
  public:
   virtual ~SimulationHooks() = default;
   virtual void begin_step(std::size_t index) = 0;
-  virtual void resume_at(double clock_s) = 0;
+  // The world as the last finished step left it: the clock at `clock_s`; the
+  // table at the rate last commanded (`table_turning`, the step before kept
+  // it turning into the next) or at rest.
+  virtual void resume_at(double clock_s, bool table_turning) = 0;
   // What the nodes truly feel now: acc_g and rate_dps in node axes.
   virtual StepTruth truth_now() const = 0;
 };

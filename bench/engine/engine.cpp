@@ -177,8 +177,11 @@ devices::SettleOptions rate_settle(const Step& st, const StopFlag& stop = {}) {
   return so;
 }
 
-// Stops the table and waits until it rests: every step starts from rest, so a
-// resumed run meets the same world as an uninterrupted one.
+// Stops the table and waits until it rests. Every step starts from rest except
+// a spin after a spin on the same mounting (table_keeps_turning), which starts
+// from the rate the spin before left; a resumed run that starts with such a
+// spin finds the simulated table at that rate again (SimulationHooks::resume_at),
+// so it meets the same world as an uninterrupted one.
 Expected<void> stop_table(Bench& b, const Step& st) {
   if (auto r = b.turntable().stop(); !r) return r;
   devices::SettleOptions so = rate_settle(st);
@@ -622,6 +625,21 @@ std::optional<SoakStep> soak_to_redo(const Procedure& p, std::size_t next, const
 
 }  // namespace
 
+// The table rate the last finished step left turning into the first step not
+// done (a spin after a spin on one mounting), if it did.
+std::optional<double> rate_left_turning(const Procedure& p, const std::set<std::string>& done) {
+  std::optional<std::size_t> before;
+  for (std::size_t i = 0; i < p.steps.size(); ++i) {
+    if (!done.count(p.steps[i].name)) {
+      if (!before || !table_keeps_turning(p, *before)) return std::nullopt;
+      return table_motion(std::get<SpinStep>(p.steps[*before].kind).rate_dps).table_rate;
+    }
+    before = i;
+    if (i + 1 < p.steps.size() && std::holds_alternative<CaptureStep>(p.steps[i + 1].kind)) ++i;  // its capture
+  }
+  return std::nullopt;
+}
+
 Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, const EventSink& events,
                                    const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
                                    const RunOptions& options);
@@ -664,11 +682,15 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
                                    const std::function<bool()>& stop_requested, const std::function<bool()>& abort_now,
                                    const RunOptions& options) {
   const auto done = s.completed_steps();
-  // Resume where the last finished step left the clock (simulated benches).
+  // Resume where the last finished step left the world (simulated benches):
+  // its clock, and the table turning if it kept it turning into the next spin.
   if (auto* sim = b.simulation())
     for (auto it = s.steps().rbegin(); it != s.steps().rend(); ++it)
       if (it->clock_s) {
-        sim->resume_at(*it->clock_s);
+        const auto turning = rate_left_turning(p, done);
+        if (turning)
+          if (auto r = b.turntable().set_rate(*turning); !r) return r;
+        sim->resume_at(*it->clock_s, turning.has_value());
         break;
       }
   std::vector<std::string> serials;

@@ -125,8 +125,9 @@ StepTruth SimBench::truth_now() const {
   return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps(), chamber_sim->node_c()};
 }
 
-void SimBench::resume_at(double clock_s) {
+void SimBench::resume_at(double clock_s, bool table_turning) {
   virtual_clock->advance(clock_s - virtual_clock->now_s());
+  if (table_turning) turntable_sim->reach_target();
 }
 
 void SimBench::set_world(const Eigen::Vector3d& gravity, const Eigen::Vector3d& spin_axis) {

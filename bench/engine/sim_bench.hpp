@@ -52,7 +52,7 @@ class SimBench : public Bench, public SimulationHooks {
   }
   SimulationHooks* simulation() override { return this; }
   void begin_step(std::size_t index) override;
-  void resume_at(double clock_s) override;
+  void resume_at(double clock_s, bool table_turning) override;
   StepTruth truth_now() const override;
 
   std::shared_ptr<core::VirtualClock> virtual_clock;

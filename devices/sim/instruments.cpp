@@ -117,7 +117,8 @@ void SimTurntable::advance(double now) {
   const double max_step = profile_.simulation.max_accel_dps2 * dt;
   const double before = rate_dps_;
   const double diff = target_dps_ - rate_dps_;
-  rate_dps_ += std::clamp(diff, -max_step, max_step);
+  // The target itself once within reach (rate + (target - rate) need not be target exactly).
+  rate_dps_ = std::abs(diff) <= max_step ? target_dps_ : rate_dps_ + std::clamp(diff, -max_step, max_step);
   position_deg_ += 0.5 * (before + rate_dps_) * dt;
 }
 
@@ -131,6 +132,13 @@ double SimTurntable::true_position_deg() {
   std::lock_guard lock(mutex_);
   advance(clock_->now_s());
   return position_deg_;
+}
+
+void SimTurntable::reach_target() {
+  std::lock_guard lock(mutex_);
+  advance(clock_->now_s());
+  rate_dps_ = target_dps_;
+  refresh(clock_->now_s());
 }
 
 void SimTurntable::raise_alarm(int code) {

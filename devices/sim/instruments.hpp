@@ -78,6 +78,9 @@ class SimTurntable : public SimDevice {
   double true_rate_dps();
   double true_position_deg();
   void raise_alarm(int code);
+  // At the commanded rate now, as a resumed run finds the table its last
+  // step left turning (the command repeated, the approach already made).
+  void reach_target();
 
  protected:
   void refresh(double now) override;
