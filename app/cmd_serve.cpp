@@ -17,12 +17,32 @@ Runner add_serve_command(CLI::App& app) {
   cmd->add_option("--bench", a->bench_file,
                   "bench file (docs/bench-file.md) the Start page offers first (a run may name another); without it, "
                   "the simulated bench");
+  cmd->add_option("--benches", a->benches,
+                  "a folder whose bench files and procedure files a run from the page may name (repeatable); the "
+                  "page may name no other file but --bench and the built-in procedures")
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--bind", a->bind, "HOST:PORT to listen on; port 0 takes a free one")->default_val("127.0.0.1:8470");
   cmd->add_option("--sessions", a->sessions, "the folder new sessions go to and the page lists")
       ->default_val("sessions");
   cmd->add_option("--token", a->token,
                   "required on every request (needed to listen on a non-loopback address); `auto` makes one and "
                   "prints it once");
+  auto& l = a->limits;
+  cmd->add_option("--max-streams", l.max_streams, "open event streams (live pages) in all; beyond it 503")
+      ->default_val(l.max_streams)
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--max-streams-per-peer", l.max_streams_per_peer, "open event streams from one address")
+      ->default_val(l.max_streams_per_peer)
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--max-connections-per-peer", l.max_connections_per_peer,
+                  "connections from one address; beyond it a new one is closed at once")
+      ->default_val(l.max_connections_per_peer)
+      ->check(CLI::Range(4, 1000000));
+  cmd->add_option("--header-timeout", l.header_timeout_s,
+                  "seconds a request's headers (and, after them, its body) may take to arrive; a slower "
+                  "connection is cut")
+      ->default_val(l.header_timeout_s)
+      ->check(CLI::Range(0.1, 3600.0));
   cmd->add_flag("--json", a->json, "print the address as one JSON line ({\"url\", \"port\"}) for programs");
   add_store_options(cmd, a->store, true);
   cmd->footer(

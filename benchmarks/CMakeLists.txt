@@ -26,7 +26,7 @@ target_link_libraries(bench_store PRIVATE calbench_store fmt::fmt benchmark::ben
 # The station page's cost per event: published, streamed to open pages.
 add_executable(bench_station bench_station.cpp)
 calbench_target_defaults(bench_station)
-target_link_libraries(bench_station PRIVATE calbench_serve benchmark::benchmark)
+target_link_libraries(bench_station PRIVATE calbench_serve benchmark::benchmark PkgConfig::HTTPLIB)
 
 # The station's cost end to end: a real-time rehearsal run with 8 simulated
 # nodes, by `calbench run` and from `calbench serve` (minutes: not in CI's smoke pass).

@@ -3,6 +3,7 @@
 // An Error names what kind of thing went wrong and carries a message that is
 // meant for the technician: it names the file, line, segment or field and,
 // where there is one, the fix.
+#include <optional>
 #include <string>
 #include <tl/expected.hpp>
 #include <utility>
@@ -27,8 +28,16 @@ enum class ErrorKind {
 const char* to_string(ErrorKind kind);
 
 struct Error {
+  Error() = default;
+  Error(ErrorKind k, std::string m, std::optional<std::string> u = std::nullopt)
+      : kind(k), message(std::move(m)), unquoted(std::move(u)) {}
+
   ErrorKind kind = ErrorKind::invalid_input;
   std::string message;
+  // Set where `message` may quote the text of a file the user named (a field,
+  // a value): the same error without it — the file, the line and what is
+  // wrong — for whoever may not read that file (the station's page).
+  std::optional<std::string> unquoted;
 };
 
 template <typename T>

@@ -72,9 +72,10 @@ Expected<void> check_utf8_file(std::string_view text, const std::string& source)
   if (!bad) return {};
   const std::size_t line_start = text.rfind('\n', *bad == 0 ? 0 : *bad - 1);
   const std::size_t column = *bad - (line_start == std::string_view::npos || *bad == 0 ? 0 : line_start + 1) + 1;
-  return fail(ErrorKind::invalid_input,
-              fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file as UTF-8", source,
-                          line_of(text, *bad), static_cast<unsigned char>(text[*bad]), column));
+  return tl::unexpected(Error{ErrorKind::invalid_input,
+                              fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {}); save the file as UTF-8",
+                                          source, line_of(text, *bad), static_cast<unsigned char>(text[*bad]), column),
+                              fmt::format("{}: line {} is not UTF-8 text", source, line_of(text, *bad))});
 }
 
 std::string quote(std::string_view text, std::size_t max_chars) {

@@ -8,17 +8,26 @@
 namespace calbench::core {
 
 void YamlFields::fail(const YAML::Node& n, const std::string& what) const {
-  throw YamlFieldError{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what)};
+  throw YamlFieldError{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what),
+                       fmt::format("{}: line {} is wrong (its text is not shown here; `calbench check` names the "
+                                   "mistake)",
+                                   source, n.Mark().line + 1)};
+}
+
+void YamlFields::fail(const YAML::Node& n, const std::string& what, const std::string& plain) const {
+  throw YamlFieldError{fmt::format("{}:{}: {}", source, n.Mark().line + 1, what),
+                       fmt::format("{}: line {}: {}", source, n.Mark().line + 1, plain)};
 }
 
 void YamlFields::only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const {
-  if (!map.IsMap()) fail(map, what + " must be a map");
+  if (!map.IsMap()) fail(map, what + " must be a map", what + " must be a map");
   for (const auto& kv : map) {
     const auto k = kv.first.as<std::string>();
     if (!allowed.count(k)) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(kv.first, fmt::format("unknown field {} in {} (allowed: {})", quote(k), what, list));
+      fail(kv.first, fmt::format("unknown field {} in {} (allowed: {})", quote(k), what, list),
+           fmt::format("not a field of {} (allowed: {})", what, list));
     }
   }
 }
@@ -33,13 +42,13 @@ double YamlFields::number(const YAML::Node& n, const std::string& field) const {
     if (used != s.size() || !std::isfinite(v)) throw std::invalid_argument(s);
     return v;
   } catch (const std::exception&) {
-    fail(n, fmt::format("{} must be a number, not {}", field, quote(s)));
+    fail(n, fmt::format("{} must be a number, not {}", field, quote(s)), field + " must be a number");
   }
 }
 
 double YamlFields::positive(const YAML::Node& n, const std::string& field) const {
   const double v = number(n, field);
-  if (!(v > 0)) fail(n, field + " must be positive");
+  if (!(v > 0)) fail(n, field + " must be positive", field + " must be positive");
   return v;
 }
 
@@ -58,7 +67,7 @@ double YamlFields::ratio(const YAML::Node& n, const std::string& field) const {
 }
 
 std::string YamlFields::text(const YAML::Node& n, const std::string& field) const {
-  if (!n || !n.IsScalar() || n.Scalar().empty()) fail(n, field + " must be text");
+  if (!n || !n.IsScalar() || n.Scalar().empty()) fail(n, field + " must be text", field + " must be text");
   return n.Scalar();
 }
 
@@ -67,7 +76,7 @@ int YamlFields::axis(const YAML::Node& n, const std::string& field) const {
   if (a == "x") return 0;
   if (a == "y") return 1;
   if (a == "z") return 2;
-  fail(n, fmt::format("{} must be x, y or z, not {}", field, quote(a)));
+  fail(n, fmt::format("{} must be x, y or z, not {}", field, quote(a)), field + " must be x, y or z");
 }
 
 namespace {
@@ -80,32 +89,40 @@ double YamlFields::in_range(const YAML::Node& n, const std::string& field, doubl
                             const char* unit) const {
   const double v = number(n, field);
   if (v < lo || v > hi)
-    fail(n, fmt::format("{} must be from {:.6g} to {}, not {:.6g}", field, lo, with_unit(hi, unit), v));
+    fail(n, fmt::format("{} must be from {:.6g} to {}, not {:.6g}", field, lo, with_unit(hi, unit), v),
+         fmt::format("{} must be from {:.6g} to {}", field, lo, with_unit(hi, unit)));
   return v;
 }
 
 double YamlFields::positive_up_to(const YAML::Node& n, const std::string& field, double hi, const char* unit) const {
   const double v = number(n, field);
   if (!(v > 0) || v > hi)
-    fail(n, fmt::format("{} must be above 0 and at most {}, not {:.6g}", field, with_unit(hi, unit), v));
+    fail(n, fmt::format("{} must be above 0 and at most {}, not {:.6g}", field, with_unit(hi, unit), v),
+         fmt::format("{} must be above 0 and at most {}", field, with_unit(hi, unit)));
   return v;
 }
 
 long long YamlFields::whole(const YAML::Node& n, const std::string& field, long long lo, long long hi) const {
   const double v = number(n, field);
   if (v < static_cast<double>(lo) || v > static_cast<double>(hi) || std::floor(v) != v)
-    fail(n, fmt::format("{} must be a whole number from {} to {}, not {:.6g}", field, lo, hi, v));
+    fail(n, fmt::format("{} must be a whole number from {} to {}, not {:.6g}", field, lo, hi, v),
+         fmt::format("{} must be a whole number from {} to {}", field, lo, hi));
   return static_cast<long long>(v);
 }
 
+// yaml-cpp's messages are its own, but a conversion's may carry a key; the
+// unquoted forms leave them out.
 Error yaml_error(const YAML::Exception& e, const std::string& source) {
   if (dynamic_cast<const YAML::DeepRecursion*>(&e))
     return Error{ErrorKind::invalid_input,
-                 fmt::format("{}:{}: nested too deeply to be a file calbench reads", source, e.mark.line + 1)};
+                 fmt::format("{}:{}: nested too deeply to be a file calbench reads", source, e.mark.line + 1),
+                 fmt::format("{}: line {}: nested too deeply to be a file calbench reads", source, e.mark.line + 1)};
   if (e.mark.is_null())
-    return Error{ErrorKind::invalid_input, fmt::format("{}: not a file calbench reads: {}", source, clip(e.msg, 120))};
+    return Error{ErrorKind::invalid_input, fmt::format("{}: not a file calbench reads: {}", source, clip(e.msg, 120)),
+                 fmt::format("{}: not a file calbench reads", source)};
   return Error{ErrorKind::invalid_input,
-               fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, clip(e.msg, 120))};
+               fmt::format("{}:{}: not valid YAML: {}", source, e.mark.line + 1, clip(e.msg, 120)),
+               fmt::format("{}: line {} is not valid YAML", source, e.mark.line + 1)};
 }
 
 }  // namespace calbench::core

@@ -16,6 +16,8 @@ namespace calbench::core {
 
 struct YamlFieldError {
   std::string message;  // "file:line: what is wrong"
+  // The same without a byte of the file: "file: line N: what is wrong" (Error::unquoted).
+  std::string unquoted;
 };
 
 struct YamlFields {
@@ -42,7 +44,10 @@ struct YamlFields {
     }
   }
 
+  // `what` may quote the file; the error's unquoted form then says only which
+  // line is wrong. `plain` is `what` without a byte of the file, where there is one.
   [[noreturn]] void fail(const YAML::Node& n, const std::string& what) const;
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& what, const std::string& plain) const;
   // A map whose keys must come from `allowed` (named in the message when not).
   void only(const YAML::Node& map, const std::set<std::string>& allowed, const std::string& what) const;
   // A finite number; integers may be hexadecimal (0x3D), as vendor maps write them.
@@ -76,7 +81,7 @@ auto parse_yaml_file(const std::string& text, const std::string& source, Parse&&
   try {
     return parse(fields, YAML::Load(text));
   } catch (const YamlFieldError& e) {
-    return fail(ErrorKind::invalid_input, e.message);
+    return tl::unexpected(Error{ErrorKind::invalid_input, e.message, e.unquoted});
   } catch (const YAML::Exception& e) {
     return tl::unexpected(yaml_error(e, source));
   }

@@ -37,6 +37,17 @@ void EventHub::publish(const nlohmann::json& event) {
     if (recent_.size() > kRecentEvents) recent_.erase(recent_.begin(), recent_.begin() + kRecentEvents / 2);
   }
   cv_.notify_all();
+  notify();
+}
+
+void EventHub::on_publish(std::function<void()> listener) {
+  std::lock_guard lock(listener_m_);
+  listener_ = std::move(listener);
+}
+
+void EventHub::notify() {
+  std::lock_guard lock(listener_m_);
+  if (listener_) listener_();
 }
 
 void EventHub::start_run() {
@@ -74,6 +85,7 @@ void EventHub::close() {
     closed_ = true;
   }
   cv_.notify_all();
+  notify();
 }
 
 bool EventHub::closed() const {

@@ -8,6 +8,7 @@
 // size of its steps, not of its readings.
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -33,6 +34,9 @@ class EventHub {
   std::vector<NumberedEvent> after(std::uint64_t after, int wait_ms);
   // Wakes every waiting connection so it can see the server is stopping.
   void close();
+  // Called after each publish and on close (on the publisher's thread, the hub unlocked):
+  // how an event loop learns there is something to send.
+  void on_publish(std::function<void()> listener);
   bool closed() const;
 
  private:
@@ -43,6 +47,9 @@ class EventHub {
   std::map<std::string, NumberedEvent> latest_;  // per reading kind and node: the last one
   std::vector<NumberedEvent> recent_;            // every event of the last few seconds, for live connections
   bool closed_ = false;
+  std::mutex listener_m_;
+  std::function<void()> listener_;
+  void notify();
 };
 
 // A reading (live, replaced by the next), not an event of the run's story.

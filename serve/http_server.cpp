@@ -1,13 +1,11 @@
 #include "serve/http_server.hpp"
 
 #include <fmt/format.h>
-#include <httplib.h>
-// httplib.h brings <resolv.h>, whose `_res` macro breaks Eigen's headers (a parameter of that name).
-#undef _res
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <chrono>
+#include <set>
 
 #include "bench/data_files.hpp"
 #include "bench/engine/plan.hpp"
@@ -27,54 +25,58 @@ using nlohmann::json;
 
 namespace {
 
-void send_json(httplib::Response& res, const json& body, int status = 200) {
-  res.status = status;
-  res.set_content(body.dump(), "application/json");
+HttpReply send_json(const json& body, int status = 200) {
+  return json_reply(status, body.dump());
 }
 
-void send_error(httplib::Response& res, int status, const std::string& message) {
-  send_json(res, {{"error", message}}, status);
+HttpReply send_error(int status, const std::string& message) {
+  return error_reply(status, message);
 }
 
-// A session's folder, or a path inside it: refused (the reply sent, nullopt
-// returned) unless `name` is a session's name and the path resolves inside
-// the sessions folder, links followed.
-std::optional<fs::path> session_path(httplib::Response& res, const fs::path& sessions, const std::string& name,
-                                     const std::string& inside = "") {
-  if (!is_session_name(name)) {
-    send_error(res, 404, fmt::format("no session '{}'", name));
-    return std::nullopt;
-  }
+// A session's folder, or a path inside it: the refusal unless `name` is a
+// session's name and the path resolves inside the sessions folder, links followed.
+Expected<fs::path> session_path(const fs::path& sessions, const std::string& name, const std::string& inside,
+                                int& status) {
+  status = 404;
+  if (!is_session_name(name)) return fail(ErrorKind::invalid_input, fmt::format("no session '{}'", name));
   auto path = resolve_inside(sessions, inside.empty() ? name : name + "/" + inside);
   if (!path) {
-    send_error(res, inside.empty() ? 404 : 403,
-               inside.empty() ? fmt::format("no session '{}'", name) : path.error().message);
-    return std::nullopt;
+    if (!inside.empty()) status = 403;
+    return fail(ErrorKind::invalid_input, inside.empty() ? fmt::format("no session '{}'", name) : path.error().message);
   }
+  std::error_code ec;
+  if (!fs::is_directory(sessions / name, ec))
+    return fail(ErrorKind::invalid_input, fmt::format("no session '{}'", name));
   return *path;
 }
 
 // The store the Nodes page reads, or the reply saying why there is none:
 // 404 when it is off, 503 when it cannot be opened.
-std::optional<bench::OpenedStore> store_for_page(httplib::Response& res, const bench::StoreOptions& o) {
+Expected<bench::OpenedStore> store_for_page(const bench::StoreOptions& o, int& status) {
   auto opened = bench::open_store_required(o);
   if (!opened) {
-    send_error(res, opened.error().kind == ErrorKind::invalid_input ? 404 : 503, opened.error().message);
-    return std::nullopt;
+    status = opened.error().kind == ErrorKind::invalid_input ? 404 : 503;
+    return tl::unexpected(opened.error());
   }
   return std::move(*opened);
 }
 
-std::string cookie_value(const std::string& cookies, const std::string& name) {
-  std::size_t at = 0;
-  while (at < cookies.size()) {
-    const auto end = std::min(cookies.find(';', at), cookies.size());
-    auto part = cookies.substr(at, end - at);
-    part.erase(0, part.find_first_not_of(' '));
-    if (part.rfind(name + "=", 0) == 0) return part.substr(name.size() + 1);
-    at = end + 1;
+// A store's address as the page may see it: a password in it left out.
+std::string without_password(const std::string& uri) {
+  std::string out = uri;
+  // postgresql://user:secret@host/db
+  const auto scheme = out.find("://");
+  const auto at = out.find('@', scheme == std::string::npos ? 0 : scheme + 3);
+  if (scheme != std::string::npos && at != std::string::npos) {
+    const auto colon = out.find(':', scheme + 3);
+    if (colon != std::string::npos && colon < at) out.replace(colon + 1, at - colon - 1, "***");
   }
-  return "";
+  // key=value form: password=secret
+  for (std::size_t p = out.find("password="); p != std::string::npos; p = out.find("password=", p + 1)) {
+    const auto end = std::min(out.find_first_of(" &", p), out.size());
+    out.replace(p + 9, end - p - 9, "***");
+  }
+  return out;
 }
 
 // The sessions folder's sessions, newest first: each with its state and outcome.
@@ -121,7 +123,7 @@ json list_sessions(const fs::path& root, const json& station) {
   return out;
 }
 
-Expected<json> body_of(const httplib::Request& req) {
+Expected<json> body_of(const HttpRequest& req) {
   try {
     auto j = json::parse(req.body);
     if (!j.is_object()) return fail(ErrorKind::invalid_input, "the request body is not a JSON object");
@@ -129,6 +131,18 @@ Expected<json> body_of(const httplib::Request& req) {
   } catch (const json::exception& e) {
     return fail(ErrorKind::invalid_input, fmt::format("the request body is not JSON: {}", e.what()));
   }
+}
+
+// "/a/b/c" -> {"a", "b", "c"}
+std::vector<std::string> segments(const std::string& path) {
+  std::vector<std::string> out;
+  std::size_t at = 1;
+  while (at <= path.size()) {
+    const auto end = std::min(path.find('/', at), path.size());
+    out.push_back(path.substr(at, end - at));
+    at = end + 1;
+  }
+  return out;
 }
 
 }  // namespace
@@ -143,141 +157,101 @@ std::optional<std::string> ServeOptions::validate() const {
   if (token)
     for (unsigned char c : *token)
       if (!std::isalnum(c) && c != '-' && c != '_') return "--token: letters, digits, - and _ only";
+  if (auto bad = limits.validate()) return "the server's limits: " + *bad;
   return station.validate();
 }
 
+// The station's answers. Each route is answered on the loop when it waits for
+// nothing, else by a worker (event_loop_server.hpp).
 struct HttpServer::Routes {
-  httplib::Server http;
-};
+  HttpServer& self;
+  std::unique_ptr<EventLoopServer> server;
 
-Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& options) {
-  if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
-  std::unique_ptr<HttpServer> s(new HttpServer());
-  s->options_ = options;
-  s->page_token_ = options.token ? *options.token : random_token();
-  s->station_ = std::make_unique<Station>(options.station, s->hub_);
-  s->routes_ = std::make_unique<Routes>();
-  auto& http = s->routes_->http;
-  HttpServer* self = s.get();
-  // Each event stream holds a worker while it is open: room for many tabs.
-  http.new_task_queue = [] { return new httplib::ThreadPool(32); };
-  http.set_keep_alive_timeout(2);
-  http.set_payload_max_length(64 * 1024);
-  http.set_default_headers({{"Content-Security-Policy", content_security_policy()},
-                            {"X-Content-Type-Options", "nosniff"},
-                            {"Referrer-Policy", "no-referrer"},
-                            {"X-Frame-Options", "DENY"},
-                            {"Cache-Control", "no-store"}});
-
-  http.set_pre_routing_handler([self](const httplib::Request& req, httplib::Response& res) {
-    const auto& o = self->options_;
-    const auto host = req.get_header_value("Host");
-    if (!host_is_ours(host, o.bind, self->port_)) {
-      send_error(res, 403,
-                 fmt::format("this station answers to {} only", BindAddress{o.bind.host, self->port_}.to_string()));
-      return httplib::Server::HandlerResponse::Handled;
-    }
+  std::optional<HttpReply> admit(const HttpRequest& req, std::vector<std::pair<std::string, std::string>>& extra) {
+    const auto& o = self.options_;
+    const auto host = req.header("host");
+    if (!host_is_ours(host, o.bind, self.port_))
+      return send_error(
+          403, fmt::format("this station answers to {} only", BindAddress{o.bind.host, self.port_}.to_string()));
     if (o.token) {
-      std::string given = req.has_param("token") ? req.get_param_value("token") : "";
-      const auto auth = req.get_header_value("Authorization");
+      std::string given = req.param("token");
+      const auto auth = req.header("authorization");
       if (given.empty() && auth.rfind("Bearer ", 0) == 0) given = auth.substr(7);
-      if (given.empty()) given = cookie_value(req.get_header_value("Cookie"), "calbench_token");
-      if (!same_secret(given, *o.token)) {
-        send_error(res, 401, "this station needs its token: open the address `calbench serve` printed");
-        return httplib::Server::HandlerResponse::Handled;
-      }
-      if (req.has_param("token"))
-        res.set_header("Set-Cookie", fmt::format("calbench_token={}; HttpOnly; SameSite=Strict; Path=/", *o.token));
+      if (given.empty() && req.cookies.count("calbench_token")) given = req.cookies.at("calbench_token");
+      if (!same_secret(given, *o.token))
+        return send_error(401, "this station needs its token: open the address `calbench serve` printed");
+      if (req.has("token"))
+        extra.push_back({"Set-Cookie", fmt::format("calbench_token={}; HttpOnly; SameSite=Strict; Path=/", *o.token)});
     }
     if (req.method != "GET" && req.method != "HEAD") {
-      if (req.method != "POST") {
-        send_error(res, 405, "only GET and POST");
-        return httplib::Server::HandlerResponse::Handled;
-      }
-      if (!origin_is_ours(req.get_header_value("Origin"), host)) {
-        send_error(res, 403, "a change must come from this station's own page (its Origin)");
-        return httplib::Server::HandlerResponse::Handled;
-      }
-      if (!same_secret(req.get_header_value("X-Calbench-Token"), self->page_token_)) {
-        send_error(res, 403, "a change must carry the page's token");
-        return httplib::Server::HandlerResponse::Handled;
-      }
+      if (req.method != "POST") return send_error(405, "only GET and POST");
+      if (!origin_is_ours(req.header("origin"), host))
+        return send_error(403, "a change must come from this station's own page (its Origin)");
+      if (!same_secret(req.header("x-calbench-token"), self.page_token_))
+        return send_error(403, "a change must carry the page's token");
     }
-    return httplib::Server::HandlerResponse::Unhandled;
-  });
+    return std::nullopt;
+  }
 
-  http.Get("/", [self](const httplib::Request&, httplib::Response& res) {
-    res.set_content(station_page(self->page_token_), "text/html; charset=utf-8");
-  });
-  http.Get("/favicon.ico", [](const httplib::Request&, httplib::Response& res) { res.status = 204; });
-  http.Get("/app.js", [](const httplib::Request&, httplib::Response& res) {
-    res.set_content(station_script(), "text/javascript; charset=utf-8");
-  });
-  http.Get("/app.css", [](const httplib::Request&, httplib::Response& res) {
-    res.set_content(station_style(), "text/css; charset=utf-8");
-  });
-  http.Get("/api/state",
-           [self](const httplib::Request&, httplib::Response& res) { send_json(res, self->station_->state()); });
-  http.Get("/api/procedures", [](const httplib::Request&, httplib::Response& res) {
-    send_json(res, {{"procedures", bench::list_data(bench::DataKind::procedures)}});
-  });
-  http.Get("/api/plan", [self](const httplib::Request& req, httplib::Response& res) {
-    bench::RunRequest r;
-    r.procedure = req.get_param_value("procedure");
+  static Answering answering(const HttpRequest& req) {
+    static const std::set<std::string> at_once = {"/",          "/favicon.ico", "/app.js",
+                                                  "/app.css",   "/api/state",   "/api/procedures",
+                                                  "/api/files", "/api/answer",  "/api/stop"};
+    if (req.path == "/api/events") return Answering::as_a_stream;
+    return at_once.count(req.path) ? Answering::on_the_loop : Answering::by_a_worker;
+  }
+
+  HttpReply answer(const HttpRequest& req) {
+    const auto seg = segments(req.path);
+    if (req.method == "POST") return post(req);
+    if (req.path == "/") return HttpReply{200, "text/html; charset=utf-8", station_page(self.page_token_), {}};
+    if (req.path == "/favicon.ico") return HttpReply{204, "", "", {}};
+    if (req.path == "/app.js") return HttpReply{200, "text/javascript; charset=utf-8", station_script(), {}};
+    if (req.path == "/app.css") return HttpReply{200, "text/css; charset=utf-8", station_style(), {}};
+    if (req.path == "/api/state") {
+      auto state = self.station_->state();
+      const auto c = server->counters();
+      state["streams"] = {{"open", c.streams}, {"max", self.options_.limits.max_streams}};
+      return send_json(state);
+    }
+    if (req.path == "/api/procedures")
+      return send_json({{"procedures", bench::list_data(bench::DataKind::procedures)}});
+    if (req.path == "/api/files") return send_json(self.station_->allowed().listing());
+    if (req.path == "/api/plan") return plan(req);
+    if (req.path == "/api/sessions")
+      return send_json({{"sessions", list_sessions(self.options_.station.sessions, self.station_->state())}});
+    if (seg.size() == 4 && seg[0] == "api" && seg[1] == "sessions" && seg[3] == "files") return session_files(seg[2]);
+    if (seg.size() == 3 && seg[0] == "sessions" && seg[2] == "report") return report(seg[1]);
+    if (seg.size() >= 4 && seg[0] == "sessions" && seg[2] == "files") {
+      std::string rel = seg[3];
+      for (std::size_t i = 4; i < seg.size(); ++i) rel += "/" + seg[i];
+      return session_file(seg[1], rel);
+    }
+    if (seg.size() == 4 && seg[0] == "sessions" && seg[2] == "export") return session_export(req, seg[1], seg[3]);
+    if (req.path == "/api/nodes") return node_history(req);
+    if (seg.size() == 4 && seg[0] == "api" && seg[1] == "nodes" && seg[3] == "export") return node_export(req, seg[2]);
+    return send_error(404, "no such page");
+  }
+
+  HttpReply plan(const HttpRequest& req) {
+    int nodes = 4;
+    try {
+      if (req.has("nodes")) nodes = std::stoi(req.param("nodes"));
+    } catch (const std::exception&) {
+      return send_error(400, "nodes is not a number");
+    }
     // `bench` given, even empty (the simulated bench), is the page's choice; absent, the station's own.
-    r.bench_file = req.has_param("bench") ? req.get_param_value("bench") : self->options_.station.bench_file;
-    try {
-      r.nodes = req.has_param("nodes") ? std::stoi(req.get_param_value("nodes")) : 4;
-    } catch (const std::exception&) {
-      return send_error(res, 400, "nodes is not a number");
-    }
-    auto proc = bench::load_procedure(r.procedure);
-    if (!proc) return send_error(res, 400, proc.error().message);
-    auto assumptions = bench::plan_assumptions(r);
-    if (!assumptions) return send_error(res, 400, assumptions.error().message);
-    const auto plan = bench::plan_procedure(proc->first, *assumptions);
-    send_json(res, {{"procedure", proc->first.name},
-                    {"steps", plan.steps.size()},
-                    {"bench_s", plan.bench_s},
-                    {"placements", plan.placements},
-                    {"nodes", assumptions->nodes},
-                    {"per_node_s", plan.bench_s / assumptions->nodes}});
-  });
+    auto p =
+        self.station_->plan(req.param("procedure"),
+                            req.has("bench") ? std::optional<std::string>(req.param("bench")) : std::nullopt, nodes);
+    if (!p) return send_error(400, p.error().message);
+    return send_json(*p);
+  }
 
-  http.Get("/api/events", [self](const httplib::Request& req, httplib::Response& res) {
-    std::uint64_t last = 0;
-    try {
-      if (req.has_header("Last-Event-ID")) last = std::stoull(req.get_header_value("Last-Event-ID"));
-    } catch (const std::exception&) {
-    }
-    auto cursor = std::make_shared<std::uint64_t>(last);
-    auto first = std::make_shared<bool>(true);
-    res.set_chunked_content_provider("text/event-stream", [self, cursor, first](std::size_t, httplib::DataSink& sink) {
-      if (self->hub_.closed()) {
-        sink.done();
-        return true;
-      }
-      std::string out;
-      if (*first) out = "retry: 1000\n\n";  // a dropped connection comes back within a second
-      *first = false;
-      const auto events = self->hub_.after(*cursor, 1000);
-      for (const auto& e : events) {
-        out += fmt::format("id: {}\ndata: {}\n\n", e.id, e.data);
-        *cursor = std::max(*cursor, e.id);
-      }
-      if (out.empty()) out = ": idle\n\n";  // finds a closed connection
-      return sink.write(out.data(), out.size());
-    });
-  });
-
-  http.Get("/api/sessions", [self](const httplib::Request&, httplib::Response& res) {
-    send_json(res, {{"sessions", list_sessions(self->options_.station.sessions, self->station_->state())}});
-  });
-  http.Get(R"(/api/sessions/([^/]+)/files)", [self](const httplib::Request& req, httplib::Response& res) {
-    const std::string name = req.matches[1];
-    const auto dir = session_path(res, self->options_.station.sessions, name);
-    if (!dir) return;
-    if (!fs::is_directory(*dir)) return send_error(res, 404, fmt::format("no session '{}'", name));
+  HttpReply session_files(const std::string& name) {
+    int status = 404;
+    const auto dir = session_path(self.options_.station.sessions, name, "", status);
+    if (!dir) return send_error(status, dir.error().message);
     json files = json::array();
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(*dir, ec))
@@ -288,168 +262,183 @@ Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& opt
         if (text) files.push_back({{"name", f}, {"bytes", text->size()}, {"sha256", core::sha256_hex(*text)}});
       }
     std::sort(files.begin(), files.end(), [](const json& a, const json& b) { return a["name"] < b["name"]; });
-    send_json(res, {{"session", name}, {"files", files}});
-  });
-  http.Get(R"(/sessions/([^/]+)/report)", [self](const httplib::Request& req, httplib::Response& res) {
-    const auto dir = session_path(res, self->options_.station.sessions, req.matches[1]);
-    if (!dir) return;
+    return send_json({{"session", name}, {"files", files}});
+  }
+
+  HttpReply report(const std::string& name) {
+    int status = 404;
+    const auto dir = session_path(self.options_.station.sessions, name, "", status);
+    if (!dir) return send_error(status, dir.error().message);
     auto in = bench::load_report_input(*dir);
-    if (!in) return send_error(res, 404, in.error().message);
+    if (!in)
+      return send_error(404, fmt::format("session '{}' has no report yet: {}", name,
+                                         in.error().unquoted.value_or("it has not finished")));
     auto report = reports::build_report_checked(*in, {});
-    if (!report) return send_error(res, 500, report.error().message);
-    const auto html = reports::render_html(*report);
+    if (!report) return send_error(500, report.error().message);
+    HttpReply r{200, "text/html; charset=utf-8", reports::render_html(*report), {}};
     // The report's one inline style block is allowed by its hash, nothing else.
-    const auto a = html.find("<style>"), b = html.find("</style>");
-    if (a != std::string::npos && b != std::string::npos) {
-      res.headers.erase("Content-Security-Policy");  // the default one would still forbid it
-      res.set_header("Content-Security-Policy", content_security_policy(html.substr(a + 7, b - a - 7)));
-    }
-    res.set_content(html, "text/html; charset=utf-8");
-  });
-  http.Get(R"(/sessions/([^/]+)/files/(.+))", [self](const httplib::Request& req, httplib::Response& res) {
-    const std::string name = req.matches[1], rel = req.matches[2];
-    const auto path = session_path(res, self->options_.station.sessions, name, rel);
-    if (!path) return;
-    if (!fs::is_regular_file(*path)) return send_error(res, 404, fmt::format("no file '{}' in {}", rel, name));
+    const auto a = r.body.find("<style>"), b = r.body.find("</style>");
+    if (a != std::string::npos && b != std::string::npos)
+      r.headers.push_back({"Content-Security-Policy", content_security_policy(r.body.substr(a + 7, b - a - 7))});
+    return r;
+  }
+
+  HttpReply session_file(const std::string& name, const std::string& rel) {
+    int status = 404;
+    const auto path = session_path(self.options_.station.sessions, name, rel, status);
+    if (!path) return send_error(status, path.error().message);
+    if (!fs::is_regular_file(*path)) return send_error(404, fmt::format("no file '{}' in {}", rel, name));
     auto text = core::read_text_file(*path);
-    if (!text) return send_error(res, 500, text.error().message);
-    res.set_header("Content-Disposition", fmt::format("attachment; filename=\"{}\"", path->filename().string()));
-    res.set_content(*text, path->extension() == ".json" ? "application/json" : "application/octet-stream");
-  });
-  http.Get(R"(/sessions/([^/]+)/export/([^/]+))", [self](const httplib::Request& req, httplib::Response& res) {
-    const std::string name = req.matches[1], serial = req.matches[2];
-    auto format = calib::parse_export_format(req.has_param("format") ? req.get_param_value("format") : "json");
-    if (!format) return send_error(res, 400, format.error().message);
-    const auto path = session_path(res, self->options_.station.sessions, name, serial + ".calib.json");
-    if (!path) return;
-    if (!fs::is_regular_file(*path)) return send_error(res, 404, fmt::format("no calibration of '{}'", serial));
+    if (!text) return send_error(500, fmt::format("'{}' in {} cannot be read", rel, name));
+    return HttpReply{200,
+                     path->extension() == ".json" ? "application/json" : "application/octet-stream",
+                     std::move(*text),
+                     {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", path->filename().string())}}};
+  }
+
+  HttpReply session_export(const HttpRequest& req, const std::string& name, const std::string& serial) {
+    auto format = calib::parse_export_format(req.has("format") ? req.param("format") : "json");
+    if (!format) return send_error(400, format.error().message);
+    int status = 404;
+    const auto path = session_path(self.options_.station.sessions, name, serial + ".calib.json", status);
+    if (!path) return send_error(status, path.error().message);
+    if (!fs::is_regular_file(*path)) return send_error(404, fmt::format("no calibration of '{}'", serial));
     auto text = core::read_text_file(*path);
-    if (!text) return send_error(res, 500, text.error().message);
+    if (!text) return send_error(500, text.error().message);
     auto file = calib::read_calibration(*text, path->string());
-    if (!file) return send_error(res, 500, file.error().message);
+    if (!file) return send_error(500, file.error().message);
     const char* ext = *format == calib::ExportFormat::c_header ? ".h"
                       : *format == calib::ExportFormat::yaml   ? ".yaml"
                       : *format == calib::ExportFormat::csv    ? ".csv"
                                                                : ".json";
-    res.set_header("Content-Disposition", fmt::format("attachment; filename=\"{}{}\"", serial, ext));
-    res.set_content(calib::export_calibration(*file, *format), "application/octet-stream");
-  });
-  http.Get("/api/nodes", [self](const httplib::Request& req, httplib::Response& res) {
-    const auto serial = req.get_param_value("serial");
-    if (serial.empty()) return send_error(res, 400, "give a serial");
-    auto opened = store_for_page(res, self->options_.station.store);
-    if (!opened) return;
+    return HttpReply{200,
+                     "application/octet-stream",
+                     calib::export_calibration(*file, *format),
+                     {{"Content-Disposition", fmt::format("attachment; filename=\"{}{}\"", serial, ext)}}};
+  }
+
+  HttpReply node_history(const HttpRequest& req) {
+    const auto serial = req.param("serial");
+    if (serial.empty()) return send_error(400, "give a serial");
+    int status = 404;
+    auto opened = store_for_page(self.options_.station.store, status);
+    if (!opened) return send_error(status, opened.error().message);
     auto history = opened->store->history(serial);
-    if (!history) return send_error(res, 500, history.error().message);
+    if (!history) return send_error(500, history.error().message);
     // The same record writer as `calbench history --json`, and the store it came from.
     json answer = bench::history_json(serial, *history);
-    answer["store"] = opened->uri;
-    send_json(res, answer);
-  });
-  http.Get(R"(/api/nodes/([^/]+)/export)", [self](const httplib::Request& req, httplib::Response& res) {
-    const std::string serial = req.matches[1];
-    auto format = calib::parse_export_format(req.has_param("format") ? req.get_param_value("format") : "json");
-    if (!format) return send_error(res, 400, format.error().message);
-    auto opened = store_for_page(res, self->options_.station.store);
-    if (!opened) return;
+    answer["store"] = without_password(opened->uri);
+    return send_json(answer);
+  }
+
+  HttpReply node_export(const HttpRequest& req, const std::string& serial) {
+    auto format = calib::parse_export_format(req.has("format") ? req.param("format") : "json");
+    if (!format) return send_error(400, format.error().message);
+    int status = 404;
+    auto opened = store_for_page(self.options_.station.store, status);
+    if (!opened) return send_error(status, opened.error().message);
     // The current calibration: the newest record not withdrawn, its node file.
     auto current = opened->store->calibration_at(serial, "9999-12-31T23:59:59Z", "recommended");
-    if (!current) return send_error(res, 500, current.error().message);
+    if (!current) return send_error(500, current.error().message);
     if (*current && !(*current)->files.empty()) {
       const auto& f = (*current)->files.front();
       auto file = calib::read_calibration(f.content, f.name);
-      if (!file) return send_error(res, 500, file.error().message);
-      res.set_header("Content-Disposition", fmt::format("attachment; filename=\"{}\"", f.name));
-      return res.set_content(calib::export_calibration(*file, *format), "application/octet-stream");
+      if (!file) return send_error(500, file.error().message);
+      return HttpReply{200,
+                       "application/octet-stream",
+                       calib::export_calibration(*file, *format),
+                       {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", f.name)}}};
     }
-    send_error(res, 404, fmt::format("no current calibration of {} in the store", serial));
-  });
+    return send_error(404, fmt::format("no current calibration of {} in the store", serial));
+  }
 
-  http.Post("/api/start", [self](const httplib::Request& req, httplib::Response& res) {
-    auto body = body_of(req);
-    if (!body) return send_error(res, 400, body.error().message);
-    StartRequest r;
-    try {
-      r.procedure = body->value("procedure", r.procedure);
-      r.use_bench_file = body->contains("bench");
-      r.bench_file = body->value("bench", r.bench_file);
-      r.nodes = body->value("nodes", r.nodes);
-      r.seed = body->value("seed", r.seed);
-      r.operator_name = body->value("operator", r.operator_name);
-    } catch (const json::exception& e) {
-      return send_error(res, 400, fmt::format("a field has the wrong type: {}", e.what()));
+  HttpReply post(const HttpRequest& req) {
+    if (req.path == "/api/stop") {
+      if (!self.station_->running()) return send_error(409, "no run to stop");
+      self.station_->interrupt();
+      return send_json({{"ok", true}});
     }
-    auto started = self->station_->start(r);
-    if (!started) return send_error(res, started.error().kind == ErrorKind::bench ? 409 : 400, started.error().message);
-    send_json(res, {{"session", *started}});
-  });
-  http.Post("/api/resume", [self](const httplib::Request& req, httplib::Response& res) {
     auto body = body_of(req);
-    if (!body) return send_error(res, 400, body.error().message);
-    auto started = self->station_->resume(body->value("session", ""));
-    if (!started) return send_error(res, started.error().kind == ErrorKind::bench ? 409 : 400, started.error().message);
-    send_json(res, {{"session", *started}});
-  });
-  http.Post("/api/answer", [self](const httplib::Request& req, httplib::Response& res) {
-    auto body = body_of(req);
-    if (!body) return send_error(res, 400, body.error().message);
-    const auto answer = body->value("answer", "");
-    if (answer != "done" && answer != "abort") return send_error(res, 400, "answer is \"done\" or \"abort\"");
-    auto r = self->station_->answer(body->value("step", ""), answer == "done" ? Answer::done : Answer::abort);
-    if (!r) return send_error(res, 409, r.error().message);
-    send_json(res, {{"ok", true}});
-  });
-  http.Post("/api/stop", [self](const httplib::Request&, httplib::Response& res) {
-    if (!self->station_->running()) return send_error(res, 409, "no run to stop");
-    self->station_->interrupt();
-    send_json(res, {{"ok", true}});
-  });
-  http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (res.body.empty()) send_error(res, res.status, res.status == 404 ? "no such page" : "refused");
-  });
-  http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-    std::string what = "unknown";
-    try {
-      std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      what = e.what();
-    } catch (...) {
+    if (req.path != "/api/start" && req.path != "/api/resume" && req.path != "/api/answer")
+      return send_error(404, "no such page");
+    if (!body) return send_error(400, body.error().message);
+    if (req.path == "/api/answer") {
+      const auto answer = body->value("answer", "");
+      if (answer != "done" && answer != "abort") return send_error(400, "answer is \"done\" or \"abort\"");
+      auto r = self.station_->answer(body->value("step", ""), answer == "done" ? Answer::done : Answer::abort);
+      if (!r) return send_error(409, r.error().message);
+      return send_json({{"ok", true}});
     }
-    spdlog::error("serve: internal error: {}", what);
-    send_error(res, 500, "internal error: " + what);
-  });
+    Expected<std::string> started = fail(ErrorKind::invalid_input, "");
+    if (req.path == "/api/resume") {
+      started = self.station_->resume(body->value("session", ""));
+    } else {
+      StartRequest r;
+      try {
+        r.procedure = body->value("procedure", r.procedure);
+        r.use_bench_file = body->contains("bench");
+        r.bench_file = body->value("bench", r.bench_file);
+        r.nodes = body->value("nodes", r.nodes);
+        r.seed = body->value("seed", r.seed);
+        r.operator_name = body->value("operator", r.operator_name);
+      } catch (const json::exception& e) {
+        return send_error(400, fmt::format("a field has the wrong type: {}", e.what()));
+      }
+      started = self.station_->start(r);
+    }
+    if (!started) return send_error(started.error().kind == ErrorKind::bench ? 409 : 400, started.error().message);
+    return send_json({{"session", *started}});
+  }
+};
+
+Expected<std::unique_ptr<HttpServer>> HttpServer::create(const ServeOptions& options) {
+  if (auto bad = options.validate()) return fail(ErrorKind::invalid_input, *bad);
+  std::unique_ptr<HttpServer> s(new HttpServer());
+  s->options_ = options;
+  s->page_token_ = options.token ? *options.token : random_token();
+  s->station_ = std::make_unique<Station>(options.station, s->hub_);
+  s->routes_ = std::make_unique<Routes>(Routes{*s, nullptr});
+  auto* routes = s->routes_.get();
+  HttpRoutes r;
+  r.admit = [routes](const HttpRequest& req, std::vector<std::pair<std::string, std::string>>& extra) {
+    return routes->admit(req, extra);
+  };
+  r.answering = &Routes::answering;
+  r.answer = [routes](const HttpRequest& req) { return routes->answer(req); };
+  r.headers = {{"Content-Security-Policy", content_security_policy()},
+               {"X-Content-Type-Options", "nosniff"},
+               {"Referrer-Policy", "no-referrer"},
+               {"X-Frame-Options", "DENY"},
+               {"Cache-Control", "no-store"}};
+  routes->server = std::make_unique<EventLoopServer>(options.limits, std::move(r), s->hub_);
   return s;
 }
 
 HttpServer::~HttpServer() {
   stop();
+  routes_.reset();  // the server after serve() has returned
 }
 
 Expected<int> HttpServer::bind() {
-  auto& http = routes_->http;
-  const auto& b = options_.bind;
-  if (b.port == 0) {
-    port_ = http.bind_to_any_port(b.host);
-    if (port_ < 0) return fail(ErrorKind::connection, fmt::format("cannot listen on {}", b.to_string()));
-  } else {
-    if (!http.bind_to_port(b.host, b.port))
-      return fail(
-          ErrorKind::connection,
-          fmt::format("cannot listen on {}: the port is in use, or the address is not this machine's", b.to_string()));
-    port_ = b.port;
-  }
+  auto port = routes_->server->listen(options_.bind.host, options_.bind.port);
+  if (!port) return tl::unexpected(port.error());
+  port_ = *port;
   return port_;
 }
 
 void HttpServer::serve() {
-  routes_->http.listen_after_bind();
+  routes_->server->serve();
 }
 
 void HttpServer::stop() {
   if (!routes_) return;
   station_->stop();
   hub_.close();
-  routes_->http.stop();
+  routes_->server->stop();
+}
+
+HttpCounters HttpServer::counters() const {
+  return routes_->server->counters();
 }
 
 std::string HttpServer::address() const {

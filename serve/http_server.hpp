@@ -1,15 +1,17 @@
 #pragma once
-// `calbench serve`'s HTTP side (cpp-httplib): the page and its assets, the
-// JSON API the page calls, the event stream (Server-Sent Events), reports and
-// downloads from the sessions folder. Every request passes security.hpp's
-// checks first; every response carries the CSP and no-sniff headers.
+// `calbench serve`'s HTTP side: the page and its assets, the JSON API the page
+// calls, the event stream (Server-Sent Events), reports and downloads from the
+// sessions folder, served by the event loop of event_loop_server.hpp. Every
+// request passes security.hpp's checks first; every response carries the CSP
+// and no-sniff headers.
 //
 //   GET  /                            the station page (Start, Live, Sessions, Nodes)
 //   GET  /app.js, /app.css            its script and style
 //   GET  /api/state                   the station: running, session, asking, bench
 //   GET  /api/procedures              the built-in procedures
+//   GET  /api/files                   the bench and procedure files a run may name (--bench, --benches)
 //   GET  /api/plan?procedure=&nodes=  `run --plan`'s estimate
-//   GET  /api/events                  the run's events (SSE; Last-Event-ID resumes)
+//   GET  /api/events                  the run's events (SSE; Last-Event-ID resumes; ?probe: 204 or why not)
 //   GET  /api/sessions                the sessions folder: running, finished, interrupted
 //   GET  /api/sessions/NAME/files     what a session holds to download
 //   GET  /sessions/NAME/report        its HTML report
@@ -27,6 +29,7 @@
 
 #include "core/error.hpp"
 #include "serve/event_hub.hpp"
+#include "serve/event_loop_server.hpp"
 #include "serve/security.hpp"
 #include "serve/station.hpp"
 
@@ -38,6 +41,7 @@ struct ServeOptions {
   // loopback without one, a random token still guards every POST.
   std::optional<std::string> token;
   StationOptions station;
+  HttpLimits limits;
   std::optional<std::string> validate() const;
 };
 
@@ -47,7 +51,7 @@ class HttpServer {
   ~HttpServer();
   // Binds (port 0: a free one); the port bound.
   Expected<int> bind();
-  // Serves until stop(); returns when it has stopped.
+  // Serves until stop(); returns when it has stopped. Destroy the server after.
   void serve();
   // Stops the run under way (the table stopped), then the server.
   void stop();
@@ -55,6 +59,7 @@ class HttpServer {
   std::string address() const;  // http://host:port/ (with ?token= when one is required)
   Station& station() { return *station_; }
   EventHub& hub() { return hub_; }
+  HttpCounters counters() const;
 
  private:
   HttpServer() = default;

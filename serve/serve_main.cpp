@@ -27,6 +27,9 @@ int serve_station(const ServeCommand& c) {
   else if (!c.token.empty())
     o.token = c.token;
   o.station.bench_file = c.bench_file;
+  o.station.bench_folders = c.benches;
+  o.limits = c.limits;
+  o.limits.body_timeout_s = c.limits.header_timeout_s;  // --header-timeout bounds both
   o.station.sessions = c.sessions;
   o.station.store = c.store;
   auto server = HttpServer::create(o);

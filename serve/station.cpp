@@ -14,8 +14,18 @@ namespace fs = std::filesystem;
 
 std::optional<std::string> StationOptions::validate() const {
   if (sessions.empty()) return "the sessions folder is empty";
+  if (auto a = AllowedFiles::make(bench_file, bench_folders); !a) return a.error().message;
   return std::nullopt;
 }
+
+namespace {
+
+// What the page may be told of an error: never the text of a file it named.
+Error for_page(const Error& e) {
+  return Error{e.kind, e.unquoted.value_or(e.message)};
+}
+
+}  // namespace
 
 std::optional<std::string> StartRequest::validate() const {
   if (procedure.empty()) return "choose a procedure";
@@ -25,7 +35,10 @@ std::optional<std::string> StartRequest::validate() const {
   return std::nullopt;
 }
 
-Station::Station(StationOptions options, EventHub& hub) : options_(std::move(options)), hub_(hub) {}
+Station::Station(StationOptions options, EventHub& hub)
+    : options_(std::move(options)),
+      allowed_(AllowedFiles::make(options_.bench_file, options_.bench_folders).value_or(AllowedFiles{})),
+      hub_(hub) {}
 
 Station::~Station() {
   stop();
@@ -38,15 +51,40 @@ Expected<std::shared_ptr<WebOperator>> Station::claim_bench() {
   return std::make_shared<WebOperator>(hub_);
 }
 
+Expected<nlohmann::json> Station::plan(const std::string& procedure, const std::optional<std::string>& bench_file,
+                                       int nodes) const {
+  auto proc_path = allowed_.procedure(procedure);
+  if (!proc_path) return tl::unexpected(proc_path.error());
+  auto bench_path = allowed_.bench(bench_file.value_or(options_.bench_file));
+  if (!bench_path) return tl::unexpected(bench_path.error());
+  bench::RunRequest r;
+  r.procedure = *proc_path;
+  r.bench_file = *bench_path;
+  r.nodes = nodes;
+  auto proc = bench::load_procedure(r.procedure);
+  if (!proc) return tl::unexpected(for_page(proc.error()));
+  auto assumptions = bench::plan_assumptions(r);
+  if (!assumptions) return tl::unexpected(for_page(assumptions.error()));
+  const auto p = bench::plan_procedure(proc->first, *assumptions);
+  return nlohmann::json{{"procedure", proc->first.name}, {"steps", p.steps.size()},
+                        {"bench_s", p.bench_s},          {"placements", p.placements},
+                        {"nodes", assumptions->nodes},   {"per_node_s", p.bench_s / assumptions->nodes}};
+}
+
 Expected<std::string> Station::start(const StartRequest& request) {
   if (auto bad = request.validate()) return fail(ErrorKind::invalid_input, *bad);
-  std::lock_guard lock(m_);
+  // Refused before anything is opened: a file the operator did not allow.
+  auto proc_path = allowed_.procedure(request.procedure);
+  if (!proc_path) return tl::unexpected(proc_path.error());
+  auto bench_path = allowed_.bench(request.use_bench_file ? request.bench_file : options_.bench_file);
+  if (!bench_path) return tl::unexpected(bench_path.error());
+  std::lock_guard starting(starting_);
   auto claimed = claim_bench();
   if (!claimed) return tl::unexpected(claimed.error());
   auto op = *claimed;
   bench::RunRequest r;
-  r.procedure = request.procedure;
-  r.bench_file = request.use_bench_file ? request.bench_file : options_.bench_file;
+  r.procedure = *proc_path;
+  r.bench_file = *bench_path;
   r.seed = request.seed;
   r.nodes = r.bench_file.empty() && request.nodes == 0 ? 4 : request.nodes;
   r.op = op;
@@ -71,7 +109,7 @@ Expected<std::string> Station::start(const StartRequest& request) {
 Expected<std::string> Station::resume(const std::string& session_name) {
   if (!is_session_name(session_name))
     return fail(ErrorKind::invalid_input, fmt::format("'{}' is not a session of this station", session_name));
-  std::lock_guard lock(m_);
+  std::lock_guard starting(starting_);
   auto claimed = claim_bench();
   if (!claimed) return tl::unexpected(claimed.error());
   auto op = *claimed;
@@ -81,7 +119,7 @@ Expected<std::string> Station::resume(const std::string& session_name) {
 
 Expected<std::string> Station::launch(Expected<bench::PreparedRun> prepared, std::shared_ptr<WebOperator> op,
                                       const nlohmann::json& started) {
-  if (!prepared) return tl::unexpected(prepared.error());
+  if (!prepared) return tl::unexpected(for_page(prepared.error()));
   auto run = std::make_shared<bench::PreparedRun>(std::move(*prepared));
   bench::Bench& b = *run->bench;
   // While a pose is asked the page shows how far the bracket is from it: the
@@ -106,10 +144,13 @@ Expected<std::string> Station::launch(Expected<bench::PreparedRun> prepared, std
     };
   }
   op->set_bench(r, tilt);
-  op_ = op;
-  session_ = run->session.dir().filename().string();
-  abort_ = false;
-  running_ = true;
+  {
+    std::lock_guard lock(m_);
+    op_ = op;
+    session_ = run->session.dir().filename().string();
+    abort_ = false;
+    running_ = true;
+  }
   hub_.start_run();
   auto first = started;
   first["session"] = session_;
@@ -148,12 +189,9 @@ void Station::interrupt() {
 }
 
 void Station::stop() {
+  std::lock_guard starting(starting_);  // a start under way has launched its run, or failed
   interrupt();
-  std::unique_lock lock(m_);
-  if (thread_.joinable()) {
-    lock.unlock();
-    thread_.join();
-  }
+  if (thread_.joinable()) thread_.join();
 }
 
 bool Station::running() const {

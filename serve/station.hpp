@@ -16,9 +16,11 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "bench/run_session.hpp"
 #include "bench/store_use.hpp"
+#include "serve/allowed_files.hpp"
 #include "serve/event_hub.hpp"
 #include "serve/web_operator.hpp"
 
@@ -26,6 +28,8 @@ namespace calbench::serve {
 
 struct StationOptions {
   std::string bench_file;  // empty: the simulated bench
+  // --benches: folders whose bench and procedure files a page may start with (allowed_files.hpp).
+  std::vector<std::string> bench_folders;
   std::filesystem::path sessions = "sessions";
   bench::StoreOptions store;
   std::optional<std::string> validate() const;
@@ -52,7 +56,14 @@ class Station {
 
   // Starts a run; its session's name, or why not (a run holds the bench, a
   // bad procedure, an instrument that does not answer: before anything moves).
+  // The files named must be ones the station allows (allowed_files.hpp), and
+  // no error quotes their text (Error::unquoted).
   Expected<std::string> start(const StartRequest& request);
+  // `run --plan`'s estimate for the page: {procedure, steps, bench_s, placements, nodes, per_node_s}.
+  // `bench_file` nullopt: the station's own.
+  Expected<nlohmann::json> plan(const std::string& procedure, const std::optional<std::string>& bench_file,
+                                int nodes) const;
+  const AllowedFiles& allowed() const { return allowed_; }
   // Resumes an interrupted session of the sessions folder.
   Expected<std::string> resume(const std::string& session_name);
   // The page's answer to the question of `step`.
@@ -62,7 +73,7 @@ class Station {
   // interrupt(), then waits for the run's thread.
   void stop();
   bool running() const;
-  // {"running", "session", "asking", "bench"}
+  // {"running", "session", "asking", "bench"}; never waits for a start under way.
   nlohmann::json state() const;
   const StationOptions& options() const { return options_; }
 
@@ -74,8 +85,10 @@ class Station {
   Expected<std::shared_ptr<WebOperator>> claim_bench();
 
   StationOptions options_;
+  AllowedFiles allowed_;
   EventHub& hub_;
-  mutable std::mutex m_;
+  std::mutex starting_;   // one start or resume at a time (opening a bench may take seconds)
+  mutable std::mutex m_;  // the fields below: held only briefly, so state() answers at once
   std::thread thread_;
   std::atomic<bool> running_{false}, abort_{false};
   std::shared_ptr<WebOperator> op_;

@@ -72,8 +72,8 @@ target_link_libraries(calbench_test_browser PUBLIC calbench_test_support PNG::PN
 calbench_test(test_report test_report.cpp)
 target_link_libraries(test_report PRIVATE calbench_test_browser)
 # calbench serve: its security and HTTP API, and the station page driven in Chromium.
-calbench_test(test_station test_station.cpp test_station_page.cpp)
-target_link_libraries(test_station PRIVATE calbench_serve calbench_test_browser)
+calbench_test(test_station test_station.cpp test_station_page.cpp test_station_load.cpp)
+target_link_libraries(test_station PRIVATE calbench_serve calbench_test_browser PkgConfig::HTTPLIB)
 
 # The include graph of docs/architecture.md, and proof that the check bites.
 add_test(NAME include_graph COMMAND ${PROJECT_SOURCE_DIR}/scripts/check-includes ${PROJECT_SOURCE_DIR})

@@ -355,17 +355,20 @@ TEST(Station, TheNodesPageSaysWhenThereIsNoStoreOrNoSerial) {
 
 TEST(Station, StartTakesTheBenchThePageChoseAndNamesOneItCannotUse) {
   test::TempDir tmp;
-  test::StationServer s(tmp.path());
+  const auto benches = tmp.path() / "benches";
+  std::filesystem::create_directories(benches);
+  test::StationServer s(tmp.path(), fmt::format("--benches '{}'", benches.string()));
   ASSERT_GT(s.port(), 0) << s.log();
-  auto refused = s.post("/api/start", {{"procedure", "quick"}, {"bench", "/nonexistent/lab.yaml"}});
+  const auto missing = (benches / "lab.yaml").string();
+  auto refused = s.post("/api/start", {{"procedure", "quick"}, {"bench", missing}});
   ASSERT_TRUE(refused);
   EXPECT_EQ(refused->status, 400);
   EXPECT_EQ(json::parse(refused->body)["error"],
-            "no bench file '/nonexistent/lab.yaml': cannot open /nonexistent/lab.yaml: No such file or directory");
-  auto plan = s.client().Get("/api/plan?procedure=quick&nodes=2&bench=%2Fnonexistent%2Flab.yaml");
+            fmt::format("no bench file '{}': cannot open {}: No such file or directory", missing, missing));
+  auto plan = s.client().Get("/api/plan?procedure=quick&nodes=2&bench=" + missing);
   ASSERT_TRUE(plan);
   EXPECT_EQ(plan->status, 400);
-  EXPECT_NE(plan->body.find("no bench file '/nonexistent/lab.yaml'"), std::string::npos) << plan->body;
+  EXPECT_NE(plan->body.find(fmt::format("no bench file '{}'", missing)), std::string::npos) << plan->body;
   EXPECT_FALSE(s.get_json("/api/state")["running"].get<bool>());
   // An empty bench is the simulated one.
   auto started = s.post("/api/start", {{"procedure", "quick"}, {"bench", ""}, {"nodes", 1}});

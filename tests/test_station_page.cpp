@@ -5,8 +5,12 @@
 // calibration file and check its checksum; then a run aborted at its first
 // prompt. Screenshots of each page go to station-screenshots/ beside the test
 // binary and are checked for content, with the page's DOM.
+#include <arpa/inet.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -200,5 +204,33 @@ TEST(StationPage, AbortAtAPromptEndsTheRunAsAnErrorAndTheSessionResumes) {
   ASSERT_TRUE(b.wait_for(tab, kRunEnded));
   EXPECT_NE(text_of(b, tab, "#run-end").find("Finished"), std::string::npos) << text_of(b, tab, "#run-end");
   EXPECT_TRUE(b.console_errors().empty()) << fmt::format("{}", fmt::join(b.console_errors(), "\n"));
+  EXPECT_EQ(s.stop(), 0);
+}
+
+TEST(StationPage, APageTheStationHasNoStreamForSaysWhyAndGetsOneWhenThereIsRoom) {
+  if (test::chromium().empty()) GTEST_SKIP() << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  test::StationServer s(tmp.path(), "--max-streams 1");
+  ASSERT_GT(s.port(), 0) << s.log();
+  // Another client holds the one stream the station allows.
+  const int holder = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(s.port()));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  ASSERT_EQ(::connect(holder, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+  const auto request = fmt::format("GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n", s.port());
+  ASSERT_EQ(::send(holder, request.data(), request.size(), 0), static_cast<ssize_t>(request.size()));
+  for (int i = 0; i < 100 && s.get_json("/api/state")["streams"]["open"] != 1; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  test::Browser b(tmp.path() / "profile", tmp.path());
+  const auto tab = b.open_tab(s.url() + "#live");
+  ASSERT_TRUE(b.wait_for(tab, "!document.getElementById('live-notice').hidden"));
+  EXPECT_EQ(text_of(b, tab, "#live-notice"),
+            "the station serves 1 event streams, the most it allows; live updates come back when one closes "
+            "(retrying in 5 s)");
+  ::close(holder);  // a tab closed: its stream ends at once, and the page's retry finds room
+  ASSERT_TRUE(b.wait_for(tab, "document.getElementById('live-notice').hidden", std::chrono::seconds(30)));
+  EXPECT_EQ(s.get_json("/api/state")["streams"]["open"], 1);  // the page's own
   EXPECT_EQ(s.stop(), 0);
 }

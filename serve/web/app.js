@@ -49,7 +49,9 @@ window.addEventListener('hashchange', show);
 let simulated = true;
 
 async function loadStart() {
-  const [procs, state] = await Promise.all([get('/api/procedures'), get('/api/state')]);
+  const [procs, state, files] = await Promise.all([get('/api/procedures'), get('/api/state'), get('/api/files')]);
+  // The files a run may name: the station's --bench and the files of its --benches folders.
+  $('allowed-files').replaceChildren(...files.files.map((f) => el('option', {value: f})));
   const sel = $('procedure');
   sel.replaceChildren();
   for (const p of procs.procedures) sel.append(el('option', {value: p, text: p}));
@@ -325,8 +327,30 @@ const handlers = {
   },
 };
 
+// Live events. A stream the station refuses (it serves as many as it allows)
+// closes at once: the page asks why, says so, and tries again when told.
 function connect() {
   const source = new EventSource('/api/events');
+  source.onopen = () => {
+    $('live-notice').hidden = true;
+  };
+  source.onerror = async () => {
+    if (source.readyState !== EventSource.CLOSED) return;  // the browser reconnects on its own
+    let wait = 5;
+    try {
+      const r = await fetch('/api/events?probe=1');
+      if (r.status === 503) {
+        wait = Number(r.headers.get('Retry-After')) || wait;
+        const j = await r.json().catch(() => ({}));
+        $('live-notice').textContent = j.error || `the station refused live updates; retrying in ${wait} s`;
+        $('live-notice').hidden = false;
+      }
+    } catch (e) {
+      $('live-notice').textContent = `the station does not answer; retrying in ${wait} s`;
+      $('live-notice').hidden = false;
+    }
+    setTimeout(connect, wait * 1000);
+  };
   source.onmessage = (m) => {
     let e;
     try {
