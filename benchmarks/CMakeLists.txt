@@ -35,6 +35,11 @@ if(TARGET calbench_test_support)
   calbench_target_defaults(bench_station_run)
   target_link_libraries(bench_station_run PRIVATE calbench_test_browser calbench_bench PkgConfig::HTTPLIB CLI11::CLI11)
   add_dependencies(bench_station_run calbench)
+  # The station under load: idle connections, slow senders and event streams held while runs go on.
+  add_executable(bench_station_load bench_station_load.cpp)
+  calbench_target_defaults(bench_station_load)
+  target_link_libraries(bench_station_load PRIVATE calbench_test_support CLI11::CLI11 nlohmann_json::nlohmann_json)
+  add_dependencies(bench_station_load calbench)
 endif()
 
 # Every benchmark that fits may load the full model's solver (core/module.hpp).

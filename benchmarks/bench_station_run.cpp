@@ -160,7 +160,7 @@ class Page {
  private:
   void read() {
     httplib::Client c("127.0.0.1", port_);
-    c.set_read_timeout(std::chrono::seconds(5));
+    c.set_read_timeout(std::chrono::seconds(30));  // the station says it is idle every 10 s
     std::string pending;
     while (!stop_) {
       c.Get("/api/events", [&](const char* data, std::size_t n) {
@@ -185,8 +185,9 @@ class Page {
 
 Measured with_station(test::Simulator& sim, const fs::path& bench, const fs::path& proc, const fs::path& dir, int pages,
                       bool browser) {
-  test::Child serve({"serve", "--bench", bench.string(), "--bind", "127.0.0.1:0", "--json", "--sessions",
-                     (dir / "sessions").string(), "--store", "none"});
+  // The procedure file beside the bench file: a folder the page may name files from.
+  test::Child serve({"serve", "--bench", bench.string(), "--benches", proc.parent_path().string(), "--bind",
+                     "127.0.0.1:0", "--json", "--sessions", (dir / "sessions").string(), "--store", "none"});
   std::string l;
   if (!serve.line(l)) throw std::runtime_error("calbench serve did not start");
   const auto address = json::parse(l);

@@ -1,6 +1,7 @@
 #include "serve/event_loop_server.hpp"
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
@@ -8,6 +9,7 @@
 #include <spdlog/spdlog.h>
 #include <sys/eventfd.h>
 #include <sys/resource.h>
+#include <sys/select.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -25,6 +27,13 @@
 namespace calbench::serve {
 
 namespace {
+
+// Client sockets are moved to file numbers from here up, so that the bench's
+// own (libmodbus waits on its sockets with select(), which cannot see a
+// number past FD_SETSIZE, 1024) stay below it however many clients connect.
+constexpr int kFirstClientFd = FD_SETSIZE;
+// Without room up there, a client may take a low number only below this.
+constexpr int kLowClientFdCeiling = FD_SETSIZE - 128;
 
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -112,6 +121,8 @@ struct EventLoopServer::Impl {
   MHD_Daemon* daemon = nullptr;
   int listen_fd = -1, wake_fd = -1;
   std::atomic<bool> stopping{false}, published{false};
+
+  int refused_low = 0;  // connections that found no file number above kFirstClientFd
 
   // The loop's own (touched on the loop thread only).
   std::set<Connection*> connections;
@@ -363,6 +374,29 @@ struct EventLoopServer::Impl {
     }
   }
 
+  // Takes what the listening socket holds, each moved above the bench's file
+  // numbers, and hands it to libmicrohttpd (which applies its connection limits).
+  void accept_clients() {
+    for (int i = 0; i < 256; ++i) {
+      sockaddr_storage addr{};
+      socklen_t len = sizeof addr;
+      int fd = ::accept4(listen_fd, reinterpret_cast<sockaddr*>(&addr), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (fd < 0) return;
+      if (fd < kFirstClientFd) {
+        const int high = ::fcntl(fd, F_DUPFD_CLOEXEC, kFirstClientFd);
+        if (high >= 0) {
+          ::close(fd);
+          fd = high;
+        } else if (fd >= kLowClientFdCeiling) {
+          ::close(fd);  // the low numbers are the bench's
+          ++refused_low;
+          continue;
+        }
+      }
+      MHD_add_connection(daemon, fd, reinterpret_cast<sockaddr*>(&addr), len);  // closes it when refused
+    }
+  }
+
   void loop() {
     const auto* info = MHD_get_daemon_info(daemon, MHD_DAEMON_INFO_EPOLL_FD);
     const int epoll_fd = info ? info->epoll_fd : -1;
@@ -373,7 +407,7 @@ struct EventLoopServer::Impl {
         wait_ms = static_cast<int>(std::min<MHD_UNSIGNED_LONG_LONG>(mhd_ms, 250));
       // libmicrohttpd does not watch a suspended connection: the loop watches the
       // waiting streams for a client that has gone (a closed tab), so they end at once.
-      std::vector<pollfd> fds = {{epoll_fd, POLLIN, 0}, {wake_fd, POLLIN, 0}};
+      std::vector<pollfd> fds = {{epoll_fd, POLLIN, 0}, {wake_fd, POLLIN, 0}, {listen_fd, POLLIN, 0}};
       std::vector<Stream*> watched;
       for (auto* s : streams)
         if (s->waiting && s->fd >= 0) {
@@ -385,8 +419,9 @@ struct EventLoopServer::Impl {
         std::uint64_t n = 0;
         (void)!::read(wake_fd, &n, sizeof n);
       }
+      if (fds[2].revents & POLLIN) accept_clients();
       for (std::size_t i = 0; i < watched.size(); ++i)
-        if (fds[i + 2].revents & (POLLRDHUP | POLLHUP | POLLERR)) {
+        if (fds[i + 3].revents & (POLLRDHUP | POLLHUP | POLLERR)) {
           watched[i]->gone = true;
           watched[i]->waiting = false;
           MHD_resume_connection(watched[i]->connection);
@@ -486,16 +521,18 @@ Expected<int> EventLoopServer::listen(const std::string& host, int port) {
   // Room for every connection allowed: the soft open-file limit raised toward the hard one.
   rlimit files{};
   if (::getrlimit(RLIMIT_NOFILE, &files) == 0) {
-    const rlim_t want = static_cast<rlim_t>(d.limits.max_connections) + 256;
+    const rlim_t want = static_cast<rlim_t>(kFirstClientFd + d.limits.max_connections) + 256;
     if (files.rlim_cur < want) {
       files.rlim_cur = std::min(want, files.rlim_max);
       ::setrlimit(RLIMIT_NOFILE, &files);
       ::getrlimit(RLIMIT_NOFILE, &files);
     }
-    if (files.rlim_cur < static_cast<rlim_t>(d.limits.max_connections) + 64) {
+    const auto room = static_cast<long long>(files.rlim_cur) - kFirstClientFd - 64;
+    if (room < d.limits.max_connections) {
+      const int most = static_cast<int>(std::max<long long>(room, kLowClientFdCeiling - 256));
       spdlog::warn("serve: the open-file limit is {}, so at most {} connections at once (ulimit -n)",
-                   static_cast<unsigned long long>(files.rlim_cur), files.rlim_cur - 64);
-      d.limits.max_connections = static_cast<int>(files.rlim_cur) - 64;
+                   static_cast<unsigned long long>(files.rlim_cur), most);
+      d.limits.max_connections = most;
     }
   }
   const std::string host_address = host == "localhost" ? "127.0.0.1" : host;
@@ -524,6 +561,7 @@ Expected<int> EventLoopServer::listen(const std::string& host, int port) {
   const int yes = 1;
   ::setsockopt(d.listen_fd, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
   if (v6) ::setsockopt(d.listen_fd, IPPROTO_IPV6, IPV6_V6ONLY, &yes, sizeof yes);
+  ::fcntl(d.listen_fd, F_SETFL, ::fcntl(d.listen_fd, F_GETFL) | O_NONBLOCK);
   if (::bind(d.listen_fd, reinterpret_cast<sockaddr*>(&addr), len) != 0 || ::listen(d.listen_fd, 4096) != 0)
     return fail(ErrorKind::connection,
                 fmt::format("cannot listen on {}: the port is in use, or the address is not this machine's", where));
@@ -534,8 +572,8 @@ Expected<int> EventLoopServer::listen(const std::string& host, int port) {
                                                            : reinterpret_cast<sockaddr_in*>(&bound)->sin_port);
   d.wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   d.daemon = MHD_start_daemon(
-      MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG | (v6 ? MHD_USE_IPv6 : 0), 0, nullptr, nullptr,
-      &Impl::access, &d, MHD_OPTION_LISTEN_SOCKET, d.listen_fd, MHD_OPTION_CONNECTION_LIMIT,
+      MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG | MHD_USE_NO_LISTEN_SOCKET | (v6 ? MHD_USE_IPv6 : 0),
+      0, nullptr, nullptr, &Impl::access, &d, MHD_OPTION_CONNECTION_LIMIT,
       static_cast<unsigned>(d.limits.max_connections), MHD_OPTION_PER_IP_CONNECTION_LIMIT,
       static_cast<unsigned>(d.limits.max_connections_per_peer), MHD_OPTION_CONNECTION_TIMEOUT,
       static_cast<unsigned>(d.limits.idle_timeout_s), MHD_OPTION_CONNECTION_MEMORY_LIMIT,

@@ -41,7 +41,7 @@ struct HttpLimits {
   double header_timeout_s = 10;         // a request's headers, from its connection or the last answer
   double body_timeout_s = 10;           // its body, from its headers
   double idle_timeout_s = 60;           // a connection nothing moves on (a client that stops reading)
-  double stream_idle_s = 15;            // an event stream with nothing to say sends a comment this often
+  double stream_idle_s = 10;            // an event stream with nothing to say sends a comment this often
   int retry_after_s = 5;                // what a refused stream is told
   int workers = 4;                      // threads for the answers that take time
   int max_queued = 256;                 // answers waiting for a worker; beyond it 503

@@ -8,9 +8,11 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -87,6 +89,13 @@ void quotes_nothing_of(const std::string& message, const std::string& file) {
 }  // namespace
 
 TEST(StationLoad, HeldConnectionsSlowSendersAndOpenStreamsDoNotLockThePageOut) {
+  // Past 1,024 open files on both sides: the bench's Modbus sockets (libmodbus waits with
+  // select(), blind past FD_SETSIZE) must still work with that many clients connected.
+  rlimit files{};
+  ::getrlimit(RLIMIT_NOFILE, &files);
+  files.rlim_cur = std::max<rlim_t>(files.rlim_cur, std::min<rlim_t>(files.rlim_max, 4096));
+  ::setrlimit(RLIMIT_NOFILE, &files);
+  const int idle = files.rlim_cur >= 2048 ? 1100 : 200;
   test::TempDir tmp;
   test::StationServer s(tmp.path());
   ASSERT_GT(s.port(), 0) << s.log();
@@ -100,13 +109,14 @@ TEST(StationLoad, HeldConnectionsSlowSendersAndOpenStreamsDoNotLockThePageOut) {
     held.push_back(std::make_unique<Socket>(s.port()));
     ASSERT_TRUE(held.back()->send("GET /api/state HTTP/1.1\r\nHost: 127.0.0.1\r\n"));  // and never the rest
   }
-  for (int i = 0; i < 200; ++i) held.push_back(std::make_unique<Socket>(s.port()));
+  for (int i = 0; i < idle; ++i) held.push_back(std::make_unique<Socket>(s.port()));
   for (auto& h : held) ASSERT_TRUE(h->ok());
   // Each stream has its first bytes: none waits for a thread.
   for (int i = 0; i < 48; ++i)
     EXPECT_NE(held[i]->read_for(5000ms, nullptr, "retry: 1000").find("retry: 1000"), std::string::npos) << i;
   auto state = s.client().Get("/api/state");
-  ASSERT_TRUE(state) << "the station did not answer with 48 streams, 48 slow senders and 200 idle connections open";
+  ASSERT_TRUE(state) << "the station did not answer with 48 streams, 48 slow senders and " << idle
+                     << " idle connections open";
   EXPECT_EQ(state->status, 200);
   EXPECT_EQ(json::parse(state->body)["streams"]["open"], 48);
   // A run from the page goes on while they are held, and its events reach an open stream.
