@@ -107,7 +107,7 @@ set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # libpq and SQLite are loaded only when a store is opened (store/libpq.hpp,
 # store/libsqlite.hpp), so dpkg-shlibdeps cannot see them: named here.
-set(CPACK_DEBIAN_PACKAGE_DEPENDS "libpq5, libsqlite3-0, libmicrohttpd12")
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "libpq5, libsqlite3-0")
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_HOMEPAGE "https://example.org/calbench")
 include(CPack)

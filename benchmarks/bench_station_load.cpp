@@ -172,16 +172,33 @@ struct Page {
   void run() {
     const int fd = connect_to(port);
     send_all(fd, fmt::format("GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n", port));
-    std::string pending;
+    std::string raw, pending;  // as received (chunked); the stream's text
+    bool headers_done = false;
     std::uint64_t last_id = 0;
     bool in_run = false, gap = false;
+    std::string last_kind;
     char buf[65536];
     while (!stop) {
       pollfd p{fd, POLLIN, 0};
       if (::poll(&p, 1, 100) <= 0) continue;
       const auto n = ::recv(fd, buf, sizeof buf, 0);
       if (n <= 0) break;
-      pending.append(buf, static_cast<std::size_t>(n));
+      raw.append(buf, static_cast<std::size_t>(n));
+      if (!headers_done) {
+        const auto end = raw.find("\r\n\r\n");
+        if (end == std::string::npos) continue;
+        raw.erase(0, end + 4);
+        headers_done = true;
+      }
+      // Chunked transfer coding: SIZE\r\nDATA\r\n, a chunk may end mid-event.
+      while (true) {
+        const auto eol = raw.find("\r\n");
+        if (eol == std::string::npos) break;
+        const auto size = std::stoul(raw.substr(0, eol), nullptr, 16);
+        if (raw.size() < eol + 2 + size + 2) break;
+        pending.append(raw, eol + 2, size);
+        raw.erase(0, eol + 2 + size + 2);
+      }
       for (auto end = pending.find("\n\n"); end != std::string::npos; end = pending.find("\n\n")) {
         const auto block = pending.substr(0, end);
         pending.erase(0, end + 2);
@@ -197,9 +214,11 @@ struct Page {
           in_run = true;
           gap = false;
         } else if (in_run && id != last_id + 1) {
+          if (!gap) std::cerr << fmt::format("page: after event {} ({}) came {} ({})\n", last_id, last_kind, id, kind);
           gap = true;
         }
         last_id = id;
+        last_kind = kind;
         if (kind == "operator")
           http_exchange(port, post("/api/answer", json{{"step", e["step"]}, {"answer", "done"}}.dump()));
         if (kind == "run_ended" && in_run) {

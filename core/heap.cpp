@@ -47,4 +47,17 @@ void use_huge_pages_for_the_heap() {
 #endif
 }
 
+void use_the_heap_of_a_server() {
+#ifndef CALBENCH_FOREIGN_ALLOCATOR
+  ::mallopt(M_ARENA_MAX, 2);
+  ::malloc_trim(0);
+#endif
+}
+
+void give_back_free_memory() {
+#ifndef CALBENCH_FOREIGN_ALLOCATOR
+  ::malloc_trim(0);
+#endif
+}
+
 }  // namespace calbench::core

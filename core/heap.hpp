@@ -17,4 +17,13 @@ namespace calbench::core {
 
 void use_huge_pages_for_the_heap();
 
+// For a process that runs for days (`calbench serve`): two arenas however many
+// threads (each run has its own thread, and every arena kept what its run
+// freed: 17 `paper` runs left the station at 270 MB). With
+// give_back_free_memory() after each run, a run keeps the fast heap of
+// use_huge_pages_for_the_heap() and the station gives it back when it ends.
+void use_the_heap_of_a_server();
+// Returns the free memory of every arena to the kernel (after a run).
+void give_back_free_memory();
+
 }  // namespace calbench::core

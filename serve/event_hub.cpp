@@ -8,7 +8,7 @@ namespace calbench::serve {
 namespace {
 // Live connections poll at least every second; what is older than this many
 // events they have had already (a slow one starts again from `kept_`).
-constexpr std::size_t kRecentEvents = 4096;
+constexpr std::size_t kRecentEvents = 16384;
 
 std::string reading_key(const nlohmann::json& e) {
   std::string key = e.value("event", "");

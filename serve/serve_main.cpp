@@ -9,12 +9,14 @@
 #include <thread>
 
 #include "bench/stop_signals.hpp"
+#include "core/heap.hpp"
 #include "serve/http_server.hpp"
 #include "serve/station_api.hpp"
 
 namespace calbench::serve {
 
 int serve_station(const ServeCommand& c) {
+  core::use_the_heap_of_a_server();
   ServeOptions o;
   auto bind = parse_bind(c.bind);
   if (!bind) {

@@ -7,6 +7,7 @@
 
 #include "bench/engine/engine.hpp"
 #include "bench/engine/run_records.hpp"
+#include "core/heap.hpp"
 #include "serve/security.hpp"
 
 namespace calbench::serve {
@@ -168,6 +169,7 @@ Expected<std::string> Station::launch(Expected<bench::PreparedRun> prepared, std
     if (!outcome.message.empty()) done["message"] = outcome.message;
     // The bench (its ports and the session lock) is let go before anyone may start again.
     run->bench.reset();
+    core::give_back_free_memory();  // what the run and its fits took
     hub_.publish(done);
     running_ = false;
   });

@@ -73,6 +73,22 @@ class Socket {
   int fd_ = -1;
 };
 
+// A chunked body's text so far: what `raw` holds of whole chunks is moved to `text`.
+void dechunk(std::string& raw, std::string& text) {
+  while (true) {
+    const auto eol = raw.find("\r\n");
+    if (eol == std::string::npos) return;
+    if (eol == 0) {  // the end of a chunk read before
+      raw.erase(0, 2);
+      continue;
+    }
+    const auto size = std::stoul(raw.substr(0, eol), nullptr, 16);
+    if (raw.size() < eol + 2 + size + 2) return;
+    text.append(raw, eol + 2, size);
+    raw.erase(0, eol + 2 + size + 2);
+  }
+}
+
 std::string get_request(const std::string& path, int port) {
   return fmt::format("GET {} HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n", path, port);
 }
@@ -124,10 +140,12 @@ TEST(StationLoad, HeldConnectionsSlowSendersAndOpenStreamsDoNotLockThePageOut) {
   ASSERT_TRUE(started);
   ASSERT_EQ(started->status, 200) << started->body;
   // The page's part: every question answered "done", from the events of an open stream.
-  std::string seen, unread;
+  std::string seen, unread, raw;
   const auto token = s.page_token();
   for (int i = 0; i < 1200 && seen.find("\"run_ended\"") == std::string::npos; ++i) {
-    const auto got = held[0]->read_for(100ms);
+    raw += held[0]->read_for(100ms);
+    std::string got;
+    dechunk(raw, got);
     seen += got;
     unread += got;
     for (auto end = unread.find("\n\n"); end != std::string::npos; end = unread.find("\n\n")) {
