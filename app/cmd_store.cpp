@@ -223,7 +223,8 @@ Runner add_calibration_command(CLI::App& app) {
                   "json (the file as the session wrote it, same checksum) | yaml | csv | c-header");
   cmd->add_option("-o,--output", a->out, "output file, written atomically (default, or -: standard output)");
   cmd->add_option("--max-age", a->max_age_days, "days: warn when the calibration is older than this at --at")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_flag("--strict", a->strict, "an error, not a warning, when it is older than --max-age");
   cmd->add_flag("--json", a->json, "with -o FILE: print one JSON object saying what was written, from which session");
   add_store_options(cmd, a->store, false);
@@ -492,11 +493,13 @@ Runner add_fleet_command(CLI::App& app) {
                   "calibration date");
   cmd->add_flag("--json", a->json, "print one JSON object");
   cmd->add_option("--due-days", a->fleet.due_days, "a node is due when its latest calibration is older (days)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--max-change-pct", a->fleet.max_change_pct,
                   "S (eq. 6) moved more than this since the calibration before, in % (the datasheet's tolerance; "
                   "references files do not carry one yet)")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--max-change-counts", a->fleet.max_change_counts, "O (eq. 6) moved more than this, in counts")
       ->check(CLI::PositiveNumber);
   return [a] {

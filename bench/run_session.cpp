@@ -8,6 +8,7 @@
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/data_files.hpp"
 #include "bench/engine/engine.hpp"
+#include "bench/engine/needs.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/engine/sim_bench.hpp"
 #include "bench/node_identity.hpp"
@@ -153,6 +154,11 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
                             {"chamber", {{"profile", o.chamber}, {"port", "simulated"}}}};
   }
   if (!bench) return tl::unexpected(bench.error());
+  // What the procedure needs of this bench, before a session exists: a refusal leaves nothing behind.
+  if (const auto needs = procedure_needs(proc->first, (*bench)->chamber() ? &(*bench)->chamber()->limits() : nullptr);
+      !needs.empty())
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{}; nothing was started: fix the bench file, or choose another procedure", needs.front()));
   const auto now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
   const std::string out = request.out.empty()
                               ? fmt::format("sessions/{}-{:%Y%m%d-%H%M%S}", proc->first.name, fmt::gmtime(now))

@@ -29,6 +29,7 @@
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <numeric>
 #include <set>
 #include <thread>
 #include <vector>
@@ -168,6 +169,8 @@ struct Page {
   std::mutex m;
   int runs_finished = 0, runs_with_gaps = 0, runs_other = 0;
   long events = 0;
+  std::vector<double> run_s;  // run_started to run_ended, as the page saw them
+  Clock::time_point run_t0{};
 
   void run() {
     const int fd = connect_to(port);
@@ -213,6 +216,7 @@ struct Page {
         if (kind == "run_started") {
           in_run = true;
           gap = false;
+          run_t0 = Clock::now();
         } else if (in_run && id != last_id + 1) {
           if (!gap) std::cerr << fmt::format("page: after event {} ({}) came {} ({})\n", last_id, last_kind, id, kind);
           gap = true;
@@ -223,6 +227,7 @@ struct Page {
           http_exchange(port, post("/api/answer", json{{"step", e["step"]}, {"answer", "done"}}.dump()));
         if (kind == "run_ended" && in_run) {
           in_run = false;
+          run_s.push_back(std::chrono::duration<double>(Clock::now() - run_t0).count());
           if (e.value("end", "") != "finished")
             ++runs_other;
           else if (gap)
@@ -372,6 +377,11 @@ int main(int argc, char** argv) {
       "  runs: {} started, {} finished with every event at the page ({} events), {} with an "
       "event missing, {} not finished, {} starts refused\n",
       started, page.runs_finished, page.events, page.runs_with_gaps, page.runs_other, refused);
+  std::cout << fmt::format("  each run's events at the page, first to last: mean {:.2f} s, max {:.2f} s\n",
+                           page.run_s.empty() ? 0.0
+                                              : std::accumulate(page.run_s.begin(), page.run_s.end(), 0.0) /
+                                                    static_cast<double>(page.run_s.size()),
+                           page.run_s.empty() ? 0.0 : *std::max_element(page.run_s.begin(), page.run_s.end()));
   std::cout << fmt::format("  server memory: VmRSS {} before the load,{} at the end, VmHWM{}\n", rss_before, rss, hwm);
   std::cout << fmt::format("  connections the server cut or refused (the load reopened them): {}\n",
                            load.reopened.load());

@@ -425,3 +425,12 @@ TEST(Cli, ModulesAreLoadedOnlyByTheCommandsThatUseThem) {
             std::string::npos)
       << serve;
 }
+
+// The defaults the docs give are in --help too (issue 27).
+TEST(Cli, HelpShowsTheDefaultsTheDocsGive) {
+  auto fleet = test::run_calbench("fleet --help");
+  EXPECT_NE(fleet.out.find("--due-days FLOAT:POSITIVE=365"), std::string::npos) << fleet.out;
+  EXPECT_NE(fleet.out.find("--max-change-pct FLOAT:POSITIVE=1"), std::string::npos) << fleet.out;
+  auto calibration = test::run_calbench("calibration --help");
+  EXPECT_NE(calibration.out.find("--max-age FLOAT:POSITIVE=365"), std::string::npos) << calibration.out;
+}

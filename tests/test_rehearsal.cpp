@@ -315,6 +315,11 @@ TEST(Chamber, CheckRefusesWhatRunWouldRefuse) {
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("soaks at 80 °C, outside the 0..60 °C the bench allows its chamber"), std::string::npos)
       << run.err;
+  // Refused before anything moved: nothing is left behind, and the advice is to fix the file, not to resume.
+  EXPECT_NE(run.err.find("nothing was started: fix the bench file, or choose another procedure"), std::string::npos)
+      << run.err;
+  EXPECT_EQ(run.err.find("resume"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "s"));
   // And a procedure it can run is ready.
   r = check("soak.yaml", "chamber.yaml");
   EXPECT_EQ(r.exit_code, 0) << r.out << r.err;

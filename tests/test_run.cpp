@@ -56,6 +56,11 @@ TEST(Run, PaperOnTheSimulatedBenchAgainstTheTruth) {
   auto again = test::run_calbench(fmt::format("resume '{}'", dir.string()));
   EXPECT_EQ(again.exit_code, 1);
   EXPECT_EQ(again.err, fmt::format("error: {} is finished; nothing to resume\n", dir.string()));
+  // A new run into it is not told to resume it.
+  auto into = test::run_calbench(fmt::format("run quick --out '{}' --sim 1", dir.string()));
+  EXPECT_EQ(into.exit_code, 1);
+  EXPECT_EQ(into.err,
+            fmt::format("error: {} is a finished session; choose a new --out (it stays as it is)\n", dir.string()));
 }
 
 TEST(Run, KilledAtSeveralPointsAndResumedGivesTheSameCalibration) {

@@ -90,10 +90,14 @@ TEST(Session, CreateRefusesAnOccupiedFolderAndPathsOutside) {
   test::write_file(tmp.path() / "junk", "x");
   auto s = Session::create(tmp.path(), {{"procedure", "paper"}});
   ASSERT_FALSE(s);
-  EXPECT_EQ(s.error().message,
-            tmp.path().string() + " already exists and is not an empty folder; choose a new --out, or resume it");
+  EXPECT_EQ(s.error().message, tmp.path().string() + " already exists and is not an empty folder; choose a new --out");
   auto ok = Session::create(tmp.path() / "new", {{"procedure", "paper"}});
   ASSERT_TRUE(ok);
+  const auto dir = (tmp.path() / "new").string();
+  auto again = Session::create(tmp.path() / "new", {{"procedure", "paper"}});
+  ASSERT_FALSE(again);
+  EXPECT_EQ(again.error().message,
+            dir + " is an interrupted session; continue it with `calbench resume " + dir + "`, or choose a new --out");
   auto outside = ok->write_file("../escape.txt", "x");
   ASSERT_FALSE(outside);
   EXPECT_EQ(outside.error().message, "'../escape.txt' is not a path inside the session");

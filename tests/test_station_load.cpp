@@ -289,5 +289,12 @@ TEST(StationFiles, APageStartsOnlyWithTheFilesTheOperatorAllowedAndNoAnswerQuote
   // What the page may offer.
   const auto files = s.get_json("/api/files");
   EXPECT_EQ(files["files"], json::array({inside}));  // not the link out of the folder
+  // A session that is not there is named, without the server's paths or the command line's advice.
+  for (const char* path : {"/sessions/nope/report", "/api/sessions/nope/files", "/sessions/nope/files/a.json"}) {
+    auto r = s.client().Get(path);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 404) << path;
+    EXPECT_EQ(json::parse(r->body)["error"], "no session 'nope'") << path;
+  }
   EXPECT_EQ(s.stop(), 0) << s.log();
 }

@@ -95,10 +95,22 @@ void Session::set_manifest(nlohmann::json manifest) {
 Expected<Session> Session::create(const fs::path& dir, const json& manifest) {
   if (!manifest.is_object()) return fail(ErrorKind::invalid_input, "a session manifest must be a JSON object");
   std::error_code ec;
-  if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
-    return fail(
-        ErrorKind::invalid_input,
-        fmt::format("{} already exists and is not an empty folder; choose a new --out, or resume it", dir.string()));
+  if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec))) {
+    // Say what is there: a finished session is not resumed, an interrupted one is.
+    if (fs::exists(dir / kManifest, ec)) {
+      auto there = read(dir, false);
+      if (there && there->finished())
+        return fail(ErrorKind::invalid_input,
+                    fmt::format("{} is a finished session; choose a new --out (it stays as it is)", dir.string()));
+      if (there)
+        return fail(ErrorKind::invalid_input,
+                    fmt::format("{} is an interrupted session; continue it with `calbench resume {}`, or choose a "
+                                "new --out",
+                                dir.string(), dir.string()));
+    }
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} already exists and is not an empty folder; choose a new --out", dir.string()));
+  }
   fs::create_directories(dir / "captures", ec);
   if (ec) return fail(ErrorKind::io, fmt::format("cannot create {}: {}", dir.string(), ec.message()));
   Session s;
