@@ -134,6 +134,19 @@ int run_cli(int argc, char** argv) {
     }
   try {
     app.parse(argc, argv);
+  } catch (const CLI::ExtrasError& e) {
+    // CLI11 lists them backwards ("floor the on"); in the order given, and
+    // the quoting that was likely meant when they follow an option's value.
+    const auto extras = app.remaining(true);
+    std::string hint;
+    for (int k = 2; k < argc && !extras.empty(); ++k)
+      if (argv[k] == extras.front() && std::string(argv[k - 2]).rfind("--", 0) == 0) {
+        hint = fmt::format(" — a value with spaces needs quotes: {} \"{} {}\"", argv[k - 2], argv[k - 1],
+                           fmt::join(extras, " "));
+        break;
+      }
+    spdlog::error("unexpected argument{} '{}'{}", extras.size() == 1 ? "" : "s", fmt::join(extras, " "), hint);
+    return e.get_exit_code();
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }

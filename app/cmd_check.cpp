@@ -6,6 +6,7 @@
 
 #include "app/commands.hpp"
 #include "bench/bench_check.hpp"
+#include "bench/simulated_nodes.hpp"
 
 namespace calbench::cli {
 
@@ -21,7 +22,7 @@ Runner add_check_command(CLI::App& app) {
   cmd->add_option("procedure", a->procedure, "procedure name (calbench procedures) or YAML file; default: none");
   cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md)")->required();
   cmd->add_option("--sim", a->sim, "rehearse with N simulated nodes, as `run --bench FILE --sim N`")
-      ->check(CLI::Range(1, 32));
+      ->check(CLI::Range(1, kMaxSimulatedNodes));
   cmd->add_option("--timeout-ms", a->timeout_ms, "how long each instrument has to answer, ms")
       ->default_val(300)
       ->check(CLI::Range(10, 60000));

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
@@ -93,7 +94,8 @@ Runner add_fit_command(CLI::App& app) {
   cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
   add_input_options(*cmd, args->input);
   cmd->add_option("--method", args->methods,
-                  "datasheet, linear, newton, piecewise:N, full, or all (the default); repeat for several");
+                  "datasheet, linear, newton, piecewise:N, full, thermal-linear, thermal-full, thermal-bias, or all "
+                  "(the default; the thermal ones for a recording at several temperatures); repeat for several");
   cmd->add_option("--out", args->out, "folder for the calibration files (created)")->required();
   cmd->add_flag("--force", args->force, "replace calibration files and the comparison already in --out");
   cmd->add_flag("--json", args->json,
@@ -189,7 +191,9 @@ Runner add_compare_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("compare", "fit every method and print, per method, the verification errors");
   cmd->add_option("recording", args->input.recording.path, "recording (CSV import format, or xyz)")->required();
   add_input_options(*cmd, args->input);
-  cmd->add_option("--method", args->methods, "methods to compare (default: all)");
+  cmd->add_option("--method", args->methods,
+                  "methods to compare: datasheet, linear, newton, piecewise:N, full, thermal-linear, thermal-full, "
+                  "thermal-bias (default: all)");
   cmd->add_flag("--json", args->json, "print one JSON object instead of the table");
   cmd->footer(
       "Errors are scored on the segments marked `use: verify`; without any, on the fitted segments "
@@ -205,6 +209,9 @@ Runner add_compare_command(CLI::App& app) {
     else
       std::cout << reports::comparison_text(*nf, args->input.recording.path,
                                             args->input.refs.empty() ? "--detect-static" : args->input.refs);
+    // The table says why each method was not fitted; a comparison of nothing is still a failure, as in `fit`.
+    if (std::none_of(nf->methods.begin(), nf->methods.end(), [](const auto& m) { return m.fitted_any(); }))
+      return report_error({ErrorKind::insufficient, "no method could be fitted to this recording"});
     return 0;
   };
 }

@@ -135,6 +135,7 @@ Runner add_stream_command(CLI::App& app) {
         } else {
           j["csv"] = n.csv.string();
           j["node_clock_ppm"] = n.clock.node_rate_error_ppm();
+          j["node_clock_ppm_uncertainty"] = n.clock.ratio_uncertainty * 1e6;
           j["sync_ms"] = n.clock.uncertainty_s * 1e3;
         }
         nodes.push_back(j);
@@ -150,10 +151,11 @@ Runner add_stream_command(CLI::App& app) {
       }
       std::cout << fmt::format(
           "wrote {} ({} samples; {} gaps missing {} samples, {} CRC errors, {} stale frames dropped; node clock "
-          "{:+.1f} ppm {}, synchronised to ±{:.3f} ms){}\n",
+          "{:.1f} ± {:.1f} ppm {}, synchronised to ±{:.3f} ms){}\n",
           n.csv.string(), n.samples, n.stats.gaps, n.stats.missing, n.stats.crc_errors, n.stale_dropped,
-          n.clock.node_rate_error_ppm(), n.clock.node_rate_error_ppm() >= 0 ? "fast" : "slow",
-          n.clock.uncertainty_s * 1e3, n.stopped_early ? "; stopped early by a signal" : "");
+          std::abs(n.clock.node_rate_error_ppm()), n.clock.ratio_uncertainty * 1e6,
+          n.clock.node_rate_error_ppm() >= 0 ? "fast" : "slow", n.clock.uncertainty_s * 1e3,
+          n.stopped_early ? "; stopped early by a signal" : "");
     }
     return rc;
   };

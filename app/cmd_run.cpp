@@ -15,6 +15,7 @@
 #include "bench/engine/operator.hpp"
 #include "bench/run_session.hpp"
 #include "bench/session/manifest.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "bench/stop_signals.hpp"
 #include "bench/store_use.hpp"
 #include "calib/recording.hpp"
@@ -127,7 +128,7 @@ Runner add_run_command(CLI::App& app) {
   cmd->add_option("--sim", a->sim,
                   "simulated nodes in the bracket (default 4); with --bench, a rehearsal: the bench's real "
                   "instruments with N simulated nodes (docs/bench-file.md)")
-      ->check(CLI::Range(1, 32));
+      ->check(CLI::Range(1, kMaxSimulatedNodes));
   add_deprecated_option(cmd, "--nodes", "--sim", a->sim);
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json,

@@ -160,12 +160,24 @@ Runner add_store_command(CLI::App& app) {
       return bad ? 1 : 0;
     }
     (void)sync;
+    // What stays: records kept for another store are named, with how they are sent.
+    const auto others = outbox_for_other_stores(s->uri);
     if (a->json) {
-      std::cout << json{{"store", s->store->database().describe()}, {"sent", s->sent_from_outbox}}.dump() << "\n";
+      std::cout << json{{"store", s->store->database().describe()},
+                        {"sent", s->sent_from_outbox},
+                        {"waiting_for_other_stores", others}}
+                       .dump()
+                << "\n";
       return 0;
     }
     std::cout << fmt::format("store {}: {} record{} sent from the outbox\n", s->store->database().describe(),
                              s->sent_from_outbox, s->sent_from_outbox == 1 ? "" : "s");
+    if (!others.empty())
+      std::cout << fmt::format(
+          "{} folder{} in the outbox wait{} for another store (the one {} recorded for; `calbench store sync "
+          "--store URI` with it sends them): {}\n",
+          others.size(), others.size() == 1 ? "" : "s", others.size() == 1 ? "s" : "",
+          others.size() == 1 ? "it was" : "they were", fmt::join(others, ", "));
     return 0;
   };
 }
@@ -217,15 +229,16 @@ Runner add_calibration_command(CLI::App& app) {
                   "ISO 8601 date or time (2026-12-15 is the end of that day; 2026-12-15T22:45:00Z; no zone: UTC); "
                   "default now");
   cmd->add_option("--method", a->method,
-                  "a method's file (full, linear, newton, piecewise:N, datasheet) instead of "
-                  "the node's recommended calibration");
+                  "a method's file (full, linear, newton, piecewise:N, datasheet, thermal-linear, thermal-full, "
+                  "thermal-bias) instead of the node's recommended calibration");
   cmd->add_option("--format", a->format,
                   "json (the file as the session wrote it, same checksum) | yaml | csv | c-header");
   cmd->add_option("-o,--output", a->out, "output file, written atomically (default, or -: standard output)");
   cmd->add_option("--max-age", a->max_age_days, "days: warn when the calibration is older than this at --at")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cmd->add_flag("--strict", a->strict, "an error, not a warning, when it is older than --max-age");
+  cmd->add_flag("--strict", a->strict,
+                "an error, not a warning, when it is older than --max-age or a newer one was withdrawn");
   cmd->add_flag("--json", a->json, "with -o FILE: print one JSON object saying what was written, from which session");
   add_store_options(cmd, a->store, false);
   auto* withdraw =
@@ -288,6 +301,23 @@ Runner add_calibration_command(CLI::App& app) {
       return 1;
     }
     const auto& r = **found;
+    // Handed out because a newer one was withdrawn: said, and refused with --strict.
+    if (auto history = s->store->history(a->serial)) {
+      const store::NodeRecord* newer = nullptr;
+      for (const auto& h : *history)
+        if (h.withdrawn && h.finished_utc > r.finished_utc && h.finished_utc <= *at) newer = &h;
+      if (newer) {
+        const std::string msg = fmt::format(
+            "{}'s newer calibration (session {}, finished {}) is withdrawn ({}): this is the one before it, from "
+            "session {} (finished {}); calibrate the node again",
+            a->serial, newer->session_id, newer->finished_utc, *newer->withdrawn, r.session_id, r.finished_utc);
+        if (a->strict) {
+          spdlog::error("{}", msg);
+          return 1;
+        }
+        spdlog::warn("{}", msg);
+      }
+    }
     const double age = days_between(r.finished_utc, *at);
     if (age > a->max_age_days) {
       const std::string msg = fmt::format(

@@ -1,6 +1,7 @@
 #include "app/options.hpp"
 
 #include "app/commands.hpp"
+#include "bench/simulated_nodes.hpp"
 
 namespace calbench::cli {
 
@@ -31,7 +32,8 @@ void add_input_options(CLI::App& app, bench::InputOptions& o) {
 }
 
 void add_node_source_options(CLI::App& app, bench::NodeSourceOptions& o) {
-  app.add_option("--sim", o.sim, "use N simulated nodes instead of the USB bus")->check(CLI::Range(0, 64));
+  app.add_option("--sim", o.sim, "use N simulated nodes instead of the USB bus")
+      ->check(CLI::Range(1, bench::kMaxSimulatedNodes));
   app.add_option("--seed", o.seed, "seed of the simulated nodes")->default_val(1);
   app.add_option("--vid-pid", o.vid_pid, "USB vendor:product id of the nodes, hexadecimal")->default_val("1209:0001");
   app.add_option("--node", o.serials, "only the node with this serial (repeat for several)");

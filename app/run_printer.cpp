@@ -7,6 +7,7 @@
 #include <cmath>
 #include <iostream>
 
+#include "bench/engine/bench.hpp"
 #include "core/file_name.hpp"
 
 namespace calbench::cli {
@@ -42,10 +43,25 @@ struct Lines {
         << std::flush;
   }
   void operator()(const NodeStreams&) const {}  // the capture line says enough in a terminal
+  // The distance to the wanted pose decides, and gravity as a direction has no
+  // singularity (the x angle means nothing near y = ±90°); no "-0.000".
   void operator()(const InclinometerReading& e) const {
-    live(fmt::format("inclinometer x {:.3f}°, y {:.3f}°{}", e.x_deg, e.y_deg,
-                     e.wanted_x_deg ? fmt::format(" (wanted x {:.2f}°, y {:.2f}°)", *e.wanted_x_deg, *e.wanted_y_deg)
-                                    : " (a free orientation)"));
+    const auto direction = [](double x_deg, double y_deg) {
+      const Eigen::Vector3d g = bench::tilt_to_gravity(x_deg, y_deg);
+      const auto c = [](double v) {
+        const double r = std::round(v * 1000) / 1000;
+        return r == 0 ? 0.0 : r;
+      };
+      return fmt::format("[{:.3f}, {:.3f}, {:.3f}]", c(g[0]), c(g[1]), c(g[2]));
+    };
+    if (!e.off_deg || !e.wanted_x_deg || !e.wanted_y_deg) {
+      live(fmt::format("inclinometer: gravity {} in the bracket's axes (a free orientation)",
+                       direction(e.x_deg, e.y_deg)));
+      return;
+    }
+    live(fmt::format("inclinometer: {:.2f}° from the wanted pose (tolerance {:.2f}°); gravity {}, wanted {}",
+                     *e.off_deg, e.tolerance_deg.value_or(0), direction(e.x_deg, e.y_deg),
+                     direction(*e.wanted_x_deg, *e.wanted_y_deg)));
   }
   void operator()(const TableReading& e) const { live(fmt::format("turntable {:.3f} °/s, settled", e.table_dps)); }
   void operator()(const ChamberTemperature& e) const {
@@ -72,8 +88,15 @@ struct Lines {
   void operator()(const ChecksDone& e) const {
     for (const auto& [serial, checks] : e.checks)
       for (const auto& c : checks)
-        out << fmt::format("{}    check {} on {}: {} = {} → {}\n", clear(), e.step, serial, c.measurement,
-                           c.value ? fmt::format("{:.4g}", *c.value) : "not measured", c.verdict);
+        out << fmt::format("{}    check {} on {}: {} = {}{} → {}\n", clear(), e.step, serial, c.measurement,
+                           c.value ? fmt::format("{:.4g}", *c.value) : "not measured", limits_text(c), c.verdict);
+  }
+  // The limits a check was held to: " (≤ 10)", " (≥ -0.2)", " (-0.2 to 0.2)".
+  static std::string limits_text(const calib::Verdict& c) {
+    if (c.min && c.max) return fmt::format(" ({:.4g} to {:.4g})", *c.min, *c.max);
+    if (c.max) return fmt::format(" (≤ {:.4g})", *c.max);
+    if (c.min) return fmt::format(" (≥ {:.4g})", *c.min);
+    return "";
   }
   void operator()(const NodeOutcome& e) const {
     out << fmt::format("{}node {}: {} — {}\n", clear(), e.serial, e.verdict, closing_line(e));

@@ -26,8 +26,11 @@ json linear_change(const json& now, const json& before) {
 
 json history_json(const std::string& serial, const std::vector<store::NodeRecord>& rs) {
   json list = json::array();
+  // The change is from the last record that has S and O: an ERROR record between has none.
+  json last_linear;
   for (std::size_t i = 0; i < rs.size(); ++i) {
     const auto& r = rs[i];
+    const json linear = linear_of(r);
     auto d = json::parse(r.detail, nullptr, false);
     json e = {{"session", r.session_id},
               {"started", r.started_utc},
@@ -40,10 +43,11 @@ json history_json(const std::string& serial, const std::vector<store::NodeRecord
               {"accel", r.accel_method},
               {"gyro", r.gyro_method},
               {"held_out", d.is_object() ? d.value("held_out", json::object()) : json::object()},
-              {"linear", linear_of(r)},
-              {"change", i ? linear_change(linear_of(r), linear_of(rs[i - 1])) : json(nullptr)},
+              {"linear", linear},
+              {"change", last_linear.is_null() || linear.empty() ? json(nullptr) : linear_change(linear, last_linear)},
               {"withdrawn", r.withdrawn ? json(*r.withdrawn) : json(nullptr)}};
     list.push_back(std::move(e));
+    if (!linear.empty()) last_linear = linear;
   }
   return {{"serial", serial}, {"calibrations", list}};
 }

@@ -27,15 +27,6 @@ Expected<json> read_json(const fs::path& p) {
   return j;
 }
 
-// When a file was last written, as the store writes times.
-std::string written_utc(const fs::path& p) {
-  std::error_code ec;
-  const auto t = fs::last_write_time(p, ec);
-  if (ec) return store::utc_now();
-  return store::utc_text(
-      std::chrono::time_point_cast<std::chrono::system_clock::duration>(std::chrono::file_clock::to_sys(t)));
-}
-
 // "2026-12-18T02:31:18Z" (a manifest's, a calibration file's) as the store writes times.
 std::string store_time(const std::string& iso) {
   auto t = store::parse_utc(iso);
@@ -80,6 +71,8 @@ Expected<store::NodeRecord> node_files(const fs::path& dir, const std::string& s
     if (j.is_discarded() || !j.is_object() || !j.contains("method") || !j["method"].is_string())
       return fail(ErrorKind::integrity, fmt::format("{} is not a calibration file (no method)", e.path().string()));
     const std::string method = j["method"];
+    // When the node was fitted: its files' own `created`, never the file times (a copy changes those).
+    if (const auto created = store_time(j.value("created", "")); created > r.finished_utc) r.finished_utc = created;
     if (method == "linear")
       for (const char* sensor : {"accel", "gyro"})
         if (j.contains(sensor) && j[sensor].contains("model"))
@@ -137,13 +130,17 @@ Expected<std::vector<store::NodeRecord>> session_records(const fs::path& dir, co
   if (!sj) return tl::unexpected(sj.error());
   auto summary = run_summary_from_json(*sj, (dir / "summary.json").string());
   if (!summary) return tl::unexpected(summary.error());
-  const std::string finished = written_utc(dir / "summary.json");
   std::vector<store::NodeRecord> out;
   for (const auto& n : summary->nodes) {
     auto r = node_files(dir, n.serial);
     if (!r) return tl::unexpected(r.error());
+    const std::string fitted = r->finished_utc;  // the node's calibration files' `created`
     from_manifest(*r, *manifest, mj, *mtext, n.serial, ctx);
-    r->finished_utc = finished;
+    // The session's own record of its end; before summaries kept one, when its
+    // calibrations were written; without any, when it began.
+    r->finished_utc = summary->finished_utc ? store_time(*summary->finished_utc)
+                      : !fitted.empty()     ? fitted
+                                            : r->started_utc;
     r->outcome = n.verdict;
     r->accel_method = n.accel;
     r->gyro_method = n.gyro;
@@ -178,12 +175,19 @@ Expected<std::vector<store::NodeRecord>> fit_records(const fs::path& dir, const 
     if (!r) return tl::unexpected(r.error());
     if (r->session_id.empty())
       return fail(ErrorKind::insufficient,
-                  fmt::format("{}: no {}.calib.json (the node's calibration) to record", dir.string(), serial));
+                  fmt::format("{}: no {}.calib.json, the node's calibration, which the store hands out: the folder "
+                              "is from a calbench that did not write it; `calbench fit` its recording again into a "
+                              "new --out, and import that",
+                              dir.string(), serial));
     r->station = ctx.station;
     r->operator_name = ctx.operator_name;
     r->procedure = "fit";
     r->instruments = "{}";
-    r->finished_utc = written_utc(dir / (serial + ".comparison.json"));
+    if (r->finished_utc.empty())
+      return fail(ErrorKind::integrity,
+                  fmt::format("{}: {}'s calibration files carry no date (`created`), and file times are not a "
+                              "calibration's date",
+                              dir.string(), serial));
     if (r->started_utc.empty()) r->started_utc = r->finished_utc;
     out.push_back(std::move(*r));
   }

@@ -75,6 +75,22 @@ fs::path outbox_dir() {
   return store::data_dir() / "outbox";
 }
 
+std::vector<std::string> outbox_for_other_stores(const std::string& uri) {
+  const std::string key = store_key(uri);
+  std::vector<std::string> folders;
+  std::error_code ec;
+  if (!fs::is_directory(outbox_dir(), ec)) return folders;
+  for (const auto& e : fs::directory_iterator(outbox_dir(), ec)) {
+    if (e.path().extension() != ".json" || core::is_atomic_temp_file(e.path())) continue;
+    auto text = core::read_text_file(e.path(), 1u << 30);
+    if (!text) continue;
+    const auto j = json::parse(*text, nullptr, false);
+    if (j.is_object() && j.value("store", "") != key) folders.push_back(j.value("folder", e.path().string()));
+  }
+  std::sort(folders.begin(), folders.end());
+  return folders;
+}
+
 Expected<int> send_outbox(store::Store& s, const std::string& uri) {
   const std::string key = store_key(uri);
   std::error_code ec;

@@ -46,5 +46,7 @@ void record_error(const StoreOptions& o, const std::filesystem::path& session, c
 
 // Sends every outbox file of this store: how many records were new.
 Expected<int> send_outbox(store::Store& s, const std::string& uri);
+// The folders whose records wait in the outbox for a store other than `uri`.
+std::vector<std::string> outbox_for_other_stores(const std::string& uri);
 
 }  // namespace calbench::bench

@@ -7,6 +7,7 @@
 
 #include "bench/engine/engine.hpp"
 #include "bench/engine/run_records.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "core/heap.hpp"
 #include "serve/security.hpp"
 
@@ -31,7 +32,8 @@ Error for_page(const Error& e) {
 std::optional<std::string> StartRequest::validate() const {
   if (procedure.empty()) return "choose a procedure";
   if (bench_file.size() > 4096) return "the bench file's path is longer than 4096 characters";
-  if (nodes < 0 || nodes > 32) return fmt::format("nodes must be 1-32 (0: the bench file's own), not {}", nodes);
+  if (nodes < 0 || nodes > bench::kMaxSimulatedNodes)
+    return fmt::format("nodes must be 1-{} (0: the bench file's own), not {}", bench::kMaxSimulatedNodes, nodes);
   if (operator_name.size() > 100) return "the operator's name is longer than 100 characters";
   return std::nullopt;
 }

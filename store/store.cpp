@@ -264,6 +264,14 @@ Expected<void> Store::withdraw(const std::string& serial, const std::string& ses
     if (id->empty())
       return fail(ErrorKind::invalid_input, fmt::format("the store {} has no calibration of {} from session {}",
                                                         db_->describe(), serial, session_id));
+    // Once: a second withdrawal says when and why the first was, and records nothing.
+    auto before = db_->query("SELECT withdrawn_utc, reason FROM withdrawals WHERE record_id = ? ORDER BY withdrawn_utc",
+                             {(*id)[0][0]});
+    if (!before) return tl::unexpected(before.error());
+    if (!before->empty())
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("the calibration of {} from session {} is already withdrawn: on {} (reason: {})", serial,
+                              session_id, (*before)[0][0].value_or("?"), (*before)[0][1].value_or("")));
     auto w = db_->query("INSERT INTO withdrawals (record_id, reason, operator, withdrawn_utc) VALUES (?, ?, ?, ?)",
                         {(*id)[0][0], reason, operator_name, utc_now()});
     if (!w) return tl::unexpected(w.error());
@@ -288,7 +296,7 @@ Expected<StoreInfo> Store::info() {
   i.nodes = count(*db_, "SELECT COUNT(DISTINCT serial) FROM records");
   i.sessions = count(*db_, "SELECT COUNT(DISTINCT session_id) FROM records");
   i.files = count(*db_, "SELECT COUNT(*) FROM calibration_files");
-  i.withdrawals = count(*db_, "SELECT COUNT(*) FROM withdrawals");
+  i.withdrawals = count(*db_, "SELECT COUNT(DISTINCT record_id) FROM withdrawals");
   return i;
 }
 

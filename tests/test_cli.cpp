@@ -434,3 +434,96 @@ TEST(Cli, HelpShowsTheDefaultsTheDocsGive) {
   auto calibration = test::run_calbench("calibration --help");
   EXPECT_NE(calibration.out.find("--max-age FLOAT:POSITIVE=365"), std::string::npos) << calibration.out;
 }
+
+// Issue 27: CLI11 named unexpected words backwards ("floor the on"), and not the quoting meant.
+TEST(Cli, WordsThatFollowAnOptionsValueAreNamedInOrderWithTheQuotingMeant) {
+  auto r = test::run_calbench("calibration withdraw SIM0001 --session x --reason dropped on the floor --store none");
+  EXPECT_EQ(r.exit_code, 109);
+  EXPECT_EQ(r.err,
+            "error: unexpected arguments 'on the floor' — a value with spaces needs quotes: --reason \"dropped on the "
+            "floor\"\n");
+}
+
+// Issue 27: --sim was 1-32 in run and check, 0-64 in nodes and stream: one range now.
+TEST(Cli, SimulatedNodesHaveOneRangeEverywhere) {
+  for (const char* cmd :
+       {"run quick --sim 33", "check quick --bench x.yaml --sim 33", "nodes --sim 33", "stream --sim 33 --seconds 1"}) {
+    auto r = test::run_calbench(cmd);
+    EXPECT_NE(r.exit_code, 0) << cmd;
+    EXPECT_NE(r.err.find("--sim: Value 33 not in range 1 to 32"), std::string::npos) << cmd << ": " << r.err;
+  }
+}
+
+// Issue 27: a --node that is not among the simulated nodes is named with the ones that are.
+TEST(Cli, ANodeThatIsNotThereIsNamedWithTheOnesThatAre) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(
+      fmt::format("stream --node SIM0009 --sim 4 --seconds 1 --out '{}'", (tmp.path() / "s").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err,
+            "error: --node SIM0009: no such simulated node; the 4 there are SIM0001, SIM0002, SIM0003, SIM0004\n");
+}
+
+// Issue 27: `compare --detect-static` that could fit nothing exited 0.
+TEST(Cli, ACompareThatFitsNothingIsAFailure) {
+  test::TempDir tmp;
+  const auto dir = tmp.path() / "one-pose";
+  ASSERT_EQ(test::run_calbench(fmt::format("stream --sim 1 --seconds 2 --out '{}'", dir.string())).exit_code, 0);
+  auto r = test::run_calbench(fmt::format("compare '{}' --detect-static", (dir / "SIM0001.csv").string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("not fitted:"), std::string::npos) << r.out;  // the table still says why
+  EXPECT_NE(r.err.find("error: no method could be fitted to this recording"), std::string::npos) << r.err;
+}
+
+// Issue 27: the --method lists named no thermal method.
+TEST(Cli, MethodListsNameTheThermalMethods) {
+  for (const char* cmd : {"fit --help", "compare --help", "calibration --help"}) {
+    auto r = test::run_calbench(cmd);
+    EXPECT_NE(r.out.find("thermal-linear, thermal-full, thermal-bias"), std::string::npos) << cmd << ": " << r.out;
+  }
+}
+
+// Issue 27: the step counter skipped numbers ([2/176] then [4/176]): it counts what is shown.
+TEST(Cli, TheStepCounterCountsTheStepsShown) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(fmt::format("run quick --sim 1 --json --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::size_t expected = 1, of = 0;
+  for (std::string line; std::getline(lines, line);) {
+    const auto e = nlohmann::json::parse(line, nullptr, false);
+    if (!e.is_object() || e.value("event", "") != "step") continue;
+    EXPECT_EQ(e["index"].get<std::size_t>(), expected) << line;
+    ++expected;
+    of = e["of"].get<std::size_t>();
+  }
+  EXPECT_EQ(expected - 1, of) << "every step shown, each once";
+  EXPECT_GT(of, 30u);
+}
+
+// Issue 27: verify lines showed no limits (`noise_counts = 1.674 → PASS`).
+TEST(Cli, VerifyLinesShowTheLimitsTheValueWasHeldTo) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(fmt::format("run quick --sim 1 --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find(" (≤ 10) → PASS"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("temperature_c = 25 (10 to 40) → PASS"), std::string::npos) << r.out;
+}
+
+// Issue 27: `inclinometer x -84.638°, y -89.788° (wanted x 0.00°, y -90.00°)` passed but read as 85°
+// off: each pose says its distance to the wanted one and the tolerance, and gravity as a direction.
+TEST(Cli, APoseSaysHowFarItIsFromTheWantedOneWithoutTheTiltSingularity) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(fmt::format("run quick --sim 1 --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // x_up: gravity along the bracket's x, where the x angle is undefined.
+  const auto at = r.out.find("pose x_up");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const auto line_at = r.out.find("    inclinometer: ", at);
+  ASSERT_NE(line_at, std::string::npos) << r.out;
+  const auto line = r.out.substr(line_at, r.out.find('\n', line_at) - line_at);
+  EXPECT_NE(line.find("° from the wanted pose (tolerance 1.00°); gravity [1.000, "), std::string::npos) << line;
+  EXPECT_NE(line.find("wanted [1.000, 0.000, 0.000]"), std::string::npos) << line;
+  EXPECT_EQ(r.out.find("-0.000"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("wanted x "), std::string::npos) << r.out;
+}

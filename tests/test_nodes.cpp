@@ -144,6 +144,12 @@ TEST(TimeSync, RecoversOffsetAndDriftWithJitteryDelays) {
   ASSERT_TRUE(fit) << fit.error().message;
   EXPECT_NEAR(fit->drift_ppm(), -73, 2);           // host runs slow relative to the node
   EXPECT_NEAR(fit->node_rate_error_ppm(), 73, 2);  // what `stream` prints: the node is 73 ppm fast
+  // Its uncertainty covers the truth, and halving the span doubles it (issue 27: a figure with none).
+  EXPECT_GT(fit->ratio_uncertainty, 0);
+  EXPECT_LT(std::abs(fit->node_rate_error_ppm() - 73), 3 * fit->ratio_uncertainty * 1e6);
+  auto half = fit_clock(std::span<const ClockExchange>(ex.data(), ex.size() / 2));
+  ASSERT_TRUE(half);
+  EXPECT_GT(half->ratio_uncertainty, 1.8 * fit->ratio_uncertainty);
   double worst = 0;
   for (double h = 0; h < 70; h += 0.37) worst = std::max(worst, std::abs(fit->host_time(node_time(h)) - h));
   EXPECT_LT(worst, 1e-3);  // synchronised sample times within 1 ms of the truth
@@ -280,6 +286,11 @@ TEST(StreamCli, FourSimulatedNodesTwoSeconds) {
   EXPECT_TRUE(r.out.find(" ppm fast, synchronised to ±") != std::string::npos ||
               r.out.find(" ppm slow, synchronised to ±") != std::string::npos)
       << r.out;
+  // The size and its word, not a sign as well ("-48.6 ppm slow"), with the figure's uncertainty.
+  EXPECT_EQ(r.out.find("node clock -"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("node clock +"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" ppm "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" ± "), std::string::npos) << r.out;
   auto list = test::run_calbench("nodes --sim 2 --json");
   ASSERT_EQ(list.exit_code, 0);
   const auto j = nlohmann::json::parse(list.out);

@@ -1,5 +1,7 @@
 // Procedure files: the shipped ones parse to the protocol they describe, and a
 // bad file is refused before anything moves, naming file, line and field.
+#include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -157,4 +159,28 @@ TEST(Procedures, BadFilesNameFileLineAndField) {
   EXPECT_EQ(error("procedure: t\ndefaults: {settle: {hold_s: 40, timeout_s: 30}}\nsteps:\n  - prompt: x\n"),
             "proc.yaml:2: defaults.settle: hold_s must be shorter than timeout_s, or nothing can settle");
   EXPECT_EQ(error("procedure: t\n"), "proc.yaml:1: the procedure has no 'steps' list");
+}
+
+// Issue 27: a pose without a capture hid the file's other mistakes, and with
+// several it was reported at the last step's line instead of its own.
+TEST(Procedures, EveryMistakeIsListedEachAtItsOwnLine) {
+  const std::string text =
+      "procedure: p\n"
+      "steps:\n"
+      "  - prompt: \"clamp\"\n"
+      "  - pose: {name: a, gravity: [0, 0, 1]}\n"
+      "  - pose: {name: b, gravity: [0, 0, -1]}\n"
+      "  - capture: {seconds: 500}\n"
+      "  - pose: {name: c, gravity: [1, 0, 0]}\n"
+      "  - capture: {seconds: 1}\n"
+      "  - capture: {seconds: 1}\n";
+  const auto mistakes = bench::procedure_mistakes(text, "p.yaml");
+  ASSERT_EQ(mistakes.size(), 3u) << fmt::format("{}", fmt::join(mistakes, "\n"));
+  EXPECT_EQ(mistakes[0], "p.yaml:4: step 2 (pose 'a') has no capture after it: it would record nothing");
+  EXPECT_EQ(mistakes[1].rfind("p.yaml:6: step 4 (capture).seconds must be above 0 and at most", 0), 0u) << mistakes[1];
+  EXPECT_EQ(mistakes[2], "p.yaml:9: step 7 (capture) must follow a pose or a spin");
+  // Run refuses the first, at its own line too.
+  auto p = bench::parse_procedure(text, "p.yaml");
+  ASSERT_FALSE(p);
+  EXPECT_EQ(p.error().message, mistakes[0]);
 }

@@ -191,7 +191,7 @@ TEST(Check, TheSimulatorsControlAndTheRehearsalsFieldsRefuseNonsense) {
       << r.out;
   test::write_file(bench, sim.bench_yaml("nodes: {simulated: 0}\n"));
   r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
-  EXPECT_NE(r.out.find(bench.string() + ":4: nodes.simulated must be a whole number from 1 to 64, not 0"),
+  EXPECT_NE(r.out.find(bench.string() + ":4: nodes.simulated must be a whole number from 1 to 32, not 0"),
             std::string::npos)
       << r.out;
   r = test::run_calbench("check");

@@ -92,6 +92,26 @@ TEST_P(StoreTest, TwoRunsAreTwoCalibrationsAndTheOneValidBetweenIsTheFirstByteFo
   EXPECT_EQ(now.out, test::read_file(a / "SIM0001.calib.json"));
   h = test::run_calbench(fmt::format("history SIM0001 --json {}", store()));
   EXPECT_EQ(json::parse(h.out)["calibrations"][1]["withdrawn"], "dropped");
+  // The older one is handed out with a word (issue 27), and refused with --strict.
+  const auto first_session = json::parse(h.out)["calibrations"][0]["session"].get<std::string>();
+  const std::string said = fmt::format(
+      "SIM0001's newer calibration (session {}, finished {}) is withdrawn (dropped): this is the one before it, "
+      "from session {} (finished {}); calibrate the node again",
+      second["session"].get<std::string>(), json::parse(h.out)["calibrations"][1]["finished"].get<std::string>(),
+      first_session, json::parse(h.out)["calibrations"][0]["finished"].get<std::string>());
+  EXPECT_EQ(now.err, "warning: " + said + "\n");
+  auto strict = test::run_calbench(fmt::format("calibration SIM0001 --strict {}", store()));
+  EXPECT_EQ(strict.exit_code, 1);
+  EXPECT_EQ(strict.err, "error: " + said + "\n");
+  // Withdrawn once: again is refused with when and why, and counted once.
+  auto twice = test::run_calbench(fmt::format("calibration withdraw SIM0001 --session {} --reason 'again' {}",
+                                              second["session"].get<std::string>(), store()));
+  EXPECT_EQ(twice.exit_code, 1);
+  EXPECT_NE(twice.err.find(fmt::format("the calibration of SIM0001 from session {} is already withdrawn: on ",
+                                       second["session"].get<std::string>())),
+            std::string::npos)
+      << twice.err;
+  EXPECT_NE(twice.err.find("(reason: dropped)"), std::string::npos) << twice.err;
   // Too old for --max-age: a warning, or with --strict an error.
   auto old = test::run_calbench(fmt::format("calibration SIM0001 --at 2099-01-01 {}", store()));
   EXPECT_EQ(old.exit_code, 0);
@@ -230,6 +250,23 @@ TEST_P(StoreTest, ARunThatStopsWithAnErrorIsAnErrorRecord) {
   EXPECT_EQ(j["calibrations"][0]["procedure"], "never");
   auto c = test::run_calbench(fmt::format("calibration SIM0002 {}", store()));
   EXPECT_EQ(c.exit_code, 1);  // an ERROR has no calibration to give
+  // A calibration, an ERROR, a calibration: the last one's change is from the first (issue 27: it was {}).
+  const auto good = [&](const char* out, int seed) {
+    return test::run_calbench(
+        fmt::format("run full-short --sim 2 --seed {} --out '{}' {}", seed, (tmp_.path() / out).string(), store()));
+  };
+  ASSERT_EQ(good("a", 1).exit_code, 0);
+  ASSERT_EQ(test::run_calbench(
+                fmt::format("run '{}' --sim 2 --out '{}' {}", proc.string(), (tmp_.path() / "s2").string(), store()))
+                .exit_code,
+            1);
+  ASSERT_EQ(good("b", 2).exit_code, 0);
+  h = test::run_calbench(fmt::format("history SIM0002 --json {}", store()));
+  const auto k = json::parse(h.out)["calibrations"];
+  ASSERT_EQ(k.size(), 4u) << h.out;
+  EXPECT_EQ(k[2]["outcome"], "ERROR");
+  EXPECT_TRUE(k[1]["change"].is_null()) << "nothing before it has S and O";
+  EXPECT_TRUE(k[3]["change"]["accel"]["sensitivity"].is_array()) << h.out;
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, ::testing::Values("sqlite", "postgresql"), name_of);
@@ -250,6 +287,14 @@ TEST(StoreOutbox, AServerThatIsDownKeepsTheRecordUntilSync) {
   EXPECT_EQ(r.err.find("password"), std::string::npos);
   auto down = test::run_calbench(fmt::format("store sync {}", store));
   EXPECT_EQ(down.exit_code, 1);
+  // Another store's sync sends nothing of it, and says what waits and how it is sent (issue 27).
+  auto other = test::run_calbench(fmt::format("store sync --store 'sqlite:{}'", (tmp.path() / "other.db").string()));
+  ASSERT_EQ(other.exit_code, 0) << other.err;
+  EXPECT_NE(other.out.find(": 0 records sent from the outbox\n1 folder in the outbox waits for another store (the "
+                           "one it was recorded for; `calbench store sync --store URI` with it sends them): " +
+                           std::filesystem::absolute(s).string() + "\n"),
+            std::string::npos)
+      << other.out;
   pg.start();
   auto sync = test::run_calbench(fmt::format("store sync {}", store));
   ASSERT_EQ(sync.exit_code, 0) << sync.err;
@@ -346,4 +391,51 @@ TEST(StoreFleet, ThePageShowsEachNodesTemperatureCoefficients) {
     ASSERT_NE(row, std::string::npos) << serial;
     EXPECT_NE(html.substr(row, html.find("</tr>", row) - row).find(cell), std::string::npos) << serial << " " << cell;
   }
+}
+
+// Issue 27: `store import` dated a session by its file times, so a copy made days later was
+// recorded as finished then; and it refused a fit folder of the last release without saying why.
+TEST(StoreImport, ASessionIsDatedByItsOwnRecordsNotItsFileTimes) {
+  test::TempDir tmp;
+  ::setenv("XDG_DATA_HOME", (tmp.path() / "xdg").c_str(), 1);
+  const std::string store = fmt::format("--store 'sqlite:{}'", (tmp.path() / "store.db").string());
+  const auto made = tmp.path() / "made", copied = tmp.path() / "copied";
+  ASSERT_EQ(test::run_calbench(fmt::format("run quick --sim 1 --out '{}' --store none", made.string())).exit_code, 0);
+  // Copied later: every file time is another day's.
+  ASSERT_EQ(test::shell(fmt::format("cp -r '{}' '{}' && find '{}' -exec touch -d 2031-01-02T03:04:05Z {{}} +",
+                                    made.string(), copied.string(), copied.string())),
+            "");
+  auto imported = test::run_calbench(fmt::format("store import '{}' {}", copied.string(), store));
+  ASSERT_EQ(imported.exit_code, 0) << imported.err;
+  // The store writes times to the millisecond: 2026-12-16T10:11:12.000Z.
+  const auto as_stored = [](std::string t) { return t.substr(0, t.size() - 1) + ".000Z"; };
+  const auto created = json::parse(test::read_file(made / "SIM0001.calib.json"))["created"].get<std::string>();
+  auto h = test::run_calbench(fmt::format("history SIM0001 --json {}", store));
+  ASSERT_EQ(h.exit_code, 0) << h.err;
+  const auto record = json::parse(h.out)["calibrations"][0];
+  // Its end as the session recorded it (summary.json), to the millisecond.
+  EXPECT_EQ(record["finished"], json::parse(test::read_file(made / "summary.json"))["finished"]) << h.out;
+  EXPECT_LE(as_stored(created).substr(0, 19), record["finished"].get<std::string>().substr(0, 19));
+  EXPECT_EQ(record["started"], as_stored(json::parse(test::read_file(made / "manifest.json"))["created"])) << h.out;
+  // So the calibration valid on the day it was made is found.
+  auto at = test::run_calbench(fmt::format("calibration SIM0001 --at {} {}", created.substr(0, 10), store));
+  EXPECT_EQ(at.exit_code, 0) << at.err;
+  // A fit folder without the node's calibration (as the last release wrote them) is refused, saying why.
+  const auto fitted = tmp.path() / "fitted";
+  const auto rec = test::source_dir() / "fixtures/recordings";
+  ASSERT_EQ(test::run_calbench(fmt::format("fit '{}' --refs '{}' --method linear --out '{}' --store none",
+                                           (rec / "SIM0001.csv").string(), (rec / "SIM0001.refs.yaml").string(),
+                                           fitted.string()))
+                .exit_code,
+            0);
+  std::filesystem::remove(fitted / "SIM0001.calib.json");
+  auto old = test::run_calbench(fmt::format("store import '{}' {}", fitted.string(), store));
+  EXPECT_EQ(old.exit_code, 1);
+  EXPECT_NE(old.err.find(fmt::format("{}: no SIM0001.calib.json, the node's calibration, which the store hands out: "
+                                     "the folder is from a calbench that did not write it; `calbench fit` its "
+                                     "recording again into a new --out, and import that",
+                                     fitted.string())),
+            std::string::npos)
+      << old.err;
+  ::setenv("CALBENCH_STORE", "none", 1);
 }

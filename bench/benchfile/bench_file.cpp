@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "bench/profiles.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "core/file_name.hpp"
 #include "core/yaml_fields.hpp"
 #include "devices/nodes/usb_link.hpp"
@@ -82,7 +83,7 @@ ChamberConfig chamber(const core::YamlFields& c, const YAML::Node& n) {
 void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
   c.only(n, {"vid_pid", "serials", "simulated"}, "nodes");
   if (n["simulated"]) {
-    b.simulated_nodes = static_cast<int>(c.whole(n["simulated"], "nodes.simulated", 1, 64));
+    b.simulated_nodes = static_cast<int>(c.whole(n["simulated"], "nodes.simulated", 1, kMaxSimulatedNodes));
     if (n["serials"] || n["vid_pid"])
       c.fail(n["simulated"],
              "nodes.simulated rehearses with simulated nodes (SIM0001, …): it takes no serials or vid_pid");

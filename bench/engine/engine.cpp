@@ -292,17 +292,21 @@ Expected<MeasuredPose> place_and_measure(const StepRun& run, const PoseStep& pos
     if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
     measured = measure_pose(b, st, run.abort_now);
     if (!measured) return tl::unexpected(run.error(measured.error()));
-    InclinometerReading reading{
-        st.name,     *measured->tilt.mean.x_deg, measured->tilt.mean.y_deg.value_or(0), clock->now_s(), std::nullopt,
-        std::nullopt};
+    InclinometerReading reading;
+    reading.step = st.name;
+    reading.x_deg = *measured->tilt.mean.x_deg;
+    reading.y_deg = measured->tilt.mean.y_deg.value_or(0);
+    reading.clock_s = clock->now_s();
+    const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
     if (!pose.unknown) {
       double wx = 0, wy = 0;
       gravity_to_tilt(b.node_to_fixture() * pose.gravity.normalized(), wx, wy);
       reading.wanted_x_deg = wx;
       reading.wanted_y_deg = wy;
+      reading.off_deg = miss;
+      reading.tolerance_deg = pose.tolerance_deg;
     }
     run.emit(reading);
-    const double miss = std::acos(std::clamp(measured->gravity.dot(pose.gravity.normalized()), -1.0, 1.0)) * kDeg;
     if (pose.unknown || miss <= pose.tolerance_deg) break;
     where.correction = fmt::format("the bracket is {:.2f}° from the wanted pose (tolerance {:.2f}°); adjust it", miss,
                                    pose.tolerance_deg);
@@ -704,6 +708,13 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
   const auto bound_capture = [&](std::size_t i) {
     return i + 1 < total && std::holds_alternative<CaptureStep>(p.steps[i + 1].kind);
   };
+  // The steps as shown: a pose or spin and its capture are one ([2/113], then [3/113]).
+  std::vector<std::size_t> shown_as(total);
+  std::size_t shown = 0;
+  for (std::size_t i = 0; i < total; ++i) {
+    shown_as[i] = ++shown;
+    if (bound_capture(i)) shown_as[++i] = shown;
+  }
   Progress progress(p, clock->now_s());
   for (std::size_t i = 0; i < total; ++i)
     if (done.count(p.steps[i].name)) {
@@ -736,10 +747,10 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
     }
     if (stop_requested && stop_requested())
       return fail(ErrorKind::interrupted,
-                  fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, i + 1, total));
+                  fmt::format("interrupted before step '{}' ({} of {}); nothing is lost", st.name, shown_as[i], shown));
     if (events)
-      events(StepStarted{i + 1, total, st.name, st.kind_name(), clock->now_s(), progress.elapsed_s(clock->now_s()),
-                         progress.eta_s(clock->now_s())});
+      events(StepStarted{shown_as[i], shown, st.name, st.kind_name(), clock->now_s(),
+                         progress.elapsed_s(clock->now_s()), progress.eta_s(clock->now_s())});
     if (auto* sim = b.simulation()) sim->begin_step(i);
     const std::string instruction = i > 0 && std::holds_alternative<PromptStep>(p.steps[i - 1].kind)
                                         ? std::get<PromptStep>(p.steps[i - 1].kind).text

@@ -1,5 +1,7 @@
+#include <fmt/chrono.h>
 #include <fmt/format.h>
 
+#include <chrono>
 #include <map>
 #include <sstream>
 
@@ -70,6 +72,12 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
   for (const auto& [step, r] : records)
     if (r.truth) step_truth[step] = *r.truth;
   RunSummary summary;
+  {
+    const auto now = std::chrono::system_clock::now();
+    const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
+    summary.finished_utc =
+        fmt::format("{:%Y-%m-%dT%H:%M:%S}.{:03}Z", fmt::gmtime(std::chrono::system_clock::to_time_t(now)), ms);
+  }
   SessionTruth truth;
   const std::string created = manifest->created;
   for (const auto& node : manifest->nodes) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bench/engine/operator.hpp"
+#include "bench/simulated_nodes.hpp"
 
 namespace calbench::bench {
 
@@ -24,8 +25,8 @@ std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port) {
 
 std::optional<std::string> RealBenchOptions::validate() const {
   if (rate_hz < 10 || rate_hz > 2000) return fmt::format("the node sample rate must be 10-2000 Hz, not {}", rate_hz);
-  if (simulated_nodes < 0 || simulated_nodes > 64)
-    return fmt::format("the simulated nodes must be 1-64, not {}", simulated_nodes);
+  if (simulated_nodes < 0 || simulated_nodes > kMaxSimulatedNodes)
+    return fmt::format("the simulated nodes must be 1-{}, not {}", kMaxSimulatedNodes, simulated_nodes);
   return std::nullopt;
 }
 

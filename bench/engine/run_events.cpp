@@ -33,6 +33,8 @@ json event_json(const InclinometerReading& e) {
           {"inclinometer_y_deg", e.y_deg},
           {"wanted_x_deg", e.wanted_x_deg ? json(*e.wanted_x_deg) : json(nullptr)},
           {"wanted_y_deg", e.wanted_y_deg ? json(*e.wanted_y_deg) : json(nullptr)},
+          {"off_deg", e.off_deg ? json(*e.off_deg) : json(nullptr)},
+          {"tolerance_deg", e.tolerance_deg ? json(*e.tolerance_deg) : json(nullptr)},
           {"clock_s", e.clock_s}};
 }
 

@@ -29,7 +29,7 @@
 namespace calbench::bench {
 
 struct StepStarted {
-  std::size_t index = 0, of = 0;  // 1-based
+  std::size_t index = 0, of = 0;  // 1-based; a pose or spin and its capture count as one
   std::string step, kind;
   double clock_s = 0, elapsed_s = 0, eta_s = 0;
 };
@@ -61,6 +61,9 @@ struct InclinometerReading {
   double x_deg = 0, y_deg = 0;
   double clock_s = 0;
   std::optional<double> wanted_x_deg, wanted_y_deg;  // what the pose asks for (none: a free orientation)
+  // The angle between the gravity measured and the one wanted, and the pose's
+  // tolerance: what decides, without the x angle's singularity at y = ±90°.
+  std::optional<double> off_deg, tolerance_deg;
 };
 
 struct TableReading {

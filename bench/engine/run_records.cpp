@@ -89,6 +89,7 @@ json to_json(const RunSummary& s) {
   for (const auto& n : s.nodes) nodes.push_back(to_json(n));
   json j = {{"schema", s.schema}, {"nodes", nodes}};
   if (s.bench_s) j["bench_s"] = *s.bench_s;
+  if (s.finished_utc) j["finished"] = *s.finished_utc;
   return j;
 }
 
@@ -130,6 +131,7 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
       s.nodes.push_back(std::move(n));
     }
     s.bench_s = calib::optional_number(f, j, "bench_s", "");
+    if (f.has(j, "finished")) s.finished_utc = string_field(f, j, "finished", "");
     return s;
   });
 }

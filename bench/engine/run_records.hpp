@@ -48,6 +48,9 @@ struct RunSummary {
   // The bench time of every step (none for sessions whose journal does not
   // record it); every node is captured at once, so it is the same for 1 or N.
   std::optional<double> bench_s;
+  // When the session finished (its fit written), to the millisecond, UTC:
+  // the date the store records it by (none in sessions from before this).
+  std::optional<std::string> finished_utc;
 };
 
 // The closing lines on the run as a whole: bench time per node for 1, this

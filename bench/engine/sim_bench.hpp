@@ -11,13 +11,14 @@
 #include <vector>
 
 #include "bench/engine/bench.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "devices/sim/modbus_server.hpp"
 #include "devices/sim/sim_node.hpp"
 
 namespace calbench::bench {
 
 struct SimBenchOptions {
-  int nodes = 4;
+  int nodes = 4;  // 1..kMaxSimulatedNodes
   int rate_hz = 200;
   std::uint64_t seed = 1;
   double placement_error_deg = 0.2;  // how far the operator misses a commanded pose

@@ -290,36 +290,49 @@ Procedure parse(const Ctx& c, const YAML::Node& root) {
   const auto steps = root["steps"];
   if (steps.size() > kLimits.steps)
     c.fail(root["steps"], fmt::format("the procedure has {} steps; at most {}", steps.size(), kLimits.steps));
-  bool previous_read = true;  // a step that failed to read is not there to bind a capture to
+  bool previous_read = true;    // a step that failed to read is not there to bind a capture to
+  std::vector<std::size_t> at;  // each step of p.steps: its place in the file's list
+  // A pose or spin without a capture after it, named at its own line and number.
+  const auto no_capture_after = [&] {
+    c.fail(steps[at.back()], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing",
+                                         at.back() + 1, p.steps.back().kind_name(), p.steps.back().name));
+  };
+  const auto records = [](const Step& x) {
+    return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind);
+  };
   for (std::size_t i = 0; i < steps.size(); ++i) {
     Step s;
     const bool read = c.part([&] { s = parse_step(c, steps[i], i, settle, capture); });
     if (!read || !previous_read) {
       previous_read = read;
-      if (read && !std::holds_alternative<CaptureStep>(s.kind) && names.insert(s.name).second)
+      if (read && !std::holds_alternative<CaptureStep>(s.kind) && names.insert(s.name).second) {
         p.steps.push_back(std::move(s));
+        at.push_back(i);
+      }
       continue;
     }
-    if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));
+    // Each binding mistake is one part: the file is read on, so `check` lists them all.
+    c.part([&] {
+      if (!names.insert(s.name).second) c.fail(steps[i], fmt::format("step name '{}' is used twice", s.name));
+    });
     // A pose or spin records through the capture after it: bound to it here,
     // so a pose without one is refused before anything moves.
-    const bool after_target = !p.steps.empty() && (std::holds_alternative<PoseStep>(p.steps.back().kind) ||
-                                                   std::holds_alternative<SpinStep>(p.steps.back().kind));
+    const bool after_target = !p.steps.empty() && records(p.steps.back());
     if (const auto* cs = std::get_if<CaptureStep>(&s.kind)) {
-      if (!after_target) c.fail(steps[i], fmt::format("step {} (capture) must follow a pose or a spin", i + 1));
+      if (!after_target) {
+        c.part([&] { c.fail(steps[i], fmt::format("step {} (capture) must follow a pose or a spin", i + 1)); });
+        continue;  // bound to nothing
+      }
       if (auto* pose = std::get_if<PoseStep>(&p.steps.back().kind)) pose->capture = cs->capture;
       if (auto* spin = std::get_if<SpinStep>(&p.steps.back().kind)) spin->capture = cs->capture;
     } else if (after_target) {
-      c.fail(steps[i - 1], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing", i,
-                                       p.steps.back().kind_name(), p.steps.back().name));
+      c.part(no_capture_after);
     }
     p.steps.push_back(std::move(s));
+    at.push_back(i);
   }
   if (p.steps.empty()) return p;  // every step had a mistake (listed)
-  if (const auto& last = p.steps.back();
-      (std::holds_alternative<PoseStep>(last.kind) || std::holds_alternative<SpinStep>(last.kind)) && previous_read)
-    c.fail(steps[steps.size() - 1], fmt::format("step {} ({} '{}') has no capture after it: it would record nothing",
-                                                steps.size(), last.kind_name(), last.name));
+  if (records(p.steps.back()) && previous_read) c.part(no_capture_after);
   return p;
 }
 

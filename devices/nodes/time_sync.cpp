@@ -48,6 +48,7 @@ Expected<ClockFit> fit_clock(std::span<const ClockExchange> ex, const ClockFitOp
   // The midpoint is exact only for a symmetric link; any asymmetry hides within
   // half the round trip, taken as uniform: σ = half_rtt / √3.
   f.uncertainty_s = std::sqrt(ss / std::max(1.0, n - 2) + half_rtt * half_rtt / 3);
+  f.ratio_uncertainty = f.uncertainty_s / std::sqrt(sxx);
   return f;
 }
 

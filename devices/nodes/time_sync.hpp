@@ -36,6 +36,10 @@ struct ClockFit {
   double offset_s = 0;  // α
   double ratio = 1;     // β: host seconds per node second
   double uncertainty_s = 0;
+  // The standard uncertainty of `ratio` (and so of the ppm figures, ×1e6):
+  // each midpoint's uncertainty over the spread of the node times, σ/√Σ(x−x̄)².
+  // A stream twice as long pins the rate down twice as well.
+  double ratio_uncertainty = 0;
   std::size_t used = 0;  // exchanges kept after the round-trip filter
   double host_time(double node_s) const { return offset_s + ratio * node_s; }
   double drift_ppm() const { return (ratio - 1) * 1e6; }  // host seconds per node second, minus 1
