@@ -90,8 +90,11 @@ int print_plan(const RunRequest& request, bool as_json) {
                                 {"nodes_known", assumptions->nodes_known},
                                 {"per_node_s", plan.bench_s / nodes},
                                 {"placements", plan.placements},
+                                {"operator_s", plan.placements * assumptions->operator_placement_s},
+                                {"at_bench_s", plan.bench_s + plan.placements * assumptions->operator_placement_s},
                                 {"assumed",
                                  {{"node_rate_hz", assumptions->node_rate_hz},
+                                  {"operator_placement_s", assumptions->operator_placement_s},
                                   {"noise_counts", assumptions->noise_counts},
                                   {"gyro_noise_counts", assumptions->gyro_noise_counts},
                                   {"table_accel_dps2", assumptions->table_accel_dps2}}}}}}

@@ -100,6 +100,7 @@ Expected<PlanAssumptions> plan_assumptions(const RunRequest& request) {
               : !b.serials.empty()    ? static_cast<int>(b.serials.size())
                                       : 1;
     a.nodes_known = request.nodes > 0 || b.simulated_nodes > 0 || !b.serials.empty();
+    if (b.operator_placement_s) a.operator_placement_s = *b.operator_placement_s;
   } else {
     a.nodes = request.nodes > 0 ? request.nodes : 4;
     auto profile = load_profile(SimBenchOptions{}.turntable);

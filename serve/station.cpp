@@ -69,9 +69,13 @@ Expected<nlohmann::json> Station::plan(const std::string& procedure, const std::
   auto assumptions = bench::plan_assumptions(r);
   if (!assumptions) return tl::unexpected(for_page(assumptions.error()));
   const auto p = bench::plan_procedure(proc->first, *assumptions);
-  return nlohmann::json{{"procedure", proc->first.name}, {"steps", p.steps.size()},
-                        {"bench_s", p.bench_s},          {"placements", p.placements},
-                        {"nodes", assumptions->nodes},   {"per_node_s", p.bench_s / assumptions->nodes}};
+  return nlohmann::json{{"procedure", proc->first.name},
+                        {"steps", p.steps.size()},
+                        {"bench_s", p.bench_s},
+                        {"operator_s", p.placements * assumptions->operator_placement_s},
+                        {"placements", p.placements},
+                        {"nodes", assumptions->nodes},
+                        {"per_node_s", p.bench_s / assumptions->nodes}};
 }
 
 Expected<std::string> Station::start(const StartRequest& request) {

@@ -527,3 +527,13 @@ TEST(Cli, APoseSaysHowFarItIsFromTheWantedOneWithoutTheTiltSingularity) {
   EXPECT_EQ(r.out.find("-0.000"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("wanted x "), std::string::npos) << r.out;
 }
+
+// Issue 27: a simulated run's closing lines gave bench time only; the operator's is named beside it.
+TEST(Cli, ASimulatedRunSaysWhatTheOperatorWouldAdd) {
+  test::TempDir tmp;
+  auto r = test::run_calbench(fmt::format("run quick --sim 1 --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("at a real bench: about "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" placements adding "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" min at 30 s each"), std::string::npos) << r.out;
+}

@@ -117,6 +117,20 @@ TEST(Plan, ABenchFilesNodesAreCountedPerNode) {
     EXPECT_EQ(j["nodes_known"], true);
     EXPECT_NEAR(j["per_node_s"].get<double>(), j["bench_s"].get<double>() / count, 1e-9);
   }
+  // The operator's time (issue 27): the bench file's per placement, else 30 s, beside the bench time.
+  for (const auto& [line, each] :
+       std::vector<std::pair<std::string, double>>{{"", 30}, {"operator_placement_s: 45\n", 45}}) {
+    auto r = plan_of(line, "--json");
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const auto j = json::parse(r.out)["plan"];
+    EXPECT_EQ(j["assumed"]["operator_placement_s"], each);
+    EXPECT_NEAR(j["operator_s"].get<double>(), each * j["placements"].get<int>(), 1e-9);
+    EXPECT_NEAR(j["at_bench_s"].get<double>(), j["bench_s"].get<double>() + j["operator_s"].get<double>(), 1e-9);
+    auto text = plan_of(line);
+    EXPECT_NE(text.out.find(fmt::format("placements at {:.0f} s each; operator_placement_s in the bench file)", each)),
+              std::string::npos)
+        << text.out;
+  }
   auto every = plan_of("");
   ASSERT_EQ(every.exit_code, 0) << every.err;
   EXPECT_NE(every.out.find(" s per node with 1 node captured at once (the bench file names no serials: every node "

@@ -123,7 +123,9 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
   if (!root.IsMap()) c.fail(root, "the bench file must be a map");
   // Each part on its own, so `calbench check` lists every mistake at once.
   c.part([&] {
-    c.only(root, {"bench", "station", "inclinometer", "turntable", "chamber", "nodes", "bracket"}, "the bench file");
+    c.only(root,
+           {"bench", "station", "inclinometer", "turntable", "chamber", "nodes", "bracket", "operator_placement_s"},
+           "the bench file");
   });
   c.part([&] {
     if (root["station"]) b.station = c.text(root["station"], "station");
@@ -144,6 +146,8 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
   if (const auto n = root["chamber"]) c.part([&] { b.chamber = chamber(c, n); });
   if (const auto n = root["nodes"]) c.part([&] { parse_nodes(c, n, b); });
   if (const auto br = root["bracket"]) c.part([&] { parse_bracket(c, br, b); });
+  if (const auto op = root["operator_placement_s"])
+    c.part([&] { b.operator_placement_s = c.positive_up_to(op, "operator_placement_s", 3600, "s"); });
   return b;
 }
 

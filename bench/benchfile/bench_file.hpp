@@ -41,6 +41,9 @@ struct BenchFile {
   std::vector<std::string> serials;  // empty: every node found
   int simulated_nodes = 0;           // `nodes: {simulated: N}`: rehearse with N simulated nodes (engine/rehearsal.hpp)
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
+  // `operator_placement_s:` the operator's time to clamp the bracket into one
+  // pose or mounting, for `run --plan`'s time at the bench (none: the plan's default).
+  std::optional<double> operator_placement_s;
 };
 
 // `load_profile` finds a profile by name (bench/profiles.hpp).

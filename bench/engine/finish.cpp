@@ -7,6 +7,7 @@
 
 #include "bench/engine/engine.hpp"
 #include "bench/engine/measurements.hpp"
+#include "bench/engine/plan.hpp"
 #include "bench/fit_outputs.hpp"
 #include "bench/session/manifest.hpp"
 #include "calib/calibration_file.hpp"
@@ -78,6 +79,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
     summary.finished_utc =
         fmt::format("{:%Y-%m-%dT%H:%M:%S}.{:03}Z", fmt::gmtime(std::chrono::system_clock::to_time_t(now)), ms);
   }
+  summary.placements = plan_procedure(p, PlanAssumptions{}).placements;
   SessionTruth truth;
   const std::string created = manifest->created;
   for (const auto& node : manifest->nodes) {

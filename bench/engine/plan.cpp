@@ -69,6 +69,8 @@ bool places_bracket(const Step& x) {
 std::optional<std::string> PlanAssumptions::validate() const {
   if (!(node_rate_hz > 0 && std::isfinite(node_rate_hz))) return "the node rate must be a positive number of Hz";
   if (nodes < 1) return fmt::format("the plan needs at least one node, not {}", nodes);
+  if (!(operator_placement_s >= 0 && operator_placement_s <= 3600))
+    return "the operator's time per placement must be 0-3600 s";
   if (!(noise_counts >= 0 && std::isfinite(noise_counts))) return "the node noise must be a number of counts >= 0";
   if (!(gyro_noise_counts >= 0 && std::isfinite(gyro_noise_counts)))
     return "the gyroscope noise must be a number of counts >= 0";
@@ -140,10 +142,16 @@ std::string plan_text(const Procedure& p, const Plan& plan, const PlanAssumption
   }
   out += fmt::format(
       "expected bench time {:.0f} s ({:.1f} min), {:.1f} s per node with {} node{} captured at once{}; {} "
-      "operator placement{} (their time is the operator's, not counted)\n",
+      "operator placement{}\n",
       plan.bench_s, plan.bench_s / 60, plan.bench_s / std::max(1, nodes), nodes, nodes == 1 ? "" : "s",
       a.nodes_known ? "" : " (the bench file names no serials: every node found, counted as 1)", plan.placements,
       plan.placements == 1 ? "" : "s");
+  const double operator_s = plan.placements * a.operator_placement_s;
+  out += fmt::format(
+      "time at the bench about {:.1f} min: the bench time and the operator's {:.1f} min ({} placement{} at {:.0f} s "
+      "each; operator_placement_s in the bench file), {:.1f} min per node with {} captured at once\n",
+      (plan.bench_s + operator_s) / 60, operator_s / 60, plan.placements, plan.placements == 1 ? "" : "s",
+      a.operator_placement_s, (plan.bench_s + operator_s) / 60 / std::max(1, nodes), nodes);
   out += fmt::format(
       "assumed: nodes at {:.0f} Hz with {:.2f} counts of accelerometer and {:.2f} of gyroscope noise (adaptive "
       "captures), turntable at {:.0f} deg/s²\n",

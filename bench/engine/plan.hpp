@@ -65,6 +65,9 @@ struct PlanAssumptions {
   // or the serials it names; 1 for "every node found", unknown until they are.
   int nodes = 1;
   bool nodes_known = true;
+  // The operator's time per placement (clamping the bracket into a pose or onto
+  // the table, checking it): the bench file's operator_placement_s, else this.
+  double operator_placement_s = 30;
   std::optional<std::string> validate() const;
 };
 

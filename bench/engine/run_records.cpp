@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "bench/engine/plan.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/node_decision.hpp"
 #include "calib/record_json.hpp"
@@ -64,6 +65,14 @@ std::vector<std::string> run_totals_lines(const RunSummary& s, bool simulated) {
     out.push_back(fmt::format("bench time {:.1f} s{}: {} (every node is captured at once{})", t,
                               simulated ? " (simulated)" : "", per,
                               simulated ? "" : "; the operator's placements included"));
+    // A simulated run's operator takes no time; a technician does.
+    if (simulated && s.placements && *s.placements > 0) {
+      const double op_s = *s.placements * PlanAssumptions{}.operator_placement_s;
+      out.push_back(
+          fmt::format("at a real bench: about {:.1f} min, the operator's {} placements adding {:.1f} min "
+                      "at {:.0f} s each (`run --plan` with a bench file's operator_placement_s)",
+                      (t + op_s) / 60, *s.placements, op_s / 60, PlanAssumptions{}.operator_placement_s));
+    }
   }
   auto range = [](std::vector<double> v, const char* fmt_one) {
     std::sort(v.begin(), v.end());
@@ -90,6 +99,7 @@ json to_json(const RunSummary& s) {
   json j = {{"schema", s.schema}, {"nodes", nodes}};
   if (s.bench_s) j["bench_s"] = *s.bench_s;
   if (s.finished_utc) j["finished"] = *s.finished_utc;
+  if (s.placements) j["placements"] = *s.placements;
   return j;
 }
 
@@ -132,6 +142,7 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
     }
     s.bench_s = calib::optional_number(f, j, "bench_s", "");
     if (f.has(j, "finished")) s.finished_utc = string_field(f, j, "finished", "");
+    if (f.has(j, "placements")) s.placements = static_cast<int>(f.integer(j["placements"], "placements", 0, 100000));
     return s;
   });
 }

@@ -51,6 +51,8 @@ struct RunSummary {
   // When the session finished (its fit written), to the millisecond, UTC:
   // the date the store records it by (none in sessions from before this).
   std::optional<std::string> finished_utc;
+  // The operator's placements the procedure asks for (run --plan's count).
+  std::optional<int> placements;
 };
 
 // The closing lines on the run as a whole: bench time per node for 1, this
