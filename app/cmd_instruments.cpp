@@ -268,10 +268,26 @@ Runner add_chamber_command(CLI::App& app) {
       so.hold = std::chrono::milliseconds(std::llround(a->hold_s * 1000));
       so.max_wait = std::chrono::milliseconds(std::llround(a->max_wait_s * 1000));
       so.cancelled = [&signals] { return signals.requested(); };
+      // Every 5 s: the air, its distance to the set point, how long it has held and the time left.
+      auto said = std::chrono::steady_clock::now() - std::chrono::hours(1);
+      const double target = *written, hold = a->hold_s;
+      so.progress = [&](const devices::ChamberReading& r, double within_s, double left_s) {
+        if (std::chrono::steady_clock::now() - said < std::chrono::seconds(5)) return;
+        said = std::chrono::steady_clock::now();
+        std::cerr << fmt::format("  air {:.2f} °C, {:.2f} °C from {:.2f} °C{}; at most {:.0f} s left\n", r.air_c,
+                                 std::abs(r.air_c - target), target,
+                                 within_s > 0 ? fmt::format(", held {:.0f} of {:.0f} s", within_s, hold) : "", left_s);
+      };
       std::cerr << fmt::format("waiting for the chamber at {:.2f} °C; Ctrl-C sets it back to {:.2f} °C\n", *written,
                                a->limits.safe_c);
       auto w = chamber.wait_settled(*written, so);
-      if (!w) return error_exit(w.error());  // the driver puts the safe set point back
+      if (!w) {
+        // Not left at a set point nobody watches: back to the safe one, and said so.
+        if (auto s = chamber.to_safe(); s)
+          return error_exit({w.error().kind, fmt::format("{}; the chamber was put back to its safe set point {:.2f} °C",
+                                                         w.error().message, a->limits.safe_c)});
+        return error_exit(w.error());
+      }
       settled = *w;
     }
     chamber.release();  // it keeps the set point

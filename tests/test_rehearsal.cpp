@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "bench/engine/bench.hpp"
 #include "bench/engine/real_bench.hpp"
@@ -404,4 +405,39 @@ TEST(Chamber, CheckProbesTheChamber) {
     }
   EXPECT_TRUE(seen) << j.dump(2);
   EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 22);  // a check writes no set point
+}
+
+// Issue 27: long waits were silent. `chamber set --wait` says the air, its distance and the time
+// left every few seconds; its timeout says the chamber went back to its safe set point; a run's soak
+// sends the same as `soaking` events (the station shows them).
+TEST(Chamber, LongWaitsSayTheAirTheDistanceAndTheTimeLeft) {
+  Simulator sim;
+  const std::string at =
+      fmt::format("--profile watlow-ez-zone-pm --port '{}' --unit {}", sim.endpoints["tcp"].get<std::string>(),
+                  sim.endpoints["chamber"]["unit"].get<int>());
+  auto w = test::run_calbench("chamber set 40 --wait --hold 1 --max-wait 6 --safe 25 " + at);
+  EXPECT_EQ(w.exit_code, 1);
+  EXPECT_NE(w.err.find(" °C from 40.00 °C; at most "), std::string::npos) << w.err;
+  EXPECT_NE(w.err.find("  air 2"), std::string::npos) << w.err;
+  EXPECT_NE(w.err.find("the chamber did not settle at 40 ± 0.5 °C within 6 s"), std::string::npos) << w.err;
+  EXPECT_NE(w.err.find("; the chamber was put back to its safe set point 25.00 °C\n"), std::string::npos) << w.err;
+  EXPECT_DOUBLE_EQ(sim.chamber_set_point(), 25);
+
+  test::TempDir tmp;
+  test::write_file(tmp.path() / "soak.yaml", soak_procedure(3600));
+  auto r = test::run_calbench(fmt::format("run '{}' --sim 1 --json --out '{}'", (tmp.path() / "soak.yaml").string(),
+                                          (tmp.path() / "s").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  int soaking = 0;
+  double last_left = 1e9;
+  std::istringstream lines(r.out);
+  for (std::string line; std::getline(lines, line);) {
+    const auto e = json::parse(line, nullptr, false);
+    if (!e.is_object() || e.value("event", "") != "chamber" || e.value("state", "") != "soaking") continue;
+    ++soaking;
+    EXPECT_TRUE(e["air_c"].is_number()) << line;
+    EXPECT_LT(e["left_s"].get<double>(), last_left) << line;
+    last_left = e["left_s"].get<double>();
+  }
+  EXPECT_GT(soaking, 10) << "a soak of minutes of bench time says where it is every 5 s";
 }

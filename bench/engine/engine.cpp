@@ -501,15 +501,24 @@ Expected<devices::ChamberReading> soak(const StepRun& run, const SoakStep& sk, c
               fmt::format("the bench allows the chamber {}..{} °C; the step asks {} °C (the chamber was set to {} °C)",
                           chamber->limits().min_c, chamber->limits().max_c, sk.set_point_c, *written)}));
   const auto clock = run.bench.clock();
-  run.emit(ChamberTemperature{run.step.name, *written, std::nullopt, state, clock->now_s()});
+  run.emit(
+      ChamberTemperature{run.step.name, *written, std::nullopt, state, clock->now_s(), std::nullopt, std::nullopt});
   devices::SoakOptions so;
   so.tolerance_c = sk.tolerance_c;
   so.hold = std::chrono::milliseconds(std::llround(sk.hold_s * 1000));
   so.max_wait = std::chrono::milliseconds(std::llround(sk.max_wait_s * 1000));
   so.cancelled = [&run] { return (run.abort_now && run.abort_now()) || (run.stop_requested && run.stop_requested()); };
+  // The wait said every 5 s of bench time: the air, its distance to the set point, the time left.
+  double said = -1e300;
+  so.progress = [&](const devices::ChamberReading& r, double within_s, double left_s) {
+    if (clock->now_s() - said < 5) return;
+    said = clock->now_s();
+    run.emit(ChamberTemperature{run.step.name, *written, r.air_c, "soaking", said, within_s, left_s});
+  };
   auto settled = chamber->wait_settled(*written, so);
   if (!settled) return tl::unexpected(run.error(settled.error()));
-  run.emit(ChamberTemperature{run.step.name, *written, settled->air_c, "settled", clock->now_s()});
+  run.emit(ChamberTemperature{run.step.name, *written, settled->air_c, "settled", clock->now_s(), std::nullopt,
+                              std::nullopt});
   return settled;
 }
 
@@ -670,7 +679,8 @@ Expected<void> run_steps(const Procedure& p, Bench& b, Session& s, const EventSi
     const double safe = chamber->limits().safe_c;
     if (left) {
       (void)s.append({{"event", "chamber_safe"}, {"set_point_c", safe}, {"clock_s", b.clock()->now_s()}});
-      if (events) events(ChamberTemperature{"", safe, std::nullopt, "safe", b.clock()->now_s()});
+      if (events)
+        events(ChamberTemperature{"", safe, std::nullopt, "safe", b.clock()->now_s(), std::nullopt, std::nullopt});
     } else {
       const std::string message =
           fmt::format("the chamber could not be set back to its safe set point {} °C: {}; set it by hand", safe,

@@ -48,6 +48,8 @@ json event_json(const ChamberTemperature& e) {
           {"set_point_c", e.set_point_c},
           {"air_c", e.air_c ? json(*e.air_c) : json(nullptr)},
           {"state", e.state},
+          {"within_s", e.within_s ? json(*e.within_s) : json(nullptr)},
+          {"left_s", e.left_s ? json(*e.left_s) : json(nullptr)},
           {"clock_s", e.clock_s}};
 }
 

@@ -78,8 +78,11 @@ struct ChamberTemperature {
   std::string step;
   double set_point_c = 0;
   std::optional<double> air_c;
-  std::string state;  // "set", "settled", "soak again" (a resumed run), "safe"
+  std::string
+      state;  // "set", "soaking" (every few seconds of the wait), "settled", "soak again" (a resumed run), "safe"
   double clock_s = 0;
+  std::optional<double> within_s,
+      left_s;  // soaking: held within the tolerance so far; the most the wait may still take
 };
 
 struct NodeMoved {

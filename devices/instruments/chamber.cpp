@@ -140,6 +140,9 @@ Expected<ChamberReading> Chamber::wait_settled(double target, const SoakOptions&
     } else {
       within_since.reset();
     }
+    if (o.progress)
+      o.progress(*r, within_since ? now - *within_since : 0.0,
+                 std::max(0.0, std::chrono::duration<double>(o.max_wait).count() - (now - start)));
     if (now - start > std::chrono::duration<double>(o.max_wait).count())
       return fail(ErrorKind::bench,
                   fmt::format("{}: the chamber did not settle at {} ± {} °C within {:.0f} s (it reads {:.2f} °C)",

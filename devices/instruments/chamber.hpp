@@ -41,6 +41,9 @@ struct SoakOptions {
   std::chrono::milliseconds max_wait{3600000};
   std::chrono::milliseconds poll{1000};
   std::function<bool()> cancelled;  // asked before every poll: true ends the wait at once
+  // Told after every read: the reading, how long the air has been within the
+  // tolerance (0: not yet) and how long the wait may still take (max_wait).
+  std::function<void(const ChamberReading& reading, double within_s, double left_s)> progress;
   std::optional<std::string> validate() const;
 };
 

@@ -273,7 +273,9 @@ const handlers = {
     }
   },
   chamber(e) {
-    $('r-chamber').textContent = `air ${fmt(e.air_c, 2)} °C, set point ${fmt(e.set_point_c, 1)} °C (${e.state})`;
+    const left = e.state === 'soaking' && e.left_s != null ?
+      `, ${fmt(Math.abs(e.air_c - e.set_point_c), 2)} °C to go, at most ${minutes(e.left_s)} left` : '';
+    $('r-chamber').textContent = `air ${fmt(e.air_c, 2)} °C, set point ${fmt(e.set_point_c, 1)} °C (${e.state}${left})`;
   },
   moved(e) {
     $('r-capture').textContent = `${e.step}: node ${e.serial} moved ${fmt(e.moved_deg, 3)}°; captured again`;
