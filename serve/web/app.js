@@ -87,7 +87,7 @@ async function updatePlan() {
     const bench = encodeURIComponent($('bench-file').value.trim());
     const p = await get(`/api/plan?procedure=${encodeURIComponent(chosenProcedure())}&nodes=${nodes}&bench=${bench}`);
     $('plan').textContent = `${p.procedure}: ${p.steps} steps, about ${minutes(p.bench_s)} of bench time, ` +
-        `${p.placements} placements by the operator`;
+        `${p.placements} placements by the operator (about ${minutes(p.operator_s)} of theirs)`;
   } catch (e) {
     $('plan').textContent = e.message;
   }
