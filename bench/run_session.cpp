@@ -72,9 +72,13 @@ Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
   return nodes;
 }
 
+bool names_a_procedure_file(const std::string& name_or_path) {
+  return fs::path(name_or_path).extension() == ".yaml" || name_or_path.find('/') != std::string::npos;
+}
+
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path) {
   fs::path path = name_or_path;
-  if (path.extension() != ".yaml" && name_or_path.find('/') == std::string::npos) {
+  if (!names_a_procedure_file(name_or_path)) {
     auto found = find_data_file(DataKind::procedures, name_or_path);
     if (!found) return tl::unexpected(found.error());
     path = *found;

@@ -66,6 +66,9 @@ RunOutcome run_to_end(PreparedRun& run, const EventSink& events, const std::func
 // The bench's nodes as a manifest lists them (each link's identity, asked once).
 Expected<std::vector<ManifestNode>> node_manifest(Bench& bench);
 
+// Whether load_procedure reads `name_or_path` as a file (it has a '/' or ends
+// in .yaml) rather than looking a built-in name up in the procedure search path.
+bool names_a_procedure_file(const std::string& name_or_path);
 // A built-in procedure by name, or a YAML file, with the SHA-256 of its text.
 Expected<std::pair<Procedure, std::string>> load_procedure(const std::string& name_or_path);
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bench/data_files.hpp"
+#include "bench/run_session.hpp"
 
 namespace calbench::serve {
 namespace fs = std::filesystem;
@@ -28,10 +29,6 @@ std::string folder_list(const std::vector<fs::path>& dirs) {
   std::string out;
   for (const auto& d : dirs) out += (out.empty() ? "" : ", ") + d.string();
   return out;
-}
-
-bool names_a_file(const std::string& asked) {
-  return asked.find('/') != std::string::npos || fs::path(asked).extension() == ".yaml";
 }
 
 }  // namespace
@@ -69,7 +66,8 @@ Expected<std::string> AllowedFiles::bench(const std::string& asked) const {
 }
 
 Expected<std::string> AllowedFiles::procedure(const std::string& asked) const {
-  if (!names_a_file(asked)) return asked;  // a built-in name, looked up in the procedure search path alone
+  // A built-in name, looked up in the procedure search path alone: the rule load_procedure reads it by.
+  if (!bench::names_a_procedure_file(asked)) return asked;
   const auto c = resolved(asked);
   if (c && (inside_any(*c, procedure_dirs_) || inside_any(*c, folders_))) return c->string();
   auto dirs = procedure_dirs_;
