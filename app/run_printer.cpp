@@ -64,13 +64,6 @@ struct Lines {
                      direction(*e.wanted_x_deg, *e.wanted_y_deg)));
   }
   void operator()(const TableReading& e) const { live(fmt::format("turntable {:.3f} °/s, settled", e.table_dps)); }
-  // 3 h 05 min, 12 min, 40 s.
-  static std::string duration_text(double s) {
-    if (s >= 3600)
-      return fmt::format("{:.0f} h {:02.0f} min", std::floor(s / 3600), std::floor(std::fmod(s, 3600) / 60));
-    if (s >= 60) return fmt::format("{:.0f} min", std::ceil(s / 60));
-    return fmt::format("{:.0f} s", s);
-  }
   void operator()(const ChamberTemperature& e) const {
     const std::string air = e.air_c ? fmt::format(", air {:.2f} °C", *e.air_c) : "";
     if (e.state == "set")
@@ -80,7 +73,7 @@ struct Lines {
           "chamber air {:.2f} °C, {:.2f} °C from {:.2f} °C{}; at most {} left", *e.air_c,
           std::abs(*e.air_c - e.set_point_c), e.set_point_c,
           e.within_s && *e.within_s > 0 ? fmt::format(", within the tolerance for {:.0f} s", *e.within_s) : "",
-          duration_text(e.left_s.value_or(0))));
+          clock_text(e.left_s.value_or(0))));
     else if (e.state == "settled")
       out << fmt::format("{}    chamber settled at {:.2f} °C{}\n", clear(), e.set_point_c, air);
     else if (e.state == "soak again")
