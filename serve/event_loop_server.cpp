@@ -122,8 +122,6 @@ struct EventLoopServer::Impl {
   int listen_fd = -1, wake_fd = -1;
   std::atomic<bool> stopping{false}, published{false};
 
-  int refused_low = 0;  // connections that found no file number above kFirstClientFd
-
   // The loop's own (touched on the loop thread only).
   std::set<Connection*> connections;
   std::set<Stream*> streams;
@@ -146,21 +144,29 @@ struct EventLoopServer::Impl {
     if (wake_fd >= 0) (void)!::write(wake_fd, &one, sizeof one);
   }
 
-  MHD_Result queue(MHD_Connection* c, const HttpReply& reply,
-                   const std::vector<std::pair<std::string, std::string>>& extra) {
-    auto* r =
-        MHD_create_response_from_buffer(reply.body.size(), const_cast<char*>(reply.body.data()), MHD_RESPMEM_MUST_COPY);
+  // Sends `r` with every answer's headers — the defaults unless the reply sets
+  // its own (a report's CSP), the reply's, the admission's — and its type.
+  MHD_Result send(MHD_Connection* c, MHD_Response* r, int status, const HttpReply& reply,
+                  const std::vector<std::pair<std::string, std::string>>& extra) {
     if (!r) return MHD_NO;
-    for (const auto& header : routes.headers)  // the defaults, unless the reply sets its own (a report's CSP)
+    for (const auto& header : routes.headers)
       if (std::none_of(reply.headers.begin(), reply.headers.end(),
                        [&](const auto& h) { return h.first == header.first; }))
         MHD_add_response_header(r, header.first.c_str(), header.second.c_str());
     for (const auto& [k, v] : reply.headers) MHD_add_response_header(r, k.c_str(), v.c_str());
     for (const auto& [k, v] : extra) MHD_add_response_header(r, k.c_str(), v.c_str());
     if (!reply.type.empty()) MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_TYPE, reply.type.c_str());
-    const auto ok = MHD_queue_response(c, static_cast<unsigned>(reply.status), r);
+    const auto ok = MHD_queue_response(c, static_cast<unsigned>(status), r);
     MHD_destroy_response(r);
     return ok;
+  }
+
+  MHD_Result queue(MHD_Connection* c, const HttpReply& reply,
+                   const std::vector<std::pair<std::string, std::string>>& extra) {
+    return send(
+        c,
+        MHD_create_response_from_buffer(reply.body.size(), const_cast<char*>(reply.body.data()), MHD_RESPMEM_MUST_COPY),
+        reply.status, reply, extra);
   }
 
   static MHD_Result collect(void* cls, MHD_ValueKind, const char* key, const char* value) {
@@ -303,12 +309,7 @@ struct EventLoopServer::Impl {
     streams.insert(s);
     ++streams_of_peer[s->peer];
     ++open_streams;
-    for (const auto& [k, v] : routes.headers) MHD_add_response_header(r, k.c_str(), v.c_str());
-    for (const auto& [k, v] : extra) MHD_add_response_header(r, k.c_str(), v.c_str());
-    MHD_add_response_header(r, MHD_HTTP_HEADER_CONTENT_TYPE, "text/event-stream");
-    const auto ok = MHD_queue_response(c, MHD_HTTP_OK, r);
-    MHD_destroy_response(r);
-    return ok;
+    return send(c, r, MHD_HTTP_OK, HttpReply{MHD_HTTP_OK, "text/event-stream", "", {}}, extra);
   }
 
   static ssize_t read_stream(void* cls, std::uint64_t, char* buf, std::size_t max) {
@@ -389,7 +390,6 @@ struct EventLoopServer::Impl {
           fd = high;
         } else if (fd >= kLowClientFdCeiling) {
           ::close(fd);  // the low numbers are the bench's
-          ++refused_low;
           continue;
         }
       }
