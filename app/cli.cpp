@@ -79,7 +79,8 @@ int run_cli(int argc, char** argv) {
   logger->set_pattern("%^%l%$: %v");
   spdlog::set_default_logger(logger);
 
-  CLI::App app{"calbench — calibration bench for inertial sensor nodes"};
+  // Named, so that usage lines say "calbench", not the path it was started by.
+  CLI::App app{"calbench — calibration bench for inertial sensor nodes", "calbench"};
   app.set_version_flag("--version", core::software_version());
   app.require_subcommand(1);
   app.footer("Each command's --help says what it does; the formats and the bench are in docs/ (README.md lists them).");
@@ -146,9 +147,19 @@ int run_cli(int argc, char** argv) {
         break;
       }
     spdlog::error("unexpected argument{} '{}'{}", extras.size() == 1 ? "" : "s", fmt::join(extras, " "), hint);
-    return e.get_exit_code();
-  } catch (const CLI::ParseError& e) {
+    return 2;
+  } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    // Every unreadable command line exits 2, as the README says (CLI11 has a code per kind: 106
+    // for a missing argument), and says where the help is.
+    if (e.get_exit_code() == 0) return app.exit(e);
+    spdlog::error("{}; `calbench{}{} --help` says what it takes", e.what(), named ? " " : "", named ? first : "");
+    return 2;
   }
   for (auto* sub : app.get_subcommands()) return run_guarded(sub->get_name(), runners.at(sub->get_name()));
   return 2;

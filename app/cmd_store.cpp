@@ -438,8 +438,9 @@ std::string thermal_table(const std::vector<store::NodeRecord>& latest) {
                                                     : fmt::format("{:.4g}", p.coefficients[0] * (scale ? 1e6 : 1)));
           }
         rows += fmt::format("<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.1f}..{:.1f} (ref {:.1f})</td>{}</tr>",
-                            escape_html(record.serial), s == &cal->accel ? "accel" : "gyro", escape_html((*s)->method),
-                            t.min_c, t.max_c, t.reference_c, cells);
+                            escape_html(record.serial), s == &cal->accel ? "accel" : "gyro",
+                            reports::method_swatch_svg((*s)->method) + escape_html((*s)->method), t.min_c, t.max_c,
+                            t.reference_c, cells);
       }
     }
   }
@@ -496,7 +497,8 @@ std::string fleet_html(const std::string& where, const std::vector<store::NodeRe
         for (const auto& r : all) {
           const json l = linear_of(r);
           if (!l.contains(sensor) || l[sensor][what].size() != 3) continue;
-          if (p.series.empty() || p.series.back().name != r.serial) p.series.push_back({r.serial, {}, true, true, -1});
+          if (p.series.empty() || p.series.back().name != r.serial)
+            p.series.push_back(reports::PlotSeries::line_with_markers(r.serial));
           p.series.back().points.push_back({days_between(first, r.finished_utc), l[sensor][what][k].get<double>()});
         }
         if (!p.series.empty()) h += reports::render_svg(p);

@@ -9,14 +9,23 @@
 
 namespace calbench::reports {
 
-inline Cell text(std::string s, bool flag = false) {
-  return Cell{std::move(s), std::nullopt, flag};
+inline Cell text(std::string s, CellTone tone = CellTone::plain) {
+  return Cell{std::move(s), std::nullopt, tone, {}};
+}
+// Red when `needs_action`, else plain.
+inline Cell text(std::string s, bool needs_action) {
+  return text(std::move(s), needs_action ? CellTone::action : CellTone::plain);
+}
+// A method's name, with its marker in its plots' colour.
+inline Cell method_cell(const std::string& method) {
+  if (method.empty() || method == "-") return Cell{method.empty() ? "-" : method, std::nullopt, CellTone::plain, {}};
+  return Cell{method, std::nullopt, CellTone::plain, method};
 }
 inline Cell number(double v, int precision) {
-  return Cell{fmt::format("{:.{}f}", v, precision), v, false};
+  return Cell{fmt::format("{:.{}f}", v, precision), v, CellTone::plain, {}};
 }
 inline Cell general(double v) {
-  return Cell{fmt::format("{:.6g}", v), v, false};
+  return Cell{fmt::format("{:.6g}", v), v, CellTone::plain, {}};
 }
 
 // The node's temperature plots and tables (report_thermal.cpp): none unless a calibration is thermal.

@@ -24,10 +24,16 @@
 
 namespace calbench::reports {
 
+// How a cell draws the eye: red is for what needs action (a FAIL, a node to reject or
+// recalibrate); amber for an advisory the technician should read (a node that PASSed
+// with a parameter far off the datasheet); nothing else is coloured.
+enum class CellTone { plain, advisory, action };
+
 struct Cell {
   std::string text;
   std::optional<double> value;  // the number behind the text, for CSV
-  bool flag = false;            // shown highlighted (FAIL, an outlier)
+  CellTone tone = CellTone::plain;
+  std::string method;  // a method's name: the cell shows the method's plot marker before it
 };
 
 struct Table {

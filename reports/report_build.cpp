@@ -47,7 +47,6 @@ void drop_off_scale(Plot& p) {
   std::vector<std::string> off;
   std::vector<PlotSeries> kept;
   for (std::size_t k = 0; k < p.series.size(); ++k) {
-    p.series[k].colour = static_cast<int>(k);
     if (typical > 0 && peaks[k] > 10 * typical)
       off.push_back(fmt::format("{} (max |error| {:.3g})", p.series[k].name, peaks[k]));
     else
@@ -82,7 +81,16 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
             {"method", "segment", "reference tilt°", "measured tilt°", "tilt error°", "|a|-1 g"},
             {},
             ""};
-  Plot plot{"Angle error against the reference angle", "reference tilt (°)", "tilt error (°)", {}, "", 640, 300};
+  // x: the pose's angle from the tilted axis, as procedures name and place their poses (tilt_deg,
+  // verify_000…verify_180); eq. 1's tilt, which the error is of, is 90° minus that angle.
+  Plot plot{"Angle error against the pose angle",
+            "pose: angle of gravity from the tilted axis (°), as in verify_000…verify_180",
+            "tilt error by eq. 1 (°)",
+            {},
+            "",
+            640,
+            300};
+  plot.x_tick_step = 30;
   bool held_out = true, any = false;
   for (const auto& m : n.comparison.methods) {
     const auto& c = m.accel;
@@ -92,16 +100,16 @@ void accel_part(const NodeReport& n, NodeSection& sec) {
     held_out = s.held_out;
     std::string solver = c.solver;
     if (c.iterations > 0) solver += fmt::format(", {} iterations", c.iterations);
-    t.rows.push_back({text(m.method), scored(s.tilt_count, s.tilt_rmse_deg, 3),
+    t.rows.push_back({method_cell(m.method), scored(s.tilt_count, s.tilt_rmse_deg, 3),
                       scored(s.tilt_count, s.tilt_mean_deg, 3), scored(s.tilt_count, s.tilt_max_abs_deg, 3),
                       scored(s.norm_count, s.norm_rms_g, 5), number(c.fit_residual_rms, 5), text(solver),
                       text(m.method == n.recommended("accel") ? "yes" : "")});
-    PlotSeries series{m.method, {}, true, true, -1};
+    auto series = PlotSeries::line_with_markers(m.method, method_style(m.method));
     for (const auto& g : segments_of(n, m, calib::Sensor::accel).accel) {
       if (!g.known) continue;
-      series.points.emplace_back(g.reference_tilt_deg, g.tilt_error_deg);
-      seg.rows.push_back({text(m.method), text(g.segment), general(g.reference_tilt_deg), general(g.measured_tilt_deg),
-                          number(g.tilt_error_deg, 4), number(g.norm_error_g, 5)});
+      series.points.emplace_back(90.0 - g.reference_tilt_deg, g.tilt_error_deg);
+      seg.rows.push_back({method_cell(m.method), text(g.segment), general(g.reference_tilt_deg),
+                          general(g.measured_tilt_deg), number(g.tilt_error_deg, 4), number(g.norm_error_g, 5)});
     }
     plot.series.push_back(std::move(series));
   }
@@ -146,12 +154,17 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
     const auto& s = c.scores;
     held_out = s.held_out;
     const std::string& name = m.method;
-    t.rows.push_back({text(name), scored(s.rate_count, s.rate_rmse_dps, 3), scored(s.rate_count, s.rate_max_abs_dps, 3),
-                      scored(s.rate_count, s.rate_rms_pct, 3), scored(s.rate_count, s.rate_vector_rmse_dps, 3),
+    t.rows.push_back({method_cell(name), scored(s.rate_count, s.rate_rmse_dps, 3),
+                      scored(s.rate_count, s.rate_max_abs_dps, 3), scored(s.rate_count, s.rate_rms_pct, 3),
+                      scored(s.rate_count, s.rate_vector_rmse_dps, 3),
                       scored(s.zero_rate_count, s.zero_rate_rms_dps, 3), number(c.fit_residual_rms, 4),
                       text(name == n.recommended("gyro") ? "yes" : "")});
-    PlotSeries rates{name, {}, true, true, -1}, plus{name + " +", {}, true, true, -1},
-        minus{name + " −", {}, true, true, -1};
+    // The method's style throughout; its runs turning backwards are dashed.
+    auto dashed = method_style(name);
+    dashed.dashed = true;
+    auto rates = PlotSeries::markers_only(name, method_style(name)),
+         plus = PlotSeries::line_with_markers(name + " +", method_style(name)),
+         minus = PlotSeries::line_with_markers(name + " −", dashed);
     for (const auto& g : segments_of(n, m, calib::Sensor::gyro).gyro) {
       if (g.axis < 0) continue;
       const double ref = g.reference_dps[g.axis];
@@ -161,15 +174,14 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
         const double turns = duration * ref / 360.0;
         (ref >= 0 ? plus : minus).points.emplace_back(duration, g.angle_error_deg);
         drift.rows.push_back(
-            {text(name), text(g.segment), number(duration, 3), number(turns, 2), number(g.angle_error_deg, 3)});
+            {method_cell(name), text(g.segment), number(duration, 3), number(turns, 2), number(g.angle_error_deg, 3)});
         continue;
       }
       rates.points.emplace_back(ref, g.rate_error_dps);
-      seg.rows.push_back({text(name), text(g.segment), text(std::string(1, static_cast<char>('x' + g.axis))),
+      seg.rows.push_back({method_cell(name), text(g.segment), text(std::string(1, static_cast<char>('x' + g.axis))),
                           general(ref), number(g.rate_error_dps, 4), number(g.rate_error_pct, 4),
                           number(g.vector_error_dps, 4)});
     }
-    rates.line = false;
     fig5.series.push_back(std::move(rates));
     for (auto* s2 : {&plus, &minus})
       if (!s2->points.empty()) fig6.series.push_back(std::move(*s2));
@@ -191,7 +203,8 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
                ""};
   for (int axis = 0; axis < 3; ++axis) {
     Plot p{fmt::format("Gyroscope {}: counts against rate", "xyz"[axis]), "rate (°/s)", "counts", {}, "", 420, 260};
-    PlotSeries pts{"segments", {}, false, true, 6};
+    // The segments are grey rings, apart from every method's style.
+    auto pts = PlotSeries::markers_only("segments", SeriesStyle{"#444444", Marker::ring, false});
     double cmin = INFINITY, cmax = -INFINITY;
     for (const auto& [name, o] : obs) {
       if (!o->gyr_mean_counts || !o->mean_rate_dps) continue;
@@ -208,13 +221,9 @@ void gyro_part(const NodeReport& n, NodeSection& sec) {
       cmax = std::max(cmax, c);
     }
     if (pts.points.empty() || !n.gyro_datasheet) continue;
-    // The segments are black (palette 6); each method's line keeps one colour of the others.
-    static constexpr int kLineColours[] = {1, 2, 3, 4, 5, 7, 0};
-    std::size_t colour = 0;
     for (const auto& [method, cal] : n.calibrations) {
-      const int line_colour = kLineColours[colour++ % std::size(kLineColours)];
       if (!cal.gyro || method == "datasheet") continue;
-      PlotSeries line{method, {}, true, false, line_colour};
+      auto line = PlotSeries::line_with_markers(method, method_style(method), 6);
       for (int k = 0; k <= 24; ++k) {
         Eigen::Vector3d raw = n.gyro_datasheet->offset;
         raw[axis] = cmin + (cmax - cmin) * k / 24.0;
@@ -248,7 +257,7 @@ void parameters_part(const NodeReport& n, NodeSection& sec) {
     const auto& unc = cal->details ? cal->details->uncertainty : none;
     auto row = [&](const std::string& name, double v) {
       const auto u = unc.find(name);
-      t.rows.push_back({text(sensor), text(method), text(name), general(v),
+      t.rows.push_back({text(sensor), method_cell(method), text(name), general(v),
                         u != unc.end() && std::isfinite(u->second) ? general(u->second) : text("-")});
     };
     if (const auto* m = std::get_if<calib::PerAxisLinear>(&cal->model)) {
@@ -337,11 +346,14 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     const std::string verdict = node_verdict(n);
     const auto decision = n.decision();
     const std::string action = decision ? calib::action_name(decision->action) : "-";
-    all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), text(n.recommended("accel")),
-                        score(calib::Sensor::accel), text(n.recommended("gyro")), score(calib::Sensor::gyro),
+    all.rows.push_back({text(n.serial), text(n.model), text(n.firmware), method_cell(n.recommended("accel")),
+                        score(calib::Sensor::accel), method_cell(n.recommended("gyro")), score(calib::Sensor::gyro),
                         text(verdict, verdict == "FAIL"), text(action, decision && action != "flash"),
                         text(n.node_calibration ? n.node_calibration_file : "-"),
-                        text(flags.empty() ? "-" : flags, !flags.empty())});
+                        // A FAIL needs action; advisories on a node that passed are to be read.
+                        text(flags.empty() ? "-" : flags, flags.empty()       ? CellTone::plain
+                                                          : verdict == "FAIL" ? CellTone::action
+                                                                              : CellTone::advisory)});
     r.to_do.push_back(fmt::format("{}: {}", n.serial, n.to_do()));
   }
   all.caption =
@@ -371,7 +383,7 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
                             : fmt::format("{:+.2f} counts", p.median - *p.datasheet);
     spread.rows.push_back({text(p.sensor), text(p.name), p.datasheet ? general(*p.datasheet) : text("-"),
                            general(p.median), general(p.min), general(p.max), text(vs)});
-    PlotSeries s{p.sensor + " " + p.name, {}, false, true, -1};
+    auto s = PlotSeries::markers_only(p.sensor + " " + p.name);
     for (std::size_t k = 0; k < p.values.size(); ++k) {
       if (!p.values[k]) continue;
       values.rows.push_back({text(in.nodes[k].serial), text(p.sensor), text(p.name), general(*p.values[k]),

@@ -21,14 +21,15 @@ h3 { font-size: 15px; margin: 18px 0 6px; }
 table { border-collapse: collapse; margin: 6px 0 4px; font-size: 13px; }
 th, td { border: 1px solid #c8c8c8; padding: 3px 8px; text-align: right; vertical-align: top; }
 th { background: #eef3f8; } td:first-child, th:first-child { text-align: left; } td.t { text-align: left; }
-td.flag { background: #fde2dd; color: #8a1600; font-weight: bold; }
+td.action { background: #fde2dd; color: #8a1600; font-weight: bold; } td.advisory { background: #fff3cd; color: #5c4400; }
+svg.swatch { vertical-align: -1px; margin-right: 4px; }
 caption { caption-side: bottom; text-align: left; color: #555; font-size: 12px; padding-top: 3px; }
 .summary { background: #f4f8f4; border-left: 4px solid #009E73; padding: 6px 10px; margin: 8px 0; }
 .summary p { margin: 2px 0; }
 .plots { display: flex; flex-wrap: wrap; gap: 12px; }
 svg.plot { background: #fff; border: 1px solid #ddd; } svg .grid { stroke: #e4e4e4; } svg .zero { stroke: #999; }
 svg .frame { fill: none; stroke: #888; } svg text { font: 11px "DejaVu Sans", Helvetica, Arial, sans-serif; fill: #222; }
-svg .plot-title { font-weight: bold; font-size: 12px; } .plot-note { font-size: 12px; color: #8a1600; margin: 2px 0 8px; }
+svg .plot-title { font-weight: bold; font-size: 12px; } .plot-note { font-size: 12px; color: #555; margin: 2px 0 8px; }
 details { margin: 6px 0; } summary { cursor: pointer; color: #0b5394; }
 section.node { page-break-before: always; break-before: page; }
 .print-only { display: none; }
@@ -45,9 +46,15 @@ std::string table_body(const Table& t) {
     o += "<tr>";
     for (const auto& c : row) {
       std::string cls = c.value ? "" : "t";
-      if (c.flag) cls += cls.empty() ? "flag" : " flag";
-      o += cls.empty() ? fmt::format("<td>{}</td>", escape_html(c.text))
-                       : fmt::format("<td class=\"{}\">{}</td>", cls, escape_html(c.text));
+      if (c.tone != CellTone::plain) {
+        cls += cls.empty() ? "" : " ";
+        cls += c.tone == CellTone::action ? "action" : "advisory";
+      }
+      const std::string content =
+          c.method.empty() ? escape_html(c.text) : method_swatch_svg(c.method) + escape_html(c.text);
+      const std::string method = c.method.empty() ? "" : fmt::format(" data-method=\"{}\"", escape_html(c.method));
+      o += cls.empty() ? fmt::format("<td{}>{}</td>", method, content)
+                       : fmt::format("<td class=\"{}\"{}>{}</td>", cls, method, content);
     }
     o += "</tr>\n";
   }
@@ -95,7 +102,8 @@ std::string md_table(const Table& t) {
   for (const auto& row : t.rows) {
     o += "|";
     for (const auto& c : row) {
-      o.append(c.flag ? " **" : " ").append(md_escape(c.text)).append(c.flag ? "** |" : " |");
+      const bool bold = c.tone == CellTone::action;
+      o.append(bold ? " **" : " ").append(md_escape(c.text)).append(bold ? "** |" : " |");
     }
     o += "\n";
   }

@@ -11,6 +11,7 @@
 
 #include "calib/thermal_model.hpp"
 #include "reports/cells.hpp"
+#include "reports/series_style.hpp"
 
 namespace calbench::reports {
 namespace {
@@ -129,26 +130,25 @@ void sensor_part(const NodeReport& n, calib::Sensor sensor, NodeSection& sec) {
              "",
              640,
              300};
-  Plot left{fmt::format("{}: what is left after the compensation, per segment", name),
-            "temperature (°C)",
-            "residual (counts)",
-            {},
-            "",
-            640,
-            300};
+  // What is left, one plot per axis, with the soaks reached by warming and by cooling in
+  // distinct colours and markers: a hysteresis is the two on opposite sides of zero.
+  std::vector<Plot> left;
   for (int a = 0; a < 3; ++a) {
     const char axis = static_cast<char>('x' + a);
     const auto& ax = t.axes[static_cast<std::size_t>(a)];
-    PlotSeries bp{fmt::format("{} per soak", axis), {}, false, true, a},
-        sp{fmt::format("{} per soak", axis), {}, false, true, a};
+    auto point_style = axis_style(a);
+    auto band_style = axis_style(a);
+    band_style.dashed = true;
+    auto bp = PlotSeries::markers_only(fmt::format("{} per soak", axis), point_style), sp = bp;
     for (const auto& s : soaks) {
       bp.points.emplace_back(s.temp_c, s.bias[a]);
       if (std::isfinite(s.scale[a])) sp.points.emplace_back(s.temp_c, 100 * s.scale[a]);
     }
-    PlotSeries bc{fmt::format("{} fitted", axis), {}, true, false, a},
-        bu{fmt::format("{} +1σ", axis), {}, true, false, a}, bl{fmt::format("{} −1σ", axis), {}, true, false, a};
-    PlotSeries sc{fmt::format("{} fitted", axis), {}, true, false, a},
-        su{fmt::format("{} +1σ", axis), {}, true, false, a}, sl{fmt::format("{} −1σ", axis), {}, true, false, a};
+    // The band's lower edge has no name: one legend entry for both edges.
+    auto bc = PlotSeries::line_only(fmt::format("{} fitted", axis), point_style),
+         bu = PlotSeries::line_only(fmt::format("{} ±1σ", axis), band_style),
+         bl = PlotSeries::line_only("", band_style);
+    auto sc = bc, su = bu, sl = bl;
     for (int k = 0; k <= 40; ++k) {
       const double temp = t.min_c + (t.max_c - t.min_c) * k / 40.0, d = temp - t.reference_c;
       bc.points.emplace_back(temp, ax.bias.at(d));
@@ -160,29 +160,35 @@ void sensor_part(const NodeReport& n, calib::Sensor sensor, NodeSection& sec) {
     }
     for (auto* s : {&bp, &bc, &bu, &bl}) bias.series.push_back(std::move(*s));
     for (auto* s : {&sp, &sc, &su, &sl}) scale.series.push_back(std::move(*s));
+    Plot lp{fmt::format("{} {}: left after compensation", name, axis),
+            "temperature (°C)",
+            "residual (counts)",
+            {},
+            "",
+            420,
+            260};
     for (const char* reached : {"first", "warming", "cooling"}) {
-      PlotSeries lp{
-          fmt::format("{} {}", axis, std::string(reached) == "first" ? "first soak" : "after " + std::string(reached)),
-          {},
-          false,
-          true,
-          a};
+      auto ls = PlotSeries::markers_only(
+          std::string(reached) == "first" ? "first soak" : "after " + std::string(reached), soak_style(reached));
       for (const auto& s : soaks)
         if (s.reached == reached)
-          for (const auto& p : s.points) lp.points.emplace_back(p.temp_c, p.left[a]);
-      if (!lp.points.empty()) left.series.push_back(std::move(lp));
+          for (const auto& p : s.points) ls.points.emplace_back(p.temp_c, p.left[a]);
+      if (!ls.points.empty()) lp.series.push_back(std::move(ls));
     }
+    left.push_back(std::move(lp));
   }
   bias.note = fmt::format(
       "points: each soak's bias at the model's reference temperature {:.1f} °C; lines: the fitted "
       "polynomial and its 1σ band (the coefficients' uncertainties, correlations left out)",
       t.reference_c);
-  left.note = "a hysteresis shows as soaks reached by warming and by cooling left on opposite sides of zero";
+  left.back().note =
+      "per segment; a hysteresis shows as the soaks reached by warming and by cooling on opposite "
+      "sides of zero";
   sec.plots.push_back(std::move(bias));
   if (std::any_of(scale.series.begin(), scale.series.end(),
-                  [](const PlotSeries& s) { return s.markers && !s.points.empty(); }))
+                  [](const PlotSeries& s) { return !s.line && !s.points.empty(); }))
     sec.plots.push_back(std::move(scale));
-  sec.plots.push_back(std::move(left));
+  for (auto& p : left) sec.plots.push_back(std::move(p));
   Table tab{accel ? "accel_thermal" : "gyro_thermal",
             fmt::format("{} against temperature ({}): each soak", name, method),
             {"soak °C", "reached by", "segments", "bias x", "bias y", "bias z", "scale x %", "scale y %", "scale z %",

@@ -55,10 +55,14 @@ std::vector<double> nice_ticks(double lo, double hi, int count) {
   return t;
 }
 
-namespace {
-// Colour-blind-safe palette (Okabe–Ito).
-const char* kPalette[] = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"};
+std::vector<double> ticks_every(double lo, double hi, double step) {
+  std::vector<double> t;
+  for (auto k = static_cast<long>(std::ceil(lo / step - 1e-9)); static_cast<double>(k) * step <= hi + step * 1e-9; ++k)
+    t.push_back(static_cast<double>(k) * step);
+  return t;
+}
 
+namespace {
 std::string tick_label(double v) {
   return fmt::format("{:.6g}", v);
 }
@@ -81,11 +85,27 @@ std::string render_svg(const Plot& p) {
     y0 = 0;
     y1 = 1;
   }
-  const auto xt = nice_ticks(x0, x1), yt = nice_ticks(y0, y1);
-  x0 = std::min(x0, xt.front());
-  x1 = std::max(x1, xt.back());
-  y0 = std::min(y0, yt.front());
-  y1 = std::max(y1, yt.back());
+  // Pad each range by 5 % of its span (or of its value, when every point has one value), so that
+  // no marker is cut in half by the frame.
+  auto pad = [](double& lo, double& hi) {
+    const double span = hi - lo, d = span > 0 ? 0.05 * span : std::max(1e-9, 0.05 * std::abs(lo) + (lo == 0 ? 1 : 0));
+    lo -= d;
+    hi += d;
+  };
+  pad(x0, x1);
+  pad(y0, y1);
+  // A given step, unless it would crowd the axis.
+  const bool stepped = p.x_tick_step > 0 && (x1 - x0) / p.x_tick_step <= 12;
+  const auto xt_all = stepped ? ticks_every(x0, x1, p.x_tick_step) : nice_ticks(x0, x1), yt_all = nice_ticks(y0, y1);
+  // Only the ticks inside the padded range are drawn; the frame is the padded range.
+  auto inside = [](const std::vector<double>& t, double lo, double hi) {
+    std::vector<double> in;
+    const double eps = (hi - lo) * 1e-9;
+    for (double v : t)
+      if (v >= lo - eps && v <= hi + eps) in.push_back(v);
+    return in;
+  };
+  const auto xt = inside(xt_all, x0, x1), yt = inside(yt_all, y0, y1);
   const int legend_w = 170, left = 70, right = legend_w + 10, top = 30, bottom = 45;
   const double pw = p.width - left - right, ph = p.height - top - bottom;
   auto sx = [&](double x) { return left + (x1 > x0 ? (x - x0) / (x1 - x0) : 0.5) * pw; };
@@ -117,9 +137,11 @@ std::string render_svg(const Plot& p) {
   o += fmt::format(
       "<text transform=\"translate(16 {:.1f}) rotate(-90)\" text-anchor=\"middle\" class=\"axis-label\">{}</text>\n",
       top + ph / 2, escape_html(p.y_label));
+  std::size_t legend_row = 0;
   for (std::size_t k = 0; k < p.series.size(); ++k) {
     const auto& s = p.series[k];
-    const char* colour = kPalette[(s.colour >= 0 ? static_cast<std::size_t>(s.colour) : k) % std::size(kPalette)];
+    const SeriesStyle style = s.style ? *s.style : palette_style(k);
+    const std::string& colour = style.colour;
     auto pts = s.points;
     pts.erase(std::remove_if(pts.begin(), pts.end(),
                              [](const auto& q) { return !std::isfinite(q.first) || !std::isfinite(q.second); }),
@@ -128,16 +150,25 @@ std::string render_svg(const Plot& p) {
       std::sort(pts.begin(), pts.end());
       std::string d;
       for (const auto& [x, y] : pts) d += fmt::format("{}{:.1f},{:.1f}", d.empty() ? "M" : " L", sx(x), sy(y));
-      o += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.6\"/>\n", d, colour);
+      o += fmt::format("<path d=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.6\"{}/>\n", d, colour,
+                       style.dashed ? " stroke-dasharray=\"5 3\"" : "");
     }
+    // Each series is a group that says what it shows, so that a reader (or a test) can tell them apart.
+    o += fmt::format("<g class=\"markers\" data-series=\"{}\" data-colour=\"{}\" data-marker=\"{}\">",
+                     escape_html(s.name), colour, marker_glyph(style.marker));
     if (s.markers)
-      for (const auto& [x, y] : pts)
-        o += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.6\" fill=\"{}\"/>", sx(x), sy(y), colour);
-    const double ly = top + 8 + 16.0 * static_cast<double>(k);
+      for (std::size_t i = 0; i < pts.size(); ++i)
+        if (s.marker_every <= 1 || i % static_cast<std::size_t>(s.marker_every) == 0)
+          o += marker_svg(style.marker, sx(pts[i].first), sy(pts[i].second), colour, 2.8);
+    o += "</g>";
+    if (s.name.empty()) continue;  // drawn with the series before it (a band's other edge): no legend entry
+    const double ly = top + 8 + 16.0 * static_cast<double>(legend_row++);
     const double lx = p.width - legend_w + 4;
-    o += fmt::format(
-        "\n<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"3\"/>", lx, ly,
-        lx + 18, ly, colour);
+    if (s.line)
+      o += fmt::format(
+          "\n<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"{}\" stroke-width=\"2\"{}/>", lx,
+          ly, lx + 18, ly, colour, style.dashed ? " stroke-dasharray=\"5 3\"" : "");
+    if (s.markers || !s.line) o += "\n" + marker_svg(style.marker, lx + 9, ly, colour, 3.2);
     o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" class=\"legend\">{}</text>\n", lx + 24, ly + 4,
                      escape_html(s.name));
   }

@@ -207,7 +207,11 @@ struct HttpServer::Routes {
     if (req.path == "/") return HttpReply{200, "text/html; charset=utf-8", station_page(self.page_token_), {}};
     if (req.path == "/favicon.ico") return HttpReply{204, "", "", {}};
     if (req.path == "/app.js") return HttpReply{200, "text/javascript; charset=utf-8", station_script(), {}};
-    if (req.path == "/app.css") return HttpReply{200, "text/css; charset=utf-8", station_style(), {}};
+    if (req.path == "/app.css") {
+      // The page's own style, and each method's marker and colour as the report's plots draw them.
+      static const std::string css = station_style() + reports::method_styles_css();
+      return HttpReply{200, "text/css; charset=utf-8", css, {}};
+    }
     if (req.path == "/api/state") {
       auto state = self.station_->state();
       const auto c = server->counters();

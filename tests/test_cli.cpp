@@ -301,6 +301,20 @@ TEST(Cli, EverySubcommandsHelpUsesTheSharedNames) {
   }
 }
 
+// Issue 27 (13): usage lines name the program "calbench", not the path it was started by.
+TEST(Cli, UsageLinesSayCalbenchNotTheBuildPath) {
+  for (const char* command : {"report", "run", "store sync", "read turntable"}) {
+    const auto r = run_calbench(fmt::format("{} --help", command));
+    EXPECT_EQ(r.exit_code, 0) << command;
+    EXPECT_NE(r.out.find(fmt::format("Usage: calbench {} [OPTIONS]", command)), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find('/' + std::string("calbench ")), std::string::npos) << r.out;
+  }
+  // A missing argument is an unreadable command line: exit 2, and where the help is.
+  const auto r = run_calbench("report");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err, "error: folder is required; `calbench report --help` says what it takes\n");
+}
+
 TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   auto r = run_calbench("reprot s1");
   EXPECT_EQ(r.exit_code, 2);
@@ -438,7 +452,7 @@ TEST(Cli, HelpShowsTheDefaultsTheDocsGive) {
 // Issue 27: CLI11 named unexpected words backwards ("floor the on"), and not the quoting meant.
 TEST(Cli, WordsThatFollowAnOptionsValueAreNamedInOrderWithTheQuotingMeant) {
   auto r = test::run_calbench("calibration withdraw SIM0001 --session x --reason dropped on the floor --store none");
-  EXPECT_EQ(r.exit_code, 109);
+  EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(r.err,
             "error: unexpected arguments 'on the floor' — a value with spaces needs quotes: --reason \"dropped on the "
             "floor\"\n");

@@ -288,7 +288,7 @@ TEST(Hardening, CommandLineDurationsAreBounded) {
   expect_error(run_calbench(fmt::format("stream --sim 1 --seconds 1e9 --rate 10000 --out {}", q(tmp.path() / "st"))), 1,
                "--seconds 1e+09 must be above 0 and at most a week (604800)");
   const auto r = run_calbench(fmt::format("synth-recording --seconds 1e9 --out {}", q(tmp.path() / "syn")));
-  EXPECT_EQ(r.exit_code, 105);  // CLI11's validation error
+  EXPECT_EQ(r.exit_code, 2);  // a command line that cannot be read
   EXPECT_NE(r.err.find("--seconds: Value 1e9 not in range 0.001000 to 600.000000"), std::string::npos) << r.err;
   const auto many =
       run_calbench(fmt::format("synth-recording --seconds 600 --rate 10000 --out {}", q(tmp.path() / "syn")));

@@ -196,7 +196,7 @@ TEST(Check, TheSimulatorsControlAndTheRehearsalsFieldsRefuseNonsense) {
             std::string::npos)
       << r.out;
   r = test::run_calbench("check");
-  EXPECT_EQ(r.exit_code, 106);  // CLI11's code for a missing required option
+  EXPECT_EQ(r.exit_code, 2);  // a command line that cannot be read
   EXPECT_NE(r.err.find("--bench is required"), std::string::npos) << r.err;
 }
 

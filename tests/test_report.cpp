@@ -4,13 +4,17 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <cstring>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <set>
 
+#include "calib/methods.hpp"
 #include "reports/fleet.hpp"
+#include "reports/series_style.hpp"
 #include "reports/svg_plot.hpp"
 #include "tests/browser.hpp"
 #include "tests/support.hpp"
@@ -32,7 +36,8 @@ const std::filesystem::path& session() {
   return dir;
 }
 
-// The row of an HTML table (data-table = id) whose first cell is `first`: its cells' text.
+// The row of an HTML table (data-table = id) whose first cell is `first`: its cells' text (a
+// method's marker, an inline SVG, left out).
 std::vector<std::string> html_row(const std::string& html, const std::string& table, const std::string& first,
                                   std::size_t nth = 0) {
   std::size_t at = 0;
@@ -49,7 +54,7 @@ std::vector<std::string> html_row(const std::string& html, const std::string& ta
     const std::string r = (*it)[1];
     std::regex cell("<td[^>]*>(.*?)</td>");
     for (auto c = std::sregex_iterator(r.begin(), r.end(), cell); c != std::sregex_iterator(); ++c)
-      cells.push_back((*c)[1]);
+      cells.push_back(std::regex_replace((*c)[1].str(), std::regex("<svg.*?</svg>"), ""));
     if (!cells.empty() && cells[0] == first) return cells;
   }
   return {};
@@ -276,7 +281,7 @@ TEST(Report, SessionRendersInChromiumWithoutConsoleErrors) {
   EXPECT_GT(px.not_white, 0.03);
   // Plots: Table 1's angle errors, Figure 5's rate errors, counts against rate.
   const std::string html = test::read_file(page);
-  for (const char* title : {"Angle error against the reference angle", "Rate error at the held-out rates",
+  for (const char* title : {"Angle error against the pose angle", "Rate error at the held-out rates",
                             "Gyroscope x: counts against rate", "Sensitivity against the datasheet, per node"})
     EXPECT_NE(html.find(fmt::format("aria-label=\"{}\"", title)), std::string::npos) << title;
 }
@@ -372,7 +377,9 @@ TEST(Svg, TicksAndEscaping) {
   ASSERT_EQ(t.size(), want.size());
   for (std::size_t k = 0; k < t.size(); ++k) EXPECT_NEAR(t[k], want[k], 1e-12);
   EXPECT_EQ(reports::escape_html("<a href=\"x\">&'</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&#39;&lt;/a&gt;");
-  reports::Plot p{"<t>", "x&", "y\"", {{"<s>", {{0, 1}, {1, 2}}, true, true, -1}}, "", 400, 200};
+  auto series = reports::PlotSeries::line_with_markers("<s>");
+  series.points = {{0, 1}, {1, 2}};
+  reports::Plot p{"<t>", "x&", "y\"", {series}, "", 400, 200};
   const auto svg = reports::render_svg(p);
   EXPECT_EQ(svg.find("<t>"), std::string::npos);
   EXPECT_EQ(svg.find("<s>"), std::string::npos);
@@ -407,4 +414,254 @@ TEST(Report, FoldersOfTheLastReleaseReportAsTheyDid) {
     }
     EXPECT_GT(tables, 3u);
   }
+}
+
+namespace {
+// "#0072B2" as a browser's computed colour, "rgb(0, 114, 178)".
+std::string rgb(const std::string& hex) {
+  const auto v = std::stoul(hex.substr(1), nullptr, 16);
+  return fmt::format("rgb({}, {}, {})", (v >> 16) & 255, (v >> 8) & 255, v & 255);
+}
+
+// Per plotted series (by name): the rendered colour of each of its markers, and its marker glyph,
+// as Chromium computes them (a marker's fill, or its stroke when it is drawn unfilled).
+const char* kSeriesColours = R"((() => {
+  const out = {};
+  for (const g of document.querySelectorAll('svg.plot g.markers')) {
+    const e = out[g.dataset.series] || (out[g.dataset.series] = {colours: [], markers: [], plots: 0});
+    e.plots++;
+    e.markers.push(g.dataset.marker);
+    for (const m of g.children) {
+      const cs = getComputedStyle(m);
+      e.colours.push(cs.fill !== 'none' ? cs.fill : cs.stroke);
+    }
+  }
+  return out;
+})())";
+
+// The x positions of an SVG plot's tick labels and markers, read from its markup.
+struct PlotGeometry {
+  std::map<std::string, double> x_ticks;  // label → x
+  std::vector<double> marker_x, marker_y;
+  double left = 0, top = 0, width = 0, height = 0;
+};
+PlotGeometry geometry_of(const std::string& html, const std::string& title) {
+  PlotGeometry g;
+  const auto at = html.find(fmt::format("aria-label=\"{}\"", title));
+  if (at == std::string::npos) return g;
+  const std::string svg = html.substr(at, html.find("</svg>", at) - at);
+  std::smatch m;
+  if (std::regex_search(
+          svg, m,
+          std::regex(R"re(<rect x="([-\d.]+)" y="([-\d.]+)" width="([\d.]+)" height="([\d.]+)" class="frame")re"))) {
+    g.left = std::stod(m[1]);
+    g.top = std::stod(m[2]);
+    g.width = std::stod(m[3]);
+    g.height = std::stod(m[4]);
+  }
+  const std::regex tick(R"re(<text x="([-\d.]+)" y="[-\d.]+" text-anchor="middle" class="tick">([^<]*)</text>)re");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), tick); it != std::sregex_iterator(); ++it)
+    g.x_ticks[(*it)[2]] = std::stod((*it)[1]);
+  // Markers inside the series' groups (the legend's are outside them).
+  const std::regex group(R"re(<g class="markers"[^>]*>(.*?)</g>)re");
+  const std::regex circle(R"re(<circle cx="([-\d.]+)" cy="([-\d.]+)")re"),
+      square(R"re(<rect x="([-\d.]+)" y="([-\d.]+)" width="([\d.]+)")re");
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), group); it != std::sregex_iterator(); ++it) {
+    const std::string body = (*it)[1];
+    for (auto c = std::sregex_iterator(body.begin(), body.end(), circle); c != std::sregex_iterator(); ++c) {
+      g.marker_x.push_back(std::stod((*c)[1]));
+      g.marker_y.push_back(std::stod((*c)[2]));
+    }
+    for (auto c = std::sregex_iterator(body.begin(), body.end(), square); c != std::sregex_iterator(); ++c) {
+      const double half = std::stod((*c)[3]) / 2;
+      g.marker_x.push_back(std::stod((*c)[1]) + half);
+      g.marker_y.push_back(std::stod((*c)[2]) + half);
+    }
+  }
+  return g;
+}
+}  // namespace
+
+// Issue 27 (8): a method has one colour and one marker in every plot and in the tables, as Chromium
+// draws them; methods differ from each other; red is only for what needs action.
+TEST(ReportPlots, EachMethodLooksTheSameInEveryPlotAndTable) {
+  const auto browser = chromium();
+  ASSERT_FALSE(browser.empty()) << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  const auto page = tmp.path() / "session.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", session().string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  test::Browser b(tmp.path() / "profile", tmp.path() / "downloads");
+  const auto tab = b.open_tab("file://" + page.string());
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('svg.plot').length > 3"));
+  const json series = b.eval(tab, kSeriesColours);
+  // A method's series, and its rotation runs ("full +", "full −"), are the method's.
+  std::map<std::string, std::set<std::string>> colours, markers;
+  std::map<std::string, int> plots;
+  for (const auto& [name, e] : series.items()) {
+    std::string method = name;
+    for (const char* suffix : {" +", " −"})
+      if (method.size() > std::strlen(suffix) && method.ends_with(suffix))
+        method.resize(method.size() - std::strlen(suffix));
+    if (!calib::parse_method(method)) continue;
+    for (const auto& c : e["colours"]) colours[method].insert(c.get<std::string>());
+    for (const auto& m : e["markers"]) markers[method].insert(m.get<std::string>());
+    plots[method] += e["plots"].get<int>();
+  }
+  ASSERT_GE(colours.size(), 3u) << series.dump();
+  EXPECT_GE(plots["full"], 4) << "full: the angle, rate and three counts plots";
+  std::set<std::pair<std::string, std::string>> styles;
+  for (const auto& [method, c] : colours) {
+    ASSERT_EQ(c.size(), 1u) << method << " is drawn in " << c.size() << " colours";
+    ASSERT_EQ(markers[method].size(), 1u) << method;
+    EXPECT_EQ(*c.begin(), rgb(reports::method_style(method).colour)) << method;
+    styles.emplace(*c.begin(), *markers[method].begin());
+    // Its name in the tables has the same marker in the same colour.
+    const auto swatch =
+        b.eval(tab, fmt::format("[...document.querySelectorAll('td[data-method=\"{}\"] svg.swatch > *')]"
+                                ".map(m => {{ const cs = getComputedStyle(m); return cs.fill !== 'none' ? "
+                                "cs.fill : cs.stroke; }})",
+                                method));
+    ASSERT_FALSE(swatch.empty()) << method;
+    for (const auto& c2 : swatch) EXPECT_EQ(c2.get<std::string>(), *c.begin()) << method;
+  }
+  EXPECT_EQ(styles.size(), colours.size()) << "two methods share a style";
+  std::set<std::string> distinct_colours;
+  for (const auto& [method, c] : colours) distinct_colours.insert(*c.begin());
+  EXPECT_EQ(distinct_colours.size(), colours.size()) << "two methods share a colour: " << series.dump();
+  // Explanatory text is not red; no PASS node's cell is.
+  const std::string red = "rgb(138, 22, 0)";
+  for (const char* selector : {".plot-note", "caption", ".summary p"}) {
+    const auto c =
+        b.eval(tab, fmt::format("[...document.querySelectorAll('{}')].map(e => getComputedStyle(e).color)", selector));
+    for (const auto& v : c) EXPECT_NE(v.get<std::string>(), red) << selector;
+  }
+  EXPECT_TRUE(b.console_errors().empty());
+}
+
+// The styles themselves: every built-in method's differs, and a piecewise count that is not built in
+// still gets one.
+TEST(ReportPlots, MethodStylesAreDistinct) {
+  std::set<std::pair<std::string, reports::Marker>> seen;
+  std::set<std::string> colours;
+  for (const char* m : {"datasheet", "linear", "newton", "piecewise:3", "piecewise:5", "piecewise:7", "full",
+                        "thermal-linear", "thermal-full", "thermal-bias"}) {
+    const auto s = reports::method_style(m);
+    EXPECT_TRUE(seen.emplace(s.colour, s.marker).second) << m;
+    EXPECT_TRUE(colours.insert(s.colour).second) << m;
+    EXPECT_NE(s.colour, "#D55E00") << m << ": red-orange is not a method's colour";
+  }
+  EXPECT_EQ(reports::method_style("piecewise:9").colour, reports::method_style("piecewise:9").colour);
+  EXPECT_NE(reports::method_style("piecewise:9").colour, reports::method_style("piecewise:7").colour);
+  const auto css = reports::method_styles_css();
+  EXPECT_NE(css.find("[data-method=\"full\"]::before { content: \"\u25A0 \"; color: #000000; }"), std::string::npos)
+      << css;
+}
+
+// Issue 27 (8): the soaks reached by warming and by cooling are told apart in every "left after
+// compensation" plot, by colour and by marker, as Chromium draws them.
+TEST(ReportPlots, WarmingAndCoolingSoaksHaveDistinctStyles) {
+  const auto browser = chromium();
+  ASSERT_FALSE(browser.empty()) << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  auto run = test::run_calbench(
+      fmt::format("run thermal --sim 1 --seed 3 --store none --out '{}'", (tmp.path() / "s").string()));
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto page = tmp.path() / "thermal.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", (tmp.path() / "s").string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  test::Browser b(tmp.path() / "profile", tmp.path() / "downloads");
+  const auto tab = b.open_tab("file://" + page.string());
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('svg.plot').length > 3"));
+  const json plots = b.eval(tab, R"([...document.querySelectorAll('svg.plot')]
+      .filter(s => s.getAttribute('aria-label').includes('left after compensation'))
+      .map(s => [...s.querySelectorAll('g.markers')].map(g => ({
+        name: g.dataset.series, marker: g.dataset.marker,
+        colour: g.firstElementChild ? getComputedStyle(g.firstElementChild).fill : ''}))))");
+  ASSERT_EQ(plots.size(), 6u) << "three axes of each sensor: " << plots.dump();
+  for (const auto& plot : plots) {
+    json warming, cooling;
+    for (const auto& s : plot) {
+      if (s["name"] == "after warming") warming = s;
+      if (s["name"] == "after cooling") cooling = s;
+    }
+    ASSERT_FALSE(warming.is_null()) << plot.dump();
+    ASSERT_FALSE(cooling.is_null()) << plot.dump();
+    EXPECT_NE(warming["colour"], cooling["colour"]) << plot.dump();
+    EXPECT_NE(warming["marker"], cooling["marker"]) << plot.dump();
+    EXPECT_NE(warming["colour"], "") << plot.dump();
+  }
+}
+
+// Issue 27 (8): a point at the end of a range is drawn whole, inside the frame.
+TEST(Svg, PointsAtTheEndsOfTheRangesAreInsideTheFrame) {
+  auto series = reports::PlotSeries::markers_only("s", reports::SeriesStyle{"#000000", reports::Marker::square, false});
+  series.points = {{0, 0}, {10, 5}, {5, 2.5}, {10, 0}, {0, 5}};
+  auto circles = reports::PlotSeries::markers_only("c");
+  circles.points = {{0, 2}, {10, 4}};
+  reports::Plot p{"ends", "x", "y", {series, circles}, "", 400, 240};
+  const auto g = geometry_of(reports::render_svg(p), "ends");
+  ASSERT_GT(g.width, 100);
+  ASSERT_EQ(g.marker_x.size(), 7u);
+  for (std::size_t k = 0; k < g.marker_x.size(); ++k) {
+    EXPECT_GT(g.marker_x[k] - 2.8, g.left) << k;
+    EXPECT_LT(g.marker_x[k] + 2.8, g.left + g.width) << k;
+    EXPECT_GT(g.marker_y[k] - 2.8, g.top) << k;
+    EXPECT_LT(g.marker_y[k] + 2.8, g.top + g.height) << k;
+  }
+  // One value: still inside, not on the frame's edge.
+  auto one = reports::PlotSeries::markers_only("one");
+  one.points = {{3, 7}};
+  const auto g1 = geometry_of(reports::render_svg({"one", "x", "y", {one}, "", 400, 240}), "one");
+  ASSERT_EQ(g1.marker_x.size(), 1u);
+  EXPECT_NEAR(g1.marker_x[0], g1.left + g1.width / 2, 1);
+}
+
+// Issue 27 (8): the angle plot's x axis is the poses' angle as the procedures name them: the verify
+// poses verify_000…verify_180 of SIM0001's references sit at 0…180, verify_000 on the tick 0.
+TEST(ReportPlots, TheAnglePlotRunsAsThePosesAreNamed) {
+  test::TempDir tmp;
+  const auto folder = test::source_dir() / "fixtures/sessions/fit-SIM0001";
+  const auto page = tmp.path() / "fit.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", folder.string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = test::read_file(page);
+  const auto g = geometry_of(html, "Angle error against the pose angle");
+  ASSERT_FALSE(g.x_ticks.empty());
+  for (const auto& [label, x] : g.x_ticks) {
+    EXPECT_GE(std::stod(label), 0) << label;
+    EXPECT_LE(std::stod(label), 180) << label;
+  }
+  ASSERT_TRUE(g.x_ticks.count("0") && g.x_ticks.count("180")) << html.substr(html.find("Angle error"), 3000);
+  ASSERT_FALSE(g.marker_x.empty());
+  EXPECT_NEAR(*std::min_element(g.marker_x.begin(), g.marker_x.end()), g.x_ticks.at("0"), 0.2);
+  EXPECT_NEAR(*std::max_element(g.marker_x.begin(), g.marker_x.end()), g.x_ticks.at("180"), 0.2);
+  EXPECT_NE(html.find("as in verify_000…verify_180"), std::string::npos);
+}
+
+// Issue 27 (8): an advisory on a node that PASSed is amber, not the red of a FAIL or a node to reject.
+TEST(ReportPlots, AdvisoriesOnPassingNodesAreNotRed) {
+  test::TempDir tmp;
+  const auto folder = test::source_dir() / "fixtures/sessions/full-short-2nodes";
+  const auto page = tmp.path() / "r.html";
+  auto r = test::run_calbench(fmt::format("report '{}' --html '{}'", folder.string(), page.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = test::read_file(page);
+  const auto fleet = html.substr(html.find("<table data-table=\"fleet\">"));
+  const std::string rows = fleet.substr(0, fleet.find("</table>"));
+  int advisories = 0;
+  const std::regex row("<tr>(.*?)</tr>");
+  for (auto it = std::sregex_iterator(rows.begin(), rows.end(), row); it != std::sregex_iterator(); ++it) {
+    const std::string cells = (*it)[1];
+    if (cells.find(">PASS<") == std::string::npos) continue;
+    EXPECT_EQ(cells.find("action"), std::string::npos) << cells;
+    if (cells.find("class=\"t advisory\">advisory:") != std::string::npos) ++advisories;
+  }
+  EXPECT_GT(advisories, 0) << rows;
+  // The page's red is in one rule only: what needs action.
+  const std::string style = html.substr(0, html.find("</style>"));
+  std::size_t reds = 0;
+  for (std::size_t at = 0; (at = style.find("#8a1600", at)) != std::string::npos; ++at) ++reds;
+  EXPECT_EQ(reds, 1u);
+  EXPECT_NE(style.find("td.action { background: #fde2dd; color: #8a1600;"), std::string::npos);
 }

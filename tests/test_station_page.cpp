@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "reports/series_style.hpp"
 #include "tests/browser.hpp"
 #include "tests/station_server.hpp"
 #include "tests/support.hpp"
@@ -126,6 +127,19 @@ TEST(StationPage, ARunFromThePageWithEveryPromptClickedThenTheReportAndADownload
                                              ".find(t => t.startsWith('{}')) || ''",
                                              serial));
     EXPECT_NE(row.get<std::string>().find("PASS"), std::string::npos) << serial << ": " << row;
+  }
+  // Each node's methods carry their marker in the colour the report's plots give them.
+  const auto methods = b.eval(tab,
+                              "[...document.querySelectorAll('tr.node-outcome td[data-method]')].map(td => "
+                              "[td.dataset.method, getComputedStyle(td, '::before').color, "
+                              "getComputedStyle(td, '::before').content])");
+  ASSERT_EQ(methods.size(), 4u) << methods.dump();
+  for (const auto& m : methods) {
+    EXPECT_NE(m[0], "–") << "a node without its recommended method";
+    const auto style = reports::method_style(m[0].get<std::string>());
+    const auto v = std::stoul(style.colour.substr(1), nullptr, 16);
+    EXPECT_EQ(m[1], fmt::format("rgb({}, {}, {})", (v >> 16) & 255, (v >> 8) & 255, v & 255)) << m.dump();
+    EXPECT_EQ(m[2], fmt::format("\"{} \"", reports::marker_glyph(style.marker))) << m.dump();
   }
   EXPECT_GT(b.eval(tab, "document.querySelectorAll('#measurements tbody tr').length").get<int>(), 0);
   EXPECT_GT(b.eval(tab, "document.querySelectorAll('#streams tbody tr').length").get<int>(), 1);  // each node's stream

@@ -304,9 +304,12 @@ const handlers = {
             el('td', {text: limits(v)}), verdictCell(v.verdict)));
   },
   node_done(e) {
-    const method = (m) => (m && (m.method || m.recommended)) || '–';
+    // The event names each sensor's recommended method ("accel": "full").
+    const method = (m) => (typeof m === 'string' && m) || '–';
+    // data-method: the method's marker and colour, as in the report's plots (the stylesheet has them).
+    const methodCell = (m) => el('td', {text: method(m), 'data-method': method(m)});
     $('outcomes').tBodies[0].append(el('tr', {class: 'node-outcome'}, el('td', {text: e.serial}),
-        el('td', {text: method(e.accel)}), el('td', {text: method(e.gyro)}), verdictCell(e.verdict)));
+        methodCell(e.accel), methodCell(e.gyro), verdictCell(e.verdict)));
   },
   finished(e) {
     $('progress').value = $('progress').max;
