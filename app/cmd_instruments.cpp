@@ -15,6 +15,7 @@
 #include "app/commands.hpp"
 #include "app/instrument_options.hpp"
 #include "bench/stop_signals.hpp"
+#include "bench/who_answers.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
@@ -55,15 +56,21 @@ Runner add_read_command(CLI::App& app) {
       "the model lacks); turntable {rate_dps, position_deg, turns, running, alarm}; chamber {air_c, "
       "set_point_c}.");
   return [cmd, ci, cc, incl, tt, ch, samples] {
+    // A unit that answers with an exception holds another model: say which, as `check` does.
+    const auto refused = [](const Error& e, const InstrumentOptions& o, const Opened& r, const char* instrument) {
+      const auto options = o.client_options(r.profile);
+      return error_exit(bench::not_this_model(e, r.port, options.unit, r.profile.model, instrument,
+                                              std::chrono::milliseconds(o.timeout_ms)));
+    };
     if (cmd->got_subcommand(cc)) {
       auto r = resolve(*ch);
       if (!r) return error_exit(r.error());
       // Reading writes nothing but the profile's unlock (a Watlow's units): nothing to put back.
       auto dev = devices::Chamber::open(r->profile, r->port, ch->client_options(r->profile), devices::ChamberLimits{},
                                         core::real_clock());
-      if (!dev) return error_exit(dev.error());
+      if (!dev) return refused(dev.error(), *ch, *r, "chamber");
       auto t = (*dev)->read();
-      if (!t) return error_exit(t.error());
+      if (!t) return refused(t.error(), *ch, *r, "chamber");
       const auto tidy = [](double v) { return std::round(v * 1e6) / 1e6; };
       if (ch->json)
         std::cout << nlohmann::json{{"air_c", tidy(t->air_c)},
@@ -84,18 +91,18 @@ Runner add_read_command(CLI::App& app) {
       auto r = resolve(*incl);
       if (!r) return error_exit(r.error());
       auto dev = devices::Inclinometer::open(r->profile, r->port, incl->client_options(r->profile), core::real_clock());
-      if (!dev) return error_exit(dev.error());
+      if (!dev) return refused(dev.error(), *incl, *r, "inclinometer");
       Expected<devices::TiltReading> t = fail(ErrorKind::invalid_input, "no reading");
       std::optional<devices::TiltReading> sd;
       if (*samples > 1) {
         auto s = dev->read_stable(*samples, std::chrono::milliseconds(50));
-        if (!s) return error_exit(s.error());
+        if (!s) return refused(s.error(), *incl, *r, "inclinometer");
         t = s->mean;
         sd = s->std_dev;
       } else {
         t = dev->read();
       }
-      if (!t) return error_exit(t.error());
+      if (!t) return refused(t.error(), *incl, *r, "inclinometer");
       // Register values times a scale carry binary noise (24.490000000000002); a
       // millionth of a degree is far below any inclinometer's resolution.
       const auto tidy = [](std::optional<double> v) { return v ? std::optional(std::round(*v * 1e6) / 1e6) : v; };
@@ -124,9 +131,9 @@ Runner add_read_command(CLI::App& app) {
     auto r = resolve(*tt);
     if (!r) return error_exit(r.error());
     auto dev = devices::Turntable::open(r->profile, r->port, tt->client_options(r->profile), core::real_clock());
-    if (!dev) return error_exit(dev.error());
+    if (!dev) return refused(dev.error(), *tt, *r, "turntable");
     auto s = (*dev)->read();
-    if (!s) return error_exit(s.error());
+    if (!s) return refused(s.error(), *tt, *r, "turntable");
     const auto tidy = [](double v) { return std::round(v * 1e6) / 1e6; };
     const nlohmann::json j = {{"rate_dps", tidy(s->rate_dps)},
                               {"position_deg", tidy(s->position_deg)},

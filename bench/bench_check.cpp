@@ -14,6 +14,7 @@
 #include "bench/engine/needs.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/procedure/procedure.hpp"
+#include "bench/who_answers.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
 #include "core/read_file.hpp"
@@ -49,11 +50,15 @@ std::vector<std::string> procedure_check(const std::string& name_or_path, std::o
   return mistakes;
 }
 
-std::string not_answering(const Error& e) {
+std::string not_answering(const Error& e, const InstrumentConfig& c, std::chrono::milliseconds timeout) {
   switch (e.kind) {
     case ErrorKind::device_exception:
-    case ErrorKind::protocol:
-      return "answers, but not as this model (wrong profile or unit id?): " + e.message;
+    case ErrorKind::protocol: {
+      // Which model the unit does hold, as `read` says it (bench/who_answers.hpp).
+      const auto other = who_answers(c.port, c.unit, c.profile.model, timeout);
+      return "answers, but not as this model (wrong profile or unit id?): " + e.message +
+             (other.empty() ? "" : "; " + other + " answers there");
+    }
     case ErrorKind::bench:
       return e.message;  // a port in use, named with its holder
     default:
@@ -65,9 +70,9 @@ ProbeLine probe_inclinometer(const InstrumentConfig& c, std::chrono::millisecond
   ProbeLine line{"inclinometer", false, fmt::format("{} at {} unit {}: ", c.profile.model, c.port.to_string(), c.unit)};
   const auto options = devices::modbus::ClientOptions::within(timeout, 0, c.unit);
   auto incl = devices::Inclinometer::open(c.profile, c.port, options, core::real_clock());
-  if (!incl) return line.detail += not_answering(incl.error()), line;
+  if (!incl) return line.detail += not_answering(incl.error(), c, timeout), line;
   auto r = incl->read();
-  if (!r) return line.detail += not_answering(r.error()), line;
+  if (!r) return line.detail += not_answering(r.error(), c, timeout), line;
   const double x = r->x_deg.value_or(0), y = r->y_deg.value_or(0);
   if (!(std::abs(x) <= 180 && std::abs(y) <= 180))
     return line.detail +=
@@ -82,9 +87,9 @@ ProbeLine probe_turntable(const InstrumentConfig& c, std::chrono::milliseconds t
   ProbeLine line{"turntable", false, fmt::format("{} at {} unit {}: ", c.profile.model, c.port.to_string(), c.unit)};
   const auto options = devices::modbus::ClientOptions::within(timeout, 0, c.unit);
   auto table = devices::Turntable::open(c.profile, c.port, options, core::real_clock());
-  if (!table) return line.detail += not_answering(table.error()), line;
+  if (!table) return line.detail += not_answering(table.error(), c, timeout), line;
   auto r = (*table)->read();
-  if (!r) return line.detail += not_answering(r.error()), line;
+  if (!r) return line.detail += not_answering(r.error(), c, timeout), line;
   line.ok = true;
   line.detail += fmt::format("answers ({:.2f} °/s{})", r->rate_dps, r->alarm ? ", ALARM: clear it before a run" : "");
   if (r->alarm) line.ok = false;
@@ -97,9 +102,9 @@ ProbeLine probe_chamber(const ChamberConfig& c, std::chrono::milliseconds timeou
   ProbeLine line{"chamber", false, fmt::format("{} at {} unit {}: ", ic.profile.model, ic.port.to_string(), ic.unit)};
   const auto options = devices::modbus::ClientOptions::within(timeout, 0, ic.unit);
   auto chamber = devices::Chamber::open(ic.profile, ic.port, options, c.limits, core::real_clock());
-  if (!chamber) return line.detail += not_answering(chamber.error()), line;
+  if (!chamber) return line.detail += not_answering(chamber.error(), ic, timeout), line;
   auto r = (*chamber)->read();
-  if (!r) return line.detail += not_answering(r.error()), line;
+  if (!r) return line.detail += not_answering(r.error(), ic, timeout), line;
   if (!(r->air_c > -100 && r->air_c < 300))
     return line.detail += fmt::format("answers {:.6g} °C: no chamber reads that (wrong profile, or °F?)", r->air_c),
            line;

@@ -259,3 +259,63 @@ TEST(NodeCli, Errors) {
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_EQ(bad.err, "error: '12x9' is not VID:PID in hexadecimal, e.g. 1209:0001\n");
 }
+
+// Issue 27 (11): `read chamber` at the unit `calbench sim` gives the turntable is told which model
+// answers there, as `check` says it; a unit nothing answers at is not taken for another model.
+TEST(InstrumentCli, AReadAtAUnitHoldingAnotherModelNamesIt) {
+  const std::string out =
+      (test::TempDir().path().parent_path() / fmt::format("sim-units-{}.json", ::getpid())).string();
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string cmd = fmt::format("exec '{}' sim --json > '{}'", test::calbench_binary().string(), out);
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  nlohmann::json j;
+  for (int i = 0; i < 100 && j.is_null(); ++i) {
+    std::this_thread::sleep_for(50ms);
+    const auto text = test::read_file(out);
+    if (!text.empty() && text.back() == '\n') j = nlohmann::json::parse(text);
+  }
+  ASSERT_FALSE(j.is_null());
+  const std::string port = j["tcp"];
+  EXPECT_EQ(j["turntable"]["unit"], 1);
+  EXPECT_EQ(j["chamber"]["unit"], 2);
+  // The chamber profile's own unit is 1, where the sim's turntable is.
+  auto r = test::run_calbench("read chamber --profile watlow-ez-zone-pm --port " + port);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find(fmt::format("error: {} unit 1 answers, but not as a watlow-ez-zone-pm chamber (", port)),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("Modbus exception 2 (illegal data address)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("; an oriental-az turntable answers there: check --profile and --unit\n"), std::string::npos)
+      << r.err;
+  auto t = test::run_calbench("read turntable --profile oriental-az --unit 2 --port " + port);
+  EXPECT_NE(t.err.find("; a watlow-ez-zone-pm chamber answers there: check --profile and --unit"), std::string::npos)
+      << t.err;
+  auto ok = test::run_calbench("read chamber --profile watlow-ez-zone-pm --unit 2 --json --port " + port);
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  // Nothing at unit 7: the sim answers as a gateway does (exception 11), which is no device, not another model.
+  auto none = test::run_calbench("read chamber --profile watlow-ez-zone-pm --unit 7 --timeout 300 --port " + port);
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_NE(none.err.find("nothing answers at this unit"), std::string::npos) << none.err;
+  EXPECT_EQ(none.err.find("answers, but"), std::string::npos) << none.err;
+  // check says the same of a bench file with the chamber at the turntable's unit.
+  test::TempDir tmp;
+  const auto bench = tmp.path() / "bench.yaml";
+  test::write_file(bench, fmt::format("bench: clash\n"
+                                      "inclinometer: {{profile: witmotion-wt901c-485, port: \"{0}\", unit: 0x50}}\n"
+                                      "turntable: {{profile: oriental-az, port: \"{0}\", unit: 1}}\n"
+                                      "chamber: {{profile: watlow-ez-zone-pm, port: \"{0}\", unit: 1, min_c: 0, "
+                                      "max_c: 60, safe_c: 22}}\n"
+                                      "nodes: {{simulated: 1}}\n",
+                                      port));
+  auto c = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
+  EXPECT_EQ(c.exit_code, 1);
+  EXPECT_NE(c.out.find("an oriental-az turntable answers there"), std::string::npos) << c.out << c.err;
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  std::remove(out.c_str());
+}

@@ -112,6 +112,13 @@ Failure classify(int err) {
   if (err > MODBUS_ENOBASE && err <= MODBUS_ENOBASE + 11) {
     const auto code = static_cast<ExceptionCode>(err - MODBUS_ENOBASE);
     const bool transient = code == ExceptionCode::server_device_busy || code == ExceptionCode::acknowledge;
+    // A gateway's 10 and 11 say that nothing answers behind it at that unit: no device, as a timeout
+    // says on a direct line (not a device that lacks the register).
+    if (code == ExceptionCode::gateway_path_unavailable || code == ExceptionCode::gateway_target_failed)
+      return {
+          ErrorKind::timeout,
+          fmt::format("Modbus exception {} ({}): nothing answers at this unit", err - MODBUS_ENOBASE, to_string(code)),
+          Verdict::final};
     return {ErrorKind::device_exception, fmt::format("Modbus exception {} ({})", err - MODBUS_ENOBASE, to_string(code)),
             transient ? Verdict::retry : Verdict::final};
   }
