@@ -3,10 +3,12 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <cstdlib>
 #include <functional>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
+#include "bench/session/manifest.hpp"
 #include "core/atomic_file.hpp"
 #include "core/read_file.hpp"
 #include "core/sha256.hpp"
@@ -145,11 +147,32 @@ Expected<OpenedStore> open_store_required(const StoreOptions& o) {
 
 namespace {
 
+// Whether the session in `dir` calibrated simulated nodes (on the simulated bench, or in a rehearsal).
+bool has_simulated_nodes(const fs::path& dir) {
+  auto text = core::read_text_file(dir / "manifest.json");
+  if (!text) return false;  // a fit folder
+  const auto j = json::parse(*text, nullptr, false);
+  if (j.is_discarded()) return false;
+  auto m = manifest_from_json(j, (dir / "manifest.json").string());
+  return m && (m->bench.kind == "simulated" || m->bench.nodes > 0);
+}
+
 // Records what `make` reads from the folder, or keeps it in the outbox.
 void record(const StoreOptions& o, const fs::path& dir,
             const std::function<Expected<std::vector<store::NodeRecord>>(const RecordContext&)>& make) {
   const auto uri = store::store_uri(o.store);
   if (!uri) return;
+  // Simulated nodes are SIM0001… for every seed: in the default store, which holds the bench's
+  // real nodes, runs of different seeds would be one node's history. They go into a store only
+  // when one is named.
+  const char* env = std::getenv("CALBENCH_STORE");
+  if (o.store.empty() && !(env && *env) && has_simulated_nodes(dir)) {
+    std::cerr << fmt::format(
+        "store: {} not recorded: its nodes are simulated, and a simulated node's serial (SIM0001…) is the "
+        "same for every seed; name a store to record them (--store URI or CALBENCH_STORE)\n",
+        dir.string());
+    return;
+  }
   const RecordContext ctx{core::host_name(), o.operator_name.empty() ? core::login_name() : o.operator_name};
   auto records = make(ctx);
   if (!records) {

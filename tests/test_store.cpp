@@ -307,6 +307,36 @@ TEST(StoreOutbox, AServerThatIsDownKeepsTheRecordUntilSync) {
   ::setenv("CALBENCH_STORE", "none", 1);
 }
 
+// Issue 27 (13): simulated nodes are SIM0001… for every seed, so a simulated run goes into a store
+// only when one is named; the default store keeps the bench's real nodes apart from them.
+TEST(StoreDefault, ASimulatedRunIsRecordedOnlyInANamedStore) {
+  test::TempDir tmp;
+  ::setenv("XDG_DATA_HOME", (tmp.path() / "xdg").c_str(), 1);
+  ::unsetenv("CALBENCH_STORE");
+  const auto s = tmp.path() / "s";
+  auto r = test::run_calbench(fmt::format("run full-short --sim 1 --out '{}'", s.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find(fmt::format("store: {} not recorded: its nodes are simulated, and a simulated node's serial "
+                                   "(SIM0001…) is the same for every seed; name a store to record them (--store URI "
+                                   "or CALBENCH_STORE)\n",
+                                   s.string())),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(tmp.path() / "xdg/calbench/calbench.db"));
+  // Named, by option or by CALBENCH_STORE, it is recorded.
+  const auto db = tmp.path() / "demo.db";
+  auto named = test::run_calbench(
+      fmt::format("run full-short --sim 1 --out '{}' --store 'sqlite:{}'", (tmp.path() / "s2").string(), db.string()));
+  ASSERT_EQ(named.exit_code, 0) << named.err;
+  EXPECT_NE(named.err.find("(1 new)"), std::string::npos) << named.err;
+  ::setenv("CALBENCH_STORE", ("sqlite:" + db.string()).c_str(), 1);
+  auto by_env =
+      test::run_calbench(fmt::format("run full-short --sim 1 --seed 9 --out '{}'", (tmp.path() / "s3").string()));
+  ASSERT_EQ(by_env.exit_code, 0) << by_env.err;
+  EXPECT_NE(by_env.err.find("(1 new)"), std::string::npos) << by_env.err;
+  ::setenv("CALBENCH_STORE", "none", 1);
+}
+
 TEST(StoreErrors, ABrokenNewerOrUnnamedStoreIsRefusedWithItsName) {
   test::TempDir tmp;
   ::setenv("XDG_DATA_HOME", (tmp.path() / "xdg").c_str(), 1);
