@@ -302,22 +302,14 @@ Runner add_calibration_command(CLI::App& app) {
     }
     const auto& r = **found;
     // Handed out because a newer one was withdrawn: said, and refused with --strict.
-    if (auto history = s->store->history(a->serial)) {
-      const store::NodeRecord* newer = nullptr;
-      for (const auto& h : *history)
-        if (h.withdrawn && h.finished_utc > r.finished_utc && h.finished_utc <= *at) newer = &h;
-      if (newer) {
-        const std::string msg = fmt::format(
-            "{}'s newer calibration (session {}, finished {}) is withdrawn ({}): this is the one before it, from "
-            "session {} (finished {}); calibrate the node again",
-            a->serial, newer->session_id, newer->finished_utc, *newer->withdrawn, r.session_id, r.finished_utc);
+    if (auto history = s->store->history(a->serial))
+      if (const auto msg = bench::withdrawn_newer_note(a->serial, *history, r, *at)) {
         if (a->strict) {
-          spdlog::error("{}", msg);
+          spdlog::error("{}", *msg);
           return 1;
         }
-        spdlog::warn("{}", msg);
+        spdlog::warn("{}", *msg);
       }
-    }
     const double age = days_between(r.finished_utc, *at);
     if (age > a->max_age_days) {
       const std::string msg = fmt::format(

@@ -1,5 +1,7 @@
 #include "bench/node_history.hpp"
 
+#include <fmt/format.h>
+
 namespace calbench::bench {
 using nlohmann::json;
 
@@ -50,6 +52,19 @@ json history_json(const std::string& serial, const std::vector<store::NodeRecord
     if (!linear.empty()) last_linear = linear;
   }
   return {{"serial", serial}, {"calibrations", list}};
+}
+
+std::optional<std::string> withdrawn_newer_note(const std::string& serial,
+                                                const std::vector<store::NodeRecord>& history,
+                                                const store::NodeRecord& r, const std::string& at) {
+  const store::NodeRecord* newer = nullptr;
+  for (const auto& h : history)
+    if (h.withdrawn && h.finished_utc > r.finished_utc && h.finished_utc <= at) newer = &h;
+  if (!newer) return std::nullopt;
+  return fmt::format(
+      "{}'s newer calibration (session {}, finished {}) is withdrawn ({}): this is the one before it, from "
+      "session {} (finished {}); calibrate the node again",
+      serial, newer->session_id, newer->finished_utc, *newer->withdrawn, r.session_id, r.finished_utc);
 }
 
 }  // namespace calbench::bench

@@ -10,6 +10,7 @@
 // `linear` is S and O of the paper's eq. 6 (M = (V - O)/S) from the record's
 // linear fit; `change` is its difference from the record before (null for the first).
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,5 +24,13 @@ nlohmann::json linear_of(const store::NodeRecord& r);
 nlohmann::json linear_change(const nlohmann::json& now, const nlohmann::json& before);
 // The history, records oldest first as the store returns them.
 nlohmann::json history_json(const std::string& serial, const std::vector<store::NodeRecord>& records);
+
+// When `handed_out` (the calibration valid at `at`) is handed out only because a newer one,
+// finished by `at`, was withdrawn: what to say ("SIM0001's newer calibration (session …, finished
+// …) is withdrawn (dropped): this is the one before it, …; calibrate the node again"). One
+// message for `calbench calibration`, `apply` from the store and the station's export.
+std::optional<std::string> withdrawn_newer_note(const std::string& serial,
+                                                const std::vector<store::NodeRecord>& history,
+                                                const store::NodeRecord& handed_out, const std::string& at);
 
 }  // namespace calbench::bench

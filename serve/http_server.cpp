@@ -332,6 +332,13 @@ struct HttpServer::Routes {
     // The same record writer as `calbench history --json`, and the store it came from.
     json answer = bench::history_json(serial, *history);
     answer["store"] = without_password(opened->uri);
+    // What the export hands out now, and the warning when a newer calibration was withdrawn.
+    auto current = opened->store->calibration_at(serial, "9999-12-31T23:59:59Z", "recommended");
+    if (!current) return send_error(500, current.error().message);
+    answer["current"] = *current ? json((*current)->session_id) : json(nullptr);
+    const auto note =
+        *current ? bench::withdrawn_newer_note(serial, *history, **current, "9999-12-31T23:59:59Z") : std::nullopt;
+    answer["warning"] = note ? json(*note) : json(nullptr);
     return send_json(answer);
   }
 
@@ -345,13 +352,21 @@ struct HttpServer::Routes {
     auto current = opened->store->calibration_at(serial, "9999-12-31T23:59:59Z", "recommended");
     if (!current) return send_error(500, current.error().message);
     if (*current && !(*current)->files.empty()) {
+      // Handed out because a newer one was withdrawn: said in a header (the page says it beside the
+      // links, from /api/nodes), and refused with ?strict=1, as `calbench calibration --strict`.
+      std::optional<std::string> note;
+      if (auto history = opened->store->history(serial))
+        note = bench::withdrawn_newer_note(serial, *history, **current, "9999-12-31T23:59:59Z");
+      if (note && req.has("strict") && req.param("strict") == "1") return send_error(409, *note);
       const auto& f = (*current)->files.front();
       auto file = calib::read_calibration(f.content, f.name);
       if (!file) return send_error(500, file.error().message);
-      return HttpReply{200,
-                       "application/octet-stream",
-                       calib::export_calibration(*file, *format),
-                       {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", f.name)}}};
+      HttpReply reply{200,
+                      "application/octet-stream",
+                      calib::export_calibration(*file, *format),
+                      {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", f.name)}}};
+      if (note) reply.headers.push_back({"X-Calbench-Warning", *note});
+      return reply;
     }
     return send_error(404, fmt::format("no current calibration of {} in the store", serial));
   }

@@ -299,11 +299,38 @@ TEST(Station, ARunThroughTheApiGivesTheCommandLinesFilesAndOneRunHoldsTheBench) 
   json page_history = history;
   EXPECT_EQ(page_history["store"], "sqlite:" + (tmp.path() / "store.db").string());
   page_history.erase("store");
+  EXPECT_EQ(page_history["current"], history["calibrations"][0]["session"]);
+  EXPECT_TRUE(page_history["warning"].is_null());
+  page_history.erase("current");
+  page_history.erase("warning");
   EXPECT_EQ(page_history, json::parse(cli_history.out));
   auto current = s.client().Get("/api/nodes/SIM0001/export?format=json");
   EXPECT_EQ(current->status, 200) << current->body;
   EXPECT_EQ(json::parse(current->body)["node"]["serial"], "SIM0001");
+  EXPECT_FALSE(current->has_header("X-Calbench-Warning"));
   EXPECT_EQ(s.get_json("/api/nodes?serial=NOPE")["calibrations"].size(), 0u);
+  // Issue 27 (5): a newer calibration, withdrawn: the station's export hands out the one before it and
+  // says so, as `calbench calibration` does; ?strict=1 refuses it.
+  const std::string store = fmt::format("--store 'sqlite:{}'", (tmp.path() / "store.db").string());
+  auto newer = test::run_calbench(
+      fmt::format("run full-short --sim 1 --seed 4 --out '{}' {}", (tmp.path() / "newer").string(), store));
+  ASSERT_EQ(newer.exit_code, 0) << newer.err;
+  const std::string newer_id = json::parse(test::read_file(tmp.path() / "newer/manifest.json"))["id"];
+  auto w = test::run_calbench(
+      fmt::format("calibration withdraw SIM0001 --session {} --reason 'dropped' {}", newer_id, store));
+  ASSERT_EQ(w.exit_code, 0) << w.err;
+  auto cli_warning = test::run_calbench(fmt::format("calibration SIM0001 {}", store));
+  ASSERT_EQ(cli_warning.exit_code, 0) << cli_warning.err;
+  const auto said = s.get_json("/api/nodes?serial=SIM0001");
+  ASSERT_TRUE(said["warning"].is_string()) << said.dump();
+  EXPECT_EQ("warning: " + said["warning"].get<std::string>() + "\n", cli_warning.err);
+  EXPECT_EQ(said["current"], history["calibrations"][0]["session"]);
+  auto warned = s.client().Get("/api/nodes/SIM0001/export?format=json");
+  EXPECT_EQ(warned->status, 200);
+  EXPECT_EQ(warned->get_header_value("X-Calbench-Warning"), said["warning"].get<std::string>());
+  auto strict = s.client().Get("/api/nodes/SIM0001/export?format=json&strict=1");
+  EXPECT_EQ(strict->status, 409);
+  EXPECT_EQ(json::parse(strict->body)["error"], said["warning"]);
   EXPECT_EQ(s.stop(), 0);
 }
 

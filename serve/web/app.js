@@ -469,7 +469,8 @@ $('node-form').addEventListener('submit', async (ev) => {
         el('td', {text: r.withdrawn ? `withdrawn: ${r.withdrawn}` : r.outcome})));
   t.append(tb);
   box.append(t);
-  if (h.calibrations.length) {
+  if (h.warning) box.append(el('p', {class: 'warning', id: 'node-warning', text: `Warning: ${h.warning}`}));
+  if (h.current) {
     const ex = el('p', {text: 'Current calibration: '});
     for (const [format, label] of [['json', 'JSON'], ['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV']])
       ex.append(el('a', {href: `/api/nodes/${encodeURIComponent(h.serial)}/export?format=${format}`, download: '',
