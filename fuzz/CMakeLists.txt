@@ -3,7 +3,7 @@
 # calbench_target_defaults; each harness links libFuzzer's main. Seed corpora:
 # fixtures/fuzz/<harness>/. scripts/fuzz runs them.
 set(CALBENCH_FUZZ_HARNESSES recording_csv xyz references calibration procedure bench_file profile node_stream
-    modbus_rtu modbus_tcp journal manifest)
+    modbus_rtu modbus_tcp journal manifest serial_nodes)
 foreach(name IN LISTS CALBENCH_FUZZ_HARNESSES)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   calbench_target_defaults(fuzz_${name})

@@ -28,7 +28,7 @@ calbench_test(test_calibration_file test_calibration_file.cpp)
 calbench_test(test_static_detection test_static_detection.cpp)
 calbench_test(test_datasets test_datasets.cpp)
 calbench_test(test_cli test_cli.cpp)
-calbench_test(test_modbus test_modbus_protocol.cpp test_instruments.cpp test_fault_campaign.cpp test_instrument_cli.cpp test_chamber.cpp)
+calbench_test(test_modbus test_modbus_protocol.cpp test_serial_codecs.cpp test_instruments.cpp test_fault_campaign.cpp test_instrument_cli.cpp test_chamber.cpp)
 calbench_test(test_nodes test_nodes.cpp)
 
 # The libusb driver against umockdev-emulated nodes: the binary runs under

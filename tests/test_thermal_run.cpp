@@ -217,16 +217,18 @@ TEST(Thermal, WithAHysteresisTheReportShowsWhatNoPolynomialRemoves) {
       with, without);
   EXPECT_GT(with, 0.08);
   EXPECT_LT(std::abs(without), 0.05);
-  // The HTML report draws it: the residual plot has a series per way the soak was reached.
+  // The HTML report draws it: a residual plot per axis, a series per way the soak was reached.
   auto html =
       test::run_calbench(fmt::format("report '{}' --html '{}'", hyst.string(), (tmp.path() / "h.html").string()));
   ASSERT_EQ(html.exit_code, 0) << html.err;
   const std::string page = test::read_file(tmp.path() / "h.html");
-  EXPECT_NE(page.find("Gyroscope: what is left after the compensation, per segment"), std::string::npos);
-  EXPECT_NE(page.find("x after cooling"), std::string::npos);
-  EXPECT_NE(page.find("x after warming"), std::string::npos);
+  for (const char* axis : {"x", "y", "z"})
+    EXPECT_NE(page.find(fmt::format("aria-label=\"Gyroscope {}: left after compensation\"", axis)), std::string::npos)
+        << axis;
+  EXPECT_NE(page.find("data-series=\"after cooling\""), std::string::npos);
+  EXPECT_NE(page.find("data-series=\"after warming\""), std::string::npos);
   EXPECT_NE(page.find("Gyroscope: bias against temperature (thermal-full)"), std::string::npos);
-  EXPECT_NE(page.find("x +1σ"), std::string::npos);
+  EXPECT_NE(page.find("x ±1σ"), std::string::npos);
 }
 
 TEST(Thermal, ARampCapturesTheStillNodesWhileTheTemperatureMoves) {

@@ -1,0 +1,162 @@
+#include "devices/nodes/serial/text_lines.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+
+namespace calbench::devices::nodes::serial {
+
+std::optional<std::string> TextLinesFormat::validate() const {
+  if (delimiter != "whitespace" && delimiter.size() != 1)
+    return fmt::format("delimiter must be one character or \"whitespace\", not \"{}\"", delimiter);
+  static const char* kNames[] = {"ax", "ay", "az", "gx", "gy", "gz"};
+  for (std::size_t k = 0; k < channels.size(); ++k) {
+    const auto& c = channels[k];
+    if (!c.index && c.name.empty())
+      return fmt::format("channel {} has no column (a number or a header name)", kNames[k]);
+    if (c.index && (*c.index < 0 || *c.index > 63))
+      return fmt::format("channel {}: column {} is not 0..63", kNames[k], *c.index);
+    if (!c.name.empty() && !header)
+      return fmt::format("channel {} is named '{}' but the format has no header", kNames[k], c.name);
+    if (!std::isfinite(c.scale) || c.scale == 0)
+      return fmt::format("channel {}: scale must be a non-zero number", kNames[k]);
+  }
+  if (!(time_unit_s > 0)) return std::string("the time unit must be positive");
+  if (prefix.size() > 64) return std::string("the prefix is longer than 64 characters");
+  return std::nullopt;
+}
+
+TextLinesDecoder::TextLinesDecoder(TextLinesFormat format) : format_(std::move(format)) {}
+
+std::vector<SerialSample> TextLinesDecoder::push(std::span<const std::uint8_t> bytes) {
+  std::vector<SerialSample> out;
+  for (const std::uint8_t b : bytes) {
+    if (b == '\n') {
+      if (overlong_) {
+        ++stats_.unparsable_lines;
+        overlong_ = false;
+      } else {
+        std::string_view l(partial_);
+        if (!l.empty() && l.back() == '\r') l.remove_suffix(1);
+        line(l, out);
+      }
+      partial_.clear();
+      continue;
+    }
+    if (overlong_) continue;
+    if (partial_.size() >= kMaxTextLine) {
+      overlong_ = true;
+      partial_.clear();
+      continue;
+    }
+    partial_.push_back(static_cast<char>(b));
+  }
+  return out;
+}
+
+namespace {
+std::vector<std::string_view> split(std::string_view s, const std::string& delimiter) {
+  std::vector<std::string_view> fields;
+  if (delimiter == "whitespace") {
+    std::size_t i = 0;
+    while (i < s.size()) {
+      while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
+      if (i >= s.size()) break;
+      const std::size_t j = s.find_first_of(" \t", i);
+      fields.push_back(s.substr(i, j == std::string_view::npos ? std::string_view::npos : j - i));
+      i = j == std::string_view::npos ? s.size() : j;
+    }
+    return fields;
+  }
+  const char d = delimiter[0];
+  std::size_t i = 0;
+  while (true) {
+    const std::size_t j = s.find(d, i);
+    fields.push_back(s.substr(i, j == std::string_view::npos ? std::string_view::npos : j - i));
+    if (j == std::string_view::npos) break;
+    i = j + 1;
+  }
+  return fields;
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+std::optional<double> number(std::string_view s) {
+  s = trim(s);
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  double v = 0;
+  const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || p != s.data() + s.size() || s.empty() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+}  // namespace
+
+std::optional<int> TextLinesDecoder::column_of(const TextColumn& c) const {
+  if (c.index) return c.index;
+  const auto it = std::find(names_.begin(), names_.end(), c.name);
+  if (it == names_.end()) return std::nullopt;
+  return static_cast<int>(it - names_.begin());
+}
+
+void TextLinesDecoder::line(std::string_view text, std::vector<SerialSample>& out) {
+  if (trim(text).empty()) return;  // blank lines say nothing
+  if (!format_.prefix.empty()) {
+    if (text.substr(0, format_.prefix.size()) != format_.prefix) {
+      ++stats_.frames;
+      ++stats_.ignored_frames;  // another message of the sketch
+      return;
+    }
+    text.remove_prefix(format_.prefix.size());
+  }
+  const auto fields = split(text, format_.delimiter);
+  // A header: the first line, or a line whose first field is not a number (the sketch restarted).
+  if (format_.header && (names_.empty() || !number(fields.front()))) {
+    if (std::all_of(fields.begin(), fields.end(), [](std::string_view f) { return !number(f); })) {
+      names_.clear();
+      for (const auto f : fields) names_.emplace_back(trim(f));
+      ++stats_.frames;
+      ++stats_.ignored_frames;
+      return;
+    }
+    if (names_.empty()) {  // samples before any header cannot be read by name
+      ++stats_.unparsable_lines;
+      return;
+    }
+  }
+  auto field = [&](const TextColumn& c) -> std::optional<double> {
+    const auto at = column_of(c);
+    if (!at || static_cast<std::size_t>(*at) >= fields.size()) return std::nullopt;
+    const auto v = number(fields[static_cast<std::size_t>(*at)]);
+    if (!v) return std::nullopt;
+    return *v * c.scale;
+  };
+  SerialSample s;
+  for (std::size_t k = 0; k < 6; ++k) {
+    const auto v = field(format_.channels[k]);
+    if (!v) {
+      ++stats_.unparsable_lines;
+      return;
+    }
+    s.values[k] = *v;
+  }
+  if (format_.time) {
+    const auto t = field(*format_.time);
+    if (!t) {
+      ++stats_.unparsable_lines;
+      return;
+    }
+    s.device_time_s = *t * format_.time_unit_s;
+  }
+  if (format_.temperature) s.temp_c = field(*format_.temperature);
+  ++stats_.frames;
+  ++stats_.samples;
+  out.push_back(s);
+}
+
+}  // namespace calbench::devices::nodes::serial

@@ -1,0 +1,295 @@
+// The serial node formats' codecs (devices/nodes/serial/): MAVLink v2 against frames made by an
+// independent implementation (node-mavlink from npm, installed by the test command), WitMotion and
+// text lines against hand-computed byte fixtures; every fault counted exactly, streams cut anywhere.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "devices/nodes/serial/mavlink2.hpp"
+#include "devices/nodes/serial/text_lines.hpp"
+#include "devices/nodes/serial/witmotion.hpp"
+#include "tests/support.hpp"
+
+using namespace calbench;
+using namespace calbench::devices::nodes::serial;
+using nlohmann::json;
+
+namespace {
+
+std::vector<std::uint8_t> bytes_of(const std::string& text) {
+  return {text.begin(), text.end()};
+}
+
+// Pushes `stream` in pieces of 1..13 bytes; all the samples.
+std::vector<SerialSample> push_in_pieces(SerialDecoder& d, const std::vector<std::uint8_t>& stream, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::vector<SerialSample> all;
+  for (std::size_t at = 0; at < stream.size();) {
+    const std::size_t n = std::min<std::size_t>(1 + rng() % 13, stream.size() - at);
+    const auto got = d.push(std::span(stream).subspan(at, n));
+    all.insert(all.end(), got.begin(), got.end());
+    at += n;
+  }
+  return all;
+}
+
+// node-mavlink, where the test command put it.
+std::filesystem::path peers() {
+  if (const char* env = std::getenv("CALBENCH_TEST_PEERS")) return env;
+  return test::calbench_binary().parent_path() / "test-peers" / "node_modules";
+}
+
+std::vector<json> peer_frames() {
+  if (!std::filesystem::exists(peers() / "node-mavlink")) return {};
+  int rc = -1;
+  const std::string out = test::shell(fmt::format("NODE_PATH='{}' node '{}'", peers().string(),
+                                                  (test::source_dir() / "tests/peers/mavlink_frames.cjs").string()),
+                                      &rc);
+  EXPECT_EQ(rc, 0) << out;
+  std::vector<json> frames;
+  std::istringstream lines(out);
+  for (std::string l; std::getline(lines, l);) frames.push_back(json::parse(l));
+  return frames;
+}
+
+}  // namespace
+
+TEST(Mavlink2, TheChecksumIsMcrf4xx) {
+  // CRC-16/MCRF4XX's check value (the CRC of "123456789"), from the catalogue of CRCs.
+  const auto digits = bytes_of("123456789");
+  EXPECT_EQ(mavlink_crc(digits), 0x6F91);
+  EXPECT_EQ(mavlink_message_info(27)->first, 144);
+  EXPECT_EQ(mavlink_message_info(105)->second, 63u);
+  EXPECT_FALSE(mavlink_message_info(0));
+}
+
+TEST(Mavlink2, FramesMadeByNodeMavlinkDecodeToWhatWasPutInThem) {
+  const auto frames = peer_frames();
+  ASSERT_FALSE(frames.empty()) << "node-mavlink is not installed in " << peers()
+                               << ": `./scripts/quickstart test` installs it";
+  std::vector<std::uint8_t> stream;
+  for (const auto& f : frames) {
+    const auto b = test::hex(f["hex"].get<std::string>());
+    stream.insert(stream.end(), b.begin(), b.end());
+  }
+  // One more frame after the last (a HEARTBEAT, which has no checksum calbench can check, is taken
+  // when the next frame starts after it).
+  const auto tail = encode_mavlink2({11, 1, 1, 27, encode_imu_payload(MavlinkImuMessage::raw_imu, {})});
+  stream.insert(stream.end(), tail.begin(), tail.end());
+  for (const auto& [message, name] :
+       {std::pair{MavlinkImuMessage::raw_imu, "raw_imu"}, std::pair{MavlinkImuMessage::scaled_imu2, "scaled_imu2"},
+        std::pair{MavlinkImuMessage::highres_imu, "highres_imu"}}) {
+    Mavlink2Decoder d({message, 1, 1, std::nullopt});
+    const auto got = push_in_pieces(d, stream, 7);
+    std::vector<json> want;
+    for (const auto& f : frames)
+      if (f["kind"] == name) want.push_back(f);
+    const std::size_t extra = message == MavlinkImuMessage::raw_imu ? 1 : 0;  // the tail
+    ASSERT_EQ(got.size(), want.size() + extra) << name;
+    for (std::size_t k = 0; k < want.size(); ++k) {
+      const auto& w = want[k]["fields"];
+      for (std::size_t c = 0; c < 6; ++c) {
+        if (message == MavlinkImuMessage::highres_imu)  // float32 on the wire
+          EXPECT_NEAR(got[k].values[c], w["values"][c].get<double>(),
+                      1e-6 * (1 + std::abs(w["values"][c].get<double>())))
+              << name << k << c;
+        else
+          EXPECT_EQ(got[k].values[c], w["values"][c].get<double>()) << name << k << c;
+      }
+      if (message == MavlinkImuMessage::raw_imu) {
+        EXPECT_DOUBLE_EQ(*got[k].device_time_s, w["time_usec"].get<double>() * 1e-6);
+        if (w["temp_cdeg"] == 0)
+          EXPECT_FALSE(got[k].temp_c) << "0 is 'no temperature' in RAW_IMU";
+        else
+          EXPECT_DOUBLE_EQ(*got[k].temp_c, w["temp_cdeg"].get<double>() / 100);
+      } else if (message == MavlinkImuMessage::scaled_imu2) {
+        EXPECT_DOUBLE_EQ(*got[k].device_time_s, w["time_boot_ms"].get<double>() * 1e-3);
+        EXPECT_DOUBLE_EQ(*got[k].temp_c, 24.0);
+      } else {
+        EXPECT_DOUBLE_EQ(*got[k].device_time_s, w["time_usec"].get<double>() * 1e-6);
+        EXPECT_DOUBLE_EQ(*got[k].temp_c, 31.5);
+      }
+    }
+    const auto& st = d.stats();
+    EXPECT_EQ(st.mavlink1_frames, 1u) << name;
+    EXPECT_EQ(st.bad_checksums, 0u) << name;
+    EXPECT_EQ(st.skipped_bytes, 0u) << name;
+    EXPECT_EQ(st.frames, frames.size() + 1) << name;
+    EXPECT_EQ(st.ignored_frames, st.frames - st.samples) << name;
+    // seq 250…255, 0…5, then the v1 frame's 9: one break, 6 7 8 missing.
+    EXPECT_EQ(st.gaps, 1u) << name;
+    EXPECT_EQ(st.missing, 3u) << name;
+  }
+  // The signed frame was among them, and decoded (its signature is not checked).
+  EXPECT_TRUE(std::any_of(frames.begin(), frames.end(), [](const json& f) { return f["signed"] == true; }));
+}
+
+TEST(Mavlink2, GarbageBitFlipsAndTornFramesAreCountedExactly) {
+  // 200 RAW_IMU frames; garbage (no 0xFD/0xFE in it) between some, one bit flipped in others.
+  std::vector<std::uint8_t> stream;
+  std::mt19937 rng(3);
+  std::size_t garbage = 0, flipped = 0, flipped_bytes = 0;
+  for (int k = 0; k < 200; ++k) {
+    ImuFields f;
+    f.time_usec = 1000u * static_cast<unsigned>(k);
+    f.values = {double(k), -double(k), 1000, 2, 3, -4};
+    auto frame =
+        encode_mavlink2({static_cast<std::uint8_t>(k), 1, 1, 27, encode_imu_payload(MavlinkImuMessage::raw_imu, f)});
+    if (k % 17 == 5) {
+      frame[12 + rng() % 8] ^= static_cast<std::uint8_t>(1u << (rng() % 8));  // in the payload
+      ++flipped;
+      flipped_bytes += frame.size() - 1;
+    }
+    stream.insert(stream.end(), frame.begin(), frame.end());
+    if (k % 13 == 7) {
+      for (int g = 0; g < 9; ++g) stream.push_back(static_cast<std::uint8_t>(0x10 + g));
+      garbage += 9;
+    }
+  }
+  Mavlink2Decoder d({MavlinkImuMessage::raw_imu, std::nullopt, std::nullopt, std::nullopt});
+  const auto got = push_in_pieces(d, stream, 11);
+  EXPECT_EQ(got.size(), 200 - flipped);
+  EXPECT_EQ(d.stats().bad_checksums, flipped);
+  // A flipped frame's bytes after its first are searched again: skipped, with the garbage.
+  EXPECT_EQ(d.stats().skipped_bytes, garbage + flipped_bytes);
+  // A frame lost in a flip is a break in the sequence.
+  EXPECT_EQ(d.stats().missing, flipped);
+  EXPECT_EQ(d.sender(), (std::pair{1, 1}));
+}
+
+TEST(Mavlink2, OtherSendersAndImusAreLeftOutAndUnknownFlagsAreNotFrames) {
+  ImuFields f;
+  f.values = {1, 2, 3, 4, 5, 6};
+  std::vector<std::uint8_t> s;
+  for (const auto& [sys, comp, id] : {std::tuple{1, 1, 0}, std::tuple{2, 1, 0}, std::tuple{1, 1, 1}}) {
+    f.imu_id = static_cast<std::uint8_t>(id);
+    const auto fr = encode_mavlink2({0, static_cast<std::uint8_t>(sys), static_cast<std::uint8_t>(comp), 27,
+                                     encode_imu_payload(MavlinkImuMessage::raw_imu, f)});
+    s.insert(s.end(), fr.begin(), fr.end());
+  }
+  Mavlink2Decoder first({MavlinkImuMessage::raw_imu, 2, std::nullopt, std::nullopt});
+  EXPECT_EQ(first.push(s).size(), 1u);
+  EXPECT_EQ(first.sender(), (std::pair{2, 1}));
+  Mavlink2Decoder second_imu({MavlinkImuMessage::raw_imu, 1, 1, 1});
+  EXPECT_EQ(second_imu.push(s).size(), 1u);
+  EXPECT_EQ(second_imu.stats().ignored_frames, 2u);
+  // An incompatibility flag other than "signed" is a frame no reader of this version may read.
+  auto odd = encode_mavlink2({0, 1, 1, 27, encode_imu_payload(MavlinkImuMessage::raw_imu, f)});
+  odd[2] = 0x02;
+  Mavlink2Decoder d({MavlinkImuMessage::raw_imu, std::nullopt, std::nullopt, std::nullopt});
+  EXPECT_TRUE(d.push(odd).empty());
+  EXPECT_EQ(d.stats().frames, 0u);
+}
+
+TEST(Witmotion, HandComputedFramesDecode) {
+  // ax 0, ay 0, az 0x0800 = 2048 (1 g at 16 g / 32768), T 0x0AC4 = 27.56 °C; sum 0x7C.
+  // wx 0x0010 = 16, wy 0xFFF0 = -16, wz 0 (2000 °/s / 32768 each); sum 0xA6.
+  const auto acc = test::hex("55 51 00 00 00 00 00 08 C4 0A 7C");
+  const auto gyro = test::hex("55 52 10 00 F0 FF 00 00 00 00 A6");
+  EXPECT_EQ(encode_witmotion(0x51, {0, 0, 2048, 2756}),
+            (std::array<std::uint8_t, 11>{0x55, 0x51, 0, 0, 0, 0, 0, 8, 0xC4, 0x0A, 0x7C}));
+  // 12:34:56.789 on 26-12-22: 0x55 0x50 26 12 22 12 34 56 0x15 0x03, sum.
+  const auto time = encode_witmotion_time(12 * 3600 + 34 * 60 + 56.789, 26, 12, 22);
+  EXPECT_EQ(time[5], 12);
+  EXPECT_EQ(time[8] | (time[9] << 8), 789);
+  std::vector<std::uint8_t> s(time.begin(), time.end());
+  s.insert(s.end(), acc.begin(), acc.end());
+  s.insert(s.end(), gyro.begin(), gyro.end());
+  WitmotionDecoder d;
+  const auto got = push_in_pieces(d, s, 1);
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].values, (std::array<double, 6>{0, 0, 2048, 16, -16, 0}));
+  EXPECT_DOUBLE_EQ(*got[0].temp_c, 27.56);
+  EXPECT_NEAR(*got[0].device_time_s, 45296.789, 1e-9);
+  EXPECT_EQ(d.stats().frames, 3u);
+}
+
+TEST(Witmotion, FaultsAreCountedExactly) {
+  std::vector<std::uint8_t> s;
+  std::size_t garbage = 0, flipped = 0, lone = 0;
+  for (int k = 0; k < 300; ++k) {
+    const auto a = encode_witmotion(0x51, {static_cast<std::int16_t>(k), 1, 2048, 2500});
+    auto g = encode_witmotion(0x52, {static_cast<std::int16_t>(-k), 2, 3, 0});
+    const auto angle = encode_witmotion(0x53, {1, 2, 3, 0});
+    if (k % 23 == 4) {
+      g[4] ^= 0x08;  // the rate frame's sum fails: the acceleration before it is left alone
+      ++flipped;
+    }
+    s.insert(s.end(), a.begin(), a.end());
+    s.insert(s.end(), g.begin(), g.end());
+    s.insert(s.end(), angle.begin(), angle.end());
+    if (k % 31 == 9) {
+      for (std::uint8_t b : {0x01, 0x02, 0xAA, 0x55, 0x00}) s.push_back(b);  // 0x55 then not a type
+      garbage += 5;
+    }
+    if (k % 41 == 20) {  // a rate frame whose acceleration was lost
+      const auto g2 = encode_witmotion(0x52, {0, 0, 0, 0});
+      s.insert(s.end(), g2.begin(), g2.end());
+      ++lone;
+    }
+  }
+  WitmotionDecoder d;
+  const auto got = push_in_pieces(d, s, 5);
+  EXPECT_EQ(got.size(), 300 - flipped);
+  EXPECT_EQ(d.stats().bad_checksums, flipped);
+  EXPECT_EQ(d.stats().skipped_bytes, garbage + flipped * 10);
+  EXPECT_EQ(d.stats().ignored_frames, 300u);  // the angle frames
+  // An acceleration whose rate was flipped, and each lone rate frame: a sample missing.
+  EXPECT_EQ(d.stats().missing, flipped + lone);
+}
+
+TEST(TextLines, TheI2cdevlibExampleAndACsvWithAHeader) {
+  TextLinesFormat i2c;
+  i2c.prefix = "a/g:";
+  i2c.delimiter = "whitespace";
+  for (int k = 0; k < 6; ++k) i2c.channels[static_cast<std::size_t>(k)].index = k;
+  ASSERT_FALSE(i2c.validate()) << *i2c.validate();
+  TextLinesDecoder d(i2c);
+  const std::string text =
+      "Initializing I2C devices...\r\nTesting device connections...\r\nMPU6050 connection successful\r\n"
+      "a/g:\t-1032\t148\t16236\t-25\t41\t-12\r\n"
+      "a/g:\t1\t2\tx\t4\t5\t6\r\n"  // not a number
+      "a/g:\t1\t2\t3\r\n"           // fields missing
+      "a/g:\t7\t8\t9\t10\t11\t12\r\n";
+  const auto got = push_in_pieces(d, bytes_of(text), 2);
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].values, (std::array<double, 6>{-1032, 148, 16236, -25, 41, -12}));
+  EXPECT_FALSE(got[0].device_time_s);
+  EXPECT_EQ(d.stats().ignored_frames, 3u);
+  EXPECT_EQ(d.stats().unparsable_lines, 2u);
+  // A CSV naming its columns, a time in ms, a scale, a line too long, and the sketch restarting.
+  TextLinesFormat csv;
+  csv.header = true;
+  const char* names[] = {"ax", "ay", "az", "gx", "gy", "gz"};
+  for (std::size_t k = 0; k < 6; ++k) csv.channels[k].name = names[k];
+  csv.channels[5].scale = -1;
+  csv.time = TextColumn{std::nullopt, "t_ms", 1};
+  ASSERT_FALSE(csv.validate());
+  TextLinesDecoder c(csv);
+  const std::string rows = "t_ms,gz,gy,gx,az,ay,ax\n1200,6,5,4,3,2,1\n" + std::string(600, '9') +
+                           "\nt_ms,gz,gy,gx,az,ay,ax\n1210,60,50,40,30,20,10\n";
+  const auto r = push_in_pieces(c, bytes_of(rows), 9);
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].values, (std::array<double, 6>{1, 2, 3, 4, 5, -6}));
+  EXPECT_DOUBLE_EQ(*r[0].device_time_s, 1.2);
+  EXPECT_EQ(r[1].values[5], -60);
+  EXPECT_EQ(c.stats().unparsable_lines, 1u);  // the 600-byte line
+  EXPECT_EQ(c.header().front(), "t_ms");
+}
+
+TEST(TextLines, AFormatThatCannotBeReadIsNamed) {
+  TextLinesFormat f;
+  EXPECT_EQ(*f.validate(), "channel ax has no column (a number or a header name)");
+  for (std::size_t k = 0; k < 6; ++k) f.channels[k].index = static_cast<int>(k);
+  f.delimiter = ";;";
+  EXPECT_EQ(*f.validate(), "delimiter must be one character or \"whitespace\", not \";;\"");
+  f.delimiter = ",";
+  f.channels[2].name = "az";
+  f.channels[2].index.reset();
+  EXPECT_EQ(*f.validate(), "channel az is named 'az' but the format has no header");
+}
