@@ -22,9 +22,10 @@ struct ListArgs {
 Runner add_list_command(CLI::App& app, DataKind kind) {
   auto a = std::make_shared<ListArgs>();
   const bool procs = kind == DataKind::procedures;
-  auto* cmd =
-      app.add_subcommand(to_string(kind), procs ? "list the procedures calbench finds (`calbench run NAME`)"
-                                                : "list the instrument profiles calbench finds (`--profile NAME`)");
+  auto* cmd = app.add_subcommand(to_string(kind),
+                                 procs ? "list the procedures calbench finds (`calbench run NAME`)"
+                                       : "list the instrument profiles (`--profile NAME`) and serial node profiles "
+                                         "(a bench file's `nodes: {serial: …}`) calbench finds");
   cmd->add_flag("--json", a->json, "print one JSON object");
   cmd->add_flag("--names", a->names, "print the names only, one a line");
   std::string where;
@@ -45,6 +46,18 @@ Runner add_list_command(CLI::App& app, DataKind kind) {
         if (p) {
           e["description"] = p->description;
           e["steps"] = p->steps.size();
+        } else {
+          e["error"] = p.error().message;
+        }
+      } else if (auto text = core::read_text_file(*path); text && devices::nodes::serial::is_node_profile(*text)) {
+        // A serial node's profile: its kind says the format.
+        auto p = load_node_profile(path->string());
+        if (p) {
+          e["kind"] = fmt::format("node ({})", devices::nodes::serial::to_string(p->format));
+          e["model"] = p->model;
+          e["source"] = p->source;
+          e["rate_hz"] = p->rate_hz;
+          e["baud"] = p->line.baud;
         } else {
           e["error"] = p.error().message;
         }

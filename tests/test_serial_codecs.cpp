@@ -10,7 +10,9 @@
 #include <sstream>
 #include <string>
 
+#include "bench/profiles.hpp"
 #include "devices/nodes/serial/mavlink2.hpp"
+#include "devices/nodes/serial/node_profile.hpp"
 #include "devices/nodes/serial/text_lines.hpp"
 #include "devices/nodes/serial/witmotion.hpp"
 #include "tests/support.hpp"
@@ -292,4 +294,96 @@ TEST(TextLines, AFormatThatCannotBeReadIsNamed) {
   f.channels[2].name = "az";
   f.channels[2].index.reset();
   EXPECT_EQ(*f.validate(), "channel az is named 'az' but the format has no header");
+}
+
+// Node profiles (docs/node-profiles.md): the shipped ones read, and each mistake is named.
+TEST(NodeProfiles, TheShippedOnesReadAndTheirLinesCarryTheirRates) {
+  struct Want {
+    const char* name;
+    SerialFormat format;
+    double rate_hz;
+    int baud;
+  };
+  for (const auto& w : {Want{"mpu6050-i2cdevlib", SerialFormat::text_lines, 75, 38400},
+                        Want{"csv-imu", SerialFormat::text_lines, 100, 115200},
+                        Want{"witmotion-wt901-0x55", SerialFormat::witmotion, 200, 115200},
+                        Want{"mavlink-raw-imu", SerialFormat::mavlink2, 1000, 921600},
+                        Want{"mavlink-highres-imu", SerialFormat::mavlink2, 500, 921600}}) {
+    auto p = bench::load_node_profile(w.name);
+    ASSERT_TRUE(p) << w.name << ": " << p.error().message;
+    EXPECT_EQ(p->format, w.format) << w.name;
+    EXPECT_EQ(p->rate_hz, w.rate_hz) << w.name;
+    EXPECT_EQ(p->line.baud, w.baud) << w.name;
+    EXPECT_LE(p->rate_hz, p->max_rate_hz()) << w.name;
+    EXPECT_TRUE(make_decoder(*p)) << w.name;
+    EXPECT_FALSE(p->source.empty());
+  }
+  // RAW_IMU: 10 + 29 + 2 bytes a frame; 921600 baud at 10 bits a byte carries 2247 of them a second.
+  const auto raw = bench::load_node_profile("mavlink-raw-imu");
+  EXPECT_EQ(raw->bytes_per_sample(), 41);
+  EXPECT_NEAR(raw->max_rate_hz(), 921600.0 / 10 / 41, 1e-9);
+  EXPECT_EQ(raw->identity, IdentitySource::mavlink);
+  EXPECT_EQ(raw->mavlink.system_id, 1);
+  // WitMotion: three 11-byte frames a sample.
+  EXPECT_EQ(bench::load_node_profile("witmotion-wt901-0x55")->bytes_per_sample(), 33);
+  EXPECT_DOUBLE_EQ(bench::load_node_profile("witmotion-wt901-0x55")->gyro.sensitivity[0], 16.384);
+  // Each kind refuses the other, saying what to do.
+  auto as_instrument = bench::load_profile("mavlink-raw-imu");
+  ASSERT_FALSE(as_instrument);
+  EXPECT_NE(as_instrument.error().message.find("a node's profile, not an instrument's: a bench file names it under "
+                                               "`nodes: {serial: [{port: …, profile: mavlink-raw-imu}]}`"),
+            std::string::npos)
+      << as_instrument.error().message;
+  // `calbench profiles` lists them with their format.
+  auto list = test::run_calbench("profiles --json");
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  int nodes = 0;
+  const json listed = json::parse(list.out);
+  for (const auto& e : listed["profiles"]) {
+    EXPECT_FALSE(e.contains("error")) << e.dump();
+    if (e["name"] == "mavlink-raw-imu") {
+      EXPECT_EQ(e["kind"], "node (mavlink2)");
+    }
+    if (e["name"] == "oriental-az") {
+      EXPECT_EQ(e["kind"], "turntable");
+    }
+    if (e["kind"].get<std::string>().rfind("node (", 0) == 0) ++nodes;
+  }
+  EXPECT_EQ(nodes, 5);
+  auto as_node = bench::load_node_profile("oriental-az");
+  ASSERT_FALSE(as_node);
+  EXPECT_NE(as_node.error().message.find("an instrument's profile, not a node's"), std::string::npos);
+}
+
+TEST(NodeProfiles, MistakesAreNamedWithTheirLine) {
+  const std::string head = "model: m\nsource: s\n";
+  const std::string ds = "datasheet: {accel: {sensitivity: 2048}, gyro: {sensitivity: 16.4}}\n";
+  const std::string cols = "text: {columns: {ax: 0, ay: 1, az: 2, gx: 3, gy: 4, gz: 5}}\n";
+  struct Case {
+    std::string yaml, message;
+  };
+  for (const auto& c : std::vector<Case>{
+           {head + "node: can-bus\n" + ds, "p.yaml:3: node 'can-bus' must be text-lines, witmotion-0x55 or mavlink2"},
+           {head + "node: text-lines\n" + ds,
+            "p.yaml:1: a text-lines node needs 'text': its prefix, delimiter and columns"},
+           {head + "node: text-lines\ntext: {columns: {ax: 0, ay: 1, az: 2, gx: 3, gy: 4}}\n" + ds,
+            "p.yaml:4: text.columns has no 'gz'"},
+           {head + "node: text-lines\n" + cols + "mavlink: {message: RAW_IMU}\n" + ds,
+            "p.yaml:5: 'mavlink' belongs to another format; a text-lines node has 'text'"},
+           {head + "node: text-lines\n" + cols,
+            "p.yaml:1: the node profile has no 'datasheet' (counts per g and per "
+            "°/s: the starting point of every fit)"},
+           {head + "node: mavlink2\nmavlink: {message: ATTITUDE}\n" + ds,
+            "p.yaml:4: mavlink.message must be RAW_IMU, SCALED_IMU, SCALED_IMU2 or HIGHRES_IMU, not 'ATTITUDE'"},
+           {head + "node: witmotion-0x55\nwitmotion: {frames: [acceleration]}\n" + ds,
+            "p.yaml:4: witmotion.frames must include acceleration and angular_rate (a sample is both)"},
+           {head + "node: text-lines\nidentity: mavlink\n" + cols + ds,
+            "p.yaml:4: identity of a text-lines node is bench-file (it has none of its own), not 'mavlink'"},
+           {head + "node: mavlink2\nserial: {baud: 115200}\nrate_hz: 1000\n" + ds,
+            "p.yaml:5: rate_hz 1000: a mavlink2 line at 115200 baud carries at most 281 samples/s of 41 bytes"},
+       }) {
+    auto p = parse_node_profile(c.yaml, "p.yaml");
+    ASSERT_FALSE(p) << c.yaml;
+    EXPECT_EQ(p.error().message, c.message) << c.yaml;
+  }
 }
