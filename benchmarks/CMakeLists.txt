@@ -48,3 +48,8 @@ foreach(b bench_methods bench_loading bench_imu_tk bench_station bench_station_r
     add_dependencies(${b} calbench_full)
   endif()
 endforeach()
+
+# Decoding a serial node's stream, per format (docs/notes/serial-nodes.md).
+add_executable(bench_serial_nodes bench_serial_nodes.cpp)
+calbench_target_defaults(bench_serial_nodes)
+target_link_libraries(bench_serial_nodes PRIVATE calbench_bench benchmark::benchmark)

@@ -1,18 +1,25 @@
 // The serial node formats' codecs (devices/nodes/serial/): MAVLink v2 against frames made by an
 // independent implementation (node-mavlink from npm, installed by the test command), WitMotion and
 // text lines against hand-computed byte fixtures; every fault counted exactly, streams cut anywhere.
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <stdlib.h>
+#include <unistd.h>
 
+#include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "bench/profiles.hpp"
 #include "devices/nodes/serial/mavlink2.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
+#include "devices/nodes/serial/serial_port.hpp"
 #include "devices/nodes/serial/text_lines.hpp"
 #include "devices/nodes/serial/witmotion.hpp"
 #include "tests/support.hpp"
@@ -385,5 +392,157 @@ TEST(NodeProfiles, MistakesAreNamedWithTheirLine) {
     auto p = parse_node_profile(c.yaml, "p.yaml");
     ASSERT_FALSE(p) << c.yaml;
     EXPECT_EQ(p.error().message, c.message) << c.yaml;
+  }
+}
+
+namespace {
+
+// A node on a pseudo-terminal: `count` samples written at `rate_hz`, paced as the profile's line
+// would carry them (its bytes per second), with faults put in: garbage between some samples and a
+// bit flipped in others. What was sent, and the faults, are kept to be compared.
+struct PtyNode {
+  int master = -1;
+  std::string slave;
+  std::vector<SerialSample> sent;  // every sample, the flipped ones too
+  std::vector<bool> flipped;
+  std::size_t garbage_bytes = 0, flipped_bytes = 0;
+  std::atomic<bool> stop{false};
+  std::thread writer;
+
+  PtyNode(const NodeProfile& p, int count, const std::vector<std::uint8_t>& garbage, int garbage_every,
+          int flip_every) {
+    master = ::posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+    EXPECT_GE(master, 0);
+    ::grantpt(master);
+    ::unlockpt(master);
+    slave = ::ptsname(master);
+    std::mt19937 rng(5);
+    for (int k = 0; k < count; ++k) {
+      SerialSample s;
+      // Values of the format's resolution, none a sync byte of the binary formats.
+      for (std::size_t c = 0; c < 6; ++c)
+        s.values[c] = static_cast<double>(((k * 7 + static_cast<int>(c) * 13) % 200) - 100 + (c < 3 ? 1000 : 0));
+      s.device_time_s = 10.0 + k / p.rate_hz;
+      s.temp_c = 25.5;
+      sent.push_back(s);
+      flipped.push_back(flip_every > 0 && k % flip_every == flip_every / 2);
+    }
+    writer = std::thread([this, p, garbage, garbage_every] {
+      const double byte_s = p.line.bits_per_byte() / static_cast<double>(p.line.baud);
+      const auto start = std::chrono::steady_clock::now();
+      double due = 0;
+      auto send = [&](std::vector<std::uint8_t> b) {
+        due += static_cast<double>(b.size()) * byte_s;
+        std::this_thread::sleep_until(start + std::chrono::duration<double>(due));
+        for (std::size_t at = 0; at < b.size();) {
+          const auto n = ::write(master, b.data() + at, b.size() - at);
+          if (n < 0 && errno == EAGAIN && !stop) {  // the reader is behind (or gone): wait, unless told to stop
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+            continue;
+          }
+          if (n <= 0) return;
+          at += static_cast<std::size_t>(n);
+        }
+      };
+      send(stream_preamble(p));
+      for (std::size_t k = 0; k < sent.size() && !stop; ++k) {
+        // Not before its sample time: the node's rate.
+        due = std::max(due, static_cast<double>(k) / p.rate_hz);
+        auto bytes = encode_sample(p, sent[k], static_cast<std::uint8_t>(k));
+        if (flipped[k]) {
+          if (p.format == SerialFormat::text_lines) {
+            bytes[bytes.size() - 4] = 'x';  // a digit of the last field: the line does not read
+          } else if (p.format == SerialFormat::mavlink2) {
+            bytes[12] ^= 0x04;  // in the payload: the frame's bytes after its start are searched again
+            flipped_bytes += bytes.size() - 1;
+          } else {
+            bytes[11 + 3] ^= 0x04;  // the acceleration frame (after the time frame): its rate is left alone
+            flipped_bytes += kWitmotionFrame - 1;
+          }
+        }
+        send(bytes);
+        if (garbage_every > 0 && static_cast<int>(k) % garbage_every == 1) {
+          send(garbage);
+          garbage_bytes += garbage.size();
+        }
+      }
+    });
+  }
+  ~PtyNode() {
+    stop = true;  // a test that failed early stops its writer
+    if (writer.joinable()) writer.join();
+    if (master >= 0) ::close(master);
+  }
+};
+
+struct Streamed {
+  std::vector<SerialSample> got;
+  SerialStreamStats stats;
+  double seconds = 0;
+};
+
+// Reads the node through the driver (termios) and the profile's decoder until `want` samples or 20 s.
+Streamed stream(const NodeProfile& p, const std::string& port, std::size_t want) {
+  Streamed out;
+  auto sp = SerialPort::open(port, p.line);
+  EXPECT_TRUE(sp) << sp.error().message;
+  if (!sp) return out;
+  auto d = make_decoder(p);
+  const auto start = std::chrono::steady_clock::now();
+  while (out.got.size() < want && std::chrono::steady_clock::now() - start < std::chrono::seconds(20)) {
+    auto bytes = (*sp)->read(std::chrono::milliseconds(200));
+    if (!bytes) break;
+    const auto s = d->push(*bytes);
+    out.got.insert(out.got.end(), s.begin(), s.end());
+  }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.stats = d->stats();
+  return out;
+}
+
+}  // namespace
+
+// Issue 28, "must show": text at 115200 baud and 100 Hz, WitMotion at 115200 and 200 Hz, MAVLink
+// RAW_IMU at 921600 and 1 kHz, each on a pseudo-terminal through the termios driver: every sample
+// decodes to exactly what was sent, and exactly the injected faults are counted.
+TEST(SerialStream, EachFormatOnAPtyDecodesWhatWasSentAndCountsTheFaults) {
+  struct Case {
+    const char* profile;
+    int count;
+    std::vector<std::uint8_t> garbage;
+  };
+  for (const auto& c :
+       {Case{"csv-imu", 300, {'#', 'o', 'k', '\r', '\n'}}, Case{"witmotion-wt901-0x55", 600, {0x01, 0x02, 0x03, 0x04}},
+        Case{"mavlink-raw-imu", 3000, {0x11, 0x22, 0x33, 0x44, 0x55}}}) {
+    auto p = bench::load_node_profile(c.profile);
+    ASSERT_TRUE(p) << p.error().message;
+    PtyNode node(*p, c.count, c.garbage, 37, 53);
+    const std::size_t flips = static_cast<std::size_t>(std::count(node.flipped.begin(), node.flipped.end(), true));
+    const auto r = stream(*p, node.slave, static_cast<std::size_t>(c.count) - flips);
+    node.writer.join();
+    ASSERT_EQ(r.got.size(), c.count - flips) << c.profile;
+    std::size_t k = 0;
+    for (std::size_t i = 0; i < node.sent.size(); ++i) {
+      if (node.flipped[i]) continue;
+      EXPECT_EQ(r.got[k].values, node.sent[i].values) << c.profile << " sample " << i;
+      // WitMotion's time frame is to 1 ms; the others carry the time exactly.
+      EXPECT_NEAR(*r.got[k].device_time_s, *node.sent[i].device_time_s,
+                  p->format == SerialFormat::witmotion ? 0.5e-3 + 1e-9 : 1e-6)
+          << c.profile << " sample " << i;
+      ++k;
+    }
+    const auto& st = r.stats;
+    if (p->format == SerialFormat::text_lines) {
+      // A line that does not read, and the garbage line "#ok" (no numbers, but not the header either).
+      EXPECT_EQ(st.unparsable_lines, flips + node.garbage_bytes / c.garbage.size()) << c.profile;
+      EXPECT_EQ(st.ignored_frames, 1u) << c.profile;  // the header
+    } else {
+      EXPECT_EQ(st.bad_checksums, flips) << c.profile;
+      EXPECT_EQ(st.skipped_bytes, node.garbage_bytes + node.flipped_bytes) << c.profile;
+      EXPECT_EQ(st.missing, flips) << c.profile;
+    }
+    std::cout << fmt::format("[serial] {}: {} samples in {:.2f} s ({:.0f}/s), {} faults found\n", c.profile,
+                             r.got.size(), r.seconds, static_cast<double>(c.count) / r.seconds,
+                             flips + node.garbage_bytes / c.garbage.size());
   }
 }

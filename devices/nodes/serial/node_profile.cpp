@@ -2,7 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 
 #include "core/yaml_fields.hpp"
 
@@ -274,6 +276,103 @@ std::unique_ptr<SerialDecoder> make_decoder(const NodeProfile& p) {
       return std::make_unique<Mavlink2Decoder>(p.mavlink);
   }
   return nullptr;
+}
+
+namespace {
+std::string field_text(double v) {
+  return v == std::round(v) && std::abs(v) < 1e15 ? fmt::format("{}", static_cast<long long>(v))
+                                                  : fmt::format("{:.9g}", v);
+}
+
+// The text format's fields in order: each column's name (header) or number, and what goes in it.
+struct TextLayout {
+  std::vector<std::string> names;       // the header's, in order
+  std::vector<std::pair<int, int>> at;  // (field, what): what 0-5 a channel, 6 the time, 7 the temperature
+  int fields = 0;
+};
+TextLayout text_layout(const TextLinesFormat& f) {
+  TextLayout l;
+  auto place = [&](const TextColumn& c, int what) {
+    int field = 0;
+    if (c.index) {
+      field = *c.index;
+    } else {
+      field = static_cast<int>(l.names.size());
+      l.names.push_back(c.name);
+    }
+    l.at.emplace_back(field, what);
+    l.fields = std::max(l.fields, field + 1);
+  };
+  if (f.time) place(*f.time, 6);
+  for (int k = 0; k < 6; ++k) place(f.channels[static_cast<std::size_t>(k)], k);
+  if (f.temperature) place(*f.temperature, 7);
+  return l;
+}
+std::string text_delimiter(const TextLinesFormat& f) {
+  return f.delimiter == "whitespace" ? "\t" : f.delimiter;
+}
+}  // namespace
+
+std::vector<std::uint8_t> stream_preamble(const NodeProfile& p) {
+  if (p.format != SerialFormat::text_lines || !p.text.header) return {};
+  const auto l = text_layout(p.text);
+  std::string line = p.text.prefix;
+  for (std::size_t k = 0; k < l.names.size(); ++k) line += (k ? text_delimiter(p.text) : "") + l.names[k];
+  line += "\r\n";
+  return {line.begin(), line.end()};
+}
+
+std::vector<std::uint8_t> encode_sample(const NodeProfile& p, const SerialSample& s, std::uint8_t seq) {
+  switch (p.format) {
+    case SerialFormat::text_lines: {
+      const auto l = text_layout(p.text);
+      std::vector<std::string> fields(static_cast<std::size_t>(l.fields), "0");
+      for (const auto& [field, what] : l.at) {
+        double v = 0;
+        if (what < 6)
+          v = s.values[static_cast<std::size_t>(what)] / p.text.channels[static_cast<std::size_t>(what)].scale;
+        else if (what == 6)
+          v = s.device_time_s.value_or(0) / p.text.time_unit_s / p.text.time->scale;
+        else
+          v = s.temp_c.value_or(0) / p.text.temperature->scale;
+        fields[static_cast<std::size_t>(field)] = field_text(v);
+      }
+      std::string line = p.text.prefix;
+      if (p.text.delimiter == "whitespace" && !p.text.prefix.empty()) line += "\t";
+      for (std::size_t k = 0; k < fields.size(); ++k) line += (k ? text_delimiter(p.text) : "") + fields[k];
+      line += "\r\n";
+      return {line.begin(), line.end()};
+    }
+    case SerialFormat::witmotion: {
+      std::vector<std::uint8_t> out;
+      auto i16 = [](double v) { return static_cast<std::int16_t>(std::clamp(std::lround(v), -32768L, 32767L)); };
+      for (const auto f : p.witmotion) {
+        std::array<std::uint8_t, kWitmotionFrame> fr{};
+        if (f == WitmotionFrame::time)
+          fr = encode_witmotion_time(s.device_time_s.value_or(0));
+        else if (f == WitmotionFrame::acceleration)
+          fr = encode_witmotion(
+              0x51, {i16(s.values[0]), i16(s.values[1]), i16(s.values[2]), i16(s.temp_c.value_or(25) * 100)});
+        else if (f == WitmotionFrame::angular_rate)
+          fr = encode_witmotion(0x52, {i16(s.values[3]), i16(s.values[4]), i16(s.values[5]), 0});
+        else
+          fr = encode_witmotion(0x53, {0, 0, 0, 0});
+        out.insert(out.end(), fr.begin(), fr.end());
+      }
+      return out;
+    }
+    case SerialFormat::mavlink2: {
+      ImuFields f;
+      f.time_usec = static_cast<std::uint64_t>(std::llround(s.device_time_s.value_or(0) * 1e6));
+      f.values = s.values;
+      f.temp_c = s.temp_c;
+      f.imu_id = static_cast<std::uint8_t>(p.mavlink.imu_id.value_or(0));
+      return encode_mavlink2({seq, static_cast<std::uint8_t>(p.mavlink.system_id.value_or(1)),
+                              static_cast<std::uint8_t>(p.mavlink.component_id.value_or(1)),
+                              static_cast<std::uint32_t>(p.mavlink.message), encode_imu_payload(p.mavlink.message, f)});
+    }
+  }
+  return {};
 }
 
 }  // namespace calbench::devices::nodes::serial

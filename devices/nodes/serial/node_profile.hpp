@@ -69,4 +69,11 @@ bool is_node_profile(const std::string& yaml_text);
 
 std::unique_ptr<SerialDecoder> make_decoder(const NodeProfile& profile);
 
+// The other way, for the simulated serial nodes and the tests: what a node of this profile sends
+// first (a CSV's header line; nothing for the binary formats), and the bytes of one sample — its
+// values in the format's units, `seq` the MAVLink sequence number. What make_decoder's decoder
+// reads back is the sample (to the format's resolution).
+std::vector<std::uint8_t> stream_preamble(const NodeProfile& profile);
+std::vector<std::uint8_t> encode_sample(const NodeProfile& profile, const SerialSample& sample, std::uint8_t seq);
+
 }  // namespace calbench::devices::nodes::serial

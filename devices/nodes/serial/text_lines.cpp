@@ -118,8 +118,19 @@ void TextLinesDecoder::line(std::string_view text, std::vector<SerialSample>& ou
   // A header: the first line, or a line whose first field is not a number (the sketch restarted).
   if (format_.header && (names_.empty() || !number(fields.front()))) {
     if (std::all_of(fields.begin(), fields.end(), [](std::string_view f) { return !number(f); })) {
-      names_.clear();
-      for (const auto f : fields) names_.emplace_back(trim(f));
+      // A header only when it names every column the format reads by name (else it is noise).
+      std::vector<std::string> names;
+      for (const auto f : fields) names.emplace_back(trim(f));
+      auto named = [&](const TextColumn& c) {
+        return c.index || std::find(names.begin(), names.end(), c.name) != names.end();
+      };
+      const bool all = std::all_of(format_.channels.begin(), format_.channels.end(), named) &&
+                       (!format_.time || named(*format_.time)) && (!format_.temperature || named(*format_.temperature));
+      if (!all) {
+        ++stats_.unparsable_lines;
+        return;
+      }
+      names_ = std::move(names);
       ++stats_.frames;
       ++stats_.ignored_frames;
       return;

@@ -10,7 +10,8 @@
 // read in its unit (s, ms or us). Lines that do not begin with the prefix are another message of
 // the sketch (its start-up banner): counted as ignored. Lines that begin with it but do not read
 // (a field missing or not a number, a line longer than 512 bytes) are counted as unparsable.
-// A "\r" before the "\n" is dropped.
+// A "\r" before the "\n" is dropped. With a header, a line of no numbers that names every column
+// read by name is the header again (the sketch restarted); one that does not is unparsable.
 #include <array>
 #include <cstdint>
 #include <optional>
