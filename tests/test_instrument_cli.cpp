@@ -166,22 +166,38 @@ TEST(InstrumentCli, BadProfileAndPort) {
       << wrong.err;
 }
 
-TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
-  const std::string out = (test::TempDir().path().parent_path() / fmt::format("sim-{}.json", ::getpid())).string();
+namespace {
+// `calbench sim ARGS --json` in the background: its pid and the endpoints it printed (null if none
+// came within 5 s). The caller stops it with sim_stop.
+std::pair<pid_t, nlohmann::json> sim_started(const std::string& args, const std::string& out) {
   const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
   if (pid == 0) {
-    const std::string cmd =
-        fmt::format("exec '{}' sim --rtu --json --tilt 1.5,2.5 > '{}'", test::calbench_binary().string(), out);
+    const std::string cmd = fmt::format("exec '{}' sim {} --json > '{}'", test::calbench_binary().string(), args, out);
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
   nlohmann::json j;
-  for (int i = 0; i < 100 && j.is_null(); ++i) {
+  for (int i = 0; i < 100 && j.is_null() && pid > 0; ++i) {
     std::this_thread::sleep_for(50ms);
     const auto text = test::read_file(out);
     if (!text.empty() && text.back() == '\n') j = nlohmann::json::parse(text);
   }
+  return {pid, j};
+}
+// SIGTERM, and its exit status.
+int sim_stop(pid_t pid, const std::string& out) {
+  ::kill(pid, SIGTERM);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  std::remove(out.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+}  // namespace
+
+TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
+  const std::string out = (test::TempDir().path().parent_path() / fmt::format("sim-{}.json", ::getpid())).string();
+  const auto [pid, j] = sim_started("--rtu --tilt 1.5,2.5", out);
+  ASSERT_GT(pid, 0);
   ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["tcp"].get<std::string>().rfind("tcp://127.0.0.1:", 0), 0u);
   EXPECT_EQ(j["inclinometer"]["unit"], 0x50);
@@ -189,11 +205,7 @@ TEST(InstrumentCli, SimPrintsItsEndpointsAndServesUntilTerminated) {
       "read inclinometer --profile witmotion-wt901c-485 --port 'rtu:" + j["rtu"].get<std::string>() + "' --json");
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NEAR(nlohmann::json::parse(r.out)["x_deg"].get<double>(), 1.5, 0.2);
-  ::kill(pid, SIGTERM);
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
-  std::remove(out.c_str());
+  EXPECT_EQ(sim_stop(pid, out), 0);
 }
 
 TEST(Mbpoll, ReadsTheSimulatedRegistersAsTheProfilesSay) {
@@ -265,19 +277,8 @@ TEST(NodeCli, Errors) {
 TEST(InstrumentCli, AReadAtAUnitHoldingAnotherModelNamesIt) {
   const std::string out =
       (test::TempDir().path().parent_path() / fmt::format("sim-units-{}.json", ::getpid())).string();
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    const std::string cmd = fmt::format("exec '{}' sim --json > '{}'", test::calbench_binary().string(), out);
-    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  nlohmann::json j;
-  for (int i = 0; i < 100 && j.is_null(); ++i) {
-    std::this_thread::sleep_for(50ms);
-    const auto text = test::read_file(out);
-    if (!text.empty() && text.back() == '\n') j = nlohmann::json::parse(text);
-  }
+  const auto [pid, j] = sim_started("", out);
+  ASSERT_GT(pid, 0);
   ASSERT_FALSE(j.is_null());
   const std::string port = j["tcp"];
   EXPECT_EQ(j["turntable"]["unit"], 1);
@@ -314,8 +315,5 @@ TEST(InstrumentCli, AReadAtAUnitHoldingAnotherModelNamesIt) {
   auto c = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
   EXPECT_EQ(c.exit_code, 1);
   EXPECT_NE(c.out.find("an oriental-az turntable answers there"), std::string::npos) << c.out << c.err;
-  ::kill(pid, SIGTERM);
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  std::remove(out.c_str());
+  sim_stop(pid, out);
 }
