@@ -29,7 +29,8 @@ std::vector<fs::path> data_dirs(DataKind kind) {
   return dirs;
 }
 
-Expected<fs::path> find_data_file(DataKind kind, const std::string& name) {
+Expected<fs::path> find_data_file(DataKind kind, const std::string& name,
+                                  const std::function<bool(const std::string&)>& offered) {
   const auto dirs = data_dirs(kind);
   std::error_code ec;
   for (const auto& d : dirs)
@@ -37,7 +38,10 @@ Expected<fs::path> find_data_file(DataKind kind, const std::string& name) {
   std::vector<std::string> where;
   for (const auto& d : dirs) where.push_back(d.string());
   const char* what = kind == DataKind::procedures ? "procedure" : "profile";
-  const auto known = list_data(kind);
+  auto known = list_data(kind);
+  if (offered)  // only the names of the kind asked for are suggested
+    known.erase(std::remove_if(known.begin(), known.end(), [&](const std::string& n) { return !offered(n); }),
+                known.end());
   const auto near = core::nearest_name(name, known);
   return fail(ErrorKind::invalid_input,
               fmt::format("no {} '{}'{}; there are: {} (`calbench {}s` lists them with where each is; looked for "

@@ -9,6 +9,7 @@
 // ($CALBENCH_PROFILES, the older way to point at profiles, is still read,
 // before these.) A name is looked for as NAME.yaml in each in turn.
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,7 +24,10 @@ const char* to_string(DataKind kind);
 std::vector<std::filesystem::path> data_dirs(DataKind kind);
 // NAME.yaml from the first folder that has it; otherwise an error naming
 // what was looked for and where ("no procedure 'papr' (looked for papr.yaml in …)").
-Expected<std::filesystem::path> find_data_file(DataKind kind, const std::string& name);
+// `offered`, when given, says which of the names found a "did you mean" and the list may offer
+// (an instrument command is not offered node profiles).
+Expected<std::filesystem::path> find_data_file(DataKind kind, const std::string& name,
+                                               const std::function<bool(const std::string&)>& offered = {});
 // Every NAME (without .yaml) found, first occurrence of each, sorted.
 std::vector<std::string> list_data(DataKind kind);
 

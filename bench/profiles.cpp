@@ -14,10 +14,19 @@ namespace modbus = devices::modbus;
 namespace serial = devices::nodes::serial;
 
 namespace {
-Expected<std::pair<fs::path, std::string>> profile_text(const std::string& name) {
+// A node's profile file or an instrument's, by its `node:` key.
+bool names_a_node_profile(const std::string& name) {
+  auto path = find_data_file(DataKind::profiles, name);
+  if (!path) return false;
+  auto text = core::read_text_file(*path);
+  return text && serial::is_node_profile(*text);
+}
+
+Expected<std::pair<fs::path, std::string>> profile_text(const std::string& name, bool node) {
   fs::path path = name;
   if (name.find('/') == std::string::npos && path.extension() != ".yaml") {
-    auto found = find_data_file(DataKind::profiles, name);
+    auto found = find_data_file(DataKind::profiles, name,
+                                [node](const std::string& n) { return names_a_node_profile(n) == node; });
     if (!found) return tl::unexpected(found.error());
     path = *found;
   }
@@ -28,7 +37,7 @@ Expected<std::pair<fs::path, std::string>> profile_text(const std::string& name)
 }  // namespace
 
 Expected<modbus::Profile> load_profile(const std::string& name) {
-  auto t = profile_text(name);
+  auto t = profile_text(name, false);
   if (!t) return tl::unexpected(t.error());
   if (serial::is_node_profile(t->second))
     return fail(ErrorKind::invalid_input,
@@ -39,7 +48,7 @@ Expected<modbus::Profile> load_profile(const std::string& name) {
 }
 
 Expected<serial::NodeProfile> load_node_profile(const std::string& name) {
-  auto t = profile_text(name);
+  auto t = profile_text(name, true);
   if (!t) return tl::unexpected(t.error());
   if (!serial::is_node_profile(t->second))
     return fail(ErrorKind::invalid_input,

@@ -357,6 +357,14 @@ TEST(NodeProfiles, TheShippedOnesReadAndTheirLinesCarryTheirRates) {
     if (e["kind"].get<std::string>().rfind("node (", 0) == 0) ++nodes;
   }
   EXPECT_EQ(nodes, 5);
+  // A mistyped name is offered the profiles of its kind only.
+  auto typo = bench::load_node_profile("mavlink-rawimu");
+  ASSERT_FALSE(typo);
+  EXPECT_NE(
+      typo.error().message.find("no profile 'mavlink-rawimu' (did you mean 'mavlink-raw-imu'?); there are: csv-imu, "
+                                "mavlink-highres-imu, mavlink-raw-imu, mpu6050-i2cdevlib, witmotion-wt901-0x55 ("),
+      std::string::npos)
+      << typo.error().message;
   auto as_node = bench::load_node_profile("oriental-az");
   ASSERT_FALSE(as_node);
   EXPECT_NE(as_node.error().message.find("an instrument's profile, not a node's"), std::string::npos);
