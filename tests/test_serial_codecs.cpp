@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "bench/profiles.hpp"
+#include "devices/nodes/serial/clock_translation.hpp"
 #include "devices/nodes/serial/mavlink2.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
 #include "devices/nodes/serial/serial_port.hpp"
@@ -553,4 +554,62 @@ TEST(SerialStream, EachFormatOnAPtyDecodesWhatWasSentAndCountsTheFaults) {
                              r.got.size(), r.seconds, static_cast<double>(c.count) / r.seconds,
                              flips + node.garbage_bytes / c.garbage.size());
   }
+}
+
+// The one-way clock translation (clock_translation.hpp) on synthetic stamps with known offset,
+// drift and delays: the line is found to the fastest delivery, however late most samples come.
+TEST(OneWayClock, TheLowerHullFindsOffsetAndDriftUnderDelays) {
+  const double offset = 0.35, drift = 80e-6, latency = 0.002;  // latency: the least delay on the line
+  std::mt19937 rng(11);
+  std::exponential_distribution<double> queueing(1.0 / 0.001);  // 1 ms mean on top of the latency
+  std::uniform_real_distribution<double> u(0, 1);
+  OneWayClockTranslation t;
+  std::vector<double> d, r;
+  for (int k = 0; k < 20000; ++k) {  // 20 s at 1 kHz
+    const double dev = 100.0 + k * 1e-3;
+    double delay = latency + queueing(rng);
+    if (u(rng) < 0.1) delay += 0.05;  // one read in ten waits 50 ms more (a busy host)
+    d.push_back(dev);
+    r.push_back(dev + offset + drift * dev + delay);
+    t.add(dev, r.back());
+  }
+  const auto line = t.line();
+  ASSERT_TRUE(line);
+  // The latency every sample shares is part of the offset (one way cannot tell them apart).
+  EXPECT_NEAR(line->offset_s + line->drift * 110, offset + drift * 110 + latency, 20e-6);
+  EXPECT_NEAR(line->drift, drift, 2e-6);
+  const auto s = t.stats();
+  EXPECT_EQ(s.points, 20000u);
+  // The median of the queueing delay: ln 2 · 1 ms, and a tenth of the reads 50 ms late move it a little.
+  EXPECT_NEAR(s.delay_s, std::log(2.0) * 1e-3, 0.25e-3);
+  EXPECT_GT(s.jitter_s, 0.5e-3);
+  EXPECT_LT(s.jitter_s, 2e-3);
+  // A least-squares line through the same points is pulled up by the late reads: 5 ms off.
+  double md = 0, my = 0;
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    md += d[k];
+    my += r[k] - d[k];
+  }
+  md /= static_cast<double>(d.size());
+  my /= static_cast<double>(d.size());
+  EXPECT_GT(my - (offset + drift * md + latency), 4e-3);
+  std::cout << fmt::format(
+      "[clock] hull: offset error {:.1f} µs, drift error {:.2f} ppm; least squares {:.0f} µs "
+      "off; delay {:.3f} ms, jitter {:.3f} ms\n",
+      1e6 * (line->offset_s + line->drift * md - (offset + drift * md + latency)), 1e6 * (line->drift - drift),
+      1e6 * (my - (offset + drift * md + latency)), 1e3 * s.delay_s, 1e3 * s.jitter_s);
+}
+
+TEST(OneWayClock, ADeviceThatRestartsStartsTheTranslationAgain) {
+  OneWayClockTranslation t;
+  EXPECT_FALSE(t.line());
+  t.add(5.0, 105.0);
+  EXPECT_FALSE(t.line()) << "one point is no line";
+  t.add(6.0, 106.0);
+  ASSERT_TRUE(t.line());
+  EXPECT_NEAR(t.line()->host_time(7.0), 107.0, 1e-12);
+  t.add(0.5, 200.5);  // the device rebooted: its clock began again
+  EXPECT_EQ(t.stats().points, 1u);
+  t.add(1.5, 201.5);
+  EXPECT_NEAR(t.line()->host_time(2.5), 202.5, 1e-12);
 }
