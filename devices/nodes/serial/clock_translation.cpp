@@ -29,8 +29,8 @@ void OneWayClockTranslation::add(double device_s, double receive_s) {
   points_.push_back(p);
   sum_d_ += device_s;
   // Andrew's monotone chain, lower half: drop the last point while it is not below the new edge.
-  while (hull_.size() >= 2 && cross(hull_[hull_.size() - 2].d, hull_[hull_.size() - 2].y, hull_.back().d,
-                                    hull_.back().y, p.d, p.y) <= 0)
+  while (hull_.size() >= 2 &&
+         cross(hull_[hull_.size() - 2].d, hull_[hull_.size() - 2].y, hull_.back().d, hull_.back().y, p.d, p.y) <= 0)
     hull_.pop_back();
   hull_.push_back(p);
 }
