@@ -23,6 +23,7 @@
 #include "devices/nodes/serial/serial_port.hpp"
 #include "devices/nodes/serial/text_lines.hpp"
 #include "devices/nodes/serial/witmotion.hpp"
+#include "devices/sim/sim_serial_node.hpp"
 #include "tests/support.hpp"
 
 using namespace calbench;
@@ -612,4 +613,96 @@ TEST(OneWayClock, ADeviceThatRestartsStartsTheTranslationAgain) {
   EXPECT_EQ(t.stats().points, 1u);
   t.add(1.5, 201.5);
   EXPECT_NEAR(t.line()->host_time(2.5), 202.5, 1e-12);
+}
+
+// The simulated serial nodes (devices/sim/sim_serial_node.hpp), on a host clock the test moves:
+// what they send decodes to what they sent, the faults are counted, and a node set faster than
+// its line gets through only what the line carries.
+TEST(SimSerialNode, EachFormatDecodesToWhatWasSentWithTheFaultsCounted) {
+  for (const char* name :
+       {"csv-imu", "mpu6050-i2cdevlib", "witmotion-wt901-0x55", "mavlink-raw-imu", "mavlink-highres-imu"}) {
+    auto p = bench::load_node_profile(name);
+    ASSERT_TRUE(p) << p.error().message;
+    double now = 0;
+    devices::sim::SimSerialNodeOptions o;
+    o.truth = devices::sim::serial_node_truth(*p, 3, "LAB0001");
+    o.profile = *p;
+    o.clock = {12.5, 40};  // the node's clock: 12.5 s ahead, 40 ppm fast
+    o.faults.garbage_every = 29;
+    o.faults.garbage = p->format == SerialFormat::text_lines ? std::vector<std::uint8_t>{'#', '\r', '\n'}
+                                                             : std::vector<std::uint8_t>{0x01, 0x02, 0x03};
+    o.faults.flip_every = 41;
+    o.world = [](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+      g = Eigen::Vector3d(0.3, -0.2, 0.93).normalized();
+      w = Eigen::Vector3d(0, 0, 150);
+    };
+    devices::sim::SimSerialNode node(o, [&] { return now; });
+    node.start();
+    auto d = make_decoder(*p);
+    std::vector<SerialSample> got;
+    for (int k = 0; k < 3000; ++k) {  // 3 s, read every millisecond
+      now += 1e-3;
+      const auto s = d->push(node.receive());
+      got.insert(got.end(), s.begin(), s.end());
+    }
+    std::vector<SerialSample> want;
+    std::size_t flips = 0;
+    for (const auto& s : node.sent()) {
+      if (s.flipped)
+        ++flips;
+      else
+        want.push_back(s.sample);
+    }
+    // The last sample may still be on the line.
+    ASSERT_GE(got.size() + 1, want.size()) << name;
+    ASSERT_LE(got.size(), want.size()) << name;
+    EXPECT_EQ(node.dropped_by_line(), 0u) << name;
+    for (std::size_t k = 0; k < got.size(); ++k)
+      for (std::size_t c = 0; c < 6; ++c) {
+        const double tol =
+            p->mavlink.message == MavlinkImuMessage::highres_imu ? 1e-6 * (1 + std::abs(want[k].values[c])) : 0;
+        ASSERT_NEAR(got[k].values[c], want[k].values[c], tol) << name << " sample " << k << " channel " << c;
+      }
+    const auto& st = d->stats();
+    if (p->format == SerialFormat::text_lines) {
+      EXPECT_EQ(st.unparsable_lines, flips + (p->text.header ? node.garbage_bytes() / 3 : 0)) << name;
+    } else {
+      EXPECT_EQ(st.bad_checksums, flips) << name;
+      EXPECT_EQ(st.missing, flips) << name;
+    }
+    // Samples of the node's clock: 12.5 s ahead and 40 ppm fast, where the format carries a time.
+    if (got.size() > 1 && got[1].device_time_s && p->format != SerialFormat::witmotion) {
+      EXPECT_NEAR(*got[1].device_time_s, 12.5 + 1.0 / p->rate_hz * (1 + 40e-6), 1e-6) << name;
+    }
+    std::cout << fmt::format("[sim-serial] {}: {} of {} samples, {} flipped, {} garbage bytes\n", name, got.size(),
+                             node.sent().size(), flips, node.garbage_bytes());
+  }
+}
+
+TEST(SimSerialNode, ANodeFasterThanItsLineGetsThroughOnlyWhatTheLineCarries) {
+  auto p = bench::load_node_profile("csv-imu");  // 115200 baud, 8N1: 11 520 bytes/s
+  ASSERT_TRUE(p);
+  double now = 0;
+  devices::sim::SimSerialNodeOptions o;
+  o.truth = devices::sim::serial_node_truth(*p, 4, "LAB0002");
+  o.profile = *p;
+  o.rate_hz = 1000;            // a sketch printing 1000 lines a second: more than the line can carry
+  o.faults.quiet_after_s = 2;  // then silent, so that what it queued drains
+  devices::sim::SimSerialNode node(o, [&] { return now; });
+  node.start();
+  auto d = make_decoder(*p);
+  std::size_t got = 0, bytes = 0;
+  for (int k = 0; k < 2100; ++k) {
+    now += 1e-3;
+    const auto b = node.receive();
+    bytes += b.size();
+    got += d->push(b).size();
+  }
+  EXPECT_GT(node.dropped_by_line(), 1000u);
+  // The line ran full: 2 s at 11 520 bytes/s, and what was queued then.
+  EXPECT_NEAR(static_cast<double>(bytes), 2 * 11520.0, 300);
+  // What the line took arrives, every line of it.
+  EXPECT_EQ(got, node.sent().size());
+  std::cout << fmt::format("[sim-serial] csv-imu set to 1000 Hz on 115200 baud: {} lines/s got through, {} dropped\n",
+                           static_cast<double>(got) / 2, node.dropped_by_line());
 }
