@@ -20,6 +20,7 @@
 #include "devices/nodes/serial/clock_translation.hpp"
 #include "devices/nodes/serial/mavlink2.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
 #include "devices/nodes/serial/serial_port.hpp"
 #include "devices/nodes/serial/text_lines.hpp"
 #include "devices/nodes/serial/witmotion.hpp"
@@ -705,4 +706,68 @@ TEST(SimSerialNode, ANodeFasterThanItsLineGetsThroughOnlyWhatTheLineCarries) {
   EXPECT_EQ(got, node.sent().size());
   std::cout << fmt::format("[sim-serial] csv-imu set to 1000 Hz on 115200 baud: {} lines/s got through, {} dropped\n",
                            static_cast<double>(got) / 2, node.dropped_by_line());
+}
+
+// A serial node's stream (serial_node_stream.hpp) from a simulated node in process: host times
+// from the one-way translation of its stamps, or from arrival less the line's time without them;
+// its real rate measured, and named when 10 % off its profile's.
+TEST(SerialNodeStream, HostTimesFromStampsOrArrivalAndTheRateMeasured) {
+  for (const char* name : {"mavlink-raw-imu", "mpu6050-i2cdevlib", "csv-imu"}) {
+    auto p = bench::load_node_profile(name);
+    ASSERT_TRUE(p);
+    double now = 100;
+    devices::sim::SimSerialNodeOptions o;
+    o.truth = devices::sim::serial_node_truth(*p, 5, "LAB0003");
+    o.profile = *p;
+    o.clock = {-40, 150};  // the node's clock: 40 s behind the host's, 150 ppm fast
+    devices::sim::SimSerialNode node(o, [&] { return now; });
+    node.start();
+    SerialNodeStream s(*p, node.source(), [&] { return now; });
+    for (int k = 0; k < 4000; ++k) {  // 4 s, polled every millisecond
+      now += 1e-3;
+      ASSERT_TRUE(s.poll(std::chrono::milliseconds(0)));
+    }
+    const auto timed = s.timed();
+    ASSERT_GT(timed.size(), 100u) << name;
+    // Each sample's host time against when the simulated node made it.
+    double worst = 0;
+    std::size_t k = 0;
+    for (const auto& sent : node.sent()) {
+      if (k >= timed.size()) break;
+      worst = std::max(worst, std::abs(timed[k].host_s - sent.host_s));
+      EXPECT_EQ(timed[k].counts[0], sent.sample.values[0] * p->accel_scale) << name;
+      ++k;
+    }
+    // Stamped: within the time a frame takes on the line and a poll; arrival-timed: a poll.
+    const double frame_s = p->bytes_per_sample() * p->line.bits_per_byte() / p->line.baud;
+    EXPECT_LT(worst, frame_s + 1.1e-3) << name;
+    EXPECT_EQ(s.has_device_time(), p->format == SerialFormat::mavlink2 || p->text.time.has_value()) << name;
+    ASSERT_TRUE(s.measured_rate_hz());
+    // The node's clock runs 150 ppm fast: its stamps say so; arrivals give the host's rate.
+    EXPECT_NEAR(*s.measured_rate_hz(), p->rate_hz, p->rate_hz * 0.01) << name;
+    EXPECT_FALSE(s.rate_mismatch("LAB0003")) << name;
+    std::cout << fmt::format(
+        "[serial-stream] {}: {} samples, worst host-time error {:.3f} ms (a frame on the line: "
+        "{:.3f} ms), {:.1f} Hz measured\n",
+        name, timed.size(), 1e3 * worst, 1e3 * frame_s, *s.measured_rate_hz());
+  }
+  // A node that streams at twice its profile's rate is named.
+  auto p = bench::load_node_profile("mavlink-highres-imu");  // 500 Hz
+  double now = 0;
+  devices::sim::SimSerialNodeOptions o;
+  o.truth = devices::sim::serial_node_truth(*p, 6, "LAB0004");
+  o.profile = *p;
+  o.rate_hz = 1000;
+  devices::sim::SimSerialNode node(o, [&] { return now; });
+  node.start();
+  SerialNodeStream s(*p, node.source(), [&] { return now; });
+  for (int k = 0; k < 1000; ++k) {
+    now += 1e-3;
+    ASSERT_TRUE(s.poll(std::chrono::milliseconds(0)));
+  }
+  const auto why = s.rate_mismatch("LAB0004");
+  ASSERT_TRUE(why);
+  EXPECT_EQ(*why,
+            "LAB0004 streams at 1000 Hz, not the 500 Hz its profile mavlink-highres-imu says (+100 %): set the "
+            "node's rate, or `rate_hz` in the profile, to what it sends");
 }

@@ -1,5 +1,7 @@
 #include "devices/sim/sim_serial_node.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -80,7 +82,7 @@ void SimSerialNode::emit_until(double now) {
       ++dropped_;
       continue;
     }
-    Sent record{s, false};
+    Sent record{s, false, host_s};
     if (opt_.faults.flip_every > 0 && next_ % static_cast<std::uint64_t>(opt_.faults.flip_every) == 0) {
       // A binary frame gets a bit flipped (its checksum fails); a text line, which has no checksum,
       // a character garbled as a UART framing error shows it ('?'), so that it does not read.
@@ -97,6 +99,22 @@ void SimSerialNode::emit_until(double now) {
       queue(opt_.faults.garbage, host_s);
     }
   }
+}
+
+namespace {
+class SimSource final : public SerialByteSource {
+ public:
+  explicit SimSource(SimSerialNode* n) : n_(n) {}
+  Expected<std::vector<std::uint8_t>> read(std::chrono::milliseconds) override { return n_->receive(); }
+  std::string describe() const override { return fmt::format("simulated {}", n_->options().truth.serial); }
+
+ private:
+  SimSerialNode* n_;
+};
+}  // namespace
+
+std::unique_ptr<SerialByteSource> SimSerialNode::source() {
+  return std::make_unique<SimSource>(this);
 }
 
 std::vector<std::uint8_t> SimSerialNode::receive() {

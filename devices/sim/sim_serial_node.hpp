@@ -14,6 +14,7 @@
 
 #include "core/error.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
 #include "devices/sim/node_truth.hpp"
 #include "devices/sim/sim_node.hpp"
 
@@ -54,7 +55,10 @@ class SimSerialNode {
   struct Sent {
     nodes::serial::SerialSample sample;
     bool flipped = false;
+    double host_s = 0;  // when it was made
   };
+  // The node as a byte source for a SerialNodeStream, in process (the simulated bench's way).
+  std::unique_ptr<nodes::serial::SerialByteSource> source();
   const std::vector<Sent>& sent() const { return sent_; }
   std::uint64_t dropped_by_line() const { return dropped_; }  // samples the line could not carry
   std::uint64_t garbage_bytes() const { return garbage_bytes_; }

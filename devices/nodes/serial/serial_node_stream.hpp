@@ -1,0 +1,69 @@
+#pragma once
+// One serial node's stream, from bytes to timed samples: a byte source (the node's port, or a
+// simulated node in process), the profile's decoder, and the node's time put on the host's clock —
+// by the one-way translation of its own stamps (clock_translation.hpp), or, for a node without
+// stamps, by the time its bytes arrived less the time the line took to carry them. It measures the
+// node's real rate and names one more than 10 % off its profile's.
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+#include "devices/nodes/serial/clock_translation.hpp"
+#include "devices/nodes/serial/node_profile.hpp"
+
+namespace calbench::devices::nodes::serial {
+
+class SerialByteSource {
+ public:
+  virtual ~SerialByteSource() = default;
+  // Bytes that arrived, waiting up to `timeout` for the first.
+  virtual Expected<std::vector<std::uint8_t>> read(std::chrono::milliseconds timeout) = 0;
+  virtual std::string describe() const = 0;  // "/dev/ttyACM0", "simulated LAB0001"
+};
+
+// The port as a byte source.
+std::unique_ptr<SerialByteSource> port_source(std::unique_ptr<class SerialPort> port);
+
+struct TimedSerialSample {
+  double host_s = 0;
+  std::array<double, 6> counts{};  // the decoded values times the profile's scale
+  std::optional<double> temp_c;
+};
+
+class SerialNodeStream {
+ public:
+  SerialNodeStream(NodeProfile profile, std::unique_ptr<SerialByteSource> source, std::function<double()> host_clock);
+  // Reads what has arrived (waiting up to `timeout` for it) and decodes it: the samples it added.
+  Expected<std::size_t> poll(std::chrono::milliseconds timeout);
+  // Every sample so far with its host time (the translation uses every stamp so far: ask at the end).
+  std::vector<TimedSerialSample> timed() const;
+  std::size_t samples() const { return received_.size(); }
+  const SerialStreamStats& stats() const { return decoder_->stats(); }
+  ClockTranslationStats timing() const { return clock_.stats(); }
+  bool has_device_time() const { return stamped_; }
+  // Samples a second, from the node's stamps when it sends them, else from their arrival (none
+  // before two samples).
+  std::optional<double> measured_rate_hz() const;
+  // "LAB0001 streams at 332 Hz, not the 1000 Hz its profile csv-imu says …", when more than 10 % off.
+  std::optional<std::string> rate_mismatch(const std::string& serial) const;
+  const NodeProfile& profile() const { return profile_; }
+
+ private:
+  struct Received {
+    SerialSample sample;
+    double receive_s;
+  };
+  NodeProfile profile_;
+  std::unique_ptr<SerialByteSource> source_;
+  std::function<double()> clock_now_;
+  std::unique_ptr<SerialDecoder> decoder_;
+  OneWayClockTranslation clock_;
+  std::vector<Received> received_;
+  bool stamped_ = false;
+};
+
+}  // namespace calbench::devices::nodes::serial
