@@ -24,6 +24,7 @@
 #include "devices/nodes/serial/serial_port.hpp"
 #include "devices/nodes/serial/text_lines.hpp"
 #include "devices/nodes/serial/witmotion.hpp"
+#include "devices/sim/pty_serial_node.hpp"
 #include "devices/sim/sim_serial_node.hpp"
 #include "tests/support.hpp"
 
@@ -770,4 +771,48 @@ TEST(SerialNodeStream, HostTimesFromStampsOrArrivalAndTheRateMeasured) {
   EXPECT_EQ(*why,
             "LAB0004 streams at 1000 Hz, not the 500 Hz its profile mavlink-highres-imu says (+100 %): set the "
             "node's rate, or `rate_hz` in the profile, to what it sends");
+}
+
+// Simulated serial nodes on pseudo-terminals (devices/sim/pty_serial_node.hpp), read in real time
+// through the termios driver and a SerialNodeStream: each format at its profile's rate, the rate
+// measured, and an unplugged node a connection error naming its port.
+TEST(PtySerialNode, EachFormatStreamsInRealTimeAndAnUnplugIsNamed) {
+  for (const char* name : {"csv-imu", "witmotion-wt901-0x55", "mavlink-raw-imu"}) {
+    auto p = bench::load_node_profile(name);
+    ASSERT_TRUE(p);
+    devices::sim::SimSerialNodeOptions o;
+    o.truth = devices::sim::serial_node_truth(*p, 8, "LAB0008");
+    o.profile = *p;
+    auto node = devices::sim::PtySerialNode::open(o);
+    ASSERT_TRUE(node) << node.error().message;
+    auto port = SerialPort::open((*node)->port(), p->line);
+    ASSERT_TRUE(port) << port.error().message;
+    const auto clock = devices::sim::steady_host_clock();
+    SerialNodeStream s(*p, port_source(std::move(*port)), clock);
+    (*node)->start();
+    const double until = clock() + 1.5;
+    while (clock() < until) ASSERT_TRUE(s.poll(std::chrono::milliseconds(20)));
+    (*node)->unplug();
+    Expected<std::size_t> gone = 0;
+    for (int k = 0; k < 50 && gone; ++k)
+      gone = s.poll(std::chrono::milliseconds(20));  // what was in flight, then the hang-up
+    ASSERT_FALSE(gone) << name;
+    EXPECT_EQ(gone.error().kind, ErrorKind::connection);
+    EXPECT_NE(
+        gone.error().message.find(fmt::format("serial node port {}: the port is gone (unplugged?)", (*node)->port())),
+        std::string::npos)
+        << gone.error().message;
+    ASSERT_TRUE(s.measured_rate_hz());
+    EXPECT_NEAR(*s.measured_rate_hz(), p->rate_hz, 0.03 * p->rate_hz) << name;
+    EXPECT_FALSE(s.rate_mismatch("LAB0008")) << name;
+    // Every sample it sent, in order, to the format's resolution.
+    const auto& sent = (*node)->node().sent();
+    const auto timed = s.timed();
+    ASSERT_GT(timed.size(), p->rate_hz) << name;
+    ASSERT_LE(timed.size(), sent.size()) << name;
+    for (std::size_t k = 0; k < timed.size(); ++k)
+      ASSERT_EQ(timed[k].counts[3], sent[k].sample.values[3] * p->gyro_scale) << name << " sample " << k;
+    EXPECT_EQ(s.stats().bad_checksums + s.stats().unparsable_lines, 0u) << name;
+    std::cout << fmt::format("[pty-node] {}: {} samples at {:.1f} Hz\n", name, timed.size(), *s.measured_rate_hz());
+  }
 }

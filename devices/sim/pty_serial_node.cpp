@@ -1,0 +1,68 @@
+#include "devices/sim/pty_serial_node.hpp"
+
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <pty.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+
+namespace calbench::devices::sim {
+
+Expected<std::unique_ptr<PtySerialNode>> PtySerialNode::open(SimSerialNodeOptions options) {
+  auto p = std::unique_ptr<PtySerialNode>(new PtySerialNode());
+  char name[256] = {0};
+  if (::openpty(&p->master_, &p->slave_, name, nullptr, nullptr) != 0)
+    return fail(ErrorKind::connection, fmt::format("openpty: {}", std::strerror(errno)));
+  termios t{};
+  ::tcgetattr(p->slave_, &t);
+  ::cfmakeraw(&t);
+  ::tcsetattr(p->slave_, TCSANOW, &t);
+  ::fcntl(p->master_, F_SETFL, ::fcntl(p->master_, F_GETFL) | O_NONBLOCK);
+  p->slave_name_ = name;
+  p->node_ = std::make_unique<SimSerialNode>(std::move(options), steady_host_clock());
+  return p;
+}
+
+void PtySerialNode::start() {
+  node_->start();
+  running_ = true;
+  thread_ = std::thread([this] {
+    std::vector<std::uint8_t> pending;
+    while (running_) {
+      auto b = node_->receive();
+      pending.insert(pending.end(), b.begin(), b.end());
+      std::size_t at = 0;
+      while (at < pending.size()) {
+        const auto n = ::write(master_, pending.data() + at, pending.size() - at);
+        if (n <= 0) break;  // the reader is behind: the rest waits (a real line would lose it; the tests want all)
+        at += static_cast<std::size_t>(n);
+      }
+      pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(at));
+      std::this_thread::sleep_for(std::chrono::microseconds(500));
+    }
+  });
+}
+
+void PtySerialNode::stop() {
+  running_ = false;
+  if (thread_.joinable()) thread_.join();
+}
+
+void PtySerialNode::unplug() {
+  stop();
+  for (int* fd : {&master_, &slave_})
+    if (*fd >= 0) {
+      ::close(*fd);
+      *fd = -1;
+    }
+}
+
+PtySerialNode::~PtySerialNode() {
+  unplug();
+}
+
+}  // namespace calbench::devices::sim
