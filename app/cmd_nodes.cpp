@@ -10,11 +10,14 @@
 
 #include "app/commands.hpp"
 #include "app/options.hpp"
+#include "bench/benchfile/bench_file.hpp"
 #include "bench/node_sources.hpp"
+#include "bench/serial_nodes.hpp"
 #include "bench/stop_signals.hpp"
 #include "bench/stream.hpp"
 #include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "devices/nodes/capture.hpp"
 
 namespace calbench::cli {
@@ -24,20 +27,67 @@ Runner add_nodes_command(CLI::App& app) {
   auto src = std::make_shared<NodeSourceOptions>();
   auto json = std::make_shared<bool>(false);
   auto rate = std::make_shared<int>(kDefaultNodeRateHz);
-  auto* cmd = app.add_subcommand("nodes", "list the sensor nodes (USB, or simulated with --sim N)");
+  auto* cmd = app.add_subcommand("nodes", "list the sensor nodes (USB, simulated with --sim N, or a bench file's)");
   add_node_source_options(*cmd, *src);
+  auto bench_file = std::make_shared<std::string>();
+  auto seconds = std::make_shared<double>(1.0);
+  cmd->add_option(
+      "--bench", *bench_file,
+      "a bench file: its serial nodes, each read for --seconds and its real rate measured, and its USB nodes");
+  cmd->add_option("--seconds", *seconds, "how long each serial node is read")
+      ->default_val(1.0)
+      ->check(CLI::Range(0.1, 60.0));
   cmd->add_flag("--json", *json, "print {\"nodes\":[{serial, model, firmware, stream_rate_hz}]}");
   cmd->add_option("--rate", *rate,
                   "the rate to ask each node to stream at, Hz (shown as asked: a node does not report its rate)")
       ->default_val(kDefaultNodeRateHz);
-  return [src, json, rate] {
+  return [src, json, rate, bench_file, seconds] {
+    nlohmann::json j = {{"nodes", nlohmann::json::array()}};
+    int rc = 0;
+    if (!bench_file->empty()) {
+      auto text = core::read_text_file(*bench_file);
+      if (!text) {
+        spdlog::error("{}", text.error().message);
+        return 1;
+      }
+      auto file = parse_bench_file(*text, *bench_file);
+      if (!file) {
+        spdlog::error("{}", file.error().message);
+        return 1;
+      }
+      for (const auto& sn : file->serial_nodes) {
+        const auto p = probe_serial_node(sn, *seconds);
+        nlohmann::json e = {{"serial", p.serial},
+                            {"model", p.model},
+                            {"format", p.format},
+                            {"port", p.port},
+                            {"profile_rate_hz", p.profile_rate_hz},
+                            {"stream_rate_hz", p.rate_hz ? nlohmann::json(*p.rate_hz) : nlohmann::json(nullptr)},
+                            {"samples", p.samples},
+                            {"device_time", p.device_time},
+                            {"frames", p.stats.frames},
+                            {"bad_checksums", p.stats.bad_checksums},
+                            {"unparsable_lines", p.stats.unparsable_lines},
+                            {"skipped_bytes", p.stats.skipped_bytes},
+                            {"missing", p.stats.missing},
+                            {"problem", p.problem ? nlohmann::json(*p.problem) : nlohmann::json(nullptr)}};
+        j["nodes"].push_back(e);
+        if (!p.ok()) rc = 1;
+        if (!*json) std::cout << p.line() << "\n";
+      }
+      // Its USB nodes, when it names some or has no serial ones.
+      if (!file->serial_nodes.empty() && file->serials.empty()) {
+        if (*json) std::cout << j.dump() << "\n";
+        return rc;
+      }
+      src->vid_pid = fmt::format("{:04x}:{:04x}", file->vid, file->pid);
+      src->serials = file->serials;
+    }
     auto nodes = open_nodes(*src);
     if (!nodes) {
       spdlog::error("{}", nodes.error().message);
       return 1;
     }
-    nlohmann::json j = {{"nodes", nlohmann::json::array()}};
-    int rc = 0;
     for (auto& n : nodes->links) {
       auto id = n->identity();
       if (!id) {

@@ -14,6 +14,7 @@
 #include "bench/engine/needs.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/procedure/procedure.hpp"
+#include "bench/serial_nodes.hpp"
 #include "bench/who_answers.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
@@ -169,6 +170,11 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
         {"nodes", true, fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04})", simulated, simulated)});
     return out;
   }
+  // Serial nodes: each read for a second (bench/serial_nodes.hpp).
+  for (const auto& sn : file->serial_nodes) {
+    const auto probe = probe_serial_node(sn, 1.0);
+    out.probes.push_back({"node " + sn.serial, probe.ok(), probe.line().substr(sn.serial.size() + 2)});
+  }
   devices::nodes::UsbOptions u;
   u.vid = file->vid;
   u.pid = file->pid;
@@ -191,7 +197,8 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
   for (const auto& s : file->serials)
     if (std::find(found.begin(), found.end(), s) == found.end())
       out.probes.push_back({"node " + s, false, fmt::format("named in {} but not connected", file->file)});
-  if (nodes->links.empty())
+  // No USB node is a mistake only where USB nodes are wanted: a bench of serial nodes has none.
+  if (nodes->links.empty() && (file->serial_nodes.empty() || !file->serials.empty()))
     out.probes.push_back({"nodes", false,
                           fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected; check the cables and "
                                       "the udev rule (docs/node-protocol.md)",

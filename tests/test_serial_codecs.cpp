@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "bench/benchfile/bench_file.hpp"
 #include "bench/profiles.hpp"
 #include "devices/nodes/serial/clock_translation.hpp"
 #include "devices/nodes/serial/mavlink2.hpp"
@@ -814,5 +815,93 @@ TEST(PtySerialNode, EachFormatStreamsInRealTimeAndAnUnplugIsNamed) {
       ASSERT_EQ(timed[k].counts[3], sent[k].sample.values[3] * p->gyro_scale) << name << " sample " << k;
     EXPECT_EQ(s.stats().bad_checksums + s.stats().unparsable_lines, 0u) << name;
     std::cout << fmt::format("[pty-node] {}: {} samples at {:.1f} Hz\n", name, timed.size(), *s.measured_rate_hz());
+  }
+}
+
+// Issue 28: a bench file's serial nodes — `nodes --bench` reads each and measures its rate, `check`
+// says each is ready, `run` says it does not take them yet; the file's mistakes named.
+TEST(BenchSerialNodes, NodesAndCheckReadThemAndTheFilesMistakesAreNamed) {
+  auto csv = bench::load_node_profile("csv-imu");
+  auto mav = bench::load_node_profile("mavlink-raw-imu");
+  ASSERT_TRUE(csv && mav);
+  auto make = [](const NodeProfile& p, const char* serial) {
+    devices::sim::SimSerialNodeOptions o;
+    o.truth = devices::sim::serial_node_truth(p, 9, serial);
+    o.profile = p;
+    o.preamble_every_s = 0.25;  // the CSV's header again, for a reader that opens the port late
+    auto n = devices::sim::PtySerialNode::open(o);
+    EXPECT_TRUE(n) << n.error().message;
+    return std::move(*n);
+  };
+  auto text_node = make(*csv, "LAB0007");
+  auto mav_node = make(*mav, "MAV1.1");
+  text_node->start();
+  mav_node->start();
+  test::TempDir tmp;
+  const auto file = tmp.path() / "bench.yaml";
+  const std::string instruments =
+      "bench: serial-lab\n"
+      "inclinometer: {profile: witmotion-wt901c-485, port: \"tcp://127.0.0.1:9\", unit: 0x50}\n"
+      "turntable: {profile: oriental-az, port: \"tcp://127.0.0.1:9\", unit: 1}\n";
+  test::write_file(file, instruments + fmt::format("nodes:\n  serial:\n    - {{port: {}, profile: csv-imu, serial: "
+                                                   "LAB0007}}\n    - {{port: {}, profile: mavlink-raw-imu}}\n",
+                                                   text_node->port(), mav_node->port()));
+  auto r = test::run_calbench(fmt::format("nodes --bench '{}' --json --seconds 1", file.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const json listed = json::parse(r.out);
+  ASSERT_EQ(listed["nodes"].size(), 2u) << r.out;
+  EXPECT_EQ(listed["nodes"][0]["serial"], "LAB0007");
+  EXPECT_EQ(listed["nodes"][0]["format"], "text-lines");
+  EXPECT_NEAR(listed["nodes"][0]["stream_rate_hz"].get<double>(), 100, 3);
+  EXPECT_EQ(listed["nodes"][1]["serial"], "MAV1.1");  // from the profile's system and component id
+  EXPECT_NEAR(listed["nodes"][1]["stream_rate_hz"].get<double>(), 1000, 30);
+  EXPECT_EQ(listed["nodes"][1]["device_time"], true);
+  EXPECT_EQ(listed["nodes"][1]["bad_checksums"], 0);
+  EXPECT_TRUE(listed["nodes"][1]["problem"].is_null());
+  // check: each node's line (the instruments are not there: check fails on them, not on the nodes).
+  auto c = test::run_calbench(fmt::format("check --bench '{}'", file.string()));
+  EXPECT_EQ(c.exit_code, 1);
+  EXPECT_NE(c.out.find("csv-imu (text-lines) on " + text_node->port() + ": "), std::string::npos) << c.out;
+  EXPECT_NE(c.out.find("mavlink-raw-imu (mavlink2) on " + mav_node->port() + ": "), std::string::npos) << c.out;
+  EXPECT_EQ(c.out.find("no sensor nodes with USB id"), std::string::npos) << c.out;
+  // run: not yet, and says what can be done.
+  auto run = test::run_calbench(fmt::format("run full-short --bench '{}' --yes --store none --out '{}'", file.string(),
+                                            (tmp.path() / "s").string()));
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("the serial nodes (LAB0007 on " + text_node->port() +
+                         " and 1 more) can be listed (`calbench nodes --bench"),
+            std::string::npos)
+      << run.err;
+  // An unplugged node: its port is gone, and said so; the other reads on.
+  mav_node->unplug();
+  auto gone = test::run_calbench(fmt::format("nodes --bench '{}' --json --seconds 0.5", file.string()));
+  EXPECT_EQ(gone.exit_code, 1);
+  const json after = json::parse(gone.out);
+  EXPECT_TRUE(after["nodes"][0]["problem"].is_null()) << gone.out;
+  EXPECT_EQ(after["nodes"][1]["problem"],
+            fmt::format("serial node port {}: cannot open it (No such file or directory)", mav_node->port()));
+  // The file's mistakes, each with its line.
+  struct Case {
+    std::string nodes, message;
+  };
+  for (const auto& k : std::vector<Case>{
+           {"nodes:\n  serial:\n    - {port: /dev/ttyACM0, profile: csv-imu}\n",
+            "bench.yaml:6: nodes.serial[0] has no 'serial': a text-lines node has no identity of its own, so the bench "
+            "file names it"},
+           {"nodes:\n  serial:\n    - {port: /dev/ttyACM0, profile: oriental-az, serial: A}\n",
+            "bench.yaml:6: nodes.serial[0].profile: "},
+           {"nodes:\n  serial:\n    - {port: /dev/ttyACM0, profile: csv-imu, serial: A}\n    - {port: /dev/ttyACM0, "
+            "profile: csv-imu, serial: B}\n",
+            "bench.yaml:7: nodes.serial[1]: port /dev/ttyACM0 is the node's at line 6 too"},
+           {"nodes:\n  serial:\n    - {port: /dev/ttyACM0, profile: mavlink-raw-imu, baud: 115200}\n",
+            "bench.yaml:6: nodes.serial[0]: 115200 baud carries at most 281 samples/s of mavlink-raw-imu, which "
+            "streams "
+            "1000"},
+           {"nodes:\n  simulated: 2\n  serial:\n    - {port: /dev/ttyACM0, profile: csv-imu, serial: A}\n",
+            "nodes.simulated rehearses with simulated USB nodes only: it takes no serial nodes"},
+       }) {
+    auto parsed = bench::parse_bench_file(instruments + k.nodes, "bench.yaml");
+    ASSERT_FALSE(parsed) << k.nodes;
+    EXPECT_NE(parsed.error().message.find(k.message), std::string::npos) << parsed.error().message;
   }
 }

@@ -80,8 +80,58 @@ ChamberConfig chamber(const core::YamlFields& c, const YAML::Node& n) {
   return cc;
 }
 
+void parse_serial_nodes(const core::YamlFields& c, const YAML::Node& list, BenchFile& b) {
+  if (!list.IsSequence() || list.size() == 0)
+    c.fail(list, "nodes.serial must be a list of {port: …, profile: …, serial: …}");
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const auto& n = list[i];
+    const std::string what = fmt::format("nodes.serial[{}]", i);
+    c.part([&] {
+      c.only(n, {"port", "profile", "baud", "serial"}, what);
+      SerialNodeConfig node;
+      node.line = static_cast<std::size_t>(n.Mark().line) + 1;
+      if (!n["port"]) c.fail(n, what + " has no 'port' (/dev/ttyACM0, /dev/ttyUSB0, …)");
+      node.port = c.text(n["port"], what + ".port");
+      if (!n["profile"]) c.fail(n, what + " has no 'profile' (a node profile: `calbench profiles` lists them)");
+      auto p = load_node_profile(c.text(n["profile"], what + ".profile"));
+      if (!p) c.fail(n["profile"], fmt::format("{}.profile: {}", what, p.error().message));
+      node.profile = std::move(*p);
+      if (n["baud"]) {
+        node.profile.line.baud = static_cast<int>(c.whole(n["baud"], what + ".baud", 300, 4000000));
+        if (node.profile.rate_hz > node.profile.max_rate_hz())
+          c.fail(n["baud"], fmt::format("{}: {} baud carries at most {:.0f} samples/s of {}, which streams {:g}", what,
+                                        node.profile.line.baud, node.profile.max_rate_hz(), node.profile.model,
+                                        node.profile.rate_hz));
+      }
+      if (n["serial"]) {
+        node.serial = c.text(n["serial"], what + ".serial");
+        if (auto ok = core::check_file_name(node.serial, what + ".serial:"); !ok)
+          c.fail(n["serial"], ok.error().message);
+      } else if (node.profile.identity == devices::nodes::serial::IdentitySource::mavlink &&
+                 node.profile.mavlink.system_id && node.profile.mavlink.component_id) {
+        node.serial = fmt::format("MAV{}.{}", *node.profile.mavlink.system_id, *node.profile.mavlink.component_id);
+      } else {
+        c.fail(n, fmt::format("{} has no 'serial': a {} node has no identity of its own, so the bench file names it",
+                              what, devices::nodes::serial::to_string(node.profile.format)));
+      }
+      for (const auto& other : b.serial_nodes) {
+        if (other.serial == node.serial)
+          c.fail(n, fmt::format("{}: serial {} is the node's at line {} too", what, node.serial, other.line));
+        if (other.port == node.port)
+          c.fail(n["port"], fmt::format("{}: port {} is the node's at line {} too", what, node.port, other.line));
+      }
+      b.serial_nodes.push_back(std::move(node));
+    });
+  }
+}
+
 void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
-  c.only(n, {"vid_pid", "serials", "simulated"}, "nodes");
+  c.only(n, {"vid_pid", "serials", "simulated", "serial"}, "nodes");
+  if (n["serial"]) {
+    if (n["simulated"])
+      c.fail(n["simulated"], "nodes.simulated rehearses with simulated USB nodes only: it takes no serial nodes");
+    parse_serial_nodes(c, n["serial"], b);
+  }
   if (n["simulated"]) {
     b.simulated_nodes = static_cast<int>(c.whole(n["simulated"], "nodes.simulated", 1, kMaxSimulatedNodes));
     if (n["serials"] || n["vid_pid"])

@@ -13,6 +13,7 @@
 #include "devices/instruments/chamber.hpp"
 #include "devices/modbus/port.hpp"
 #include "devices/modbus/profile.hpp"
+#include "devices/nodes/serial/node_profile.hpp"
 
 namespace calbench::bench {
 
@@ -32,6 +33,16 @@ struct ChamberConfig {
   devices::ChamberLimits limits;
 };
 
+// `nodes: {serial: [{port, profile, baud, serial}]}` — a node that streams over a serial line
+// (docs/node-profiles.md): its port, its profile, and the serial it is known by (the bench file's,
+// or for MAVLink "MAV<system>.<component>" from the profile's ids).
+struct SerialNodeConfig {
+  std::string port;
+  devices::nodes::serial::NodeProfile profile;
+  std::string serial;
+  std::size_t line = 0;  // in the bench file
+};
+
 struct BenchFile {
   std::string name, file;
   std::string station;  // `station:`, what the calibration store records (default: the host name)
@@ -40,6 +51,7 @@ struct BenchFile {
   std::uint16_t vid = 0x1209, pid = 0x0001;
   std::vector<std::string> serials;  // empty: every node found
   int simulated_nodes = 0;           // `nodes: {simulated: N}`: rehearse with N simulated nodes (engine/rehearsal.hpp)
+  std::vector<SerialNodeConfig> serial_nodes;                     // `nodes: {serial: [...]}`
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
   // `operator_placement_s:` the operator's time to clamp the bracket into one
   // pose or mounting, for `run --plan`'s time at the bench (none: the plan's default).

@@ -56,12 +56,16 @@ void SimSerialNode::queue(std::vector<std::uint8_t> bytes, double at_s) {
 void SimSerialNode::emit_until(double now) {
   if (!preamble_sent_) {
     preamble_sent_ = true;
-    if (auto pre = stream_preamble(opt_.profile); !pre.empty()) queue(std::move(pre), start_host_s_);
+    next_preamble_s_ = start_host_s_;
   }
   const auto& truth = opt_.truth;
   while (true) {
     const double host_s = start_host_s_ + static_cast<double>(next_) / opt_.rate_hz;
     if (host_s > now || host_s - start_host_s_ > opt_.faults.quiet_after_s) break;
+    if (host_s >= next_preamble_s_) {
+      if (auto pre = stream_preamble(opt_.profile); !pre.empty()) queue(std::move(pre), host_s);
+      next_preamble_s_ = opt_.preamble_every_s > 0 ? host_s + opt_.preamble_every_s : 1e300;
+    }
     Eigen::Vector3d g = Eigen::Vector3d::UnitZ(), w = Eigen::Vector3d::Zero();
     if (opt_.world) opt_.world(host_s, g, w);
     const double temp = opt_.temperature ? opt_.temperature(host_s) : truth.accel.thermal.reference_c;

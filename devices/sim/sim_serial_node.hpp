@@ -37,6 +37,9 @@ struct SimSerialNodeOptions {
   std::function<double(double host_s)> temperature;
   SerialFaults faults;
   std::size_t tx_buffer = 256;  // bytes the node can queue for the line
+  // A CSV node's header again every this many seconds (0: at the start only, as a sketch prints it
+  // in setup(); a reader that opens the port later sees it again only after a reset).
+  double preamble_every_s = 0;
 };
 
 // A node's truth drawn as paper_node() draws it, around the profile's datasheet instead of the
@@ -86,6 +89,7 @@ class SimSerialNode {
   std::vector<Sent> sent_;
   std::uint64_t dropped_ = 0, garbage_bytes_ = 0;
   bool preamble_sent_ = false;
+  double next_preamble_s_ = 0;
 };
 
 }  // namespace calbench::devices::sim

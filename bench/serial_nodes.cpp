@@ -1,0 +1,57 @@
+#include "bench/serial_nodes.hpp"
+
+#include <fmt/format.h>
+
+#include "devices/nodes/serial/serial_port.hpp"
+#include "devices/sim/sim_node.hpp"
+
+namespace calbench::bench {
+namespace serial = devices::nodes::serial;
+
+std::string SerialNodeProbe::line() const {
+  std::string s = fmt::format("{}  {} ({}) on {}: ", serial, model, format, port);
+  if (rate_hz)
+    s += fmt::format("{:.1f} Hz (profile {:g}), {} samples{}, {} bad checksums, {} unparsable lines, {} bytes skipped",
+                     *rate_hz, profile_rate_hz, samples, device_time ? " stamped by the node" : " timed on arrival",
+                     stats.bad_checksums, stats.unparsable_lines, stats.skipped_bytes);
+  if (problem) s += (rate_hz ? "; " : "") + *problem;
+  return s;
+}
+
+SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) {
+  SerialNodeProbe p;
+  p.serial = node.serial;
+  p.model = node.profile.model;
+  p.format = serial::to_string(node.profile.format);
+  p.port = node.port;
+  p.profile_rate_hz = node.profile.rate_hz;
+  auto port = serial::SerialPort::open(node.port, node.profile.line);
+  if (!port) {
+    p.problem = port.error().message;
+    return p;
+  }
+  const auto clock = devices::sim::steady_host_clock();
+  serial::SerialNodeStream s(node.profile, serial::port_source(std::move(*port)), clock);
+  const double until = clock() + seconds;
+  while (clock() < until) {
+    auto got = s.poll(std::chrono::milliseconds(20));
+    if (!got) {
+      p.problem = got.error().message;
+      break;
+    }
+  }
+  p.samples = s.samples();
+  p.stats = s.stats();
+  p.rate_hz = s.measured_rate_hz();
+  p.device_time = s.has_device_time();
+  if (!p.problem && p.samples == 0)
+    p.problem = fmt::format(
+        "no sample in {:g} s ({} bytes began no frame, {} lines did not read as the profile says): check that the "
+        "node runs, its baud ({} in the profile) and its profile",
+        seconds, p.stats.skipped_bytes, p.stats.unparsable_lines, node.profile.line.baud);
+  if (!p.problem)
+    if (auto mismatch = s.rate_mismatch(node.serial)) p.problem = *mismatch;
+  return p;
+}
+
+}  // namespace calbench::bench

@@ -1,0 +1,30 @@
+#pragma once
+// The bench file's serial nodes, probed: each port opened with its profile's line settings and read
+// for a while, what it sent decoded, its real rate measured and its faults counted. `calbench
+// nodes --bench FILE` lists them so, `calbench check` says each is ready or why not.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "bench/benchfile/bench_file.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
+
+namespace calbench::bench {
+
+struct SerialNodeProbe {
+  std::string serial, model, format, port;
+  double profile_rate_hz = 0;
+  std::optional<double> rate_hz;  // measured
+  std::size_t samples = 0;
+  devices::nodes::serial::SerialStreamStats stats;
+  bool device_time = false;
+  std::optional<std::string> problem;  // why it is not ready: no port, no samples, a rate 10 % off
+
+  bool ok() const { return !problem; }
+  // "LAB0007  mpu6050-i2cdevlib on /dev/ttyACM0: 75.1 Hz (profile 75), 150 samples, 0 bad checksums, 0 unparsable"
+  std::string line() const;
+};
+
+SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds);
+
+}  // namespace calbench::bench
