@@ -14,12 +14,15 @@
 
 #include "app/commands.hpp"
 #include "app/instrument_options.hpp"
+#include "bench/engine/bench.hpp"
 #include "bench/stop_signals.hpp"
 #include "bench/who_answers.hpp"
+#include "core/file_name.hpp"
 #include "devices/instruments/chamber.hpp"
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/sim/modbus_server.hpp"
+#include "devices/sim/pty_serial_node.hpp"
 
 namespace calbench::cli {
 namespace {
@@ -320,10 +323,14 @@ Runner add_sim_command(CLI::App& app) {
     double seconds = 0;
     std::uint64_t seed = 1;
     bool json = false, control = false;
+    std::vector<std::string> serial_nodes;
   };
   auto a = std::make_shared<Args>();
   auto* cmd =
       app.add_subcommand("sim", "serve a simulated inclinometer, turntable and thermal chamber as real Modbus devices");
+  cmd->add_option("--serial-node", a->serial_nodes,
+                  "also a simulated serial node on a pseudo-terminal, PROFILE[:SERIAL] (a node profile: `calbench "
+                  "profiles`; repeat for several), streaming at its profile's rate as the tilt holds it");
   cmd->add_flag("--control", a->control,
                 "read `tilt X Y` lines on standard input and tilt the simulated inclinometer (the technician's "
                 "hands when a bench is rehearsed against the simulator); each is answered `tilt X Y` on stdout");
@@ -385,6 +392,38 @@ Runner add_sim_command(CLI::App& app) {
       if (!p) return error_exit(p.error());
       pty = *p;
     }
+    // Serial nodes, each on its own pseudo-terminal, still at the tilt the inclinometer reads.
+    std::vector<std::unique_ptr<devices::sim::PtySerialNode>> serial_nodes;
+    nlohmann::json serial_json = nlohmann::json::array();
+    for (std::size_t k = 0; k < a->serial_nodes.size(); ++k) {
+      const auto& spec = a->serial_nodes[k];
+      const auto at = spec.find(':');
+      const std::string name = spec.substr(0, at);
+      auto np = load_node_profile(name);
+      if (!np) return error_exit({np.error().kind, "--serial-node " + spec + ": " + np.error().message});
+      // Unnamed: a MAVLink node is known by its ids (as a bench file derives it), another by its place.
+      const bool ids = np->identity == devices::nodes::serial::IdentitySource::mavlink && np->mavlink.system_id &&
+                       np->mavlink.component_id;
+      const std::string serial = at != std::string::npos ? spec.substr(at + 1)
+                                 : ids ? fmt::format("MAV{}.{}", *np->mavlink.system_id, *np->mavlink.component_id)
+                                       : fmt::format("SER{:04}", k + 1);
+      if (auto ok = core::check_file_name(serial, "--serial-node " + spec + ": the serial"); !ok)
+        return error_exit(ok.error());
+      devices::sim::SimSerialNodeOptions o;
+      o.truth = devices::sim::serial_node_truth(*np, a->seed * 1000 + 500 + k, serial);
+      o.profile = *np;
+      o.preamble_every_s = 0.5;  // a CSV's header again twice a second, for a reader that opens the port late
+      const double tx = a->tilt[0], ty = a->tilt[1];
+      o.world = [tx, ty](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+        g = bench::tilt_to_gravity(tx, ty);
+        w.setZero();
+      };
+      auto node = devices::sim::PtySerialNode::open(o);
+      if (!node) return error_exit(node.error());
+      (*node)->start();
+      serial_json.push_back({{"serial", serial}, {"profile", np->model}, {"port", (*node)->port()}});
+      serial_nodes.push_back(std::move(*node));
+    }
     server.start();
     const std::string tcp_uri = fmt::format("tcp://{}:{}", a->tcp.substr(0, colon), *port);
     nlohmann::json j = {{"tcp", tcp_uri},
@@ -392,6 +431,7 @@ Runner add_sim_command(CLI::App& app) {
                         {"turntable", {{"profile", tp->model}, {"unit", table->unit()}}}};
     if (!pty.empty()) j["rtu"] = pty;
     if (chamber) j["chamber"] = {{"profile", chamber->profile().model}, {"unit", chamber->unit()}};
+    if (!serial_json.empty()) j["serial_nodes"] = serial_json;
     if (a->json) {
       std::cout << j.dump() << std::endl;
     } else {
@@ -402,6 +442,9 @@ Runner add_sim_command(CLI::App& app) {
       if (chamber)
         std::cout << fmt::format("chamber {} unit {} at {}{}\n", chamber->profile().model, chamber->unit(), tcp_uri,
                                  pty.empty() ? "" : " and rtu:" + pty);
+      for (const auto& n : serial_json)
+        std::cout << fmt::format("serial node {} ({}) at {}\n", n["serial"].get<std::string>(),
+                                 n["profile"].get<std::string>(), n["port"].get<std::string>());
       std::cout << std::flush;
     }
     StopSignals signals;

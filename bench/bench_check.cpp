@@ -170,11 +170,13 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
         {"nodes", true, fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04})", simulated, simulated)});
     return out;
   }
-  // Serial nodes: each read for a second (bench/serial_nodes.hpp).
+  // Serial nodes: each read for a second (bench/serial_nodes.hpp); a run does not take them yet,
+  // and check says so as run does.
   for (const auto& sn : file->serial_nodes) {
     const auto probe = probe_serial_node(sn, 1.0);
     out.probes.push_back({"node " + sn.serial, probe.ok(), probe.line().substr(sn.serial.size() + 2)});
   }
+  if (auto why = serial_nodes_not_runnable(*file)) out.probes.push_back({"run", false, *why});
   devices::nodes::UsbOptions u;
   u.vid = file->vid;
   u.pid = file->pid;

@@ -30,6 +30,7 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
     p.problem = port.error().message;
     return p;
   }
+  (*port)->flush_input();
   const auto clock = devices::sim::steady_host_clock();
   serial::SerialNodeStream s(node.profile, serial::port_source(std::move(*port)), clock);
   const double until = clock() + seconds;
@@ -52,6 +53,15 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
   if (!p.problem)
     if (auto mismatch = s.rate_mismatch(node.serial)) p.problem = *mismatch;
   return p;
+}
+
+std::optional<std::string> serial_nodes_not_runnable(const BenchFile& file) {
+  if (file.serial_nodes.empty()) return std::nullopt;
+  return fmt::format(
+      "{}: the serial nodes ({} on {}{}) can be listed (`calbench nodes --bench {}`) and checked, not yet run: a run "
+      "takes USB nodes in this release (docs/node-profiles.md)",
+      file.file, file.serial_nodes.front().serial, file.serial_nodes.front().port,
+      file.serial_nodes.size() > 1 ? fmt::format(" and {} more", file.serial_nodes.size() - 1) : "", file.file);
 }
 
 }  // namespace calbench::bench

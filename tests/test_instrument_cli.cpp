@@ -317,3 +317,37 @@ TEST(InstrumentCli, AReadAtAUnitHoldingAnotherModelNamesIt) {
   EXPECT_NE(c.out.find("an oriental-az turntable answers there"), std::string::npos) << c.out << c.err;
   sim_stop(pid, out);
 }
+
+// Issue 28: `calbench sim --serial-node PROFILE[:SERIAL]` serves simulated serial nodes on
+// pseudo-terminals, which a bench file's `nodes: {serial: …}` reads as it would real ones.
+TEST(InstrumentCli, SimServesSerialNodesThatABenchFileReads) {
+  const std::string out = (test::TempDir().path().parent_path() / fmt::format("sim-ser-{}.json", ::getpid())).string();
+  const auto [pid, j] = sim_started("--serial-node mavlink-raw-imu --serial-node csv-imu:LAB0009 --tilt 20,0", out);
+  ASSERT_GT(pid, 0);
+  ASSERT_FALSE(j.is_null());
+  ASSERT_EQ(j["serial_nodes"].size(), 2u) << j.dump();
+  EXPECT_EQ(j["serial_nodes"][0]["serial"], "MAV1.1");
+  EXPECT_EQ(j["serial_nodes"][1]["serial"], "LAB0009");
+  test::TempDir tmp;
+  const auto bench = tmp.path() / "bench.yaml";
+  test::write_file(bench, fmt::format("bench: sim-serial\n"
+                                      "inclinometer: {{profile: witmotion-wt901c-485, port: \"{0}\", unit: 0x50}}\n"
+                                      "turntable: {{profile: oriental-az, port: \"{0}\", unit: 1}}\n"
+                                      "nodes:\n  serial:\n"
+                                      "    - {{port: {1}, profile: mavlink-raw-imu}}\n"
+                                      "    - {{port: {2}, profile: csv-imu, serial: LAB0009}}\n",
+                                      j["tcp"].get<std::string>(), j["serial_nodes"][0]["port"].get<std::string>(),
+                                      j["serial_nodes"][1]["port"].get<std::string>()));
+  auto r = test::run_calbench(fmt::format("nodes --bench '{}' --json", bench.string()));
+  EXPECT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto listed = nlohmann::json::parse(r.out);
+  ASSERT_EQ(listed["nodes"].size(), 2u);
+  EXPECT_NEAR(listed["nodes"][0]["stream_rate_hz"].get<double>(), 1000, 30) << r.out;
+  EXPECT_NEAR(listed["nodes"][1]["stream_rate_hz"].get<double>(), 100, 5) << r.out;
+  EXPECT_EQ(sim_stop(pid, out), 0);
+  // An instrument's profile is not a node's.
+  auto bad = test::run_calbench("sim --serial-node oriental-az --seconds 1");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("--serial-node oriental-az: "), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("an instrument's profile, not a node's"), std::string::npos) << bad.err;
+}

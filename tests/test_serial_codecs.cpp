@@ -864,6 +864,9 @@ TEST(BenchSerialNodes, NodesAndCheckReadThemAndTheFilesMistakesAreNamed) {
   EXPECT_NE(c.out.find("csv-imu (text-lines) on " + text_node->port() + ": "), std::string::npos) << c.out;
   EXPECT_NE(c.out.find("mavlink-raw-imu (mavlink2) on " + mav_node->port() + ": "), std::string::npos) << c.out;
   EXPECT_EQ(c.out.find("no sensor nodes with USB id"), std::string::npos) << c.out;
+  // ... and no green that run would take back.
+  EXPECT_NE(c.out.find("can be listed (`calbench nodes --bench"), std::string::npos) << c.out;
+  EXPECT_EQ(c.out.find("can run"), std::string::npos) << c.out;
   // run: not yet, and says what can be done.
   auto run = test::run_calbench(fmt::format("run full-short --bench '{}' --yes --store none --out '{}'", file.string(),
                                             (tmp.path() / "s").string()));

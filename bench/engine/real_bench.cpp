@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "bench/engine/operator.hpp"
+#include "bench/serial_nodes.hpp"
 #include "bench/simulated_nodes.hpp"
 
 namespace calbench::bench {
@@ -47,15 +48,7 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
     return tl::unexpected(Error{e.kind, fmt::format("{}: {}: {}", file.file, what, e.message)});
   };
   // Serial nodes are read by `nodes --bench` and `check`; the capture takes them with the rest of issue 28.
-  if (!file.serial_nodes.empty())
-    return fail(
-        ErrorKind::invalid_input,
-        fmt::format("{}: the serial nodes ({} on {}{}) can be listed (`calbench nodes --bench {}`) and checked "
-                    "(`calbench check`), not yet run: a run takes USB nodes in this release "
-                    "(docs/node-profiles.md)",
-                    file.file, file.serial_nodes.front().serial, file.serial_nodes.front().port,
-                    file.serial_nodes.size() > 1 ? fmt::format(" and {} more", file.serial_nodes.size() - 1) : "",
-                    file.file));
+  if (auto why = serial_nodes_not_runnable(file)) return fail(ErrorKind::invalid_input, *why);
   // One calbench per port; instruments sharing one RS-485 bus share its lock.
   std::vector<std::filesystem::path> locked;
   std::vector<std::pair<const InstrumentConfig*, const char*>> instruments = {{&file.inclinometer, "inclinometer"},

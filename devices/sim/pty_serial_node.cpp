@@ -12,6 +12,10 @@
 
 namespace calbench::devices::sim {
 
+namespace {
+constexpr std::size_t kPendingBytes = 8192;
+}  // namespace
+
 Expected<std::unique_ptr<PtySerialNode>> PtySerialNode::open(SimSerialNodeOptions options) {
   auto p = std::unique_ptr<PtySerialNode>(new PtySerialNode());
   char name[256] = {0};
@@ -42,6 +46,11 @@ void PtySerialNode::start() {
         at += static_cast<std::size_t>(n);
       }
       pending.erase(pending.begin(), pending.begin() + static_cast<std::ptrdiff_t>(at));
+      // Nobody reads: the pty's buffer is full, and a line's adapter would drop what comes now.
+      // What waits here is bounded so (the oldest goes), and a reader that opens the port later
+      // gets a fraction of a second of the past, not all of it.
+      if (pending.size() > kPendingBytes)
+        pending.erase(pending.begin(), pending.end() - static_cast<std::ptrdiff_t>(kPendingBytes));
       std::this_thread::sleep_for(std::chrono::microseconds(500));
     }
   });
