@@ -110,11 +110,15 @@ std::string render_svg(const Plot& p) {
   const double pw = p.width - left - right, ph = p.height - top - bottom;
   auto sx = [&](double x) { return left + (x1 > x0 ? (x - x0) / (x1 - x0) : 0.5) * pw; };
   auto sy = [&](double y) { return top + ph - (y1 > y0 ? (y - y0) / (y1 - y0) : 0.5) * ph; };
+  // A legend longer than the plot is tall makes the picture taller, not run off its foot.
+  const auto rows = static_cast<int>(
+      std::count_if(p.series.begin(), p.series.end(), [](const PlotSeries& s) { return !s.name.empty(); }));
+  const int height = std::max(p.height, top + 8 + 16 * std::max(rows - 1, 0) + 12);
   std::string o = fmt::format(
       "<svg xmlns=\"http://www.w3.org/2000/svg\" class=\"plot\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\" "
       "role=\"img\" "
       "aria-label=\"{}\">\n",
-      p.width, p.height, p.width, p.height, escape_html(p.title));
+      p.width, height, p.width, height, escape_html(p.title));
   o += fmt::format("<text x=\"{}\" y=\"18\" class=\"plot-title\">{}</text>\n", left, escape_html(p.title));
   for (double t : xt) {
     o += fmt::format("<line x1=\"{0:.1f}\" y1=\"{1}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" class=\"grid\"/>", sx(t), top,

@@ -665,3 +665,27 @@ TEST(ReportPlots, AdvisoriesOnPassingNodesAreNotRed) {
   EXPECT_EQ(reds, 1u);
   EXPECT_NE(style.find("td.action { background: #fde2dd; color: #8a1600;"), std::string::npos);
 }
+
+// A legend of more series than the plot's height holds makes the picture taller (the thermal
+// plots' 12 entries ran off a 300-pixel plot).
+TEST(Svg, ALongLegendFitsInThePicture) {
+  reports::Plot p{"many", "x", "y", {}, "", 640, 200};
+  for (int k = 0; k < 15; ++k) {
+    auto s = reports::PlotSeries::line_only(fmt::format("series {}", k));
+    s.points = {{0, double(k)}, {1, double(k) + 1}};
+    p.series.push_back(s);
+  }
+  const auto svg = reports::render_svg(p);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(svg, m, std::regex(R"re(height="(\d+)")re")));
+  const double height = std::stod(m[1]);
+  EXPECT_GT(height, 200);
+  const std::regex legend(R"re(<text x="[-\d.]+" y="([-\d.]+)" class="legend">)re");
+  int entries = 0;
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), legend); it != std::sregex_iterator(); ++it, ++entries)
+    EXPECT_LT(std::stod((*it)[1]), height) << (*it)[0];
+  EXPECT_EQ(entries, 15);
+  // A short legend leaves the plot as it was asked.
+  p.series.resize(3);
+  EXPECT_NE(reports::render_svg(p).find("height=\"200\""), std::string::npos);
+}
