@@ -51,7 +51,7 @@ Runner add_list_command(CLI::App& app, DataKind kind) {
         }
       } else if (auto text = core::read_text_file(*path); text && devices::nodes::serial::is_node_profile(*text)) {
         // A serial node's profile: its kind says the format.
-        auto p = load_node_profile(path->string());
+        auto p = devices::nodes::serial::parse_node_profile(*text, path->string());
         if (p) {
           e["kind"] = fmt::format("node ({})", devices::nodes::serial::to_string(p->format));
           e["model"] = p->model;

@@ -402,11 +402,8 @@ Runner add_sim_command(CLI::App& app) {
       auto np = load_node_profile(name);
       if (!np) return error_exit({np.error().kind, "--serial-node " + spec + ": " + np.error().message});
       // Unnamed: a MAVLink node is known by its ids (as a bench file derives it), another by its place.
-      const bool ids = np->identity == devices::nodes::serial::IdentitySource::mavlink && np->mavlink.system_id &&
-                       np->mavlink.component_id;
-      const std::string serial = at != std::string::npos ? spec.substr(at + 1)
-                                 : ids ? fmt::format("MAV{}.{}", *np->mavlink.system_id, *np->mavlink.component_id)
-                                       : fmt::format("SER{:04}", k + 1);
+      const std::string serial =
+          at != std::string::npos ? spec.substr(at + 1) : np->own_serial().value_or(fmt::format("SER{:04}", k + 1));
       if (auto ok = core::check_file_name(serial, "--serial-node " + spec + ": the serial"); !ok)
         return error_exit(ok.error());
       devices::sim::SimSerialNodeOptions o;

@@ -32,11 +32,11 @@ bool answers_as(ModbusClient& client, const Profile& profile) {
 std::string who_answers(const PortSpec& port, int unit, const std::string& asked, std::chrono::milliseconds timeout) {
   // Per instrument, the models that answer.
   std::map<std::string, std::vector<std::string>> found;
+  auto client = ModbusClient::open(port, ClientOptions::within(timeout, 0, unit));
+  if (!client) return "";  // the port itself is gone: nothing to say about the unit
   for (const auto& name : list_data(DataKind::profiles)) {
     auto profile = load_profile(name);
     if (!profile || profile->model == asked) continue;
-    auto client = ModbusClient::open(port, ClientOptions::within(timeout, 0, unit));
-    if (!client) return "";  // the port itself is gone: nothing to say about the unit
     if (answers_as(**client, *profile)) found[to_string(profile->instrument)].push_back(profile->model);
   }
   std::string out;

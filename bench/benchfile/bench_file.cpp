@@ -107,9 +107,8 @@ void parse_serial_nodes(const core::YamlFields& c, const YAML::Node& list, Bench
         node.serial = c.text(n["serial"], what + ".serial");
         if (auto ok = core::check_file_name(node.serial, what + ".serial:"); !ok)
           c.fail(n["serial"], ok.error().message);
-      } else if (node.profile.identity == devices::nodes::serial::IdentitySource::mavlink &&
-                 node.profile.mavlink.system_id && node.profile.mavlink.component_id) {
-        node.serial = fmt::format("MAV{}.{}", *node.profile.mavlink.system_id, *node.profile.mavlink.component_id);
+      } else if (const auto own = node.profile.own_serial()) {
+        node.serial = *own;
       } else {
         c.fail(n, fmt::format("{} has no 'serial': a {} node has no identity of its own, so the bench file names it",
                               what, devices::nodes::serial::to_string(node.profile.format)));

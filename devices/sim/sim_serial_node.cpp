@@ -36,10 +36,6 @@ SimSerialNode::SimSerialNode(SimSerialNodeOptions options, HostClock clock)
   if (opt_.rate_hz <= 0) opt_.rate_hz = opt_.profile.rate_hz;
 }
 
-double SimSerialNode::line_bytes_per_s() const {
-  return opt_.profile.line.baud / static_cast<double>(opt_.profile.line.bits_per_byte());
-}
-
 void SimSerialNode::start() {
   started_ = true;
   start_host_s_ = clock_();
@@ -49,7 +45,7 @@ void SimSerialNode::start() {
 
 void SimSerialNode::queue(std::vector<std::uint8_t> bytes, double at_s) {
   const double start = std::max(at_s, line_free_s_);
-  line_free_s_ = start + static_cast<double>(bytes.size()) / line_bytes_per_s();
+  line_free_s_ = start + static_cast<double>(bytes.size()) / opt_.profile.line.bytes_per_s();
   line_.push_back({std::move(bytes), start, 0});
 }
 
@@ -81,7 +77,7 @@ void SimSerialNode::emit_until(double now) {
     auto bytes = encode_sample(opt_.profile, s, static_cast<std::uint8_t>(next_));
     ++next_;
     // The transmit buffer: what is still queued for the line when this sample is made.
-    const double backlog = std::max(0.0, line_free_s_ - host_s) * line_bytes_per_s();
+    const double backlog = std::max(0.0, line_free_s_ - host_s) * opt_.profile.line.bytes_per_s();
     if (backlog + static_cast<double>(bytes.size()) > static_cast<double>(opt_.tx_buffer)) {
       ++dropped_;
       continue;
@@ -129,7 +125,7 @@ std::vector<std::uint8_t> SimSerialNode::receive() {
   std::size_t done = 0;
   for (auto& c : line_) {
     if (c.start_s > now) break;
-    const auto can = static_cast<std::size_t>(std::floor((now - c.start_s) * line_bytes_per_s() + 1e-9));
+    const auto can = static_cast<std::size_t>(std::floor((now - c.start_s) * opt_.profile.line.bytes_per_s() + 1e-9));
     const std::size_t upto = std::min(c.bytes.size(), can);
     if (upto > c.sent) {
       out.insert(out.end(), c.bytes.begin() + static_cast<std::ptrdiff_t>(c.sent),

@@ -65,7 +65,6 @@ class SimSerialNode {
   const std::vector<Sent>& sent() const { return sent_; }
   std::uint64_t dropped_by_line() const { return dropped_; }  // samples the line could not carry
   std::uint64_t garbage_bytes() const { return garbage_bytes_; }
-  double line_bytes_per_s() const;
 
  private:
   void emit_until(double host_s);

@@ -22,6 +22,11 @@ const char* to_string(SerialFormat f) {
   return "?";
 }
 
+std::optional<std::string> NodeProfile::own_serial() const {
+  if (identity != IdentitySource::mavlink || !mavlink.system_id || !mavlink.component_id) return std::nullopt;
+  return fmt::format("MAV{}.{}", *mavlink.system_id, *mavlink.component_id);
+}
+
 double NodeProfile::bytes_per_sample() const {
   switch (format) {
     case SerialFormat::text_lines:

@@ -40,6 +40,8 @@ struct SerialLineSettings {
   int stop_bits = 1;
   // Bits on the wire per byte: start, data, parity, stop.
   int bits_per_byte() const { return 1 + data_bits + (parity == 'N' ? 0 : 1) + stop_bits; }
+  // Bytes the line carries a second.
+  double bytes_per_s() const { return baud / static_cast<double>(bits_per_byte()); }
 };
 
 enum class IdentitySource { bench_file, mavlink };
@@ -58,9 +60,13 @@ struct NodeProfile {
   int adc_bits = 16;
   std::string units;  // of the decoded values, as said to a person ("raw counts", "mg and mrad/s", …)
 
+  // The serial a node of this profile is known by without a bench file naming it: a MAVLink
+  // node's "MAV<system>.<component>" when the profile fixes both ids; none for the others.
+  std::optional<std::string> own_serial() const;
+
   // Bytes the node sends per sample, and so the highest rate its line can carry.
   double bytes_per_sample() const;
-  double max_rate_hz() const { return line.baud / static_cast<double>(line.bits_per_byte()) / bytes_per_sample(); }
+  double max_rate_hz() const { return line.bytes_per_s() / bytes_per_sample(); }
 };
 
 Expected<NodeProfile> parse_node_profile(const std::string& yaml_text, const std::string& source);

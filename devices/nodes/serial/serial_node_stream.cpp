@@ -51,7 +51,7 @@ std::vector<TimedSerialSample> SerialNodeStream::timed() const {
   out.reserve(received_.size());
   const auto line = clock_.line();
   // Without stamps: a sample was made before its bytes crossed the line.
-  const double carry_s = profile_.bytes_per_sample() * profile_.line.bits_per_byte() / profile_.line.baud;
+  const double carry_s = profile_.bytes_per_sample() / profile_.line.bytes_per_s();
   for (const auto& r : received_) {
     TimedSerialSample t;
     t.host_s =
