@@ -63,15 +63,15 @@ void PtySerialNode::stop() {
 
 void PtySerialNode::unplug() {
   stop();
-  for (int* fd : {&master_, &slave_})
-    if (*fd >= 0) {
-      ::close(*fd);
-      *fd = -1;
-    }
+  if (master_ >= 0) ::close(master_);
+  master_ = -1;
 }
 
 PtySerialNode::~PtySerialNode() {
   unplug();
+  // The slave is held until now, so that the pty's number is not given to another while the
+  // unplugged node's port is still asked for (it then answers as a port without its device).
+  if (slave_ >= 0) ::close(slave_);
 }
 
 }  // namespace calbench::devices::sim

@@ -3,7 +3,8 @@
 // whose bytes a thread writes to the pty's master as they come off its line, so that a program
 // opens the slave (`/dev/pts/N`) as it would a node's USB CDC-ACM port. `calbench sim` and the
 // tests serve serial nodes this way; the simulated bench uses SimSerialNode in process instead
-// (its clock is virtual). unplug() closes the master: the port reads as gone. While nobody reads,
+// (its clock is virtual). unplug() closes the master: a reader's port reads as gone, and opening
+// it again fails (its number stays taken until the node is destroyed). While nobody reads,
 // at most 8 KiB wait for a reader (a line's adapter drops the rest).
 #include <atomic>
 #include <memory>
