@@ -88,22 +88,24 @@ Runner add_nodes_command(CLI::App& app) {
       spdlog::error("{}", nodes.error().message);
       return 1;
     }
-    for (auto& n : nodes->links) {
+    for (auto* n : nodes->streams()) {
       auto id = n->identity();
       if (!id) {
         spdlog::error("{}", id.error().message);
         rc = 1;
         continue;
       }
+      const double at = n->rate_hz(*rate);
       j["nodes"].push_back(
-          {{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", *rate}});
+          {{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", at}});
       if (!*json)
-        std::cout << fmt::format("{}  {}  firmware {}  would stream at {} Hz (--rate)\n", id->serial, id->model,
-                                 id->firmware, *rate);
+        std::cout << fmt::format("{}  {}  firmware {}  {}\n", id->serial, id->model, id->firmware,
+                                 at == *rate ? fmt::format("would stream at {} Hz (--rate)", *rate)
+                                             : fmt::format("streams at {:g} Hz (its profile)", at));
     }
     if (*json)
       std::cout << j.dump() << "\n";
-    else if (nodes->links.empty())
+    else if (nodes->owned.empty())
       std::cout << fmt::format(
           "no nodes found with USB id {}: check the cables, that the node is powered, and the udev rule that "
           "lets this user open it (docs/node-protocol.md); `lsusb` should list it\n",
@@ -123,6 +125,9 @@ Runner add_stream_command(CLI::App& app) {
   auto a = std::make_shared<Args>();
   auto* cmd = app.add_subcommand("stream", "record every node to DIR/<serial>.csv (the recording import format)");
   add_node_source_options(*cmd, a->src);
+  cmd->add_option("--bench", a->src.bench_file,
+                  "a bench file: its serial nodes (each at its profile's rate), and its USB nodes when it names some "
+                  "or has no serial ones");
   cmd->add_option("--seconds", a->seconds,
                   "how long to record (at most a week; Ctrl-C ends it early and keeps what arrived)")
       ->required()
@@ -133,8 +138,10 @@ Runner add_stream_command(CLI::App& app) {
   cmd->add_option("--out", a->out, "folder for the recordings (created)")->required();
   cmd->add_flag("--json", a->json, "print one JSON object: per node its file, counts and clock");
   cmd->footer(
-      "Each node records rate × seconds samples. Times are host seconds from the first node's first "
-      "sample, synchronised per node (clock offset and drift). Samples are journaled to "
+      "Each node records its rate × seconds samples (a USB node streams at --rate, a serial node at its profile's). "
+      "Times are host seconds from the first node's first sample, on the host's clock per node: a USB node's by "
+      "round trips (offset and drift), a serial node's stamps by a one-way translation, an unstamped sample by its "
+      "arrival less the line's carry. Samples are journaled to "
       "DIR/.<serial>.journal as they arrive, so a stream of any length runs in constant memory; the CSV is written "
       "atomically at the end and the journal removed.");
   return [a] {
@@ -151,12 +158,11 @@ Runner add_stream_command(CLI::App& app) {
       spdlog::error("{}", nodes.error().message);
       return 1;
     }
-    if (nodes->links.empty()) {
+    if (nodes->owned.empty()) {
       spdlog::error("no nodes to stream from");
       return 1;
     }
-    std::vector<devices::nodes::NodeLink*> links;
-    for (auto& l : nodes->links) links.push_back(l.get());
+    const auto links = nodes->streams();
     // Ctrl-C (or SIGTERM) ends the stream and keeps what arrived.
     auto streamed = [&] {
       StopSignals signals;
@@ -172,11 +178,19 @@ Runner add_stream_command(CLI::App& app) {
       nlohmann::json nodes = nlohmann::json::array();
       for (const auto& n : *streamed) {
         nlohmann::json j = {{"serial", n.serial},
+                            {"node", n.describe},
                             {"samples", n.samples},
+                            {"wanted", n.wanted},
+                            {"frames", n.stats.frames},
                             {"gaps", n.stats.gaps},
                             {"missing", n.stats.missing},
-                            {"crc_errors", n.stats.crc_errors},
-                            {"stale_dropped", n.stale_dropped},
+                            {"crc_errors", n.stats.bad_checksums},
+                            {"unparsable_lines", n.stats.unparsable_lines},
+                            {"skipped_bytes", n.stats.skipped_bytes},
+                            {"ignored_frames", n.stats.ignored_frames},
+                            {"stale_dropped", n.stats.stale_dropped},
+                            {"time_source", devices::nodes::to_string(n.timing.source)},
+                            {"timing_error_ms", n.timing.error_s * 1e3},
                             {"stopped_early", n.stopped_early}};
         if (n.error) {
           j["error"] = n.error->message;
@@ -199,12 +213,25 @@ Runner add_stream_command(CLI::App& app) {
         rc = 1;
         continue;
       }
+      if (n.timing.source == devices::nodes::TimeSource::round_trip) {
+        std::cout << fmt::format(
+            "wrote {} ({} samples; {} gaps missing {} samples, {} CRC errors, {} stale frames dropped; node clock "
+            "{:.1f} ± {:.1f} ppm {}, synchronised to ±{:.3f} ms){}\n",
+            n.csv.string(), n.samples, n.stats.gaps, n.stats.missing, n.stats.bad_checksums, n.stats.stale_dropped,
+            std::abs(n.clock.node_rate_error_ppm()), n.clock.ratio_uncertainty * 1e6,
+            n.clock.node_rate_error_ppm() >= 0 ? "fast" : "slow", n.clock.uncertainty_s * 1e3,
+            n.stopped_early ? "; stopped early by a signal" : "");
+        continue;
+      }
       std::cout << fmt::format(
-          "wrote {} ({} samples; {} gaps missing {} samples, {} CRC errors, {} stale frames dropped; node clock "
-          "{:.1f} ± {:.1f} ppm {}, synchronised to ±{:.3f} ms){}\n",
-          n.csv.string(), n.samples, n.stats.gaps, n.stats.missing, n.stats.crc_errors, n.stale_dropped,
-          std::abs(n.clock.node_rate_error_ppm()), n.clock.ratio_uncertainty * 1e6,
-          n.clock.node_rate_error_ppm() >= 0 ? "fast" : "slow", n.clock.uncertainty_s * 1e3,
+          "wrote {} ({} samples; {} bad checksums, {} unparsable lines, {} bytes skipped, {} frames ignored, {} gaps "
+          "missing {} samples; {}){}\n",
+          n.csv.string(), n.samples, n.stats.bad_checksums, n.stats.unparsable_lines, n.stats.skipped_bytes,
+          n.stats.ignored_frames, n.stats.gaps, n.stats.missing,
+          n.timing.source == devices::nodes::TimeSource::device_stamps
+              ? fmt::format("its stamps on the host clock, node clock {:+.1f} ppm, timing error ±{:.3f} ms",
+                            -n.timing.drift_ppm, n.timing.error_s * 1e3)
+              : fmt::format("timed on arrival, timing error ±{:.3f} ms", n.timing.error_s * 1e3),
           n.stopped_early ? "; stopped early by a signal" : "");
     }
     return rc;

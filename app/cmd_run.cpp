@@ -111,6 +111,7 @@ Runner add_run_command(CLI::App& app) {
     std::uint64_t seed = 1;
     bool hysteresis = false;
     int sim = 0, rate = 200;  // sim 0: 4 on the simulated bench, the bench file's own nodes with --bench
+    std::string sim_as;
     bool json = false, yes = false, plan = false;
     StoreOptions store;
   };
@@ -133,6 +134,11 @@ Runner add_run_command(CLI::App& app) {
                   "instruments with N simulated nodes (docs/bench-file.md)")
       ->check(CLI::Range(1, kMaxSimulatedNodes));
   add_deprecated_option(cmd, "--nodes", "--sim", a->sim);
+  cmd->add_option("--sim-as", a->sim_as,
+                  "what the simulated nodes are: usb (the default), text-lines, witmotion-0x55, mavlink2 or a node "
+                  "profile, for all of them, or KIND:COUNT,… adding up to --sim (usb:2,mavlink2:2,text-lines:2; the "
+                  "USB nodes first in the bracket)")
+      ->needs("--sim");
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json,
                 "one JSON event per line (operator questions too; answer each with a line on stdin)");
@@ -158,6 +164,7 @@ Runner add_run_command(CLI::App& app) {
     request.seed = a->seed;
     request.hysteresis = a->hysteresis;
     request.nodes = a->sim ? a->sim : a->bench_file.empty() ? 4 : 0;
+    request.sim_as = a->sim_as;
     request.rate_hz = a->rate;
     request.out = a->out;
     request.operator_name = a->store.operator_name;

@@ -34,6 +34,10 @@ void add_input_options(CLI::App& app, bench::InputOptions& o) {
 void add_node_source_options(CLI::App& app, bench::NodeSourceOptions& o) {
   app.add_option("--sim", o.sim, "use N simulated nodes instead of the USB bus")
       ->check(CLI::Range(1, bench::kMaxSimulatedNodes));
+  app.add_option("--sim-as", o.sim_as,
+                 "what the simulated nodes are: usb (the default), text-lines, witmotion-0x55, mavlink2 or a node "
+                 "profile, for all of them, or KIND:COUNT,… adding up to --sim (usb:2,mavlink2:2,text-lines:2; the "
+                 "USB nodes first)");
   app.add_option("--seed", o.seed, "seed of the simulated nodes")->default_val(1);
   app.add_option("--vid-pid", o.vid_pid, "USB vendor:product id of the nodes, hexadecimal")->default_val("1209:0001");
   app.add_option("--node", o.serials, "only the node with this serial (repeat for several)");

@@ -6,7 +6,7 @@ add_library(calbench_bench inputs.cpp stream.cpp data_files.cpp profiles.cpp rep
   procedure/procedure.cpp session/session.cpp session/journal_records.cpp session/manifest.cpp benchfile/bench_file.cpp
   engine/bench.cpp engine/sim_bench.cpp engine/real_bench.cpp engine/rehearsal.cpp engine/operator.cpp
   engine/measurements.cpp engine/progress.cpp engine/engine.cpp engine/finish.cpp engine/run_events.cpp
-  engine/run_records.cpp engine/plan.cpp engine/needs.cpp who_answers.cpp serial_nodes.cpp)
+  engine/run_records.cpp engine/plan.cpp engine/needs.cpp who_answers.cpp serial_nodes.cpp simulated_nodes.cpp)
 calbench_target_defaults(calbench_bench)
 target_compile_definitions(calbench_bench PRIVATE CALBENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(calbench_bench PUBLIC calbench_calib calbench_devices calbench_reports calbench_store spdlog::spdlog)

@@ -166,17 +166,16 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
   }
   const int simulated = request.simulated_nodes ? request.simulated_nodes : file->simulated_nodes;
   if (simulated) {
-    out.probes.push_back(
-        {"nodes", true, fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04})", simulated, simulated)});
+    out.probes.push_back({"nodes", true,
+                          fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04}{})", simulated, simulated,
+                                      file->simulated_as.empty() ? "" : ", as " + file->simulated_as)});
     return out;
   }
-  // Serial nodes: each read for a second (bench/serial_nodes.hpp); a run does not take them yet,
-  // and check says so as run does.
+  // Serial nodes: each read for a second (bench/serial_nodes.hpp): its real rate and its faults.
   for (const auto& sn : file->serial_nodes) {
     const auto probe = probe_serial_node(sn, 1.0);
     out.probes.push_back({"node " + sn.serial, probe.ok(), probe.line().substr(sn.serial.size() + 2)});
   }
-  if (auto why = serial_nodes_not_runnable(*file)) out.probes.push_back({"run", false, *why});
   devices::nodes::UsbOptions u;
   u.vid = file->vid;
   u.pid = file->pid;

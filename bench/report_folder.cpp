@@ -4,6 +4,7 @@
 
 #include <algorithm>
 
+#include "bench/engine/run_records.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
 #include "core/atomic_file.hpp"
@@ -38,6 +39,7 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
                             "--out folder of `calbench fit`",
                             dir.string()));
   reports::ReportInput in;
+  std::map<std::string, std::pair<std::string, double>> timings;  // per serial: source, error
   // "s1/" is the folder s1: its name titles the report.
   in.dir = core::folder_path(dir);
   if (fs::exists(dir / "manifest.json", ec)) {
@@ -58,6 +60,12 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
     facts.created = m->created;
     facts.software_version = m->software_version;
     in.session = facts;
+    // Each node's timing, from the summary the finish wrote.
+    if (auto text = core::read_text_file(dir / "summary.json"))
+      if (auto j = core::parse_json(*text, (dir / "summary.json").string()))
+        if (auto summary = run_summary_from_json(*j, (dir / "summary.json").string()))
+          for (const auto& n : summary->nodes)
+            if (n.timing_error_s) timings[n.serial] = {n.time_source, *n.timing_error_s};
   }
   std::vector<fs::path> comparisons, calibrations;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
@@ -98,6 +106,10 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
     std::optional<std::pair<calib::CalibrationFile, std::string>> node;
     if (auto it = node_files.find(serial); it != node_files.end()) node = it->second;
     in.nodes.push_back(reports::node_report(std::move(c), p.string(), by_serial[serial], std::move(node)));
+    if (auto t = timings.find(serial); t != timings.end()) {
+      in.nodes.back().time_source = t->second.first;
+      in.nodes.back().timing_error_s = t->second.second;
+    }
   }
   return in;
 }

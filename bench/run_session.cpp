@@ -14,6 +14,7 @@
 #include "bench/node_identity.hpp"
 #include "bench/profiles.hpp"
 #include "bench/session/manifest.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "core/atomic_file.hpp"
 #include "core/read_file.hpp"
 #include "core/sha256.hpp"
@@ -34,10 +35,11 @@ Expected<std::pair<BenchFile, std::string>> load_bench_file(const std::string& p
 }
 
 Expected<std::unique_ptr<Bench>> open_real(const BenchFile& file, int rate_hz, int simulated_nodes,
-                                           std::shared_ptr<Operator> op) {
+                                           const std::string& simulated_as, std::shared_ptr<Operator> op) {
   RealBenchOptions ro;
   ro.rate_hz = rate_hz;
   ro.simulated_nodes = simulated_nodes;
+  ro.simulated_as = simulated_as;
   auto rb = RealBench::open(file, ro, std::move(op), core::real_clock());
   if (!rb) return tl::unexpected(rb.error());
   return std::unique_ptr<Bench>(std::move(*rb));
@@ -57,6 +59,8 @@ SimBenchOptions sim_options(const ManifestBench& b) {
   o.inclinometer = b.inclinometer;
   o.turntable = b.turntable;
   o.hysteresis = b.hysteresis;
+  if (!b.mix.empty())
+    if (auto mix = parse_simulated_mix(b.mix, b.nodes)) o.mix = *mix;
   return o;
 }
 
@@ -64,7 +68,7 @@ SimBenchOptions sim_options(const ManifestBench& b) {
 
 Expected<std::vector<ManifestNode>> node_manifest(Bench& bench) {
   std::vector<ManifestNode> nodes;
-  for (auto* l : bench.links()) {
+  for (auto* l : bench.streams()) {
     auto id = l->identity();
     if (!id) return tl::unexpected(id.error());
     nodes.push_back({id->serial, id->model, id->firmware, to_datasheet(id->accel), to_datasheet(id->gyro)});
@@ -123,9 +127,12 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
   if (!request.bench_file.empty()) {
     auto bf = load_bench_file(request.bench_file);
     if (!bf) return tl::unexpected(bf.error());
-    bench = open_real(bf->first, request.rate_hz, request.nodes, request.op);
+    if (!request.sim_as.empty() && request.nodes == 0)
+      return fail(ErrorKind::invalid_input, "--sim-as names the kinds of --sim N's nodes: give --sim");
+    bench = open_real(bf->first, request.rate_hz, request.nodes, request.sim_as, request.op);
     manifest.bench.kind = "file";
     manifest.bench.nodes = request.nodes ? request.nodes : bf->first.simulated_nodes;  // 0: its own nodes
+    manifest.bench.mix = request.nodes ? request.sim_as : bf->first.simulated_as;
     manifest.bench.name = bf->first.name;
     manifest.bench.file = fs::absolute(request.bench_file).string();
     manifest.bench.sha256 = bf->second;
@@ -145,6 +152,9 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     o.nodes = request.nodes;
     o.rate_hz = request.rate_hz;
     o.hysteresis = request.hysteresis;
+    auto mix = parse_simulated_mix(request.sim_as, request.nodes);
+    if (!mix) return tl::unexpected(mix.error());
+    if (!request.sim_as.empty()) o.mix = *mix;
     if (request.attended_sim) o.op = request.op;
     bench = open_simulated(o);
     manifest.bench.kind = "simulated";
@@ -154,6 +164,7 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     manifest.bench.inclinometer = o.inclinometer;
     manifest.bench.turntable = o.turntable;
     manifest.bench.hysteresis = o.hysteresis;
+    if (!o.mix.empty()) manifest.bench.mix = to_string(o.mix);
     manifest.instruments = {{"inclinometer", {{"profile", o.inclinometer}, {"port", "simulated"}}},
                             {"turntable", {{"profile", o.turntable}, {"port", "simulated"}}},
                             {"chamber", {{"profile", o.chamber}, {"port", "simulated"}}}};
@@ -213,7 +224,7 @@ Expected<PreparedRun> prepare_resume(const fs::path& dir, std::shared_ptr<Operat
     bf->first.serials.clear();
     if (m->bench.nodes == 0)  // the same USB nodes; a rehearsal makes the same simulated ones
       for (const auto& n : m->nodes) bf->first.serials.push_back(n.serial);
-    bench = open_real(bf->first, m->bench.rate_hz, m->bench.nodes, std::move(op));
+    bench = open_real(bf->first, m->bench.rate_hz, m->bench.nodes, m->bench.mix, std::move(op));
   } else {
     auto o = sim_options(m->bench);
     if (attended_sim) o.op = std::move(op);

@@ -25,6 +25,7 @@ struct RunRequest {
   std::uint64_t seed = 1;           // simulated bench only
   int nodes = 4;                    // simulated nodes: on the simulated bench; with a bench file, 0 = its
                                     // own nodes, N = a rehearsal with N simulated ones (engine/rehearsal.hpp)
+  std::string sim_as;               // what the simulated nodes are (simulated_nodes.hpp; "" all USB)
   int rate_hz = 200;
   bool hysteresis = false;       // simulated bench only: the nodes' bias hysteresis
   std::string out;               // empty: sessions/<procedure>-<UTC time>

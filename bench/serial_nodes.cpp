@@ -55,13 +55,4 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
   return p;
 }
 
-std::optional<std::string> serial_nodes_not_runnable(const BenchFile& file) {
-  if (file.serial_nodes.empty()) return std::nullopt;
-  return fmt::format(
-      "{}: the serial nodes ({} on {}{}) can be listed (`calbench nodes --bench {}`) and checked, not yet run: a run "
-      "takes USB nodes in this release (docs/node-profiles.md)",
-      file.file, file.serial_nodes.front().serial, file.serial_nodes.front().port,
-      file.serial_nodes.size() > 1 ? fmt::format(" and {} more", file.serial_nodes.size() - 1) : "", file.file);
-}
-
 }  // namespace calbench::bench

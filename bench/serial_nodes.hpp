@@ -28,8 +28,4 @@ struct SerialNodeProbe {
 // Reads what the node sends from now (what waited in the port before is dropped) for `seconds`.
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds);
 
-// Why a run cannot take this bench file's serial nodes yet (none when it has none): one message
-// for `run`, which refuses, and `check`, which must not give a green that `run` takes back.
-std::optional<std::string> serial_nodes_not_runnable(const BenchFile& file);
-
 }  // namespace calbench::bench

@@ -2,8 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 
 #include "bench/node_rows.hpp"
 #include "core/atomic_file.hpp"
@@ -11,7 +14,7 @@
 
 namespace calbench::bench {
 namespace fs = std::filesystem;
-using devices::nodes::Sample;
+using devices::nodes::StreamSample;
 
 std::optional<std::string> StreamOptions::validate() const {
   if (rate_hz < 1 || rate_hz > 10000) return fmt::format("--rate {} Hz must be 1-10000", rate_hz);
@@ -22,35 +25,73 @@ std::optional<std::string> StreamOptions::validate() const {
 
 namespace {
 
-// The journal of one node read back frame by frame, in pieces: constant memory.
+// A journal line: the node's time, the six counts and the temperature (empty: none), each as
+// the shortest text that reads back to the same double.
+void append_journal_line(std::string& out, const StreamSample& s) {
+  fmt::format_to(std::back_inserter(out), "{},{},{},{},{},{},{},", s.node_s, s.counts[0], s.counts[1], s.counts[2],
+                 s.counts[3], s.counts[4], s.counts[5]);
+  if (s.temp_c) fmt::format_to(std::back_inserter(out), "{}", *s.temp_c);
+  out += '\n';
+}
+
+std::optional<StreamSample> read_journal_line(const std::string& line) {
+  StreamSample s;
+  std::array<double, 7> v{};
+  const char* p = line.data();
+  const char* end = line.data() + line.size();
+  for (std::size_t k = 0; k < 7; ++k) {
+    const auto [next, ec] = std::from_chars(p, end, v[k]);
+    if (ec != std::errc() || next == end || *next != ',') return std::nullopt;
+    p = next + 1;
+  }
+  s.node_s = v[0];
+  for (std::size_t k = 0; k < 6; ++k) s.counts[k] = v[k + 1];
+  if (p != end) {
+    double t = 0;
+    const auto [next, ec] = std::from_chars(p, end, t);
+    if (ec != std::errc() || next != end) return std::nullopt;
+    s.temp_c = t;
+  }
+  return s;
+}
+
+// The journal of one node read back a line at a time: constant memory.
 Expected<void> journal_to_csv(const fs::path& journal, const devices::nodes::NodeCapture& c, double t0,
                               const fs::path& csv, std::size_t& rows) {
   std::ifstream in(journal, std::ios::binary);
   if (!in) return fail(ErrorKind::io, fmt::format("cannot read {}", journal.string()));
   auto out = core::AtomicFileWriter::open(csv);
   if (!out) return tl::unexpected(out.error());
-  if (auto w = out->write(calib::recording_csv_header(true, true)); !w) return w;
-  devices::nodes::StreamParser parser;
-  std::vector<std::uint8_t> buf(std::size_t{1} << 16);
-  std::string text;
+  if (auto w = out->write(calib::recording_csv_header(true, c.has_temperature)); !w) return w;
+  std::string line, text;
   rows = 0;
-  while (in) {
-    in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-    const auto n = static_cast<std::size_t>(in.gcount());
-    if (n == 0) break;
-    text.clear();
-    for (const Sample& s : parser.push(std::span<const std::uint8_t>(buf.data(), n))) {
-      calib::append_recording_csv_row(text, "", recording_row(s, c.host_time(s.node_ticks) - t0), true, true);
-      ++rows;
+  std::size_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const auto s = read_journal_line(line);
+    if (!s) return fail(ErrorKind::io, fmt::format("{}:{}: not a journal line", journal.string(), number));
+    calib::append_recording_csv_row(text, "", recording_row(*s, c.host_time(*s) - t0), true, c.has_temperature);
+    ++rows;
+    if (text.size() > (std::size_t{1} << 16)) {
+      if (auto w = out->write(text); !w) return w;
+      text.clear();
     }
-    if (auto w = out->write(text); !w) return w;
   }
+  if (auto w = out->write(text); !w) return w;
   return out->commit();
+}
+
+// The first journal line's sample, if any.
+std::optional<StreamSample> first_sample(const fs::path& journal) {
+  std::ifstream in(journal, std::ios::binary);
+  std::string line;
+  if (!std::getline(in, line)) return std::nullopt;
+  return read_journal_line(line);
 }
 
 }  // namespace
 
-Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeLink*>& links,
+Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeStream*>& links,
                                                      const StreamOptions& o, std::shared_ptr<core::BenchClock> clock) {
   if (auto bad = o.validate()) return fail(ErrorKind::invalid_input, *bad);
   if (links.empty()) return fail(ErrorKind::invalid_input, "no nodes to stream from");
@@ -65,6 +106,7 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
     if (auto ok = core::check_file_name(id->serial, fmt::format("{}: the serial", links[i]->describe())); !ok)
       return tl::unexpected(ok.error());
     nodes[i].serial = id->serial;
+    nodes[i].describe = links[i]->describe();
     nodes[i].csv = o.out / (id->serial + ".csv");
     nodes[i].journal = o.out / ("." + id->serial + ".journal");
     journals[i].open(nodes[i].journal, std::ios::binary | std::ios::trunc);
@@ -76,13 +118,15 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
   co.keep_samples = false;
   co.stop = o.stop;
   if (auto bad = co.validate()) return fail(ErrorKind::invalid_input, *bad);
-  // Raw frames as they arrive, flushed every 100: a crash loses nothing the OS was given.
+  // Samples as they arrive, flushed every 100: a crash loses nothing the OS was given.
   std::vector<std::size_t> since_flush(links.size(), 0);
+  std::string line;
   auto caps = devices::nodes::capture(
       links, co,
-      [&](std::size_t i, const Sample& s) {
-        const auto f = devices::nodes::encode_frame(s);
-        journals[i].write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));
+      [&](std::size_t i, const StreamSample& s) {
+        line.clear();
+        append_journal_line(line, s);
+        journals[i].write(line.data(), static_cast<std::streamsize>(line.size()));
         if (++since_flush[i] >= 100) {
           journals[i].flush();
           since_flush[i] = 0;
@@ -92,25 +136,19 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
   for (auto& j : journals) j.close();
   // Times count from the first node's first sample: the earliest stream start.
   double t0 = INFINITY;
-  for (const auto& c : caps)
-    if (!c.error && c.received) {
-      std::ifstream in(o.out / ("." + c.identity.serial + ".journal"), std::ios::binary);
-      std::vector<std::uint8_t> head(4096);
-      in.read(reinterpret_cast<char*>(head.data()), static_cast<std::streamsize>(head.size()));
-      head.resize(static_cast<std::size_t>(in.gcount()));
-      devices::nodes::StreamParser p;
-      const auto first = p.push(head);
-      if (!first.empty()) t0 = std::min(t0, c.host_time(first.front().node_ticks));
-    }
+  for (std::size_t i = 0; i < caps.size(); ++i)
+    if (!caps[i].error && caps[i].received)
+      if (const auto first = first_sample(nodes[i].journal)) t0 = std::min(t0, caps[i].host_time(*first));
   if (!std::isfinite(t0)) t0 = 0;
   for (std::size_t i = 0; i < caps.size(); ++i) {
     auto& n = nodes[i];
     const auto& c = caps[i];
     n.stats = c.stats;
-    n.stale_dropped = c.stale_dropped;
+    n.timing = c.timing;
     n.clock = c.clock;
     n.stopped_early = c.stopped_early;
     n.samples = c.received;
+    n.wanted = c.wanted;
     if (c.error) {
       n.error = c.error;
       continue;

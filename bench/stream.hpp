@@ -2,11 +2,13 @@
 // `calbench stream`: every node recorded into DIR/<serial>.csv, in constant
 // memory however long it runs.
 //
-// Frames go to DIR/.<serial>.journal as they arrive (nothing received is lost
-// if the process dies); at the end each journal is read back in pieces, given
-// host times from the node's fitted clock and written as the recording CSV
-// (atomically), and the journal is removed. Ctrl-C ends the stream early and
-// still writes what arrived.
+// USB and serial nodes alike (devices/nodes/node_stream.hpp), each at its own
+// rate for the same time. Samples go to DIR/.<serial>.journal as they arrive
+// (a line each: the node's time and the counts; nothing received is lost if
+// the process dies); at the end each journal is read back a line at a time,
+// given host times from the node's clock relation and written as the recording
+// CSV (atomically), and the journal is removed. Ctrl-C ends the stream early
+// and still writes what arrived.
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -29,11 +31,11 @@ struct StreamOptions {
 };
 
 struct StreamedNode {
-  std::string serial;
+  std::string serial, describe;
   std::filesystem::path csv, journal;
-  std::size_t samples = 0;
-  devices::nodes::StreamStats stats;
-  std::uint64_t stale_dropped = 0;
+  std::size_t samples = 0, wanted = 0;
+  devices::nodes::StreamHealth stats;
+  devices::nodes::StreamTiming timing;
   devices::nodes::ClockFit clock;
   bool stopped_early = false;
   std::optional<Error> error;  // this node failed; its journal is kept
@@ -41,7 +43,7 @@ struct StreamedNode {
 
 // The nodes' serials must be usable as file names (they are checked where
 // they enter); the folder is created.
-Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeLink*>& links,
+Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::nodes::NodeStream*>& nodes,
                                                      const StreamOptions& options,
                                                      std::shared_ptr<core::BenchClock> clock);
 

@@ -57,7 +57,7 @@ struct ObservedSegment {
 struct Verdict {
   std::string step, measurement;
   std::optional<double> value, min, max;  // value empty: not measured
-  std::string verdict;                    // PASS, FAIL, NOT MEASURED
+  std::string verdict;                    // PASS, FAIL, NOT MEASURED, NOT APPLICABLE (the node has no such sensor)
 };
 
 struct Comparison {

@@ -23,7 +23,8 @@ NodeDecision decide_node(const Comparison& c, bool has_node_calibration) {
     if (v.verdict == "FAIL") return {NodeAction::reject, "out of limits: " + limit_text(v)};
   if (!has_node_calibration) return {NodeAction::recalibrate, "no sensor could be calibrated from this data"};
   for (const auto& v : verdicts)
-    if (v.verdict != "PASS") return {NodeAction::recalibrate, "not measured: " + limit_text(v)};
+    if (v.verdict != "PASS" && v.verdict != "NOT APPLICABLE")
+      return {NodeAction::recalibrate, "not measured: " + limit_text(v)};
   // Only the recommended fits matter: the datasheet "fit" of a good node is far off by nature.
   for (const auto sensor : {Sensor::accel, Sensor::gyro}) {
     const bool accel = sensor == Sensor::accel;

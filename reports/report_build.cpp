@@ -13,6 +13,14 @@ namespace calbench::reports {
 using nlohmann::json;
 
 namespace {
+
+// How a node's samples got host times, as a technician reads it.
+std::string timing_words(const std::string& source) {
+  if (source == "round-trip") return "host times by clock round trips (offset and drift)";
+  if (source == "device-stamps") return "the node's own stamps on the host clock (one-way translation)";
+  if (source == "arrival") return "host times on arrival, less the line's carry (the node sends no time)";
+  return source;
+}
 // As `calbench compare` prints it: the value when something was scored, else "-".
 Cell scored(std::size_t count, double v, int precision) {
   if (count == 0 || std::isnan(v)) return text("-");
@@ -292,7 +300,7 @@ void verdicts_part(const NodeReport& n, NodeSection& sec) {
   auto opt = [](const std::optional<double>& v) { return v ? general(*v) : text("-"); };
   for (const auto& v : *n.comparison.verdicts)
     t.rows.push_back({text(v.step), text(v.measurement), opt(v.value), opt(v.min), opt(v.max),
-                      text(v.verdict, v.verdict != "PASS")});
+                      text(v.verdict, v.verdict != "PASS" && v.verdict != "NOT APPLICABLE")});
   if (!t.rows.empty()) sec.tables.push_back(std::move(t));
 }
 
@@ -411,6 +419,9 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
     sec.summary.push_back("to do: " + n.to_do());
+    if (n.timing_error_s)
+      sec.summary.push_back(
+          fmt::format("timing: {}, estimated error ±{:.3f} ms", timing_words(n.time_source), *n.timing_error_s * 1e3));
     // Fits beyond a sane residual (calib/node_fit.hpp), said where the technician looks.
     for (const auto& w : n.comparison.warnings) sec.summary.push_back("warning: " + w);
     accel_part(n, sec);

@@ -26,6 +26,11 @@ struct NodeReport {
   std::string node_calibration_file;                           // its file name
   std::optional<calib::Datasheet> accel_datasheet, gyro_datasheet;
   std::string comparison_file;
+  // How a session's capture timed the node's samples (devices/nodes/node_stream.hpp: round-trip,
+  // device-stamps, arrival) and the largest estimated error of those times; none for a fit folder
+  // and sessions from before serial nodes.
+  std::string time_source;
+  std::optional<double> timing_error_s;
 
   // The recommended method of "accel" or "gyro" ("" when none), and its
   // calibration of that sensor when the folder holds it.

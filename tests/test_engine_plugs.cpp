@@ -96,14 +96,15 @@ class FakeBench : public Bench {
       };
       nodes_.push_back(std::make_shared<devices::sim::SimNode>(o, [c] { return c->now_s(); }));
       links_.push_back(nodes_.back()->link());
+      streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*links_.back()));
     }
   }
   std::shared_ptr<core::BenchClock> clock() override { return clock_; }
   Inclinometer& inclinometer() override { return inclinometer_; }
   Turntable& turntable() override { return turntable_; }
-  std::vector<devices::nodes::NodeLink*> links() override {
-    std::vector<devices::nodes::NodeLink*> out;
-    for (auto& l : links_) out.push_back(l.get());
+  std::vector<devices::nodes::NodeStream*> streams() override {
+    std::vector<devices::nodes::NodeStream*> out;
+    for (auto& l : streams_) out.push_back(l.get());
     return out;
   }
   int rate_hz() const override { return 200; }
@@ -123,6 +124,7 @@ class FakeBench : public Bench {
   FakeTurntable turntable_;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes_;
   std::vector<std::unique_ptr<devices::nodes::NodeLink>> links_;
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> streams_;
 };
 
 constexpr const char* kProcedure =

@@ -617,10 +617,12 @@ TEST(StreamMemory, SixteenNodesForFiveSimulatedMinutesRunInConstantMemory) {
   auto clock = std::make_shared<core::VirtualClock>();
   auto nodes = devices::sim::make_sim_nodes(16, 5, [clock] { return clock->now_s(); });
   std::vector<std::unique_ptr<devices::nodes::NodeLink>> owned;
-  std::vector<devices::nodes::NodeLink*> links;
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> streams;
+  std::vector<devices::nodes::NodeStream*> links;
   for (auto& n : nodes) {
     owned.push_back(n->link());
-    links.push_back(owned.back().get());
+    streams.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*owned.back()));
+    links.push_back(streams.back().get());
   }
   bench::StreamOptions o;
   o.rate_hz = 1000;

@@ -204,8 +204,8 @@ TEST(SimNodes, SynchronisedTimesMatchTheTruth) {
     const auto& clock = nodes[i]->options().clock;
     double worst = 0;
     for (std::size_t k = 0; k < caps[i].samples.size(); ++k) {
-      const double truth = clock.host_time(caps[i].samples[k].node_ticks * 1e-6 +
-                                           std::floor(clock.node_time(0) / 4294.967296) * 4294.967296);
+      const double truth =
+          clock.host_time(caps[i].samples[k].node_s + std::floor(clock.node_time(0) / 4294.967296) * 4294.967296);
       worst = std::max(worst, std::abs(caps[i].host_s[k] - truth));
     }
     EXPECT_LT(worst, 1e-3) << caps[i].identity.serial;
@@ -235,7 +235,7 @@ TEST(SimNodes, CaptureOnTheVirtualClock) {
     EXPECT_EQ(caps[i].stats.gaps, 0u);
     const auto& c = nodes[i]->options().clock;
     const double truth =
-        c.host_time(caps[i].samples.back().node_ticks * 1e-6 + std::floor(c.node_time(0) / 4294.967296) * 4294.967296);
+        c.host_time(caps[i].samples.back().node_s + std::floor(c.node_time(0) / 4294.967296) * 4294.967296);
     EXPECT_NEAR(caps[i].host_s.back(), truth, 1e-3);
   }
 }
@@ -249,7 +249,7 @@ TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
   std::size_t seen = 0;
   auto caps = capture(
       s.links, o,
-      [&](std::size_t i, const Sample&) {
+      [&](std::size_t i, const StreamSample&) {
         if (i == 1 && ++seen == 200) nodes[1]->unplug();
       },
       core::real_clock());

@@ -177,7 +177,7 @@ TEST_F(RealBench, ShortProcedureEndToEndInRealTime) {
   {
     auto b = bench::RealBench::open(*file, {}, op, core::real_clock());
     ASSERT_TRUE(b) << b.error().message;
-    ASSERT_EQ((*b)->links().size(), 2u);
+    ASSERT_EQ((*b)->streams().size(), 2u);
     EXPECT_EQ((*b)->simulation(), nullptr);
     auto session = bench::Session::create(tmp.path() / "s", manifest_of(**b));
     ASSERT_TRUE(session);

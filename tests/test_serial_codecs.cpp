@@ -864,17 +864,14 @@ TEST(BenchSerialNodes, NodesAndCheckReadThemAndTheFilesMistakesAreNamed) {
   EXPECT_NE(c.out.find("csv-imu (text-lines) on " + text_node->port() + ": "), std::string::npos) << c.out;
   EXPECT_NE(c.out.find("mavlink-raw-imu (mavlink2) on " + mav_node->port() + ": "), std::string::npos) << c.out;
   EXPECT_EQ(c.out.find("no sensor nodes with USB id"), std::string::npos) << c.out;
-  // ... and no green that run would take back.
-  EXPECT_NE(c.out.find("can be listed (`calbench nodes --bench"), std::string::npos) << c.out;
-  EXPECT_EQ(c.out.find("can run"), std::string::npos) << c.out;
-  // run: not yet, and says what can be done.
+  // ... and no word that a run would not take them: it does (tests/test_serial_run.cpp).
+  EXPECT_EQ(c.out.find("can be listed"), std::string::npos) << c.out;
+  // run: the instruments are not there, and that is what it says, not the nodes.
   auto run = test::run_calbench(fmt::format("run full-short --bench '{}' --yes --store none --out '{}'", file.string(),
                                             (tmp.path() / "s").string()));
   EXPECT_EQ(run.exit_code, 1);
-  EXPECT_NE(run.err.find("the serial nodes (LAB0007 on " + text_node->port() +
-                         " and 1 more) can be listed (`calbench nodes --bench"),
-            std::string::npos)
-      << run.err;
+  EXPECT_NE(run.err.find("inclinometer"), std::string::npos) << run.err;
+  EXPECT_EQ(run.err.find("serial nodes"), std::string::npos) << run.err;
   // An unplugged node: its port is gone, and said so; the other reads on.
   mav_node->unplug();
   auto gone = test::run_calbench(fmt::format("nodes --bench '{}' --json --seconds 0.5", file.string()));

@@ -85,7 +85,7 @@ TEST_F(Usb, StreamsWithTransfersInFlightAndSynchronises) {
     ASSERT_FALSE(caps[i].error) << caps[i].error->message;
     EXPECT_EQ(caps[i].samples.size(), 800u);
     EXPECT_EQ(caps[i].stats.gaps, 0u);
-    EXPECT_EQ(caps[i].stats.crc_errors, 0u);
+    EXPECT_EQ(caps[i].stats.bad_checksums, 0u);
     EXPECT_LT(caps[i].clock.uncertainty_s, 5e-3);
   }
 }
@@ -139,7 +139,7 @@ TEST_F(Usb, UnpluggedNodeFailsAloneWhileTheOthersGoOn) {
   std::size_t seen = 0;
   auto caps = nodes::capture(
       links, o,
-      [&](std::size_t i, const nodes::Sample&) {
+      [&](std::size_t i, const nodes::StreamSample&) {
         if (i == victim && ++seen == 200) b.bus.unplug(1);  // SIM0002 is the second emulated node
       },
       core::real_clock());

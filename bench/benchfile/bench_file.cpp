@@ -125,7 +125,8 @@ void parse_serial_nodes(const core::YamlFields& c, const YAML::Node& list, Bench
 }
 
 void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
-  c.only(n, {"vid_pid", "serials", "simulated", "serial"}, "nodes");
+  c.only(n, {"vid_pid", "serials", "simulated", "as", "serial"}, "nodes");
+  if (n["as"] && !n["simulated"]) c.fail(n["as"], "nodes.as says what the simulated nodes are: give nodes.simulated");
   if (n["serial"]) {
     if (n["simulated"])
       c.fail(n["simulated"], "nodes.simulated rehearses with simulated USB nodes only: it takes no serial nodes");
@@ -133,6 +134,11 @@ void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
   }
   if (n["simulated"]) {
     b.simulated_nodes = static_cast<int>(c.whole(n["simulated"], "nodes.simulated", 1, kMaxSimulatedNodes));
+    if (n["as"]) {
+      b.simulated_as = c.text(n["as"], "nodes.as");
+      if (auto mix = parse_simulated_mix(b.simulated_as, b.simulated_nodes); !mix)
+        c.fail(n["as"], "nodes.as: " + mix.error().message);
+    }
     if (n["serials"] || n["vid_pid"])
       c.fail(n["simulated"],
              "nodes.simulated rehearses with simulated nodes (SIM0001, …): it takes no serials or vid_pid");

@@ -51,6 +51,7 @@ struct BenchFile {
   std::uint16_t vid = 0x1209, pid = 0x0001;
   std::vector<std::string> serials;  // empty: every node found
   int simulated_nodes = 0;           // `nodes: {simulated: N}`: rehearse with N simulated nodes (engine/rehearsal.hpp)
+  std::string simulated_as;          // `as:` what they are (bench/simulated_nodes.hpp: mavlink2, usb:2,text-lines:2)
   std::vector<SerialNodeConfig> serial_nodes;                     // `nodes: {serial: [...]}`
   Eigen::Matrix3d node_to_fixture = Eigen::Matrix3d::Identity();  // bracket: fixture = R · node
   // `operator_placement_s:` the operator's time to clamp the bracket into one

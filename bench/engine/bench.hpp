@@ -28,6 +28,7 @@
 #include "devices/instruments/inclinometer.hpp"
 #include "devices/instruments/turntable.hpp"
 #include "devices/nodes/link.hpp"
+#include "devices/nodes/node_stream.hpp"
 
 namespace calbench::bench {
 
@@ -156,7 +157,8 @@ class Bench {
   virtual Inclinometer& inclinometer() = 0;
   virtual Turntable& turntable() = 0;
   virtual Chamber* chamber() { return nullptr; }  // none: the bench has no chamber
-  virtual std::vector<devices::nodes::NodeLink*> links() = 0;
+  // The nodes in the bracket, USB and serial alike (devices/nodes/node_stream.hpp).
+  virtual std::vector<devices::nodes::NodeStream*> streams() = 0;
   virtual int rate_hz() const = 0;
   virtual Eigen::Matrix3d node_to_fixture() const { return Eigen::Matrix3d::Identity(); }
 

@@ -75,8 +75,10 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
                                const EventSink& events, const StopFlag& stop) {
   const CaptureSpec& spec = job.spec;
   Captured out;
-  const auto links = b.links();
+  const auto links = b.streams();
   std::vector<calib::Recording> recs(links.size());
+  std::vector<bool> has_temp(links.size(), true);
+  std::map<std::string, devices::nodes::StreamTiming> timing;  // per serial, of the last chunk
   std::vector<devices::nodes::Identity> ids(links.size());
   std::vector<double> first_t(links.size(), INFINITY), last_t(links.size(), -INFINITY);
   double captured = 0;
@@ -90,16 +92,35 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
   // Each node's stream, for the `streams` event (serials in the bracket's order, as the manifest lists them).
   struct Stream {
     std::size_t frames = 0, lost = 0, in_window = 0;
-    std::uint16_t last_seq = 0;
-    // An adaptive capture starts the stream again for every chunk, and its
-    // sequence from 0: the first frame of a chunk follows no frame of it.
-    bool chunk_started = false;
   };
   std::vector<Stream> streams(links.size());
   std::vector<std::string> serials(links.size());
   for (std::size_t i = 0; i < links.size(); ++i)
     serials[i] = i < s.serials().size() ? s.serials()[i] : fmt::format("node {}", i + 1);
   double streams_since = clock->now_s(), next_streams = streams_since + kStreamsEveryS;
+  // The `streams` event: each node's rate since the last, its frames and losses, and (once a
+  // capture has ended) its timing.
+  auto emit_streams = [&] {
+    const double now = clock->now_s(), window = now - streams_since;
+    NodeStreams e{segment, {}, now};
+    for (std::size_t i = 0; i < streams.size(); ++i) {
+      NodeStreams::Node n{serials[i],
+                          window > 0 ? static_cast<double>(streams[i].in_window) / window : 0,
+                          streams[i].frames,
+                          streams[i].lost,
+                          "",
+                          std::nullopt};
+      if (const auto t = timing.find(serials[i]); t != timing.end()) {
+        n.time_source = devices::nodes::to_string(t->second.source);
+        n.timing_error_s = t->second.error_s;
+      }
+      e.nodes.push_back(n);
+      streams[i].in_window = 0;
+    }
+    streams_since = now;
+    next_streams = now + kStreamsEveryS;
+    events(e);
+  };
   double next_report = clock->now_s() + 1;
   double next_poll = clock->now_s() + table_poll_s();
   while (true) {
@@ -112,40 +133,29 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
     // Live readings: about once a second, the first node's raw channels;
     // every 0.4 s, each node's stream.
     std::size_t in_chunk = 0;
-    auto sink = [&](std::size_t node, const devices::nodes::Sample& smp) {
+    auto sink = [&](std::size_t node, const devices::nodes::StreamSample& smp) {
       if (node == 0) ++in_chunk;
       auto& st = streams[node];
-      if (st.chunk_started) st.lost += static_cast<std::uint16_t>(smp.seq - st.last_seq - 1);
-      st.chunk_started = true;
-      st.last_seq = smp.seq;
+      st.lost += smp.missing_before;
       ++st.frames;
       ++st.in_window;
-      if (events && node == 0 && clock->now_s() >= next_streams) {
-        const double now = clock->now_s(), window = now - streams_since;
-        NodeStreams e{segment, {}, now};
-        for (std::size_t i = 0; i < streams.size(); ++i) {
-          e.nodes.push_back({serials[i], window > 0 ? static_cast<double>(streams[i].in_window) / window : 0,
-                             streams[i].frames, streams[i].lost});
-          streams[i].in_window = 0;
-        }
-        streams_since = now;
-        next_streams = now + kStreamsEveryS;
-        events(e);
-      }
+      if (events && node == 0 && clock->now_s() >= next_streams) emit_streams();
       if (job.every_poll && node == 0 && clock->now_s() >= next_poll) {
         next_poll = clock->now_s() + table_poll_s();
         job.every_poll();
       }
       if (!events || node != 0 || clock->now_s() < next_report) return;
       next_report = clock->now_s() + 1;
-      events(
-          CaptureReading{segment, captured + static_cast<double>(in_chunk) / b.rate_hz(), 0, smp.raw, clock->now_s()});
+      const double node0_rate = links[0]->rate_hz(b.rate_hz());
+      events(CaptureReading{segment, captured + static_cast<double>(in_chunk) / node0_rate, 0, smp.counts,
+                            clock->now_s()});
     };
-    for (auto& st : streams) st.chunk_started = false;
     auto caps = devices::nodes::capture(links, o, sink, clock);
     for (std::size_t i = 0; i < caps.size(); ++i) {
       if (caps[i].error) return tl::unexpected(*caps[i].error);
       ids[i] = caps[i].identity;
+      has_temp[i] = caps[i].has_temperature;
+      timing[ids[i].serial] = caps[i].timing;
       for (std::size_t k = 0; k < caps[i].samples.size(); ++k) {
         const auto row = recording_row(caps[i].samples[k], caps[i].host_s[k]);
         first_t[i] = std::min(first_t[i], row.t);
@@ -153,14 +163,19 @@ Expected<Captured> capture_all(Bench& b, Session& s, const std::string& segment,
         recs[i].add_row(row, segment);
       }
     }
+    if (events) emit_streams();
     captured += chunk;
     if (!spec.target_sem_counts || captured >= spec.max_seconds - 1e-9) break;
     if (precise_enough(recs, *spec.target_sem_counts, job.informs)) break;
   }
   for (std::size_t i = 0; i < recs.size(); ++i) {
-    recs[i].has_gyro = recs[i].has_temp = true;
+    recs[i].has_gyro = true;
+    recs[i].has_temp = has_temp[i];
     out.counts.push_back(recs[i].rows.size());
     out.stats[ids[i].serial] = capture_stats(recs[i]);
+    if (const auto t = timing.find(ids[i].serial); t != timing.end())
+      out.stats[ids[i].serial].timing =
+          CaptureTiming{devices::nodes::to_string(t->second.source), t->second.error_s, t->second.drift_ppm};
     out.stillness.emplace_back(ids[i].serial, stillness(recs[i], to_datasheet(ids[i].accel)));
     if (auto w = s.write_capture(segment, ids[i].serial, std::move(recs[i])); !w) return tl::unexpected(w.error());
     out.duration_s += (last_t[i] - first_t[i]) / static_cast<double>(recs.size());
@@ -239,8 +254,9 @@ std::map<std::string, std::vector<calib::Verdict>> check_now(const Procedure& p,
     auto& checks = out[serial];
     for (const auto& lim : p.steps[index].limits)
       if (is_capture_measurement(lim.measurement))
-        checks.push_back(
-            verdict(p.steps[index].name, lim, measure(lim.measurement, segments, serial, records, nullptr, nullptr)));
+        checks.push_back(verdict(p.steps[index].name, lim,
+                                 measure(lim.measurement, segments, serial, records, nullptr, nullptr),
+                                 node_cannot_measure(lim.measurement, segments, serial, records)));
   }
   return out;
 }
@@ -708,7 +724,7 @@ Expected<void> run_steps_unguarded(const Procedure& p, Bench& b, Session& s, con
         break;
       }
   std::vector<std::string> serials;
-  for (auto* l : b.links()) {
+  for (auto* l : b.streams()) {
     auto id = l->identity();
     if (!id) return tl::unexpected(id.error());
     serials.push_back(id->serial);

@@ -102,7 +102,8 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
       for (const auto& lim : p.steps[k].limits)
         verdicts.push_back(verdict(p.steps[k].name, lim,
                                    measure(lim.measurement, segments_checked(p, k), node.serial, records,
-                                           scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro))));
+                                           scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro)),
+                                   node_cannot_measure(lim.measurement, segments_checked(p, k), node.serial, records)));
     const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
     auto written = write_fit_outputs(
         fit, *obs, out,
@@ -119,6 +120,12 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
     outcome.action = written->decision.action;
     outcome.why = written->decision.why;
     held_out_quality(scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro), outcome);
+    for (const auto& [step, r] : records)  // the worst capture's timing
+      if (const auto st = r.stats.find(node.serial); st != r.stats.end() && st->second.timing)
+        if (!outcome.timing_error_s || st->second.timing->error_s > *outcome.timing_error_s) {
+          outcome.timing_error_s = st->second.timing->error_s;
+          outcome.time_source = st->second.timing->source;
+        }
     summary.nodes.push_back(outcome);
     if (events) events(outcome);
   }

@@ -106,7 +106,23 @@ std::optional<double> measure(const std::string& m, const std::vector<std::strin
   return worst;
 }
 
-calib::Verdict verdict(const std::string& step, const Limit& l, std::optional<double> value) {
+bool node_cannot_measure(const std::string& m, const std::vector<std::string>& segments, const std::string& serial,
+                         const StepRecords& records) {
+  if (m != "temperature_c") return false;
+  bool captured = false;
+  for (const auto& seg : segments) {
+    const auto it = records.find(seg);
+    if (it == records.end()) continue;
+    const auto st = it->second.stats.find(serial);
+    if (st == it->second.stats.end()) continue;
+    if (st->second.temperature_c) return false;
+    captured = true;
+  }
+  return captured;
+}
+
+calib::Verdict verdict(const std::string& step, const Limit& l, std::optional<double> value, bool not_applicable) {
+  if (not_applicable && !value) return {step, l.measurement, std::nullopt, l.min, l.max, "NOT APPLICABLE"};
   const bool pass = value && (!l.min || *value >= *l.min) && (!l.max || *value <= *l.max);
   return {step, l.measurement, value, l.min, l.max, !value ? "NOT MEASURED" : pass ? "PASS" : "FAIL"};
 }

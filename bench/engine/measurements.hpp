@@ -57,8 +57,16 @@ struct Stillness {
 };
 Stillness stillness(const calib::Recording& capture, const calib::Datasheet& accel);
 
-// PASS, FAIL or NOT MEASURED of one limit.
-calib::Verdict verdict(const std::string& step, const Limit& limit, std::optional<double> value);
+// Whether a node cannot measure it at all: a temperature limit for a node whose stream carries
+// no temperature (a serial node's text without the column, MAVLink's SCALED_IMU without one) —
+// every segment it captured has no temperature. Said NOT APPLICABLE, not NOT MEASURED: calibrating
+// again would not measure it either.
+bool node_cannot_measure(const std::string& measurement, const std::vector<std::string>& segments,
+                         const std::string& serial, const StepRecords& step_records);
+
+// PASS, FAIL, NOT MEASURED or (not_applicable) NOT APPLICABLE of one limit.
+calib::Verdict verdict(const std::string& step, const Limit& limit, std::optional<double> value,
+                       bool not_applicable = false);
 
 // The segments a step's limits apply to (see above).
 std::vector<std::string> segments_checked(const Procedure& procedure, std::size_t step_index);

@@ -5,8 +5,9 @@
 #include <algorithm>
 
 #include "bench/engine/operator.hpp"
-#include "bench/serial_nodes.hpp"
 #include "bench/simulated_nodes.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
+#include "devices/nodes/serial/serial_port.hpp"
 
 namespace calbench::bench {
 
@@ -22,6 +23,13 @@ std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port) {
   std::string name;
   for (const char c : key) name += std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' ? c : '_';
   return core::lock_dir() / fmt::format("calbench-port-{}.lock", name);
+}
+
+Expected<core::ProcessLock> lock_serial_port(const std::string& device) {
+  devices::modbus::PortSpec spec;
+  spec.kind = devices::modbus::PortSpec::Kind::rtu;
+  spec.device = device;
+  return core::ProcessLock::acquire(port_lock_path(spec), fmt::format("port {}", device));
 }
 
 std::optional<std::string> RealBenchOptions::validate() const {
@@ -47,8 +55,6 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   const auto named = [&](const char* what, const Error& e) {
     return tl::unexpected(Error{e.kind, fmt::format("{}: {}: {}", file.file, what, e.message)});
   };
-  // Serial nodes are read by `nodes --bench` and `check`; the capture takes them with the rest of issue 28.
-  if (auto why = serial_nodes_not_runnable(file)) return fail(ErrorKind::invalid_input, *why);
   // One calbench per port; instruments sharing one RS-485 bus share its lock.
   std::vector<std::filesystem::path> locked;
   std::vector<std::pair<const InstrumentConfig*, const char*>> instruments = {{&file.inclinometer, "inclinometer"},
@@ -83,12 +89,33 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   b->inclinometer_plug_ = std::make_unique<ModbusInclinometer>(*b->inclinometer_);
   b->turntable_plug_ = std::make_unique<ModbusTurntable>(*b->turntable_);
   if (const int simulated = options.simulated_nodes ? options.simulated_nodes : file.simulated_nodes) {
-    b->rehearsal_ = std::make_unique<RehearsalNodes>(simulated, options.seed, file.node_to_fixture, b->clock_);
+    auto mix = parse_simulated_mix(options.simulated_nodes ? options.simulated_as : file.simulated_as, simulated);
+    if (!mix) return tl::unexpected(mix.error());
+    auto rehearsal = RehearsalNodes::create(*mix, options.seed, file.node_to_fixture, b->clock_);
+    if (!rehearsal) return tl::unexpected(rehearsal.error());
+    b->rehearsal_ = std::move(*rehearsal);
     b->inclinometer_plug_ = b->rehearsal_->watch(std::move(b->inclinometer_plug_));
     b->turntable_plug_ = b->rehearsal_->watch(std::move(b->turntable_plug_));
     if (b->chamber_plug_) b->chamber_plug_ = b->rehearsal_->watch(std::move(b->chamber_plug_));
-    b->rehearsal_links_ = b->rehearsal_->links();
+    b->streams_ = b->rehearsal_->streams();
     return b;
+  }
+  // Serial nodes: each port locked as an instrument's is, opened with its profile's line settings.
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> serial_streams;
+  for (const auto& n : file.serial_nodes) {
+    auto lock = lock_serial_port(n.port);
+    if (!lock)
+      return tl::unexpected(
+          Error{lock.error().kind, fmt::format("{}: node {}: {}", file.file, n.serial, lock.error().message)});
+    b->port_locks_.push_back(std::move(*lock));
+    auto port = devices::nodes::serial::SerialPort::open(n.port, n.profile.line);
+    if (!port)
+      return tl::unexpected(Error{port.error().kind, fmt::format("{}: node {} (line {}): {}", file.file, n.serial,
+                                                                 n.line, port.error().message)});
+    const auto clock = b->clock_;
+    serial_streams.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(
+        n.profile, devices::nodes::serial::port_source(std::move(*port)), [clock] { return clock->now_s(); },
+        n.serial));
   }
   devices::nodes::UsbOptions u;
   u.vid = file.vid;
@@ -100,7 +127,10 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   std::vector<std::string> found;
   for (auto& l : b->nodes_.links)
     if (auto id = l->identity()) found.push_back(id->serial);
-  if (b->nodes_.links.empty())
+  for (auto& l : b->nodes_.links) b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*l));
+  for (auto& s : serial_streams) b->streams_.push_back(std::move(s));
+  // A bench of serial nodes needs no USB node; one that names USB serials needs each.
+  if (b->nodes_.links.empty() && (file.serial_nodes.empty() || !file.serials.empty()))
     return fail(
         ErrorKind::connection,
         fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected{}; check the cables "
@@ -117,10 +147,9 @@ RealBench::~RealBench() {
   if (turntable_) (void)turntable_->stop();
 }
 
-std::vector<devices::nodes::NodeLink*> RealBench::links() {
-  std::vector<devices::nodes::NodeLink*> out;
-  for (auto& l : nodes_.links) out.push_back(l.get());
-  for (auto& l : rehearsal_links_) out.push_back(l.get());
+std::vector<devices::nodes::NodeStream*> RealBench::streams() {
+  std::vector<devices::nodes::NodeStream*> out;
+  for (auto& s : streams_) out.push_back(s.get());
   return out;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // The real bench of a bench file: real time, the inclinometer and turntable on
-// their ports through their drivers, the nodes on USB, and an operator who
+// their ports through their drivers, the nodes on USB and on serial lines (by
+// their profiles), and an operator who
 // puts the bracket where each step wants it. Nothing here is simulated; the
 // tests serve the same ports with the simulated instruments and emulate the
 // nodes under umockdev, so this code runs unchanged against them.
@@ -20,10 +21,14 @@ namespace calbench::bench {
 // host:port.
 std::filesystem::path port_lock_path(const devices::modbus::PortSpec& port);
 
+// The lock of a serial node's port (the same file as an instrument's on that device).
+Expected<core::ProcessLock> lock_serial_port(const std::string& device);
+
 struct RealBenchOptions {
   int rate_hz = 200;
-  int simulated_nodes = 0;  // rehearsal (rehearsal.hpp): simulated nodes instead of USB ones; beats the file's
-  std::uint64_t seed = 1;   // of the simulated nodes
+  int simulated_nodes = 0;   // rehearsal (rehearsal.hpp): simulated nodes instead of USB ones; beats the file's
+  std::string simulated_as;  // what they are (simulated_nodes.hpp); with simulated_nodes, beats the file's `as:`
+  std::uint64_t seed = 1;    // of the simulated nodes
   std::optional<std::string> validate() const;
 };
 
@@ -44,7 +49,7 @@ class RealBench : public Bench {
   Inclinometer& inclinometer() override { return *inclinometer_plug_; }
   Turntable& turntable() override { return *turntable_plug_; }
   Chamber* chamber() override { return chamber_plug_.get(); }
-  std::vector<devices::nodes::NodeLink*> links() override;
+  std::vector<devices::nodes::NodeStream*> streams() override;
   int rate_hz() const override { return options_.rate_hz; }
   Eigen::Matrix3d node_to_fixture() const override { return file_.node_to_fixture; }
   Expected<void> place(const Placement& where) override;
@@ -66,7 +71,8 @@ class RealBench : public Bench {
   std::unique_ptr<Chamber> chamber_plug_;
   devices::nodes::UsbNodes nodes_;
   std::unique_ptr<RehearsalNodes> rehearsal_;  // simulated nodes, when rehearsing
-  std::vector<std::unique_ptr<devices::nodes::NodeLink>> rehearsal_links_;
+  // The USB links as streams, then the bench file's serial nodes on their ports (each port locked).
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> streams_;
   Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // the node axis up on the turntable, once asked
 };
 

@@ -1,5 +1,10 @@
 #include "bench/engine/rehearsal.hpp"
 
+#include <algorithm>
+
+#include "bench/profiles.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
+
 namespace calbench::bench {
 
 class RehearsalNodes::WatchedInclinometer : public Inclinometer {
@@ -60,28 +65,51 @@ class RehearsalNodes::WatchedChamber : public Chamber {
   RehearsalNodes& world_;
 };
 
-RehearsalNodes::RehearsalNodes(int count, std::uint64_t seed, const Eigen::Matrix3d& node_to_fixture,
-                               std::shared_ptr<core::BenchClock> clock)
-    : node_to_fixture_(node_to_fixture) {
-  const devices::sim::HostClock host = [clock] { return clock->now_s(); };
-  for (auto& n : devices::sim::make_sim_nodes(count, seed, host)) {
+Expected<std::unique_ptr<RehearsalNodes>> RehearsalNodes::create(const SimulatedNodeMix& mix, std::uint64_t seed,
+                                                                 const Eigen::Matrix3d& node_to_fixture,
+                                                                 std::shared_ptr<core::BenchClock> clock) {
+  auto r = std::unique_ptr<RehearsalNodes>(new RehearsalNodes(node_to_fixture));
+  auto* self = r.get();
+  r->host_ = [clock] { return clock->now_s(); };
+  const auto world = [self](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+    std::lock_guard lock(self->m_);
+    g = self->gravity_;
+    w = self->spin_axis_ * self->rate_dps_;
+  };
+  const auto temperature = [self](double) {
+    std::lock_guard lock(self->m_);
+    return self->temp_c_;
+  };
+  const int usb = static_cast<int>(std::count(mix.begin(), mix.end(), std::string()));
+  for (auto& n : devices::sim::make_sim_nodes(usb, seed, r->host_)) {
     auto opt = n->options();
-    opt.world = [this](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
-      std::lock_guard lock(m_);
-      g = gravity_;
-      w = spin_axis_ * rate_dps_;
-    };
-    opt.temperature = [this](double) {
-      std::lock_guard lock(m_);
-      return temp_c_;
-    };
-    nodes_.push_back(std::make_shared<devices::sim::SimNode>(opt, host));
+    opt.world = world;
+    opt.temperature = temperature;
+    r->nodes_.push_back(std::make_shared<devices::sim::SimNode>(opt, r->host_));
   }
+  int index = usb;
+  for (const auto& name : mix) {
+    if (name.empty()) continue;
+    auto profile = load_node_profile(name);
+    if (!profile) return tl::unexpected(profile.error());
+    auto so = devices::sim::bench_serial_node(*profile, index++, seed);
+    so.world = world;
+    so.temperature = temperature;
+    r->serial_nodes_.push_back(std::make_unique<devices::sim::SimSerialNode>(so, r->host_));
+    r->serial_nodes_.back()->start();
+  }
+  return r;
 }
 
-std::vector<std::unique_ptr<devices::nodes::NodeLink>> RehearsalNodes::links() {
-  std::vector<std::unique_ptr<devices::nodes::NodeLink>> out;
-  for (auto& n : nodes_) out.push_back(n->link());
+std::vector<std::unique_ptr<devices::nodes::NodeStream>> RehearsalNodes::streams() {
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> out;
+  for (auto& n : nodes_) {
+    links_.push_back(n->link());
+    out.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*links_.back()));
+  }
+  for (auto& n : serial_nodes_)
+    out.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(n->options().profile, n->source(), host_,
+                                                                             n->options().truth.serial));
   return out;
 }
 

@@ -16,16 +16,22 @@
 #include <vector>
 
 #include "bench/engine/bench.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "devices/sim/sim_node.hpp"
+#include "devices/sim/sim_serial_node.hpp"
 
 namespace calbench::bench {
 
 class RehearsalNodes {
  public:
-  RehearsalNodes(int count, std::uint64_t seed, const Eigen::Matrix3d& node_to_fixture,
-                 std::shared_ptr<core::BenchClock> clock);
+  // `mix` says what each node is (simulated_nodes.hpp: the USB ones first, then serial ones that
+  // stream by their profiles in process).
+  static Expected<std::unique_ptr<RehearsalNodes>> create(const SimulatedNodeMix& mix, std::uint64_t seed,
+                                                          const Eigen::Matrix3d& node_to_fixture,
+                                                          std::shared_ptr<core::BenchClock> clock);
 
-  std::vector<std::unique_ptr<devices::nodes::NodeLink>> links();
+  // Every node as a stream (the USB ones through their in-process links).
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> streams();
   // The instrument plugs, watched: what they read and command is what the nodes feel.
   std::unique_ptr<Inclinometer> watch(std::unique_ptr<Inclinometer> plug);
   std::unique_ptr<Turntable> watch(std::unique_ptr<Turntable> plug);
@@ -41,8 +47,12 @@ class RehearsalNodes {
   void tilt_read(double x_deg, double y_deg);
   void rate_commanded(double dps);
 
+  explicit RehearsalNodes(const Eigen::Matrix3d& node_to_fixture) : node_to_fixture_(node_to_fixture) {}
   Eigen::Matrix3d node_to_fixture_;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes_;
+  std::vector<std::unique_ptr<devices::nodes::NodeLink>> links_;
+  std::vector<std::unique_ptr<devices::sim::SimSerialNode>> serial_nodes_;
+  devices::sim::HostClock host_;
   std::mutex m_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();
   double rate_dps_ = 0;

@@ -1,5 +1,7 @@
 #include "bench/engine/run_events.hpp"
 
+#include <cmath>
+
 namespace calbench::bench {
 using nlohmann::json;
 
@@ -10,19 +12,32 @@ json event_json(const StepStarted& e) {
           {"clock_s", e.clock_s}, {"elapsed_s", e.elapsed_s}, {"eta_s", e.eta_s}};
 }
 
+// Whole counts as integers (a USB node's always are), fractions as they are.
+json counts_json(const std::array<double, 6>& raw) {
+  json out = json::array();
+  for (const double v : raw)
+    if (v == std::floor(v) && std::abs(v) < 9e15)
+      out.push_back(static_cast<long long>(v));
+    else
+      out.push_back(v);
+  return out;
+}
+
 json event_json(const CaptureReading& e) {
-  return {{"event", "reading"},
-          {"step", e.step},
-          {"captured_s", e.captured_s},
-          {"node", e.node},
-          {"raw", json(std::vector<int>(e.raw.begin(), e.raw.end()))},
-          {"clock_s", e.clock_s}};
+  return {{"event", "reading"},        {"step", e.step},      {"captured_s", e.captured_s}, {"node", e.node},
+          {"raw", counts_json(e.raw)}, {"clock_s", e.clock_s}};
 }
 
 json event_json(const NodeStreams& e) {
   json nodes = json::array();
-  for (const auto& n : e.nodes)
-    nodes.push_back({{"serial", n.serial}, {"rate_hz", n.rate_hz}, {"frames", n.frames}, {"lost", n.lost}});
+  for (const auto& n : e.nodes) {
+    json j = {{"serial", n.serial}, {"rate_hz", n.rate_hz}, {"frames", n.frames}, {"lost", n.lost}};
+    if (n.timing_error_s) {
+      j["time_source"] = n.time_source;
+      j["timing_error_ms"] = *n.timing_error_s * 1e3;
+    }
+    nodes.push_back(j);
+  }
   return {{"event", "streams"}, {"step", e.step}, {"nodes", nodes}, {"clock_s", e.clock_s}};
 }
 

@@ -37,19 +37,24 @@ struct StepStarted {
 struct CaptureReading {
   std::string step;
   double captured_s = 0;
-  std::size_t node = 0;               // position in the bracket
-  std::array<std::int16_t, 6> raw{};  // ax ay az gx gy gz, counts
+  std::size_t node = 0;         // position in the bracket
+  std::array<double, 6> raw{};  // ax ay az gx gy gz, counts (a serial node's scaled values may have fractions)
   double clock_s = 0;
 };
 
 // Each node's stream while a capture runs, every 0.4 s of bench time: the
 // rate its frames arrived at since the last report, the frames of this
-// capture so far and how many of them its sequence numbers say were lost.
+// capture so far and how many of them its sequence numbers say were lost; at
+// a capture's end, each node's timing too.
 struct NodeStreams {
   struct Node {
     std::string serial;
     double rate_hz = 0;
     std::size_t frames = 0, lost = 0;
+    // Once a capture has ended: how its samples got host times (round-trip, device-stamps,
+    // arrival) and the estimated error of those times.
+    std::string time_source{};
+    std::optional<double> timing_error_s{};
   };
   std::string step;
   std::vector<Node> nodes;

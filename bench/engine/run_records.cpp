@@ -41,6 +41,7 @@ json to_json(const NodeOutcome& n) {
             {"why", n.why}};
   if (n.held_out_tilt_rmse_deg) j["held_out"]["tilt_rmse_deg"] = *n.held_out_tilt_rmse_deg;
   if (n.held_out_worst_rate_pct) j["held_out"]["worst_rate_pct"] = *n.held_out_worst_rate_pct;
+  if (n.timing_error_s) j["timing"] = {{"source", n.time_source}, {"error_s", *n.timing_error_s}};
   return j;
 }
 
@@ -51,6 +52,13 @@ std::string closing_line(const NodeOutcome& n) {
   if (n.held_out_tilt_rmse_deg) held.push_back(fmt::format("tilt {:.4f}° RMS", *n.held_out_tilt_rmse_deg));
   if (n.held_out_worst_rate_pct) held.push_back(fmt::format("rate {:.3f} % at worst", *n.held_out_worst_rate_pct));
   if (!held.empty()) line += "; held out: " + fmt::format("{}", fmt::join(held, ", "));
+  if (n.timing_error_s)
+    line += fmt::format("; timed {} to ±{:.3f} ms",
+                        n.time_source == "round-trip"      ? "by clock round trips"
+                        : n.time_source == "device-stamps" ? "by its own stamps"
+                        : n.time_source == "arrival"       ? "on arrival"
+                                                           : n.time_source,
+                        *n.timing_error_s * 1e3);
   return line;
 }
 
@@ -136,6 +144,11 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
           const auto& h = f.object(e["held_out"], p + ".held_out");
           n.held_out_tilt_rmse_deg = calib::optional_number(f, h, "tilt_rmse_deg", p + ".held_out.");
           n.held_out_worst_rate_pct = calib::optional_number(f, h, "worst_rate_pct", p + ".held_out.");
+        }
+        if (f.has(e, "timing")) {
+          const auto& t = f.object(e["timing"], p + ".timing");
+          n.time_source = string_field(f, t, "source", p + ".timing.");
+          n.timing_error_s = f.number(f.at(t, "error_s", p + ".timing."), p + ".timing.error_s");
         }
       }
       s.nodes.push_back(std::move(n));

@@ -37,6 +37,10 @@ struct NodeOutcome {
   // The recommended methods on the held-out steps (none when nothing was held
   // out): tilt RMSE (eq. 1) and the worst rate error in % of the rate.
   std::optional<double> held_out_tilt_rmse_deg, held_out_worst_rate_pct;
+  // How its samples got host times (round-trip, device-stamps, arrival) and the largest estimated
+  // error of those times over its captures (none in sessions from before serial nodes).
+  std::string time_source{};
+  std::optional<double> timing_error_s{};
 };
 
 // "SIM0006: flash SIM0006.calib.json (accel newton, gyro full)", or what to do instead.

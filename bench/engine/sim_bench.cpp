@@ -9,6 +9,7 @@
 #include "bench/engine/operator.hpp"
 #include "bench/profiles.hpp"
 #include "core/units.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
 
 namespace calbench::bench {
 
@@ -58,24 +59,49 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   b->inclinometer_plug = std::make_unique<ModbusInclinometer>(*b->inclinometer_driver);
   b->turntable_plug = std::make_unique<ModbusTurntable>(*b->turntable_driver);
   auto* self = b.get();
-  b->nodes = devices::sim::make_sim_nodes(
-      o.nodes, o.seed, [self] { return self->virtual_clock->now_s(); }, o.hysteresis);
-  // The nodes feel the bench's world: rebuild them with the world function.
+  SimulatedNodeMix mix = o.mix;
+  if (mix.empty()) mix.resize(static_cast<std::size_t>(std::max(0, o.nodes)));
+  if (mix.size() != static_cast<std::size_t>(o.nodes))
+    return fail(ErrorKind::invalid_input,
+                fmt::format("the simulated bench has {} nodes, and its mix names {}", o.nodes, mix.size()));
+  const int usb = static_cast<int>(std::count(mix.begin(), mix.end(), std::string()));
+  const auto now = [self] { return self->virtual_clock->now_s(); };
+  b->nodes = devices::sim::make_sim_nodes(usb, o.seed, now, o.hysteresis);
+  // The nodes feel the bench's world and sit in the chamber (their temperature lags its air).
+  const auto world = [self](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+    std::lock_guard lock(self->m_);
+    g = self->gravity_;
+    w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
+                                           : Eigen::Vector3d::Zero();
+  };
+  const auto temperature = [self](double) { return self->chamber_sim->node_c(); };
+  // Rebuild the USB nodes with the world function.
   std::vector<std::shared_ptr<devices::sim::SimNode>> rebuilt;
   for (auto& n : b->nodes) {
     auto opt = n->options();
-    opt.world = [self](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
-      std::lock_guard lock(self->m_);
-      g = self->gravity_;
-      w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
-                                             : Eigen::Vector3d::Zero();
-    };
-    // The nodes sit in the chamber: their temperature lags its air.
-    opt.temperature = [self](double) { return self->chamber_sim->node_c(); };
-    rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, [self] { return self->virtual_clock->now_s(); }));
+    opt.world = world;
+    opt.temperature = temperature;
+    rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, now));
   }
   b->nodes = std::move(rebuilt);
-  for (auto& n : b->nodes) b->links_.push_back(n->link());
+  for (auto& n : b->nodes) {
+    b->links_.push_back(n->link());
+    b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*b->links_.back()));
+  }
+  int index = usb;
+  for (const auto& profile_name : mix) {
+    if (profile_name.empty()) continue;
+    auto profile = load_node_profile(profile_name);
+    if (!profile) return tl::unexpected(profile.error());
+    auto so = devices::sim::bench_serial_node(*profile, index++, o.seed);
+    so.world = world;
+    so.temperature = temperature;
+    const std::string serial = so.truth.serial;
+    b->serial_nodes.push_back(std::make_unique<devices::sim::SimSerialNode>(so, now));
+    b->serial_nodes.back()->start();
+    b->streams_.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(
+        *profile, b->serial_nodes.back()->source(), now, serial));
+  }
   return b;
 }
 
@@ -86,9 +112,9 @@ SimBench::~SimBench() {
   if (server) server->stop();
 }
 
-std::vector<devices::nodes::NodeLink*> SimBench::links() {
-  std::vector<devices::nodes::NodeLink*> out;
-  for (auto& l : links_) out.push_back(l.get());
+std::vector<devices::nodes::NodeStream*> SimBench::streams() {
+  std::vector<devices::nodes::NodeStream*> out;
+  for (auto& l : streams_) out.push_back(l.get());
   return out;
 }
 
@@ -146,6 +172,7 @@ void SimBench::begin_step(std::size_t step) {
   const std::uint64_t base = options.seed * 1000003ull + step * 7919ull;
   inclinometer_sim->reseed(base + 1);
   for (std::size_t i = 0; i < nodes.size(); ++i) nodes[i]->reseed(base + 17 + i);
+  for (std::size_t i = 0; i < serial_nodes.size(); ++i) serial_nodes[i]->reseed(base + 17 + nodes.size() + i);
 }
 
 }  // namespace calbench::bench

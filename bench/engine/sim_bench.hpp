@@ -14,11 +14,16 @@
 #include "bench/simulated_nodes.hpp"
 #include "devices/sim/modbus_server.hpp"
 #include "devices/sim/sim_node.hpp"
+#include "devices/sim/sim_serial_node.hpp"
 
 namespace calbench::bench {
 
 struct SimBenchOptions {
   int nodes = 4;  // 1..kMaxSimulatedNodes
+  // What each node is (simulated_nodes.hpp; empty: all USB). The USB nodes come first in the
+  // bracket, SIM0001 on; the serial nodes after them stream by their profiles, in process on the
+  // virtual clock through the profile's decoder, as a serial node on its port would.
+  SimulatedNodeMix mix;
   int rate_hz = 200;
   std::uint64_t seed = 1;
   double placement_error_deg = 0.2;  // how far the operator misses a commanded pose
@@ -43,7 +48,7 @@ class SimBench : public Bench, public SimulationHooks {
   Inclinometer& inclinometer() override { return *inclinometer_plug; }
   Turntable& turntable() override { return *turntable_plug; }
   Chamber* chamber() override { return chamber_plug.get(); }
-  std::vector<devices::nodes::NodeLink*> links() override;
+  std::vector<devices::nodes::NodeStream*> streams() override;
   int rate_hz() const override { return options.rate_hz; }
   // The simulated operator: a free orientation is a random direction; every
   // pose is missed by about `placement_error_deg`.
@@ -68,6 +73,7 @@ class SimBench : public Bench, public SimulationHooks {
   std::unique_ptr<devices::Chamber> chamber_driver;
   std::unique_ptr<ModbusChamber> chamber_plug;
   std::vector<std::shared_ptr<devices::sim::SimNode>> nodes;
+  std::vector<std::unique_ptr<devices::sim::SimSerialNode>> serial_nodes;
   SimBenchOptions options;
 
   // The world the nodes feel: gravity (node axes) and the axis the table turns
@@ -76,6 +82,7 @@ class SimBench : public Bench, public SimulationHooks {
 
  private:
   std::vector<std::unique_ptr<devices::nodes::NodeLink>> links_;
+  std::vector<std::unique_ptr<devices::nodes::NodeStream>> streams_;
   mutable std::mutex m_;
   std::mt19937_64 rng_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();

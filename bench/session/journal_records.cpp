@@ -68,6 +68,9 @@ json to_json(const StepDone& r) {
       json e = json::object();
       if (s.noise_counts) e["noise_counts"] = *s.noise_counts;
       if (s.temperature_c) e["temperature_c"] = *s.temperature_c;
+      if (s.timing)
+        e["timing"] = {
+            {"source", s.timing->source}, {"error_s", s.timing->error_s}, {"drift_ppm", s.timing->drift_ppm}};
       stats[serial] = e;
     }
     j["stats"] = stats;
@@ -118,8 +121,15 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
       for (const auto& [serial, s] : f.object(j["stats"], "stats").items()) {
         const std::string p = "stats." + serial + ".";
         f.object(s, p.substr(0, p.size() - 1));
-        r.stats[serial] =
-            CaptureStats{optional_number(f, s, "noise_counts", p), optional_number(f, s, "temperature_c", p)};
+        CaptureStats cs{optional_number(f, s, "noise_counts", p), optional_number(f, s, "temperature_c", p), {}};
+        if (f.has(s, "timing")) {
+          const auto& t = f.object(s["timing"], p + "timing");
+          const std::string tp = p + "timing.";
+          cs.timing = CaptureTiming{f.string(f.at(t, "source", tp), tp + "source"),
+                                    f.number(f.at(t, "error_s", tp), tp + "error_s"),
+                                    f.number(f.at(t, "drift_ppm", tp), tp + "drift_ppm")};
+        }
+        r.stats[serial] = cs;
       }
     if (f.has(j, "reference")) {
       const auto& ref = f.object(j["reference"], "reference");

@@ -5,7 +5,8 @@
 // to_json and one step_done_from_json, here where the journal is owned.
 //
 //   {"event": "step_done", "step": NAME, "kind": "pose", "use": "fit" | "verify",
-//    "samples": [per node], "stats": {SERIAL: {"noise_counts", "temperature_c"}},
+//    "samples": [per node],
+//    "stats": {SERIAL: {"noise_counts", "temperature_c", "timing": {"source", "error_s", "drift_ppm"}}},
 //    "reference": {"static": [x, y, z] | "unknown"} | {"rate_dps": [x, y, z]}
 //                 | {"rotation_deg": [x, y, z]},
 //    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps", "temp_c"},
@@ -28,10 +29,18 @@
 
 namespace calbench::bench {
 
+// How a node's samples of one capture got their host times (devices/nodes/node_stream.hpp).
+struct CaptureTiming {
+  std::string source;  // "round-trip", "device-stamps", "arrival"
+  double error_s = 0;  // the estimated standard error of a sample's host time
+  double drift_ppm = 0;
+};
+
 // Per node, of one capture (measurements.hpp takes them).
 struct CaptureStats {
-  std::optional<double> noise_counts;   // the largest standard deviation of the six raw channels
-  std::optional<double> temperature_c;  // mean
+  std::optional<double> noise_counts;     // the largest standard deviation of the six raw channels
+  std::optional<double> temperature_c;    // mean
+  std::optional<CaptureTiming> timing{};  // none in sessions written before calbench took serial nodes
 };
 
 // What the bench measured the nodes felt during the step's capture.

@@ -23,11 +23,13 @@ json to_json(const SessionManifest& m) {
     bench["inclinometer"] = m.bench.inclinometer;
     bench["turntable"] = m.bench.turntable;
     if (m.bench.hysteresis) bench["hysteresis"] = true;
+    if (!m.bench.mix.empty()) bench["mix"] = m.bench.mix;
   } else {
     bench["name"] = m.bench.name;
     bench["file"] = m.bench.file;
     bench["sha256"] = m.bench.sha256;
     if (m.bench.nodes > 0) bench["simulated_nodes"] = m.bench.nodes;  // a rehearsal
+    if (m.bench.nodes > 0 && !m.bench.mix.empty()) bench["mix"] = m.bench.mix;
   }
   json nodes = json::array();
   for (const auto& n : m.nodes)
@@ -93,12 +95,14 @@ Expected<SessionManifest> manifest_from_json(const json& j, const std::string& s
       m.bench.inclinometer = f.string(f.at(b, "inclinometer", "bench."), "bench.inclinometer");
       m.bench.turntable = f.string(f.at(b, "turntable", "bench."), "bench.turntable");
       if (f.has(b, "hysteresis")) m.bench.hysteresis = f.boolean(b["hysteresis"], "bench.hysteresis");
+      if (f.has(b, "mix")) m.bench.mix = f.string(b["mix"], "bench.mix");
     } else if (m.bench.kind == "file") {
       m.bench.name = f.string(f.at(b, "name", "bench."), "bench.name");
       m.bench.file = f.string(f.at(b, "file", "bench."), "bench.file");
       m.bench.sha256 = f.string(f.at(b, "sha256", "bench."), "bench.sha256");
       if (f.has(b, "simulated_nodes"))
         m.bench.nodes = static_cast<int>(f.integer(b["simulated_nodes"], "bench.simulated_nodes", 1, 64));
+      if (f.has(b, "mix")) m.bench.mix = f.string(b["mix"], "bench.mix");
     } else {
       f.fail("bench.kind", "must be simulated or file");
     }

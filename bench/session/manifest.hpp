@@ -29,6 +29,7 @@ struct ManifestBench {
   int nodes = 0;
   std::string inclinometer, turntable;  // profile names
   bool hysteresis = false;              // the simulated nodes' bias hysteresis (node_truth.hpp)
+  std::string mix;                      // what the simulated nodes are (bench/simulated_nodes.hpp); "" all USB
   // file (and `nodes`: simulated nodes of a rehearsal, 0 for the bench's own)
   std::string name, file, sha256;
 };

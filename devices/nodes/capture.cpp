@@ -13,134 +13,123 @@ std::optional<std::string> CaptureOptions::validate() const {
   if (sync_exchanges < 2) return "at least 2 clock exchanges before and after";
   if (idle_wait <= std::chrono::microseconds(0) || idle_wait > std::chrono::milliseconds(100))
     return "the idle wait must be more than 0 and at most 100 ms";
+  if (busy_wait < std::chrono::microseconds(0) || busy_wait > std::chrono::milliseconds(100))
+    return "the wait after a pass with data must be 0-100 ms";
   return std::nullopt;
 }
 
-double NodeCapture::host_time(std::uint32_t node_ticks) const {
-  // Ticks count from the first exchange's stamp, modulo 2^32 µs (71 min), so a
-  // counter that wraps between the two still lines up.
-  const auto ref_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(ref_node_s * 1e6)));
-  const std::uint32_t delta = node_ticks - ref_ticks;
-  const double signed_delta =
-      delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
-  return clock.host_time(ref_node_s + signed_delta * 1e-6);
+std::vector<NodeCapture> capture(const std::vector<NodeLink*>& links, const CaptureOptions& o, const SampleSink& sink,
+                                 const std::shared_ptr<core::BenchClock>& clock) {
+  std::vector<std::unique_ptr<UsbNodeStream>> streams;
+  std::vector<NodeStream*> nodes;
+  for (auto* l : links) {
+    streams.push_back(std::make_unique<UsbNodeStream>(*l));
+    nodes.push_back(streams.back().get());
+  }
+  return capture(nodes, o, sink, clock);
 }
 
-std::vector<NodeCapture> capture(std::vector<NodeLink*> links, const CaptureOptions& o, const SampleSink& sink,
+std::vector<NodeCapture> capture(const std::vector<NodeStream*>& nodes, const CaptureOptions& o, const SampleSink& sink,
                                  const std::shared_ptr<core::BenchClock>& clock) {
-  std::vector<NodeCapture> out(links.size());
-  std::vector<std::vector<ClockExchange>> exchanges(links.size());
-  std::vector<StreamParser> parsers(links.size());
-  std::vector<bool> active(links.size(), true);
+  std::vector<NodeCapture> out(nodes.size());
+  std::vector<bool> active(nodes.size(), true);
   auto fail_node = [&](std::size_t i, const Error& e) {
     out[i].error = e;
     active[i] = false;
   };
-  auto sync = [&](std::size_t i, int n) {
-    for (int k = 0; k < n && active[i]; ++k) {
-      auto x = links[i]->exchange_clock();
-      if (!x)
-        fail_node(i, x.error());
-      else
-        exchanges[i].push_back(*x);
-    }
-  };
-  for (std::size_t i = 0; i < links.size(); ++i) {
-    auto id = links[i]->identity();
+  StreamPlan plan;
+  plan.rate_hz = o.rate_hz;
+  plan.sync_exchanges = o.sync_exchanges;
+  plan.sync_every = o.sync_every;
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    auto id = nodes[i]->identity();
     if (!id) {
       fail_node(i, id.error());
       continue;
     }
     out[i].identity = *id;
-    if (o.keep_samples) out[i].samples.reserve(std::min<std::size_t>(o.samples, std::size_t{1} << 22));
-    sync(i, o.sync_exchanges);
+    out[i].has_temperature = nodes[i]->has_temperature();
+    out[i].wanted = std::max<std::size_t>(
+        1, static_cast<std::size_t>(std::llround(static_cast<double>(o.samples) * nodes[i]->rate_hz(o.rate_hz) /
+                                                 static_cast<double>(o.rate_hz))));
+    if (o.keep_samples) out[i].samples.reserve(std::min<std::size_t>(out[i].wanted, std::size_t{1} << 22));
   }
-  // Frames stamped before the stream started are left over from an earlier
-  // stream (a device FIFO, transfers completed after the last stop): dropped.
-  std::vector<std::uint32_t> start_ticks(links.size(), 0);
-  for (std::size_t i = 0; i < links.size(); ++i)
-    if (active[i] && !exchanges[i].empty())
-      start_ticks[i] =
-          static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(exchanges[i].back().node_s * 1e6)));
-  auto stale = [&](std::size_t i, std::uint32_t ticks) {
-    return exchanges[i].empty() ? false : static_cast<std::uint32_t>(ticks - start_ticks[i]) >= 0x80000000u;
-  };
-  for (std::size_t i = 0; i < links.size(); ++i)
+  for (std::size_t i = 0; i < nodes.size(); ++i)
     if (active[i])
-      if (auto s = links[i]->start(o.rate_hz); !s) fail_node(i, s.error());
+      if (auto s = nodes[i]->begin(plan, clock->now_s()); !s) fail_node(i, s.error());
   const double timeout_s = std::chrono::duration<double>(o.timeout).count();
-  const double sync_every_s = std::chrono::duration<double>(o.sync_every).count();
-  std::vector<double> last_data(links.size(), clock->now_s()), last_sync(links.size(), clock->now_s());
+  std::vector<double> last_data(nodes.size(), clock->now_s());
   auto streaming = [&] {
-    for (std::size_t i = 0; i < links.size(); ++i)
-      if (active[i] && out[i].received < o.samples) return true;
+    for (std::size_t i = 0; i < nodes.size(); ++i)
+      if (active[i] && out[i].received < out[i].wanted) return true;
     return false;
   };
-  // One link: its receive waits for data. Several: each is asked without
+  // One node: its poll waits for data. Several: each is asked without
   // waiting, and a pass that brought nothing sleeps `idle_wait` before the
   // next, so an idle bench does not spin a core (on a virtual clock the sleep
   // is what makes simulated time pass).
-  const bool one_blocking_link = links.size() == 1 && !clock->is_virtual();
+  const bool one_blocking_node = nodes.size() == 1 && !clock->is_virtual();
   const auto receive_wait =
-      one_blocking_link ? std::chrono::ceil<std::chrono::milliseconds>(o.idle_wait) : std::chrono::milliseconds(0);
+      one_blocking_node ? std::chrono::ceil<std::chrono::milliseconds>(o.idle_wait) : std::chrono::milliseconds(0);
+  std::vector<StreamSample> got;
   while (streaming()) {
     if (o.stop && o.stop()) {
       for (auto& c : out) c.stopped_early = true;
       break;
     }
     bool any = false;
-    for (std::size_t i = 0; i < links.size(); ++i) {
-      if (!active[i] || out[i].received >= o.samples) continue;
-      auto bytes = links[i]->receive(receive_wait);
-      if (!bytes) {
-        fail_node(i, bytes.error());
-        continue;
-      }
-      for (const auto& s : parsers[i].push(*bytes)) {
-        if (out[i].received >= o.samples) break;  // beyond the declared count: not ours
-        if (stale(i, s.node_ticks)) {
-          ++out[i].stale_dropped;
-          continue;
-        }
+    for (std::size_t i = 0; i < nodes.size(); ++i) {
+      if (!active[i] || out[i].received >= out[i].wanted) continue;
+      got.clear();
+      auto bytes = nodes[i]->poll(receive_wait, clock->now_s(), got);
+      for (const auto& s : got) {
+        if (out[i].received >= out[i].wanted) break;  // beyond the declared count: not ours
         ++out[i].received;
         if (o.keep_samples) out[i].samples.push_back(s);
         if (sink) sink(i, s);
       }
+      if (!bytes) {
+        fail_node(i, bytes.error());
+        continue;
+      }
       const double now = clock->now_s();
-      if (!bytes->empty()) {
-        last_data[i] = now;
-        any = true;
-      }
-      if (now - last_data[i] > timeout_s)
+      if (*bytes) any = true;
+      // Samples, not bytes, are data: a node whose bytes read as nothing (a wrong baud, another
+      // format) fails as a silent one does, named with what its bytes were.
+      if (!got.empty()) last_data[i] = now;
+      if (now - last_data[i] > timeout_s) {
+        const auto h = nodes[i]->health();
         fail_node(i, Error{ErrorKind::timeout,
-                           fmt::format("{}: no data for {} ms", links[i]->describe(), o.timeout.count())});
-      if (active[i] && now - last_sync[i] > sync_every_s) {
-        sync(i, 1);
-        last_sync[i] = now;
+                           fmt::format(
+                               "{}: no data for {} ms{}", nodes[i]->describe(), o.timeout.count(),
+                               h.skipped_bytes + h.unparsable_lines + h.bad_checksums + h.ignored_frames > 0
+                                   ? fmt::format(" ({} bytes began no frame, {} lines did not read, {} bad "
+                                                 "checksums, {} frames of no interest: check the baud and "
+                                                 "the profile)",
+                                                 h.skipped_bytes, h.unparsable_lines, h.bad_checksums, h.ignored_frames)
+                                   : "")});
       }
     }
-    if (!any && !one_blocking_link) clock->sleep_for(o.idle_wait);
+    // On a real clock every pass waits: what arrives meanwhile waits in the OS's and libusb's
+    // buffers, and a bench of nodes that always has a byte for the next pass is not polled
+    // flat out (8 serial nodes at 1 kHz: 0.08 of a core without the wait). On a virtual clock
+    // only an idle pass does, as simulated time then passes.
+    if (!one_blocking_node && (!any || !clock->is_virtual())) clock->sleep_for(o.pass_wait(any));
   }
-  for (std::size_t i = 0; i < links.size(); ++i) {
-    if (!active[i]) {
-      out[i].stats = parsers[i].stats();
-      continue;
-    }
-    if (auto s = links[i]->stop(); !s) {
-      fail_node(i, s.error());
-      continue;
-    }
-    sync(i, o.sync_exchanges);
-    out[i].stats = parsers[i].stats();
-    auto fit = fit_clock(exchanges[i]);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    out[i].stats = nodes[i]->health();
+    if (!active[i]) continue;
+    auto fit = nodes[i]->end();
+    out[i].stats = nodes[i]->health();
     if (!fit) {
       fail_node(i, fit.error());
       continue;
     }
     out[i].clock = *fit;
-    out[i].ref_node_s = exchanges[i].front().node_s;
+    out[i].timing = nodes[i]->timing();
+    out[i].has_temperature = nodes[i]->has_temperature();
     out[i].host_s.reserve(out[i].samples.size());
-    for (const auto& s : out[i].samples) out[i].host_s.push_back(out[i].host_time(s.node_ticks));
+    for (const auto& s : out[i].samples) out[i].host_s.push_back(out[i].host_time(s));
   }
   return out;
 }

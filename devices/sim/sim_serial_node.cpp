@@ -31,6 +31,20 @@ NodeTruth serial_node_truth(const NodeProfile& p, std::uint64_t seed, const std:
   return t;
 }
 
+SimSerialNodeOptions bench_serial_node(const NodeProfile& profile, int index, std::uint64_t seed) {
+  const auto i = static_cast<std::uint64_t>(index);
+  SimSerialNodeOptions so;
+  so.profile = profile;
+  so.truth = serial_node_truth(profile, seed * 1000 + i, fmt::format("SIM{:04}", index + 1));
+  std::mt19937_64 rng(seed * 31 + i);
+  std::uniform_real_distribution<double> u(-1, 1);
+  so.clock.offset_s = 100 + 50 * u(rng);  // booted at its own time
+  so.clock.drift_ppm = 50 * u(rng);
+  so.seed = seed * 7919 + i;
+  so.keep_sent = false;
+  return so;
+}
+
 SimSerialNode::SimSerialNode(SimSerialNodeOptions options, HostClock clock)
     : opt_(std::move(options)), clock_(std::move(clock)), rng_(opt_.seed) {
   if (opt_.rate_hz <= 0) opt_.rate_hz = opt_.profile.rate_hz;
@@ -41,6 +55,15 @@ void SimSerialNode::start() {
   start_host_s_ = clock_();
   line_free_s_ = start_host_s_;
   next_ = 0;
+}
+
+void SimSerialNode::reseed(std::uint64_t seed) {
+  rng_.seed(seed);
+  if (!started_) return;
+  const double now = clock_();
+  next_ = static_cast<std::uint64_t>(std::max(0.0, std::ceil((now - start_host_s_) * opt_.rate_hz - 1e-9)));
+  line_.clear();
+  line_free_s_ = now;
 }
 
 void SimSerialNode::queue(std::vector<std::uint8_t> bytes, double at_s) {
@@ -92,7 +115,7 @@ void SimSerialNode::emit_until(double now) {
         bytes[bytes.size() / 2] ^= 0x10;
       record.flipped = true;
     }
-    sent_.push_back(record);
+    if (opt_.keep_sent) sent_.push_back(record);
     queue(std::move(bytes), host_s);
     if (opt_.faults.garbage_every > 0 && next_ % static_cast<std::uint64_t>(opt_.faults.garbage_every) == 0) {
       garbage_bytes_ += opt_.faults.garbage.size();

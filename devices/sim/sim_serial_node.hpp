@@ -40,16 +40,26 @@ struct SimSerialNodeOptions {
   // A CSV node's header again every this many seconds (0: at the start only, as a sketch prints it
   // in setup(); a reader that opens the port later sees it again only after a reset).
   double preamble_every_s = 0;
+  bool keep_sent = true;  // what it sent, for sent() (a bench's node keeps nothing: its runs are long)
 };
 
 // A node's truth drawn as paper_node() draws it, around the profile's datasheet instead of the
 // paper's 12-bit one: the same relative errors, in the profile's counts and ADC range.
 NodeTruth serial_node_truth(const nodes::serial::NodeProfile& profile, std::uint64_t seed, const std::string& serial);
 
+// The options of the `index`-th simulated node of a bench (0-based, counting its USB nodes too) when
+// it streams by `profile`: serial SIM<index+1>, its truth drawn from (seed, index) as
+// make_sim_nodes draws a USB node's, its clock booted at its own time and drifting, nothing kept
+// of what it sent. The caller gives it the world it feels.
+SimSerialNodeOptions bench_serial_node(const nodes::serial::NodeProfile& profile, int index, std::uint64_t seed);
+
 class SimSerialNode {
  public:
   SimSerialNode(SimSerialNodeOptions options, HostClock clock);
   void start();
+  // Its noise stream restarted from `seed` at now, as if its line had been idle until now: what it
+  // sends from here depends on the seed and the clock only (the simulated bench's begin_step).
+  void reseed(std::uint64_t seed);
   // The bytes off the line since the last call.
   std::vector<std::uint8_t> receive();
   const SimSerialNodeOptions& options() const { return opt_; }

@@ -263,13 +263,15 @@ const handlers = {
     for (const n of e.nodes) {
       let row = streamRows.get(n.serial);
       if (!row) {
-        row = el('tr', {}, el('td', {text: n.serial}), el('td'), el('td'), el('td'));
+        row = el('tr', {}, el('td', {text: n.serial}), el('td'), el('td'), el('td'), el('td', {text: '—'}));
         streamRows.set(n.serial, row);
         $('streams').tBodies[0].append(row);
       }
       row.cells[1].textContent = `${fmt(n.rate_hz, 1)} Hz`;
       row.cells[2].textContent = String(n.frames);
       row.cells[3].textContent = String(n.lost);
+      // Known once a capture has ended; kept until the next one ends.
+      if (n.timing_error_ms != null) row.cells[4].textContent = `${n.time_source} ±${fmt(n.timing_error_ms, 3)} ms`;
     }
   },
   chamber(e) {

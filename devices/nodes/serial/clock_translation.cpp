@@ -58,6 +58,12 @@ ClockTranslationStats OneWayClockTranslation::stats() const {
   delays.reserve(points_.size());
   for (const auto& p : points_) delays.push_back(p.y - (l->offset_s + l->drift * p.d));
   s.delay_s = median(delays);
+  {
+    std::vector<double> sorted = delays;
+    const auto k = static_cast<std::ptrdiff_t>(0.05 * static_cast<double>(sorted.size() - 1));
+    std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
+    s.floor_s = sorted[static_cast<std::size_t>(k)];
+  }
   std::vector<double> dev;
   dev.reserve(delays.size());
   for (const double d : delays) dev.push_back(std::abs(d - s.delay_s));

@@ -34,6 +34,9 @@ struct ClockTranslationStats {
   std::size_t points = 0;
   double delay_s = 0;   // median delay above the line
   double jitter_s = 0;  // robust spread of the delays
+  // The 5th percentile of the delays: how closely the fastest deliveries hug the line, and so how
+  // well they pin it (the error of a translated time, beyond the latency every sample shares).
+  double floor_s = 0;
 };
 
 class OneWayClockTranslation {

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "devices/nodes/serial/serial_port.hpp"
@@ -25,19 +26,27 @@ std::unique_ptr<SerialByteSource> port_source(std::unique_ptr<SerialPort> port) 
 }
 
 SerialNodeStream::SerialNodeStream(NodeProfile profile, std::unique_ptr<SerialByteSource> source,
-                                   std::function<double()> host_clock)
+                                   std::function<double()> host_clock, std::string serial)
     : profile_(std::move(profile)),
       source_(std::move(source)),
       clock_now_(std::move(host_clock)),
-      decoder_(make_decoder(profile_)) {}
+      decoder_(make_decoder(profile_)),
+      serial_(std::move(serial)) {}
 
 Expected<std::size_t> SerialNodeStream::poll(std::chrono::milliseconds timeout) {
   auto bytes = source_->read(timeout);
   if (!bytes) return tl::unexpected(bytes.error());
+  last_read_bytes_ = bytes->size();
   const double now = clock_now_();
   const auto got = decoder_->push(*bytes);
-  for (const auto& s : got) {
-    received_.push_back({s, now});
+  // Without stamps, a sample was made before its bytes crossed the line, and the samples of one
+  // read crossed it one after another: the last just before `now`, each earlier one a sample's
+  // bytes earlier.
+  const double carry_s = profile_.bytes_per_sample() / profile_.line.bytes_per_s();
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    const auto& s = got[k];
+    received_.push_back({s, now - carry_s * static_cast<double>(got.size() - k)});
+    if (s.temp_c) has_temp_ = true;
     if (s.device_time_s) {
       stamped_ = true;
       clock_.add(*s.device_time_s, now);
@@ -46,16 +55,143 @@ Expected<std::size_t> SerialNodeStream::poll(std::chrono::milliseconds timeout) 
   return got.size();
 }
 
+std::string SerialNodeStream::describe() const {
+  return serial_.empty() ? fmt::format("serial node on {}", source_->describe())
+                         : fmt::format("node {} ({} on {})", serial_, profile_.model, source_->describe());
+}
+
+Expected<Identity> SerialNodeStream::identity() {
+  if (serial_.empty())
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{}: no serial (profile {} gives none of its own: give `serial:` in the bench file)",
+                            describe(), profile_.model));
+  Identity id;
+  id.serial = serial_;
+  id.model = profile_.model;
+  id.firmware = to_string(profile_.format);
+  id.adc_bits = profile_.adc_bits;
+  id.accel = profile_.accel;
+  id.gyro = profile_.gyro;
+  return id;
+}
+
+Expected<void> SerialNodeStream::begin(const StreamPlan&, double) {
+  // What waited on the port is from before this stream: read off, through the decoder (a CSV's
+  // header names the columns of what follows) and its samples dropped. The decoder goes on; this
+  // stream's counts start from here.
+  for (int k = 0; k < 64; ++k) {
+    auto old = source_->read(std::chrono::milliseconds(0));
+    if (!old) return tl::unexpected(old.error());
+    if (old->empty()) break;
+    (void)decoder_->push(*old);
+  }
+  at_begin_ = decoder_->stats();
+  clock_ = OneWayClockTranslation{};
+  received_.clear();
+  stamped_ = false;
+  missing_seen_ = at_begin_.missing;
+  return {};
+}
+
+Expected<bool> SerialNodeStream::poll(std::chrono::milliseconds wait, double, std::vector<StreamSample>& out) {
+  const std::size_t before = received_.size();
+  auto n = poll(wait);
+  if (!n) return tl::unexpected(n.error());
+  const std::uint64_t missing = decoder_->stats().missing;
+  for (std::size_t k = before; k < received_.size(); ++k) {
+    const auto& r = received_[k];
+    StreamSample s;
+    s.node_s = stamped_ && r.sample.device_time_s ? *r.sample.device_time_s : r.receive_s;
+    for (std::size_t c = 0; c < 6; ++c)
+      s.counts[c] = r.sample.values[c] * (c < 3 ? profile_.accel_scale : profile_.gyro_scale);
+    s.temp_c = r.sample.temp_c;
+    // The sequence's losses, put on the first sample after them.
+    if (k == before) s.missing_before = static_cast<std::uint32_t>(missing - missing_seen_);
+    out.push_back(s);
+  }
+  if (received_.size() > before) missing_seen_ = missing;
+  return last_read_bytes_ > 0;
+}
+
+Expected<ClockFit> SerialNodeStream::end() {
+  ClockFit f;
+  f.used = received_.size();
+  if (stamped_)
+    if (const auto line = clock_.line()) {
+      f.offset_s = line->offset_s;
+      f.ratio = 1 + line->drift;
+    }
+  f.uncertainty_s = timing().error_s;
+  return f;
+}
+
+StreamHealth SerialNodeStream::health() const {
+  const auto& st = decoder_->stats();
+  const auto& b = at_begin_;
+  StreamHealth h;
+  h.frames = st.frames - b.frames;
+  h.bad_checksums = st.bad_checksums - b.bad_checksums;
+  h.unparsable_lines = st.unparsable_lines - b.unparsable_lines;
+  h.skipped_bytes = st.skipped_bytes - b.skipped_bytes;
+  h.ignored_frames = st.ignored_frames - b.ignored_frames;
+  h.gaps = st.gaps - b.gaps;
+  h.missing = st.missing - b.missing;
+  return h;
+}
+
+StreamTiming SerialNodeStream::timing() const {
+  StreamTiming t;
+  t.points = received_.size();
+  if (stamped_ && clock_.line()) {
+    const auto st = clock_.stats();
+    t.source = TimeSource::device_stamps;
+    t.drift_ppm = clock_.line()->drift * 1e6;
+    t.delay_s = st.delay_s;
+    t.error_s = st.floor_s;
+    return t;
+  }
+  t.source = TimeSource::arrival;
+  t.error_s = arrival_spread_s();
+  return t;
+}
+
+double SerialNodeStream::arrival_spread_s() const {
+  // Arrivals about the node's own steady rate: a straight line through (sample number, arrival)
+  // by least squares, and the robust spread (1.4826 MAD) of what is left.
+  const std::size_t n = received_.size();
+  if (n < 3) return 0;
+  double mx = 0, my = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    mx += static_cast<double>(k);
+    my += received_[k].receive_s;
+  }
+  mx /= static_cast<double>(n);
+  my /= static_cast<double>(n);
+  double sxx = 0, sxy = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double x = static_cast<double>(k) - mx;
+    sxx += x * x;
+    sxy += x * (received_[k].receive_s - my);
+  }
+  const double b = sxy / sxx;
+  std::vector<double> r(n);
+  for (std::size_t k = 0; k < n; ++k) r[k] = received_[k].receive_s - (my + b * (static_cast<double>(k) - mx));
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  const double m = median(r);
+  for (auto& x : r) x = std::abs(x - m);
+  return 1.4826 * median(r);
+}
+
 std::vector<TimedSerialSample> SerialNodeStream::timed() const {
   std::vector<TimedSerialSample> out;
   out.reserve(received_.size());
   const auto line = clock_.line();
-  // Without stamps: a sample was made before its bytes crossed the line.
-  const double carry_s = profile_.bytes_per_sample() / profile_.line.bytes_per_s();
   for (const auto& r : received_) {
     TimedSerialSample t;
-    t.host_s =
-        stamped_ && line && r.sample.device_time_s ? line->host_time(*r.sample.device_time_s) : r.receive_s - carry_s;
+    t.host_s = stamped_ && line && r.sample.device_time_s ? line->host_time(*r.sample.device_time_s) : r.receive_s;
     for (std::size_t k = 0; k < 6; ++k)
       t.counts[k] = r.sample.values[k] * (k < 3 ? profile_.accel_scale : profile_.gyro_scale);
     t.temp_c = r.sample.temp_c;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/error.hpp"
+#include "devices/nodes/node_stream.hpp"
 #include "devices/nodes/serial/clock_translation.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
 
@@ -34,16 +35,32 @@ struct TimedSerialSample {
   std::optional<double> temp_c;
 };
 
-class SerialNodeStream {
+// As a NodeStream (what a capture takes): its identity is the profile's model and datasheet with
+// the serial it was given (the bench file's, or a MAVLink node's own); it streams at its
+// profile's rate whatever is asked; begin() drops what waited on the port (through the decoder, so
+// a CSV header that came is known) and starts the statistics and the clock translation afresh.
+class SerialNodeStream final : public NodeStream {
  public:
-  SerialNodeStream(NodeProfile profile, std::unique_ptr<SerialByteSource> source, std::function<double()> host_clock);
+  SerialNodeStream(NodeProfile profile, std::unique_ptr<SerialByteSource> source, std::function<double()> host_clock,
+                   std::string serial = {});
+
+  Expected<Identity> identity() override;
+  double rate_hz(int) const override { return profile_.rate_hz; }
+  bool has_temperature() const override { return has_temp_; }
+  Expected<void> begin(const StreamPlan& plan, double now_s) override;
+  Expected<bool> poll(std::chrono::milliseconds wait, double now_s, std::vector<StreamSample>& out) override;
+  Expected<ClockFit> end() override;
+  StreamHealth health() const override;
+  StreamTiming timing() const override;
+  std::string describe() const override;
+
   // Reads what has arrived (waiting up to `timeout` for it) and decodes it: the samples it added.
   Expected<std::size_t> poll(std::chrono::milliseconds timeout);
   // Every sample so far with its host time (the translation uses every stamp so far: ask at the end).
   std::vector<TimedSerialSample> timed() const;
   std::size_t samples() const { return received_.size(); }
   const SerialStreamStats& stats() const { return decoder_->stats(); }
-  ClockTranslationStats timing() const { return clock_.stats(); }
+  ClockTranslationStats translation() const { return clock_.stats(); }
   bool has_device_time() const { return stamped_; }
   // Samples a second, from the node's stamps when it sends them, else from their arrival (none
   // before two samples).
@@ -55,7 +72,7 @@ class SerialNodeStream {
  private:
   struct Received {
     SerialSample sample;
-    double receive_s;
+    double receive_s;  // arrival less the line's carry, each sample of a read spaced by its bytes
   };
   NodeProfile profile_;
   std::unique_ptr<SerialByteSource> source_;
@@ -64,6 +81,12 @@ class SerialNodeStream {
   OneWayClockTranslation clock_;
   std::vector<Received> received_;
   bool stamped_ = false;
+  bool has_temp_ = false;
+  std::string serial_;
+  std::uint64_t missing_seen_ = 0;
+  SerialStreamStats at_begin_;  // the decoder's counts when this stream began
+  std::size_t last_read_bytes_ = 0;
+  double arrival_spread_s() const;
 };
 
 }  // namespace calbench::devices::nodes::serial
