@@ -330,7 +330,8 @@ Runner add_sim_command(CLI::App& app) {
       app.add_subcommand("sim", "serve a simulated inclinometer, turntable and thermal chamber as real Modbus devices");
   cmd->add_option("--serial-node", a->serial_nodes,
                   "also a simulated serial node on a pseudo-terminal, PROFILE[:SERIAL] (a node profile: `calbench "
-                  "profiles`; repeat for several), streaming at its profile's rate as the tilt holds it");
+                  "profiles`; repeat for several), streaming at its profile's rate; it feels the simulated "
+                  "inclinometer's true tilt and, turned about its upward axis, the turntable's rate");
   cmd->add_flag("--control", a->control,
                 "read `tilt X Y` lines on standard input and tilt the simulated inclinometer (the technician's "
                 "hands when a bench is rehearsed against the simulator); each is answered `tilt X Y` on stdout");
@@ -392,7 +393,9 @@ Runner add_sim_command(CLI::App& app) {
       if (!p) return error_exit(p.error());
       pty = *p;
     }
-    // Serial nodes, each on its own pseudo-terminal, still at the tilt the inclinometer reads.
+    // Serial nodes, each on its own pseudo-terminal, on the bracket with the inclinometer: they
+    // feel its true tilt (`tilt X Y` moves both), and on the turntable — which turns about the
+    // vertical, so about the node axis that points up — its true rate about that axis.
     std::vector<std::unique_ptr<devices::sim::PtySerialNode>> serial_nodes;
     nlohmann::json serial_json = nlohmann::json::array();
     for (std::size_t k = 0; k < a->serial_nodes.size(); ++k) {
@@ -410,10 +413,10 @@ Runner add_sim_command(CLI::App& app) {
       o.truth = devices::sim::serial_node_truth(*np, a->seed * 1000 + 500 + k, serial);
       o.profile = *np;
       o.preamble_every_s = 0.5;  // a CSV's header again twice a second, for a reader that opens the port late
-      const double tx = a->tilt[0], ty = a->tilt[1];
-      o.world = [tx, ty](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
-        g = bench::tilt_to_gravity(tx, ty);
-        w.setZero();
+      o.world = [incl, table](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+        const auto t = incl->true_tilt();
+        g = bench::tilt_to_gravity(t.x_deg, t.y_deg);
+        w = g.normalized() * table->true_rate_dps();
       };
       auto node = devices::sim::PtySerialNode::open(o);
       if (!node) return error_exit(node.error());

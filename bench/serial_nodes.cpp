@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "bench/engine/real_bench.hpp"
 #include "devices/nodes/serial/serial_port.hpp"
 #include "devices/sim/sim_node.hpp"
 
@@ -25,6 +26,12 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
   p.format = serial::to_string(node.profile.format);
   p.port = node.port;
   p.profile_rate_hz = node.profile.rate_hz;
+  // A port a run holds is not read from under it (its bytes would be lost to the run).
+  auto lock = lock_serial_port(node.port);
+  if (!lock) {
+    p.problem = lock.error().message;
+    return p;
+  }
   auto port = serial::SerialPort::open(node.port, node.profile.line);
   if (!port) {
     p.problem = port.error().message;

@@ -97,7 +97,15 @@ double cpu_seconds(pid_t pid) {
   return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
-Simulator::Simulator() {
+namespace {
+std::vector<std::string> sim_args(const std::vector<std::string>& extra) {
+  std::vector<std::string> a = {"sim", "--control", "--json"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+}  // namespace
+
+Simulator::Simulator(const std::vector<std::string>& extra) : process(sim_args(extra)) {
   std::string l;
   if (process.line(l)) endpoints = nlohmann::json::parse(l, nullptr, false);
   if (endpoints.is_discarded()) endpoints = nullptr;

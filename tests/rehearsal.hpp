@@ -46,9 +46,10 @@ double cpu_seconds(pid_t pid);
 
 // `calbench sim --control --json` and bench files for it.
 struct Simulator {
-  Child process{{"sim", "--control", "--json"}};
+  Child process;
   nlohmann::json endpoints;  // what it printed: {"tcp", "inclinometer": {"unit"}, ...}; null if it did not start
-  Simulator();
+  // `extra`: more arguments of `calbench sim` (--serial-node PROFILE…).
+  explicit Simulator(const std::vector<std::string>& extra = {});
   // A bench file of the simulator's inclinometer and turntable, and `nodes` (a YAML line or two).
   std::string bench_yaml(const std::string& nodes) const;
   // The same with the simulator's chamber, allowed 0-60 °C and left at 22 °C.

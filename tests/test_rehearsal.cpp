@@ -145,6 +145,73 @@ TEST(Check, AGoodBenchAtTheSimulatorIsReadyAndItsRehearsalFinishes) {
   EXPECT_EQ(manifest["nodes"][0]["serial"], "SIM0001");
 }
 
+// Issue 28: a bench file's serial nodes on their ports (pseudo-terminals the simulator serves:
+// a MAVLink node and a CSV sketch on the bracket with its inclinometer and turntable) are checked,
+// calibrated by a real-time run as USB nodes are, and their ports are held while it runs.
+TEST(Check, SerialNodesOnTheirPortsAreCheckedAndCalibratedByARun) {
+  test::TempDir tmp;
+  Simulator sim({"--serial-node", "mavlink-raw-imu", "--serial-node", "csv-imu:LAB0009"});
+  ASSERT_TRUE(sim.endpoints.is_object());
+  ASSERT_EQ(sim.endpoints["serial_nodes"].size(), 2u) << sim.endpoints.dump();
+  const std::string mav = sim.endpoints["serial_nodes"][0]["port"], csv = sim.endpoints["serial_nodes"][1]["port"];
+  const auto bench = tmp.path() / "serial.yaml", proc = tmp.path() / "short.yaml", out = tmp.path() / "s";
+  test::write_file(bench, sim.bench_yaml(fmt::format("nodes:\n  serial:\n    - {{port: {}, profile: mavlink-raw-imu}}\n"
+                                                     "    - {{port: {}, profile: csv-imu, serial: LAB0009}}\n",
+                                                     mav, csv)));
+  test::write_file(proc, kShort);
+  auto check = test::run_calbench(fmt::format("check paper --bench '{}'", bench.string()));
+  EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
+  EXPECT_NE(check.out.find("node MAV1.1"), std::string::npos) << check.out;
+  EXPECT_NE(check.out.find("node LAB0009"), std::string::npos) << check.out;
+  EXPECT_NE(check.out.find(fmt::format("the bench {} can run paper\n", bench.string())), std::string::npos)
+      << check.out;
+
+  Child run({"run", proc.string(), "--bench", bench.string(), "--json", "--out", out.string(), "--store", "none"});
+  json finished;
+  bool held = false;
+  for (std::string l; run.line(l);) {
+    const auto e = json::parse(l, nullptr, false);
+    if (e.is_discarded()) continue;
+    if (e["event"] == "operator") {
+      if (e.contains("placement")) {
+        // The technician: a pose tilts the bracket; a mounting puts the spin axis up.
+        const auto& p = e["placement"];
+        const auto& v = p["spin_axis"] == json::parse("[0.0, 0.0, 0.0]") ? p["gravity"] : p["spin_axis"];
+        double x = 0, y = 0;
+        bench::gravity_to_tilt(Eigen::Vector3d(v[0].get<double>(), v[1].get<double>(), v[2].get<double>()), x, y);
+        sim.tilt(x, y);
+      }
+      if (!held) {  // while the run holds the nodes' ports, another calbench cannot read them
+        auto other = test::run_calbench(fmt::format("stream --bench '{}' --seconds 0.2 --out '{}'", bench.string(),
+                                                    (tmp.path() / "other").string()));
+        EXPECT_EQ(other.exit_code, 1);
+        EXPECT_NE(other.err.find(fmt::format("node MAV1.1: port {} is in use", mav)), std::string::npos) << other.err;
+        auto listed = test::run_calbench(fmt::format("nodes --bench '{}' --json --seconds 0.2", bench.string()));
+        EXPECT_EQ(listed.exit_code, 1);
+        EXPECT_NE(listed.out.find(fmt::format("port {} is in use by another calbench", mav)), std::string::npos)
+            << listed.out;
+        held = true;
+      }
+      run.write_line("");
+    }
+    if (e["event"] == "finished") finished = e;
+  }
+  EXPECT_EQ(run.wait(), 0);
+  ASSERT_TRUE(finished.is_object());
+  ASSERT_EQ(finished["summary"]["nodes"].size(), 2u);
+  for (const auto& n : finished["summary"]["nodes"]) {
+    EXPECT_EQ(n["action"], "flash") << n.dump();
+    EXPECT_EQ(n["timing"]["source"], "device-stamps") << n.dump();
+    // Real time on a loaded machine: the fastest deliveries pin the line to well under a frame.
+    EXPECT_LT(n["timing"]["error_s"].get<double>(), 5e-3) << n.dump();
+    EXPECT_TRUE(fs::exists(out / n["calibration"].get<std::string>()));
+  }
+  const auto manifest = json::parse(test::read_file(out / "manifest.json"));
+  EXPECT_EQ(manifest["nodes"][0]["serial"], "MAV1.1");
+  EXPECT_EQ(manifest["nodes"][0]["model"], "mavlink-raw-imu");
+  EXPECT_EQ(manifest["nodes"][1]["serial"], "LAB0009");
+}
+
 TEST(Check, AnInstrumentThatIsNotThereOrInUseIsNamedAndNothingMoves) {
   test::TempDir tmp;
   Simulator sim;

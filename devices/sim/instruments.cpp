@@ -84,6 +84,11 @@ void SimInclinometer::set_tilt(double x_deg, double y_deg) {
   world_.y_deg = y_deg;
 }
 
+InclinometerWorld SimInclinometer::true_tilt() {
+  std::lock_guard lock(mutex_);
+  return world_;
+}
+
 void SimInclinometer::refresh(double) {
   std::normal_distribution<double> noise(0, profile_.simulation.noise_deg);
   // Resolution is the register's: encoding rounds to one count of the scale.

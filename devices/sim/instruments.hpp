@@ -58,6 +58,8 @@ class SimInclinometer : public SimDevice {
                   std::shared_ptr<core::BenchClock> clock);
   const modbus::Profile& profile() const override { return profile_; }
   void set_tilt(double x_deg, double y_deg);
+  // The true tilt (what set_tilt last set), which nodes on the bracket feel.
+  InclinometerWorld true_tilt();
   void reseed(std::uint64_t seed);
 
  protected:
