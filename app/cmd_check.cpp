@@ -12,7 +12,7 @@ namespace calbench::cli {
 
 Runner add_check_command(CLI::App& app) {
   struct Args {
-    std::string procedure, bench_file;
+    std::string procedure, bench_file, sim_as;
     int sim = 0, timeout_ms = 300;
     bool json = false;
   };
@@ -23,6 +23,8 @@ Runner add_check_command(CLI::App& app) {
   cmd->add_option("--bench", a->bench_file, "bench file (docs/bench-file.md)")->required();
   cmd->add_option("--sim", a->sim, "rehearse with N simulated nodes, as `run --bench FILE --sim N`")
       ->check(CLI::Range(1, kMaxSimulatedNodes));
+  cmd->add_option("--sim-as", a->sim_as, "what the simulated nodes are, as `run --sim N --sim-as KIND`")
+      ->needs("--sim");
   cmd->add_option("--timeout-ms", a->timeout_ms, "how long each instrument has to answer, ms")
       ->default_val(300)
       ->check(CLI::Range(10, 60000));
@@ -36,6 +38,7 @@ Runner add_check_command(CLI::App& app) {
     request.procedure = a->procedure;
     request.bench_file = a->bench_file;
     request.simulated_nodes = a->sim;
+    request.simulated_as = a->sim_as;
     request.timeout = std::chrono::milliseconds(a->timeout_ms);
     const auto check = check_bench(request);
     if (a->json) {

@@ -15,6 +15,7 @@
 #include "bench/engine/real_bench.hpp"
 #include "bench/procedure/procedure.hpp"
 #include "bench/serial_nodes.hpp"
+#include "bench/simulated_nodes.hpp"
 #include "bench/who_answers.hpp"
 #include "core/atomic_file.hpp"
 #include "core/process_lock.hpp"
@@ -166,9 +167,14 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
   }
   const int simulated = request.simulated_nodes ? request.simulated_nodes : file->simulated_nodes;
   if (simulated) {
+    const std::string as = request.simulated_nodes ? request.simulated_as : file->simulated_as;
+    if (auto mix = parse_simulated_mix(as, simulated); !mix) {
+      out.probes.push_back({"nodes", false, mix.error().message});
+      return out;
+    }
     out.probes.push_back({"nodes", true,
                           fmt::format("{} simulated (a rehearsal: SIM0001…SIM{:04}{})", simulated, simulated,
-                                      file->simulated_as.empty() ? "" : ", as " + file->simulated_as)});
+                                      as.empty() ? "" : ", as " + as)});
     return out;
   }
   // Serial nodes: each read for a second (bench/serial_nodes.hpp): its real rate and its faults.

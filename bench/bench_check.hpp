@@ -21,7 +21,8 @@ namespace calbench::bench {
 struct BenchCheckRequest {
   std::string procedure;  // built-in name or YAML file; empty: the bench file only
   std::string bench_file;
-  int simulated_nodes = 0;  // a rehearsal's, as `run --sim N`
+  int simulated_nodes = 0;   // a rehearsal's, as `run --sim N`
+  std::string simulated_as;  // what they are, as `run --sim-as` (bench/simulated_nodes.hpp)
   std::chrono::milliseconds timeout{300};
 };
 

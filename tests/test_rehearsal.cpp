@@ -96,7 +96,9 @@ TEST(Check, AGoodBenchAtTheSimulatorIsReadyAndItsRehearsalFinishes) {
   Simulator sim;
   ASSERT_TRUE(sim.endpoints.is_object());
   const auto bench = tmp.path() / "rehearsal.yaml", proc = tmp.path() / "short.yaml", out = tmp.path() / "s";
-  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 2}\n"));
+  // One simulated USB node and one simulated MAVLink node (in process, through its decoder, on the
+  // real clock) in the bracket.
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 2, as: \"usb:1,mavlink2:1\"}\n"));
   test::write_file(proc, kShort);
   auto check = test::run_calbench(fmt::format("check paper --bench '{}'", bench.string()));
   EXPECT_EQ(check.exit_code, 0) << check.out << check.err;
@@ -109,7 +111,9 @@ TEST(Check, AGoodBenchAtTheSimulatorIsReadyAndItsRehearsalFinishes) {
                                        sim.endpoints["turntable"]["unit"].get<int>())),
             std::string::npos)
       << check.out;
-  EXPECT_NE(check.out.find("nodes          ok   2 simulated (a rehearsal: SIM0001…SIM0002)\n"), std::string::npos);
+  EXPECT_NE(check.out.find("nodes          ok   2 simulated (a rehearsal: SIM0001…SIM0002, as usb:1,mavlink2:1)\n"),
+            std::string::npos)
+      << check.out;
   EXPECT_NE(check.out.find(fmt::format("the bench {} can run paper\n", bench.string())), std::string::npos);
 
   // The rehearsal: real Modbus instruments, simulated nodes, the test as the technician.
@@ -142,7 +146,10 @@ TEST(Check, AGoodBenchAtTheSimulatorIsReadyAndItsRehearsalFinishes) {
   const auto manifest = json::parse(test::read_file(out / "manifest.json"));
   EXPECT_EQ(manifest["bench"]["kind"], "file");
   EXPECT_EQ(manifest["bench"]["simulated_nodes"], 2);
+  EXPECT_EQ(manifest["bench"]["mix"], "usb:1,mavlink2:1");
   EXPECT_EQ(manifest["nodes"][0]["serial"], "SIM0001");
+  EXPECT_EQ(manifest["nodes"][1]["model"], "mavlink-raw-imu");
+  EXPECT_EQ(finished["summary"]["nodes"][1]["timing"]["source"], "device-stamps");
 }
 
 // Issue 28: a bench file's serial nodes on their ports (pseudo-terminals the simulator serves:
@@ -260,6 +267,26 @@ TEST(Check, TheSimulatorsControlAndTheRehearsalsFieldsRefuseNonsense) {
   test::write_file(bench, sim.bench_yaml("nodes: {simulated: 0}\n"));
   r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
   EXPECT_NE(r.out.find(bench.string() + ":4: nodes.simulated must be a whole number from 1 to 32, not 0"),
+            std::string::npos)
+      << r.out;
+  // `as:` says what the simulated nodes are, and only with them.
+  test::write_file(bench, sim.bench_yaml("nodes: {simulated: 2, as: \"usb:3\"}\n"));
+  r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
+  EXPECT_NE(r.out.find(bench.string() + ":4: nodes.as: simulated nodes 'usb:3' name more nodes than the 2 asked for"),
+            std::string::npos)
+      << r.out;
+  test::write_file(bench, sim.bench_yaml(""));
+  r = test::run_calbench(fmt::format("check --bench '{}' --sim 2 --sim-as usb:1", bench.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.out.find("nodes          FAIL simulated nodes 'usb:1' name 1 nodes, and 2 are asked for"),
+            std::string::npos)
+      << r.out;
+  r = test::run_calbench(fmt::format("check --bench '{}' --sim 2 --sim-as mavlink2", bench.string()));
+  EXPECT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("2 simulated (a rehearsal: SIM0001…SIM0002, as mavlink2)"), std::string::npos) << r.out;
+  test::write_file(bench, sim.bench_yaml("nodes: {as: mavlink2}\n"));
+  r = test::run_calbench(fmt::format("check --bench '{}'", bench.string()));
+  EXPECT_NE(r.out.find(bench.string() + ":4: nodes.as says what the simulated nodes are: give nodes.simulated"),
             std::string::npos)
       << r.out;
   r = test::run_calbench("check");
