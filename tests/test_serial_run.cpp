@@ -26,7 +26,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::vector<json> journal(const fs::path& dir) {
+std::vector<json> journal_of(const fs::path& dir) {
   std::vector<json> out;
   std::istringstream in(test::read_file(dir / "journal.jsonl"));
   for (std::string line; std::getline(in, line);)
@@ -73,7 +73,7 @@ TEST(SerialRun, AMixedBracketPassesAndItsSerialNodesAreAsGoodAsItsUsbOnes) {
   EXPECT_LE(serial_rate, 1.5 * usb_rate) << "worst serial rate error " << serial_rate << " %, USB " << usb_rate << " %";
   // The journal: every capture's timing per node.
   std::size_t captures = 0;
-  for (const auto& e : journal(dir)) {
+  for (const auto& e : journal_of(dir)) {
     if (!e.contains("stats")) continue;
     ++captures;
     for (std::size_t i = 0; i < 6; ++i) {
