@@ -1,5 +1,5 @@
 // The serial node formats (devices/nodes/serial/): the first byte picks the decoder (MAVLink v2,
-// WitMotion, text lines with and without a header), the rest is the stream, cut into pieces at
+// WitMotion, text lines with a prefix, with a header, with labelled fields), the rest is the stream, cut into pieces at
 // arbitrary points. The samples found must not depend on the cuts, and every count must add up.
 #include <algorithm>
 #include <memory>
@@ -13,11 +13,19 @@ namespace {
 using namespace calbench::devices::nodes::serial;
 
 std::unique_ptr<SerialDecoder> decoder(std::uint8_t kind) {
-  switch (kind % 4) {
+  switch (kind % 5) {
     case 0:
       return std::make_unique<Mavlink2Decoder>(
-          MavlinkFilter{static_cast<MavlinkImuMessage>(std::array<std::uint32_t, 4>{26, 27, 105, 116}[(kind / 4) % 4]),
+          MavlinkFilter{static_cast<MavlinkImuMessage>(std::array<std::uint32_t, 4>{26, 27, 105, 116}[(kind / 5) % 4]),
                         std::nullopt, std::nullopt, std::nullopt});
+    case 4: {
+      TextLinesFormat f;
+      f.labels = ":";
+      const char* names[] = {"AccelX", "AccelY", "AccelZ", "GyroX", "GyroY", "GyroZ"};
+      for (std::size_t k = 0; k < 6; ++k) f.channels[k].name = names[k];
+      f.time = TextColumn{std::nullopt, "t", 1};
+      return std::make_unique<TextLinesDecoder>(f);
+    }
     case 1:
       return std::make_unique<WitmotionDecoder>();
     case 2: {

@@ -305,7 +305,46 @@ TEST(TextLines, AFormatThatCannotBeReadIsNamed) {
   f.delimiter = ",";
   f.channels[2].name = "az";
   f.channels[2].index.reset();
-  EXPECT_EQ(*f.validate(), "channel az is named 'az' but the format has no header");
+  EXPECT_EQ(*f.validate(), "channel az is named 'az' but the format has no header and no labels");
+  f.labels = ":";
+  EXPECT_EQ(*f.validate(), "channel ax: with labelled fields a column is named by its label, not numbered");
+  for (std::size_t k = 0; k < 6; ++k) f.channels[k] = TextColumn{std::nullopt, fmt::format("c{}", k), 1};
+  f.header = true;
+  EXPECT_EQ(*f.validate(), "a header and labelled fields: a line says its names one way");
+  f.header = false;
+  f.labels = ",";
+  EXPECT_EQ(*f.validate(), "labels ',' must be 1-4 characters, neither the delimiter nor a line end");
+}
+
+// Adafruit_MPU6050's plotter example: "AccelX:0.12,AccelY:…", labelled fields in any order, the
+// shipped profile's scale to hundredths.
+TEST(TextLines, LabelledFieldsAsTheArduinoSerialPlotterTakesThem) {
+  auto p = bench::load_node_profile("adafruit-mpu6050-plotter");
+  ASSERT_TRUE(p) << p.error().message;
+  auto d = make_decoder(*p);
+  const std::string text =
+      "Adafruit MPU6050 test!\r\nMPU6050 Found!\r\n"
+      "AccelX:0.12,AccelY:-0.30,AccelZ:9.79,GyroX:-0.01,GyroY:0.02,GyroZ:0.00\r\n"
+      "GyroZ: 0.05, GyroY:0.04,GyroX:0.03,AccelZ:9.80,AccelY:-0.31,AccelX:0.13\r\n"  // any order, spaces
+      "AccelX:0.12,AccelY:-0.30,AccelZ:9.79,GyroX:-0.01,GyroY:0.02\r\n"              // GyroZ missing
+      "AccelX:0.12,AccelY:x,AccelZ:9.79,GyroX:-0.01,GyroY:0.02,GyroZ:0.00\r\n";      // not a number
+  const auto got = push_in_pieces(*d, bytes_of(text), 7);
+  ASSERT_EQ(got.size(), 2u);
+  for (std::size_t k = 0; k < 6; ++k) {
+    EXPECT_NEAR(got[0].values[k] * p->accel_scale, (std::array<double, 6>{12, -30, 979, -1, 2, 0})[k], 1e-9) << k;
+    EXPECT_NEAR(got[1].values[k], (std::array<double, 6>{13, -31, 980, 3, 4, 5})[k], 1e-9) << k;
+  }
+  // The start-up lines are not samples either: without a prefix they are lines that do not read.
+  EXPECT_EQ(d->stats().unparsable_lines, 4u);
+  // What a simulated node of this profile sends reads back to what was put in it.
+  SerialSample s;
+  s.values = {12, -30, 979, -1, 2, 0.5};
+  const auto line = encode_sample(*p, s, 0);
+  EXPECT_EQ(std::string(line.begin(), line.end()),
+            "AccelX:0.12,AccelY:-0.3,AccelZ:9.79,GyroX:-0.01,GyroY:0.02,GyroZ:0.005\r\n");
+  const auto back = make_decoder(*p)->push(line);
+  ASSERT_EQ(back.size(), 1u);
+  for (std::size_t k = 0; k < 6; ++k) EXPECT_NEAR(back[0].values[k], s.values[k], 1e-9) << k;
 }
 
 // Node profiles (docs/node-profiles.md): the shipped ones read, and each mistake is named.
@@ -320,7 +359,8 @@ TEST(NodeProfiles, TheShippedOnesReadAndTheirLinesCarryTheirRates) {
                         Want{"csv-imu", SerialFormat::text_lines, 100, 115200},
                         Want{"witmotion-wt901-0x55", SerialFormat::witmotion, 200, 115200},
                         Want{"mavlink-raw-imu", SerialFormat::mavlink2, 1000, 921600},
-                        Want{"mavlink-highres-imu", SerialFormat::mavlink2, 500, 921600}}) {
+                        Want{"mavlink-highres-imu", SerialFormat::mavlink2, 500, 921600},
+                        Want{"adafruit-mpu6050-plotter", SerialFormat::text_lines, 100, 115200}}) {
     auto p = bench::load_node_profile(w.name);
     ASSERT_TRUE(p) << w.name << ": " << p.error().message;
     EXPECT_EQ(p->format, w.format) << w.name;
@@ -361,14 +401,14 @@ TEST(NodeProfiles, TheShippedOnesReadAndTheirLinesCarryTheirRates) {
     }
     if (e["kind"].get<std::string>().rfind("node (", 0) == 0) ++nodes;
   }
-  EXPECT_EQ(nodes, 5);
+  EXPECT_EQ(nodes, 6);
   // A mistyped name is offered the profiles of its kind only.
   auto typo = bench::load_node_profile("mavlink-rawimu");
   ASSERT_FALSE(typo);
-  EXPECT_NE(
-      typo.error().message.find("no profile 'mavlink-rawimu' (did you mean 'mavlink-raw-imu'?); there are: csv-imu, "
-                                "mavlink-highres-imu, mavlink-raw-imu, mpu6050-i2cdevlib, witmotion-wt901-0x55 ("),
-      std::string::npos)
+  EXPECT_NE(typo.error().message.find("no profile 'mavlink-rawimu' (did you mean 'mavlink-raw-imu'?); there are: "
+                                      "adafruit-mpu6050-plotter, csv-imu, mavlink-highres-imu, mavlink-raw-imu, "
+                                      "mpu6050-i2cdevlib, witmotion-wt901-0x55 ("),
+            std::string::npos)
       << typo.error().message;
   auto as_node = bench::load_node_profile("oriental-az");
   ASSERT_FALSE(as_node);
@@ -622,8 +662,8 @@ TEST(OneWayClock, ADeviceThatRestartsStartsTheTranslationAgain) {
 // what they send decodes to what they sent, the faults are counted, and a node set faster than
 // its line gets through only what the line carries.
 TEST(SimSerialNode, EachFormatDecodesToWhatWasSentWithTheFaultsCounted) {
-  for (const char* name :
-       {"csv-imu", "mpu6050-i2cdevlib", "witmotion-wt901-0x55", "mavlink-raw-imu", "mavlink-highres-imu"}) {
+  for (const char* name : {"csv-imu", "mpu6050-i2cdevlib", "witmotion-wt901-0x55", "mavlink-raw-imu",
+                           "mavlink-highres-imu", "adafruit-mpu6050-plotter"}) {
     auto p = bench::load_node_profile(name);
     ASSERT_TRUE(p) << p.error().message;
     double now = 0;
@@ -662,13 +702,20 @@ TEST(SimSerialNode, EachFormatDecodesToWhatWasSentWithTheFaultsCounted) {
     EXPECT_EQ(node.dropped_by_line(), 0u) << name;
     for (std::size_t k = 0; k < got.size(); ++k)
       for (std::size_t c = 0; c < 6; ++c) {
-        const double tol =
-            p->mavlink.message == MavlinkImuMessage::highres_imu ? 1e-6 * (1 + std::abs(want[k].values[c])) : 0;
+        // HIGHRES_IMU's floats; a text column scaled from the sketch's decimals (0.12 · 100) to the
+        // last bit of a double.
+        const double tol = p->mavlink.message == MavlinkImuMessage::highres_imu
+                               ? 1e-6 * (1 + std::abs(want[k].values[c]))
+                           : p->format == SerialFormat::text_lines && p->text.channels[c].scale != 1
+                               ? 1e-12 * (1 + std::abs(want[k].values[c]))
+                               : 0;
         ASSERT_NEAR(got[k].values[c], want[k].values[c], tol) << name << " sample " << k << " channel " << c;
       }
     const auto& st = d->stats();
     if (p->format == SerialFormat::text_lines) {
-      EXPECT_EQ(st.unparsable_lines, flips + (p->text.header ? node.garbage_bytes() / 3 : 0)) << name;
+      // The garbage line "#": another message of the sketch where sample lines have a prefix, a line
+      // that does not read where they have none.
+      EXPECT_EQ(st.unparsable_lines, flips + (p->text.prefix.empty() ? node.garbage_bytes() / 3 : 0)) << name;
     } else {
       EXPECT_EQ(st.bad_checksums, flips) << name;
       EXPECT_EQ(st.missing, flips) << name;

@@ -29,9 +29,16 @@ std::optional<std::string> NodeProfile::own_serial() const {
 
 double NodeProfile::bytes_per_sample() const {
   switch (format) {
-    case SerialFormat::text_lines:
-      // Six fields of up to "-32768" and their delimiters, the prefix, a time field, "\r\n".
-      return static_cast<double>(text.prefix.size()) + 6 * 7 + (text.time ? 11 : 0) + 2;
+    case SerialFormat::text_lines: {
+      // Six fields of up to "-32768" and their delimiters, the prefix, a time field, "\r\n"; labelled
+      // fields their labels too.
+      double labels = 0;
+      if (!text.labels.empty()) {
+        for (const auto& ch : text.channels) labels += static_cast<double>(ch.name.size() + text.labels.size());
+        if (text.time) labels += static_cast<double>(text.time->name.size() + text.labels.size());
+      }
+      return static_cast<double>(text.prefix.size()) + 6 * 7 + (text.time ? 11 : 0) + 2 + labels;
+    }
     case SerialFormat::witmotion:
       return static_cast<double>(kWitmotionFrame * std::max<std::size_t>(witmotion.size(), 2));
     case SerialFormat::mavlink2:
@@ -57,7 +64,7 @@ TextColumn column(const Ctx& c, const YAML::Node& n, const std::string& field) {
 }
 
 void parse_text(const Ctx& c, const YAML::Node& t, NodeProfile& p) {
-  c.only(t, {"prefix", "delimiter", "header", "columns", "scales", "time", "temperature"}, "text");
+  c.only(t, {"prefix", "delimiter", "header", "labels", "columns", "scales", "time", "temperature"}, "text");
   auto& f = p.text;
   if (t["prefix"]) f.prefix = c.text(t["prefix"], "text.prefix");
   if (t["delimiter"]) {
@@ -65,6 +72,7 @@ void parse_text(const Ctx& c, const YAML::Node& t, NodeProfile& p) {
     if (f.delimiter == "tab") f.delimiter = "\t";
   }
   if (t["header"]) f.header = t["header"].as<std::string>() == "true";
+  if (t["labels"]) f.labels = c.text(t["labels"], "text.labels");
   const auto cols = t["columns"];
   if (!cols || !cols.IsMap()) c.fail(t, "text needs 'columns': {ax: …, ay: …, az: …, gx: …, gy: …, gz: …}");
   c.only(cols, {"ax", "ay", "az", "gx", "gy", "gz"}, "text.columns");
@@ -342,6 +350,11 @@ std::vector<std::uint8_t> encode_sample(const NodeProfile& p, const SerialSample
           v = s.temp_c.value_or(0) / p.text.temperature->scale;
         fields[static_cast<std::size_t>(field)] = field_text(v);
       }
+      // Labelled: each field says its name (with labels every column is named: text_layout put the
+      // names in field order).
+      if (!p.text.labels.empty())
+        for (std::size_t k = 0; k < fields.size() && k < l.names.size(); ++k)
+          fields[k] = l.names[k] + p.text.labels + fields[k];
       std::string line = p.text.prefix;
       if (p.text.delimiter == "whitespace" && !p.text.prefix.empty()) line += "\t";
       for (std::size_t k = 0; k < fields.size(); ++k) line += (k ? text_delimiter(p.text) : "") + fields[k];

@@ -18,11 +18,20 @@ std::optional<std::string> TextLinesFormat::validate() const {
       return fmt::format("channel {} has no column (a number or a header name)", kNames[k]);
     if (c.index && (*c.index < 0 || *c.index > 63))
       return fmt::format("channel {}: column {} is not 0..63", kNames[k], *c.index);
-    if (!c.name.empty() && !header)
-      return fmt::format("channel {} is named '{}' but the format has no header", kNames[k], c.name);
+    if (!c.name.empty() && !header && labels.empty())
+      return fmt::format("channel {} is named '{}' but the format has no header and no labels", kNames[k], c.name);
+    if (!labels.empty() && c.index)
+      return fmt::format("channel {}: with labelled fields a column is named by its label, not numbered", kNames[k]);
     if (!std::isfinite(c.scale) || c.scale == 0)
       return fmt::format("channel {}: scale must be a non-zero number", kNames[k]);
   }
+  if (header && !labels.empty()) return std::string("a header and labelled fields: a line says its names one way");
+  if (labels.size() > 4 ||
+      (!labels.empty() && (labels == delimiter || labels.find_first_of("\r\n") != std::string::npos)))
+    return fmt::format("labels '{}' must be 1-4 characters, neither the delimiter nor a line end", labels);
+  for (const auto* c : {time ? &*time : nullptr, temperature ? &*temperature : nullptr})
+    if (c && !labels.empty() && c->index)
+      return std::string("with labelled fields the time and temperature columns are named by their labels");
   if (!(time_unit_s > 0)) return std::string("the time unit must be positive");
   if (prefix.size() > 64) return std::string("the prefix is longer than 64 characters");
   return std::nullopt;
@@ -140,10 +149,23 @@ void TextLinesDecoder::line(std::string_view text, std::vector<SerialSample>& ou
       return;
     }
   }
+  // Labelled fields: each read by its label (a field without the separator names nothing).
+  auto labelled = [&](const std::string& name) -> std::optional<std::string_view> {
+    for (const auto f : fields) {
+      const auto at = f.find(format_.labels);
+      if (at != std::string_view::npos && trim(f.substr(0, at)) == name) return f.substr(at + format_.labels.size());
+    }
+    return std::nullopt;
+  };
   auto field = [&](const TextColumn& c) -> std::optional<double> {
-    const auto at = column_of(c);
-    if (!at || static_cast<std::size_t>(*at) >= fields.size()) return std::nullopt;
-    const auto v = number(fields[static_cast<std::size_t>(*at)]);
+    std::optional<double> v;
+    if (!format_.labels.empty()) {
+      if (const auto text = labelled(c.name)) v = number(*text);
+    } else {
+      const auto at = column_of(c);
+      if (!at || static_cast<std::size_t>(*at) >= fields.size()) return std::nullopt;
+      v = number(fields[static_cast<std::size_t>(*at)]);
+    }
     if (!v) return std::nullopt;
     return *v * c.scale;
   };
