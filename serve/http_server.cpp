@@ -398,6 +398,7 @@ struct HttpServer::Routes {
         r.use_bench_file = body->contains("bench");
         r.bench_file = body->value("bench", r.bench_file);
         r.nodes = body->value("nodes", r.nodes);
+        r.sim_as = body->value("as", r.sim_as);
         r.seed = body->value("seed", r.seed);
         r.operator_name = body->value("operator", r.operator_name);
       } catch (const json::exception& e) {

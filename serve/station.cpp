@@ -35,6 +35,7 @@ std::optional<std::string> StartRequest::validate() const {
   if (nodes < 0 || nodes > bench::kMaxSimulatedNodes)
     return fmt::format("nodes must be 1-{} (0: the bench file's own), not {}", bench::kMaxSimulatedNodes, nodes);
   if (operator_name.size() > 100) return "the operator's name is longer than 100 characters";
+  if (sim_as.size() > 200) return "what the simulated nodes are ('as') is longer than 200 characters";
   return std::nullopt;
 }
 
@@ -94,6 +95,7 @@ Expected<std::string> Station::start(const StartRequest& request) {
   r.bench_file = *bench_path;
   r.seed = request.seed;
   r.nodes = r.bench_file.empty() && request.nodes == 0 ? 4 : request.nodes;
+  r.sim_as = request.sim_as;
   r.op = op;
   r.attended_sim = true;
   r.operator_name = request.operator_name.empty() ? options_.store.operator_name : request.operator_name;

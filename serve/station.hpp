@@ -41,7 +41,8 @@ struct StartRequest {
   // station's own (--bench, or the simulated bench without it).
   bool use_bench_file = false;
   std::string bench_file;
-  int nodes = 4;  // the simulated bench's nodes (with a bench file: 0, its own)
+  int nodes = 4;       // the simulated bench's nodes (with a bench file: 0, its own)
+  std::string sim_as;  // what they are (bench/simulated_nodes.hpp: "usb:1,mavlink2:1"); "" all USB
   std::uint64_t seed = 1;
   std::string operator_name;
   std::optional<std::string> validate() const;

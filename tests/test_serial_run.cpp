@@ -253,21 +253,14 @@ TEST(SerialStream, CalbenchStreamRecordsExactlyWhatEachFormatSentAndCountsItsFau
   const int pid = test::spawn_calbench(
       fmt::format("stream --bench '{}' --seconds 2 --out '{}' --json", file.string(), out.string()),
       stdout_file.string(), (tmp.path() / "stream.err").string());
-  // Each node is powered up once calbench holds its port (its /proc fd list names the pty).
-  const auto holds = [&](const std::string& port) {
-    std::error_code ec;
-    for (const auto& fd : fs::directory_iterator(fmt::format("/proc/{}/fd", pid), ec)) {
-      std::error_code e2;
-      if (fs::read_symlink(fd.path(), e2) == port) return true;
-    }
-    return false;
-  };
+  // The nodes are powered up once the stream has begun: calbench opens every port, then creates each
+  // node's journal, then begins the streams (what waited on a port before is dropped), at once.
   const auto t0 = std::chrono::steady_clock::now();
-  for (auto& n : ptys) {
-    while (!holds(n->port()) && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // past the stream's begin
+  for (std::size_t i = 0; i < cases.size(); ++i)
+    while (!fs::exists(out / fmt::format(".LAB{:04}.journal", i + 1)) &&
+           std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // past the begin, however loaded the machine
   for (auto& n : ptys) n->start();
   const int status = test::wait_exit(pid);
   for (auto& n : ptys) n->stop();

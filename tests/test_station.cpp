@@ -334,6 +334,32 @@ TEST(Station, ARunThroughTheApiGivesTheCommandLinesFilesAndOneRunHoldsTheBench) 
   EXPECT_EQ(s.stop(), 0);
 }
 
+// Issue 28: a Start may say what the simulated nodes are, as `run --sim-as` does.
+TEST(Station, StartTakesSerialSimulatedNodesAndNamesAMixItCannotBuild) {
+  test::TempDir tmp;
+  test::StationServer s(tmp.path());
+  ASSERT_GT(s.port(), 0) << s.log();
+  auto r = s.post("/api/start", {{"procedure", "quick"}, {"nodes", 2}, {"as", "usb:3"}});
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_NE(json::parse(r->body)["error"].get<std::string>().find(
+                "simulated nodes 'usb:3' name more nodes than the 2 asked for"),
+            std::string::npos)
+      << r->body;
+  r = s.post("/api/start", {{"procedure", "full-short"}, {"nodes", 2}, {"as", "usb:1,mavlink2:1"}});
+  ASSERT_EQ(r->status, 200) << r->body;
+  const std::string name = json::parse(r->body)["session"];
+  EXPECT_GT(answer_all(s), 3);
+  const auto sessions = s.get_json("/api/sessions")["sessions"];
+  ASSERT_EQ(sessions.size(), 1u);
+  EXPECT_EQ(sessions[0]["state"], "finished");
+  EXPECT_EQ(sessions[0]["verdicts"], (json{{"SIM0001", "PASS"}, {"SIM0002", "PASS"}}));
+  const auto manifest = json::parse(test::read_file(tmp.path() / "sessions" / name / "manifest.json"));
+  EXPECT_EQ(manifest["bench"]["mix"], "usb:1,mavlink-raw-imu:1");
+  EXPECT_EQ(manifest["nodes"][1]["model"], "mavlink-raw-imu");
+  EXPECT_EQ(s.stop(), 0);
+}
+
 TEST(Station, CtrlCOnTheServerEndsTheRunAndItResumes) {
   test::TempDir tmp;
   test::StationServer s(tmp.path());

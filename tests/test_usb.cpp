@@ -145,8 +145,10 @@ TEST_F(Usb, UnpluggedNodeFailsAloneWhileTheOthersGoOn) {
       core::real_clock());
   ASSERT_TRUE(caps[victim].error);
   EXPECT_EQ(caps[victim].error->kind, ErrorKind::connection);
-  EXPECT_NE(caps[victim].error->message.find("node SIM0002 (USB): unplugged"), std::string::npos)
-      << caps[victim].error->message;
+  // Said while it streams ("node SIM0002 (USB): unplugged while streaming"), or, on a loaded machine
+  // where its last frames came in one late burst, when it is stopped ("… STOP failed: … (unplugged)").
+  EXPECT_EQ(caps[victim].error->message.rfind("node SIM0002 (USB): ", 0), 0u) << caps[victim].error->message;
+  EXPECT_NE(caps[victim].error->message.find("unplugged"), std::string::npos) << caps[victim].error->message;
   EXPECT_GE(caps[victim].samples.size(), 200u);
   const std::size_t other = 1 - victim;
   ASSERT_FALSE(caps[other].error) << caps[other].error->message;
