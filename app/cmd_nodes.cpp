@@ -50,7 +50,7 @@ Runner add_nodes_command(CLI::App& app) {
         spdlog::error("{}", text.error().message);
         return 1;
       }
-      auto file = parse_bench_file(*text, *bench_file);
+      auto file = parse_bench_file_nodes(*text, *bench_file);
       if (!file) {
         spdlog::error("{}", file.error().message);
         return 1;

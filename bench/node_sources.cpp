@@ -88,7 +88,7 @@ Expected<void> open_usb(const NodeSourceOptions& o, const std::string& vid_pid, 
 Expected<NodeSet> of_bench_file(const NodeSourceOptions& o) {
   auto text = core::read_text_file(o.bench_file);
   if (!text) return tl::unexpected(text.error());
-  auto file = parse_bench_file(*text, o.bench_file);
+  auto file = parse_bench_file_nodes(*text, o.bench_file);
   if (!file) return tl::unexpected(file.error());
   NodeSet set;
   for (const auto& n : file->serial_nodes) {

@@ -315,3 +315,31 @@ TEST(SerialStream, CalbenchStreamRecordsExactlyWhatEachFormatSentAndCountsItsFau
         j["skipped_bytes"].get<int>());
   }
 }
+
+// A bench file read only for its nodes (`nodes --bench`, `stream --bench`) needs no instruments: a
+// technician checking a sketch has no inclinometer to name yet. A run of it still needs them.
+TEST(SerialStream, ABenchFileOfNodesAloneIsStreamedAndARunOfItNamesWhatItLacks) {
+  auto p = bench::load_node_profile("mavlink-raw-imu");
+  ASSERT_TRUE(p) << p.error().message;
+  auto node = devices::sim::PtySerialNode::open(devices::sim::bench_serial_node(*p, 0, 5));
+  ASSERT_TRUE(node) << node.error().message;
+  (*node)->start();
+  test::TempDir tmp;
+  const auto file = tmp.path() / "nodes.yaml";
+  test::write_file(file, fmt::format("bench: sketch-desk\nnodes:\n  serial:\n    - {{port: {}, profile: "
+                                     "mavlink-raw-imu, serial: FC0001}}\n",
+                                     (*node)->port()));
+  auto r = test::run_calbench(
+      fmt::format("stream --bench '{}' --seconds 0.5 --out '{}' --json", file.string(), (tmp.path() / "rec").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const json j = json::parse(r.out);
+  ASSERT_EQ(j["nodes"].size(), 1u);
+  EXPECT_EQ(j["nodes"][0]["serial"], "FC0001");
+  EXPECT_EQ(j["nodes"][0]["samples"], 500);
+  EXPECT_TRUE(fs::exists(tmp.path() / "rec" / "FC0001.csv"));
+  auto run = test::run_calbench(fmt::format("run full-short --bench '{}' --yes --store none --out '{}'", file.string(),
+                                            (tmp.path() / "s").string()));
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_EQ(run.err, fmt::format("error: {}:1: the bench file has no 'inclinometer'\n", file.string()));
+  (*node)->stop();
+}

@@ -172,7 +172,8 @@ void parse_bracket(const core::YamlFields& c, const YAML::Node& br, BenchFile& b
     c.fail(m, "bracket.node_to_fixture must be a rotation (orthonormal rows, determinant +1)");
 }
 
-BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
+// `instruments_required`: false for a file read for its nodes only (`nodes`, `stream`).
+BenchFile parse(const core::YamlFields& c, const YAML::Node& root, bool instruments_required) {
   BenchFile b;
   b.file = c.source;
   if (!root.IsMap()) c.fail(root, "the bench file must be a map");
@@ -191,10 +192,12 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
   });
   using devices::modbus::Instrument;
   c.part([&] {
+    if (!root["inclinometer"] && !instruments_required) return;
     if (!root["inclinometer"]) c.fail(root, "the bench file has no 'inclinometer'");
     b.inclinometer = instrument(c, root["inclinometer"], "inclinometer", Instrument::inclinometer);
   });
   c.part([&] {
+    if (!root["turntable"] && !instruments_required) return;
     if (!root["turntable"]) c.fail(root, "the bench file has no 'turntable'");
     b.turntable = instrument(c, root["turntable"], "turntable", Instrument::turntable);
   });
@@ -209,11 +212,18 @@ BenchFile parse(const core::YamlFields& c, const YAML::Node& root) {
 }  // namespace
 
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source) {
-  return core::parse_yaml_file(yaml_text, source, parse);
+  return core::parse_yaml_file(yaml_text, source,
+                               [](const core::YamlFields& c, const YAML::Node& root) { return parse(c, root, true); });
+}
+
+Expected<BenchFile> parse_bench_file_nodes(const std::string& yaml_text, const std::string& source) {
+  return core::parse_yaml_file(yaml_text, source,
+                               [](const core::YamlFields& c, const YAML::Node& root) { return parse(c, root, false); });
 }
 
 std::vector<std::string> bench_file_mistakes(const std::string& yaml_text, const std::string& source) {
-  return core::yaml_file_mistakes(yaml_text, source, parse);
+  return core::yaml_file_mistakes(
+      yaml_text, source, [](const core::YamlFields& c, const YAML::Node& root) { return parse(c, root, true); });
 }
 
 }  // namespace calbench::bench

@@ -61,6 +61,9 @@ struct BenchFile {
 
 // `load_profile` finds a profile by name (bench/profiles.hpp).
 Expected<BenchFile> parse_bench_file(const std::string& yaml_text, const std::string& source);
+// The same for a file read for its nodes only (`calbench nodes --bench`, `stream --bench`): its
+// instruments may be left out (those it names are still read and checked).
+Expected<BenchFile> parse_bench_file_nodes(const std::string& yaml_text, const std::string& source);
 // Every mistake of the file, not the first only (`calbench check`); empty when it parses.
 std::vector<std::string> bench_file_mistakes(const std::string& yaml_text, const std::string& source);
 
