@@ -75,8 +75,8 @@ Runner add_nodes_command(CLI::App& app) {
         if (!p.ok()) rc = 1;
         if (!*json) std::cout << p.line() << "\n";
       }
-      // Its USB nodes, when it names some or has no serial ones.
-      if (!file->serial_nodes.empty() && file->serials.empty()) {
+      // Its USB nodes too, if it wants any.
+      if (!file->wants_usb_nodes()) {
         if (*json) std::cout << j.dump() << "\n";
         return rc;
       }

@@ -204,8 +204,7 @@ BenchCheck check_bench(const BenchCheckRequest& request) {
   for (const auto& s : file->serials)
     if (std::find(found.begin(), found.end(), s) == found.end())
       out.probes.push_back({"node " + s, false, fmt::format("named in {} but not connected", file->file)});
-  // No USB node is a mistake only where USB nodes are wanted: a bench of serial nodes has none.
-  if (nodes->links.empty() && (file->serial_nodes.empty() || !file->serials.empty()))
+  if (nodes->links.empty() && file->wants_usb_nodes())
     out.probes.push_back({"nodes", false,
                           fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected; check the cables and "
                                       "the udev rule (docs/node-protocol.md)",

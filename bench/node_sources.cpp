@@ -6,12 +6,9 @@
 #include <algorithm>
 
 #include "bench/benchfile/bench_file.hpp"
-#include "bench/engine/real_bench.hpp"
-#include "bench/profiles.hpp"
+#include "bench/serial_nodes.hpp"
 #include "bench/simulated_nodes.hpp"
 #include "core/read_file.hpp"
-#include "devices/nodes/serial/serial_node_stream.hpp"
-#include "devices/nodes/serial/serial_port.hpp"
 #include "devices/nodes/usb_link.hpp"
 
 namespace calbench::bench {
@@ -32,20 +29,14 @@ Expected<NodeSet> simulated(const NodeSourceOptions& o) {
   NodeSet set;
   auto mix = parse_simulated_mix(o.sim_as, o.sim);
   if (!mix) return tl::unexpected(mix.error());
-  const int usb = static_cast<int>(std::count(mix->begin(), mix->end(), std::string()));
   const auto clock = devices::sim::steady_host_clock();
-  set.sim = devices::sim::make_sim_nodes(usb, o.seed, clock);
+  set.sim = devices::sim::make_sim_nodes(usb_nodes(*mix), o.seed, clock);
+  auto serial = make_serial_nodes(*mix, o.seed, clock);
+  if (!serial) return tl::unexpected(serial.error());
+  set.sim_serial = std::move(*serial);
   std::vector<std::string> there;
   for (auto& n : set.sim) there.push_back(n->options().truth.serial);
-  int index = usb;
-  for (const auto& name : *mix) {
-    if (name.empty()) continue;
-    auto profile = load_node_profile(name);
-    if (!profile) return tl::unexpected(profile.error());
-    const auto so = devices::sim::bench_serial_node(*profile, index++, o.seed);
-    there.push_back(so.truth.serial);
-    set.sim_serial.push_back(std::make_unique<devices::sim::SimSerialNode>(so, clock));
-  }
+  for (auto& n : set.sim_serial) there.push_back(n->options().truth.serial);
   // A serial asked for that is not there is named with the ones that are.
   for (const auto& s : o.serials)
     if (std::find(there.begin(), there.end(), s) == there.end())
@@ -57,11 +48,7 @@ Expected<NodeSet> simulated(const NodeSourceOptions& o) {
       set.owned.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*set.links.back()));
     }
   for (auto& n : set.sim_serial)
-    if (wanted(o, n->options().truth.serial)) {
-      n->start();
-      set.owned.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(n->options().profile, n->source(),
-                                                                                     clock, n->options().truth.serial));
-    }
+    if (wanted(o, n->options().truth.serial)) set.owned.push_back(stream_of(*n, clock));
   return set;
 }
 
@@ -93,18 +80,12 @@ Expected<NodeSet> of_bench_file(const NodeSourceOptions& o) {
   NodeSet set;
   for (const auto& n : file->serial_nodes) {
     if (!wanted(o, n.serial)) continue;
-    auto lock = lock_serial_port(n.port);
-    if (!lock)
-      return fail(lock.error().kind, fmt::format("{}: node {}: {}", file->file, n.serial, lock.error().message));
-    set.port_locks.push_back(std::move(*lock));
-    auto port = devices::nodes::serial::SerialPort::open(n.port, n.profile.line);
-    if (!port)
-      return fail(port.error().kind,
-                  fmt::format("{}: node {} (line {}): {}", file->file, n.serial, n.line, port.error().message));
-    set.owned.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(
-        n.profile, devices::nodes::serial::port_source(std::move(*port)), devices::sim::steady_host_clock(), n.serial));
+    auto opened = open_serial_node(file->file, n, devices::sim::steady_host_clock());
+    if (!opened) return tl::unexpected(opened.error());
+    set.port_locks.push_back(std::move(opened->lock));
+    set.owned.push_back(std::move(opened->stream));
   }
-  if (file->serial_nodes.empty() || !file->serials.empty())
+  if (file->wants_usb_nodes())
     if (auto u = open_usb(o, fmt::format("{:04x}:{:04x}", file->vid, file->pid), file->serials, set); !u)
       return tl::unexpected(u.error());
   return set;

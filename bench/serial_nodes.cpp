@@ -19,6 +19,19 @@ std::string SerialNodeProbe::line() const {
   return s;
 }
 
+Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialNodeConfig& node,
+                                          std::function<double()> host_clock) {
+  auto lock = lock_serial_port(node.port);
+  if (!lock) return fail(lock.error().kind, fmt::format("{}: node {}: {}", file, node.serial, lock.error().message));
+  auto port = serial::SerialPort::open(node.port, node.profile.line);
+  if (!port)
+    return fail(port.error().kind,
+                fmt::format("{}: node {} (line {}): {}", file, node.serial, node.line, port.error().message));
+  return OpenSerialNode{std::move(*lock),
+                        std::make_unique<serial::SerialNodeStream>(node.profile, serial::port_source(std::move(*port)),
+                                                                   std::move(host_clock), node.serial)};
+}
+
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) {
   SerialNodeProbe p;
   p.serial = node.serial;

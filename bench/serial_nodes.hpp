@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "bench/benchfile/bench_file.hpp"
+#include "core/process_lock.hpp"
 #include "devices/nodes/serial/serial_node_stream.hpp"
 
 namespace calbench::bench {
@@ -24,6 +25,17 @@ struct SerialNodeProbe {
   // "LAB0007  mpu6050-i2cdevlib on /dev/ttyACM0: 75.1 Hz (profile 75), 150 samples, 0 bad checksums, 0 unparsable"
   std::string line() const;
 };
+
+// A bench file's serial node opened for a capture (a run, `nodes`, `stream`): its port locked as an
+// instrument's is (one calbench per port) and opened with its profile's line settings. Errors name
+// the file and the node: "lab.yaml: node LAB0007: port … is in use by another calbench …",
+// "lab.yaml: node LAB0007 (line 6): serial node port …: cannot open it (…)".
+struct OpenSerialNode {
+  core::ProcessLock lock;
+  std::unique_ptr<devices::nodes::serial::SerialNodeStream> stream;
+};
+Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialNodeConfig& node,
+                                          std::function<double()> host_clock);
 
 // Reads what the node sends from now (what waited in the port before is dropped) for `seconds`.
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds);

@@ -2,9 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <charconv>
 
 #include "bench/profiles.hpp"
+#include "devices/nodes/serial/serial_node_stream.hpp"
 
 namespace calbench::bench {
 
@@ -79,6 +81,35 @@ std::string to_string(const SimulatedNodeMix& mix) {
     i = j;
   }
   return out;
+}
+
+int usb_nodes(const SimulatedNodeMix& mix) {
+  return static_cast<int>(std::count(mix.begin(), mix.end(), std::string()));
+}
+
+Expected<std::vector<std::unique_ptr<devices::sim::SimSerialNode>>> make_serial_nodes(
+    const SimulatedNodeMix& mix, std::uint64_t seed, const devices::sim::HostClock& clock,
+    const decltype(devices::sim::SimSerialNodeOptions::world)& world,
+    const decltype(devices::sim::SimSerialNodeOptions::temperature)& temperature) {
+  std::vector<std::unique_ptr<devices::sim::SimSerialNode>> out;
+  int index = usb_nodes(mix);
+  for (const auto& name : mix) {
+    if (name.empty()) continue;
+    auto profile = load_node_profile(name);
+    if (!profile) return tl::unexpected(profile.error());
+    auto so = devices::sim::bench_serial_node(*profile, index++, seed);
+    so.world = world;
+    so.temperature = temperature;
+    out.push_back(std::make_unique<devices::sim::SimSerialNode>(so, clock));
+    out.back()->start();
+  }
+  return out;
+}
+
+std::unique_ptr<devices::nodes::NodeStream> stream_of(devices::sim::SimSerialNode& node,
+                                                      const devices::sim::HostClock& clock) {
+  return std::make_unique<devices::nodes::serial::SerialNodeStream>(node.options().profile, node.source(), clock,
+                                                                    node.options().truth.serial);
 }
 
 }  // namespace calbench::bench

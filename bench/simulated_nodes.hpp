@@ -1,11 +1,15 @@
 #pragma once
 // The simulated nodes a bench may hold, wherever they are asked for: `--sim N` (and `--sim-as`)
 // of run, check, nodes and stream, a bench file's nodes.simulated (and `as:`), the station's Start.
-// One limit and one reading of the mix, so no command takes what another refuses.
+// One limit, one reading of the mix and one way to build its serial nodes, so no command takes
+// what another refuses or builds another bracket from the same words.
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/error.hpp"
+#include "devices/nodes/node_stream.hpp"
+#include "devices/sim/sim_serial_node.hpp"
 
 namespace calbench::bench {
 
@@ -22,5 +26,17 @@ using SimulatedNodeMix = std::vector<std::string>;
 Expected<SimulatedNodeMix> parse_simulated_mix(const std::string& text, int total);
 // The same mix said back ("usb:2,mavlink-raw-imu:2"), for the session's manifest and messages.
 std::string to_string(const SimulatedNodeMix& mix);
+// How many of the mix are USB nodes (they come first: SIM0001 on).
+int usb_nodes(const SimulatedNodeMix& mix);
+
+// The mix's serial nodes, powered up, each numbered after the USB ones (bench_serial_node), on
+// `clock`, feeling `world` and `temperature` (none: still and at its truth's reference).
+Expected<std::vector<std::unique_ptr<devices::sim::SimSerialNode>>> make_serial_nodes(
+    const SimulatedNodeMix& mix, std::uint64_t seed, const devices::sim::HostClock& clock,
+    const decltype(devices::sim::SimSerialNodeOptions::world)& world = {},
+    const decltype(devices::sim::SimSerialNodeOptions::temperature)& temperature = {});
+// One of them as a capture reads it: in process, through its profile's decoder.
+std::unique_ptr<devices::nodes::NodeStream> stream_of(devices::sim::SimSerialNode& node,
+                                                      const devices::sim::HostClock& clock);
 
 }  // namespace calbench::bench

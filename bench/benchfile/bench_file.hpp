@@ -57,6 +57,10 @@ struct BenchFile {
   // `operator_placement_s:` the operator's time to clamp the bracket into one
   // pose or mounting, for `run --plan`'s time at the bench (none: the plan's default).
   std::optional<double> operator_placement_s;
+
+  // Whether the bench has USB nodes to look for: it names some (`nodes.serials`), or it has no serial
+  // nodes (then every node on the bus is its). A bench of serial nodes alone needs none.
+  bool wants_usb_nodes() const { return serial_nodes.empty() || !serials.empty(); }
 };
 
 // `load_profile` finds a profile by name (bench/profiles.hpp).

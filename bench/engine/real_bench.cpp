@@ -5,9 +5,8 @@
 #include <algorithm>
 
 #include "bench/engine/operator.hpp"
+#include "bench/serial_nodes.hpp"
 #include "bench/simulated_nodes.hpp"
-#include "devices/nodes/serial/serial_node_stream.hpp"
-#include "devices/nodes/serial/serial_port.hpp"
 
 namespace calbench::bench {
 
@@ -103,19 +102,11 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
   // Serial nodes: each port locked as an instrument's is, opened with its profile's line settings.
   std::vector<std::unique_ptr<devices::nodes::NodeStream>> serial_streams;
   for (const auto& n : file.serial_nodes) {
-    auto lock = lock_serial_port(n.port);
-    if (!lock)
-      return tl::unexpected(
-          Error{lock.error().kind, fmt::format("{}: node {}: {}", file.file, n.serial, lock.error().message)});
-    b->port_locks_.push_back(std::move(*lock));
-    auto port = devices::nodes::serial::SerialPort::open(n.port, n.profile.line);
-    if (!port)
-      return tl::unexpected(Error{port.error().kind, fmt::format("{}: node {} (line {}): {}", file.file, n.serial,
-                                                                 n.line, port.error().message)});
     const auto clock = b->clock_;
-    serial_streams.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(
-        n.profile, devices::nodes::serial::port_source(std::move(*port)), [clock] { return clock->now_s(); },
-        n.serial));
+    auto opened = open_serial_node(file.file, n, [clock] { return clock->now_s(); });
+    if (!opened) return tl::unexpected(opened.error());
+    b->port_locks_.push_back(std::move(opened->lock));
+    serial_streams.push_back(std::move(opened->stream));
   }
   devices::nodes::UsbOptions u;
   u.vid = file.vid;
@@ -129,8 +120,7 @@ Expected<std::unique_ptr<RealBench>> RealBench::open(const BenchFile& file, cons
     if (auto id = l->identity()) found.push_back(id->serial);
   for (auto& l : b->nodes_.links) b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*l));
   for (auto& s : serial_streams) b->streams_.push_back(std::move(s));
-  // A bench of serial nodes needs no USB node; one that names USB serials needs each.
-  if (b->nodes_.links.empty() && (file.serial_nodes.empty() || !file.serials.empty()))
+  if (b->nodes_.links.empty() && file.wants_usb_nodes())
     return fail(
         ErrorKind::connection,
         fmt::format("no sensor nodes with USB id {:04x}:{:04x} are connected{}; check the cables "

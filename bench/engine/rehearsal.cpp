@@ -1,10 +1,5 @@
 #include "bench/engine/rehearsal.hpp"
 
-#include <algorithm>
-
-#include "bench/profiles.hpp"
-#include "devices/nodes/serial/serial_node_stream.hpp"
-
 namespace calbench::bench {
 
 class RehearsalNodes::WatchedInclinometer : public Inclinometer {
@@ -80,24 +75,15 @@ Expected<std::unique_ptr<RehearsalNodes>> RehearsalNodes::create(const Simulated
     std::lock_guard lock(self->m_);
     return self->temp_c_;
   };
-  const int usb = static_cast<int>(std::count(mix.begin(), mix.end(), std::string()));
-  for (auto& n : devices::sim::make_sim_nodes(usb, seed, r->host_)) {
+  for (auto& n : devices::sim::make_sim_nodes(usb_nodes(mix), seed, r->host_)) {
     auto opt = n->options();
     opt.world = world;
     opt.temperature = temperature;
     r->nodes_.push_back(std::make_shared<devices::sim::SimNode>(opt, r->host_));
   }
-  int index = usb;
-  for (const auto& name : mix) {
-    if (name.empty()) continue;
-    auto profile = load_node_profile(name);
-    if (!profile) return tl::unexpected(profile.error());
-    auto so = devices::sim::bench_serial_node(*profile, index++, seed);
-    so.world = world;
-    so.temperature = temperature;
-    r->serial_nodes_.push_back(std::make_unique<devices::sim::SimSerialNode>(so, r->host_));
-    r->serial_nodes_.back()->start();
-  }
+  auto serial = make_serial_nodes(mix, seed, r->host_, world, temperature);
+  if (!serial) return tl::unexpected(serial.error());
+  r->serial_nodes_ = std::move(*serial);
   return r;
 }
 
@@ -107,9 +93,7 @@ std::vector<std::unique_ptr<devices::nodes::NodeStream>> RehearsalNodes::streams
     links_.push_back(n->link());
     out.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*links_.back()));
   }
-  for (auto& n : serial_nodes_)
-    out.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(n->options().profile, n->source(), host_,
-                                                                             n->options().truth.serial));
+  for (auto& n : serial_nodes_) out.push_back(stream_of(*n, host_));
   return out;
 }
 

@@ -9,7 +9,6 @@
 #include "bench/engine/operator.hpp"
 #include "bench/profiles.hpp"
 #include "core/units.hpp"
-#include "devices/nodes/serial/serial_node_stream.hpp"
 
 namespace calbench::bench {
 
@@ -64,9 +63,8 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   if (mix.size() != static_cast<std::size_t>(o.nodes))
     return fail(ErrorKind::invalid_input,
                 fmt::format("the simulated bench has {} nodes, and its mix names {}", o.nodes, mix.size()));
-  const int usb = static_cast<int>(std::count(mix.begin(), mix.end(), std::string()));
   const auto now = [self] { return self->virtual_clock->now_s(); };
-  b->nodes = devices::sim::make_sim_nodes(usb, o.seed, now, o.hysteresis);
+  b->nodes = devices::sim::make_sim_nodes(usb_nodes(mix), o.seed, now, o.hysteresis);
   // The nodes feel the bench's world and sit in the chamber (their temperature lags its air).
   const auto world = [self](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
     std::lock_guard lock(self->m_);
@@ -88,20 +86,10 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
     b->links_.push_back(n->link());
     b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*b->links_.back()));
   }
-  int index = usb;
-  for (const auto& profile_name : mix) {
-    if (profile_name.empty()) continue;
-    auto profile = load_node_profile(profile_name);
-    if (!profile) return tl::unexpected(profile.error());
-    auto so = devices::sim::bench_serial_node(*profile, index++, o.seed);
-    so.world = world;
-    so.temperature = temperature;
-    const std::string serial = so.truth.serial;
-    b->serial_nodes.push_back(std::make_unique<devices::sim::SimSerialNode>(so, now));
-    b->serial_nodes.back()->start();
-    b->streams_.push_back(std::make_unique<devices::nodes::serial::SerialNodeStream>(
-        *profile, b->serial_nodes.back()->source(), now, serial));
-  }
+  auto serial = make_serial_nodes(mix, o.seed, now, world, temperature);
+  if (!serial) return tl::unexpected(serial.error());
+  b->serial_nodes = std::move(*serial);
+  for (auto& n : b->serial_nodes) b->streams_.push_back(stream_of(*n, now));
   return b;
 }
 

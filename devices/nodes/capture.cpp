@@ -48,7 +48,6 @@ std::vector<NodeCapture> capture(const std::vector<NodeStream*>& nodes, const Ca
       continue;
     }
     out[i].identity = *id;
-    out[i].has_temperature = nodes[i]->has_temperature();
     out[i].wanted = std::max<std::size_t>(
         1, static_cast<std::size_t>(std::llround(static_cast<double>(o.samples) * nodes[i]->rate_hz(o.rate_hz) /
                                                  static_cast<double>(o.rate_hz))));
@@ -117,19 +116,19 @@ std::vector<NodeCapture> capture(const std::vector<NodeStream*>& nodes, const Ca
     if (!one_blocking_node && (!any || !clock->is_virtual())) clock->sleep_for(o.pass_wait(any));
   }
   for (std::size_t i = 0; i < nodes.size(); ++i) {
-    out[i].stats = nodes[i]->health();
-    if (!active[i]) continue;
-    auto fit = nodes[i]->end();
-    out[i].stats = nodes[i]->health();
-    if (!fit) {
-      fail_node(i, fit.error());
-      continue;
+    if (active[i]) {
+      if (auto fit = nodes[i]->end(); !fit) {
+        fail_node(i, fit.error());
+      } else {
+        out[i].clock = *fit;
+        out[i].timing = nodes[i]->timing();
+        out[i].host_s.reserve(out[i].samples.size());
+        for (const auto& s : out[i].samples) out[i].host_s.push_back(out[i].host_time(s));
+      }
     }
-    out[i].clock = *fit;
-    out[i].timing = nodes[i]->timing();
+    out[i].stats = nodes[i]->health();
+    // Known once its samples came (a serial node says whether its stream carries one).
     out[i].has_temperature = nodes[i]->has_temperature();
-    out[i].host_s.reserve(out[i].samples.size());
-    for (const auto& s : out[i].samples) out[i].host_s.push_back(out[i].host_time(s));
   }
   return out;
 }

@@ -20,12 +20,6 @@ const char* to_string(TimeSource s) {
   return "?";
 }
 
-std::optional<TimeSource> time_source_from_string(const std::string& s) {
-  for (auto t : {TimeSource::round_trip, TimeSource::device_stamps, TimeSource::arrival})
-    if (s == to_string(t)) return t;
-  return std::nullopt;
-}
-
 namespace {
 std::uint32_t ticks_of(double node_s) {
   return static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(node_s * 1e6)));
@@ -123,7 +117,6 @@ StreamTiming UsbNodeStream::timing() const {
   t.source = TimeSource::round_trip;
   t.error_s = fit_.uncertainty_s;
   t.drift_ppm = fit_.drift_ppm();
-  t.points = fit_.used;
   return t;
 }
 

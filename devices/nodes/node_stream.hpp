@@ -51,7 +51,6 @@ struct StreamHealth {
 enum class TimeSource { round_trip, device_stamps, arrival };
 // "round-trip", "device-stamps", "arrival".
 const char* to_string(TimeSource s);
-std::optional<TimeSource> time_source_from_string(const std::string& s);
 
 struct StreamTiming {
   TimeSource source = TimeSource::round_trip;
@@ -60,8 +59,6 @@ struct StreamTiming {
   // stamp); for arrival times, the spread of the arrivals about the node's own steady rate.
   double error_s = 0;
   double drift_ppm = 0;  // host seconds per node second, minus 1, ×1e6 (0 for arrival times)
-  double delay_s = 0;    // one-way: the median delay above the line (queueing the line removed)
-  std::size_t points = 0;
 };
 
 // What a stream is asked to do.
@@ -103,10 +100,10 @@ class UsbNodeStream final : public NodeStream {
   StreamHealth health() const override;
   StreamTiming timing() const override;
   std::string describe() const override;
-  // A sample's counts and time as this stream gives them (for tests and the stream journal).
-  StreamSample to_stream_sample(const Sample& s) const;
 
  private:
+  // A frame's counts, and its time unwrapped from the first exchange's stamp.
+  StreamSample to_stream_sample(const Sample& s) const;
   Expected<void> sync(int n);
   NodeLink& link_;
   StreamPlan plan_;

@@ -55,6 +55,12 @@ Expected<std::size_t> SerialNodeStream::poll(std::chrono::milliseconds timeout) 
   return got.size();
 }
 
+std::array<double, 6> SerialNodeStream::counts_of(const SerialSample& s) const {
+  std::array<double, 6> c{};
+  for (std::size_t k = 0; k < 6; ++k) c[k] = s.values[k] * (k < 3 ? profile_.accel_scale : profile_.gyro_scale);
+  return c;
+}
+
 std::string SerialNodeStream::describe() const {
   return serial_.empty() ? fmt::format("serial node on {}", source_->describe())
                          : fmt::format("node {} ({} on {})", serial_, profile_.model, source_->describe());
@@ -102,8 +108,7 @@ Expected<bool> SerialNodeStream::poll(std::chrono::milliseconds wait, double, st
     const auto& r = received_[k];
     StreamSample s;
     s.node_s = stamped_ && r.sample.device_time_s ? *r.sample.device_time_s : r.receive_s;
-    for (std::size_t c = 0; c < 6; ++c)
-      s.counts[c] = r.sample.values[c] * (c < 3 ? profile_.accel_scale : profile_.gyro_scale);
+    s.counts = counts_of(r.sample);
     s.temp_c = r.sample.temp_c;
     // The sequence's losses, put on the first sample after them.
     if (k == before) s.missing_before = static_cast<std::uint32_t>(missing - missing_seen_);
@@ -141,12 +146,10 @@ StreamHealth SerialNodeStream::health() const {
 
 StreamTiming SerialNodeStream::timing() const {
   StreamTiming t;
-  t.points = received_.size();
   if (stamped_ && clock_.line()) {
     const auto st = clock_.stats();
     t.source = TimeSource::device_stamps;
     t.drift_ppm = clock_.line()->drift * 1e6;
-    t.delay_s = st.delay_s;
     t.error_s = st.floor_s;
     return t;
   }
@@ -192,8 +195,7 @@ std::vector<TimedSerialSample> SerialNodeStream::timed() const {
   for (const auto& r : received_) {
     TimedSerialSample t;
     t.host_s = stamped_ && line && r.sample.device_time_s ? line->host_time(*r.sample.device_time_s) : r.receive_s;
-    for (std::size_t k = 0; k < 6; ++k)
-      t.counts[k] = r.sample.values[k] * (k < 3 ? profile_.accel_scale : profile_.gyro_scale);
+    t.counts = counts_of(r.sample);
     t.temp_c = r.sample.temp_c;
     out.push_back(t);
   }

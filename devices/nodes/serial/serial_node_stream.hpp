@@ -4,6 +4,7 @@
 // by the one-way translation of its own stamps (clock_translation.hpp), or, for a node without
 // stamps, by the time its bytes arrived less the time the line took to carry them. It measures the
 // node's real rate and names one more than 10 % off its profile's.
+#include <array>
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -60,7 +61,6 @@ class SerialNodeStream final : public NodeStream {
   std::vector<TimedSerialSample> timed() const;
   std::size_t samples() const { return received_.size(); }
   const SerialStreamStats& stats() const { return decoder_->stats(); }
-  ClockTranslationStats translation() const { return clock_.stats(); }
   bool has_device_time() const { return stamped_; }
   // Samples a second, from the node's stamps when it sends them, else from their arrival (none
   // before two samples).
@@ -87,6 +87,8 @@ class SerialNodeStream final : public NodeStream {
   SerialStreamStats at_begin_;  // the decoder's counts when this stream began
   std::size_t last_read_bytes_ = 0;
   double arrival_spread_s() const;
+  // A decoded sample's values times the profile's scale: the counts a calibration is of.
+  std::array<double, 6> counts_of(const SerialSample& s) const;
 };
 
 }  // namespace calbench::devices::nodes::serial
