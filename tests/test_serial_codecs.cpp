@@ -945,7 +945,8 @@ TEST(BenchSerialNodes, NodesAndCheckReadThemAndTheFilesMistakesAreNamed) {
             "streams "
             "1000"},
            {"nodes:\n  simulated: 2\n  serial:\n    - {port: /dev/ttyACM0, profile: csv-imu, serial: A}\n",
-            "nodes.simulated rehearses with simulated USB nodes only: it takes no serial nodes"},
+            "nodes.simulated rehearses with simulated nodes (nodes.as says of which kinds): it takes no nodes.serial "
+            "beside it"},
        }) {
     auto parsed = bench::parse_bench_file(instruments + k.nodes, "bench.yaml");
     ASSERT_FALSE(parsed) << k.nodes;

@@ -129,7 +129,9 @@ void parse_nodes(const core::YamlFields& c, const YAML::Node& n, BenchFile& b) {
   if (n["as"] && !n["simulated"]) c.fail(n["as"], "nodes.as says what the simulated nodes are: give nodes.simulated");
   if (n["serial"]) {
     if (n["simulated"])
-      c.fail(n["simulated"], "nodes.simulated rehearses with simulated USB nodes only: it takes no serial nodes");
+      c.fail(n["simulated"],
+             "nodes.simulated rehearses with simulated nodes (nodes.as says of which kinds): it takes no nodes.serial "
+             "beside it");
     parse_serial_nodes(c, n["serial"], b);
   }
   if (n["simulated"]) {
