@@ -11,6 +11,7 @@
 #include "app/commands.hpp"
 #include "app/options.hpp"
 #include "app/output.hpp"
+#include "bench/export_sources.hpp"
 #include "bench/inputs.hpp"
 #include "calib/calibration_export.hpp"
 #include "calib/calibration_file.hpp"
@@ -66,12 +67,7 @@ Runner add_apply_command(CLI::App& app) {
       spdlog::error("--json says what was written: give -o FILE (the values themselves are the CSV)");
       return 1;
     }
-    auto text = core::read_text_file(args->calfile);
-    if (!text) {
-      spdlog::error("{}", text.error().message);
-      return 1;
-    }
-    auto cal = calib::read_calibration(*text, args->calfile);
+    auto cal = bench::read_any_calibration(args->calfile);
     if (!cal) {
       spdlog::error("{}", cal.error().message);
       return 1;

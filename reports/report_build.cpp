@@ -6,6 +6,7 @@
 #include <map>
 #include <set>
 
+#include "calib/target_projection.hpp"
 #include "reports/cells.hpp"
 #include "reports/report.hpp"
 
@@ -419,6 +420,15 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     }
     sec.summary.push_back(fmt::format("verdict: {}", node_verdict(n)));
     sec.summary.push_back("to do: " + n.to_do());
+    if (n.node_calibration) {
+      // The forms the tools downstream read, each saying what it cannot hold (calib/target_projection.hpp).
+      std::string names;
+      for (const auto& t : calib::targets()) names += std::string(names.empty() ? "" : "|") + t.name;
+      sec.summary.push_back(
+          fmt::format("exports: `calbench export {}/{} --format {}` (each prints what its tool "
+                      "cannot hold and the loss measured on this session's held-out captures)",
+                      in.dir.string(), n.node_calibration_file, names));
+    }
     if (n.timing_error_s)
       sec.summary.push_back(
           fmt::format("timing: {}, estimated error ±{:.3f} ms", timing_words(n.time_source), *n.timing_error_s * 1e3));

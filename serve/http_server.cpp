@@ -9,10 +9,12 @@
 
 #include "bench/data_files.hpp"
 #include "bench/engine/plan.hpp"
+#include "bench/export_sources.hpp"
 #include "bench/node_history.hpp"
 #include "bench/report_folder.hpp"
 #include "bench/session/session.hpp"
 #include "calib/calibration_export.hpp"
+#include "calib/target_files.hpp"
 #include "core/atomic_file.hpp"
 #include "core/read_file.hpp"
 #include "core/sha256.hpp"
@@ -300,7 +302,51 @@ struct HttpServer::Routes {
                      {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", path->filename().string())}}};
   }
 
+  // A downstream tool's form (calbench export --format kalibr…): projected with the session's captures.
+  HttpReply session_tool_export(const HttpRequest& req, const std::string& name, const std::string& serial,
+                                calib::Target target) {
+    int status = 404;
+    const auto path = session_path(self.options_.station.sessions, name, serial + ".calib.json", status);
+    if (!path) return send_error(status, path.error().message);
+    if (!fs::is_regular_file(*path)) return send_error(404, fmt::format("no calibration of '{}'", serial));
+    auto src = bench::export_source_for_file(*path, nullptr);
+    if (!src) return send_error(500, src.error().message);
+    calib::ProjectionOptions o;
+    o.accel_datasheet = src->accel_datasheet;
+    o.gyro_datasheet = src->gyro_datasheet;
+    o.datasheet_source = src->datasheet_from;
+    o.clamp = req.has("clamp") && req.param("clamp") == "1";
+    if (req.has("imu_index")) {
+      const std::string v = req.param("imu_index");
+      if (v.empty() || v.size() > 2 || v.find_first_not_of("0123456789") != std::string::npos)
+        return send_error(400, "imu_index is the flight controller's IMU slot: a small number");
+      o.imu_index = std::stoi(v);
+    }
+    auto p = calib::project(src->file, target, o, src->captures ? &*src->captures : nullptr);
+    if (!p) return send_error(p.error().kind == ErrorKind::invalid_input ? 422 : 500, p.error().message);
+    const auto files = calib::target_files(*p);
+    // imu-tk is three files: part=acc (the default), gyro or notes.
+    const std::string part = req.has("part") ? req.param("part") : "acc";
+    const calib::ExportedFile* chosen = &files.front();
+    if (files.size() > 1) {
+      chosen = nullptr;
+      for (const auto& f : files)
+        if ((part == "acc" && f.name.ends_with("_acc.calib")) || (part == "gyro" && f.name.ends_with("_gyro.calib")) ||
+            (part == "notes" && f.name.ends_with(".imu-tk.yaml")))
+          chosen = &f;
+      if (!chosen)
+        return send_error(404, fmt::format("no {} part in the {} export of {} (acc, gyro, notes)", part,
+                                           calib::to_string(target), serial));
+    }
+    return HttpReply{200,
+                     "application/octet-stream",
+                     chosen->text,
+                     {{"Content-Disposition", fmt::format("attachment; filename=\"{}\"", chosen->name)}}};
+  }
+
   HttpReply session_export(const HttpRequest& req, const std::string& name, const std::string& serial) {
+    if (const auto target = calib::parse_target(req.has("format") ? req.param("format") : "json"))
+      return session_tool_export(req, name, serial, *target);
     auto format = calib::parse_export_format(req.has("format") ? req.param("format") : "json");
     if (!format) return send_error(400, format.error().message);
     int status = 404;

@@ -16,6 +16,9 @@
 //   GET  /api/sessions/NAME/files     what a session holds to download
 //   GET  /sessions/NAME/report        its HTML report
 //   GET  /sessions/NAME/files/PATH    one of its files, as a download
+//   GET  /sessions/NAME/export/SERIAL?format=json|yaml|csv|c-header|kalibr|openvins|px4|ardupilot|imu-tk|ros
+//        [&part=acc|gyro|notes (imu-tk)][&imu_index=N][&clamp=1]   a node's calibration; a tool's form is
+//        projected with the session's captures (422 and why when the tool cannot take it)
 //   GET  /api/nodes?serial=S          a node's history from the store
 //   GET  /api/nodes/SERIAL/export?format=json|yaml|csv|c-header   its current calibration
 //   POST /api/start  {procedure, nodes, seed, operator}

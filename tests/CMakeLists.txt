@@ -60,7 +60,7 @@ calbench_test(test_session test_session.cpp)
 calbench_test(test_bench_file test_bench_file.cpp)
 calbench_test(test_run test_run.cpp test_resume.cpp test_rehearsal.cpp test_plan.cpp test_quick.cpp test_thermal_run.cpp test_serial_run.cpp held_out.cpp)
 calbench_test(test_operator test_operator.cpp test_engine_plugs.cpp)
-calbench_test(test_export test_export.cpp test_node_calibration.cpp test_thermal_files.cpp)
+calbench_test(test_export test_export.cpp test_node_calibration.cpp test_thermal_files.cpp test_tool_exports.cpp)
 calbench_test(test_store test_store.cpp pg_cluster.cpp)
 target_link_libraries(test_store PRIVATE calbench_store)
 

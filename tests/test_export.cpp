@@ -91,11 +91,15 @@ TEST(Export, EditedExportsAreRefused) {
       fmt::format("error: {}: no closing 'end,rows_sha256' row: the file is cut short or not a calbench CSV export\n",
                   csv.string()));
   auto bad = test::run_calbench(fmt::format("export '{}' --format toml", cal.string()));
-  EXPECT_EQ(bad.err, "error: unknown export format 'toml' (json, yaml, csv, c-header)\n");
+  EXPECT_EQ(bad.err,
+            "error: unknown export format 'toml' (json, yaml, csv, c-header, kalibr, openvins, px4, ardupilot, imu-tk, "
+            "ros)\n");
   EXPECT_EQ(bad.exit_code, 2);  // a command line refused (issue 27: `--format c_header` exited 1)
   bad = test::run_calbench(fmt::format("export '{}' --format c_header", cal.string()));
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_EQ(bad.err, "error: unknown export format 'c_header' (json, yaml, csv, c-header)\n");
+  EXPECT_EQ(bad.err,
+            "error: unknown export format 'c_header' (json, yaml, csv, c-header, kalibr, openvins, px4, ardupilot, "
+            "imu-tk, ros)\n");
   bad = test::run_calbench("calibration SIM0001 --format c_header --store none");
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_EQ(bad.err, "error: unknown export format 'c_header' (json, yaml, csv, c-header)\n");

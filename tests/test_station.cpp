@@ -282,6 +282,30 @@ TEST(Station, ARunThroughTheApiGivesTheCommandLinesFilesAndOneRunHoldsTheBench) 
   auto header = s.client().Get(fmt::format("/sessions/{}/export/SIM0001?format=c-header", name));
   EXPECT_EQ(header->status, 200);
   EXPECT_NE(header->body.find("calbench_apply"), std::string::npos);
+  // The tools' forms: what `calbench export` writes from the same session, byte for byte.
+  for (const auto& [query, file] :
+       std::vector<std::pair<std::string, std::string>>{{"kalibr", "SIM0001.imu.yaml"},
+                                                        {"px4&imu_index=2", "SIM0001.px4.params"},
+                                                        {"imu-tk&part=gyro", "SIM0001_gyro.calib"},
+                                                        {"imu-tk&part=notes", "SIM0001.imu-tk.yaml"}}) {
+    const std::string format = query.substr(0, query.find('&'));
+    const auto dir = tmp.path() / ("export-" + format);
+    auto cli_export =
+        test::run_calbench(fmt::format("export '{}' --format {} --out '{}'{}", (page / "SIM0001.calib.json").string(),
+                                       format, dir.string(), format == "px4" ? " --imu-index 2" : ""));
+    ASSERT_EQ(cli_export.exit_code, 0) << cli_export.err;
+    auto got = s.client().Get(fmt::format("/sessions/{}/export/SIM0001?format={}", name, query));
+    ASSERT_EQ(got->status, 200) << query << ": " << got->body;
+    EXPECT_EQ(got->body, test::read_file(dir / file)) << query;
+    EXPECT_EQ(got->get_header_value("Content-Disposition"), fmt::format("attachment; filename=\"{}\"", file));
+  }
+  auto refused = s.client().Get(fmt::format("/sessions/{}/export/SIM0001?format=px4&imu_index=7", name));
+  EXPECT_EQ(refused->status, 422);
+  EXPECT_NE(refused->body.find("PX4 numbers its IMUs 0–3"), std::string::npos) << refused->body;
+  auto no_part = s.client().Get(fmt::format("/sessions/{}/export/SIM0001?format=imu-tk&part=mag", name));
+  EXPECT_EQ(no_part->status, 404);
+  EXPECT_NE(no_part->body.find("no mag part in the imu-tk export of SIM0001 (acc, gyro, notes)"), std::string::npos)
+      << no_part->body;
   // The report, with a policy that allows its own style block and nothing else.
   auto report = s.client().Get(fmt::format("/sessions/{}/report", name));
   EXPECT_EQ(report->status, 200);

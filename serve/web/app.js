@@ -441,7 +441,11 @@ async function loadFiles(s) {
   box.append(ul);
   const ex = el('ul');
   for (const n of s.nodes || [])
-    for (const [format, label] of [['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV']])
+    for (const [format, label] of [['c-header', 'C header'], ['yaml', 'YAML'], ['csv', 'CSV'],
+                                   ['kalibr', 'Kalibr imu.yaml'], ['openvins', 'OpenVINS kalibr_imu_chain.yaml'],
+                                   ['px4', 'PX4 parameters'], ['ardupilot', 'ArduPilot .parm'],
+                                   ['imu-tk&part=acc', 'imu_tk accelerometer .calib'],
+                                   ['imu-tk&part=gyro', 'imu_tk gyroscope .calib'], ['ros', 'ROS YAML']])
       ex.append(el('li', {}, el('a', {href: `/sessions/${encodeURIComponent(s.name)}/export/${encodeURIComponent(n)}` +
           `?format=${format}`, download: '', text: `${n}: ${label}`})));
   box.append(el('h3', {text: 'Exports'}), ex);

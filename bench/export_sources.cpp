@@ -1,0 +1,165 @@
+#include "bench/export_sources.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+
+#include "bench/engine/engine.hpp"
+#include "bench/session/manifest.hpp"
+#include "bench/session/session.hpp"
+#include "calib/calibration_export.hpp"
+#include "calib/target_files.hpp"
+#include "core/read_file.hpp"
+
+namespace calbench::bench {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+bool is_session(const fs::path& dir) {
+  std::error_code ec;
+  return fs::is_regular_file(dir / "manifest.json", ec) && fs::is_regular_file(dir / "journal.jsonl", ec);
+}
+
+// The datasheet the session's manifest holds for the node, and its captures.
+Expected<void> from_session(const fs::path& dir, ExportSource& src) {
+  auto session = Session::open(dir);
+  if (!session) return tl::unexpected(session.error());
+  auto manifest = manifest_from_json(session->manifest(), (dir / "manifest.json").string());
+  if (!manifest) return tl::unexpected(manifest.error());
+  const auto node = std::find_if(manifest->nodes.begin(), manifest->nodes.end(),
+                                 [&](const ManifestNode& n) { return n.serial == src.file.serial; });
+  if (node == manifest->nodes.end()) return {};  // not one of this session's nodes: nothing to add
+  src.accel_datasheet = node->accel;
+  src.gyro_datasheet = node->gyro;
+  src.datasheet_from = fmt::format("the node's, as session {} recorded it", dir.filename().string());
+  auto assembled = node_recording(*session, *node);
+  if (!assembled) return tl::unexpected(assembled.error());
+  auto obs = calib::observe(assembled->first, assembled->second);
+  if (!obs) return tl::unexpected(obs.error());
+  src.captures = std::move(*obs);
+  src.captures_from = fmt::format("session {}", dir.string());
+  return {};
+}
+
+// SERIAL.datasheet.calib.json beside the file: the datasheet method's model is the datasheet.
+void datasheet_beside(const fs::path& dir, ExportSource& src) {
+  const fs::path p = dir / (src.file.serial + ".datasheet.calib.json");
+  std::error_code ec;
+  if (!fs::is_regular_file(p, ec)) return;
+  auto text = core::read_text_file(p);
+  if (!text) return;
+  auto ds = calib::read_calibration(*text, p.string());
+  if (!ds) return;
+  auto to_ds = [](const std::optional<calib::SensorCalibration>& s) -> std::optional<calib::Datasheet> {
+    if (!s) return std::nullopt;
+    const auto* l = std::get_if<calib::PerAxisLinear>(&s->model);
+    if (!l) return std::nullopt;
+    return calib::Datasheet{l->sensitivity, l->offset};
+  };
+  src.accel_datasheet = to_ds(ds->accel);
+  src.gyro_datasheet = to_ds(ds->gyro);
+  if (src.accel_datasheet || src.gyro_datasheet) src.datasheet_from = p.filename().string();
+}
+
+}  // namespace
+
+Expected<calib::CalibrationFile> read_any_calibration(const fs::path& path) {
+  const std::string name = path.filename().string();
+  for (const std::string tail : {"_acc.calib", "_gyro.calib"}) {
+    if (!ends_with(name, tail)) continue;
+    const std::string prefix = name.substr(0, name.size() - tail.size());
+    const fs::path dir = path.parent_path();
+    std::optional<std::string> acc, gyr, notes;
+    std::error_code ec;
+    for (auto [file, into] : {std::pair{prefix + "_acc.calib", &acc}, std::pair{prefix + "_gyro.calib", &gyr},
+                              std::pair{prefix + ".imu-tk.yaml", &notes}}) {
+      if (!fs::exists(dir / file, ec)) continue;
+      auto text = core::read_text_file(dir / file);
+      if (!text) return tl::unexpected(text.error());
+      *into = std::move(*text);
+    }
+    if (!acc && !gyr) return fail(ErrorKind::io, fmt::format("cannot read {}: no such file", path.string()));
+    auto f = calib::read_imu_tk(acc ? &*acc : nullptr, gyr ? &*gyr : nullptr, notes ? &*notes : nullptr, path.string());
+    if (f && f->serial.empty()) f->serial = prefix;
+    return f;
+  }
+  auto text = core::read_text_file(path);
+  if (!text) return tl::unexpected(text.error());
+  if (calib::is_target_export(*text, path.string())) return calib::read_target_export(*text, path.string());
+  return calib::read_calibration(*text, path.string());
+}
+
+namespace {
+
+Expected<ExportSource> with_surroundings(ExportSource src, const InputOptions* recording) {
+  const fs::path dir = src.path.has_parent_path() ? src.path.parent_path() : fs::path(".");
+  if (is_session(dir)) {
+    if (auto s = from_session(dir, src); !s) return tl::unexpected(s.error());
+  } else {
+    datasheet_beside(dir, src);
+  }
+  if (recording) {
+    auto in = load_input(*recording);
+    if (!in) return tl::unexpected(in.error());
+    src.captures = std::move(in->observations);
+    src.captures_from = fmt::format("recording {}", recording->recording.path);
+    const auto& node = in->references.node;
+    if (node.accel_datasheet || node.gyro_datasheet) {
+      src.accel_datasheet = node.accel_datasheet;
+      src.gyro_datasheet = node.gyro_datasheet;
+      src.datasheet_from = in->references.source;
+    }
+  }
+  return src;
+}
+
+}  // namespace
+
+Expected<ExportSource> export_source_for_file(const fs::path& path, const InputOptions* recording) {
+  ExportSource src;
+  src.path = path;
+  auto file = read_any_calibration(path);
+  if (!file) return tl::unexpected(file.error());
+  src.file = std::move(*file);
+  return with_surroundings(std::move(src), recording);
+}
+
+Expected<std::vector<ExportSource>> export_sources_for_folder(const fs::path& dir, bool files_only) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (ends_with(name, ".calib.json")) files.push_back(e.path());
+  }
+  if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
+  std::sort(files.begin(), files.end());
+  std::vector<ExportSource> out;
+  for (const auto& p : files) {
+    auto file = read_any_calibration(p);
+    if (!file) return tl::unexpected(file.error());
+    if (!calib::is_node_calibration(*file)) continue;  // a method's file, kept for comparison
+    ExportSource src;
+    src.path = p;
+    src.file = std::move(*file);
+    if (files_only) {
+      out.push_back(std::move(src));
+      continue;
+    }
+    auto full = with_surroundings(std::move(src), nullptr);
+    if (!full) return tl::unexpected(full.error());
+    out.push_back(std::move(*full));
+  }
+  if (out.empty())
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{} holds no node calibration (SERIAL.calib.json): give a finished session or the --out "
+                            "folder of `calbench fit` (an older calbench did not write them: fit again)",
+                            dir.string()));
+  return out;
+}
+
+}  // namespace calbench::bench
