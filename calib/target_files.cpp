@@ -248,6 +248,10 @@ std::array<double, 4> recentred(const std::vector<double>& b, double shift) {
 std::string ardupilot_text(const Projection& p) {
   std::string out = comment_block(p, "#");
   out += "# targets ArduPilot 4.1 and later (INS_TCALn_* appeared in 4.1.0; offsets and scales as since 3.x)\n";
+  if (p.gyro)
+    out +=
+        "# ArduPilot measures the gyroscope offsets again at every boot while INS_GYR_CAL is 1 (its default): set "
+        "INS_GYR_CAL 0 to keep these\n";
   const int n = p.imu_index;
   const std::string acc = n == 1 ? "INS_ACC" : fmt::format("INS_ACC{}", n);
   const std::string gyr = n == 1 ? "INS_GYR" : fmt::format("INS_GYR{}", n);
