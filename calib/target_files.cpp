@@ -21,7 +21,6 @@
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/LU>
-#include <Eigen/QR>
 #include <cmath>
 #include <sstream>
 
@@ -152,19 +151,9 @@ std::string kalibr_text(const Projection& p) {
     Ma.triangularView<Eigen::StrictlyUpper>().setZero();  // lower-triangular: what is above is rounding
   }
   if (p.gyro) {
-    // M_g·C_gyro_i = P_t⁻¹, M_g lower-triangular: an LQ decomposition.
-    Eigen::HouseholderQR<Eigen::Matrix3d> qr(Eigen::Matrix3d(p.gyro->P.inverse().transpose()));
-    const Eigen::Matrix3d R = qr.matrixQR().triangularView<Eigen::Upper>();
-    const Eigen::Matrix3d Q = qr.householderQ();
-    Eigen::Vector3d s;
-    for (int i = 0; i < 3; ++i) s[i] = R(i, i) < 0 ? -1 : 1;
-    Mg = R.transpose() * s.asDiagonal();
-    Cg = s.asDiagonal() * Q.transpose();
+    Cg = p.gyro->axes;  // M_g·C_gyro_i = P⁻¹ (the projection's LQ decomposition)
+    Mg = p.gyro->P.inverse() * Cg.transpose();
     Mg.triangularView<Eigen::StrictlyUpper>().setZero();
-    if (Cg.determinant() < 0) {  // a reflection cannot be C_gyro_i: keep the sign on M_g's last column
-      Mg.col(2) *= -1;
-      Cg.row(2) *= -1;
-    }
   }
   if (ov) {
     out += "  model: \"kalibr\"\n";
@@ -535,27 +524,28 @@ Expected<CalibrationFile> read_target_export(const std::string& text, const std:
                        : ov                   ? static_cast<bool>(base["Tw"])
                                               : static_cast<bool>(base["gyroscopes"]);
   if (*target == Target::ros) {
-    if (has_acc) {
-      auto in = input_at(cb, "accel_input", source);
+    // corrected = SM·m − bias = SM·(m − o), o = SM⁻¹·bias
+    auto ros_section = [&](const char* input, const char* sm_key, const char* bias_key,
+                           double s) -> Expected<SensorCalibration> {
+      auto in = input_at(cb, input, source);
       if (!in) return tl::unexpected(in.error());
-      auto sm = numbers_at(base["SM"], 9, "SM", source);
+      auto sm = numbers_at(base[sm_key], 9, sm_key, source);
       if (!sm) return tl::unexpected(sm.error());
-      auto bias = numbers_at(base["bias"], 3, "bias", source);
+      auto bias = numbers_at(base[bias_key], 3, bias_key, source);
       if (!bias) return tl::unexpected(bias.error());
       const Eigen::Matrix3d P = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(sm->data());
       const Eigen::Vector3d o = P.fullPivLu().solve(Eigen::Vector3d((*bias)[0], (*bias)[1], (*bias)[2]));
-      f.accel = section_from(*in, P, o, gravity, "ros");
+      return section_from(*in, P, o, s, "ros");
+    };
+    if (has_acc) {
+      auto sec = ros_section("accel_input", "SM", "bias", gravity);
+      if (!sec) return tl::unexpected(sec.error());
+      f.accel = std::move(*sec);
     }
     if (has_gyr) {
-      auto in = input_at(cb, "gyro_input", source);
-      if (!in) return tl::unexpected(in.error());
-      auto sm = numbers_at(base["gyro_SM"], 9, "gyro_SM", source);
-      if (!sm) return tl::unexpected(sm.error());
-      auto bias = numbers_at(base["gyro_bias"], 3, "gyro_bias", source);
-      if (!bias) return tl::unexpected(bias.error());
-      const Eigen::Matrix3d P = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(sm->data());
-      const Eigen::Vector3d o = P.fullPivLu().solve(Eigen::Vector3d((*bias)[0], (*bias)[1], (*bias)[2]));
-      f.gyro = section_from(*in, P, o, kRadPerDeg, "ros");
+      auto sec = ros_section("gyro_input", "gyro_SM", "gyro_bias", kRadPerDeg);
+      if (!sec) return tl::unexpected(sec.error());
+      f.gyro = std::move(*sec);
     }
     return checked(std::move(f), source);
   }

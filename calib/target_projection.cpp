@@ -495,6 +495,14 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
         break;
       case Target::kalibr:
       case Target::openvins:
+        t.P = R.transpose() * st.Pb;
+        if (st.sensor == Sensor::gyro) {
+          // M_g·C_gyro_i = P⁻¹: an LQ decomposition; a reflection keeps its sign on M_g's last column.
+          Eigen::Matrix3d M, C;
+          if (!lq(t.P.inverse(), M, C)) C.row(2) *= -1;
+          t.axes = C;
+        }
+        break;
       case Target::imu_tk:
         t.P = R.transpose() * st.Pb;
         break;

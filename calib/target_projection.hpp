@@ -95,6 +95,8 @@ struct TargetSensor {
   Eigen::Matrix3d P = Eigen::Matrix3d::Identity();
   Eigen::Vector3d o = Eigen::Vector3d::Zero();
   std::optional<TargetThermal> thermal;
+  // Kalibr's and OpenVINS's gyroscope: C_gyro_i, the rotation in P = (M_g·C_gyro_i)⁻¹ (M_g lower-triangular).
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
   // The same model in calbench's units and frame (R·y_t / s on counts): scored, and what `apply` gives.
   SensorCalibration as_calbench;
   Eigen::Vector3d value(const Eigen::Vector3d& counts, double temp_c) const;  // y_t
