@@ -16,7 +16,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool ends_with(const std::string& s, const std::string& tail) {
+bool has_suffix(const std::string& s, const std::string& tail) {
   return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
 }
 
@@ -71,7 +71,7 @@ void datasheet_beside(const fs::path& dir, ExportSource& src) {
 Expected<calib::CalibrationFile> read_any_calibration(const fs::path& path) {
   const std::string name = path.filename().string();
   for (const std::string tail : {"_acc.calib", "_gyro.calib"}) {
-    if (!ends_with(name, tail)) continue;
+    if (!has_suffix(name, tail)) continue;
     const std::string prefix = name.substr(0, name.size() - tail.size());
     const fs::path dir = path.parent_path();
     std::optional<std::string> acc, gyr, notes;
@@ -134,7 +134,7 @@ Expected<std::vector<ExportSource>> export_sources_for_folder(const fs::path& di
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
-    if (ends_with(name, ".calib.json")) files.push_back(e.path());
+    if (has_suffix(name, ".calib.json")) files.push_back(e.path());
   }
   if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
   std::sort(files.begin(), files.end());

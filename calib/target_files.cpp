@@ -31,8 +31,6 @@ namespace calbench::calib {
 namespace {
 
 constexpr const char* kExportSchema = "calbench.export/1";
-constexpr const char* kAxis = "XYZ";
-constexpr double kRadPerDeg = 3.14159265358979323846 / 180.0;
 
 // A float YAML 1.1 reads as one (PyYAML wants a dot in the mantissa and a signed exponent).
 std::string yf(double v) {
@@ -41,19 +39,19 @@ std::string yf(double v) {
   if (const auto e = s.find('e'); e != std::string::npos && s.find('.') == std::string::npos) s.insert(e, ".0");
   return s;
 }
-std::string num(double v) {
+std::string digits17(double v) {
   return fmt::format("{:.17g}", v);
 }
 
-std::string row(const Eigen::Matrix3d& m, int r) {
+std::string flow_row(const Eigen::Matrix3d& m, int r) {
   return fmt::format("[{}, {}, {}]", yf(m(r, 0)), yf(m(r, 1)), yf(m(r, 2)));
 }
-std::string vec(const Eigen::Vector3d& v) {
+std::string flow3(const Eigen::Vector3d& v) {
   return fmt::format("[{}, {}, {}]", yf(v[0]), yf(v[1]), yf(v[2]));
 }
 void matrix_block(std::string& out, const std::string& indent, const std::string& key, const Eigen::Matrix3d& m) {
   out += indent + key + ":\n";
-  for (int r = 0; r < 3; ++r) out += indent + "  - " + row(m, r) + "\n";
+  for (int r = 0; r < 3; ++r) out += indent + "  - " + flow_row(m, r) + "\n";
 }
 
 const char* tool_name(Target t) {
@@ -117,8 +115,8 @@ std::string calbench_block(const Projection& p, const std::string& indent) {
   for (const auto* t : {&p.accel, &p.gyro}) {
     if (!*t) continue;
     out += in + ((*t)->sensor == Sensor::accel ? "accel_input" : "gyro_input") + ":\n";
-    out += in + "  zero: " + vec((*t)->input.zero) + "\n";
-    out += in + "  counts_per_unit: " + vec((*t)->input.counts_per_unit) + "\n";
+    out += in + "  zero: " + flow3((*t)->input.zero) + "\n";
+    out += in + "  counts_per_unit: " + flow3((*t)->input.counts_per_unit) + "\n";
     out += in + "  si_per_unit: " + yf((*t)->input.si_per_unit) + "\n";
   }
   return out;
@@ -195,16 +193,16 @@ std::string px4_text(const Projection& p, long accel_id, long gyro_id) {
     out += fmt::format("# CAL_GYRO{0}_ID is left out (give --gyro-id): set it to the gyroscope's device id\n", n);
   out += "# targets PX4 v1.13 and later (per-sensor calibration by device id, no gyroscope scale)\n#\n";
   out += "# Vehicle-Id Component-Id Name Value Type\n";
-  auto f = [&](const std::string& name, double v) { out += fmt::format("1\t1\t{}\t{}\t9\n", name, num(v)); };
+  auto f = [&](const std::string& name, double v) { out += fmt::format("1\t1\t{}\t{}\t9\n", name, digits17(v)); };
   auto i32 = [&](const std::string& name, long v) { out += fmt::format("1\t1\t{}\t{}\t6\n", name, v); };
   if (p.accel) {
     if (accel_id) i32(fmt::format("CAL_ACC{}_ID", n), accel_id);
-    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_ACC{}_{}OFF", n, kAxis[i]), p.accel->o[i]);
-    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_ACC{}_{}SCALE", n, kAxis[i]), p.accel->P(i, i));
+    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_ACC{}_{}OFF", n, kTargetAxes[i]), p.accel->o[i]);
+    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_ACC{}_{}SCALE", n, kTargetAxes[i]), p.accel->P(i, i));
   }
   if (p.gyro) {
     if (gyro_id) i32(fmt::format("CAL_GYRO{}_ID", n), gyro_id);
-    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_GYRO{}_{}OFF", n, kAxis[i]), p.gyro->o[i]);
+    for (int i = 0; i < 3; ++i) f(fmt::format("CAL_GYRO{}_{}OFF", n, kTargetAxes[i]), p.gyro->o[i]);
   }
   for (const auto* t : {&p.accel, &p.gyro}) {
     if (!*t || !(*t)->thermal) continue;
@@ -244,14 +242,14 @@ std::string ardupilot_text(const Projection& p) {
   const int n = p.imu_index;
   const std::string acc = n == 1 ? "INS_ACC" : fmt::format("INS_ACC{}", n);
   const std::string gyr = n == 1 ? "INS_GYR" : fmt::format("INS_GYR{}", n);
-  auto f = [&](const std::string& name, double v) { out += fmt::format("{} {}\n", name, num(v)); };
+  auto f = [&](const std::string& name, double v) { out += fmt::format("{} {}\n", name, digits17(v)); };
   if (p.accel) {
-    for (int i = 0; i < 3; ++i) f(fmt::format("{}OFFS_{}", acc, kAxis[i]), p.accel->o[i]);
-    for (int i = 0; i < 3; ++i) f(fmt::format("{}SCAL_{}", acc, kAxis[i]), p.accel->P(i, i));
+    for (int i = 0; i < 3; ++i) f(fmt::format("{}OFFS_{}", acc, kTargetAxes[i]), p.accel->o[i]);
+    for (int i = 0; i < 3; ++i) f(fmt::format("{}SCAL_{}", acc, kTargetAxes[i]), p.accel->P(i, i));
   }
   if (p.gyro)
     for (int i = 0; i < 3; ++i)
-      f(fmt::format("{}OFFS_{}", gyr, kAxis[i]), p.gyro->o[i]);  // INS_GYROFFS_X, INS_GYR2OFFS_X
+      f(fmt::format("{}OFFS_{}", gyr, kTargetAxes[i]), p.gyro->o[i]);  // INS_GYROFFS_X, INS_GYR2OFFS_X
   const TargetThermal* range = p.accel && p.accel->thermal ? &*p.accel->thermal
                                : p.gyro && p.gyro->thermal ? &*p.gyro->thermal
                                                            : nullptr;
@@ -269,11 +267,11 @@ std::string ardupilot_text(const Projection& p) {
         for (int i = 0; i < 3; ++i) {
           const auto r =
               recentred((*t)->thermal->coefficients[static_cast<std::size_t>(i)], tmid - (*t)->thermal->reference_c);
-          for (int k = 1; k <= 3; ++k) f(fmt::format("INS_TCAL{}_{}{}_{}", n, tag, k, kAxis[i]), r[k] * 1e6);
+          for (int k = 1; k <= 3; ++k) f(fmt::format("INS_TCAL{}_{}{}_{}", n, tag, k, kTargetAxes[i]), r[k] * 1e6);
         }
       } else if (*t) {
         for (int k = 1; k <= 3; ++k)
-          for (int i = 0; i < 3; ++i) f(fmt::format("INS_TCAL{}_{}{}_{}", n, tag, k, kAxis[i]), c[k]);
+          for (int i = 0; i < 3; ++i) f(fmt::format("INS_TCAL{}_{}{}_{}", n, tag, k, kTargetAxes[i]), c[k]);
       }
     }
   }
@@ -289,10 +287,11 @@ std::string imu_tk_calib(const Eigen::Matrix3d& P, const Eigen::Vector3d& B, boo
   std::string out;
   const Eigen::Matrix3d* parts[] = {&T, &K};
   for (const auto* m : parts) {
-    for (int r = 0; r < 3; ++r) out += fmt::format("{} {} {}\n", num((*m)(r, 0)), num((*m)(r, 1)), num((*m)(r, 2)));
+    for (int r = 0; r < 3; ++r)
+      out += fmt::format("{} {} {}\n", digits17((*m)(r, 0)), digits17((*m)(r, 1)), digits17((*m)(r, 2)));
     out += "\n";
   }
-  out += fmt::format("{}\n{}\n{}\n\n", num(B[0]), num(B[1]), num(B[2]));
+  out += fmt::format("{}\n{}\n{}\n\n", digits17(B[0]), digits17(B[1]), digits17(B[2]));
   return out;
 }
 
@@ -332,7 +331,7 @@ std::string ros_text(const Projection& p) {
     const Eigen::Vector3d b = t.P * t.o;
     out += fmt::format("{}: [{}, {}, {}, {}, {}, {}, {}, {}, {}]\n", sm, yf(t.P(0, 0)), yf(t.P(0, 1)), yf(t.P(0, 2)),
                        yf(t.P(1, 0)), yf(t.P(1, 1)), yf(t.P(1, 2)), yf(t.P(2, 0)), yf(t.P(2, 1)), yf(t.P(2, 2)));
-    out += bias + ": " + vec(b) + "\n";
+    out += bias + ": " + flow3(b) + "\n";
   };
   if (p.accel) section(*p.accel, "SM", "bias");
   if (p.gyro) section(*p.gyro, "gyro_SM", "gyro_bias");
@@ -543,7 +542,7 @@ Expected<CalibrationFile> read_target_export(const std::string& text, const std:
       f.accel = std::move(*sec);
     }
     if (has_gyr) {
-      auto sec = ros_section("gyro_input", "gyro_SM", "gyro_bias", kRadPerDeg);
+      auto sec = ros_section("gyro_input", "gyro_SM", "gyro_bias", kTargetRadPerDeg);
       if (!sec) return tl::unexpected(sec.error());
       f.gyro = std::move(*sec);
     }
@@ -580,7 +579,7 @@ Expected<CalibrationFile> read_target_export(const std::string& text, const std:
                   fmt::format("{}: {} is not zero: a g-sensitivity couples the gyroscope to the accelerometer, which "
                               "calbench's models do not",
                               source, ov ? "imu0.Tg" : "imu0.gyroscopes.A"));
-    f.gyro = section_from(*in, (*M * *C).inverse(), Eigen::Vector3d::Zero(), kRadPerDeg, format);
+    f.gyro = section_from(*in, (*M * *C).inverse(), Eigen::Vector3d::Zero(), kTargetRadPerDeg, format);
   }
   return checked(std::move(f), source);
 }
@@ -645,7 +644,7 @@ Expected<CalibrationFile> read_imu_tk(const std::string* acc_text, const std::st
   if (gyro_text) {
     auto tk = parse_imu_tk_calib(*gyro_text, source);
     if (!tk) return tl::unexpected(tk.error());
-    f.gyro = section_from(counts, tk->first, tk->second, kRadPerDeg, "imu-tk");
+    f.gyro = section_from(counts, tk->first, tk->second, kTargetRadPerDeg, "imu-tk");
   }
   return checked(std::move(f), source);
 }

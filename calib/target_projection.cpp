@@ -17,9 +17,6 @@ namespace calbench::calib {
 
 namespace {
 
-constexpr double kRadPerDeg = 3.14159265358979323846 / 180.0;
-constexpr const char* kAxis = "XYZ";
-
 // ArduPilot's limits (libraries/AP_InertialSensor/AP_InertialSensor.cpp, the
 // INS_ACCSCAL_* and INS_ACCOFFS_* @Range; AccelCalibrator refuses the same), and
 // AP_InertialSensor_tempcal.cpp's TMIN/TMAX @Range and its mid temperature above 0 °C.
@@ -243,7 +240,7 @@ InputConversion input_for(Target target, Sensor sensor, const Affine& af, const 
     in.source = "the raw counts (imu_tk calibrates counts)";
     return in;
   }
-  in.si_per_unit = sensor == Sensor::accel ? opt.gravity : kRadPerDeg;
+  in.si_per_unit = sensor == Sensor::accel ? opt.gravity : kTargetRadPerDeg;
   in.unit = sensor == Sensor::accel ? "m/s^2" : "rad/s";
   const Eigen::Vector3d fitted_sensitivity = af.A.diagonal().cwiseInverse();
   in.counts_per_unit = ds ? ds->sensitivity : fitted_sensitivity;
@@ -438,7 +435,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
     if (!af) return tl::unexpected(af.error());
     if (!af->lost.empty()) p.lost.push_back(fmt::format("{}: {}", to_string(sensor), af->lost));
     Stage st{sensor, &*sec, *af, input_for(target, sensor, *af, opt), 0, {}, {}};
-    st.s = sensor == Sensor::accel ? opt.gravity : kRadPerDeg;
+    st.s = sensor == Sensor::accel ? opt.gravity : kTargetRadPerDeg;
     const Eigen::Matrix3d D = st.in.scale();
     st.Pb = st.s * st.af.A * D.inverse();
     st.o = D * (st.af.b - st.in.zero);
@@ -562,7 +559,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
       for (int i = 0; i < 3; ++i) {
         double& sc = t.P(i, i);
         if (!(sc >= kArduPilotScaleMin && sc <= kArduPilotScaleMax)) {
-          const std::string param = fmt::format("{}SCAL_{}", prefix, kAxis[i]);
+          const std::string param = fmt::format("{}SCAL_{}", prefix, kTargetAxes[i]);
           if (!opt.clamp) {
             refused.push_back(fmt::format("{} would be {:.4f}: ArduPilot takes {}–{}", param, sc, kArduPilotScaleMin,
                                           kArduPilotScaleMax));
@@ -574,7 +571,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
         }
         double& off = t.o[i];
         if (!(std::abs(off) <= kArduPilotAccelOffsetMax)) {
-          const std::string param = fmt::format("{}OFFS_{}", prefix, kAxis[i]);
+          const std::string param = fmt::format("{}OFFS_{}", prefix, kTargetAxes[i]);
           if (!opt.clamp) {
             refused.push_back(
                 fmt::format("{} would be {:.4f} m/s²: ArduPilot takes ±{} m/s²", param, off, kArduPilotAccelOffsetMax));
@@ -592,7 +589,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
           refused.push_back(
               fmt::format("CAL_ACC{}_{}SCALE would be {:.4f}: PX4 takes a positive scale (an axis "
                           "pointing backwards is a rotation, CAL_ACC{}_ROT)",
-                          p.imu_index, kAxis[i], t.P(i, i), p.imu_index));
+                          p.imu_index, kTargetAxes[i], t.P(i, i), p.imu_index));
     t.as_calbench = as_calbench(t, R, st.s, fmt::format("{} ({})", to_string(target), st.sec->method));
     (st.sensor == Sensor::accel ? p.accel : p.gyro) = std::move(t);
   }

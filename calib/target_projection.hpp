@@ -58,6 +58,8 @@ std::optional<Target> parse_target(const std::string& name);
 const char* to_string(Target target);
 
 inline constexpr double kStandardGravity = 9.80665;  // m/s², PX4's and ArduPilot's GRAVITY_MSS
+inline constexpr double kTargetRadPerDeg = 3.14159265358979323846 / 180.0;
+inline constexpr const char* kTargetAxes = "XYZ";  // the tools' axis letters
 
 struct ProjectionOptions {
   double gravity = kStandardGravity;  // m/s² per g of calbench's accelerometer unit

@@ -321,8 +321,12 @@ TEST(ToolExports, ImuTkAndRosFormulasGiveTheProjection) {
     for (int k = 0; k < 9; ++k) T(k / 3, k % 3) = v[static_cast<std::size_t>(k)], K(k / 3, k % 3) = v[9 + k];
     return std::tuple{T, K, Eigen::Vector3d(v[18], v[19], v[20])};
   };
-  const auto [Ta, Ka, Ba] = read_triad(tmp.path() / "node_acc.calib");
-  const auto [Tg, Kg, Bg] = read_triad(tmp.path() / "node_gyro.calib");
+  // (named copies: clang 15 cannot capture structured bindings in a lambda)
+  const auto acc_triad = read_triad(tmp.path() / "node_acc.calib");
+  const auto gyro_triad = read_triad(tmp.path() / "node_gyro.calib");
+  const Eigen::Matrix3d Ta = std::get<0>(acc_triad), Ka = std::get<1>(acc_triad);
+  const Eigen::Matrix3d Tg = std::get<0>(gyro_triad), Kg = std::get<1>(gyro_triad);
+  const Eigen::Vector3d Ba = std::get<2>(acc_triad), Bg = std::get<2>(gyro_triad);
   EXPECT_TRUE(Ta.isUpperTriangular(0)) << Ta;  // imu_tk's "body" frame
   EXPECT_TRUE(Ta.diagonal().isOnes(0) && Tg.diagonal().isOnes(0));
   EXPECT_TRUE(Ka.isDiagonal(0) && Kg.isDiagonal(0));
