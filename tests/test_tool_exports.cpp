@@ -466,7 +466,8 @@ TEST(ToolExports, ALinearCalibrationLosesNothingInKalibrAndIsScoredOnItsOwnPoint
                                      (tmp.path() / "SIM0001.linear.calib.json").string(),
                                      (tmp.path() / "p.params").string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const auto& l : nlohmann::json::parse(r.out)["nodes"][0]["loss"])
+  const auto px4 = nlohmann::json::parse(r.out);  // kept: a range-for over a temporary's member would dangle
+  for (const auto& l : px4["nodes"][0]["loss"])
     if (l["sensor"] == "accel") {
       EXPECT_NEAR(l["target_tilt_rmse_deg"].get<double>(), l["calbench_tilt_rmse_deg"].get<double>(), 1e-9);
     }
