@@ -53,3 +53,8 @@ endforeach()
 add_executable(bench_serial_nodes bench_serial_nodes.cpp)
 calbench_target_defaults(bench_serial_nodes)
 target_link_libraries(bench_serial_nodes PRIVATE calbench_bench benchmark::benchmark)
+
+# calbench noise's analysis of a 3 h, 1 kHz, 6-axis still capture.
+add_executable(bench_noise bench_noise.cpp)
+calbench_target_defaults(bench_noise)
+target_link_libraries(bench_noise PRIVATE calbench_calib calbench_devices benchmark::benchmark)

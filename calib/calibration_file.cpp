@@ -136,6 +136,19 @@ json content_json(const CalibrationFile& f) {
   if (f.accel) j["accel"] = section_json(*f.accel, Sensor::accel);
   if (f.gyro) j["gyro"] = section_json(*f.gyro, Sensor::gyro);
   j["skipped"] = f.skipped;
+  if (f.noise) {
+    json n = {
+        {"recording", f.noise->recording}, {"seconds", num(f.noise->seconds)}, {"rate_hz", num(f.noise->rate_hz)}};
+    for (const auto* s : {&f.noise->accel, &f.noise->gyro}) {
+      if (!*s) continue;
+      auto v = [](const Eigen::Vector3d& x) { return json::array({num(x[0]), num(x[1]), num(x[2])}); };
+      n[s == &f.noise->accel ? "accel" : "gyro"] = {{"unit", (*s)->unit},
+                                                    {"white", v((*s)->white)},
+                                                    {"instability", v((*s)->instability)},
+                                                    {"random_walk", v((*s)->random_walk)}};
+    }
+    j["noise"] = n;
+  }
   if (!f.recommendation.empty()) {
     json r = json::object();
     for (const auto& [sensor, c] : f.recommendation) r[sensor] = {{"method", c.method}, {"reason", c.reason}};
@@ -413,12 +426,13 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     return fail(ErrorKind::integrity,
                 fmt::format("{}: no 'schema' field; this is not a calbench calibration file", source));
   int version = 0;
-  for (int v = kOldestCalibrationSchema; v <= kCalibrationSchemaVersion; ++v)
+  for (int v = kOldestCalibrationSchema; v <= kNewestCalibrationSchema; ++v)
     if (j["schema"] == calibration_schema(v)) version = v;
   if (!version)
-    return fail(ErrorKind::integrity, fmt::format("{}: schema is {}; this calbench reads {} to {}", source,
-                                                  core::clip(core::dump_json(j["schema"])),
-                                                  calibration_schema(kOldestCalibrationSchema), calibration_schema()));
+    return fail(
+        ErrorKind::integrity,
+        fmt::format("{}: schema is {}; this calbench reads {} to {}", source, core::clip(core::dump_json(j["schema"])),
+                    calibration_schema(kOldestCalibrationSchema), calibration_schema(kNewestCalibrationSchema)));
   if (!j.contains("checksum") || !j["checksum"].is_string())
     return fail(ErrorKind::integrity, fmt::format("{}: no 'checksum' field", source));
   const std::string stored = j["checksum"].get<std::string>();
@@ -447,6 +461,31 @@ Expected<CalibrationFile> parse_calibration(const std::string& text, const std::
     if (j.contains("skipped")) {
       if (!j["skipped"].is_object()) throw Bad{"field 'skipped' must be an object"};
       for (const auto& [sensor, why] : j["skipped"].items()) f.skipped[sensor] = get_str(why, "skipped." + sensor);
+    }
+    if (j.contains("noise")) {
+      if (f.schema_version < kNoiseCalibrationSchema)
+        throw Bad{fmt::format("field 'noise' needs schema {}{}; this file says {}", kCalibrationSchemaPrefix,
+                              kNoiseCalibrationSchema, calibration_schema(f.schema_version))};
+      const auto& n = j["noise"];
+      if (!n.is_object()) throw Bad{"field 'noise' must be an object"};
+      NoiseRecord r;
+      r.recording = get_str(at(n, "recording", "noise."), "noise.recording");
+      r.seconds = get_num(at(n, "seconds", "noise."), "noise.seconds");
+      r.rate_hz = get_num(at(n, "rate_hz", "noise."), "noise.rate_hz");
+      for (const char* key : {"accel", "gyro"}) {
+        if (!n.contains(key)) continue;
+        const std::string p = std::string("noise.") + key + ".";
+        const auto& x = n[key];
+        SensorNoise sn;
+        sn.unit = get_str(at(x, "unit", p), p + "unit");
+        sn.white = get_vec(at(x, "white", p), p + "white");
+        sn.instability = get_vec(at(x, "instability", p), p + "instability");
+        sn.random_walk = get_vec(at(x, "random_walk", p), p + "random_walk");
+        for (const auto* v : {&sn.white, &sn.instability, &sn.random_walk})
+          if ((v->array() < 0).any()) throw Bad{fmt::format("field '{}' has a negative noise term", p)};
+        (std::string(key) == "accel" ? r.accel : r.gyro) = sn;
+      }
+      f.noise = r;
     }
     if (j.contains("recommendation")) {
       const auto& r = j["recommendation"];

@@ -23,7 +23,9 @@ namespace calbench::calib {
 
 inline constexpr const char* kCalibrationSchemaPrefix = "calbench.calibration/";
 inline constexpr int kCalibrationSchemaVersion = 2;  // what this calbench writes
-inline constexpr int kOldestCalibrationSchema = 1;   // and the oldest it reads
+inline constexpr int kNoiseCalibrationSchema = 3;    // a file with a `noise` section (calbench noise --into)
+inline constexpr int kNewestCalibrationSchema = 3;   // the newest it reads
+inline constexpr int kOldestCalibrationSchema = 1;   // and the oldest
 
 // What a sensor's section records beside its model: how the fit went and how
 // it scored on the verification segments.
@@ -45,6 +47,20 @@ struct SensorCalibration {
   std::optional<SensorDetails> details;      // none in a file read back from a CSV export
 };
 
+// The noise of one sensor, per axis, as `calbench noise` fitted it (IEEE Std 952's five-term model):
+// white noise N (unit·√s), bias instability B (unit), random walk K (unit/√s).
+struct SensorNoise {
+  std::string unit;  // "g" or "deg/s"
+  Eigen::Vector3d white = Eigen::Vector3d::Zero(), instability = Eigen::Vector3d::Zero(),
+                  random_walk = Eigen::Vector3d::Zero();
+};
+// A file's `noise` section (schema 3): what the exports for Kalibr, OpenVINS and ROS carry.
+struct NoiseRecord {
+  std::string recording;  // the still capture it came from
+  double seconds = 0, rate_hz = 0;
+  std::optional<SensorNoise> accel, gyro;
+};
+
 // Why a node's file holds a sensor's section from this method.
 struct SensorChoice {
   std::string method;  // "newton", "piecewise:5", ...
@@ -64,6 +80,7 @@ struct CalibrationFile {
   std::string created_utc;                     // ISO 8601
   std::string software_version;
   nlohmann::json source = nlohmann::json::object();  // recording and references it came from
+  std::optional<NoiseRecord> noise;                  // schema 3: the node's measured noise
 };
 
 // One sample through a section: for a thermal section the counts are first

@@ -126,11 +126,15 @@ std::string kalibr_text(const Projection& p) {
   const bool ov = p.target == Target::openvins;
   std::string out = ov ? "%YAML:1.0\n" : "";
   out += comment_block(p, "#");
-  out +=
-      "# noise: no noise characterisation exists for this node, so the four noise fields "
-      "(accelerometer_noise_density, accelerometer_random_walk, gyroscope_noise_density, gyroscope_random_walk) "
-      "are left out: add them before " +
-      std::string(ov ? "OpenVINS" : "Kalibr") + " reads this file\n";
+  if (p.kalibr_noise)
+    out += "# noise: the file's noise section (calbench noise on " + p.kalibr_noise->recording +
+           "): each field the largest axis's fitted white noise N or random walk K, in Kalibr's units\n";
+  else
+    out +=
+        "# noise: no noise characterisation exists for this node (calbench noise REC --into its calibration "
+        "makes one), so the four noise fields (accelerometer_noise_density, accelerometer_random_walk, "
+        "gyroscope_noise_density, gyroscope_random_walk) are left out: add them before " +
+        std::string(ov ? "OpenVINS" : "Kalibr") + " reads this file\n";
   out += std::string("# ") + (ov ? "Tg" : "gyroscopes.A") +
          " (the g-sensitivity) is zero: calbench's models have none; the biases are the tool's to estimate "
          "(the input conversion removed calbench's)\n";
@@ -140,6 +144,13 @@ std::string kalibr_text(const Projection& p) {
   out += "  T_i_b:\n";
   for (int r = 0; r < 4; ++r)
     out += fmt::format("    - [{}, {}, {}, {}]\n", yf(T(r, 0)), yf(T(r, 1)), yf(T(r, 2)), yf(T(r, 3)));
+  if (p.kalibr_noise) {
+    const auto& k = *p.kalibr_noise;
+    out += "  accelerometer_noise_density: " + yf(k.accelerometer_noise_density) + "  # m/s^2/sqrt(Hz)\n";
+    out += "  accelerometer_random_walk: " + yf(k.accelerometer_random_walk) + "  # m/s^3/sqrt(Hz)\n";
+    out += "  gyroscope_noise_density: " + yf(k.gyroscope_noise_density) + "  # rad/s/sqrt(Hz)\n";
+    out += "  gyroscope_random_walk: " + yf(k.gyroscope_random_walk) + "  # rad/s^2/sqrt(Hz)\n";
+  }
   out += "  rostopic: /imu0\n";
   out += "  time_offset: 0.0\n";
   if (p.rate_hz) out += "  update_rate: " + yf(std::round(*p.rate_hz * 10) / 10) + "\n";
@@ -321,12 +332,10 @@ std::string ros_text(const Projection& p) {
       "m/s²; gyro_SM and gyro_bias are the same for the gyroscope (rad/s)\n";
   if (!p.accel_noise_sd && !p.gyro_noise_sd)
     out +=
-        "# covariances: no captures at rest to measure the noise on, so they are all zero (sensor_msgs/Imu: "
-        "\"covariance unknown\")\n";
+        "# covariances: no noise section and no captures at rest to measure the noise on, so they are all zero "
+        "(sensor_msgs/Imu: \"covariance unknown\")\n";
   else
-    out +=
-        "# covariances: the per-sample variance of the calibrated values at rest, on the session's static "
-        "captures (diagonal; sensor_msgs/Imu's row-major 3×3)\n";
+    out += "# covariances: " + p.noise_from + " (diagonal; sensor_msgs/Imu's row-major 3×3)\n";
   auto section = [&](const TargetSensor& t, const std::string& sm, const std::string& bias) {
     const Eigen::Vector3d b = t.P * t.o;
     out += fmt::format("{}: [{}, {}, {}, {}, {}, {}, {}, {}, {}]\n", sm, yf(t.P(0, 0)), yf(t.P(0, 1)), yf(t.P(0, 2)),

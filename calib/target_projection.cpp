@@ -663,9 +663,30 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
       l.calbench_other = own.rate_vector_rmse_dps, l.target_other = theirs.rate_vector_rmse_dps;
     }
     p.loss.push_back(l);
-    if (captures)
+    if (captures && !file.noise) {
       (st.sensor == Sensor::accel ? p.accel_noise_sd : p.gyro_noise_sd) =
           noise_at_rest(*captures, target_sensor.as_calbench, st.sensor, st.s);
+      p.noise_from = "the per-sample variance of the calibrated values at rest on the captures' static segments";
+    }
+  }
+  if (file.noise) {
+    const auto& n = *file.noise;
+    const double g = opt.gravity;
+    if (n.accel && n.gyro) {
+      Projection::KalibrNoise k;
+      k.accelerometer_noise_density = n.accel->white.maxCoeff() * g;
+      k.accelerometer_random_walk = n.accel->random_walk.maxCoeff() * g;
+      k.gyroscope_noise_density = n.gyro->white.maxCoeff() * kTargetRadPerDeg;
+      k.gyroscope_random_walk = n.gyro->random_walk.maxCoeff() * kTargetRadPerDeg;
+      k.recording = n.recording;
+      p.kalibr_noise = k;
+    }
+    // sensor_msgs/Imu's covariance is a message's: the white noise over one sample, N·√rate.
+    const double rate = p.rate_hz.value_or(n.rate_hz);
+    if (n.accel) p.accel_noise_sd = Eigen::Vector3d(n.accel->white * std::sqrt(rate) * g);
+    if (n.gyro) p.gyro_noise_sd = Eigen::Vector3d(n.gyro->white * std::sqrt(rate) * kTargetRadPerDeg);
+    p.noise_from =
+        fmt::format("the white noise of the file's noise section (calbench noise on {}) at {:g} Hz", n.recording, rate);
   }
   if (captures) {
     double n = 0, sum = 0, tsum = 0, tn = 0;

@@ -127,8 +127,17 @@ struct Projection {
   std::vector<std::string> notes;     // what the reader needs to know (input, bias, noise…)
   std::vector<std::string> clamped;   // values written at the target's limit (--clamp)
   std::vector<SensorLoss> loss;
-  // Noise: per-sample standard deviation at rest, SI, of the target's output (none without captures).
+  // Noise: per-sample standard deviation at rest, SI, of the target's output: from the file's noise
+  // section (white noise N·√rate) or, without one, the captures' rests; none without either.
   std::optional<Eigen::Vector3d> accel_noise_sd, gyro_noise_sd;
+  std::string noise_from;  // where the standard deviations came from
+  // Kalibr's four fields (the largest axis's N and K in SI), from the file's noise section.
+  struct KalibrNoise {
+    double accelerometer_noise_density = 0, accelerometer_random_walk = 0, gyroscope_noise_density = 0,
+           gyroscope_random_walk = 0;
+    std::string recording;
+  };
+  std::optional<KalibrNoise> kalibr_noise;
   std::optional<double> rate_hz;  // the captures' sample rate
 };
 

@@ -43,6 +43,29 @@ TEST(CalibrationFile, RoundTripsEveryMethod) {
   }
 }
 
+TEST(CalibrationFile, ANoiseSectionNeedsSchema3AndRoundTrips) {
+  const auto m = make();
+  auto file = make_calibration(m.fit, m.fit.methods.back(), "2026-12-12T08:00:00Z", {});
+  NoiseRecord n;
+  n.recording = "still.csv";
+  n.seconds = 600, n.rate_hz = 200;
+  n.gyro = SensorNoise{"deg/s", Eigen::Vector3d(0.01, 0.02, 0.03), Eigen::Vector3d(1e-3, 2e-3, 3e-3),
+                       Eigen::Vector3d(1e-4, 2e-4, 3e-4)};
+  file.noise = n;
+  // Written with the schema the file says it has: 2 cannot hold it.
+  auto refused = parse_calibration(to_text(file), "n.json");
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().message,
+            "n.json: field 'noise' needs schema calbench.calibration/3; this file says calbench.calibration/2");
+  file.schema_version = kNoiseCalibrationSchema;
+  const std::string text = to_text(file);
+  auto back = parse_calibration(text, "n.json");
+  ASSERT_TRUE(back) << back.error().message;
+  ASSERT_TRUE(back->noise && back->noise->gyro && !back->noise->accel);
+  EXPECT_EQ(back->noise->gyro->random_walk[2], 3e-4);
+  EXPECT_EQ(to_text(*back), text);
+}
+
 TEST(CalibrationFile, NamesShowNodeAndMethod) {
   EXPECT_EQ(calibration_file_name("N0001", *parse_method("piecewise:5")), "N0001.piecewise5.calib.json");
   // Serials are checked where they enter (core::check_file_name): the name is the serial.
@@ -96,7 +119,7 @@ TEST(CalibrationFile, LoadErrorsSayWhatIsWrong) {
             "x.json: no 'schema' field; this is not a calbench calibration file");
   EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/9\"}", "x.json").error().message,
             "x.json: schema is \"calbench.calibration/9\"; this calbench reads calbench.calibration/1 to "
-            "calbench.calibration/2");
+            "calbench.calibration/3");
   EXPECT_EQ(parse_calibration("{\"schema\": \"calbench.calibration/1\"}", "x.json").error().message,
             "x.json: no 'checksum' field");
   // A well-formed checksum over content that lacks a field: the field is named.

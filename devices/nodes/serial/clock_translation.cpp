@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/median.hpp"
+
 namespace calbench::devices::nodes::serial {
 
 namespace {
@@ -11,12 +13,6 @@ double cross(double od, double oy, double ad, double ay, double bd, double by) {
   return (ad - od) * (by - oy) - (ay - oy) * (bd - od);
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
 }  // namespace
 
 void OneWayClockTranslation::add(double device_s, double receive_s) {
@@ -57,7 +53,7 @@ ClockTranslationStats OneWayClockTranslation::stats() const {
   std::vector<double> delays;
   delays.reserve(points_.size());
   for (const auto& p : points_) delays.push_back(p.y - (l->offset_s + l->drift * p.d));
-  s.delay_s = median(delays);
+  s.delay_s = core::median(delays);
   {
     std::vector<double> sorted = delays;
     const auto k = static_cast<std::ptrdiff_t>(0.05 * static_cast<double>(sorted.size() - 1));
@@ -67,7 +63,7 @@ ClockTranslationStats OneWayClockTranslation::stats() const {
   std::vector<double> dev;
   dev.reserve(delays.size());
   for (const double d : delays) dev.push_back(std::abs(d - s.delay_s));
-  s.jitter_s = 1.4826 * median(dev);
+  s.jitter_s = 1.4826 * core::median(dev);
   return s;
 }
 
