@@ -86,7 +86,7 @@ int run_cli(int argc, char** argv) {
   app.footer("Each command's --help says what it does; the formats and the bench are in docs/ (README.md lists them).");
   // Each command's options are built only when they can be used: the named
   // command's alone, none for --version, every command's only for the list
-  // (--help, a mistyped name). Building all 24 costs more than the rest of a
+  // (--help, a mistyped name). Building all 25 costs more than the rest of a
   // start-up (docs/notes/start-up.md).
   static constexpr std::pair<const char*, Runner (*)(CLI::App&)> kCommands[] = {
       {"fit", add_fit_command},
@@ -105,6 +105,7 @@ int run_cli(int argc, char** argv) {
       {"report", add_report_command},
       {"export", add_export_command},
       {"noise", add_noise_command},
+      {"sync", add_sync_command},
       {"procedures", add_procedures_command},
       {"profiles", add_profiles_command},
       {"check", add_check_command},

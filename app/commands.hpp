@@ -57,6 +57,7 @@ Runner add_export_recording_command(CLI::App& app);
 Runner add_report_command(CLI::App& app);
 Runner add_export_command(CLI::App& app);
 Runner add_noise_command(CLI::App& app);
+Runner add_sync_command(CLI::App& app);
 Runner add_procedures_command(CLI::App& app);
 Runner add_profiles_command(CLI::App& app);
 Runner add_check_command(CLI::App& app);
