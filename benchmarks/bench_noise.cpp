@@ -3,8 +3,8 @@
 // processes) through the still search, the overlapping Allan deviation of each
 // axis at 10 τ per decade up to 1080 s, and the IEEE Std 952 terms.
 //   build/benchmarks/bench_noise
-// Prints the CPU time of one analysis and, as counters, the samples and the
-// analysis's extra memory against the samples' own (24 bytes a sample held).
+// Prints the CPU time of one analysis and, as counters, the samples a channel
+// and the bytes a sample the samples and the analysis's prefix sums take.
 #include <benchmark/benchmark.h>
 
 #include "calib/noise_analysis.hpp"
@@ -50,8 +50,10 @@ void noise_3h_1khz_6_axes(benchmark::State& state) {
     benchmark::DoNotOptimize(a);
   }
   state.counters["samples_per_channel"] = static_cast<double>(s.size);
-  // What the analysis holds beside the samples: one axis's values and prefix sums (2 doubles a sample).
-  state.counters["extra_bytes_per_sample"] = 16.0 / 6;
+  // What the analysis holds beside the samples (6 float columns, 24 bytes a sample): one array of prefix
+  // sums, 8 bytes a sample, reused axis after axis.
+  state.counters["sample_bytes"] = 24;
+  state.counters["prefix_bytes"] = 8;
 }
 BENCHMARK(noise_3h_1khz_6_axes)->Unit(benchmark::kMillisecond)->Iterations(3);
 

@@ -10,8 +10,29 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kPerDecade = 2;
 }  // namespace
 
-NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::mt19937_64& rng)
-    : truth_(truth), dt_(1 / rate_hz) {
+std::uint64_t FastNormal::next_u64() {
+  std::uint64_t z = (state_ += 0x9e3779b97f4a7c15ULL);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+double FastNormal::operator()() {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  // Two uniforms, the first in (0, 1] (its logarithm finite): 53 random bits each.
+  const double u1 = (static_cast<double>(next_u64() >> 11) + 1) * 0x1.0p-53;
+  const double u2 = static_cast<double>(next_u64() >> 11) * 0x1.0p-53;
+  const double r = std::sqrt(-2 * std::log(u1));
+  spare_ = r * std::sin(2 * kPi * u2);
+  has_spare_ = true;
+  return r * std::cos(2 * kPi * u2);
+}
+
+NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed)
+    : truth_(truth), dt_(1 / rate_hz), normal_(seed) {
   // Unit-variance shapes; each axis's B scales them: variance B²·ln 10/(2π) per process.
   const double unit_sd = std::sqrt(std::log(10.0) / (kPerDecade * kPi));
   if (!truth.instability.isZero(0) && truth.flicker_high_hz > truth.flicker_low_hz) {
@@ -20,29 +41,33 @@ NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::mt19937
     for (int i = 0; i < count; ++i) {
       const double fc = truth.flicker_low_hz * std::pow(10.0, static_cast<double>(i) / kPerDecade);
       const double tau_c = 1 / (2 * kPi * fc);
-      const double phi = std::exp(-dt_ / tau_c);
-      markov_.push_back({phi, unit_sd * std::sqrt(1 - phi * phi)});
+      const auto every = std::max<std::size_t>(1, static_cast<std::size_t>(tau_c / (100 * dt_)));
+      const double phi = std::exp(-static_cast<double>(every) * dt_ / tau_c);
+      markov_.push_back({phi, unit_sd * std::sqrt(1 - phi * phi), every});
       // Started in their stationary state: the capture does not begin at a special moment.
       Eigen::Vector3d x;
-      for (int a = 0; a < 3; ++a) x[a] = unit_sd * normal_(rng);
+      for (int a = 0; a < 3; ++a) x[a] = unit_sd * normal_();
       markov_state_.push_back(x);
     }
   }
 }
 
-Eigen::Vector3d NoiseProcess::next(std::mt19937_64& rng) {
+Eigen::Vector3d NoiseProcess::next() {
   Eigen::Vector3d e = Eigen::Vector3d::Zero();
   const double white_sd = 1 / std::sqrt(dt_);
   const double walk_sd = std::sqrt(dt_);
+  for (std::size_t i = 0; i < markov_.size(); ++i)
+    if (step_ % markov_[i].every == 0)
+      for (int a = 0; a < 3; ++a) {
+        double& x = markov_state_[i][a];
+        x = markov_[i].phi * x + markov_[i].drive * normal_();
+      }
+  ++step_;
   for (int a = 0; a < 3; ++a) {
     double flicker = 0;
-    for (std::size_t i = 0; i < markov_.size(); ++i) {
-      double& x = markov_state_[i][a];
-      x = markov_[i].phi * x + markov_[i].drive * normal_(rng);
-      flicker += x;
-    }
-    if (truth_.random_walk[a] != 0) walk_[a] += truth_.random_walk[a] * walk_sd * normal_(rng);
-    e[a] = truth_.white[a] * white_sd * normal_(rng) + truth_.instability[a] * flicker + walk_[a];
+    for (const auto& x : markov_state_) flicker += x[a];
+    if (truth_.random_walk[a] != 0) walk_[a] += truth_.random_walk[a] * walk_sd * normal_();
+    e[a] = truth_.white[a] * white_sd * normal_() + truth_.instability[a] * flicker + walk_[a];
   }
   return e;
 }
@@ -50,14 +75,13 @@ Eigen::Vector3d NoiseProcess::next(std::mt19937_64& rng) {
 std::array<std::vector<double>, 3> still_capture(const SensorTruth& sensor, const NoiseTruth& noise,
                                                  const Eigen::Vector3d& physical, double rate_hz, double seconds,
                                                  std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  NoiseProcess process(noise, rate_hz, rng);
+  NoiseProcess process(noise, rate_hz, seed);
   const auto n = static_cast<std::size_t>(std::llround(seconds * rate_hz));
   const Eigen::Vector3d ideal = sensor.ideal_counts(physical);
   std::array<std::vector<double>, 3> out;
   for (auto& axis : out) axis.resize(n);
   for (std::size_t k = 0; k < n; ++k) {
-    const Eigen::Vector3d v = ideal + sensor.sensitivity.cwiseProduct(process.next(rng));
+    const Eigen::Vector3d v = ideal + sensor.sensitivity.cwiseProduct(process.next());
     for (int a = 0; a < 3; ++a)
       out[static_cast<std::size_t>(a)][k] = std::clamp(std::round(v[a]), sensor.adc_min, sensor.adc_max);
   }

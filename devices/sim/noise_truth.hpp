@@ -14,7 +14,7 @@
 // own (Q = Δ·τ0/√12 for a step of Δ = 1/S units).
 #include <Eigen/Core>
 #include <array>
-#include <random>
+#include <cstdint>
 #include <vector>
 
 #include "devices/sim/node_truth.hpp"
@@ -29,23 +29,43 @@ struct NoiseTruth {
   bool any() const { return !white.isZero(0) || !instability.isZero(0) || !random_walk.isZero(0); }
 };
 
-// One sensor's noise as time passes at a fixed rate: the processes' state.
+// Standard normal numbers from splitmix64 by Box–Muller: a generator without a
+// state array, cheap enough for hours of samples at 1 kHz (and under a sanitizer).
+class FastNormal {
+ public:
+  explicit FastNormal(std::uint64_t seed) : state_(seed) {}
+  double operator()();
+
+ private:
+  std::uint64_t next_u64();
+  std::uint64_t state_;
+  double spare_ = 0;
+  bool has_spare_ = false;
+};
+
+// One sensor's noise as time passes at a fixed rate: the processes' state. A
+// Gauss–Markov process whose correlation time spans many samples is stepped
+// every D samples (φ^D, held between), D a hundredth of its correlation time:
+// below its corner it is the same process, and above it the white noise is
+// orders of magnitude larger.
 class NoiseProcess {
  public:
-  NoiseProcess(const NoiseTruth& truth, double rate_hz, std::mt19937_64& rng);
+  NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed);
   // The next sample's error, u.
-  Eigen::Vector3d next(std::mt19937_64& rng);
+  Eigen::Vector3d next();
 
  private:
   NoiseTruth truth_;
   double dt_;
   struct Markov {
-    double phi, drive;  // x ← φ·x + drive·w
+    double phi, drive;  // x ← φ·x + drive·w, once every `every` samples
+    std::size_t every;
   };
   std::vector<Markov> markov_;  // the flicker's processes (their shape; scaled per axis by B)
   std::vector<Eigen::Vector3d> markov_state_;
   Eigen::Vector3d walk_ = Eigen::Vector3d::Zero();
-  std::normal_distribution<double> normal_{0, 1};
+  std::size_t step_ = 0;
+  FastNormal normal_;
 };
 
 // A still capture of one sensor: `seconds` at `rate_hz` of the counts it gives
