@@ -106,15 +106,15 @@ std::string analysis_text(const calib::NoiseAnalysis& a, double gravity) {
     out += fmt::format("  bias instability   B {:.4g} {}\n", f.instability_ieee.value, f.instability_ieee.unit);
     out += fmt::format("  random walk        K {:.4g} {}{}\n", f.random_walk_ieee.value, f.random_walk_ieee.unit,
                        kal(f.random_walk_kalibr));
-    const auto r = [&](const std::optional<calib::ReadTerm>& t, double scale) {
-      return t ? fmt::format("{:.4g} at τ {:g} s", t->value * scale, t->tau_s) : std::string("not reached");
+    // The standard readings, in the same units as the fit's.
+    auto value = [](const std::optional<calib::ReadTerm>& t) { return t ? t->value : 0.0; };
+    const auto rf = calib::noise_figures(ax.sensor, ax.unit, value(ax.terms.white), value(ax.terms.instability),
+                                         value(ax.terms.random_walk), gravity);
+    const auto r = [](const std::optional<calib::ReadTerm>& t, const calib::TermInUnits& in_units) {
+      return t ? fmt::format("{:.4g} at τ {:g} s", in_units.value, t->tau_s) : std::string("not reached");
     };
-    // The standard readings, in the same units as the fit's (the ratios of noise_figures).
-    const double n_scale = ax.terms.N > 0 ? f.white_ieee.value / ax.terms.N : 0;
-    const double b_scale = ax.terms.B > 0 ? f.instability_ieee.value / ax.terms.B : 0;
-    const double k_scale = ax.terms.K > 0 ? f.random_walk_ieee.value / ax.terms.K : 0;
-    out += fmt::format("  read off the curve N {}, B {}, K {}\n", r(ax.terms.white, n_scale),
-                       r(ax.terms.instability, b_scale), r(ax.terms.random_walk, k_scale));
+    out += fmt::format("  read off the curve N {}, B {}, K {}\n", r(ax.terms.white, rf.white_ieee),
+                       r(ax.terms.instability, rf.instability_ieee), r(ax.terms.random_walk, rf.random_walk_ieee));
   }
   return out;
 }

@@ -26,8 +26,8 @@ struct SyncArgs {
 };
 
 // A node's gyroscope on a common time grid: °/s through its calibration, or counts.
-Expected<std::vector<double>> on_grid(const calib::Recording& rec, const std::optional<calib::CalibrationFile>& cal,
-                                      int axis, double t0, double rate, std::size_t n) {
+std::vector<double> on_grid(const calib::Recording& rec, const std::optional<calib::CalibrationFile>& cal, int axis,
+                            double t0, double rate, std::size_t n) {
   std::vector<double> out(n);
   std::size_t j = 0;
   for (std::size_t k = 0; k < n; ++k) {
@@ -129,14 +129,14 @@ Runner add_sync_command(CLI::App& app) {
         if (ss > best) best = ss, axis = i;
       }
     }
-    auto ya = on_grid(*A, ca, axis, t0, rate, n);
-    auto yb = on_grid(*B, cb, axis, t0, rate, n);
-    auto lag = calib::estimate_lag(*ya, *yb, rate, a->max_lag_s);
+    const auto ya = on_grid(*A, ca, axis, t0, rate, n);
+    const auto yb = on_grid(*B, cb, axis, t0, rate, n);
+    auto lag = calib::estimate_lag(ya, yb, rate, a->max_lag_s);
     if (!lag) {
       spdlog::error("{}", lag.error().message);
       return 1;
     }
-    auto cost = calib::lag_cost(*ya, *yb, rate, a->span_s, a->step_s);
+    auto cost = calib::lag_cost(ya, yb, rate, a->span_s, a->step_s);
     if (!cost) {
       spdlog::error("{}", cost.error().message);
       return 1;

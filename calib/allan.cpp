@@ -7,14 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 namespace calbench::calib {
 
 namespace {
 
 constexpr double kFlatFactor = 0.6642824702679596;  // √(2 ln 2 / π): σ_min = 0.664·B on the flat
-constexpr double kLn2 = 0.6931471805599453;
-constexpr double kPi = 3.14159265358979323846;
 
 // The cluster sizes m, log-spaced at `per_decade` per decade, distinct, up to m_max.
 std::vector<std::size_t> cluster_sizes(std::size_t m_max, int per_decade) {
@@ -78,7 +77,7 @@ std::optional<ReadTerm> line_on_slope(const std::vector<AllanPoint>& c, std::siz
 // The five shapes of σ²(τ): Q², N², B², K², R² times these.
 Eigen::Matrix<double, 5, 1> shapes(double tau) {
   Eigen::Matrix<double, 5, 1> s;
-  s << 3 / (tau * tau), 1 / tau, 2 * kLn2 / kPi, tau / 3, tau * tau / 2;
+  s << 3 / (tau * tau), 1 / tau, 2 * std::numbers::ln2 / std::numbers::pi, tau / 3, tau * tau / 2;
   return s;
 }
 
@@ -95,14 +94,9 @@ std::string AllanOptions::validate() const {
 std::vector<AllanPoint> allan_deviation(std::span<const double> y, double rate_hz, const AllanOptions& o) {
   const std::size_t n = y.size();
   if (n < 20 || !(rate_hz > 0)) return {};
-  // The reference: the first samples' mean, rounded (an integer for counts, so the sums stay exact).
-  double ref = 0;
-  const std::size_t head = std::min<std::size_t>(n, 1000);
-  for (std::size_t k = 0; k < head; ++k) ref += y[k] / static_cast<double>(head);
-  ref = std::round(ref);
-  std::vector<double> P(n + 1);
-  P[0] = 0;
-  for (std::size_t k = 0; k < n; ++k) P[k + 1] = P[k] + (y[k] - ref);
+  std::vector<double> P;
+  fill_prefix_sums(
+      P, n, [&](std::size_t k) { return y[k]; }, true);
   return allan_deviation_of_sums(P, rate_hz, o);
 }
 

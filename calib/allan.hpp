@@ -31,6 +31,7 @@
 // of σ² on the five shapes, each point weighted by its confidence (relative
 // residuals). Units are the samples' (u: g or °/s) and seconds: Q u·s, N u·√s,
 // B u, K u/√s, R u/s.
+#include <cmath>
 #include <cstddef>
 #include <optional>
 #include <span>
@@ -58,8 +59,21 @@ struct AllanPoint {
 // σ(τ) of `samples` taken at `rate_hz`; empty when fewer than 20 samples.
 std::vector<AllanPoint> allan_deviation(std::span<const double> samples, double rate_hz,
                                         const AllanOptions& options = {});
-// The same from the prefix sums P[0] = 0, P[k+1] = P[k] + (y_k − y_ref) of N = P.size() − 1 samples
-// (the caller builds them from what it holds, into storage it reuses).
+// The prefix sums P[0] = 0, P[k+1] = P[k] + (y_k − y_ref) of the n samples `sample(k)`, into P (resized),
+// y_ref the first 1000 samples' mean — rounded when `integer` (counts: the sums then stay exact integers).
+template <typename Sample>
+void fill_prefix_sums(std::vector<double>& P, std::size_t n, Sample sample, bool integer) {
+  double ref = 0;
+  const std::size_t head = n < 1000 ? n : 1000;
+  for (std::size_t k = 0; k < head; ++k) ref += sample(k) / static_cast<double>(head);
+  if (integer) ref = std::round(ref);
+  P.resize(n + 1);
+  P[0] = 0;
+  for (std::size_t k = 0; k < n; ++k) P[k + 1] = P[k] + (sample(k) - ref);
+}
+
+// σ(τ) from such prefix sums, of N = P.size() − 1 samples (the caller builds them from what it holds,
+// into storage it reuses).
 std::vector<AllanPoint> allan_deviation_of_sums(const std::vector<double>& P, double rate_hz,
                                                 const AllanOptions& options = {});
 

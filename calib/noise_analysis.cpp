@@ -8,13 +8,13 @@
 
 #include "calib/calibration_file.hpp"
 #include "core/median.hpp"
+#include "core/units.hpp"
 
 namespace calbench::calib {
 
 namespace {
 
 constexpr double kStillFactor = 4;  // a still block's variance, at most this × the median block's
-constexpr double kPiNoise = 3.14159265358979323846;
 
 }  // namespace
 
@@ -144,7 +144,7 @@ Expected<NoiseAnalysis> analyse_noise(const NoiseSamples& rec, const NoiseUnits&
   // Each axis in its unit (value ≈ J·counts), one axis at a time into one array of prefix sums, reused:
   // 8 bytes a sample beside the samples' own, and no value array.
   const std::size_t m = out.last_row - out.first_row + 1;
-  std::vector<double> P(m + 1);
+  std::vector<double> P;
   for (const auto sensor : {Sensor::accel, Sensor::gyro}) {
     if (sensor == Sensor::gyro && !rec.has_gyro) continue;
     const auto& J = sensor == Sensor::accel ? units.accel : units.gyro;
@@ -154,13 +154,9 @@ Expected<NoiseAnalysis> analyse_noise(const NoiseSamples& rec, const NoiseUnits&
     const float* c2 = rec.channels[base + 2].data() + out.first_row;
     for (int a = 0; a < 3; ++a) {
       const double j0 = J ? (*J)(a, 0) : a == 0, j1 = J ? (*J)(a, 1) : a == 1, j2 = J ? (*J)(a, 2) : a == 2;
-      // The reference: the first samples' mean (rounded for counts, so that their sums stay exact integers).
-      double ref = 0;
-      const std::size_t head = std::min<std::size_t>(m, 1000);
-      for (std::size_t k = 0; k < head; ++k) ref += (j0 * c0[k] + j1 * c1[k] + j2 * c2[k]) / static_cast<double>(head);
-      if (!J) ref = std::round(ref);
-      P[0] = 0;
-      for (std::size_t k = 0; k < m; ++k) P[k + 1] = P[k] + ((j0 * c0[k] + j1 * c1[k] + j2 * c2[k]) - ref);
+      // Counts (no J) keep an integer reference, so that their sums stay exact.
+      fill_prefix_sums(
+          P, m, [&](std::size_t k) { return j0 * c0[k] + j1 * c1[k] + j2 * c2[k]; }, !J);
       AxisNoise ax;
       ax.sensor = sensor;
       ax.axis = a;
@@ -223,8 +219,8 @@ NoiseFigures noise_figures(Sensor sensor, const std::string& unit, double N, dou
     f.white_ieee = {N * 60, "deg/sqrt(h)"};
     f.instability_ieee = {B * 3600, "deg/h"};
     f.random_walk_ieee = {K * 3600 * 60, "deg/h/sqrt(h)"};
-    f.white_kalibr = TermInUnits{N * kPiNoise / 180, "rad/s/sqrt(Hz)"};
-    f.random_walk_kalibr = TermInUnits{K * kPiNoise / 180, "rad/s^2/sqrt(Hz)"};
+    f.white_kalibr = TermInUnits{N * core::kRad, "rad/s/sqrt(Hz)"};
+    f.random_walk_kalibr = TermInUnits{K * core::kRad, "rad/s^2/sqrt(Hz)"};
   } else {  // N g·√s, B g, K g/√s
     f.white_ieee = {N * g * 60, "m/s/sqrt(h)"};
     f.instability_ieee = {B * 1000, "mg"};

@@ -6,5 +6,6 @@
 namespace calbench::core {
 
 inline constexpr double kDeg = 180.0 / std::numbers::pi;  // degrees per radian
+inline constexpr double kRad = std::numbers::pi / 180.0;  // radians per degree
 
 }  // namespace calbench::core
