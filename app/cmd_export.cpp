@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <tuple>
 
 #include "app/commands.hpp"
 #include "app/output.hpp"
@@ -112,6 +114,18 @@ int export_to_target(const Args& a, calib::Target target, const std::vector<benc
         "output)");
     return 1;
   }
+  // The datasheets given on the command line, read once for every node (and before anything is written).
+  std::optional<calib::Datasheet> accel_ds, gyro_ds;
+  for (auto [text, option, into] : {std::tuple{&a.accel_datasheet, "--accel-datasheet", &accel_ds},
+                                    std::tuple{&a.gyro_datasheet, "--gyro-datasheet", &gyro_ds}}) {
+    if (text->empty()) continue;
+    auto ds = parse_datasheet(*text, option);
+    if (!ds) {
+      spdlog::error("{}", ds.error().message);
+      return 2;
+    }
+    *into = *ds;
+  }
   if (!a.out_dir.empty()) {
     std::error_code ec;
     fs::create_directories(a.out_dir, ec);
@@ -126,26 +140,11 @@ int export_to_target(const Args& a, calib::Target target, const std::vector<benc
   opt.clamp = a.clamp;
   nlohmann::json report = {{"format", calib::to_string(target)}, {"nodes", nlohmann::json::array()}};
   for (const auto& src : nodes) {
-    calib::ProjectionOptions o = opt;
-    o.accel_datasheet = src.accel_datasheet;
-    o.gyro_datasheet = src.gyro_datasheet;
-    o.datasheet_source = src.datasheet_from;
-    if (!a.accel_datasheet.empty()) {
-      auto ds = parse_datasheet(a.accel_datasheet, "--accel-datasheet");
-      if (!ds) {
-        spdlog::error("{}", ds.error().message);
-        return 2;
-      }
-      o.accel_datasheet = *ds, o.datasheet_source = "--accel-datasheet";
-    }
-    if (!a.gyro_datasheet.empty()) {
-      auto ds = parse_datasheet(a.gyro_datasheet, "--gyro-datasheet");
-      if (!ds) {
-        spdlog::error("{}", ds.error().message);
-        return 2;
-      }
-      o.gyro_datasheet = *ds;
-      o.datasheet_source = a.accel_datasheet.empty() ? "--gyro-datasheet" : "--accel-datasheet, --gyro-datasheet";
+    calib::ProjectionOptions o = bench::projection_options(src, opt);
+    if (accel_ds) o.accel_datasheet = accel_ds, o.datasheet_source = "--accel-datasheet";
+    if (gyro_ds) {
+      o.gyro_datasheet = gyro_ds;
+      o.datasheet_source = accel_ds ? "--accel-datasheet, --gyro-datasheet" : "--gyro-datasheet";
     }
     if (auto bad = o.validate(target); !bad.empty()) {
       spdlog::error("{}", bad);

@@ -16,33 +16,40 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool has_suffix(const std::string& s, const std::string& tail) {
-  return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
-}
-
 bool is_session(const fs::path& dir) {
   std::error_code ec;
   return fs::is_regular_file(dir / "manifest.json", ec) && fs::is_regular_file(dir / "journal.jsonl", ec);
 }
 
-// The datasheet the session's manifest holds for the node, and its captures.
-Expected<void> from_session(const fs::path& dir, ExportSource& src) {
+// A session folder read once: its journal and manifest serve every node's file in it.
+struct OpenSession {
+  fs::path dir;
+  Session session;
+  SessionManifest manifest;
+};
+
+Expected<OpenSession> open_session(const fs::path& dir) {
   auto session = Session::open(dir);
   if (!session) return tl::unexpected(session.error());
   auto manifest = manifest_from_json(session->manifest(), (dir / "manifest.json").string());
   if (!manifest) return tl::unexpected(manifest.error());
-  const auto node = std::find_if(manifest->nodes.begin(), manifest->nodes.end(),
+  return OpenSession{dir, std::move(*session), std::move(*manifest)};
+}
+
+// The datasheet the session's manifest holds for the node, and its captures.
+Expected<void> from_session(const OpenSession& s, ExportSource& src) {
+  const auto node = std::find_if(s.manifest.nodes.begin(), s.manifest.nodes.end(),
                                  [&](const ManifestNode& n) { return n.serial == src.file.serial; });
-  if (node == manifest->nodes.end()) return {};  // not one of this session's nodes: nothing to add
+  if (node == s.manifest.nodes.end()) return {};  // not one of this session's nodes: nothing to add
   src.accel_datasheet = node->accel;
   src.gyro_datasheet = node->gyro;
-  src.datasheet_from = fmt::format("the node's, as session {} recorded it", dir.filename().string());
-  auto assembled = node_recording(*session, *node);
+  src.datasheet_from = fmt::format("the node's, as session {} recorded it", s.dir.filename().string());
+  auto assembled = node_recording(s.session, *node);
   if (!assembled) return tl::unexpected(assembled.error());
   auto obs = calib::observe(assembled->first, assembled->second);
   if (!obs) return tl::unexpected(obs.error());
   src.captures = std::move(*obs);
-  src.captures_from = fmt::format("session {}", dir.string());
+  src.captures_from = fmt::format("session {}", s.dir.string());
   return {};
 }
 
@@ -68,10 +75,17 @@ void datasheet_beside(const fs::path& dir, ExportSource& src) {
 
 }  // namespace
 
+calib::ProjectionOptions projection_options(const ExportSource& src, calib::ProjectionOptions base) {
+  base.accel_datasheet = src.accel_datasheet;
+  base.gyro_datasheet = src.gyro_datasheet;
+  base.datasheet_source = src.datasheet_from;
+  return base;
+}
+
 Expected<calib::CalibrationFile> read_any_calibration(const fs::path& path) {
   const std::string name = path.filename().string();
   for (const std::string tail : {"_acc.calib", "_gyro.calib"}) {
-    if (!has_suffix(name, tail)) continue;
+    if (!name.ends_with(tail)) continue;
     const std::string prefix = name.substr(0, name.size() - tail.size());
     const fs::path dir = path.parent_path();
     std::optional<std::string> acc, gyr, notes;
@@ -96,10 +110,18 @@ Expected<calib::CalibrationFile> read_any_calibration(const fs::path& path) {
 
 namespace {
 
-Expected<ExportSource> with_surroundings(ExportSource src, const InputOptions* recording) {
+// `session`: the file's folder, already open, when it is a session.
+Expected<ExportSource> with_surroundings(ExportSource src, const InputOptions* recording, const OpenSession* session) {
   const fs::path dir = src.path.has_parent_path() ? src.path.parent_path() : fs::path(".");
-  if (is_session(dir)) {
-    if (auto s = from_session(dir, src); !s) return tl::unexpected(s.error());
+  std::optional<OpenSession> opened;
+  if (!session && is_session(dir)) {
+    auto s = open_session(dir);
+    if (!s) return tl::unexpected(s.error());
+    opened = std::move(*s);
+    session = &*opened;
+  }
+  if (session) {
+    if (auto s = from_session(*session, src); !s) return tl::unexpected(s.error());
   } else {
     datasheet_beside(dir, src);
   }
@@ -126,7 +148,7 @@ Expected<ExportSource> export_source_for_file(const fs::path& path, const InputO
   auto file = read_any_calibration(path);
   if (!file) return tl::unexpected(file.error());
   src.file = std::move(*file);
-  return with_surroundings(std::move(src), recording);
+  return with_surroundings(std::move(src), recording, nullptr);
 }
 
 Expected<std::vector<ExportSource>> export_sources_for_folder(const fs::path& dir, bool files_only) {
@@ -134,10 +156,16 @@ Expected<std::vector<ExportSource>> export_sources_for_folder(const fs::path& di
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
-    if (has_suffix(name, ".calib.json")) files.push_back(e.path());
+    if (name.ends_with(".calib.json")) files.push_back(e.path());
   }
   if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
   std::sort(files.begin(), files.end());
+  std::optional<OpenSession> session;
+  if (!files_only && is_session(dir)) {
+    auto s = open_session(dir);
+    if (!s) return tl::unexpected(s.error());
+    session = std::move(*s);
+  }
   std::vector<ExportSource> out;
   for (const auto& p : files) {
     auto file = read_any_calibration(p);
@@ -150,7 +178,7 @@ Expected<std::vector<ExportSource>> export_sources_for_folder(const fs::path& di
       out.push_back(std::move(src));
       continue;
     }
-    auto full = with_surroundings(std::move(src), nullptr);
+    auto full = with_surroundings(std::move(src), nullptr, session ? &*session : nullptr);
     if (!full) return tl::unexpected(full.error());
     out.push_back(std::move(*full));
   }

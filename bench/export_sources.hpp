@@ -18,6 +18,7 @@
 #include "bench/inputs.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/observations.hpp"
+#include "calib/target_projection.hpp"
 
 namespace calbench::bench {
 
@@ -29,6 +30,9 @@ struct ExportSource {
   std::optional<calib::Datasheet> accel_datasheet, gyro_datasheet;
   std::string datasheet_from;
 };
+
+// `base` with the source's datasheet (and where it came from): what a tool's projection reads counts through.
+calib::ProjectionOptions projection_options(const ExportSource& src, calib::ProjectionOptions base = {});
 
 // Any form `calbench apply` reads, by content and name; messages name the file.
 Expected<calib::CalibrationFile> read_any_calibration(const std::filesystem::path& path);

@@ -24,6 +24,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/units.hpp"
 #include "core/yaml_fields.hpp"
 
 namespace calbench::calib {
@@ -52,24 +53,6 @@ std::string flow3(const Eigen::Vector3d& v) {
 void matrix_block(std::string& out, const std::string& indent, const std::string& key, const Eigen::Matrix3d& m) {
   out += indent + key + ":\n";
   for (int r = 0; r < 3; ++r) out += indent + "  - " + flow_row(m, r) + "\n";
-}
-
-const char* tool_name(Target t) {
-  switch (t) {
-    case Target::kalibr:
-      return "Kalibr";
-    case Target::openvins:
-      return "OpenVINS";
-    case Target::px4:
-      return "PX4";
-    case Target::ardupilot:
-      return "ArduPilot";
-    case Target::imu_tk:
-      return "imu_tk";
-    case Target::ros:
-      return "ROS (imu_calib)";
-  }
-  return "?";
 }
 
 // What every file says about itself, one line each (without the comment mark).
@@ -460,17 +443,14 @@ Expected<InputConversion> input_at(const YAML::Node& cb, const std::string& key,
   return in;
 }
 
-// The tool's y_t = P·(m − o) as a section on counts, in g or °/s.
+// The tool's y_t = P·(m − o) as a section on counts, in g or °/s, in the tool's frame.
 SensorCalibration section_from(const InputConversion& in, const Eigen::Matrix3d& P, const Eigen::Vector3d& o, double s,
                                const std::string& method) {
-  const Eigen::Matrix3d D = in.scale();
-  MatrixModel mm;
-  mm.matrix = P * D / s;
-  mm.bias = in.zero + D.inverse() * o;
-  SensorCalibration sec;
-  sec.method = method;
-  sec.model = mm;
-  return sec;
+  TargetSensor t;
+  t.input = in;
+  t.P = P;
+  t.o = o;
+  return calbench_section(t, Eigen::Matrix3d::Identity(), s, method);
 }
 
 Expected<CalibrationFile> checked(CalibrationFile f, const std::string& source) {
@@ -551,7 +531,7 @@ Expected<CalibrationFile> read_target_export(const std::string& text, const std:
       f.accel = std::move(*sec);
     }
     if (has_gyr) {
-      auto sec = ros_section("gyro_input", "gyro_SM", "gyro_bias", kTargetRadPerDeg);
+      auto sec = ros_section("gyro_input", "gyro_SM", "gyro_bias", core::kRad);
       if (!sec) return tl::unexpected(sec.error());
       f.gyro = std::move(*sec);
     }
@@ -588,7 +568,7 @@ Expected<CalibrationFile> read_target_export(const std::string& text, const std:
                   fmt::format("{}: {} is not zero: a g-sensitivity couples the gyroscope to the accelerometer, which "
                               "calbench's models do not",
                               source, ov ? "imu0.Tg" : "imu0.gyroscopes.A"));
-    f.gyro = section_from(*in, (*M * *C).inverse(), Eigen::Vector3d::Zero(), kTargetRadPerDeg, format);
+    f.gyro = section_from(*in, (*M * *C).inverse(), Eigen::Vector3d::Zero(), core::kRad, format);
   }
   return checked(std::move(f), source);
 }
@@ -653,7 +633,7 @@ Expected<CalibrationFile> read_imu_tk(const std::string* acc_text, const std::st
   if (gyro_text) {
     auto tk = parse_imu_tk_calib(*gyro_text, source);
     if (!tk) return tl::unexpected(tk.error());
-    f.gyro = section_from(counts, tk->first, tk->second, kTargetRadPerDeg, "imu-tk");
+    f.gyro = section_from(counts, tk->first, tk->second, core::kRad, "imu-tk");
   }
   return checked(std::move(f), source);
 }

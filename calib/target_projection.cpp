@@ -12,6 +12,7 @@
 
 #include "calib/metrics.hpp"
 #include "calib/thermal_model.hpp"
+#include "core/units.hpp"
 
 namespace calbench::calib {
 
@@ -28,16 +29,17 @@ constexpr double kArduPilotTcalMinC = -70, kArduPilotTcalMaxC = 80;
 
 const std::vector<TargetInfo>& targets() {
   static const std::vector<TargetInfo> all = {
-      {Target::kalibr, "kalibr",
+      {Target::kalibr, "kalibr", "Kalibr",
        "Kalibr's imu.yaml, model scale-misalignment (accelerometers.M, gyroscopes.M/A/C_gyro_i)", true},
-      {Target::openvins, "openvins",
+      {Target::openvins, "openvins", "OpenVINS",
        "OpenVINS's kalibr_imu_chain.yaml (Tw, R_IMUtoGYRO, Ta, R_IMUtoACC, Tg), model kalibr", true},
-      {Target::px4, "px4",
+      {Target::px4, "px4", "PX4",
        "a PX4 parameter file QGroundControl loads: CAL_ACCn_*OFF/*SCALE, CAL_GYROn_*OFF, TC_An_/TC_Gn_*", false},
-      {Target::ardupilot, "ardupilot",
+      {Target::ardupilot, "ardupilot", "ArduPilot",
        "an ArduPilot .parm file: INS_ACCOFFS/ACCSCAL/GYROFFS, INS_TCALn_* (ArduPilot 4.1 and later)", false},
-      {Target::imu_tk, "imu-tk", "imu_tk's two .calib files (T, K, B on raw counts: X' = T·K·(X − B))", true},
-      {Target::ros, "ros", "a ROS YAML: imu_calib's SM and bias per sensor, sensor_msgs/Imu covariances", true},
+      {Target::imu_tk, "imu-tk", "imu_tk", "imu_tk's two .calib files (T, K, B on raw counts: X' = T·K·(X − B))", true},
+      {Target::ros, "ros", "ROS (imu_calib)",
+       "a ROS YAML: imu_calib's SM and bias per sensor, sensor_msgs/Imu covariances", true},
   };
   return all;
 }
@@ -47,6 +49,12 @@ std::optional<Target> parse_target(const std::string& name) {
     if (name == t.name) return t.target;
   if (name == "imu_tk") return Target::imu_tk;
   return std::nullopt;
+}
+
+const char* tool_name(Target target) {
+  for (const auto& t : targets())
+    if (t.target == target) return t.tool;
+  return "?";
 }
 
 const char* to_string(Target target) {
@@ -212,16 +220,13 @@ bool lq(const Eigen::Matrix3d& X, Eigen::Matrix3d& L, Eigen::Matrix3d& Q) {
   return Q.determinant() > 0;
 }
 
-// X = Q·U, U upper-triangular with a positive diagonal, Q a rotation.
+// X = Q·U, U upper-triangular with a positive diagonal, Q a rotation: Xᵀ's LQ decomposition, transposed.
 bool qr_positive(const Eigen::Matrix3d& X, Eigen::Matrix3d& Q, Eigen::Matrix3d& U) {
-  Eigen::HouseholderQR<Eigen::Matrix3d> qr(X);
-  const Eigen::Matrix3d R = qr.matrixQR().triangularView<Eigen::Upper>();
-  const Eigen::Matrix3d Q1 = qr.householderQ();
-  Eigen::Vector3d s;
-  for (int i = 0; i < 3; ++i) s[i] = R(i, i) < 0 ? -1 : 1;
-  Q = Q1 * s.asDiagonal();
-  U = s.asDiagonal() * R;
-  return Q.determinant() > 0;
+  Eigen::Matrix3d L, Qt;
+  const bool rotation = lq(X.transpose(), L, Qt);
+  Q = Qt.transpose();
+  U = L.transpose();
+  return rotation;
 }
 
 double largest_off_diagonal(const Eigen::Matrix3d& P) {
@@ -240,7 +245,7 @@ InputConversion input_for(Target target, Sensor sensor, const Affine& af, const 
     in.source = "the raw counts (imu_tk calibrates counts)";
     return in;
   }
-  in.si_per_unit = sensor == Sensor::accel ? opt.gravity : kTargetRadPerDeg;
+  in.si_per_unit = sensor == Sensor::accel ? opt.gravity : core::kRad;
   in.unit = sensor == Sensor::accel ? "m/s^2" : "rad/s";
   const Eigen::Vector3d fitted_sensitivity = af.A.diagonal().cwiseInverse();
   in.counts_per_unit = ds ? ds->sensitivity : fitted_sensitivity;
@@ -258,8 +263,10 @@ InputConversion input_for(Target target, Sensor sensor, const Affine& af, const 
   return in;
 }
 
-// The target's y_t = P·(m − c(T) − o) as calbench's section on counts (R·y_t / s).
-SensorCalibration as_calbench(const TargetSensor& t, const Eigen::Matrix3d& R, double s, const std::string& method) {
+}  // namespace
+
+SensorCalibration calbench_section(const TargetSensor& t, const Eigen::Matrix3d& R, double s,
+                                   const std::string& method) {
   const Eigen::Matrix3d D = t.input.scale();
   MatrixModel mm;
   mm.matrix = R * t.P * D / s;
@@ -279,6 +286,8 @@ SensorCalibration as_calbench(const TargetSensor& t, const Eigen::Matrix3d& R, d
   }
   return out;
 }
+
+namespace {
 
 // Points the calibration itself maps to known values: 26 gravity directions
 // (accel), ±90 °/s about each axis (gyro), at the reference temperature.
@@ -403,14 +412,11 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
   p.gravity = opt.gravity;
   p.imu_index = opt.imu_index >= 0 ? opt.imu_index : (target == Target::ardupilot ? 1 : 0);
   const bool flight_controller = target == Target::px4 || target == Target::ardupilot;
-  const std::string tool = target == Target::px4         ? "PX4"
-                           : target == Target::ardupilot ? "ArduPilot"
-                           : target == Target::kalibr    ? "Kalibr"
-                           : target == Target::openvins  ? "OpenVINS"
-                           : target == Target::imu_tk    ? "imu_tk"
-                                                         : "ROS (imu_calib)";
-  const Observations synthetic = synthetic_observations(file);
-  const Observations& eval = captures ? *captures : synthetic;
+  const std::string tool = tool_name(target);
+  // Without captures, points the calibration itself maps to known values (made only then).
+  std::optional<Observations> synthetic;
+  if (!captures) synthetic = synthetic_observations(file);
+  const Observations& eval = captures ? *captures : *synthetic;
 
   // Each sensor's affine part, input conversion and P_b, o.
   struct Stage {
@@ -435,7 +441,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
     if (!af) return tl::unexpected(af.error());
     if (!af->lost.empty()) p.lost.push_back(fmt::format("{}: {}", to_string(sensor), af->lost));
     Stage st{sensor, &*sec, *af, input_for(target, sensor, *af, opt), 0, {}, {}};
-    st.s = sensor == Sensor::accel ? opt.gravity : kTargetRadPerDeg;
+    st.s = sensor == Sensor::accel ? opt.gravity : core::kRad;
     const Eigen::Matrix3d D = st.in.scale();
     st.Pb = st.s * st.af.A * D.inverse();
     st.o = D * (st.af.b - st.in.zero);
@@ -590,7 +596,7 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
               fmt::format("CAL_ACC{}_{}SCALE would be {:.4f}: PX4 takes a positive scale (an axis "
                           "pointing backwards is a rotation, CAL_ACC{}_ROT)",
                           p.imu_index, kTargetAxes[i], t.P(i, i), p.imu_index));
-    t.as_calbench = as_calbench(t, R, st.s, fmt::format("{} ({})", to_string(target), st.sec->method));
+    t.as_calbench = calbench_section(t, R, st.s, fmt::format("{} ({})", to_string(target), st.sec->method));
     (st.sensor == Sensor::accel ? p.accel : p.gyro) = std::move(t);
   }
   if (!refused.empty()) {
@@ -676,15 +682,15 @@ Expected<Projection> project(const CalibrationFile& file, Target target, const P
       Projection::KalibrNoise k;
       k.accelerometer_noise_density = n.accel->white.maxCoeff() * g;
       k.accelerometer_random_walk = n.accel->random_walk.maxCoeff() * g;
-      k.gyroscope_noise_density = n.gyro->white.maxCoeff() * kTargetRadPerDeg;
-      k.gyroscope_random_walk = n.gyro->random_walk.maxCoeff() * kTargetRadPerDeg;
+      k.gyroscope_noise_density = n.gyro->white.maxCoeff() * core::kRad;
+      k.gyroscope_random_walk = n.gyro->random_walk.maxCoeff() * core::kRad;
       k.recording = n.recording;
       p.kalibr_noise = k;
     }
     // sensor_msgs/Imu's covariance is a message's: the white noise over one sample, N·√rate.
     const double rate = p.rate_hz.value_or(n.rate_hz);
     if (n.accel) p.accel_noise_sd = Eigen::Vector3d(n.accel->white * std::sqrt(rate) * g);
-    if (n.gyro) p.gyro_noise_sd = Eigen::Vector3d(n.gyro->white * std::sqrt(rate) * kTargetRadPerDeg);
+    if (n.gyro) p.gyro_noise_sd = Eigen::Vector3d(n.gyro->white * std::sqrt(rate) * core::kRad);
     p.noise_from =
         fmt::format("the white noise of the file's noise section (calbench noise on {}) at {:g} Hz", n.recording, rate);
   }

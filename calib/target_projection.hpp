@@ -50,16 +50,17 @@ enum class Target { kalibr, openvins, px4, ardupilot, imu_tk, ros };
 struct TargetInfo {
   Target target;
   const char* name;     // as --format spells it
+  const char* tool;     // as messages and files name the tool: "PX4", "ROS (imu_calib)"
   const char* summary;  // one line for --help
   bool reads_back;      // `calbench apply` reads the file back
 };
 const std::vector<TargetInfo>& targets();
 std::optional<Target> parse_target(const std::string& name);
 const char* to_string(Target target);
+const char* tool_name(Target target);
 
 inline constexpr double kStandardGravity = 9.80665;  // m/s², PX4's and ArduPilot's GRAVITY_MSS
-inline constexpr double kTargetRadPerDeg = 3.14159265358979323846 / 180.0;
-inline constexpr const char* kTargetAxes = "XYZ";  // the tools' axis letters
+inline constexpr const char* kTargetAxes = "XYZ";    // the tools' axis letters
 
 struct ProjectionOptions {
   double gravity = kStandardGravity;  // m/s² per g of calbench's accelerometer unit
@@ -140,6 +141,11 @@ struct Projection {
   std::optional<KalibrNoise> kalibr_noise;
   std::optional<double> rate_hz;  // the captures' sample rate
 };
+
+// A tool's y_t = P·(m − c(T) − o) as a calbench section on counts, R·y_t / s (s: g0 or π/180 per unit):
+// how a projection is scored, and what `apply` reads an export back to.
+SensorCalibration calbench_section(const TargetSensor& t, const Eigen::Matrix3d& R, double s,
+                                   const std::string& method);
 
 // Projects `file` onto `target`. `captures` (a session's, or a recording's) give
 // the least-squares points, the loss and the noise; without them the loss is

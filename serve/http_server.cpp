@@ -311,10 +311,7 @@ struct HttpServer::Routes {
     if (!fs::is_regular_file(*path)) return send_error(404, fmt::format("no calibration of '{}'", serial));
     auto src = bench::export_source_for_file(*path, nullptr);
     if (!src) return send_error(500, src.error().message);
-    calib::ProjectionOptions o;
-    o.accel_datasheet = src->accel_datasheet;
-    o.gyro_datasheet = src->gyro_datasheet;
-    o.datasheet_source = src->datasheet_from;
+    calib::ProjectionOptions o = bench::projection_options(*src);
     o.clamp = req.has("clamp") && req.param("clamp") == "1";
     if (req.has("imu_index")) {
       const std::string v = req.param("imu_index");

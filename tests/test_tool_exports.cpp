@@ -113,9 +113,8 @@ struct Projected {
 Projected project(const fs::path& calfile, calib::Target target, calib::ProjectionOptions o = {}) {
   auto src = bench::export_source_for_file(calfile, nullptr);
   EXPECT_TRUE(src) << (src ? "" : src.error().message);
-  o.accel_datasheet = src->accel_datasheet;
-  o.gyro_datasheet = src->gyro_datasheet;
-  auto p = calib::project(src->file, target, o, src->captures ? &*src->captures : nullptr);
+  auto p =
+      calib::project(src->file, target, bench::projection_options(*src, o), src->captures ? &*src->captures : nullptr);
   EXPECT_TRUE(p) << (p ? "" : p.error().message);
   return {std::move(*src), std::move(*p)};
 }
