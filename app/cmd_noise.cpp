@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
@@ -12,6 +13,9 @@
 #include "app/output.hpp"
 #include "bench/export_sources.hpp"
 #include "bench/inputs.hpp"
+#include "bench/session/manifest.hpp"
+#include "bench/session/session.hpp"
+#include "bench/session_noise.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/noise_analysis.hpp"
 #include "calib/target_projection.hpp"
@@ -32,58 +36,6 @@ struct NoiseArgs {
 
 const char* axis_name(int a) {
   return a == 0 ? "x" : a == 1 ? "y" : "z";
-}
-
-nlohmann::json term_json(const calib::TermInUnits& t) {
-  return {{"value", t.value}, {"unit", t.unit}};
-}
-
-nlohmann::json analysis_json(const calib::NoiseAnalysis& a, double gravity) {
-  nlohmann::json j = {
-      {"source", a.source},
-      {"rate_hz", a.rate_hz},
-      {"seconds", a.seconds},
-      {"still",
-       {{"first_row", a.first_row}, {"last_row", a.last_row}, {"seconds", a.still_seconds}, {"whole", a.whole}}},
-      {"units_from", a.units_from},
-      {"axes", nlohmann::json::array()}};
-  if (a.temp_mean_c) j["temperature_c"] = {{"mean", *a.temp_mean_c}, {"span", *a.temp_span_c}};
-  nlohmann::json kalibr = nlohmann::json::object();
-  for (const auto& ax : a.axes) {
-    nlohmann::json x = {{"sensor", calib::to_string(ax.sensor)},
-                        {"axis", axis_name(ax.axis)},
-                        {"unit", ax.unit},
-                        {"tau_s", {{"min", ax.terms.tau_min_s}, {"max", ax.terms.tau_max_s}}},
-                        {"curve", nlohmann::json::array()}};
-    for (const auto& p : ax.curve)
-      x["curve"].push_back(
-          {{"tau_s", p.tau_s}, {"adev", p.adev}, {"low", p.low}, {"high", p.high}, {"clusters", p.clusters}});
-    nlohmann::json read = nlohmann::json::object();
-    auto put = [&](const char* key, const std::optional<calib::ReadTerm>& t) {
-      if (t) read[key] = {{"value", t->value}, {"tau_s", t->tau_s}};
-    };
-    put("N", ax.terms.white);
-    put("B", ax.terms.instability);
-    put("K", ax.terms.random_walk);
-    x["read"] = read;
-    x["fit"] = {{"Q", ax.terms.Q}, {"N", ax.terms.N}, {"B", ax.terms.B},
-                {"K", ax.terms.K}, {"R", ax.terms.R}, {"rms_relative", ax.terms.fit_rms_relative}};
-    const auto f = calib::noise_figures(ax.sensor, ax.unit, ax.terms.N, ax.terms.B, ax.terms.K, gravity);
-    x["ieee"] = {{"white_noise", term_json(f.white_ieee)},
-                 {"bias_instability", term_json(f.instability_ieee)},
-                 {"random_walk", term_json(f.random_walk_ieee)}};
-    if (f.white_kalibr) {
-      x["kalibr"] = {{"noise_density", term_json(*f.white_kalibr)}, {"random_walk", term_json(*f.random_walk_kalibr)}};
-      // Kalibr takes one figure per sensor: the largest axis's (its filter then trusts no axis more than it should).
-      const std::string s = ax.sensor == calib::Sensor::accel ? "accelerometer" : "gyroscope";
-      for (const auto& [key, v] : {std::pair{s + "_noise_density", f.white_kalibr->value},
-                                   std::pair{s + "_random_walk", f.random_walk_kalibr->value}})
-        kalibr[key] = std::max(kalibr.value(key, 0.0), v);
-    }
-    j["axes"].push_back(x);
-  }
-  if (!kalibr.empty()) j["kalibr"] = kalibr;
-  return j;
 }
 
 std::string analysis_text(const calib::NoiseAnalysis& a, double gravity) {
@@ -119,6 +71,85 @@ std::string analysis_text(const calib::NoiseAnalysis& a, double gravity) {
   return out;
 }
 
+// `calbench noise SESSION`: every node's still capture of every noise step, in the units of the
+// session's calibration of the node (else its datasheet), as the run's finish analysed them.
+int session_noise(const NoiseArgs& a, const std::string& node) {
+  if (!a.into.empty() || !a.calibration.empty() || !a.refs.empty()) {
+    spdlog::error(
+        "{} is a session: its nodes' units come from its own calibration files (else their datasheets), and its "
+        "finish wrote the noise into them; --into, --calibration and --refs take a recording",
+        a.recording.path);
+    return 2;
+  }
+  auto s = bench::Session::open(a.recording.path);
+  if (!s) {
+    spdlog::error("{}", s.error().message);
+    return 1;
+  }
+  auto manifest = bench::manifest_from_json(s->manifest(), (s->dir() / "manifest.json").string());
+  if (!manifest) {
+    spdlog::error("{}", manifest.error().message);
+    return 1;
+  }
+  std::vector<bench::SessionStill> stills;
+  for (auto& st : bench::session_still_captures(*s))
+    if (node.empty() || st.serial == node) stills.push_back(std::move(st));
+  if (stills.empty()) {
+    if (node.empty())
+      spdlog::error(
+          "{} has no noise step done: a noise procedure (`calbench run noise`) captures the nodes still for hours; or "
+          "give a still recording",
+          a.recording.path);
+    else
+      spdlog::error("{} has no noise capture of node {}", a.recording.path, node);
+    return 1;
+  }
+  nlohmann::json all = {{"session", a.recording.path}, {"nodes", nlohmann::json::array()}};
+  std::string text;
+  int status = 0;
+  for (const auto& st : stills) {
+    const bench::ManifestNode* id = nullptr;
+    for (const auto& n : manifest->nodes)
+      if (n.serial == st.serial) id = &n;
+    if (!id) {
+      spdlog::error("{}: step {} names node {}, which its manifest does not list", a.recording.path, st.step,
+                    st.serial);
+      return 1;
+    }
+    std::optional<calib::CalibrationFile> cal;
+    if (const auto path = s->dir() / (st.serial + ".calib.json"); std::filesystem::exists(path)) {
+      auto t = core::read_text_file(path.string());
+      if (!t) {
+        spdlog::error("{}", t.error().message);
+        return 1;
+      }
+      auto parsed = calib::parse_calibration(*t, path.string());
+      if (!parsed) {
+        spdlog::error("{}", parsed.error().message);
+        return 1;
+      }
+      cal = std::move(*parsed);
+    }
+    auto analysis = bench::analyse_still(st, *id, cal ? &*cal : nullptr, a.options);
+    if (!analysis) {  // one node's capture that cannot be analysed does not hide the others'
+      spdlog::error("{} ({}, step {}): {}", st.csv.string(), st.serial, st.step, analysis.error().message);
+      status = 1;
+      continue;
+    }
+    nlohmann::json j = calib::to_json(*analysis, a.gravity);
+    j["serial"] = st.serial;
+    j["step"] = st.step;
+    all["nodes"].push_back(j);
+    text += fmt::format("{}{}, step {}: ", text.empty() ? "" : "\n", st.serial, st.step) +
+            analysis_text(*analysis, a.gravity);
+  }
+  if (auto w = write_output(a.out.empty() ? "-" : a.out, a.json ? all.dump() + "\n" : text); !w) {
+    spdlog::error("{}", w.error().message);
+    return 1;
+  }
+  return status;
+}
+
 }  // namespace
 
 Runner add_noise_command(CLI::App& app) {
@@ -127,7 +158,11 @@ Runner add_noise_command(CLI::App& app) {
       "noise",
       "the Allan deviation of a still recording and its noise terms (white noise, bias instability, random "
       "walk) per axis, in IEEE Std 952's units and Kalibr's");
-  cmd->add_option("recording", a->recording.path, "a still recording (any format calbench reads)")->required();
+  cmd->add_option("recording", a->recording.path,
+                  "a still recording (any format calbench reads), or a session whose noise steps are done")
+      ->required();
+  auto node = std::make_shared<std::string>();
+  cmd->add_option("--node", *node, "a session: only this node's captures");
   add_recording_options(*cmd, a->recording);
   cmd->add_option("--calibration", a->calibration,
                   "a calibration file (or an export apply reads): the units, from its slope at the rest (default: "
@@ -151,9 +186,16 @@ Runner add_noise_command(CLI::App& app) {
       "τ = 3 s, bias instability B at the flat minimum (÷ 0.664), and the five-term model (Q, N, B, K, R) fitted. "
       "Figures: gyroscope deg/sqrt(h), deg/h, deg/h/sqrt(h); accelerometer m/s/sqrt(h), mg, m/s/h^1.5; Kalibr's "
       "rad/s/sqrt(Hz), rad/s^2/sqrt(Hz), m/s^2/sqrt(Hz), m/s^3/sqrt(Hz). docs/noise.md.");
-  return [a] {
+  return [a, node] {
     if (auto bad = a->options.validate(); !bad.empty()) {
       spdlog::error("{}", bad);
+      return 2;
+    }
+    if (std::error_code ec; std::filesystem::is_directory(a->recording.path, ec) &&
+                            std::filesystem::exists(std::filesystem::path(a->recording.path) / "manifest.json", ec))
+      return session_noise(*a, *node);
+    if (!node->empty()) {
+      spdlog::error("--node picks a node of a session; {} is a recording", a->recording.path);
       return 2;
     }
     if (!a->calibration.empty() && !a->refs.empty()) {
@@ -215,28 +257,12 @@ Runner add_noise_command(CLI::App& app) {
       return 1;
     }
     if (into) {
-      calib::NoiseRecord rec;
-      rec.recording = a->recording.path;
-      rec.seconds = analysis->still_seconds;
-      rec.rate_hz = analysis->rate_hz;
-      for (const auto& ax : analysis->axes) {
-        if (ax.unit == "counts") {
-          spdlog::error(
-              "--into needs the noise in g and deg/s, and the {} has no units here: {} has no {} section "
-              "(give --calibration or --refs)",
-              ax.sensor == calib::Sensor::accel ? "accelerometer" : "gyroscope", a->into, calib::to_string(ax.sensor));
-          return 1;
-        }
-        auto& sn = ax.sensor == calib::Sensor::accel ? rec.accel : rec.gyro;
-        if (!sn) {
-          sn.emplace();
-          sn->unit = ax.unit;
-        }
-        sn->white[ax.axis] = ax.terms.N;
-        sn->instability[ax.axis] = ax.terms.B;
-        sn->random_walk[ax.axis] = ax.terms.K;
+      auto rec = calib::noise_record(*analysis, a->recording.path);
+      if (!rec) {
+        spdlog::error("{} in {} (give --calibration or --refs)", rec.error().message, a->into);
+        return 1;
       }
-      into->noise = rec;
+      into->noise = *rec;
       into->schema_version = std::max(into->schema_version, calib::kNoiseCalibrationSchema);
       if (auto w = core::write_file_atomically(a->into, calib::to_text(*into)); !w) {
         spdlog::error("{}", w.error().message);
@@ -246,7 +272,7 @@ Runner add_noise_command(CLI::App& app) {
                                calib::calibration_schema(into->schema_version));
     }
     const std::string text =
-        a->json ? analysis_json(*analysis, a->gravity).dump() + "\n" : analysis_text(*analysis, a->gravity);
+        a->json ? calib::to_json(*analysis, a->gravity).dump() + "\n" : analysis_text(*analysis, a->gravity);
     if (auto w = write_output(a->out.empty() ? "-" : a->out, text); !w) {
       spdlog::error("{}", w.error().message);
       return 1;

@@ -84,6 +84,33 @@ struct Lines {
     else
       out << fmt::format("{}chamber back at its safe set point {:.2f} °C{}\n", clear(), e.set_point_c, air);
   }
+  // A noise step every live_every_s: the time done and left, and per node each sensor's σ at
+  // τ = 1 s and the lowest σ so far (the flat minimum, once the curve turns up).
+  void operator()(const NoiseProgress& e) const {
+    out << fmt::format("{}    noise {}: {} of {}, {} left\n", clear(), e.step, clock_text(e.elapsed_s),
+                       clock_text(e.seconds), clock_text(e.seconds - e.elapsed_s));
+    for (const auto& n : e.nodes) {
+      std::vector<std::string> parts;
+      for (const char* sensor : {"gyro", "accel"}) {
+        std::vector<std::string> first;
+        double low = INFINITY, low_tau = 0;
+        std::string unit;
+        for (const auto& a : n.axes) {
+          if (a.sensor != sensor || a.adev.empty()) continue;
+          unit = a.unit;
+          first.push_back(fmt::format("{} {:.3g}", "xyz"[a.axis], a.adev.front()));
+          for (std::size_t k = 0; k < a.adev.size(); ++k)
+            if (a.adev[k] < low) low = a.adev[k], low_tau = a.tau_s[k];
+        }
+        if (!first.empty())
+          parts.push_back(fmt::format("{} σ(1 s) {} {}, lowest {:.3g} {} at τ {:g} s", sensor, fmt::join(first, " "),
+                                      unit, low, unit, low_tau));
+      }
+      if (parts.empty()) parts.push_back("the curve starts after 20 s");
+      out << fmt::format("      {} ({} samples{}): {}\n", n.serial, n.samples,
+                         n.temp_c ? fmt::format(", {:.2f} °C", *n.temp_c) : "", fmt::join(parts, "; "));
+    }
+  }
   void operator()(const NodeMoved& e) const {
     out << fmt::format("{}    node {} moved {:.3f}° during the capture: measuring the pose and capturing again\n",
                        clear(), e.serial, e.moved_deg);

@@ -7,6 +7,7 @@
 #include "bench/engine/run_records.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
+#include "bench/session_noise.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
@@ -60,6 +61,24 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
     facts.created = m->created;
     facts.software_version = m->software_version;
     in.session = facts;
+    // Each node's noise steps, as the finish analysed them (noise/STEP/SERIAL.noise.json).
+    for (const auto& still : session_still_captures(*session)) {
+      reports::NoiseReport n{still.serial, still.step, {}, std::nullopt, {}};
+      const auto file = dir / "noise" / still.step / (still.serial + ".noise.json");
+      n.file = (fs::path("noise") / still.step / (still.serial + ".noise.json")).string();
+      auto text = core::read_text_file(file);
+      if (!text) return tl::unexpected(text.error());
+      auto j = core::parse_json(*text, file.string(), ErrorKind::integrity);
+      if (!j) return tl::unexpected(j.error());
+      if (j->is_object() && j->contains("error") && (*j)["error"].is_string()) {
+        n.error = (*j)["error"].get<std::string>();
+      } else {
+        auto a = calib::noise_analysis_from_json(*j, file.string());
+        if (!a) return tl::unexpected(a.error());
+        n.analysis = std::move(*a);
+      }
+      in.noise.push_back(std::move(n));
+    }
     // Each node's timing, from the summary the finish wrote.
     if (auto text = core::read_text_file(dir / "summary.json"))
       if (auto j = core::parse_json(*text, (dir / "summary.json").string()))
@@ -76,7 +95,7 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
       calibrations.push_back(e.path());
   }
   if (ec) return fail(ErrorKind::io, fmt::format("cannot list {}: {}", dir.string(), ec.message()));
-  if (comparisons.empty())
+  if (comparisons.empty() && in.noise.empty())
     return fail(ErrorKind::invalid_input,
                 fmt::format("{} holds no SERIAL.comparison.json: give a finished session folder or "
                             "the --out folder of `calbench fit`",

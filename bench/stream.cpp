@@ -131,6 +131,7 @@ Expected<std::vector<StreamedNode>> stream_to_folder(const std::vector<devices::
           journals[i].flush();
           since_flush[i] = 0;
         }
+        if (o.on_sample) o.on_sample(i, s);
       },
       clock);
   for (auto& j : journals) j.close();

@@ -27,6 +27,8 @@ struct StreamOptions {
   double seconds = 2;
   std::filesystem::path out;
   std::function<bool()> stop;  // Ctrl-C
+  // Each sample as it arrives, after its journal line (a noise step's live curve).
+  devices::nodes::SampleSink on_sample;
   std::optional<std::string> validate() const;
 };
 

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "calib/calibration_file.hpp"
+#include "core/json_fields.hpp"
 #include "core/median.hpp"
 #include "core/units.hpp"
 
@@ -229,6 +230,155 @@ NoiseFigures noise_figures(Sensor sensor, const std::string& unit, double N, dou
     f.random_walk_kalibr = TermInUnits{K * g, "m/s^3/sqrt(Hz)"};
   }
   return f;
+}
+
+namespace {
+
+const char* noise_axis_name(int a) {
+  return a == 0 ? "x" : a == 1 ? "y" : "z";
+}
+
+nlohmann::json term_json(const TermInUnits& t) {
+  return {{"value", t.value}, {"unit", t.unit}};
+}
+
+}  // namespace
+
+nlohmann::json to_json(const NoiseAnalysis& a, double gravity) {
+  nlohmann::json j = {
+      {"source", a.source},
+      {"rate_hz", a.rate_hz},
+      {"seconds", a.seconds},
+      {"still",
+       {{"first_row", a.first_row}, {"last_row", a.last_row}, {"seconds", a.still_seconds}, {"whole", a.whole}}},
+      {"units_from", a.units_from},
+      {"axes", nlohmann::json::array()}};
+  if (a.temp_mean_c) j["temperature_c"] = {{"mean", *a.temp_mean_c}, {"span", *a.temp_span_c}};
+  nlohmann::json kalibr = nlohmann::json::object();
+  for (const auto& ax : a.axes) {
+    nlohmann::json x = {{"sensor", to_string(ax.sensor)},
+                        {"axis", noise_axis_name(ax.axis)},
+                        {"unit", ax.unit},
+                        {"tau_s", {{"min", ax.terms.tau_min_s}, {"max", ax.terms.tau_max_s}}},
+                        {"curve", nlohmann::json::array()}};
+    for (const auto& p : ax.curve)
+      x["curve"].push_back(
+          {{"tau_s", p.tau_s}, {"adev", p.adev}, {"low", p.low}, {"high", p.high}, {"clusters", p.clusters}});
+    nlohmann::json read = nlohmann::json::object();
+    auto put = [&](const char* key, const std::optional<ReadTerm>& t) {
+      if (t) read[key] = {{"value", t->value}, {"tau_s", t->tau_s}};
+    };
+    put("N", ax.terms.white);
+    put("B", ax.terms.instability);
+    put("K", ax.terms.random_walk);
+    x["read"] = read;
+    x["fit"] = {{"Q", ax.terms.Q}, {"N", ax.terms.N}, {"B", ax.terms.B},
+                {"K", ax.terms.K}, {"R", ax.terms.R}, {"rms_relative", ax.terms.fit_rms_relative}};
+    const auto f = noise_figures(ax.sensor, ax.unit, ax.terms.N, ax.terms.B, ax.terms.K, gravity);
+    x["ieee"] = {{"white_noise", term_json(f.white_ieee)},
+                 {"bias_instability", term_json(f.instability_ieee)},
+                 {"random_walk", term_json(f.random_walk_ieee)}};
+    if (f.white_kalibr) {
+      x["kalibr"] = {{"noise_density", term_json(*f.white_kalibr)}, {"random_walk", term_json(*f.random_walk_kalibr)}};
+      // Kalibr takes one figure per sensor: the largest axis's (its filter then trusts no axis more than it should).
+      const std::string s = ax.sensor == Sensor::accel ? "accelerometer" : "gyroscope";
+      for (const auto& [key, v] : {std::pair{s + "_noise_density", f.white_kalibr->value},
+                                   std::pair{s + "_random_walk", f.random_walk_kalibr->value}})
+        kalibr[key] = std::max(kalibr.value(key, 0.0), v);
+    }
+    j["axes"].push_back(x);
+  }
+  if (!kalibr.empty()) j["kalibr"] = kalibr;
+  return j;
+}
+
+Expected<NoiseRecord> noise_record(const NoiseAnalysis& analysis, const std::string& recording) {
+  NoiseRecord rec;
+  rec.recording = recording;
+  rec.seconds = analysis.still_seconds;
+  rec.rate_hz = analysis.rate_hz;
+  for (const auto& ax : analysis.axes) {
+    if (ax.unit == "counts")
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("a noise section needs the noise in g and deg/s, and the {} has no units (no {} section "
+                              "or datasheet gave them)",
+                              ax.sensor == Sensor::accel ? "accelerometer" : "gyroscope", to_string(ax.sensor)));
+    auto& sn = ax.sensor == Sensor::accel ? rec.accel : rec.gyro;
+    if (!sn) {
+      sn.emplace();
+      sn->unit = ax.unit;
+    }
+    sn->white[ax.axis] = ax.terms.N;
+    sn->instability[ax.axis] = ax.terms.B;
+    sn->random_walk[ax.axis] = ax.terms.K;
+  }
+  return rec;
+}
+
+Expected<NoiseAnalysis> noise_analysis_from_json(const nlohmann::json& j, const std::string& source) {
+  return core::read_json_fields(source, ErrorKind::integrity, [&](const core::JsonFields& f) {
+    NoiseAnalysis a;
+    f.object(j, "");
+    a.source = f.string(f.at(j, "source", ""), "source");
+    a.rate_hz = f.number(f.at(j, "rate_hz", ""), "rate_hz");
+    a.seconds = f.number(f.at(j, "seconds", ""), "seconds");
+    const auto& still = f.object(f.at(j, "still", ""), "still");
+    a.still_seconds = f.number(f.at(still, "seconds", "still."), "still.seconds");
+    a.whole = f.boolean(f.at(still, "whole", "still."), "still.whole");
+    a.units_from = f.string(f.at(j, "units_from", ""), "units_from");
+    if (f.has(j, "temperature_c")) {
+      const auto& t = f.object(j["temperature_c"], "temperature_c");
+      a.temp_mean_c = f.number(f.at(t, "mean", "temperature_c."), "temperature_c.mean");
+      a.temp_span_c = f.number(f.at(t, "span", "temperature_c."), "temperature_c.span");
+    }
+    const auto& axes = f.array(f.at(j, "axes", ""), "axes");
+    for (std::size_t i = 0; i < axes.size(); ++i) {
+      const std::string p = fmt::format("axes[{}]", i);
+      const auto& e = f.object(axes[i], p);
+      AxisNoise ax;
+      const auto sensor = f.string(f.at(e, "sensor", p + "."), p + ".sensor");
+      if (sensor != "accel" && sensor != "gyro") f.fail(p + ".sensor", "must be accel or gyro");
+      ax.sensor = sensor == "accel" ? Sensor::accel : Sensor::gyro;
+      const auto axis = f.string(f.at(e, "axis", p + "."), p + ".axis");
+      if (axis != "x" && axis != "y" && axis != "z") f.fail(p + ".axis", "must be x, y or z");
+      ax.axis = axis[0] - 'x';
+      ax.unit = f.string(f.at(e, "unit", p + "."), p + ".unit");
+      const auto& curve = f.array(f.at(e, "curve", p + "."), p + ".curve");
+      for (std::size_t k = 0; k < curve.size(); ++k) {
+        const std::string c = fmt::format("{}.curve[{}]", p, k);
+        const auto& pt = f.object(curve[k], c);
+        AllanPoint ap;
+        ap.tau_s = f.number(f.at(pt, "tau_s", c + "."), c + ".tau_s");
+        ap.adev = f.number(f.at(pt, "adev", c + "."), c + ".adev");
+        ap.low = f.number(f.at(pt, "low", c + "."), c + ".low");
+        ap.high = f.number(f.at(pt, "high", c + "."), c + ".high");
+        ap.clusters = static_cast<std::size_t>(f.integer(f.at(pt, "clusters", c + "."), c + ".clusters", 0, 1LL << 40));
+        ax.curve.push_back(ap);
+      }
+      const auto& fit = f.object(f.at(e, "fit", p + "."), p + ".fit");
+      for (auto [key, v] : {std::pair{"Q", &ax.terms.Q}, std::pair{"N", &ax.terms.N}, std::pair{"B", &ax.terms.B},
+                            std::pair{"K", &ax.terms.K}, std::pair{"R", &ax.terms.R}})
+        *v = f.number(f.at(fit, key, p + ".fit."), p + ".fit." + key);
+      if (f.has(fit, "rms_relative"))
+        ax.terms.fit_rms_relative = f.number(fit["rms_relative"], p + ".fit.rms_relative");
+      const auto& tau = f.object(f.at(e, "tau_s", p + "."), p + ".tau_s");
+      ax.terms.tau_min_s = f.number(f.at(tau, "min", p + ".tau_s."), p + ".tau_s.min");
+      ax.terms.tau_max_s = f.number(f.at(tau, "max", p + ".tau_s."), p + ".tau_s.max");
+      if (f.has(e, "read")) {
+        const auto& read = f.object(e["read"], p + ".read");
+        for (auto [key, t] : {std::pair{"N", &ax.terms.white}, std::pair{"B", &ax.terms.instability},
+                              std::pair{"K", &ax.terms.random_walk}})
+          if (f.has(read, key)) {
+            const std::string r = p + ".read." + key;
+            const auto& o = f.object(read[key], r);
+            *t = ReadTerm{f.number(f.at(o, "value", r + "."), r + ".value"),
+                          f.number(f.at(o, "tau_s", r + "."), r + ".tau_s")};
+          }
+      }
+      a.axes.push_back(std::move(ax));
+    }
+    return a;
+  });
 }
 
 }  // namespace calbench::calib

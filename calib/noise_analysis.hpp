@@ -10,6 +10,7 @@
 // still run is, is refused, saying which.
 #include <Eigen/Core>
 #include <array>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -86,5 +87,17 @@ struct NoiseFigures {
   std::optional<TermInUnits> white_kalibr, random_walk_kalibr;  // none for counts
 };
 NoiseFigures noise_figures(Sensor sensor, const std::string& unit, double N, double B, double K, double gravity);
+
+// The analysis as `calbench noise --json` and a session's SERIAL.noise.json give it: the still
+// stretch, each axis's curve, the terms read and fitted, in IEEE's units and Kalibr's, and
+// Kalibr's four fields (the largest axis's of each sensor).
+nlohmann::json to_json(const NoiseAnalysis& analysis, double gravity);
+
+// SERIAL.noise.json read back (the report's Allan plots): errors name `source` and the field.
+Expected<NoiseAnalysis> noise_analysis_from_json(const nlohmann::json& j, const std::string& source);
+
+// The fitted terms as a calibration file's `noise` section; refused for an axis in counts.
+struct NoiseRecord;
+Expected<NoiseRecord> noise_record(const NoiseAnalysis& analysis, const std::string& recording);
 
 }  // namespace calbench::calib

@@ -31,4 +31,8 @@ inline Cell general(double v) {
 // The node's temperature plots and tables (report_thermal.cpp): none unless a calibration is thermal.
 void thermal_part(const NodeReport& node, NodeSection& section);
 
+// The noise steps (report_noise.cpp): the fleet's table of terms and their spread, and per node
+// each axis's Allan deviation; a node with a noise step and no calibration gets a section of its own.
+void noise_part(const ReportInput& input, Report& report);
+
 }  // namespace calbench::reports

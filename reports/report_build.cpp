@@ -333,7 +333,10 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
       r.facts.push_back(
           fmt::format("recording: {}", in.nodes.front().comparison.source["recording"].get<std::string>()));
   }
-  r.facts.push_back(fmt::format("nodes: {}", in.nodes.size()));
+  std::set<std::string> serials;  // a node with a noise step only counts too
+  for (const auto& n : in.nodes) serials.insert(n.serial);
+  for (const auto& n : in.noise) serials.insert(n.serial);
+  r.facts.push_back(fmt::format("nodes: {}", serials.size()));
   // The fleet.
   Table all{"fleet",
             "Every node",
@@ -441,6 +444,12 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     verdicts_part(n, sec);
     r.nodes.push_back(std::move(sec));
   }
+  // A session that calibrated nothing (a noise procedure) has no calibration fleet to show.
+  if (in.nodes.empty()) {
+    r.fleet_tables.clear();
+    r.fleet_plots.clear();
+  }
+  noise_part(in, r);
   return r;
 }
 

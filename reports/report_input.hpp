@@ -15,6 +15,7 @@
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_decision.hpp"
+#include "calib/noise_analysis.hpp"
 
 namespace calbench::reports {
 
@@ -43,6 +44,13 @@ struct NodeReport {
   std::string to_do() const;
 };
 
+// A node's noise step (docs/noise.md): SESSION/noise/STEP/SERIAL.noise.json, or why it has none.
+struct NoiseReport {
+  std::string serial, step, file;
+  std::optional<calib::NoiseAnalysis> analysis;
+  std::string error;  // the finish could not analyse the capture (too short, not still)
+};
+
 // What a session ran, from its manifest.
 struct SessionFacts {
   std::string procedure, bench_kind, bench_name, created, software_version;
@@ -53,6 +61,7 @@ struct ReportInput {
   std::filesystem::path dir;
   std::optional<SessionFacts> session;  // empty for a fit folder
   std::vector<NodeReport> nodes;        // ordered by serial
+  std::vector<NoiseReport> noise;       // a session's noise steps, per node (journal order)
 };
 
 // A node's report from its comparison and the calibration files of its serial

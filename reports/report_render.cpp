@@ -144,16 +144,23 @@ std::string render_html(const Report& r) {
     for (const auto& s : n.summary) o += fmt::format("<p>{}</p>", escape_html(s));
     o += "</div>\n";
     // Each sensor's table, then its plots.
+    std::vector<const Plot*> methods_plots;  // those without a table to follow, in order
+    for (const auto& p : n.plots)
+      if (p.follows.empty()) methods_plots.push_back(&p);
     std::size_t plot = 0;
     for (const auto& t : n.tables) {
       o += html_table(t, detail(t));
       if (t.id == "accel_methods" || t.id == "gyro_methods") {
         o += "<div class=\"plots\">\n";
-        const std::size_t count = t.id == "accel_methods" ? 1 : n.plots.size() - plot;
-        for (std::size_t q = 0; q < count && plot < n.plots.size(); ++q, ++plot)
-          o += "<div>" + render_svg(n.plots[plot]) + "</div>\n";
+        const std::size_t count = t.id == "accel_methods" ? 1 : methods_plots.size() - plot;
+        for (std::size_t q = 0; q < count && plot < methods_plots.size(); ++q, ++plot)
+          o += "<div>" + render_svg(*methods_plots[plot]) + "</div>\n";
         o += "</div>\n";
       }
+      std::string after;
+      for (const auto& p : n.plots)
+        if (!p.follows.empty() && p.follows == t.title) after += "<div>" + render_svg(p) + "</div>\n";
+      if (!after.empty()) o += "<div class=\"plots\">\n" + after + "</div>\n";
     }
     o += "</section>\n";
   }

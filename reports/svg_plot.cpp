@@ -66,9 +66,26 @@ namespace {
 std::string tick_label(double v) {
   return fmt::format("{:.6g}", v);
 }
+
+// The plot with its log axes' values as their log10 (values ≤ 0 left out).
+Plot in_log_space(const Plot& p) {
+  Plot q = p;
+  for (auto& s : q.series) {
+    std::vector<std::pair<double, double>> kept;
+    for (const auto& [x, y] : s.points) {
+      if ((p.log_x && !(x > 0)) || (p.log_y && !(y > 0))) continue;
+      kept.emplace_back(p.log_x ? std::log10(x) : x, p.log_y ? std::log10(y) : y);
+    }
+    s.points = std::move(kept);
+  }
+  return q;
+}
 }  // namespace
 
-std::string render_svg(const Plot& p) {
+std::string render_svg(const Plot& original) {
+  const bool any_log = original.log_x || original.log_y;
+  const Plot logged = any_log ? in_log_space(original) : Plot{};
+  const Plot& p = any_log ? logged : original;
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   for (const auto& s : p.series)
     for (const auto& [x, y] : s.points) {
@@ -96,7 +113,17 @@ std::string render_svg(const Plot& p) {
   pad(y0, y1);
   // A given step, unless it would crowd the axis.
   const bool stepped = p.x_tick_step > 0 && (x1 - x0) / p.x_tick_step <= 12;
-  const auto xt_all = stepped ? ticks_every(x0, x1, p.x_tick_step) : nice_ticks(x0, x1), yt_all = nice_ticks(y0, y1);
+  // A log axis: a tick at every decade it spans (round numbers of the decade when it spans less than two).
+  const auto log_ticks = [](double lo, double hi) {
+    auto t = ticks_every(lo, hi, 1);
+    return t.size() >= 2 ? t : nice_ticks(lo, hi);
+  };
+  const auto xt_all = p.log_x   ? log_ticks(x0, x1)
+                      : stepped ? ticks_every(x0, x1, p.x_tick_step)
+                                : nice_ticks(x0, x1),
+             yt_all = p.log_y ? log_ticks(y0, y1) : nice_ticks(y0, y1);
+  const auto x_tick = [&](double t) { return p.log_x ? fmt::format("{:g}", std::pow(10.0, t)) : tick_label(t); };
+  const auto y_tick = [&](double t) { return p.log_y ? fmt::format("{:g}", std::pow(10.0, t)) : tick_label(t); };
   // Only the ticks inside the padded range are drawn; the frame is the padded range.
   auto inside = [](const std::vector<double>& t, double lo, double hi) {
     std::vector<double> in;
@@ -124,15 +151,15 @@ std::string render_svg(const Plot& p) {
     o += fmt::format("<line x1=\"{0:.1f}\" y1=\"{1}\" x2=\"{0:.1f}\" y2=\"{2:.1f}\" class=\"grid\"/>", sx(t), top,
                      top + ph);
     o += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" text-anchor=\"middle\" class=\"tick\">{}</text>\n", sx(t),
-                     top + ph + 15, tick_label(t));
+                     top + ph + 15, x_tick(t));
   }
   for (double t : yt) {
     o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"grid\"/>", left, sy(t),
                      left + pw);
     o += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" class=\"tick\">{}</text>\n", left - 6, sy(t) + 4,
-                     tick_label(t));
+                     y_tick(t));
   }
-  if (y0 < 0 && y1 > 0)
+  if (y0 < 0 && y1 > 0 && !p.log_y)
     o += fmt::format("<line x1=\"{0}\" y1=\"{1:.1f}\" x2=\"{2:.1f}\" y2=\"{1:.1f}\" class=\"zero\"/>\n", left, sy(0),
                      left + pw);
   o += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{:.1f}\" height=\"{:.1f}\" class=\"frame\"/>\n", left, top, pw, ph);

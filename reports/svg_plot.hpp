@@ -37,6 +37,12 @@ struct Plot {
   std::string note;  // under the plot (e.g. what is off scale)
   int width = 640, height = 300;
   double x_tick_step = 0;  // the x ticks' spacing (30 for angles); 0: round numbers about 5 ticks apart
+  // Logarithmic axes (an Allan deviation's log–log): points with a value ≤ 0 there are left out, the
+  // ticks are the decades (1, 10, 100 …; within one decade, round numbers of it).
+  bool log_x = false, log_y = false;
+  // In a node's section, the title of the table it is drawn after; "": the methods' plots' own
+  // place (the accelerometer's after its table, the rest after the gyroscope's).
+  std::string follows{};
 };
 
 std::string render_svg(const Plot& plot);

@@ -22,7 +22,7 @@ calbench_test(test_hardening test_hardening.cpp)
 target_link_libraries(test_hardening PRIVATE calbench_cli)
 calbench_test(test_inputs test_recording.cpp test_references.cpp test_observations.cpp)
 calbench_test(test_methods test_methods_exact.cpp test_methods_recovery.cpp test_method_errors.cpp test_move_cost.cpp test_thermal.cpp)
-calbench_test(test_noise test_noise.cpp test_sync.cpp)
+calbench_test(test_noise test_noise.cpp test_noise_procedure.cpp test_sync.cpp)
 target_link_libraries(test_methods PRIVATE calbench_calib_full)  # test_move_cost: the solver's internals
 calbench_test(test_paper test_paper_shape.cpp)
 calbench_test(test_calibration_file test_calibration_file.cpp)

@@ -346,9 +346,10 @@ TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   r = run_calbench("run papr");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(
-      r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, paper, quick, thermal "
-                  "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
-                  0),
+      r.err.rfind(
+          "error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, noise, paper, quick, thermal "
+          "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
+          0),
       0u)
       << r.err;
   r = run_calbench("read turntable --profile orintal-az --port tcp://127.0.0.1:9");

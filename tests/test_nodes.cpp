@@ -240,6 +240,26 @@ TEST(SimNodes, CaptureOnTheVirtualClock) {
   }
 }
 
+// A stream longer than half the 32-bit µs counter's period (2^31 µs, 35.8 min) and across its wrap
+// (71.6 min): every sample kept, its time within a millisecond of the truth to the end.
+TEST(SimNodes, AStreamOfTwoHoursOutlastsTheTickCounter) {
+  auto clock = std::make_shared<core::VirtualClock>(1000);
+  SimLinks s(1, 5, [clock] { return clock->now_s(); });
+  CaptureOptions o;
+  o.rate_hz = 20;
+  o.samples = 2 * 3600 * 20;
+  auto caps = capture(s.links, o, {}, clock);
+  ASSERT_FALSE(caps[0].error) << caps[0].error->message;
+  ASSERT_EQ(caps[0].samples.size(), o.samples);
+  EXPECT_EQ(caps[0].stats.gaps, 0u);
+  const auto& c = s.nodes[0]->options().clock;
+  const double wraps = std::floor(c.node_time(1000) / 4294.967296) * 4294.967296;
+  for (const std::size_t k : {std::size_t{0}, o.samples / 2, o.samples - 1})
+    EXPECT_NEAR(caps[0].host_s[k], c.host_time(caps[0].samples[k].node_s + wraps), 1e-3) << k;
+  for (std::size_t k = 1; k < caps[0].samples.size(); ++k)
+    ASSERT_NEAR(caps[0].samples[k].node_s - caps[0].samples[k - 1].node_s, 0.05, 1e-5) << k;
+}
+
 TEST(SimNodes, AnUnpluggedNodeFailsAloneAndKeepsItsData) {
   SimLinks s(3, 9);
   auto& nodes = s.nodes;

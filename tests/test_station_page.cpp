@@ -221,6 +221,37 @@ TEST(StationPage, AbortAtAPromptEndsTheRunAsAnErrorAndTheSessionResumes) {
   EXPECT_EQ(s.stop(), 0);
 }
 
+// The noise procedure (2 h of simulated bench time, seconds here): the time left and each node's
+// Allan deviation so far, a log–log plot per sensor with a line per axis.
+TEST(StationPage, ANoiseStepShowsTheTimeLeftAndTheAllanDeviationAsItGrows) {
+  if (test::chromium().empty()) GTEST_SKIP() << "chromium is not installed: `./scripts/quickstart test` installs it";
+  test::TempDir tmp;
+  test::StationServer s(tmp.path());
+  ASSERT_GT(s.port(), 0) << s.log();
+  test::Browser b(tmp.path() / "profile", tmp.path());
+  const auto tab = b.open_tab(s.url());
+  ASSERT_TRUE(b.wait_for(tab, "document.querySelectorAll('#procedure option').length > 3"));
+  b.eval(tab, "document.getElementById('procedure').value = 'noise'; document.getElementById('nodes').value = '2'");
+  b.click(tab, "#start-button");
+  for (int i = 0; i < 400 && !b.eval(tab, kRunEnded).get<bool>(); ++i) {
+    if (b.eval(tab, kPromptShown).get<bool>()) b.click(tab, "#done");
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  }
+  ASSERT_TRUE(b.wait_for(tab, kRunEnded, std::chrono::seconds(120))) << s.log();
+  EXPECT_NE(text_of(b, tab, "#run-end").find("Finished"), std::string::npos) << text_of(b, tab, "#run-end");
+  // The last curve stays on the page: 2 h, none left; two nodes × three axes per sensor.
+  EXPECT_NE(text_of(b, tab, "#r-noise").find("still_z_up: 2.0 h of 2.0 h still, 0 s left"), std::string::npos)
+      << text_of(b, tab, "#r-noise");
+  EXPECT_EQ(b.eval(tab, "document.querySelectorAll('#allan-gyro polyline').length"), 6);
+  EXPECT_EQ(b.eval(tab, "document.querySelectorAll('#allan-accel polyline').length"), 6);
+  EXPECT_NE(text_of(b, tab, "#allan-gyro .allan-title").find("gyro: σ(τ) in deg/s"), std::string::npos);
+  // τ from 1 s to a tenth of 2 h: the ticks 1, 10, 100 s.
+  EXPECT_NE(text_of(b, tab, "#allan-gyro").find("100"), std::string::npos);
+  check_screenshot(b, tab, "8-noise");
+  EXPECT_TRUE(b.console_errors().empty()) << fmt::format("{}", fmt::join(b.console_errors(), "\n"));
+  EXPECT_EQ(s.stop(), 0);
+}
+
 TEST(StationPage, APageTheStationHasNoStreamForSaysWhyAndGetsOneWhenThereIsRoom) {
   if (test::chromium().empty()) GTEST_SKIP() << "chromium is not installed: `./scripts/quickstart test` installs it";
   test::TempDir tmp;

@@ -504,7 +504,10 @@ TEST(ToolExports, ArduPilotRefusesAScaleBeyondItsRangeAndClampShowsTheLoss) {
   // An offset beyond ±3.5 m/s² is refused too.
   r = test::run_calbench(fmt::format("export '{}' --format ardupilot --accel-datasheet 409.6,1900 -o -", cal.string()));
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("INS_ACCOFFS_Y would be 3.6"), std::string::npos) << r.err;
+  // (2048 − 1900 counts of offset and the node's own ~+3 %: about 3.7 m/s²)
+  const auto at = r.err.find("INS_ACCOFFS_Y would be ");
+  ASSERT_NE(at, std::string::npos) << r.err;
+  EXPECT_NEAR(std::stod(r.err.substr(at + 23)), 3.7, 0.1) << r.err;
   EXPECT_NE(r.err.find("ArduPilot takes ±3.5 m/s²"), std::string::npos) << r.err;
 }
 

@@ -15,6 +15,7 @@
 // measured gravity direction in node axes is Rᵀ · g_fixture.
 #include <Eigen/Core>
 #include <chrono>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -144,6 +145,8 @@ class SimulationHooks {
   virtual void resume_at(double clock_s, bool table_turning) = 0;
   // What the nodes truly feel now: acc_g and rate_dps in node axes.
   virtual StepTruth truth_now() const = 0;
+  // Each node's stochastic truth at the rate it streams when asked for `rate_hz` (by serial).
+  virtual std::map<std::string, NodeNoiseTruth> noise_truth(int rate_hz) const = 0;
 };
 
 // A bench: a clock, the instrument plugs, the nodes in the bracket, whoever

@@ -3,18 +3,21 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <numbers>
 #include <set>
 #include <sstream>
 #include <type_traits>
 
+#include "bench/engine/live_allan.hpp"
 #include "bench/engine/measurements.hpp"
 #include "bench/engine/needs.hpp"
 #include "bench/engine/plan.hpp"
 #include "bench/engine/progress.hpp"
 #include "bench/node_identity.hpp"
 #include "bench/node_rows.hpp"
+#include "bench/stream.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
 #include "core/units.hpp"
@@ -597,6 +600,95 @@ Expected<StepDone> run_ramp(const StepRun& run, const RampStep& rp) {
   return record;
 }
 
+// The folder of an attempt at a noise step that did not finish is kept beside the next:
+// noise/STEP.interrupted-1, -2, …
+Expected<void> keep_interrupted(const std::filesystem::path& folder) {
+  std::error_code ec;
+  if (!std::filesystem::exists(folder, ec)) return {};
+  for (int k = 1;; ++k) {
+    auto aside = folder;
+    aside += fmt::format(".interrupted-{}", k);
+    if (std::filesystem::exists(aside, ec)) continue;
+    std::filesystem::rename(folder, aside, ec);
+    if (ec)
+      return fail(ErrorKind::io, fmt::format("cannot move the unfinished {} aside: {}", folder.string(), ec.message()));
+    return {};
+  }
+}
+
+// A noise step: the pose placed and measured, then every node streamed to
+// noise/STEP/SERIAL.csv for hours in constant memory (bench/stream.hpp), the
+// time left and each node's Allan deviation so far told every live_every_s.
+Expected<StepDone> run_noise(const StepRun& run, const NoiseStep& ns) {
+  auto measured = place_and_measure(run, ns.pose);
+  if (!measured) return tl::unexpected(measured.error());
+  Bench& b = run.bench;
+  const auto clock = b.clock();
+  const std::string folder = "noise/" + run.step.name;
+  if (auto k = keep_interrupted(run.session.dir() / folder); !k) return tl::unexpected(run.error(k.error()));
+  const auto links = b.streams();
+  std::vector<LiveAllan> live;
+  std::vector<std::string> serials(links.size());
+  std::vector<std::optional<double>> temp(links.size());
+  for (std::size_t i = 0; i < links.size(); ++i) {
+    auto id = links[i]->identity();
+    if (!id) return tl::unexpected(run.error(id.error()));
+    serials[i] = id->serial;
+    const auto accel = to_datasheet(id->accel), gyro = to_datasheet(id->gyro);
+    live.emplace_back(links[i]->rate_hz(b.rate_hz()), &accel, &gyro);
+  }
+  const double t0 = clock->now_s();
+  double next_live = t0 + ns.live_every_s;
+  auto tell = [&] {
+    NoiseProgress e{run.step.name, clock->now_s() - t0, ns.seconds, clock->now_s(), {}};
+    for (std::size_t i = 0; i < live.size(); ++i)
+      e.nodes.push_back({serials[i], live[i].samples(), temp[i], live[i].curves()});
+    run.emit(e);
+  };
+  StreamOptions so;
+  so.rate_hz = b.rate_hz();
+  so.seconds = ns.seconds;
+  so.out = run.session.dir() / folder;
+  so.stop = [&run] { return (run.abort_now && run.abort_now()) || (run.stop_requested && run.stop_requested()); };
+  so.on_sample = [&](std::size_t i, const devices::nodes::StreamSample& smp) {
+    live[i].add(smp.counts);
+    temp[i] = smp.temp_c;
+    if (i == 0 && (live[0].samples() & 255) == 0 && clock->now_s() >= next_live) {
+      while (next_live <= clock->now_s()) next_live += ns.live_every_s;  // one report however late
+      tell();
+    }
+  };
+  auto streamed = stream_to_folder(links, so, clock);
+  if (!streamed) return tl::unexpected(run.error(streamed.error()));
+  run.session.wrote_files();
+  tell();
+  const double got = clock->now_s() - t0;
+  StepDone record = run.record();
+  StillCapture still{folder, ns.seconds, b.rate_hz(), false, {}, {}, {}};
+  for (const auto& n : *streamed) {
+    if (n.error) return tl::unexpected(run.error(*n.error));
+    still.stopped_early |= n.stopped_early;
+    still.samples[n.serial] = n.samples;
+  }
+  if (run.abort_now && run.abort_now())
+    return tl::unexpected(run.error(interrupted("the nodes were captured still for their noise")));
+  if (still.stopped_early && got < ns.min_seconds)
+    return tl::unexpected(run.error(
+        Error{ErrorKind::interrupted,
+              fmt::format("interrupted after {:.0f} s of the noise capture, short of its min_seconds {:.0f} s: it is "
+                          "captured again on resume (what arrived is kept in {}.interrupted-N)",
+                          got, ns.min_seconds, folder)}));
+  for (std::size_t i = 0; i < links.size(); ++i)
+    still.seconds_of[serials[i]] = static_cast<double>(still.samples[serials[i]]) / links[i]->rate_hz(b.rate_hz());
+  if (auto* sim = b.simulation()) still.truth = sim->noise_truth(b.rate_hz());
+  record.still = still;
+  record.gravity = measured->gravity;
+  record.inclinometer_std_deg =
+      std::max(measured->tilt.std_dev.x_deg.value_or(0), measured->tilt.std_dev.y_deg.value_or(0));
+  run.record_truth(record);
+  return record;
+}
+
 // A capture is bound to its pose or spin when the procedure is parsed and
 // runs as part of it: nothing of its own.
 Expected<StepDone> run_capture(const StepRun& run, const CaptureStep&) {
@@ -621,6 +713,8 @@ Expected<StepDone> run_step(const StepRun& run) {
           return run_soak(run, kind);
         else if constexpr (std::is_same_v<K, RampStep>)
           return run_ramp(run, kind);
+        else if constexpr (std::is_same_v<K, NoiseStep>)
+          return run_noise(run, kind);
         else
           return run_capture(run, kind);
       },

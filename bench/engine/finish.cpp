@@ -10,11 +10,14 @@
 #include "bench/engine/plan.hpp"
 #include "bench/fit_outputs.hpp"
 #include "bench/session/manifest.hpp"
+#include "bench/session_noise.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_fit.hpp"
 #include "calib/recording.hpp"
+#include "calib/target_projection.hpp"
 #include "core/atomic_file.hpp"
+#include "core/read_file.hpp"
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
@@ -60,6 +63,52 @@ void held_out_quality(const calib::Scores* accel, const calib::Scores* gyro, Nod
       out.held_out_worst_rate_pct = std::max(out.held_out_worst_rate_pct.value_or(0), std::abs(g.rate_error_pct));
 }
 
+// The node's fit: every method, the verdicts of the procedure's limits, the
+// calibration files and the comparison; its outcome filled in. The node's
+// calibration file, relative to the session, when one was written.
+Expected<std::optional<std::filesystem::path>> fit_node_of_session(
+    const Procedure& p, Session& s, const StepRecords& records, const std::string& created, const ManifestNode& node,
+    const calib::Recording& rec, const calib::References& refs, NodeOutcome& outcome) {
+  auto obs = calib::observe(rec, refs);
+  if (!obs) return tl::unexpected(obs.error());
+  const auto fit = calib::fit_node(*obs, refs.node, calib::methods_for(*obs));
+  // Verdicts: each limit of a step, measured with the recommended method.
+  std::vector<calib::Verdict> verdicts;
+  auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {
+    const auto& rec_method = sensor == calib::Sensor::accel ? fit.accel.method : fit.gyro.method;
+    for (const auto& m : fit.methods)
+      if (m.method.name() == rec_method) return &(sensor == calib::Sensor::accel ? m.accel.scores : m.gyro.scores);
+    return nullptr;
+  };
+  for (std::size_t k = 0; k < p.steps.size(); ++k)
+    for (const auto& lim : p.steps[k].limits)
+      verdicts.push_back(verdict(p.steps[k].name, lim,
+                                 measure(lim.measurement, segments_checked(p, k), node.serial, records,
+                                         scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro)),
+                                 node_cannot_measure(lim.measurement, segments_checked(p, k), node.serial, records)));
+  const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
+  auto written = write_fit_outputs(fit, *obs, out, [&](const std::filesystem::path& name, const std::string& content) {
+    return s.write_file(name, content);
+  });
+  if (!written) return tl::unexpected(written.error());
+  bool all_pass = true;
+  for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
+  outcome.accel = fit.accel.method;
+  outcome.gyro = fit.gyro.method;
+  outcome.verdict = all_pass ? "PASS" : "FAIL";
+  outcome.calibration = written->node_calibration ? written->node_calibration->string() : "";
+  outcome.action = written->decision.action;
+  outcome.why = written->decision.why;
+  held_out_quality(scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro), outcome);
+  for (const auto& [step, r] : records)  // the worst capture's timing
+    if (const auto st = r.stats.find(node.serial); st != r.stats.end() && st->second.timing)
+      if (!outcome.timing_error_s || st->second.timing->error_s > *outcome.timing_error_s) {
+        outcome.timing_error_s = st->second.timing->error_s;
+        outcome.time_source = st->second.timing->source;
+      }
+  return written->node_calibration;
+}
+
 }  // namespace
 
 Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink& events) {
@@ -82,50 +131,61 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
   summary.placements = plan_procedure(p, PlanAssumptions{}).placements;
   SessionTruth truth;
   const std::string created = manifest->created;
+  const auto stills = session_still_captures(s);
   for (const auto& node : manifest->nodes) {
     auto assembled = node_recording(s, node);
     if (!assembled) return tl::unexpected(assembled.error());
     auto& [rec, refs] = *assembled;
     truth.nodes[node.serial] = step_truth;
-    auto obs = calib::observe(rec, refs);
-    if (!obs) return tl::unexpected(obs.error());
-    const auto fit = calib::fit_node(*obs, refs.node, calib::methods_for(*obs));
-    // Verdicts: each limit of a step, measured with the recommended method.
-    std::vector<calib::Verdict> verdicts;
-    auto scores_of = [&](calib::Sensor sensor) -> const calib::Scores* {
-      const auto& rec_method = sensor == calib::Sensor::accel ? fit.accel.method : fit.gyro.method;
-      for (const auto& m : fit.methods)
-        if (m.method.name() == rec_method) return &(sensor == calib::Sensor::accel ? m.accel.scores : m.gyro.scores);
-      return nullptr;
-    };
-    for (std::size_t k = 0; k < p.steps.size(); ++k)
-      for (const auto& lim : p.steps[k].limits)
-        verdicts.push_back(verdict(p.steps[k].name, lim,
-                                   measure(lim.measurement, segments_checked(p, k), node.serial, records,
-                                           scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro)),
-                                   node_cannot_measure(lim.measurement, segments_checked(p, k), node.serial, records)));
-    const FitOutputOptions out{created, {{"session", s.dir().string()}}, nullptr, verdicts};
-    auto written = write_fit_outputs(
-        fit, *obs, out,
-        [&](const std::filesystem::path& name, const std::string& content) { return s.write_file(name, content); });
-    if (!written) return tl::unexpected(written.error());
-    bool all_pass = true;
-    for (const auto& v : verdicts) all_pass &= v.verdict != "FAIL";
     NodeOutcome outcome;
     outcome.serial = node.serial;
-    outcome.accel = fit.accel.method;
-    outcome.gyro = fit.gyro.method;
-    outcome.verdict = all_pass ? "PASS" : "FAIL";
-    outcome.calibration = written->node_calibration ? written->node_calibration->string() : "";
-    outcome.action = written->decision.action;
-    outcome.why = written->decision.why;
-    held_out_quality(scores_of(calib::Sensor::accel), scores_of(calib::Sensor::gyro), outcome);
-    for (const auto& [step, r] : records)  // the worst capture's timing
-      if (const auto st = r.stats.find(node.serial); st != r.stats.end() && st->second.timing)
-        if (!outcome.timing_error_s || st->second.timing->error_s > *outcome.timing_error_s) {
-          outcome.timing_error_s = st->second.timing->error_s;
-          outcome.time_source = st->second.timing->source;
-        }
+    outcome.verdict = "PASS";
+    std::optional<calib::CalibrationFile> calibration;  // the node's file, for the noise's units
+    std::optional<std::filesystem::path> calibration_path;
+    if (!refs.segments.empty()) {
+      auto fitted = fit_node_of_session(p, s, records, created, node, rec, refs, outcome);
+      if (!fitted) return tl::unexpected(fitted.error());
+      if (*fitted) {
+        calibration_path = **fitted;
+        auto text = core::read_text_file((s.dir() / *calibration_path).string());
+        if (!text) return tl::unexpected(text.error());
+        auto cal = calib::parse_calibration(*text, (s.dir() / *calibration_path).string());
+        if (!cal) return tl::unexpected(cal.error());
+        calibration = std::move(*cal);
+      }
+    } else {
+      outcome.why = "no calibration fitted: the procedure captures nothing to fit";
+    }
+    // The noise steps: each capture analysed beside itself; the longest's terms into the node's file.
+    std::optional<calib::NoiseRecord> longest;
+    for (const auto& still : stills) {
+      if (still.serial != node.serial) continue;
+      auto analysis = analyse_still(still, node, calibration ? &*calibration : nullptr);
+      const std::filesystem::path out = std::filesystem::path("noise") / still.step / (node.serial + ".noise.json");
+      const nlohmann::json j =
+          analysis ? calib::to_json(*analysis, calib::kStandardGravity)
+                   : nlohmann::json{{"source", still.csv.string()}, {"error", analysis.error().message}};
+      if (auto w = s.write_file(out, j.dump(2) + "\n"); !w) return tl::unexpected(w.error());
+      outcome.noise.push_back(out.string());
+      if (!analysis) {
+        outcome.why +=
+            (outcome.why.empty() ? "" : "; ") + fmt::format("noise of {}: {}", still.step, analysis.error().message);
+        continue;
+      }
+      for (const auto& r : s.steps())
+        if (r.step == still.step && r.still)
+          if (const auto t = r.still->truth.find(node.serial); t != r.still->truth.end())
+            truth.noise[node.serial][still.step] = t->second;
+      if (auto rec_noise = calib::noise_record(
+              *analysis, (std::filesystem::path("noise") / still.step / (node.serial + ".csv")).string());
+          rec_noise && (!longest || rec_noise->seconds > longest->seconds))
+        longest = std::move(*rec_noise);
+    }
+    if (calibration && longest) {
+      calibration->noise = std::move(*longest);
+      calibration->schema_version = std::max(calibration->schema_version, calib::kNoiseCalibrationSchema);
+      if (auto w = s.write_file(*calibration_path, calib::to_text(*calibration)); !w) return tl::unexpected(w.error());
+    }
     summary.nodes.push_back(outcome);
     if (events) events(outcome);
   }

@@ -63,7 +63,8 @@ bool table_keeps_turning(const Procedure& p, std::size_t i) {
 
 bool places_bracket(const Step& x) {
   return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
-         std::holds_alternative<RotateStep>(x.kind) || std::holds_alternative<RampStep>(x.kind);
+         std::holds_alternative<RotateStep>(x.kind) || std::holds_alternative<RampStep>(x.kind) ||
+         std::holds_alternative<NoiseStep>(x.kind);
 }
 
 std::optional<std::string> PlanAssumptions::validate() const {
@@ -121,6 +122,10 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
                   2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + rp->seconds() + rp->capture_s;
       s.placement = !rp->pose.motorised || after_prompt;
       chamber_c = rp->to_c;
+    } else if (const auto* ns = std::get_if<NoiseStep>(&st.kind)) {
+      s.seconds = 2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + ns->seconds;
+      s.placement = !ns->pose.motorised || after_prompt;
+      mounted.setZero();
     }
     plan.bench_s += s.seconds;
     plan.placements += s.placement ? 1 : 0;

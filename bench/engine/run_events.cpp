@@ -1,5 +1,6 @@
 #include "bench/engine/run_events.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace calbench::bench {
@@ -66,6 +67,26 @@ json event_json(const ChamberTemperature& e) {
           {"within_s", e.within_s ? json(*e.within_s) : json(nullptr)},
           {"left_s", e.left_s ? json(*e.left_s) : json(nullptr)},
           {"clock_s", e.clock_s}};
+}
+
+json event_json(const NoiseProgress& e) {
+  json nodes = json::array();
+  for (const auto& n : e.nodes) {
+    json axes = json::array();
+    for (const auto& a : n.axes)
+      axes.push_back({{"sensor", a.sensor}, {"axis", a.axis}, {"unit", a.unit}, {"tau_s", a.tau_s}, {"adev", a.adev}});
+    nodes.push_back({{"serial", n.serial},
+                     {"samples", n.samples},
+                     {"temp_c", n.temp_c ? json(*n.temp_c) : json(nullptr)},
+                     {"axes", axes}});
+  }
+  return {{"event", "noise"},
+          {"step", e.step},
+          {"elapsed_s", e.elapsed_s},
+          {"seconds", e.seconds},
+          {"left_s", std::max(0.0, e.seconds - e.elapsed_s)},
+          {"clock_s", e.clock_s},
+          {"nodes", nodes}};
 }
 
 json event_json(const NodeMoved& e) {

@@ -10,6 +10,8 @@
 //             {"step", "table_dps", "clock_s"}                               the table settled
 //   streams   {"step", "nodes": [{"serial", "rate_hz", "frames", "lost"}], "clock_s"}  every 0.4 s, capturing
 //   moved     {"step", "serial", "moved_deg"}     a node moved during its capture
+//   noise     {"step", "elapsed_s", "seconds", "left_s", "clock_s", "nodes": [{"serial", "samples", "temp_c",
+//             "axes": [{"sensor", "axis", "unit", "tau_s": [...], "adev": [...]}]}]}   a noise step, every live_every_s
 //   prompt    {"step", "text", "simulated"}
 //   verify    {"step", "text", "checks": {SERIAL: [verdicts]}}
 //   node_done {"serial", "accel", "gyro", "verdict"}
@@ -90,6 +92,25 @@ struct ChamberTemperature {
       left_s;  // soaking: held within the tolerance so far; the most the wait may still take
 };
 
+// A noise step as it grows: the time done and left, and each node's Allan
+// deviation so far (τ from 1 s, in the datasheet's units: live_allan.hpp).
+struct NoiseProgress {
+  struct Axis {
+    std::string sensor, unit;  // "accel" / "gyro"; "g" / "deg/s" (or "counts")
+    int axis = 0;
+    std::vector<double> tau_s, adev;
+  };
+  struct Node {
+    std::string serial;
+    std::size_t samples = 0;
+    std::optional<double> temp_c;  // the latest sample's
+    std::vector<Axis> axes;
+  };
+  std::string step;
+  double elapsed_s = 0, seconds = 0, clock_s = 0;
+  std::vector<Node> nodes;
+};
+
 struct NodeMoved {
   std::string step, serial;
   double moved_deg = 0;
@@ -110,8 +131,9 @@ struct RunFinished {
   RunSummary summary;
 };
 
-using RunEvent = std::variant<StepStarted, CaptureReading, NodeStreams, InclinometerReading, TableReading,
-                              ChamberTemperature, NodeMoved, PromptShown, ChecksDone, NodeOutcome, RunFinished>;
+using RunEvent =
+    std::variant<StepStarted, CaptureReading, NodeStreams, InclinometerReading, TableReading, ChamberTemperature,
+                 NodeMoved, PromptShown, ChecksDone, NodeOutcome, RunFinished, NoiseProgress>;
 
 nlohmann::json to_json(const RunEvent& e);
 

@@ -42,11 +42,14 @@ json to_json(const NodeOutcome& n) {
   if (n.held_out_tilt_rmse_deg) j["held_out"]["tilt_rmse_deg"] = *n.held_out_tilt_rmse_deg;
   if (n.held_out_worst_rate_pct) j["held_out"]["worst_rate_pct"] = *n.held_out_worst_rate_pct;
   if (n.timing_error_s) j["timing"] = {{"source", n.time_source}, {"error_s", *n.timing_error_s}};
+  if (!n.noise.empty()) j["noise"] = n.noise;
   return j;
 }
 
 std::string closing_line(const NodeOutcome& n) {
-  if (!n.action) return n.verdict;  // a summary of schema 1 says no more
+  const std::string noise = n.noise.empty() ? "" : fmt::format("noise in {}", fmt::join(n.noise, ", "));
+  // No calibration fitted (a noise procedure), or a summary of schema 1, which says no more.
+  if (!n.action) return noise.empty() ? n.verdict : n.why + "; " + noise;
   std::string line = calib::to_do_line({*n.action, n.why}, n.calibration, calib::methods_summary(n.accel, n.gyro));
   std::vector<std::string> held;
   if (n.held_out_tilt_rmse_deg) held.push_back(fmt::format("tilt {:.4f}° RMS", *n.held_out_tilt_rmse_deg));
@@ -59,6 +62,7 @@ std::string closing_line(const NodeOutcome& n) {
                         : n.time_source == "arrival"       ? "on arrival"
                                                            : n.time_source,
                         *n.timing_error_s * 1e3);
+  if (!noise.empty()) line += "; " + noise;
   return line;
 }
 
@@ -77,9 +81,10 @@ std::vector<std::string> run_totals_lines(const RunSummary& s, bool simulated) {
     if (simulated && s.placements && *s.placements > 0) {
       const double op_s = *s.placements * PlanAssumptions{}.operator_placement_s;
       out.push_back(
-          fmt::format("at a real bench: about {:.1f} min, the operator's {} placements adding {:.1f} min "
+          fmt::format("at a real bench: about {:.1f} min, the operator's {} placement{} adding {:.1f} min "
                       "at {:.0f} s each (`run --plan` with a bench file's operator_placement_s)",
-                      (t + op_s) / 60, *s.placements, op_s / 60, PlanAssumptions{}.operator_placement_s));
+                      (t + op_s) / 60, *s.placements, *s.placements == 1 ? "" : "s", op_s / 60,
+                      PlanAssumptions{}.operator_placement_s));
     }
   }
   auto range = [](std::vector<double> v, const char* fmt_one) {
@@ -117,7 +122,10 @@ json to_json(const SessionTruth& t) {
     nodes[serial] = json::object();
     for (const auto& [step, truth] : steps) nodes[serial][step] = to_json(truth);
   }
-  return {{"schema", t.schema}, {"nodes", nodes}};
+  json j = {{"schema", t.schema}, {"nodes", nodes}};
+  for (const auto& [serial, steps] : t.noise)
+    for (const auto& [step, truth] : steps) j["noise"][serial][step] = to_json(truth);
+  return j;
 }
 
 Expected<RunSummary> run_summary_from_json(const json& j, const std::string& source) {
@@ -139,7 +147,9 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
         const auto action = string_field(f, e, "action", p + ".");
         n.action = calib::node_action(action);
         n.why = string_field(f, e, "why", p + ".");
-        if (!n.action) f.fail(p + ".action", fmt::format("is \"{}\"; expected flash, recalibrate or reject", action));
+        // "" : nothing fitted (a noise procedure's nodes).
+        if (!n.action && !action.empty())
+          f.fail(p + ".action", fmt::format("is \"{}\"; expected flash, recalibrate or reject", action));
         if (f.has(e, "held_out")) {
           const auto& h = f.object(e["held_out"], p + ".held_out");
           n.held_out_tilt_rmse_deg = calib::optional_number(f, h, "tilt_rmse_deg", p + ".held_out.");
@@ -149,6 +159,11 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
           const auto& t = f.object(e["timing"], p + ".timing");
           n.time_source = string_field(f, t, "source", p + ".timing.");
           n.timing_error_s = f.number(f.at(t, "error_s", p + ".timing."), p + ".timing.error_s");
+        }
+        if (f.has(e, "noise")) {
+          const auto& a = f.array(e["noise"], p + ".noise");
+          for (std::size_t k = 0; k < a.size(); ++k)
+            n.noise.push_back(f.string(a[k], fmt::format("{}.noise[{}]", p, k)));
         }
       }
       s.nodes.push_back(std::move(n));
@@ -174,6 +189,10 @@ Expected<SessionTruth> session_truth_from_json(const json& j, const std::string&
       for (const auto& [step, truth] : f.object(steps, prefix + serial).items())
         out[step] = step_truth_from(f, truth, prefix + serial + "." + step);
     }
+    if (!old && f.has(j, "noise"))
+      for (const auto& [serial, steps] : f.object(j["noise"], "noise").items())
+        for (const auto& [step, truth] : f.object(steps, "noise." + serial).items())
+          t.noise[serial][step] = node_noise_truth_from(f, truth, "noise." + serial + "." + step);
     return t;
   });
 }

@@ -6,8 +6,10 @@
 //                                          "action", "why"}]}
 //                 the recommended method per sensor, PASS / FAIL, the node's file
 //                 to flash and what to do with the node (calib/node_decision.hpp)
-//   truth.json    {"schema": 1, "nodes": {SERIAL: {STEP: {"acc_g", "rate_dps"}}}}
-//                 what each node truly felt at each step (simulated benches only)
+//   truth.json    {"schema": 1, "nodes": {SERIAL: {STEP: {"acc_g", "rate_dps"}}},
+//                  "noise": {SERIAL: {STEP: {"rate_hz", "accel", "gyro"}}}}
+//                 what each node truly felt at each step, and its stochastic truth at each noise
+//                 step's rate (simulated benches only)
 //
 // Sessions of calbench 0.1.0 wrote summary.json without "schema" and
 // truth.json as {SERIAL: {STEP: ...}}; both still read, as does schema 1 of
@@ -41,6 +43,8 @@ struct NodeOutcome {
   // error of those times over its captures (none in sessions from before serial nodes).
   std::string time_source{};
   std::optional<double> timing_error_s{};
+  // The node's noise analyses (noise steps), relative to the session: noise/STEP/SERIAL.noise.json.
+  std::vector<std::string> noise{};
 };
 
 // "SIM0006: flash SIM0006.calib.json (accel newton, gyro full)", or what to do instead.
@@ -65,7 +69,8 @@ std::vector<std::string> run_totals_lines(const RunSummary& s, bool simulated);
 
 struct SessionTruth {
   int schema = kSessionTruthSchema;
-  std::map<std::string, std::map<std::string, StepTruth>> nodes;  // serial -> step -> truth
+  std::map<std::string, std::map<std::string, StepTruth>> nodes;       // serial -> step -> truth
+  std::map<std::string, std::map<std::string, NodeNoiseTruth>> noise;  // serial -> noise step -> its noise
 };
 
 nlohmann::json to_json(const NodeOutcome& n);

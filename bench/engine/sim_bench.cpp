@@ -9,6 +9,7 @@
 #include "bench/engine/operator.hpp"
 #include "bench/profiles.hpp"
 #include "core/units.hpp"
+#include "devices/sim/noise_truth.hpp"
 
 namespace calbench::bench {
 
@@ -137,6 +138,37 @@ Expected<void> SimBench::place(const Placement& where) {
 StepTruth SimBench::truth_now() const {
   std::lock_guard lock(m_);
   return StepTruth{gravity_, spin_axis_ * turntable_sim->true_rate_dps(), chamber_sim->node_c()};
+}
+
+namespace {
+
+SensorNoiseTruth sensor_noise_truth(const devices::sim::SensorTruth& s, const devices::sim::NoiseTruth& n,
+                                    double rate_hz) {
+  SensorNoiseTruth t;
+  for (int i = 0; i < 3; ++i) {
+    // The node's white noise is per sample (noise_counts), whatever the rate, and its rounding adds a
+    // count²/12 of white noise to a signal the noise dithers; its own N adds in quadrature.
+    const double per_sample = std::sqrt(s.noise_counts * s.noise_counts + 1.0 / 12) / s.sensitivity[i];
+    t.white[i] = std::hypot(per_sample / std::sqrt(rate_hz), n.white[i]);
+  }
+  t.instability = n.instability;
+  t.random_walk = n.random_walk;
+  return t;
+}
+
+NodeNoiseTruth node_noise_truth(const devices::sim::NodeTruth& truth, double rate_hz) {
+  return {rate_hz, sensor_noise_truth(truth.accel, truth.accel_noise, rate_hz),
+          sensor_noise_truth(truth.gyro, truth.gyro_noise, rate_hz)};
+}
+
+}  // namespace
+
+std::map<std::string, NodeNoiseTruth> SimBench::noise_truth(int rate_hz) const {
+  std::map<std::string, NodeNoiseTruth> out;
+  for (const auto& n : nodes) out[n->options().truth.serial] = node_noise_truth(n->options().truth, rate_hz);
+  for (const auto& n : serial_nodes)  // a serial node streams at its own rate
+    out[n->options().truth.serial] = node_noise_truth(n->options().truth, n->options().rate_hz);
+  return out;
 }
 
 void SimBench::resume_at(double clock_s, bool table_turning) {

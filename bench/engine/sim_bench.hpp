@@ -60,6 +60,7 @@ class SimBench : public Bench, public SimulationHooks {
   void begin_step(std::size_t index) override;
   void resume_at(double clock_s, bool table_turning) override;
   StepTruth truth_now() const override;
+  std::map<std::string, NodeNoiseTruth> noise_truth(int rate_hz) const override;
 
   std::shared_ptr<core::VirtualClock> virtual_clock;
   std::shared_ptr<devices::sim::SimInclinometer> inclinometer_sim;

@@ -14,7 +14,7 @@
 namespace calbench::bench {
 
 const char* Step::kind_name() const {
-  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak", "ramp"};
+  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak", "ramp", "noise"};
   return names[kind.index()];
 }
 
@@ -137,7 +137,9 @@ PoseStep parse_pose(const Ctx& c, const YAML::Node& n, const std::string& what) 
 Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const SettleCriteria& settle,
                 const CaptureSpec& capture) {
   if (!item.IsMap() || item.size() != 1)
-    c.fail(item, "each step is one of: pose, spin, rotate, capture, prompt, verify, soak, ramp (e.g. '- pose: {...}')");
+    c.fail(item,
+           "each step is one of: pose, spin, rotate, capture, prompt, verify, soak, ramp, noise (e.g. '- pose: "
+           "{...}')");
   const auto kind = item.begin()->first.as<std::string>();
   const YAML::Node n = item.begin()->second;
   Step s;
@@ -239,9 +241,23 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       c.fail(n, fmt::format("{}: {:.0f} s of ramp every {} s is {} captures; at most {}", what, r.seconds(), r.every_s,
                             r.captures(), kLimits.ramp_captures));
     s.kind = r;
+  } else if (kind == "noise") {
+    c.only(n,
+           allowed({"gravity", "tilt_deg", "axis", "toward", "tolerance_deg", "motorised", "seconds", "min_seconds",
+                    "live_every_s"}),
+           what);
+    NoiseStep ns;
+    ns.pose = parse_pose(c, n, what);
+    if (ns.pose.unknown) c.fail(n["gravity"], what + ": a noise capture needs a known gravity (its pose is measured)");
+    if (n["seconds"]) ns.seconds = c.positive_up_to(n["seconds"], what + ".seconds", kLimits.noise_s, "s");
+    ns.min_seconds = std::min(ns.min_seconds, ns.seconds);
+    if (n["min_seconds"])
+      ns.min_seconds = c.positive_up_to(n["min_seconds"], what + ".min_seconds", ns.seconds, "s (its seconds)");
+    if (n["live_every_s"]) ns.live_every_s = c.in_range(n["live_every_s"], what + ".live_every_s", 1, 3600, "s");
+    s.kind = ns;
   } else {
-    c.fail(item,
-           fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak, ramp)", core::quote(kind)));
+    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak, ramp, noise)",
+                             core::quote(kind)));
   }
   if (n["name"]) {
     s.name = c.text(n["name"], what + ".name");

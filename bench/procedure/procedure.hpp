@@ -35,6 +35,8 @@ struct ProcedureLimits {
   double soak_wait_s = 86400;       // soak.max_wait_s: (0, 24 h]
   double ramp_rate_c_per_min = 10;  // ramp.rate_c_per_min: (0, 10] °C/min
   int ramp_captures = 1000;         // ramp: at most this many captures
+  double noise_s = 172800;          // noise.seconds: (0, 48 h]
+  double noise_min_s = 172800;      // noise.min_seconds: (0, seconds]
   std::size_t text_bytes = 2000;    // prompt and verify text
   std::size_t steps = 10000;
 };
@@ -120,7 +122,23 @@ struct RampStep {
   SoakStep end_soak() const { return {to_c, tolerance_c, hold_s, max_wait_s}; }
 };
 
-using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep>;
+// A long still capture for the noise (docs/noise.md): the pose placed and
+// measured as a pose's, then every node streamed for `seconds` — hours — to
+// SESSION/noise/NAME/SERIAL.csv in constant memory, the temperature logged
+// with each sample (a chamber set by a soak before it holds its set point).
+// Ctrl-C ends it early and keeps what arrived when that is at least
+// `min_seconds` (shorter, it is captured again on resume); the finish
+// analyses each node's file (calib/noise_analysis.hpp). Every `live_every_s`
+// of it the time left and each node's Allan deviation so far are shown.
+struct NoiseStep {
+  PoseStep pose;
+  double seconds = 7200;
+  double min_seconds = 600;
+  double live_every_s = 60;
+};
+
+using StepKind =
+    std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep, NoiseStep>;
 
 struct Step {
   std::string name;  // unique; segments of recordings are named after pose/spin/rotate steps

@@ -56,6 +56,27 @@ json to_json(const NodeChecks& c) {
   return out;
 }
 
+json to_json(const NodeNoiseTruth& t) {
+  auto sensor = [](const SensorNoiseTruth& s) {
+    return json{{"white", vec(s.white)}, {"instability", vec(s.instability)}, {"random_walk", vec(s.random_walk)}};
+  };
+  return {{"rate_hz", t.rate_hz}, {"accel", sensor(t.accel)}, {"gyro", sensor(t.gyro)}};
+}
+
+NodeNoiseTruth node_noise_truth_from(const JsonFields& f, const json& j, const std::string& path) {
+  const auto& o = f.object(j, path);
+  NodeNoiseTruth t;
+  t.rate_hz = f.number(f.at(o, "rate_hz", path + "."), path + ".rate_hz");
+  for (auto [key, s] : {std::pair{"accel", &t.accel}, std::pair{"gyro", &t.gyro}}) {
+    const std::string p = path + "." + key;
+    const auto& e = f.object(f.at(o, key, path + "."), p);
+    s->white = vec_from(f, f.at(e, "white", p + "."), p + ".white");
+    s->instability = vec_from(f, f.at(e, "instability", p + "."), p + ".instability");
+    s->random_walk = vec_from(f, f.at(e, "random_walk", p + "."), p + ".random_walk");
+  }
+  return t;
+}
+
 json to_json(const StepDone& r) {
   json j = {{"event", "step_done"},
             {"step", r.step},
@@ -81,6 +102,17 @@ json to_json(const StepDone& r) {
   if (r.truth) j["truth"] = to_json(*r.truth);
   if (r.chamber) j["chamber"] = {{"set_point_c", r.chamber->set_point_c}, {"air_c", r.chamber->air_c}};
   if (!r.parts.empty()) j["parts"] = r.parts;
+  if (r.still) {
+    json still = {{"folder", r.still->folder},   {"seconds", r.still->seconds},
+                  {"rate_hz", r.still->rate_hz}, {"stopped_early", r.still->stopped_early},
+                  {"samples", r.still->samples}, {"seconds_of", r.still->seconds_of}};
+    if (!r.still->truth.empty()) {
+      still["truth"] = json::object();
+      for (const auto& [serial, t] : r.still->truth) still["truth"][serial] = to_json(t);
+    }
+    j["still"] = still;
+  }
+  if (r.gravity) j["gravity"] = vec(*r.gravity);
   if (r.checks) {
     j["checks"] = to_json(*r.checks);
   }
@@ -164,6 +196,26 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
           f.fail(fmt::format("parts[{}]", i), fmt::format("cannot be a capture folder: {}", bad));
       }
     }
+    if (f.has(j, "still")) {
+      const auto& o = f.object(j["still"], "still");
+      StillCapture st;
+      st.folder = f.string(f.at(o, "folder", "still."), "still.folder");
+      // Read back as a path inside the session: noise/STEP, nothing else.
+      if (st.folder != "noise/" + r.step) f.fail("still.folder", fmt::format("must be noise/{}", r.step));
+      st.seconds = f.number(f.at(o, "seconds", "still."), "still.seconds");
+      st.rate_hz = static_cast<int>(f.integer(f.at(o, "rate_hz", "still."), "still.rate_hz", 1, 100000));
+      if (f.has(o, "stopped_early")) st.stopped_early = f.boolean(o["stopped_early"], "still.stopped_early");
+      for (const auto& [serial, n] : f.object(f.at(o, "samples", "still."), "still.samples").items())
+        st.samples[serial] = static_cast<std::size_t>(f.integer(n, "still.samples." + serial, 0, 1LL << 40));
+      if (f.has(o, "seconds_of"))
+        for (const auto& [serial, v] : f.object(o["seconds_of"], "still.seconds_of").items())
+          st.seconds_of[serial] = f.number(v, "still.seconds_of." + serial);
+      if (f.has(o, "truth"))
+        for (const auto& [serial, t] : f.object(o["truth"], "still.truth").items())
+          st.truth[serial] = node_noise_truth_from(f, t, "still.truth." + serial);
+      r.still = st;
+    }
+    if (f.has(j, "gravity")) r.gravity = vec_from(f, j["gravity"], "gravity");
     if (f.has(j, "chamber")) {
       const auto& c = f.object(j["chamber"], "chamber");
       r.chamber = ChamberRecord{f.number(f.at(c, "set_point_c", "chamber."), "chamber.set_point_c"),

@@ -11,7 +11,10 @@
 //                 | {"rotation_deg": [x, y, z]},
 //    "inclinometer_std_deg", "recaptures", "truth": {"acc_g", "rate_dps", "temp_c"},
 //    "chamber": {"set_point_c", "air_c"} (a soak: where it settled), "parts": [segments] (a ramp),
-//    "checks": {SERIAL: [verdicts]}, "clock_s"}
+//    "checks": {SERIAL: [verdicts]}, "clock_s",
+//    "still": {"folder", "seconds", "rate_hz", "stopped_early", "samples": {SERIAL: n}, "seconds_of": {SERIAL: s},
+//              "truth": {SERIAL: {"rate_hz", "accel"|"gyro": {"white", "instability", "random_walk"}}}},
+//    "gravity": [x, y, z] (a noise step)}
 //
 // Every field but "event" and "step" may be absent (a prompt step has none of
 // them). Sessions of calbench 0.1.0 wrote exactly these records.
@@ -60,6 +63,30 @@ struct ChamberRecord {
   double set_point_c = 0, air_c = 0;
 };
 
+// A simulated sensor's stochastic truth at the rate it streamed, per axis in
+// its unit u (g or °/s): white noise N = √(noise_counts² + 1/12) / (S·√rate),
+// u·√s — the node's own per sample and the ADC's rounding of a signal that
+// noise dithers (a count²/12, white); bias instability B, u; random walk K, u/√s.
+struct SensorNoiseTruth {
+  Eigen::Vector3d white = Eigen::Vector3d::Zero(), instability = Eigen::Vector3d::Zero(),
+                  random_walk = Eigen::Vector3d::Zero();
+};
+struct NodeNoiseTruth {
+  double rate_hz = 0;
+  SensorNoiseTruth accel, gyro;  // g, °/s
+};
+
+// A noise step's still capture: each node streamed into FOLDER/SERIAL.csv.
+struct StillCapture {
+  std::string folder;  // relative to the session: "noise/STEP"
+  double seconds = 0;  // asked
+  int rate_hz = 0;
+  bool stopped_early = false;                   // Ctrl-C ended it after min_seconds
+  std::map<std::string, std::size_t> samples;   // per serial, rows in its file
+  std::map<std::string, double> seconds_of;     // per serial, its file's span
+  std::map<std::string, NodeNoiseTruth> truth;  // simulated benches: each node's noise
+};
+
 // A verify step's verdicts, per serial.
 using NodeChecks = std::map<std::string, std::vector<calib::Verdict>>;
 
@@ -72,9 +99,11 @@ struct StepDone {
   std::optional<double> inclinometer_std_deg;
   int recaptures = 0;  // captured again: a bumped bracket, or a table that left its rate
   std::optional<StepTruth> truth;
-  std::optional<NodeChecks> checks;      // verify steps
-  std::optional<ChamberRecord> chamber;  // soak and ramp steps
-  std::vector<std::string> parts;        // a ramp: its captures' segments (NAME.01, …), all at `reference`
+  std::optional<NodeChecks> checks;        // verify steps
+  std::optional<ChamberRecord> chamber;    // soak and ramp steps
+  std::vector<std::string> parts;          // a ramp: its captures' segments (NAME.01, …), all at `reference`
+  std::optional<StillCapture> still;       // a noise step (its pose in `gravity`, not a reference: no segment)
+  std::optional<Eigen::Vector3d> gravity;  // a noise step's measured pose, node axes
   std::optional<double> clock_s;
   std::optional<double> seconds;  // how long the step kept the bench (an operator's placement included)
   bool has_capture() const { return !samples.empty(); }
@@ -84,6 +113,8 @@ nlohmann::json to_json(const StepDone& r);
 nlohmann::json to_json(const StepReference& r);
 nlohmann::json to_json(const StepTruth& t);
 nlohmann::json to_json(const NodeChecks& c);
+nlohmann::json to_json(const NodeNoiseTruth& t);
+NodeNoiseTruth node_noise_truth_from(const core::JsonFields& f, const nlohmann::json& j, const std::string& path);
 // A truth read back (a step_done's, truth.json's); throws core::JsonFieldError naming `path`.
 StepTruth step_truth_from(const core::JsonFields& f, const nlohmann::json& j, const std::string& path);
 // A step_done record read back; errors name `source` and the field.

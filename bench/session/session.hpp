@@ -68,6 +68,9 @@ class Session {
   // Writes a file inside the session atomically (relative path); durable
   // once the next record is appended.
   Expected<void> write_file(const std::filesystem::path& relative, const std::string& content);
+  // Files written inside the session by another writer (a noise step's
+  // stream, atomically): made durable with the next record, as write_file's are.
+  void wrote_files() { unsynced_files_ = true; }
   // A node's capture of a step: written to captures/STEP/SERIAL.csv (the
   // recording format) and kept in memory, so the finish of this run fits
   // from what it captured rather than parsing it back.

@@ -52,20 +52,28 @@ Expected<void> UsbNodeStream::begin(const StreamPlan& plan, double now_s) {
   if (auto s = sync(plan.sync_exchanges); !s) return s;
   // Ticks count from the first exchange's stamp, modulo 2^32 µs (71 min), so a counter that wraps
   // during the stream still lines up; frames stamped before the last exchange are left over from
-  // an earlier stream (a device FIFO, transfers completed after the last stop) and dropped.
+  // an earlier stream (a device FIFO, transfers completed after the last stop) and dropped. After
+  // the first frame each is placed by its step from the one before, so the stream may last hours
+  // (a step from the first frame alone would turn negative after 2^31 µs, 35.8 min).
   ref_node_s_ = exchanges_.front().node_s;
   ref_ticks_ = ticks_of(ref_node_s_);
   start_ticks_ = ticks_of(exchanges_.back().node_s);
+  last_ticks_.reset();
+  unwrapped_ticks_ = 0;
   last_sync_s_ = now_s;
   return link_.start(plan.rate_hz);
 }
 
-StreamSample UsbNodeStream::to_stream_sample(const Sample& s) const {
+StreamSample UsbNodeStream::to_stream_sample(const Sample& s) {
   StreamSample out;
-  const std::uint32_t delta = s.node_ticks - ref_ticks_;
-  const double signed_delta =
-      delta < 0x80000000u ? static_cast<double>(delta) : static_cast<double>(delta) - 4294967296.0;
-  out.node_s = ref_node_s_ + signed_delta * 1e-6;
+  // The signed step of a 32-bit counter from `from` to `to`.
+  const auto step = [](std::uint32_t from, std::uint32_t to) {
+    const std::uint32_t d = to - from;
+    return d < 0x80000000u ? static_cast<std::int64_t>(d) : static_cast<std::int64_t>(d) - 4294967296LL;
+  };
+  unwrapped_ticks_ = last_ticks_ ? unwrapped_ticks_ + step(*last_ticks_, s.node_ticks) : step(ref_ticks_, s.node_ticks);
+  last_ticks_ = s.node_ticks;
+  out.node_s = ref_node_s_ + static_cast<double>(unwrapped_ticks_) * 1e-6;
   for (std::size_t k = 0; k < 6; ++k) out.counts[k] = s.raw[k];
   out.temp_c = s.temp_centi_c / 100.0;
   return out;
@@ -75,7 +83,8 @@ Expected<bool> UsbNodeStream::poll(std::chrono::milliseconds wait, double now_s,
   auto bytes = link_.receive(wait);
   if (!bytes) return tl::unexpected(bytes.error());
   for (const auto& s : parser_.push(*bytes)) {
-    if (static_cast<std::uint32_t>(s.node_ticks - start_ticks_) >= 0x80000000u) {
+    // Before the start (the first frame), or before the frame before (a stale one among them).
+    if (static_cast<std::uint32_t>(s.node_ticks - (last_ticks_ ? *last_ticks_ : start_ticks_)) >= 0x80000000u) {
       ++stale_;
       continue;
     }

@@ -103,7 +103,7 @@ class UsbNodeStream final : public NodeStream {
 
  private:
   // A frame's counts, and its time unwrapped from the first exchange's stamp.
-  StreamSample to_stream_sample(const Sample& s) const;
+  StreamSample to_stream_sample(const Sample& s);
   Expected<void> sync(int n);
   NodeLink& link_;
   StreamPlan plan_;
@@ -112,6 +112,10 @@ class UsbNodeStream final : public NodeStream {
   double ref_node_s_ = 0;
   std::uint32_t ref_ticks_ = 0;
   std::uint32_t start_ticks_ = 0;
+  // The last frame's ticks and its ticks since ref_ticks_ unwrapped: each frame is placed by its step
+  // from the one before (microseconds to seconds), so a stream may run for any time.
+  std::optional<std::uint32_t> last_ticks_;
+  std::int64_t unwrapped_ticks_ = 0;
   double last_sync_s_ = 0;
   std::optional<std::uint16_t> last_seq_;
   std::uint64_t stale_ = 0;

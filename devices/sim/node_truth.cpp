@@ -48,9 +48,9 @@ Eigen::Vector3d SensorTruth::sample(const Eigen::Vector3d& physical, std::mt1993
 }
 
 Eigen::Vector3d SensorTruth::sample(const Eigen::Vector3d& physical, std::mt19937_64& rng, double temp_c,
-                                    double hysteresis_state) const {
+                                    double hysteresis_state, const Eigen::Vector3d& drift) const {
   std::normal_distribution<double> noise(0.0, noise_counts);
-  Eigen::Vector3d v = ideal_counts(physical, temp_c, hysteresis_state);
+  Eigen::Vector3d v = ideal_counts(physical, temp_c, hysteresis_state) + sensitivity.cwiseProduct(drift);
   for (int i = 0; i < 3; ++i) {
     const double n = noise_counts > 0 ? noise(rng) : 0.0;
     v[i] = std::clamp(std::round(v[i] + n), adc_min, adc_max);
@@ -138,6 +138,22 @@ void draw_thermal(NodeTruth& node, std::uint64_t seed, bool hysteresis) {
       th.hysteresis_counts[i] = hysteresis ? (accel ? 0.2 : 0.137) * (0.75 + 0.25 * std::abs(u(rng))) : 0.0;
     }
   }
+}
+
+void draw_noise(NodeTruth& node, std::uint64_t seed) {
+  std::mt19937_64 rng(seed * 2862933555777941757ull + 3037000493ull);
+  std::uniform_real_distribution<double> u(0.75, 1.25);
+  auto draw = [&](NoiseTruth& n, double instability, double random_walk) {
+    for (int i = 0; i < 3; ++i) {
+      n.instability[i] = instability * u(rng);
+      n.random_walk[i] = random_walk * u(rng);
+    }
+    n.flicker_low_hz = 1e-4;
+    n.flicker_high_hz = 1;
+    n.start_seed = rng();
+  };
+  draw(node.accel_noise, 3e-5, 3e-6);
+  draw(node.gyro_noise, 0.008, 2e-4);
 }
 
 NodeTruth ideal_node(double noise_counts) {

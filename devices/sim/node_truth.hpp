@@ -16,6 +16,7 @@
 // against the parameters that produced the data.
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <random>
 #include <string>
@@ -45,6 +46,29 @@ struct HysteresisState {
   double update(double temp_c);
 };
 
+// The stochastic errors of a sensor beyond its white noise, per axis, in the
+// sensor's unit u (g or °/s) and seconds — the terms of IEEE Std 952 Annex C
+// (noise_truth.hpp simulates them):
+//
+//   white noise      N, u·√s (= u/√Hz):  each sample N/√τ0
+//   bias instability B, u: flicker, rate PSD B²/(2πf) between flicker_low_hz and
+//                    flicker_high_hz, made of first-order Gauss–Markov processes,
+//                    two per decade of corner frequency, each of variance B²·ln 10/(2π)
+//                    (the sum of Lorentzians at p per decade is ≈ p·σ²/(2f·ln 10))
+//   random walk      K, u/√s:  b ← b + K·√τ0·w
+//
+// A simulated node's white noise is its SensorTruth::noise_counts (per sample,
+// whatever the rate), so its NoiseTruth::white is 0 and its density at a rate r
+// is noise_counts / (S·√r).
+struct NoiseTruth {
+  Eigen::Vector3d white = Eigen::Vector3d::Zero();        // N
+  Eigen::Vector3d instability = Eigen::Vector3d::Zero();  // B
+  Eigen::Vector3d random_walk = Eigen::Vector3d::Zero();  // K
+  double flicker_low_hz = 1e-5, flicker_high_hz = 1;
+  std::uint64_t start_seed = 0;  // the processes' stationary state at the start of every step (a node's)
+  bool any() const { return !white.isZero(0) || !instability.isZero(0) || !random_walk.isZero(0); }
+};
+
 struct SensorTruth {
   Eigen::Matrix3d coupling = Eigen::Matrix3d::Identity();  // C
   Eigen::Vector3d sensitivity = Eigen::Vector3d::Ones();   // S, counts per unit
@@ -61,8 +85,9 @@ struct SensorTruth {
   Eigen::Vector3d ideal_counts(const Eigen::Vector3d& physical, double temp_c, double hysteresis_state = 0) const;
   // One sample: noise, rounding and the ADC rails.
   Eigen::Vector3d sample(const Eigen::Vector3d& physical, std::mt19937_64& rng) const;
-  Eigen::Vector3d sample(const Eigen::Vector3d& physical, std::mt19937_64& rng, double temp_c,
-                         double hysteresis_state) const;
+  // `drift` (u) is the slow noise (NodeNoise) added before the white noise and the rounding.
+  Eigen::Vector3d sample(const Eigen::Vector3d& physical, std::mt19937_64& rng, double temp_c, double hysteresis_state,
+                         const Eigen::Vector3d& drift = Eigen::Vector3d::Zero()) const;
 };
 
 struct NodeTruth {
@@ -70,6 +95,7 @@ struct NodeTruth {
   std::string model = "simnode-1";
   std::string firmware = "sim";
   SensorTruth accel, gyro;
+  NoiseTruth accel_noise, gyro_noise;  // beyond the white noise (draw_noise); none: zero
   calib::Datasheet accel_datasheet, gyro_datasheet;
 
   calib::NodeInfo info() const;
@@ -87,6 +113,15 @@ NodeTruth paper_node(std::uint64_t seed, const std::string& serial = "SIM0001");
 // the gyroscope's bias differs by ~0.1 °/s between warming and cooling (and the
 // accelerometer's by ~1 mg), as analog devices' notes show.
 void draw_thermal(NodeTruth& node, std::uint64_t seed, bool hysteresis);
+
+// Bias instability and random walk like a consumer MEMS part's, drawn from
+// their own stream (the other draws stay as they were), each axis within ±25 %
+// of: accelerometer B 0.03 mg, K 3·10⁻⁶ g/√s; gyroscope B 0.008 °/s (29 °/h),
+// K 2·10⁻⁴ °/s/√s; flicker from 10⁻⁴ Hz to 1 Hz. At the default 200 Hz the
+// white noise still dominates every capture of a calibration (a ~1 % rise in
+// its spread); over a long still capture at the node's full rate the flat
+// minimum and the random walk's slope show.
+void draw_noise(NodeTruth& node, std::uint64_t seed);
 
 // A node with no error source but noise: datasheet values are the truth.
 NodeTruth ideal_node(double noise_counts = 0);

@@ -32,8 +32,11 @@ double FastNormal::operator()() {
   return r * std::cos(2 * kPi * u2);
 }
 
-NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed)
+NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed,
+                           std::optional<std::uint64_t> start_seed)
     : truth_(truth), dt_(1 / rate_hz), normal_(seed) {
+  std::optional<FastNormal> start;
+  if (start_seed) start.emplace(*start_seed);
   // Unit-variance shapes; each axis's B scales them: variance B²·ln 10/(2π) per process.
   const double unit_sd = std::sqrt(std::log(10.0) / (kPerDecade * kPi));
   if (!truth.instability.isZero(0) && truth.flicker_high_hz > truth.flicker_low_hz) {
@@ -47,7 +50,7 @@ NoiseProcess::NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_
       markov_.push_back({phi, unit_sd * std::sqrt(1 - phi * phi), every});
       // Started in their stationary state: the capture does not begin at a special moment.
       Eigen::Vector3d x;
-      for (int a = 0; a < 3; ++a) x[a] = unit_sd * normal_();
+      for (int a = 0; a < 3; ++a) x[a] = unit_sd * (start ? (*start)() : normal_());
       markov_state_.push_back(x);
     }
   }
@@ -71,6 +74,27 @@ Eigen::Vector3d NoiseProcess::next() {
     e[a] = truth_.white[a] * white_sd * normal_() + truth_.instability[a] * flicker + walk_[a];
   }
   return e;
+}
+
+void NodeNoise::reseed(std::uint64_t seed) {
+  seed_ = seed;
+  accel_.reset();
+  gyro_.reset();
+}
+
+void NodeNoise::next(const NodeTruth& truth, double rate_hz, Eigen::Vector3d& accel, Eigen::Vector3d& gyro) {
+  if (!truth.accel_noise.any() && !truth.gyro_noise.any()) {
+    accel.setZero();
+    gyro.setZero();
+    return;
+  }
+  if (!accel_ || rate_hz != rate_hz_) {
+    rate_hz_ = rate_hz;
+    accel_.emplace(truth.accel_noise, rate_hz, seed_ * 2 + 1, truth.accel_noise.start_seed);
+    gyro_.emplace(truth.gyro_noise, rate_hz, seed_ * 2 + 2, truth.gyro_noise.start_seed);
+  }
+  accel = accel_->next();
+  gyro = gyro_->next();
 }
 
 std::array<std::vector<double>, 3> still_capture(const SensorTruth& sensor, const NoiseTruth& noise,

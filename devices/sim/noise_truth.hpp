@@ -1,33 +1,17 @@
 #pragma once
-// The stochastic errors of a simulated node's sensor, per axis, in the
-// sensor's unit u (g or °/s) and seconds — the terms of IEEE Std 952 Annex C,
-// so an Allan analysis of what it produces is checked against them:
-//
-//   white noise      N, u·√s (= u/√Hz):  each sample N/√τ0
-//   bias instability B, u: flicker, rate PSD B²/(2πf) between flicker_low_hz and
-//                    flicker_high_hz, made of first-order Gauss–Markov processes,
-//                    two per decade of corner frequency, each of variance B²·ln 10/(2π)
-//                    (the sum of Lorentzians at p per decade is ≈ p·σ²/(2f·ln 10))
-//   random walk      K, u/√s:  b ← b + K·√τ0·w
-//
-// and the ADC's quantisation, which the node's rounding to counts adds on its
-// own (Q = Δ·τ0/√12 for a step of Δ = 1/S units).
+// The stochastic errors of a simulated node's sensor (NoiseTruth, node_truth.hpp
+// has its terms) made sample by sample, so an Allan analysis of what it
+// produces is checked against them; the ADC's quantisation the node's rounding
+// to counts adds on its own (Q = Δ·τ0/√12 for a step of Δ = 1/S units).
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "devices/sim/node_truth.hpp"
 
 namespace calbench::devices::sim {
-
-struct NoiseTruth {
-  Eigen::Vector3d white = Eigen::Vector3d::Zero();        // N
-  Eigen::Vector3d instability = Eigen::Vector3d::Zero();  // B
-  Eigen::Vector3d random_walk = Eigen::Vector3d::Zero();  // K
-  double flicker_low_hz = 1e-5, flicker_high_hz = 1;
-  bool any() const { return !white.isZero(0) || !instability.isZero(0) || !random_walk.isZero(0); }
-};
 
 // Standard normal numbers from splitmix64 by Box–Muller: a generator without a
 // state array, cheap enough for hours of samples at 1 kHz (and under a sanitizer).
@@ -50,7 +34,10 @@ class FastNormal {
 // orders of magnitude larger.
 class NoiseProcess {
  public:
-  NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed);
+  // The slow processes start in a stationary state drawn from `start_seed` when
+  // given (a node's own, the same at every step), else from `seed`'s stream.
+  NoiseProcess(const NoiseTruth& truth, double rate_hz, std::uint64_t seed,
+               std::optional<std::uint64_t> start_seed = std::nullopt);
   // The next sample's error, u.
   Eigen::Vector3d next();
 
@@ -66,6 +53,23 @@ class NoiseProcess {
   Eigen::Vector3d walk_ = Eigen::Vector3d::Zero();
   std::size_t step_ = 0;
   FastNormal normal_;
+};
+
+// A node's noise as it streams, both sensors, in their units (g, °/s): the
+// processes begin at the node's own stationary state at every reseed and
+// evolve from the reseed's stream, so a step of the simulated bench repeats
+// exactly however the run before it went (a resumed run gives an
+// uninterrupted one's samples). Built when the first sample at a rate is
+// asked for; nothing at all for a node whose truth has no noise.
+class NodeNoise {
+ public:
+  void reseed(std::uint64_t seed);
+  void next(const NodeTruth& truth, double rate_hz, Eigen::Vector3d& accel, Eigen::Vector3d& gyro);
+
+ private:
+  std::uint64_t seed_ = 0;
+  double rate_hz_ = 0;
+  std::optional<NoiseProcess> accel_, gyro_;
 };
 
 // A still capture of one sensor: `seconds` at `rate_hz` of the counts it gives

@@ -87,7 +87,10 @@ class SimNodeLink : public NodeLink {
       n_->opt_.world(host_s, g, w);
       const double temp = n_->opt_.temperature ? n_->opt_.temperature(host_s) : truth.accel.thermal.reference_c;
       const double x = n_->hysteresis_.update(temp);
-      const Eigen::Vector3d a = truth.accel.sample(g, n_->rng_, temp, x), r = truth.gyro.sample(w, n_->rng_, temp, x);
+      Eigen::Vector3d drift_a, drift_g;
+      n_->noise_.next(truth, n_->rate_hz_, drift_a, drift_g);
+      const Eigen::Vector3d a = truth.accel.sample(g, n_->rng_, temp, x, drift_a),
+                            r = truth.gyro.sample(w, n_->rng_, temp, x, drift_g);
       Sample s;
       s.seq = static_cast<std::uint16_t>(n_->next_);
       s.node_ticks = static_cast<std::uint32_t>(static_cast<std::uint64_t>(std::llround(node_s * 1e6)));
@@ -127,6 +130,7 @@ std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t se
     SimNodeOptions o;
     o.truth = paper_node(seed * 1000 + static_cast<std::uint64_t>(i), fmt::format("SIM{:04}", i + 1));
     draw_thermal(o.truth, seed * 1000 + static_cast<std::uint64_t>(i), hysteresis);
+    draw_noise(o.truth, seed * 1000 + static_cast<std::uint64_t>(i));
     o.clock.offset_s = 100 + 50 * u(rng);  // nodes booted at different times
     o.clock.drift_ppm = 50 * u(rng);
     o.seed = seed * 7919 + static_cast<std::uint64_t>(i);

@@ -9,6 +9,7 @@
 
 #include "devices/nodes/link.hpp"
 #include "devices/sim/node_truth.hpp"
+#include "devices/sim/noise_truth.hpp"
 
 namespace calbench::devices::sim {
 
@@ -46,7 +47,10 @@ class SimNode {
   std::unique_ptr<nodes::NodeLink> link();
   void unplug() { unplugged_ = true; }
   // Restarts the noise stream: a resumed run repeats an uninterrupted one step by step.
-  void reseed(std::uint64_t seed) { rng_.seed(seed); }
+  void reseed(std::uint64_t seed) {
+    rng_.seed(seed);
+    noise_.reseed(seed);
+  }
 
  private:
   friend class SimNodeLink;
@@ -60,10 +64,12 @@ class SimNode {
   double start_node_s_ = 0;
   std::uint64_t next_ = 0;  // index of the next sample to emit
   HysteresisState hysteresis_;
+  NodeNoise noise_;  // bias instability and random walk (truth's accel_noise, gyro_noise)
 };
 
 // Fills `count` simulated nodes with serials SIM0001... drawn with paper_node()
-// and draw_thermal() (their temperature coefficients, and a hysteresis when asked).
+// and draw_thermal() (their temperature coefficients, and a hysteresis when asked)
+// and draw_noise() (their bias instability and random walk).
 std::vector<std::shared_ptr<SimNode>> make_sim_nodes(int count, std::uint64_t seed, HostClock clock,
                                                      bool hysteresis = false);
 

@@ -36,6 +36,7 @@ SimSerialNodeOptions bench_serial_node(const NodeProfile& profile, int index, st
   SimSerialNodeOptions so;
   so.profile = profile;
   so.truth = serial_node_truth(profile, seed * 1000 + i, fmt::format("SIM{:04}", index + 1));
+  draw_noise(so.truth, seed * 1000 + i);
   std::mt19937_64 rng(seed * 31 + i);
   std::uniform_real_distribution<double> u(-1, 1);
   so.clock.offset_s = 100 + 50 * u(rng);  // booted at its own time
@@ -59,6 +60,7 @@ void SimSerialNode::start() {
 
 void SimSerialNode::reseed(std::uint64_t seed) {
   rng_.seed(seed);
+  noise_.reseed(seed);
   if (!started_) return;
   const double now = clock_();
   next_ = static_cast<std::uint64_t>(std::max(0.0, std::ceil((now - start_host_s_) * opt_.rate_hz - 1e-9)));
@@ -89,7 +91,10 @@ void SimSerialNode::emit_until(double now) {
     if (opt_.world) opt_.world(host_s, g, w);
     const double temp = opt_.temperature ? opt_.temperature(host_s) : truth.accel.thermal.reference_c;
     const double x = hysteresis_.update(temp);
-    const Eigen::Vector3d a = truth.accel.sample(g, rng_, temp, x), r = truth.gyro.sample(w, rng_, temp, x);
+    Eigen::Vector3d drift_a, drift_g;
+    noise_.next(truth, opt_.rate_hz, drift_a, drift_g);
+    const Eigen::Vector3d a = truth.accel.sample(g, rng_, temp, x, drift_a),
+                          r = truth.gyro.sample(w, rng_, temp, x, drift_g);
     SerialSample s;
     for (int i = 0; i < 3; ++i) {
       s.values[static_cast<std::size_t>(i)] = a[i] / opt_.profile.accel_scale;

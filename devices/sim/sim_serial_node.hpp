@@ -16,6 +16,7 @@
 #include "devices/nodes/serial/node_profile.hpp"
 #include "devices/nodes/serial/serial_node_stream.hpp"
 #include "devices/sim/node_truth.hpp"
+#include "devices/sim/noise_truth.hpp"
 #include "devices/sim/sim_node.hpp"
 
 namespace calbench::devices::sim {
@@ -87,6 +88,7 @@ class SimSerialNode {
   double start_host_s_ = 0;
   std::uint64_t next_ = 0;
   HysteresisState hysteresis_;
+  NodeNoise noise_;
   // The line: chunks of bytes, each leaving from its start time at the line's rate.
   struct Chunk {
     std::vector<std::uint8_t> bytes;

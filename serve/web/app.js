@@ -184,6 +184,51 @@ function drawBracket(placement) {
   box.append(s);
 }
 
+// A noise step's Allan deviation so far: one log-log plot per sensor, a line per node and axis
+// (the colours of x, y, z; each node its own dash), τ from 1 s (bench/engine/live_allan.hpp).
+const AXIS_COLOURS = ['#c0392b', '#27ae60', '#2471a3'];
+function drawAllan(box, nodes, sensor) {
+  const lines = [];
+  nodes.forEach((n, k) => {
+    for (const a of n.axes)
+      if (a.sensor === sensor && a.tau_s.length > 1)
+        lines.push({node: k, serial: n.serial, axis: a.axis, unit: a.unit, tau: a.tau_s, adev: a.adev});
+  });
+  box.replaceChildren();
+  if (!lines.length) return;
+  const W = 360, H = 200, L = 56, R = 8, T = 18, B = 28;
+  const lt = lines.flatMap((l) => l.tau).map(Math.log10), la = lines.flatMap((l) => l.adev).filter((v) => v > 0)
+      .map(Math.log10);
+  const t0 = Math.min(...lt), t1 = Math.max(...lt) || t0 + 1, a0 = Math.floor(Math.min(...la)),
+        a1 = Math.ceil(Math.max(...la));
+  const x = (t) => L + (Math.log10(t) - t0) / Math.max(1e-9, t1 - t0) * (W - L - R);
+  const y = (v) => T + (a1 - Math.log10(v)) / Math.max(1e-9, a1 - a0) * (H - T - B);
+  const s = svg('svg', {viewBox: `0 0 ${W} ${H}`, width: W, height: H, class: 'allan-plot', role: 'img',
+                        'aria-label': `${sensor} Allan deviation so far`});
+  const title = svg('text', {x: L, y: 12, class: 'allan-title'});
+  title.textContent = `${sensor}: σ(τ) in ${lines[0].unit}, τ in s (log–log)`;
+  s.append(title, svg('rect', {x: L, y: T, width: W - L - R, height: H - T - B, class: 'allan-frame'}));
+  for (let d = a0; d <= a1; ++d) {
+    const lab = svg('text', {x: L - 4, y: y(10 ** d) + 4, class: 'allan-tick', 'text-anchor': 'end'});
+    lab.textContent = `1e${d}`;
+    s.append(lab);
+  }
+  for (let d = Math.ceil(t0); d <= Math.floor(t1); ++d) {
+    const lab = svg('text', {x: x(10 ** d), y: H - 10, class: 'allan-tick', 'text-anchor': 'middle'});
+    lab.textContent = String(10 ** d);
+    s.append(lab);
+  }
+  for (const l of lines) {
+    const pts = l.tau.map((t, i) => l.adev[i] > 0 ? `${x(t).toFixed(1)},${y(l.adev[i]).toFixed(1)}` : null)
+        .filter(Boolean).join(' ');
+    const line = svg('polyline', {points: pts, fill: 'none', stroke: AXIS_COLOURS[l.axis % 3],
+                                  'stroke-dasharray': l.node ? `${2 + 2 * l.node},2` : 'none',
+                                  'data-serial': l.serial, 'data-axis': 'xyz'[l.axis]});
+    s.append(line);
+  }
+  box.append(s);
+}
+
 // ---- live run ---------------------------------------------------------------
 let asking = null;
 let serials = [];
@@ -198,7 +243,8 @@ function resetLive(e) {
   stepRows.clear();
   streamRows.clear();
   serials = e.serials || [];
-  for (const id of ['r-inclinometer', 'r-table', 'r-chamber', 'r-capture']) $(id).textContent = '–';
+  for (const id of ['r-inclinometer', 'r-table', 'r-chamber', 'r-capture', 'r-noise']) $(id).textContent = '–';
+  $('allan').hidden = true;
   $('run-title').textContent = `Session ${e.session}${e.procedure ? ' — ' + e.procedure : ''}` +
       `${e.resumed ? ' (resumed)' : ''}`;
   $('run-end').textContent = '';
@@ -278,6 +324,15 @@ const handlers = {
     const left = e.state === 'soaking' && e.left_s != null ?
       `, ${fmt(Math.abs(e.air_c - e.set_point_c), 2)} °C to go, at most ${minutes(e.left_s)} left` : '';
     $('r-chamber').textContent = `air ${fmt(e.air_c, 2)} °C, set point ${fmt(e.set_point_c, 1)} °C (${e.state}${left})`;
+  },
+  noise(e) {
+    const first = e.nodes.length ? e.nodes[0] : null;
+    const temp = first && first.temp_c != null ? `, ${first.serial} at ${fmt(first.temp_c, 2)} °C` : '';
+    $('r-noise').textContent = `${e.step}: ${minutes(e.elapsed_s)} of ${minutes(e.seconds)} still, ` +
+        `${minutes(e.left_s)} left${temp}`;
+    $('allan').hidden = false;
+    drawAllan($('allan-gyro'), e.nodes, 'gyro');
+    drawAllan($('allan-accel'), e.nodes, 'accel');
   },
   moved(e) {
     $('r-capture').textContent = `${e.step}: node ${e.serial} moved ${fmt(e.moved_deg, 3)}°; captured again`;
