@@ -2,6 +2,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -112,6 +114,7 @@ Runner add_run_command(CLI::App& app) {
     bool hysteresis = false;
     int sim = 0, rate = 200;  // sim 0: 4 on the simulated bench, the bench file's own nodes with --bench
     std::string sim_as;
+    std::vector<std::string> sim_lag;
     bool json = false, yes = false, plan = false;
     StoreOptions store;
   };
@@ -139,6 +142,10 @@ Runner add_run_command(CLI::App& app) {
                   "profile, for all of them, or KIND:COUNT,… adding up to --sim (usb:2,mavlink2:2,text-lines:2; the "
                   "USB nodes first in the bracket)")
       ->needs("--sim");
+  cmd->add_option("--sim-lag", a->sim_lag,
+                  "simulated bench: SERIAL=MS, a USB node whose samples are of the motion MS milliseconds before "
+                  "their stamps (a sync lag for the swing step to find; repeat for more nodes)")
+      ->excludes(bench_opt);
   cmd->add_option("--rate", a->rate, "node sample rate, Hz")->default_val(200)->check(CLI::Range(10, 2000));
   cmd->add_flag("--json", a->json,
                 "one JSON event per line (operator questions too; answer each with a line on stdin)");
@@ -163,6 +170,19 @@ Runner add_run_command(CLI::App& app) {
     request.bench_file = a->bench_file;
     request.seed = a->seed;
     request.hysteresis = a->hysteresis;
+    for (const auto& lag : a->sim_lag) {
+      const auto eq = lag.find('=');
+      double ms = 0;
+      const char* end = lag.data() + lag.size();
+      const auto parsed = eq == std::string::npos ? std::from_chars_result{lag.data(), std::errc::invalid_argument}
+                                                  : std::from_chars(lag.data() + eq + 1, end, ms);
+      if (eq == std::string::npos || eq == 0 || parsed.ec != std::errc() || parsed.ptr != end || !std::isfinite(ms) ||
+          std::abs(ms) > 2000) {
+        spdlog::error("--sim-lag {}: give SERIAL=MS, MS within ±2000 (SIM0002=20)", lag);
+        return 2;
+      }
+      request.lag_ms[lag.substr(0, eq)] = ms;
+    }
     request.nodes = a->sim ? a->sim : a->bench_file.empty() ? 4 : 0;
     request.sim_as = a->sim_as;
     request.rate_hz = a->rate;

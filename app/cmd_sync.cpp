@@ -25,25 +25,6 @@ struct SyncArgs {
   bool json = false;
 };
 
-// A node's gyroscope on a common time grid: °/s through its calibration, or counts.
-std::vector<double> on_grid(const calib::Recording& rec, const std::optional<calib::CalibrationFile>& cal, int axis,
-                            double t0, double rate, std::size_t n) {
-  std::vector<double> out(n);
-  std::size_t j = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double t = t0 + static_cast<double>(k) / rate;
-    while (j + 2 < rec.rows.size() && rec.rows[j + 1].t <= t) ++j;
-    const auto& r0 = rec.rows[j];
-    const auto& r1 = rec.rows[j + 1];
-    const double f = r1.t > r0.t ? std::clamp((t - r0.t) / (r1.t - r0.t), 0.0, 1.0) : 0;
-    auto value = [&](const calib::RecordingRow& r) {
-      return cal && cal->gyro ? calib::apply_section(*cal->gyro, r.gyr, r.temp_c)[axis] : r.gyr[axis];
-    };
-    out[k] = value(r0) + f * (value(r1) - value(r0));
-  }
-  return out;
-}
-
 }  // namespace
 
 Runner add_sync_command(CLI::App& app) {
@@ -90,11 +71,6 @@ Runner add_sync_command(CLI::App& app) {
       spdlog::error("{}", B.error().message);
       return 1;
     }
-    for (const auto* r : {&*A, &*B})
-      if (!r->has_gyro || r->rows.size() < 2) {
-        spdlog::error("{} has no gyroscope columns (gx, gy, gz): the lag is read from the rates", r->source);
-        return 1;
-      }
     std::optional<calib::CalibrationFile> ca, cb;
     for (auto [path, into] : {std::pair{a->cal_a, &ca}, std::pair{a->cal_b, &cb}}) {
       if (path.empty()) continue;
@@ -109,38 +85,20 @@ Runner add_sync_command(CLI::App& app) {
       }
       *into = std::move(*c);
     }
-    const double t0 = std::max(A->rows.front().t, B->rows.front().t);
-    const double t1 = std::min(A->rows.back().t, B->rows.back().t);
-    const double rate_a = static_cast<double>(A->rows.size() - 1) / (A->rows.back().t - A->rows.front().t);
-    const double rate_b = static_cast<double>(B->rows.size() - 1) / (B->rows.back().t - B->rows.front().t);
-    const double rate = std::min(rate_a, rate_b);
-    if (!(t1 > t0) || !std::isfinite(rate)) {
-      spdlog::error("{} and {} do not overlap in time (their t): record them on one clock", a->a, a->b);
+    calib::SyncOptions so;
+    if (!a->axis.empty()) so.axis = a->axis == "y" ? 1 : a->axis == "z" ? 2 : 0;
+    so.max_lag_s = a->max_lag_s;
+    so.span_s = a->span_s;
+    so.step_s = a->step_s;
+    auto pair = calib::sync_pair(*A, *B, ca ? &*ca : nullptr, cb ? &*cb : nullptr, so);
+    if (!pair) {
+      spdlog::error("{}", pair.error().message);
       return 1;
     }
-    const auto n = static_cast<std::size_t>(std::floor((t1 - t0) * rate)) + 1;
-    int axis = a->axis == "y" ? 1 : a->axis == "z" ? 2 : 0;
-    if (a->axis.empty()) {  // the busiest axis of A
-      double best = -1;
-      for (int i = 0; i < 3; ++i) {
-        double mean = 0, ss = 0;
-        for (const auto& r : A->rows) mean += r.gyr[i] / static_cast<double>(A->rows.size());
-        for (const auto& r : A->rows) ss += (r.gyr[i] - mean) * (r.gyr[i] - mean);
-        if (ss > best) best = ss, axis = i;
-      }
-    }
-    const auto ya = on_grid(*A, ca, axis, t0, rate, n);
-    const auto yb = on_grid(*B, cb, axis, t0, rate, n);
-    auto lag = calib::estimate_lag(ya, yb, rate, a->max_lag_s);
-    if (!lag) {
-      spdlog::error("{}", lag.error().message);
-      return 1;
-    }
-    auto cost = calib::lag_cost(ya, yb, rate, a->span_s, a->step_s);
-    if (!cost) {
-      spdlog::error("{}", cost.error().message);
-      return 1;
-    }
+    const auto* lag = &pair->lag;
+    const auto* cost = &pair->cost;
+    const int axis = pair->axis;
+    const double rate = pair->rate_hz, t0 = 0, t1 = pair->seconds;
     const char* unit = ca ? "deg" : "counts*s";
     const char* axis_name = axis == 0 ? "x" : axis == 1 ? "y" : "z";
     std::string text;

@@ -8,6 +8,7 @@
 #include "bench/session/manifest.hpp"
 #include "bench/session/session.hpp"
 #include "bench/session_noise.hpp"
+#include "calib/record_json.hpp"
 #include "core/atomic_file.hpp"
 #include "core/file_name.hpp"
 #include "core/json_fields.hpp"
@@ -78,6 +79,48 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
         n.analysis = std::move(*a);
       }
       in.noise.push_back(std::move(n));
+    }
+    // The swing steps' lags (sync/STEP.json).
+    for (const auto& r : session->steps()) {
+      if (!r.swing) continue;
+      const auto file = dir / "sync" / (r.step + ".json");
+      auto text = core::read_text_file(file);
+      if (!text) return tl::unexpected(text.error());
+      auto j = core::parse_json(*text, file.string(), ErrorKind::integrity);
+      if (!j) return tl::unexpected(j.error());
+      auto read = core::read_json_fields(file.string(), ErrorKind::integrity, [&](const core::JsonFields& f) {
+        std::vector<reports::SyncReport> out;
+        f.object(*j, "");
+        const auto reference = f.string(f.at(*j, "reference", ""), "reference");
+        const auto& nodes = f.array(f.at(*j, "nodes", ""), "nodes");
+        for (std::size_t i = 0; i < nodes.size(); ++i) {
+          const std::string p = fmt::format("nodes[{}].", i);
+          const auto& e = f.object(nodes[i], p);
+          reports::SyncReport s;
+          s.step = r.step;
+          s.reference = reference;
+          s.serial = f.string(f.at(e, "serial", p), p + "serial");
+          s.axis = f.string(f.at(e, "axis", p), p + "axis");
+          s.angle_unit = f.string(f.at(e, "angle_unit", p), p + "angle_unit");
+          s.rate_hz = f.number(f.at(e, "rate_hz", p), p + "rate_hz");
+          s.lag_s = f.number(f.at(e, "lag_s", p), p + "lag_s");
+          s.correlation = f.number(f.at(e, "correlation", p), p + "correlation");
+          s.minimum_at_s = f.number(f.at(e, "minimum_at_s", p), p + "minimum_at_s");
+          s.under_1deg_s = calib::optional_number(f, e, "under_1deg_s", p);
+          s.timing_error_s = calib::optional_number(f, e, "timing_error_s", p);
+          const auto& curve = f.array(f.at(e, "curve", p), p + "curve");
+          for (std::size_t k = 0; k < curve.size(); ++k) {
+            const auto& pt = f.array(curve[k], fmt::format("{}curve[{}]", p, k));
+            if (pt.size() != 2) f.fail(fmt::format("{}curve[{}]", p, k), "must be [applied lag, RMS angle]");
+            s.curve.emplace_back(f.number(pt[0], fmt::format("{}curve[{}][0]", p, k)),
+                                 f.number(pt[1], fmt::format("{}curve[{}][1]", p, k)));
+          }
+          out.push_back(std::move(s));
+        }
+        return out;
+      });
+      if (!read) return tl::unexpected(read.error());
+      for (auto& s : *read) in.sync.push_back(std::move(s));
     }
     // Each node's timing, from the summary the finish wrote.
     if (auto text = core::read_text_file(dir / "summary.json"))

@@ -59,6 +59,7 @@ SimBenchOptions sim_options(const ManifestBench& b) {
   o.inclinometer = b.inclinometer;
   o.turntable = b.turntable;
   o.hysteresis = b.hysteresis;
+  for (const auto& [serial, ms] : b.lag_ms) o.lag_s[serial] = ms * 1e-3;
   if (!b.mix.empty())
     if (auto mix = parse_simulated_mix(b.mix, b.nodes)) o.mix = *mix;
   return o;
@@ -152,6 +153,7 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     o.nodes = request.nodes;
     o.rate_hz = request.rate_hz;
     o.hysteresis = request.hysteresis;
+    for (const auto& [serial, ms] : request.lag_ms) o.lag_s[serial] = ms * 1e-3;
     auto mix = parse_simulated_mix(request.sim_as, request.nodes);
     if (!mix) return tl::unexpected(mix.error());
     if (!request.sim_as.empty()) o.mix = *mix;
@@ -164,6 +166,7 @@ Expected<PreparedRun> start_run(const RunRequest& request) {
     manifest.bench.inclinometer = o.inclinometer;
     manifest.bench.turntable = o.turntable;
     manifest.bench.hysteresis = o.hysteresis;
+    manifest.bench.lag_ms = request.lag_ms;
     if (!o.mix.empty()) manifest.bench.mix = to_string(o.mix);
     manifest.instruments = {{"inclinometer", {{"profile", o.inclinometer}, {"port", "simulated"}}},
                             {"turntable", {{"profile", o.turntable}, {"port", "simulated"}}},

@@ -4,6 +4,7 @@
 // checked, the bench opened, the session created (its manifest written) or
 // reopened under its lock — everything checked before anything moves.
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -27,11 +28,12 @@ struct RunRequest {
                                     // own nodes, N = a rehearsal with N simulated ones (engine/rehearsal.hpp)
   std::string sim_as;               // what the simulated nodes are (simulated_nodes.hpp; "" all USB)
   int rate_hz = 200;
-  bool hysteresis = false;       // simulated bench only: the nodes' bias hysteresis
-  std::string out;               // empty: sessions/<procedure>-<UTC time>
-  std::shared_ptr<Operator> op;  // places the bracket on a real bench
-  bool attended_sim = false;     // the simulated bench asks `op` too (the station page: Done moves the bracket)
-  std::string operator_name;     // who runs it (`--operator`, else the login name)
+  bool hysteresis = false;               // simulated bench only: the nodes' bias hysteresis
+  std::map<std::string, double> lag_ms;  // simulated bench only: nodes whose samples come late (a sync lag)
+  std::string out;                       // empty: sessions/<procedure>-<UTC time>
+  std::shared_ptr<Operator> op;          // places the bracket on a real bench
+  bool attended_sim = false;             // the simulated bench asks `op` too (the station page: Done moves the bracket)
+  std::string operator_name;             // who runs it (`--operator`, else the login name)
 };
 
 struct PreparedRun {

@@ -6,6 +6,9 @@
 #include <algorithm>
 #include <cmath>
 
+#include "calib/calibration_file.hpp"
+#include "calib/recording.hpp"
+
 namespace calbench::calib {
 
 namespace {
@@ -128,6 +131,71 @@ Expected<LagCost> lag_cost(std::span<const double> a, std::span<const double> b,
       if (out.curve[i].rms_angle_deg >= 1) left = best->applied_lag_s - out.curve[i + 1].applied_lag_s;
     if (right && left) out.under_1deg_s = std::min(*right, *left);
   }
+  return out;
+}
+
+namespace {
+
+// A node's gyroscope on a common time grid: °/s through its calibration, or counts.
+std::vector<double> on_grid(const Recording& rec, const CalibrationFile* cal, int axis, double t0, double rate,
+                            std::size_t n) {
+  std::vector<double> out(n);
+  std::size_t j = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t = t0 + static_cast<double>(k) / rate;
+    while (j + 2 < rec.rows.size() && rec.rows[j + 1].t <= t) ++j;
+    const auto& r0 = rec.rows[j];
+    const auto& r1 = rec.rows[j + 1];
+    const double f = r1.t > r0.t ? std::clamp((t - r0.t) / (r1.t - r0.t), 0.0, 1.0) : 0;
+    auto value = [&](const RecordingRow& r) {
+      return cal && cal->gyro ? apply_section(*cal->gyro, r.gyr, r.temp_c)[axis] : r.gyr[axis];
+    };
+    out[k] = value(r0) + f * (value(r1) - value(r0));
+  }
+  return out;
+}
+
+}  // namespace
+
+Expected<SyncPair> sync_pair(const Recording& A, const Recording& B, const CalibrationFile* ca,
+                             const CalibrationFile* cb, const SyncOptions& o) {
+  for (const auto* r : {&A, &B})
+    if (!r->has_gyro || r->rows.size() < 2)
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("{} has no gyroscope columns (gx, gy, gz): the lag is read from the rates", r->source));
+  if ((ca != nullptr) != (cb != nullptr))
+    return fail(ErrorKind::invalid_input, "give both calibrations or neither: the angles compared must be in one unit");
+  SyncPair out;
+  const double t0 = std::max(A.rows.front().t, B.rows.front().t);
+  const double t1 = std::min(A.rows.back().t, B.rows.back().t);
+  const double rate_a = static_cast<double>(A.rows.size() - 1) / (A.rows.back().t - A.rows.front().t);
+  const double rate_b = static_cast<double>(B.rows.size() - 1) / (B.rows.back().t - B.rows.front().t);
+  out.rate_hz = std::min(rate_a, rate_b);
+  if (!(t1 > t0) || !std::isfinite(out.rate_hz))
+    return fail(
+        ErrorKind::invalid_input,
+        fmt::format("{} and {} do not overlap in time (their t): record them on one clock", A.source, B.source));
+  out.seconds = t1 - t0;
+  const auto n = static_cast<std::size_t>(std::floor((t1 - t0) * out.rate_hz)) + 1;
+  out.axis = o.axis.value_or(0);
+  if (!o.axis) {  // the busiest axis of A
+    double best = -1;
+    for (int i = 0; i < 3; ++i) {
+      double mean = 0, ss = 0;
+      for (const auto& r : A.rows) mean += r.gyr[i] / static_cast<double>(A.rows.size());
+      for (const auto& r : A.rows) ss += (r.gyr[i] - mean) * (r.gyr[i] - mean);
+      if (ss > best) best = ss, out.axis = i;
+    }
+  }
+  out.degrees = ca && cb;
+  const auto ya = on_grid(A, ca, out.axis, t0, out.rate_hz, n);
+  const auto yb = on_grid(B, cb, out.axis, t0, out.rate_hz, n);
+  auto lag = estimate_lag(ya, yb, out.rate_hz, o.max_lag_s);
+  if (!lag) return tl::unexpected(lag.error());
+  auto cost = lag_cost(ya, yb, out.rate_hz, o.span_s, o.step_s);
+  if (!cost) return tl::unexpected(cost.error());
+  out.lag = *lag;
+  out.cost = std::move(*cost);
   return out;
 }
 

@@ -49,4 +49,24 @@ struct LagCost {
 Expected<LagCost> lag_cost(std::span<const double> a, std::span<const double> b, double rate_hz, double span_s = 2,
                            double step_s = 0.001);
 
+// Two recordings of one motion on one clock (their t): both gyroscopes put on one time grid (their t,
+// at the slower one's rate, over their overlap; linear between samples), in °/s through their
+// calibrations when both are given (else counts), about `axis` (0–2; none: a's busiest), then the
+// lag and the cost above.
+struct SyncPair {
+  int axis = 0;
+  double rate_hz = 0, seconds = 0;
+  bool degrees = false;  // through calibrations; else the angle is counts·s
+  LagEstimate lag;
+  LagCost cost;
+};
+struct Recording;
+struct CalibrationFile;
+struct SyncOptions {
+  std::optional<int> axis;
+  double max_lag_s = 2, span_s = 2, step_s = 0.001;
+};
+Expected<SyncPair> sync_pair(const Recording& a, const Recording& b, const CalibrationFile* calibration_a,
+                             const CalibrationFile* calibration_b, const SyncOptions& options = {});
+
 }  // namespace calbench::calib

@@ -35,4 +35,8 @@ void thermal_part(const NodeReport& node, NodeSection& section);
 // each axis's Allan deviation; a node with a noise step and no calibration gets a section of its own.
 void noise_part(const ReportInput& input, Report& report);
 
+// The swing steps (report_noise.cpp): each node's lag behind the first node's and the paper's
+// Figure 3 — the RMS angle between the two against an applied lag — in the fleet.
+void sync_part(const ReportInput& input, Report& report);
+
 }  // namespace calbench::reports

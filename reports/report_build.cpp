@@ -450,6 +450,7 @@ Report build_report(const ReportInput& in, const Fleet& fleet) {
     r.fleet_plots.clear();
   }
   noise_part(in, r);
+  sync_part(in, r);
   return r;
 }
 

@@ -51,6 +51,14 @@ struct NoiseReport {
   std::string error;  // the finish could not analyse the capture (too short, not still)
 };
 
+// A swing step's sync of one node against the first (SESSION/sync/STEP.json, docs/noise.md).
+struct SyncReport {
+  std::string step, reference, serial, axis, angle_unit;
+  double rate_hz = 0, lag_s = 0, correlation = 0, minimum_at_s = 0;
+  std::optional<double> under_1deg_s, timing_error_s;
+  std::vector<std::pair<double, double>> curve;  // applied lag (s), RMS angle
+};
+
 // What a session ran, from its manifest.
 struct SessionFacts {
   std::string procedure, bench_kind, bench_name, created, software_version;
@@ -62,6 +70,7 @@ struct ReportInput {
   std::optional<SessionFacts> session;  // empty for a fit folder
   std::vector<NodeReport> nodes;        // ordered by serial
   std::vector<NoiseReport> noise;       // a session's noise steps, per node (journal order)
+  std::vector<SyncReport> sync;         // a session's swing steps, per node but the first
 };
 
 // A node's report from its comparison and the calibration files of its serial

@@ -182,4 +182,56 @@ void noise_part(const ReportInput& in, Report& r) {
             [](const NodeSection& x, const NodeSection& y) { return x.serial < y.serial; });
 }
 
+void sync_part(const ReportInput& in, Report& r) {
+  if (in.sync.empty()) return;
+  Table t{"sync",
+          "Sync: each node's lag behind the first node's on a swing (gyroscope cross-correlation)",
+          {"step", "node", "behind", "axis", "lag (ms)", "correlation", "clock translation ± (ms)",
+           "curve minimum (ms)", "under 1° within ± (ms)"},
+          {},
+          "The lag is what the clock translation could not see (a filter's group delay, a sample read late): "
+          "positive, the node's samples are of the motion that long before their stamps. The angle curve is the "
+          "paper's Figure 3 for this motion."};
+  std::map<std::string, Plot> plots;  // per step
+  for (const auto& s : in.sync) {
+    t.rows.push_back({text(s.step), text(s.serial), text(s.reference), text(s.axis), number(s.lag_s * 1e3, 2),
+                      number(s.correlation, 4), s.timing_error_s ? number(*s.timing_error_s * 1e3, 3) : text("-"),
+                      number(s.minimum_at_s * 1e3, 1),
+                      s.under_1deg_s ? number(*s.under_1deg_s * 1e3, 1)
+                                     : text(s.angle_unit == "deg" ? "never under 1°" : "- (counts: no calibration)")});
+    auto& p = plots[s.step];
+    if (p.title.empty()) {
+      p.title = fmt::format("The paper's Figure 3 on {}: RMS angle against an applied lag", s.step);
+      p.x_label = "applied lag (ms)";
+      p.y_label = s.angle_unit == "deg" ? "RMS angle between the nodes (°)" : "RMS angle (counts·s)";
+      p.width = 640;
+      p.height = 320;
+    }
+    auto line =
+        PlotSeries::line_only(fmt::format("{} against {}", s.serial, s.reference), palette_style(p.series.size() / 2));
+    for (const auto& [lag, angle] : s.curve) line.points.emplace_back(lag * 1e3, angle);
+    auto mark = PlotSeries::markers_only(fmt::format("{} lag {:+.2f} ms", s.serial, s.lag_s * 1e3),
+                                         palette_style(p.series.size() / 2));
+    double at = 0, best = INFINITY;  // the curve at the measured lag
+    for (const auto& [lag, angle] : s.curve)
+      if (std::abs(lag - s.lag_s) < best) best = std::abs(lag - s.lag_s), at = angle;
+    mark.points.emplace_back(s.lag_s * 1e3, at);
+    p.series.push_back(std::move(line));
+    p.series.push_back(std::move(mark));
+    if (s.under_1deg_s)
+      p.note += fmt::format("{}{}: under 1° within ±{:.1f} ms of its lag. ", p.note.empty() ? "" : " ", s.serial,
+                            *s.under_1deg_s * 1e3);
+  }
+  r.fleet_tables.push_back(std::move(t));
+  for (auto& [step, p] : plots) {
+    if (p.y_label.find("°") != std::string::npos) {  // the 1° line
+      auto one = PlotSeries::line_only("1°", SeriesStyle{"#7f7f7f", Marker::circle, true});
+      const double lo = p.series.front().points.front().first, hi = p.series.front().points.back().first;
+      one.points = {{lo, 1.0}, {hi, 1.0}};
+      p.series.push_back(std::move(one));
+    }
+    r.fleet_plots.push_back(std::move(p));
+  }
+}
+
 }  // namespace calbench::reports

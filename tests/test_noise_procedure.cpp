@@ -271,3 +271,72 @@ TEST(NoiseProcedure, CtrlCKeepsALongEnoughCaptureAndRedoesAShortOneKeepingItAsid
   EXPECT_TRUE(std::filesystem::exists(tmp.path() / "short" / "noise" / "still.interrupted-1" / "SIM0001.csv"));
   EXPECT_NEAR(run.session->steps().back().still->seconds_of.at("SIM0001"), 600, 1);
 }
+
+// The paper's Figure 3 on the simulated bench: one node's samples 20 ms late, found by the swing
+// step within 1 ms, the curve's minimum at it within one sample (5 ms at 200 Hz); a node without a
+// lag sits at zero within one sample: the clock translation leaves nothing a gyroscope can see.
+TEST(SyncProcedure, AnInjected20msLagIsFoundWithin1msAndAnUnlaggedNodeSitsAtZero) {
+  test::TempDir tmp;
+  const auto s = tmp.path() / "s";
+  auto r = test::run_calbench(fmt::format("run sync --sim 3 --sim-lag SIM0002=20 --out '{}'", s.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("its samples lag SIM0001's by +20."), std::string::npos) << r.out;
+  const auto sync = read_json(s / "sync" / "swing_z.json");
+  EXPECT_EQ(sync["reference"], "SIM0001");
+  EXPECT_EQ(sync["motion"]["amplitude_dps"], 100);
+  ASSERT_EQ(sync["nodes"].size(), 2u);
+  const auto& late = sync["nodes"][0];
+  const auto& on_time = sync["nodes"][1];
+  EXPECT_EQ(late["serial"], "SIM0002");
+  EXPECT_EQ(late["axis"], "z");
+  EXPECT_EQ(late["angle_unit"], "deg");
+  const double sample = 1 / late["rate_hz"].get<double>();
+  EXPECT_NEAR(late["lag_s"].get<double>(), 0.020, 0.001);
+  EXPECT_NEAR(late["minimum_at_s"].get<double>(), 0.020, sample);
+  EXPECT_GT(late["correlation"].get<double>(), 0.999);
+  EXPECT_NEAR(on_time["lag_s"].get<double>(), 0, 0.001);
+  EXPECT_NEAR(on_time["minimum_at_s"].get<double>(), 0, sample);
+  // Figure 3: from −2 s to +2 s every millisecond, under 1° for a few ms around the lag at ~125 °/s.
+  EXPECT_EQ(late["curve"].size(), 4001u);
+  ASSERT_TRUE(late["under_1deg_s"].is_number());
+  EXPECT_GT(late["under_1deg_s"].get<double>(), 0.002);
+  EXPECT_LT(late["under_1deg_s"].get<double>(), 0.05);
+  EXPECT_NEAR(read_json(s / "truth.json")["lag_s"]["SIM0002"].get<double>(), 0.020, 1e-12);
+  EXPECT_NEAR(read_json(s / "summary.json")["nodes"][1]["sync"]["lag_s"].get<double>(), 0.020, 0.001);
+  r = test::run_calbench(fmt::format("report '{}' --markdown", s.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("**Sync: each node's lag behind the first node's on a swing (gyroscope cross-correlation)**"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("| swing\\_z | SIM0002 | SIM0001 | z | 20.0"), std::string::npos) << r.out;
+  // What --sim-lag refuses, by name.
+  r = test::run_calbench(fmt::format("run sync --sim 2 --sim-lag SIM0009=20 --out '{}'", (tmp.path() / "x").string()));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("--sim-lag names SIM0009, which is none of the simulated bench's USB nodes"), std::string::npos)
+      << r.err;
+  r = test::run_calbench("run sync --sim 2 --sim-lag SIM0002 --plan");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--sim-lag SIM0002: give SERIAL=MS"), std::string::npos) << r.err;
+}
+
+TEST(SyncProcedure, SwingStepsParseAndTheirMistakesAreNamed) {
+  const std::string head = "procedure: s\nsteps:\n  - swing: ";
+  auto p =
+      bench::parse_procedure(head + "{name: sw, axis: x, amplitude_dps: 50, period_s: 1, seconds: 10}\n", "s.yaml");
+  ASSERT_TRUE(p) << p.error().message;
+  const auto& sw = std::get<bench::SwingStep>(p->steps[0].kind);
+  EXPECT_EQ(sw.axis, Eigen::Vector3d::UnitX());
+  EXPECT_DOUBLE_EQ(sw.rate_at(0), 0);  // from rest
+  EXPECT_NEAR(sw.rate_at(0.25), 50 * (1 + 0.25 * std::sin(2 * M_PI * 0.25 / M_E)), 1e-9);
+  const std::pair<const char*, const char*> bad[] = {
+      {"{seconds: 3, period_s: 2}", "is under two periods"},
+      {"{amplitude_dps: 1700}", "amplitude_dps"},
+      {"{period_s: 0.1}", "period_s"},
+      {"{axis: w}", "axis"},
+  };
+  for (const auto& [step, says] : bad) {
+    auto r = bench::parse_procedure(head + step + "\n", "s.yaml");
+    ASSERT_FALSE(r) << step;
+    EXPECT_NE(r.error().message.find(says), std::string::npos) << step << ": " << r.error().message;
+  }
+}

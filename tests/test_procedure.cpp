@@ -128,8 +128,9 @@ TEST(Procedures, RampsAndTheirMistakes) {
 }
 
 TEST(Procedures, BadFilesNameFileLineAndField) {
-  EXPECT_EQ(error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - wiggle: {}\n"),
-            "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify, soak, ramp, noise)");
+  EXPECT_EQ(
+      error(kHead + "  - pose: {name: a, gravity: [1, 0, 0]}\n  - wiggle: {}\n"),
+      "proc.yaml:4: unknown step 'wiggle' (pose, spin, rotate, capture, prompt, verify, soak, ramp, noise, swing)");
   EXPECT_EQ(error(kHead + "  - prompt: \"go\"\n  - capture: {seconds: 2}\n"),
             "proc.yaml:4: step 2 (capture) must follow a pose or a spin");
   // A pose or spin records through the capture bound to it: refused before anything moves.

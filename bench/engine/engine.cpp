@@ -689,6 +689,33 @@ Expected<StepDone> run_noise(const StepRun& run, const NoiseStep& ns) {
   return record;
 }
 
+// A swing: the bracket mounted with the step's axis up, the table's rate swung (set every table
+// poll while every node streams), then stopped. Its captures are the step's segment on disk, with
+// no reference: the finish measures the lags between the nodes on them.
+Expected<StepDone> run_swing(const StepRun& run, const SwingStep& sw) {
+  Bench& b = run.bench;
+  Placement where{run.step.name, sw.axis, sw.axis, false, false, run.instruction, ""};
+  if (auto r = b.place(where); !r) return tl::unexpected(run.error(r.error()));
+  const auto clock = b.clock();
+  const double t0 = clock->now_s();
+  std::optional<Error> failed;
+  auto follow = [&] {
+    if (failed) return;
+    if (auto r = b.turntable().set_rate(sw.rate_at(clock->now_s() - t0)); !r) failed = r.error();
+  };
+  follow();
+  const CaptureSpec spec{sw.seconds, std::nullopt, sw.seconds};
+  auto cap = capture_all(b, run.session, run.step.name, {spec, Informs::gyroscope, follow}, run.events, run.abort_now);
+  if (!cap) return tl::unexpected(run.error(cap.error()));
+  if (failed) return tl::unexpected(run.error(*failed));
+  StepDone record = run.record();
+  take_capture(record, *cap);
+  record.swing = SwingRecord{sw.axis, sw.amplitude_dps, sw.period_s, sw.seconds};
+  run.record_truth(record);
+  if (auto r = stop_table(b, run.step); !r) return tl::unexpected(run.error(r.error()));
+  return record;
+}
+
 // A capture is bound to its pose or spin when the procedure is parsed and
 // runs as part of it: nothing of its own.
 Expected<StepDone> run_capture(const StepRun& run, const CaptureStep&) {
@@ -715,6 +742,8 @@ Expected<StepDone> run_step(const StepRun& run) {
           return run_ramp(run, kind);
         else if constexpr (std::is_same_v<K, NoiseStep>)
           return run_noise(run, kind);
+        else if constexpr (std::is_same_v<K, SwingStep>)
+          return run_swing(run, kind);
         else
           return run_capture(run, kind);
       },

@@ -11,6 +11,7 @@
 #include "bench/fit_outputs.hpp"
 #include "bench/session/manifest.hpp"
 #include "bench/session_noise.hpp"
+#include "bench/session_sync.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_fit.hpp"
@@ -132,6 +133,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
   SessionTruth truth;
   const std::string created = manifest->created;
   const auto stills = session_still_captures(s);
+  std::map<std::string, calib::CalibrationFile> calibrations;  // the nodes' files, for the swing steps' units
   for (const auto& node : manifest->nodes) {
     auto assembled = node_recording(s, node);
     if (!assembled) return tl::unexpected(assembled.error());
@@ -186,9 +188,25 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
       calibration->schema_version = std::max(calibration->schema_version, calib::kNoiseCalibrationSchema);
       if (auto w = s.write_file(*calibration_path, calib::to_text(*calibration)); !w) return tl::unexpected(w.error());
     }
+    if (calibration) calibrations[node.serial] = *calibration;
     summary.nodes.push_back(outcome);
-    if (events) events(outcome);
   }
+  // The swing steps: each node's lag behind the first's (sync/STEP.json), in its outcome.
+  auto syncs = session_sync(s, calibrations);
+  if (!syncs) return tl::unexpected(syncs.error());
+  for (const auto& sync : *syncs) {
+    if (auto w = s.write_file(std::filesystem::path("sync") / (sync.step + ".json"), to_json(sync).dump(2) + "\n"); !w)
+      return tl::unexpected(w.error());
+    for (const auto& n : sync.nodes)
+      for (auto& o : summary.nodes)
+        if (o.serial == n.serial) {
+          o.lag_s = n.pair.lag.lag_s;
+          o.lag_behind = sync.reference;
+        }
+  }
+  for (const auto& [serial, ms] : manifest->bench.lag_ms) truth.lag_s[serial] = ms * 1e-3;
+  if (events)
+    for (const auto& o : summary.nodes) events(o);
   double bench_s = 0;
   bool timed = !records.empty();
   for (const auto& [step, r] : records) {

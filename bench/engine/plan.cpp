@@ -64,7 +64,7 @@ bool table_keeps_turning(const Procedure& p, std::size_t i) {
 bool places_bracket(const Step& x) {
   return std::holds_alternative<PoseStep>(x.kind) || std::holds_alternative<SpinStep>(x.kind) ||
          std::holds_alternative<RotateStep>(x.kind) || std::holds_alternative<RampStep>(x.kind) ||
-         std::holds_alternative<NoiseStep>(x.kind);
+         std::holds_alternative<NoiseStep>(x.kind) || std::holds_alternative<SwingStep>(x.kind);
 }
 
 std::optional<std::string> PlanAssumptions::validate() const {
@@ -122,6 +122,9 @@ Plan plan_procedure(const Procedure& p, const PlanAssumptions& a) {
                   2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + rp->seconds() + rp->capture_s;
       s.placement = !rp->pose.motorised || after_prompt;
       chamber_c = rp->to_c;
+    } else if (const auto* sw = std::get_if<SwingStep>(&st.kind)) {
+      s.seconds = sw->seconds + 1;  // and the table's stop
+      on_table(sw->axis);
     } else if (const auto* ns = std::get_if<NoiseStep>(&st.kind)) {
       s.seconds = 2 * (still_samples(st.settle) - 1) * kInclinometerWindowS + ns->seconds;
       s.placement = !ns->pose.motorised || after_prompt;

@@ -43,13 +43,21 @@ json to_json(const NodeOutcome& n) {
   if (n.held_out_worst_rate_pct) j["held_out"]["worst_rate_pct"] = *n.held_out_worst_rate_pct;
   if (n.timing_error_s) j["timing"] = {{"source", n.time_source}, {"error_s", *n.timing_error_s}};
   if (!n.noise.empty()) j["noise"] = n.noise;
+  if (n.lag_s) j["sync"] = {{"lag_s", *n.lag_s}, {"behind", n.lag_behind}};
   return j;
 }
 
 std::string closing_line(const NodeOutcome& n) {
   const std::string noise = n.noise.empty() ? "" : fmt::format("noise in {}", fmt::join(n.noise, ", "));
   // No calibration fitted (a noise procedure), or a summary of schema 1, which says no more.
-  if (!n.action) return noise.empty() ? n.verdict : n.why + "; " + noise;
+  const std::string lag =
+      n.lag_s ? fmt::format("its samples lag {}'s by {:+.2f} ms", n.lag_behind, *n.lag_s * 1e3) : std::string();
+  if (!n.action) {
+    std::string line = noise.empty() && lag.empty() ? n.verdict : n.why;
+    for (const auto* part : {&noise, &lag})
+      if (!part->empty()) line += "; " + *part;
+    return line;
+  }
   std::string line = calib::to_do_line({*n.action, n.why}, n.calibration, calib::methods_summary(n.accel, n.gyro));
   std::vector<std::string> held;
   if (n.held_out_tilt_rmse_deg) held.push_back(fmt::format("tilt {:.4f}° RMS", *n.held_out_tilt_rmse_deg));
@@ -63,6 +71,7 @@ std::string closing_line(const NodeOutcome& n) {
                                                            : n.time_source,
                         *n.timing_error_s * 1e3);
   if (!noise.empty()) line += "; " + noise;
+  if (!lag.empty()) line += "; " + lag;
   return line;
 }
 
@@ -125,6 +134,7 @@ json to_json(const SessionTruth& t) {
   json j = {{"schema", t.schema}, {"nodes", nodes}};
   for (const auto& [serial, steps] : t.noise)
     for (const auto& [step, truth] : steps) j["noise"][serial][step] = to_json(truth);
+  if (!t.lag_s.empty()) j["lag_s"] = t.lag_s;
   return j;
 }
 
@@ -165,6 +175,11 @@ Expected<RunSummary> run_summary_from_json(const json& j, const std::string& sou
           for (std::size_t k = 0; k < a.size(); ++k)
             n.noise.push_back(f.string(a[k], fmt::format("{}.noise[{}]", p, k)));
         }
+        if (f.has(e, "sync")) {
+          const auto& y = f.object(e["sync"], p + ".sync");
+          n.lag_s = f.number(f.at(y, "lag_s", p + ".sync."), p + ".sync.lag_s");
+          n.lag_behind = f.string(f.at(y, "behind", p + ".sync."), p + ".sync.behind");
+        }
       }
       s.nodes.push_back(std::move(n));
     }
@@ -193,6 +208,9 @@ Expected<SessionTruth> session_truth_from_json(const json& j, const std::string&
       for (const auto& [serial, steps] : f.object(j["noise"], "noise").items())
         for (const auto& [step, truth] : f.object(steps, "noise." + serial).items())
           t.noise[serial][step] = node_noise_truth_from(f, truth, "noise." + serial + "." + step);
+    if (!old && f.has(j, "lag_s"))
+      for (const auto& [serial, v] : f.object(j["lag_s"], "lag_s").items())
+        t.lag_s[serial] = f.number(v, "lag_s." + serial);
     return t;
   });
 }

@@ -45,6 +45,10 @@ struct NodeOutcome {
   std::optional<double> timing_error_s{};
   // The node's noise analyses (noise steps), relative to the session: noise/STEP/SERIAL.noise.json.
   std::vector<std::string> noise{};
+  // A swing step's lag of this node's samples behind the first node's (sync/STEP.json), by gyroscope
+  // cross-correlation after the clock translation: what that translation could not see.
+  std::optional<double> lag_s{};
+  std::string lag_behind{};  // the first node's serial
 };
 
 // "SIM0006: flash SIM0006.calib.json (accel newton, gyro full)", or what to do instead.
@@ -71,6 +75,7 @@ struct SessionTruth {
   int schema = kSessionTruthSchema;
   std::map<std::string, std::map<std::string, StepTruth>> nodes;       // serial -> step -> truth
   std::map<std::string, std::map<std::string, NodeNoiseTruth>> noise;  // serial -> noise step -> its noise
+  std::map<std::string, double> lag_s;  // serial -> the lag put into its samples (`run --sim-lag`)
 };
 
 nlohmann::json to_json(const NodeOutcome& n);

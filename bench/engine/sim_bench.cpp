@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -70,8 +71,16 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   const auto world = [self](double, Eigen::Vector3d& g, Eigen::Vector3d& w) {
     std::lock_guard lock(self->m_);
     g = self->gravity_;
-    w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * self->turntable_sim->true_rate_dps())
-                                           : Eigen::Vector3d::Zero();
+    const double rate = self->rate_felt(self->virtual_clock->now_s());
+    w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * rate) : Eigen::Vector3d::Zero();
+  };
+  // A node that samples late feels the table as it turned lag_s before (the world's gravity changes
+  // only between steps, while the nodes are not streaming).
+  const auto lagged_world = [self](double, double lag_s, Eigen::Vector3d& g, Eigen::Vector3d& w) {
+    std::lock_guard lock(self->m_);
+    g = self->gravity_;
+    const double rate = self->rate_before(self->virtual_clock->now_s(), lag_s);
+    w = self->spin_axis_.squaredNorm() > 0 ? Eigen::Vector3d(self->spin_axis_ * rate) : Eigen::Vector3d::Zero();
   };
   const auto temperature = [self](double) { return self->chamber_sim->node_c(); };
   // Rebuild the USB nodes with the world function.
@@ -79,10 +88,18 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
   for (auto& n : b->nodes) {
     auto opt = n->options();
     opt.world = world;
+    opt.lagged_world = lagged_world;
     opt.temperature = temperature;
+    if (const auto lag = o.lag_s.find(opt.truth.serial); lag != o.lag_s.end()) opt.sample_lag_s = lag->second;
     rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, now));
   }
   b->nodes = std::move(rebuilt);
+  for (const auto& [serial, lag] : o.lag_s)
+    if (std::none_of(b->nodes.begin(), b->nodes.end(),
+                     [&](const auto& n) { return n->options().truth.serial == serial; }))
+      return fail(ErrorKind::invalid_input,
+                  fmt::format("--sim-lag names {}, which is none of the simulated bench's USB nodes (SIM0001–SIM{:04})",
+                              serial, b->nodes.size()));
   for (auto& n : b->nodes) {
     b->links_.push_back(n->link());
     b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*b->links_.back()));
@@ -169,6 +186,25 @@ std::map<std::string, NodeNoiseTruth> SimBench::noise_truth(int rate_hz) const {
   for (const auto& n : serial_nodes)  // a serial node streams at its own rate
     out[n->options().truth.serial] = node_noise_truth(n->options().truth, n->options().rate_hz);
   return out;
+}
+
+double SimBench::rate_felt(double now_s) {
+  const double rate = turntable_sim->true_rate_dps();
+  if (rate_history_.empty() || now_s > rate_history_.back().first) rate_history_.emplace_back(now_s, rate);
+  while (rate_history_.size() > 2 && rate_history_.front().first < now_s - 3) rate_history_.pop_front();
+  return rate;
+}
+
+double SimBench::rate_before(double now_s, double lag_s) {
+  const double current = rate_felt(now_s), t = now_s - lag_s;
+  if (lag_s <= 0 || rate_history_.size() < 2 || t >= rate_history_.back().first) return current;
+  if (t <= rate_history_.front().first) return rate_history_.front().second;
+  // Linear between the two readings around t.
+  const auto after = std::lower_bound(rate_history_.begin(), rate_history_.end(), t,
+                                      [](const auto& p, double x) { return p.first < x; });
+  const auto before = std::prev(after);
+  const double f = (t - before->first) / (after->first - before->first);
+  return before->second + f * (after->second - before->second);
 }
 
 void SimBench::resume_at(double clock_s, bool table_turning) {

@@ -4,6 +4,8 @@
 // drivers; simulated nodes in a bracket whose gravity and rate follow what the
 // (simulated) operator and turntable do. Everything is seeded.
 #include <Eigen/Core>
+#include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -32,6 +34,9 @@ struct SimBenchOptions {
   std::string chamber = "watlow-ez-zone-pm";
   double ambient_c = 25;    // the room, where the chamber starts (the nodes' errors are drawn for 25 °C)
   bool hysteresis = false;  // the nodes' bias differs between warming and cooling (node_truth.hpp)
+  // Nodes whose samples come late, by serial: each sample is of the motion this long before its
+  // stamp (a filter's group delay, a FIFO read late), the sync error the `swing` step measures.
+  std::map<std::string, double> lag_s;
   // Attended: each placement and prompt is asked of this operator first, as a
   // real bench asks (the station page's Done puts the simulated bracket where
   // asked). Asking takes no simulated time and draws nothing from the world's
@@ -87,7 +92,12 @@ class SimBench : public Bench, public SimulationHooks {
   mutable std::mutex m_;
   std::mt19937_64 rng_;
   Eigen::Vector3d gravity_ = Eigen::Vector3d::UnitZ(), spin_axis_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();  // attended: mounting is asked once per axis
+  Eigen::Vector3d mounted_axis_ = Eigen::Vector3d::Zero();
+  // The table's true rate as the nodes felt it, the last seconds of it (for nodes that sample late).
+  std::deque<std::pair<double, double>> rate_history_;
+  double rate_felt(double now_s);  // m_ held: records it
+  double rate_before(double now_s,
+                     double lag_s);  // m_ held: as felt lag_s before now  // attended: mounting is asked once per axis
 };
 
 }  // namespace calbench::bench

@@ -13,8 +13,14 @@
 
 namespace calbench::bench {
 
+double SwingStep::rate_at(double t) const {
+  constexpr double two_pi = 2 * std::numbers::pi;
+  return amplitude_dps * (std::sin(two_pi * t / period_s) + 0.25 * std::sin(two_pi * t / (std::numbers::e * period_s)));
+}
+
 const char* Step::kind_name() const {
-  static const char* names[] = {"pose", "spin", "rotate", "capture", "prompt", "verify", "soak", "ramp", "noise"};
+  static const char* names[] = {"pose",   "spin", "rotate", "capture", "prompt",
+                                "verify", "soak", "ramp",   "noise",   "swing"};
   return names[kind.index()];
 }
 
@@ -138,7 +144,7 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
                 const CaptureSpec& capture) {
   if (!item.IsMap() || item.size() != 1)
     c.fail(item,
-           "each step is one of: pose, spin, rotate, capture, prompt, verify, soak, ramp, noise (e.g. '- pose: "
+           "each step is one of: pose, spin, rotate, capture, prompt, verify, soak, ramp, noise, swing (e.g. '- pose: "
            "{...}')");
   const auto kind = item.begin()->first.as<std::string>();
   const YAML::Node n = item.begin()->second;
@@ -255,8 +261,21 @@ Step parse_step(const Ctx& c, const YAML::Node& item, std::size_t index, const S
       ns.min_seconds = c.positive_up_to(n["min_seconds"], what + ".min_seconds", ns.seconds, "s (its seconds)");
     if (n["live_every_s"]) ns.live_every_s = c.in_range(n["live_every_s"], what + ".live_every_s", 1, 3600, "s");
     s.kind = ns;
+  } else if (kind == "swing") {
+    c.only(n, allowed({"axis", "amplitude_dps", "period_s", "seconds"}), what);
+    SwingStep sw;
+    if (n["axis"]) sw.axis = Eigen::Vector3d::Unit(c.axis(n["axis"], what + ".axis"));
+    // Its peak is 1.25 A: within what a table step may turn.
+    if (n["amplitude_dps"])
+      sw.amplitude_dps = c.positive_up_to(n["amplitude_dps"], what + ".amplitude_dps", kLimits.rate_dps / 1.25, "°/s");
+    if (n["period_s"]) sw.period_s = c.in_range(n["period_s"], what + ".period_s", 0.2, 60, "s");
+    if (n["seconds"]) sw.seconds = c.positive_up_to(n["seconds"], what + ".seconds", kLimits.capture_s, "s");
+    if (sw.seconds < 2 * sw.period_s)
+      c.fail(n, fmt::format("{}: {} s is under two periods ({} s): the lag needs the motion to repeat", what,
+                            sw.seconds, 2 * sw.period_s));
+    s.kind = sw;
   } else {
-    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak, ramp, noise)",
+    c.fail(item, fmt::format("unknown step {} (pose, spin, rotate, capture, prompt, verify, soak, ramp, noise, swing)",
                              core::quote(kind)));
   }
   if (n["name"]) {

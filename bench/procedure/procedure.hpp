@@ -137,8 +137,19 @@ struct NoiseStep {
   double live_every_s = 60;
 };
 
-using StepKind =
-    std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep, NoiseStep>;
+// The paper's Figure 3 on the bench (docs/noise.md): the bracket on the turntable with a node axis
+// up and the table's rate swung like a limb while every node streams,
+//   ω(t) = A·(sin(2πt/P) + ¼·sin(2πt/(e·P)))      (a slower tone, so the correlation has one peak)
+// from rest, set every table poll. No method fits it (no reference): the finish measures each node's
+// lag against the first node's by gyroscope cross-correlation and the angle error a lag costs.
+struct SwingStep {
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // the node axis up (the table turns about it)
+  double amplitude_dps = 100, period_s = 2, seconds = 30;
+  double rate_at(double t_s) const;
+};
+
+using StepKind = std::variant<PoseStep, SpinStep, RotateStep, CaptureStep, PromptStep, VerifyStep, SoakStep, RampStep,
+                              NoiseStep, SwingStep>;
 
 struct Step {
   std::string name;  // unique; segments of recordings are named after pose/spin/rotate steps

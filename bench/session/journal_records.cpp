@@ -113,6 +113,11 @@ json to_json(const StepDone& r) {
     j["still"] = still;
   }
   if (r.gravity) j["gravity"] = vec(*r.gravity);
+  if (r.swing)
+    j["swing"] = {{"axis", vec(r.swing->axis)},
+                  {"amplitude_dps", r.swing->amplitude_dps},
+                  {"period_s", r.swing->period_s},
+                  {"seconds", r.swing->seconds}};
   if (r.checks) {
     j["checks"] = to_json(*r.checks);
   }
@@ -216,6 +221,13 @@ Expected<StepDone> step_done_from_json(const json& j, const std::string& source)
       r.still = st;
     }
     if (f.has(j, "gravity")) r.gravity = vec_from(f, j["gravity"], "gravity");
+    if (f.has(j, "swing")) {
+      const auto& o = f.object(j["swing"], "swing");
+      r.swing = SwingRecord{vec_from(f, f.at(o, "axis", "swing."), "swing.axis"),
+                            f.number(f.at(o, "amplitude_dps", "swing."), "swing.amplitude_dps"),
+                            f.number(f.at(o, "period_s", "swing."), "swing.period_s"),
+                            f.number(f.at(o, "seconds", "swing."), "swing.seconds")};
+    }
     if (f.has(j, "chamber")) {
       const auto& c = f.object(j["chamber"], "chamber");
       r.chamber = ChamberRecord{f.number(f.at(c, "set_point_c", "chamber."), "chamber.set_point_c"),

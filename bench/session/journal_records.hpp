@@ -14,7 +14,7 @@
 //    "checks": {SERIAL: [verdicts]}, "clock_s",
 //    "still": {"folder", "seconds", "rate_hz", "stopped_early", "samples": {SERIAL: n}, "seconds_of": {SERIAL: s},
 //              "truth": {SERIAL: {"rate_hz", "accel"|"gyro": {"white", "instability", "random_walk"}}}},
-//    "gravity": [x, y, z] (a noise step)}
+//    "gravity": [x, y, z] (a noise step), "swing": {"axis", "amplitude_dps", "period_s", "seconds"}}
 //
 // Every field but "event" and "step" may be absent (a prompt step has none of
 // them). Sessions of calbench 0.1.0 wrote exactly these records.
@@ -87,6 +87,12 @@ struct StillCapture {
   std::map<std::string, NodeNoiseTruth> truth;  // simulated benches: each node's noise
 };
 
+// A swing step's motion (procedure.hpp's SwingStep), node axes.
+struct SwingRecord {
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();
+  double amplitude_dps = 0, period_s = 0, seconds = 0;
+};
+
 // A verify step's verdicts, per serial.
 using NodeChecks = std::map<std::string, std::vector<calib::Verdict>>;
 
@@ -104,6 +110,7 @@ struct StepDone {
   std::vector<std::string> parts;          // a ramp: its captures' segments (NAME.01, …), all at `reference`
   std::optional<StillCapture> still;       // a noise step (its pose in `gravity`, not a reference: no segment)
   std::optional<Eigen::Vector3d> gravity;  // a noise step's measured pose, node axes
+  std::optional<SwingRecord> swing;        // a swing step: its motion (its captures are no segment)
   std::optional<double> clock_s;
   std::optional<double> seconds;  // how long the step kept the bench (an operator's placement included)
   bool has_capture() const { return !samples.empty(); }

@@ -23,6 +23,7 @@ json to_json(const SessionManifest& m) {
     bench["inclinometer"] = m.bench.inclinometer;
     bench["turntable"] = m.bench.turntable;
     if (m.bench.hysteresis) bench["hysteresis"] = true;
+    if (!m.bench.lag_ms.empty()) bench["lag_ms"] = m.bench.lag_ms;
     if (!m.bench.mix.empty()) bench["mix"] = m.bench.mix;
   } else {
     bench["name"] = m.bench.name;
@@ -95,6 +96,9 @@ Expected<SessionManifest> manifest_from_json(const json& j, const std::string& s
       m.bench.inclinometer = f.string(f.at(b, "inclinometer", "bench."), "bench.inclinometer");
       m.bench.turntable = f.string(f.at(b, "turntable", "bench."), "bench.turntable");
       if (f.has(b, "hysteresis")) m.bench.hysteresis = f.boolean(b["hysteresis"], "bench.hysteresis");
+      if (f.has(b, "lag_ms"))
+        for (const auto& [serial, ms] : f.object(b["lag_ms"], "bench.lag_ms").items())
+          m.bench.lag_ms[serial] = f.number(ms, "bench.lag_ms." + serial);
       if (f.has(b, "mix")) m.bench.mix = f.string(b["mix"], "bench.mix");
     } else if (m.bench.kind == "file") {
       m.bench.name = f.string(f.at(b, "name", "bench."), "bench.name");

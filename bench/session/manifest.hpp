@@ -5,6 +5,7 @@
 // checks every field, so a damaged or edited manifest is an error naming the
 // field, never a crash halfway through a resume.
 #include <cstdint>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -27,9 +28,10 @@ struct ManifestBench {
   // simulated
   std::uint64_t seed = 1;
   int nodes = 0;
-  std::string inclinometer, turntable;  // profile names
-  bool hysteresis = false;              // the simulated nodes' bias hysteresis (node_truth.hpp)
-  std::string mix;                      // what the simulated nodes are (bench/simulated_nodes.hpp); "" all USB
+  std::string inclinometer, turntable;   // profile names
+  bool hysteresis = false;               // the simulated nodes' bias hysteresis (node_truth.hpp)
+  std::map<std::string, double> lag_ms;  // simulated nodes whose samples come late, by serial (`run --sim-lag`)
+  std::string mix;                       // what the simulated nodes are (bench/simulated_nodes.hpp); "" all USB
   // file (and `nodes`: simulated nodes of a rehearsal, 0 for the bench's own)
   std::string name, file, sha256;
 };

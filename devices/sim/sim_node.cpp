@@ -84,7 +84,12 @@ class SimNodeLink : public NodeLink {
       const double host_s = n_->opt_.clock.host_time(node_s);
       if (host_s + n_->opt_.delay_min_ms * 1e-3 > now) break;
       Eigen::Vector3d g, w;
-      n_->opt_.world(host_s, g, w);
+      if (n_->opt_.sample_lag_s == 0)
+        n_->opt_.world(host_s, g, w);
+      else if (n_->opt_.lagged_world)
+        n_->opt_.lagged_world(host_s, n_->opt_.sample_lag_s, g, w);
+      else
+        n_->opt_.world(host_s - n_->opt_.sample_lag_s, g, w);
       const double temp = n_->opt_.temperature ? n_->opt_.temperature(host_s) : truth.accel.thermal.reference_c;
       const double x = n_->hysteresis_.update(temp);
       Eigen::Vector3d drift_a, drift_g;

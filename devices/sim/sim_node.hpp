@@ -33,6 +33,11 @@ struct SimNodeOptions {
   // answers slower than it asks): the sync's offset then errs by half of it,
   // as a real node's does, since a round trip cannot tell the two ways apart.
   double reply_delay_ms = 0;
+  // Each sample is of the world this long before its stamp says (a filter's group delay, a sample
+  // read late from a FIFO): a lag the clock exchanges cannot see, which a gyroscope cross-correlation can.
+  double sample_lag_s = 0;
+  // What the node felt `lag_s` before a host time (for sample_lag_s; none: `world` at the earlier time).
+  std::function<void(double host_s, double lag_s, Eigen::Vector3d& gravity, Eigen::Vector3d& rate_dps)> lagged_world;
   std::uint64_t seed = 1;
   // What the node feels at a host time: gravity direction (node axes) and rate (deg/s).
   std::function<void(double host_s, Eigen::Vector3d& gravity, Eigen::Vector3d& rate_dps)> world;
