@@ -65,6 +65,12 @@ std::string analysis_text(const calib::NoiseAnalysis& a, double gravity) {
     const auto r = [](const std::optional<calib::ReadTerm>& t, const calib::TermInUnits& in_units) {
       return t ? fmt::format("{:.4g} at τ {:g} s", in_units.value, t->tau_s) : std::string("not reached");
     };
+    if (ax.datasheet_white) {
+      const auto d = calib::noise_figures(ax.sensor, ax.unit, *ax.datasheet_white, 0, 0, gravity);
+      out += fmt::format("  datasheet          N {:.4g} {} ({:.4g} {}/sqrt(Hz)): measured {:.2f}× it\n",
+                         d.white_ieee.value, d.white_ieee.unit, *ax.datasheet_white, ax.unit,
+                         ax.terms.N / *ax.datasheet_white);
+    }
     out += fmt::format("  read off the curve N {}, B {}, K {}\n", r(ax.terms.white, rf.white_ieee),
                        r(ax.terms.instability, rf.instability_ieee), r(ax.terms.random_walk, rf.random_walk_ieee));
   }
@@ -210,6 +216,9 @@ Runner add_noise_command(CLI::App& app) {
     const auto samples = calib::noise_samples(std::move(*rec));
     calib::NoiseUnits units;
     units.from = "counts (no calibration or datasheet given)";
+    struct {
+      std::optional<Eigen::Vector3d> accel, gyro;
+    } datasheet_density;
     if (!a->calibration.empty()) {
       auto cal = bench::read_any_calibration(a->calibration);
       if (!cal) {
@@ -234,6 +243,7 @@ Runner add_noise_command(CLI::App& app) {
         return 1;
       }
       units = calib::units_from_datasheet(refs->node, fmt::format("the datasheet in {}", a->refs));
+      datasheet_density = {refs->node.accel_noise_density, refs->node.gyro_noise_density};
     }
     std::optional<calib::CalibrationFile> into;
     if (!a->into.empty()) {
@@ -256,6 +266,12 @@ Runner add_noise_command(CLI::App& app) {
       spdlog::error("{}", analysis.error().message);
       return 1;
     }
+    // The datasheet's noise density beside the measured one (the references' node.datasheet).
+    if (!a->refs.empty())
+      for (auto& ax : analysis->axes) {
+        const auto& d = ax.sensor == calib::Sensor::accel ? datasheet_density.accel : datasheet_density.gyro;
+        if (d && ax.unit != "counts") ax.datasheet_white = (*d)[ax.axis];
+      }
     if (into) {
       auto rec = calib::noise_record(*analysis, a->recording.path);
       if (!rec) {

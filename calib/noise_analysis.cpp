@@ -286,6 +286,10 @@ nlohmann::json to_json(const NoiseAnalysis& a, double gravity) {
                                    std::pair{s + "_random_walk", f.random_walk_kalibr->value}})
         kalibr[key] = std::max(kalibr.value(key, 0.0), v);
     }
+    if (ax.datasheet_white) {
+      const auto d = noise_figures(ax.sensor, ax.unit, *ax.datasheet_white, 0, 0, gravity);
+      x["datasheet"] = {{"noise_density", *ax.datasheet_white}, {"white_noise", term_json(d.white_ieee)}};
+    }
     j["axes"].push_back(x);
   }
   if (!kalibr.empty()) j["kalibr"] = kalibr;
@@ -374,6 +378,10 @@ Expected<NoiseAnalysis> noise_analysis_from_json(const nlohmann::json& j, const 
             *t = ReadTerm{f.number(f.at(o, "value", r + "."), r + ".value"),
                           f.number(f.at(o, "tau_s", r + "."), r + ".tau_s")};
           }
+      }
+      if (f.has(e, "datasheet")) {
+        const auto& d = f.object(e["datasheet"], p + ".datasheet");
+        ax.datasheet_white = f.number(f.at(d, "noise_density", p + ".datasheet."), p + ".datasheet.noise_density");
       }
       a.axes.push_back(std::move(ax));
     }

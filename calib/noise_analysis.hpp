@@ -60,6 +60,7 @@ struct AxisNoise {
   std::string unit;  // "g", "deg/s" or "counts"
   std::vector<AllanPoint> curve;
   NoiseTerms terms;
+  std::optional<double> datasheet_white{};  // the datasheet's noise density, u/√Hz (= N in u·√s), when it gives one
 };
 
 struct NoiseAnalysis {

@@ -94,7 +94,7 @@ std::optional<Error> only_keys(const Ctx& c, const YAML::Node& map, const std::s
 
 Expected<Datasheet> datasheet(const Ctx& c, const YAML::Node& n, const std::string& what) {
   if (!n.IsMap()) return tl::unexpected(bad(c, n, what + " must be a map {sensitivity: ..., offset: ...}"));
-  if (auto e = only_keys(c, n, {"sensitivity", "offset"}, what)) return tl::unexpected(*e);
+  if (auto e = only_keys(c, n, {"sensitivity", "offset", "noise_density"}, what)) return tl::unexpected(*e);
   if (!n["sensitivity"]) return tl::unexpected(bad(c, n, what + " has no 'sensitivity'"));
   if (!n["offset"]) return tl::unexpected(bad(c, n, what + " has no 'offset'"));
   Datasheet d;
@@ -133,6 +133,18 @@ Expected<NodeInfo> node_info(const Ctx& c, const YAML::Node& n) {
       if (!d) return tl::unexpected(d.error());
       info.gyro_datasheet = *d;
     }
+    for (auto [key, into] :
+         {std::pair{"accel", &info.accel_noise_density}, std::pair{"gyro", &info.gyro_noise_density}})
+      if (ds[key] && ds[key]["noise_density"]) {
+        const std::string field = fmt::format("node.datasheet.{}.noise_density", key);
+        auto v = vec3(c, ds[key]["noise_density"], field, true);
+        if (!v) return tl::unexpected(v.error());
+        if (!((*v).array() > 0).all() || !v->allFinite())
+          return tl::unexpected(
+              bad(c, ds[key]["noise_density"],
+                  field + fmt::format(" must be above 0 ({}/√Hz)", key == std::string("accel") ? "g" : "°/s")));
+        *into = *v;
+      }
   }
   if (const auto adc = n["adc"]) {
     if (!adc.IsMap())

@@ -35,6 +35,9 @@ struct NodeInfo {
   std::optional<Datasheet> accel_datasheet;
   std::optional<Datasheet> gyro_datasheet;
   std::optional<AdcRange> adc;
+  // The datasheet's white-noise density per axis (node.datasheet.accel.noise_density in g/√Hz,
+  // .gyro's in °/s/√Hz), shown beside the measured one (docs/noise.md); none when it gives none.
+  std::optional<Eigen::Vector3d> accel_noise_density{}, gyro_noise_density{};
 };
 
 enum class ReferenceKind {

@@ -91,28 +91,31 @@ void noise_part(const ReportInput& in, Report& r) {
   const double g = calib::kStandardGravity;
   Table terms{"noise",
               "Noise: each node's still capture, IEEE Std 952 (the five-term fit)",
-              {"serial", "step", "sensor", "axis", "white noise N", "bias instability B", "random walk K",
-               "Kalibr noise density", "Kalibr random walk", "τ range (s)"},
+              {"serial", "step", "sensor", "axis", "white noise N", "datasheet N", "bias instability B",
+               "random walk K", "Kalibr noise density", "Kalibr random walk", "τ range (s)"},
               {},
-              "Read off each curve the standard way, too, in each node's section. The datasheet's noise density "
-              "is not shown: the references file has no field for it."};
+              "Read off each curve the standard way, too, in each node's section. The datasheet's N where the "
+              "references gave a noise_density (calbench noise --refs; a session's nodes have none)."};
   // The fleet's spread of each term, over every node and axis of a sensor (IEEE units).
   std::map<std::pair<std::string, std::string>, std::pair<std::vector<double>, std::string>> spread;
   for (const auto& n : in.noise) {
     if (!n.analysis) {
       terms.rows.push_back({text(n.serial), text(n.step), text("-"), text("-"),
                             text("not analysed: " + n.error, CellTone::advisory), text("-"), text("-"), text("-"),
-                            text("-"), text("-")});
+                            text("-"), text("-"), text("-")});
       continue;
     }
     for (const auto& ax : n.analysis->axes) {
       const auto f = calib::noise_figures(ax.sensor, ax.unit, ax.terms.N, ax.terms.B, ax.terms.K, g);
       const char* xyz = "xyz";
-      terms.rows.push_back({text(n.serial), text(n.step), text(calib::to_string(ax.sensor)),
-                            text(std::string(1, xyz[ax.axis])), term(f.white_ieee), term(f.instability_ieee),
-                            term(f.random_walk_ieee), f.white_kalibr ? term(*f.white_kalibr) : text("-"),
-                            f.random_walk_kalibr ? term(*f.random_walk_kalibr) : text("-"),
-                            text(fmt::format("{:g}–{:g}", ax.terms.tau_min_s, ax.terms.tau_max_s))});
+      terms.rows.push_back(
+          {text(n.serial), text(n.step), text(calib::to_string(ax.sensor)), text(std::string(1, xyz[ax.axis])),
+           term(f.white_ieee),
+           ax.datasheet_white ? term(calib::noise_figures(ax.sensor, ax.unit, *ax.datasheet_white, 0, 0, g).white_ieee)
+                              : text("-"),
+           term(f.instability_ieee), term(f.random_walk_ieee), f.white_kalibr ? term(*f.white_kalibr) : text("-"),
+           f.random_walk_kalibr ? term(*f.random_walk_kalibr) : text("-"),
+           text(fmt::format("{:g}–{:g}", ax.terms.tau_min_s, ax.terms.tau_max_s))});
       const std::string sensor = calib::to_string(ax.sensor);
       for (const auto& [name, t] :
            {std::pair{"white noise N", f.white_ieee}, std::pair{"bias instability B", f.instability_ieee},

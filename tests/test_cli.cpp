@@ -345,8 +345,8 @@ TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   EXPECT_EQ(r.err, "error: `calbench run` has no option --s; `calbench run --help` lists them\n");
   r = run_calbench("run papr");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, noise, paper, "
-                        "quick, sync, thermal "
+  EXPECT_EQ(r.err.rfind("error: no procedure 'papr' (did you mean 'paper'?); there are: full-short, noise, "
+                        "noise-chamber, paper, quick, sync, thermal "
                         "(`calbench procedures` lists them with where each is; looked for papr.yaml in ",
                         0),
             0u)

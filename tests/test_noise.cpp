@@ -200,6 +200,28 @@ TEST(NoiseCli, AStillRecordingGivesItsTermsInIeeeAndKalibrUnits) {
   EXPECT_NE(r.out.find("the whole recording, 600.0 s, still"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("white noise        N "), std::string::npos);
   EXPECT_NE(r.out.find("rad/s/sqrt(Hz) (Kalibr)"), std::string::npos);
+  // A datasheet that gives the noise density: shown beside the measured N, and how far off it is.
+  std::string refs = test::read_file(f.refs);
+  refs.replace(refs.find("}, gyro: {"), 10, ", noise_density: 4e-4}, gyro: {");
+  refs.replace(refs.find("]}}}"), 4, "], noise_density: [0.1, 0.1, 0.1]}}}");
+  test::write_file(f.refs, refs);
+  r = test::run_calbench(fmt::format("noise '{}' --refs '{}' --json", f.csv.string(), f.refs.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const auto& ax : nlohmann::json::parse(r.out)["axes"]) {
+    const bool gyro = ax["sensor"] == "gyro";
+    EXPECT_DOUBLE_EQ(ax["datasheet"]["noise_density"].get<double>(), gyro ? 0.1 : 4e-4);
+    EXPECT_NEAR(ax["datasheet"]["white_noise"]["value"].get<double>(), gyro ? 6 : 4e-4 * 9.80665 * 60, 1e-9);
+  }
+  r = test::run_calbench(fmt::format("noise '{}' --refs '{}'", f.csv.string(), f.refs.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("  datasheet          N 6 deg/sqrt(h) (0.1 deg/s/sqrt(Hz)): measured 0."), std::string::npos)
+      << r.out;
+  // A density that cannot be one is refused, named.
+  refs.replace(refs.find("noise_density: 4e-4"), 19, "noise_density: -1");
+  test::write_file(f.refs, refs);
+  r = test::run_calbench(fmt::format("noise '{}' --refs '{}'", f.csv.string(), f.refs.string()));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("node.datasheet.accel.noise_density must be above 0 (g/√Hz)"), std::string::npos) << r.err;
 }
 
 TEST(NoiseCli, ARecordingTooShortOrNotStillIsRefusedSayingWhich) {

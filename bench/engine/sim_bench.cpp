@@ -94,12 +94,14 @@ Expected<std::unique_ptr<SimBench>> SimBench::create(const SimBenchOptions& o) {
     rebuilt.push_back(std::make_shared<devices::sim::SimNode>(opt, now));
   }
   b->nodes = std::move(rebuilt);
-  for (const auto& [serial, lag] : o.lag_s)
+  for (const auto& named : o.lag_s) {
+    const std::string& serial = named.first;  // (clang cannot capture a structured binding)
     if (std::none_of(b->nodes.begin(), b->nodes.end(),
                      [&](const auto& n) { return n->options().truth.serial == serial; }))
       return fail(ErrorKind::invalid_input,
                   fmt::format("--sim-lag names {}, which is none of the simulated bench's USB nodes (SIM0001–SIM{:04})",
                               serial, b->nodes.size()));
+  }
   for (auto& n : b->nodes) {
     b->links_.push_back(n->link());
     b->streams_.push_back(std::make_unique<devices::nodes::UsbNodeStream>(*b->links_.back()));
