@@ -207,7 +207,8 @@ TEST(NoiseCli, AStillRecordingGivesItsTermsInIeeeAndKalibrUnits) {
   test::write_file(f.refs, refs);
   r = test::run_calbench(fmt::format("noise '{}' --refs '{}' --json", f.csv.string(), f.refs.string()));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const auto& ax : nlohmann::json::parse(r.out)["axes"]) {
+  const auto with_datasheet = nlohmann::json::parse(r.out);  // kept: a range-for over a temporary's member dangles
+  for (const auto& ax : with_datasheet["axes"]) {
     const bool gyro = ax["sensor"] == "gyro";
     EXPECT_DOUBLE_EQ(ax["datasheet"]["noise_density"].get<double>(), gyro ? 0.1 : 4e-4);
     EXPECT_NEAR(ax["datasheet"]["white_noise"]["value"].get<double>(), gyro ? 6 : 4e-4 * 9.80665 * 60, 1e-9);
