@@ -124,12 +124,7 @@ int session_noise(const NoiseArgs& a, const std::string& node) {
     }
     std::optional<calib::CalibrationFile> cal;
     if (const auto path = s->dir() / (st.serial + ".calib.json"); std::filesystem::exists(path)) {
-      auto t = core::read_text_file(path.string());
-      if (!t) {
-        spdlog::error("{}", t.error().message);
-        return 1;
-      }
-      auto parsed = calib::parse_calibration(*t, path.string());
+      auto parsed = bench::read_any_calibration(path);
       if (!parsed) {
         spdlog::error("{}", parsed.error().message);
         return 1;

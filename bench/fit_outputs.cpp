@@ -11,6 +11,7 @@ Expected<FitOutputs> write_fit_outputs(const calib::NodeFit& fit, const calib::O
     const std::filesystem::path name = calib::node_calibration_file_name(fit.node.serial);
     if (auto w = write(name, calib::to_text(*node)); !w) return tl::unexpected(w.error());
     out.node_calibration = name;
+    out.node_file = *node;
     out.node_methods = calib::methods_summary(*node);
   }
   for (const auto& m : fit.methods) {

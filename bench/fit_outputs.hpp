@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "calib/calibration_file.hpp"
 #include "calib/comparison.hpp"
 #include "calib/node_decision.hpp"
 #include "calib/node_fit.hpp"
@@ -32,6 +33,7 @@ using OutputWriter = std::function<Expected<void>(const std::filesystem::path& r
 
 struct FitOutputs {
   std::optional<std::filesystem::path> node_calibration;  // none when no sensor has a recommendation
+  std::optional<calib::CalibrationFile> node_file;        // what it holds (for a caller that goes on with it)
   std::string node_methods;                               // "accel newton, gyro full"
   std::vector<std::filesystem::path> calibrations;        // per method, as given to the writer
   std::filesystem::path comparison;

@@ -65,8 +65,8 @@ Expected<reports::ReportInput> load_report_input(const fs::path& dir) {
     // Each node's noise steps, as the finish analysed them (noise/STEP/SERIAL.noise.json).
     for (const auto& still : session_still_captures(*session)) {
       reports::NoiseReport n{still.serial, still.step, {}, std::nullopt, {}};
-      const auto file = dir / "noise" / still.step / (still.serial + ".noise.json");
-      n.file = (fs::path("noise") / still.step / (still.serial + ".noise.json")).string();
+      n.file = still.analysis_file().string();
+      const auto file = dir / still.analysis_file();
       auto text = core::read_text_file(file);
       if (!text) return tl::unexpected(text.error());
       auto j = core::parse_json(*text, file.string(), ErrorKind::integrity);

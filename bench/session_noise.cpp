@@ -13,11 +13,17 @@ std::vector<SessionStill> session_still_captures(const Session& s) {
     for (const auto& [serial, rows] : r.still->samples) {
       if (rows == 0) continue;
       const auto span = r.still->seconds_of.find(serial);
+      const auto truth = r.still->truth.find(serial);
       out.push_back({r.step, serial, s.dir() / r.still->folder / (serial + ".csv"),
-                     span == r.still->seconds_of.end() ? 0.0 : span->second});
+                     span == r.still->seconds_of.end() ? 0.0 : span->second,
+                     truth == r.still->truth.end() ? std::nullopt : std::optional<NodeNoiseTruth>(truth->second)});
     }
   }
   return out;
+}
+
+std::filesystem::path SessionStill::analysis_file() const {
+  return std::filesystem::path("noise") / step / (serial + ".noise.json");
 }
 
 Expected<calib::NoiseAnalysis> analyse_still(const SessionStill& still, const ManifestNode& node,

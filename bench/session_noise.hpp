@@ -19,8 +19,11 @@ namespace calbench::bench {
 
 struct SessionStill {
   std::string step, serial;
-  std::filesystem::path csv;  // SESSION/noise/STEP/SERIAL.csv
-  double seconds = 0;         // its span, as the step recorded it
+  std::filesystem::path csv;            // SESSION/noise/STEP/SERIAL.csv
+  double seconds = 0;                   // its span, as the step recorded it
+  std::optional<NodeNoiseTruth> truth;  // a simulated bench's, as the step recorded it
+  // Its analysis beside it, relative to the session: noise/STEP/SERIAL.noise.json.
+  std::filesystem::path analysis_file() const;
 };
 
 // Every node's still capture of every noise step done, in the journal's order.

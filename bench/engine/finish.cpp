@@ -18,7 +18,6 @@
 #include "calib/recording.hpp"
 #include "calib/target_projection.hpp"
 #include "core/atomic_file.hpp"
-#include "core/read_file.hpp"
 #include "reports/comparison.hpp"
 
 namespace calbench::bench {
@@ -66,8 +65,8 @@ void held_out_quality(const calib::Scores* accel, const calib::Scores* gyro, Nod
 
 // The node's fit: every method, the verdicts of the procedure's limits, the
 // calibration files and the comparison; its outcome filled in. The node's
-// calibration file, relative to the session, when one was written.
-Expected<std::optional<std::filesystem::path>> fit_node_of_session(
+// calibration file (SERIAL.calib.json) as written, when one was.
+Expected<std::optional<calib::CalibrationFile>> fit_node_of_session(
     const Procedure& p, Session& s, const StepRecords& records, const std::string& created, const ManifestNode& node,
     const calib::Recording& rec, const calib::References& refs, NodeOutcome& outcome) {
   auto obs = calib::observe(rec, refs);
@@ -107,7 +106,7 @@ Expected<std::optional<std::filesystem::path>> fit_node_of_session(
         outcome.timing_error_s = st->second.timing->error_s;
         outcome.time_source = st->second.timing->source;
       }
-  return written->node_calibration;
+  return written->node_file;
 }
 
 }  // namespace
@@ -147,13 +146,9 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
     if (!refs.segments.empty()) {
       auto fitted = fit_node_of_session(p, s, records, created, node, rec, refs, outcome);
       if (!fitted) return tl::unexpected(fitted.error());
-      if (*fitted) {
-        calibration_path = **fitted;
-        auto text = core::read_text_file((s.dir() / *calibration_path).string());
-        if (!text) return tl::unexpected(text.error());
-        auto cal = calib::parse_calibration(*text, (s.dir() / *calibration_path).string());
-        if (!cal) return tl::unexpected(cal.error());
-        calibration = std::move(*cal);
+      if (*fitted) {  // as written: the noise's units from it, and its noise section added to it
+        calibration_path = calib::node_calibration_file_name(node.serial);
+        calibration = std::move(**fitted);
       }
     } else {
       outcome.why = "no calibration fitted: the procedure captures nothing to fit";
@@ -163,7 +158,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
     for (const auto& still : stills) {
       if (still.serial != node.serial) continue;
       auto analysis = analyse_still(still, node, calibration ? &*calibration : nullptr);
-      const std::filesystem::path out = std::filesystem::path("noise") / still.step / (node.serial + ".noise.json");
+      const std::filesystem::path out = still.analysis_file();
       const nlohmann::json j =
           analysis ? calib::to_json(*analysis, calib::kStandardGravity)
                    : nlohmann::json{{"source", still.csv.string()}, {"error", analysis.error().message}};
@@ -174,10 +169,7 @@ Expected<RunSummary> finish_run(const Procedure& p, Session& s, const EventSink&
             (outcome.why.empty() ? "" : "; ") + fmt::format("noise of {}: {}", still.step, analysis.error().message);
         continue;
       }
-      for (const auto& r : s.steps())
-        if (r.step == still.step && r.still)
-          if (const auto t = r.still->truth.find(node.serial); t != r.still->truth.end())
-            truth.noise[node.serial][still.step] = t->second;
+      if (still.truth) truth.noise[node.serial][still.step] = *still.truth;
       if (auto rec_noise = calib::noise_record(
               *analysis, (std::filesystem::path("noise") / still.step / (node.serial + ".csv")).string());
           rec_noise && (!longest || rec_noise->seconds > longest->seconds))

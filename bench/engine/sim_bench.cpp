@@ -192,6 +192,7 @@ std::map<std::string, NodeNoiseTruth> SimBench::noise_truth(int rate_hz) const {
 
 double SimBench::rate_felt(double now_s) {
   const double rate = turntable_sim->true_rate_dps();
+  if (options.lag_s.empty()) return rate;  // nobody reads the past: no history kept on the nodes' hot path
   if (rate_history_.empty() || now_s > rate_history_.back().first) rate_history_.emplace_back(now_s, rate);
   while (rate_history_.size() > 2 && rate_history_.front().first < now_s - 3) rate_history_.pop_front();
   return rate;
