@@ -75,6 +75,7 @@ std::optional<std::string> mistyped(CLI::App& cmd, int argc, char** argv, int fr
 
 int run_cli(int argc, char** argv) {
   // Messages for the technician go to stderr; stdout carries results only.
+  spdlog::drop("calbench");  // run again in one process (the tests run commands in process)
   auto logger = spdlog::stderr_color_mt("calbench");
   logger->set_pattern("%^%l%$: %v");
   spdlog::set_default_logger(logger);
@@ -99,6 +100,7 @@ int run_cli(int argc, char** argv) {
       {"sim", add_sim_command},
       {"nodes", add_nodes_command},
       {"stream", add_stream_command},
+      {"flash", add_flash_command},
       {"run", add_run_command},
       {"resume", add_resume_command},
       {"export-recording", add_export_recording_command},

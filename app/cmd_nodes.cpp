@@ -5,15 +5,18 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "app/commands.hpp"
 #include "app/options.hpp"
 #include "bench/benchfile/bench_file.hpp"
+#include "bench/node_calibrations.hpp"
 #include "bench/node_sources.hpp"
 #include "bench/serial_nodes.hpp"
 #include "bench/stop_signals.hpp"
+#include "bench/store_use.hpp"
 #include "bench/stream.hpp"
 #include "calib/recording.hpp"
 #include "core/atomic_file.hpp"
@@ -37,11 +40,15 @@ Runner add_nodes_command(CLI::App& app) {
   cmd->add_option("--seconds", *seconds, "how long each serial node is read")
       ->default_val(1.0)
       ->check(CLI::Range(0.1, 60.0));
-  cmd->add_flag("--json", *json, "print {\"nodes\":[{serial, model, firmware, stream_rate_hz}]}");
+  cmd->add_flag("--json", *json,
+                "print {\"nodes\":[{serial, model, firmware, stream_rate_hz, calibration: {checksum, for_serial, "
+                "session, current, against_store}}]}");
+  auto store = std::make_shared<bench::StoreOptions>();
+  add_store_options(cmd, *store, false);
   cmd->add_option("--rate", *rate,
                   "the rate to ask each node to stream at, Hz (shown as asked: a node does not report its rate)")
       ->default_val(kDefaultNodeRateHz);
-  return [src, json, rate, bench_file, seconds] {
+  return [src, json, rate, bench_file, seconds, store] {
     nlohmann::json j = {{"nodes", nlohmann::json::array()}};
     int rc = 0;
     if (!bench_file->empty()) {
@@ -71,9 +78,32 @@ Runner add_nodes_command(CLI::App& app) {
                             {"skipped_bytes", p.stats.skipped_bytes},
                             {"missing", p.stats.missing},
                             {"problem", p.problem ? nlohmann::json(*p.problem) : nlohmann::json(nullptr)}};
+        // A node kit over a UART: the calibration it carries too.
+        std::string carried_line;
+        if (p.ok() && sn.profile.format == devices::nodes::serial::SerialFormat::calbench_uart) {
+          auto l = bench::open_uart_link(*bench_file, sn);
+          auto id = l ? l->link->identity() : Expected<devices::nodes::Identity>(tl::unexpected(l.error()));
+          std::optional<bench::OpenedStore> opened;
+          if (id && id->holds_calibrations())
+            if (auto s = bench::open_store(*store)) opened = std::move(*s);
+          auto c = id ? bench::carried_calibration(*l->link, *id, opened ? opened->store.get() : nullptr)
+                      : Expected<bench::CarriedCalibration>(tl::unexpected(id.error()));
+          if (!c) {
+            spdlog::error("{}", c.error().message);
+            rc = 1;
+          } else {
+            carried_line = "; " + c->line();
+            e["calibration"] = {{"can_hold", c->can_hold},
+                                {"checksum", c->checksum ? nlohmann::json(*c->checksum) : nlohmann::json(nullptr)},
+                                {"for_serial", c->for_serial},
+                                {"session", c->session_id},
+                                {"current", c->current},
+                                {"against_store", c->against_store}};
+          }
+        }
         j["nodes"].push_back(e);
         if (!p.ok()) rc = 1;
-        if (!*json) std::cout << p.line() << "\n";
+        if (!*json) std::cout << p.line() << carried_line << "\n";
       }
       // Its USB nodes too, if it wants any.
       if (!file->wants_usb_nodes()) {
@@ -88,6 +118,22 @@ Runner add_nodes_command(CLI::App& app) {
       spdlog::error("{}", nodes.error().message);
       return 1;
     }
+    // The calibration each node carries, against the store's current (the store only when one is there).
+    std::optional<bench::OpenedStore> opened;
+    std::map<std::string, devices::nodes::NodeLink*> link_of;
+    bool any_holds = false;
+    for (auto& l : nodes->links)
+      if (auto id = l->identity()) {
+        link_of[id->serial] = l.get();
+        any_holds = any_holds || id->holds_calibrations();
+      }
+    if (any_holds) {
+      auto s = bench::open_store(*store);
+      if (!s)
+        spdlog::warn("{} (the nodes' calibrations are shown without it)", s.error().message);
+      else
+        opened = std::move(*s);
+    }
     for (auto* n : nodes->streams()) {
       auto id = n->identity();
       if (!id) {
@@ -96,12 +142,30 @@ Runner add_nodes_command(CLI::App& app) {
         continue;
       }
       const double at = n->rate_hz(*rate);
-      j["nodes"].push_back(
-          {{"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", at}});
+      nlohmann::json e = {
+          {"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", at}};
+      std::string carried_line;
+      if (auto it = link_of.find(id->serial); it != link_of.end()) {
+        auto c = bench::carried_calibration(*it->second, *id, opened ? opened->store.get() : nullptr);
+        if (!c) {
+          spdlog::error("{}", c.error().message);
+          rc = 1;
+        } else {
+          carried_line = "  " + c->line();
+          e["calibration"] = {{"can_hold", c->can_hold},
+                              {"checksum", c->checksum ? nlohmann::json(*c->checksum) : nlohmann::json(nullptr)},
+                              {"for_serial", c->for_serial},
+                              {"session", c->session_id},
+                              {"current", c->current},
+                              {"against_store", c->against_store}};
+        }
+      }
+      j["nodes"].push_back(e);
       if (!*json)
-        std::cout << fmt::format("{}  {}  firmware {}  {}\n", id->serial, id->model, id->firmware,
+        std::cout << fmt::format("{}  {}  firmware {}  {}{}\n", id->serial, id->model, id->firmware,
                                  at == *rate ? fmt::format("would stream at {} Hz (--rate)", *rate)
-                                             : fmt::format("streams at {:g} Hz (its profile)", at));
+                                             : fmt::format("streams at {:g} Hz (its profile)", at),
+                                 carried_line);
     }
     if (*json)
       std::cout << j.dump() << "\n";

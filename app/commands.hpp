@@ -51,6 +51,7 @@ Runner add_chamber_command(CLI::App& app);
 Runner add_sim_command(CLI::App& app);
 Runner add_nodes_command(CLI::App& app);
 Runner add_stream_command(CLI::App& app);
+Runner add_flash_command(CLI::App& app);
 Runner add_run_command(CLI::App& app);
 Runner add_resume_command(CLI::App& app);
 Runner add_export_recording_command(CLI::App& app);

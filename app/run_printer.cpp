@@ -150,6 +150,11 @@ struct Lines {
         "{}session {} finished: {} to flash, {} to recalibrate, {} to reject; the report: "
         "`calbench report {} --html {}.report.html`\n",
         clear(), name, flash, recalibrate, reject, name, name);
+    if (flash > 0)
+      out << fmt::format(
+          "into the nodes: `calbench flash {}` (node kit firmware; for other firmware `calbench export {} --format "
+          "c-header`)\n",
+          name, name);
     for (const auto& line : run_totals_lines(e.summary, simulated)) out << line << "\n";
   }
 };

@@ -4,6 +4,7 @@
 
 #include "bench/engine/real_bench.hpp"
 #include "devices/nodes/serial/serial_port.hpp"
+#include "devices/nodes/serial/uart_node_link.hpp"
 #include "devices/sim/sim_node.hpp"
 
 namespace calbench::bench {
@@ -32,6 +33,23 @@ Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialN
                                                                    std::move(host_clock), node.serial)};
 }
 
+Expected<OpenUartLink> open_uart_link(const std::string& file, const SerialNodeConfig& node) {
+  if (node.profile.format != serial::SerialFormat::calbench_uart)
+    return fail(ErrorKind::invalid_input,
+                fmt::format("{}: node {} is a {} node: its protocol carries no requests (only the node kit's "
+                            "calbench-uart does)",
+                            file, node.serial, serial::to_string(node.profile.format)));
+  auto lock = lock_serial_port(node.port);
+  if (!lock) return fail(lock.error().kind, fmt::format("{}: node {}: {}", file, node.serial, lock.error().message));
+  auto port = serial::SerialPort::open(node.port, node.profile.line);
+  if (!port)
+    return fail(port.error().kind,
+                fmt::format("{}: node {} (line {}): {}", file, node.serial, node.line, port.error().message));
+  (*port)->flush_input();
+  return OpenUartLink{std::move(*lock),
+                      std::make_unique<serial::UartNodeLink>(serial::port_source(std::move(*port)), node.serial)};
+}
+
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) {
   SerialNodeProbe p;
   p.serial = node.serial;
@@ -53,6 +71,14 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
   (*port)->flush_input();
   const auto clock = devices::sim::steady_host_clock();
   serial::SerialNodeStream s(node.profile, serial::port_source(std::move(*port)), clock);
+  // A node kit over a UART streams only when told (START at its profile's rate); the others stream
+  // from power-up.
+  const bool commanded = node.profile.format == serial::SerialFormat::calbench_uart;
+  if (commanded)
+    if (auto b = s.begin({}, clock()); !b) {
+      p.problem = b.error().message;
+      return p;
+    }
   const double until = clock() + seconds;
   while (clock() < until) {
     auto got = s.poll(std::chrono::milliseconds(20));
@@ -61,6 +87,7 @@ SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) 
       break;
     }
   }
+  if (commanded) (void)s.end();
   p.samples = s.samples();
   p.stats = s.stats();
   p.rate_hz = s.measured_rate_hz();

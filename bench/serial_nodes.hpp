@@ -8,6 +8,7 @@
 
 #include "bench/benchfile/bench_file.hpp"
 #include "core/process_lock.hpp"
+#include "devices/nodes/link.hpp"
 #include "devices/nodes/serial/serial_node_stream.hpp"
 
 namespace calbench::bench {
@@ -36,6 +37,15 @@ struct OpenSerialNode {
 };
 Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialNodeConfig& node,
                                           std::function<double()> host_clock);
+
+// A calbench-uart node (the node kit over a UART) as a link for its requests (`calbench flash`, the
+// calibration `calbench nodes` shows), its port locked the same way. Another format is refused: its
+// protocol carries no requests.
+struct OpenUartLink {
+  core::ProcessLock lock;
+  std::unique_ptr<devices::nodes::NodeLink> link;
+};
+Expected<OpenUartLink> open_uart_link(const std::string& file, const SerialNodeConfig& node);
 
 // Reads what the node sends from now (what waited in the port before is dropped) for `seconds`.
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds);

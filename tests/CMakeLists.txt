@@ -49,7 +49,7 @@ if(UMOCKDEV_FOUND AND UMOCKDEV_WRAPPER)
   # The real bench (bench file, real time) with these nodes and the simulated instruments on TCP.
   add_executable(test_real_bench test_real_bench.cpp)
   calbench_target_defaults(test_real_bench)
-  target_link_libraries(test_real_bench PRIVATE calbench_test_support calbench_usb_mock calbench_bench GTest::gtest_main)
+  target_link_libraries(test_real_bench PRIVATE calbench_test_support calbench_usb_mock calbench_cli GTest::gtest_main)
   add_test(NAME real_bench_under_umockdev COMMAND ${UMOCKDEV_WRAPPER} $<TARGET_FILE:test_real_bench>)
   set_tests_properties(real_bench_under_umockdev PROPERTIES TIMEOUT 300
     ENVIRONMENT "ASAN_OPTIONS=verify_asan_link_order=0:detect_leaks=0;CALBENCH_STORE=none")
@@ -58,6 +58,8 @@ else()
 endif()
 calbench_test(test_grbl test_grbl.cpp)
 calbench_test(test_firmware test_firmware.cpp firmware_bitwise.c)
+calbench_test(test_kit_calibration test_kit_calibration.cpp)
+target_link_libraries(test_kit_calibration PRIVATE calbench_node_kit)
 target_link_libraries(test_firmware PRIVATE calbench_node_kit)
 set_source_files_properties(firmware_bitwise.c PROPERTIES COMPILE_OPTIONS "-std=c99")
 # The kit for real targets (Debian's arm-none-eabi-gcc, -Os -Werror): it builds, and its sizes print.

@@ -364,8 +364,37 @@ TEST(Cli, AMistypedNameIsAnsweredWithTheNearestOne) {
   EXPECT_EQ(nlohmann::json::parse(r.out)["nodes"].size(), 1u);
   r = run_calbench("nodes --sim 3 --node SIM0002 --node SIM0003");
   EXPECT_EQ(r.out,
-            "SIM0002  simnode-1  firmware sim  would stream at 200 Hz (--rate)\n"
-            "SIM0003  simnode-1  firmware sim  would stream at 200 Hz (--rate)\n");
+            "SIM0002  simnode-1  firmware sim  would stream at 200 Hz (--rate)  calibration: none it can hold "
+            "(firmware without the kit's calibration requests)\n"
+            "SIM0003  simnode-1  firmware sim  would stream at 200 Hz (--rate)  calibration: none it can hold "
+            "(firmware without the kit's calibration requests)\n");
+}
+
+// calbench flash's refusals: what is not there, what it was given wrong, and nodes that cannot hold a
+// calibration (the simulated ones are firmware without the kit's requests), each named.
+TEST(Cli, FlashNamesWhatItCannotDo) {
+  test::TempDir dir;
+  auto r = run_calbench("flash " + (dir.path() / "nothing").string() + " --sim 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err,
+            fmt::format("error: {}: no such session folder or calibration file\n", (dir.path() / "nothing").string()));
+  r = run_calbench("flash " + dir.path().string() + " --sim 2");
+  EXPECT_EQ(r.exit_code, 1);
+  for (const char* serial : {"SIM0001", "SIM0002"})
+    EXPECT_NE(r.out.find(fmt::format("{}: not flashed: cannot hold a calibration (identity version 1, firmware "
+                                     "'sim': no calibration requests); build its calibration into the firmware with "
+                                     "`calbench export SESSION --format c-header`",
+                                     serial)),
+              std::string::npos)
+        << r.out;
+  r = run_calbench("flash " + dir.path().string() + " --sim 1 --verify-seconds 0");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err, "error: verify for 0 s: 0.1-60 s\n");
+  r = run_calbench("flash " + dir.path().string() + " --sim 1 --verify-rate 0");
+  EXPECT_EQ(r.err, "error: verify rate 0 Hz: 1-10000 Hz\n");
+  r = run_calbench("flash --sim 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("source is required"), std::string::npos) << r.err;
 }
 
 TEST(Cli, JsonSaysWhatWasWritten) {

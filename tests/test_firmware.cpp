@@ -13,73 +13,18 @@
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/serial/node_profile.hpp"
 #include "devices/nodes/serial/serial_node_stream.hpp"
+#include "tests/kit_board.hpp"
 #include "tests/uart_replies.hpp"
 
 extern "C" {
-#include "calbench/node.h"
 #include "calbench/uart.h"
 uint16_t bitwise_crc16(const uint8_t* bytes, size_t n);
 }
 
 using namespace calbench;
+using test::Board;
+using test::counts_of;
 namespace nodes = calbench::devices::nodes;
-
-namespace {
-
-struct Board {
-  calbench_identity_t identity{};
-  std::vector<calbench_frame_t> ring;
-  calbench_node_t node{};
-  std::uint32_t now_us = 123456;
-  int started_at = 0, stops = 0;
-  bool refuse = false;
-
-  explicit Board(std::uint16_t frames = 64) : ring(frames) {
-    identity.adc_bits = 12;
-    for (int i = 0; i < 3; ++i) {
-      identity.accel_sensitivity[i] = 410.5f + static_cast<float>(i);
-      identity.accel_offset[i] = 2048.25f;
-      identity.gyro_sensitivity[i] = 0.25f * static_cast<float>(i + 1);
-      identity.gyro_offset[i] = -3.5f;
-    }
-    std::strncpy(identity.model, "kit-test", sizeof identity.model);
-    std::memcpy(identity.firmware, "0123456789abcdef", 16);  // all 16 bytes: no NUL
-    calbench_node_config_t c{};
-    c.identity = &identity;
-    c.clock_us = [](void* user) { return static_cast<Board*>(user)->now_us; };
-    c.start = [](void* user, std::uint16_t hz) {
-      auto* b = static_cast<Board*>(user);
-      if (b->refuse) return 1;
-      b->started_at = hz;
-      return 0;
-    };
-    c.stop = [](void* user) { ++static_cast<Board*>(user)->stops; };
-    c.user = this;
-    c.ring = ring.data();
-    c.ring_frames = frames;
-    EXPECT_EQ(calbench_node_init(&node, &c), 0);
-  }
-  int control(std::uint8_t request, std::uint16_t value, std::vector<std::uint8_t>* data = nullptr) {
-    std::uint8_t buf[128];
-    const int n = calbench_node_control(&node, request, value, buf, sizeof buf);
-    if (data && n > 0) data->assign(buf, buf + n);
-    return n;
-  }
-  std::vector<std::uint8_t> drain(std::size_t chunk = 4096) {
-    std::vector<std::uint8_t> out, buf(chunk);
-    while (std::size_t n = calbench_node_read(&node, buf.data(), buf.size()))
-      out.insert(out.end(), buf.begin(), buf.begin() + n);
-    return out;
-  }
-};
-
-std::array<std::int16_t, 6> counts_of(int i) {
-  return {static_cast<std::int16_t>(i),          static_cast<std::int16_t>(-i),
-          static_cast<std::int16_t>(i * 7),      static_cast<std::int16_t>(32767 - i),
-          static_cast<std::int16_t>(-32768 + i), static_cast<std::int16_t>(i % 5)};
-}
-
-}  // namespace
 
 TEST(NodeKit, FramesAreTheHostsSampleForSampleInAnySplit) {
   Board b;
@@ -160,6 +105,13 @@ TEST(NodeKit, ControlRequestsAndTheirStalls) {
   EXPECT_FLOAT_EQ(static_cast<float>(id->accel.sensitivity.y()), 411.5f);
   EXPECT_FLOAT_EQ(static_cast<float>(id->gyro.sensitivity.z()), 0.75f);
   EXPECT_FLOAT_EQ(static_cast<float>(id->gyro.offset.x()), -3.5f);
+  // Version 2: the kit's version, what it can do, and no calibration held yet.
+  EXPECT_EQ(id->version, 2);
+  EXPECT_EQ(id->kit_major, CALBENCH_KIT_VERSION_MAJOR);
+  EXPECT_EQ(id->kit_minor, CALBENCH_KIT_VERSION_MINOR);
+  EXPECT_EQ(id->capabilities, nodes::kCapCalibration | nodes::kCapCalibratedStream);
+  EXPECT_TRUE(id->holds_calibrations());
+  EXPECT_FALSE(id->calibration_checksum);
   ASSERT_EQ(b.control(CALBENCH_GET_CLOCK, 0, &data), 4);
   EXPECT_EQ(data, (std::vector<std::uint8_t>{0x40, 0xE2, 0x01, 0x00}));  // 123456
   // Not streaming: a sample is not queued.
@@ -254,7 +206,8 @@ TEST(NodeKitUart, CommandsAreAnsweredBetweenFramesNeverInside) {
   const std::uint8_t clock_reply[] = {0xA5, 0x5B, CALBENCH_GET_CLOCK};
   const auto at = std::search(line.begin(), line.end(), std::begin(clock_reply), std::end(clock_reply));
   ASSERT_NE(at, line.end());
-  EXPECT_EQ((at - line.begin() - (7 + 82) - 7) % 25, 0);  // after the identity's and START's replies
+  EXPECT_EQ((at - line.begin() - (7 + static_cast<long>(CALBENCH_IDENTITY_SIZE)) - 7) % 25,
+            0);  // after the identity's and START's replies
   EXPECT_EQ(r[3].request, 'Q');
   EXPECT_EQ(r[3].status, 1);
   EXPECT_EQ(r[4].request, CALBENCH_STOP);

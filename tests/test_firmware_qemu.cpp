@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
 #include "devices/nodes/protocol.hpp"
 #include "devices/nodes/serial/serial_port.hpp"
@@ -103,7 +104,10 @@ TEST(NodeKitQemu, TheExampleNodeStreamsWhatItGeneratesAtTheRateItWasStarted) {
   auto id = nodes::decode_identity(replies[0].data);
   ASSERT_TRUE(id) << id.error().message;
   EXPECT_EQ(id->model, "kit-mps2");
-  EXPECT_EQ(id->firmware, "1.0");
+  EXPECT_EQ(id->firmware, "1.1");
+  EXPECT_EQ(id->version, 2);
+  EXPECT_EQ(id->kit_minor, 1);
+  EXPECT_FALSE(id->calibration_checksum);  // none stored yet
   EXPECT_EQ(id->adc_bits, 12);
   got.clear();
   send({'C'});
@@ -172,4 +176,65 @@ TEST(NodeKitQemu, CalbenchStreamRecordsItThroughTheCalbenchUartProfile) {
   EXPECT_EQ(node["gaps"], 0) << node.dump();
   EXPECT_EQ(node["missing"], 0) << node.dump();
   EXPECT_EQ(node["time_source"], "device-stamps") << node.dump();
+}
+
+// `calbench flash FILE --bench FILE` on the same node over its UART: the record written in chunks,
+// read back, the identity naming the file's checksum, and the Cortex-M4's own float arithmetic
+// (the kit's calibration.c, compiled for the target) giving what the host gives for the same counts;
+// `calbench nodes --bench` then shows the calibration it carries.
+TEST(NodeKitQemu, CalbenchFlashWritesItsCalibrationAndTheM4AppliesItAsTheHostDoes) {
+  QemuNode qemu(example_elf());
+  ASSERT_FALSE(qemu.pty.empty()) << qemu.log_text();
+  test::TempDir tmp;
+  const auto bench = tmp.path() / "bench.yaml";
+  test::write_file(bench, fmt::format("bench: kit-lab\nnodes:\n  serial:\n    - {{port: {}, profile: calbench-uart, "
+                                      "serial: QEMU0001}}\n",
+                                      qemu.pty));
+  // A full-model accelerometer with thermal terms and a per-axis linear gyroscope, for counts about 0.
+  calib::CalibrationFile f;
+  f.serial = "QEMU0001";
+  f.model = "kit-mps2";
+  f.firmware = "1.1";
+  f.method = calib::kRecommendedMethod;
+  f.recommendation = {{"accel", {"thermal-full", "the test's"}}, {"gyro", {"linear", "the test's"}}};
+  f.created_utc = "2026-12-25T07:00:00Z";
+  f.software_version = "test";
+  calib::MatrixModel m;
+  m.matrix << 0.995, -0.0021, 0.0027, 0.0022, 1.004, -0.0051, -0.0017, 0.0034, 0.9947;
+  m.bias = Eigen::Vector3d(12.5, -7.25, 3.125);
+  m.normaliser = Eigen::Vector3d(409.5, 410.25, 411.0);
+  m.quadratic = Eigen::Vector3d(0.0013, 0.0012, -0.0029);
+  m.cubic = Eigen::Vector3d(0.0066, 0.0059, 0.0073);
+  calib::ThermalCorrection t;
+  t.reference_c = 20;
+  t.min_c = 10;
+  t.max_c = 40;
+  for (auto& a : t.axes) {
+    a.bias.coefficients = {0.4, -0.002};
+    a.bias.uncertainty = {0.01, 0.0005};
+    a.scale.coefficients = {1.5e-4};
+    a.scale.uncertainty = {1e-5};
+  }
+  f.accel = calib::SensorCalibration{"thermal-full", m, t, std::nullopt};
+  calib::PerAxisLinear g;
+  g.sensitivity = Eigen::Vector3d(16.4, 16.38, 16.41);
+  g.offset = Eigen::Vector3d(2.5, -1.5, 0.75);
+  f.gyro = calib::SensorCalibration{"linear", g, std::nullopt, std::nullopt};
+  const auto file = tmp.path() / "QEMU0001.calib.json";
+  test::write_file(file, calib::to_text(f));
+  auto r = test::run_calbench(fmt::format("flash '{}' --bench '{}' --json", file.string(), bench.string()));
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["nodes"].size(), 1u) << r.out;
+  const auto& node = j["nodes"][0];
+  std::cout << "[qemu flash] " << node.dump() << "\n";
+  EXPECT_TRUE(node["problem"].is_null()) << node.dump();
+  EXPECT_EQ(node["checksum"], calib::checksum(f));
+  EXPECT_GE(node["verified_samples"].get<int>(), 50) << node.dump();  // 100 Hz for 1 s
+  EXPECT_LT(node["max_diff_counts"].get<double>(), 1e-3) << node.dump();
+  auto listed = test::run_calbench(fmt::format("nodes --bench '{}' --store none --json", bench.string()));
+  ASSERT_EQ(listed.exit_code, 0) << listed.out << listed.err;
+  const auto n = nlohmann::json::parse(listed.out)["nodes"][0];
+  EXPECT_EQ(n["calibration"]["checksum"], calib::checksum(f)) << n.dump();
+  EXPECT_EQ(n["calibration"]["for_serial"], "QEMU0001") << n.dump();
 }

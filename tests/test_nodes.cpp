@@ -123,9 +123,34 @@ TEST(NodeProtocol, IdentityBlockRoundTripsAndIsChecked) {
   EXPECT_FLOAT_EQ(static_cast<float>(back->accel.sensitivity[1]), 410.0f);
   EXPECT_NEAR(back->gyro.sensitivity[2], 2.73, 1e-6);
   EXPECT_EQ(decode_identity(std::span(b).first(40)).error().message, "identity block of 40 bytes; 82 expected");
-  auto v2 = b;
-  v2[0] = 2;
-  EXPECT_EQ(decode_identity(v2).error().message, "identity block version 2; this calbench reads version 1");
+  auto v0 = b;
+  v0[0] = 0;
+  EXPECT_EQ(decode_identity(v0).error().message, "identity block version 0; this calbench reads versions 1-2");
+  // Version 2: the kit's version, capabilities and the checksum of the calibration it applies.
+  id.version = 2;
+  id.kit_major = 1;
+  id.kit_minor = 7;
+  id.capabilities = kCapCalibration | kCapCalibratedStream | 0x8000;  // a bit this calbench does not know: ignored
+  id.calibration_checksum = std::array<std::uint8_t, 32>{};
+  (*id.calibration_checksum)[31] = 0x5A;
+  const auto v2 = encode_identity(id);
+  ASSERT_EQ(v2.size(), kIdentityLengthV2);
+  auto back2 = decode_identity(v2);
+  ASSERT_TRUE(back2) << back2.error().message;
+  EXPECT_EQ(back2->version, 2);
+  EXPECT_EQ(back2->kit_minor, 7);
+  EXPECT_TRUE(back2->holds_calibrations());
+  EXPECT_EQ(back2->calibration_checksum, id.calibration_checksum);
+  EXPECT_EQ(decode_identity(std::span(v2).first(100)).error().message,
+            "identity block version 2 of 100 bytes; 118 expected");
+  // A newer kit: refused, naming its block's version and the kit's (bytes 82-83, kept by every version).
+  auto v3 = v2;
+  v3[0] = 3;
+  v3[82] = 2;
+  v3[83] = 0;
+  EXPECT_EQ(decode_identity(v3).error().message,
+            "identity block version 3 (node kit 2.0); this calbench reads versions 1-2: a newer calbench reads this "
+            "node");
 }
 
 TEST(TimeSync, RecoversOffsetAndDriftWithJitteryDelays) {

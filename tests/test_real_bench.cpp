@@ -13,14 +13,18 @@
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cstdio>
+#include <map>
 #include <mutex>
+#include <sstream>
 
+#include "app/commands.hpp"
 #include "bench/benchfile/bench_file.hpp"
 #include "bench/engine/engine.hpp"
 #include "bench/engine/operator.hpp"
 #include "bench/engine/real_bench.hpp"
 #include "bench/profiles.hpp"
 #include "bench/run_session.hpp"
+#include "bench/store_use.hpp"
 #include "calib/calibration_file.hpp"
 #include "calib/recording.hpp"
 #include "devices/sim/modbus_server.hpp"
@@ -32,6 +36,22 @@ using namespace calbench;
 using nlohmann::json;
 
 namespace {
+
+// A calbench command run in this process (so that it sees the mocked USB bus): its status and stdout.
+struct CommandRun {
+  int rc = 0;
+  std::string out;
+};
+CommandRun run_command(std::vector<std::string> args) {
+  args.insert(args.begin(), "calbench");
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  std::ostringstream out;
+  auto* old = std::cout.rdbuf(out.rdbuf());
+  const int rc = cli::run_cli(static_cast<int>(argv.size()), argv.data());
+  std::cout.rdbuf(old);
+  return {rc, out.str()};
+}
 
 // The manifest `calbench run` writes for a bench file, with the bench's nodes.
 nlohmann::json manifest_of(bench::Bench& b) {
@@ -460,4 +480,58 @@ TEST_F(RealBench, FullShortOnTwoNodeKitsRecordsWhatTheKitsWereGiven) {
                              captures, rows_checked, sent.size());
     EXPECT_GE(captures, 20u);
   }
+
+  // `calbench flash SESSION` on the same two kits (the command, in process: it sees the mocked bus):
+  // each reads back its own file's checksum, and its calibrated stream is the file applied here.
+  const auto session = (tmp.path() / "s").string();
+  const std::string store = "sqlite:" + (tmp.path() / "store.db").string();
+  bench::record_folder({store, "tester"}, tmp.path() / "s");
+  auto flashed = run_command({"flash", session, "--json"});
+  ASSERT_EQ(flashed.rc, 0) << flashed.out;
+  const auto report = json::parse(flashed.out);
+  ASSERT_EQ(report["nodes"].size(), 2u);
+  std::map<std::string, std::string> checksum_of;
+  for (std::size_t node = 0; node < 2; ++node) {
+    const std::string serial = lab.nodes[node]->options().truth.serial;
+    auto file = calib::parse_calibration(test::read_file(tmp.path() / "s" / (serial + ".calib.json")), serial);
+    ASSERT_TRUE(file) << file.error().message;
+    checksum_of[serial] = calib::checksum(*file);
+  }
+  for (const auto& n : report["nodes"]) {
+    const std::string serial = n["serial"];
+    EXPECT_TRUE(n["problem"].is_null()) << n.dump();
+    EXPECT_EQ(n["checksum"], checksum_of[serial]);
+    EXPECT_GE(n["verified_samples"].get<int>(), 50);
+    std::cout << fmt::format(
+        "[flash] {}: {} bytes, {} calibrated samples, the file's to {:.2g} g, {:.2g} deg/s "
+        "({:.2g} counts)\n",
+        serial, n["record_bytes"].get<int>(), n["verified_samples"].get<int>(), n["accel_max_diff_g"].get<double>(),
+        n["gyro_max_diff_dps"].get<double>(), n["max_diff_counts"].get<double>());
+  }
+  // `calbench nodes`: each carries its own, the store's current.
+  auto listed = run_command({"nodes", "--store", store, "--json"});
+  ASSERT_EQ(listed.rc, 0) << listed.out;
+  for (const auto& n : json::parse(listed.out)["nodes"]) {
+    EXPECT_EQ(n["calibration"]["checksum"], checksum_of[n["serial"]]) << n.dump();
+    EXPECT_TRUE(n["calibration"]["current"].get<bool>()) << n.dump();
+  }
+  // Another node's file: refused without --any-serial; given with it, `calbench nodes` names it.
+  const std::string first = lab.nodes[0]->options().truth.serial, second = lab.nodes[1]->options().truth.serial;
+  const std::string other = (tmp.path() / "s" / (second + ".calib.json")).string();
+  auto refused = run_command({"flash", other, "--node", first});
+  EXPECT_EQ(refused.rc, 1);
+  EXPECT_NE(refused.out.find(fmt::format("{}: not flashed: {} is the calibration of {}, not of this node ({}); "
+                                         "--any-serial writes it even so",
+                                         first, other, second, first)),
+            std::string::npos)
+      << refused.out;
+  auto wrong = run_command({"flash", other, "--node", first, "--any-serial"});
+  EXPECT_EQ(wrong.rc, 0) << wrong.out;
+  auto named = run_command({"nodes", "--store", store});
+  EXPECT_NE(named.out.find(fmt::format("calibration {}", checksum_of[second].substr(0, 19))), std::string::npos)
+      << named.out;
+  EXPECT_NE(named.out.find(fmt::format("the calibration of {}, not of this node: flash its own", second)),
+            std::string::npos)
+      << named.out;
+  std::cout << named.out;
 }

@@ -172,7 +172,9 @@ TEST_F(Usb, TheNodeKitIsADeviceTheDriverListsAndStreamsSampleForSample) {
     auto id = l->identity();
     ASSERT_TRUE(id) << id.error().message;
     EXPECT_EQ(id->model, "simnode-1");
-    EXPECT_EQ(id->firmware, "kit-1.0");
+    EXPECT_EQ(id->firmware, "kit-1.1");
+    EXPECT_EQ(id->version, 2);
+    EXPECT_TRUE(id->holds_calibrations());
     EXPECT_NEAR(id->accel.sensitivity[0], 409.6, 1e-3);
     links.push_back(l.get());
   }

@@ -26,10 +26,11 @@ using namespace devices::nodes;
 // node's frames apart into the samples its "ADC" hands the kit.
 struct KitDevice {
   calbench_identity_t identity{};
-  std::vector<calbench_frame_t> ring;
+  std::vector<calbench_sample_t> ring;
   calbench_node_t node{};
   StreamParser from_sensor;
   std::vector<MockUsbBus::KitGiven> given;
+  std::vector<std::uint8_t> stored;   // the calibration record the kit's store callback kept
   std::chrono::milliseconds hold{0};  // a pause to make, once streaming
   std::optional<std::chrono::steady_clock::time_point> held_until;
 };
@@ -74,10 +75,12 @@ struct MockUsbBus::Node {
       }
     } else if (kit && (type == 0xC1 || type == 0x41)) {
       // The kit answers its vendor requests itself.
-      std::uint8_t buf[256];
-      const int r = calbench_node_control(&kit->node, req, value, buf, type == 0xC1 ? sizeof buf : 0);
+      // IN: into a buffer of wLength; OUT: the host's data stage, as the setup packet's wLength gives it.
+      std::vector<std::uint8_t> buf(type == 0xC1 ? length : 0);
+      const int r = type == 0xC1 ? calbench_node_control(&kit->node, req, value, buf.data(), length)
+                                 : calbench_node_control(&kit->node, req, value, data, length);
       if (r == CALBENCH_STALL) return -EPIPE;
-      reply.assign(buf, buf + r);
+      reply.assign(buf.begin(), buf.begin() + r);
     } else if (type == 0xC1 && req == static_cast<int>(Request::get_identity)) {
       auto id = link->identity();
       if (!id) return -EPIPE;
@@ -328,6 +331,11 @@ std::size_t MockUsbBus::add_kit_node(std::shared_ptr<devices::sim::SimNode> sim,
   c.stop = [](void* user) { (void)static_cast<Node*>(user)->link->stop(); };
   c.ring = kit->ring.data();
   c.ring_frames = ring_frames;
+  // The node's flash: what the kit stores is kept with it.
+  c.store_calibration = [](void* user, const std::uint8_t* record, std::uint16_t length) {
+    static_cast<Node*>(user)->kit->stored.assign(record, record + length);
+    return 0;
+  };
   if (calbench_node_init(&kit->node, &c) != 0) throw std::runtime_error("the kit refused its configuration");
   n.kit = std::move(kit);
   return index;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstring>
@@ -57,8 +58,47 @@ std::vector<std::uint8_t> encode_frame(const Sample& s) {
   return f;
 }
 
+const char* request_name(Request r) {
+  switch (r) {
+    case Request::get_identity:
+      return "GET_IDENTITY";
+    case Request::start:
+      return "START";
+    case Request::stop:
+      return "STOP";
+    case Request::get_clock:
+      return "GET_CLOCK";
+    case Request::cal_begin:
+      return "CAL_BEGIN";
+    case Request::cal_write:
+      return "CAL_WRITE";
+    case Request::cal_commit:
+      return "CAL_COMMIT";
+    case Request::cal_read:
+      return "CAL_READ";
+    case Request::cal_status:
+      return "CAL_STATUS";
+    case Request::start_calibrated:
+      return "START_CALIBRATED";
+  }
+  return "?";
+}
+
+std::vector<std::uint8_t> encode_calibrated_frame(const CalibratedSample& c) {
+  const Sample& s = c.sample;
+  std::vector<std::uint8_t> f = {0xA5, 0x5A, static_cast<std::uint8_t>(kCalibratedPayloadLength)};
+  f.reserve(kCalibratedFrameLength);
+  put16(f, s.seq);
+  put32(f, s.node_ticks);
+  for (auto r : s.raw) put16(f, static_cast<std::uint16_t>(r));
+  for (float v : c.value) put32(f, std::bit_cast<std::uint32_t>(v));
+  put16(f, static_cast<std::uint16_t>(s.temp_centi_c));
+  put16(f, crc16_ccitt(std::span(f).subspan(2)));
+  return f;
+}
+
 std::vector<std::uint8_t> encode_identity(const Identity& id) {
-  std::vector<std::uint8_t> b = {1, static_cast<std::uint8_t>(id.adc_bits)};
+  std::vector<std::uint8_t> b = {static_cast<std::uint8_t>(id.version), static_cast<std::uint8_t>(id.adc_bits)};
   auto f32 = [&](double v) { put32(b, std::bit_cast<std::uint32_t>(static_cast<float>(v))); };
   for (int i = 0; i < 3; ++i) f32(id.accel.sensitivity[i]);
   for (int i = 0; i < 3; ++i) f32(id.accel.offset[i]);
@@ -66,14 +106,31 @@ std::vector<std::uint8_t> encode_identity(const Identity& id) {
   for (int i = 0; i < 3; ++i) f32(id.gyro.offset[i]);
   for (const auto* s : {&id.model, &id.firmware})
     for (std::size_t i = 0; i < 16; ++i) b.push_back(i < s->size() ? static_cast<std::uint8_t>((*s)[i]) : 0);
+  if (id.version >= 2) {
+    b.push_back(static_cast<std::uint8_t>(id.kit_major));
+    b.push_back(static_cast<std::uint8_t>(id.kit_minor));
+    put16(b, id.capabilities);
+    for (std::size_t i = 0; i < 32; ++i) b.push_back(id.calibration_checksum ? (*id.calibration_checksum)[i] : 0);
+  }
   return b;
 }
 
 Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
   if (b.size() < kIdentityLength)
     return fail(ErrorKind::protocol, fmt::format("identity block of {} bytes; {} expected", b.size(), kIdentityLength));
-  if (b[0] != 1)
-    return fail(ErrorKind::protocol, fmt::format("identity block version {}; this calbench reads version 1", b[0]));
+  if (b[0] < 1 || b[0] > kNewestIdentityVersion) {
+    // A later version keeps the kit's version at bytes 82-83, so the message can name what to update.
+    const std::string kit = b.size() >= 84 && b[0] > kNewestIdentityVersion
+                                ? fmt::format(" (node kit {}.{})", b[82], b[83])
+                                : std::string();
+    return fail(
+        ErrorKind::protocol,
+        fmt::format("identity block version {}{}; this calbench reads versions 1-{}{}", b[0], kit,
+                    kNewestIdentityVersion, b[0] > kNewestIdentityVersion ? ": a newer calbench reads this node" : ""));
+  }
+  if (b[0] == 2 && b.size() < kIdentityLengthV2)
+    return fail(ErrorKind::protocol,
+                fmt::format("identity block version 2 of {} bytes; {} expected", b.size(), kIdentityLengthV2));
   Identity id;
   id.adc_bits = b[1];
   if (id.adc_bits < 8 || id.adc_bits > 16)
@@ -93,6 +150,15 @@ Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
   };
   id.model = text(50);
   id.firmware = text(66);
+  id.version = b[0];
+  if (id.version >= 2) {
+    id.kit_major = b[82];
+    id.kit_minor = b[83];
+    id.capabilities = get16(&b[84]);
+    std::array<std::uint8_t, 32> sum{};
+    std::memcpy(sum.data(), &b[86], 32);
+    if (std::any_of(sum.begin(), sum.end(), [](std::uint8_t x) { return x != 0; })) id.calibration_checksum = sum;
+  }
   return id;
 }
 
@@ -107,15 +173,17 @@ std::vector<Sample> StreamParser::push(std::span<const std::uint8_t> bytes) {
       continue;
     }
     if (buf_.size() - i < 3) break;
-    if (buf_[i + 2] != kPayloadLength) {  // not a frame start after all
+    const bool calibrated = buf_[i + 2] == kCalibratedPayloadLength;
+    if (buf_[i + 2] != kPayloadLength && !calibrated) {  // not a frame start after all
       ++i;
       ++stats_.skipped_bytes;
       continue;
     }
-    if (buf_.size() - i < kFrameLength) break;
+    const std::size_t payload = calibrated ? kCalibratedPayloadLength : kPayloadLength;
+    if (buf_.size() - i < payload + 5) break;
     const std::uint8_t* f = &buf_[i];
-    const std::uint16_t want = crc16_ccitt(std::span(f + 2, 1 + kPayloadLength));
-    if (get16(f + 3 + kPayloadLength) != want) {
+    const std::uint16_t want = crc16_ccitt(std::span(f + 2, 1 + payload));
+    if (get16(f + 3 + payload) != want) {
       ++stats_.crc_errors;
       ++i;  // resynchronise on the next byte: the real frame may start inside this one
       ++stats_.skipped_bytes;
@@ -125,7 +193,12 @@ std::vector<Sample> StreamParser::push(std::span<const std::uint8_t> bytes) {
     s.seq = get16(f + 3);
     s.node_ticks = get32(f + 5);
     for (std::size_t k = 0; k < 6; ++k) s.raw[k] = static_cast<std::int16_t>(get16(f + 9 + 2 * k));
-    s.temp_centi_c = static_cast<std::int16_t>(get16(f + 21));
+    s.temp_centi_c = static_cast<std::int16_t>(get16(f + (calibrated ? 45 : 21)));
+    if (calibrated) {
+      CalibratedSample c{s, {}};
+      for (std::size_t k = 0; k < 6; ++k) c.value[k] = std::bit_cast<float>(get32(f + 21 + 4 * k));
+      calibrated_.push_back(c);
+    }
     if (last_seq_) {
       const std::uint16_t expected = static_cast<std::uint16_t>(*last_seq_ + 1);
       if (s.seq != expected) {
@@ -136,7 +209,7 @@ std::vector<Sample> StreamParser::push(std::span<const std::uint8_t> bytes) {
     last_seq_ = s.seq;
     ++stats_.frames;
     out.push_back(s);
-    i += kFrameLength;
+    i += payload + 5;
   }
   buf_.erase(buf_.begin(), buf_.begin() + static_cast<std::ptrdiff_t>(i));
   return out;

@@ -87,7 +87,7 @@ class UsbNodeLink : public NodeLink {
   std::string describe() const override { return fmt::format("node {} (USB)", serial_); }
 
   Expected<Identity> identity() override {
-    std::vector<std::uint8_t> buf(kIdentityLength + 16);
+    std::vector<std::uint8_t> buf(kIdentityLengthV2 + 16);
     const int n = libusb_control_transfer(h_, kIn, static_cast<std::uint8_t>(Request::get_identity), 0, 0, buf.data(),
                                           static_cast<std::uint16_t>(buf.size()),
                                           static_cast<unsigned>(o_.control_timeout.count()));
@@ -114,11 +114,32 @@ class UsbNodeLink : public NodeLink {
     return x;
   }
 
-  Expected<void> start(int rate_hz) override {
-    const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(Request::start),
-                                           static_cast<std::uint16_t>(rate_hz), 0, nullptr, 0,
+  Expected<void> start(int rate_hz) override { return begin_stream(Request::start, rate_hz); }
+  Expected<void> start_calibrated(int rate_hz) override { return begin_stream(Request::start_calibrated, rate_hz); }
+
+  Expected<std::vector<std::uint8_t>> request_in(Request r, std::uint16_t value, std::uint16_t length) override {
+    std::vector<std::uint8_t> buf(length);
+    const int n = libusb_control_transfer(h_, kIn, static_cast<std::uint8_t>(r), value, 0, buf.data(), length,
+                                          static_cast<unsigned>(o_.control_timeout.count()));
+    if (n < 0) return error(request_name(r), n);
+    buf.resize(static_cast<std::size_t>(n));
+    return buf;
+  }
+
+  Expected<void> request_out(Request r, std::uint16_t value, std::span<const std::uint8_t> data) override {
+    std::vector<std::uint8_t> buf(data.begin(), data.end());  // libusb's buffer is not const
+    const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(r), value, 0,
+                                           buf.empty() ? nullptr : buf.data(), static_cast<std::uint16_t>(buf.size()),
                                            static_cast<unsigned>(o_.control_timeout.count()));
-    if (rc < 0) return error("START", rc);
+    if (rc < 0) return error(request_name(r), rc);
+    return {};
+  }
+
+ private:
+  Expected<void> begin_stream(Request r, int rate_hz) {
+    const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(r), static_cast<std::uint16_t>(rate_hz),
+                                           0, nullptr, 0, static_cast<unsigned>(o_.control_timeout.count()));
+    if (rc < 0) return error(request_name(r), rc);
     stopping_ = false;
     for (int i = 0; i < o_.transfers_in_flight; ++i) {
       auto* t = libusb_alloc_transfer(0);
@@ -131,6 +152,7 @@ class UsbNodeLink : public NodeLink {
     return {};
   }
 
+ public:
   Expected<void> stop() override {
     cancel_transfers();
     const int rc = libusb_control_transfer(h_, kOut, static_cast<std::uint8_t>(Request::stop), 0, 0, nullptr, 0,

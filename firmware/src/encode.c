@@ -80,9 +80,10 @@ void calbench_encode_frame(uint8_t out[CALBENCH_FRAME_SIZE], uint16_t seq, uint3
   put_u16(out + 23, calbench_crc16(out + 2, 1u + CALBENCH_PAYLOAD_LENGTH));
 }
 
-void calbench_encode_identity(uint8_t out[CALBENCH_IDENTITY_SIZE], const calbench_identity_t* id) {
+void calbench_encode_identity(uint8_t out[CALBENCH_IDENTITY_SIZE], const calbench_identity_t* id,
+                              const uint8_t* checksum) {
   int i;
-  out[0] = 1; /* the identity block's version */
+  out[0] = CALBENCH_IDENTITY_VERSION;
   out[1] = id->adc_bits;
   for (i = 0; i < 3; ++i) {
     put_f32(out + 2 + 4 * i, id->accel_sensitivity[i]);
@@ -92,4 +93,11 @@ void calbench_encode_identity(uint8_t out[CALBENCH_IDENTITY_SIZE], const calbenc
   }
   memcpy(out + 50, id->model, 16);
   memcpy(out + 66, id->firmware, 16);
+  out[82] = CALBENCH_KIT_VERSION_MAJOR;
+  out[83] = CALBENCH_KIT_VERSION_MINOR;
+  put_u16(out + 84, (uint16_t)(CALBENCH_CAP_CALIBRATION | CALBENCH_CAP_CALIBRATED_STREAM));
+  if (checksum)
+    memcpy(out + 86, checksum, 32);
+  else
+    memset(out + 86, 0, 32);
 }

@@ -8,7 +8,7 @@ namespace calbench::devices::nodes::serial {
 
 namespace {
 constexpr std::uint8_t kSync0 = 0xA5, kFrameSync = 0x5A;
-constexpr std::size_t kReplyMaxData = kIdentityLength;  // the longest reply: the identity block
+constexpr std::size_t kReplyMaxData = kIdentityLengthV2;  // the longest reply: a version 2 identity block
 
 std::uint16_t u16(const std::uint8_t* p) {
   return static_cast<std::uint16_t>(p[0] | p[1] << 8);

@@ -7,6 +7,7 @@
  * so a host can check every count it receives. A real node reads its sensor in sample_isr instead.
  */
 #include <stdint.h>
+#include <string.h>
 
 #include "calbench/node.h"
 #include "calbench/uart.h"
@@ -31,7 +32,7 @@ static const calbench_identity_t identity = {12,
                                              {2048.0f, 2048.0f, 2048.0f},
                                              "kit-mps2",
                                              CALBENCH_KIT_VERSION_STRING};
-static calbench_frame_t ring[64];
+static calbench_sample_t ring[64];
 static calbench_node_t node;
 static calbench_uart_t uart;
 
@@ -71,6 +72,19 @@ static void stop(void* user) {
   systick_at(1000); /* back to the idle clock */
 }
 
+/* The calibration's storage. This board has no flash the program may write, so it is RAM that
+ * keeps its contents over a soft reset: a real node erases and writes its flash page (or EEPROM)
+ * here, and returns non-zero when that fails. */
+static uint8_t stored[CALBENCH_CALIBRATION_MAX];
+static uint16_t stored_length;
+
+static int store_calibration(void* user, const uint8_t* record, uint16_t length) {
+  (void)user;
+  memcpy(stored, record, length);
+  stored_length = length;
+  return 0;
+}
+
 /* The example's known counts: sample n's, as the host test recomputes them. */
 static void sample_counts(uint32_t n, int16_t c[6]) {
   int i;
@@ -89,10 +103,12 @@ void SysTick_Handler(void) {
 }
 
 int main(void) {
-  const calbench_node_config_t config = {&identity, clock_us, start, stop, 0, ring, 64};
+  const calbench_node_config_t config = {&identity, clock_us, start, stop, 0, ring, 64, store_calibration};
   UART0_BAUDDIV = CPU_HZ / 115200u;
   UART0_CTRL = 3;
   calbench_node_init(&node, &config);
+  /* What the storage kept, if it holds a record (a blank page does not pass the check). */
+  if (stored_length) (void)calbench_node_load_calibration(&node, stored, sizeof stored);
   calbench_uart_init(&uart, &node);
   systick_at(1000);
   for (;;) {

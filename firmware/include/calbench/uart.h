@@ -1,13 +1,19 @@
 /*
  * calbench node kit: the UART transport (docs/node-protocol.md, "Over a serial line").
  *
- * The same 25-byte stream frames as over USB, and a one-byte command channel for
- * what USB's control requests do:
+ * The same stream frames as over USB, and a one-byte command channel for
+ * what USB's control requests do (arguments little-endian):
  *
  *   host -> node:  'I'            GET_IDENTITY
- *                  'S' rate u16   START at rate Hz (little-endian)
+ *                  'S' rate u16   START at rate Hz
  *                  'P'            STOP
  *                  'C'            GET_CLOCK
+ *                  'K' rate u16   START_CALIBRATED
+ *                  'B' len u16    CAL_BEGIN
+ *                  'W' offset u16, n u8 (1-64), n bytes, crc u16 of them   CAL_WRITE
+ *                  'M'            CAL_COMMIT
+ *                  'R' offset u16, n u8   CAL_READ (n bytes at most)
+ *                  'T'            CAL_STATUS
  *   node -> host:  a reply, between two stream frames (never inside one):
  *                  0xA5 0x5B | request u8 | status u8 (0 done, 1 stall) | len u8 | data | crc u16
  *                  crc = CRC-16/CCITT-FALSE over request, status, len and data.
@@ -32,7 +38,7 @@ extern "C" {
 typedef struct calbench_uart {
   calbench_node_t* node;
   uint8_t command; /* a command waiting for its argument bytes (0: none) */
-  uint8_t args[2];
+  uint8_t args[3u + CALBENCH_CAL_CHUNK_MAX + 2u];
   uint8_t have;
   uint8_t reply[CALBENCH_REPLY_MAX];
   uint8_t reply_len, reply_at;

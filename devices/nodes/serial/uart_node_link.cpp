@@ -1,0 +1,133 @@
+#include "devices/nodes/serial/uart_node_link.hpp"
+
+#include <fmt/format.h>
+
+namespace calbench::devices::nodes::serial {
+namespace {
+
+void put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
+  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
+  v.push_back(static_cast<std::uint8_t>(x >> 8));
+}
+
+double host_now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value,
+                                                        std::span<const std::uint8_t> data, std::uint16_t length) {
+  std::vector<std::uint8_t> b;
+  switch (r) {
+    case Request::get_identity:
+      return std::vector<std::uint8_t>{'I'};
+    case Request::stop:
+      return std::vector<std::uint8_t>{'P'};
+    case Request::get_clock:
+      return std::vector<std::uint8_t>{'C'};
+    case Request::cal_commit:
+      return std::vector<std::uint8_t>{'M'};
+    case Request::cal_status:
+      return std::vector<std::uint8_t>{'T'};
+    case Request::start:
+    case Request::start_calibrated:
+    case Request::cal_begin:
+      b.push_back(r == Request::start ? 'S' : r == Request::start_calibrated ? 'K' : 'B');
+      put16(b, value);
+      return b;
+    case Request::cal_write:
+      // The chunk and its crc, as over USB; the command carries the chunk's length between.
+      if (data.size() < 3 || data.size() > 64 + 2)
+        return fail(ErrorKind::invalid_input, fmt::format("CAL_WRITE of {} bytes: 1-64 and a crc", data.size()));
+      b.push_back('W');
+      put16(b, value);
+      b.push_back(static_cast<std::uint8_t>(data.size() - 2));
+      b.insert(b.end(), data.begin(), data.end());
+      return b;
+    case Request::cal_read:
+      b.push_back('R');
+      put16(b, value);
+      b.push_back(static_cast<std::uint8_t>(std::min<std::uint16_t>(length, 255)));
+      return b;
+  }
+  return fail(ErrorKind::invalid_input, "a request the UART does not carry");
+}
+
+std::string UartNodeLink::describe() const {
+  return fmt::format("node {} (calbench-uart on {})", serial_, source_->describe());
+}
+
+Expected<UartReply> UartNodeLink::exchange(Request r, std::uint16_t value, std::span<const std::uint8_t> data,
+                                           std::uint16_t length) {
+  auto bytes = encode_uart_request(r, value, data, length);
+  if (!bytes) return tl::unexpected(bytes.error());
+  if (auto w = source_->write(*bytes); !w) return tl::unexpected(w.error());
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+  while (std::chrono::steady_clock::now() < until) {
+    auto got = source_->read(std::chrono::milliseconds(20));
+    if (!got) return tl::unexpected(got.error());
+    (void)replies_.push(*got);  // stream frames around the reply are not this link's to keep
+    if (auto reply = replies_.take_reply(static_cast<std::uint8_t>(r))) {
+      if (reply->stalled)
+        return fail(ErrorKind::device_exception, fmt::format("{}: {} STALL", describe(), request_name(r)));
+      return *reply;
+    }
+  }
+  return fail(ErrorKind::timeout, fmt::format("{}: no reply to {} in 3 s", describe(), request_name(r)));
+}
+
+Expected<Identity> UartNodeLink::identity() {
+  auto r = exchange(Request::get_identity, 0, {}, 0);
+  if (!r) return tl::unexpected(r.error());
+  auto id = decode_identity(r->data);
+  if (!id) return fail(id.error().kind, fmt::format("{}: {}", describe(), id.error().message));
+  id->serial = serial_;
+  return id;
+}
+
+Expected<ClockExchange> UartNodeLink::exchange_clock() {
+  ClockExchange x;
+  x.host_send_s = host_now();
+  auto r = exchange(Request::get_clock, 0, {}, 0);
+  x.host_receive_s = host_now();
+  if (!r) return tl::unexpected(r.error());
+  if (r->data.size() != 4)
+    return fail(ErrorKind::protocol,
+                fmt::format("{}: GET_CLOCK gave {} bytes, 4 expected", describe(), r->data.size()));
+  const auto ticks = static_cast<std::uint32_t>(r->data[0]) | (static_cast<std::uint32_t>(r->data[1]) << 8) |
+                     (static_cast<std::uint32_t>(r->data[2]) << 16) | (static_cast<std::uint32_t>(r->data[3]) << 24);
+  x.node_s = static_cast<double>(unwrap_.unwrap(ticks)) * 1e-6;
+  return x;
+}
+
+Expected<void> UartNodeLink::start(int rate_hz) {
+  return request_out(Request::start, static_cast<std::uint16_t>(rate_hz), {});
+}
+Expected<void> UartNodeLink::start_calibrated(int rate_hz) {
+  return request_out(Request::start_calibrated, static_cast<std::uint16_t>(rate_hz), {});
+}
+Expected<void> UartNodeLink::stop() {
+  return request_out(Request::stop, 0, {});
+}
+
+Expected<std::vector<std::uint8_t>> UartNodeLink::receive(std::chrono::milliseconds timeout) {
+  return source_->read(timeout);
+}
+
+Expected<std::vector<std::uint8_t>> UartNodeLink::request_in(Request r, std::uint16_t value, std::uint16_t length) {
+  auto reply = exchange(r, value, {}, length);
+  if (!reply) return tl::unexpected(reply.error());
+  if (reply->data.size() > length)
+    return fail(ErrorKind::protocol, fmt::format("{}: {} gave {} bytes, at most {} asked", describe(), request_name(r),
+                                                 reply->data.size(), length));
+  return reply->data;
+}
+
+Expected<void> UartNodeLink::request_out(Request r, std::uint16_t value, std::span<const std::uint8_t> data) {
+  auto reply = exchange(r, value, data, 0);
+  if (!reply) return tl::unexpected(reply.error());
+  return {};
+}
+
+}  // namespace calbench::devices::nodes::serial
