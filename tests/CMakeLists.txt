@@ -60,6 +60,13 @@ calbench_test(test_grbl test_grbl.cpp)
 calbench_test(test_firmware test_firmware.cpp firmware_bitwise.c)
 calbench_test(test_kit_calibration test_kit_calibration.cpp)
 target_link_libraries(test_kit_calibration PRIVATE calbench_node_kit)
+# The kit's TinyUSB glue against a stand-in tusb.h (TinyUSB is not a Debian package). C11: TinyUSB's
+# types use anonymous unions, as TinyUSB's own builds allow.
+calbench_test(test_tinyusb_glue test_tinyusb_glue.cpp ${PROJECT_SOURCE_DIR}/firmware/src/tinyusb_vendor.c)
+target_link_libraries(test_tinyusb_glue PRIVATE calbench_node_kit)
+target_include_directories(test_tinyusb_glue PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/fake_tinyusb)
+set_source_files_properties(${PROJECT_SOURCE_DIR}/firmware/src/tinyusb_vendor.c PROPERTIES COMPILE_OPTIONS
+                            "-std=c11;-Wall;-Wextra;-Wpedantic;-Wconversion")
 target_link_libraries(test_firmware PRIVATE calbench_node_kit)
 set_source_files_properties(firmware_bitwise.c PROPERTIES COMPILE_OPTIONS "-std=c99")
 # The kit for real targets (Debian's arm-none-eabi-gcc, -Os -Werror): it builds, and its sizes print.

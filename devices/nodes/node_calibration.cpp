@@ -10,7 +10,7 @@ namespace calbench::devices::nodes {
 namespace {
 
 // The node's CAL_STATUS: its last result and the length it holds.
-Expected<std::pair<int, std::size_t>> status(NodeLink& link) {
+Expected<std::pair<int, std::size_t>> cal_status_of(NodeLink& link) {
   auto s = link.request_in(Request::cal_status, 0, 3);
   if (!s) return tl::unexpected(s.error());
   if (s->size() != 3)
@@ -22,7 +22,7 @@ Expected<std::pair<int, std::size_t>> status(NodeLink& link) {
 // A request's failure, with the node's reason when it stalled.
 Error refused(NodeLink& link, Request r, const Error& e) {
   if (e.kind != ErrorKind::device_exception) return e;
-  auto s = status(link);
+  auto s = cal_status_of(link);
   if (!s) return e;
   return Error{ErrorKind::device_exception,
                fmt::format("{}: {} refused: {}", link.describe(), request_name(r), cal_result_text(s->first))};
@@ -50,7 +50,7 @@ Expected<void> write_calibration(NodeLink& link, std::span<const std::uint8_t> r
 }
 
 Expected<std::optional<std::vector<std::uint8_t>>> read_calibration(NodeLink& link) {
-  auto s = status(link);
+  auto s = cal_status_of(link);
   if (!s) return tl::unexpected(s.error());
   if (s->second == 0) return std::optional<std::vector<std::uint8_t>>{};
   std::vector<std::uint8_t> record;

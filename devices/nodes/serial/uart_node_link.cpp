@@ -5,12 +5,12 @@
 namespace calbench::devices::nodes::serial {
 namespace {
 
-void put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
+void uart_put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
   v.push_back(static_cast<std::uint8_t>(x & 0xFF));
   v.push_back(static_cast<std::uint8_t>(x >> 8));
 }
 
-double host_now() {
+double uart_host_now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
@@ -34,20 +34,20 @@ Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t
     case Request::start_calibrated:
     case Request::cal_begin:
       b.push_back(r == Request::start ? 'S' : r == Request::start_calibrated ? 'K' : 'B');
-      put16(b, value);
+      uart_put16(b, value);
       return b;
     case Request::cal_write:
       // The chunk and its crc, as over USB; the command carries the chunk's length between.
       if (data.size() < 3 || data.size() > 64 + 2)
         return fail(ErrorKind::invalid_input, fmt::format("CAL_WRITE of {} bytes: 1-64 and a crc", data.size()));
       b.push_back('W');
-      put16(b, value);
+      uart_put16(b, value);
       b.push_back(static_cast<std::uint8_t>(data.size() - 2));
       b.insert(b.end(), data.begin(), data.end());
       return b;
     case Request::cal_read:
       b.push_back('R');
-      put16(b, value);
+      uart_put16(b, value);
       b.push_back(static_cast<std::uint8_t>(std::min<std::uint16_t>(length, 255)));
       return b;
   }
@@ -88,9 +88,9 @@ Expected<Identity> UartNodeLink::identity() {
 
 Expected<ClockExchange> UartNodeLink::exchange_clock() {
   ClockExchange x;
-  x.host_send_s = host_now();
+  x.host_send_s = uart_host_now();
   auto r = exchange(Request::get_clock, 0, {}, 0);
-  x.host_receive_s = host_now();
+  x.host_receive_s = uart_host_now();
   if (!r) return tl::unexpected(r.error());
   if (r->data.size() != 4)
     return fail(ErrorKind::protocol,
