@@ -26,6 +26,16 @@
 namespace calbench::cli {
 namespace fs = std::filesystem;
 
+namespace {
+// What `calbench nodes --json` says of the calibration a node carries.
+nlohmann::json carried_json(const bench::CarriedCalibration& c) {
+  return {
+      {"can_hold", c.can_hold},     {"checksum", c.checksum ? nlohmann::json(*c.checksum) : nlohmann::json(nullptr)},
+      {"for_serial", c.for_serial}, {"session", c.session_id},
+      {"current", c.current},       {"against_store", c.against_store}};
+}
+}  // namespace
+
 Runner add_nodes_command(CLI::App& app) {
   auto src = std::make_shared<NodeSourceOptions>();
   auto json = std::make_shared<bool>(false);
@@ -93,12 +103,7 @@ Runner add_nodes_command(CLI::App& app) {
             rc = 1;
           } else {
             carried_line = "; " + c->line();
-            e["calibration"] = {{"can_hold", c->can_hold},
-                                {"checksum", c->checksum ? nlohmann::json(*c->checksum) : nlohmann::json(nullptr)},
-                                {"for_serial", c->for_serial},
-                                {"session", c->session_id},
-                                {"current", c->current},
-                                {"against_store", c->against_store}};
+            e["calibration"] = carried_json(*c);
           }
         }
         j["nodes"].push_back(e);
@@ -152,12 +157,7 @@ Runner add_nodes_command(CLI::App& app) {
           rc = 1;
         } else {
           carried_line = "  " + c->line();
-          e["calibration"] = {{"can_hold", c->can_hold},
-                              {"checksum", c->checksum ? nlohmann::json(*c->checksum) : nlohmann::json(nullptr)},
-                              {"for_serial", c->for_serial},
-                              {"session", c->session_id},
-                              {"current", c->current},
-                              {"against_store", c->against_store}};
+          e["calibration"] = carried_json(*c);
         }
       }
       j["nodes"].push_back(e);

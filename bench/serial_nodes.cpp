@@ -20,17 +20,32 @@ std::string SerialNodeProbe::line() const {
   return s;
 }
 
-Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialNodeConfig& node,
-                                          std::function<double()> host_clock) {
+namespace {
+
+// The node's port locked (one calbench per port) and opened with its profile's line settings.
+struct LockedPort {
+  core::ProcessLock lock;
+  std::unique_ptr<serial::SerialPort> port;
+};
+Expected<LockedPort> lock_and_open(const std::string& file, const SerialNodeConfig& node) {
   auto lock = lock_serial_port(node.port);
   if (!lock) return fail(lock.error().kind, fmt::format("{}: node {}: {}", file, node.serial, lock.error().message));
   auto port = serial::SerialPort::open(node.port, node.profile.line);
   if (!port)
     return fail(port.error().kind,
                 fmt::format("{}: node {} (line {}): {}", file, node.serial, node.line, port.error().message));
-  return OpenSerialNode{std::move(*lock),
-                        std::make_unique<serial::SerialNodeStream>(node.profile, serial::port_source(std::move(*port)),
-                                                                   std::move(host_clock), node.serial)};
+  return LockedPort{std::move(*lock), std::move(*port)};
+}
+
+}  // namespace
+
+Expected<OpenSerialNode> open_serial_node(const std::string& file, const SerialNodeConfig& node,
+                                          std::function<double()> host_clock) {
+  auto p = lock_and_open(file, node);
+  if (!p) return tl::unexpected(p.error());
+  return OpenSerialNode{std::move(p->lock),
+                        std::make_unique<serial::SerialNodeStream>(
+                            node.profile, serial::port_source(std::move(p->port)), std::move(host_clock), node.serial)};
 }
 
 Expected<OpenUartLink> open_uart_link(const std::string& file, const SerialNodeConfig& node) {
@@ -39,15 +54,11 @@ Expected<OpenUartLink> open_uart_link(const std::string& file, const SerialNodeC
                 fmt::format("{}: node {} is a {} node: its protocol carries no requests (only the node kit's "
                             "calbench-uart does)",
                             file, node.serial, serial::to_string(node.profile.format)));
-  auto lock = lock_serial_port(node.port);
-  if (!lock) return fail(lock.error().kind, fmt::format("{}: node {}: {}", file, node.serial, lock.error().message));
-  auto port = serial::SerialPort::open(node.port, node.profile.line);
-  if (!port)
-    return fail(port.error().kind,
-                fmt::format("{}: node {} (line {}): {}", file, node.serial, node.line, port.error().message));
-  (*port)->flush_input();
-  return OpenUartLink{std::move(*lock),
-                      std::make_unique<serial::UartNodeLink>(serial::port_source(std::move(*port)), node.serial)};
+  auto p = lock_and_open(file, node);
+  if (!p) return tl::unexpected(p.error());
+  p->port->flush_input();
+  return OpenUartLink{std::move(p->lock),
+                      std::make_unique<serial::UartNodeLink>(serial::port_source(std::move(p->port)), node.serial)};
 }
 
 SerialNodeProbe probe_serial_node(const SerialNodeConfig& node, double seconds) {

@@ -42,6 +42,14 @@ struct QemuNode {
   pid_t pid = -1;
   std::string pty;
   std::string log_text() const { return test::read_file(tmp.path() / "qemu.log"); }
+  // A bench file in `dir` with this node on its pseudo-terminal, serial QEMU0001.
+  std::filesystem::path bench_file(const std::filesystem::path& dir) const {
+    const auto file = dir / "bench.yaml";
+    test::write_file(file, fmt::format("bench: kit-lab\nnodes:\n  serial:\n    - {{port: {}, profile: calbench-uart, "
+                                       "serial: QEMU0001}}\n",
+                                       pty));
+    return file;
+  }
   explicit QemuNode(const std::string& elf) {
     const auto log = tmp.path() / "qemu.log";
     pid = fork();
@@ -149,10 +157,7 @@ TEST(NodeKitQemu, CalbenchStreamRecordsItThroughTheCalbenchUartProfile) {
   QemuNode qemu(example_elf());
   ASSERT_FALSE(qemu.pty.empty()) << qemu.log_text();
   test::TempDir tmp;
-  const auto bench = tmp.path() / "bench.yaml";
-  test::write_file(bench, fmt::format("bench: kit-lab\nnodes:\n  serial:\n    - {{port: {}, profile: calbench-uart, "
-                                      "serial: QEMU0001}}\n",
-                                      qemu.pty));
+  const auto bench = qemu.bench_file(tmp.path());
   const auto out = tmp.path() / "rec";
   auto r = test::run_calbench(
       fmt::format("stream --bench '{}' --seconds 5 --out '{}' --json", bench.string(), out.string()));
@@ -165,8 +170,13 @@ TEST(NodeKitQemu, CalbenchStreamRecordsItThroughTheCalbenchUartProfile) {
   auto rec = calib::parse_recording_csv(test::read_file(out / "QEMU0001.csv"), "QEMU0001.csv");
   ASSERT_TRUE(rec) << rec.error().message;
   ASSERT_EQ(rec->rows.size(), 1000u);
+  // The recording starts with the first sample stamped after the stream's clock exchanges: the
+  // node's first few when the emulation runs slow (a loaded machine). From there, every one in order.
+  std::uint32_t first = 0;
+  while (first < 100 && example_counts(first)[0] != rec->rows[0].acc[0]) ++first;
+  ASSERT_LT(first, 100u) << "the first row is none of the node's first 100 samples";
   for (std::size_t k = 0; k < rec->rows.size(); ++k) {
-    const auto c = example_counts(static_cast<std::uint32_t>(k));
+    const auto c = example_counts(first + static_cast<std::uint32_t>(k));
     for (int a = 0; a < 3; ++a) {
       ASSERT_EQ(rec->rows[k].acc[a], c[static_cast<std::size_t>(a)]) << "sample " << k;
       ASSERT_EQ(rec->rows[k].gyr[a], c[static_cast<std::size_t>(3 + a)]) << "sample " << k;
@@ -186,10 +196,7 @@ TEST(NodeKitQemu, CalbenchFlashWritesItsCalibrationAndTheM4AppliesItAsTheHostDoe
   QemuNode qemu(example_elf());
   ASSERT_FALSE(qemu.pty.empty()) << qemu.log_text();
   test::TempDir tmp;
-  const auto bench = tmp.path() / "bench.yaml";
-  test::write_file(bench, fmt::format("bench: kit-lab\nnodes:\n  serial:\n    - {{port: {}, profile: calbench-uart, "
-                                      "serial: QEMU0001}}\n",
-                                      qemu.pty));
+  const auto bench = qemu.bench_file(tmp.path());
   // A full-model accelerometer with thermal terms and a per-axis linear gyroscope, for counts about 0.
   calib::CalibrationFile f;
   f.serial = "QEMU0001";

@@ -1,6 +1,7 @@
 /* The kit's pure parts: CRC, frame and identity encoding (docs/node-protocol.md). */
 #include <string.h>
 
+#include "bytes.h"
 #include "calbench/node.h"
 
 #if CALBENCH_CRC_TABLE
@@ -47,18 +48,6 @@ uint16_t calbench_crc16(const uint8_t* bytes, size_t n) {
   return crc;
 }
 #endif
-
-static void put_u16(uint8_t* p, uint16_t v) {
-  p[0] = (uint8_t)(v & 0xFFu);
-  p[1] = (uint8_t)(v >> 8);
-}
-
-static void put_u32(uint8_t* p, uint32_t v) {
-  p[0] = (uint8_t)(v & 0xFFu);
-  p[1] = (uint8_t)((v >> 8) & 0xFFu);
-  p[2] = (uint8_t)((v >> 16) & 0xFFu);
-  p[3] = (uint8_t)(v >> 24);
-}
 
 /* IEEE-754 single, little-endian, whatever the target's own byte order. */
 static void put_f32(uint8_t* p, float f) {

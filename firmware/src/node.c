@@ -3,6 +3,7 @@
 
 #include <string.h>
 
+#include "bytes.h"
 #include "calbench/calibration.h"
 
 int calbench_node_init(calbench_node_t* node, const calbench_node_config_t* config) {
@@ -22,18 +23,6 @@ static uint16_t used(const calbench_node_t* node) {
 
 uint16_t calbench_node_pending(const calbench_node_t* node) {
   return used(node);
-}
-
-static void put_u16(uint8_t* p, uint16_t v) {
-  p[0] = (uint8_t)(v & 0xFFu);
-  p[1] = (uint8_t)(v >> 8);
-}
-
-static void put_u32(uint8_t* p, uint32_t v) {
-  p[0] = (uint8_t)(v & 0xFFu);
-  p[1] = (uint8_t)((v >> 8) & 0xFFu);
-  p[2] = (uint8_t)((v >> 16) & 0xFFu);
-  p[3] = (uint8_t)(v >> 24);
 }
 
 int calbench_node_push(calbench_node_t* node, uint32_t t_us, const int16_t counts[6], int16_t temp_centi_c) {
