@@ -511,7 +511,8 @@ TEST_F(RealBench, FullShortOnTwoNodeKitsRecordsWhatTheKitsWereGiven) {
   // `calbench nodes`: each carries its own, the store's current.
   auto listed = run_command({"nodes", "--store", store, "--json"});
   ASSERT_EQ(listed.rc, 0) << listed.out;
-  for (const auto& n : json::parse(listed.out)["nodes"]) {
+  const auto listing = json::parse(listed.out);
+  for (const auto& n : listing["nodes"]) {
     EXPECT_EQ(n["calibration"]["checksum"], checksum_of[n["serial"]]) << n.dump();
     EXPECT_TRUE(n["calibration"]["current"].get<bool>()) << n.dump();
   }
