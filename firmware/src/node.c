@@ -215,7 +215,7 @@ int calbench_node_control(calbench_node_t* node, uint8_t request, uint16_t value
       if (value > node->cal_length) return cal_done(node, CALBENCH_CAL_OUT_OF_ORDER);
       n = (uint16_t)(node->cal_length - value);
       if (n > length) n = length;
-      memcpy(data, node->calibration + value, n);
+      if (n) memcpy(data, node->calibration + value, n); /* a zero-length IN may come with no buffer */
       node->cal_result = CALBENCH_CAL_OK;
       return (int)n;
     }
