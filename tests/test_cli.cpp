@@ -395,6 +395,27 @@ TEST(Cli, FlashNamesWhatItCannotDo) {
   r = run_calbench("flash --sim 1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("source is required"), std::string::npos) << r.err;
+  // One file, for a node that is not here among several.
+  calib::CalibrationFile f;
+  f.serial = "SIM0009";
+  f.method = "linear";
+  f.created_utc = "2026-12-25T08:00:00Z";
+  f.software_version = "test";
+  calib::PerAxisLinear l;
+  f.accel = calib::SensorCalibration{"linear", l, std::nullopt, std::nullopt};
+  const auto file = dir.path() / "SIM0009.linear.calib.json";
+  test::write_file(file, calib::to_text(f));
+  r = run_calbench("flash " + file.string() + " --sim 2");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err, fmt::format("error: {} is the calibration of SIM0009, and no node SIM0009 is here (there: "
+                               "SIM0001, SIM0002); --node SERIAL --any-serial writes it into another\n",
+                               file.string()));
+  // Serial nodes: their formats carry no requests.
+  r = run_calbench("flash " + file.string() + " --sim 1 --sim-as witmotion-0x55");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.err,
+            "error: these nodes are serial nodes: their profiles carry no calibration requests; use `calbench export "
+            "SESSION --format c-header`\n");
 }
 
 TEST(Cli, JsonSaysWhatWasWritten) {

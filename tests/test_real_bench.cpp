@@ -535,4 +535,12 @@ TEST_F(RealBench, FullShortOnTwoNodeKitsRecordsWhatTheKitsWereGiven) {
             std::string::npos)
       << named.out;
   std::cout << named.out;
+  // Its own serial's file, but not the store's current one (a method's file of the same session).
+  const std::string linear = (tmp.path() / "s" / (first + ".linear.calib.json")).string();
+  auto own = run_command({"flash", linear, "--node", first});
+  EXPECT_EQ(own.rc, 0) << own.out;
+  auto stale = run_command({"nodes", "--store", store, "--node", first});
+  EXPECT_NE(stale.out.find(fmt::format("not the store's current: that is {}", checksum_of[first].substr(0, 19))),
+            std::string::npos)
+      << stale.out;
 }
