@@ -134,6 +134,7 @@ Runner add_flash_command(CLI::App& app) {
                             {"record_bytes", f.record_bytes},
                             {"written", f.written},
                             {"verified_samples", f.verified_samples},
+                            {"stale_dropped", f.stale_dropped},
                             {"accel_max_diff_g", f.accel_max_diff_g},
                             {"gyro_max_diff_dps", f.gyro_max_diff_dps},
                             {"max_diff_counts", f.max_diff_counts},

@@ -74,6 +74,7 @@ std::optional<std::string> verify_stream(nodes::NodeLink& link, const calib::Cal
   auto cap = nodes::capture_calibrated(link, o.verify_rate_hz,
                                        std::chrono::milliseconds(static_cast<long>(o.verify_seconds * 1000)));
   if (!cap) return cap.error().message;
+  f.stale_dropped = cap->stale_dropped;
   if (cap->samples.empty()) return "its calibrated stream sent no frame";
   for (const auto& c : cap->samples) {
     const double temp_c = c.sample.temp_centi_c / 100.0;

@@ -41,6 +41,7 @@ struct FlashedNode {
   std::string checksum;  // the file's, as the node's identity now gives it
   std::size_t record_bytes = 0;
   std::size_t verified_samples = 0;
+  std::size_t stale_dropped = 0;                       // calibrated frames of an earlier stream, left out of the proof
   double accel_max_diff_g = 0, gyro_max_diff_dps = 0;  // node's calibrated values against the host's
   double max_diff_counts = 0;                          // the same in ADC counts (value_per_count)
   bool written = false;                                // committed: the node holds the record now

@@ -55,10 +55,14 @@ class BoardLink final : public nodes::NodeLink {
       for (auto& x : c) x = static_cast<std::int16_t>(std::uniform_int_distribution<int>(1200, 2900)(rng_));
       const auto temp = static_cast<std::int16_t>(std::uniform_int_distribution<int>(500, 5500)(rng_));
       given.push_back(c);
-      (void)calbench_node_push(&b_.node, 1000u * static_cast<std::uint32_t>(given.size()), c.data(), temp);
+      b_.now_us += 1000;  // the node clock GET_CLOCK reads, and the sample's stamp
+      (void)calbench_node_push(&b_.node, b_.now_us, c.data(), temp);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    return b_.drain();
+    auto out = std::exchange(in_flight, {});  // what the transport still held first
+    const auto now = b_.drain();
+    out.insert(out.end(), now.begin(), now.end());
+    return out;
   }
   std::string describe() const override { return "node KIT0001 (kit in process)"; }
   Expected<std::vector<std::uint8_t>> request_in(nodes::Request r, std::uint16_t value, std::uint16_t length) override {
@@ -78,6 +82,7 @@ class BoardLink final : public nodes::NodeLink {
     return {};
   }
   std::vector<std::array<std::int16_t, 6>> given;
+  std::vector<std::uint8_t> in_flight;  // bytes of an earlier stream the transport still holds
 
  private:
   Board& b_;
@@ -412,4 +417,28 @@ TEST(NodeCalibration, TheHostsRecordRefusesWhatAKitCannotHold) {
   flipped[60] ^= 1;
   EXPECT_EQ(nodes::decode_record_header(flipped).error().message, "the node's calibration record fails its CRC");
   EXPECT_EQ(nodes::parse_checksum("sha256:12").error().message, "checksum 'sha256:12' is not sha256:<64 hex digits>");
+}
+
+// Calibrated frames of an earlier stream (still in a FIFO or a transfer that completed after its
+// STOP, made with what the node held then) are stamped before the new stream's clock reading: left
+// out, counted, never compared.
+TEST(NodeCalibration, FramesOfAnEarlierStreamAreLeftOut) {
+  Board b;
+  BoardLink link(b);
+  const auto file = cases()[0].file;
+  ASSERT_TRUE(nodes::write_calibration(link, *bench::node_record_of(file, "")));
+  b.now_us = 5'000'000;
+  for (std::uint32_t k = 0; k < 7; ++k) {
+    nodes::CalibratedSample old;
+    old.sample.seq = static_cast<std::uint16_t>(900 + k);
+    old.sample.node_ticks = 4'000'000 + 1000 * k;  // before now
+    old.value = {9, 9, 9, 9, 9, 9};                // another calibration's
+    const auto f = nodes::encode_calibrated_frame(old);
+    link.in_flight.insert(link.in_flight.end(), f.begin(), f.end());
+  }
+  auto cap = nodes::capture_calibrated(link, 200, std::chrono::milliseconds(20));
+  ASSERT_TRUE(cap) << cap.error().message;
+  EXPECT_EQ(cap->stale_dropped, 7u);
+  ASSERT_FALSE(cap->samples.empty());
+  for (const auto& c : cap->samples) EXPECT_GT(c.sample.node_ticks, 5'000'000u);
 }

@@ -120,7 +120,8 @@ class GlueLink final : public nodes::NodeLink {
   Expected<std::vector<std::uint8_t>> receive(std::chrono::milliseconds) override {
     for (int i = 0; i < 10 && b_.node.streaming; ++i, ++n_) {
       const auto c = test::counts_of(n_ % 2000);
-      (void)calbench_node_push(&b_.node, 1000u * static_cast<std::uint32_t>(n_), c.data(), 2500);
+      b_.now_us += 1000;  // the node clock GET_CLOCK reads, and the sample's stamp
+      (void)calbench_node_push(&b_.node, b_.now_us, c.data(), 2500);
     }
     calbench_tinyusb_task();
     return std::exchange(stack.sent, {});

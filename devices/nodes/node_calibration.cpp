@@ -67,6 +67,17 @@ Expected<std::optional<std::vector<std::uint8_t>>> read_calibration(NodeLink& li
 }
 
 Expected<CalibratedCapture> capture_calibrated(NodeLink& link, int rate_hz, std::chrono::milliseconds duration) {
+  // The node's clock before the stream: a frame stamped earlier is of a stream before this one (still
+  // in the node's FIFO or a transfer completed after its STOP; docs/node-protocol.md), made with
+  // whatever the node held then.
+  auto clock = link.request_in(Request::get_clock, 0, 4);
+  if (!clock) return tl::unexpected(clock.error());
+  if (clock->size() != 4)
+    return fail(ErrorKind::protocol,
+                fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", link.describe(), clock->size()));
+  const std::uint32_t t0 = static_cast<std::uint32_t>((*clock)[0]) | (static_cast<std::uint32_t>((*clock)[1]) << 8) |
+                           (static_cast<std::uint32_t>((*clock)[2]) << 16) |
+                           (static_cast<std::uint32_t>((*clock)[3]) << 24);
   if (auto r = link.start_calibrated(rate_hz); !r)
     return tl::unexpected(refused(link, Request::start_calibrated, r.error()));
   StreamParser parser;
@@ -79,7 +90,13 @@ Expected<CalibratedCapture> capture_calibrated(NodeLink& link, int rate_hz, std:
       return tl::unexpected(bytes.error());
     }
     (void)parser.push(*bytes);
-    for (auto& c : parser.take_calibrated()) out.samples.push_back(c);
+    for (auto& c : parser.take_calibrated()) {
+      if (static_cast<std::int32_t>(c.sample.node_ticks - t0) < 0) {  // wraps every 71.6 min: compared mod 2^32
+        ++out.stale_dropped;
+        continue;
+      }
+      out.samples.push_back(c);
+    }
   }
   if (auto r = link.stop(); !r) return tl::unexpected(r.error());
   out.stats = parser.stats();

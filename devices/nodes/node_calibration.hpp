@@ -20,8 +20,10 @@ Expected<std::optional<std::vector<std::uint8_t>>> read_calibration(NodeLink& li
 struct CalibratedCapture {
   std::vector<CalibratedSample> samples;
   StreamStats stats;
+  std::size_t stale_dropped = 0;  // calibrated frames stamped before the stream began: left out
 };
-// The node's calibrated frames for `duration` at `rate_hz` (then STOP).
+// The node's calibrated frames for `duration` at `rate_hz` (then STOP), those stamped after the node's
+// clock read just before START_CALIBRATED.
 Expected<CalibratedCapture> capture_calibrated(NodeLink& link, int rate_hz, std::chrono::milliseconds duration);
 
 }  // namespace calbench::devices::nodes
