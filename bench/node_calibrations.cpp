@@ -25,21 +25,21 @@ std::optional<std::string> FlashOptions::validate() const {
   return std::nullopt;
 }
 
-Eigen::Vector3d value_per_count(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c) {
-  const Eigen::Vector3d v = calib::apply_section(section, raw, temp_c);
+Eigen::Vector3d value_per_count(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c,
+                                const Eigen::Vector3d& value) {
   Eigen::Vector3d per = Eigen::Vector3d::Zero();
   for (int j = 0; j < 3; ++j) {
     Eigen::Vector3d r = raw;
     r[j] += 1;
-    per = per.cwiseMax((calib::apply_section(section, r, temp_c) - v).cwiseAbs());
+    per = per.cwiseMax((calib::apply_section(section, r, temp_c) - value).cwiseAbs());
   }
   return per;
 }
 
-Eigen::Vector3d kit_tolerance(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c) {
+Eigen::Vector3d kit_tolerance(const Eigen::Vector3d& raw, const Eigen::Vector3d& value,
+                              const Eigen::Vector3d& per_count) {
   const double counts = std::max(4096.0, raw.cwiseAbs().maxCoeff());
-  return kVerifyCountsRelative * counts * value_per_count(section, raw, temp_c) +
-         kVerifyRelative * calib::apply_section(section, raw, temp_c).cwiseAbs();
+  return kVerifyCountsRelative * counts * per_count + kVerifyRelative * value.cwiseAbs();
 }
 
 namespace {
@@ -83,8 +83,8 @@ std::optional<std::string> verify_stream(nodes::NodeLink& link, const calib::Cal
       if (!section) continue;
       const Eigen::Vector3d raw(c.sample.raw[3 * s], c.sample.raw[3 * s + 1], c.sample.raw[3 * s + 2]);
       const Eigen::Vector3d host = calib::apply_section(*section, raw, temp_c);
-      const Eigen::Vector3d per = value_per_count(*section, raw, temp_c);
-      const Eigen::Vector3d tolerance = kit_tolerance(*section, raw, temp_c);
+      const Eigen::Vector3d per = value_per_count(*section, raw, temp_c, host);
+      const Eigen::Vector3d tolerance = kit_tolerance(raw, host, per);
       for (int k = 0; k < 3; ++k) {
         double d = std::abs(static_cast<double>(c.value[static_cast<std::size_t>(3 * s + k)]) - host[k]);
         if (std::isnan(d)) d = INFINITY;
@@ -103,30 +103,32 @@ std::optional<std::string> verify_stream(nodes::NodeLink& link, const calib::Cal
   return std::nullopt;
 }
 
-FlashedNode flash_one(nodes::NodeLink& link, const nodes::Identity& id, const fs::path& file, const FlashOptions& o) {
+Expected<calib::CalibrationFile> load_calibration(const fs::path& file) {
+  auto text = core::read_text_file(file);
+  if (!text) return tl::unexpected(text.error());
+  return calib::parse_calibration(*text, file.string());
+}
+
+FlashedNode not_flashed(const nodes::Identity& id, const fs::path& file, std::string why) {
   FlashedNode f;
   f.serial = id.serial;
   f.file = file;
-  if (!id.holds_calibrations()) {
-    f.problem = cannot_hold(id);
-    return f;
-  }
-  auto text = core::read_text_file(file);
-  if (!text) {
-    f.problem = text.error().message;
-    return f;
-  }
-  auto cal = calib::parse_calibration(*text, file.string());
-  if (!cal) {
-    f.problem = cal.error().message;
-    return f;
-  }
-  if (cal->serial != id.serial && !o.any_serial) {
+  f.problem = std::move(why);
+  return f;
+}
+
+// A node that holds calibrations, and the file (read) for it.
+FlashedNode flash_one(nodes::NodeLink& link, const nodes::Identity& id, const fs::path& file,
+                      const calib::CalibrationFile& cal, const FlashOptions& o) {
+  FlashedNode f;
+  f.serial = id.serial;
+  f.file = file;
+  if (cal.serial != id.serial && !o.any_serial) {
     f.problem = fmt::format("{} is the calibration of {}, not of this node ({}); --any-serial writes it even so",
-                            file.string(), cal->serial, id.serial);
+                            file.string(), cal.serial, id.serial);
     return f;
   }
-  auto record = node_record_of(*cal, session_id_of(file.parent_path()));
+  auto record = node_record_of(cal, session_id_of(file.parent_path()));
   if (!record) {
     f.problem = record.error().message;
     return f;
@@ -153,14 +155,14 @@ FlashedNode flash_one(nodes::NodeLink& link, const nodes::Identity& id, const fs
     f.problem = now.error().message;
     return f;
   }
-  f.checksum = calib::checksum(*cal);
+  f.checksum = calib::checksum(cal);
   if (!now->calibration_checksum || nodes::checksum_text(*now->calibration_checksum) != f.checksum) {
     f.problem =
         fmt::format("its identity names {} after the write, the file {}",
                     now->calibration_checksum ? nodes::checksum_text(*now->calibration_checksum) : "none", f.checksum);
     return f;
   }
-  if (now->capabilities & nodes::kCapCalibratedStream) f.problem = verify_stream(link, *cal, o, f);
+  if (now->capabilities & nodes::kCapCalibratedStream) f.problem = verify_stream(link, cal, o, f);
   return f;
 }
 
@@ -184,27 +186,27 @@ Expected<std::vector<FlashedNode>> flash_nodes(const std::vector<nodes::NodeLink
   if (folder) {
     for (auto& [l, id] : found) {
       const fs::path file = o.source / calib::node_calibration_file_name(id.serial);
-      if (id.holds_calibrations() && !fs::exists(file, ec)) {
-        FlashedNode f;
-        f.serial = id.serial;
-        f.file = file;
-        f.problem = fmt::format("the session has no {} (was the node in it?)", file.filename().string());
-        out.push_back(f);
-        continue;
+      if (!id.holds_calibrations()) {
+        out.push_back(not_flashed(id, file, cannot_hold(id)));
+      } else if (!fs::exists(file, ec)) {
+        out.push_back(not_flashed(
+            id, file, fmt::format("the session has no {} (was the node in it?)", file.filename().string())));
+      } else {
+        const auto cal = load_calibration(file);
+        out.push_back(cal ? flash_one(*l, id, file, *cal, o) : not_flashed(id, file, cal.error().message));
       }
-      out.push_back(flash_one(*l, id, file, o));
     }
     return out;
   }
   // One file: the node it is for, or the one node given (--node) when it is another's.
-  auto text = core::read_text_file(o.source);
-  if (!text) return tl::unexpected(text.error());
-  auto cal = calib::parse_calibration(*text, o.source.string());
+  const auto cal = load_calibration(o.source);
   if (!cal) return tl::unexpected(cal.error());
   std::vector<std::string> there;
   for (auto& [l, id] : found) {
     there.push_back(id.serial);
-    if (id.serial == cal->serial || found.size() == 1) out.push_back(flash_one(*l, id, o.source, o));
+    if (id.serial == cal->serial || found.size() == 1)
+      out.push_back(id.holds_calibrations() ? flash_one(*l, id, o.source, *cal, o)
+                                            : not_flashed(id, o.source, cannot_hold(id)));
   }
   if (out.empty())
     return fail(ErrorKind::invalid_input,

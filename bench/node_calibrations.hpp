@@ -31,9 +31,13 @@ struct FlashOptions {
 // gives (docs/firmware.md has the figures).
 inline constexpr double kVerifyCountsRelative = 2.5e-7;
 inline constexpr double kVerifyRelative = 2e-6;
-Eigen::Vector3d kit_tolerance(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c);
-// The value of one ADC count on each axis at this sample (the largest of its Jacobian's row).
-Eigen::Vector3d value_per_count(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c);
+// `value`: the section applied to `raw`; `per_count`: value_per_count there.
+Eigen::Vector3d kit_tolerance(const Eigen::Vector3d& raw, const Eigen::Vector3d& value,
+                              const Eigen::Vector3d& per_count);
+// The value of one ADC count on each axis at this sample (the largest of its Jacobian's row);
+// `value`: the section applied to `raw` at temp_c, which the caller has.
+Eigen::Vector3d value_per_count(const calib::SensorCalibration& section, const Eigen::Vector3d& raw, double temp_c,
+                                const Eigen::Vector3d& value);
 
 struct FlashedNode {
   std::string serial;
