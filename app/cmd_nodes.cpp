@@ -34,6 +34,42 @@ nlohmann::json carried_json(const bench::CarriedCalibration& c) {
       {"for_serial", c.for_serial}, {"session", c.session_id},
       {"current", c.current},       {"against_store", c.against_store}};
 }
+// The store the nodes' calibrations are compared with: opened when the first node that can hold
+// one asks, once for all of them; one that cannot be opened is said once.
+class StoreForNodes {
+ public:
+  explicit StoreForNodes(const bench::StoreOptions& o) : options_(o) {}
+  store::Store* get() {
+    if (!tried_) {
+      tried_ = true;
+      auto s = bench::open_store(options_);
+      if (!s)
+        spdlog::warn("{} (the nodes' calibrations are shown without it)", s.error().message);
+      else
+        opened_ = std::move(*s);
+    }
+    return opened_ ? opened_->store.get() : nullptr;
+  }
+
+ private:
+  bench::StoreOptions options_;
+  bool tried_ = false;
+  std::optional<bench::OpenedStore> opened_;
+};
+
+// The calibration a node carries, into its JSON entry; its text for the node's line, or none when it
+// could not be read (said, and the status is 1).
+std::optional<std::string> add_carried(devices::nodes::NodeLink& link, const devices::nodes::Identity& id,
+                                       StoreForNodes& store, nlohmann::json& entry, int& rc) {
+  auto c = bench::carried_calibration(link, id, id.holds_calibrations() ? store.get() : nullptr);
+  if (!c) {
+    spdlog::error("{}", c.error().message);
+    rc = 1;
+    return std::nullopt;
+  }
+  entry["calibration"] = carried_json(*c);
+  return c->line();
+}
 }  // namespace
 
 Runner add_nodes_command(CLI::App& app) {
@@ -61,6 +97,7 @@ Runner add_nodes_command(CLI::App& app) {
   return [src, json, rate, bench_file, seconds, store] {
     nlohmann::json j = {{"nodes", nlohmann::json::array()}};
     int rc = 0;
+    StoreForNodes stores(*store);
     if (!bench_file->empty()) {
       auto text = core::read_text_file(*bench_file);
       if (!text) {
@@ -93,17 +130,11 @@ Runner add_nodes_command(CLI::App& app) {
         if (p.ok() && sn.profile.format == devices::nodes::serial::SerialFormat::calbench_uart) {
           auto l = bench::open_uart_link(*bench_file, sn);
           auto id = l ? l->link->identity() : Expected<devices::nodes::Identity>(tl::unexpected(l.error()));
-          std::optional<bench::OpenedStore> opened;
-          if (id && id->holds_calibrations())
-            if (auto s = bench::open_store(*store)) opened = std::move(*s);
-          auto c = id ? bench::carried_calibration(*l->link, *id, opened ? opened->store.get() : nullptr)
-                      : Expected<bench::CarriedCalibration>(tl::unexpected(id.error()));
-          if (!c) {
-            spdlog::error("{}", c.error().message);
+          if (!id) {
+            spdlog::error("{}", id.error().message);
             rc = 1;
-          } else {
-            carried_line = "; " + c->line();
-            e["calibration"] = carried_json(*c);
+          } else if (auto line = add_carried(*l->link, *id, stores, e, rc)) {
+            carried_line = "; " + *line;
           }
         }
         j["nodes"].push_back(e);
@@ -123,22 +154,10 @@ Runner add_nodes_command(CLI::App& app) {
       spdlog::error("{}", nodes.error().message);
       return 1;
     }
-    // The calibration each node carries, against the store's current (the store only when one is there).
-    std::optional<bench::OpenedStore> opened;
+    // The calibration each node carries, against the store's current.
     std::map<std::string, devices::nodes::NodeLink*> link_of;
-    bool any_holds = false;
     for (auto& l : nodes->links)
-      if (auto id = l->identity()) {
-        link_of[id->serial] = l.get();
-        any_holds = any_holds || id->holds_calibrations();
-      }
-    if (any_holds) {
-      auto s = bench::open_store(*store);
-      if (!s)
-        spdlog::warn("{} (the nodes' calibrations are shown without it)", s.error().message);
-      else
-        opened = std::move(*s);
-    }
+      if (auto id = l->identity()) link_of[id->serial] = l.get();
     for (auto* n : nodes->streams()) {
       auto id = n->identity();
       if (!id) {
@@ -150,16 +169,8 @@ Runner add_nodes_command(CLI::App& app) {
       nlohmann::json e = {
           {"serial", id->serial}, {"model", id->model}, {"firmware", id->firmware}, {"stream_rate_hz", at}};
       std::string carried_line;
-      if (auto it = link_of.find(id->serial); it != link_of.end()) {
-        auto c = bench::carried_calibration(*it->second, *id, opened ? opened->store.get() : nullptr);
-        if (!c) {
-          spdlog::error("{}", c.error().message);
-          rc = 1;
-        } else {
-          carried_line = "  " + c->line();
-          e["calibration"] = carried_json(*c);
-        }
-      }
+      if (auto it = link_of.find(id->serial); it != link_of.end())
+        if (auto line = add_carried(*it->second, *id, stores, e, rc)) carried_line = "  " + *line;
       j["nodes"].push_back(e);
       if (!*json)
         std::cout << fmt::format("{}  {}  firmware {}  {}{}\n", id->serial, id->model, id->firmware,
