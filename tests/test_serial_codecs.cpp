@@ -1004,7 +1004,15 @@ TEST(CalbenchUart, FramesAndRepliesAmongGarbageCutAnywhere) {
     ASSERT_TRUE(unknown);
     EXPECT_TRUE(unknown->stalled);
   }
-  EXPECT_EQ(encode_uart_command(UartCommand::start, 1000), (std::vector<std::uint8_t>{'S', 0xE8, 0x03}));
+  EXPECT_EQ(*encode_uart_request(devices::nodes::Request::start, 1000), (std::vector<std::uint8_t>{'S', 0xE8, 0x03}));
+  // A chunk: offset, its length, the bytes and their crc (given as over USB); a read: offset and length.
+  const std::vector<std::uint8_t> chunk = {1, 2, 3, 0xAB, 0xCD};
+  EXPECT_EQ(*encode_uart_request(devices::nodes::Request::cal_write, 0x0140, chunk),
+            (std::vector<std::uint8_t>{'W', 0x40, 0x01, 3, 1, 2, 3, 0xAB, 0xCD}));
+  EXPECT_EQ(*encode_uart_request(devices::nodes::Request::cal_read, 64, {}, 64),
+            (std::vector<std::uint8_t>{'R', 64, 0, 64}));
+  EXPECT_EQ(encode_uart_request(devices::nodes::Request::cal_write, 0, std::vector<std::uint8_t>(67)).error().message,
+            "CAL_WRITE of 67 bytes: 1-64 and a crc");
   // The profile: its format, its rate, and what it may not say of itself.
   auto p = bench::load_node_profile("calbench-uart");
   ASSERT_TRUE(p) << p.error().message;

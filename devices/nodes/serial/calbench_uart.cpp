@@ -1,5 +1,7 @@
 #include "devices/nodes/serial/calbench_uart.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 
 #include "devices/nodes/protocol.hpp"
@@ -10,18 +12,52 @@ namespace {
 constexpr std::uint8_t kSync0 = 0xA5, kFrameSync = 0x5A;
 constexpr std::size_t kReplyMaxData = kIdentityLengthV2;  // the longest reply: a version 2 identity block
 
+void put_u16_le(std::vector<std::uint8_t>& v, std::uint16_t x) {
+  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
+  v.push_back(static_cast<std::uint8_t>(x >> 8));
+}
+
 std::uint16_t u16(const std::uint8_t* p) {
   return static_cast<std::uint16_t>(p[0] | p[1] << 8);
 }
 }  // namespace
 
-std::vector<std::uint8_t> encode_uart_command(UartCommand c, std::uint16_t rate_hz) {
-  std::vector<std::uint8_t> out{static_cast<std::uint8_t>(c)};
-  if (c == UartCommand::start) {
-    out.push_back(static_cast<std::uint8_t>(rate_hz & 0xFF));
-    out.push_back(static_cast<std::uint8_t>(rate_hz >> 8));
+Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value,
+                                                        std::span<const std::uint8_t> data, std::uint16_t length) {
+  std::vector<std::uint8_t> b;
+  switch (r) {
+    case Request::get_identity:
+      return std::vector<std::uint8_t>{'I'};
+    case Request::stop:
+      return std::vector<std::uint8_t>{'P'};
+    case Request::get_clock:
+      return std::vector<std::uint8_t>{'C'};
+    case Request::cal_commit:
+      return std::vector<std::uint8_t>{'M'};
+    case Request::cal_status:
+      return std::vector<std::uint8_t>{'T'};
+    case Request::start:
+    case Request::start_calibrated:
+    case Request::cal_begin:
+      b.push_back(r == Request::start ? 'S' : r == Request::start_calibrated ? 'K' : 'B');
+      put_u16_le(b, value);
+      return b;
+    case Request::cal_write:
+      // The chunk and its crc, as over USB; the command carries the chunk's length between.
+      if (data.size() < 3 || data.size() > 64 + 2)
+        return fail(ErrorKind::invalid_input, fmt::format("CAL_WRITE of {} bytes: 1-64 and a crc", data.size()));
+      b.push_back('W');
+      put_u16_le(b, value);
+      b.push_back(static_cast<std::uint8_t>(data.size() - 2));
+      b.insert(b.end(), data.begin(), data.end());
+      return b;
+    case Request::cal_read:
+      b.push_back('R');
+      put_u16_le(b, value);
+      b.push_back(static_cast<std::uint8_t>(std::min<std::uint16_t>(length, 255)));
+      return b;
   }
-  return out;
+  return fail(ErrorKind::invalid_input, "a request the UART does not carry");
 }
 
 std::vector<std::uint8_t> encode_uart_reply(const UartReply& r) {

@@ -17,14 +17,18 @@
 #include <span>
 #include <vector>
 
+#include "core/error.hpp"
+#include "devices/nodes/protocol.hpp"
 #include "devices/nodes/serial/serial_stream.hpp"
 
 namespace calbench::devices::nodes::serial {
 
 inline constexpr std::uint8_t kUartReplySync = 0x5B;
-enum class UartCommand : std::uint8_t { identity = 'I', start = 'S', stop = 'P', clock = 'C' };
-// The bytes of a command ('S' with its rate).
-std::vector<std::uint8_t> encode_uart_command(UartCommand c, std::uint16_t rate_hz = 0);
+// The command bytes for a control request (docs/node-protocol.md's UART table): its value and OUT
+// data (CAL_WRITE: the chunk and its crc, as over USB), or for CAL_READ the length asked.
+Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value = 0,
+                                                        std::span<const std::uint8_t> data = {},
+                                                        std::uint16_t length = 0);
 
 struct UartReply {
   std::uint8_t request = 0;  // the control request (0x01-0x04), or an unknown command's byte

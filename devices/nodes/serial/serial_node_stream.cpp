@@ -74,14 +74,12 @@ std::string SerialNodeStream::describe() const {
                          : fmt::format("node {} ({} on {})", serial_, profile_.model, source_->describe());
 }
 
-Expected<UartReply> SerialNodeStream::command(UartCommand c, std::uint16_t rate_hz) {
+Expected<UartReply> SerialNodeStream::command(Request request, std::uint16_t rate_hz) {
   auto* uart = static_cast<CalbenchUartDecoder*>(decoder_.get());
-  // The control request each command stands for, which its reply names.
-  const auto request = static_cast<std::uint8_t>(c == UartCommand::identity ? Request::get_identity
-                                                 : c == UartCommand::start  ? Request::start
-                                                 : c == UartCommand::stop   ? Request::stop
-                                                                            : Request::get_clock);
-  const auto bytes = encode_uart_command(c, rate_hz);
+  auto encoded = encode_uart_request(request, rate_hz);
+  if (!encoded) return tl::unexpected(encoded.error());
+  const auto& bytes = *encoded;
+  const char letter = static_cast<char>(bytes[0]);  // what the messages call the command
   // A node just powered (an Arduino resets when its port opens) may miss the first: asked again
   // every 250 ms, for 3 s.
   for (int attempt = 0; attempt < 12; ++attempt) {
@@ -91,21 +89,21 @@ Expected<UartReply> SerialNodeStream::command(UartCommand c, std::uint16_t rate_
       auto got = source_->read(std::chrono::milliseconds(20));
       if (!got) return tl::unexpected(got.error());
       auto samples = decoder_->push(*got);
-      if (auto r = uart->take_reply(request)) {
+      if (auto r = uart->take_reply(static_cast<std::uint8_t>(request))) {
         // The samples after a START's reply are the new stream's: kept for begin().
-        if (c == UartCommand::start)
+        if (request == Request::start)
           early_.assign(samples.begin() + static_cast<std::ptrdiff_t>(std::min(r->after_samples, samples.size())),
                         samples.end());
         if (r->stalled)
           return fail(ErrorKind::device_exception,
-                      fmt::format("{}: the node refused '{}'{} (STALL)", describe(), static_cast<char>(c),
-                                  c == UartCommand::start ? fmt::format(" at {} Hz", rate_hz) : ""));
+                      fmt::format("{}: the node refused '{}'{} (STALL)", describe(), letter,
+                                  request == Request::start ? fmt::format(" at {} Hz", rate_hz) : ""));
         return *r;
       }
     }
   }
   return fail(ErrorKind::timeout, fmt::format("{}: no reply to '{}' in 3 s: is it a calbench-uart node at {} baud?",
-                                              describe(), static_cast<char>(c), profile_.line.baud));
+                                              describe(), letter, profile_.line.baud));
 }
 
 Expected<Identity> SerialNodeStream::identity() {
@@ -116,7 +114,7 @@ Expected<Identity> SerialNodeStream::identity() {
   if (profile_.format == SerialFormat::calbench_uart) {
     // The node's own identity block: its model, firmware, ADC bits and datasheet.
     if (!node_identity_) {
-      auto r = command(UartCommand::identity);
+      auto r = command(Request::get_identity);
       if (!r) return tl::unexpected(r.error());
       auto id = decode_identity(r->data);
       if (!id) return fail(id.error().kind, fmt::format("{}: its identity block: {}", describe(), id.error().message));
@@ -148,7 +146,7 @@ Expected<void> SerialNodeStream::begin(const StreamPlan&, double) {
   }
   if (profile_.format == SerialFormat::calbench_uart) {
     // Told to start, at its profile's rate: what came before the reply is of the stream before.
-    auto r = command(UartCommand::start, static_cast<std::uint16_t>(std::lround(profile_.rate_hz)));
+    auto r = command(Request::start, static_cast<std::uint16_t>(std::lround(profile_.rate_hz)));
     if (!r) return tl::unexpected(r.error());
   }
   at_begin_ = decoder_->stats();
@@ -184,7 +182,7 @@ Expected<bool> SerialNodeStream::poll(std::chrono::milliseconds wait, double, st
 
 Expected<ClockFit> SerialNodeStream::end() {
   if (profile_.format == SerialFormat::calbench_uart)
-    if (auto w = source_->write(encode_uart_command(UartCommand::stop)); !w) return tl::unexpected(w.error());
+    if (auto w = source_->write(*encode_uart_request(Request::stop)); !w) return tl::unexpected(w.error());
   ClockFit f;
   f.used = received_.size();
   if (stamped_)

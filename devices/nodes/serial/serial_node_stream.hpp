@@ -93,7 +93,7 @@ class SerialNodeStream final : public NodeStream {
   double arrival_spread_s() const;
   // A calbench-uart node: a command sent, and its reply waited for (re-sent while none comes);
   // samples that arrive meanwhile are decoded and dropped (they are of the stream before).
-  Expected<UartReply> command(UartCommand c, std::uint16_t rate_hz = 0);
+  Expected<UartReply> command(Request request, std::uint16_t rate_hz = 0);
   std::vector<SerialSample> early_;  // a START's first samples, come with its reply
   // Decoded samples into the stream (their host times, the clock translation): how many.
   std::size_t accept(const std::vector<SerialSample>& got, double now);

@@ -5,54 +5,11 @@
 namespace calbench::devices::nodes::serial {
 namespace {
 
-void uart_put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
-  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
-  v.push_back(static_cast<std::uint8_t>(x >> 8));
-}
-
 double uart_host_now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
 }  // namespace
-
-Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value,
-                                                        std::span<const std::uint8_t> data, std::uint16_t length) {
-  std::vector<std::uint8_t> b;
-  switch (r) {
-    case Request::get_identity:
-      return std::vector<std::uint8_t>{'I'};
-    case Request::stop:
-      return std::vector<std::uint8_t>{'P'};
-    case Request::get_clock:
-      return std::vector<std::uint8_t>{'C'};
-    case Request::cal_commit:
-      return std::vector<std::uint8_t>{'M'};
-    case Request::cal_status:
-      return std::vector<std::uint8_t>{'T'};
-    case Request::start:
-    case Request::start_calibrated:
-    case Request::cal_begin:
-      b.push_back(r == Request::start ? 'S' : r == Request::start_calibrated ? 'K' : 'B');
-      uart_put16(b, value);
-      return b;
-    case Request::cal_write:
-      // The chunk and its crc, as over USB; the command carries the chunk's length between.
-      if (data.size() < 3 || data.size() > 64 + 2)
-        return fail(ErrorKind::invalid_input, fmt::format("CAL_WRITE of {} bytes: 1-64 and a crc", data.size()));
-      b.push_back('W');
-      uart_put16(b, value);
-      b.push_back(static_cast<std::uint8_t>(data.size() - 2));
-      b.insert(b.end(), data.begin(), data.end());
-      return b;
-    case Request::cal_read:
-      b.push_back('R');
-      uart_put16(b, value);
-      b.push_back(static_cast<std::uint8_t>(std::min<std::uint16_t>(length, 255)));
-      return b;
-  }
-  return fail(ErrorKind::invalid_input, "a request the UART does not carry");
-}
 
 std::string UartNodeLink::describe() const {
   return fmt::format("node {} (calbench-uart on {})", serial_, source_->describe());

@@ -12,10 +12,6 @@
 
 namespace calbench::devices::nodes::serial {
 
-// The command bytes for a request (its value and OUT data, or for CAL_READ the length asked).
-Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value,
-                                                        std::span<const std::uint8_t> data, std::uint16_t length);
-
 class UartNodeLink final : public NodeLink {
  public:
   UartNodeLink(std::unique_ptr<SerialByteSource> source, std::string serial)
