@@ -6,20 +6,14 @@
 #include <bit>
 #include <cstring>
 
+#include "devices/nodes/byte_order.hpp"
 #include "devices/nodes/protocol.hpp"
 
 namespace calbench::devices::nodes {
 namespace {
 
-void record_put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
-  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
-  v.push_back(static_cast<std::uint8_t>(x >> 8));
-}
-void record_put32(std::vector<std::uint8_t>& v, std::uint32_t x) {
-  for (int i = 0; i < 4; ++i) v.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
-}
 void putf(std::vector<std::uint8_t>& v, double x) {
-  record_put32(v, std::bit_cast<std::uint32_t>(static_cast<float>(x)));
+  put_le32(v, std::bit_cast<std::uint32_t>(static_cast<float>(x)));
 }
 void put_text(std::vector<std::uint8_t>& v, const std::string& s, std::size_t n) {
   for (std::size_t i = 0; i < n; ++i) v.push_back(i < s.size() ? static_cast<std::uint8_t>(s[i]) : 0);
@@ -100,8 +94,8 @@ Expected<std::vector<std::uint8_t>> encode_record(const RecordContent& c) {
   b.insert(b.end(), c.checksum.begin(), c.checksum.end());
   put_text(b, c.serial, 16);
   b.insert(b.end(), session->begin(), session->end());
-  record_put32(b, c.created_s);
-  record_put32(b, 0);
+  put_le32(b, c.created_s);
+  put_le32(b, 0);
   for (const auto* m : {&c.accel, &c.gyro}) {
     if (parameters_of(*m) != m->parameters.size())
       return fail(ErrorKind::invalid_input,
@@ -116,7 +110,7 @@ Expected<std::vector<std::uint8_t>> encode_record(const RecordContent& c) {
     return fail(ErrorKind::invalid_input, fmt::format("a record of {} bytes; at most 65535", length));
   b[6] = static_cast<std::uint8_t>(length & 0xFF);
   b[7] = static_cast<std::uint8_t>(length >> 8);
-  record_put16(b, crc16_ccitt(b));
+  put_le16(b, crc16_ccitt(b));
   return b;
 }
 

@@ -72,12 +72,11 @@ Expected<CalibratedCapture> capture_calibrated(NodeLink& link, int rate_hz, std:
   // whatever the node held then.
   auto clock = link.request_in(Request::get_clock, 0, 4);
   if (!clock) return tl::unexpected(clock.error());
-  if (clock->size() != 4)
+  const auto start_ticks = decode_clock(*clock);
+  if (!start_ticks)
     return fail(ErrorKind::protocol,
                 fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", link.describe(), clock->size()));
-  const std::uint32_t t0 = static_cast<std::uint32_t>((*clock)[0]) | (static_cast<std::uint32_t>((*clock)[1]) << 8) |
-                           (static_cast<std::uint32_t>((*clock)[2]) << 16) |
-                           (static_cast<std::uint32_t>((*clock)[3]) << 24);
+  const std::uint32_t t0 = *start_ticks;
   if (auto r = link.start_calibrated(rate_hz); !r)
     return tl::unexpected(refused(link, Request::start_calibrated, r.error()));
   StreamParser parser;

@@ -7,6 +7,8 @@
 #include <bit>
 #include <cstring>
 
+#include "devices/nodes/byte_order.hpp"
+
 namespace calbench::devices::nodes {
 
 namespace {
@@ -30,31 +32,19 @@ std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes) {
   return crc;
 }
 
-namespace {
-void put16(std::vector<std::uint8_t>& v, std::uint16_t x) {
-  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
-  v.push_back(static_cast<std::uint8_t>(x >> 8));
+std::optional<std::uint32_t> decode_clock(std::span<const std::uint8_t> reply) {
+  if (reply.size() != 4) return std::nullopt;
+  return get_le32(reply.data());
 }
-void put32(std::vector<std::uint8_t>& v, std::uint32_t x) {
-  for (int i = 0; i < 4; ++i) v.push_back(static_cast<std::uint8_t>(x >> (8 * i)));
-}
-std::uint16_t get16(const std::uint8_t* p) {
-  return static_cast<std::uint16_t>(p[0] | (p[1] << 8));
-}
-std::uint32_t get32(const std::uint8_t* p) {
-  return static_cast<std::uint32_t>(p[0]) | (static_cast<std::uint32_t>(p[1]) << 8) |
-         (static_cast<std::uint32_t>(p[2]) << 16) | (static_cast<std::uint32_t>(p[3]) << 24);
-}
-}  // namespace
 
 std::vector<std::uint8_t> encode_frame(const Sample& s) {
   std::vector<std::uint8_t> f = {0xA5, 0x5A, static_cast<std::uint8_t>(kPayloadLength)};
   f.reserve(kFrameLength);
-  put16(f, s.seq);
-  put32(f, s.node_ticks);
-  for (auto r : s.raw) put16(f, static_cast<std::uint16_t>(r));
-  put16(f, static_cast<std::uint16_t>(s.temp_centi_c));
-  put16(f, crc16_ccitt(std::span(f).subspan(2)));
+  put_le16(f, s.seq);
+  put_le32(f, s.node_ticks);
+  for (auto r : s.raw) put_le16(f, static_cast<std::uint16_t>(r));
+  put_le16(f, static_cast<std::uint16_t>(s.temp_centi_c));
+  put_le16(f, crc16_ccitt(std::span(f).subspan(2)));
   return f;
 }
 
@@ -88,18 +78,18 @@ std::vector<std::uint8_t> encode_calibrated_frame(const CalibratedSample& c) {
   const Sample& s = c.sample;
   std::vector<std::uint8_t> f = {0xA5, 0x5A, static_cast<std::uint8_t>(kCalibratedPayloadLength)};
   f.reserve(kCalibratedFrameLength);
-  put16(f, s.seq);
-  put32(f, s.node_ticks);
-  for (auto r : s.raw) put16(f, static_cast<std::uint16_t>(r));
-  for (float v : c.value) put32(f, std::bit_cast<std::uint32_t>(v));
-  put16(f, static_cast<std::uint16_t>(s.temp_centi_c));
-  put16(f, crc16_ccitt(std::span(f).subspan(2)));
+  put_le16(f, s.seq);
+  put_le32(f, s.node_ticks);
+  for (auto r : s.raw) put_le16(f, static_cast<std::uint16_t>(r));
+  for (float v : c.value) put_le32(f, std::bit_cast<std::uint32_t>(v));
+  put_le16(f, static_cast<std::uint16_t>(s.temp_centi_c));
+  put_le16(f, crc16_ccitt(std::span(f).subspan(2)));
   return f;
 }
 
 std::vector<std::uint8_t> encode_identity(const Identity& id) {
   std::vector<std::uint8_t> b = {static_cast<std::uint8_t>(id.version), static_cast<std::uint8_t>(id.adc_bits)};
-  auto f32 = [&](double v) { put32(b, std::bit_cast<std::uint32_t>(static_cast<float>(v))); };
+  auto f32 = [&](double v) { put_le32(b, std::bit_cast<std::uint32_t>(static_cast<float>(v))); };
   for (int i = 0; i < 3; ++i) f32(id.accel.sensitivity[i]);
   for (int i = 0; i < 3; ++i) f32(id.accel.offset[i]);
   for (int i = 0; i < 3; ++i) f32(id.gyro.sensitivity[i]);
@@ -109,7 +99,7 @@ std::vector<std::uint8_t> encode_identity(const Identity& id) {
   if (id.version >= 2) {
     b.push_back(static_cast<std::uint8_t>(id.kit_major));
     b.push_back(static_cast<std::uint8_t>(id.kit_minor));
-    put16(b, id.capabilities);
+    put_le16(b, id.capabilities);
     for (std::size_t i = 0; i < 32; ++i) b.push_back(id.calibration_checksum ? (*id.calibration_checksum)[i] : 0);
   }
   return b;
@@ -136,7 +126,7 @@ Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
   if (id.adc_bits < 8 || id.adc_bits > 16)
     return fail(ErrorKind::protocol,
                 fmt::format("identity gives {} ADC bits; 8-16 expected (raw counts are 16-bit)", id.adc_bits));
-  auto f32 = [&](std::size_t at) { return static_cast<double>(std::bit_cast<float>(get32(&b[at]))); };
+  auto f32 = [&](std::size_t at) { return static_cast<double>(std::bit_cast<float>(get_le32(&b[at]))); };
   for (int i = 0; i < 3; ++i) {
     id.accel.sensitivity[i] = f32(2 + 4 * static_cast<std::size_t>(i));
     id.accel.offset[i] = f32(14 + 4 * static_cast<std::size_t>(i));
@@ -154,7 +144,7 @@ Expected<Identity> decode_identity(std::span<const std::uint8_t> b) {
   if (id.version >= 2) {
     id.kit_major = b[82];
     id.kit_minor = b[83];
-    id.capabilities = get16(&b[84]);
+    id.capabilities = get_le16(&b[84]);
     std::array<std::uint8_t, 32> sum{};
     std::memcpy(sum.data(), &b[86], 32);
     if (std::any_of(sum.begin(), sum.end(), [](std::uint8_t x) { return x != 0; })) id.calibration_checksum = sum;
@@ -183,20 +173,20 @@ std::vector<Sample> StreamParser::push(std::span<const std::uint8_t> bytes) {
     if (buf_.size() - i < payload + 5) break;
     const std::uint8_t* f = &buf_[i];
     const std::uint16_t want = crc16_ccitt(std::span(f + 2, 1 + payload));
-    if (get16(f + 3 + payload) != want) {
+    if (get_le16(f + 3 + payload) != want) {
       ++stats_.crc_errors;
       ++i;  // resynchronise on the next byte: the real frame may start inside this one
       ++stats_.skipped_bytes;
       continue;
     }
     Sample s;
-    s.seq = get16(f + 3);
-    s.node_ticks = get32(f + 5);
-    for (std::size_t k = 0; k < 6; ++k) s.raw[k] = static_cast<std::int16_t>(get16(f + 9 + 2 * k));
-    s.temp_centi_c = static_cast<std::int16_t>(get16(f + (calibrated ? 45 : 21)));
+    s.seq = get_le16(f + 3);
+    s.node_ticks = get_le32(f + 5);
+    for (std::size_t k = 0; k < 6; ++k) s.raw[k] = static_cast<std::int16_t>(get_le16(f + 9 + 2 * k));
+    s.temp_centi_c = static_cast<std::int16_t>(get_le16(f + (calibrated ? 45 : 21)));
     if (calibrated) {
       CalibratedSample c{s, {}};
-      for (std::size_t k = 0; k < 6; ++k) c.value[k] = std::bit_cast<float>(get32(f + 21 + 4 * k));
+      for (std::size_t k = 0; k < 6; ++k) c.value[k] = std::bit_cast<float>(get_le32(f + 21 + 4 * k));
       calibrated_.push_back(c);
     }
     if (last_seq_) {

@@ -63,6 +63,8 @@ struct CalibratedSample {
 };
 
 std::uint16_t crc16_ccitt(std::span<const std::uint8_t> bytes);
+// GET_CLOCK's reply: the node clock (u32 µs ticks); none when the reply is not 4 bytes.
+std::optional<std::uint32_t> decode_clock(std::span<const std::uint8_t> reply);
 std::vector<std::uint8_t> encode_frame(const Sample& s);
 std::vector<std::uint8_t> encode_calibrated_frame(const CalibratedSample& s);
 

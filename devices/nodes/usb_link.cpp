@@ -108,9 +108,7 @@ class UsbNodeLink : public NodeLink {
     if (n < 0) return error("GET_CLOCK", n);
     if (n != 4)
       return fail(ErrorKind::protocol, fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", describe(), n));
-    const std::uint32_t ticks = static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
-                                (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
-    x.node_s = static_cast<double>(unwrap_.unwrap(ticks)) * 1e-6;
+    x.node_s = static_cast<double>(unwrap_.unwrap(*decode_clock(b))) * 1e-6;
     return x;
   }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 
+#include "devices/nodes/byte_order.hpp"
 #include "devices/nodes/protocol.hpp"
 
 namespace calbench::devices::nodes::serial {
@@ -12,14 +13,6 @@ namespace {
 constexpr std::uint8_t kSync0 = 0xA5, kFrameSync = 0x5A;
 constexpr std::size_t kReplyMaxData = kIdentityLengthV2;  // the longest reply: a version 2 identity block
 
-void put_u16_le(std::vector<std::uint8_t>& v, std::uint16_t x) {
-  v.push_back(static_cast<std::uint8_t>(x & 0xFF));
-  v.push_back(static_cast<std::uint8_t>(x >> 8));
-}
-
-std::uint16_t u16(const std::uint8_t* p) {
-  return static_cast<std::uint16_t>(p[0] | p[1] << 8);
-}
 }  // namespace
 
 Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t value,
@@ -40,20 +33,20 @@ Expected<std::vector<std::uint8_t>> encode_uart_request(Request r, std::uint16_t
     case Request::start_calibrated:
     case Request::cal_begin:
       b.push_back(r == Request::start ? 'S' : r == Request::start_calibrated ? 'K' : 'B');
-      put_u16_le(b, value);
+      put_le16(b, value);
       return b;
     case Request::cal_write:
       // The chunk and its crc, as over USB; the command carries the chunk's length between.
       if (data.size() < 3 || data.size() > 64 + 2)
         return fail(ErrorKind::invalid_input, fmt::format("CAL_WRITE of {} bytes: 1-64 and a crc", data.size()));
       b.push_back('W');
-      put_u16_le(b, value);
+      put_le16(b, value);
       b.push_back(static_cast<std::uint8_t>(data.size() - 2));
       b.insert(b.end(), data.begin(), data.end());
       return b;
     case Request::cal_read:
       b.push_back('R');
-      put_u16_le(b, value);
+      put_le16(b, value);
       b.push_back(static_cast<std::uint8_t>(std::min<std::uint16_t>(length, 255)));
       return b;
   }
@@ -106,14 +99,14 @@ std::vector<SerialSample> CalbenchUartDecoder::push(std::span<const std::uint8_t
         continue;
       }
       if (left < kFrameLength) break;
-      if (crc16_ccitt(std::span(p + 2, 1 + kPayloadLength)) != u16(p + 23)) {
+      if (crc16_ccitt(std::span(p + 2, 1 + kPayloadLength)) != get_le16(p + 23)) {
         ++stats_.bad_checksums;
         skip();
         continue;
       }
       ++stats_.frames;
       ++stats_.samples;
-      const std::uint16_t seq = u16(p + 3);
+      const std::uint16_t seq = get_le16(p + 3);
       if (last_seq_ && seq != static_cast<std::uint16_t>(*last_seq_ + 1)) {
         ++stats_.gaps;
         stats_.missing += static_cast<std::uint16_t>(seq - *last_seq_ - 1);
@@ -124,9 +117,9 @@ std::vector<SerialSample> CalbenchUartDecoder::push(std::span<const std::uint8_t
       if (last_ticks_ && ticks<*last_ticks_&& * last_ticks_ - ticks> 0x80000000u) ++wraps_;  // 71.6 min
       last_ticks_ = ticks;
       SerialSample s;
-      for (std::size_t k = 0; k < 6; ++k) s.values[k] = static_cast<std::int16_t>(u16(p + 9 + 2 * k));
+      for (std::size_t k = 0; k < 6; ++k) s.values[k] = static_cast<std::int16_t>(get_le16(p + 9 + 2 * k));
       s.device_time_s = (static_cast<double>(wraps_) * 4294967296.0 + ticks) * 1e-6;
-      s.temp_c = static_cast<std::int16_t>(u16(p + 21)) * 0.01;
+      s.temp_c = static_cast<std::int16_t>(get_le16(p + 21)) * 0.01;
       out.push_back(s);
       at += kFrameLength;
       continue;
@@ -139,7 +132,7 @@ std::vector<SerialSample> CalbenchUartDecoder::push(std::span<const std::uint8_t
       continue;
     }
     if (left < 7 + len) break;
-    if (crc16_ccitt(std::span(p + 2, 3 + len)) != u16(p + 5 + len)) {
+    if (crc16_ccitt(std::span(p + 2, 3 + len)) != get_le16(p + 5 + len)) {
       ++stats_.bad_checksums;
       skip();
       continue;

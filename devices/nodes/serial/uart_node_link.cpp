@@ -49,12 +49,11 @@ Expected<ClockExchange> UartNodeLink::exchange_clock() {
   auto r = exchange(Request::get_clock, 0, {}, 0);
   x.host_receive_s = uart_host_now();
   if (!r) return tl::unexpected(r.error());
-  if (r->data.size() != 4)
+  const auto ticks = decode_clock(r->data);
+  if (!ticks)
     return fail(ErrorKind::protocol,
-                fmt::format("{}: GET_CLOCK gave {} bytes, 4 expected", describe(), r->data.size()));
-  const auto ticks = static_cast<std::uint32_t>(r->data[0]) | (static_cast<std::uint32_t>(r->data[1]) << 8) |
-                     (static_cast<std::uint32_t>(r->data[2]) << 16) | (static_cast<std::uint32_t>(r->data[3]) << 24);
-  x.node_s = static_cast<double>(unwrap_.unwrap(ticks)) * 1e-6;
+                fmt::format("{}: GET_CLOCK returned {} bytes, 4 expected", describe(), r->data.size()));
+  x.node_s = static_cast<double>(unwrap_.unwrap(*ticks)) * 1e-6;
   return x;
 }
 
