@@ -163,7 +163,10 @@ TEST_F(Usb, TheNodeKitIsADeviceTheDriverListsAndStreamsSampleForSample) {
   test::MockUsbBus bus;
   const auto sims = sim::make_sim_nodes(
       2, 23, [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); });
-  for (const auto& s : sims) bus.add_kit_node(s, 16);
+  // The first kit's ring rides out 2.5 s of a loaded host's pauses (it must drop nothing); the second's
+  // 16 samples overflow in its 150 ms hold (its drops are the gap the host must count).
+  bus.add_kit_node(sims[0], 1024);
+  bus.add_kit_node(sims[1], 16);
   auto nodes = nodes::open_usb_nodes({});
   ASSERT_TRUE(nodes) << nodes.error().message;
   ASSERT_EQ(nodes->links.size(), 2u);
